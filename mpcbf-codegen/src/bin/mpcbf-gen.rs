@@ -1,0 +1,67 @@
+//! `mpcbf-gen`: the command-line front door of the MPCBF compiler.
+//! It only parses arguments and prints; the work is in `mpcbf_codegen`.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use mpcbf_codegen::{LoadError, load, report};
+
+/// Compile `.mpcbf` specs into guaranteed-safe MPC controllers.
+#[derive(Parser)]
+#[command(name = "mpcbf-gen", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a spec and print a summary (or the problem model as JSON).
+    Check {
+        /// The spec file.
+        spec: PathBuf,
+        /// Print the validated problem model as JSON (see docs/json-model.md).
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check { spec, json } => match load(&spec) {
+            Ok(problem) => {
+                if json {
+                    match serde_json::to_string_pretty(&problem) {
+                        Ok(s) => println!("{s}"),
+                        Err(e) => {
+                            eprintln!("error: cannot serialize the model: {e}");
+                            return ExitCode::from(2);
+                        }
+                    }
+                } else {
+                    print!("{}", report::problem_summary(&problem, &spec.display().to_string()));
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(e),
+        },
+    }
+}
+
+/// Prints a load error; spec errors exit with 1, unreadable files with 2.
+fn fail(e: LoadError) -> ExitCode {
+    match e {
+        LoadError::Spec(d) => {
+            let text = if std::io::stderr().is_terminal() { d.render_color() } else { d.render_plain() };
+            eprint!("{text}");
+            ExitCode::from(1)
+        }
+        io @ LoadError::Io(..) => {
+            eprintln!("{io}");
+            ExitCode::from(2)
+        }
+    }
+}

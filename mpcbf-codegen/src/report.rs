@@ -1,0 +1,170 @@
+//! Human-readable summaries printed by the CLI. Machine-readable output is
+//! JSON and lives with the types it serializes.
+
+use std::fmt::Write;
+
+use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::{Method, Mode, Side, Time};
+use nalgebra::DMatrix;
+
+/// Formats a float compactly: up to 6 significant digits, no trailing zeros.
+pub fn num(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-4..1e6).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let digits = (6 - 1 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
+/// Formats a vector as `(a, b, c)`.
+pub fn vec(v: &[f64]) -> String {
+    format!("({})", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))
+}
+
+/// Describes a weight matrix: `10·I`, `diag(1, 2)` or its rows.
+pub fn weight(w: &DMatrix<f64>) -> String {
+    let n = w.nrows();
+    let diagonal = (0..n).all(|i| (0..n).all(|j| i == j || w[(i, j)] == 0.0));
+    if diagonal {
+        let d: Vec<f64> = (0..n).map(|i| w[(i, i)]).collect();
+        if d.iter().all(|x| *x == d[0]) {
+            return if d[0] == 0.0 { "0".into() } else { format!("{}·I", num(d[0])) };
+        }
+        return format!("diag{}", vec(&d));
+    }
+    matrix(w)
+}
+
+/// Formats a matrix as `[[a, b], [c, d]]`.
+pub fn matrix(m: &DMatrix<f64>) -> String {
+    let rows: Vec<String> =
+        m.row_iter().map(|r| format!("[{}]", r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))).collect();
+    format!("[{}]", rows.join(", "))
+}
+
+/// The summary `mpcbf-gen check` prints for a valid spec.
+pub fn problem_summary(p: &Problem, path: &str) -> String {
+    let mut s = String::new();
+    let plural = |k: usize, w: &str| format!("{k} {w}{}", if k == 1 { "" } else { "s" });
+    let _ = writeln!(
+        s,
+        "{}: {} ({}), {} ({})",
+        p.name,
+        plural(p.n(), "state"),
+        p.states.join(", "),
+        plural(p.m(), "input"),
+        p.inputs.join(", ")
+    );
+    let _ = writeln!(s, "  spec sha256   {}", p.spec_sha256);
+    let time = match p.dynamics.time {
+        Time::Continuous => "continuous time",
+        Time::Discrete => "discrete time",
+    };
+    let disc = match (p.discretization.method, p.discretization.dt) {
+        (Method::Zoh, Some(dt)) => format!("zero-order hold, dt = {} s", num(dt)),
+        (Method::Euler, Some(dt)) => format!("forward Euler, dt = {} s", num(dt)),
+        (_, Some(dt)) => format!("sample time {} s", num(dt)),
+        (_, None) => "no sample time given".into(),
+    };
+    let _ = writeln!(s, "  dynamics      {time}; {disc}");
+    let _ = writeln!(s, "  A_d           {}", matrix(&p.discrete.a));
+    let _ = writeln!(s, "  B_d           {}", matrix(&p.discrete.b));
+    if p.discrete.c.iter().any(|c| *c != 0.0) {
+        let _ = writeln!(s, "  c_d           {}", vec(&p.discrete.c));
+    }
+    let _ = writeln!(s, "  safe set      {}", plural(p.safe_set.len(), "constraint"));
+    for c in &p.safe_set {
+        let _ = writeln!(s, "    line {:<4}   {}   [{}, degree {}]", c.line, c.source, kind_name(c.kind), c.degree);
+    }
+    let _ = writeln!(s, "  inputs");
+    for b in &p.input_bounds {
+        let _ = writeln!(s, "    {} <= {} <= {}", num(b.lower), b.input, num(b.upper));
+    }
+    for r in &p.input_rows {
+        let _ = writeln!(s, "    {}", r.source);
+    }
+    let _ = writeln!(s, "  fixed points  {}", p.fixed_points.len());
+    let width = p.fixed_points.iter().map(|f| f.name.len()).max().unwrap_or(0);
+    for f in &p.fixed_points {
+        let active: Vec<String> = f
+            .active_bounds
+            .iter()
+            .map(|a| {
+                let side = if a.side == Side::Lower { "lower" } else { "upper" };
+                format!("{} on its {side} bound", p.inputs[a.input])
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "    {:<width$}   x̄ = {}   ū = {}   safe margin {}{}",
+            f.name,
+            vec(&f.state),
+            vec(&f.input),
+            num(f.safe_margin),
+            if active.is_empty() { String::new() } else { format!("   ({})", active.join(", ")) }
+        );
+    }
+    let goal = match &p.mpc.goal_fixed_point {
+        Some(name) => format!("{name} {}", vec(&p.mpc.goal)),
+        None => vec(&p.mpc.goal),
+    };
+    let modes: Vec<&str> = p
+        .mpc
+        .modes
+        .iter()
+        .map(|m| match m {
+            Mode::Controller => "controller (eq. 9)",
+            Mode::Filter => "safety filter (eq. 10)",
+        })
+        .collect();
+    let _ = writeln!(s, "  mpc           horizon N = {}, goal {goal}, u_goal = {}", p.mpc.horizon, vec(&p.mpc.goal_input));
+    let w = &p.mpc.weights;
+    let _ = writeln!(
+        s,
+        "    weights     Q = {}, R = {}, S (Δu) = {}, P (terminal) = {}",
+        weight(&w.state),
+        weight(&w.input),
+        weight(&w.rate),
+        weight(&w.terminal)
+    );
+    let _ = writeln!(s, "    modes       {}", modes.join(", "));
+    if !p.scenarios.is_empty() {
+        let _ = writeln!(s, "  scenarios     {}", p.scenarios.len());
+        for sc in &p.scenarios {
+            let mode = match (&sc.mode, &sc.reference_input) {
+                (Mode::Filter, Some(u)) => format!("filter, u_ref = {}", vec(u)),
+                _ => "controller".into(),
+            };
+            let _ = writeln!(s, "    {}   x0 = {}, {} steps, {mode}", sc.name, vec(&sc.x0), sc.steps);
+        }
+    }
+    let _ = writeln!(s, "ok: {path} is valid");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_compact() {
+        assert_eq!(num(0.01), "0.01");
+        assert_eq!(num(-1.0), "-1");
+        assert_eq!(num(0.9851365265088895), "0.985137");
+        assert_eq!(num(2.47e-5), "2.470e-5");
+        assert_eq!(num(100.0), "100");
+    }
+}
+
+fn kind_name(k: mpcbf_dsl::model::ConstraintKind) -> &'static str {
+    match k {
+        mpcbf_dsl::model::ConstraintKind::Halfspace => "halfspace",
+        mpcbf_dsl::model::ConstraintKind::Quadratic => "quadratic",
+        mpcbf_dsl::model::ConstraintKind::Polynomial => "polynomial",
+    }
+}

@@ -1,0 +1,303 @@
+//! The validated problem model: everything the later passes need, in typed
+//! form, and nothing about any solver.
+//!
+//! `mpcbf-gen check --json` prints this model; docs/json-model.md documents
+//! every field. It is a public contract: fields are only ever added, and
+//! `format_version` changes when a meaning changes.
+
+use std::collections::BTreeMap;
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::poly::Polynomial;
+
+/// The version of the JSON layout of [`Problem`].
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A validated spec.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Problem {
+    /// Layout version of this model, currently [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The system's name from `system NAME`.
+    pub name: String,
+    /// SHA-256 of the spec's bytes, in lowercase hex.
+    pub spec_sha256: String,
+    /// State names, in order; the state vector is indexed this way.
+    pub states: Vec<String>,
+    /// Input names, in order.
+    pub inputs: Vec<String>,
+    /// The user's named constants with their values.
+    pub constants: BTreeMap<String, f64>,
+    /// The dynamics as written in the spec.
+    pub dynamics: Dynamics,
+    /// How the model is brought to discrete time.
+    pub discretization: Discretization,
+    /// The discrete-time model `x⁺ = A x + B u + c` that synthesis, the
+    /// runtime and the generated code all use.
+    pub discrete: Affine,
+    /// The safe set `X_s`: every constraint `g_i(x) >= 0` holds.
+    pub safe_set: Vec<SafeConstraint>,
+    /// Lower and upper bound of every input.
+    pub input_bounds: Vec<InputBound>,
+    /// Extra polytopic input constraints `a·u <= b`.
+    pub input_rows: Vec<InputRow>,
+    /// The fixed points around which invariant sets are synthesized.
+    pub fixed_points: Vec<FixedPoint>,
+    /// The predictive controller's settings.
+    pub mpc: Mpc,
+    /// Closed-loop runs the CLI simulates.
+    pub scenarios: Vec<Scenario>,
+}
+
+impl Problem {
+    /// Number of states, `n`.
+    pub fn n(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Number of inputs, `m`.
+    pub fn m(&self) -> usize {
+        self.inputs.len()
+    }
+
+    /// The lower bounds of the inputs, in input order.
+    pub fn u_lower(&self) -> Vec<f64> {
+        self.input_bounds.iter().map(|b| b.lower).collect()
+    }
+
+    /// The upper bounds of the inputs, in input order.
+    pub fn u_upper(&self) -> Vec<f64> {
+        self.input_bounds.iter().map(|b| b.upper).collect()
+    }
+
+    /// The smallest safe-set value `min_i g_i(x)`; non-negative means safe.
+    pub fn safe_margin(&self, x: &[f64]) -> f64 {
+        self.safe_set.iter().map(|c| c.g.eval(x)).fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// Whether dynamics are given in continuous or discrete time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Time {
+    /// `ẋ = A x + B u + c`
+    Continuous,
+    /// `x⁺ = A x + B u + c`
+    Discrete,
+}
+
+/// An affine model `A x + B u + c`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Affine {
+    /// `A`, n×n.
+    #[serde(with = "rows")]
+    pub a: DMatrix<f64>,
+    /// `B`, n×m.
+    #[serde(with = "rows")]
+    pub b: DMatrix<f64>,
+    /// `c`, length n; zero when the spec gives none.
+    pub c: Vec<f64>,
+}
+
+/// The dynamics as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dynamics {
+    /// Continuous or discrete time.
+    pub time: Time,
+    /// The matrices.
+    #[serde(flatten)]
+    pub model: Affine,
+}
+
+/// A discretization method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Exact zero-order hold through the matrix exponential.
+    Zoh,
+    /// Forward Euler, `A_d = I + dt A`.
+    Euler,
+    /// The spec's dynamics are already in discrete time.
+    None,
+}
+
+/// How the model reaches discrete time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Discretization {
+    /// The method.
+    pub method: Method,
+    /// The sample time in seconds; for discrete-time dynamics it is optional
+    /// and only labels time axes.
+    pub dt: Option<f64>,
+}
+
+/// What shape a safe-set constraint has, which decides how synthesis
+/// certifies containment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintKind {
+    /// Degree 1: a halfspace.
+    Halfspace,
+    /// Degree 2.
+    Quadratic,
+    /// Degree 3 or 4.
+    Polynomial,
+}
+
+/// One safe-set constraint `g(x) >= 0`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SafeConstraint {
+    /// The constraint as written in the spec.
+    pub source: String,
+    /// 1-based line of the spec it comes from.
+    pub line: usize,
+    /// `g`, a polynomial in the states, normalized so that safe means `g >= 0`.
+    pub g: Polynomial,
+    /// Total degree of `g`.
+    pub degree: u32,
+    /// Its shape.
+    pub kind: ConstraintKind,
+}
+
+/// Bounds of one input.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputBound {
+    /// The input's name.
+    pub input: String,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+}
+
+/// A polytopic input constraint `coeffs · u <= upper`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputRow {
+    /// The constraint as written.
+    pub source: String,
+    /// One coefficient per input.
+    pub coeffs: Vec<f64>,
+    /// The right-hand side.
+    pub upper: f64,
+}
+
+/// Which bound an equilibrium input sits on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// `u = lower`
+    Lower,
+    /// `u = upper`
+    Upper,
+}
+
+/// An input of an equilibrium that sits exactly on one of its bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActiveBound {
+    /// The input's index.
+    pub input: usize,
+    /// Which bound.
+    pub side: Side,
+}
+
+/// A fixed point `x̄` with its equilibrium input `ū`:
+/// `x̄ = A_d x̄ + B_d ū + c_d`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FixedPoint {
+    /// Its name in the spec.
+    pub name: String,
+    /// `x̄`.
+    pub state: Vec<f64>,
+    /// `ū`, the least-norm input that makes `x̄` an equilibrium.
+    pub input: Vec<f64>,
+    /// `‖A_d x̄ + B_d ū + c_d − x̄‖∞` after solving for `ū`.
+    pub residual: f64,
+    /// Inputs of `ū` that sit on a bound.
+    pub active_bounds: Vec<ActiveBound>,
+    /// `min_i g_i(x̄)`, how far inside the safe set it is (positive).
+    pub safe_margin: f64,
+}
+
+/// A controller mode to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The MPCBF controller, paper eq. 9.
+    Controller,
+    /// The MPCBF safety filter, paper eq. 10.
+    Filter,
+}
+
+/// Cost weights; every matrix is symmetric positive semidefinite.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Weights {
+    /// `Q` on the state error `x − goal`, n×n.
+    #[serde(with = "rows")]
+    pub state: DMatrix<f64>,
+    /// `R` on `u − u_goal`, m×m.
+    #[serde(with = "rows")]
+    pub input: DMatrix<f64>,
+    /// `S` on the input rate `Δu_i = u_i − u_{i−1}`, m×m.
+    #[serde(with = "rows")]
+    pub rate: DMatrix<f64>,
+    /// `P` on the terminal error `x_N − goal`, n×n.
+    #[serde(with = "rows")]
+    pub terminal: DMatrix<f64>,
+}
+
+/// The predictive controller's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mpc {
+    /// Horizon `N`.
+    pub horizon: usize,
+    /// The goal state.
+    pub goal: Vec<f64>,
+    /// The goal's equilibrium input `u_goal`.
+    pub goal_input: Vec<f64>,
+    /// The fixed point the goal was named after, if any.
+    pub goal_fixed_point: Option<String>,
+    /// The stage and terminal weights.
+    pub weights: Weights,
+    /// The modes to build, sorted.
+    pub modes: Vec<Mode>,
+}
+
+/// A closed-loop run for the CLI to simulate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    /// Its name.
+    pub name: String,
+    /// Start state.
+    pub x0: Vec<f64>,
+    /// Number of control steps.
+    pub steps: usize,
+    /// Which mode it exercises.
+    pub mode: Mode,
+    /// The reference input a filter scenario filters, constant over time.
+    pub reference_input: Option<Vec<f64>>,
+}
+
+/// Serde for nalgebra matrices as a list of rows, which is what people
+/// reading the JSON expect (nalgebra's own format is column-major).
+pub mod rows {
+    use nalgebra::DMatrix;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Writes the matrix as `[[row 0], [row 1], …]`.
+    pub fn serialize<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
+        let rows: Vec<Vec<f64>> = m.row_iter().map(|r| r.iter().copied().collect()).collect();
+        rows.serialize(s)
+    }
+
+    /// Reads `[[row 0], [row 1], …]`, rejecting ragged rows.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DMatrix<f64>, D::Error> {
+        let rows = Vec::<Vec<f64>>::deserialize(d)?;
+        let ncols = rows.first().map(Vec::len).unwrap_or(0);
+        if rows.iter().any(|r| r.len() != ncols) {
+            return Err(serde::de::Error::custom("matrix rows have different lengths"));
+        }
+        Ok(DMatrix::from_fn(rows.len(), ncols, |i, j| rows[i][j]))
+    }
+}

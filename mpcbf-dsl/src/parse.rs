@@ -1,0 +1,300 @@
+//! Pass 1, `parse`: source text to the syntax tree. Syntax errors become
+//! diagnostics with a human description of what was expected.
+
+use pest::Parser;
+use pest::iterators::Pair;
+
+use crate::ast::*;
+use crate::diag::{Code, Diagnostic, Span};
+
+/// The generated parser lives in its own module: pest derives a public
+/// `Rule` enum that is an implementation detail of this pass.
+mod generated {
+    #![allow(missing_docs)]
+    #[derive(pest_derive::Parser)]
+    #[grammar = "grammar.pest"]
+    pub struct SpecParser;
+}
+use generated::{Rule, SpecParser};
+
+/// Parses a spec into its syntax tree.
+pub fn parse(source: &str) -> Result<Spec, Diagnostic> {
+    let mut pairs = SpecParser::parse(Rule::spec, source).map_err(|e| syntax_error(source, e))?;
+    let spec = pairs.next().expect("the spec rule always produces one pair");
+    let mut items = Vec::new();
+    for pair in spec.into_inner() {
+        if pair.as_rule() == Rule::EOI {
+            continue;
+        }
+        items.push(item(pair));
+    }
+    Ok(Spec { items })
+}
+
+fn span(p: &Pair<'_, Rule>) -> Span {
+    p.as_span().into()
+}
+
+fn ident(p: Pair<'_, Rule>) -> Ident {
+    Ident { name: p.as_str().to_string(), span: span(&p) }
+}
+
+fn item(p: Pair<'_, Rule>) -> Item {
+    let whole = span(&p);
+    let rule = p.as_rule();
+    let mut inner = p.into_inner();
+    let keyword = inner.next().expect("every item starts with a keyword");
+    let kw = span(&keyword);
+    match rule {
+        Rule::system_decl => Item::System { keyword: kw, name: ident(inner.next().expect("grammar")) },
+        Rule::states_decl => Item::States { keyword: kw, names: ident_list(inner.next().expect("grammar")) },
+        Rule::inputs_decl => Item::Inputs { keyword: kw, names: ident_list(inner.next().expect("grammar")) },
+        Rule::const_decl => {
+            // For `const`, the first pair is the keyword and the name follows.
+            let name = ident(inner.next().expect("grammar"));
+            Item::Const { name, value: expr(inner.next().expect("grammar")) }
+        }
+        Rule::dynamics_block => {
+            let time = match inner.next().expect("grammar").as_str() {
+                "continuous" => TimeKind::Continuous,
+                _ => TimeKind::Discrete,
+            };
+            Item::Dynamics { time, block: assign_block(kw, whole, inner) }
+        }
+        Rule::poly_dynamics_block => {
+            let derivatives = inner
+                .filter(|p| p.as_rule() == Rule::derivative)
+                .map(|d| {
+                    let mut i = d.into_inner();
+                    Derivative { state: ident(i.next().expect("grammar")), rhs: expr(i.next().expect("grammar")) }
+                })
+                .collect();
+            Item::PolyDynamics { keyword: kw, derivatives, span: whole }
+        }
+        Rule::discretization_block => Item::Discretization(assign_block(kw, whole, inner)),
+        Rule::mpc_block => Item::Mpc(assign_block(kw, whole, inner)),
+        Rule::fixed_points_block => Item::FixedPoints(assign_block(kw, whole, inner)),
+        Rule::scenario_block => {
+            let name = ident(inner.next().expect("grammar"));
+            Item::Scenario { name, block: assign_block(kw, whole, inner) }
+        }
+        Rule::safe_set_block => Item::SafeSet(constraint_block(kw, whole, inner)),
+        Rule::input_constraints_block => Item::InputConstraints(constraint_block(kw, whole, inner)),
+        other => unreachable!("the grammar has no item {other:?}"),
+    }
+}
+
+fn ident_list(p: Pair<'_, Rule>) -> Vec<Ident> {
+    p.into_inner().map(ident).collect()
+}
+
+fn assign_block<'a>(keyword: Span, whole: Span, inner: impl Iterator<Item = Pair<'a, Rule>>) -> AssignBlock {
+    let entries = inner
+        .filter(|p| p.as_rule() == Rule::assign)
+        .map(|a| {
+            let s = span(&a);
+            let mut i = a.into_inner();
+            Assign { key: ident(i.next().expect("grammar")), value: value(i.next().expect("grammar")), span: s }
+        })
+        .collect();
+    AssignBlock { keyword, entries, span: whole }
+}
+
+fn constraint_block<'a>(keyword: Span, whole: Span, inner: impl Iterator<Item = Pair<'a, Rule>>) -> ConstraintBlock {
+    let constraints = inner
+        .filter(|p| p.as_rule() == Rule::constraint)
+        .map(|c| {
+            let s = span(&c);
+            let mut operands = Vec::new();
+            let mut cmps = Vec::new();
+            for part in c.into_inner() {
+                match part.as_rule() {
+                    Rule::cmp => cmps.push(match part.as_str() {
+                        "<=" | "≤" => Cmp::Le,
+                        _ => Cmp::Ge,
+                    }),
+                    _ => operands.push(expr(part)),
+                }
+            }
+            // Pest counts a trailing comment into the rule's span, so the
+            // constraint's span is built from its operands instead.
+            let _ = s;
+            let span = operands.first().map(|o: &Expr| o.span).unwrap_or_default().join(operands.last().map(|o| o.span).unwrap_or_default());
+            Constraint { operands, cmps, span }
+        })
+        .collect();
+    ConstraintBlock { keyword, constraints, span: whole }
+}
+
+fn value(p: Pair<'_, Rule>) -> Value {
+    let s = span(&p);
+    let inner = p.into_inner().next().expect("a value has one form");
+    let kind = match inner.as_rule() {
+        Rule::matrix => ValueKind::Matrix(
+            inner
+                .into_inner()
+                .map(|row| {
+                    let rs = span(&row);
+                    (row.into_inner().map(expr).collect(), rs)
+                })
+                .collect(),
+        ),
+        Rule::vector => ValueKind::Vector(inner.into_inner().map(expr).collect()),
+        Rule::diag => ValueKind::Diag(inner.into_inner().filter(|p| p.as_rule() == Rule::expr).map(expr).collect()),
+        _ => {
+            // An expression's own span excludes any trailing comment.
+            let e = expr(inner);
+            return Value { span: e.span, kind: ValueKind::Expr(e) };
+        }
+    };
+    Value { kind, span: s }
+}
+
+fn expr(p: Pair<'_, Rule>) -> Expr {
+    let s = span(&p);
+    match p.as_rule() {
+        Rule::expr | Rule::term => {
+            let mut inner = p.into_inner();
+            let mut acc = expr(inner.next().expect("grammar"));
+            while let Some(op) = inner.next() {
+                let rhs = expr(inner.next().expect("an operator is followed by an operand"));
+                let op = match op.as_str() {
+                    "+" => BinOp::Add,
+                    "-" => BinOp::Sub,
+                    "*" => BinOp::Mul,
+                    _ => BinOp::Div,
+                };
+                let span = acc.span.join(rhs.span);
+                acc = Expr { kind: ExprKind::Binary(op, Box::new(acc), Box::new(rhs)), span };
+            }
+            acc
+        }
+        Rule::factor => {
+            let mut inner = p.into_inner();
+            let first = inner.next().expect("grammar");
+            if first.as_rule() == Rule::neg {
+                let negative = first.as_str() == "-";
+                let operand = expr(inner.next().expect("grammar"));
+                let span = Span::from(first.as_span()).join(operand.span);
+                if negative { Expr { kind: ExprKind::Neg(Box::new(operand)), span } } else { operand }
+            } else {
+                expr(first)
+            }
+        }
+        Rule::power => {
+            let mut inner = p.into_inner();
+            let base = expr(inner.next().expect("grammar"));
+            match inner.next() {
+                Some(exp) => {
+                    let exp = expr(exp);
+                    let span = base.span.join(exp.span);
+                    Expr { kind: ExprKind::Pow(Box::new(base), Box::new(exp)), span }
+                }
+                None => base,
+            }
+        }
+        // The parentheses belong to the span, so `(x + 1)^2` is marked whole.
+        Rule::paren => Expr { span: s, ..expr(p.into_inner().next().expect("grammar")) },
+        Rule::call => {
+            let mut inner = p.into_inner();
+            let name = ident(inner.next().expect("grammar"));
+            Expr { kind: ExprKind::Call(name, inner.map(expr).collect()), span: s }
+        }
+        Rule::number => Expr { kind: ExprKind::Number(p.as_str().to_string()), span: s },
+        Rule::ident => Expr { kind: ExprKind::Name(p.as_str().to_string()), span: s },
+        other => unreachable!("the grammar has no expression {other:?}"),
+    }
+}
+
+/// Describes a grammar rule the way a person would name it.
+fn describe(rule: &Rule) -> Option<&'static str> {
+    Some(match rule {
+        Rule::EOI => "end of file",
+        Rule::ident => "a name",
+        Rule::number => "a number",
+        Rule::expr | Rule::term | Rule::factor | Rule::power | Rule::paren | Rule::call => "an expression",
+        Rule::neg => "an expression",
+        Rule::add_op | Rule::mul_op => "an operator",
+        Rule::cmp => "`<=` or `>=`",
+        Rule::value | Rule::matrix | Rule::vector | Rule::diag => "a value",
+        Rule::assign => "an entry `key = value`",
+        Rule::constraint => "a constraint such as `x^2 + y^2 <= 1`",
+        Rule::derivative => "an entry `x' = expression`",
+        Rule::time_kind => "`continuous` or `discrete`",
+        Rule::kw_polynomial => "`polynomial`",
+        Rule::ident_list => "a list of names",
+        Rule::kw_system
+        | Rule::kw_states
+        | Rule::kw_inputs
+        | Rule::kw_const
+        | Rule::kw_dynamics
+        | Rule::kw_discretization
+        | Rule::kw_safe_set
+        | Rule::kw_input_constraints
+        | Rule::kw_fixed_points
+        | Rule::kw_mpc
+        | Rule::kw_scenario => "a section keyword",
+        _ => return None,
+    })
+}
+
+fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
+    let pos = match e.location {
+        pest::error::InputLocation::Pos(p) => p,
+        pest::error::InputLocation::Span((s, _)) => s,
+    };
+    let mut expected: Vec<&str> = match &e.variant {
+        pest::error::ErrorVariant::ParsingError { positives, .. } => positives.iter().filter_map(describe).collect(),
+        pest::error::ErrorVariant::CustomError { .. } => Vec::new(),
+    };
+    expected.sort_unstable();
+    expected.dedup();
+    let rest = &source[pos.min(source.len())..];
+    let found = match rest.chars().next() {
+        None => "the end of the file".to_string(),
+        Some('\n') | Some('\r') => "the end of the line".to_string(),
+        Some(c) => format!("`{c}`"),
+    };
+    let message = match expected.as_slice() {
+        [] => format!("unexpected {found}"),
+        [one] => format!("expected {one}, found {found}"),
+        many => format!("expected {} or {}, found {found}", many[..many.len() - 1].join(", "), many[many.len() - 1]),
+    };
+    let width = rest.chars().next().map(|c| c.len_utf8()).unwrap_or(0).min(rest.len());
+    let d = Diagnostic::new(Code::Syntax, message, Span::new(pos, pos + width), "here");
+    match syntax_hint(source, pos) {
+        Some(h) => d.hint(h),
+        None => d,
+    }
+}
+
+/// Hints for the mistakes people actually make.
+fn syntax_hint(source: &str, pos: usize) -> Option<&'static str> {
+    let rest = &source[pos.min(source.len())..];
+    let line_start = source[..pos.min(source.len())].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let before = &source[line_start..pos.min(source.len())];
+    if (rest.starts_with('<') || rest.starts_with('>')) && !rest[1..].starts_with('=') {
+        return Some("strict comparisons are not part of the language; write `<=` or `>=`");
+    }
+    if rest.starts_with("==") || (rest.starts_with('=') && before.contains(['<', '>'])) {
+        return Some("constraints are inequalities; write `<=` or `>=` (an equality is two inequalities)");
+    }
+    let opens = source[..pos.min(source.len())].matches('[').count();
+    let closes = source[..pos.min(source.len())].matches(']').count();
+    if opens > closes && (rest.is_empty() || rest.starts_with('\n') || rest.starts_with('}')) {
+        return Some("a `[` is not closed; matrices are written `[[a, b], [c, d]]`");
+    }
+    if rest.starts_with('{') || before.trim_end().ends_with('}') {
+        return Some("each section starts on its own line, e.g. `safe_set { ... }`");
+    }
+    if before.trim().is_empty() && rest.chars().next().is_some_and(|c| c.is_alphabetic()) {
+        return Some(
+            "a statement starts with one of: system, states, inputs, const, dynamics, discretization, \
+             safe_set, input_constraints, fixed_points, mpc, scenario",
+        );
+    }
+    if rest.starts_with("**") {
+        return Some("powers are written with `^`, e.g. `x^2`");
+    }
+    None
+}

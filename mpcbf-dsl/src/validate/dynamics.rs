@@ -1,0 +1,127 @@
+//! Dynamics and discretization: the matrices with their dimensions, and the
+//! discrete-time model every later stage uses.
+
+use crate::ast::{Item, TimeKind};
+use crate::diag::{Code, Diagnostic};
+use crate::linalg;
+use crate::model::{Affine, Discretization, Dynamics, Method, Time};
+
+use super::blocks::{Entries, Sections};
+use super::values;
+use super::{Ctx, Names};
+
+pub(crate) struct Checked {
+    pub dynamics: Dynamics,
+    pub discretization: Discretization,
+    pub discrete: Affine,
+}
+
+pub(crate) fn check(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option<Checked> {
+    let (n, m) = (names.states.len(), names.inputs.len());
+    let (time, block) = match s.dynamics? {
+        Item::Dynamics { time, block } => (*time, block),
+        Item::PolyDynamics { keyword, span, .. } => {
+            cx.error(
+                Diagnostic::new(Code::Unsupported, "polynomial dynamics are not supported yet", keyword.join(*span), "reserved syntax")
+                    .hint("give the model linearized as `dynamics continuous { A = …, B = … }`; polynomial models are planned"),
+            );
+            return None;
+        }
+        _ => return None,
+    };
+    let scope = names.constant_scope();
+    let e = Entries::new(cx, block, "dynamics", &["A", "B", "c"]);
+    let a_hint = format!("A maps the {n} states to their derivatives: {n} rows of {n} entries, e.g. [[a11, a12], [a21, a22]] for two states");
+    let b_hint = format!("B maps the {m} inputs: {n} rows (one per state) of {m} entries, e.g. [[0], [1]] for two states and one input");
+    let a = e.require(cx, "A", "A = [[…], […]]").and_then(|v| values::matrix(cx, &scope, &v.value, n, n, "A", &a_hint));
+    let b = e.require(cx, "B", "B = [[…], […]]").and_then(|v| values::matrix(cx, &scope, &v.value, n, m, "B", &b_hint));
+    let c = match e.get("c") {
+        Some(v) => values::vector(cx, &scope, &v.value, n, "c", &names.states),
+        None => Some(vec![0.0; n]),
+    };
+    let model = Affine { a: a?, b: b?, c: c? };
+    let time = match time {
+        TimeKind::Continuous => Time::Continuous,
+        TimeKind::Discrete => Time::Discrete,
+    };
+
+    let (discretization, discrete) = discretize(cx, names, s, time, &model)?;
+    Some(Checked { dynamics: Dynamics { time, model }, discretization, discrete })
+}
+
+fn discretize(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>, time: Time, model: &Affine) -> Option<(Discretization, Affine)> {
+    let scope = names.constant_scope();
+    let Some(block) = s.discretization else {
+        if time == Time::Continuous {
+            let kw = match s.dynamics {
+                Some(Item::Dynamics { block, .. }) => block.keyword,
+                _ => s.end,
+            };
+            cx.error(
+                Diagnostic::new(Code::Discretization, "continuous-time dynamics need a `discretization` section", kw, "continuous time")
+                    .hint("add `discretization { method = zoh, dt = 0.01 }` (or `method = euler`)"),
+            );
+            return None;
+        }
+        return Some((Discretization { method: Method::None, dt: None }, model.clone()));
+    };
+    let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
+    let dt = match (time, e.get("dt")) {
+        (_, Some(v)) => {
+            let dt = values::number(cx, &scope, &v.value, "dt")?;
+            if dt <= 0.0 {
+                cx.error(
+                    Diagnostic::new(Code::BadTimeStep, format!("the sample time must be positive, got {dt}"), v.value.span, "dt ≤ 0")
+                        .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
+                );
+                return None;
+            }
+            Some(dt)
+        }
+        (Time::Continuous, None) => {
+            e.require(cx, "dt", "dt = 0.01");
+            return None;
+        }
+        (Time::Discrete, None) => None,
+    };
+    let method = match (time, e.get("method")) {
+        (Time::Discrete, Some(v)) => {
+            cx.error(
+                Diagnostic::new(Code::Discretization, "discrete-time dynamics are not discretized again", v.key.span, "remove this")
+                    .hint("for `dynamics discrete`, `discretization` only gives `dt`, which labels time axes"),
+            );
+            return None;
+        }
+        (Time::Discrete, None) => Method::None,
+        (Time::Continuous, None) => {
+            e.require(cx, "method", "method = zoh");
+            return None;
+        }
+        (Time::Continuous, Some(v)) => match cx.text(v.value.span) {
+            "zoh" => Method::Zoh,
+            "euler" => Method::Euler,
+            other => {
+                cx.error(
+                    Diagnostic::new(Code::Discretization, format!("unknown discretization method `{other}`"), v.value.span, "unknown method")
+                        .hint("use `zoh` (exact zero-order hold) or `euler` (forward Euler)"),
+                );
+                return None;
+            }
+        },
+    };
+    let discrete = match method {
+        Method::None => model.clone(),
+        Method::Euler => linalg::euler(model, dt?),
+        Method::Zoh => match linalg::zoh(model, dt?) {
+            Some(d) => d,
+            None => {
+                cx.error(
+                    Diagnostic::new(Code::Discretization, "the zero-order-hold discretization overflows", block.keyword, "with this dt")
+                        .hint("‖A‖·dt is far too large; reduce dt or check the units of A"),
+                );
+                return None;
+            }
+        },
+    };
+    Some((Discretization { method, dt }, discrete))
+}

@@ -1,0 +1,141 @@
+//! Pass 2, `validate`: the syntax tree to the typed [`Problem`], collecting
+//! every error before failing.
+//!
+//! The sub-passes run in dependency order. A sub-pass whose inputs failed is
+//! skipped rather than run on guesses, so one mistake gives one error and not
+//! a cascade.
+
+mod blocks;
+mod dynamics;
+mod mpc;
+mod names;
+mod points;
+mod sets;
+mod values;
+
+use std::collections::BTreeMap;
+
+use crate::ast::Spec;
+use crate::diag::{Diagnostic, Span};
+use crate::expr::Scope;
+use crate::model::{FORMAT_VERSION, Problem};
+
+pub use sets::MAX_SAFE_SET_DEGREE;
+
+/// The largest horizon accepted; longer ones are almost certainly a typo and
+/// would make the online problem too large for any embedded target.
+pub const MAX_HORIZON: usize = 10_000;
+
+/// The error collector shared by the sub-passes.
+pub(crate) struct Ctx<'a> {
+    pub source: &'a str,
+    pub errors: Vec<Diagnostic>,
+}
+
+impl Ctx<'_> {
+    pub fn error(&mut self, d: Diagnostic) {
+        self.errors.push(d);
+    }
+
+    /// Records the error of a fallible step and turns it into `None`.
+    pub fn ok<T>(&mut self, r: Result<T, Diagnostic>) -> Option<T> {
+        r.map_err(|d| self.error(d)).ok()
+    }
+
+    /// The source text of a span.
+    pub fn text(&self, span: Span) -> &str {
+        &self.source[span.start.min(self.source.len())..span.end.min(self.source.len())]
+    }
+}
+
+/// What the name pass learned: the names and constants every later pass
+/// resolves against.
+pub(crate) struct Names {
+    pub system: String,
+    pub states: Vec<String>,
+    pub inputs: Vec<String>,
+    pub consts: BTreeMap<String, f64>,
+    /// Names that are defined but not usable everywhere, with what they are.
+    pub kinds: BTreeMap<String, &'static str>,
+}
+
+impl Names {
+    /// A scope where only constants are allowed.
+    pub fn constant_scope(&self) -> Scope {
+        Scope::constants(&self.consts, &self.kinds)
+    }
+
+    /// A scope for polynomials in the states.
+    pub fn state_scope(&self) -> Scope {
+        let mut s = Scope::constants(&self.consts, &self.kinds);
+        s.vars = self.states.clone();
+        s.var_kind = "state";
+        s
+    }
+
+    /// A scope for linear expressions in the inputs.
+    pub fn input_scope(&self) -> Scope {
+        let mut s = Scope::constants(&self.consts, &self.kinds);
+        s.vars = self.inputs.clone();
+        s.var_kind = "input";
+        s
+    }
+}
+
+/// Validates a parsed spec. `sha256` is the digest of the spec's bytes.
+pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Vec<Diagnostic>> {
+    let mut cx = Ctx { source, errors: Vec::new() };
+    let sections = blocks::Sections::collect(&mut cx, spec);
+    let names = names::resolve(&mut cx, spec, &sections);
+
+    let problem = names.and_then(|names| {
+        let dynamics = dynamics::check(&mut cx, &names, &sections);
+        let safe_set = sets::safe_set(&mut cx, &names, &sections);
+        let bounds = sets::input_constraints(&mut cx, &names, &sections);
+        let fixed_points = match (&dynamics, &safe_set, &bounds) {
+            (Some(d), Some(s), Some(b)) => points::fixed_points(&mut cx, &names, &sections, d, s, b),
+            _ => None,
+        };
+        let mpc = match (&dynamics, &safe_set, &bounds, &fixed_points) {
+            (Some(d), Some(s), Some(b), Some(f)) => mpc::mpc(&mut cx, &names, &sections, d, s, b, f),
+            _ => None,
+        };
+        let scenarios = mpc.as_ref().and_then(|m| mpc::scenarios(&mut cx, &names, &sections, safe_set.as_deref().unwrap_or(&[]), &m.modes));
+        let (dynamics, safe_set, bounds) = (dynamics?, safe_set?, bounds?);
+        Some(Problem {
+            format_version: FORMAT_VERSION,
+            name: names.system,
+            spec_sha256: sha256,
+            states: names.states,
+            inputs: names.inputs,
+            constants: names.consts,
+            dynamics: dynamics.dynamics,
+            discretization: dynamics.discretization,
+            discrete: dynamics.discrete,
+            safe_set,
+            input_bounds: bounds.bounds,
+            input_rows: bounds.rows,
+            fixed_points: fixed_points?,
+            mpc: mpc?,
+            scenarios: scenarios?,
+        })
+    });
+
+    if cx.errors.is_empty() {
+        // Every sub-pass that produced nothing also reported why, so a
+        // missing model with no errors would be a bug in the validator.
+        problem.ok_or_else(|| vec![internal()])
+    } else {
+        cx.errors.sort_by_key(|d| (d.span().start, d.code));
+        Err(cx.errors)
+    }
+}
+
+fn internal() -> Diagnostic {
+    Diagnostic::new(
+        crate::diag::Code::Syntax,
+        "internal error: validation failed without a diagnostic",
+        Span::default(),
+        "please report this",
+    )
+}

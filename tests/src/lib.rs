@@ -1,0 +1,25 @@
+//! Shared helpers for the cross-crate tests in `tests/tests/`.
+
+use std::path::{Path, PathBuf};
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ sits in the workspace").to_path_buf()
+}
+
+/// Every spec in `specs/`, sorted by name.
+pub fn specs() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("specs"))
+        .expect("specs/ exists")
+        .map(|e| e.expect("readable entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mpcbf"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// A path relative to the workspace root, with forward slashes, for
+/// messages that must not depend on where the checkout lives.
+pub fn relative(p: &Path) -> String {
+    p.strip_prefix(root()).unwrap_or(p).to_string_lossy().replace('\\', "/")
+}
