@@ -12,7 +12,8 @@ pub use mpcbf_dsl::{Diagnostics, Problem};
 /// Reads and validates a spec file. The file name in diagnostics is the
 /// path as given, so messages point where the user looked.
 pub fn load(path: &std::path::Path) -> Result<Problem, LoadError> {
-    let source = std::fs::read_to_string(path).map_err(|e| LoadError::Io(path.display().to_string(), e))?;
+    let source =
+        std::fs::read_to_string(path).map_err(|e| LoadError::Io(path.display().to_string(), e))?;
     mpcbf_dsl::compile(&source, &path.display().to_string()).map_err(LoadError::Spec)
 }
 

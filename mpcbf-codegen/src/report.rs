@@ -18,12 +18,19 @@ pub fn num(x: f64) -> String {
     }
     let digits = (6 - 1 - a.log10().floor() as i32).max(0) as usize;
     let s = format!("{x:.digits$}");
-    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 /// Formats a vector as `(a, b, c)`.
 pub fn vec(v: &[f64]) -> String {
-    format!("({})", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))
+    format!(
+        "({})",
+        v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
+    )
 }
 
 /// Describes a weight matrix: `10·I`, `diag(1, 2)` or its rows.
@@ -33,7 +40,11 @@ pub fn weight(w: &DMatrix<f64>) -> String {
     if diagonal {
         let d: Vec<f64> = (0..n).map(|i| w[(i, i)]).collect();
         if d.iter().all(|x| *x == d[0]) {
-            return if d[0] == 0.0 { "0".into() } else { format!("{}·I", num(d[0])) };
+            return if d[0] == 0.0 {
+                "0".into()
+            } else {
+                format!("{}·I", num(d[0]))
+            };
         }
         return format!("diag{}", vec(&d));
     }
@@ -42,8 +53,15 @@ pub fn weight(w: &DMatrix<f64>) -> String {
 
 /// Formats a matrix as `[[a, b], [c, d]]`.
 pub fn matrix(m: &DMatrix<f64>) -> String {
-    let rows: Vec<String> =
-        m.row_iter().map(|r| format!("[{}]", r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))).collect();
+    let rows: Vec<String> = m
+        .row_iter()
+        .map(|r| {
+            format!(
+                "[{}]",
+                r.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
+            )
+        })
+        .collect();
     format!("[{}]", rows.join(", "))
 }
 
@@ -77,9 +95,20 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
     if p.discrete.c.iter().any(|c| *c != 0.0) {
         let _ = writeln!(s, "  c_d           {}", vec(&p.discrete.c));
     }
-    let _ = writeln!(s, "  safe set      {}", plural(p.safe_set.len(), "constraint"));
+    let _ = writeln!(
+        s,
+        "  safe set      {}",
+        plural(p.safe_set.len(), "constraint")
+    );
     for c in &p.safe_set {
-        let _ = writeln!(s, "    line {:<4}   {}   [{}, degree {}]", c.line, c.source, kind_name(c.kind), c.degree);
+        let _ = writeln!(
+            s,
+            "    line {:<4}   {}   [{}, degree {}]",
+            c.line,
+            c.source,
+            kind_name(c.kind),
+            c.degree
+        );
     }
     let _ = writeln!(s, "  inputs");
     for b in &p.input_bounds {
@@ -89,13 +118,22 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
         let _ = writeln!(s, "    {}", r.source);
     }
     let _ = writeln!(s, "  fixed points  {}", p.fixed_points.len());
-    let width = p.fixed_points.iter().map(|f| f.name.len()).max().unwrap_or(0);
+    let width = p
+        .fixed_points
+        .iter()
+        .map(|f| f.name.len())
+        .max()
+        .unwrap_or(0);
     for f in &p.fixed_points {
         let active: Vec<String> = f
             .active_bounds
             .iter()
             .map(|a| {
-                let side = if a.side == Side::Lower { "lower" } else { "upper" };
+                let side = if a.side == Side::Lower {
+                    "lower"
+                } else {
+                    "upper"
+                };
                 format!("{} on its {side} bound", p.inputs[a.input])
             })
             .collect();
@@ -106,7 +144,11 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
             vec(&f.state),
             vec(&f.input),
             num(f.safe_margin),
-            if active.is_empty() { String::new() } else { format!("   ({})", active.join(", ")) }
+            if active.is_empty() {
+                String::new()
+            } else {
+                format!("   ({})", active.join(", "))
+            }
         );
     }
     let goal = match &p.mpc.goal_fixed_point {
@@ -122,7 +164,12 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
             Mode::Filter => "safety filter (eq. 10)",
         })
         .collect();
-    let _ = writeln!(s, "  mpc           horizon N = {}, goal {goal}, u_goal = {}", p.mpc.horizon, vec(&p.mpc.goal_input));
+    let _ = writeln!(
+        s,
+        "  mpc           horizon N = {}, goal {goal}, u_goal = {}",
+        p.mpc.horizon,
+        vec(&p.mpc.goal_input)
+    );
     let w = &p.mpc.weights;
     let _ = writeln!(
         s,
@@ -140,11 +187,25 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
                 (Mode::Filter, Some(u)) => format!("filter, u_ref = {}", vec(u)),
                 _ => "controller".into(),
             };
-            let _ = writeln!(s, "    {}   x0 = {}, {} steps, {mode}", sc.name, vec(&sc.x0), sc.steps);
+            let _ = writeln!(
+                s,
+                "    {}   x0 = {}, {} steps, {mode}",
+                sc.name,
+                vec(&sc.x0),
+                sc.steps
+            );
         }
     }
     let _ = writeln!(s, "ok: {path} is valid");
     s
+}
+
+fn kind_name(k: mpcbf_dsl::model::ConstraintKind) -> &'static str {
+    match k {
+        mpcbf_dsl::model::ConstraintKind::Halfspace => "halfspace",
+        mpcbf_dsl::model::ConstraintKind::Quadratic => "quadratic",
+        mpcbf_dsl::model::ConstraintKind::Polynomial => "polynomial",
+    }
 }
 
 #[cfg(test)]
@@ -158,13 +219,5 @@ mod tests {
         assert_eq!(num(0.9851365265088895), "0.985137");
         assert_eq!(num(2.47e-5), "2.470e-5");
         assert_eq!(num(100.0), "100");
-    }
-}
-
-fn kind_name(k: mpcbf_dsl::model::ConstraintKind) -> &'static str {
-    match k {
-        mpcbf_dsl::model::ConstraintKind::Halfspace => "halfspace",
-        mpcbf_dsl::model::ConstraintKind::Quadratic => "quadratic",
-        mpcbf_dsl::model::ConstraintKind::Polynomial => "polynomial",
     }
 }

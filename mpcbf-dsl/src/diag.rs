@@ -128,11 +128,19 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// A new diagnostic with a primary label.
-    pub fn new(code: Code, message: impl Into<String>, span: Span, label: impl Into<String>) -> Self {
+    pub fn new(
+        code: Code,
+        message: impl Into<String>,
+        span: Span,
+        label: impl Into<String>,
+    ) -> Self {
         Diagnostic {
             code,
             message: message.into(),
-            labels: vec![Label { span, message: label.into() }],
+            labels: vec![Label {
+                span,
+                message: label.into(),
+            }],
             hint: None,
         }
     }
@@ -145,7 +153,10 @@ impl Diagnostic {
 
     /// Adds a secondary label.
     pub fn label(mut self, span: Span, message: impl Into<String>) -> Self {
-        self.labels.push(Label { span, message: message.into() });
+        self.labels.push(Label {
+            span,
+            message: message.into(),
+        });
         self
     }
 
@@ -190,7 +201,12 @@ impl Diagnostics {
             .without_cause_chain();
         let mut out = String::new();
         for d in &self.errors {
-            let report = Report { d, file: &self.file, source: &self.source, located: self.locate(d.span()) };
+            let report = Report {
+                d,
+                file: &self.file,
+                source: &self.source,
+                located: self.locate(d.span()),
+            };
             // Rendering into a String cannot fail; if miette ever reports an
             // error we fall back to the headline so the error is never lost.
             if handler.render_report(&mut out, &report).is_err() {
@@ -227,7 +243,12 @@ pub fn line_col(source: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(source.len());
     let before = &source[..floor_char_boundary(source, offset)];
     let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
+    let col = before
+        .rsplit('\n')
+        .next()
+        .map(|l| l.chars().count())
+        .unwrap_or(0)
+        + 1;
     (line, col)
 }
 
@@ -268,7 +289,10 @@ impl miette::Diagnostic for Report<'_> {
     }
 
     fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        self.d.hint.as_ref().map(|h| Box::new(h.as_str()) as Box<dyn fmt::Display>)
+        self.d
+            .hint
+            .as_ref()
+            .map(|h| Box::new(h.as_str()) as Box<dyn fmt::Display>)
     }
 
     fn source_code(&self) -> Option<&dyn miette::SourceCode> {
@@ -280,7 +304,10 @@ impl miette::Diagnostic for Report<'_> {
         Some(Box::new(self.d.labels.iter().map(move |l| {
             let start = l.span.start.min(len);
             let end = l.span.end.clamp(start, len);
-            miette::LabeledSpan::new_with_span(Some(l.message.clone()), Span::new(start, end).to_miette())
+            miette::LabeledSpan::new_with_span(
+                Some(l.message.clone()),
+                Span::new(start, end).to_miette(),
+            )
         })))
     }
 }
@@ -292,7 +319,9 @@ impl miette::SourceCode for Report<'_> {
         context_lines_before: usize,
         context_lines_after: usize,
     ) -> Result<Box<dyn miette::SpanContents<'b> + 'b>, miette::MietteError> {
-        let inner = self.source.read_span(span, context_lines_before, context_lines_after)?;
+        let inner = self
+            .source
+            .read_span(span, context_lines_before, context_lines_after)?;
         Ok(Box::new(miette::MietteSpanContents::new_named(
             self.file.to_string(),
             inner.data(),

@@ -34,15 +34,28 @@ pub struct Scope {
 
 impl Scope {
     /// A scope where only constants are allowed.
-    pub fn constants(consts: &BTreeMap<String, f64>, others: &BTreeMap<String, &'static str>) -> Self {
-        Scope { vars: Vec::new(), consts: consts.clone(), others: others.clone(), var_kind: "variable" }
+    pub fn constants(
+        consts: &BTreeMap<String, f64>,
+        others: &BTreeMap<String, &'static str>,
+    ) -> Self {
+        Scope {
+            vars: Vec::new(),
+            consts: consts.clone(),
+            others: others.clone(),
+            var_kind: "variable",
+        }
     }
 
     /// Evaluates `e` to a number, or explains why it is not one.
     pub fn number(&self, e: &Expr) -> Result<f64, Diagnostic> {
         let p = self.poly(e)?;
         p.as_constant().ok_or_else(|| {
-            Diagnostic::new(Code::WrongShape, "expected a number", e.span, "this depends on a variable")
+            Diagnostic::new(
+                Code::WrongShape,
+                "expected a number",
+                e.span,
+                "this depends on a variable",
+            )
         })
     }
 
@@ -52,7 +65,12 @@ impl Scope {
         let p = match &e.kind {
             ExprKind::Number(text) => {
                 let v: f64 = text.parse().map_err(|_| {
-                    Diagnostic::new(Code::Syntax, format!("`{text}` is not a number"), e.span, "here")
+                    Diagnostic::new(
+                        Code::Syntax,
+                        format!("`{text}` is not a number"),
+                        e.span,
+                        "here",
+                    )
                 })?;
                 Polynomial::constant(n, v)
             }
@@ -80,7 +98,12 @@ impl Scope {
                             .hint("a polynomial can only be divided by a constant; multiply the inequality through instead")
                         })?;
                         if d == 0.0 {
-                            return Err(Diagnostic::new(Code::BadArithmetic, "division by zero", b.span, "this is zero"));
+                            return Err(Diagnostic::new(
+                                Code::BadArithmetic,
+                                "division by zero",
+                                b.span,
+                                "this is zero",
+                            ));
                         }
                         pa.scale(1.0 / d)
                     }
@@ -123,7 +146,10 @@ impl Scope {
                         f.span,
                         "not a built-in function",
                     )
-                    .hint(format!("the built-in functions are: {}", FUNCTIONS.join(", "))));
+                    .hint(format!(
+                        "the built-in functions are: {}",
+                        FUNCTIONS.join(", ")
+                    )));
                 }
                 if args.len() != 1 {
                     return Err(Diagnostic::new(
@@ -172,8 +198,13 @@ impl Scope {
             }
         };
         if !p.is_finite() {
-            return Err(Diagnostic::new(Code::NonFinite, "this evaluates to a number that is not finite", e.span, "overflows or is undefined")
-                .hint("every number in a spec must be finite"));
+            return Err(Diagnostic::new(
+                Code::NonFinite,
+                "this evaluates to a number that is not finite",
+                e.span,
+                "overflows or is undefined",
+            )
+            .hint("every number in a spec must be finite"));
         }
         Ok(p)
     }
@@ -195,12 +226,33 @@ impl Scope {
             } else {
                 format!("only {}s and constants are allowed here", self.var_kind)
             };
-            let code = if self.var_kind == "state" { Code::NotAState } else { Code::UnknownName };
-            return Err(Diagnostic::new(code, format!("`{name}` is {what}, not a {}", if self.vars.is_empty() { "constant" } else { self.var_kind }), e.span, allowed));
+            let code = if self.var_kind == "state" {
+                Code::NotAState
+            } else {
+                Code::UnknownName
+            };
+            return Err(Diagnostic::new(
+                code,
+                format!(
+                    "`{name}` is {what}, not a {}",
+                    if self.vars.is_empty() {
+                        "constant"
+                    } else {
+                        self.var_kind
+                    }
+                ),
+                e.span,
+                allowed,
+            ));
         }
         let mut known: Vec<&str> = self.vars.iter().map(String::as_str).collect();
         known.extend(self.consts.keys().map(String::as_str));
-        let mut d = Diagnostic::new(Code::UnknownName, format!("unknown name `{name}`"), e.span, "not defined");
+        let mut d = Diagnostic::new(
+            Code::UnknownName,
+            format!("unknown name `{name}`"),
+            e.span,
+            "not defined",
+        );
         if let Some(s) = closest(name, &known) {
             d = d.hint(format!("did you mean `{s}`?"));
         } else if !known.is_empty() {

@@ -66,7 +66,11 @@ pub fn spec_hash(source: &str) -> String {
 
 /// Parses and validates a spec. `file` names it in diagnostics.
 pub fn compile(source: &str, file: &str) -> Result<Problem, Diagnostics> {
-    let fail = |errors: Vec<Diagnostic>| Diagnostics { file: file.to_string(), source: source.to_string(), errors };
+    let fail = |errors: Vec<Diagnostic>| Diagnostics {
+        file: file.to_string(),
+        source: source.to_string(),
+        errors,
+    };
     precheck(source).map_err(|d| fail(vec![d]))?;
     let spec = parse::parse(source).map_err(|d| fail(vec![d]))?;
     validate::validate(&spec, source, spec_hash(source)).map_err(fail)
@@ -78,7 +82,10 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
     if source.len() > MAX_SPEC_BYTES {
         return Err(Diagnostic::new(
             Code::Syntax,
-            format!("the spec is {} bytes; the limit is {MAX_SPEC_BYTES}", source.len()),
+            format!(
+                "the spec is {} bytes; the limit is {MAX_SPEC_BYTES}",
+                source.len()
+            ),
             Span::new(0, 0),
             "too large",
         ));
@@ -106,7 +113,12 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
             '(' | '[' => {
                 depth += 1;
                 if depth > MAX_NESTING {
-                    return Err(Diagnostic::new(Code::Syntax, "brackets are nested too deeply", Span::new(i, i + 1), format!("deeper than {MAX_NESTING}")));
+                    return Err(Diagnostic::new(
+                        Code::Syntax,
+                        "brackets are nested too deeply",
+                        Span::new(i, i + 1),
+                        format!("deeper than {MAX_NESTING}"),
+                    ));
                 }
             }
             ')' | ']' => depth = depth.saturating_sub(1),
@@ -116,7 +128,12 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
             _ => run = 0,
         }
         if run > MAX_OPERATOR_RUN || pows > MAX_OPERATOR_RUN {
-            return Err(Diagnostic::new(Code::Syntax, "too many operators in a row", Span::new(i, i + 1), format!("more than {MAX_OPERATOR_RUN}")));
+            return Err(Diagnostic::new(
+                Code::Syntax,
+                "too many operators in a row",
+                Span::new(i, i + 1),
+                format!("more than {MAX_OPERATOR_RUN}"),
+            ));
         }
     }
     Ok(())

@@ -21,7 +21,8 @@ pub fn zoh(model: &Affine, dt: f64) -> Option<Affine> {
     aug *= dt;
     // The scaling-and-squaring exponential squares once per doubling of the
     // norm; a norm this large overflows long before it is useful.
-    if !(aug.norm() < 1e6) {
+    let norm = aug.norm();
+    if !norm.is_finite() || norm >= 1e6 {
         return None;
     }
     let e = aug.exp();
@@ -96,7 +97,11 @@ mod tests {
     #[test]
     fn zoh_of_integrator_is_exact() {
         // ẋ = u: A_d = 1, B_d = dt.
-        let m = Affine { a: DMatrix::zeros(1, 1), b: DMatrix::from_element(1, 1, 1.0), c: vec![0.0] };
+        let m = Affine {
+            a: DMatrix::zeros(1, 1),
+            b: DMatrix::from_element(1, 1, 1.0),
+            c: vec![0.0],
+        };
         let d = zoh(&m, 0.1).unwrap();
         assert!((d.a[(0, 0)] - 1.0).abs() <= 1e-15);
         assert!((d.b[(0, 0)] - 0.1).abs() <= 1e-15);
@@ -105,7 +110,11 @@ mod tests {
     #[test]
     fn zoh_of_decay_matches_closed_form() {
         // ẋ = -2x + u + 3: A_d = e^{-2dt}, B_d = (1 - e^{-2dt})/2, c_d = 3 B_d.
-        let m = Affine { a: DMatrix::from_element(1, 1, -2.0), b: DMatrix::from_element(1, 1, 1.0), c: vec![3.0] };
+        let m = Affine {
+            a: DMatrix::from_element(1, 1, -2.0),
+            b: DMatrix::from_element(1, 1, 1.0),
+            c: vec![3.0],
+        };
         let dt = 0.05;
         let d = zoh(&m, dt).unwrap();
         let ad = (-2.0 * dt).exp();
@@ -119,7 +128,15 @@ mod tests {
     fn equilibrium_of_linear2d_outer_point_is_on_the_bound() {
         let a = DMatrix::from_row_slice(2, 2, &[-1.5, 0.5, 1.0, -2.0]);
         let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
-        let d = zoh(&Affine { a, b, c: vec![0.0, 0.0] }, 0.01).unwrap();
+        let d = zoh(
+            &Affine {
+                a,
+                b,
+                c: vec![0.0, 0.0],
+            },
+            0.01,
+        )
+        .unwrap();
         let (u, res) = equilibrium_input(&d, &[0.2, 0.6]).unwrap();
         assert!((u[0] - 1.0).abs() <= 1e-9, "u = {u:?}");
         assert!(res <= 1e-15, "residual {res}");

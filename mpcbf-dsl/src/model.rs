@@ -74,7 +74,10 @@ impl Problem {
 
     /// The smallest safe-set value `min_i g_i(x)`; non-negative means safe.
     pub fn safe_margin(&self, x: &[f64]) -> f64 {
-        self.safe_set.iter().map(|c| c.g.eval(x)).fold(f64::INFINITY, f64::min)
+        self.safe_set
+            .iter()
+            .map(|c| c.g.eval(x))
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -296,7 +299,9 @@ pub mod rows {
         let rows = Vec::<Vec<f64>>::deserialize(d)?;
         let ncols = rows.first().map(Vec::len).unwrap_or(0);
         if rows.iter().any(|r| r.len() != ncols) {
-            return Err(serde::de::Error::custom("matrix rows have different lengths"));
+            return Err(serde::de::Error::custom(
+                "matrix rows have different lengths",
+            ));
         }
         Ok(DMatrix::from_fn(rows.len(), ncols, |i, j| rows[i][j]))
     }

@@ -19,8 +19,11 @@ use generated::{Rule, SpecParser};
 
 /// Parses a spec into its syntax tree.
 pub fn parse(source: &str) -> Result<Spec, Diagnostic> {
-    let mut pairs = SpecParser::parse(Rule::spec, source).map_err(|e| syntax_error(source, e))?;
-    let spec = pairs.next().expect("the spec rule always produces one pair");
+    let mut pairs = SpecParser::parse(Rule::spec, source)
+        .map_err(|e| unbalanced_bracket(source).unwrap_or_else(|| syntax_error(source, e)))?;
+    let spec = pairs
+        .next()
+        .expect("the spec rule always produces one pair");
     let mut items = Vec::new();
     for pair in spec.into_inner() {
         if pair.as_rule() == Rule::EOI {
@@ -36,7 +39,10 @@ fn span(p: &Pair<'_, Rule>) -> Span {
 }
 
 fn ident(p: Pair<'_, Rule>) -> Ident {
-    Ident { name: p.as_str().to_string(), span: span(&p) }
+    Ident {
+        name: p.as_str().to_string(),
+        span: span(&p),
+    }
 }
 
 fn item(p: Pair<'_, Rule>) -> Item {
@@ -46,37 +52,62 @@ fn item(p: Pair<'_, Rule>) -> Item {
     let keyword = inner.next().expect("every item starts with a keyword");
     let kw = span(&keyword);
     match rule {
-        Rule::system_decl => Item::System { keyword: kw, name: ident(inner.next().expect("grammar")) },
-        Rule::states_decl => Item::States { keyword: kw, names: ident_list(inner.next().expect("grammar")) },
-        Rule::inputs_decl => Item::Inputs { keyword: kw, names: ident_list(inner.next().expect("grammar")) },
+        Rule::system_decl => Item::System {
+            keyword: kw,
+            name: ident(inner.next().expect("grammar")),
+        },
+        Rule::states_decl => Item::States {
+            keyword: kw,
+            names: ident_list(inner.next().expect("grammar")),
+        },
+        Rule::inputs_decl => Item::Inputs {
+            keyword: kw,
+            names: ident_list(inner.next().expect("grammar")),
+        },
         Rule::const_decl => {
             // For `const`, the first pair is the keyword and the name follows.
             let name = ident(inner.next().expect("grammar"));
-            Item::Const { name, value: expr(inner.next().expect("grammar")) }
+            Item::Const {
+                name,
+                value: expr(inner.next().expect("grammar")),
+            }
         }
         Rule::dynamics_block => {
             let time = match inner.next().expect("grammar").as_str() {
                 "continuous" => TimeKind::Continuous,
                 _ => TimeKind::Discrete,
             };
-            Item::Dynamics { time, block: assign_block(kw, whole, inner) }
+            Item::Dynamics {
+                time,
+                block: assign_block(kw, whole, inner),
+            }
         }
         Rule::poly_dynamics_block => {
             let derivatives = inner
                 .filter(|p| p.as_rule() == Rule::derivative)
                 .map(|d| {
                     let mut i = d.into_inner();
-                    Derivative { state: ident(i.next().expect("grammar")), rhs: expr(i.next().expect("grammar")) }
+                    Derivative {
+                        state: ident(i.next().expect("grammar")),
+                        rhs: expr(i.next().expect("grammar")),
+                    }
                 })
                 .collect();
-            Item::PolyDynamics { keyword: kw, derivatives, span: whole }
+            Item::PolyDynamics {
+                keyword: kw,
+                derivatives,
+                span: whole,
+            }
         }
         Rule::discretization_block => Item::Discretization(assign_block(kw, whole, inner)),
         Rule::mpc_block => Item::Mpc(assign_block(kw, whole, inner)),
         Rule::fixed_points_block => Item::FixedPoints(assign_block(kw, whole, inner)),
         Rule::scenario_block => {
             let name = ident(inner.next().expect("grammar"));
-            Item::Scenario { name, block: assign_block(kw, whole, inner) }
+            Item::Scenario {
+                name,
+                block: assign_block(kw, whole, inner),
+            }
         }
         Rule::safe_set_block => Item::SafeSet(constraint_block(kw, whole, inner)),
         Rule::input_constraints_block => Item::InputConstraints(constraint_block(kw, whole, inner)),
@@ -88,19 +119,35 @@ fn ident_list(p: Pair<'_, Rule>) -> Vec<Ident> {
     p.into_inner().map(ident).collect()
 }
 
-fn assign_block<'a>(keyword: Span, whole: Span, inner: impl Iterator<Item = Pair<'a, Rule>>) -> AssignBlock {
+fn assign_block<'a>(
+    keyword: Span,
+    whole: Span,
+    inner: impl Iterator<Item = Pair<'a, Rule>>,
+) -> AssignBlock {
     let entries = inner
         .filter(|p| p.as_rule() == Rule::assign)
         .map(|a| {
             let s = span(&a);
             let mut i = a.into_inner();
-            Assign { key: ident(i.next().expect("grammar")), value: value(i.next().expect("grammar")), span: s }
+            Assign {
+                key: ident(i.next().expect("grammar")),
+                value: value(i.next().expect("grammar")),
+                span: s,
+            }
         })
         .collect();
-    AssignBlock { keyword, entries, span: whole }
+    AssignBlock {
+        keyword,
+        entries,
+        span: whole,
+    }
 }
 
-fn constraint_block<'a>(keyword: Span, whole: Span, inner: impl Iterator<Item = Pair<'a, Rule>>) -> ConstraintBlock {
+fn constraint_block<'a>(
+    keyword: Span,
+    whole: Span,
+    inner: impl Iterator<Item = Pair<'a, Rule>>,
+) -> ConstraintBlock {
     let constraints = inner
         .filter(|p| p.as_rule() == Rule::constraint)
         .map(|c| {
@@ -119,11 +166,23 @@ fn constraint_block<'a>(keyword: Span, whole: Span, inner: impl Iterator<Item = 
             // Pest counts a trailing comment into the rule's span, so the
             // constraint's span is built from its operands instead.
             let _ = s;
-            let span = operands.first().map(|o: &Expr| o.span).unwrap_or_default().join(operands.last().map(|o| o.span).unwrap_or_default());
-            Constraint { operands, cmps, span }
+            let span = operands
+                .first()
+                .map(|o: &Expr| o.span)
+                .unwrap_or_default()
+                .join(operands.last().map(|o| o.span).unwrap_or_default());
+            Constraint {
+                operands,
+                cmps,
+                span,
+            }
         })
         .collect();
-    ConstraintBlock { keyword, constraints, span: whole }
+    ConstraintBlock {
+        keyword,
+        constraints,
+        span: whole,
+    }
 }
 
 fn value(p: Pair<'_, Rule>) -> Value {
@@ -140,11 +199,20 @@ fn value(p: Pair<'_, Rule>) -> Value {
                 .collect(),
         ),
         Rule::vector => ValueKind::Vector(inner.into_inner().map(expr).collect()),
-        Rule::diag => ValueKind::Diag(inner.into_inner().filter(|p| p.as_rule() == Rule::expr).map(expr).collect()),
+        Rule::diag => ValueKind::Diag(
+            inner
+                .into_inner()
+                .filter(|p| p.as_rule() == Rule::expr)
+                .map(expr)
+                .collect(),
+        ),
         _ => {
             // An expression's own span excludes any trailing comment.
             let e = expr(inner);
-            return Value { span: e.span, kind: ValueKind::Expr(e) };
+            return Value {
+                span: e.span,
+                kind: ValueKind::Expr(e),
+            };
         }
     };
     Value { kind, span: s }
@@ -165,7 +233,10 @@ fn expr(p: Pair<'_, Rule>) -> Expr {
                     _ => BinOp::Div,
                 };
                 let span = acc.span.join(rhs.span);
-                acc = Expr { kind: ExprKind::Binary(op, Box::new(acc), Box::new(rhs)), span };
+                acc = Expr {
+                    kind: ExprKind::Binary(op, Box::new(acc), Box::new(rhs)),
+                    span,
+                };
             }
             acc
         }
@@ -176,7 +247,14 @@ fn expr(p: Pair<'_, Rule>) -> Expr {
                 let negative = first.as_str() == "-";
                 let operand = expr(inner.next().expect("grammar"));
                 let span = Span::from(first.as_span()).join(operand.span);
-                if negative { Expr { kind: ExprKind::Neg(Box::new(operand)), span } } else { operand }
+                if negative {
+                    Expr {
+                        kind: ExprKind::Neg(Box::new(operand)),
+                        span,
+                    }
+                } else {
+                    operand
+                }
             } else {
                 expr(first)
             }
@@ -188,20 +266,35 @@ fn expr(p: Pair<'_, Rule>) -> Expr {
                 Some(exp) => {
                     let exp = expr(exp);
                     let span = base.span.join(exp.span);
-                    Expr { kind: ExprKind::Pow(Box::new(base), Box::new(exp)), span }
+                    Expr {
+                        kind: ExprKind::Pow(Box::new(base), Box::new(exp)),
+                        span,
+                    }
                 }
                 None => base,
             }
         }
         // The parentheses belong to the span, so `(x + 1)^2` is marked whole.
-        Rule::paren => Expr { span: s, ..expr(p.into_inner().next().expect("grammar")) },
+        Rule::paren => Expr {
+            span: s,
+            ..expr(p.into_inner().next().expect("grammar"))
+        },
         Rule::call => {
             let mut inner = p.into_inner();
             let name = ident(inner.next().expect("grammar"));
-            Expr { kind: ExprKind::Call(name, inner.map(expr).collect()), span: s }
+            Expr {
+                kind: ExprKind::Call(name, inner.map(expr).collect()),
+                span: s,
+            }
         }
-        Rule::number => Expr { kind: ExprKind::Number(p.as_str().to_string()), span: s },
-        Rule::ident => Expr { kind: ExprKind::Name(p.as_str().to_string()), span: s },
+        Rule::number => Expr {
+            kind: ExprKind::Number(p.as_str().to_string()),
+            span: s,
+        },
+        Rule::ident => Expr {
+            kind: ExprKind::Name(p.as_str().to_string()),
+            span: s,
+        },
         other => unreachable!("the grammar has no expression {other:?}"),
     }
 }
@@ -212,7 +305,9 @@ fn describe(rule: &Rule) -> Option<&'static str> {
         Rule::EOI => "end of file",
         Rule::ident => "a name",
         Rule::number => "a number",
-        Rule::expr | Rule::term | Rule::factor | Rule::power | Rule::paren | Rule::call => "an expression",
+        Rule::expr | Rule::term | Rule::factor | Rule::power | Rule::paren | Rule::call => {
+            "an expression"
+        }
         Rule::neg => "an expression",
         Rule::add_op | Rule::mul_op => "an operator",
         Rule::cmp => "`<=` or `>=`",
@@ -244,7 +339,9 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
         pest::error::InputLocation::Span((s, _)) => s,
     };
     let mut expected: Vec<&str> = match &e.variant {
-        pest::error::ErrorVariant::ParsingError { positives, .. } => positives.iter().filter_map(describe).collect(),
+        pest::error::ErrorVariant::ParsingError { positives, .. } => {
+            positives.iter().filter_map(describe).collect()
+        }
         pest::error::ErrorVariant::CustomError { .. } => Vec::new(),
     };
     expected.sort_unstable();
@@ -258,9 +355,18 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     let message = match expected.as_slice() {
         [] => format!("unexpected {found}"),
         [one] => format!("expected {one}, found {found}"),
-        many => format!("expected {} or {}, found {found}", many[..many.len() - 1].join(", "), many[many.len() - 1]),
+        many => format!(
+            "expected {} or {}, found {found}",
+            many[..many.len() - 1].join(", "),
+            many[many.len() - 1]
+        ),
     };
-    let width = rest.chars().next().map(|c| c.len_utf8()).unwrap_or(0).min(rest.len());
+    let width = rest
+        .chars()
+        .next()
+        .map(|c| c.len_utf8())
+        .unwrap_or(0)
+        .min(rest.len());
     let d = Diagnostic::new(Code::Syntax, message, Span::new(pos, pos + width), "here");
     match syntax_hint(source, pos) {
         Some(h) => d.hint(h),
@@ -271,13 +377,18 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
 /// Hints for the mistakes people actually make.
 fn syntax_hint(source: &str, pos: usize) -> Option<&'static str> {
     let rest = &source[pos.min(source.len())..];
-    let line_start = source[..pos.min(source.len())].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line_start = source[..pos.min(source.len())]
+        .rfind('\n')
+        .map(|i| i + 1)
+        .unwrap_or(0);
     let before = &source[line_start..pos.min(source.len())];
     if (rest.starts_with('<') || rest.starts_with('>')) && !rest[1..].starts_with('=') {
         return Some("strict comparisons are not part of the language; write `<=` or `>=`");
     }
     if rest.starts_with("==") || (rest.starts_with('=') && before.contains(['<', '>'])) {
-        return Some("constraints are inequalities; write `<=` or `>=` (an equality is two inequalities)");
+        return Some(
+            "constraints are inequalities; write `<=` or `>=` (an equality is two inequalities)",
+        );
     }
     let opens = source[..pos.min(source.len())].matches('[').count();
     let closes = source[..pos.min(source.len())].matches(']').count();
@@ -297,4 +408,71 @@ fn syntax_hint(source: &str, pos: usize) -> Option<&'static str> {
         return Some("powers are written with `^`, e.g. `x^2`");
     }
     None
+}
+
+/// Pest reports where it gave up, which for an unclosed bracket is often a
+/// line later and misleading. When parsing fails, an unmatched bracket is
+/// the more useful report, at the bracket that was opened.
+fn unbalanced_bracket(source: &str) -> Option<Diagnostic> {
+    let mut stack: Vec<(char, usize)> = Vec::new();
+    let mut in_comment = false;
+    let mut prev = '\0';
+    for (i, c) in source.char_indices() {
+        if c == '\n' {
+            in_comment = false;
+        }
+        if in_comment || c == '#' || (c == '/' && prev == '/') {
+            in_comment = c != '\n';
+            prev = c;
+            continue;
+        }
+        prev = c;
+        let close = match c {
+            '(' | '[' | '{' => {
+                stack.push((c, i));
+                continue;
+            }
+            ')' => '(',
+            ']' => '[',
+            '}' => '{',
+            _ => continue,
+        };
+        match stack.last() {
+            Some(&(open, _)) if open == close => {
+                stack.pop();
+            }
+            Some(&(open, at)) => return Some(unclosed(open, at)),
+            None => {
+                return Some(
+                    Diagnostic::new(
+                        Code::Syntax,
+                        format!("`{c}` closes nothing"),
+                        Span::new(i, i + 1),
+                        "no matching opening bracket",
+                    )
+                    .hint("remove it, or add the opening bracket it belongs to"),
+                );
+            }
+        }
+    }
+    stack.last().map(|&(open, at)| unclosed(open, at))
+}
+
+fn unclosed(open: char, at: usize) -> Diagnostic {
+    let close = match open {
+        '(' => ')',
+        '[' => ']',
+        _ => '}',
+    };
+    let hint = match open {
+        '[' => "close it with `]`; matrices are written `[[a, b], [c, d]]`".to_string(),
+        _ => format!("close it with `{close}`"),
+    };
+    Diagnostic::new(
+        Code::Syntax,
+        format!("this `{open}` is never closed"),
+        Span::new(at, at + 1),
+        format!("opened here, no matching `{close}`"),
+    )
+    .hint(hint)
 }

@@ -41,7 +41,11 @@ impl Monomial {
 
     /// Its value at `x`.
     pub fn eval(&self, x: &[f64]) -> f64 {
-        self.0.iter().zip(x).map(|(&e, &xi)| xi.powi(e as i32)).product()
+        self.0
+            .iter()
+            .zip(x)
+            .map(|(&e, &xi)| xi.powi(e as i32))
+            .product()
     }
 }
 
@@ -50,7 +54,9 @@ impl Monomial {
 /// so `1, x, y, x², xy, y²` comes out in the order people write them.
 impl Ord for Monomial {
     fn cmp(&self, other: &Self) -> Ordering {
-        self.degree().cmp(&other.degree()).then_with(|| other.0.cmp(&self.0))
+        self.degree()
+            .cmp(&other.degree())
+            .then_with(|| other.0.cmp(&self.0))
     }
 }
 
@@ -85,7 +91,16 @@ struct PolyRepr {
 
 impl From<Polynomial> for PolyRepr {
     fn from(p: Polynomial) -> Self {
-        PolyRepr { nvars: p.nvars, terms: p.terms().map(|(m, c)| Term { coeff: c, powers: m.0.clone() }).collect() }
+        PolyRepr {
+            nvars: p.nvars,
+            terms: p
+                .terms()
+                .map(|(m, c)| Term {
+                    coeff: c,
+                    powers: m.0.clone(),
+                })
+                .collect(),
+        }
     }
 }
 
@@ -95,7 +110,11 @@ impl TryFrom<PolyRepr> for Polynomial {
         let mut p = Polynomial::zero(r.nvars);
         for t in r.terms {
             if t.powers.len() != r.nvars {
-                return Err(format!("a term has {} exponents for {} variables", t.powers.len(), r.nvars));
+                return Err(format!(
+                    "a term has {} exponents for {} variables",
+                    t.powers.len(),
+                    r.nvars
+                ));
             }
             if !t.coeff.is_finite() {
                 return Err("a coefficient is not finite".into());
@@ -109,7 +128,10 @@ impl TryFrom<PolyRepr> for Polynomial {
 impl Polynomial {
     /// The zero polynomial.
     pub fn zero(nvars: usize) -> Self {
-        Polynomial { nvars, terms: BTreeMap::new() }
+        Polynomial {
+            nvars,
+            terms: BTreeMap::new(),
+        }
     }
 
     /// The constant `c`.
@@ -150,7 +172,7 @@ impl Polynomial {
     }
 
     /// Number of non-zero terms.
-    pub fn len(&self) -> usize {
+    pub fn term_count(&self) -> usize {
         self.terms.len()
     }
 
@@ -173,7 +195,13 @@ impl Polynomial {
     pub fn degree_in(&self, mask: &[bool]) -> u32 {
         self.terms
             .keys()
-            .map(|m| m.0.iter().zip(mask).filter(|(_, s)| **s).map(|(e, _)| *e).sum())
+            .map(|m| {
+                m.0.iter()
+                    .zip(mask)
+                    .filter(|(_, s)| **s)
+                    .map(|(e, _)| *e)
+                    .sum()
+            })
             .max()
             .unwrap_or(0)
     }
@@ -182,7 +210,12 @@ impl Polynomial {
     pub fn as_constant(&self) -> Option<f64> {
         match self.terms.len() {
             0 => Some(0.0),
-            1 => self.terms.iter().next().filter(|(m, _)| m.degree() == 0).map(|(_, &c)| c),
+            1 => self
+                .terms
+                .iter()
+                .next()
+                .filter(|(m, _)| m.degree() == 0)
+                .map(|(_, &c)| c),
             _ => None,
         }
     }
@@ -263,15 +296,18 @@ impl Polynomial {
 
     /// The gradient at `x`.
     pub fn gradient(&self, x: &[f64]) -> Vec<f64> {
-        (0..self.nvars).map(|i| self.derivative(i).eval(x)).collect()
+        (0..self.nvars)
+            .map(|i| self.derivative(i).eval(x))
+            .collect()
     }
 
     /// The polynomial `q(δ) = p(x̄ + δ)`: the coordinate shift of
     /// Statement 1 in the paper, expanded exactly in powers of `δ`.
     pub fn shift(&self, center: &[f64]) -> Polynomial {
         let n = self.nvars;
-        let shifted: Vec<Polynomial> =
-            (0..n).map(|i| Polynomial::var(n, i).add(&Polynomial::constant(n, center[i]))).collect();
+        let shifted: Vec<Polynomial> = (0..n)
+            .map(|i| Polynomial::var(n, i).add(&Polynomial::constant(n, center[i])))
+            .collect();
         let mut out = Polynomial::zero(n);
         for (m, c) in self.terms() {
             let mut t = Polynomial::constant(n, c);
@@ -302,7 +338,14 @@ impl fmt::Display for PolyDisplay<'_> {
             return f.write_str("0");
         }
         // Highest degree first reads most naturally.
-        for (k, (m, c)) in self.p.terms().collect::<Vec<_>>().into_iter().rev().enumerate() {
+        for (k, (m, c)) in self
+            .p
+            .terms()
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .enumerate()
+        {
             let (sign, mag) = if c < 0.0 { ("-", -c) } else { ("+", c) };
             match (k, sign) {
                 (0, "-") => f.write_str("-")?,
@@ -345,7 +388,7 @@ mod tests {
         assert_eq!(p.coeff(&Monomial(vec![2, 0])), 1.0);
         assert_eq!(p.coeff(&Monomial(vec![1, 0])), 1.0);
         assert_eq!(p.coeff(&Monomial(vec![0, 0])), 0.25);
-        assert_eq!(p.len(), 3);
+        assert_eq!(p.term_count(), 3);
     }
 
     #[test]

@@ -10,7 +10,7 @@ use mpcbf_codegen::{LoadError, load, report};
 
 /// Compile `.mpcbf` specs into guaranteed-safe MPC controllers.
 #[derive(Parser)]
-#[command(name = "mpcbf-gen", version, about, long_about = None)]
+#[command(name = "mpcbf-gen", version, about = "Compile .mpcbf specs into guaranteed-safe MPC controllers (MPCBF).", long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -42,7 +42,10 @@ fn main() -> ExitCode {
                         }
                     }
                 } else {
-                    print!("{}", report::problem_summary(&problem, &spec.display().to_string()));
+                    print!(
+                        "{}",
+                        report::problem_summary(&problem, &spec.display().to_string())
+                    );
                 }
                 ExitCode::SUCCESS
             }
@@ -55,7 +58,11 @@ fn main() -> ExitCode {
 fn fail(e: LoadError) -> ExitCode {
     match e {
         LoadError::Spec(d) => {
-            let text = if std::io::stderr().is_terminal() { d.render_color() } else { d.render_plain() };
+            let text = if std::io::stderr().is_terminal() {
+                d.render_color()
+            } else {
+                d.render_plain()
+            };
             eprint!("{text}");
             ExitCode::from(1)
         }

@@ -28,7 +28,9 @@ pub(crate) struct Sections<'s> {
 
 fn item_keyword(item: &Item) -> Span {
     match item {
-        Item::System { keyword, .. } | Item::States { keyword, .. } | Item::Inputs { keyword, .. } => *keyword,
+        Item::System { keyword, .. }
+        | Item::States { keyword, .. }
+        | Item::Inputs { keyword, .. } => *keyword,
         Item::Const { name, .. } => name.span,
         Item::Dynamics { block, .. } => block.keyword,
         Item::PolyDynamics { keyword, .. } => *keyword,
@@ -40,7 +42,10 @@ fn item_keyword(item: &Item) -> Span {
 
 impl<'s> Sections<'s> {
     pub fn collect(cx: &mut Ctx<'_>, spec: &'s Spec) -> Self {
-        let mut s = Sections { end: Span::new(cx.source.len(), cx.source.len()), ..Default::default() };
+        let mut s = Sections {
+            end: Span::new(cx.source.len(), cx.source.len()),
+            ..Default::default()
+        };
         for item in &spec.items {
             let kw = item_keyword(item);
             macro_rules! once {
@@ -49,9 +54,18 @@ impl<'s> Sections<'s> {
                         Some(first) => {
                             let first_kw = item_keyword_of(first);
                             cx.error(
-                                Diagnostic::new(Code::DuplicateSection, concat!("`", $name, "` is given twice"), kw, "second definition")
-                                    .label(first_kw, "first defined here")
-                                    .hint(concat!("a spec has one `", $name, "` section; merge the two")),
+                                Diagnostic::new(
+                                    Code::DuplicateSection,
+                                    concat!("`", $name, "` is given twice"),
+                                    kw,
+                                    "second definition",
+                                )
+                                .label(first_kw, "first defined here")
+                                .hint(concat!(
+                                    "a spec has one `",
+                                    $name,
+                                    "` section; merge the two"
+                                )),
                             );
                         }
                         None => $slot = Some($value),
@@ -62,7 +76,9 @@ impl<'s> Sections<'s> {
                 Item::System { .. } => once!(s.system, item, "system"),
                 Item::States { .. } => once!(s.states, item, "states"),
                 Item::Inputs { .. } => once!(s.inputs, item, "inputs"),
-                Item::Dynamics { .. } | Item::PolyDynamics { .. } => once!(s.dynamics, item, "dynamics"),
+                Item::Dynamics { .. } | Item::PolyDynamics { .. } => {
+                    once!(s.dynamics, item, "dynamics")
+                }
                 Item::Discretization(b) => once!(s.discretization, b, "discretization"),
                 Item::SafeSet(b) => once!(s.safe_set, b, "safe_set"),
                 Item::InputConstraints(b) => once!(s.input_constraints, b, "input_constraints"),
@@ -76,17 +92,42 @@ impl<'s> Sections<'s> {
             (s.system.is_none(), "system", "system my_plant"),
             (s.states.is_none(), "states", "states x, y"),
             (s.inputs.is_none(), "inputs", "inputs u"),
-            (s.dynamics.is_none(), "dynamics", "dynamics continuous { A = [[..]], B = [[..]] }"),
-            (s.safe_set.is_none(), "safe_set", "safe_set { x^2 + y^2 <= 1 }"),
-            (s.input_constraints.is_none(), "input_constraints", "input_constraints { -1 <= u <= 1 }"),
-            (s.fixed_points.is_none(), "fixed_points", "fixed_points { origin = [0, 0] }"),
-            (s.mpc.is_none(), "mpc", "mpc { horizon = 10, goal = [0, 0] }"),
+            (
+                s.dynamics.is_none(),
+                "dynamics",
+                "dynamics continuous { A = [[..]], B = [[..]] }",
+            ),
+            (
+                s.safe_set.is_none(),
+                "safe_set",
+                "safe_set { x^2 + y^2 <= 1 }",
+            ),
+            (
+                s.input_constraints.is_none(),
+                "input_constraints",
+                "input_constraints { -1 <= u <= 1 }",
+            ),
+            (
+                s.fixed_points.is_none(),
+                "fixed_points",
+                "fixed_points { origin = [0, 0] }",
+            ),
+            (
+                s.mpc.is_none(),
+                "mpc",
+                "mpc { horizon = 10, goal = [0, 0] }",
+            ),
         ];
         for (absent, name, example) in missing {
             if absent {
                 cx.error(
-                    Diagnostic::new(Code::MissingSection, format!("the spec has no `{name}` section"), s.end, "expected before the end of the file")
-                        .hint(format!("add a section such as `{example}`")),
+                    Diagnostic::new(
+                        Code::MissingSection,
+                        format!("the spec has no `{name}` section"),
+                        s.end,
+                        "expected before the end of the file",
+                    )
+                    .hint(format!("add a section such as `{example}`")),
                 );
             }
         }
@@ -124,11 +165,20 @@ pub(crate) struct Entries<'s> {
     block: &'s AssignBlock,
     what: &'static str,
     entries: Vec<&'s Assign>,
+    /// Keys that an unknown entry was probably meant to be; their absence
+    /// is not reported again.
+    suggested: Vec<&'static str>,
 }
 
 impl<'s> Entries<'s> {
-    pub fn new(cx: &mut Ctx<'_>, block: &'s AssignBlock, what: &'static str, allowed: &[&str]) -> Self {
+    pub fn new(
+        cx: &mut Ctx<'_>,
+        block: &'s AssignBlock,
+        what: &'static str,
+        allowed: &[&'static str],
+    ) -> Self {
         let mut entries: Vec<&Assign> = Vec::new();
+        let mut suggested = Vec::new();
         for e in &block.entries {
             if !allowed.contains(&e.key.name.as_str()) {
                 let mut d = Diagnostic::new(
@@ -138,20 +188,36 @@ impl<'s> Entries<'s> {
                     "unknown entry",
                 );
                 d = match closest(&e.key.name, allowed) {
-                    Some(s) => d.hint(format!("did you mean `{s}`? `{what}` accepts: {}", allowed.join(", "))),
+                    Some(s) => {
+                        suggested.push(s);
+                        d.hint(format!(
+                            "did you mean `{s}`? `{what}` accepts: {}",
+                            allowed.join(", ")
+                        ))
+                    }
                     None => d.hint(format!("`{what}` accepts: {}", allowed.join(", "))),
                 };
                 cx.error(d);
             } else if let Some(first) = entries.iter().find(|f| f.key.name == e.key.name) {
                 cx.error(
-                    Diagnostic::new(Code::DuplicateSection, format!("`{}` is given twice in `{what}`", e.key.name), e.key.span, "second value")
-                        .label(first.key.span, "first value"),
+                    Diagnostic::new(
+                        Code::DuplicateSection,
+                        format!("`{}` is given twice in `{what}`", e.key.name),
+                        e.key.span,
+                        "second value",
+                    )
+                    .label(first.key.span, "first value"),
                 );
             } else {
                 entries.push(e);
             }
         }
-        Entries { block, what, entries }
+        Entries {
+            block,
+            what,
+            entries,
+            suggested,
+        }
     }
 
     pub fn get(&self, key: &str) -> Option<&'s Assign> {
@@ -161,7 +227,7 @@ impl<'s> Entries<'s> {
     /// The entry, or an error that it is missing.
     pub fn require(&self, cx: &mut Ctx<'_>, key: &str, example: &str) -> Option<&'s Assign> {
         let e = self.get(key);
-        if e.is_none() {
+        if e.is_none() && !self.suggested.contains(&key) {
             cx.error(
                 Diagnostic::new(
                     Code::MissingSection,

@@ -31,25 +31,50 @@ pub(crate) fn check(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option
     };
     let scope = names.constant_scope();
     let e = Entries::new(cx, block, "dynamics", &["A", "B", "c"]);
-    let a_hint = format!("A maps the {n} states to their derivatives: {n} rows of {n} entries, e.g. [[a11, a12], [a21, a22]] for two states");
-    let b_hint = format!("B maps the {m} inputs: {n} rows (one per state) of {m} entries, e.g. [[0], [1]] for two states and one input");
-    let a = e.require(cx, "A", "A = [[…], […]]").and_then(|v| values::matrix(cx, &scope, &v.value, n, n, "A", &a_hint));
-    let b = e.require(cx, "B", "B = [[…], […]]").and_then(|v| values::matrix(cx, &scope, &v.value, n, m, "B", &b_hint));
+    let a_hint = format!(
+        "A is n×n with n = {n} ({}): one row per state, each with one entry per state",
+        names.states.join(", ")
+    );
+    let b_hint = format!(
+        "B is n×m with n = {n} ({}) and m = {m} ({}): one row per state, each with one entry per input",
+        names.states.join(", "),
+        names.inputs.join(", ")
+    );
+    let a = e
+        .require(cx, "A", "A = [[…], […]]")
+        .and_then(|v| values::matrix(cx, &scope, &v.value, n, n, "A", &a_hint));
+    let b = e
+        .require(cx, "B", "B = [[…], […]]")
+        .and_then(|v| values::matrix(cx, &scope, &v.value, n, m, "B", &b_hint));
     let c = match e.get("c") {
         Some(v) => values::vector(cx, &scope, &v.value, n, "c", &names.states),
         None => Some(vec![0.0; n]),
     };
-    let model = Affine { a: a?, b: b?, c: c? };
+    let model = Affine {
+        a: a?,
+        b: b?,
+        c: c?,
+    };
     let time = match time {
         TimeKind::Continuous => Time::Continuous,
         TimeKind::Discrete => Time::Discrete,
     };
 
     let (discretization, discrete) = discretize(cx, names, s, time, &model)?;
-    Some(Checked { dynamics: Dynamics { time, model }, discretization, discrete })
+    Some(Checked {
+        dynamics: Dynamics { time, model },
+        discretization,
+        discrete,
+    })
 }
 
-fn discretize(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>, time: Time, model: &Affine) -> Option<(Discretization, Affine)> {
+fn discretize(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    s: &Sections<'_>,
+    time: Time,
+    model: &Affine,
+) -> Option<(Discretization, Affine)> {
     let scope = names.constant_scope();
     let Some(block) = s.discretization else {
         if time == Time::Continuous {
@@ -58,12 +83,23 @@ fn discretize(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>, time: Time, mod
                 _ => s.end,
             };
             cx.error(
-                Diagnostic::new(Code::Discretization, "continuous-time dynamics need a `discretization` section", kw, "continuous time")
-                    .hint("add `discretization { method = zoh, dt = 0.01 }` (or `method = euler`)"),
+                Diagnostic::new(
+                    Code::Discretization,
+                    "continuous-time dynamics need a `discretization` section",
+                    kw,
+                    "continuous time",
+                )
+                .hint("add `discretization { method = zoh, dt = 0.01 }` (or `method = euler`)"),
             );
             return None;
         }
-        return Some((Discretization { method: Method::None, dt: None }, model.clone()));
+        return Some((
+            Discretization {
+                method: Method::None,
+                dt: None,
+            },
+            model.clone(),
+        ));
     };
     let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
     let dt = match (time, e.get("dt")) {
@@ -71,8 +107,13 @@ fn discretize(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>, time: Time, mod
             let dt = values::number(cx, &scope, &v.value, "dt")?;
             if dt <= 0.0 {
                 cx.error(
-                    Diagnostic::new(Code::BadTimeStep, format!("the sample time must be positive, got {dt}"), v.value.span, "dt ≤ 0")
-                        .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
+                    Diagnostic::new(
+                        Code::BadTimeStep,
+                        format!("the sample time must be positive, got {dt}"),
+                        v.value.span,
+                        "dt ≤ 0",
+                    )
+                    .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
                 );
                 return None;
             }
@@ -102,8 +143,13 @@ fn discretize(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>, time: Time, mod
             "euler" => Method::Euler,
             other => {
                 cx.error(
-                    Diagnostic::new(Code::Discretization, format!("unknown discretization method `{other}`"), v.value.span, "unknown method")
-                        .hint("use `zoh` (exact zero-order hold) or `euler` (forward Euler)"),
+                    Diagnostic::new(
+                        Code::Discretization,
+                        format!("unknown discretization method `{other}`"),
+                        v.value.span,
+                        "unknown method",
+                    )
+                    .hint("use `zoh` (exact zero-order hold) or `euler` (forward Euler)"),
                 );
                 return None;
             }
@@ -116,8 +162,13 @@ fn discretize(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>, time: Time, mod
             Some(d) => d,
             None => {
                 cx.error(
-                    Diagnostic::new(Code::Discretization, "the zero-order-hold discretization overflows", block.keyword, "with this dt")
-                        .hint("‖A‖·dt is far too large; reduce dt or check the units of A"),
+                    Diagnostic::new(
+                        Code::Discretization,
+                        "the zero-order-hold discretization overflows",
+                        block.keyword,
+                        "with this dt",
+                    )
+                    .hint("‖A‖·dt is far too large; reduce dt or check the units of A"),
                 );
                 return None;
             }

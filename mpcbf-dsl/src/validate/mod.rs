@@ -84,7 +84,10 @@ impl Names {
 
 /// Validates a parsed spec. `sha256` is the digest of the spec's bytes.
 pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Vec<Diagnostic>> {
-    let mut cx = Ctx { source, errors: Vec::new() };
+    let mut cx = Ctx {
+        source,
+        errors: Vec::new(),
+    };
     let sections = blocks::Sections::collect(&mut cx, spec);
     let names = names::resolve(&mut cx, spec, &sections);
 
@@ -93,14 +96,29 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
         let safe_set = sets::safe_set(&mut cx, &names, &sections);
         let bounds = sets::input_constraints(&mut cx, &names, &sections);
         let fixed_points = match (&dynamics, &safe_set, &bounds) {
-            (Some(d), Some(s), Some(b)) => points::fixed_points(&mut cx, &names, &sections, d, s, b),
+            (Some(d), Some(s), Some(b)) => {
+                points::fixed_points(&mut cx, &names, &sections, d, s, b)
+            }
             _ => None,
         };
-        let mpc = match (&dynamics, &safe_set, &bounds, &fixed_points) {
-            (Some(d), Some(s), Some(b), Some(f)) => mpc::mpc(&mut cx, &names, &sections, d, s, b, f),
-            _ => None,
-        };
-        let scenarios = mpc.as_ref().and_then(|m| mpc::scenarios(&mut cx, &names, &sections, safe_set.as_deref().unwrap_or(&[]), &m.modes));
+        let mpc = mpc::mpc(
+            &mut cx,
+            &names,
+            &sections,
+            dynamics.as_ref(),
+            safe_set.as_deref(),
+            bounds.as_ref(),
+            fixed_points.as_deref(),
+        );
+        let scenarios = mpc.as_ref().and_then(|m| {
+            mpc::scenarios(
+                &mut cx,
+                &names,
+                &sections,
+                safe_set.as_deref().unwrap_or(&[]),
+                &m.modes,
+            )
+        });
         let (dynamics, safe_set, bounds) = (dynamics?, safe_set?, bounds?);
         Some(Problem {
             format_version: FORMAT_VERSION,

@@ -16,17 +16,25 @@ use super::{Ctx, MAX_HORIZON, Names};
 /// The longest scenario the CLI will simulate.
 pub const MAX_SCENARIO_STEPS: usize = 1_000_000;
 
-const MPC_KEYS: &[&str] = &["horizon", "goal", "state_weight", "input_weight", "rate_weight", "terminal_weight", "modes"];
+const MPC_KEYS: &[&str] = &[
+    "horizon",
+    "goal",
+    "state_weight",
+    "input_weight",
+    "rate_weight",
+    "terminal_weight",
+    "modes",
+];
 
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn mpc(
     cx: &mut Ctx<'_>,
     names: &Names,
     s: &Sections<'_>,
-    d: &Checked,
-    safe: &[SafeConstraint],
-    bounds: &Bounds,
-    fixed: &[FixedPoint],
+    d: Option<&Checked>,
+    safe: Option<&[SafeConstraint]>,
+    bounds: Option<&Bounds>,
+    fixed: Option<&[FixedPoint]>,
 ) -> Option<Mpc> {
     let block = s.mpc?;
     let (n, m) = (names.states.len(), names.inputs.len());
@@ -49,13 +57,42 @@ pub(crate) fn mpc(
         // The goal may name a fixed point.
         if let ValueKind::Expr(ex) = &v.value.kind
             && let ExprKind::Name(name) = &ex.kind
-            && let Some(fp) = fixed.iter().find(|f| &f.name == name)
         {
-            return Some((fp.state.clone(), Some(fp.name.clone()), v.value.span));
+            let Some(fixed) = fixed else {
+                // The fixed points failed and said why; a goal that names one
+                // cannot be checked, and saying so again would be noise.
+                return None;
+            };
+            if let Some(fp) = fixed.iter().find(|f| &f.name == name) {
+                return Some((fp.state.clone(), Some(fp.name.clone()), v.value.span));
+            }
+            let known: Vec<&str> = fixed.iter().map(|f| f.name.as_str()).collect();
+            let mut d = Diagnostic::new(
+                Code::UnknownName,
+                format!("the goal `{name}` is not a fixed point"),
+                ex.span,
+                "not a fixed point",
+            );
+            d = match crate::expr::closest(name, &known) {
+                Some(s) => d.hint(format!("did you mean `{s}`?")),
+                None => d.hint(format!(
+                    "name one of the fixed points ({}) or give a vector",
+                    known.join(", ")
+                )),
+            };
+            cx.error(d);
+            return None;
         }
-        values::vector(cx, &scope, &v.value, n, "the goal", &names.states).map(|g| (g, None, v.value.span))
+        values::vector(cx, &scope, &v.value, n, "the goal", &names.states)
+            .map(|g| (g, None, v.value.span))
     });
-    let goal = goal.and_then(|(g, fp, span)| {
+    // The goal is checked against the model only when the model is valid;
+    // otherwise the model's own errors have been reported already.
+    let model = match (d, safe, bounds) {
+        (Some(d), Some(s), Some(b)) => Some((d, s, b)),
+        _ => None,
+    };
+    let goal = goal.zip(model).and_then(|((g, fp, span), (d, safe, bounds))| {
         let (mg, worst) = margin(safe, &g);
         if mg < 0.0 {
             cx.error(
@@ -110,8 +147,13 @@ pub(crate) fn mpc(
             }
             if items.is_empty() {
                 cx.error(
-                    Diagnostic::new(Code::Modes, "`modes` must list at least one mode", v.value.span, "empty")
-                        .hint("`modes = [controller, filter]`"),
+                    Diagnostic::new(
+                        Code::Modes,
+                        "`modes` must list at least one mode",
+                        v.value.span,
+                        "empty",
+                    )
+                    .hint("`modes = [controller, filter]`"),
                 );
             }
             modes.sort();
@@ -126,7 +168,12 @@ pub(crate) fn mpc(
         goal,
         goal_input,
         goal_fixed_point,
-        weights: Weights { state: state?, input: input?, rate: rate?, terminal: terminal? },
+        weights: Weights {
+            state: state?,
+            input: input?,
+            rate: rate?,
+            terminal: terminal?,
+        },
         modes: modes?,
     })
 }
@@ -145,8 +192,13 @@ pub(crate) fn scenarios(
     for &(name, block) in &s.scenarios {
         if let Some((_, first)) = out.iter().find(|(sc, _)| sc.name == name.name) {
             cx.error(
-                Diagnostic::new(Code::DuplicateName, format!("scenario `{}` is defined twice", name.name), name.span, "second definition")
-                    .label(*first, "first definition"),
+                Diagnostic::new(
+                    Code::DuplicateName,
+                    format!("scenario `{}` is defined twice", name.name),
+                    name.span,
+                    "second definition",
+                )
+                .label(*first, "first definition"),
             );
             ok = false;
             continue;
@@ -158,7 +210,12 @@ pub(crate) fn scenarios(
         let steps = e.require(cx, "steps", "steps = 300").and_then(|v| {
             let k = values::count(cx, &scope, &v.value, "`steps`")?;
             if k < 1.0 || k > MAX_SCENARIO_STEPS as f64 {
-                cx.error(Diagnostic::new(Code::Scenario, format!("{k} steps is out of range"), v.value.span, format!("must be 1 to {MAX_SCENARIO_STEPS}")));
+                cx.error(Diagnostic::new(
+                    Code::Scenario,
+                    format!("{k} steps is out of range"),
+                    v.value.span,
+                    format!("must be 1 to {MAX_SCENARIO_STEPS}"),
+                ));
                 return None;
             }
             Some(k as usize)
@@ -173,13 +230,22 @@ pub(crate) fn scenarios(
                 "filter" => Some(Mode::Filter),
                 other => {
                     cx.error(
-                        Diagnostic::new(Code::Modes, format!("unknown mode `{other}`"), v.value.span, "not a mode")
-                            .hint("a scenario runs `mode = controller` or `mode = filter`"),
+                        Diagnostic::new(
+                            Code::Modes,
+                            format!("unknown mode `{other}`"),
+                            v.value.span,
+                            "not a mode",
+                        )
+                        .hint("a scenario runs `mode = controller` or `mode = filter`"),
                     );
                     None
                 }
             },
-            None => Some(if matches!(u_ref, Some(Some(_))) { Mode::Filter } else { Mode::Controller }),
+            None => Some(if matches!(u_ref, Some(Some(_))) {
+                Mode::Filter
+            } else {
+                Mode::Controller
+            }),
         };
         let (Some(x0), Some(steps), Some(u_ref), Some(mode)) = (x0, steps, u_ref, mode) else {
             ok = false;
@@ -189,29 +255,56 @@ pub(crate) fn scenarios(
         if mx < 0.0 {
             let span = e.get("x0").map(|v| v.value.span).unwrap_or(name.span);
             cx.error(
-                Diagnostic::new(Code::Scenario, format!("scenario `{}` starts outside the safe set", name.name), span, format!("violates `{}` (g = {mx:.3e})", safe[worst].source))
-                    .hint("a closed-loop run must start in the safe set"),
+                Diagnostic::new(
+                    Code::Scenario,
+                    format!("scenario `{}` starts outside the safe set", name.name),
+                    span,
+                    format!("violates `{}` (g = {mx:.3e})", safe[worst].source),
+                )
+                .hint("a closed-loop run must start in the safe set"),
             );
             ok = false;
             continue;
         }
         if mode == Mode::Filter && u_ref.is_none() {
             cx.error(
-                Diagnostic::new(Code::Scenario, format!("filter scenario `{}` has no reference input", name.name), block.keyword, "mode = filter")
-                    .hint("a safety filter modifies a reference command: add `u_ref = [...]`"),
+                Diagnostic::new(
+                    Code::Scenario,
+                    format!("filter scenario `{}` has no reference input", name.name),
+                    block.keyword,
+                    "mode = filter",
+                )
+                .hint("a safety filter modifies a reference command: add `u_ref = [...]`"),
             );
             ok = false;
             continue;
         }
         if !modes.contains(&mode) {
             cx.error(
-                Diagnostic::new(Code::Scenario, format!("scenario `{}` runs a mode the spec does not build", name.name), name.span, "mode not in `mpc.modes`")
-                    .hint("add the mode to `modes` in the `mpc` section"),
+                Diagnostic::new(
+                    Code::Scenario,
+                    format!(
+                        "scenario `{}` runs a mode the spec does not build",
+                        name.name
+                    ),
+                    name.span,
+                    "mode not in `mpc.modes`",
+                )
+                .hint("add the mode to `modes` in the `mpc` section"),
             );
             ok = false;
             continue;
         }
-        out.push((Scenario { name: name.name.clone(), x0, steps, mode, reference_input: u_ref }, name.span));
+        out.push((
+            Scenario {
+                name: name.name.clone(),
+                x0,
+                steps,
+                mode,
+                reference_input: u_ref,
+            },
+            name.span,
+        ));
     }
     ok.then(|| out.into_iter().map(|(s, _)| s).collect())
 }

@@ -21,16 +21,26 @@ pub(crate) fn resolve(cx: &mut Ctx<'_>, spec: &Spec, s: &Sections<'_>) -> Option
             || BUILTIN_CONSTANTS.iter().any(|(k, _)| *k == id.name)
         {
             cx.error(
-                Diagnostic::new(Code::ReservedName, format!("`{}` is a built-in name", id.name), id.span, "reserved")
-                    .hint("choose another name"),
+                Diagnostic::new(
+                    Code::ReservedName,
+                    format!("`{}` is a built-in name", id.name),
+                    id.span,
+                    "reserved",
+                )
+                .hint("choose another name"),
             );
             return false;
         }
         if let Some((first, kind)) = seen.get(&id.name) {
             cx.error(
-                Diagnostic::new(Code::DuplicateName, format!("`{}` is defined twice", id.name), id.span, format!("defined again as {what}"))
-                    .label(*first, format!("first defined as {kind}"))
-                    .hint("states, inputs and constants share one namespace"),
+                Diagnostic::new(
+                    Code::DuplicateName,
+                    format!("`{}` is defined twice", id.name),
+                    id.span,
+                    format!("defined again as {what}"),
+                )
+                .label(*first, format!("first defined as {kind}"))
+                .hint("states, inputs and constants share one namespace"),
             );
             return false;
         }
@@ -42,17 +52,18 @@ pub(crate) fn resolve(cx: &mut Ctx<'_>, spec: &Spec, s: &Sections<'_>) -> Option
         Some(Item::System { name, .. }) => Some(name.name.clone()),
         _ => None,
     };
-    let mut list = |cx: &mut Ctx<'_>, item: Option<&Item>, what: &'static str| -> Option<Vec<String>> {
-        let names = match item {
-            Some(Item::States { names, .. }) | Some(Item::Inputs { names, .. }) => names,
-            _ => return None,
+    let mut list =
+        |cx: &mut Ctx<'_>, item: Option<&Item>, what: &'static str| -> Option<Vec<String>> {
+            let names = match item {
+                Some(Item::States { names, .. }) | Some(Item::Inputs { names, .. }) => names,
+                _ => return None,
+            };
+            let mut ok = true;
+            for id in names {
+                ok &= declare(cx, id, what);
+            }
+            ok.then(|| names.iter().map(|i| i.name.clone()).collect())
         };
-        let mut ok = true;
-        for id in names {
-            ok &= declare(cx, id, what);
-        }
-        ok.then(|| names.iter().map(|i| i.name.clone()).collect())
-    };
     let states = list(cx, s.states, "a state");
     let inputs = list(cx, s.inputs, "an input");
 
@@ -85,5 +96,12 @@ pub(crate) fn resolve(cx: &mut Ctx<'_>, spec: &Spec, s: &Sections<'_>) -> Option
         }
     }
 
-    Some(Names { system: system?, states: states?, inputs: inputs?, consts, kinds }).filter(|_| consts_ok)
+    Some(Names {
+        system: system?,
+        states: states?,
+        inputs: inputs?,
+        consts,
+        kinds,
+    })
+    .filter(|_| consts_ok)
 }

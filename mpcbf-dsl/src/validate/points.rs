@@ -33,7 +33,10 @@ pub(crate) fn equilibrium(
 ) -> Result<(Vec<f64>, f64, Vec<ActiveBound>), Diagnostic> {
     let fail = |msg: String, label: String| Diagnostic::new(code, msg, span, label);
     let Some((mut u, residual)) = linalg::equilibrium_input(&d.discrete, x) else {
-        return Err(fail(format!("the equilibrium input of {what} could not be computed"), "numerically singular".into()));
+        return Err(fail(
+            format!("the equilibrium input of {what} could not be computed"),
+            "numerically singular".into(),
+        ));
     };
     let scale = linalg::residual_scale(&d.discrete, x, &u);
     if residual > EQUILIBRIUM_RTOL * scale + 1e-14 {
@@ -48,13 +51,22 @@ pub(crate) fn equilibrium(
         let tol = BOUND_SNAP_RTOL * b.lower.abs().max(b.upper.abs()).max(1.0);
         if (u[i] - b.lower).abs() <= tol {
             u[i] = b.lower;
-            active.push(ActiveBound { input: i, side: Side::Lower });
+            active.push(ActiveBound {
+                input: i,
+                side: Side::Lower,
+            });
         } else if (u[i] - b.upper).abs() <= tol {
             u[i] = b.upper;
-            active.push(ActiveBound { input: i, side: Side::Upper });
+            active.push(ActiveBound {
+                input: i,
+                side: Side::Upper,
+            });
         } else if u[i] < b.lower || u[i] > b.upper {
             return Err(fail(
-                format!("{what} needs the input {} = {}, outside its bounds [{}, {}]", names.inputs[i], u[i], b.lower, b.upper),
+                format!(
+                    "{what} needs the input {} = {}, outside its bounds [{}, {}]",
+                    names.inputs[i], u[i], b.lower, b.upper
+                ),
                 "not an equilibrium for any admissible input".into(),
             )
             .hint("move the point, or widen the input bounds"));
@@ -107,28 +119,45 @@ pub(crate) fn fixed_points(
         let name = &e.key.name;
         if let Some((_, first)) = out.iter().find(|(p, _)| &p.name == name) {
             cx.error(
-                Diagnostic::new(Code::DuplicateName, format!("fixed point `{name}` is defined twice"), e.key.span, "second definition")
-                    .label(*first, "first definition"),
+                Diagnostic::new(
+                    Code::DuplicateName,
+                    format!("fixed point `{name}` is defined twice"),
+                    e.key.span,
+                    "second definition",
+                )
+                .label(*first, "first definition"),
             );
             ok = false;
             continue;
         }
-        let Some(x) = values::vector(cx, &scope, &e.value, n, &format!("fixed point `{name}`"), &names.states) else {
+        let Some(x) = values::vector(
+            cx,
+            &scope,
+            &e.value,
+            n,
+            &format!("fixed point `{name}`"),
+            &names.states,
+        ) else {
             ok = false;
             continue;
         };
         if let Some((other, first)) = out.iter().find(|(p, _)| same_point(&p.state, &x)) {
             cx.error(
-                Diagnostic::new(Code::DuplicateFixedPoint, format!("fixed point `{name}` is the same point as `{}`", other.name), e.value.span, "same coordinates")
-                    .label(*first, "first given here")
-                    .hint("each fixed point gets its own invariant set; remove the repeat"),
+                Diagnostic::new(
+                    Code::DuplicateFixedPoint,
+                    format!("fixed point `{name}` is the same point as `{}`", other.name),
+                    e.value.span,
+                    "same coordinates",
+                )
+                .label(*first, "first given here")
+                .hint("each fixed point gets its own invariant set; remove the repeat"),
             );
             ok = false;
             continue;
         }
         let (m, worst) = margin(safe, &x);
-        if m <= 0.0 {
-            let msg = if m < 0.0 {
+        if m <= boundary_tolerance(&safe[worst].g, &x) {
+            let msg = if m < -boundary_tolerance(&safe[worst].g, &x) {
                 format!("fixed point `{name}` is outside the safe set")
             } else {
                 format!("fixed point `{name}` is on the boundary of the safe set")
@@ -141,9 +170,24 @@ pub(crate) fn fixed_points(
             continue;
         }
         let what = format!("fixed point `{name}`");
-        match equilibrium(d, bounds, names, &x, e.value.span, &what, Code::NotEquilibrium) {
+        match equilibrium(
+            d,
+            bounds,
+            names,
+            &x,
+            e.value.span,
+            &what,
+            Code::NotEquilibrium,
+        ) {
             Ok((input, residual, active_bounds)) => out.push((
-                FixedPoint { name: name.clone(), state: x, input, residual, active_bounds, safe_margin: m },
+                FixedPoint {
+                    name: name.clone(),
+                    state: x,
+                    input,
+                    residual,
+                    active_bounds,
+                    safe_margin: m,
+                },
                 e.key.span,
             )),
             Err(diag) => {
@@ -155,7 +199,19 @@ pub(crate) fn fixed_points(
     ok.then(|| out.into_iter().map(|(p, _)| p).collect())
 }
 
+/// How close to zero a constraint value must be to count as on the
+/// boundary: rounding in the expanded polynomial is relative to the size of
+/// its terms at `x`, not to the (cancelled) value.
+pub(crate) fn boundary_tolerance(g: &crate::poly::Polynomial, x: &[f64]) -> f64 {
+    1e-9 * g
+        .terms()
+        .map(|(mono, c)| (c * mono.eval(x)).abs())
+        .sum::<f64>()
+}
+
 /// Two points are the same when they agree to a relative 1e-12.
 fn same_point(a: &[f64], b: &[f64]) -> bool {
-    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1.0))
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1.0))
 }

@@ -16,11 +16,19 @@ pub const MAX_SAFE_SET_DEGREE: u32 = 4;
 
 /// The inequalities of a constraint, one `lhs ≤ rhs` pair at a time, or an
 /// error if a chain mixes directions.
-fn pairs<'c>(cx: &mut Ctx<'_>, c: &'c Constraint) -> Option<Vec<(&'c crate::ast::Expr, &'c crate::ast::Expr)>> {
+fn pairs<'c>(
+    cx: &mut Ctx<'_>,
+    c: &'c Constraint,
+) -> Option<Vec<(&'c crate::ast::Expr, &'c crate::ast::Expr)>> {
     if c.cmps.len() == 2 && c.cmps[0] != c.cmps[1] {
         cx.error(
-            Diagnostic::new(Code::Syntax, "a chained comparison must go one way", c.span, "mixes `<=` and `>=`")
-                .hint("write `lo <= expr <= hi`, or split it into two constraints"),
+            Diagnostic::new(
+                Code::Syntax,
+                "a chained comparison must go one way",
+                c.span,
+                "mixes `<=` and `>=`",
+            )
+            .hint("write `lo <= expr <= hi`, or split it into two constraints"),
         );
         return None;
     }
@@ -36,7 +44,11 @@ fn pairs<'c>(cx: &mut Ctx<'_>, c: &'c Constraint) -> Option<Vec<(&'c crate::ast:
     )
 }
 
-pub(crate) fn safe_set(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option<Vec<SafeConstraint>> {
+pub(crate) fn safe_set(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    s: &Sections<'_>,
+) -> Option<Vec<SafeConstraint>> {
     let block = s.safe_set?;
     let scope = names.state_scope();
     let mut out = Vec::new();
@@ -64,16 +76,31 @@ pub(crate) fn safe_set(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Opt
             let degree = g.degree();
             if degree == 0 {
                 cx.error(
-                    Diagnostic::new(Code::Degree, "this constraint does not depend on any state", span, "constant")
-                        .hint(format!("a safe-set constraint is a polynomial in the states ({})", names.states.join(", "))),
+                    Diagnostic::new(
+                        Code::Degree,
+                        "this constraint does not depend on any state",
+                        span,
+                        "constant",
+                    )
+                    .hint(format!(
+                        "a safe-set constraint is a polynomial in the states ({})",
+                        names.states.join(", ")
+                    )),
                 );
                 ok = false;
                 continue;
             }
             if degree > MAX_SAFE_SET_DEGREE {
                 cx.error(
-                    Diagnostic::new(Code::Degree, format!("this constraint has degree {degree}"), span, format!("degree {degree}"))
-                        .hint(format!("safe-set polynomials may have degree up to {MAX_SAFE_SET_DEGREE}")),
+                    Diagnostic::new(
+                        Code::Degree,
+                        format!("this constraint has degree {degree}"),
+                        span,
+                        format!("degree {degree}"),
+                    )
+                    .hint(format!(
+                        "safe-set polynomials may have degree up to {MAX_SAFE_SET_DEGREE}"
+                    )),
                 );
                 ok = false;
                 continue;
@@ -104,7 +131,11 @@ pub(crate) struct Bounds {
     pub rows: Vec<InputRow>,
 }
 
-pub(crate) fn input_constraints(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option<Bounds> {
+pub(crate) fn input_constraints(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    s: &Sections<'_>,
+) -> Option<Bounds> {
     let block = s.input_constraints?;
     let m = names.inputs.len();
     let scope = names.input_scope();
@@ -127,8 +158,13 @@ pub(crate) fn input_constraints(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_
             let p = pl.sub(&ph);
             if p.degree() > 1 {
                 cx.error(
-                    Diagnostic::new(Code::NonLinearInputConstraint, "input constraints must be linear in the inputs", span, format!("degree {}", p.degree()))
-                        .hint("write bounds `lo <= u <= hi` or linear rows such as `u1 + u2 <= 1`"),
+                    Diagnostic::new(
+                        Code::NonLinearInputConstraint,
+                        "input constraints must be linear in the inputs",
+                        span,
+                        format!("degree {}", p.degree()),
+                    )
+                    .hint("write bounds `lo <= u <= hi` or linear rows such as `u1 + u2 <= 1`"),
                 );
                 ok = false;
                 continue;
@@ -139,25 +175,49 @@ pub(crate) fn input_constraints(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_
             match nonzero.as_slice() {
                 [] => {
                     cx.error(
-                        Diagnostic::new(Code::NonLinearInputConstraint, "this constraint does not depend on any input", span, "constant")
-                            .hint(format!("input constraints bound the inputs ({})", names.inputs.join(", "))),
+                        Diagnostic::new(
+                            Code::NonLinearInputConstraint,
+                            "this constraint does not depend on any input",
+                            span,
+                            "constant",
+                        )
+                        .hint(format!(
+                            "input constraints bound the inputs ({})",
+                            names.inputs.join(", ")
+                        )),
                     );
                     ok = false;
                 }
                 // A single input with a unit coefficient is a bound.
                 [i] if is_bare_input(&pl, &ph, *i, m) => {
-                    let (slot, value) = if coeffs[*i] > 0.0 { (&mut upper[*i], -k) } else { (&mut lower[*i], k) };
+                    let (slot, value) = if coeffs[*i] > 0.0 {
+                        (&mut upper[*i], -k)
+                    } else {
+                        (&mut lower[*i], k)
+                    };
                     if let Some((_, first)) = slot {
                         cx.error(
-                            Diagnostic::new(Code::DuplicateSection, format!("input `{}` is bounded twice on the same side", names.inputs[*i]), span, "second bound")
-                                .label(*first, "first bound"),
+                            Diagnostic::new(
+                                Code::DuplicateSection,
+                                format!(
+                                    "input `{}` is bounded twice on the same side",
+                                    names.inputs[*i]
+                                ),
+                                span,
+                                "second bound",
+                            )
+                            .label(*first, "first bound"),
                         );
                         ok = false;
                     } else {
                         *slot = Some((value, span));
                     }
                 }
-                _ => rows.push(InputRow { source: collapse_ws(cx.text(span)), coeffs, upper: -k }),
+                _ => rows.push(InputRow {
+                    source: collapse_ws(cx.text(span)),
+                    coeffs,
+                    upper: -k,
+                }),
             }
         }
     }
@@ -178,7 +238,11 @@ pub(crate) fn input_constraints(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_
                     );
                     ok = false;
                 }
-                bounds.push(InputBound { input: names.inputs[i].clone(), lower: l, upper: u });
+                bounds.push(InputBound {
+                    input: names.inputs[i].clone(),
+                    lower: l,
+                    upper: u,
+                });
             }
             (lo, hi) => {
                 let side = match (lo, hi) {
@@ -187,8 +251,16 @@ pub(crate) fn input_constraints(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_
                     _ => "no upper bound",
                 };
                 cx.error(
-                    Diagnostic::new(Code::UnboundedInput, format!("input `{}` has {side}", names.inputs[i]), block.keyword, "in this section")
-                        .hint(format!("every actuator saturates somewhere: add `lo <= {} <= hi`", names.inputs[i])),
+                    Diagnostic::new(
+                        Code::UnboundedInput,
+                        format!("input `{}` has {side}", names.inputs[i]),
+                        block.keyword,
+                        "in this section",
+                    )
+                    .hint(format!(
+                        "every actuator saturates somewhere: add `lo <= {} <= hi`",
+                        names.inputs[i]
+                    )),
                 );
                 ok = false;
             }

@@ -50,19 +50,32 @@ pub fn count(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, what: &str) -> Option<f
 }
 
 /// A vector of exactly `len` numbers.
-pub fn vector(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, len: usize, what: &str, names: &[String]) -> Option<Vec<f64>> {
+pub fn vector(
+    cx: &mut Ctx<'_>,
+    scope: &Scope,
+    v: &Value,
+    len: usize,
+    what: &str,
+    names: &[String],
+) -> Option<Vec<f64>> {
     let items = match &v.kind {
         ValueKind::Vector(items) => items,
         // A one-element vector may be written as a plain number.
         ValueKind::Expr(e) if len == 1 => return cx.ok(scope.number(e)).map(|x| vec![x]),
         ValueKind::Matrix(rows) if rows.iter().all(|(r, _)| r.len() == 1) && rows.len() == len => {
-            return rows.iter().map(|(r, _)| cx.ok(scope.number(&r[0]))).collect();
+            return rows
+                .iter()
+                .map(|(r, _)| cx.ok(scope.number(&r[0])))
+                .collect();
         }
         _ => {
             cx.error(
                 Diagnostic::new(
                     Code::WrongShape,
-                    format!("{what} must be a vector of {len} numbers, not {}", shape_name(v)),
+                    format!(
+                        "{what} must be a vector of {len} numbers, not {}",
+                        shape_name(v)
+                    ),
                     v.span,
                     "expected a vector",
                 )
@@ -75,11 +88,18 @@ pub fn vector(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, len: usize, what: &str
         cx.error(
             Diagnostic::new(
                 Code::Dimension,
-                format!("{what} has {} entries, but there are {len} ({})", items.len(), names.join(", ")),
+                format!(
+                    "{what} has {} entries, but there are {len} ({})",
+                    items.len(),
+                    names.join(", ")
+                ),
                 v.span,
                 format!("expected {len} entries"),
             )
-            .hint(format!("one entry per name, in order: [{}]", placeholders(names))),
+            .hint(format!(
+                "one entry per name, in order: [{}]",
+                placeholders(names)
+            )),
         );
         return None;
     }
@@ -88,11 +108,23 @@ pub fn vector(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, len: usize, what: &str
 }
 
 fn placeholders(names: &[String]) -> String {
-    names.iter().map(|n| format!("{n}…")).collect::<Vec<_>>().join(", ")
+    names
+        .iter()
+        .map(|n| format!("{n}…"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A matrix of exactly `rows × cols`.
-pub fn matrix(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, rows: usize, cols: usize, what: &str, hint: &str) -> Option<DMatrix<f64>> {
+pub fn matrix(
+    cx: &mut Ctx<'_>,
+    scope: &Scope,
+    v: &Value,
+    rows: usize,
+    cols: usize,
+    what: &str,
+    hint: &str,
+) -> Option<DMatrix<f64>> {
     let data = match &v.kind {
         ValueKind::Matrix(data) => data,
         // A single row or column may be written as a vector when its
@@ -101,13 +133,20 @@ pub fn matrix(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, rows: usize, cols: usi
             let vals: Option<Vec<f64>> = items.iter().map(|e| cx.ok(scope.number(e))).collect();
             return vals.map(|v| DMatrix::from_row_slice(1, cols, &v));
         }
-        ValueKind::Expr(e) if rows == 1 && cols == 1 => return cx.ok(scope.number(e)).map(|x| DMatrix::from_element(1, 1, x)),
+        ValueKind::Expr(e) if rows == 1 && cols == 1 => {
+            return cx
+                .ok(scope.number(e))
+                .map(|x| DMatrix::from_element(1, 1, x));
+        }
         ValueKind::Diag(items) if rows == cols => return diag(cx, scope, v, items, rows, what),
         _ => {
             cx.error(
                 Diagnostic::new(
                     Code::WrongShape,
-                    format!("{what} must be a {rows}×{cols} matrix, not {}", shape_name(v)),
+                    format!(
+                        "{what} must be a {rows}×{cols} matrix, not {}",
+                        shape_name(v)
+                    ),
                     v.span,
                     "expected a matrix",
                 )
@@ -139,7 +178,10 @@ pub fn matrix(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, rows: usize, cols: usi
         cx.error(
             Diagnostic::new(
                 Code::Dimension,
-                format!("{what} must be {rows}×{cols}, but it is {}×{ncols0}", data.len()),
+                format!(
+                    "{what} must be {rows}×{cols}, but it is {}×{ncols0}",
+                    data.len()
+                ),
                 v.span,
                 format!("{}×{ncols0}", data.len()),
             )
@@ -160,11 +202,21 @@ pub fn matrix(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, rows: usize, cols: usi
     all.then_some(m)
 }
 
-fn diag(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, items: &[crate::ast::Expr], n: usize, what: &str) -> Option<DMatrix<f64>> {
+fn diag(
+    cx: &mut Ctx<'_>,
+    scope: &Scope,
+    v: &Value,
+    items: &[crate::ast::Expr],
+    n: usize,
+    what: &str,
+) -> Option<DMatrix<f64>> {
     if items.len() != n {
         cx.error(Diagnostic::new(
             Code::Dimension,
-            format!("{what} must be {n}×{n}, but `diag` has {} entries", items.len()),
+            format!(
+                "{what} must be {n}×{n}, but `diag` has {} entries",
+                items.len()
+            ),
             v.span,
             format!("expected {n} entries"),
         ));
@@ -175,16 +227,29 @@ fn diag(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, items: &[crate::ast::Expr], 
 }
 
 /// A cost weight: a number `s` (meaning `s·I`), `diag(…)` or a full matrix.
-pub fn weight(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, n: usize, what: &str) -> Option<DMatrix<f64>> {
-    let hint = format!("write a number for a multiple of the identity, `diag(…)` with {n} entries, or a {n}×{n} matrix");
+pub fn weight(
+    cx: &mut Ctx<'_>,
+    scope: &Scope,
+    v: &Value,
+    n: usize,
+    what: &str,
+) -> Option<DMatrix<f64>> {
+    let hint = format!(
+        "write a number for a multiple of the identity, `diag(…)` with {n} entries, or a {n}×{n} matrix"
+    );
     let w = match &v.kind {
         ValueKind::Expr(e) => DMatrix::identity(n, n) * cx.ok(scope.number(e))?,
         _ => matrix(cx, scope, v, n, n, what, &hint)?,
     };
     if !crate::linalg::is_symmetric(&w) {
         cx.error(
-            Diagnostic::new(Code::Weight, format!("{what} is not symmetric"), v.span, "W ≠ Wᵀ")
-                .hint("a quadratic cost xᵀWx only sees the symmetric part of W; write (W + Wᵀ)/2"),
+            Diagnostic::new(
+                Code::Weight,
+                format!("{what} is not symmetric"),
+                v.span,
+                "W ≠ Wᵀ",
+            )
+            .hint("a quadratic cost xᵀWx only sees the symmetric part of W; write (W + Wᵀ)/2"),
         );
         return None;
     }
@@ -206,7 +271,12 @@ pub fn weight(cx: &mut Ctx<'_>, scope: &Scope, v: &Value, n: usize, what: &str) 
             None
         }
         None => {
-            cx.error(Diagnostic::new(Code::Weight, format!("the eigenvalues of {what} could not be computed"), v.span, "here"));
+            cx.error(Diagnostic::new(
+                Code::Weight,
+                format!("the eigenvalues of {what} could not be computed"),
+                v.span,
+                "here",
+            ));
             None
         }
     }
