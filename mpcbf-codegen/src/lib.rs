@@ -1,11 +1,24 @@
 //! # mpcbf-codegen
 //!
 //! The build-time compiler. It reads a spec through `mpcbf-dsl` and will
-//! lower, synthesize, verify and emit controller crates; the `mpcbf-gen`
-//! binary and the build.rs builder are thin front doors over this crate.
+//! lowers, synthesizes and verifies invariant sets, and will emit controller
+//! crates; the `mpcbf-gen` binary and the build.rs builder are thin front
+//! doors over this crate.
+//!
+//! - [`synth`]: SOS/LMI synthesis on Clarabel (feature `solver`);
+//! - [`verify`]: the pure-Rust gate every certificate must pass;
+//! - [`certificate`]: the certificate format and the `Verified` marker.
 #![deny(missing_docs)]
+// Numerical checks are written `!(margin > MIN)` on purpose: a NaN margin
+// must fail the check, and the negated form makes that explicit.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod certificate;
+pub mod quadratic;
 pub mod report;
+pub mod synth;
+pub mod synth_linalg;
+pub mod verify;
 
 pub use mpcbf_dsl::{Diagnostics, Problem};
 

@@ -200,6 +200,51 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
     s
 }
 
+/// The summary `mpcbf-gen synth` prints.
+pub fn certificate_summary(
+    p: &Problem,
+    cert: &crate::certificate::Certificate,
+    reports: &[crate::synth::SetReport],
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} verified invariant sets ({:?} invariance)",
+        p.name,
+        cert.sets.len(),
+        cert.invariance
+    );
+    for (set, r) in cert.sets.iter().zip(reports) {
+        let m = &set.margins;
+        let _ = writeln!(s, "  {}", set.fixed_point);
+        let _ = writeln!(
+            s,
+            "    center      x̄ = {}   ū = {}",
+            vec(&set.center),
+            vec(&set.input)
+        );
+        let _ = writeln!(s, "    semi-axes   {}", vec(&set.semi_axes));
+        let _ = writeln!(
+            s,
+            "    log det X   {}   (baseline {}, {} SDPs, shrink {})",
+            num(set.log_det),
+            num(r.baseline_log_det),
+            r.sdps,
+            num(set.shrink)
+        );
+        let _ = writeln!(s, "    K           {}", matrix(&set.k));
+        let _ = writeln!(
+            s,
+            "    margins     invariance {}, inputs {}, safe set {}",
+            num(m.invariance),
+            vec(&m.inputs),
+            vec(&m.safe_set)
+        );
+        let _ = writeln!(s, "    time        {:.1} ms", r.elapsed.as_secs_f64() * 1e3);
+    }
+    s
+}
+
 fn kind_name(k: mpcbf_dsl::model::ConstraintKind) -> &'static str {
     match k {
         mpcbf_dsl::model::ConstraintKind::Halfspace => "halfspace",

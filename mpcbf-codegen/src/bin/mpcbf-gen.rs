@@ -26,6 +26,29 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Synthesize and verify one invariant set per fixed point.
+    Synth {
+        /// The spec file.
+        spec: PathBuf,
+        /// Print the verified certificate as JSON (see docs/certificate.md).
+        #[arg(long)]
+        json: bool,
+        /// The invariance condition to impose; verification always checks
+        /// the discretized model.
+        #[arg(long, value_enum, default_value_t = InvarianceArg::Discrete)]
+        invariance: InvarianceArg,
+        /// Stop after the baseline SDP (obstacles as halfspaces), for comparison.
+        #[arg(long)]
+        baseline: bool,
+    },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum InvarianceArg {
+    /// Invariance of the exact discretized model (what the controller runs).
+    Discrete,
+    /// The paper's continuous-time condition (Remark 1), for comparison.
+    Continuous,
 }
 
 fn main() -> ExitCode {
@@ -51,6 +74,48 @@ fn main() -> ExitCode {
             }
             Err(e) => fail(e),
         },
+        Command::Synth {
+            spec,
+            json,
+            invariance,
+            baseline,
+        } => {
+            let problem = match load(&spec) {
+                Ok(p) => p,
+                Err(e) => return fail(e),
+            };
+            let opts = mpcbf_codegen::synth::Options {
+                invariance: match invariance {
+                    InvarianceArg::Discrete => mpcbf_codegen::certificate::Invariance::Discrete,
+                    InvarianceArg::Continuous => mpcbf_codegen::certificate::Invariance::Continuous,
+                },
+                baseline_only: baseline,
+                ..Default::default()
+            };
+            match mpcbf_codegen::synth::synthesize(&problem, &opts) {
+                Ok((cert, reports)) => {
+                    if json {
+                        match serde_json::to_string_pretty(cert.get()) {
+                            Ok(s) => println!("{s}"),
+                            Err(e) => {
+                                eprintln!("error: cannot serialize the certificate: {e}");
+                                return ExitCode::from(2);
+                            }
+                        }
+                    } else {
+                        print!(
+                            "{}",
+                            report::certificate_summary(&problem, cert.get(), &reports)
+                        );
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: synthesis failed for {}: {e}", spec.display());
+                    ExitCode::from(1)
+                }
+            }
+        }
     }
 }
 

@@ -1,0 +1,198 @@
+//! The semidefinite program of one shape step: maximize `log det X` over
+//! `X ≻ 0` and `Y = K X` subject to invariance, the input bounds and the
+//! safe set, with the safe-set treatment chosen by [`Containment`].
+
+use nalgebra::{DMatrix, DVector};
+
+use super::affine::{AffMat, Affine};
+use super::sdp::{Constraint, Program};
+use crate::certificate::Invariance;
+use crate::quadratic::Quadratic;
+
+/// How one safe-set constraint enters a shape step.
+#[derive(Debug, Clone)]
+pub enum Containment {
+    /// `c − 2 sqrt(bᵀ X b) ≥ 0`, i.e. `4 bᵀ X b ≤ c²`: exact and linear.
+    Halfspace {
+        /// Half the linear part.
+        b: DVector<f64>,
+        /// The value at the center.
+        c: f64,
+    },
+    /// `X ⪯ ρ² I`: the set stays in the ball of radius `ρ` that lies inside
+    /// the constraint (an inner approximation).
+    Ball {
+        /// The ball's radius.
+        radius: f64,
+    },
+    /// The exact S-lemma condition with fixed multiplier `λ`, written in `X`
+    /// (`[[XQX + λX, Xb], [bᵀX, c − λ]] ⪰ 0`). The convex part `X Q₊ X` is
+    /// replaced by its tangent at `X_k`, a lower bound, so the step is an
+    /// inner approximation that is exact at `X_k`; the concave part
+    /// `−X Q₋ X` enters exactly through a Schur complement.
+    SLemma {
+        /// The constraint.
+        quad: Quadratic,
+        /// The fixed multiplier.
+        lambda: f64,
+        /// The shape the convex part is linearized at.
+        x_k: DMatrix<f64>,
+    },
+}
+
+/// The data of one shape step.
+pub struct Step<'a> {
+    /// The model the invariance condition is written for.
+    pub a: &'a DMatrix<f64>,
+    /// Its input matrix.
+    pub b: &'a DMatrix<f64>,
+    /// Discrete or continuous time.
+    pub invariance: Invariance,
+    /// The contraction margin `ε` of the discrete condition.
+    pub epsilon: f64,
+    /// Per input: the room `min(hi − ū, ū − lo)`; zero forces `K_i = 0`.
+    pub input_room: &'a [f64],
+    /// Polytopic rows `(a, room)`.
+    pub rows: &'a [(DVector<f64>, f64)],
+    /// Safe-set constraints.
+    pub containment: &'a [Containment],
+}
+
+/// The program and where its matrices live in the solution vector.
+pub struct Built {
+    /// The program.
+    pub program: Program,
+    /// `X`.
+    pub x: AffMat,
+    /// `Y = K X`.
+    pub y: AffMat,
+}
+
+fn sym_part(m: &DMatrix<f64>) -> DMatrix<f64> {
+    (m + m.transpose()) * 0.5
+}
+
+/// Splits a symmetric matrix into `Q₊ − W Wᵀ` with `Q₊ ⪰ 0`.
+fn split(q: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = q.nrows();
+    let e = nalgebra::SymmetricEigen::new(sym_part(q));
+    let mut plus = DMatrix::zeros(n, n);
+    let mut w_cols = Vec::new();
+    for (k, &l) in e.eigenvalues.iter().enumerate() {
+        let v = e.eigenvectors.column(k);
+        if l > 0.0 {
+            plus += v * v.transpose() * l;
+        } else if l < 0.0 {
+            w_cols.push(v * (-l).sqrt());
+        }
+    }
+    let w = if w_cols.is_empty() {
+        DMatrix::zeros(n, 0)
+    } else {
+        DMatrix::from_columns(&w_cols)
+    };
+    (plus, w)
+}
+
+/// Builds the program of one step.
+pub fn build(step: &Step<'_>) -> Built {
+    let n = step.a.nrows();
+    let m = step.b.ncols();
+    let mut pr = Program::default();
+    let x = pr.symmetric(n);
+    let y = pr.matrix(m, n);
+    let ts = pr.log_det(&x);
+    pr.objective = ts.iter().map(|&t| (t, -1.0)).collect();
+
+    let ax_by = x.left_mul(step.a).add(&y.left_mul(step.b));
+    match step.invariance {
+        Invariance::Discrete => {
+            // [[(1−ε) X, (AX + BY)ᵀ], [AX + BY, X]] ⪰ 0
+            // ⇔ (A + BK)ᵀ X⁻¹ (A + BK) ⪯ (1 − ε) X⁻¹.
+            let top = x.scale(1.0 - step.epsilon);
+            pr.push(Constraint::Psd(AffMat::blocks(&[
+                vec![&top, &ax_by.transpose()],
+                vec![&ax_by, &x],
+            ])));
+        }
+        Invariance::Continuous => {
+            // −(AX + XAᵀ + BY + YᵀBᵀ) ⪰ 0.
+            let lyap = ax_by.add(&ax_by.transpose()).scale(-1.0);
+            pr.push(Constraint::Psd(lyap));
+        }
+    }
+
+    // Inputs: [[room², Y_i], [Y_iᵀ, X]] ⪰ 0, or Y_i = 0 without room.
+    let row_of = |mat: &AffMat, coeffs: &DVector<f64>| -> AffMat {
+        let c = DMatrix::from_row_slice(1, coeffs.len(), coeffs.as_slice());
+        mat.left_mul(&c)
+    };
+    for (i, &room) in step.input_room.iter().enumerate() {
+        let mut e = DVector::zeros(m);
+        e[i] = 1.0;
+        let yi = row_of(&y, &e);
+        input_lmi(&mut pr, &x, &yi, room);
+    }
+    for (a, room) in step.rows {
+        input_lmi(&mut pr, &x, &row_of(&y, a), *room);
+    }
+
+    for c in step.containment {
+        match c {
+            Containment::Halfspace { b, c } => {
+                // c² − 4 bᵀ X b ≥ 0
+                let bx = x.left_mul(&DMatrix::from_row_slice(1, n, b.as_slice()));
+                let bxb = bx.right_mul(&DMatrix::from_column_slice(n, 1, b.as_slice()));
+                let mut e = Affine::constant(c * c);
+                e.add_scaled(bxb.at(0, 0), -4.0);
+                pr.push(Constraint::Nonneg(vec![e]));
+            }
+            Containment::Ball { radius } => {
+                let r2 = AffMat::constant(&(DMatrix::identity(n, n) * (radius * radius)));
+                pr.push(Constraint::Psd(r2.add(&x.scale(-1.0))));
+            }
+            Containment::SLemma { quad, lambda, x_k } => {
+                let (qp, w) = split(&quad.q);
+                // Tangent of X Q₊ X at X_k: X_k Q₊ X + X Q₊ X_k − X_k Q₊ X_k.
+                let lin = x
+                    .left_mul(&(x_k * &qp))
+                    .add(&x.right_mul(&(&qp * x_k)))
+                    .add(&AffMat::constant(&(-(x_k * &qp * x_k))))
+                    .add(&x.scale(*lambda));
+                let xb = x.right_mul(&DMatrix::from_column_slice(n, 1, quad.b.as_slice()));
+                let corner = AffMat::constant(&DMatrix::from_element(1, 1, quad.c - lambda));
+                let r = w.ncols();
+                if r == 0 {
+                    pr.push(Constraint::Psd(AffMat::blocks(&[
+                        vec![&lin, &xb],
+                        vec![&xb.transpose(), &corner],
+                    ])));
+                } else {
+                    let xw = x.right_mul(&w);
+                    let zero_row = AffMat::zeros(1, r);
+                    let eye = AffMat::constant(&DMatrix::identity(r, r));
+                    pr.push(Constraint::Psd(AffMat::blocks(&[
+                        vec![&lin, &xb, &xw],
+                        vec![&xb.transpose(), &corner, &zero_row],
+                        vec![&xw.transpose(), &zero_row.transpose(), &eye],
+                    ])));
+                }
+            }
+        }
+    }
+    Built { program: pr, x, y }
+}
+
+fn input_lmi(pr: &mut Program, x: &AffMat, yi: &AffMat, room: f64) {
+    if room <= 0.0 {
+        pr.push(Constraint::Zero(
+            (0..yi.cols).map(|j| yi.at(0, j).clone()).collect(),
+        ));
+    } else {
+        let r2 = AffMat::constant(&DMatrix::from_element(1, 1, room * room));
+        pr.push(Constraint::Psd(AffMat::blocks(&[
+            vec![&r2, yi],
+            vec![&yi.transpose(), x],
+        ])));
+    }
+}

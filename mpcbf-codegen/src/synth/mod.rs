@@ -1,0 +1,495 @@
+//! Build-time synthesis of one control barrier function per fixed point.
+//!
+//! For fixed point `x̄_j` with equilibrium input `ū_j`, the CBF is
+//! `h_j(x) = 1 − (x − x̄_j)ᵀ X_j⁻¹ (x − x̄_j)` and the local law is
+//! `u = ū_j + K_j (x − x̄_j)` (paper Statement 1, `z(x) = x`). The passes:
+//!
+//! 1. `baseline`: the standard max-log-det LMI with each obstacle replaced
+//!    by its supporting halfspace and every other quadratic by an inscribed
+//!    ball. One SDP.
+//! 2. `refine`: alternation between the S-lemma multipliers (a 1-D concave
+//!    search per constraint, no solver) and the shape (one SDP with the
+//!    exact S-lemma conditions, convex parts linearized at the previous
+//!    shape). Each shape step is feasible at the previous shape, so the
+//!    volume never decreases; at most [`Options::max_rounds`] SDPs.
+//! 3. `certify`: `K = Y X⁻¹`, `P = X⁻¹`, exact zeros where an equilibrium
+//!    input sits on its bound, best multipliers for `P`, then verification
+//!    (`crate::verify`), shrinking the set by an explicit factor until every
+//!    margin is strictly positive.
+//!
+//! Nothing leaves this module unverified: the result is a
+//! `Verified<Certificate>`.
+
+pub mod affine;
+pub mod lmi;
+pub mod sdp;
+
+use std::time::{Duration, Instant};
+
+use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::Time;
+use nalgebra::{DMatrix, DVector};
+
+use crate::certificate::{
+    CERTIFICATE_FORMAT, Certificate, CertifiedSet, Invariance, Margins, Multiplier, Verified,
+};
+use crate::quadratic::{Quadratic, constraints_around};
+use crate::synth_linalg::spd_inverse;
+use crate::verify::{self, Failure};
+use lmi::{Containment, Step};
+use sdp::Outcome;
+
+/// Synthesis settings; every field has a documented default.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The invariance condition imposed. Default: discrete time, on the
+    /// exact discretized model.
+    pub invariance: Invariance,
+    /// Contraction margin `ε` in `A_clᵀ P A_cl ⪯ (1 − ε) P`. It keeps the
+    /// verified invariance margin well above solver accuracy. Default 1e-6.
+    pub epsilon: f64,
+    /// Most shape SDPs in the refinement. Default 8.
+    pub max_rounds: usize,
+    /// Refinement stops when `log det X` grows by less than this. Default 1e-4.
+    pub tolerance: f64,
+    /// Most shrink retries. The semi-axes are scaled by `1 − 10⁻⁷`,
+    /// `1 − 10⁻⁶`, … `1 − 10⁻²`, then by a further 0.98 per retry, because
+    /// a solver answer is usually infeasible only at the solver's accuracy.
+    /// Default 40 (down to ≈ 0.45 of the size).
+    pub max_shrinks: usize,
+    /// Skip the refinement and return the baseline (for comparisons).
+    pub baseline_only: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            invariance: Invariance::Discrete,
+            epsilon: 1e-6,
+            max_rounds: 8,
+            tolerance: 1e-4,
+            max_shrinks: 40,
+            baseline_only: false,
+        }
+    }
+}
+
+/// Why a fixed point could not be given a verified set.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SynthError {
+    /// The SDP has no solution: e.g. unstabilizable, or no admissible input.
+    Infeasible {
+        /// The fixed point.
+        fixed_point: String,
+        /// What the solver said and what it likely means.
+        reason: String,
+    },
+    /// The solver did not reach a trustworthy solution.
+    Solver {
+        /// The fixed point.
+        fixed_point: String,
+        /// Its status.
+        reason: String,
+    },
+    /// The spec asks for something synthesis does not support.
+    Unsupported {
+        /// The fixed point.
+        fixed_point: String,
+        /// What.
+        reason: String,
+    },
+    /// The solver's answer failed independent verification even after
+    /// shrinking.
+    Verification(Vec<Failure>),
+}
+
+impl std::fmt::Display for SynthError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SynthError::Infeasible {
+                fixed_point,
+                reason,
+            } => {
+                write!(
+                    f,
+                    "fixed point `{fixed_point}`: no invariant set exists: {reason}"
+                )
+            }
+            SynthError::Solver {
+                fixed_point,
+                reason,
+            } => write!(f, "fixed point `{fixed_point}`: {reason}"),
+            SynthError::Unsupported {
+                fixed_point,
+                reason,
+            } => write!(f, "fixed point `{fixed_point}`: {reason}"),
+            SynthError::Verification(fs) => {
+                writeln!(f, "verification failed:")?;
+                for x in fs {
+                    writeln!(f, "  {x}")?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+impl std::error::Error for SynthError {}
+
+/// What synthesis measured for one set, beyond the certificate.
+#[derive(Debug, Clone)]
+pub struct SetReport {
+    /// `log det X` of the baseline (obstacles as halfspaces).
+    pub baseline_log_det: f64,
+    /// Shape SDPs solved, baseline included.
+    pub sdps: usize,
+    /// Wall time.
+    pub elapsed: Duration,
+}
+
+/// Synthesizes and verifies one set per fixed point.
+pub fn synthesize(
+    problem: &Problem,
+    opts: &Options,
+) -> Result<(Verified<Certificate>, Vec<SetReport>), SynthError> {
+    let mut sets = Vec::new();
+    let mut reports = Vec::new();
+    for j in 0..problem.fixed_points.len() {
+        let t0 = Instant::now();
+        let (set, baseline_log_det, sdps) = synthesize_one(problem, j, opts)?;
+        sets.push(set);
+        reports.push(SetReport {
+            baseline_log_det,
+            sdps,
+            elapsed: t0.elapsed(),
+        });
+    }
+    let cert = Certificate {
+        format_version: CERTIFICATE_FORMAT,
+        tool_version: env!("CARGO_PKG_VERSION").to_string(),
+        spec_sha256: problem.spec_sha256.clone(),
+        invariance: opts.invariance,
+        sets,
+    };
+    verify::verify(problem, cert)
+        .map(|v| (v, reports))
+        .map_err(SynthError::Verification)
+}
+
+struct Data {
+    name: String,
+    quads: Vec<Quadratic>,
+    room: Vec<f64>,
+    rows: Vec<(DVector<f64>, f64)>,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+}
+
+fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthError> {
+    let fp = &problem.fixed_points[j];
+    let name = fp.name.clone();
+    let quads = constraints_around(problem, &fp.state).map_err(|i| SynthError::Unsupported {
+        fixed_point: name.clone(),
+        reason: format!(
+            "safe-set constraint `{}` has degree {}; synthesis handles degree ≤ 2 (halfspaces and quadratics)",
+            problem.safe_set[i].source, problem.safe_set[i].degree
+        ),
+    })?;
+    if let Some((i, q)) = quads.iter().enumerate().find(|(_, q)| !(q.c > 0.0)) {
+        return Err(SynthError::Infeasible {
+            fixed_point: name,
+            reason: format!(
+                "it is not strictly inside `{}` (g = {:.3e})",
+                problem.safe_set[i].source, q.c
+            ),
+        });
+    }
+    let room: Vec<f64> = problem
+        .input_bounds
+        .iter()
+        .zip(&fp.input)
+        .map(|(b, u)| (b.upper - u).min(u - b.lower))
+        .collect();
+    if let Some(i) = room.iter().position(|r| *r < 0.0) {
+        return Err(SynthError::Infeasible {
+            fixed_point: name,
+            reason: format!(
+                "its equilibrium input {} is outside its bounds",
+                problem.inputs[i]
+            ),
+        });
+    }
+    let ubar = DVector::from_column_slice(&fp.input);
+    let rows = problem
+        .input_rows
+        .iter()
+        .map(|r| {
+            let a = DVector::from_column_slice(&r.coeffs);
+            let room = r.upper - a.dot(&ubar);
+            (a, room)
+        })
+        .collect();
+    let (a, b) = match opts.invariance {
+        Invariance::Discrete => (problem.discrete.a.clone(), problem.discrete.b.clone()),
+        Invariance::Continuous => {
+            if problem.dynamics.time != Time::Continuous {
+                return Err(SynthError::Unsupported {
+                    fixed_point: name,
+                    reason: "the continuous-time condition needs continuous-time dynamics".into(),
+                });
+            }
+            (
+                problem.dynamics.model.a.clone(),
+                problem.dynamics.model.b.clone(),
+            )
+        }
+    };
+    Ok(Data {
+        name,
+        quads,
+        room,
+        rows,
+        a,
+        b,
+    })
+}
+
+fn solve(
+    d: &Data,
+    opts: &Options,
+    containment: &[Containment],
+) -> Result<(DMatrix<f64>, DMatrix<f64>), SynthError> {
+    let step = Step {
+        a: &d.a,
+        b: &d.b,
+        invariance: opts.invariance,
+        epsilon: opts.epsilon,
+        input_room: &d.room,
+        rows: &d.rows,
+        containment,
+    };
+    let built = lmi::build(&step);
+    match built.program.solve() {
+        Outcome::Solved(v) => {
+            let x = built.x.eval(&v);
+            Ok(((&x + x.transpose()) * 0.5, built.y.eval(&v)))
+        }
+        Outcome::Infeasible => Err(SynthError::Infeasible {
+            fixed_point: d.name.clone(),
+            reason: "the LMIs are infeasible: the fixed point cannot be stabilized with the feedback the input \
+                     bounds allow (an input on its bound gets no feedback), or it is unstabilizable"
+                .into(),
+        }),
+        Outcome::Failed(s) => Err(SynthError::Solver {
+            fixed_point: d.name.clone(),
+            reason: format!("the SDP solver did not converge to a trusted solution ({s}); the problem may be ill-conditioned, e.g. dt so small that A_d ≈ I"),
+        }),
+    }
+}
+
+/// The largest radius of a ball around the center inside `q ≥ 0`, found by
+/// bisection on the exact S-lemma test.
+fn inner_radius(q: &Quadratic) -> f64 {
+    let n = q.q.nrows();
+    let fits = |r: f64| q.best_multiplier(&(DMatrix::identity(n, n) / (r * r))).1 > 0.0;
+    let mut hi = 1.0;
+    while fits(hi) && hi < 1e12 {
+        hi *= 2.0;
+    }
+    let mut lo = 0.0;
+    for _ in 0..60 {
+        let mid = (lo + hi) / 2.0;
+        if fits(mid) { lo = mid } else { hi = mid }
+    }
+    lo
+}
+
+/// The baseline treatment of a constraint: exact for halfspaces, the
+/// supporting halfspace for a convex obstacle (`Q ⪰ 0`, the unsafe side is
+/// convex), and an inscribed ball otherwise.
+fn baseline_containment(q: &Quadratic) -> Containment {
+    if q.is_affine() {
+        return Containment::Halfspace {
+            b: q.b.clone(),
+            c: q.c,
+        };
+    }
+    let convex = crate::synth_linalg::min_eig(&q.q) >= 0.0;
+    if convex && q.b.norm() > 0.0 {
+        // Follow the steepest descent of q from the center to the obstacle's
+        // boundary; the tangent plane there supports the obstacle.
+        let dir = -&q.b;
+        let qa = (dir.transpose() * &q.q * &dir)[(0, 0)];
+        let qb = 2.0 * q.b.dot(&dir);
+        let disc = qb * qb - 4.0 * qa * q.c;
+        if disc >= 0.0 && qa > 0.0 {
+            let t = (-qb - disc.sqrt()) / (2.0 * qa);
+            if t > 0.0 {
+                let p = &dir * t;
+                let grad = (&q.q * &p + &q.b) * 2.0;
+                // Halfspace grad·(δ − p) ≥ 0, i.e. 2 bₕᵀδ + cₕ ≥ 0.
+                return Containment::Halfspace {
+                    b: &grad / 2.0,
+                    c: -grad.dot(&p),
+                };
+            }
+        }
+    }
+    Containment::Ball {
+        radius: inner_radius(q),
+    }
+}
+
+fn synthesize_one(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+) -> Result<(CertifiedSet, f64, usize), SynthError> {
+    let d = prepare(problem, j, opts)?;
+    let base: Vec<Containment> = d.quads.iter().map(baseline_containment).collect();
+    let (x, y) = solve(&d, opts, &base)?;
+    // The baseline is certified like any other shape, so the comparison
+    // with the refined set is between verified volumes.
+    let mut best = certify(problem, j, &d, &x, &y, opts)?;
+    let baseline_log_det = best.log_det;
+    let mut sdps = 1;
+    let has_quadratics = d.quads.iter().any(|q| !q.is_affine());
+    if !opts.baseline_only && has_quadratics {
+        for _ in 1..opts.max_rounds {
+            // Linearize at the last *verified* shape: it is strictly
+            // feasible, so the next SDP has an interior and can only grow.
+            let containment: Vec<Containment> = d
+                .quads
+                .iter()
+                .map(|q| {
+                    if q.is_affine() {
+                        Containment::Halfspace {
+                            b: q.b.clone(),
+                            c: q.c,
+                        }
+                    } else {
+                        let (lambda, _) = q.best_multiplier(&best.x_inv);
+                        Containment::SLemma {
+                            quad: q.clone(),
+                            lambda,
+                            x_k: best.x.clone(),
+                        }
+                    }
+                })
+                .collect();
+            sdps += 1;
+            let Ok((x2, y2)) = solve(&d, opts, &containment) else {
+                break;
+            };
+            let Ok(next) = certify(problem, j, &d, &x2, &y2, opts) else {
+                break;
+            };
+            let gain = next.log_det - best.log_det;
+            if !(gain > 0.0) {
+                break;
+            }
+            best = next;
+            if gain < opts.tolerance {
+                break;
+            }
+        }
+    }
+    Ok((best, baseline_log_det, sdps))
+}
+
+/// Turns a solver shape into a verified set, shrinking it if needed.
+fn certify(
+    problem: &Problem,
+    j: usize,
+    d: &Data,
+    x: &DMatrix<f64>,
+    y: &DMatrix<f64>,
+    opts: &Options,
+) -> Result<CertifiedSet, SynthError> {
+    let fp = &problem.fixed_points[j];
+    let Some(p0) = spd_inverse(x) else {
+        return Err(SynthError::Solver {
+            fixed_point: d.name.clone(),
+            reason: "the solver's X is not positive definite".into(),
+        });
+    };
+    let mut k = y * &p0;
+    // Where the equilibrium input sits on a bound the SDP forced Y_i = 0 up
+    // to solver accuracy; make it exact so the bound holds exactly.
+    for (i, r) in d.room.iter().enumerate() {
+        if *r == 0.0 {
+            k.row_mut(i).fill(0.0);
+        }
+    }
+    let mut last = Vec::new();
+    for attempt in 0..=opts.max_shrinks {
+        let scale = shrink_factor(attempt);
+        let s2 = scale * scale;
+        let p = exact_symmetric(&(&p0 / s2));
+        let xs = spd_inverse(&p).unwrap_or_else(|| x * s2);
+        let multipliers: Vec<Multiplier> = d
+            .quads
+            .iter()
+            .map(|q| {
+                if q.is_affine() {
+                    Multiplier::Halfspace
+                } else {
+                    Multiplier::SLemma {
+                        lambda: q.best_multiplier(&p).0,
+                    }
+                }
+            })
+            .collect();
+        let (log_det, semi_axes) = verify::shape_of(&p).unwrap_or((f64::NEG_INFINITY, Vec::new()));
+        let mut set = CertifiedSet {
+            fixed_point: fp.name.clone(),
+            center: fp.state.clone(),
+            input: fp.input.clone(),
+            x: xs,
+            x_inv: p,
+            k: k.clone(),
+            multipliers,
+            log_det,
+            volume: crate::certificate::unit_ball_volume(problem.n()) * (log_det / 2.0).exp(),
+            semi_axes,
+            shrink: scale,
+            margins: Margins {
+                invariance: 0.0,
+                inputs: vec![],
+                input_rows: vec![],
+                safe_set: vec![],
+            },
+        };
+        match verify::verify_set(problem, &set) {
+            Ok(m) => {
+                set.margins = m;
+                return Ok(set);
+            }
+            Err(f) => {
+                // Shrinking cannot help invariance, which does not depend on
+                // the size of the set.
+                if f.iter().any(|x| x.condition.contains("not invariant")) {
+                    return Err(SynthError::Verification(f));
+                }
+                last = f;
+            }
+        }
+    }
+    Err(SynthError::Verification(last))
+}
+
+/// The semi-axis scale of the `attempt`-th verification try.
+fn shrink_factor(attempt: usize) -> f64 {
+    match attempt {
+        0 => 1.0,
+        1..=6 => 1.0 - 10f64.powi(attempt as i32 - 8),
+        _ => 0.99 * 0.98f64.powi(attempt as i32 - 6),
+    }
+}
+
+/// Symmetrizes so that `P[i][j]` and `P[j][i]` are the same float.
+fn exact_symmetric(p: &DMatrix<f64>) -> DMatrix<f64> {
+    // Float addition is commutative, so both halves get the same bits.
+    let n = p.nrows();
+    DMatrix::from_fn(n, n, |i, j| (p[(i, j)] + p[(j, i)]) / 2.0)
+}

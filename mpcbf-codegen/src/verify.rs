@@ -1,0 +1,268 @@
+//! The gate: independent verification of a certificate in pure Rust, with
+//! no solver. Nothing is emitted, and no certificate is reused, unless every
+//! condition holds with a strictly positive margin.
+//!
+//! Every check is computed from `P = X⁻¹` and `K` exactly as they are
+//! emitted and as the controller uses them; `X` is only compared with `P`.
+
+use mpcbf_dsl::Problem;
+use nalgebra::{DMatrix, DVector};
+
+use crate::certificate::{Certificate, CertifiedSet, Margins, Multiplier, Verified};
+use crate::quadratic::{Quadratic, normalized_min_eig};
+use crate::synth_linalg::{max_eig, spd_inverse};
+
+/// The smallest margin accepted. Margins are relative (normalized
+/// eigenvalues, a contraction factor, distances in the constraint's own
+/// units), and f64 rounding in these computations is below 1e-13; a margin
+/// of 1e-9 is therefore real, not an artefact of rounding.
+pub const MIN_MARGIN: f64 = 1e-9;
+
+/// A condition that failed, naming the fixed point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// The fixed point whose set failed.
+    pub fixed_point: String,
+    /// Which condition.
+    pub condition: String,
+    /// The margin found (negative or too small), if one was computed.
+    pub margin: Option<f64>,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "fixed point `{}`: {}", self.fixed_point, self.condition)?;
+        if let Some(m) = self.margin {
+            write!(f, " (margin {m:.3e}, needs > {MIN_MARGIN:.0e})")?;
+        }
+        Ok(())
+    }
+}
+
+/// Verifies a whole certificate against the problem it claims to certify.
+pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certificate>, Vec<Failure>> {
+    let mut failures = Vec::new();
+    let general = |condition: String| Failure {
+        fixed_point: "*".into(),
+        condition,
+        margin: None,
+    };
+    if cert.spec_sha256 != problem.spec_sha256 {
+        failures.push(general(format!(
+            "the certificate is for spec {} but the spec is {}",
+            short(&cert.spec_sha256),
+            short(&problem.spec_sha256)
+        )));
+        return Err(failures);
+    }
+    if cert.sets.len() != problem.fixed_points.len() {
+        failures.push(general(format!(
+            "{} sets for {} fixed points",
+            cert.sets.len(),
+            problem.fixed_points.len()
+        )));
+        return Err(failures);
+    }
+    let mut sets = Vec::with_capacity(cert.sets.len());
+    for (set, fp) in cert.sets.iter().zip(&problem.fixed_points) {
+        if set.fixed_point != fp.name || set.center != fp.state || set.input != fp.input {
+            failures.push(Failure {
+                fixed_point: set.fixed_point.clone(),
+                condition: format!(
+                    "center or equilibrium input differ from fixed point `{}` of the spec",
+                    fp.name
+                ),
+                margin: None,
+            });
+            continue;
+        }
+        match verify_set(problem, set) {
+            Ok(margins) => sets.push(CertifiedSet {
+                margins,
+                ..set.clone()
+            }),
+            Err(f) => failures.extend(f),
+        }
+    }
+    if failures.is_empty() {
+        Ok(Verified(Certificate { sets, ..cert }))
+    } else {
+        Err(failures)
+    }
+}
+
+fn short(h: &str) -> &str {
+    &h[..h.len().min(12)]
+}
+
+/// Checks one set and returns its margins.
+pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<Failure>> {
+    let (n, m) = (problem.n(), problem.m());
+    let fail = |condition: String, margin: Option<f64>| Failure {
+        fixed_point: set.fixed_point.clone(),
+        condition,
+        margin,
+    };
+    let p = &set.x_inv;
+    if p.shape() != (n, n)
+        || set.x.shape() != (n, n)
+        || set.k.shape() != (m, n)
+        || set.multipliers.len() != problem.safe_set.len()
+    {
+        return Err(vec![fail(
+            "matrix dimensions do not match the spec".into(),
+            None,
+        )]);
+    }
+    if p.iter()
+        .chain(set.k.iter())
+        .chain(set.x.iter())
+        .any(|v| !v.is_finite())
+    {
+        return Err(vec![fail("a matrix entry is not finite".into(), None)]);
+    }
+    if (0..n).any(|i| (0..n).any(|j| p[(i, j)] != p[(j, i)])) {
+        return Err(vec![fail("P = X⁻¹ is not exactly symmetric".into(), None)]);
+    }
+    let Some(x) = spd_inverse(p) else {
+        return Err(vec![fail("P = X⁻¹ is not positive definite".into(), None)]);
+    };
+    // X is informational, but a certificate whose X and P disagree has been
+    // edited or corrupted.
+    let scale = set.x.amax().max(f64::MIN_POSITIVE);
+    if (&x - &set.x).amax() > 1e-6 * scale {
+        return Err(vec![fail(
+            "X and its stored inverse P disagree".into(),
+            None,
+        )]);
+    }
+    let mut failures = Vec::new();
+    let center = DVector::from_column_slice(&set.center);
+    let ubar = DVector::from_column_slice(&set.input);
+
+    // Invariance of the exact discretized model under u = ū + K δ:
+    // δ⁺ = r + A_cl δ with the equilibrium residual r, so the set maps into
+    // itself when ρ + ‖r‖_P ≤ 1, ρ the contraction of A_cl in the P-norm.
+    let d = &problem.discrete;
+    let a_cl = &d.a + &d.b * &set.k;
+    let r = &d.a * &center + &d.b * &ubar + DVector::from_column_slice(&d.c) - &center;
+    let r_p = (r.transpose() * p * &r)[(0, 0)].max(0.0).sqrt();
+    let invariance = match nalgebra::Cholesky::new(p.clone()) {
+        Some(chol) => {
+            let l = chol.l();
+            // λ_max(L⁻¹ A_clᵀ P A_cl L⁻ᵀ) = ρ²
+            let Some(linv) = l.clone().try_inverse() else {
+                return Err(vec![fail(
+                    "the Cholesky factor of P is singular".into(),
+                    None,
+                )]);
+            };
+            let t = &linv * a_cl.transpose() * p * &a_cl * linv.transpose();
+            1.0 - max_eig(&t).max(0.0).sqrt() - r_p
+        }
+        None => f64::NAN,
+    };
+    if !(invariance > MIN_MARGIN) {
+        failures.push(fail(
+            "the set is not invariant for the discretized closed loop".into(),
+            Some(invariance),
+        ));
+    }
+
+    // Inputs: ū_i + K_i δ over the ellipsoid ranges over ū_i ± sqrt(K_i X K_iᵀ).
+    let mut inputs = Vec::with_capacity(m);
+    for (i, b) in problem.input_bounds.iter().enumerate() {
+        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower);
+        let row = set.k.row(i);
+        let spread = (&row * &x * row.transpose())[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread;
+        // An equilibrium on its bound leaves no room: the feedback on that
+        // input must be exactly zero, and then the bound holds exactly.
+        let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
+        if !(margin > MIN_MARGIN || exact) {
+            let what = if room == 0.0 {
+                format!(
+                    "input `{}` sits on its bound at the equilibrium but its feedback is not exactly zero",
+                    b.input
+                )
+            } else {
+                format!("input `{}` leaves its bounds inside the set", b.input)
+            };
+            failures.push(fail(what, Some(margin)));
+        }
+        inputs.push(margin);
+    }
+    let mut input_rows = Vec::with_capacity(problem.input_rows.len());
+    for row in &problem.input_rows {
+        let a = DVector::from_column_slice(&row.coeffs);
+        let room = row.upper - a.dot(&ubar);
+        let ak = a.transpose() * &set.k;
+        let spread = (&ak * &x * ak.transpose())[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread;
+        let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
+        if !(margin > MIN_MARGIN || exact) {
+            failures.push(fail(
+                format!(
+                    "input constraint `{}` is violated inside the set",
+                    row.source
+                ),
+                Some(margin),
+            ));
+        }
+        input_rows.push(margin);
+    }
+
+    // Containment in every safe-set constraint.
+    let mut safe_set = Vec::with_capacity(problem.safe_set.len());
+    for (c, mult) in problem.safe_set.iter().zip(&set.multipliers) {
+        let Some(q) = Quadratic::around(&c.g, &set.center) else {
+            failures.push(fail(
+                format!(
+                    "`{}` has degree {}; certificates cover degree ≤ 2",
+                    c.source, c.degree
+                ),
+                None,
+            ));
+            safe_set.push(f64::NAN);
+            continue;
+        };
+        let margin = match mult {
+            Multiplier::Halfspace if q.is_affine() => {
+                q.c - 2.0 * (q.b.transpose() * &x * &q.b)[(0, 0)].max(0.0).sqrt()
+            }
+            Multiplier::SLemma { lambda } if *lambda >= 0.0 && lambda.is_finite() => {
+                normalized_min_eig(&q.s_lemma(p, *lambda), p, q.c)
+            }
+            _ => f64::NAN,
+        };
+        if !(margin > MIN_MARGIN) {
+            failures.push(fail(
+                format!("the set leaves the safe set through `{}`", c.source),
+                Some(margin),
+            ));
+        }
+        safe_set.push(margin);
+    }
+    if failures.is_empty() {
+        Ok(Margins {
+            invariance,
+            inputs,
+            input_rows,
+            safe_set,
+        })
+    } else {
+        Err(failures)
+    }
+}
+
+/// `log det X` and the semi-axes of `{δ : δᵀ P δ ≤ 1}`, from `P`.
+pub fn shape_of(p: &DMatrix<f64>) -> Option<(f64, Vec<f64>)> {
+    let e = nalgebra::SymmetricEigen::try_new((p + p.transpose()) * 0.5, f64::EPSILON, 10_000)?;
+    if e.eigenvalues.iter().any(|l| !(*l > 0.0)) {
+        return None;
+    }
+    let mut axes: Vec<f64> = e.eigenvalues.iter().map(|l| 1.0 / l.sqrt()).collect();
+    axes.sort_by(|a, b| b.total_cmp(a));
+    let log_det = -e.eigenvalues.iter().map(|l| l.ln()).sum::<f64>();
+    Some((log_det, axes))
+}
