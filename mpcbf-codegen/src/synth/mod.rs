@@ -229,6 +229,15 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
             (a, room)
         })
         .collect();
+    if let Some(mode) = unstabilizable_mode(&problem.discrete.a, &problem.discrete.b, &room) {
+        return Err(SynthError::Infeasible {
+            fixed_point: name,
+            reason: format!(
+                "the mode with eigenvalue {mode} of A_d is not stabilizable by the inputs that have room to move \
+                 (inputs whose equilibrium sits on a bound get no feedback)"
+            ),
+        });
+    }
     let (a, b) = match opts.invariance {
         Invariance::Discrete => (problem.discrete.a.clone(), problem.discrete.b.clone()),
         Invariance::Continuous => {
@@ -285,6 +294,48 @@ fn solve(
             reason: format!("the SDP solver did not converge to a trusted solution ({s}); the problem may be ill-conditioned, e.g. dt so small that A_d ≈ I"),
         }),
     }
+}
+
+/// An eigenvalue `λ` of `A` with `|λ| ≥ 1` that the free inputs cannot
+/// move (PBH test: `rank [A − λI, B_free] < n`), if there is one. Without
+/// it no invariant ellipsoid with a contracting linear law exists.
+fn unstabilizable_mode(a: &DMatrix<f64>, b: &DMatrix<f64>, room: &[f64]) -> Option<String> {
+    let n = a.nrows();
+    let free: Vec<usize> = (0..b.ncols()).filter(|&i| room[i] > 0.0).collect();
+    let bf = DMatrix::from_fn(n, free.len(), |i, j| b[(i, free[j])]);
+    let schur = nalgebra::Schur::try_new(a.clone(), f64::EPSILON, 10_000)?;
+    for l in schur.complex_eigenvalues().iter() {
+        if l.norm() < 1.0 - 1e-12 {
+            continue;
+        }
+        // The complex matrix [A − λI, B] as the real [[Re, −Im], [Im, Re]].
+        let k = n + free.len();
+        let mut m = DMatrix::zeros(2 * n, 2 * k);
+        for i in 0..n {
+            for j in 0..n {
+                let re = a[(i, j)] - if i == j { l.re } else { 0.0 };
+                let im = if i == j { -l.im } else { 0.0 };
+                m[(i, j)] = re;
+                m[(i, k + j)] = -im;
+                m[(n + i, j)] = im;
+                m[(n + i, k + j)] = re;
+            }
+            for j in 0..free.len() {
+                m[(i, n + j)] = bf[(i, j)];
+                m[(n + i, k + n + j)] = bf[(i, j)];
+            }
+        }
+        let sv = m.singular_values();
+        let tol = 1e-10 * sv.max().max(1.0);
+        if sv.iter().filter(|s| **s > tol).count() < 2 * n {
+            return Some(if l.im == 0.0 {
+                format!("{:.6}", l.re)
+            } else {
+                format!("{:.6}{:+.6}i", l.re, l.im)
+            });
+        }
+    }
+    None
 }
 
 /// The largest radius of a ball around the center inside `q ≥ 0`, found by

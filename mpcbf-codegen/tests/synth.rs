@@ -1,0 +1,317 @@
+//! Synthesis and verification. The sampled checks here use only the
+//! problem's matrices and polynomials, never the verifier, so they test the
+//! verifier's claims independently.
+
+use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
+use mpcbf_codegen::synth::{Options, SynthError, synthesize};
+use mpcbf_codegen::verify::verify;
+use mpcbf_dsl::Problem;
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+
+fn root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn spec(name: &str) -> Problem {
+    let path = root().join("specs").join(name);
+    mpcbf_dsl::compile(&std::fs::read_to_string(&path).unwrap(), name).unwrap()
+}
+
+fn inline(src: &str) -> Problem {
+    mpcbf_dsl::compile(src, "inline.mpcbf").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A small deterministic generator, so failures reproduce.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.next().max(1e-300), self.next());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    }
+    fn unit(&mut self, n: usize) -> DVector<f64> {
+        let v = DVector::from_fn(n, |_, _| self.normal());
+        &v / v.norm()
+    }
+}
+
+/// Samples the boundary and the interior of every set and checks, with the
+/// problem's own data: one closed-loop step from the boundary stays in the
+/// set (tolerance 1e-9 on h), and every sample satisfies every safe-set
+/// constraint and every input bound (tolerance 1e-12).
+fn sampled_checks(p: &Problem, cert: &Certificate, samples: usize) {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let n = p.n();
+    for set in &cert.sets {
+        let chol = nalgebra::Cholesky::new(set.x.clone()).expect("X is positive definite");
+        let l = chol.l();
+        let center = DVector::from_column_slice(&set.center);
+        let h = |x: &DVector<f64>| {
+            let d = x - &center;
+            1.0 - (d.transpose() * &set.x_inv * &d)[(0, 0)]
+        };
+        for k in 0..samples {
+            let dir = rng.unit(n);
+            // Half on the boundary, half inside.
+            let radius = if k % 2 == 0 {
+                1.0
+            } else {
+                rng.next().powf(1.0 / n as f64)
+            };
+            let d = &l * dir * radius;
+            let x = &center + &d;
+            let u = DVector::from_column_slice(&set.input) + &set.k * &d;
+            for (i, b) in p.input_bounds.iter().enumerate() {
+                assert!(
+                    u[i] >= b.lower - 1e-12 && u[i] <= b.upper + 1e-12,
+                    "{}: input {} = {} leaves [{}, {}]",
+                    set.fixed_point,
+                    b.input,
+                    u[i],
+                    b.lower,
+                    b.upper
+                );
+            }
+            for c in &p.safe_set {
+                let g = c.g.eval(x.as_slice());
+                assert!(
+                    g >= -1e-12,
+                    "{}: sample violates `{}` (g = {g})",
+                    set.fixed_point,
+                    c.source
+                );
+            }
+            if radius == 1.0 {
+                let next = &p.discrete.a * &x
+                    + &p.discrete.b * &u
+                    + DVector::from_column_slice(&p.discrete.c);
+                assert!(
+                    h(&next) >= -1e-9,
+                    "{}: a boundary point leaves the set after one step (h = {})",
+                    set.fixed_point,
+                    h(&next)
+                );
+            }
+        }
+    }
+}
+
+/// The baseline alone is what `baseline_only` returns, and on linear2d the
+/// S-lemma refinement strictly improves the outer two sets.
+#[test]
+fn refinement_improves_on_the_baseline_for_linear2d() {
+    let p = spec("linear2d.mpcbf");
+    let (full, _) = synthesize(&p, &Options::default()).unwrap();
+    let (base, _) = synthesize(
+        &p,
+        &Options {
+            baseline_only: true,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    for j in [0, 2] {
+        assert!(
+            full.get().sets[j].log_det > base.get().sets[j].log_det + 0.1,
+            "set {j} did not improve"
+        );
+    }
+}
+
+#[test]
+fn linear2d_gets_three_verified_sets() {
+    let p = spec("linear2d.mpcbf");
+    let (cert, _) = synthesize(&p, &Options::default()).unwrap();
+    let cert = cert.into_inner();
+    assert_eq!(cert.sets.len(), 3);
+    // The outer fixed points have ū = ±1 on the bound: their feedback is exactly zero.
+    assert!(cert.sets[0].k.iter().all(|v| *v == 0.0));
+    assert!(cert.sets[2].k.iter().all(|v| *v == 0.0));
+    assert!(cert.sets[1].k.iter().any(|v| *v != 0.0));
+    sampled_checks(&p, &cert, 4000);
+}
+
+#[test]
+fn every_spec_synthesizes_and_beats_the_halfspace_baseline() {
+    for name in [
+        "linear2d.mpcbf",
+        "double_integrator.mpcbf",
+        "quadrotor.mpcbf",
+    ] {
+        let p = spec(name);
+        let (cert, reports) =
+            synthesize(&p, &Options::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+        for (set, r) in cert.get().sets.iter().zip(&reports) {
+            // Both are verified volumes: the baseline (obstacles as supporting
+            // halfspaces, other quadratics as inscribed balls) goes through the
+            // same gate, and the refinement only ever accepts growth.
+            assert!(
+                set.log_det >= r.baseline_log_det,
+                "{name}/{}: log det {} below the baseline {}",
+                set.fixed_point,
+                set.log_det,
+                r.baseline_log_det
+            );
+        }
+        sampled_checks(&p, cert.get(), if p.n() > 4 { 400 } else { 2000 });
+    }
+}
+
+/// x⁺ = 1.2 x + u, |x| ≤ 10, |u| ≤ 1: invariance needs |1.2 + K| ≤ √(1−ε),
+/// so |K| ≥ 0.2 and the input bound allows |x| ≤ 1/|K| = 5: X → 25.
+#[test]
+fn scalar_unstable_system_matches_the_analytic_interval() {
+    let p = inline(
+        "system s\nstates x\ninputs u\ndynamics discrete { A = [[1.2]], B = [[1]] }\n\
+         safe_set { -10 <= x <= 10 }\ninput_constraints { -1 <= u <= 1 }\n\
+         fixed_points { origin = [0] }\nmpc { horizon = 5, goal = origin }\n",
+    );
+    let (cert, _) = synthesize(&p, &Options::default()).unwrap();
+    let set = &cert.get().sets[0];
+    assert!(
+        (set.x[(0, 0)] - 25.0).abs() <= 25.0 * 1e-4,
+        "X = {}",
+        set.x[(0, 0)]
+    );
+    assert!((set.k[(0, 0)] + 0.2).abs() <= 1e-4, "K = {}", set.k[(0, 0)]);
+}
+
+/// x⁺ = 0.5 x with no input authority, inside the unit disc: the largest
+/// invariant ellipsoid is the disc itself, X = I (tolerance 1e-5).
+#[test]
+fn stable_2d_system_fills_the_unit_disc() {
+    let p = inline(
+        "system s\nstates x, y\ninputs u\ndynamics discrete { A = [[0.5, 0], [0, 0.5]], B = [[0], [0]] }\n\
+         safe_set { x^2 + y^2 <= 1 }\ninput_constraints { -1 <= u <= 1 }\n\
+         fixed_points { origin = [0, 0] }\nmpc { horizon = 5, goal = origin }\n",
+    );
+    let (cert, _) = synthesize(&p, &Options::default()).unwrap();
+    let x = &cert.get().sets[0].x;
+    assert!((x - DMatrix::identity(2, 2)).amax() <= 1e-5, "X = {x}");
+}
+
+#[test]
+fn unstabilizable_fixed_point_is_named() {
+    let p = inline(
+        "system s\nstates x\ninputs u\ndynamics discrete { A = [[1.1]], B = [[0]] }\n\
+         safe_set { -1 <= x <= 1 }\ninput_constraints { -1 <= u <= 1 }\n\
+         fixed_points { stuck = [0] }\nmpc { horizon = 5, goal = stuck }\n",
+    );
+    match synthesize(&p, &Options::default()) {
+        Err(SynthError::Infeasible { fixed_point, .. }) => assert_eq!(fixed_point, "stuck"),
+        other => panic!("expected infeasibility, got {other:?}"),
+    }
+}
+
+fn tampered(f: impl Fn(&mut CertifiedSet)) -> bool {
+    let p = spec("linear2d.mpcbf");
+    let mut cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
+    f(&mut cert.sets[1]);
+    verify(&p, cert).is_err()
+}
+
+#[test]
+fn tampered_certificates_are_rejected() {
+    // A larger set: P scaled down (and X up to stay consistent).
+    assert!(tampered(|s| {
+        s.x_inv /= 1.5;
+        s.x *= 1.5;
+    }));
+    // One changed entry of P.
+    assert!(tampered(|s| s.x_inv[(0, 0)] *= 0.9));
+    // A changed gain.
+    // (A modest gain change can still be a valid certificate; this one is not.)
+    assert!(tampered(|s| s.k[(0, 0)] += 100.0));
+    // Wrong dimensions.
+    assert!(tampered(|s| s.k = DMatrix::zeros(1, 3)));
+    // A moved center.
+    assert!(tampered(|s| s.center[0] += 1e-3));
+    // A wrong spec hash.
+    let p = spec("linear2d.mpcbf");
+    let mut cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
+    cert.spec_sha256 = "0".repeat(64);
+    assert!(verify(&p, cert).is_err());
+    // And the untouched certificate passes, so the checks above are meaningful.
+    let cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
+    assert!(verify(&p, cert).is_ok());
+}
+
+fn random_spec(
+    n: usize,
+    a: &[f64],
+    b: &[f64],
+    boxes: &[f64],
+    ball: Option<(f64, Vec<f64>)>,
+) -> String {
+    let names: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
+    let row = |r: &[f64]| {
+        format!(
+            "[{}]",
+            r.iter()
+                .map(|v| format!("{v:.6}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let a_rows: Vec<String> = (0..n).map(|i| row(&a[i * n..(i + 1) * n])).collect();
+    let b_rows: Vec<String> = (0..n).map(|i| row(&b[i..i + 1])).collect();
+    let mut safe: Vec<String> = names
+        .iter()
+        .zip(boxes)
+        .map(|(x, w)| format!("-{w:.6} <= {x} <= {w:.6}"))
+        .collect();
+    if let Some((r, c)) = ball {
+        let terms: Vec<String> = names
+            .iter()
+            .zip(&c)
+            .map(|(x, ci)| format!("({x} - {ci:.6})^2"))
+            .collect();
+        safe.push(format!("{} >= {:.6}", terms.join(" + "), r * r));
+    }
+    format!(
+        "system r\nstates {}\ninputs u\ndynamics discrete {{\n A = [{}]\n B = [{}]\n}}\nsafe_set {{\n{}\n}}\n\
+         input_constraints {{ -1 <= u <= 1 }}\nfixed_points {{ origin = [{}] }}\nmpc {{ horizon = 5, goal = origin }}\n",
+        names.join(", "),
+        a_rows.join(", "),
+        b_rows.join(", "),
+        safe.join("\n"),
+        vec!["0"; n].join(", ")
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// Random stable and unstable systems with 2–4 states and random box
+    /// and ball constraints: every certificate that synthesis accepts passes
+    /// the sampled checks. Synthesis may also refuse (e.g. unstabilizable),
+    /// but never with a panic.
+    #[test]
+    fn accepted_certificates_pass_sampled_checks(
+        n in 2usize..=4,
+        a in prop::collection::vec(-1.2f64..1.2, 16),
+        b in prop::collection::vec(-1.0f64..1.0, 4),
+        boxes in prop::collection::vec(0.5f64..3.0, 4),
+        ball in prop::option::of((0.1f64..0.4, prop::collection::vec(-1.0f64..1.0, 4))),
+    ) {
+        let ball = ball.and_then(|(r, c)| {
+            let c: Vec<f64> = c[..n].to_vec();
+            let dist = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+            (dist > r + 0.05).then_some((r, c))
+        });
+        let src = random_spec(n, &a[..n * n], &b[..n], &boxes[..n], ball);
+        let p = inline(&src);
+        if let Ok((cert, _)) = synthesize(&p, &Options::default()) {
+            sampled_checks(&p, cert.get(), 200);
+        }
+    }
+}
