@@ -139,3 +139,40 @@ fn gamma(x: f64) -> f64 {
     }
     (x - 1.0) * gamma(x - 1.0)
 }
+
+/// Where a spec's certificate lives: beside the spec, `NAME.cert.json`, so
+/// it is committed and reviewed with the spec.
+pub fn path_for(spec: &std::path::Path) -> std::path::PathBuf {
+    spec.with_extension("cert.json")
+}
+
+/// Reads a certificate file. The content is not trusted: pass it to
+/// [`crate::verify::verify`].
+pub fn read(path: &std::path::Path) -> Result<Certificate, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+    let cert: Certificate = serde_json::from_str(&text)
+        .map_err(|e| format!("`{}` is not a valid certificate: {e}", path.display()))?;
+    if cert.format_version != CERTIFICATE_FORMAT {
+        return Err(format!(
+            "`{}` has certificate format {}, this tool reads format {CERTIFICATE_FORMAT}",
+            path.display(),
+            cert.format_version
+        ));
+    }
+    Ok(cert)
+}
+
+/// Writes a verified certificate as pretty JSON, atomically (a temporary
+/// file renamed into place) and only when the bytes changed.
+pub fn write(path: &std::path::Path, cert: &Verified<Certificate>) -> std::io::Result<bool> {
+    let mut text = serde_json::to_string_pretty(cert.get()).map_err(std::io::Error::other)?;
+    text.push('\n');
+    if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
+        return Ok(false);
+    }
+    let tmp = path.with_extension("cert.json.tmp");
+    std::fs::write(&tmp, &text)?;
+    std::fs::rename(&tmp, path)?;
+    Ok(true)
+}

@@ -49,3 +49,55 @@ impl std::fmt::Display for LoadError {
 }
 
 impl std::error::Error for LoadError {}
+
+/// Where a verified certificate came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Provenance {
+    /// A certificate file whose spec hash matched; only verification ran.
+    Reused,
+    /// Synthesized now.
+    Synthesized,
+}
+
+/// The verified certificate for a spec: the one in `cert_path` when its
+/// spec hash matches (only the pure-Rust verification runs), otherwise a
+/// fresh synthesis. A matching certificate that fails verification is an
+/// error, never silently replaced: it was edited or corrupted.
+pub fn certify(
+    problem: &Problem,
+    cert_path: Option<&std::path::Path>,
+    opts: &synth::Options,
+) -> Result<
+    (
+        certificate::Verified<certificate::Certificate>,
+        Provenance,
+        Vec<synth::SetReport>,
+    ),
+    String,
+> {
+    if let Some(path) = cert_path.filter(|p| p.exists()) {
+        let cert = certificate::read(path)?;
+        if cert.spec_sha256 == problem.spec_sha256 {
+            return verify::verify(problem, cert)
+                .map(|v| (v, Provenance::Reused, Vec::new()))
+                .map_err(|fs| {
+                    let list: Vec<String> = fs.iter().map(|f| format!("  {f}")).collect();
+                    format!(
+                        "the certificate `{}` fails verification; it was edited or corrupted:\n{}",
+                        path.display(),
+                        list.join("\n")
+                    )
+                });
+        }
+        if !cfg!(feature = "solver") {
+            return Err(format!(
+                "the certificate `{}` is for another version of the spec, and this build cannot re-synthesize \
+                 (the `solver` feature is off); regenerate it with `mpcbf-gen synth --write`",
+                path.display()
+            ));
+        }
+    }
+    synth::synthesize(problem, opts)
+        .map(|(v, r)| (v, Provenance::Synthesized, r))
+        .map_err(|e| e.to_string())
+}

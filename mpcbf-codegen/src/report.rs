@@ -214,7 +214,8 @@ pub fn certificate_summary(
         cert.sets.len(),
         cert.invariance
     );
-    for (set, r) in cert.sets.iter().zip(reports) {
+    for (j, set) in cert.sets.iter().enumerate() {
+        let r = reports.get(j);
         let m = &set.margins;
         let _ = writeln!(s, "  {}", set.fixed_point);
         let _ = writeln!(
@@ -224,14 +225,16 @@ pub fn certificate_summary(
             vec(&set.input)
         );
         let _ = writeln!(s, "    semi-axes   {}", vec(&set.semi_axes));
-        let _ = writeln!(
-            s,
-            "    log det X   {}   (baseline {}, {} SDPs, shrink {})",
-            num(set.log_det),
-            num(r.baseline_log_det),
-            r.sdps,
-            num(set.shrink)
-        );
+        let how = match r {
+            Some(r) => format!(
+                "baseline {}, {} SDPs, shrink {}",
+                num(r.baseline_log_det),
+                r.sdps,
+                num(set.shrink)
+            ),
+            None => format!("from the certificate file, shrink {}", num(set.shrink)),
+        };
+        let _ = writeln!(s, "    log det X   {}   ({how})", num(set.log_det));
         let _ = writeln!(s, "    K           {}", matrix(&set.k));
         let _ = writeln!(
             s,
@@ -240,7 +243,9 @@ pub fn certificate_summary(
             vec(&m.inputs),
             vec(&m.safe_set)
         );
-        let _ = writeln!(s, "    time        {:.1} ms", r.elapsed.as_secs_f64() * 1e3);
+        if let Some(r) = r {
+            let _ = writeln!(s, "    time        {:.1} ms", r.elapsed.as_secs_f64() * 1e3);
+        }
     }
     s
 }

@@ -174,7 +174,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
     for (i, b) in problem.input_bounds.iter().enumerate() {
         let room = (b.upper - set.input[i]).min(set.input[i] - b.lower);
         let row = set.k.row(i);
-        let spread = (&row * &x * row.transpose())[(0, 0)].max(0.0).sqrt();
+        let spread = (row * &x * row.transpose())[(0, 0)].max(0.0).sqrt();
         let margin = room - spread;
         // An equilibrium on its bound leaves no room: the feedback on that
         // input must be exactly zero, and then the bound holds exactly.

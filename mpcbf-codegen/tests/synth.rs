@@ -315,3 +315,43 @@ proptest! {
         }
     }
 }
+
+/// A written certificate is reused (verification only) while the spec is
+/// unchanged, and a hand-edited one is rejected, not silently replaced.
+#[test]
+fn certificate_files_are_reused_and_tamper_checked() {
+    let dir = std::env::temp_dir().join(format!("mpcbf-cert-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec_path = dir.join("linear2d.mpcbf");
+    std::fs::copy(root().join("specs/linear2d.mpcbf"), &spec_path).unwrap();
+    let p = mpcbf_dsl::compile(
+        &std::fs::read_to_string(&spec_path).unwrap(),
+        "linear2d.mpcbf",
+    )
+    .unwrap();
+    let cert_path = mpcbf_codegen::certificate::path_for(&spec_path);
+    let (cert, how, _) = mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap();
+    assert_eq!(how, mpcbf_codegen::Provenance::Synthesized);
+    assert!(mpcbf_codegen::certificate::write(&cert_path, &cert).unwrap());
+    assert!(
+        !mpcbf_codegen::certificate::write(&cert_path, &cert).unwrap(),
+        "unchanged bytes are not rewritten"
+    );
+
+    let (again, how, _) =
+        mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap();
+    assert_eq!(how, mpcbf_codegen::Provenance::Reused);
+    assert_eq!(again.get().sets.len(), 3);
+
+    let text = std::fs::read_to_string(&cert_path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let entry = &mut v["sets"][2]["k"][0][0];
+    *entry = serde_json::json!(0.5);
+    std::fs::write(&cert_path, serde_json::to_string(&v).unwrap()).unwrap();
+    let err = mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap_err();
+    assert!(
+        err.contains("edited or corrupted") && err.contains("upper"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

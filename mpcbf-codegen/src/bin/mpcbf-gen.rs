@@ -40,6 +40,12 @@ enum Command {
         /// Stop after the baseline SDP (obstacles as halfspaces), for comparison.
         #[arg(long)]
         baseline: bool,
+        /// Write the certificate beside the spec (SPEC with `.cert.json`).
+        #[arg(long)]
+        write: bool,
+        /// Synthesize even if a matching certificate exists beside the spec.
+        #[arg(long)]
+        fresh: bool,
     },
 }
 
@@ -79,6 +85,8 @@ fn main() -> ExitCode {
             json,
             invariance,
             baseline,
+            write,
+            fresh,
         } => {
             let problem = match load(&spec) {
                 Ok(p) => p,
@@ -92,8 +100,29 @@ fn main() -> ExitCode {
                 baseline_only: baseline,
                 ..Default::default()
             };
-            match mpcbf_codegen::synth::synthesize(&problem, &opts) {
-                Ok((cert, reports)) => {
+            let cert_path = mpcbf_codegen::certificate::path_for(&spec);
+            let reuse = (!fresh && !baseline).then_some(cert_path.as_path());
+            match mpcbf_codegen::certify(&problem, reuse, &opts) {
+                Ok((cert, provenance, reports)) => {
+                    if write {
+                        match mpcbf_codegen::certificate::write(&cert_path, &cert) {
+                            Ok(changed) => eprintln!(
+                                "{} {}",
+                                if changed { "wrote" } else { "unchanged:" },
+                                cert_path.display()
+                            ),
+                            Err(e) => {
+                                eprintln!("error: cannot write {}: {e}", cert_path.display());
+                                return ExitCode::from(2);
+                            }
+                        }
+                    }
+                    if provenance == mpcbf_codegen::Provenance::Reused {
+                        eprintln!(
+                            "verified the existing certificate {} (spec unchanged)",
+                            cert_path.display()
+                        );
+                    }
                     if json {
                         match serde_json::to_string_pretty(cert.get()) {
                             Ok(s) => println!("{s}"),
