@@ -36,6 +36,16 @@ pub enum Multiplier {
         /// `λ ≥ 0`.
         lambda: f64,
     },
+    /// A polynomial of degree 3–4: `q = ‖L w‖²·h + zᵀ G z` with
+    /// `w = (1, δ)`, `z` the monomials of degree ≤ 2 (see `crate::sos`).
+    Sos {
+        /// `L`, so that the multiplier `s = ‖L w‖²` is a sum of squares.
+        #[serde(with = "rows")]
+        s_factor: DMatrix<f64>,
+        /// The Gram matrix `G` of the remainder.
+        #[serde(with = "rows")]
+        gram: DMatrix<f64>,
+    },
 }
 
 /// The verified margins of one set; every one is positive (or an exact zero
@@ -52,7 +62,8 @@ pub struct Margins {
     /// Per polytopic input row, the same distance.
     pub input_rows: Vec<f64>,
     /// Per safe-set constraint: `c − 2‖b‖_X` for halfspaces, the smallest
-    /// eigenvalue of the normalized S-lemma matrix for quadratics.
+    /// eigenvalue of the normalized S-lemma matrix for quadratics, and
+    /// `(λ_min(G) − N·max|residual|)/max|q_α|` for SOS certificates.
     pub safe_set: Vec<f64>,
 }
 

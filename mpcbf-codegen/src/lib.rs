@@ -16,6 +16,7 @@
 pub mod certificate;
 pub mod quadratic;
 pub mod report;
+pub mod sos;
 pub mod synth;
 pub mod synth_linalg;
 pub mod verify;

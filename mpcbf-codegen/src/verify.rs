@@ -216,14 +216,22 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
     let mut safe_set = Vec::with_capacity(problem.safe_set.len());
     for (c, mult) in problem.safe_set.iter().zip(&set.multipliers) {
         let Some(q) = Quadratic::around(&c.g, &set.center) else {
-            failures.push(fail(
-                format!(
-                    "`{}` has degree {}; certificates cover degree ≤ 2",
-                    c.source, c.degree
-                ),
-                None,
-            ));
-            safe_set.push(f64::NAN);
+            let margin = match mult {
+                Multiplier::Sos { s_factor, gram } => {
+                    crate::sos::margin(&c.g.shift(&set.center), p, s_factor, gram)
+                }
+                _ => f64::NAN,
+            };
+            if !(margin > MIN_MARGIN) {
+                failures.push(fail(
+                    format!(
+                        "the set leaves the safe set through `{}` (SOS certificate)",
+                        c.source
+                    ),
+                    Some(margin),
+                ));
+            }
+            safe_set.push(margin);
             continue;
         };
         let margin = match mult {

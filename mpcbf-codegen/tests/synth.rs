@@ -355,3 +355,29 @@ fn certificate_files_are_reused_and_tamper_checked() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Degree-4 constraints get SOS certificates whose Gram matrices the
+/// verifier checks; a perturbed Gram matrix is rejected.
+#[test]
+fn quartic_constraints_get_checked_sos_certificates() {
+    use mpcbf_codegen::certificate::Multiplier;
+    let p = spec("superellipse.mpcbf");
+    let cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
+    let Multiplier::Sos { gram, .. } = &cert.sets[0].multipliers[0] else {
+        panic!("expected an SOS certificate")
+    };
+    assert_eq!(gram.nrows(), 6, "monomials of degree ≤ 2 in two variables");
+    // The largest disc inside x⁴ + v⁴ ≤ 1 has radius 1: the set at the
+    // origin reaches it along its long axis (tolerance 1e-3).
+    assert!(
+        (cert.sets[0].semi_axes[0] - 1.0).abs() <= 1e-3,
+        "{:?}",
+        cert.sets[0].semi_axes
+    );
+    let mut bad = cert.clone();
+    if let Multiplier::Sos { gram, .. } = &mut bad.sets[0].multipliers[0] {
+        gram[(0, 0)] -= 0.5;
+    }
+    assert!(verify(&p, bad).is_err());
+    assert!(verify(&p, cert).is_ok());
+}

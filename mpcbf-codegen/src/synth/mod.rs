@@ -23,6 +23,7 @@
 pub mod affine;
 pub mod lmi;
 pub mod sdp;
+pub mod sos_sdp;
 
 use std::time::{Duration, Instant};
 
@@ -33,7 +34,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::certificate::{
     CERTIFICATE_FORMAT, Certificate, CertifiedSet, Invariance, Margins, Multiplier, Verified,
 };
-use crate::quadratic::{Quadratic, constraints_around};
+use crate::quadratic::Quadratic;
 use crate::synth_linalg::spd_inverse;
 use crate::verify::{self, Failure};
 use lmi::{Containment, Step};
@@ -176,9 +177,21 @@ pub fn synthesize(
         .map_err(SynthError::Verification)
 }
 
+/// A safe-set constraint seen from the center.
+enum Shape {
+    /// Degree ≤ 2.
+    Quad(Quadratic),
+    /// Degree 3–4, certified by SOS; in shape steps it is represented by the
+    /// largest ball around the center that has a certificate.
+    Poly {
+        q: mpcbf_dsl::Polynomial,
+        radius: f64,
+    },
+}
+
 struct Data {
     name: String,
-    quads: Vec<Quadratic>,
+    shapes: Vec<Shape>,
     room: Vec<f64>,
     rows: Vec<(DVector<f64>, f64)>,
     a: DMatrix<f64>,
@@ -188,21 +201,32 @@ struct Data {
 fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthError> {
     let fp = &problem.fixed_points[j];
     let name = fp.name.clone();
-    let quads = constraints_around(problem, &fp.state).map_err(|i| SynthError::Unsupported {
-        fixed_point: name.clone(),
-        reason: format!(
-            "safe-set constraint `{}` has degree {}; synthesis handles degree ≤ 2 (halfspaces and quadratics)",
-            problem.safe_set[i].source, problem.safe_set[i].degree
-        ),
-    })?;
-    if let Some((i, q)) = quads.iter().enumerate().find(|(_, q)| !(q.c > 0.0)) {
-        return Err(SynthError::Infeasible {
-            fixed_point: name,
-            reason: format!(
-                "it is not strictly inside `{}` (g = {:.3e})",
-                problem.safe_set[i].source, q.c
-            ),
-        });
+    let mut shapes = Vec::with_capacity(problem.safe_set.len());
+    for c in &problem.safe_set {
+        let value = c.g.eval(&fp.state);
+        if !(value > 0.0) {
+            return Err(SynthError::Infeasible {
+                fixed_point: name,
+                reason: format!("it is not strictly inside `{}` (g = {value:.3e})", c.source),
+            });
+        }
+        match Quadratic::around(&c.g, &fp.state) {
+            Some(q) => shapes.push(Shape::Quad(q)),
+            None => {
+                let q = c.g.shift(&fp.state);
+                let radius = sos_sdp::inner_radius(&q);
+                if !(radius > 0.0) {
+                    return Err(SynthError::Infeasible {
+                        fixed_point: name,
+                        reason: format!(
+                            "no SOS certificate of `{}` exists for any ball around it",
+                            c.source
+                        ),
+                    });
+                }
+                shapes.push(Shape::Poly { q, radius });
+            }
+        }
     }
     let room: Vec<f64> = problem
         .input_bounds
@@ -255,7 +279,7 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
     };
     Ok(Data {
         name,
-        quads,
+        shapes,
         room,
         rows,
         a,
@@ -397,28 +421,37 @@ fn synthesize_one(
     opts: &Options,
 ) -> Result<(CertifiedSet, f64, usize), SynthError> {
     let d = prepare(problem, j, opts)?;
-    let base: Vec<Containment> = d.quads.iter().map(baseline_containment).collect();
+    let base: Vec<Containment> = d
+        .shapes
+        .iter()
+        .map(|s| match s {
+            Shape::Quad(q) => baseline_containment(q),
+            Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
+        })
+        .collect();
     let (x, y) = solve(&d, opts, &base)?;
     // The baseline is certified like any other shape, so the comparison
     // with the refined set is between verified volumes.
     let mut best = certify(problem, j, &d, &x, &y, opts)?;
     let baseline_log_det = best.log_det;
     let mut sdps = 1;
-    let has_quadratics = d.quads.iter().any(|q| !q.is_affine());
+    let has_quadratics = d
+        .shapes
+        .iter()
+        .any(|s| matches!(s, Shape::Quad(q) if !q.is_affine()));
     if !opts.baseline_only && has_quadratics {
         for _ in 1..opts.max_rounds {
             // Linearize at the last *verified* shape: it is strictly
             // feasible, so the next SDP has an interior and can only grow.
             let containment: Vec<Containment> = d
-                .quads
+                .shapes
                 .iter()
-                .map(|q| {
-                    if q.is_affine() {
-                        Containment::Halfspace {
-                            b: q.b.clone(),
-                            c: q.c,
-                        }
-                    } else {
+                .map(|s| match s {
+                    Shape::Quad(q) if q.is_affine() => Containment::Halfspace {
+                        b: q.b.clone(),
+                        c: q.c,
+                    },
+                    Shape::Quad(q) => {
                         let (lambda, _) = q.best_multiplier(&best.x_inv);
                         Containment::SLemma {
                             quad: q.clone(),
@@ -426,6 +459,7 @@ fn synthesize_one(
                             x_k: best.x.clone(),
                         }
                     }
+                    Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
                 })
                 .collect();
             sdps += 1;
@@ -479,16 +513,21 @@ fn certify(
         let p = exact_symmetric(&(&p0 / s2));
         let xs = spd_inverse(&p).unwrap_or_else(|| x * s2);
         let multipliers: Vec<Multiplier> = d
-            .quads
+            .shapes
             .iter()
-            .map(|q| {
-                if q.is_affine() {
-                    Multiplier::Halfspace
-                } else {
-                    Multiplier::SLemma {
-                        lambda: q.best_multiplier(&p).0,
-                    }
-                }
+            .map(|s| match s {
+                Shape::Quad(q) if q.is_affine() => Multiplier::Halfspace,
+                Shape::Quad(q) => Multiplier::SLemma {
+                    lambda: q.best_multiplier(&p).0,
+                },
+                Shape::Poly { q, .. } => match sos_sdp::certificate(q, &p) {
+                    Some((s_factor, gram, _)) => Multiplier::Sos { s_factor, gram },
+                    // No certificate: verification fails and the set shrinks.
+                    None => Multiplier::Sos {
+                        s_factor: DMatrix::zeros(0, 0),
+                        gram: DMatrix::zeros(0, 0),
+                    },
+                },
             })
             .collect();
         let (log_det, semi_axes) = verify::shape_of(&p).unwrap_or((f64::NEG_INFINITY, Vec::new()));
