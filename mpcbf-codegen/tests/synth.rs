@@ -381,3 +381,77 @@ fn quartic_constraints_get_checked_sos_certificates() {
     assert!(verify(&p, bad).is_err());
     assert!(verify(&p, cert).is_ok());
 }
+
+/// With dt = 1e-6, A_d ≈ I and the invariance LMI is nearly singular.
+/// Synthesis must either produce sets that pass the sampled checks or fail
+/// with a message that names a fixed point; never panic, never a wrong set.
+#[test]
+fn tiny_time_step_is_solved_or_rejected_with_a_reason() {
+    let src = std::fs::read_to_string(root().join("specs/linear2d.mpcbf"))
+        .unwrap()
+        .replace("dt = 0.01", "dt = 1e-6");
+    let p = inline(&src);
+    match synthesize(&p, &Options::default()) {
+        Ok((cert, _)) => sampled_checks(&p, cert.get(), 500),
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(
+                ["lower", "origin", "upper"].iter().any(|n| msg.contains(n)),
+                "{msg}"
+            );
+        }
+    }
+}
+
+/// The paper's Remark 1 gap: an undamped oscillator with no input is
+/// invariant in continuous time (circles), but forward Euler makes every
+/// sample grow by √(1 + dt²). The continuous-time condition is satisfiable;
+/// the gate must reject its set for the sampled model, and the discrete
+/// condition must report the point as unstabilizable.
+#[test]
+fn continuous_time_invariance_is_not_trusted_for_the_sampled_model() {
+    let p = inline(
+        "system osc\nstates x, v\ninputs u\ndynamics continuous { A = [[0, 1], [-1, 0]], B = [[0], [0]] }\n\
+         discretization { method = euler, dt = 0.1 }\nsafe_set { x^2 + v^2 <= 1 }\n\
+         input_constraints { -1 <= u <= 1 }\nfixed_points { origin = [0, 0] }\nmpc { horizon = 5, goal = origin }\n",
+    );
+    let ct = Options {
+        invariance: mpcbf_codegen::certificate::Invariance::Continuous,
+        ..Options::default()
+    };
+    match synthesize(&p, &ct) {
+        Err(SynthError::Verification(f)) => {
+            assert!(f[0].condition.contains("not invariant"), "{:?}", f)
+        }
+        other => panic!("the continuous-time set must fail verification, got {other:?}"),
+    }
+    match synthesize(&p, &Options::default()) {
+        Err(SynthError::Infeasible {
+            fixed_point,
+            reason,
+        }) => {
+            assert_eq!(fixed_point, "origin");
+            assert!(reason.contains("not stabilizable"), "{reason}");
+        }
+        other => panic!("expected the discrete condition to be infeasible, got {other:?}"),
+    }
+}
+
+/// Synthesis re-checks what validation already guarantees, so a problem
+/// model built by other means cannot slip through: a fixed point outside the
+/// safe set, and one whose equilibrium input leaves its bounds, are named.
+#[test]
+fn synthesis_guards_name_the_fixed_point() {
+    let mut p = spec("linear2d.mpcbf");
+    p.fixed_points[1].state = vec![-0.4, 0.4];
+    match synthesize(&p, &Options::default()) {
+        Err(SynthError::Infeasible { fixed_point, .. }) => assert_eq!(fixed_point, "origin"),
+        other => panic!("{other:?}"),
+    }
+    let mut p = spec("linear2d.mpcbf");
+    p.fixed_points[2].input = vec![1.5];
+    match synthesize(&p, &Options::default()) {
+        Err(SynthError::Infeasible { fixed_point, .. }) => assert_eq!(fixed_point, "upper"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -253,15 +253,6 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
             (a, room)
         })
         .collect();
-    if let Some(mode) = unstabilizable_mode(&problem.discrete.a, &problem.discrete.b, &room) {
-        return Err(SynthError::Infeasible {
-            fixed_point: name,
-            reason: format!(
-                "the mode with eigenvalue {mode} of A_d is not stabilizable by the inputs that have room to move \
-                 (inputs whose equilibrium sits on a bound get no feedback)"
-            ),
-        });
-    }
     let (a, b) = match opts.invariance {
         Invariance::Discrete => (problem.discrete.a.clone(), problem.discrete.b.clone()),
         Invariance::Continuous => {
@@ -277,6 +268,15 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
             )
         }
     };
+    if let Some(mode) = unstabilizable_mode(&a, &b, &room, opts.invariance) {
+        return Err(SynthError::Infeasible {
+            fixed_point: name,
+            reason: format!(
+                "the mode with eigenvalue {mode} of the model is not stabilizable by the inputs that have room to move \
+                 (inputs whose equilibrium sits on a bound get no feedback)"
+            ),
+        });
+    }
     Ok(Data {
         name,
         shapes,
@@ -320,16 +320,28 @@ fn solve(
     }
 }
 
-/// An eigenvalue `λ` of `A` with `|λ| ≥ 1` that the free inputs cannot
+/// An eigenvalue `λ` of `A` that is not stable (see below) and that the free inputs cannot
 /// move (PBH test: `rank [A − λI, B_free] < n`), if there is one. Without
 /// it no invariant ellipsoid with a contracting linear law exists.
-fn unstabilizable_mode(a: &DMatrix<f64>, b: &DMatrix<f64>, room: &[f64]) -> Option<String> {
+fn unstabilizable_mode(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    room: &[f64],
+    time: Invariance,
+) -> Option<String> {
     let n = a.nrows();
     let free: Vec<usize> = (0..b.ncols()).filter(|&i| room[i] > 0.0).collect();
     let bf = DMatrix::from_fn(n, free.len(), |i, j| b[(i, free[j])]);
     let schur = nalgebra::Schur::try_new(a.clone(), f64::EPSILON, 10_000)?;
     for l in schur.complex_eigenvalues().iter() {
-        if l.norm() < 1.0 - 1e-12 {
+        // Discrete time: modes on or outside the unit circle must be moved.
+        // Continuous time (the comparison option, non-strict like the
+        // paper's condition): modes in the open right half-plane.
+        let stable = match time {
+            Invariance::Discrete => l.norm() < 1.0 - 1e-12,
+            Invariance::Continuous => l.re <= 0.0,
+        };
+        if stable {
             continue;
         }
         // The complex matrix [A − λI, B] as the real [[Re, −Im], [Im, Re]].
