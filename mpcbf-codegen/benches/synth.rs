@@ -1,0 +1,48 @@
+//! Build-time costs: synthesizing every spec's invariant sets (verification
+//! included) and re-verifying a cached certificate, which is all a build
+//! does while the spec is unchanged.
+//!
+//! Run with `cargo bench -p mpcbf-codegen --bench synth`.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use mpcbf_codegen::synth::{Options, synthesize};
+use mpcbf_codegen::verify::verify;
+
+fn load(name: &str) -> mpcbf_dsl::Problem {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap();
+    let path = root.join("specs").join(name);
+    mpcbf_dsl::compile(&std::fs::read_to_string(path).unwrap(), name).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let specs = ["linear2d", "double_integrator", "superellipse", "quadrotor"];
+    let mut g = c.benchmark_group("synthesize");
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(20))
+        .warm_up_time(Duration::from_secs(1));
+    for name in specs {
+        let p = load(&format!("{name}.mpcbf"));
+        g.bench_function(name, |b| {
+            b.iter(|| synthesize(black_box(&p), &Options::default()).unwrap())
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("verify_cached");
+    for name in specs {
+        let p = load(&format!("{name}.mpcbf"));
+        let cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
+        g.bench_function(name, |b| {
+            b.iter(|| verify(black_box(&p), cert.clone()).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
