@@ -14,6 +14,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod certificate;
+pub mod interp;
 pub mod quadratic;
 pub mod report;
 pub mod sos;

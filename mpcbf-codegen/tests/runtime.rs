@@ -1,0 +1,196 @@
+//! Closed loops of the runtime controller on the interpreted model, with the
+//! exact discretized model as the plant.
+
+use mpcbf_codegen::interp::Interpreted;
+use mpcbf_codegen::synth::{Options, synthesize};
+use mpcbf_dsl::Problem;
+use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+
+fn load(name: &str) -> (Problem, Interpreted) {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap();
+    let path = root.join("specs").join(format!("{name}.mpcbf"));
+    let p = mpcbf_dsl::compile(&std::fs::read_to_string(path).unwrap(), name).unwrap();
+    let (cert, _) = synthesize(&p, &Options::default()).unwrap();
+    let m = Interpreted::new(&p, &cert);
+    (p, m)
+}
+
+/// One closed-loop run: the statuses, and the smallest safe-set margin over
+/// every visited state.
+struct Run {
+    statuses: Vec<Status>,
+    min_margin: f64,
+    final_x: Vec<f64>,
+}
+
+fn run(
+    p: &Problem,
+    m: &Interpreted,
+    x0: &[f64],
+    steps: usize,
+    u_ref: Option<&[f64]>,
+    mut hook: impl FnMut(usize, &mut Controller<'_, Interpreted>),
+) -> Run {
+    let d = m.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    let (lo, hi) = (p.u_lower(), p.u_upper());
+    let mut x = x0.to_vec();
+    let mut u = vec![0.0; d.nu];
+    let mut next = vec![0.0; d.nx];
+    let mut statuses = Vec::with_capacity(steps);
+    let mut min_margin = f64::INFINITY;
+    for k in 0..steps {
+        hook(k, &mut c);
+        let st = match u_ref {
+            Some(r) => c.filter(&x, r, &mut u),
+            None => c.step(&x, &mut u),
+        };
+        for i in 0..d.nu {
+            assert!(
+                u[i].is_finite() && u[i] >= lo[i] && u[i] <= hi[i],
+                "step {k}: input {u:?} out of bounds ({st:?})"
+            );
+        }
+        m.step(&x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+        min_margin = min_margin.min(p.safe_margin(&x));
+        statuses.push(st);
+    }
+    Run {
+        statuses,
+        min_margin,
+        final_x: x,
+    }
+}
+
+fn certified(s: &Status) -> bool {
+    matches!(
+        s,
+        Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
+    )
+}
+
+/// Paper Section IV: every scenario stays safe (margin ≥ 0 exactly, the
+/// plant is the exact model), and once a plan is verified the controller
+/// never needs the fallback again (recursive feasibility, Theorem 1).
+#[test]
+fn linear2d_scenarios_are_safe_and_recursively_feasible() {
+    let (p, m) = load("linear2d");
+    for sc in &p.scenarios {
+        let r = run(&p, &m, &sc.x0, sc.steps, None, |_, _| {});
+        assert!(
+            r.min_margin >= 0.0,
+            "{}: safe-set margin {}",
+            sc.name,
+            r.min_margin
+        );
+        let first = r
+            .statuses
+            .iter()
+            .position(|s| matches!(s, Status::Optimal { .. }))
+            .expect("certifies eventually");
+        assert!(
+            r.statuses[first..]
+                .iter()
+                .all(|s| matches!(s, Status::Optimal { .. })),
+            "{}: lost the verified plan after step {first}: {:?}",
+            sc.name,
+            r.statuses[first..]
+                .iter()
+                .find(|s| !matches!(s, Status::Optimal { .. }))
+        );
+        // The goal (0.2, 0.6) is approached: within 0.05 after the run.
+        let dist = ((r.final_x[0] - 0.2).powi(2) + (r.final_x[1] - 0.6).powi(2)).sqrt();
+        assert!(dist < 0.05, "{}: ended at {:?}", sc.name, r.final_x);
+    }
+}
+
+/// (0.75, −0.25) cannot reach any invariant set in N = 10 steps of 0.01 s:
+/// the controller says so (NotCertified) and certifies once it can.
+#[test]
+fn linear2d_far_start_is_reported_not_certified_first() {
+    let (p, m) = load("linear2d");
+    let r = run(&p, &m, &[0.75, -0.25], 200, None, |_, _| {});
+    assert!(
+        matches!(r.statuses[0], Status::NotCertified { terminal_violation } if terminal_violation > 0.0)
+    );
+    assert!(
+        r.statuses
+            .iter()
+            .any(|s| matches!(s, Status::Optimal { .. }))
+    );
+    assert!(r.min_margin >= 0.0);
+}
+
+/// Injected solver failures exercise Theorem 1's fallback: the shifted plan
+/// with K_j appended is applied, its step counter grows, and the loop stays
+/// safe; when the solver returns, so do optimal plans.
+#[test]
+fn injected_solver_failure_uses_the_shifted_plan() {
+    let (p, m) = load("linear2d");
+    let r = run(&p, &m, &[-0.2, -0.5], 120, None, |k, c| {
+        c.inject_solver_failure((40..80).contains(&k))
+    });
+    assert!(r.min_margin >= 0.0);
+    for (k, s) in r.statuses.iter().enumerate().take(80).skip(40) {
+        match s {
+            Status::Fallback {
+                steps_since_solve, ..
+            } => assert_eq!(*steps_since_solve, k - 39),
+            other => panic!("step {k}: expected the fallback, got {other:?}"),
+        }
+    }
+    assert!(matches!(r.statuses[80], Status::Optimal { .. }));
+}
+
+/// Without any plan and with the solver failing, a state inside an
+/// invariant set gets that set's local law; outside every set, a bounded
+/// best-effort input; a NaN state is reported and still gets a bounded input.
+#[test]
+fn backup_law_not_certified_and_invalid_state() {
+    let (p, m) = load("linear2d");
+    let d = m.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    c.inject_solver_failure(true);
+    let mut u = [0.0];
+    assert_eq!(c.step(&[0.01, 0.0], &mut u), Status::BackupLaw { set: 1 });
+    assert!(u[0].abs() <= 1.0);
+    assert!(matches!(
+        c.step(&[0.75, -0.25], &mut u),
+        Status::NotCertified { .. }
+    ));
+    assert!(u[0].abs() <= 1.0);
+    assert_eq!(c.step(&[f64::NAN, 0.0], &mut u), Status::InvalidState);
+    assert!(u[0].is_finite() && u[0].abs() <= 1.0);
+    assert_eq!(c.step(&[f64::INFINITY, 0.0], &mut u), Status::InvalidState);
+    let _ = p;
+}
+
+/// The planar double integrator: the controller steers around the obstacle
+/// and the safety filter tames the reckless command, both without a single
+/// safe-set violation.
+#[test]
+fn double_integrator_controller_and_filter_stay_safe() {
+    let (p, m) = load("double_integrator");
+    for sc in &p.scenarios {
+        let r = run(
+            &p,
+            &m,
+            &sc.x0,
+            sc.steps,
+            sc.reference_input.as_deref(),
+            |_, _| {},
+        );
+        assert!(r.min_margin >= 0.0, "{}: margin {}", sc.name, r.min_margin);
+        assert!(
+            r.statuses.iter().all(certified),
+            "{}: {:?}",
+            sc.name,
+            r.statuses.iter().find(|s| !certified(s))
+        );
+    }
+}

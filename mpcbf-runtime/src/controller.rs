@@ -1,0 +1,1043 @@
+//! The MPCBF controller (paper eq. 9) and safety filter (eq. 10).
+//!
+//! Every step:
+//! 1. condense the prediction `x_k = F_k U + e_k` (F is fixed; e depends on
+//!    the state);
+//! 2. for each terminal set `C_j`, in order of closeness, solve the convex
+//!    subproblem by interior point, with obstacles replaced by tangent
+//!    halfspaces at a reference trajectory (sequential convex programming,
+//!    at most `scp_iters` rounds), warm-started from the shifted plan;
+//! 3. roll every candidate out on the exact model and **verify** it: inputs
+//!    in bounds, every safe-set constraint at every predicted state,
+//!    `h_j(x_N) ≥ 0`, everything finite;
+//! 4. apply the best verified plan, or else the previous verified plan
+//!    shifted with `K_j` appended (the construction in the proof of
+//!    Theorem 1), or else the local law of a set containing the state, or
+//!    else a best-effort input, and say which in the [`Status`].
+
+use crate::dense::{dot, matvec};
+use crate::ipm::{self, Constraints, Work, take};
+use crate::model::{Dims, Model, SafeKind, backup_input, h};
+
+/// What was applied this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Status {
+    /// A new plan was verified and its first input applied.
+    Optimal {
+        /// The terminal set the plan ends in.
+        set: usize,
+        /// Interior-point iterations spent this step, over all subproblems.
+        iterations: usize,
+    },
+    /// No new plan verified; the previous verified plan, shifted with the
+    /// terminal set's law appended, was verified and applied (Theorem 1).
+    Fallback {
+        /// Steps since the last successful solve.
+        steps_since_solve: usize,
+        /// The terminal set the shifted plan ends in.
+        set: usize,
+    },
+    /// No plan, but the state lies in `C_set`: its local law was applied.
+    BackupLaw {
+        /// The set.
+        set: usize,
+    },
+    /// No verified plan exists (e.g. no set is reachable within the
+    /// horizon). A best-effort input that keeps the input bounds and
+    /// steers towards the nearest set was applied; safety is not certified.
+    NotCertified {
+        /// The least `max(0, −h_j(x_N))` over the sets for the best-effort plan.
+        terminal_violation: f64,
+    },
+    /// The state contained NaN or infinity; a bounded fallback input was
+    /// applied and the plan was left as it was.
+    InvalidState,
+}
+
+/// Controller settings; defaults in [`Settings::default`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// The interior-point settings.
+    pub solver: ipm::Settings,
+    /// Sequential-convex rounds per terminal set. Default 2.
+    pub scp_iters: usize,
+    /// Safe-set constraints are tightened by this much in the subproblems
+    /// so that solutions verify with room to spare. Default 1e-7.
+    pub safe_margin: f64,
+    /// Terminal constraints `h_j ≥ margin` in the subproblems. Default 1e-6.
+    pub terminal_margin: f64,
+    /// Weight of the input regularization in filter mode, which makes the
+    /// inputs after the first well defined. Default 1e-4.
+    pub filter_regularization: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            solver: ipm::Settings::default(),
+            scp_iters: 2,
+            safe_margin: 1e-7,
+            terminal_margin: 1e-6,
+            filter_regularization: 1e-4,
+        }
+    }
+}
+
+/// Floats of workspace a controller for these dimensions needs.
+pub const fn workspace_len(d: Dims) -> usize {
+    let nu_t = d.horizon * d.nu;
+    let p = n_constraints(d);
+    let nx1 = (d.horizon + 1) * d.nx;
+    d.horizon * d.nx * nu_t // F
+        + 3 * nu_t * nu_t // H (controller), H (filter), H (work)
+        + 8 * nu_t // f, u, warm, best, plan, cand, lo, hi
+        + 5 * nx1 // e, plan_x, cand_x, best_x, ref_x
+        + 2 * d.n_safe + d.nx * d.nx + 4 * d.nx + d.nu * 2 // scratch
+        + ipm::work_len(nu_t, p)
+}
+
+/// General constraints of one subproblem: safe set at x_1..x_N, polytopic
+/// rows at u_0..u_{N−1}, and the terminal constraint.
+pub const fn n_constraints(d: Dims) -> usize {
+    d.horizon * d.n_safe + d.horizon * d.n_rows + 1
+}
+
+/// Which objective a solve uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    Control,
+    Filter,
+}
+
+/// An MPCBF controller over a model, with caller-provided storage.
+pub struct Controller<'w, M: Model> {
+    model: M,
+    d: Dims,
+    settings: Settings,
+    // Condensed prediction and costs.
+    f_mat: &'w mut [f64],
+    h_ctrl: &'w mut [f64],
+    h_filt: &'w mut [f64],
+    h_work: &'w mut [f64],
+    f_vec: &'w mut [f64],
+    e: &'w mut [f64],
+    // Plans.
+    u: &'w mut [f64],
+    warm: &'w mut [f64],
+    best: &'w mut [f64],
+    plan: &'w mut [f64],
+    cand: &'w mut [f64],
+    lo: &'w mut [f64],
+    hi: &'w mut [f64],
+    plan_x: &'w mut [f64],
+    cand_x: &'w mut [f64],
+    best_x: &'w mut [f64],
+    ref_x: &'w mut [f64],
+    // Scratch.
+    g: &'w mut [f64],
+    g_ref: &'w mut [f64],
+    hess: &'w mut [f64],
+    v1: &'w mut [f64],
+    v2: &'w mut [f64],
+    v3: &'w mut [f64],
+    v4: &'w mut [f64],
+    u_prev: &'w mut [f64],
+    u_tmp: &'w mut [f64],
+    work: Work<'w>,
+    // State of the plan.
+    has_plan: bool,
+    plan_set: usize,
+    since_solve: usize,
+    has_prev_input: bool,
+    fail_solver: bool,
+}
+
+/// Why a controller could not be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BuildError {
+    /// The workspace is smaller than [`workspace_len`].
+    WorkspaceTooSmall {
+        /// Floats needed.
+        needed: usize,
+    },
+    /// The model has no terminal set or a zero dimension.
+    BadDimensions,
+}
+
+impl<'w, M: Model> Controller<'w, M> {
+    /// Builds a controller; `buf` must hold [`workspace_len`]`(model.dims())`
+    /// floats. This precomputes the condensed prediction and Hessians.
+    pub fn new(model: M, buf: &'w mut [f64], settings: Settings) -> Result<Self, BuildError> {
+        let d = model.dims();
+        if d.nx == 0 || d.nu == 0 || d.horizon == 0 || d.n_sets == 0 {
+            return Err(BuildError::BadDimensions);
+        }
+        let needed = workspace_len(d);
+        if buf.len() < needed {
+            return Err(BuildError::WorkspaceTooSmall { needed });
+        }
+        let nu_t = d.horizon * d.nu;
+        let nx1 = (d.horizon + 1) * d.nx;
+        let mut b = buf;
+        let f_mat = take(&mut b, d.horizon * d.nx * nu_t);
+        let h_ctrl = take(&mut b, nu_t * nu_t);
+        let h_filt = take(&mut b, nu_t * nu_t);
+        let h_work = take(&mut b, nu_t * nu_t);
+        let f_vec = take(&mut b, nu_t);
+        let u = take(&mut b, nu_t);
+        let warm = take(&mut b, nu_t);
+        let best = take(&mut b, nu_t);
+        let plan = take(&mut b, nu_t);
+        let cand = take(&mut b, nu_t);
+        let lo = take(&mut b, nu_t);
+        let hi = take(&mut b, nu_t);
+        let e = take(&mut b, nx1);
+        let plan_x = take(&mut b, nx1);
+        let cand_x = take(&mut b, nx1);
+        let best_x = take(&mut b, nx1);
+        let ref_x = take(&mut b, nx1);
+        let g = take(&mut b, d.n_safe);
+        let g_ref = take(&mut b, d.n_safe);
+        let hess = take(&mut b, d.nx * d.nx);
+        let v1 = take(&mut b, d.nx);
+        let v2 = take(&mut b, d.nx);
+        let v3 = take(&mut b, d.nx);
+        let v4 = take(&mut b, d.nx);
+        let u_prev = take(&mut b, d.nu);
+        let u_tmp = take(&mut b, d.nu);
+        let work = match Work::new(b, nu_t, n_constraints(d)) {
+            Some(w) => w,
+            None => return Err(BuildError::WorkspaceTooSmall { needed }),
+        };
+        let mut c = Controller {
+            model,
+            d,
+            settings,
+            f_mat,
+            h_ctrl,
+            h_filt,
+            h_work,
+            f_vec,
+            e,
+            u,
+            warm,
+            best,
+            plan,
+            cand,
+            lo,
+            hi,
+            plan_x,
+            cand_x,
+            best_x,
+            ref_x,
+            g,
+            g_ref,
+            hess,
+            v1,
+            v2,
+            v3,
+            v4,
+            u_prev,
+            u_tmp,
+            work,
+            has_plan: false,
+            plan_set: 0,
+            since_solve: 0,
+            has_prev_input: false,
+            fail_solver: false,
+        };
+        c.precompute();
+        Ok(c)
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// Forgets the plan and the previous input.
+    pub fn reset(&mut self) {
+        self.has_plan = false;
+        self.has_prev_input = false;
+        self.since_solve = 0;
+    }
+
+    /// The current verified plan: predicted states `x_0..x_N` (row per
+    /// state, flattened), inputs `u_0..u_{N−1}`, and the terminal set.
+    pub fn plan(&self) -> Option<Plan<'_>> {
+        self.has_plan.then_some(Plan {
+            states: self.plan_x,
+            inputs: self.plan,
+            set: self.plan_set,
+        })
+    }
+
+    /// Makes every subproblem solve fail, to exercise the fallback path in
+    /// tests and fault-injection runs.
+    pub fn inject_solver_failure(&mut self, on: bool) {
+        self.fail_solver = on;
+    }
+
+    /// One control step of the MPCBF controller (eq. 9): writes the input to
+    /// apply into `u_out` and says where it came from.
+    pub fn step(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        self.run(x, None, u_out)
+    }
+
+    /// One step of the MPCBF safety filter (eq. 10): the input closest to
+    /// `u_ref` whose plan is verified safe.
+    pub fn filter(&mut self, x: &[f64], u_ref: &[f64], u_out: &mut [f64]) -> Status {
+        self.run(x, Some(u_ref), u_out)
+    }
+
+    fn precompute(&mut self) {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        let (a, b) = (self.model.a(), self.model.b());
+        // F_{k+1} = A F_k + B E_k, row block k holds F_{k+1}.
+        self.f_mat.fill(0.0);
+        for k in 0..n {
+            for i in 0..nx {
+                for col in 0..nu_t {
+                    let mut v = 0.0;
+                    if k > 0 {
+                        for l in 0..nx {
+                            v += a[i * nx + l] * self.f_mat[((k - 1) * nx + l) * nu_t + col];
+                        }
+                    }
+                    if col / nu == k {
+                        v += b[i * nu + col % nu];
+                    }
+                    self.f_mat[(k * nx + i) * nu_t + col] = v;
+                }
+            }
+        }
+        let cost = self.model.cost();
+        // H = 2 (Σ F_kᵀ Q F_k + F_Nᵀ P F_N + blockdiag R + rate terms).
+        self.h_ctrl.fill(0.0);
+        for k in 1..=n {
+            let w = if k == n { cost.p } else { cost.q };
+            add_ftwf(
+                self.h_ctrl,
+                &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t],
+                w,
+                nx,
+                nu_t,
+                2.0,
+            );
+        }
+        for k in 0..n {
+            for i in 0..nu {
+                for j in 0..nu {
+                    let (r, s) = (cost.r[i * nu + j], cost.s[i * nu + j]);
+                    let (ri, cj) = (k * nu + i, k * nu + j);
+                    self.h_ctrl[ri * nu_t + cj] += 2.0 * (r + s);
+                    if k + 1 < n {
+                        self.h_ctrl[ri * nu_t + cj] += 2.0 * s;
+                        let (rn, cn) = ((k + 1) * nu + i, (k + 1) * nu + j);
+                        self.h_ctrl[rn * nu_t + cj] -= 2.0 * s;
+                        self.h_ctrl[ri * nu_t + cn] -= 2.0 * s;
+                    }
+                }
+            }
+        }
+        // A tiny ridge keeps H positive definite when R = S = 0.
+        for i in 0..nu_t {
+            self.h_ctrl[i * nu_t + i] += 1e-9;
+        }
+        // Filter: ‖u_0 − u_ref‖² + ε ‖U − U_warm‖².
+        self.h_filt.fill(0.0);
+        for i in 0..nu_t {
+            self.h_filt[i * nu_t + i] =
+                2.0 * self.settings.filter_regularization + if i < nu { 2.0 } else { 0.0 };
+        }
+        let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
+        for k in 0..n {
+            for i in 0..nu {
+                self.lo[k * nu + i] = lo[i];
+                self.hi[k * nu + i] = hi[i];
+            }
+        }
+    }
+
+    /// Free response `e_k` (U = 0) from `x`.
+    fn free_response(&mut self, x: &[f64]) {
+        let nx = self.d.nx;
+        self.e[..nx].copy_from_slice(x);
+        let zero = &mut *self.u_tmp;
+        zero.fill(0.0);
+        for k in 0..self.d.horizon {
+            let (head, tail) = self.e.split_at_mut((k + 1) * nx);
+            self.model.step(&head[k * nx..], zero, &mut tail[..nx]);
+        }
+    }
+
+    /// Linear cost term for the mode.
+    fn linear_cost(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        let cost = self.model.cost();
+        self.f_vec.fill(0.0);
+        match mode {
+            Mode::Control => {
+                for k in 1..=n {
+                    let w = if k == n { cost.p } else { cost.q };
+                    for i in 0..nx {
+                        self.v1[i] = self.e[k * nx + i] - cost.goal[i];
+                    }
+                    matvec(w, nx, nx, self.v1, self.v2);
+                    let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
+                    for i in 0..nx {
+                        let c = 2.0 * self.v2[i];
+                        for col in 0..nu_t {
+                            self.f_vec[col] += c * fk[i * nu_t + col];
+                        }
+                    }
+                }
+                for k in 0..n {
+                    for i in 0..nu {
+                        let mut v = 0.0;
+                        for j in 0..nu {
+                            v -= 2.0 * cost.r[i * nu + j] * cost.goal_input[j];
+                            if k == 0 && self.has_prev_input {
+                                v -= 2.0 * cost.s[i * nu + j] * self.u_prev[j];
+                            }
+                        }
+                        self.f_vec[k * nu + i] += v;
+                    }
+                }
+            }
+            Mode::Filter => {
+                let eps = self.settings.filter_regularization;
+                for i in 0..nu_t {
+                    self.f_vec[i] = -2.0 * eps * self.warm[i];
+                }
+                if let Some(r) = u_ref {
+                    for i in 0..nu {
+                        self.f_vec[i] -= 2.0 * r[i];
+                    }
+                }
+            }
+        }
+    }
+
+    fn run(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
+        let d = self.d;
+        let (nx, nu) = (d.nx, d.nu);
+        if x.len() < nx || u_out.len() < nu || x[..nx].iter().any(|v| !v.is_finite()) {
+            return self.invalid(u_out);
+        }
+        if let Some(r) = u_ref
+            && (r.len() < nu || r[..nu].iter().any(|v| !v.is_finite()))
+        {
+            return self.invalid(u_out);
+        }
+        let mode = if u_ref.is_some() {
+            Mode::Filter
+        } else {
+            Mode::Control
+        };
+        self.free_response(x);
+        self.warm_start(x);
+        self.linear_cost(mode, u_ref);
+
+        let mut found: Option<(usize, f64)> = None;
+        let mut iterations = 0;
+        if !self.fail_solver {
+            for rank in 0..d.n_sets {
+                let j = self.set_by_rank(rank);
+                if !self.reachable(j) {
+                    continue;
+                }
+                if let Some((obj, its)) = self.solve_set(j, mode, x) {
+                    iterations += its;
+                    if found.is_none_or(|(_, best)| obj < best) {
+                        found = Some((j, obj));
+                        self.best.copy_from_slice(self.cand);
+                        self.best_x.copy_from_slice(self.cand_x);
+                    }
+                }
+            }
+        }
+        if let Some((j, _)) = found {
+            self.plan.copy_from_slice(self.best);
+            self.plan_x.copy_from_slice(self.best_x);
+            self.has_plan = true;
+            self.plan_set = j;
+            self.since_solve = 0;
+            return self.apply(u_out, Status::Optimal { set: j, iterations });
+        }
+        self.fallback(x, u_out)
+    }
+
+    /// A necessary condition for reaching `C_j` at step N: with the free
+    /// response `e_N`, `w = x̄ − e_N` and `v = P w`, some admissible input
+    /// sequence must push `vᵀx_N` up to `min_{x ∈ C_j} vᵀx = vᵀx̄ − √(wᵀPw)`.
+    /// The largest `vᵀ F_N U` over the input box is its support function.
+    /// Sets that fail it are skipped; the test ignores the safe set, so it
+    /// never skips a reachable set.
+    fn reachable(&mut self, j: usize) -> bool {
+        let d = self.d;
+        let (nx, n) = (d.nx, d.horizon);
+        let nu_t = n * d.nu;
+        let set = self.model.terminal(j);
+        for i in 0..nx {
+            self.v1[i] = set.center[i] - self.e[n * nx + i];
+        }
+        matvec(set.p, nx, nx, self.v1, self.v2);
+        let wpw = dot(self.v1, self.v2);
+        if wpw <= 1.0 {
+            return true;
+        }
+        // vᵀ(x̄ − e_N) − √(wᵀPw) = wᵀPw − √(wᵀPw) is what the inputs must supply.
+        let need = wpw - crate::dense::sqrt(wpw);
+        let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
+        let mut supply = 0.0;
+        for col in 0..nu_t {
+            let mut a = 0.0;
+            for i in 0..nx {
+                a += self.v2[i] * fn_rows[i * nu_t + col];
+            }
+            supply += if a > 0.0 {
+                a * self.hi[col]
+            } else {
+                a * self.lo[col]
+            };
+        }
+        supply >= need * (1.0 - 1e-9)
+    }
+
+    /// Sets are tried nearest first, measured by `h_j` at the warm start's
+    /// terminal state, with the last chosen set first of all.
+    fn set_by_rank(&mut self, rank: usize) -> usize {
+        let d = self.d;
+        if self.has_plan {
+            if rank == 0 {
+                return self.plan_set;
+            }
+            let mut r = rank - 1;
+            for j in 0..d.n_sets {
+                if j == self.plan_set {
+                    continue;
+                }
+                if r == 0 {
+                    return j;
+                }
+                r -= 1;
+            }
+        }
+        rank
+    }
+
+    /// The warm start: the shifted verified plan with the set's law
+    /// appended, or else the law of a set containing the state rolled out,
+    /// or else the goal input.
+    fn warm_start(&mut self, x: &[f64]) {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        if self.has_plan {
+            self.shifted_plan();
+            return;
+        }
+        let inside = (0..d.n_sets).find(|&j| h(&self.model.terminal(j), x) >= 0.0);
+        self.ref_x[..nx].copy_from_slice(x);
+        for k in 0..n {
+            match inside {
+                Some(j) => {
+                    let set = self.model.terminal(j);
+                    backup_input(&set, &self.ref_x[k * nx..(k + 1) * nx], self.u_tmp);
+                }
+                None => self.u_tmp.copy_from_slice(self.model.cost().goal_input),
+            }
+            clamp(self.u_tmp, self.model.u_lower(), self.model.u_upper());
+            self.warm[k * nu..(k + 1) * nu].copy_from_slice(self.u_tmp);
+            let (head, tail) = self.ref_x.split_at_mut((k + 1) * nx);
+            self.model
+                .step(&head[k * nx..], self.u_tmp, &mut tail[..nx]);
+        }
+    }
+
+    /// `warm ← (u_1, …, u_{N−1}, ū_j + K_j (x_N − x̄_j))` from the plan, and
+    /// `ref_x` its predicted states (from the plan's own x_1).
+    fn shifted_plan(&mut self) {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        self.warm[..nu_t - nu].copy_from_slice(&self.plan[nu..]);
+        let set = self.model.terminal(self.plan_set);
+        backup_input(&set, &self.plan_x[n * nx..(n + 1) * nx], self.u_tmp);
+        self.warm[nu_t - nu..].copy_from_slice(self.u_tmp);
+        self.ref_x[..n * nx].copy_from_slice(&self.plan_x[nx..]);
+        let (head, tail) = self.ref_x.split_at_mut(n * nx);
+        self.model
+            .step(&head[(n - 1) * nx..], self.u_tmp, &mut tail[..nx]);
+    }
+
+    /// Solves the subproblem for set `j`, verifying each SCP round's
+    /// candidate; leaves the best verified one in `cand`/`cand_x`.
+    fn solve_set(&mut self, j: usize, mode: Mode, x: &[f64]) -> Option<(f64, usize)> {
+        let d = self.d;
+        let nu_t = d.horizon * d.nu;
+        let mut result: Option<(f64, usize)> = None;
+        let mut its = 0;
+        self.u.copy_from_slice(self.warm);
+        // The reference for the linearization starts at the warm start's
+        // predicted states.
+        self.predict_into_ref();
+        for _ in 0..self.settings.scp_iters.max(1) {
+            let h_src: &[f64] = match mode {
+                Mode::Control => self.h_ctrl,
+                Mode::Filter => self.h_filt,
+            };
+            self.h_work.copy_from_slice(h_src);
+            let mut cons = Condensed {
+                model: &self.model,
+                d,
+                f_mat: self.f_mat,
+                e: self.e,
+                ref_x: self.ref_x,
+                set: j,
+                safe_margin: self.settings.safe_margin,
+                terminal_margin: self.settings.terminal_margin,
+                x: self.v3,
+                grad: self.v4,
+                g: self.g,
+                g_ref: self.g_ref,
+                hess: self.hess,
+                t1: self.v1,
+                t2: self.v2,
+            };
+            let out = ipm::solve(
+                self.h_work,
+                self.f_vec,
+                self.lo,
+                self.hi,
+                &mut cons,
+                &mut self.work,
+                self.u,
+                &self.settings.solver,
+            );
+            its += out.iterations;
+            clamp(self.u, self.lo, self.hi);
+            if !self.u.iter().all(|v| v.is_finite()) {
+                break;
+            }
+            if self.verify(x, j) {
+                let obj = out.objective;
+                if result.is_none_or(|(best, _)| obj < best - 1e-12 * (1.0 + best.abs())) {
+                    result = Some((obj, its));
+                    self.cand.copy_from_slice(self.u);
+                } else {
+                    break;
+                }
+            }
+            // Re-linearize at the candidate's predicted states.
+            self.predict_into_ref();
+            let _ = nu_t;
+        }
+        // `cand_x` must hold the states of `cand`.
+        if result.is_some() {
+            self.u.copy_from_slice(self.cand);
+            self.verify(x, j);
+        }
+        result.map(|(o, _)| (o, its))
+    }
+
+    /// `ref_x ← F u + e` (the condensed prediction of the current `u`).
+    fn predict_into_ref(&mut self) {
+        let d = self.d;
+        let (nx, n) = (d.nx, d.horizon);
+        let nu_t = n * d.nu;
+        self.ref_x[..nx].copy_from_slice(&self.e[..nx]);
+        for k in 1..=n {
+            for i in 0..nx {
+                let row = &self.f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
+                self.ref_x[k * nx + i] = self.e[k * nx + i] + dot(row, self.u);
+            }
+        }
+    }
+
+    /// Rolls `u` out from `x` on the exact model into `cand_x` and checks
+    /// every condition; the margins are zero: inputs inside their bounds,
+    /// `g_i ≥ 0` at x_1..x_N, `h_j(x_N) ≥ 0`, all finite.
+    fn verify(&mut self, x: &[f64], j: usize) -> bool {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
+        let (rows, rhs) = (self.model.rows(), self.model.rows_rhs());
+        self.cand_x[..nx].copy_from_slice(&x[..nx]);
+        for k in 0..n {
+            let uk = &self.u[k * nu..(k + 1) * nu];
+            for i in 0..nu {
+                if !(uk[i] >= lo[i] && uk[i] <= hi[i]) {
+                    return false;
+                }
+            }
+            for r in 0..d.n_rows {
+                if !(dot(&rows[r * nu..(r + 1) * nu], uk) <= rhs[r]) {
+                    return false;
+                }
+            }
+            let (head, tail) = self.cand_x.split_at_mut((k + 1) * nx);
+            self.model.step(&head[k * nx..], uk, &mut tail[..nx]);
+            let xk = &tail[..nx];
+            if !xk.iter().all(|v| v.is_finite()) {
+                return false;
+            }
+            self.model.safe_values(xk, self.g);
+            if !self.g.iter().all(|g| *g >= 0.0) {
+                return false;
+            }
+        }
+        h(&self.model.terminal(j), &self.cand_x[n * nx..(n + 1) * nx]) >= 0.0
+    }
+
+    /// No new plan verified: Theorem 1's shifted plan, the local law, or a
+    /// best-effort input, in that order.
+    fn fallback(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        let d = self.d;
+        if self.has_plan {
+            // `warm` holds the shifted plan; verify it from the actual state.
+            self.u.copy_from_slice(self.warm);
+            if self.verify(x, self.plan_set) {
+                self.plan.copy_from_slice(self.u);
+                self.plan_x.copy_from_slice(self.cand_x);
+                self.since_solve += 1;
+                let status = Status::Fallback {
+                    steps_since_solve: self.since_solve,
+                    set: self.plan_set,
+                };
+                return self.apply(u_out, status);
+            }
+            self.has_plan = false;
+        }
+        if let Some(j) = (0..d.n_sets).find(|&j| h(&self.model.terminal(j), x) >= 0.0) {
+            let set = self.model.terminal(j);
+            backup_input(&set, x, self.u_tmp);
+            clamp(self.u_tmp, self.model.u_lower(), self.model.u_upper());
+            u_out[..d.nu].copy_from_slice(self.u_tmp);
+            self.remember(u_out);
+            return Status::BackupLaw { set: j };
+        }
+        self.best_effort(x, u_out)
+    }
+
+    /// Steers towards the nearest set with the terminal constraint dropped
+    /// and a heavy terminal penalty instead.
+    fn best_effort(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        // The nearest set by h at the warm start's terminal state.
+        let mut nearest = 0;
+        let mut best_h = f64::NEG_INFINITY;
+        for j in 0..d.n_sets {
+            let hj = h(&self.model.terminal(j), &self.ref_x[n * nx..(n + 1) * nx]);
+            if hj > best_h {
+                best_h = hj;
+                nearest = j;
+            }
+        }
+        let mut violation = f64::INFINITY;
+        if !self.fail_solver {
+            self.linear_cost(Mode::Control, None);
+            // H + 2W F_Nᵀ P_j F_N and the matching linear term pull x_N into C_j.
+            self.h_work.copy_from_slice(self.h_ctrl);
+            let set = self.model.terminal(nearest);
+            let weight = 1e4 * (1.0 + trace(self.model.cost().p, nx));
+            let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
+            add_ftwf(self.h_work, fn_rows, set.p, nx, nu_t, 2.0 * weight);
+            for i in 0..nx {
+                self.v1[i] = self.e[n * nx + i] - set.center[i];
+            }
+            matvec(set.p, nx, nx, self.v1, self.v2);
+            for i in 0..nx {
+                let c = 2.0 * weight * self.v2[i];
+                for col in 0..nu_t {
+                    self.f_vec[col] += c * fn_rows[i * nu_t + col];
+                }
+            }
+            self.u.copy_from_slice(self.warm);
+            let mut cons = Condensed {
+                model: &self.model,
+                d,
+                f_mat: self.f_mat,
+                e: self.e,
+                ref_x: self.ref_x,
+                set: usize::MAX,
+                safe_margin: self.settings.safe_margin,
+                terminal_margin: 0.0,
+                x: self.v3,
+                grad: self.v4,
+                g: self.g,
+                g_ref: self.g_ref,
+                hess: self.hess,
+                t1: self.v1,
+                t2: self.v2,
+            };
+            let _ = ipm::solve(
+                self.h_work,
+                self.f_vec,
+                self.lo,
+                self.hi,
+                &mut cons,
+                &mut self.work,
+                self.u,
+                &self.settings.solver,
+            );
+            clamp(self.u, self.lo, self.hi);
+            if self.u.iter().all(|v| v.is_finite()) {
+                self.verify(x, nearest);
+                let xn = &self.cand_x[n * nx..(n + 1) * nx];
+                for j in 0..d.n_sets {
+                    let v = (-h(&self.model.terminal(j), xn)).max(0.0);
+                    if v < violation {
+                        violation = v;
+                    }
+                }
+                u_out[..nu].copy_from_slice(&self.u[..nu]);
+                self.remember(u_out);
+                return Status::NotCertified {
+                    terminal_violation: violation,
+                };
+            }
+        }
+        // Nothing usable: hold the previous input (or the goal input),
+        // clamped into the bounds.
+        self.hold(u_out);
+        Status::NotCertified {
+            terminal_violation: violation,
+        }
+    }
+
+    fn invalid(&mut self, u_out: &mut [f64]) -> Status {
+        let nu = self.d.nu;
+        if u_out.len() < nu {
+            return Status::InvalidState;
+        }
+        if self.has_plan {
+            // The plan's next input does not depend on the state.
+            u_out[..nu].copy_from_slice(&self.plan[nu.min(self.plan.len() - nu)..][..nu]);
+            clamp(&mut u_out[..nu], self.model.u_lower(), self.model.u_upper());
+        } else {
+            self.hold(u_out);
+        }
+        Status::InvalidState
+    }
+
+    fn hold(&mut self, u_out: &mut [f64]) {
+        let nu = self.d.nu;
+        if self.has_prev_input {
+            u_out[..nu].copy_from_slice(self.u_prev);
+        } else {
+            u_out[..nu].copy_from_slice(self.model.cost().goal_input);
+        }
+        clamp(&mut u_out[..nu], self.model.u_lower(), self.model.u_upper());
+    }
+
+    fn apply(&mut self, u_out: &mut [f64], status: Status) -> Status {
+        let nu = self.d.nu;
+        u_out[..nu].copy_from_slice(&self.plan[..nu]);
+        self.remember(u_out);
+        status
+    }
+
+    fn remember(&mut self, u: &[f64]) {
+        self.u_prev.copy_from_slice(&u[..self.d.nu]);
+        self.has_prev_input = true;
+    }
+}
+
+/// A verified plan, for plotting and inspection.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan<'a> {
+    /// `x_0, …, x_N`, each `nx` long, concatenated.
+    pub states: &'a [f64],
+    /// `u_0, …, u_{N−1}`, each `nu` long, concatenated.
+    pub inputs: &'a [f64],
+    /// The terminal set `x_N` lies in.
+    pub set: usize,
+}
+
+fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
+    for i in 0..u.len() {
+        let (l, h) = (lo[i % lo.len()], hi[i % hi.len()]);
+        u[i] = if u[i].is_nan() {
+            0.5 * (l + h)
+        } else {
+            u[i].clamp(l, h)
+        };
+    }
+}
+
+fn trace(m: &[f64], n: usize) -> f64 {
+    (0..n).map(|i| m[i * n + i]).sum()
+}
+
+/// `H += c · Fᵀ W F` for F (nx × nu_t) and W (nx × nx).
+fn add_ftwf(hm: &mut [f64], f: &[f64], w: &[f64], nx: usize, nu_t: usize, c: f64) {
+    for a in 0..nx {
+        for b in 0..nx {
+            let wab = c * w[a * nx + b];
+            if wab == 0.0 {
+                continue;
+            }
+            let fa = &f[a * nu_t..(a + 1) * nu_t];
+            let fb = &f[b * nu_t..(b + 1) * nu_t];
+            for i in 0..nu_t {
+                let t = wab * fa[i];
+                if t != 0.0 {
+                    let row = &mut hm[i * nu_t..(i + 1) * nu_t];
+                    for j in 0..nu_t {
+                        row[j] += t * fb[j];
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The general constraints of one condensed subproblem.
+struct Condensed<'a, M: Model> {
+    model: &'a M,
+    d: Dims,
+    f_mat: &'a [f64],
+    e: &'a [f64],
+    ref_x: &'a [f64],
+    /// The terminal set, or `usize::MAX` for none (best effort).
+    set: usize,
+    safe_margin: f64,
+    terminal_margin: f64,
+    x: &'a mut [f64],
+    grad: &'a mut [f64],
+    g: &'a mut [f64],
+    g_ref: &'a mut [f64],
+    hess: &'a mut [f64],
+    t1: &'a mut [f64],
+    t2: &'a mut [f64],
+}
+
+impl<M: Model> Condensed<'_, M> {
+    fn state(&mut self, k: usize, u: &[f64]) {
+        let (nx, nu_t) = (self.d.nx, self.d.horizon * self.d.nu);
+        for i in 0..nx {
+            let row = &self.f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
+            self.x[i] = self.e[k * nx + i] + dot(row, u);
+        }
+    }
+}
+
+impl<M: Model> Constraints for Condensed<'_, M> {
+    fn count(&self) -> usize {
+        n_constraints(self.d)
+    }
+
+    fn eval(&mut self, u: &[f64], c: &mut [f64], jac: &mut [f64]) {
+        let d = self.d;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        let mut row = 0;
+        for k in 1..=n {
+            self.state(k, u);
+            let r = &self.ref_x[k * nx..(k + 1) * nx];
+            self.model.safe_values(self.x, self.g);
+            self.model.safe_values(r, self.g_ref);
+            for i in 0..d.n_safe {
+                // Concave constraints are kept exactly; the others are
+                // replaced by g(r) + ∇g(r)ᵀ(x − r) at the reference r.
+                let value = if self.model.safe_kind(i) == SafeKind::Concave {
+                    self.model.safe_gradient(i, self.x, self.grad);
+                    self.g[i]
+                } else {
+                    self.model.safe_gradient(i, r, self.grad);
+                    let mut v = self.g_ref[i];
+                    for l in 0..nx {
+                        v += self.grad[l] * (self.x[l] - r[l]);
+                    }
+                    v
+                };
+                c[row] = -value + self.safe_margin;
+                ft_into(
+                    self.f_mat,
+                    k,
+                    nx,
+                    nu_t,
+                    self.grad,
+                    -1.0,
+                    &mut jac[row * nu_t..(row + 1) * nu_t],
+                );
+                row += 1;
+            }
+        }
+        let rows = self.model.rows();
+        let rhs = self.model.rows_rhs();
+        for k in 0..n {
+            for r in 0..d.n_rows {
+                let out = &mut jac[row * nu_t..(row + 1) * nu_t];
+                out.fill(0.0);
+                let mut v = -rhs[r];
+                for i in 0..nu {
+                    out[k * nu + i] = rows[r * nu + i];
+                    v += rows[r * nu + i] * u[k * nu + i];
+                }
+                c[row] = v;
+                row += 1;
+            }
+        }
+        // Terminal: (x_N − x̄)ᵀP(x_N − x̄) − 1 + margin ≤ 0.
+        let out = &mut jac[row * nu_t..(row + 1) * nu_t];
+        if self.set == usize::MAX {
+            c[row] = -1.0;
+            out.fill(0.0);
+            return;
+        }
+        self.state(n, u);
+        let set = self.model.terminal(self.set);
+        for i in 0..nx {
+            self.t1[i] = self.x[i] - set.center[i];
+        }
+        matvec(set.p, nx, nx, self.t1, self.t2);
+        c[row] = dot(self.t1, self.t2) - 1.0 + self.terminal_margin;
+        ft_into(self.f_mat, n, nx, nu_t, self.t2, 2.0, out);
+    }
+
+    fn add_hessian(&mut self, u: &[f64], w: &[f64], m: &mut [f64]) {
+        let d = self.d;
+        let (nx, n) = (d.nx, d.horizon);
+        let nu_t = n * d.nu;
+        let mut row = 0;
+        for k in 1..=n {
+            self.state(k, u);
+            for i in 0..d.n_safe {
+                if self.model.safe_kind(i) == SafeKind::Concave && w[row] != 0.0 {
+                    // ∇²(−g) = −∇²g, mapped through F_k.
+                    self.model.safe_hessian(i, self.x, self.hess);
+                    let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
+                    add_ftwf(m, fk, self.hess, nx, nu_t, -w[row]);
+                }
+                row += 1;
+            }
+        }
+        row += n * d.n_rows;
+        if self.set != usize::MAX && w[row] != 0.0 {
+            let set = self.model.terminal(self.set);
+            let fk = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
+            add_ftwf(m, fk, set.p, nx, nu_t, 2.0 * w[row]);
+        }
+    }
+}
+
+fn ft_into(f_mat: &[f64], k: usize, nx: usize, nu_t: usize, v: &[f64], c: f64, out: &mut [f64]) {
+    out.fill(0.0);
+    for i in 0..nx {
+        let vi = c * v[i];
+        if vi != 0.0 {
+            let row = &f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
+            for j in 0..nu_t {
+                out[j] += vi * row[j];
+            }
+        }
+    }
+}

@@ -1,0 +1,139 @@
+//! Dense linear algebra on row-major slices, without allocation or panics
+//! on bad numbers (a failed factorization returns `false`).
+
+/// `y = A x` for an r×c matrix.
+pub fn matvec(a: &[f64], r: usize, c: usize, x: &[f64], y: &mut [f64]) {
+    for i in 0..r {
+        let row = &a[i * c..(i + 1) * c];
+        let mut acc = 0.0;
+        for j in 0..c {
+            acc += row[j] * x[j];
+        }
+        y[i] = acc;
+    }
+}
+
+/// `y = Aᵀ x` for an r×c matrix (y has length c).
+pub fn matvec_t(a: &[f64], r: usize, c: usize, x: &[f64], y: &mut [f64]) {
+    for v in y.iter_mut().take(c) {
+        *v = 0.0;
+    }
+    for i in 0..r {
+        let xi = x[i];
+        if xi != 0.0 {
+            let row = &a[i * c..(i + 1) * c];
+            for j in 0..c {
+                y[j] += row[j] * xi;
+            }
+        }
+    }
+}
+
+/// `x·y`.
+pub fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = 0.0;
+    for i in 0..x.len().min(y.len()) {
+        acc += x[i] * y[i];
+    }
+    acc
+}
+
+/// In-place Cholesky `M = L Lᵀ` of an n×n symmetric matrix; the lower
+/// triangle receives `L`. Returns `false` if `M` is not positive definite
+/// (or not finite).
+pub fn cholesky(m: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = m[j * n + j];
+        for k in 0..j {
+            d -= m[j * n + k] * m[j * n + k];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return false;
+        }
+        let d = sqrt(d);
+        m[j * n + j] = d;
+        for i in j + 1..n {
+            let mut v = m[i * n + j];
+            for k in 0..j {
+                v -= m[i * n + k] * m[j * n + k];
+            }
+            m[i * n + j] = v / d;
+        }
+    }
+    true
+}
+
+/// Solves `L Lᵀ x = b` in place, with `L` from [`cholesky`].
+pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[i * n + k] * b[k];
+        }
+        b[i] = v / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut v = b[i];
+        for k in i + 1..n {
+            v -= l[k * n + i] * b[k];
+        }
+        b[i] = v / l[i * n + i];
+    }
+}
+
+/// `√x` without `std`: Newton's iteration from a bit-level first guess,
+/// exact to the last bit or one away. Returns NaN for negative input.
+pub fn sqrt(x: f64) -> f64 {
+    if !(x > 0.0) {
+        return if x == 0.0 { 0.0 } else { f64::NAN };
+    }
+    if !x.is_finite() {
+        return x;
+    }
+    let mut y = f64::from_bits((x.to_bits() >> 1) + (1023u64 << 51));
+    for _ in 0..6 {
+        y = 0.5 * (y + x / y);
+    }
+    y
+}
+
+/// The largest absolute entry.
+pub fn amax(x: &[f64]) -> f64 {
+    let mut m = 0.0f64;
+    for v in x {
+        let a = if *v < 0.0 { -*v } else { *v };
+        if a > m || a.is_nan() {
+            m = a;
+        }
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sqrt_matches_known_values() {
+        for x in [0.25, 2.0, 1e-300, 1e300, 12345.678] {
+            let r = sqrt(x);
+            assert!((r * r - x).abs() <= 4.0 * f64::EPSILON * x, "{x}");
+        }
+        assert!(sqrt(-1.0).is_nan());
+    }
+
+    #[test]
+    fn cholesky_solves_spd_systems() {
+        let mut m = [4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0];
+        let a = m;
+        assert!(cholesky(&mut m, 3));
+        let mut b = [1.0, 2.0, 3.0];
+        cholesky_solve(&m, 3, &mut b);
+        for i in 0..3 {
+            let r: f64 = (0..3).map(|j| a[i * 3 + j] * b[j]).sum();
+            assert!((r - [1.0, 2.0, 3.0][i]).abs() <= 1e-12);
+        }
+        let mut bad = [1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky(&mut bad, 2));
+    }
+}

@@ -1,0 +1,146 @@
+//! The interface between a controller and its model. Generated crates
+//! implement it with compile-time constants and unrolled code; the CLI and
+//! tests implement it with data built at run time from the problem model.
+//!
+//! Matrices are row-major slices. Everything here is read-only and cheap:
+//! the controller calls it inside its step.
+
+/// Dimensions of a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    /// States `n`.
+    pub nx: usize,
+    /// Inputs `m`.
+    pub nu: usize,
+    /// Horizon `N`.
+    pub horizon: usize,
+    /// Safe-set constraints.
+    pub n_safe: usize,
+    /// Polytopic input rows.
+    pub n_rows: usize,
+    /// Invariant sets (terminal sets) `C_j`.
+    pub n_sets: usize,
+}
+
+/// How the online problem treats a safe-set constraint `g(x) ≥ 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafeKind {
+    /// `g` is concave, so `{g ≥ 0}` is convex: the constraint is kept
+    /// exactly, as the convex constraint `−g(x) ≤ 0`.
+    Concave,
+    /// `g` is convex (an obstacle): its tangent halfspace at a reference
+    /// point is an inner approximation, `g(x) ≥ g(r) + ∇g(r)ᵀ(x − r) ≥ 0`.
+    Convex,
+    /// Neither is known: it is linearized too, which is not an inner
+    /// approximation; plan verification decides.
+    Other,
+}
+
+/// Cost data of the controller (paper eq. 9): stage cost
+/// `(x − goal)ᵀQ(x − goal) + (u − u_goal)ᵀR(u − u_goal) + Δuᵀ S Δu` and
+/// terminal cost `(x_N − goal)ᵀ P (x_N − goal)`.
+#[derive(Debug, Clone, Copy)]
+pub struct Cost<'a> {
+    /// `Q`, n×n.
+    pub q: &'a [f64],
+    /// `R`, m×m.
+    pub r: &'a [f64],
+    /// `S`, m×m.
+    pub s: &'a [f64],
+    /// `P`, n×n.
+    pub p: &'a [f64],
+    /// The goal state.
+    pub goal: &'a [f64],
+    /// The goal's equilibrium input.
+    pub goal_input: &'a [f64],
+}
+
+/// One terminal set `C_j = {x : 1 − (x − x̄)ᵀ P (x − x̄) ≥ 0}` with its local
+/// law `u = ū + K (x − x̄)`, all from a verified certificate.
+#[derive(Debug, Clone, Copy)]
+pub struct TerminalSet<'a> {
+    /// `x̄`.
+    pub center: &'a [f64],
+    /// `ū`.
+    pub input: &'a [f64],
+    /// `P = X⁻¹`, n×n.
+    pub p: &'a [f64],
+    /// `K`, m×n.
+    pub k: &'a [f64],
+}
+
+/// A discrete-time affine model with polynomial safe-set constraints, box
+/// and polytopic input constraints, and certified terminal sets.
+pub trait Model {
+    /// The dimensions.
+    fn dims(&self) -> Dims;
+    /// `A_d`, n×n.
+    fn a(&self) -> &[f64];
+    /// `B_d`, n×m.
+    fn b(&self) -> &[f64];
+    /// `c_d`, n.
+    fn c(&self) -> &[f64];
+    /// `x⁺ = A_d x + B_d u + c_d`. Generated code overrides it with an
+    /// unrolled version; the default reads the matrices.
+    fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let d = self.dims();
+        let (a, b, c) = (self.a(), self.b(), self.c());
+        for i in 0..d.nx {
+            let mut v = c[i];
+            for j in 0..d.nx {
+                v += a[i * d.nx + j] * x[j];
+            }
+            for j in 0..d.nu {
+                v += b[i * d.nu + j] * u[j];
+            }
+            out[i] = v;
+        }
+    }
+    /// Lower input bounds.
+    fn u_lower(&self) -> &[f64];
+    /// Upper input bounds.
+    fn u_upper(&self) -> &[f64];
+    /// Polytopic rows `G u ≤ w`: `G`, n_rows×m.
+    fn rows(&self) -> &[f64];
+    /// Their right-hand sides `w`.
+    fn rows_rhs(&self) -> &[f64];
+    /// How constraint `i` is convexified.
+    fn safe_kind(&self, i: usize) -> SafeKind;
+    /// `g_i(x)` for every safe-set constraint.
+    fn safe_values(&self, x: &[f64], g: &mut [f64]);
+    /// `∇g_i(x)`.
+    fn safe_gradient(&self, i: usize, x: &[f64], grad: &mut [f64]);
+    /// `∇²g_i(x)`, n×n (needed for `SafeKind::Concave`).
+    fn safe_hessian(&self, i: usize, x: &[f64], hess: &mut [f64]);
+    /// Terminal set `j`.
+    fn terminal(&self, j: usize) -> TerminalSet<'_>;
+    /// The cost data.
+    fn cost(&self) -> Cost<'_>;
+}
+
+/// `h_j(x) = 1 − (x − x̄)ᵀ P (x − x̄)`.
+pub fn h(set: &TerminalSet<'_>, x: &[f64]) -> f64 {
+    let n = set.center.len();
+    let mut acc = 0.0;
+    for i in 0..n {
+        let di = x[i] - set.center[i];
+        let mut row = 0.0;
+        for k in 0..n {
+            row += set.p[i * n + k] * (x[k] - set.center[k]);
+        }
+        acc += di * row;
+    }
+    1.0 - acc
+}
+
+/// The local law `ū + K (x − x̄)` of a terminal set.
+pub fn backup_input(set: &TerminalSet<'_>, x: &[f64], u: &mut [f64]) {
+    let (n, m) = (set.center.len(), set.input.len());
+    for i in 0..m {
+        let mut v = set.input[i];
+        for k in 0..n {
+            v += set.k[i * n + k] * (x[k] - set.center[k]);
+        }
+        u[i] = v;
+    }
+}
