@@ -16,6 +16,8 @@
 pub mod certificate;
 pub mod interp;
 pub mod quadratic;
+#[cfg(feature = "solver")]
+pub mod reference;
 pub mod report;
 pub mod sos;
 pub mod synth;

@@ -194,3 +194,51 @@ fn double_integrator_controller_and_filter_stay_safe() {
         );
     }
 }
+
+/// The online interior-point solver reaches the same optimum as Clarabel on
+/// the identical convex subproblem (same data, same linearization), to
+/// 1e-6 relative, on random states and terminal sets.
+#[test]
+fn subproblems_match_clarabel() {
+    for name in ["linear2d", "double_integrator"] {
+        let (p, m) = load(name);
+        let d = m.dims();
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut compared = 0;
+        for _ in 0..400 {
+            // A random safe state near a random set's center, so that the
+            // terminal constraint is often reachable.
+            let j = (rnd() * d.n_sets as f64) as usize % d.n_sets;
+            let center = m.terminal(j).center.to_vec();
+            let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * 0.3).collect();
+            if p.safe_margin(&x) <= 0.0 {
+                continue;
+            }
+            c.reset();
+            let Some(ours) = c.solve_subproblem(&x, j) else {
+                continue;
+            };
+            let Some((theirs, _)) = mpcbf_codegen::reference::solve(&m, &c.subproblem(), j) else {
+                continue;
+            };
+            let rel = (ours - theirs).abs() / (1.0 + theirs.abs());
+            assert!(
+                rel <= 1e-6,
+                "{name}: objective {ours} vs Clarabel {theirs} (relative {rel:.2e}) at x = {x:?}, set {j}"
+            );
+            compared += 1;
+        }
+        assert!(
+            compared >= 30,
+            "{name}: only {compared} instances were solved by both"
+        );
+    }
+}

@@ -290,6 +290,69 @@ impl<'w, M: Model> Controller<'w, M> {
         self.run(x, Some(u_ref), u_out)
     }
 
+    /// For tests and benchmarks: sets up the convex subproblem of terminal
+    /// set `j` from state `x` exactly as the first SCP round of
+    /// [`Controller::step`] does (same warm start, same linearization), solves
+    /// it once without verification, and returns the objective
+    /// `½UᵀHU + fᵀU` if the solver converged. [`Controller::subproblem`]
+    /// then exposes its data.
+    pub fn solve_subproblem(&mut self, x: &[f64], j: usize) -> Option<f64> {
+        if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        self.free_response(x);
+        self.warm_start(x);
+        self.linear_cost(Mode::Control, None);
+        self.u.copy_from_slice(self.warm);
+        self.predict_into_ref();
+        self.h_work.copy_from_slice(self.h_ctrl);
+        let mut cons = Condensed {
+            model: &self.model,
+            d: self.d,
+            f_mat: self.f_mat,
+            e: self.e,
+            ref_x: self.ref_x,
+            set: j,
+            safe_margin: self.settings.safe_margin,
+            terminal_margin: self.settings.terminal_margin,
+            x: self.v3,
+            grad: self.v4,
+            g: self.g,
+            g_ref: self.g_ref,
+            hess: self.hess,
+            t1: self.v1,
+            t2: self.v2,
+        };
+        let out = ipm::solve(
+            self.h_work,
+            self.f_vec,
+            self.lo,
+            self.hi,
+            &mut cons,
+            &mut self.work,
+            self.u,
+            &self.settings.solver,
+        );
+        out.converged.then_some(out.objective)
+    }
+
+    /// The data of the last subproblem set up (see
+    /// [`Controller::solve_subproblem`]).
+    pub fn subproblem(&self) -> Subproblem<'_> {
+        Subproblem {
+            prediction: self.f_mat,
+            free_response: self.e,
+            hessian: self.h_ctrl,
+            linear: self.f_vec,
+            lower: self.lo,
+            upper: self.hi,
+            reference: self.ref_x,
+            solution: self.u,
+            safe_margin: self.settings.safe_margin,
+            terminal_margin: self.settings.terminal_margin,
+        }
+    }
+
     fn precompute(&mut self) {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
@@ -848,6 +911,35 @@ impl<'w, M: Model> Controller<'w, M> {
         self.u_prev.copy_from_slice(&u[..self.d.nu]);
         self.has_prev_input = true;
     }
+}
+
+/// The data of one condensed subproblem, in the variables
+/// `U = (u_0, …, u_{N−1})`: minimize `½UᵀHU + fᵀU` subject to the bounds,
+/// and with `x_k = F_k U + e_k`: the safe-set constraints (concave ones
+/// exactly, the others linearized at `reference`), the input rows, and the
+/// terminal set, each tightened by its margin.
+#[derive(Debug, Clone, Copy)]
+pub struct Subproblem<'a> {
+    /// `F_1 … F_N` stacked, (N·nx) × (N·nu), row-major.
+    pub prediction: &'a [f64],
+    /// `e_0 … e_N`, the free response.
+    pub free_response: &'a [f64],
+    /// `H`, (N·nu)².
+    pub hessian: &'a [f64],
+    /// `f`.
+    pub linear: &'a [f64],
+    /// Lower bounds of `U`.
+    pub lower: &'a [f64],
+    /// Upper bounds of `U`.
+    pub upper: &'a [f64],
+    /// The linearization reference `r_0 … r_N`.
+    pub reference: &'a [f64],
+    /// The solver's `U`.
+    pub solution: &'a [f64],
+    /// The safe-set tightening.
+    pub safe_margin: f64,
+    /// The terminal tightening.
+    pub terminal_margin: f64,
 }
 
 /// A verified plan, for plotting and inspection.

@@ -16,7 +16,7 @@ pub mod ipm;
 pub mod model;
 
 pub use controller::{
-    BuildError, Controller, Plan, Settings, Status, n_constraints, workspace_len,
+    BuildError, Controller, Plan, Settings, Status, Subproblem, n_constraints, workspace_len,
 };
 pub use model::{Cost, Dims, Model, SafeKind, TerminalSet};
 

@@ -1,0 +1,165 @@
+//! The runtime's convex subproblem, rebuilt for Clarabel from the same data
+//! ([`mpcbf_runtime::Subproblem`]): the reference that tests check the
+//! online solver's optimality against and that benchmarks time it against.
+//!
+//! Quadratic objective `½UᵀHU + fᵀU`; bounds and linear rows as
+//! non-negative cones; the terminal ellipsoid and every concave quadratic
+//! safe-set constraint as second-order cones.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use mpcbf_runtime::{Model, SafeKind, Subproblem};
+use nalgebra::{DMatrix, DVector};
+
+/// Objective and solution, if Clarabel solves it to full accuracy.
+pub fn solve<M: Model>(m: &M, sp: &Subproblem<'_>, set: usize) -> Option<(f64, Vec<f64>)> {
+    let d = m.dims();
+    let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    let nv = n * nu;
+    let f_k =
+        |k: usize| DMatrix::from_row_slice(nx, nv, &sp.prediction[(k - 1) * nx * nv..k * nx * nv]);
+    let e_k = |k: usize| DVector::from_column_slice(&sp.free_response[k * nx..(k + 1) * nx]);
+    // Rows of s = b − A U with their cones.
+    let mut a_rows: Vec<Vec<f64>> = Vec::new();
+    let mut b: Vec<f64> = Vec::new();
+    let mut cones = Vec::new();
+    let mut nonneg = |a_rows: &mut Vec<Vec<f64>>, b: &mut Vec<f64>, row: Vec<f64>, rhs: f64| {
+        a_rows.push(row);
+        b.push(rhs);
+    };
+    // Bounds: U ≤ hi and −U ≤ −lo.
+    let mut count = 0;
+    for k in 0..nv {
+        let mut r = vec![0.0; nv];
+        r[k] = 1.0;
+        nonneg(&mut a_rows, &mut b, r.clone(), sp.upper[k]);
+        r[k] = -1.0;
+        nonneg(&mut a_rows, &mut b, r, -sp.lower[k]);
+        count += 2;
+    }
+    let mut socs: Vec<(Vec<Vec<f64>>, Vec<f64>)> = Vec::new();
+    let zero = vec![0.0; nx];
+    let mut g0 = vec![0.0; d.n_safe];
+    m.safe_values(&zero, &mut g0);
+    let mut grad = vec![0.0; nx];
+    let mut hess = vec![0.0; nx * nx];
+    let mut gref = vec![0.0; d.n_safe];
+    for k in 1..=n {
+        let (fk, ek) = (f_k(k), e_k(k));
+        let r = &sp.reference[k * nx..(k + 1) * nx];
+        m.safe_values(r, &mut gref);
+        for i in 0..d.n_safe {
+            if m.safe_kind(i) == SafeKind::Concave {
+                // g(x) = c + bᵀx + ½ xᵀ H x with H ⪯ 0: write −½H = L Lᵀ and
+                // ‖Lᵀx‖² ≤ bᵀx + c − margin as ‖(2Lᵀx, t − 1)‖ ≤ t + 1.
+                m.safe_gradient(i, &zero, &mut grad);
+                m.safe_hessian(i, &zero, &mut hess);
+                let hm = DMatrix::from_row_slice(nx, nx, &hess) * -0.5;
+                let eig = nalgebra::SymmetricEigen::new(hm);
+                let mut lt = Vec::new();
+                for (c, &l) in eig.eigenvalues.iter().enumerate() {
+                    if l > 1e-14 {
+                        lt.push(eig.eigenvectors.column(c).transpose() * l.sqrt());
+                    }
+                }
+                // t(U) = bᵀ(F U + e) + c − margin.
+                let bv = DVector::from_column_slice(&grad);
+                let t_row = fk.transpose() * &bv;
+                let t_const = bv.dot(&ek) + g0[i] - sp.safe_margin;
+                let mut rows = Vec::new();
+                let mut consts = Vec::new();
+                // First entry: t + 1.
+                rows.push(t_row.iter().copied().collect::<Vec<_>>());
+                consts.push(t_const + 1.0);
+                for l in &lt {
+                    let row = (l * &fk).scale(2.0);
+                    rows.push(row.iter().copied().collect());
+                    consts.push(2.0 * (l * &ek)[(0, 0)]);
+                }
+                rows.push(t_row.iter().copied().collect());
+                consts.push(t_const - 1.0);
+                socs.push((rows, consts));
+            } else {
+                // −(g(r) + ∇g(r)ᵀ(x − r)) + margin ≤ 0.
+                m.safe_gradient(i, r, &mut grad);
+                let gv = DVector::from_column_slice(&grad);
+                let row = fk.transpose() * &gv;
+                let cst = gref[i] + gv.dot(&(&ek - DVector::from_column_slice(r))) - sp.safe_margin;
+                // s = cst + rowᵀU ≥ 0  ⇒  A = −row, b = cst.
+                nonneg(&mut a_rows, &mut b, row.iter().map(|v| -v).collect(), cst);
+                count += 1;
+            }
+        }
+    }
+    let (rows, rhs) = (m.rows(), m.rows_rhs());
+    for k in 0..n {
+        for r in 0..d.n_rows {
+            let mut row = vec![0.0; nv];
+            for i in 0..nu {
+                row[k * nu + i] = rows[r * nu + i];
+            }
+            nonneg(&mut a_rows, &mut b, row, rhs[r]);
+            count += 1;
+        }
+    }
+    cones.push(SupportedConeT::NonnegativeConeT(count));
+    // Terminal: ‖Lᵀ(x_N − x̄)‖ ≤ √(1 − margin) with P = L Lᵀ.
+    let ts = m.terminal(set);
+    let p = DMatrix::from_row_slice(nx, nx, ts.p);
+    let l = nalgebra::Cholesky::new(p)?.l();
+    let (fnm, en) = (f_k(n), e_k(n));
+    let center = DVector::from_column_slice(ts.center);
+    let mut t_rows = vec![vec![0.0; nv]];
+    let mut t_consts = vec![(1.0f64 - sp.terminal_margin).sqrt()];
+    let lt = l.transpose();
+    let lf = &lt * &fnm;
+    let le = &lt * (&en - &center);
+    for i in 0..nx {
+        t_rows.push(lf.row(i).iter().copied().collect());
+        t_consts.push(le[i]);
+    }
+    socs.push((t_rows, t_consts));
+    // SOC blocks: s = (consts + rows·U) ∈ SOC ⇒ A = −rows, b = consts.
+    for (rows, consts) in &socs {
+        for (r, c) in rows.iter().zip(consts) {
+            a_rows.push(r.iter().map(|v| -v).collect());
+            b.push(*c);
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(rows.len()));
+    }
+    let a = dense_to_csc(&a_rows, nv);
+    let hm = DMatrix::from_row_slice(nv, nv, sp.hessian);
+    let upper: Vec<Vec<f64>> = (0..nv)
+        .map(|i| {
+            (0..nv)
+                .map(|j| if j >= i { hm[(i, j)] } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let pm = dense_to_csc(&upper, nv);
+    let settings = DefaultSettings {
+        verbose: false,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&pm, sp.linear, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    (solver.solution.status == SolverStatus::Solved)
+        .then(|| (solver.solution.obj_val, solver.solution.x.clone()))
+}
+
+fn dense_to_csc(rows: &[Vec<f64>], ncols: usize) -> CscMatrix<f64> {
+    let m = rows.len();
+    let mut colptr = vec![0usize];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for j in 0..ncols {
+        for (i, r) in rows.iter().enumerate() {
+            if r[j] != 0.0 {
+                rowval.push(i);
+                nzval.push(r[j]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m, ncols, colptr, rowval, nzval)
+}
