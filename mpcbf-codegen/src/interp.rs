@@ -9,6 +9,43 @@ use nalgebra::DMatrix;
 
 use crate::certificate::{Certificate, Verified};
 
+/// A polynomial flattened for fast evaluation: coefficients and, per term,
+/// the exponent of every variable, contiguous.
+#[derive(Debug, Clone)]
+struct Flat {
+    n: usize,
+    coeffs: Vec<f64>,
+    exps: Vec<u8>,
+}
+
+impl Flat {
+    fn new(p: &Polynomial) -> Self {
+        let n = p.nvars();
+        let mut coeffs = Vec::new();
+        let mut exps = Vec::new();
+        for (m, c) in p.terms() {
+            coeffs.push(c);
+            // Degrees are at most 4 (validation), so u8 always fits.
+            exps.extend(m.0.iter().map(|e| *e as u8));
+        }
+        Flat { n, coeffs, exps }
+    }
+
+    fn eval(&self, x: &[f64]) -> f64 {
+        let mut acc = 0.0;
+        for (t, c) in self.coeffs.iter().enumerate() {
+            let mut v = *c;
+            for (i, &e) in self.exps[t * self.n..(t + 1) * self.n].iter().enumerate() {
+                for _ in 0..e {
+                    v *= x[i];
+                }
+            }
+            acc += v;
+        }
+        acc
+    }
+}
+
 /// A `Model` backed by heap data.
 #[derive(Debug, Clone)]
 pub struct Interpreted {
@@ -20,9 +57,9 @@ pub struct Interpreted {
     hi: Vec<f64>,
     rows: Vec<f64>,
     rhs: Vec<f64>,
-    safe: Vec<Polynomial>,
-    grad: Vec<Vec<Polynomial>>,
-    hess: Vec<Vec<Polynomial>>,
+    safe: Vec<Flat>,
+    grad: Vec<Vec<Flat>>,
+    hess: Vec<Vec<Flat>>,
     kinds: Vec<SafeKind>,
     sets: Vec<[Vec<f64>; 4]>,
     cost: [Vec<f64>; 6],
@@ -88,7 +125,7 @@ impl Interpreted {
             .iter()
             .map(|g| (0..n).map(|i| g.derivative(i)).collect())
             .collect();
-        let hess = grad
+        let hess: Vec<Vec<Polynomial>> = grad
             .iter()
             .map(|gr| {
                 gr.iter()
@@ -97,6 +134,15 @@ impl Interpreted {
             })
             .collect();
         let kinds = safe.iter().map(classify).collect();
+        let safe = safe.iter().map(Flat::new).collect();
+        let grad: Vec<Vec<Flat>> = grad
+            .iter()
+            .map(|g| g.iter().map(Flat::new).collect())
+            .collect();
+        let hess = hess
+            .iter()
+            .map(|h| h.iter().map(Flat::new).collect())
+            .collect();
         let sets = cert
             .get()
             .sets

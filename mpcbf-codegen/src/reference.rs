@@ -23,7 +23,7 @@ pub fn solve<M: Model>(m: &M, sp: &Subproblem<'_>, set: usize) -> Option<(f64, V
     let mut a_rows: Vec<Vec<f64>> = Vec::new();
     let mut b: Vec<f64> = Vec::new();
     let mut cones = Vec::new();
-    let mut nonneg = |a_rows: &mut Vec<Vec<f64>>, b: &mut Vec<f64>, row: Vec<f64>, rhs: f64| {
+    let nonneg = |a_rows: &mut Vec<Vec<f64>>, b: &mut Vec<f64>, row: Vec<f64>, rhs: f64| {
         a_rows.push(row);
         b.push(rhs);
     };

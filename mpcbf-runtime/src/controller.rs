@@ -89,10 +89,10 @@ pub const fn workspace_len(d: Dims) -> usize {
     let p = n_constraints(d);
     let nx1 = (d.horizon + 1) * d.nx;
     d.horizon * d.nx * nu_t // F
-        + 3 * nu_t * nu_t // H (controller), H (filter), H (work)
+        + (3 + d.n_sets) * nu_t * nu_t // H (controller, filter, work), terminal Hessians
         + 8 * nu_t // f, u, warm, best, plan, cand, lo, hi
         + 5 * nx1 // e, plan_x, cand_x, best_x, ref_x
-        + 2 * d.n_safe + d.nx * d.nx + 4 * d.nx + d.nu * 2 // scratch
+        + 2 * d.n_safe + d.nx * d.nx + 4 * d.nx + d.nu * 2 + p // scratch
         + ipm::work_len(nu_t, p)
 }
 
@@ -119,6 +119,8 @@ pub struct Controller<'w, M: Model> {
     h_ctrl: &'w mut [f64],
     h_filt: &'w mut [f64],
     h_work: &'w mut [f64],
+    /// `2 F_Nᵀ P_j F_N` for every set: constant, so computed once.
+    h_term: &'w mut [f64],
     f_vec: &'w mut [f64],
     e: &'w mut [f64],
     // Plans.
@@ -143,6 +145,7 @@ pub struct Controller<'w, M: Model> {
     v4: &'w mut [f64],
     u_prev: &'w mut [f64],
     u_tmp: &'w mut [f64],
+    lin_const: &'w mut [f64],
     work: Work<'w>,
     // State of the plan.
     has_plan: bool,
@@ -150,6 +153,9 @@ pub struct Controller<'w, M: Model> {
     since_solve: usize,
     has_prev_input: bool,
     fail_solver: bool,
+    /// Whether any safe-set constraint is linearized (then SCP rounds help).
+    linearized: bool,
+    last_iterations: usize,
 }
 
 /// Why a controller could not be built.
@@ -183,6 +189,7 @@ impl<'w, M: Model> Controller<'w, M> {
         let h_ctrl = take(&mut b, nu_t * nu_t);
         let h_filt = take(&mut b, nu_t * nu_t);
         let h_work = take(&mut b, nu_t * nu_t);
+        let h_term = take(&mut b, d.n_sets * nu_t * nu_t);
         let f_vec = take(&mut b, nu_t);
         let u = take(&mut b, nu_t);
         let warm = take(&mut b, nu_t);
@@ -205,6 +212,7 @@ impl<'w, M: Model> Controller<'w, M> {
         let v4 = take(&mut b, d.nx);
         let u_prev = take(&mut b, d.nu);
         let u_tmp = take(&mut b, d.nu);
+        let lin_const = take(&mut b, n_constraints(d));
         let work = match Work::new(b, nu_t, n_constraints(d)) {
             Some(w) => w,
             None => return Err(BuildError::WorkspaceTooSmall { needed }),
@@ -217,6 +225,7 @@ impl<'w, M: Model> Controller<'w, M> {
             h_ctrl,
             h_filt,
             h_work,
+            h_term,
             f_vec,
             e,
             u,
@@ -239,13 +248,17 @@ impl<'w, M: Model> Controller<'w, M> {
             v4,
             u_prev,
             u_tmp,
+            lin_const,
             work,
             has_plan: false,
             plan_set: 0,
             since_solve: 0,
             has_prev_input: false,
             fail_solver: false,
+            linearized: false,
+            last_iterations: 0,
         };
+        c.linearized = (0..d.n_safe).any(|i| c.model.safe_kind(i) != SafeKind::Concave);
         c.precompute();
         Ok(c)
     }
@@ -322,6 +335,9 @@ impl<'w, M: Model> Controller<'w, M> {
             hess: self.hess,
             t1: self.v1,
             t2: self.v2,
+            lin_const: self.lin_const,
+            h_term: self.h_term,
+            ready: false,
         };
         let out = ipm::solve(
             self.h_work,
@@ -333,7 +349,13 @@ impl<'w, M: Model> Controller<'w, M> {
             self.u,
             &self.settings.solver,
         );
+        self.last_iterations = out.iterations;
         out.converged.then_some(out.objective)
+    }
+
+    /// Interior-point iterations of the last [`Controller::solve_subproblem`].
+    pub fn last_iterations(&self) -> usize {
+        self.last_iterations
     }
 
     /// The data of the last subproblem set up (see
@@ -387,6 +409,7 @@ impl<'w, M: Model> Controller<'w, M> {
                 w,
                 nx,
                 nu_t,
+                k * nu,
                 2.0,
             );
         }
@@ -414,6 +437,20 @@ impl<'w, M: Model> Controller<'w, M> {
         for i in 0..nu_t {
             self.h_filt[i * nu_t + i] =
                 2.0 * self.settings.filter_regularization + if i < nu { 2.0 } else { 0.0 };
+        }
+        self.h_term.fill(0.0);
+        for j in 0..d.n_sets {
+            let set = self.model.terminal(j);
+            let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
+            add_ftwf(
+                &mut self.h_term[j * nu_t * nu_t..(j + 1) * nu_t * nu_t],
+                fn_rows,
+                set.p,
+                nx,
+                nu_t,
+                nu_t,
+                2.0,
+            );
         }
         let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
         for k in 0..n {
@@ -642,7 +679,6 @@ impl<'w, M: Model> Controller<'w, M> {
     /// candidate; leaves the best verified one in `cand`/`cand_x`.
     fn solve_set(&mut self, j: usize, mode: Mode, x: &[f64]) -> Option<(f64, usize)> {
         let d = self.d;
-        let nu_t = d.horizon * d.nu;
         let mut result: Option<(f64, usize)> = None;
         let mut its = 0;
         self.u.copy_from_slice(self.warm);
@@ -671,6 +707,9 @@ impl<'w, M: Model> Controller<'w, M> {
                 hess: self.hess,
                 t1: self.v1,
                 t2: self.v2,
+                lin_const: self.lin_const,
+                h_term: self.h_term,
+                ready: false,
             };
             let out = ipm::solve(
                 self.h_work,
@@ -687,7 +726,8 @@ impl<'w, M: Model> Controller<'w, M> {
             if !self.u.iter().all(|v| v.is_finite()) {
                 break;
             }
-            if self.verify(x, j) {
+            let verified = self.verify(x, j);
+            if verified {
                 let obj = out.objective;
                 if result.is_none_or(|(best, _)| obj < best - 1e-12 * (1.0 + best.abs())) {
                     result = Some((obj, its));
@@ -696,9 +736,17 @@ impl<'w, M: Model> Controller<'w, M> {
                     break;
                 }
             }
-            // Re-linearize at the candidate's predicted states.
-            self.predict_into_ref();
-            let _ = nu_t;
+            // Re-linearize at the candidate's predicted states, unless the
+            // plan is verified and the reference has stopped moving (then
+            // another round would solve the same problem again).
+            // A round only changes the solution if a linearized constraint
+            // is active: with all of them slack, the convex optimum is also
+            // optimal for any re-linearization that keeps them slack.
+            let active = self.linearized_active();
+            let change = self.predict_into_ref();
+            if verified && (!active || change <= 1e-9 * (1.0 + crate::dense::amax(self.ref_x))) {
+                break;
+            }
         }
         // `cand_x` must hold the states of `cand`.
         if result.is_some() {
@@ -708,18 +756,39 @@ impl<'w, M: Model> Controller<'w, M> {
         result.map(|(o, _)| (o, its))
     }
 
-    /// `ref_x ← F u + e` (the condensed prediction of the current `u`).
-    fn predict_into_ref(&mut self) {
+    /// Whether any linearized safe-set row of the last solve is within 1e-6
+    /// of its bound.
+    fn linearized_active(&self) -> bool {
+        if !self.linearized {
+            return false;
+        }
+        let d = self.d;
+        let c = self.work.constraint_values();
+        (0..d.horizon).any(|k| {
+            (0..d.n_safe).any(|i| {
+                self.model.safe_kind(i) != SafeKind::Concave && c[k * d.n_safe + i] > -1e-6
+            })
+        })
+    }
+
+    /// `ref_x ← F u + e` (the condensed prediction of the current `u`);
+    /// returns the largest change of any entry.
+    fn predict_into_ref(&mut self) -> f64 {
         let d = self.d;
         let (nx, n) = (d.nx, d.horizon);
         let nu_t = n * d.nu;
+        let mut change = 0.0f64;
         self.ref_x[..nx].copy_from_slice(&self.e[..nx]);
         for k in 1..=n {
             for i in 0..nx {
                 let row = &self.f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
-                self.ref_x[k * nx + i] = self.e[k * nx + i] + dot(row, self.u);
+                let v = self.e[k * nx + i] + dot(row, self.u);
+                let delta = v - self.ref_x[k * nx + i];
+                change = change.max(if delta < 0.0 { -delta } else { delta });
+                self.ref_x[k * nx + i] = v;
             }
         }
+        change
     }
 
     /// Rolls `u` out from `x` on the exact model into `cand_x` and checks
@@ -811,7 +880,7 @@ impl<'w, M: Model> Controller<'w, M> {
             let set = self.model.terminal(nearest);
             let weight = 1e4 * (1.0 + trace(self.model.cost().p, nx));
             let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
-            add_ftwf(self.h_work, fn_rows, set.p, nx, nu_t, 2.0 * weight);
+            add_ftwf(self.h_work, fn_rows, set.p, nx, nu_t, nu_t, 2.0 * weight);
             for i in 0..nx {
                 self.v1[i] = self.e[n * nx + i] - set.center[i];
             }
@@ -839,6 +908,9 @@ impl<'w, M: Model> Controller<'w, M> {
                 hess: self.hess,
                 t1: self.v1,
                 t2: self.v2,
+                lin_const: self.lin_const,
+                h_term: self.h_term,
+                ready: false,
             };
             let _ = ipm::solve(
                 self.h_work,
@@ -968,21 +1040,24 @@ fn trace(m: &[f64], n: usize) -> f64 {
     (0..n).map(|i| m[i * n + i]).sum()
 }
 
-/// `H += c · Fᵀ W F` for F (nx × nu_t) and W (nx × nx).
-fn add_ftwf(hm: &mut [f64], f: &[f64], w: &[f64], nx: usize, nu_t: usize, c: f64) {
+/// `H += c · Fᵀ W F` for F (nx × nu_t) and W (nx × nx). Only the first
+/// `cols` columns of F may be non-zero: `F_k` does not depend on inputs
+/// after `u_{k−1}`, which halves the work on average.
+#[allow(clippy::too_many_arguments)]
+fn add_ftwf(hm: &mut [f64], f: &[f64], w: &[f64], nx: usize, nu_t: usize, cols: usize, c: f64) {
     for a in 0..nx {
         for b in 0..nx {
             let wab = c * w[a * nx + b];
             if wab == 0.0 {
                 continue;
             }
-            let fa = &f[a * nu_t..(a + 1) * nu_t];
-            let fb = &f[b * nu_t..(b + 1) * nu_t];
-            for i in 0..nu_t {
+            let fa = &f[a * nu_t..a * nu_t + cols];
+            let fb = &f[b * nu_t..b * nu_t + cols];
+            for i in 0..cols {
                 let t = wab * fa[i];
                 if t != 0.0 {
-                    let row = &mut hm[i * nu_t..(i + 1) * nu_t];
-                    for j in 0..nu_t {
+                    let row = &mut hm[i * nu_t..i * nu_t + cols];
+                    for j in 0..cols {
                         row[j] += t * fb[j];
                     }
                 }
@@ -1009,14 +1084,20 @@ struct Condensed<'a, M: Model> {
     hess: &'a mut [f64],
     t1: &'a mut [f64],
     t2: &'a mut [f64],
+    /// Constant parts of the affine rows, filled on the first evaluation.
+    lin_const: &'a mut [f64],
+    /// The precomputed terminal Hessians.
+    h_term: &'a [f64],
+    ready: bool,
 }
 
 impl<M: Model> Condensed<'_, M> {
     fn state(&mut self, k: usize, u: &[f64]) {
         let (nx, nu_t) = (self.d.nx, self.d.horizon * self.d.nu);
+        let cols = k * self.d.nu;
         for i in 0..nx {
-            let row = &self.f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
-            self.x[i] = self.e[k * nx + i] + dot(row, u);
+            let start = ((k - 1) * nx + i) * nu_t;
+            self.x[i] = self.e[k * nx + i] + dot(&self.f_mat[start..start + cols], &u[..cols]);
         }
     }
 }
@@ -1026,40 +1107,64 @@ impl<M: Model> Constraints for Condensed<'_, M> {
         n_constraints(self.d)
     }
 
+    fn row_len(&self, i: usize, n: usize) -> usize {
+        let d = self.d;
+        let safe_rows = d.horizon * d.n_safe;
+        if i < safe_rows {
+            // Safe-set rows of x_k depend on u_0 … u_{k−1}.
+            (i / d.n_safe.max(1) + 1) * d.nu
+        } else if i < safe_rows + d.horizon * d.n_rows {
+            // Input rows of u_k.
+            ((i - safe_rows) / d.n_rows.max(1) + 1) * d.nu
+        } else {
+            n
+        }
+    }
+
     fn eval(&mut self, u: &[f64], c: &mut [f64], jac: &mut [f64]) {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nu_t = n * nu;
+        // Linearized safe-set rows and input rows are affine in U for the
+        // whole solve: their Jacobian rows are computed on the first call
+        // and kept (the solver never writes `jac`), and afterwards only
+        // c = Jᵀu + const is updated.
+        let first = !self.ready;
+        self.ready = true;
         let mut row = 0;
         for k in 1..=n {
-            self.state(k, u);
-            let r = &self.ref_x[k * nx..(k + 1) * nx];
-            self.model.safe_values(self.x, self.g);
-            self.model.safe_values(r, self.g_ref);
+            let mut have_state = false;
+            if first {
+                let r = &self.ref_x[k * nx..(k + 1) * nx];
+                self.model.safe_values(r, self.g_ref);
+            }
             for i in 0..d.n_safe {
-                // Concave constraints are kept exactly; the others are
-                // replaced by g(r) + ∇g(r)ᵀ(x − r) at the reference r.
-                let value = if self.model.safe_kind(i) == SafeKind::Concave {
-                    self.model.safe_gradient(i, self.x, self.grad);
-                    self.g[i]
-                } else {
-                    self.model.safe_gradient(i, r, self.grad);
-                    let mut v = self.g_ref[i];
-                    for l in 0..nx {
-                        v += self.grad[l] * (self.x[l] - r[l]);
+                let out = &mut jac[row * nu_t..(row + 1) * nu_t];
+                if self.model.safe_kind(i) == SafeKind::Concave {
+                    if !have_state {
+                        self.state(k, u);
+                        self.model.safe_values(self.x, self.g);
+                        have_state = true;
                     }
-                    v
-                };
-                c[row] = -value + self.safe_margin;
-                ft_into(
-                    self.f_mat,
-                    k,
-                    nx,
-                    nu_t,
-                    self.grad,
-                    -1.0,
-                    &mut jac[row * nu_t..(row + 1) * nu_t],
-                );
+                    self.model.safe_gradient(i, self.x, self.grad);
+                    c[row] = -self.g[i] + self.safe_margin;
+                    ft_into(self.f_mat, k, nx, nu_t, self.grad, -1.0, out);
+                } else {
+                    if first {
+                        // −(g(r) + ∇g(r)ᵀ(F_k U + e_k − r)) + margin
+                        //   = (−F_kᵀ∇g)ᵀU + [−g(r) − ∇gᵀ(e_k − r) + margin].
+                        let r = &self.ref_x[k * nx..(k + 1) * nx];
+                        self.model.safe_gradient(i, r, self.grad);
+                        let mut cst = -self.g_ref[i] + self.safe_margin;
+                        for l in 0..nx {
+                            cst -= self.grad[l] * (self.e[k * nx + l] - r[l]);
+                        }
+                        self.lin_const[row] = cst;
+                        ft_into(self.f_mat, k, nx, nu_t, self.grad, -1.0, out);
+                    }
+                    let len = k * nu;
+                    c[row] = dot(&out[..len], &u[..len]) + self.lin_const[row];
+                }
                 row += 1;
             }
         }
@@ -1067,12 +1172,16 @@ impl<M: Model> Constraints for Condensed<'_, M> {
         let rhs = self.model.rows_rhs();
         for k in 0..n {
             for r in 0..d.n_rows {
-                let out = &mut jac[row * nu_t..(row + 1) * nu_t];
-                out.fill(0.0);
                 let mut v = -rhs[r];
                 for i in 0..nu {
-                    out[k * nu + i] = rows[r * nu + i];
                     v += rows[r * nu + i] * u[k * nu + i];
+                }
+                if first {
+                    let out = &mut jac[row * nu_t..(row + 1) * nu_t];
+                    out.fill(0.0);
+                    for i in 0..nu {
+                        out[k * nu + i] = rows[r * nu + i];
+                    }
                 }
                 c[row] = v;
                 row += 1;
@@ -1107,27 +1216,32 @@ impl<M: Model> Constraints for Condensed<'_, M> {
                     // ∇²(−g) = −∇²g, mapped through F_k.
                     self.model.safe_hessian(i, self.x, self.hess);
                     let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
-                    add_ftwf(m, fk, self.hess, nx, nu_t, -w[row]);
+                    add_ftwf(m, fk, self.hess, nx, nu_t, k * d.nu, -w[row]);
                 }
                 row += 1;
             }
         }
         row += n * d.n_rows;
         if self.set != usize::MAX && w[row] != 0.0 {
-            let set = self.model.terminal(self.set);
-            let fk = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
-            add_ftwf(m, fk, set.p, nx, nu_t, 2.0 * w[row]);
+            let t = &self.h_term[self.set * nu_t * nu_t..(self.set + 1) * nu_t * nu_t];
+            for (mi, ti) in m[..nu_t * nu_t].iter_mut().zip(t) {
+                *mi += w[row] * ti;
+            }
         }
     }
 }
 
+/// `out = c · F_kᵀ v`; only the first `k·nu` entries can be non-zero.
 fn ft_into(f_mat: &[f64], k: usize, nx: usize, nu_t: usize, v: &[f64], c: f64, out: &mut [f64]) {
     out.fill(0.0);
+    let horizon = (f_mat.len() / (nx * nu_t)).max(1);
+    let cols = k * (nu_t / horizon);
     for i in 0..nx {
         let vi = c * v[i];
         if vi != 0.0 {
-            let row = &f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
-            for j in 0..nu_t {
+            let start = ((k - 1) * nx + i) * nu_t;
+            let row = &f_mat[start..start + cols];
+            for j in 0..cols {
                 out[j] += vi * row[j];
             }
         }

@@ -22,6 +22,12 @@ pub trait Constraints {
     fn eval(&mut self, u: &[f64], c: &mut [f64], jac: &mut [f64]);
     /// Adds `Σ w_i ∇²c_i(u)` to the n×n matrix `m`.
     fn add_hessian(&mut self, u: &[f64], w: &[f64], m: &mut [f64]);
+    /// Row `i` of the Jacobian is zero beyond this many leading entries
+    /// (causality in the condensed problem); the default is all `n`.
+    fn row_len(&self, i: usize, n: usize) -> usize {
+        let _ = i;
+        n
+    }
 }
 
 /// Solver settings; defaults in [`Settings::default`].
@@ -128,6 +134,13 @@ impl<'a> Work<'a> {
     }
 }
 
+impl Work<'_> {
+    /// `c_i(u)` at the last evaluation.
+    pub fn constraint_values(&self) -> &[f64] {
+        self.c
+    }
+}
+
 /// The largest step in `(0, 1]` keeping `v + α dv ≥ 0`.
 fn max_step(v: &[f64], dv: &[f64]) -> f64 {
     let mut a = 1.0f64;
@@ -193,9 +206,9 @@ pub fn solve<C: Constraints>(
         }
         for i in 0..p {
             let zi = w.z[i];
-            let row = &w.jac[i * n..(i + 1) * n];
-            for j in 0..n {
-                w.rd[j] += row[j] * zi;
+            let len = cons.row_len(i, n);
+            for (r, j) in w.rd[..len].iter_mut().zip(&w.jac[i * n..i * n + len]) {
+                *r += j * zi;
             }
         }
         for i in 0..p {
@@ -240,12 +253,14 @@ pub fn solve<C: Constraints>(
         cons.add_hessian(u, w.z, w.m);
         for i in 0..p {
             let d = w.z[i] / w.s[i];
-            let row = &w.jac[i * n..(i + 1) * n];
-            for a in 0..n {
+            let len = cons.row_len(i, n);
+            let row = &w.jac[i * n..i * n + len];
+            for a in 0..len {
                 let ra = row[a] * d;
                 if ra != 0.0 {
-                    for b in 0..n {
-                        w.m[a * n + b] += ra * row[b];
+                    let mrow = &mut w.m[a * n..a * n + len];
+                    for (mb, rb) in mrow.iter_mut().zip(row) {
+                        *mb += ra * rb;
                     }
                 }
             }
@@ -268,7 +283,7 @@ pub fn solve<C: Constraints>(
         for k in 0..nb {
             w.rcb[k] = w.sb[k] * w.zb[k];
         }
-        direction(w, n, p);
+        direction(w, cons, n, p);
         let alpha = max_step(w.s, w.ds)
             .min(max_step(w.z, w.dz))
             .min(max_step(w.sb, w.dsb))
@@ -295,7 +310,7 @@ pub fn solve<C: Constraints>(
             // dzb still holds the affine direction here.
             w.rcb[k] = w.sb[k] * w.zb[k] + w.dsba[k] * w.dzb[k] - sigma * mu;
         }
-        direction(w, n, p);
+        direction(w, cons, n, p);
         let step = 0.99
             * max_step(w.s, w.ds)
                 .min(max_step(w.z, w.dz))
@@ -353,16 +368,16 @@ fn factor(m: &mut [f64], diag: &mut [f64], n: usize) -> bool {
 }
 
 /// Newton direction for the current `rc`, `rcb`, with `m` factored.
-fn direction(w: &mut Work<'_>, n: usize, p: usize) {
+fn direction<C: Constraints>(w: &mut Work<'_>, cons: &C, n: usize, p: usize) {
     // rhs = −rd − Jᵀ[(z∘rp − rc)/s] − (bound terms).
     for j in 0..n {
         w.du[j] = -w.rd[j];
     }
     for i in 0..p {
         let t = (w.z[i] * w.rp[i] - w.rc[i]) / w.s[i];
-        let row = &w.jac[i * n..(i + 1) * n];
-        for j in 0..n {
-            w.du[j] -= row[j] * t;
+        let len = cons.row_len(i, n);
+        for (d, j) in w.du[..len].iter_mut().zip(&w.jac[i * n..i * n + len]) {
+            *d -= j * t;
         }
     }
     for k in 0..n {
@@ -373,7 +388,8 @@ fn direction(w: &mut Work<'_>, n: usize, p: usize) {
     }
     cholesky_solve(w.m, n, w.du);
     for i in 0..p {
-        w.jdu[i] = dot(&w.jac[i * n..(i + 1) * n], w.du);
+        let len = cons.row_len(i, n);
+        w.jdu[i] = dot(&w.jac[i * n..i * n + len], &w.du[..len]);
         w.dz[i] = (w.z[i] / w.s[i]) * (w.jdu[i] + w.rp[i]) - w.rc[i] / w.s[i];
         w.ds[i] = -(w.rc[i] + w.s[i] * w.dz[i]) / w.z[i];
     }
