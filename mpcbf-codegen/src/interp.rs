@@ -233,6 +233,11 @@ impl Model for Interpreted {
             *o = p.eval(x);
         }
     }
+    fn safe_hessian_constant(&self, i: usize) -> bool {
+        self.hess[i]
+            .iter()
+            .all(|h| h.coeffs.len() <= 1 && h.exps.iter().all(|e| *e == 0))
+    }
     fn terminal(&self, j: usize) -> TerminalSet<'_> {
         let s = &self.sets[j];
         TerminalSet {

@@ -156,6 +156,8 @@ pub struct Controller<'w, M: Model> {
     /// Whether any safe-set constraint is linearized (then SCP rounds help).
     linearized: bool,
     last_iterations: usize,
+    /// The eq. 9 cost minus the subproblem objective (constant in U).
+    cost_constant: f64,
 }
 
 /// Why a controller could not be built.
@@ -257,6 +259,7 @@ impl<'w, M: Model> Controller<'w, M> {
             fail_solver: false,
             linearized: false,
             last_iterations: 0,
+            cost_constant: 0.0,
         };
         c.linearized = (0..d.n_safe).any(|i| c.model.safe_kind(i) != SafeKind::Concave);
         c.precompute();
@@ -480,6 +483,7 @@ impl<'w, M: Model> Controller<'w, M> {
         let nu_t = n * nu;
         let cost = self.model.cost();
         self.f_vec.fill(0.0);
+        self.cost_constant = 0.0;
         match mode {
             Mode::Control => {
                 for k in 1..=n {
@@ -488,11 +492,24 @@ impl<'w, M: Model> Controller<'w, M> {
                         self.v1[i] = self.e[k * nx + i] - cost.goal[i];
                     }
                     matvec(w, nx, nx, self.v1, self.v2);
+                    // The part of the cost that U does not change, so that
+                    // objective + constant is the true eq. 9 cost.
+                    self.cost_constant += dot(self.v1, self.v2);
                     let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
                     for i in 0..nx {
                         let c = 2.0 * self.v2[i];
                         for col in 0..nu_t {
                             self.f_vec[col] += c * fk[i * nu_t + col];
+                        }
+                    }
+                }
+                for i in 0..nu {
+                    for j in 0..nu {
+                        self.cost_constant +=
+                            n as f64 * cost.goal_input[i] * cost.r[i * nu + j] * cost.goal_input[j];
+                        if self.has_prev_input {
+                            self.cost_constant +=
+                                self.u_prev[i] * cost.s[i * nu + j] * self.u_prev[j];
                         }
                     }
                 }
@@ -551,6 +568,15 @@ impl<'w, M: Model> Controller<'w, M> {
                 if !self.reachable(j) {
                     continue;
                 }
+                // A set whose cost floor is no lower than the best verified
+                // plan's cost cannot win (controller mode only: the filter's
+                // objective has no terminal term).
+                if let Some((_, best)) = found
+                    && mode == Mode::Control
+                    && self.cost_floor(j) >= best + self.cost_constant
+                {
+                    continue;
+                }
                 if let Some((obj, its)) = self.solve_set(j, mode, x) {
                     iterations += its;
                     if found.is_none_or(|(_, best)| obj < best) {
@@ -570,6 +596,38 @@ impl<'w, M: Model> Controller<'w, M> {
             return self.apply(u_out, Status::Optimal { set: j, iterations });
         }
         self.fallback(x, u_out)
+    }
+
+    /// A lower bound on the eq. 9 cost of any plan ending in `C_j`: its
+    /// terminal term. For `x ∈ C_j`, `‖goal − x̄‖_P ≤ √λ_max(P)‖goal − x‖ + 1`
+    /// and `λ_max(P) ≤ tr P`, so `‖goal − x‖ ≥ (‖goal − x̄‖_P − 1)/√tr P`;
+    /// the terminal weight is bounded below by its Gershgorin bound. No
+    /// eigenvalue solver is needed on the target.
+    fn cost_floor(&mut self, j: usize) -> f64 {
+        let nx = self.d.nx;
+        let set = self.model.terminal(j);
+        let cost = self.model.cost();
+        for i in 0..nx {
+            self.v1[i] = cost.goal[i] - set.center[i];
+        }
+        matvec(set.p, nx, nx, self.v1, self.v2);
+        let dist_p = crate::dense::sqrt(dot(self.v1, self.v2).max(0.0));
+        if dist_p <= 1.0 {
+            return 0.0;
+        }
+        let dist = (dist_p - 1.0) / crate::dense::sqrt(trace(set.p, nx));
+        let mut lam = f64::INFINITY;
+        for i in 0..nx {
+            let mut off = 0.0;
+            for k in 0..nx {
+                if k != i {
+                    let v = cost.p[i * nx + k];
+                    off += if v < 0.0 { -v } else { v };
+                }
+            }
+            lam = lam.min(cost.p[i * nx + i] - off);
+        }
+        if lam > 0.0 { lam * dist * dist } else { 0.0 }
     }
 
     /// A necessary condition for reaching `C_j` at step N: with the free
@@ -1208,19 +1266,29 @@ impl<M: Model> Constraints for Condensed<'_, M> {
         let d = self.d;
         let (nx, n) = (d.nx, d.horizon);
         let nu_t = n * d.nu;
-        let mut row = 0;
-        for k in 1..=n {
-            self.state(k, u);
-            for i in 0..d.n_safe {
-                if self.model.safe_kind(i) == SafeKind::Concave && w[row] != 0.0 {
-                    // ∇²(−g) = −∇²g, mapped through F_k.
-                    self.model.safe_hessian(i, self.x, self.hess);
-                    let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
-                    add_ftwf(m, fk, self.hess, nx, nu_t, k * d.nu, -w[row]);
+        for i in 0..d.n_safe {
+            if self.model.safe_kind(i) != SafeKind::Concave {
+                continue;
+            }
+            let constant = self.model.safe_hessian_constant(i);
+            if constant {
+                self.model.safe_hessian(i, self.x, self.hess);
+            }
+            for k in 1..=n {
+                let wk = w[(k - 1) * d.n_safe + i];
+                if wk == 0.0 {
+                    continue;
                 }
-                row += 1;
+                if !constant {
+                    self.state(k, u);
+                    self.model.safe_hessian(i, self.x, self.hess);
+                }
+                // ∇²(−g) = −∇²g, mapped through F_k.
+                let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
+                add_ftwf(m, fk, self.hess, nx, nu_t, k * d.nu, -wk);
             }
         }
+        let mut row = n * d.n_safe;
         row += n * d.n_rows;
         if self.set != usize::MAX && w[row] != 0.0 {
             let t = &self.h_term[self.set * nu_t * nu_t..(self.set + 1) * nu_t * nu_t];

@@ -112,6 +112,12 @@ pub trait Model {
     fn safe_gradient(&self, i: usize, x: &[f64], grad: &mut [f64]);
     /// `∇²g_i(x)`, n×n (needed for `SafeKind::Concave`).
     fn safe_hessian(&self, i: usize, x: &[f64], hess: &mut [f64]);
+    /// Whether `∇²g_i` is constant (degree ≤ 2), so it is evaluated once per
+    /// Newton matrix instead of once per predicted state. Default: `false`.
+    fn safe_hessian_constant(&self, i: usize) -> bool {
+        let _ = i;
+        false
+    }
     /// Terminal set `j`.
     fn terminal(&self, j: usize) -> TerminalSet<'_>;
     /// The cost data.
