@@ -13,7 +13,9 @@
 // must fail the check, and the negated form makes that explicit.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod builder;
 pub mod certificate;
+pub mod emit;
 pub mod interp;
 pub mod quadratic;
 #[cfg(feature = "solver")]
@@ -24,6 +26,7 @@ pub mod synth;
 pub mod synth_linalg;
 pub mod verify;
 
+pub use builder::{Builder, Synthesis};
 pub use mpcbf_dsl::{Diagnostics, Problem};
 
 /// Reads and validates a spec file. The file name in diagnostics is the
@@ -104,4 +107,17 @@ pub fn certify(
     synth::synthesize(problem, opts)
         .map(|(v, r)| (v, Provenance::Synthesized, r))
         .map_err(|e| e.to_string())
+}
+
+/// Loads a spec and its verified certificate (reused from beside the spec
+/// when it matches, else synthesized), then emits the controller module.
+pub fn generate(
+    spec: &std::path::Path,
+    label: &str,
+    opts: &synth::Options,
+) -> Result<(Problem, String), String> {
+    let problem = load(spec).map_err(|e| e.to_string())?;
+    let (cert, _, _) = certify(&problem, Some(&certificate::path_for(spec)), opts)?;
+    let src = emit::module(&problem, &cert, label);
+    Ok((problem, src))
 }

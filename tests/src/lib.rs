@@ -29,3 +29,25 @@ pub fn relative(p: &Path) -> String {
         .to_string_lossy()
         .replace('\\', "/")
 }
+
+/// Every spec's generated controller, compiled with warnings and missing
+/// docs as errors, exactly as a downstream crate would include it.
+#[deny(warnings, missing_docs)]
+pub mod generated {
+    /// `specs/double_integrator.mpcbf`.
+    pub mod double_integrator {
+        mpcbf_runtime::include_controller!("double_integrator");
+    }
+    /// `specs/linear2d.mpcbf`.
+    pub mod linear2d {
+        mpcbf_runtime::include_controller!("linear2d");
+    }
+    /// `specs/quadrotor.mpcbf`.
+    pub mod quadrotor {
+        mpcbf_runtime::include_controller!("quadrotor");
+    }
+    /// `specs/superellipse.mpcbf`.
+    pub mod superellipse {
+        mpcbf_runtime::include_controller!("superellipse");
+    }
+}

@@ -1,0 +1,172 @@
+//! The build.rs front door, shaped like prost-build and LALRPOP: a builder
+//! with `&mut self` setters and a `compile` call.
+//!
+//! ```no_run
+//! // build.rs
+//! fn main() {
+//!     mpcbf_codegen::Builder::new()
+//!         .spec("specs/linear2d.mpcbf")
+//!         .compile()
+//!         .unwrap_or_else(|e| e.exit());
+//! }
+//! // src/lib.rs: pub mod linear2d { mpcbf_runtime::include_controller!("linear2d"); }
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use crate::synth::Options;
+
+/// Whether a build may run the SDP solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Synthesis {
+    /// Use the certificate beside the spec when it matches; synthesize
+    /// otherwise (needs the `solver` feature and a system BLAS/LAPACK).
+    #[default]
+    IfNeeded,
+    /// Only ever verify the committed certificate; a missing or stale one
+    /// fails the build with instructions.
+    Never,
+}
+
+/// Generates controller modules into `OUT_DIR` (or another directory).
+#[derive(Debug, Clone, Default)]
+pub struct Builder {
+    specs: Vec<PathBuf>,
+    out_dir: Option<PathBuf>,
+    synthesis: Synthesis,
+    cargo: bool,
+}
+
+/// Why a build failed; [`BuildError::exit`] prints it for Cargo and exits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildError {
+    /// The spec that failed.
+    pub spec: PathBuf,
+    /// The rendered diagnostics or reason.
+    pub message: String,
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "mpcbf: {}: {}", self.spec.display(), self.message)
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+impl BuildError {
+    /// Prints the error as `cargo:warning=` lines (which Cargo shows even
+    /// for a failing build script) and on stderr, then exits with status 1:
+    /// the build fails with a readable message and no panic backtrace.
+    pub fn exit(&self) -> ! {
+        for line in self.to_string().lines() {
+            println!("cargo:warning={line}");
+        }
+        eprintln!("{self}");
+        std::process::exit(1)
+    }
+}
+
+impl Builder {
+    /// A builder that writes to `OUT_DIR` and prints Cargo directives.
+    pub fn new() -> Self {
+        Builder {
+            cargo: true,
+            ..Default::default()
+        }
+    }
+
+    /// Adds a spec; its module is named after the spec's file stem.
+    pub fn spec(&mut self, path: impl AsRef<Path>) -> &mut Self {
+        self.specs.push(path.as_ref().to_path_buf());
+        self
+    }
+
+    /// Writes somewhere other than `OUT_DIR`.
+    pub fn out_dir(&mut self, dir: impl AsRef<Path>) -> &mut Self {
+        self.out_dir = Some(dir.as_ref().to_path_buf());
+        self
+    }
+
+    /// Whether synthesis may run (default [`Synthesis::IfNeeded`]).
+    pub fn synthesis(&mut self, s: Synthesis) -> &mut Self {
+        self.synthesis = s;
+        self
+    }
+
+    /// Whether to print `cargo:` directives (default on; off for tests).
+    pub fn cargo_directives(&mut self, on: bool) -> &mut Self {
+        self.cargo = on;
+        self
+    }
+
+    /// Generates every spec's module, writing each file only when its bytes
+    /// changed (so unchanged specs do not trigger rebuilds), atomically.
+    pub fn compile(&self) -> Result<Vec<PathBuf>, BuildError> {
+        let out = match &self.out_dir {
+            Some(d) => d.clone(),
+            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| BuildError {
+                spec: PathBuf::new(),
+                message: "OUT_DIR is not set: call compile() from build.rs or set out_dir()".into(),
+            })?),
+        };
+        let mut written = Vec::new();
+        for spec in &self.specs {
+            let cert = crate::certificate::path_for(spec);
+            if self.cargo {
+                // Emitting any rerun directive replaces Cargo's default rule,
+                // so every file read is listed.
+                println!("cargo:rerun-if-changed={}", spec.display());
+                println!("cargo:rerun-if-changed={}", cert.display());
+            }
+            let fail = |message: String| BuildError {
+                spec: spec.clone(),
+                message,
+            };
+            let problem = crate::load(spec).map_err(|e| fail(e.to_string()))?;
+            let stale = match crate::certificate::read(&cert) {
+                Ok(c) => c.spec_sha256 != problem.spec_sha256,
+                Err(_) => true,
+            };
+            if stale && self.synthesis == Synthesis::Never {
+                return Err(fail(format!(
+                    "the certificate `{}` is missing or was made for another version of the spec, and synthesis is \
+                     disabled; run `mpcbf-gen synth {} --write` and commit the certificate",
+                    cert.display(),
+                    spec.display()
+                )));
+            }
+            let (verified, _, _) =
+                crate::certify(&problem, Some(&cert), &Options::default()).map_err(fail)?;
+            let label = spec
+                .file_name()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            let src = crate::emit::module(&problem, &verified, &label);
+            let stem = spec
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_else(|| problem.name.clone());
+            let path = out.join(format!("{stem}.rs"));
+            write_if_changed(&path, &src)
+                .map_err(|e| fail(format!("cannot write {}: {e}", path.display())))?;
+            written.push(path);
+        }
+        Ok(written)
+    }
+}
+
+/// Writes `text` to `path` only if it differs, through a temporary file
+/// renamed into place so a failure never leaves a partial file.
+pub fn write_if_changed(path: &Path, text: &str) -> std::io::Result<bool> {
+    if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
+        return Ok(false);
+    }
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let tmp = path.with_extension("rs.tmp");
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)?;
+    Ok(true)
+}

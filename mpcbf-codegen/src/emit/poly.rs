@@ -1,0 +1,136 @@
+//! Unrolled arithmetic: the dynamics and the safe-set polynomials with their
+//! derivatives as straight-line expressions, zero terms elided.
+
+use mpcbf_dsl::{Polynomial, Problem};
+use nalgebra::DMatrix;
+use proc_macro2::{Literal, TokenStream};
+use quote::quote;
+
+use super::lit;
+
+/// `x[i] * x[i] * x[j]` for a monomial over the variable slice `var`.
+fn monomial(powers: &[u32], var: &TokenStream) -> Option<TokenStream> {
+    let mut factors = Vec::new();
+    for (i, &e) in powers.iter().enumerate() {
+        let i = Literal::usize_unsuffixed(i);
+        for _ in 0..e {
+            factors.push(quote!(#var[#i]));
+        }
+    }
+    if factors.is_empty() {
+        None
+    } else {
+        Some(join(&factors))
+    }
+}
+
+fn join(factors: &[TokenStream]) -> TokenStream {
+    let mut it = factors.iter();
+    let first = it.next().cloned().unwrap_or_default();
+    it.fold(first, |acc, f| quote!(#acc * #f))
+}
+
+/// `Σ c · monomial` as one expression, signs folded in, `0.0` if empty.
+pub fn expression(terms: &[(f64, Option<TokenStream>)]) -> TokenStream {
+    let mut out: Option<TokenStream> = None;
+    for (c, m) in terms {
+        if *c == 0.0 {
+            continue;
+        }
+        let mag = c.abs();
+        let magl = lit(mag);
+        let term = match m {
+            None => magl,
+            Some(m) if mag == 1.0 => m.clone(),
+            Some(m) => quote!(#magl * #m),
+        };
+        out = Some(match out {
+            None if *c < 0.0 => quote!(-#term),
+            None => term,
+            Some(acc) if *c < 0.0 => quote!(#acc - #term),
+            Some(acc) => quote!(#acc + #term),
+        });
+    }
+    out.unwrap_or_else(|| quote!(0.0))
+}
+
+/// Terms in graded order (constant first) and each term as
+/// `c * x[i] * x[i] * x[j]`, left to right: exactly the operations of the
+/// interpreted model and of `Polynomial::eval`, so generated and
+/// interpreted controllers compute bit-identical values. (Folding `−c`
+/// into a subtraction and eliding zero terms are exact in IEEE arithmetic.)
+fn poly_expr(p: &Polynomial) -> TokenStream {
+    let x = quote!(x);
+    let terms: Vec<(f64, Option<TokenStream>)> =
+        p.terms().map(|(m, c)| (c, monomial(&m.0, &x))).collect();
+    expression(&terms)
+}
+
+/// The body of `step`: `out[i] = c_i + Σ A_ij x[j] + Σ B_ij u[j]`, summed in
+/// the order of `Model::step`'s default so both agree to the bit.
+pub fn dynamics(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &[f64]) -> TokenStream {
+    let lines = (0..a.nrows()).map(|i| {
+        let mut terms: Vec<(f64, Option<TokenStream>)> = vec![(c[i], None)];
+        for j in 0..a.ncols() {
+            let jl = Literal::usize_unsuffixed(j);
+            terms.push((a[(i, j)], Some(quote!(x[#jl]))));
+        }
+        for j in 0..b.ncols() {
+            let jl = Literal::usize_unsuffixed(j);
+            terms.push((b[(i, j)], Some(quote!(u[#jl]))));
+        }
+        let e = expression(&terms);
+        let il = Literal::usize_unsuffixed(i);
+        quote!(out[#il] = #e;)
+    });
+    quote!(#(#lines)*)
+}
+
+/// The body of `safe_values`.
+pub fn safe_values(p: &Problem) -> TokenStream {
+    let lines = p.safe_set.iter().enumerate().map(|(i, c)| {
+        let e = poly_expr(&c.g);
+        let il = Literal::usize_unsuffixed(i);
+        quote!(g[#il] = #e;)
+    });
+    quote!(#(#lines)*)
+}
+
+/// Match arms of `safe_gradient` and `safe_hessian`, and the body of
+/// `safe_hessian_constant`.
+pub fn derivatives(p: &Problem) -> (TokenStream, TokenStream, TokenStream) {
+    let n = p.n();
+    let mut grads = Vec::new();
+    let mut hessians = Vec::new();
+    let mut constant = Vec::new();
+    for (i, c) in p.safe_set.iter().enumerate() {
+        let il = Literal::usize_unsuffixed(i);
+        let g_lines = (0..n).map(|k| {
+            let e = poly_expr(&c.g.derivative(k));
+            let kl = Literal::usize_unsuffixed(k);
+            quote!(grad[#kl] = #e;)
+        });
+        grads.push(quote!(#il => { #(#g_lines)* }));
+        let mut all_constant = true;
+        let h_lines: Vec<TokenStream> = (0..n)
+            .flat_map(|a| (0..n).map(move |b| (a, b)))
+            .map(|(a, b)| {
+                let d = c.g.derivative(a).derivative(b);
+                all_constant &= d.degree() == 0;
+                let e = poly_expr(&d);
+                let idx = Literal::usize_unsuffixed(a * n + b);
+                quote!(hess[#idx] = #e;)
+            })
+            .collect();
+        hessians.push(quote!(#il => { #(#h_lines)* }));
+        if all_constant {
+            constant.push(il);
+        }
+    }
+    let const_body = if constant.is_empty() {
+        quote!(let _ = i; false)
+    } else {
+        quote!(matches!(i, #(#constant)|*))
+    };
+    (quote!(#(#grads)*), quote!(#(#hessians)*), const_body)
+}
