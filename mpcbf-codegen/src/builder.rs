@@ -1,16 +1,17 @@
 //! The build.rs front door, shaped like prost-build and LALRPOP: a builder
 //! with `&mut self` setters and a `compile` call.
 //!
+//! In `build.rs`:
+//!
 //! ```no_run
-//! // build.rs
-//! fn main() {
-//!     mpcbf_codegen::Builder::new()
-//!         .spec("specs/linear2d.mpcbf")
-//!         .compile()
-//!         .unwrap_or_else(|e| e.exit());
-//! }
-//! // src/lib.rs: pub mod linear2d { mpcbf_runtime::include_controller!("linear2d"); }
+//! mpcbf_codegen::Builder::new()
+//!     .spec("specs/linear2d.mpcbf")
+//!     .compile()
+//!     .unwrap_or_else(|e| e.exit());
 //! ```
+//!
+//! and in `src/lib.rs`:
+//! `pub mod linear2d { mpcbf_runtime::include_controller!("linear2d"); }`.
 
 use std::path::{Path, PathBuf};
 

@@ -124,13 +124,36 @@ pub fn derivatives(p: &Problem) -> (TokenStream, TokenStream, TokenStream) {
             .collect();
         hessians.push(quote!(#il => { #(#h_lines)* }));
         if all_constant {
-            constant.push(il);
+            constant.push(i);
         }
     }
-    let const_body = if constant.is_empty() {
+    // Runs of consecutive indices become range tests, which is what a
+    // reviewer (and clippy) would write; macro arguments would not be
+    // formatted by prettyplease, so plain comparisons are emitted.
+    let mut pats = Vec::new();
+    let mut k = 0;
+    while k < constant.len() {
+        let start = constant[k];
+        let mut end = start;
+        while k + 1 < constant.len() && constant[k + 1] == end + 1 {
+            k += 1;
+            end += 1;
+        }
+        let (a, b) = (
+            Literal::usize_unsuffixed(start),
+            Literal::usize_unsuffixed(end),
+        );
+        pats.push(match (start, end) {
+            (s, e) if s == e => quote!(i == #a),
+            (0, _) => quote!(i <= #b),
+            _ => quote!((#a..=#b).contains(&i)),
+        });
+        k += 1;
+    }
+    let const_body = if pats.is_empty() {
         quote!(let _ = i; false)
     } else {
-        quote!(matches!(i, #(#constant)|*))
+        quote!(#(#pats)||*)
     };
     (quote!(#(#grads)*), quote!(#(#hessians)*), const_body)
 }
