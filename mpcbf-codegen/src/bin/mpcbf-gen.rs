@@ -11,9 +11,19 @@ use mpcbf_codegen::{LoadError, load, report};
 /// Compile `.mpcbf` specs into guaranteed-safe MPC controllers.
 #[derive(Parser)]
 #[command(name = "mpcbf-gen", version, about = "Compile .mpcbf specs into guaranteed-safe MPC controllers (MPCBF).", long_about = None)]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// Generate a controller crate from this spec (the main job).
+    spec: Option<PathBuf>,
+    /// Where to write the crate [default: the spec's directory, `<system>-controller/`].
+    #[arg(short = 'o', long = "out")]
+    out: Option<PathBuf>,
+    /// Path to mpcbf-runtime written into the crate's Cargo.toml
+    /// [default: the runtime this mpcbf-gen was built from, relative to the crate].
+    #[arg(long)]
+    runtime: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -59,7 +69,18 @@ enum InvarianceArg {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let Some(command) = cli.command else {
+        return match cli.spec {
+            Some(spec) => generate(&spec, cli.out, cli.runtime),
+            None => {
+                eprintln!(
+                    "error: give a spec to generate a controller crate from, or a command; see --help"
+                );
+                ExitCode::from(2)
+            }
+        };
+    };
+    match command {
         Command::Check { spec, json } => match load(&spec) {
             Ok(problem) => {
                 if json {
@@ -165,4 +186,61 @@ fn fail(e: LoadError) -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// `mpcbf-gen SPEC [-o DIR]`: writes a standalone controller crate.
+fn generate(spec: &std::path::Path, out: Option<PathBuf>, runtime: Option<String>) -> ExitCode {
+    let problem = match load(spec) {
+        Ok(p) => p,
+        Err(e) => return fail(e),
+    };
+    let cert_path = mpcbf_codegen::certificate::path_for(spec);
+    let (cert, provenance, _) =
+        match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("error: {}: {e}", spec.display());
+                return ExitCode::from(1);
+            }
+        };
+    let dir = out.unwrap_or_else(|| {
+        spec.parent()
+            .unwrap_or(std::path::Path::new("."))
+            .join(format!("{}-controller", problem.name.replace('_', "-")))
+    });
+    let runtime = runtime.unwrap_or_else(|| {
+        let here = std::env::current_dir().unwrap_or_default();
+        let abs_dir = if dir.is_absolute() {
+            dir.clone()
+        } else {
+            here.join(&dir)
+        };
+        let rt = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../mpcbf-runtime");
+        let rt = rt.canonicalize().unwrap_or(rt);
+        let abs_dir = std::fs::create_dir_all(&abs_dir)
+            .ok()
+            .and_then(|_| abs_dir.canonicalize().ok())
+            .unwrap_or(abs_dir);
+        mpcbf_codegen::emit::krate::relative_path(&abs_dir, &rt)
+    });
+    let label = spec
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let files = mpcbf_codegen::emit::krate::files(&problem, &cert, &label, &runtime);
+    if let Err(e) = mpcbf_codegen::emit::krate::write(&dir, &files) {
+        eprintln!("error: cannot write {}: {e}", dir.display());
+        return ExitCode::from(2);
+    }
+    let how = match provenance {
+        mpcbf_codegen::Provenance::Reused => "verified the committed certificate",
+        mpcbf_codegen::Provenance::Synthesized => "synthesized and verified",
+    };
+    println!(
+        "{}: {} invariant sets ({how}); wrote {}",
+        problem.name,
+        cert.get().sets.len(),
+        dir.display()
+    );
+    ExitCode::SUCCESS
 }

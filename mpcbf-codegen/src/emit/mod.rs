@@ -7,6 +7,7 @@
 //! no timestamps, no machine paths, ordered data only, floats in Rust's
 //! shortest round-trip form.
 
+pub mod krate;
 mod poly;
 
 use mpcbf_dsl::Problem;

@@ -1,0 +1,10 @@
+//! One line of build.rs turns the spec and its committed certificate into
+//! the controller module.
+
+fn main() {
+    mpcbf_codegen::Builder::new()
+        .spec("../../specs/linear2d.mpcbf")
+        .synthesis(mpcbf_codegen::Synthesis::Never)
+        .compile()
+        .unwrap_or_else(|e| e.exit());
+}
