@@ -17,7 +17,7 @@
 
 use crate::dense::{dot, matvec};
 use crate::ipm::{self, Constraints, Work, take};
-use crate::model::{Dims, Model, SafeKind, backup_input, h};
+use crate::model::{Dims, Model, SafeKind, backup_input};
 
 /// What was applied this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -699,7 +699,7 @@ impl<'w, M: Model> Controller<'w, M> {
             self.shifted_plan();
             return;
         }
-        let inside = (0..d.n_sets).find(|&j| h(&self.model.terminal(j), x) >= 0.0);
+        let inside = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0);
         self.ref_x[..nx].copy_from_slice(x);
         for k in 0..n {
             match inside {
@@ -881,7 +881,7 @@ impl<'w, M: Model> Controller<'w, M> {
                 return false;
             }
         }
-        h(&self.model.terminal(j), &self.cand_x[n * nx..(n + 1) * nx]) >= 0.0
+        self.model.h(j, &self.cand_x[n * nx..(n + 1) * nx]) >= 0.0
     }
 
     /// No new plan verified: Theorem 1's shifted plan, the local law, or a
@@ -903,7 +903,7 @@ impl<'w, M: Model> Controller<'w, M> {
             }
             self.has_plan = false;
         }
-        if let Some(j) = (0..d.n_sets).find(|&j| h(&self.model.terminal(j), x) >= 0.0) {
+        if let Some(j) = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0) {
             let set = self.model.terminal(j);
             backup_input(&set, x, self.u_tmp);
             clamp(self.u_tmp, self.model.u_lower(), self.model.u_upper());
@@ -924,7 +924,7 @@ impl<'w, M: Model> Controller<'w, M> {
         let mut nearest = 0;
         let mut best_h = f64::NEG_INFINITY;
         for j in 0..d.n_sets {
-            let hj = h(&self.model.terminal(j), &self.ref_x[n * nx..(n + 1) * nx]);
+            let hj = self.model.h(j, &self.ref_x[n * nx..(n + 1) * nx]);
             if hj > best_h {
                 best_h = hj;
                 nearest = j;
@@ -985,7 +985,7 @@ impl<'w, M: Model> Controller<'w, M> {
                 self.verify(x, nearest);
                 let xn = &self.cand_x[n * nx..(n + 1) * nx];
                 for j in 0..d.n_sets {
-                    let v = (-h(&self.model.terminal(j), xn)).max(0.0);
+                    let v = (-self.model.h(j, xn)).max(0.0);
                     if v < violation {
                         violation = v;
                     }

@@ -120,6 +120,23 @@ pub trait Model {
     }
     /// Terminal set `j`.
     fn terminal(&self, j: usize) -> TerminalSet<'_>;
+    /// `h_j(x) = 1 − (x − x̄_j)ᵀ P_j (x − x̄_j)`, the CBF of set `j`.
+    /// Generated code overrides it with an unrolled version.
+    fn h(&self, j: usize, x: &[f64]) -> f64 {
+        h(&self.terminal(j), x)
+    }
+    /// `∇h_j(x) = −2 P_j (x − x̄_j)`.
+    fn h_gradient(&self, j: usize, x: &[f64], out: &mut [f64]) {
+        let set = self.terminal(j);
+        let n = set.center.len();
+        for i in 0..n {
+            let mut row = 0.0;
+            for k in 0..n {
+                row += set.p[i * n + k] * (x[k] - set.center[k]);
+            }
+            out[i] = -2.0 * row;
+        }
+    }
     /// The cost data.
     fn cost(&self) -> Cost<'_>;
 }

@@ -96,7 +96,7 @@ fn close(a: &[f64], b: &[f64], what: &str) {
 /// Hessians and terminal data agree to 1e-12 (relative), and the two
 /// controllers, fed the same states, apply the same inputs to 1e-12 with the
 /// same status.
-fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize) {
+fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, settings: Settings) {
     let (p, cert, _) = emitted(name);
     let interp = Interpreted::new(&p, &cert);
     let d = interp.dims();
@@ -107,11 +107,16 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize) {
     let (mut h1, mut h2) = (vec![0.0; d.nx * d.nx], vec![0.0; d.nx * d.nx]);
     let mut buf1 = vec![0.0; workspace_len(d)];
     let mut buf2 = vec![0.0; workspace_len(d)];
-    let mut c1 = Controller::new(gen_model.clone(), &mut buf1, Settings::default()).unwrap();
-    let mut c2 = Controller::new(interp.clone(), &mut buf2, Settings::default()).unwrap();
+    let mut c1 = Controller::new(gen_model.clone(), &mut buf1, settings).unwrap();
+    let mut c2 = Controller::new(interp.clone(), &mut buf2, settings).unwrap();
     let (mut u1, mut u2) = (vec![0.0; d.nu], vec![0.0; d.nu]);
     let mut compared_steps = 0;
-    for k in 0..states {
+    let mut k = 0;
+    // Until `states` controller steps have been compared (unsafe samples
+    // are skipped), with a cap so a bad generator cannot loop forever.
+    // Model functions on at least 1000 states, controllers on `states`.
+    while (compared_steps < states || k < 1000) && k < 20_000 {
+        k += 1;
         // States around the fixed points, inside and outside the sets.
         let j = k % d.n_sets;
         let x: Vec<f64> = interp
@@ -146,9 +151,8 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize) {
                 "terminal set {j}"
             );
         }
-        // The controllers, on every state for small specs and on a sample
-        // for the 12-state one (each step there costs tens of milliseconds).
-        if d.nx <= 4 || k % 50 == 0 {
+        // The controllers, from safe states, until `states` were compared.
+        if compared_steps < states {
             if p.safe_margin(&x) < 0.0 {
                 continue;
             }
@@ -176,14 +180,33 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize) {
 
 #[test]
 fn generated_models_equal_the_interpreted_ones() {
-    equivalent("linear2d", generated::linear2d::Linear2d, 1000);
+    equivalent(
+        "linear2d",
+        generated::linear2d::Linear2d,
+        1000,
+        Settings::default(),
+    );
     equivalent(
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
         1000,
+        Settings::default(),
     );
-    equivalent("superellipse", generated::superellipse::Superellipse, 1000);
-    equivalent("quadrotor", generated::quadrotor::Quadrotor, 1000);
+    equivalent(
+        "superellipse",
+        generated::superellipse::Superellipse,
+        1000,
+        Settings::default(),
+    );
+    // A 12-state step costs ~90 ms in the test profile (the runtime's
+    // per-iteration cost grows with p·(N·m)²; see docs/runtime.md), so the
+    // quadrotor's controllers are compared on 100 steps, with the interior
+    // point capped at 8 iterations. Its model functions are still compared
+    // on every sampled state, and the arithmetic being bit-identical, the
+    // comparison is as strict as for the other specs.
+    let mut capped = Settings::default();
+    capped.solver.max_iter = 8;
+    equivalent("quadrotor", generated::quadrotor::Quadrotor, 100, capped);
 }
 
 /// The generated static storage builds a working controller.

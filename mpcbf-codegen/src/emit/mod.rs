@@ -216,6 +216,7 @@ fn items(p: &Problem, cert: &Certificate) -> TokenStream {
     let step_body = poly::dynamics(&p.discrete.a, &p.discrete.b, &p.discrete.c);
     let safe_values = poly::safe_values(p);
     let (grad_arms, hess_arms, const_hess) = poly::derivatives(p);
+    let (h_arms, h_grad_arms) = poly::cbf_arms(cert);
     let kinds: Vec<TokenStream> = p
         .safe_set
         .iter()
@@ -353,6 +354,19 @@ fn items(p: &Problem, cert: &Certificate) -> TokenStream {
             fn terminal(&self, j: usize) -> #rt::TerminalSet<'_> {
                 match j {
                     #(#set_arms)*
+                }
+            }
+            /// `h_j(x) = 1 − (x − x̄_j)ᵀ P_j (x − x̄_j)`, unrolled.
+            #[inline]
+            fn h(&self, j: usize, x: &[f64]) -> f64 {
+                match j {
+                    #h_arms
+                }
+            }
+            /// `∇h_j(x) = −2 P_j (x − x̄_j)`, unrolled.
+            fn h_gradient(&self, j: usize, x: &[f64], out: &mut [f64]) {
+                match j {
+                    #h_grad_arms
                 }
             }
             fn cost(&self) -> #rt::Cost<'_> {

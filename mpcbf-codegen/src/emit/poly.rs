@@ -157,3 +157,71 @@ pub fn derivatives(p: &Problem) -> (TokenStream, TokenStream, TokenStream) {
     };
     (quote!(#(#grads)*), quote!(#(#hessians)*), const_body)
 }
+
+/// Match arms of `h` and `h_gradient`: `h_j(x) = 1 − dᵀ P d` with
+/// `d = x − x̄_j`, unrolled, summed in the order of `Model::h`'s default
+/// (row by row, zero entries elided) so both agree to the bit.
+pub fn cbf_arms(cert: &crate::certificate::Certificate) -> (TokenStream, TokenStream) {
+    let mut h_arms = Vec::new();
+    let mut g_arms = Vec::new();
+    let last = cert.sets.len().saturating_sub(1);
+    for (j, set) in cert.sets.iter().enumerate() {
+        let n = set.center.len();
+        let d_items = (0..n).map(|i| {
+            let il = Literal::usize_unsuffixed(i);
+            let c = set.center[i];
+            if c == 0.0 {
+                quote!(x[#il])
+            } else {
+                let cl = lit(c.abs());
+                if c > 0.0 {
+                    quote!(x[#il] - #cl)
+                } else {
+                    quote!(x[#il] + #cl)
+                }
+            }
+        });
+        let rows: Vec<TokenStream> = (0..n)
+            .map(|i| {
+                let terms: Vec<(f64, Option<TokenStream>)> = (0..n)
+                    .map(|k| {
+                        let kl = Literal::usize_unsuffixed(k);
+                        (set.x_inv[(i, k)], Some(quote!(d[#kl])))
+                    })
+                    .collect();
+                expression(&terms)
+            })
+            .collect();
+        let quad = rows.iter().enumerate().map(|(i, r)| {
+            let il = Literal::usize_unsuffixed(i);
+            quote!(d[#il] * (#r))
+        });
+        let quad = join_sum(quad.collect());
+        let pat = if j == last {
+            quote!(_)
+        } else {
+            let jl = Literal::usize_unsuffixed(j);
+            quote!(#jl)
+        };
+        let d_items: Vec<TokenStream> = d_items.collect();
+        h_arms.push(quote!(#pat => {
+            let d = [#(#d_items),*];
+            1.0 - (#quad)
+        }));
+        let g_lines = rows.iter().enumerate().map(|(i, r)| {
+            let il = Literal::usize_unsuffixed(i);
+            quote!(out[#il] = -2.0 * (#r);)
+        });
+        g_arms.push(quote!(#pat => {
+            let d = [#(#d_items),*];
+            #(#g_lines)*
+        }));
+    }
+    (quote!(#(#h_arms)*), quote!(#(#g_arms)*))
+}
+
+fn join_sum(terms: Vec<TokenStream>) -> TokenStream {
+    let mut it = terms.into_iter();
+    let first = it.next().unwrap_or_else(|| quote!(0.0));
+    it.fold(first, |acc, t| quote!(#acc + #t))
+}
