@@ -19,6 +19,44 @@ use crate::dense::{dot, matvec};
 use crate::ipm::{self, Constraints, Work, take};
 use crate::model::{Dims, Model, SafeKind, backup_input};
 
+/// Builds the condensed constraints of one subproblem from the controller's
+/// fields and solves it with `h_work`, `f_vec` and the bounds. A macro, not
+/// a method, because the solver borrows disjoint fields of the controller.
+macro_rules! solve_condensed {
+    ($c:ident, $set:expr, $terminal_margin:expr) => {{
+        let mut cons = Condensed {
+            model: &$c.model,
+            d: $c.d,
+            f_mat: $c.f_mat,
+            e: $c.e,
+            ref_x: $c.ref_x,
+            set: $set,
+            safe_margin: $c.settings.safe_margin,
+            terminal_margin: $terminal_margin,
+            x: $c.v3,
+            grad: $c.v4,
+            g: $c.g,
+            g_ref: $c.g_ref,
+            hess: $c.hess,
+            t1: $c.v1,
+            t2: $c.v2,
+            lin_const: $c.lin_const,
+            h_term: $c.h_term,
+            ready: false,
+        };
+        ipm::solve(
+            $c.h_work,
+            $c.f_vec,
+            $c.lo,
+            $c.hi,
+            &mut cons,
+            &mut $c.work,
+            $c.u,
+            &$c.settings.solver,
+        )
+    }};
+}
+
 /// What was applied this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Status {
@@ -322,36 +360,7 @@ impl<'w, M: Model> Controller<'w, M> {
         self.u.copy_from_slice(self.warm);
         self.predict_into_ref();
         self.h_work.copy_from_slice(self.h_ctrl);
-        let mut cons = Condensed {
-            model: &self.model,
-            d: self.d,
-            f_mat: self.f_mat,
-            e: self.e,
-            ref_x: self.ref_x,
-            set: j,
-            safe_margin: self.settings.safe_margin,
-            terminal_margin: self.settings.terminal_margin,
-            x: self.v3,
-            grad: self.v4,
-            g: self.g,
-            g_ref: self.g_ref,
-            hess: self.hess,
-            t1: self.v1,
-            t2: self.v2,
-            lin_const: self.lin_const,
-            h_term: self.h_term,
-            ready: false,
-        };
-        let out = ipm::solve(
-            self.h_work,
-            self.f_vec,
-            self.lo,
-            self.hi,
-            &mut cons,
-            &mut self.work,
-            self.u,
-            &self.settings.solver,
-        );
+        let out = solve_condensed!(self, j, self.settings.terminal_margin);
         self.last_iterations = out.iterations;
         out.converged.then_some(out.objective)
     }
@@ -736,7 +745,6 @@ impl<'w, M: Model> Controller<'w, M> {
     /// Solves the subproblem for set `j`, verifying each SCP round's
     /// candidate; leaves the best verified one in `cand`/`cand_x`.
     fn solve_set(&mut self, j: usize, mode: Mode, x: &[f64]) -> Option<(f64, usize)> {
-        let d = self.d;
         let mut result: Option<(f64, usize)> = None;
         let mut its = 0;
         self.u.copy_from_slice(self.warm);
@@ -749,36 +757,7 @@ impl<'w, M: Model> Controller<'w, M> {
                 Mode::Filter => self.h_filt,
             };
             self.h_work.copy_from_slice(h_src);
-            let mut cons = Condensed {
-                model: &self.model,
-                d,
-                f_mat: self.f_mat,
-                e: self.e,
-                ref_x: self.ref_x,
-                set: j,
-                safe_margin: self.settings.safe_margin,
-                terminal_margin: self.settings.terminal_margin,
-                x: self.v3,
-                grad: self.v4,
-                g: self.g,
-                g_ref: self.g_ref,
-                hess: self.hess,
-                t1: self.v1,
-                t2: self.v2,
-                lin_const: self.lin_const,
-                h_term: self.h_term,
-                ready: false,
-            };
-            let out = ipm::solve(
-                self.h_work,
-                self.f_vec,
-                self.lo,
-                self.hi,
-                &mut cons,
-                &mut self.work,
-                self.u,
-                &self.settings.solver,
-            );
+            let out = solve_condensed!(self, j, self.settings.terminal_margin);
             its += out.iterations;
             clamp(self.u, self.lo, self.hi);
             if !self.u.iter().all(|v| v.is_finite()) {
@@ -950,36 +929,7 @@ impl<'w, M: Model> Controller<'w, M> {
                 }
             }
             self.u.copy_from_slice(self.warm);
-            let mut cons = Condensed {
-                model: &self.model,
-                d,
-                f_mat: self.f_mat,
-                e: self.e,
-                ref_x: self.ref_x,
-                set: usize::MAX,
-                safe_margin: self.settings.safe_margin,
-                terminal_margin: 0.0,
-                x: self.v3,
-                grad: self.v4,
-                g: self.g,
-                g_ref: self.g_ref,
-                hess: self.hess,
-                t1: self.v1,
-                t2: self.v2,
-                lin_const: self.lin_const,
-                h_term: self.h_term,
-                ready: false,
-            };
-            let _ = ipm::solve(
-                self.h_work,
-                self.f_vec,
-                self.lo,
-                self.hi,
-                &mut cons,
-                &mut self.work,
-                self.u,
-                &self.settings.solver,
-            );
+            let _ = solve_condensed!(self, usize::MAX, 0.0);
             clamp(self.u, self.lo, self.hi);
             if self.u.iter().all(|v| v.is_finite()) {
                 self.verify(x, nearest);

@@ -2,6 +2,7 @@
 //! global allocator), with its storage in a `Storage` value.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mpcbf_runtime::{Model, Settings};
@@ -11,9 +12,21 @@ use mpcbf_tests::generated::linear2d::{Linear2d, Storage};
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Only the test's own thread is counted: the test harness's other
+    /// threads may allocate at any time.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -28,6 +41,7 @@ static GLOBAL: Counting = Counting;
 fn generated_step_does_not_allocate() {
     let mut storage = Box::new(Storage::new());
     let mut di_storage = Box::new(DiStorage::new());
+    COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut c = storage.controller(Settings::default()).unwrap();
     let (mut x, mut u, mut next) = ([-0.2, -0.5], [0.0], [0.0; 2]);
