@@ -60,7 +60,7 @@ fn step_and_filter_do_not_allocate() {
         let mut u = vec![0.0; d.nu];
         let u_ref = vec![0.5; d.nu];
         COUNTING.with(|c| c.set(true));
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
         for k in 0..300 {
             // Cover the solver, the fallback and the filter.
             c.inject_solver_failure((100..120).contains(&k));
