@@ -151,7 +151,6 @@ fn constraint_block<'a>(
     let constraints = inner
         .filter(|p| p.as_rule() == Rule::constraint)
         .map(|c| {
-            let s = span(&c);
             let mut operands = Vec::new();
             let mut cmps = Vec::new();
             for part in c.into_inner() {
@@ -165,7 +164,6 @@ fn constraint_block<'a>(
             }
             // Pest counts a trailing comment into the rule's span, so the
             // constraint's span is built from its operands instead.
-            let _ = s;
             let span = operands
                 .first()
                 .map(|o: &Expr| o.span)

@@ -961,8 +961,10 @@ impl<'w, M: Model> Controller<'w, M> {
             return Status::InvalidState;
         }
         if self.has_plan {
-            // The plan's next input does not depend on the state.
-            u_out[..nu].copy_from_slice(&self.plan[nu.min(self.plan.len() - nu)..][..nu]);
+            // The plan's next input, u_1 (u_0 with a horizon of one), does
+            // not depend on the state.
+            let start = if self.d.horizon > 1 { nu } else { 0 };
+            u_out[..nu].copy_from_slice(&self.plan[start..start + nu]);
             clamp(&mut u_out[..nu], self.model.u_lower(), self.model.u_upper());
         } else {
             self.hold(u_out);

@@ -49,10 +49,10 @@ impl<'s> Sections<'s> {
         for item in &spec.items {
             let kw = item_keyword(item);
             macro_rules! once {
-                ($slot:expr, $value:expr, $name:literal) => {{
+                ($slot:expr, $value:expr, $name:literal, $kw:expr) => {{
                     match $slot {
                         Some(first) => {
-                            let first_kw = item_keyword_of(first);
+                            let first_kw = $kw(first);
                             cx.error(
                                 Diagnostic::new(
                                     Code::DuplicateSection,
@@ -73,17 +73,30 @@ impl<'s> Sections<'s> {
                 }};
             }
             match item {
-                Item::System { .. } => once!(s.system, item, "system"),
-                Item::States { .. } => once!(s.states, item, "states"),
-                Item::Inputs { .. } => once!(s.inputs, item, "inputs"),
+                Item::System { .. } => once!(s.system, item, "system", item_keyword),
+                Item::States { .. } => once!(s.states, item, "states", item_keyword),
+                Item::Inputs { .. } => once!(s.inputs, item, "inputs", item_keyword),
                 Item::Dynamics { .. } | Item::PolyDynamics { .. } => {
-                    once!(s.dynamics, item, "dynamics")
+                    once!(s.dynamics, item, "dynamics", item_keyword)
                 }
-                Item::Discretization(b) => once!(s.discretization, b, "discretization"),
-                Item::SafeSet(b) => once!(s.safe_set, b, "safe_set"),
-                Item::InputConstraints(b) => once!(s.input_constraints, b, "input_constraints"),
-                Item::FixedPoints(b) => once!(s.fixed_points, b, "fixed_points"),
-                Item::Mpc(b) => once!(s.mpc, b, "mpc"),
+                Item::Discretization(b) => {
+                    once!(s.discretization, b, "discretization", |b: &AssignBlock| b
+                        .keyword)
+                }
+                Item::SafeSet(b) => {
+                    once!(s.safe_set, b, "safe_set", |b: &ConstraintBlock| b.keyword)
+                }
+                Item::InputConstraints(b) => once!(
+                    s.input_constraints,
+                    b,
+                    "input_constraints",
+                    |b: &ConstraintBlock| b.keyword
+                ),
+                Item::FixedPoints(b) => {
+                    once!(s.fixed_points, b, "fixed_points", |b: &AssignBlock| b
+                        .keyword)
+                }
+                Item::Mpc(b) => once!(s.mpc, b, "mpc", |b: &AssignBlock| b.keyword),
                 Item::Scenario { name, block } => s.scenarios.push((name, block)),
                 Item::Const { .. } => {}
             }
@@ -133,30 +146,6 @@ impl<'s> Sections<'s> {
         }
         s
     }
-}
-
-/// Trait-free helper for the duplicate message: the keyword span of
-/// whatever a section slot holds.
-trait KeywordSpan {
-    fn keyword_span(&self) -> Span;
-}
-impl KeywordSpan for &Item {
-    fn keyword_span(&self) -> Span {
-        item_keyword(self)
-    }
-}
-impl KeywordSpan for &AssignBlock {
-    fn keyword_span(&self) -> Span {
-        self.keyword
-    }
-}
-impl KeywordSpan for &ConstraintBlock {
-    fn keyword_span(&self) -> Span {
-        self.keyword
-    }
-}
-fn item_keyword_of<T: KeywordSpan>(t: T) -> Span {
-    t.keyword_span()
 }
 
 /// The entries of one `key = value` block, checked against the keys the
