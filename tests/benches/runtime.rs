@@ -1,0 +1,151 @@
+//! The online cost, measured on the *generated* controllers (what firmware
+//! runs): one control step per spec (all subproblems, verification and
+//! fallback logic included), and, side by side in the same run, the
+//! runtime's interior point and Clarabel on the identical convex subproblem
+//! (same data), with the objectives' agreement printed.
+//!
+//! Run with `cargo bench -p mpcbf-tests --bench runtime`.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
+use mpcbf_tests::generated;
+
+fn problem(name: &str) -> mpcbf_dsl::Problem {
+    let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
+    mpcbf_codegen::load(&path).unwrap()
+}
+
+/// States along the first scenario's closed loop, so the benchmark sees the
+/// states the controller really meets (warm starts included).
+fn trajectory<M: Model + Clone>(m: &M, x0: &[f64], steps: usize) -> Vec<Vec<f64>> {
+    let d = m.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    let (mut x, mut u, mut next) = (x0.to_vec(), vec![0.0; d.nu], vec![0.0; d.nx]);
+    let mut out = Vec::new();
+    for _ in 0..steps {
+        out.push(x.clone());
+        c.step(&x, &mut u);
+        m.step(&x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+    }
+    out
+}
+
+fn bench_step<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+) {
+    let p = problem(name);
+    let d = m.dims();
+    let states = trajectory(&m, &p.scenarios[0].x0, if d.nx > 4 { 20 } else { 200 });
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m, &mut buf, Settings::default()).unwrap();
+    let mut u = vec![0.0; d.nu];
+    let mut k = 0;
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            // Replays the closed loop in order so warm starts are realistic.
+            if k % states.len() == 0 {
+                c.reset();
+            }
+            let st = c.step(black_box(&states[k % states.len()]), &mut u);
+            k += 1;
+            st
+        })
+    });
+}
+
+fn bench_subproblem<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+) {
+    let p = problem(name);
+    let d = m.dims();
+    let x = p.scenarios[0].x0.clone();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    let set = (0..d.n_sets)
+        .find(|&j| {
+            c.reset();
+            c.solve_subproblem(&x, j).is_some()
+        })
+        .expect("some set is reachable from the first scenario's start");
+    c.reset();
+    let ours = c.solve_subproblem(&x, set).unwrap();
+    let iterations = c.last_iterations();
+    let sp = c.subproblem();
+    let owned = [
+        sp.prediction.to_vec(),
+        sp.free_response.to_vec(),
+        sp.hessian.to_vec(),
+        sp.linear.to_vec(),
+        sp.lower.to_vec(),
+        sp.upper.to_vec(),
+        sp.reference.to_vec(),
+        sp.solution.to_vec(),
+    ];
+    let s = Settings::default();
+    let data = mpcbf_runtime::Subproblem {
+        prediction: &owned[0],
+        free_response: &owned[1],
+        hessian: &owned[2],
+        linear: &owned[3],
+        lower: &owned[4],
+        upper: &owned[5],
+        reference: &owned[6],
+        solution: &owned[7],
+        safe_margin: s.safe_margin,
+        terminal_margin: s.terminal_margin,
+    };
+    let theirs = mpcbf_codegen::reference::solve(&m, &data, set).unwrap().0;
+    println!(
+        "{name}: set {set}, {iterations} interior-point iterations; objective ours {ours:.12e}, Clarabel {theirs:.12e}, relative difference {:.2e}",
+        (ours - theirs).abs() / (1.0 + theirs.abs())
+    );
+    g.bench_function(format!("{name}/mpcbf-runtime"), |b| {
+        b.iter(|| {
+            c.reset();
+            c.solve_subproblem(black_box(&x), set)
+        })
+    });
+    g.bench_function(format!("{name}/clarabel"), |b| {
+        b.iter(|| mpcbf_codegen::reference::solve(&m, black_box(&data), set))
+    });
+}
+
+fn bench(cr: &mut Criterion) {
+    let mut g = cr.benchmark_group("step");
+    g.measurement_time(Duration::from_secs(5));
+    bench_step(&mut g, "linear2d", generated::linear2d::Linear2d);
+    bench_step(
+        &mut g,
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+    );
+    bench_step(
+        &mut g,
+        "superellipse",
+        generated::superellipse::Superellipse,
+    );
+    bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
+    g.finish();
+
+    let mut g = cr.benchmark_group("subproblem");
+    g.measurement_time(Duration::from_secs(5));
+    bench_subproblem(&mut g, "linear2d", generated::linear2d::Linear2d);
+    bench_subproblem(
+        &mut g,
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
