@@ -1,8 +1,10 @@
 //! The runtime's convex subproblem, rebuilt for Clarabel from the same data
 //! ([`mpcbf_runtime::Subproblem`]): the reference that tests check the
 //! online solver's optimality against and that benchmarks time it against.
+//! It is built independently of the runtime's stage form: condensed, in the
+//! inputs only, with nalgebra.
 //!
-//! Quadratic objective `½UᵀHU + fᵀU`; bounds and linear rows as
+//! Quadratic objective `½UᵀHU + fᵀU + constant` (the eq. 9 cost); bounds and linear rows as
 //! non-negative cones; the terminal ellipsoid and every concave quadratic
 //! safe-set constraint as second-order cones.
 
@@ -11,14 +13,83 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 use mpcbf_runtime::{Model, SafeKind, Subproblem};
 use nalgebra::{DMatrix, DVector};
 
-/// Objective and solution, if Clarabel solves it to full accuracy.
+/// The condensed prediction `x_k = F_k U + e_k`, k = 0..N, from the model.
+fn condense<M: Model>(m: &M, x0: &[f64]) -> (Vec<DMatrix<f64>>, Vec<DVector<f64>>) {
+    let d = m.dims();
+    let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    let a = DMatrix::from_row_slice(nx, nx, m.a());
+    let b = DMatrix::from_row_slice(nx, nu, m.b());
+    let c = DVector::from_column_slice(m.c());
+    let mut fs = vec![DMatrix::zeros(nx, n * nu)];
+    let mut es = vec![DVector::from_column_slice(x0)];
+    for k in 0..n {
+        let mut f = &a * &fs[k];
+        f.view_mut((0, k * nu), (nx, nu)).copy_from(&b);
+        es.push(&a * &es[k] + &c);
+        fs.push(f);
+    }
+    (fs, es)
+}
+
+/// The eq. 9 cost as `½UᵀHU + fᵀU + constant`: every term is a weighted
+/// square `(A U + b)ᵀW(A U + b)`, added up independently of the runtime's
+/// stage form.
+fn cost<M: Model>(
+    m: &M,
+    sp: &Subproblem<'_>,
+    fs: &[DMatrix<f64>],
+    es: &[DVector<f64>],
+) -> (DMatrix<f64>, DVector<f64>, f64) {
+    let d = m.dims();
+    let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    let nv = n * nu;
+    let cost = m.cost();
+    let w_of = |s: &[f64], r| DMatrix::from_row_slice(r, r, s);
+    let (q, r, s, p) = (
+        w_of(cost.q, nx),
+        w_of(cost.r, nu),
+        w_of(cost.s, nu),
+        w_of(cost.p, nx),
+    );
+    let goal = DVector::from_column_slice(cost.goal);
+    let ugoal = DVector::from_column_slice(cost.goal_input);
+    let mut h = DMatrix::zeros(nv, nv);
+    let mut f = DVector::zeros(nv);
+    let mut constant = 0.0;
+    let mut add = |a: &DMatrix<f64>, b: &DVector<f64>, w: &DMatrix<f64>| {
+        h += (a.transpose() * w * a) * 2.0;
+        f += (a.transpose() * w * b) * 2.0;
+        constant += (b.transpose() * w * b)[(0, 0)];
+    };
+    let select = |k: usize| {
+        let mut e = DMatrix::zeros(nu, nv);
+        e.view_mut((0, k * nu), (nu, nu)).fill_with_identity();
+        e
+    };
+    for k in 1..=n {
+        add(&fs[k], &(&es[k] - &goal), if k == n { &p } else { &q });
+    }
+    for k in 0..n {
+        add(&select(k), &-&ugoal, &r);
+        if k > 0 {
+            add(&(select(k) - select(k - 1)), &DVector::zeros(nu), &s);
+        } else if let Some(prev) = sp.previous_input {
+            add(&select(0), &-DVector::from_column_slice(prev), &s);
+        }
+    }
+    (h, f, constant)
+}
+
+/// Objective (the eq. 9 cost) and solution, if Clarabel solves it to full
+/// accuracy.
 pub fn solve<M: Model>(m: &M, sp: &Subproblem<'_>, set: usize) -> Option<(f64, Vec<f64>)> {
     let d = m.dims();
     let (nx, nu, n) = (d.nx, d.nu, d.horizon);
     let nv = n * nu;
-    let f_k =
-        |k: usize| DMatrix::from_row_slice(nx, nv, &sp.prediction[(k - 1) * nx * nv..k * nx * nv]);
-    let e_k = |k: usize| DVector::from_column_slice(&sp.free_response[k * nx..(k + 1) * nx]);
+    let (fs, es) = condense(m, sp.state);
+    let f_k = |k: usize| fs[k].clone();
+    let e_k = |k: usize| es[k].clone();
+    let (obj_h, lin, constant) = cost(m, sp, &fs, &es);
     // Rows of s = b − A U with their cones.
     let mut a_rows: Vec<Vec<f64>> = Vec::new();
     let mut b: Vec<f64> = Vec::new();
@@ -128,7 +199,7 @@ pub fn solve<M: Model>(m: &M, sp: &Subproblem<'_>, set: usize) -> Option<(f64, V
         cones.push(SupportedConeT::SecondOrderConeT(rows.len()));
     }
     let a = dense_to_csc(&a_rows, nv);
-    let hm = DMatrix::from_row_slice(nv, nv, sp.hessian);
+    let hm = obj_h;
     let upper: Vec<Vec<f64>> = (0..nv)
         .map(|i| {
             (0..nv)
@@ -141,10 +212,15 @@ pub fn solve<M: Model>(m: &M, sp: &Subproblem<'_>, set: usize) -> Option<(f64, V
         verbose: false,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(&pm, sp.linear, &a, &b, &cones, settings).ok()?;
+    let lin: Vec<f64> = lin.iter().copied().collect();
+    let mut solver = DefaultSolver::new(&pm, &lin, &a, &b, &cones, settings).ok()?;
     solver.solve();
-    (solver.solution.status == SolverStatus::Solved)
-        .then(|| (solver.solution.obj_val, solver.solution.x.clone()))
+    (solver.solution.status == SolverStatus::Solved).then(|| {
+        (
+            solver.solution.obj_val + constant,
+            solver.solution.x.clone(),
+        )
+    })
 }
 
 fn dense_to_csc(rows: &[Vec<f64>], ncols: usize) -> CscMatrix<f64> {

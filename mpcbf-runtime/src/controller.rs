@@ -1,61 +1,24 @@
 //! The MPCBF controller (paper eq. 9) and safety filter (eq. 10).
 //!
 //! Every step:
-//! 1. condense the prediction `x_k = F_k U + e_k` (F is fixed; e depends on
-//!    the state);
-//! 2. for each terminal set `C_j`, in order of closeness, solve the convex
-//!    subproblem by interior point, with obstacles replaced by tangent
-//!    halfspaces at a reference trajectory (sequential convex programming,
-//!    at most `scp_iters` rounds), warm-started from the shifted plan;
-//! 3. roll every candidate out on the exact model and **verify** it: inputs
+//! 1. for each terminal set `C_j`, in order of promise, solve the convex
+//!    subproblem ([`crate::stages`]) by interior point, with obstacles
+//!    replaced by tangent halfspaces at a reference trajectory (sequential
+//!    convex programming, at most `scp_iters` rounds), warm-started from
+//!    the shifted plan; sets that cannot be reached, or cannot beat the best
+//!    plan found, are skipped by sound tests;
+//! 2. roll every candidate out on the exact model and **verify** it: inputs
 //!    in bounds, every safe-set constraint at every predicted state,
 //!    `h_j(x_N) ≥ 0`, everything finite;
-//! 4. apply the best verified plan, or else the previous verified plan
+//! 3. apply the best verified plan, or else the previous verified plan
 //!    shifted with `K_j` appended (the construction in the proof of
 //!    Theorem 1), or else the local law of a set containing the state, or
 //!    else a best-effort input, and say which in the [`Status`].
 
 use crate::dense::{dot, matvec};
-use crate::ipm::{self, Constraints, Work, take};
+use crate::ipm::{self, Dynamics, Shape, Work, take};
 use crate::model::{Dims, Model, SafeKind, backup_input};
-
-/// Builds the condensed constraints of one subproblem from the controller's
-/// fields and solves it with `h_work`, `f_vec` and the bounds. A macro, not
-/// a method, because the solver borrows disjoint fields of the controller.
-macro_rules! solve_condensed {
-    ($c:ident, $set:expr, $terminal_margin:expr) => {{
-        let mut cons = Condensed {
-            model: &$c.model,
-            d: $c.d,
-            f_mat: $c.f_mat,
-            e: $c.e,
-            ref_x: $c.ref_x,
-            set: $set,
-            safe_margin: $c.settings.safe_margin,
-            terminal_margin: $terminal_margin,
-            x: $c.v3,
-            grad: $c.v4,
-            g: $c.g,
-            g_ref: $c.g_ref,
-            hess: $c.hess,
-            t1: $c.v1,
-            t2: $c.v2,
-            lin_const: $c.lin_const,
-            h_term: $c.h_term,
-            ready: false,
-        };
-        ipm::solve(
-            $c.h_work,
-            $c.f_vec,
-            $c.lo,
-            $c.hi,
-            &mut cons,
-            &mut $c.work,
-            $c.u,
-            &$c.settings.solver,
-        )
-    }};
-}
+use crate::stages::{self, Costs, NO_SET, max_constraints, stage_offset};
 
 /// What was applied this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +50,13 @@ pub enum Status {
         /// The least `max(0, −h_j(x_N))` over the sets for the best-effort plan.
         terminal_violation: f64,
     },
+    /// Only with [`Settings::terminal_sets`] off (the horizon-only
+    /// baseline of classic MPC): a plan verified over the horizon, with no
+    /// terminal constraint and so no guarantee beyond the horizon.
+    HorizonOnly {
+        /// Interior-point iterations spent this step.
+        iterations: usize,
+    },
     /// The state contained NaN or infinity; a bounded fallback input was
     /// applied and the plan was left as it was.
     InvalidState,
@@ -107,6 +77,12 @@ pub struct Settings {
     /// Weight of the input regularization in filter mode, which makes the
     /// inputs after the first well defined. Default 1e-4.
     pub filter_regularization: f64,
+    /// Whether the last predicted state must lie in a terminal set. Default
+    /// `true`. Turning it off gives classic MPC, the baseline the MPCBF
+    /// paper compares against: plans are verified over the horizon only,
+    /// steps report [`Status::HorizonOnly`], and nothing is guaranteed
+    /// beyond the horizon. Never turn it off on a real system.
+    pub terminal_sets: bool,
 }
 
 impl Default for Settings {
@@ -117,27 +93,42 @@ impl Default for Settings {
             safe_margin: 1e-7,
             terminal_margin: 1e-6,
             filter_regularization: 1e-4,
+            terminal_sets: true,
         }
+    }
+}
+
+/// The solver's problem shape for a model: the state carries the previous
+/// input (see [`crate::stages`]).
+const fn shape(d: Dims) -> Shape {
+    Shape {
+        nx: d.nx + d.nu,
+        nu: d.nu,
+        n: d.horizon,
+        p: max_constraints(d),
     }
 }
 
 /// Floats of workspace a controller for these dimensions needs.
 pub const fn workspace_len(d: Dims) -> usize {
     let nu_t = d.horizon * d.nu;
-    let p = n_constraints(d);
+    let nxi = d.nx + d.nu;
     let nx1 = (d.horizon + 1) * d.nx;
-    d.horizon * d.nx * nu_t // F
-        + (3 + d.n_sets) * nu_t * nu_t // H (controller, filter, work), terminal Hessians
-        + 8 * nu_t // f, u, warm, best, plan, cand, lo, hi
-        + 5 * nx1 // e, plan_x, cand_x, best_x, ref_x
-        + 2 * d.n_safe + d.nx * d.nx + 4 * d.nx + d.nu * 2 + p // scratch
-        + ipm::work_len(nu_t, p)
+    nxi * nxi + nxi * d.nu + 2 * nxi // augmented dynamics, ξ_0
+        + 3 * nxi * nxi + 2 * nxi * d.nu + 2 * d.nu * d.nu + 3 * nxi + nu_t // stage costs
+        + d.nx * nu_t + d.nx // F_N, e_N
+        + 7 * nu_t // u, warm, best, plan, cand, lo, hi
+        + 4 * nx1 // plan_x, cand_x, best_x, ref_x
+        + d.horizon * d.n_safe * (d.nx + 1) // tangent halfspaces
+        + d.n_safe * (2 + d.nx + d.nx * d.nx) // constraint classes and data
+        + d.n_safe + d.nx * d.nx + 5 * d.nx + 2 * d.nu // scratch
+        + ipm::work_len(shape(d))
 }
 
-/// General constraints of one subproblem: safe set at x_1..x_N, polytopic
-/// rows at u_0..u_{N−1}, and the terminal constraint.
+/// General constraints of one subproblem at most: safe set at x_1..x_N,
+/// polytopic rows at u_0..u_{N−1}, and the terminal constraint.
 pub const fn n_constraints(d: Dims) -> usize {
-    d.horizon * d.n_safe + d.horizon * d.n_rows + 1
+    max_constraints(d)
 }
 
 /// Which objective a solve uses.
@@ -152,15 +143,21 @@ pub struct Controller<'w, M: Model> {
     model: M,
     d: Dims,
     settings: Settings,
-    // Condensed prediction and costs.
-    f_mat: &'w mut [f64],
-    h_ctrl: &'w mut [f64],
-    h_filt: &'w mut [f64],
-    h_work: &'w mut [f64],
-    /// `2 F_Nᵀ P_j F_N` for every set: constant, so computed once.
-    h_term: &'w mut [f64],
-    f_vec: &'w mut [f64],
-    e: &'w mut [f64],
+    // The augmented dynamics ξ⁺ = Ā ξ + B̄ u + c̄ and the initial ξ_0.
+    abar: &'w mut [f64],
+    bbar: &'w mut [f64],
+    cbar: &'w mut [f64],
+    xi0: &'w mut [f64],
+    // Stage costs of the current step.
+    cost_q: &'w mut [f64],
+    cost_m: &'w mut [f64],
+    cost_r: &'w mut [f64],
+    cost_qv: &'w mut [f64],
+    cost_rv: &'w mut [f64],
+    cost_constant: f64,
+    /// `F_N`: x_N = F_N U + e_N (nx × N·nu), for the reachability test.
+    f_n: &'w mut [f64],
+    e_n: &'w mut [f64],
     // Plans.
     u: &'w mut [f64],
     warm: &'w mut [f64],
@@ -173,17 +170,22 @@ pub struct Controller<'w, M: Model> {
     cand_x: &'w mut [f64],
     best_x: &'w mut [f64],
     ref_x: &'w mut [f64],
+    lin_a: &'w mut [f64],
+    lin_b: &'w mut [f64],
+    class: &'w mut [f64],
+    aff_a: &'w mut [f64],
+    aff_b: &'w mut [f64],
+    hess_c: &'w mut [f64],
     // Scratch.
     g: &'w mut [f64],
-    g_ref: &'w mut [f64],
     hess: &'w mut [f64],
     v1: &'w mut [f64],
     v2: &'w mut [f64],
     v3: &'w mut [f64],
     v4: &'w mut [f64],
+    x_now: &'w mut [f64],
     u_prev: &'w mut [f64],
     u_tmp: &'w mut [f64],
-    lin_const: &'w mut [f64],
     work: Work<'w>,
     // State of the plan.
     has_plan: bool,
@@ -194,8 +196,6 @@ pub struct Controller<'w, M: Model> {
     /// Whether any safe-set constraint is linearized (then SCP rounds help).
     linearized: bool,
     last_iterations: usize,
-    /// The eq. 9 cost minus the subproblem objective (constant in U).
-    cost_constant: f64,
 }
 
 /// Why a controller could not be built.
@@ -210,9 +210,58 @@ pub enum BuildError {
     BadDimensions,
 }
 
+/// Builds one subproblem from the controller's fields and solves it. A
+/// macro, not a method, because the solver borrows disjoint fields.
+macro_rules! solve_stages {
+    ($c:ident, $set:expr, $terminal_margin:expr) => {{
+        let costs = Costs {
+            q: &mut *$c.cost_q,
+            m: &mut *$c.cost_m,
+            r: &mut *$c.cost_r,
+            qv: &mut *$c.cost_qv,
+            rv: &mut *$c.cost_rv,
+            constant: $c.cost_constant,
+        };
+        let mut sp = stages::Subproblem {
+            model: &$c.model,
+            d: $c.d,
+            set: $set,
+            costs: &costs,
+            safe_margin: $c.settings.safe_margin,
+            terminal_margin: $terminal_margin,
+            lin_a: $c.lin_a,
+            lin_b: $c.lin_b,
+            class: $c.class,
+            aff_a: $c.aff_a,
+            aff_b: $c.aff_b,
+            hess_c: $c.hess_c,
+            g: $c.g,
+            grad: $c.v3,
+            hess: $c.hess,
+            t1: $c.v1,
+            t2: $c.v2,
+        };
+        let dynamics = Dynamics {
+            a: $c.abar,
+            b: $c.bbar,
+            c: $c.cbar,
+        };
+        ipm::solve(
+            &dynamics,
+            &mut sp,
+            $c.xi0,
+            $c.lo,
+            $c.hi,
+            &mut $c.work,
+            $c.u,
+            &$c.settings.solver,
+        )
+    }};
+}
+
 impl<'w, M: Model> Controller<'w, M> {
     /// Builds a controller; `buf` must hold [`workspace_len`]`(model.dims())`
-    /// floats. This precomputes the condensed prediction and Hessians.
+    /// floats.
     pub fn new(model: M, buf: &'w mut [f64], settings: Settings) -> Result<Self, BuildError> {
         let d = model.dims();
         if d.nx == 0 || d.nu == 0 || d.horizon == 0 || d.n_sets == 0 {
@@ -222,15 +271,22 @@ impl<'w, M: Model> Controller<'w, M> {
         if buf.len() < needed {
             return Err(BuildError::WorkspaceTooSmall { needed });
         }
-        let nu_t = d.horizon * d.nu;
-        let nx1 = (d.horizon + 1) * d.nx;
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        let nxi = nx + nu;
+        let nx1 = (n + 1) * nx;
         let mut b = buf;
-        let f_mat = take(&mut b, d.horizon * d.nx * nu_t);
-        let h_ctrl = take(&mut b, nu_t * nu_t);
-        let h_filt = take(&mut b, nu_t * nu_t);
-        let h_work = take(&mut b, nu_t * nu_t);
-        let h_term = take(&mut b, d.n_sets * nu_t * nu_t);
-        let f_vec = take(&mut b, nu_t);
+        let abar = take(&mut b, nxi * nxi);
+        let bbar = take(&mut b, nxi * nu);
+        let cbar = take(&mut b, nxi);
+        let xi0 = take(&mut b, nxi);
+        let cost_q = take(&mut b, 3 * nxi * nxi);
+        let cost_m = take(&mut b, 2 * nxi * nu);
+        let cost_r = take(&mut b, 2 * nu * nu);
+        let cost_qv = take(&mut b, 3 * nxi);
+        let cost_rv = take(&mut b, nu_t);
+        let f_n = take(&mut b, nx * nu_t);
+        let e_n = take(&mut b, nx);
         let u = take(&mut b, nu_t);
         let warm = take(&mut b, nu_t);
         let best = take(&mut b, nu_t);
@@ -238,36 +294,44 @@ impl<'w, M: Model> Controller<'w, M> {
         let cand = take(&mut b, nu_t);
         let lo = take(&mut b, nu_t);
         let hi = take(&mut b, nu_t);
-        let e = take(&mut b, nx1);
         let plan_x = take(&mut b, nx1);
         let cand_x = take(&mut b, nx1);
         let best_x = take(&mut b, nx1);
         let ref_x = take(&mut b, nx1);
+        let lin_a = take(&mut b, n * d.n_safe * nx);
+        let lin_b = take(&mut b, n * d.n_safe);
+        let class = take(&mut b, d.n_safe);
+        let aff_a = take(&mut b, d.n_safe * nx);
+        let aff_b = take(&mut b, d.n_safe);
+        let hess_c = take(&mut b, d.n_safe * nx * nx);
         let g = take(&mut b, d.n_safe);
-        let g_ref = take(&mut b, d.n_safe);
-        let hess = take(&mut b, d.nx * d.nx);
-        let v1 = take(&mut b, d.nx);
-        let v2 = take(&mut b, d.nx);
-        let v3 = take(&mut b, d.nx);
-        let v4 = take(&mut b, d.nx);
-        let u_prev = take(&mut b, d.nu);
-        let u_tmp = take(&mut b, d.nu);
-        let lin_const = take(&mut b, n_constraints(d));
-        let work = match Work::new(b, nu_t, n_constraints(d)) {
-            Some(w) => w,
-            None => return Err(BuildError::WorkspaceTooSmall { needed }),
+        let hess = take(&mut b, nx * nx);
+        let v1 = take(&mut b, nx);
+        let v2 = take(&mut b, nx);
+        let v3 = take(&mut b, nx);
+        let v4 = take(&mut b, nx);
+        let x_now = take(&mut b, nx);
+        let u_prev = take(&mut b, nu);
+        let u_tmp = take(&mut b, nu);
+        let Some(work) = Work::new(b, shape(d)) else {
+            return Err(BuildError::WorkspaceTooSmall { needed });
         };
         let mut c = Controller {
             model,
             d,
             settings,
-            f_mat,
-            h_ctrl,
-            h_filt,
-            h_work,
-            h_term,
-            f_vec,
-            e,
+            abar,
+            bbar,
+            cbar,
+            xi0,
+            cost_q,
+            cost_m,
+            cost_r,
+            cost_qv,
+            cost_rv,
+            cost_constant: 0.0,
+            f_n,
+            e_n,
             u,
             warm,
             best,
@@ -279,16 +343,21 @@ impl<'w, M: Model> Controller<'w, M> {
             cand_x,
             best_x,
             ref_x,
+            lin_a,
+            lin_b,
+            class,
+            aff_a,
+            aff_b,
+            hess_c,
             g,
-            g_ref,
             hess,
             v1,
             v2,
             v3,
             v4,
+            x_now,
             u_prev,
             u_tmp,
-            lin_const,
             work,
             has_plan: false,
             plan_set: 0,
@@ -297,9 +366,9 @@ impl<'w, M: Model> Controller<'w, M> {
             fail_solver: false,
             linearized: false,
             last_iterations: 0,
-            cost_constant: 0.0,
         };
         c.linearized = (0..d.n_safe).any(|i| c.model.safe_kind(i) != SafeKind::Concave);
+        stages::classify(&c.model, c.class, c.aff_a, c.aff_b, c.hess_c, c.v1, c.g);
         c.precompute();
         Ok(c)
     }
@@ -307,6 +376,11 @@ impl<'w, M: Model> Controller<'w, M> {
     /// The model.
     pub fn model(&self) -> &M {
         &self.model
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
     }
 
     /// Forgets the plan and the previous input.
@@ -346,21 +420,19 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// For tests and benchmarks: sets up the convex subproblem of terminal
     /// set `j` from state `x` exactly as the first SCP round of
-    /// [`Controller::step`] does (same warm start, same linearization), solves
-    /// it once without verification, and returns the objective
-    /// `½UᵀHU + fᵀU` if the solver converged. [`Controller::subproblem`]
-    /// then exposes its data.
+    /// [`Controller::step`] does (same warm start, same linearization),
+    /// solves it once without verification, and returns its objective (the
+    /// eq. 9 cost of the solution) if the solver converged.
+    /// [`Controller::subproblem`] then exposes its data.
     pub fn solve_subproblem(&mut self, x: &[f64], j: usize) -> Option<f64> {
         if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        self.free_response(x);
-        self.warm_start(x);
-        self.linear_cost(Mode::Control, None);
+        self.begin(x, Mode::Control, None);
         self.u.copy_from_slice(self.warm);
         self.predict_into_ref();
-        self.h_work.copy_from_slice(self.h_ctrl);
-        let out = solve_condensed!(self, j, self.settings.terminal_margin);
+        self.linearize();
+        let out = solve_stages!(self, j, self.settings.terminal_margin);
         self.last_iterations = out.iterations;
         out.converged.then_some(out.objective)
     }
@@ -374,13 +446,11 @@ impl<'w, M: Model> Controller<'w, M> {
     /// [`Controller::solve_subproblem`]).
     pub fn subproblem(&self) -> Subproblem<'_> {
         Subproblem {
-            prediction: self.f_mat,
-            free_response: self.e,
-            hessian: self.h_ctrl,
-            linear: self.f_vec,
+            state: self.x_now,
+            previous_input: self.has_prev_input.then_some(&*self.u_prev),
+            reference: self.ref_x,
             lower: self.lo,
             upper: self.hi,
-            reference: self.ref_x,
             solution: self.u,
             safe_margin: self.settings.safe_margin,
             terminal_margin: self.settings.terminal_margin,
@@ -390,79 +460,41 @@ impl<'w, M: Model> Controller<'w, M> {
     fn precompute(&mut self) {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nxi = nx + nu;
         let nu_t = n * nu;
-        let (a, b) = (self.model.a(), self.model.b());
-        // F_{k+1} = A F_k + B E_k, row block k holds F_{k+1}.
-        self.f_mat.fill(0.0);
-        for k in 0..n {
+        let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
+        // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u.
+        self.abar.fill(0.0);
+        self.bbar.fill(0.0);
+        self.cbar.fill(0.0);
+        for i in 0..nx {
+            for j in 0..nx {
+                self.abar[i * nxi + j] = a[i * nx + j];
+            }
+            for j in 0..nu {
+                self.bbar[i * nu + j] = b[i * nu + j];
+            }
+            self.cbar[i] = c[i];
+        }
+        for j in 0..nu {
+            self.bbar[(nx + j) * nu + j] = 1.0;
+        }
+        // F_N's block k is A^{N−1−k} B, built from the last block back.
+        for k in (0..n).rev() {
             for i in 0..nx {
-                for col in 0..nu_t {
-                    let mut v = 0.0;
-                    if k > 0 {
-                        for l in 0..nx {
-                            v += a[i * nx + l] * self.f_mat[((k - 1) * nx + l) * nu_t + col];
-                        }
-                    }
-                    if col / nu == k {
-                        v += b[i * nu + col % nu];
-                    }
-                    self.f_mat[(k * nx + i) * nu_t + col] = v;
-                }
-            }
-        }
-        let cost = self.model.cost();
-        // H = 2 (Σ F_kᵀ Q F_k + F_Nᵀ P F_N + blockdiag R + rate terms).
-        self.h_ctrl.fill(0.0);
-        for k in 1..=n {
-            let w = if k == n { cost.p } else { cost.q };
-            add_ftwf(
-                self.h_ctrl,
-                &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t],
-                w,
-                nx,
-                nu_t,
-                k * nu,
-                2.0,
-            );
-        }
-        for k in 0..n {
-            for i in 0..nu {
                 for j in 0..nu {
-                    let (r, s) = (cost.r[i * nu + j], cost.s[i * nu + j]);
-                    let (ri, cj) = (k * nu + i, k * nu + j);
-                    self.h_ctrl[ri * nu_t + cj] += 2.0 * (r + s);
-                    if k + 1 < n {
-                        self.h_ctrl[ri * nu_t + cj] += 2.0 * s;
-                        let (rn, cn) = ((k + 1) * nu + i, (k + 1) * nu + j);
-                        self.h_ctrl[rn * nu_t + cj] -= 2.0 * s;
-                        self.h_ctrl[ri * nu_t + cn] -= 2.0 * s;
-                    }
+                    let v = if k == n - 1 {
+                        b[i * nu + j]
+                    } else {
+                        let mut v = 0.0;
+                        for l in 0..nx {
+                            v += a[i * nx + l] * self.f_n[l * nu_t + (k + 1) * nu + j];
+                        }
+                        v
+                    };
+                    self.f_n[i * nu_t + k * nu + j] = v;
                 }
             }
-        }
-        // A tiny ridge keeps H positive definite when R = S = 0.
-        for i in 0..nu_t {
-            self.h_ctrl[i * nu_t + i] += 1e-9;
-        }
-        // Filter: ‖u_0 − u_ref‖² + ε ‖U − U_warm‖².
-        self.h_filt.fill(0.0);
-        for i in 0..nu_t {
-            self.h_filt[i * nu_t + i] =
-                2.0 * self.settings.filter_regularization + if i < nu { 2.0 } else { 0.0 };
-        }
-        self.h_term.fill(0.0);
-        for j in 0..d.n_sets {
-            let set = self.model.terminal(j);
-            let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
-            add_ftwf(
-                &mut self.h_term[j * nu_t * nu_t..(j + 1) * nu_t * nu_t],
-                fn_rows,
-                set.p,
-                nx,
-                nu_t,
-                nu_t,
-                2.0,
-            );
         }
         let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
         for k in 0..n {
@@ -473,78 +505,107 @@ impl<'w, M: Model> Controller<'w, M> {
         }
     }
 
-    /// Free response `e_k` (U = 0) from `x`.
-    fn free_response(&mut self, x: &[f64]) {
-        let nx = self.d.nx;
-        self.e[..nx].copy_from_slice(x);
-        let zero = &mut *self.u_tmp;
-        zero.fill(0.0);
-        for k in 0..self.d.horizon {
-            let (head, tail) = self.e.split_at_mut((k + 1) * nx);
-            self.model.step(&head[k * nx..], zero, &mut tail[..nx]);
+    /// What every solve of a step shares: the state, the free response, the
+    /// warm start and the stage costs.
+    fn begin(&mut self, x: &[f64], mode: Mode, u_ref: Option<&[f64]>) {
+        let d = self.d;
+        let (nx, nu) = (d.nx, d.nu);
+        self.x_now.copy_from_slice(&x[..nx]);
+        self.xi0[..nx].copy_from_slice(&x[..nx]);
+        for i in 0..nu {
+            self.xi0[nx + i] = if self.has_prev_input {
+                self.u_prev[i]
+            } else {
+                0.0
+            };
         }
+        // Free response e_N (U = 0) from x.
+        self.v1.copy_from_slice(&x[..nx]);
+        self.u_tmp.fill(0.0);
+        for _ in 0..d.horizon {
+            self.model.step(self.v1, self.u_tmp, self.v2);
+            self.v1.copy_from_slice(self.v2);
+        }
+        self.e_n.copy_from_slice(self.v1);
+        self.warm_start(x);
+        self.stage_costs(mode, u_ref);
     }
 
-    /// Linear cost term for the mode.
-    fn linear_cost(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
+    /// Fills the stage costs (see [`crate::stages`]) for the mode.
+    fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nu_t = n * nu;
-        let cost = self.model.cost();
-        self.f_vec.fill(0.0);
-        self.cost_constant = 0.0;
+        let nxi = nx + nu;
+        let (q2, m1, r1) = (nxi * nxi, nxi * nu, nu * nu);
+        self.cost_q.fill(0.0);
+        self.cost_m.fill(0.0);
+        self.cost_r.fill(0.0);
+        self.cost_qv.fill(0.0);
+        self.cost_rv.fill(0.0);
+        // A tiny ridge keeps R̃ positive definite when R = S = 0.
+        let ridge = 1e-9;
         match mode {
             Mode::Control => {
-                for k in 1..=n {
-                    let w = if k == n { cost.p } else { cost.q };
-                    for i in 0..nx {
-                        self.v1[i] = self.e[k * nx + i] - cost.goal[i];
-                    }
-                    matvec(w, nx, nx, self.v1, self.v2);
-                    // The part of the cost that U does not change, so that
-                    // objective + constant is the true eq. 9 cost.
-                    self.cost_constant += dot(self.v1, self.v2);
-                    let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
-                    for i in 0..nx {
-                        let c = 2.0 * self.v2[i];
-                        for col in 0..nu_t {
-                            self.f_vec[col] += c * fk[i * nu_t + col];
-                        }
-                    }
-                }
-                for i in 0..nu {
-                    for j in 0..nu {
-                        self.cost_constant +=
-                            n as f64 * cost.goal_input[i] * cost.r[i * nu + j] * cost.goal_input[j];
-                        if self.has_prev_input {
-                            self.cost_constant +=
-                                self.u_prev[i] * cost.s[i * nu + j] * self.u_prev[j];
-                        }
-                    }
-                }
-                for k in 0..n {
+                let cost = self.model.cost();
+                let prev = if self.has_prev_input { 1.0 } else { 0.0 };
+                // The rate term (u_k − u_{k−1})ᵀS(u_k − u_{k−1}) in ξ = (x, u_{k−1}):
+                // 2S on the u_{k−1} block, −2S coupling it to u_k, 2S on u_k.
+                // Stage 0 has it only when the previous input is known.
+                for (t, w) in [(0, prev), (1, 1.0)] {
                     for i in 0..nu {
-                        let mut v = 0.0;
                         for j in 0..nu {
-                            v -= 2.0 * cost.r[i * nu + j] * cost.goal_input[j];
-                            if k == 0 && self.has_prev_input {
-                                v -= 2.0 * cost.s[i * nu + j] * self.u_prev[j];
-                            }
+                            let s2 = 2.0 * cost.s[i * nu + j] * w;
+                            self.cost_q[t * q2 + (nx + i) * nxi + nx + j] = s2;
+                            self.cost_m[t * m1 + (nx + i) * nu + j] = -s2;
+                            self.cost_r[t * r1 + i * nu + j] = 2.0 * cost.r[i * nu + j] + s2;
                         }
-                        self.f_vec[k * nu + i] += v;
+                        self.cost_r[t * r1 + i * nu + i] += ridge;
                     }
                 }
+                // (x − goal)ᵀW(x − goal): Q at the middle stages, P at N.
+                let mut constant = 0.0;
+                for (t, w, times) in [(1, cost.q, (n - 1) as f64), (2, cost.p, 1.0)] {
+                    matvec(w, nx, nx, cost.goal, self.v1);
+                    for i in 0..nx {
+                        for j in 0..nx {
+                            self.cost_q[t * q2 + i * nxi + j] = 2.0 * w[i * nx + j];
+                        }
+                        self.cost_qv[t * nxi + i] = -2.0 * self.v1[i];
+                    }
+                    constant += times * dot(cost.goal, self.v1);
+                }
+                // (u − u_goal)ᵀR(u − u_goal) at every input stage.
+                for i in 0..nu {
+                    let mut v = 0.0;
+                    for j in 0..nu {
+                        v += cost.r[i * nu + j] * cost.goal_input[j];
+                    }
+                    for k in 0..n {
+                        self.cost_rv[k * nu + i] = -2.0 * v;
+                    }
+                    constant += n as f64 * cost.goal_input[i] * v;
+                }
+                self.cost_constant = constant;
             }
             Mode::Filter => {
+                // ‖u_0 − u_ref‖² + ε‖U − U_warm‖².
                 let eps = self.settings.filter_regularization;
-                for i in 0..nu_t {
-                    self.f_vec[i] = -2.0 * eps * self.warm[i];
+                let mut constant = 0.0;
+                for i in 0..nu {
+                    self.cost_r[i * nu + i] = 2.0 + 2.0 * eps + ridge;
+                    self.cost_r[r1 + i * nu + i] = 2.0 * eps + ridge;
+                }
+                for k in 0..n * nu {
+                    self.cost_rv[k] = -2.0 * eps * self.warm[k];
+                    constant += eps * self.warm[k] * self.warm[k];
                 }
                 if let Some(r) = u_ref {
                     for i in 0..nu {
-                        self.f_vec[i] -= 2.0 * r[i];
+                        self.cost_rv[i] -= 2.0 * r[i];
+                        constant += r[i] * r[i];
                     }
                 }
+                self.cost_constant = constant;
             }
         }
     }
@@ -565,9 +626,10 @@ impl<'w, M: Model> Controller<'w, M> {
         } else {
             Mode::Control
         };
-        self.free_response(x);
-        self.warm_start(x);
-        self.linear_cost(mode, u_ref);
+        self.begin(x, mode, u_ref);
+        if !self.settings.terminal_sets {
+            return self.horizon_only(x, u_out);
+        }
 
         let mut found: Option<(usize, f64)> = None;
         let mut iterations = 0;
@@ -582,11 +644,11 @@ impl<'w, M: Model> Controller<'w, M> {
                 // objective has no terminal term).
                 if let Some((_, best)) = found
                     && mode == Mode::Control
-                    && self.cost_floor(j) >= best + self.cost_constant
+                    && self.cost_floor(j) >= best
                 {
                     continue;
                 }
-                if let Some((obj, its)) = self.solve_set(j, mode, x) {
+                if let Some((obj, its)) = self.solve_set(j, x) {
                     iterations += its;
                     if found.is_none_or(|(_, best)| obj < best) {
                         found = Some((j, obj));
@@ -605,6 +667,35 @@ impl<'w, M: Model> Controller<'w, M> {
             return self.apply(u_out, Status::Optimal { set: j, iterations });
         }
         self.fallback(x, u_out)
+    }
+
+    /// The classic-MPC baseline: one subproblem without a terminal set,
+    /// verified over the horizon only.
+    fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        let mut iterations = 0;
+        if !self.fail_solver {
+            self.u.copy_from_slice(self.warm);
+            for _ in 0..self.settings.scp_iters.max(1) {
+                self.predict_into_ref();
+                self.linearize();
+                let out = solve_stages!(self, NO_SET, 0.0);
+                iterations += out.iterations;
+                clamp(self.u, self.lo, self.hi);
+                if self.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET) {
+                    self.plan.copy_from_slice(self.u);
+                    self.plan_x.copy_from_slice(self.cand_x);
+                    self.has_plan = true;
+                    self.plan_set = NO_SET;
+                    self.since_solve = 0;
+                    return self.apply(u_out, Status::HorizonOnly { iterations });
+                }
+                if !self.linearized {
+                    break;
+                }
+            }
+        }
+        self.has_plan = false;
+        self.best_effort(x, u_out)
     }
 
     /// A lower bound on the eq. 9 cost of any plan ending in `C_j`: its
@@ -647,11 +738,11 @@ impl<'w, M: Model> Controller<'w, M> {
     /// never skips a reachable set.
     fn reachable(&mut self, j: usize) -> bool {
         let d = self.d;
-        let (nx, n) = (d.nx, d.horizon);
-        let nu_t = n * d.nu;
+        let nx = d.nx;
+        let nu_t = d.horizon * d.nu;
         let set = self.model.terminal(j);
         for i in 0..nx {
-            self.v1[i] = set.center[i] - self.e[n * nx + i];
+            self.v1[i] = set.center[i] - self.e_n[i];
         }
         matvec(set.p, nx, nx, self.v1, self.v2);
         let wpw = dot(self.v1, self.v2);
@@ -660,12 +751,11 @@ impl<'w, M: Model> Controller<'w, M> {
         }
         // vᵀ(x̄ − e_N) − √(wᵀPw) = wᵀPw − √(wᵀPw) is what the inputs must supply.
         let need = wpw - crate::dense::sqrt(wpw);
-        let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
         let mut supply = 0.0;
         for col in 0..nu_t {
             let mut a = 0.0;
             for i in 0..nx {
-                a += self.v2[i] * fn_rows[i * nu_t + col];
+                a += self.v2[i] * self.f_n[i * nu_t + col];
             }
             supply += if a > 0.0 {
                 a * self.hi[col]
@@ -676,11 +766,10 @@ impl<'w, M: Model> Controller<'w, M> {
         supply >= need * (1.0 - 1e-9)
     }
 
-    /// Sets are tried nearest first, measured by `h_j` at the warm start's
-    /// terminal state, with the last chosen set first of all.
+    /// Sets are tried with the last chosen set first.
     fn set_by_rank(&mut self, rank: usize) -> usize {
         let d = self.d;
-        if self.has_plan {
+        if self.has_plan && self.plan_set < d.n_sets {
             if rank == 0 {
                 return self.plan_set;
             }
@@ -709,7 +798,7 @@ impl<'w, M: Model> Controller<'w, M> {
             return;
         }
         let inside = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0);
-        self.ref_x[..nx].copy_from_slice(x);
+        self.ref_x[..nx].copy_from_slice(&x[..nx]);
         for k in 0..n {
             match inside {
                 Some(j) => {
@@ -726,25 +815,26 @@ impl<'w, M: Model> Controller<'w, M> {
         }
     }
 
-    /// `warm ← (u_1, …, u_{N−1}, ū_j + K_j (x_N − x̄_j))` from the plan, and
-    /// `ref_x` its predicted states (from the plan's own x_1).
+    /// `warm ← (u_1, …, u_{N−1}, u_N)` from the plan, with `u_N` the
+    /// terminal set's law at `x_N` (the goal input for a horizon-only plan).
     fn shifted_plan(&mut self) {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nu_t = n * nu;
         self.warm[..nu_t - nu].copy_from_slice(&self.plan[nu..]);
-        let set = self.model.terminal(self.plan_set);
-        backup_input(&set, &self.plan_x[n * nx..(n + 1) * nx], self.u_tmp);
+        if self.plan_set < d.n_sets {
+            let set = self.model.terminal(self.plan_set);
+            backup_input(&set, &self.plan_x[n * nx..(n + 1) * nx], self.u_tmp);
+        } else {
+            self.u_tmp.copy_from_slice(self.model.cost().goal_input);
+        }
+        clamp(self.u_tmp, self.model.u_lower(), self.model.u_upper());
         self.warm[nu_t - nu..].copy_from_slice(self.u_tmp);
-        self.ref_x[..n * nx].copy_from_slice(&self.plan_x[nx..]);
-        let (head, tail) = self.ref_x.split_at_mut(n * nx);
-        self.model
-            .step(&head[(n - 1) * nx..], self.u_tmp, &mut tail[..nx]);
     }
 
     /// Solves the subproblem for set `j`, verifying each SCP round's
     /// candidate; leaves the best verified one in `cand`/`cand_x`.
-    fn solve_set(&mut self, j: usize, mode: Mode, x: &[f64]) -> Option<(f64, usize)> {
+    fn solve_set(&mut self, j: usize, x: &[f64]) -> Option<(f64, usize)> {
         let mut result: Option<(f64, usize)> = None;
         let mut its = 0;
         self.u.copy_from_slice(self.warm);
@@ -752,12 +842,8 @@ impl<'w, M: Model> Controller<'w, M> {
         // predicted states.
         self.predict_into_ref();
         for _ in 0..self.settings.scp_iters.max(1) {
-            let h_src: &[f64] = match mode {
-                Mode::Control => self.h_ctrl,
-                Mode::Filter => self.h_filt,
-            };
-            self.h_work.copy_from_slice(h_src);
-            let out = solve_condensed!(self, j, self.settings.terminal_margin);
+            self.linearize();
+            let out = solve_stages!(self, j, self.settings.terminal_margin);
             its += out.iterations;
             clamp(self.u, self.lo, self.hi);
             if !self.u.iter().all(|v| v.is_finite()) {
@@ -774,12 +860,12 @@ impl<'w, M: Model> Controller<'w, M> {
                 }
             }
             // Re-linearize at the candidate's predicted states, unless the
-            // plan is verified and the reference has stopped moving (then
-            // another round would solve the same problem again).
-            // A round only changes the solution if a linearized constraint
-            // is active: with all of them slack, the convex optimum is also
-            // optimal for any re-linearization that keeps them slack.
-            let active = self.linearized_active();
+            // plan is verified and another round would solve the same
+            // problem again: a round only changes the solution if a
+            // linearized constraint is active (with all of them slack, the
+            // convex optimum is optimal for any re-linearization that keeps
+            // them slack), or if the reference moved.
+            let active = self.linearized_active(j);
             let change = self.predict_into_ref();
             if verified && (!active || change <= 1e-9 * (1.0 + crate::dense::amax(self.ref_x))) {
                 break;
@@ -793,36 +879,66 @@ impl<'w, M: Model> Controller<'w, M> {
         result.map(|(o, _)| (o, its))
     }
 
+    /// The tangent halfspaces of the linearized safe-set constraints at the
+    /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
+    fn linearize(&mut self) {
+        if !self.linearized {
+            return;
+        }
+        let d = self.d;
+        let nx = d.nx;
+        for k in 1..=d.horizon {
+            let r = &self.ref_x[k * nx..(k + 1) * nx];
+            self.model.safe_values(r, self.g);
+            for i in 0..d.n_safe {
+                if self.model.safe_kind(i) == SafeKind::Concave {
+                    continue;
+                }
+                let at = (k - 1) * d.n_safe + i;
+                let a = &mut self.lin_a[at * nx..(at + 1) * nx];
+                self.model.safe_gradient(i, r, a);
+                let mut b = -self.g[i] + self.settings.safe_margin;
+                for l in 0..nx {
+                    b += a[l] * r[l];
+                    a[l] = -a[l];
+                }
+                self.lin_b[at] = b;
+            }
+        }
+    }
+
     /// Whether any linearized safe-set row of the last solve is within 1e-6
     /// of its bound.
-    fn linearized_active(&self) -> bool {
+    fn linearized_active(&self, set: usize) -> bool {
         if !self.linearized {
             return false;
         }
         let d = self.d;
         let c = self.work.constraint_values();
-        (0..d.horizon).any(|k| {
-            (0..d.n_safe).any(|i| {
-                self.model.safe_kind(i) != SafeKind::Concave && c[k * d.n_safe + i] > -1e-6
-            })
+        (1..=d.horizon).any(|k| {
+            let off = stage_offset(d, k, set);
+            (0..d.n_safe)
+                .any(|i| self.model.safe_kind(i) != SafeKind::Concave && c[off + i] > -1e-6)
         })
     }
 
-    /// `ref_x ← F u + e` (the condensed prediction of the current `u`);
+    /// `ref_x ←` the rollout of the current `u` from the state on the model;
     /// returns the largest change of any entry.
     fn predict_into_ref(&mut self) -> f64 {
         let d = self.d;
-        let (nx, n) = (d.nx, d.horizon);
-        let nu_t = n * d.nu;
+        let (nx, nu) = (d.nx, d.nu);
         let mut change = 0.0f64;
-        self.ref_x[..nx].copy_from_slice(&self.e[..nx]);
-        for k in 1..=n {
+        self.ref_x[..nx].copy_from_slice(self.x_now);
+        for k in 0..d.horizon {
+            self.model.step(
+                &self.ref_x[k * nx..(k + 1) * nx],
+                &self.u[k * nu..(k + 1) * nu],
+                self.v4,
+            );
             for i in 0..nx {
-                let row = &self.f_mat[((k - 1) * nx + i) * nu_t..((k - 1) * nx + i + 1) * nu_t];
-                let v = self.e[k * nx + i] + dot(row, self.u);
-                let delta = v - self.ref_x[k * nx + i];
+                let delta = self.v4[i] - self.ref_x[(k + 1) * nx + i];
                 change = change.max(if delta < 0.0 { -delta } else { delta });
-                self.ref_x[k * nx + i] = v;
+                self.ref_x[(k + 1) * nx + i] = self.v4[i];
             }
         }
         change
@@ -830,7 +946,8 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// Rolls `u` out from `x` on the exact model into `cand_x` and checks
     /// every condition; the margins are zero: inputs inside their bounds,
-    /// `g_i ≥ 0` at x_1..x_N, `h_j(x_N) ≥ 0`, all finite.
+    /// `g_i ≥ 0` at x_1..x_N, `h_j(x_N) ≥ 0` (unless `j` is [`NO_SET`]),
+    /// all finite.
     fn verify(&mut self, x: &[f64], j: usize) -> bool {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
@@ -860,7 +977,7 @@ impl<'w, M: Model> Controller<'w, M> {
                 return false;
             }
         }
-        self.model.h(j, &self.cand_x[n * nx..(n + 1) * nx]) >= 0.0
+        j == NO_SET || self.model.h(j, &self.cand_x[n * nx..(n + 1) * nx]) >= 0.0
     }
 
     /// No new plan verified: Theorem 1's shifted plan, the local law, or a
@@ -898,7 +1015,7 @@ impl<'w, M: Model> Controller<'w, M> {
     fn best_effort(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let d = self.d;
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nu_t = n * nu;
+        let nxi = nx + nu;
         // The nearest set by h at the warm start's terminal state.
         let mut nearest = 0;
         let mut best_h = f64::NEG_INFINITY;
@@ -911,28 +1028,26 @@ impl<'w, M: Model> Controller<'w, M> {
         }
         let mut violation = f64::INFINITY;
         if !self.fail_solver {
-            self.linear_cost(Mode::Control, None);
-            // H + 2W F_Nᵀ P_j F_N and the matching linear term pull x_N into C_j.
-            self.h_work.copy_from_slice(self.h_ctrl);
+            self.stage_costs(Mode::Control, None);
+            // w (x_N − x̄)ᵀP(x_N − x̄) added to the last stage pulls x_N into C_j.
             let set = self.model.terminal(nearest);
             let weight = 1e4 * (1.0 + trace(self.model.cost().p, nx));
-            let fn_rows = &self.f_mat[(n - 1) * nx * nu_t..n * nx * nu_t];
-            add_ftwf(self.h_work, fn_rows, set.p, nx, nu_t, nu_t, 2.0 * weight);
+            matvec(set.p, nx, nx, set.center, self.v1);
+            let q2 = nxi * nxi;
             for i in 0..nx {
-                self.v1[i] = self.e[n * nx + i] - set.center[i];
-            }
-            matvec(set.p, nx, nx, self.v1, self.v2);
-            for i in 0..nx {
-                let c = 2.0 * weight * self.v2[i];
-                for col in 0..nu_t {
-                    self.f_vec[col] += c * fn_rows[i * nu_t + col];
+                for j in 0..nx {
+                    self.cost_q[2 * q2 + i * nxi + j] += 2.0 * weight * set.p[i * nx + j];
                 }
+                self.cost_qv[2 * nxi + i] -= 2.0 * weight * self.v1[i];
             }
+            self.cost_constant += weight * dot(set.center, self.v1);
             self.u.copy_from_slice(self.warm);
-            let _ = solve_condensed!(self, usize::MAX, 0.0);
+            self.predict_into_ref();
+            self.linearize();
+            let _ = solve_stages!(self, NO_SET, 0.0);
             clamp(self.u, self.lo, self.hi);
             if self.u.iter().all(|v| v.is_finite()) {
-                self.verify(x, nearest);
+                self.verify(x, NO_SET);
                 let xn = &self.cand_x[n * nx..(n + 1) * nx];
                 for j in 0..d.n_sets {
                     let v = (-self.model.h(j, xn)).max(0.0);
@@ -995,27 +1110,25 @@ impl<'w, M: Model> Controller<'w, M> {
     }
 }
 
-/// The data of one condensed subproblem, in the variables
-/// `U = (u_0, …, u_{N−1})`: minimize `½UᵀHU + fᵀU` subject to the bounds,
-/// and with `x_k = F_k U + e_k`: the safe-set constraints (concave ones
-/// exactly, the others linearized at `reference`), the input rows, and the
-/// terminal set, each tightened by its margin.
+/// The data of the last subproblem set up by
+/// [`Controller::solve_subproblem`], for rebuilding it elsewhere (the
+/// Clarabel reference): minimize the eq. 9 cost from `state` over the
+/// inputs within their bounds, subject to the safe-set constraints at
+/// x_1..x_N (concave ones exactly, the others by their tangent halfspaces
+/// at `reference`), the input rows and the terminal set, each tightened by
+/// its margin. Without a previous input the rate term of `u_0` is absent.
 #[derive(Debug, Clone, Copy)]
 pub struct Subproblem<'a> {
-    /// `F_1 … F_N` stacked, (N·nx) × (N·nu), row-major.
-    pub prediction: &'a [f64],
-    /// `e_0 … e_N`, the free response.
-    pub free_response: &'a [f64],
-    /// `H`, (N·nu)².
-    pub hessian: &'a [f64],
-    /// `f`.
-    pub linear: &'a [f64],
-    /// Lower bounds of `U`.
+    /// `x_0`.
+    pub state: &'a [f64],
+    /// The input applied at the previous step, if any.
+    pub previous_input: Option<&'a [f64]>,
+    /// The linearization reference `r_0 … r_N`.
+    pub reference: &'a [f64],
+    /// Lower bounds of `U = (u_0, …, u_{N−1})`.
     pub lower: &'a [f64],
     /// Upper bounds of `U`.
     pub upper: &'a [f64],
-    /// The linearization reference `r_0 … r_N`.
-    pub reference: &'a [f64],
     /// The solver's `U`.
     pub solution: &'a [f64],
     /// The safe-set tightening.
@@ -1031,7 +1144,7 @@ pub struct Plan<'a> {
     pub states: &'a [f64],
     /// `u_0, …, u_{N−1}`, each `nu` long, concatenated.
     pub inputs: &'a [f64],
-    /// The terminal set `x_N` lies in.
+    /// The terminal set `x_N` lies in (`usize::MAX` for a horizon-only plan).
     pub set: usize,
 }
 
@@ -1048,222 +1161,4 @@ fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
 
 fn trace(m: &[f64], n: usize) -> f64 {
     (0..n).map(|i| m[i * n + i]).sum()
-}
-
-/// `H += c · Fᵀ W F` for F (nx × nu_t) and W (nx × nx). Only the first
-/// `cols` columns of F may be non-zero: `F_k` does not depend on inputs
-/// after `u_{k−1}`, which halves the work on average.
-#[allow(clippy::too_many_arguments)]
-fn add_ftwf(hm: &mut [f64], f: &[f64], w: &[f64], nx: usize, nu_t: usize, cols: usize, c: f64) {
-    for a in 0..nx {
-        for b in 0..nx {
-            let wab = c * w[a * nx + b];
-            if wab == 0.0 {
-                continue;
-            }
-            let fa = &f[a * nu_t..a * nu_t + cols];
-            let fb = &f[b * nu_t..b * nu_t + cols];
-            for i in 0..cols {
-                let t = wab * fa[i];
-                if t != 0.0 {
-                    let row = &mut hm[i * nu_t..i * nu_t + cols];
-                    for j in 0..cols {
-                        row[j] += t * fb[j];
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// The general constraints of one condensed subproblem.
-struct Condensed<'a, M: Model> {
-    model: &'a M,
-    d: Dims,
-    f_mat: &'a [f64],
-    e: &'a [f64],
-    ref_x: &'a [f64],
-    /// The terminal set, or `usize::MAX` for none (best effort).
-    set: usize,
-    safe_margin: f64,
-    terminal_margin: f64,
-    x: &'a mut [f64],
-    grad: &'a mut [f64],
-    g: &'a mut [f64],
-    g_ref: &'a mut [f64],
-    hess: &'a mut [f64],
-    t1: &'a mut [f64],
-    t2: &'a mut [f64],
-    /// Constant parts of the affine rows, filled on the first evaluation.
-    lin_const: &'a mut [f64],
-    /// The precomputed terminal Hessians.
-    h_term: &'a [f64],
-    ready: bool,
-}
-
-impl<M: Model> Condensed<'_, M> {
-    fn state(&mut self, k: usize, u: &[f64]) {
-        let (nx, nu_t) = (self.d.nx, self.d.horizon * self.d.nu);
-        let cols = k * self.d.nu;
-        for i in 0..nx {
-            let start = ((k - 1) * nx + i) * nu_t;
-            self.x[i] = self.e[k * nx + i] + dot(&self.f_mat[start..start + cols], &u[..cols]);
-        }
-    }
-}
-
-impl<M: Model> Constraints for Condensed<'_, M> {
-    fn count(&self) -> usize {
-        n_constraints(self.d)
-    }
-
-    fn row_len(&self, i: usize, n: usize) -> usize {
-        let d = self.d;
-        let safe_rows = d.horizon * d.n_safe;
-        if i < safe_rows {
-            // Safe-set rows of x_k depend on u_0 … u_{k−1}.
-            (i / d.n_safe.max(1) + 1) * d.nu
-        } else if i < safe_rows + d.horizon * d.n_rows {
-            // Input rows of u_k.
-            ((i - safe_rows) / d.n_rows.max(1) + 1) * d.nu
-        } else {
-            n
-        }
-    }
-
-    fn eval(&mut self, u: &[f64], c: &mut [f64], jac: &mut [f64]) {
-        let d = self.d;
-        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nu_t = n * nu;
-        // Linearized safe-set rows and input rows are affine in U for the
-        // whole solve: their Jacobian rows are computed on the first call
-        // and kept (the solver never writes `jac`), and afterwards only
-        // c = Jᵀu + const is updated.
-        let first = !self.ready;
-        self.ready = true;
-        let mut row = 0;
-        for k in 1..=n {
-            let mut have_state = false;
-            if first {
-                let r = &self.ref_x[k * nx..(k + 1) * nx];
-                self.model.safe_values(r, self.g_ref);
-            }
-            for i in 0..d.n_safe {
-                let out = &mut jac[row * nu_t..(row + 1) * nu_t];
-                if self.model.safe_kind(i) == SafeKind::Concave {
-                    if !have_state {
-                        self.state(k, u);
-                        self.model.safe_values(self.x, self.g);
-                        have_state = true;
-                    }
-                    self.model.safe_gradient(i, self.x, self.grad);
-                    c[row] = -self.g[i] + self.safe_margin;
-                    ft_into(self.f_mat, k, nx, nu_t, self.grad, -1.0, out);
-                } else {
-                    if first {
-                        // −(g(r) + ∇g(r)ᵀ(F_k U + e_k − r)) + margin
-                        //   = (−F_kᵀ∇g)ᵀU + [−g(r) − ∇gᵀ(e_k − r) + margin].
-                        let r = &self.ref_x[k * nx..(k + 1) * nx];
-                        self.model.safe_gradient(i, r, self.grad);
-                        let mut cst = -self.g_ref[i] + self.safe_margin;
-                        for l in 0..nx {
-                            cst -= self.grad[l] * (self.e[k * nx + l] - r[l]);
-                        }
-                        self.lin_const[row] = cst;
-                        ft_into(self.f_mat, k, nx, nu_t, self.grad, -1.0, out);
-                    }
-                    let len = k * nu;
-                    c[row] = dot(&out[..len], &u[..len]) + self.lin_const[row];
-                }
-                row += 1;
-            }
-        }
-        let rows = self.model.rows();
-        let rhs = self.model.rows_rhs();
-        for k in 0..n {
-            for r in 0..d.n_rows {
-                let mut v = -rhs[r];
-                for i in 0..nu {
-                    v += rows[r * nu + i] * u[k * nu + i];
-                }
-                if first {
-                    let out = &mut jac[row * nu_t..(row + 1) * nu_t];
-                    out.fill(0.0);
-                    for i in 0..nu {
-                        out[k * nu + i] = rows[r * nu + i];
-                    }
-                }
-                c[row] = v;
-                row += 1;
-            }
-        }
-        // Terminal: (x_N − x̄)ᵀP(x_N − x̄) − 1 + margin ≤ 0.
-        let out = &mut jac[row * nu_t..(row + 1) * nu_t];
-        if self.set == usize::MAX {
-            c[row] = -1.0;
-            out.fill(0.0);
-            return;
-        }
-        self.state(n, u);
-        let set = self.model.terminal(self.set);
-        for i in 0..nx {
-            self.t1[i] = self.x[i] - set.center[i];
-        }
-        matvec(set.p, nx, nx, self.t1, self.t2);
-        c[row] = dot(self.t1, self.t2) - 1.0 + self.terminal_margin;
-        ft_into(self.f_mat, n, nx, nu_t, self.t2, 2.0, out);
-    }
-
-    fn add_hessian(&mut self, u: &[f64], w: &[f64], m: &mut [f64]) {
-        let d = self.d;
-        let (nx, n) = (d.nx, d.horizon);
-        let nu_t = n * d.nu;
-        for i in 0..d.n_safe {
-            if self.model.safe_kind(i) != SafeKind::Concave {
-                continue;
-            }
-            let constant = self.model.safe_hessian_constant(i);
-            if constant {
-                self.model.safe_hessian(i, self.x, self.hess);
-            }
-            for k in 1..=n {
-                let wk = w[(k - 1) * d.n_safe + i];
-                if wk == 0.0 {
-                    continue;
-                }
-                if !constant {
-                    self.state(k, u);
-                    self.model.safe_hessian(i, self.x, self.hess);
-                }
-                // ∇²(−g) = −∇²g, mapped through F_k.
-                let fk = &self.f_mat[(k - 1) * nx * nu_t..k * nx * nu_t];
-                add_ftwf(m, fk, self.hess, nx, nu_t, k * d.nu, -wk);
-            }
-        }
-        let mut row = n * d.n_safe;
-        row += n * d.n_rows;
-        if self.set != usize::MAX && w[row] != 0.0 {
-            let t = &self.h_term[self.set * nu_t * nu_t..(self.set + 1) * nu_t * nu_t];
-            for (mi, ti) in m[..nu_t * nu_t].iter_mut().zip(t) {
-                *mi += w[row] * ti;
-            }
-        }
-    }
-}
-
-/// `out = c · F_kᵀ v`; only the first `k·nu` entries can be non-zero.
-fn ft_into(f_mat: &[f64], k: usize, nx: usize, nu_t: usize, v: &[f64], c: f64, out: &mut [f64]) {
-    out.fill(0.0);
-    let horizon = (f_mat.len() / (nx * nu_t)).max(1);
-    let cols = k * (nu_t / horizon);
-    for i in 0..nx {
-        let vi = c * v[i];
-        if vi != 0.0 {
-            let start = ((k - 1) * nx + i) * nu_t;
-            let row = &f_mat[start..start + cols];
-            for j in 0..cols {
-                out[j] += vi * row[j];
-            }
-        }
-    }
 }

@@ -2,6 +2,7 @@
 //! on bad numbers (a failed factorization returns `false`).
 
 /// `y = A x` for an r×c matrix.
+#[inline(always)]
 pub fn matvec(a: &[f64], r: usize, c: usize, x: &[f64], y: &mut [f64]) {
     for i in 0..r {
         let row = &a[i * c..(i + 1) * c];
@@ -30,6 +31,7 @@ pub fn matvec_t(a: &[f64], r: usize, c: usize, x: &[f64], y: &mut [f64]) {
 }
 
 /// `x·y`.
+#[inline(always)]
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     let mut acc = 0.0;
     for i in 0..x.len().min(y.len()) {
@@ -41,6 +43,7 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
 /// In-place Cholesky `M = L Lᵀ` of an n×n symmetric matrix; the lower
 /// triangle receives `L`. Returns `false` if `M` is not positive definite
 /// (or not finite).
+#[inline(always)]
 pub fn cholesky(m: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let mut d = m[j * n + j];
@@ -64,6 +67,7 @@ pub fn cholesky(m: &mut [f64], n: usize) -> bool {
 }
 
 /// Solves `L Lᵀ x = b` in place, with `L` from [`cholesky`].
+#[inline(always)]
 pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut v = b[i];
@@ -98,6 +102,7 @@ pub fn sqrt(x: f64) -> f64 {
 }
 
 /// The largest absolute entry.
+#[inline(always)]
 pub fn amax(x: &[f64]) -> f64 {
     let mut m = 0.0f64;
     for v in x {

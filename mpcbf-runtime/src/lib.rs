@@ -14,6 +14,7 @@ pub mod controller;
 pub mod dense;
 pub mod ipm;
 pub mod model;
+pub mod stages;
 
 pub use controller::{
     BuildError, Controller, Plan, Settings, Status, Subproblem, n_constraints, workspace_len,

@@ -81,25 +81,20 @@ fn bench_subproblem<M: Model + Clone>(
     let iterations = c.last_iterations();
     let sp = c.subproblem();
     let owned = [
-        sp.prediction.to_vec(),
-        sp.free_response.to_vec(),
-        sp.hessian.to_vec(),
-        sp.linear.to_vec(),
+        sp.state.to_vec(),
+        sp.reference.to_vec(),
         sp.lower.to_vec(),
         sp.upper.to_vec(),
-        sp.reference.to_vec(),
         sp.solution.to_vec(),
     ];
     let s = Settings::default();
     let data = mpcbf_runtime::Subproblem {
-        prediction: &owned[0],
-        free_response: &owned[1],
-        hessian: &owned[2],
-        linear: &owned[3],
-        lower: &owned[4],
-        upper: &owned[5],
-        reference: &owned[6],
-        solution: &owned[7],
+        state: &owned[0],
+        previous_input: None,
+        reference: &owned[1],
+        lower: &owned[2],
+        upper: &owned[3],
+        solution: &owned[4],
         safe_margin: s.safe_margin,
         terminal_margin: s.terminal_margin,
     };

@@ -1,0 +1,332 @@
+//! The MPCBF subproblem in stage form, for the interior point ([`crate::ipm`]).
+//!
+//! The solver's state is `ξ_k = (x_k, u_{k−1})`: carrying the previous
+//! input makes the rate penalty `(u_k − u_{k−1})ᵀS(u_k − u_{k−1})` a stage
+//! cost. Stage `k` has, in this order:
+//! - for `k ≥ 1`, the safe-set constraints at `x_k`: concave ones exactly
+//!   (`−g_i(x_k) + margin ≤ 0`), the others by their tangent halfspace at
+//!   the reference trajectory;
+//! - for `k < N`, the polytopic input rows at `u_k`;
+//! - for `k = N`, the terminal constraint `(x_N − x̄_j)ᵀP_j(x_N − x̄_j) − 1 + margin ≤ 0`,
+//!   unless the subproblem has no terminal set.
+
+use crate::dense::{dot, matvec};
+use crate::ipm::{StageCost, Stages};
+use crate::model::{Dims, Model, SafeKind};
+
+/// No terminal constraint (best effort, or the horizon-only baseline).
+pub const NO_SET: usize = usize::MAX;
+
+/// The stage costs of one subproblem: three kinds of stage (the first, the
+/// middle ones, the last) share their matrices; the input-linear terms are
+/// per stage because the filter's depend on the warm start.
+pub struct Costs<'a> {
+    /// `Q` of stage 0, the middle stages and stage N (3 × nξ²).
+    pub q: &'a mut [f64],
+    /// `M` of stage 0 and the middle stages (2 × nξ·nu).
+    pub m: &'a mut [f64],
+    /// `R` of stage 0 and the others (2 × nu²).
+    pub r: &'a mut [f64],
+    /// `q` of stage 0, the middle stages and stage N (3 × nξ).
+    pub qv: &'a mut [f64],
+    /// `r_k` for every stage (N × nu).
+    pub rv: &'a mut [f64],
+    /// The constant, counted at stage 0.
+    pub constant: f64,
+}
+
+/// Which of the three kinds stage `k` of `n` is.
+#[inline(always)]
+fn kind(k: usize, n: usize) -> usize {
+    if k == 0 {
+        0
+    } else if k < n {
+        1
+    } else {
+        2
+    }
+}
+
+impl Costs<'_> {
+    /// The cost of stage `k`.
+    #[inline(always)]
+    pub fn stage(&self, k: usize, n: usize, nxi: usize, nu: usize) -> StageCost<'_> {
+        let t = kind(k, n);
+        let tm = t.min(1);
+        let rv: &[f64] = if k < n {
+            &self.rv[k * nu..(k + 1) * nu]
+        } else {
+            &[]
+        };
+        StageCost {
+            q: &self.q[t * nxi * nxi..(t + 1) * nxi * nxi],
+            m: &self.m[tm * nxi * nu..(tm + 1) * nxi * nu],
+            r: &self.r[tm * nu * nu..(tm + 1) * nu * nu],
+            qv: &self.qv[t * nxi..(t + 1) * nxi],
+            rv,
+            constant: if k == 0 { self.constant } else { 0.0 },
+        }
+    }
+}
+
+/// Constraints per stage (see the module documentation).
+#[inline(always)]
+pub fn stage_count(d: Dims, k: usize, set: usize) -> usize {
+    let mut m = 0;
+    if k >= 1 {
+        m += d.n_safe;
+    }
+    if k < d.horizon {
+        m += d.n_rows;
+    }
+    if k == d.horizon && set != NO_SET {
+        m += 1;
+    }
+    m
+}
+
+/// Where the constraints of stage `k` start in the solver's arrays.
+pub fn stage_offset(d: Dims, k: usize, set: usize) -> usize {
+    (0..k).map(|l| stage_count(d, l, set)).sum()
+}
+
+/// How a safe-set constraint enters the subproblem, decided once when the
+/// controller is built ([`classify`]). Stored as `f64` codes in the
+/// controller's workspace.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Class {
+    /// `g(x) = aᵀx + b` exactly (constant zero Hessian): kept exactly from
+    /// stored `a`, `b`, without calling the model.
+    Affine,
+    /// Concave with a constant Hessian, which is stored.
+    ConcaveConstant,
+    /// Concave; value, gradient and Hessian come from the model.
+    Concave,
+    /// Convex or unknown: replaced by its tangent halfspace.
+    Linearized,
+}
+
+impl Class {
+    fn from_code(v: f64) -> Class {
+        match v as u8 {
+            0 => Class::Affine,
+            1 => Class::ConcaveConstant,
+            2 => Class::Concave,
+            _ => Class::Linearized,
+        }
+    }
+
+    fn code(self) -> f64 {
+        self as u8 as f64
+    }
+}
+
+/// Classifies every safe-set constraint and stores what the subproblems
+/// reuse: the codes (n_safe), `a` (n_safe·nx), `b` (n_safe) of affine
+/// constraints and the constant Hessians (n_safe·nx²). `x0` and `g` are
+/// scratch (nx and n_safe long).
+pub fn classify<M: Model>(
+    model: &M,
+    codes: &mut [f64],
+    aff_a: &mut [f64],
+    aff_b: &mut [f64],
+    hess: &mut [f64],
+    x0: &mut [f64],
+    g: &mut [f64],
+) {
+    let d = model.dims();
+    let nx = d.nx;
+    x0.fill(0.0);
+    model.safe_values(x0, g);
+    for i in 0..d.n_safe {
+        let h = &mut hess[i * nx * nx..(i + 1) * nx * nx];
+        let class = if model.safe_kind(i) != SafeKind::Concave {
+            Class::Linearized
+        } else if model.safe_hessian_constant(i) {
+            model.safe_hessian(i, x0, h);
+            if h.iter().all(|v| *v == 0.0) {
+                model.safe_gradient(i, x0, &mut aff_a[i * nx..(i + 1) * nx]);
+                aff_b[i] = g[i];
+                Class::Affine
+            } else {
+                Class::ConcaveConstant
+            }
+        } else {
+            Class::Concave
+        };
+        codes[i] = class.code();
+    }
+}
+
+/// The most constraints a subproblem can have.
+pub const fn max_constraints(d: Dims) -> usize {
+    d.horizon * d.n_safe + d.horizon * d.n_rows + 1
+}
+
+/// One subproblem, borrowing the controller's data.
+pub struct Subproblem<'a, M: Model> {
+    /// The model.
+    pub model: &'a M,
+    /// Its dimensions.
+    pub d: Dims,
+    /// The terminal set, or [`NO_SET`].
+    pub set: usize,
+    /// The stage costs.
+    pub costs: &'a Costs<'a>,
+    /// Safe-set tightening.
+    pub safe_margin: f64,
+    /// Terminal tightening.
+    pub terminal_margin: f64,
+    /// Tangent halfspaces `a_kᵢᵀx + b_kᵢ ≤ 0` of the linearized
+    /// constraints: `a` (N·n_safe·nx) and `b` (N·n_safe).
+    pub lin_a: &'a [f64],
+    /// See `lin_a`.
+    pub lin_b: &'a [f64],
+    /// The classes of the safe-set constraints and their stored data (see
+    /// [`classify`]).
+    pub class: &'a [f64],
+    /// See `class`.
+    pub aff_a: &'a [f64],
+    /// See `class`.
+    pub aff_b: &'a [f64],
+    /// See `class`.
+    pub hess_c: &'a [f64],
+    /// Scratch: safe-set values, a gradient, a Hessian and two vectors.
+    pub g: &'a mut [f64],
+    /// See `g`.
+    pub grad: &'a mut [f64],
+    /// See `g`.
+    pub hess: &'a mut [f64],
+    /// See `g`.
+    pub t1: &'a mut [f64],
+    /// See `g`.
+    pub t2: &'a mut [f64],
+}
+
+impl<M: Model> Stages for Subproblem<'_, M> {
+    #[inline(always)]
+    fn shape(&self) -> crate::ipm::Shape {
+        let d = self.model.dims();
+        crate::ipm::Shape {
+            nx: d.nx + d.nu,
+            nu: d.nu,
+            n: d.horizon,
+            p: max_constraints(d),
+        }
+    }
+
+    fn cost(&self, k: usize) -> StageCost<'_> {
+        let d = self.model.dims();
+        self.costs.stage(k, d.horizon, d.nx + d.nu, d.nu)
+    }
+
+    fn count(&self, k: usize) -> usize {
+        stage_count(self.model.dims(), k, self.set)
+    }
+
+    fn eval(&mut self, k: usize, xi: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]) {
+        let d = self.model.dims();
+        let (nx, nu) = (d.nx, d.nu);
+        let nw = nx + 2 * nu;
+        let x = &xi[..nx];
+        let mut row = 0;
+        if k >= 1 {
+            let mut have_values = false;
+            for i in 0..d.n_safe {
+                let jr = &mut jac[row * nw..(row + 1) * nw];
+                jr.fill(0.0);
+                match Class::from_code(self.class[i]) {
+                    Class::Affine => {
+                        let a = &self.aff_a[i * nx..(i + 1) * nx];
+                        c[row] = -(dot(a, x) + self.aff_b[i]) + self.safe_margin;
+                        for l in 0..nx {
+                            jr[l] = -a[l];
+                        }
+                    }
+                    Class::Concave | Class::ConcaveConstant => {
+                        if !have_values {
+                            self.model.safe_values(x, self.g);
+                            have_values = true;
+                        }
+                        self.model.safe_gradient(i, x, self.grad);
+                        c[row] = -self.g[i] + self.safe_margin;
+                        for l in 0..nx {
+                            jr[l] = -self.grad[l];
+                        }
+                    }
+                    Class::Linearized => {
+                        let at = (k - 1) * d.n_safe + i;
+                        let a = &self.lin_a[at * nx..(at + 1) * nx];
+                        c[row] = dot(a, x) + self.lin_b[at];
+                        jr[..nx].copy_from_slice(a);
+                    }
+                }
+                row += 1;
+            }
+        }
+        if k < d.horizon {
+            let (rows, rhs) = (self.model.rows(), self.model.rows_rhs());
+            for r in 0..d.n_rows {
+                let jr = &mut jac[row * nw..(row + 1) * nw];
+                jr.fill(0.0);
+                let coeffs = &rows[r * nu..(r + 1) * nu];
+                c[row] = dot(coeffs, u) - rhs[r];
+                jr[nx + nu..].copy_from_slice(coeffs);
+                row += 1;
+            }
+        }
+        if k == d.horizon && self.set != NO_SET {
+            let set = self.model.terminal(self.set);
+            for i in 0..nx {
+                self.t1[i] = x[i] - set.center[i];
+            }
+            matvec(set.p, nx, nx, self.t1, self.t2);
+            c[row] = dot(self.t1, self.t2) - 1.0 + self.terminal_margin;
+            let jr = &mut jac[row * nw..(row + 1) * nw];
+            jr.fill(0.0);
+            for l in 0..nx {
+                jr[l] = 2.0 * self.t2[l];
+            }
+        }
+    }
+
+    fn add_hessian(&mut self, k: usize, xi: &[f64], w: &[f64], hxx: &mut [f64]) {
+        let d = self.model.dims();
+        let nx = d.nx;
+        let nxi = nx + d.nu;
+        let x = &xi[..nx];
+        if k >= 1 {
+            for i in 0..d.n_safe {
+                let wi = w[i];
+                if wi == 0.0 {
+                    continue;
+                }
+                let h: &[f64] = match Class::from_code(self.class[i]) {
+                    Class::Affine | Class::Linearized => continue,
+                    Class::ConcaveConstant => &self.hess_c[i * nx * nx..(i + 1) * nx * nx],
+                    Class::Concave => {
+                        self.model.safe_hessian(i, x, self.hess);
+                        self.hess
+                    }
+                };
+                // ∇²(−g) = −∇²g.
+                for a in 0..nx {
+                    for b in 0..nx {
+                        hxx[a * nxi + b] -= wi * h[a * nx + b];
+                    }
+                }
+            }
+        }
+        if k == d.horizon && self.set != NO_SET {
+            let wt = w[stage_count(d, k, self.set) - 1];
+            if wt != 0.0 {
+                let p = self.model.terminal(self.set).p;
+                for a in 0..nx {
+                    for b in 0..nx {
+                        hxx[a * nxi + b] += 2.0 * wt * p[a * nx + b];
+                    }
+                }
+            }
+        }
+    }
+}
