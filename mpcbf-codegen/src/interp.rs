@@ -190,6 +190,15 @@ impl Interpreted {
     }
 }
 
+impl Interpreted {
+    /// The same model planning over another horizon (the baselines of
+    /// `mpcbf_codegen::sim`).
+    pub fn with_horizon(mut self, horizon: usize) -> Self {
+        self.dims.horizon = horizon;
+        self
+    }
+}
+
 impl Model for Interpreted {
     fn dims(&self) -> Dims {
         self.dims

@@ -17,10 +17,12 @@ pub mod builder;
 pub mod certificate;
 pub mod emit;
 pub mod interp;
+pub mod plot;
 pub mod quadratic;
 #[cfg(feature = "solver")]
 pub mod reference;
 pub mod report;
+pub mod sim;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;

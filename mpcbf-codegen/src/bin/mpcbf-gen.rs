@@ -57,6 +57,102 @@ enum Command {
         #[arg(long)]
         fresh: bool,
     },
+    /// Run closed loops on the exact discretized model and report safety,
+    /// statuses, goal, cost and solve times.
+    Simulate {
+        /// The spec file.
+        spec: PathBuf,
+        /// A start state, comma-separated (repeatable) [default: the spec's scenarios].
+        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, action = clap::ArgAction::Append)]
+        x0: Vec<f64>,
+        /// The controller.
+        #[arg(long, value_enum, default_value_t = ControllerArg::Mpcbf)]
+        controller: ControllerArg,
+        /// Controller or filter [default: each scenario's mode; controller for --x0].
+        #[arg(long, value_enum)]
+        mode: Option<ModeArg>,
+        /// The reference input a filter filters, comma-separated
+        /// [default: the scenario's, else the goal set's local law].
+        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true)]
+        u_ref: Vec<f64>,
+        #[command(flatten)]
+        sim: SimArgs,
+    },
+    /// Every controller (mpcbf, classic, classic-long, cbf) on every
+    /// scenario, as one table (Markdown, or JSON with --json).
+    Compare {
+        /// The spec file.
+        spec: PathBuf,
+        #[command(flatten)]
+        sim: SimArgs,
+    },
+    /// The region-of-attraction map: which controllers stay safe (and reach
+    /// the goal) from a grid of starts over the first two states.
+    Roa {
+        /// The spec file.
+        spec: PathBuf,
+        /// Grid points per axis.
+        #[arg(long, default_value_t = 21)]
+        grid: usize,
+        #[command(flatten)]
+        sim: SimArgs,
+    },
+    /// MPCBF from random safe starts: violations, recursive feasibility,
+    /// goal reach and solve-time distribution.
+    Montecarlo {
+        /// The spec file.
+        spec: PathBuf,
+        /// Number of random starts.
+        #[arg(long, default_value_t = 1000)]
+        runs: usize,
+        /// The random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[command(flatten)]
+        sim: SimArgs,
+    },
+}
+
+/// Options shared by the simulation commands.
+#[derive(clap::Args, Clone)]
+struct SimArgs {
+    /// Control steps per run [default: each scenario's].
+    #[arg(long)]
+    steps: Option<usize>,
+    /// The goal counts as reached within this distance.
+    #[arg(long, default_value_t = 5e-2)]
+    goal_tol: f64,
+    /// The horizon of the `classic-long` baseline.
+    #[arg(long, default_value_t = 100)]
+    long_horizon: usize,
+    /// Print JSON (see docs/simulate.md) instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write SVG plots (and the table or JSON) into this directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ControllerArg {
+    /// MPCBF, the spec's horizon with terminal sets (eq. 9).
+    Mpcbf,
+    /// The MPCBF safety filter (eq. 10); same as `mpcbf --mode filter`.
+    Filter,
+    /// Classic MPC: the spec's horizon, no terminal set.
+    Classic,
+    /// Classic MPC with a long horizon (--long-horizon).
+    ClassicLong,
+    /// CBF-only: horizon one with the terminal sets.
+    Cbf,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModeArg {
+    /// Track the goal (eq. 9).
+    Controller,
+    /// Filter a reference input (eq. 10).
+    Filter,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -166,8 +262,29 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Simulate {
+            spec,
+            x0,
+            controller,
+            mode,
+            u_ref,
+            sim,
+        } => simulate::simulate(&spec, &x0, controller, mode, &u_ref, &sim),
+        Command::Compare { spec, sim } => simulate::compare(&spec, &sim),
+        Command::Roa { spec, grid, sim } => simulate::roa(&spec, grid, &sim),
+        Command::Montecarlo {
+            spec,
+            runs,
+            seed,
+            sim,
+        } => simulate::montecarlo(&spec, runs, seed, &sim),
     }
 }
+
+// The simulation commands live beside this file; `path` keeps Cargo from
+// taking them for another binary in src/bin/.
+#[path = "mpcbf-gen/simulate.rs"]
+mod simulate;
 
 /// Prints a load error; spec errors exit with 1, unreadable files with 2.
 fn fail(e: LoadError) -> ExitCode {

@@ -1,0 +1,573 @@
+//! Plots of closed-loop runs as SVG: the phase plane with the safe set, the
+//! invariant sets, trajectories and predicted horizons (the paper's
+//! Figs. 2 and 3); time series of the inputs, the safe-set margin and
+//! `h_j`; the region-of-attraction map; histograms.
+//!
+//! Phase planes show the first two states. For specs with more, the safe
+//! set is the slice with the other states at the goal, and the invariant
+//! ellipsoids are projected (their shadow: every state of a set lands
+//! inside its drawn ellipse).
+
+pub mod svg;
+
+use mpcbf_dsl::Problem;
+
+use crate::certificate::{Certificate, Verified};
+use crate::sim::Trace;
+use crate::sim::region::Bounds;
+use svg::{Panel, Svg, color, range};
+
+/// One run to draw: its legend label and trace.
+pub struct Series<'a> {
+    /// Legend label.
+    pub label: String,
+    /// The run.
+    pub trace: &'a Trace,
+}
+
+/// Shades the unsafe part of the slice through the goal on a 200 × 200
+/// grid, merging each row's unsafe cells into runs.
+fn shade_unsafe(svg: &mut Svg, p: &Panel, problem: &Problem) {
+    let g = 200;
+    let (cw, ch) = (p.width / g as f64, p.height / g as f64);
+    let mut x = problem.mpc.goal.clone();
+    for iy in 0..g {
+        let y = p.y.1 - (iy as f64 + 0.5) / g as f64 * (p.y.1 - p.y.0);
+        let mut run_start: Option<usize> = None;
+        for ix in 0..=g {
+            let unsafe_cell = ix < g && {
+                x[0] = p.x.0 + (ix as f64 + 0.5) / g as f64 * (p.x.1 - p.x.0);
+                if x.len() > 1 {
+                    x[1] = y;
+                }
+                problem.safe_margin(&x) < 0.0
+            };
+            match (unsafe_cell, run_start) {
+                (true, None) => run_start = Some(ix),
+                (false, Some(s)) => {
+                    svg.rect(
+                        p.left + s as f64 * cw,
+                        p.top + iy as f64 * ch,
+                        (ix - s) as f64 * cw + 0.3,
+                        ch + 0.3,
+                        "#d0d0d0",
+                        None,
+                    );
+                    run_start = None;
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+/// The boundary of set `j` projected on the first two states.
+fn ellipse(cert: &Certificate, j: usize) -> Vec<(f64, f64)> {
+    let s = &cert.sets[j];
+    projected_ellipse(
+        (s.center[0], s.center[1]),
+        s.x[(0, 0)],
+        s.x[(0, 1)],
+        s.x[(1, 1)],
+    )
+}
+
+/// The projection of `{(x−x̄)ᵀX⁻¹(x−x̄) ≤ 1}` onto two coordinates is
+/// `{(y−ȳ)ᵀE⁻¹(y−ȳ) ≤ 1}` with `E = [[a, b], [b, c]]` the matching 2 × 2
+/// block of `X`; `E = LLᵀ` maps the unit circle onto its boundary.
+fn projected_ellipse(center: (f64, f64), a: f64, b: f64, c: f64) -> Vec<(f64, f64)> {
+    let l11 = a.max(0.0).sqrt();
+    let l21 = if l11 > 0.0 { b / l11 } else { 0.0 };
+    let l22 = (c - l21 * l21).max(0.0).sqrt();
+    (0..=120)
+        .map(|i| {
+            let t = i as f64 / 120.0 * std::f64::consts::TAU;
+            let (u, v) = (t.cos(), t.sin());
+            (center.0 + l11 * u, center.1 + l21 * u + l22 * v)
+        })
+        .collect()
+}
+
+/// The phase plane: unsafe region, invariant sets, trajectories, and for
+/// the first series its predicted horizons with `x_{N|k}` marked.
+pub fn phase(
+    problem: &Problem,
+    cert: &Verified<Certificate>,
+    bounds: &Bounds,
+    series: &[Series<'_>],
+    title: &str,
+) -> String {
+    let cert = cert.get();
+    let yr = if bounds.len() > 1 {
+        bounds[1]
+    } else {
+        (-1.0, 1.0)
+    };
+    let p = Panel {
+        left: 70.0,
+        top: 40.0,
+        width: 400.0,
+        height: 400.0 * ((yr.1 - yr.0) / (bounds[0].1 - bounds[0].0)).clamp(0.5, 1.3),
+        x: bounds[0],
+        y: yr,
+    };
+    let mut svg = Svg::new(660.0, p.top + p.height + 70.0);
+    shade_unsafe(&mut svg, &p, problem);
+    for j in 0..cert.sets.len() {
+        let pts: Vec<(f64, f64)> = ellipse(cert, j).iter().map(|(x, y)| p.at(*x, *y)).collect();
+        svg.polygon(&pts, "#2ca02c", 0.08, "#2ca02c", Some("5 3"));
+        let (cx, cy) = p.at(cert.sets[j].center[0], cert.sets[j].center[1]);
+        svg.circle(cx, cy, 2.5, "#2ca02c", "#2ca02c");
+        svg.text(
+            cx + 5.0,
+            cy - 5.0,
+            &format!("C{} {}", j + 1, cert.sets[j].fixed_point),
+            11.0,
+            "start",
+        );
+    }
+    if let Some(first) = series.first() {
+        for pred in &first.trace.predictions {
+            let pts: Vec<(f64, f64)> = pred.states.iter().map(|x| (x[0], x[1])).collect();
+            p.line(&mut svg, &pts, "#7f7f7f", 1.0, None, 0.7);
+            if let Some(last) = pred.states.last() {
+                let (px, py) = p.at(last[0], last[1]);
+                svg.cross(px, py, 3.0, "#7f7f7f");
+            }
+        }
+    }
+    for (i, s) in series.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = s.trace.states.iter().map(|x| (x[0], x[1])).collect();
+        p.line(&mut svg, &pts, color(i), 2.0, None, 1.0);
+        if let Some(x0) = s.trace.states.first() {
+            let (px, py) = p.at(x0[0], x0[1]);
+            svg.circle(px, py, 4.0, "white", color(i));
+        }
+    }
+    let goal = &problem.mpc.goal;
+    let (gx, gy) = p.at(goal[0], goal[1]);
+    svg.circle(gx, gy, 4.5, "#000", "#000");
+    p.axes(
+        &mut svg,
+        &problem.states[0],
+        problem.states.get(1).map_or("", String::as_str),
+        title,
+    );
+    // Legend.
+    let lx = p.left + p.width + 20.0;
+    let mut ly = p.top + 10.0;
+    let entry = |svg: &mut Svg, stroke: &str, dash: Option<&str>, text: &str, ly: &mut f64| {
+        svg.polyline(&[(lx, *ly), (lx + 24.0, *ly)], stroke, 2.0, dash, 1.0);
+        svg.text(lx + 30.0, *ly + 4.0, text, 11.0, "start");
+        *ly += 18.0;
+    };
+    for (i, s) in series.iter().enumerate() {
+        entry(&mut svg, color(i), None, &s.label, &mut ly);
+    }
+    entry(
+        &mut svg,
+        "#2ca02c",
+        Some("5 3"),
+        "invariant sets C_j",
+        &mut ly,
+    );
+    if series
+        .first()
+        .is_some_and(|s| !s.trace.predictions.is_empty())
+    {
+        entry(&mut svg, "#7f7f7f", None, "predictions (x: x_N|k)", &mut ly);
+    }
+    svg.rect(lx, ly - 6.0, 24.0, 10.0, "#d0d0d0", None);
+    svg.text(lx + 30.0, ly + 4.0, "outside the safe set", 11.0, "start");
+    if problem.n() > 2 {
+        svg.text(
+            p.left,
+            p.top + p.height + 56.0,
+            "other states at the goal for the safe set; invariant sets projected",
+            11.0,
+            "start",
+        );
+    }
+    svg.finish()
+}
+
+/// Time series of one run: inputs, the safe-set margin, and `h_j` of every set.
+pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
+    let (w, ph) = (720.0, 150.0);
+    let mut svg = Svg::new(w, 3.0 * (ph + 70.0) + 30.0);
+    let steps = trace.inputs.len().max(1) as f64;
+    let mut top = 40.0;
+    // Inputs.
+    let nu = problem.m();
+    let p = Panel {
+        left: 80.0,
+        top,
+        width: 480.0,
+        height: ph,
+        x: (0.0, steps),
+        y: range(
+            trace
+                .inputs
+                .iter()
+                .flatten()
+                .copied()
+                .chain(problem.u_lower())
+                .chain(problem.u_upper()),
+        ),
+    };
+    for i in 0..nu {
+        let pts: Vec<(f64, f64)> = trace
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(k, u)| (k as f64, u[i]))
+            .collect();
+        p.line(&mut svg, &pts, color(i), 1.5, None, 1.0);
+        svg.text(
+            p.left + p.width + 10.0,
+            p.top + 14.0 + 16.0 * i as f64,
+            &problem.inputs[i],
+            11.0,
+            "start",
+        );
+        svg.polyline(
+            &[
+                (p.left + p.width + 60.0, p.top + 10.0 + 16.0 * i as f64),
+                (p.left + p.width + 80.0, p.top + 10.0 + 16.0 * i as f64),
+            ],
+            color(i),
+            2.0,
+            None,
+            1.0,
+        );
+    }
+    for (lo, hi) in problem.u_lower().iter().zip(problem.u_upper()) {
+        p.line(
+            &mut svg,
+            &[(0.0, *lo), (steps, *lo)],
+            "#999",
+            1.0,
+            Some("4 3"),
+            1.0,
+        );
+        p.line(
+            &mut svg,
+            &[(0.0, hi), (steps, hi)],
+            "#999",
+            1.0,
+            Some("4 3"),
+            1.0,
+        );
+    }
+    p.axes(
+        &mut svg,
+        "step k",
+        "input",
+        &format!("{title}: inputs (bounds dashed)"),
+    );
+    top += ph + 70.0;
+    // Margin.
+    let p = Panel {
+        left: 80.0,
+        top,
+        width: 480.0,
+        height: ph,
+        x: (0.0, steps),
+        y: range(trace.margins.iter().copied().chain([0.0])),
+    };
+    p.line(
+        &mut svg,
+        &[(0.0, 0.0), (steps, 0.0)],
+        "#d62728",
+        1.0,
+        Some("4 3"),
+        1.0,
+    );
+    let pts: Vec<(f64, f64)> = trace
+        .margins
+        .iter()
+        .enumerate()
+        .map(|(k, m)| (k as f64, *m))
+        .collect();
+    p.line(&mut svg, &pts, color(0), 1.5, None, 1.0);
+    p.axes(
+        &mut svg,
+        "step k",
+        "min_i g_i(x_k)",
+        "safe-set margin (unsafe below 0)",
+    );
+    top += ph + 70.0;
+    // h_j.
+    let n_sets = trace.h.first().map_or(0, Vec::len);
+    let p = Panel {
+        left: 80.0,
+        top,
+        width: 480.0,
+        height: ph,
+        x: (0.0, steps),
+        y: range(
+            trace
+                .h
+                .iter()
+                .flatten()
+                .copied()
+                .map(|v| v.max(-5.0))
+                .chain([0.0, 1.0]),
+        ),
+    };
+    p.line(
+        &mut svg,
+        &[(0.0, 0.0), (steps, 0.0)],
+        "#999",
+        1.0,
+        Some("4 3"),
+        1.0,
+    );
+    for j in 0..n_sets {
+        let pts: Vec<(f64, f64)> = trace
+            .h
+            .iter()
+            .enumerate()
+            .map(|(k, h)| (k as f64, h[j].max(-5.0)))
+            .collect();
+        p.line(&mut svg, &pts, color(j + 1), 1.5, None, 1.0);
+        svg.text(
+            p.left + p.width + 10.0,
+            p.top + 14.0 + 16.0 * j as f64,
+            &format!("h_{}", j + 1),
+            11.0,
+            "start",
+        );
+        svg.polyline(
+            &[
+                (p.left + p.width + 50.0, p.top + 10.0 + 16.0 * j as f64),
+                (p.left + p.width + 70.0, p.top + 10.0 + 16.0 * j as f64),
+            ],
+            color(j + 1),
+            2.0,
+            None,
+            1.0,
+        );
+    }
+    p.axes(
+        &mut svg,
+        "step k",
+        "h_j(x_k)",
+        "invariant-set functions (inside C_j when ≥ 0; clipped at −5)",
+    );
+    svg.finish()
+}
+
+/// The safe-set margin of several runs over time, with the unsafe region
+/// below zero marked.
+pub fn margins(series: &[Series<'_>], title: &str) -> String {
+    let mut svg = Svg::new(720.0, 330.0);
+    let steps = series
+        .iter()
+        .map(|s| s.trace.margins.len())
+        .max()
+        .unwrap_or(1)
+        .max(2) as f64
+        - 1.0;
+    let p = Panel {
+        left: 80.0,
+        top: 40.0,
+        width: 460.0,
+        height: 230.0,
+        x: (0.0, steps),
+        y: range(
+            series
+                .iter()
+                .flat_map(|s| s.trace.margins.iter().copied())
+                .chain([0.0]),
+        ),
+    };
+    let (zl, zr) = (p.at(0.0, 0.0), p.at(steps, p.y.0));
+    if zr.1 > zl.1 {
+        svg.rect(zl.0, zl.1, zr.0 - zl.0, zr.1 - zl.1, "#fbe3d6", None);
+    }
+    p.line(
+        &mut svg,
+        &[(0.0, 0.0), (steps, 0.0)],
+        "#d55e00",
+        1.0,
+        Some("4 3"),
+        1.0,
+    );
+    for (i, s) in series.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = s
+            .trace
+            .margins
+            .iter()
+            .enumerate()
+            .map(|(k, m)| (k as f64, *m))
+            .collect();
+        p.line(&mut svg, &pts, color(i), 1.8, None, 1.0);
+        let ly = p.top + 10.0 + 18.0 * i as f64;
+        svg.polyline(
+            &[(p.left + p.width + 16.0, ly), (p.left + p.width + 40.0, ly)],
+            color(i),
+            2.0,
+            None,
+            1.0,
+        );
+        svg.text(p.left + p.width + 46.0, ly + 4.0, &s.label, 11.0, "start");
+    }
+    p.axes(
+        &mut svg,
+        "step k",
+        "min_i g_i(x_k)",
+        &format!("{title}: safe-set margin (unsafe below 0)"),
+    );
+    svg.finish()
+}
+
+/// How a start of the region-of-attraction map ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The start is outside the safe set; not simulated.
+    Unsafe,
+    /// Stayed safe and reached the goal.
+    Reached,
+    /// Stayed safe, did not reach the goal.
+    Safe,
+    /// Left the safe set.
+    Violated,
+}
+
+/// The region-of-attraction map: one panel per controller, one square per
+/// grid start.
+pub fn roa(
+    problem: &Problem,
+    bounds: &Bounds,
+    g: usize,
+    panels: &[(String, Vec<Outcome>)],
+    title: &str,
+) -> String {
+    let size = 240.0;
+    let cols = panels.len().clamp(1, 4);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let mut svg = Svg::new(
+        cols as f64 * (size + 90.0) + 40.0,
+        rows as f64 * (size + 90.0) + 90.0,
+    );
+    let yr = if bounds.len() > 1 {
+        bounds[1]
+    } else {
+        (-1.0, 1.0)
+    };
+    for (idx, (name, cells)) in panels.iter().enumerate() {
+        let p = Panel {
+            left: 70.0 + (idx % cols) as f64 * (size + 90.0),
+            top: 50.0 + (idx / cols) as f64 * (size + 90.0),
+            width: size,
+            height: size,
+            x: bounds[0],
+            y: yr,
+        };
+        let (cw, ch) = (size / g as f64, size / g as f64);
+        for (i, o) in cells.iter().enumerate() {
+            let (ix, iy) = (i % g, i / g);
+            let fill = match o {
+                Outcome::Unsafe => "#d0d0d0",
+                Outcome::Reached => "#009e73",
+                Outcome::Safe => "#56b4e9",
+                Outcome::Violated => "#d55e00",
+            };
+            svg.rect(
+                p.left + ix as f64 * cw,
+                p.top + (g - 1 - iy) as f64 * ch,
+                cw + 0.3,
+                ch + 0.3,
+                fill,
+                None,
+            );
+        }
+        p.axes(
+            &mut svg,
+            &problem.states[0],
+            problem.states.get(1).map_or("", String::as_str),
+            name,
+        );
+    }
+    let ly = rows as f64 * (size + 90.0) + 50.0;
+    for (i, (fill, text)) in [
+        ("#009e73", "safe, reached the goal"),
+        ("#56b4e9", "safe, goal not reached"),
+        ("#d55e00", "left the safe set"),
+        ("#d0d0d0", "start outside the safe set"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let x = 70.0 + i as f64 * 190.0;
+        svg.rect(x, ly - 9.0, 14.0, 12.0, fill, None);
+        svg.text(x + 20.0, ly + 2.0, text, 11.0, "start");
+    }
+    svg.text(20.0, 22.0, title, 14.0, "start");
+    svg.finish()
+}
+
+/// A histogram of `values` in `bins` bins.
+pub fn histogram(values: &[f64], bins: usize, xlabel: &str, title: &str) -> String {
+    let mut svg = Svg::new(640.0, 380.0);
+    let xr = range(values.iter().copied());
+    let bins = bins.max(1);
+    let mut counts = vec![0usize; bins];
+    for v in values {
+        let f = ((v - xr.0) / (xr.1 - xr.0) * bins as f64).floor();
+        counts[(f.max(0.0) as usize).min(bins - 1)] += 1;
+    }
+    let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let p = Panel {
+        left: 80.0,
+        top: 40.0,
+        width: 500.0,
+        height: 260.0,
+        x: xr,
+        y: (0.0, top * 1.05),
+    };
+    for (i, c) in counts.iter().enumerate() {
+        let x0 = xr.0 + (xr.1 - xr.0) * i as f64 / bins as f64;
+        let x1 = xr.0 + (xr.1 - xr.0) * (i + 1) as f64 / bins as f64;
+        let (a, b) = (p.at(x0, *c as f64), p.at(x1, 0.0));
+        svg.rect(
+            a.0,
+            a.1,
+            (b.0 - a.0 - 1.0).max(0.5),
+            b.1 - a.1,
+            color(0),
+            None,
+        );
+    }
+    p.axes(&mut svg, xlabel, "count", title);
+    svg.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The drawn boundary is exactly the projected ellipse (tolerance
+    /// 1e-12), and points of a 3-D ellipsoid project inside it.
+    #[test]
+    fn projected_ellipse_is_the_shadow() {
+        // X = M Mᵀ for a fixed M, so X is positive definite.
+        let m = nalgebra::Matrix3::new(0.5, 0.1, 0.0, -0.2, 0.3, 0.1, 0.05, 0.0, 0.4);
+        let x = m * m.transpose();
+        let e = x.fixed_view::<2, 2>(0, 0).into_owned();
+        let einv = e.try_inverse().unwrap();
+        for (px, py) in projected_ellipse((1.0, -2.0), e[(0, 0)], e[(0, 1)], e[(1, 1)]) {
+            let y = nalgebra::Vector2::new(px - 1.0, py + 2.0);
+            assert!(((y.transpose() * einv * y)[(0, 0)] - 1.0).abs() < 1e-12);
+        }
+        // Points on the 3-D boundary, x = M s with ‖s‖ = 1, project inside.
+        for i in 0..50 {
+            let (t, p) = (i as f64 * 0.7, i as f64 * 1.3);
+            let s = nalgebra::Vector3::new(t.cos() * p.sin(), t.sin() * p.sin(), p.cos());
+            let v = m * s;
+            let y = nalgebra::Vector2::new(v[0], v[1]);
+            assert!((y.transpose() * einv * y)[(0, 0)] <= 1.0 + 1e-12);
+        }
+    }
+}

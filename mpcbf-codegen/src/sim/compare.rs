@@ -1,0 +1,83 @@
+//! `compare`: every controller on every scenario of a spec, as one table
+//! in Markdown and JSON.
+
+use mpcbf_dsl::Problem;
+use serde::Serialize;
+
+use super::{Kind, Options, RunReport, Start, Trace, run};
+use crate::certificate::{Certificate, Verified};
+
+/// The comparison of one spec.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Comparison {
+    /// The spec's system name.
+    pub system: String,
+    /// The goal tolerance used.
+    pub goal_tol: f64,
+    /// One row per controller and start, starts in order, controllers in
+    /// the order of [`Kind::ALL`].
+    pub runs: Vec<RunReport>,
+}
+
+/// Runs every kind in `kinds` from every start; `progress` is called after
+/// each run with (done, total). Returns the table and the traces in the
+/// same order.
+pub fn compare(
+    problem: &Problem,
+    cert: &Verified<Certificate>,
+    starts: &[Start],
+    kinds: &[Kind],
+    opts: &Options,
+    progress: &mut dyn FnMut(usize, usize),
+) -> (Comparison, Vec<Trace>) {
+    let total = starts.len() * kinds.len();
+    let mut runs = Vec::with_capacity(total);
+    let mut traces = Vec::with_capacity(total);
+    for start in starts {
+        for &kind in kinds {
+            let (r, t) = run(problem, cert, kind, start, opts);
+            runs.push(r);
+            traces.push(t);
+            progress(runs.len(), total);
+        }
+    }
+    (
+        Comparison {
+            system: problem.name.clone(),
+            goal_tol: opts.goal_tol,
+            runs,
+        },
+        traces,
+    )
+}
+
+/// The table in Markdown.
+pub fn markdown(c: &Comparison) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "| start | controller | N | goal reached (step) | cost | violations | min margin | infeasible steps | solve median / max (µs) |\n",
+    );
+    s.push_str("|---|---|---:|---|---:|---:|---:|---:|---:|\n");
+    for r in &c.runs {
+        let label = if r.mode == "filter" {
+            format!("{} (filter)", r.controller)
+        } else {
+            r.controller.clone()
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.3} | {} | {:.4} | {} | {:.0} / {:.0} |\n",
+            r.start,
+            label,
+            r.horizon,
+            r.goal_reached_at
+                .map_or_else(|| "no".to_string(), |k| format!("yes ({k})")),
+            r.cost,
+            r.violations,
+            r.min_margin,
+            r.infeasible_steps,
+            r.solve_time.median_us,
+            r.solve_time.max_us,
+        ));
+    }
+    s
+}

@@ -1,0 +1,411 @@
+//! Closed-loop simulation on the exact discretized model, for the CLI's
+//! `simulate`, `compare`, `roa` and `montecarlo` commands.
+//!
+//! Every controller here is the runtime's [`Controller`] over the
+//! interpreted model, so the baselines share the solver, the warm starts
+//! and the verification with MPCBF and differ only in what the paper
+//! varies:
+//! - **mpcbf**: the spec's horizon with the terminal sets (eq. 9 or 10);
+//! - **classic**: the same horizon without terminal sets (classic MPC);
+//! - **classic-long**: no terminal sets, a long horizon (default 100);
+//! - **cbf**: horizon 1 with the terminal sets, i.e. the one-step discrete
+//!   CBF condition `x_{k+1} ∈ C_j`: CBF-only control, which can act only
+//!   where a set already contains the state.
+//!
+//! The report of a run is a public JSON contract (docs/simulate.md).
+
+pub mod compare;
+pub mod region;
+
+use std::time::Instant;
+
+use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::Mode;
+use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use serde::Serialize;
+
+use crate::certificate::{Certificate, Verified};
+use crate::interp::Interpreted;
+
+/// Which controller a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Kind {
+    /// MPCBF: the spec's horizon and the terminal sets.
+    Mpcbf,
+    /// Classic MPC: the spec's horizon, no terminal set.
+    Classic,
+    /// Classic MPC with a long horizon ([`Options::long_horizon`]).
+    ClassicLong,
+    /// CBF-only: horizon one with the terminal sets.
+    Cbf,
+}
+
+impl Kind {
+    /// Every kind, in report order.
+    pub const ALL: [Kind; 4] = [Kind::Mpcbf, Kind::Classic, Kind::ClassicLong, Kind::Cbf];
+
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Mpcbf => "mpcbf",
+            Kind::Classic => "classic",
+            Kind::ClassicLong => "classic-long",
+            Kind::Cbf => "cbf",
+        }
+    }
+
+    /// Whether the last predicted state must lie in a terminal set.
+    pub fn terminal_sets(self) -> bool {
+        matches!(self, Kind::Mpcbf | Kind::Cbf)
+    }
+
+    /// The horizon it plans over.
+    pub fn horizon(self, problem: &Problem, opts: &Options) -> usize {
+        match self {
+            Kind::Mpcbf | Kind::Classic => problem.mpc.horizon,
+            Kind::ClassicLong => opts.long_horizon,
+            Kind::Cbf => 1,
+        }
+    }
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// The goal counts as reached once `‖x − goal‖ ≤ goal_tol`. Default 0.05.
+    pub goal_tol: f64,
+    /// The horizon of `classic-long`. Default 100.
+    pub long_horizon: usize,
+    /// Keep the predicted plan of every this many steps (for plots); 0
+    /// keeps none. Default 10.
+    pub plan_every: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            goal_tol: 5e-2,
+            long_horizon: 100,
+            plan_every: 10,
+        }
+    }
+}
+
+/// Where a run starts and what it does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// A scenario's name, or `x0` for a start given on the command line.
+    pub label: String,
+    /// The start state.
+    pub x0: Vec<f64>,
+    /// Controller (eq. 9) or safety filter (eq. 10).
+    pub mode: Mode,
+    /// The reference input a filter filters; `None` means the nominal
+    /// reference, the goal set's local law clamped into the input bounds
+    /// (a controller that ignores the obstacles).
+    pub u_ref: Option<Vec<f64>>,
+    /// Control steps.
+    pub steps: usize,
+}
+
+/// The spec's scenarios as starts.
+pub fn scenarios(problem: &Problem) -> Vec<Start> {
+    problem
+        .scenarios
+        .iter()
+        .map(|s| Start {
+            label: s.name.clone(),
+            x0: s.x0.clone(),
+            mode: s.mode,
+            u_ref: s.reference_input.clone(),
+            steps: s.steps,
+        })
+        .collect()
+}
+
+/// How often each status occurred.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct StatusCounts {
+    /// A new verified plan was applied.
+    pub optimal: usize,
+    /// A plan verified over the horizon only (classic baselines).
+    pub horizon_only: usize,
+    /// The shifted previous plan was applied (Theorem 1).
+    pub fallback: usize,
+    /// A terminal set's local law was applied.
+    pub backup_law: usize,
+    /// No verified plan; a best-effort input was applied.
+    pub not_certified: usize,
+    /// The state was not finite.
+    pub invalid_state: usize,
+}
+
+impl StatusCounts {
+    fn add(&mut self, s: &Status) {
+        match s {
+            Status::Optimal { .. } => self.optimal += 1,
+            Status::HorizonOnly { .. } => self.horizon_only += 1,
+            Status::Fallback { .. } => self.fallback += 1,
+            Status::BackupLaw { .. } => self.backup_law += 1,
+            Status::NotCertified { .. } => self.not_certified += 1,
+            Status::InvalidState => self.invalid_state += 1,
+        }
+    }
+}
+
+/// Median and maximum of the controller's wall time per step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timing {
+    /// Median, µs.
+    pub median_us: f64,
+    /// Maximum, µs.
+    pub max_us: f64,
+}
+
+/// The summary of one closed-loop run (see docs/simulate.md).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    /// `mpcbf`, `classic`, `classic-long` or `cbf`.
+    pub controller: String,
+    /// `controller` or `filter`.
+    pub mode: String,
+    /// The scenario's name, or `x0`.
+    pub start: String,
+    /// The start state.
+    pub x0: Vec<f64>,
+    /// Control steps simulated.
+    pub steps: usize,
+    /// The horizon the controller planned over.
+    pub horizon: usize,
+    /// Steps after which the state was outside the safe set (some
+    /// `g_i(x_k) < 0`, k = 1..steps).
+    pub violations: usize,
+    /// The least safe-set margin `min_k min_i g_i(x_k)` over the run.
+    pub min_margin: f64,
+    /// How often each status occurred.
+    pub statuses: StatusCounts,
+    /// Steps without a verified plan: `not_certified` plus `invalid_state`.
+    pub infeasible_steps: usize,
+    /// The first k with `‖x_k − goal‖ ≤ goal_tol`, if any.
+    pub goal_reached_at: Option<usize>,
+    /// The closed-loop cost with the spec's weights:
+    /// `Σ_k (x_k − goal)ᵀQ(x_k − goal) + (u_k − u_goal)ᵀR(u_k − u_goal) + Δu_kᵀSΔu_k`.
+    pub cost: f64,
+    /// Wall time of the controller per step.
+    pub solve_time: Timing,
+    /// The last state.
+    pub final_state: Vec<f64>,
+}
+
+/// A plan the controller predicted, kept for plots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// The step it was made at.
+    pub step: usize,
+    /// `x_{0|k} … x_{N|k}`.
+    pub states: Vec<Vec<f64>>,
+    /// The terminal set it ends in, if any.
+    pub set: Option<usize>,
+}
+
+/// Everything a run produced, for plots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trace {
+    /// `x_0 … x_steps`.
+    pub states: Vec<Vec<f64>>,
+    /// `u_0 … u_{steps−1}`.
+    pub inputs: Vec<Vec<f64>>,
+    /// The status of every step.
+    pub statuses: Vec<Status>,
+    /// `min_i g_i(x_k)` for every state.
+    pub margins: Vec<f64>,
+    /// `h_j(x_k)` for every state and set.
+    pub h: Vec<Vec<f64>>,
+    /// Predicted plans, every [`Options::plan_every`] steps.
+    pub predictions: Vec<Prediction>,
+    /// Wall time per step, µs.
+    pub solve_us: Vec<f64>,
+}
+
+/// The nominal reference of a filter: the goal set's local law, clamped.
+fn nominal(problem: &Problem, cert: &Certificate, x: &[f64]) -> Vec<f64> {
+    let goal = &problem.mpc.goal;
+    let set = cert
+        .sets
+        .iter()
+        .min_by(|a, b| {
+            let da: f64 = a
+                .center
+                .iter()
+                .zip(goal)
+                .map(|(c, g)| (c - g).powi(2))
+                .sum();
+            let db: f64 = b
+                .center
+                .iter()
+                .zip(goal)
+                .map(|(c, g)| (c - g).powi(2))
+                .sum();
+            da.total_cmp(&db)
+        })
+        .expect("a verified certificate has a set");
+    let (lo, hi) = (problem.u_lower(), problem.u_upper());
+    (0..problem.m())
+        .map(|i| {
+            let v: f64 = set.input[i]
+                + (0..problem.n())
+                    .map(|k| set.k[(i, k)] * (x[k] - set.center[k]))
+                    .sum::<f64>();
+            v.clamp(lo[i], hi[i])
+        })
+        .collect()
+}
+
+/// The stage cost of the closed loop with the spec's weights.
+fn stage_cost(problem: &Problem, x: &[f64], u: &[f64], u_prev: Option<&[f64]>) -> f64 {
+    let w = &problem.mpc.weights;
+    let quad = |m: &nalgebra::DMatrix<f64>, v: &[f64]| -> f64 {
+        let mut acc = 0.0;
+        for i in 0..v.len() {
+            for j in 0..v.len() {
+                acc += v[i] * m[(i, j)] * v[j];
+            }
+        }
+        acc
+    };
+    let dx: Vec<f64> = x
+        .iter()
+        .zip(&problem.mpc.goal)
+        .map(|(a, b)| a - b)
+        .collect();
+    let du: Vec<f64> = u
+        .iter()
+        .zip(&problem.mpc.goal_input)
+        .map(|(a, b)| a - b)
+        .collect();
+    let mut c = quad(&w.state, &dx) + quad(&w.input, &du);
+    if let Some(p) = u_prev {
+        let r: Vec<f64> = u.iter().zip(p).map(|(a, b)| a - b).collect();
+        c += quad(&w.rate, &r);
+    }
+    c
+}
+
+fn median(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
+/// Runs one closed loop on the exact discretized model.
+pub fn run(
+    problem: &Problem,
+    cert: &Verified<Certificate>,
+    kind: Kind,
+    start: &Start,
+    opts: &Options,
+) -> (RunReport, Trace) {
+    let horizon = kind.horizon(problem, opts);
+    let model = Interpreted::new(problem, cert).with_horizon(horizon);
+    let d = model.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let settings = Settings {
+        terminal_sets: kind.terminal_sets(),
+        ..Settings::default()
+    };
+    let mut c =
+        Controller::new(model.clone(), &mut buf, settings).expect("dimensions were validated");
+    let mut x = start.x0.clone();
+    let mut trace = Trace {
+        states: vec![x.clone()],
+        inputs: Vec::new(),
+        statuses: Vec::new(),
+        margins: vec![problem.safe_margin(&x)],
+        h: vec![(0..d.n_sets).map(|j| model.h(j, &x)).collect()],
+        predictions: Vec::new(),
+        solve_us: Vec::new(),
+    };
+    let mut counts = StatusCounts::default();
+    let mut cost = 0.0;
+    let mut u = vec![0.0; d.nu];
+    let mut next = vec![0.0; d.nx];
+    let dist = |x: &[f64]| -> f64 {
+        x.iter()
+            .zip(&problem.mpc.goal)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
+    for k in 0..start.steps {
+        let t = Instant::now();
+        let status = match start.mode {
+            Mode::Controller => c.step(&x, &mut u),
+            Mode::Filter => {
+                let r = start
+                    .u_ref
+                    .clone()
+                    .unwrap_or_else(|| nominal(problem, cert.get(), &x));
+                c.filter(&x, &r, &mut u)
+            }
+        };
+        trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
+        counts.add(&status);
+        if opts.plan_every > 0
+            && k % opts.plan_every == 0
+            && let Some(plan) = c.plan()
+        {
+            trace.predictions.push(Prediction {
+                step: k,
+                states: plan.states.chunks(d.nx).map(<[f64]>::to_vec).collect(),
+                set: (plan.set < d.n_sets).then_some(plan.set),
+            });
+        }
+        cost += stage_cost(problem, &x, &u, trace.inputs.last().map(Vec::as_slice));
+        model.step(&x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+        trace.inputs.push(u.clone());
+        trace.statuses.push(status);
+        trace.margins.push(problem.safe_margin(&x));
+        trace
+            .h
+            .push((0..d.n_sets).map(|j| model.h(j, &x)).collect());
+        trace.states.push(x.clone());
+        if goal_reached_at.is_none() && dist(&x) <= opts.goal_tol {
+            goal_reached_at = Some(k + 1);
+        }
+    }
+    let after = &trace.margins[1..];
+    let report = RunReport {
+        controller: kind.name().to_string(),
+        mode: match start.mode {
+            Mode::Controller => "controller",
+            Mode::Filter => "filter",
+        }
+        .to_string(),
+        start: start.label.clone(),
+        x0: start.x0.clone(),
+        steps: start.steps,
+        horizon,
+        violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
+        min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
+        statuses: counts,
+        infeasible_steps: counts.not_certified + counts.invalid_state,
+        goal_reached_at,
+        cost,
+        solve_time: Timing {
+            median_us: median(&trace.solve_us),
+            max_us: trace.solve_us.iter().copied().fold(0.0, f64::max),
+        },
+        final_state: x,
+    };
+    (report, trace)
+}
