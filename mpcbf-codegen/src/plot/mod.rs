@@ -191,6 +191,14 @@ pub fn phase(
     svg.finish()
 }
 
+/// Legend entry `i` to the right of a panel: a swatch, then the label.
+fn legend(svg: &mut Svg, p: &Panel, i: usize, stroke: &str, text: &str) {
+    let y = p.top + 10.0 + 16.0 * i as f64;
+    let x = p.left + p.width + 12.0;
+    svg.polyline(&[(x, y), (x + 20.0, y)], stroke, 2.0, None, 1.0);
+    svg.text(x + 26.0, y + 4.0, text, 11.0, "start");
+}
+
 /// Time series of one run: inputs, the safe-set margin, and `h_j` of every set.
 pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
     let (w, ph) = (720.0, 150.0);
@@ -223,23 +231,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
             .map(|(k, u)| (k as f64, u[i]))
             .collect();
         p.line(&mut svg, &pts, color(i), 1.5, None, 1.0);
-        svg.text(
-            p.left + p.width + 10.0,
-            p.top + 14.0 + 16.0 * i as f64,
-            &problem.inputs[i],
-            11.0,
-            "start",
-        );
-        svg.polyline(
-            &[
-                (p.left + p.width + 60.0, p.top + 10.0 + 16.0 * i as f64),
-                (p.left + p.width + 80.0, p.top + 10.0 + 16.0 * i as f64),
-            ],
-            color(i),
-            2.0,
-            None,
-            1.0,
-        );
+        legend(&mut svg, &p, i, color(i), &problem.inputs[i]);
     }
     for (lo, hi) in problem.u_lower().iter().zip(problem.u_upper()) {
         p.line(
@@ -331,23 +323,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
             .map(|(k, h)| (k as f64, h[j].max(-5.0)))
             .collect();
         p.line(&mut svg, &pts, color(j + 1), 1.5, None, 1.0);
-        svg.text(
-            p.left + p.width + 10.0,
-            p.top + 14.0 + 16.0 * j as f64,
-            &format!("h_{}", j + 1),
-            11.0,
-            "start",
-        );
-        svg.polyline(
-            &[
-                (p.left + p.width + 50.0, p.top + 10.0 + 16.0 * j as f64),
-                (p.left + p.width + 70.0, p.top + 10.0 + 16.0 * j as f64),
-            ],
-            color(j + 1),
-            2.0,
-            None,
-            1.0,
-        );
+        legend(&mut svg, &p, j, color(j + 1), &format!("h_{}", j + 1));
     }
     p.axes(
         &mut svg,
