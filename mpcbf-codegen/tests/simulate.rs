@@ -23,17 +23,13 @@ fn load(
 }
 
 /// Zero safety violations (margin tolerance 0: every state has
-/// `min_i g_i ≥ 0`) for MPCBF on every scenario of every spec. The
-/// quadrotor runs its first 40 steps only: a step costs tens of
-/// milliseconds on the interpreted model in the test profile.
+/// `min_i g_i ≥ 0`) for MPCBF on every scenario of every spec, over the
+/// scenarios' full lengths.
 #[test]
 fn mpcbf_never_violates_on_any_scenario() {
     for name in ["linear2d", "double_integrator", "superellipse", "quadrotor"] {
         let (p, cert) = load(name);
-        for mut start in sim::scenarios(&p) {
-            if name == "quadrotor" {
-                start.steps = start.steps.min(40);
-            }
+        for start in sim::scenarios(&p) {
             let (r, t) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
             assert_eq!(r.violations, 0, "{name}/{}: {r:?}", start.label);
             assert!(
