@@ -406,6 +406,15 @@ impl<'w, M: Model> Controller<'w, M> {
         self.fail_solver = on;
     }
 
+    /// Fault injection: overwrites the stored plan (its inputs and predicted
+    /// states, the source of the next warm start and of the Theorem 1
+    /// fallback) with `value`, as a memory fault would. The next step must
+    /// notice: the corrupted plan fails verification and is never applied.
+    pub fn inject_plan_corruption(&mut self, value: f64) {
+        self.plan.fill(value);
+        self.plan_x.fill(value);
+    }
+
     /// One control step of the MPCBF controller (eq. 9): writes the input to
     /// apply into `u_out` and says where it came from.
     pub fn step(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {

@@ -125,6 +125,13 @@ struct SimArgs {
     /// The horizon of the `classic-long` baseline.
     #[arg(long, default_value_t = 100)]
     long_horizon: usize,
+    /// Model mismatch: add a disturbance uniform in [-D, D] to every state
+    /// of the plant each step (seeded by --disturbance-seed).
+    #[arg(long, default_value_t = 0.0)]
+    disturbance: f64,
+    /// The seed of the disturbance.
+    #[arg(long, default_value_t = 1)]
+    disturbance_seed: u64,
     /// Print JSON (see docs/simulate.md) instead of a table.
     #[arg(long)]
     json: bool,

@@ -79,6 +79,12 @@ pub struct Options {
     /// Keep the predicted plan of every this many steps (for plots); 0
     /// keeps none. Default 10.
     pub plan_every: usize,
+    /// Model mismatch: every step adds a disturbance drawn uniformly from
+    /// `[−d, d]` to each state of the plant (not of the model the
+    /// controller plans with). Default 0: the exact model.
+    pub disturbance: f64,
+    /// The seed of the disturbance. Default 1.
+    pub seed: u64,
 }
 
 impl Default for Options {
@@ -87,6 +93,8 @@ impl Default for Options {
             goal_tol: 5e-2,
             long_horizon: 100,
             plan_every: 10,
+            disturbance: 0.0,
+            seed: 1,
         }
     }
 }
@@ -177,6 +185,8 @@ pub struct RunReport {
     pub steps: usize,
     /// The horizon the controller planned over.
     pub horizon: usize,
+    /// The bound of the plant disturbance (0: the exact model).
+    pub disturbance: f64,
     /// Steps after which the state was outside the safe set (some
     /// `g_i(x_k) < 0`, k = 1..steps).
     pub violations: usize,
@@ -345,6 +355,7 @@ pub fn run(
             .sqrt()
     };
     let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
+    let mut rng = region::Rng::new(opts.seed);
     for k in 0..start.steps {
         let t = Instant::now();
         let status = match start.mode {
@@ -371,6 +382,11 @@ pub fn run(
         }
         cost += stage_cost(problem, &x, &u, trace.inputs.last().map(Vec::as_slice));
         model.step(&x, &u, &mut next);
+        if opts.disturbance > 0.0 {
+            for v in next.iter_mut() {
+                *v += opts.disturbance * (2.0 * rng.next_f64() - 1.0);
+            }
+        }
         std::mem::swap(&mut x, &mut next);
         trace.inputs.push(u.clone());
         trace.statuses.push(status);
@@ -395,6 +411,7 @@ pub fn run(
         x0: start.x0.clone(),
         steps: start.steps,
         horizon,
+        disturbance: opts.disturbance,
         violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
         min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
         statuses: counts,

@@ -87,6 +87,8 @@ fn options(sim: &SimArgs) -> Options {
     Options {
         goal_tol: sim.goal_tol,
         long_horizon: sim.long_horizon,
+        disturbance: sim.disturbance,
+        seed: sim.disturbance_seed,
         ..Options::default()
     }
 }
