@@ -10,17 +10,28 @@ use mpcbf_codegen::sim::{self, Kind, Options};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 
-fn load(name: &str) -> (Problem, mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>) {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+fn load(
+    name: &str,
+) -> (
+    Problem,
+    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap();
     let spec = root.join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_codegen::load(&spec).unwrap();
-    let cert = mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
+    let cert =
+        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
     let cert = mpcbf_codegen::verify::verify(&p, cert).unwrap();
     (p, cert)
 }
 
 fn certified(s: &Status) -> bool {
-    matches!(s, Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. })
+    matches!(
+        s,
+        Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
+    )
 }
 
 fn assert_bounded(p: &Problem, u: &[f64], what: &str) {
@@ -59,7 +70,10 @@ fn closed_loop(
         // Theorems 1 and 2: a certified input, computed from the true
         // state of the exact model, keeps the state safe.
         if honest && certified(&st) {
-            assert!(p.safe_margin(&x) >= 0.0, "step {k}: {st:?} led out of the safe set to {x:?}");
+            assert!(
+                p.safe_margin(&x) >= 0.0,
+                "step {k}: {st:?} led out of the safe set to {x:?}"
+            );
         }
         out.push(st);
     }
@@ -84,7 +98,11 @@ fn non_finite_states_are_reported_and_bounded() {
             assert_eq!(*s, Status::InvalidState, "step {k}");
         }
     }
-    assert!(statuses[30..].iter().all(certified), "{:?}", &statuses[30..]);
+    assert!(
+        statuses[30..].iter().all(certified),
+        "{:?}",
+        &statuses[30..]
+    );
 }
 
 /// A state outside the safe set (a sensor glitch, or a plant that was
@@ -98,7 +116,13 @@ fn states_outside_the_safe_set_are_not_certified() {
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
     let mut u = vec![0.0; d.nu];
-    for x in [[-0.4, 0.4], [0.3, -0.3], [1.2, 0.0], [0.0, -3.0], [1e6, -1e6]] {
+    for x in [
+        [-0.4, 0.4],
+        [0.3, -0.3],
+        [1.2, 0.0],
+        [0.0, -3.0],
+        [1e6, -1e6],
+    ] {
         assert!(p.safe_margin(&x) < 0.0);
         let st = c.step(&x, &mut u);
         assert!(matches!(st, Status::NotCertified { .. }), "{x:?}: {st:?}");
@@ -132,7 +156,10 @@ fn iteration_cap_hit_at_every_step_stays_safe() {
                 assert!(*iterations <= cap, "{s:?}: more than {cap} iterations");
             }
         }
-        assert!(statuses.iter().filter(|s| certified(s)).count() > 150, "{statuses:?}");
+        assert!(
+            statuses.iter().filter(|s| certified(s)).count() > 150,
+            "{statuses:?}"
+        );
     }
 }
 
@@ -160,7 +187,13 @@ fn corrupted_warm_start_is_never_applied() {
             c.inject_plan_corruption(f64::NAN);
         }
     });
-    assert!(statuses[11..].iter().all(|s| matches!(s, Status::BackupLaw { .. })), "{:?}", &statuses[10..]);
+    assert!(
+        statuses[11..]
+            .iter()
+            .all(|s| matches!(s, Status::BackupLaw { .. })),
+        "{:?}",
+        &statuses[10..]
+    );
 }
 
 /// Model mismatch: a disturbance added to the plant every step. The theory
@@ -192,8 +225,27 @@ fn model_mismatch_is_reported_not_hidden() {
     let (p, cert) = load("linear2d");
     let start = sim::scenarios(&p).remove(0);
     let (exact, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
-    let (zero, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options { disturbance: 0.0, seed: 99, ..Options::default() });
+    let (zero, _) = sim::run(
+        &p,
+        &cert,
+        Kind::Mpcbf,
+        &start,
+        &Options {
+            disturbance: 0.0,
+            seed: 99,
+            ..Options::default()
+        },
+    );
     assert_eq!(exact.final_state, zero.final_state);
-    let (disturbed, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options { disturbance: 1e-2, ..Options::default() });
+    let (disturbed, _) = sim::run(
+        &p,
+        &cert,
+        Kind::Mpcbf,
+        &start,
+        &Options {
+            disturbance: 1e-2,
+            ..Options::default()
+        },
+    );
     assert_ne!(exact.final_state, disturbed.final_state);
 }

@@ -10,7 +10,10 @@ use std::process::Command;
 use mpcbf_codegen::{Builder, Synthesis};
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// A fresh directory under target/ holding a copy of linear2d's spec and
@@ -35,7 +38,8 @@ fn mpcbf_gen(cwd: &Path, args: &[&str]) -> std::process::Output {
 
 fn edit_cert(dir: &Path, f: impl FnOnce(&mut serde_json::Value)) {
     let path = dir.join("linear2d.cert.json");
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     f(&mut v);
     std::fs::write(&path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
 }
@@ -56,17 +60,26 @@ fn builder(dir: &Path) -> Result<Vec<PathBuf>, String> {
 #[test]
 fn hand_edited_certificates_are_rejected_clearly() {
     let edits: [(&str, Box<dyn Fn(&mut serde_json::Value)>); 3] = [
-        ("entry", Box::new(|v| {
-            let e = &mut v["sets"][0]["x_inv"][0][0];
-            *e = serde_json::json!(e.as_f64().unwrap() * 0.9);
-        })),
-        ("gain", Box::new(|v| {
-            let e = &mut v["sets"][1]["k"][0][0];
-            *e = serde_json::json!(e.as_f64().unwrap() + 100.0);
-        })),
-        ("dims", Box::new(|v| {
-            v["sets"][2]["k"] = serde_json::json!([[0.0, 0.0, 0.0]]);
-        })),
+        (
+            "entry",
+            Box::new(|v| {
+                let e = &mut v["sets"][0]["x_inv"][0][0];
+                *e = serde_json::json!(e.as_f64().unwrap() * 0.9);
+            }),
+        ),
+        (
+            "gain",
+            Box::new(|v| {
+                let e = &mut v["sets"][1]["k"][0][0];
+                *e = serde_json::json!(e.as_f64().unwrap() + 100.0);
+            }),
+        ),
+        (
+            "dims",
+            Box::new(|v| {
+                v["sets"][2]["k"] = serde_json::json!([[0.0, 0.0, 0.0]]);
+            }),
+        ),
     ];
     for (name, edit) in edits {
         let dir = sandbox(&format!("edited-{name}"));
@@ -75,10 +88,15 @@ fn hand_edited_certificates_are_rejected_clearly() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{name}: {err}");
         assert!(
-            err.contains("edited or corrupted") || err.contains("dimension") || err.contains("shape"),
+            err.contains("edited or corrupted")
+                || err.contains("dimension")
+                || err.contains("shape"),
             "{name}: unclear error: {err}"
         );
-        assert!(!dir.join("crate").join("src").exists(), "{name}: a crate was written");
+        assert!(
+            !dir.join("crate").join("src").exists(),
+            "{name}: a crate was written"
+        );
         let e = builder(&dir).expect_err("the builder accepted an edited certificate");
         assert!(e.contains("linear2d.cert.json"), "{name}: {e}");
     }
@@ -91,22 +109,37 @@ fn hand_edited_certificates_are_rejected_clearly() {
 #[test]
 fn a_stale_certificate_forces_resynthesis_or_an_error() {
     let dir = sandbox("stale-hash");
-    edit_cert(&dir, |v| v["spec_sha256"] = serde_json::json!("0".repeat(64)));
+    edit_cert(&dir, |v| {
+        v["spec_sha256"] = serde_json::json!("0".repeat(64))
+    });
     let e = builder(&dir).expect_err("a stale certificate was used without synthesis");
-    assert!(e.contains("another version of the spec") || e.contains("synth"), "{e}");
+    assert!(
+        e.contains("another version of the spec") || e.contains("synth"),
+        "{e}"
+    );
     let out = mpcbf_gen(&dir, &["synth", "linear2d.mpcbf"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(!String::from_utf8_lossy(&out.stderr).contains("verified the existing certificate"));
 
     // Editing the spec itself makes its certificate stale in the same way.
     let dir = sandbox("edited-spec");
     let spec = dir.join("linear2d.mpcbf");
-    let text = std::fs::read_to_string(&spec).unwrap().replace("horizon         = 10", "horizon         = 12");
+    let text = std::fs::read_to_string(&spec)
+        .unwrap()
+        .replace("horizon         = 10", "horizon         = 12");
     std::fs::write(&spec, text).unwrap();
     let e = builder(&dir).expect_err("an edited spec reused its old certificate");
     assert!(e.contains("another version of the spec"), "{e}");
     let out = mpcbf_gen(&dir, &["linear2d.mpcbf", "-o", "crate"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stdout).contains("synthesized and verified"));
 }
 
@@ -114,7 +147,10 @@ fn a_stale_certificate_forces_resynthesis_or_an_error() {
 /// a relative and by an absolute path, gives the same bytes in every file.
 #[test]
 fn crates_are_byte_identical_from_two_working_directories() {
-    let base = root().join("target").join("test-integrity").join("determinism");
+    let base = root()
+        .join("target")
+        .join("test-integrity")
+        .join("determinism");
     let _ = std::fs::remove_dir_all(&base);
     let (a, b) = (base.join("a"), base.join("b"));
     std::fs::create_dir_all(&a).unwrap();
@@ -124,8 +160,14 @@ fn crates_are_byte_identical_from_two_working_directories() {
     let out_b = b.join("crate");
     // From the workspace root with a relative spec path, and from a nested
     // directory with an absolute one.
-    let r1 = mpcbf_gen(&root(), &["specs/linear2d.mpcbf", "-o", out_a.to_str().unwrap()]);
-    let r2 = mpcbf_gen(&b.join("nested"), &[spec.to_str().unwrap(), "-o", "../crate"]);
+    let r1 = mpcbf_gen(
+        &root(),
+        &["specs/linear2d.mpcbf", "-o", out_a.to_str().unwrap()],
+    );
+    let r2 = mpcbf_gen(
+        &b.join("nested"),
+        &[spec.to_str().unwrap(), "-o", "../crate"],
+    );
     assert!(r1.status.success() && r2.status.success());
     let mut files = Vec::new();
     for entry in walk(&out_a) {
@@ -134,8 +176,15 @@ fn crates_are_byte_identical_from_two_working_directories() {
     files.sort();
     assert!(files.len() >= 4, "{files:?}");
     for f in &files {
-        let (x, y) = (std::fs::read(out_a.join(f)).unwrap(), std::fs::read(out_b.join(f)).unwrap());
-        assert!(x == y, "{} differs between the two working directories", f.display());
+        let (x, y) = (
+            std::fs::read(out_a.join(f)).unwrap(),
+            std::fs::read(out_b.join(f)).unwrap(),
+        );
+        assert!(
+            x == y,
+            "{} differs between the two working directories",
+            f.display()
+        );
     }
     assert_eq!(walk(&out_b).len(), files.len());
 }

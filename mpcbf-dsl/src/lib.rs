@@ -57,6 +57,12 @@ pub const MAX_NESTING: usize = 32;
 /// for the same reason as [`MAX_NESTING`].
 pub const MAX_OPERATOR_RUN: usize = 32;
 
+/// The most binary operators (`+ - * / ^`) one statement may chain. Long
+/// chains build deep left-nested expression trees, and evaluating one
+/// recurses on its depth; a full quartic in twelve variables written out by
+/// hand has fewer terms than this.
+pub const MAX_STATEMENT_OPERATORS: usize = 2048;
+
 /// SHA-256 of the spec bytes in lowercase hex: the identity of a spec in
 /// certificates and generated headers.
 pub fn spec_hash(source: &str) -> String {
@@ -95,11 +101,18 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
     let mut pows = 0usize;
     let mut in_comment = false;
     let mut prev = '\n';
+    // Operators in the current statement, which continues over a line
+    // break inside brackets or after an operator, as in the grammar.
+    let mut statement_ops = 0usize;
+    let mut last = '\n';
     for (i, c) in source.char_indices() {
         if c == '\n' {
             in_comment = false;
             pows = 0;
             run = 0;
+            if depth == 0 && !matches!(last, '+' | '-' | '*' | '/' | '^' | '=' | '<' | '>' | ',') {
+                statement_ops = 0;
+            }
         }
         if in_comment {
             continue;
@@ -109,6 +122,20 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
             continue;
         }
         prev = c;
+        if !c.is_whitespace() {
+            last = c;
+        }
+        if matches!(c, '+' | '-' | '*' | '/' | '^') {
+            statement_ops += 1;
+            if statement_ops > MAX_STATEMENT_OPERATORS {
+                return Err(Diagnostic::new(
+                    Code::Syntax,
+                    "this statement is too long",
+                    Span::new(i, i + 1),
+                    format!("more than {MAX_STATEMENT_OPERATORS} operators"),
+                ));
+            }
+        }
         match c {
             '(' | '[' => {
                 depth += 1;

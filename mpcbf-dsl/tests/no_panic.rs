@@ -1,5 +1,11 @@
-//! Arbitrary input never panics the parser or the validator: it is either
-//! accepted or rejected with diagnostics whose spans lie inside the input.
+//! Arbitrary input never panics the parser or the validator, and never
+//! hangs: it is either accepted or rejected with diagnostics whose spans lie
+//! inside the input, within a time bound.
+//!
+//! Each property runs `MPCBF_FUZZ_CASES` cases (default 2000, what CI
+//! runs). The documented long run, over a million inputs, is in
+//! docs/fuzzing.md. `tests/corpus/` is the regression corpus: inputs that
+//! once mattered, replayed on every test run.
 
 use proptest::prelude::*;
 
@@ -55,8 +61,23 @@ const TOKENS: &[&str] = &[
     "inf",
 ];
 
+/// The most time one input may take, even in an unoptimized build on a busy
+/// machine; a typical input takes microseconds.
+const TIME_BOUND: std::time::Duration = std::time::Duration::from_secs(2);
+
+fn cases() -> u32 {
+    std::env::var("MPCBF_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2000)
+}
+
 fn check(source: &str) {
-    match mpcbf_dsl::compile(source, "fuzz.mpcbf") {
+    let t = std::time::Instant::now();
+    let result = mpcbf_dsl::compile(source, "fuzz.mpcbf");
+    let took = t.elapsed();
+    assert!(took <= TIME_BOUND, "an input took {took:?}: {source:?}");
+    match result {
         Ok(p) => {
             // An accepted spec is internally consistent.
             assert_eq!(p.discrete.a.nrows(), p.n());
@@ -96,7 +117,7 @@ fn mutate(seed: &str, edits: &[(usize, usize, usize)]) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn arbitrary_text_never_panics(s in "\\PC{0,400}") {
@@ -116,6 +137,98 @@ proptest! {
     }
 }
 
+/// A near-valid spec: the grammar's sections with random dimensions,
+/// numbers, polynomials (up to the expansion limits) and names, so that the
+/// validator's passes, not only the parser, see the input.
+fn near_valid(n: usize, m: usize, nums: &[f64], degs: &[u32], names: &[usize]) -> String {
+    let name = |i: usize| ["x", "y", "z", "v", "w", "q", "u", "pi", "s"][i % 9];
+    let num = |i: usize| nums[i % nums.len()];
+    let states: Vec<String> = (0..n)
+        .map(|i| format!("{}{i}", name(names[i % names.len()])))
+        .collect();
+    let inputs: Vec<String> = (0..m).map(|i| format!("u{i}")).collect();
+    let mat = |r: usize, c: usize, off: usize| {
+        let rows: Vec<String> = (0..r)
+            .map(|i| {
+                format!(
+                    "[{}]",
+                    (0..c)
+                        .map(|j| format!("{}", num(off + i * c + j)))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })
+            .collect();
+        format!("[{}]", rows.join(", "))
+    };
+    let poly = |k: usize| {
+        let d = degs[k % degs.len()];
+        let terms: Vec<String> = states
+            .iter()
+            .take(3)
+            .map(|s| format!("{} * {s}", num(k + 7)))
+            .collect();
+        format!("({})^{d} <= {}", terms.join(" + "), num(k + 3).abs() + 1.0)
+    };
+    format!(
+        "system fuzz\nstates {}\ninputs {}\ndynamics continuous {{\n A = {}\n B = {}\n}}\n\
+         discretization {{ method = zoh, dt = {} }}\nsafe_set {{\n {}\n {}\n}}\n\
+         input_constraints {{ {} }}\nfixed_points {{ origin = [{}] }}\n\
+         mpc {{ horizon = {}, goal = origin }}\nscenario a {{ x0 = [{}], steps = {} }}\n",
+        states.join(", "),
+        inputs.join(", "),
+        mat(n, n, 0),
+        mat(n, m, 50),
+        num(90).abs() * 0.1,
+        poly(1),
+        poly(2),
+        inputs
+            .iter()
+            .map(|u| format!("-1 <= {u} <= 1"))
+            .collect::<Vec<_>>()
+            .join("\n "),
+        vec!["0"; n].join(", "),
+        (num(91).abs() as usize) % 60,
+        (0..n)
+            .map(|i| format!("{}", num(100 + i) * 0.1))
+            .collect::<Vec<_>>()
+            .join(", "),
+        (num(92).abs() as usize) % 500,
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn near_valid_specs_never_panic(
+        n in 1usize..13,
+        m in 1usize..5,
+        nums in prop::collection::vec(prop_oneof![-10.0..10.0f64, Just(0.0), Just(1e308), Just(-1e-320), Just(f64::MAX)], 1..120),
+        degs in prop::collection::vec(0u32..12, 1..4),
+        names in prop::collection::vec(0usize..9, 1..13),
+    ) {
+        check(&near_valid(n, m, &nums, &degs, &names));
+    }
+}
+
+/// The regression corpus in `tests/corpus/`: every file is checked like a
+/// fuzz input (no panic, bounded time, spans inside the input).
+#[test]
+fn corpus_inputs_never_panic() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corpus");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let bytes = std::fs::read(&path).unwrap();
+        // Not every entry is UTF-8: the CLI refuses such files before
+        // parsing, and the parser is checked on their lossy decoding too.
+        check(&String::from_utf8_lossy(&bytes));
+        n += 1;
+    }
+    assert!(n >= 10, "the corpus has only {n} entries");
+}
+
 #[test]
 fn deep_nesting_is_rejected_not_overflowed() {
     for s in [
@@ -128,4 +241,20 @@ fn deep_nesting_is_rejected_not_overflowed() {
         let err = mpcbf_dsl::compile(&src, "deep.mpcbf").unwrap_err();
         assert_eq!(err.codes(), vec![mpcbf_dsl::Code::Syntax]);
     }
+    // A chain of 20 000 sums once overflowed the stack (found by the
+    // corpus); it is now refused before parsing, on one line or many.
+    for sep in [" + ", " +\n"] {
+        let src = format!("system s\nconst c = {}\n", vec!["1"; 20_000].join(sep));
+        let err = mpcbf_dsl::compile(&src, "long.mpcbf").unwrap_err();
+        assert_eq!(err.codes(), vec![mpcbf_dsl::Code::Syntax]);
+        assert!(err.render_plain().contains("too long"));
+    }
+    // At the limit the statement parses (and fails later, for the missing
+    // sections, not for its length).
+    let src = format!(
+        "system s\nconst c = {}\n",
+        vec!["1"; mpcbf_dsl::MAX_STATEMENT_OPERATORS + 1].join(" + ")
+    );
+    let err = mpcbf_dsl::compile(&src, "limit.mpcbf").unwrap_err();
+    assert!(!err.codes().contains(&mpcbf_dsl::Code::Syntax), "{err}");
 }
