@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Tries to prove, by a link, that the generated controller's step path cannot
+# panic (see docs/runtime.md). Exit 0: proven. Exit 1: panic paths remain;
+# their kinds and counts are printed from the optimized LLVM IR.
+set -uo pipefail
+cd "$(dirname "$0")"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target}"
+if cargo build --release --offline --quiet 2>build.log; then
+    echo "the step path links without a panic handler: no panic is reachable"
+    exit 0
+fi
+if ! grep -q "undefined symbol: mpcbf_step_path_can_panic" build.log; then
+    cat build.log
+    exit 2
+fi
+echo "panic paths remain in the step path (the link needs mpcbf_step_path_can_panic):"
+cargo rustc --release --offline --quiet --bin mpcbf-panic-check -- --emit=llvm-ir \
+    -C link-arg=-Wl,--unresolved-symbols=ignore-all 2>/dev/null
+ir=$(ls -t "$CARGO_TARGET_DIR"/release/deps/mpcbf_panic_check-*.ll | head -1)
+grep -oE "call [^@]*@[^(]*(panic_bounds_check|slice_index_fail|panic_fmt|panic_const_[a-z_]*|unwrap_failed|expect_failed)" "$ir" \
+    | sed -E 's/.*(panic_bounds_check|slice_index_fail|panic_fmt|panic_const_[a-z_]*|unwrap_failed|expect_failed)$/\1/' \
+    | sort | uniq -c | sort -rn
+exit 1
