@@ -44,6 +44,9 @@ fn edit_cert(dir: &Path, f: impl FnOnce(&mut serde_json::Value)) {
     std::fs::write(&path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
 }
 
+/// A named edit of a certificate's JSON.
+type Edit = (&'static str, Box<dyn Fn(&mut serde_json::Value)>);
+
 fn builder(dir: &Path) -> Result<Vec<PathBuf>, String> {
     Builder::new()
         .spec(dir.join("linear2d.mpcbf"))
@@ -59,7 +62,7 @@ fn builder(dir: &Path) -> Result<Vec<PathBuf>, String> {
 /// message that says the certificate was edited or is malformed.
 #[test]
 fn hand_edited_certificates_are_rejected_clearly() {
-    let edits: [(&str, Box<dyn Fn(&mut serde_json::Value)>); 3] = [
+    let edits: [Edit; 3] = [
         (
             "entry",
             Box::new(|v| {
