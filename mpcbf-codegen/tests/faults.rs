@@ -10,22 +10,8 @@ use mpcbf_codegen::sim::{self, Kind, Options};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 
-fn load(
-    name: &str,
-) -> (
-    Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap();
-    let spec = root.join(format!("specs/{name}.mpcbf"));
-    let p = mpcbf_codegen::load(&spec).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
-    let cert = mpcbf_codegen::verify::verify(&p, cert).unwrap();
-    (p, cert)
-}
+mod common;
+use common::committed as load;
 
 fn certified(s: &Status) -> bool {
     matches!(

@@ -5,22 +5,8 @@
 
 use mpcbf_codegen::sim::{self, Kind, Options};
 
-fn load(
-    name: &str,
-) -> (
-    mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap();
-    let spec = root.join(format!("specs/{name}.mpcbf"));
-    let p = mpcbf_codegen::load(&spec).unwrap();
-    let path = mpcbf_codegen::certificate::path_for(&spec);
-    let cert = mpcbf_codegen::verify::verify(&p, mpcbf_codegen::certificate::read(&path).unwrap())
-        .unwrap();
-    (p, cert)
-}
+mod common;
+use common::committed as load;
 
 /// Zero safety violations (margin tolerance 0: every state has
 /// `min_i g_i ≥ 0`) for MPCBF on every scenario of every spec, over the

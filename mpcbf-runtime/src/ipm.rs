@@ -522,8 +522,7 @@ fn objective<P: Stages>(prob: &P, s: Shape, xs: &[f64], u: &[f64]) -> f64 {
 /// multipliers.
 #[inline(always)]
 fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut Work<'_>, u: &[f64]) {
-    let (nx, nu, n, nw, nv) = (s.nx, s.nu, s.n, s.nx + s.nu, s.n * s.nu);
-    let mut off = 0;
+    let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
     for k in 0..=n {
         let c = prob.cost(k);
         let xk = &w.xs[k * nx..(k + 1) * nx];
@@ -546,16 +545,37 @@ fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut Work<'_>, u: &[f64]) {
                 gu[j] = v + w.zb[nv + idx] - w.zb[idx];
             }
         }
-        let m = prob.count(k);
+    }
+    add_constraint_gradients(s, w.jac, |k| prob.count(k), |i| w.z[i], w.gx0, w.gu0);
+}
+
+/// `g_k += Σ_i t_i ∇c_{k,i}` over every stage, the state part into `gx` and
+/// the input part into `gu`, with `t_i = weight(i)`.
+#[inline(always)]
+fn add_constraint_gradients(
+    s: Shape,
+    jac: &[f64],
+    counts: impl Fn(usize) -> usize,
+    weight: impl Fn(usize) -> f64,
+    gx: &mut [f64],
+    gu: &mut [f64],
+) {
+    let (nx, nu, n, nw) = (s.nx, s.nu, s.n, s.nx + s.nu);
+    let mut off = 0;
+    for k in 0..=n {
+        let m = counts(k);
         for i in off..off + m {
-            let zi = w.z[i];
-            let row = &w.jac[i * nw..(i + 1) * nw];
+            let t = weight(i);
+            if t == 0.0 {
+                continue;
+            }
+            let row = &jac[i * nw..(i + 1) * nw];
             for l in 0..nx {
-                w.gx0[k * nx + l] += zi * row[l];
+                gx[k * nx + l] += t * row[l];
             }
             if k < n {
                 for j in 0..nu {
-                    w.gu0[k * nu + j] += zi * row[nx + j];
+                    gu[k * nu + j] += t * row[nx + j];
                 }
             }
         }
@@ -568,7 +588,7 @@ fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut Work<'_>, u: &[f64]) {
 /// and the same for the bounds.
 #[inline(always)]
 fn newton_rhs(s: Shape, w: &mut Work<'_>, counts: impl Fn(usize) -> usize) {
-    let (nx, nu, n, nw, nv) = (s.nx, s.nu, s.n, s.nx + s.nu, s.n * s.nu);
+    let (nx, n, nv) = (s.nx, s.n, s.n * s.nu);
     w.gx[..(n + 1) * nx].copy_from_slice(&w.gx0[..(n + 1) * nx]);
     for idx in 0..nv {
         // Lower bound: ∇c = −e; upper bound: ∇c = +e.
@@ -576,23 +596,8 @@ fn newton_rhs(s: Shape, w: &mut Work<'_>, counts: impl Fn(usize) -> usize) {
         let th = (w.zb[nv + idx] * w.rpb[nv + idx] - w.rcb[nv + idx]) / w.sb[nv + idx];
         w.gu[idx] = w.gu0[idx] + th - tl;
     }
-    let mut off = 0;
-    for k in 0..=n {
-        let m = counts(k);
-        for i in off..off + m {
-            let t = (w.z[i] * w.rp[i] - w.rc[i]) / w.sl[i];
-            let row = &w.jac[i * nw..(i + 1) * nw];
-            for l in 0..nx {
-                w.gx[k * nx + l] += t * row[l];
-            }
-            if k < n {
-                for j in 0..nu {
-                    w.gu[k * nu + j] += t * row[nx + j];
-                }
-            }
-        }
-        off += m;
-    }
+    let t = |i: usize| (w.z[i] * w.rp[i] - w.rc[i]) / w.sl[i];
+    add_constraint_gradients(s, w.jac, counts, t, w.gx, w.gu);
 }
 
 /// `out_k = gu_k + Bᵀλ_{k+1}` with `λ_N = gx_N`, `λ_k = gx_k + Aᵀλ_{k+1}`:

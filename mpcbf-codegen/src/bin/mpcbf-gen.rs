@@ -276,15 +276,17 @@ fn main() -> ExitCode {
             mode,
             u_ref,
             sim,
-        } => simulate::simulate(&spec, &x0, controller, mode, &u_ref, &sim),
-        Command::Compare { spec, sim } => simulate::compare(&spec, &sim),
-        Command::Roa { spec, grid, sim } => simulate::roa(&spec, grid, &sim),
+        } => done(simulate::simulate(
+            &spec, &x0, controller, mode, &u_ref, &sim,
+        )),
+        Command::Compare { spec, sim } => done(simulate::compare(&spec, &sim)),
+        Command::Roa { spec, grid, sim } => done(simulate::roa(&spec, grid, &sim)),
         Command::Montecarlo {
             spec,
             runs,
             seed,
             sim,
-        } => simulate::montecarlo(&spec, runs, seed, &sim),
+        } => done(simulate::montecarlo(&spec, runs, seed, &sim)),
     }
 }
 
@@ -292,6 +294,11 @@ fn main() -> ExitCode {
 // taking them for another binary in src/bin/.
 #[path = "mpcbf-gen/simulate.rs"]
 mod simulate;
+
+/// The exit code of a command that reports its own errors.
+fn done(r: Result<(), ExitCode>) -> ExitCode {
+    r.err().unwrap_or(ExitCode::SUCCESS)
+}
 
 /// Prints a load error; spec errors exit with 1, unreadable files with 2.
 fn fail(e: LoadError) -> ExitCode {

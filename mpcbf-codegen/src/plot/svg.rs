@@ -15,6 +15,15 @@ pub fn color(i: usize) -> &'static str {
     PALETTE[i % PALETTE.len()]
 }
 
+/// `x,y x,y …` with two decimals.
+fn points(pts: &[(f64, f64)]) -> String {
+    let mut d = String::new();
+    for (i, (x, y)) in pts.iter().enumerate() {
+        let _ = write!(d, "{}{x:.2},{y:.2}", if i == 0 { "" } else { " " });
+    }
+    d
+}
+
 /// An SVG document being written.
 pub struct Svg {
     width: f64,
@@ -50,10 +59,7 @@ impl Svg {
         if pts.len() < 2 {
             return;
         }
-        let mut d = String::new();
-        for (i, (x, y)) in pts.iter().enumerate() {
-            let _ = write!(d, "{}{x:.2},{y:.2}", if i == 0 { "" } else { " " });
-        }
+        let d = points(pts);
         let dash = dash.map_or(String::new(), |d| format!(" stroke-dasharray=\"{d}\""));
         let _ = writeln!(
             self.body,
@@ -70,10 +76,7 @@ impl Svg {
         stroke: &str,
         dash: Option<&str>,
     ) {
-        let mut d = String::new();
-        for (i, (x, y)) in pts.iter().enumerate() {
-            let _ = write!(d, "{}{x:.2},{y:.2}", if i == 0 { "" } else { " " });
-        }
+        let d = points(pts);
         let dash = dash.map_or(String::new(), |d| format!(" stroke-dasharray=\"{d}\""));
         let _ = writeln!(
             self.body,

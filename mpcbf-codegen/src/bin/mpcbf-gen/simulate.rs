@@ -123,23 +123,8 @@ fn slug(s: &str) -> String {
         .collect()
 }
 
-fn done(r: Result<(), ExitCode>) -> ExitCode {
-    r.err().unwrap_or(ExitCode::SUCCESS)
-}
-
 /// `mpcbf-gen simulate`.
 pub fn simulate(
-    spec: &Path,
-    x0: &[f64],
-    controller: ControllerArg,
-    mode: Option<ModeArg>,
-    u_ref: &[f64],
-    args: &SimArgs,
-) -> ExitCode {
-    done(simulate_inner(spec, x0, controller, mode, u_ref, args))
-}
-
-fn simulate_inner(
     spec: &Path,
     x0: &[f64],
     controller: ControllerArg,
@@ -279,11 +264,7 @@ fn write_run_plots(
 }
 
 /// `mpcbf-gen compare`.
-pub fn compare(spec: &Path, args: &SimArgs) -> ExitCode {
-    done(compare_inner(spec, args))
-}
-
-fn compare_inner(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
+pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let mut starts = sim::scenarios(&problem);
     if let Some(k) = args.steps {
@@ -362,11 +343,7 @@ struct RoaRow {
 }
 
 /// `mpcbf-gen roa`.
-pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> ExitCode {
-    done(roa_inner(spec, g, args))
-}
-
-fn roa_inner(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
+pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let g = g.max(2);
     let bounds = region::bounds(&problem, &cert);
@@ -505,11 +482,7 @@ fn unsafe_margin(m: f64) -> bool {
 }
 
 /// `mpcbf-gen montecarlo`.
-pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> ExitCode {
-    done(montecarlo_inner(spec, runs, seed, args))
-}
-
-fn montecarlo_inner(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result<(), ExitCode> {
+pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let bounds = region::bounds(&problem, &cert);
     let starts = region::random_safe_starts(&problem, &bounds, runs, seed);
