@@ -338,7 +338,6 @@ pub fn solve<P: Stages>(
     loop {
         rollout(dynamics, s, x0, u, w.xs);
         eval_all(prob, s, w.xs, u, w.c, w.jac);
-        let objective = objective(prob, s, w.xs, u);
         // Dual residual: the gradient of the Lagrangian in the inputs.
         stage_gradients(prob, s, w, u);
         adjoint(dynamics, s, w.gx0, w.gu0, w.rd, w.v1, w.v2);
@@ -350,18 +349,20 @@ pub fn solve<P: Stages>(
             w.rpb[nv + k] = u[k] - hi[k] + w.sb[nv + k];
         }
         let mu = (dot(&w.sl[..p], &w.z[..p]) + dot(&w.sb[..nb], &w.zb[..nb])) / (p + nb) as f64;
-        if !mu.is_finite() || !objective.is_finite() {
+        // `amax` returns NaN if any entry is NaN.
+        let dres = amax(&w.rd[..nv]);
+        if !mu.is_finite() || !dres.is_finite() {
             return failed(it);
         }
         let pres = amax(&w.rp[..p]).max(amax(&w.rpb[..nb]));
-        if amax(&w.rd[..nv]) <= settings.tol * gscale
+        if dres <= settings.tol * gscale
             && pres <= settings.tol * (1.0 + amax(&w.c[..p]))
             && mu <= settings.tol
         {
             return Outcome {
                 converged: true,
                 iterations: it,
-                objective,
+                objective: objective(prob, s, w.xs, u),
             };
         }
         // Duals that explode mean the constraints cannot all hold.
@@ -369,7 +370,7 @@ pub fn solve<P: Stages>(
             return Outcome {
                 converged: false,
                 iterations: it,
-                objective,
+                objective: objective(prob, s, w.xs, u),
             };
         }
         it += 1;
