@@ -121,7 +121,6 @@ pub const fn workspace_len(d: Dims) -> usize {
         + 4 * nx1 // plan_x, cand_x, best_x, ref_x
         + d.horizon * d.n_safe * (d.nx + 1) // tangent halfspaces
         + d.n_safe * (2 + d.nx + d.nx * d.nx) // constraint classes and data
-        + 2 * max_constraints(d) + 2 * nu_t // the plan's slacks and duals
         + d.n_safe + d.nx * d.nx + 5 * d.nx + 2 * d.nu // scratch
         + ipm::work_len(shape(d))
 }
@@ -177,12 +176,6 @@ pub struct Controller<'w, M: Model> {
     aff_a: &'w mut [f64],
     aff_b: &'w mut [f64],
     hess_c: &'w mut [f64],
-    /// The slacks, duals and bound duals of the solve that made the plan,
-    /// for the next step's warm start.
-    plan_s: &'w mut [f64],
-    plan_z: &'w mut [f64],
-    plan_zb: &'w mut [f64],
-    has_duals: bool,
     // Scratch.
     g: &'w mut [f64],
     hess: &'w mut [f64],
@@ -311,9 +304,6 @@ impl<'w, M: Model> Controller<'w, M> {
         let aff_a = take(&mut b, d.n_safe * nx);
         let aff_b = take(&mut b, d.n_safe);
         let hess_c = take(&mut b, d.n_safe * nx * nx);
-        let plan_s = take(&mut b, max_constraints(d));
-        let plan_z = take(&mut b, max_constraints(d));
-        let plan_zb = take(&mut b, 2 * nu_t);
         let g = take(&mut b, d.n_safe);
         let hess = take(&mut b, nx * nx);
         let v1 = take(&mut b, nx);
@@ -359,10 +349,6 @@ impl<'w, M: Model> Controller<'w, M> {
             aff_a,
             aff_b,
             hess_c,
-            plan_s,
-            plan_z,
-            plan_zb,
-            has_duals: false,
             g,
             hess,
             v1,
@@ -400,7 +386,6 @@ impl<'w, M: Model> Controller<'w, M> {
     /// Forgets the plan and the previous input.
     pub fn reset(&mut self) {
         self.has_plan = false;
-        self.has_duals = false;
         self.has_prev_input = false;
         self.since_solve = 0;
     }
@@ -678,13 +663,6 @@ impl<'w, M: Model> Controller<'w, M> {
                         found = Some((j, obj));
                         self.best.copy_from_slice(self.cand);
                         self.best_x.copy_from_slice(self.cand_x);
-                        // Only a step that finds a plan gets here, so these
-                        // always belong to the plan that will be stored.
-                        let (sl, z, zb) = self.work.duals();
-                        self.plan_s.copy_from_slice(&sl[..self.plan_s.len()]);
-                        self.plan_z.copy_from_slice(&z[..self.plan_z.len()]);
-                        self.plan_zb.copy_from_slice(&zb[..self.plan_zb.len()]);
-                        self.has_duals = true;
                     }
                 }
             }
@@ -872,31 +850,9 @@ impl<'w, M: Model> Controller<'w, M> {
         // The reference for the linearization starts at the warm start's
         // predicted states.
         self.predict_into_ref();
-        for round in 0..self.settings.scp_iters.max(1) {
+        for _ in 0..self.settings.scp_iters.max(1) {
             self.linearize();
-            let warm = if round > 0 {
-                // The same constraints, slightly moved: start from where
-                // the last round ended.
-                self.work.reuse_duals();
-                true
-            } else if self.has_duals && self.has_plan && j == self.plan_set {
-                // The plan's own solve, shifted by one step like the plan.
-                self.shift_duals(j);
-                self.work.reuse_duals();
-                true
-            } else {
-                false
-            };
-            let mut out = solve_stages!(self, j, self.settings.terminal_margin);
-            if warm && !out.converged {
-                // Interior-point warm starts are fragile when the primal
-                // start is poor (a corrupted plan, a jump in the state):
-                // solve once more from scratch, from the step's warm start,
-                // so reusing duals can save iterations but never lose a plan.
-                its += out.iterations;
-                self.u.copy_from_slice(self.warm);
-                out = solve_stages!(self, j, self.settings.terminal_margin);
-            }
+            let out = solve_stages!(self, j, self.settings.terminal_margin);
             its += out.iterations;
             clamp(self.u, self.lo, self.hi);
             if !self.u.iter().all(|v| v.is_finite()) {
@@ -930,49 +886,6 @@ impl<'w, M: Model> Controller<'w, M> {
             self.verify(x, j);
         }
         result.map(|(o, _)| (o, its))
-    }
-
-    /// Writes the stored plan's slacks and duals, shifted one stage earlier
-    /// (each stage takes its successor's; the last stages keep theirs), into
-    /// the solver's work as a warm start for set `j`.
-    fn shift_duals(&mut self, j: usize) {
-        let d = self.model.dims();
-        let (n, nu) = (d.horizon, d.nu);
-        let nv = n * nu;
-        let (sl, z, zb) = self.work.duals_mut();
-        for k in 0..=n {
-            let to = stage_offset(d, k, j);
-            // Safe-set part (stages 1..N), from stage k + 1 (N at the end).
-            if k >= 1 {
-                let from = stage_offset(d, (k + 1).min(n), j);
-                for i in 0..d.n_safe {
-                    sl[to + i] = self.plan_s[from + i];
-                    z[to + i] = self.plan_z[from + i];
-                }
-            }
-            // Input rows (stages 0..N−1), from stage k + 1 while it has rows.
-            if k < n {
-                let src = if k + 1 < n { k + 1 } else { k };
-                let from = stage_offset(d, src, j) + if src >= 1 { d.n_safe } else { 0 };
-                let to = to + if k >= 1 { d.n_safe } else { 0 };
-                for r in 0..d.n_rows {
-                    sl[to + r] = self.plan_s[from + r];
-                    z[to + r] = self.plan_z[from + r];
-                }
-            }
-            // The terminal constraint stays where it is.
-            if k == n {
-                let at = to + d.n_safe;
-                sl[at] = self.plan_s[at];
-                z[at] = self.plan_z[at];
-            }
-        }
-        for block in [0, nv] {
-            for i in 0..nv {
-                let from = block + (i + nu).min(nv - 1 - (nu - 1 - i % nu));
-                zb[block + i] = self.plan_zb[from];
-            }
-        }
     }
 
     /// The tangent halfspaces of the linearized safe-set constraints at the
@@ -1087,8 +1000,6 @@ impl<'w, M: Model> Controller<'w, M> {
                 self.plan.copy_from_slice(self.u);
                 self.plan_x.copy_from_slice(self.cand_x);
                 self.since_solve += 1;
-                // The stored duals are for the plan before the shift.
-                self.has_duals = false;
                 let status = Status::Fallback {
                     steps_since_solve: self.since_solve,
                     set: self.plan_set,

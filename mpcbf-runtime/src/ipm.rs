@@ -134,7 +134,6 @@ pub const fn work_len(s: Shape) -> usize {
 /// The solver's scratch memory, carved from one caller-provided slice.
 pub struct Work<'a> {
     s: Shape,
-    warm: bool,
     c: &'a mut [f64],
     jac: &'a mut [f64],
     sl: &'a mut [f64],
@@ -198,7 +197,6 @@ impl<'a> Work<'a> {
         let mut b = buf;
         Some(Work {
             s,
-            warm: false,
             c: take(&mut b, p),
             jac: take(&mut b, p * nw),
             sl: take(&mut b, p),
@@ -248,24 +246,6 @@ impl<'a> Work<'a> {
         self.c
     }
 
-    /// Makes the next solve start from the slacks and duals the last one
-    /// ended with (pushed away from zero), instead of from scratch: for a
-    /// re-solve of a slightly changed problem with the same constraints.
-    pub fn reuse_duals(&mut self) {
-        self.warm = true;
-    }
-
-    /// The slacks and duals of the general constraints and the bound duals
-    /// the last solve ended with: `(s, z, z_bounds)`.
-    pub fn duals(&self) -> (&[f64], &[f64], &[f64]) {
-        (self.sl, self.z, self.zb)
-    }
-
-    /// Mutable [`Work::duals`], to seed a warm start ([`Work::reuse_duals`]).
-    pub fn duals_mut(&mut self) -> (&mut [f64], &mut [f64], &mut [f64]) {
-        (self.sl, self.z, self.zb)
-    }
-
     /// The states `x_0 … x_N` of the last iterate's rollout.
     pub fn states(&self) -> &[f64] {
         self.xs
@@ -296,10 +276,6 @@ fn total<P: Stages>(prob: &P, s: Shape) -> Option<usize> {
     }
     (p <= s.p).then_some(p)
 }
-
-/// The least slack and dual a warm start keeps, so the iterate stays well
-/// inside the cone.
-pub const WARM_FLOOR: f64 = 1e-3;
 
 /// Solves from the starting inputs `u` (overwritten by the solution), with
 /// `x0` the initial state; the solution's states are then in
@@ -344,40 +320,19 @@ pub fn solve<P: Stages>(
     }
     rollout(dynamics, s, x0, u, w.xs);
     eval_all(prob, s, w.xs, u, w.c, w.jac);
-    if core::mem::take(&mut w.warm) {
-        let floor = WARM_FLOOR;
-        for i in 0..p {
-            w.sl[i] = w.sl[i]
-                .max(floor)
-                .max(if w.c[i].is_finite() { -w.c[i] } else { 1.0 });
-            w.z[i] = if w.z[i].is_finite() {
-                w.z[i].max(floor)
-            } else {
-                1.0
-            };
-        }
-        for k in 0..nb {
-            w.zb[k] = if w.zb[k].is_finite() {
-                w.zb[k].max(floor)
-            } else {
-                1.0
-            };
-        }
-    } else {
-        for i in 0..p {
-            w.sl[i] = if w.c[i].is_finite() {
-                (-w.c[i]).max(1e-2)
-            } else {
-                1.0
-            };
-            w.z[i] = 1.0;
-        }
-        w.zb[..nb].fill(1.0);
+    for i in 0..p {
+        w.sl[i] = if w.c[i].is_finite() {
+            (-w.c[i]).max(1e-2)
+        } else {
+            1.0
+        };
+        w.z[i] = 1.0;
     }
     for k in 0..nv {
         w.sb[k] = u[k] - lo[k];
         w.sb[nv + k] = hi[k] - u[k];
     }
+    w.zb[..nb].fill(1.0);
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
     loop {
