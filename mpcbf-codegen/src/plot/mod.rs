@@ -204,16 +204,21 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
     let (w, ph) = (720.0, 150.0);
     let mut svg = Svg::new(w, 3.0 * (ph + 70.0) + 30.0);
     let steps = trace.inputs.len().max(1) as f64;
-    let mut top = 40.0;
-    // Inputs.
-    let nu = problem.m();
-    let p = Panel {
+    // The three panels share their left edge, width, height and time axis.
+    let row = |top: f64, y: (f64, f64)| Panel {
         left: 80.0,
         top,
         width: 480.0,
         height: ph,
         x: (0.0, steps),
-        y: range(
+        y,
+    };
+    let mut top = 40.0;
+    // Inputs.
+    let nu = problem.m();
+    let p = row(
+        top,
+        range(
             trace
                 .inputs
                 .iter()
@@ -222,7 +227,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
                 .chain(problem.u_lower())
                 .chain(problem.u_upper()),
         ),
-    };
+    );
     for i in 0..nu {
         let pts: Vec<(f64, f64)> = trace
             .inputs
@@ -259,14 +264,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
     );
     top += ph + 70.0;
     // Margin.
-    let p = Panel {
-        left: 80.0,
-        top,
-        width: 480.0,
-        height: ph,
-        x: (0.0, steps),
-        y: range(trace.margins.iter().copied().chain([0.0])),
-    };
+    let p = row(top, range(trace.margins.iter().copied().chain([0.0])));
     p.line(
         &mut svg,
         &[(0.0, 0.0), (steps, 0.0)],
@@ -291,13 +289,9 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
     top += ph + 70.0;
     // h_j.
     let n_sets = trace.h.first().map_or(0, Vec::len);
-    let p = Panel {
-        left: 80.0,
+    let p = row(
         top,
-        width: 480.0,
-        height: ph,
-        x: (0.0, steps),
-        y: range(
+        range(
             trace
                 .h
                 .iter()
@@ -306,7 +300,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
                 .map(|v| v.max(-5.0))
                 .chain([0.0, 1.0]),
         ),
-    };
+    );
     p.line(
         &mut svg,
         &[(0.0, 0.0), (steps, 0.0)],
