@@ -365,8 +365,13 @@ pub fn solve<P: Stages>(
                 objective: objective(prob, s, w.xs, u),
             };
         }
-        // Duals that explode mean the constraints cannot all hold.
-        if it >= settings.max_iter || amax(&w.z[..p]) > 1e12 || amax(&w.zb[..nb]) > 1e12 {
+        // Duals that explode mean the constraints cannot all hold. At an
+        // optimum they balance the cost's gradient, so a million times its
+        // scale is far beyond any feasible problem's; stopping there spares
+        // infeasible subproblems (sets that cannot be reached) most of their
+        // iterations. A false stop only costs a plan: verification decides.
+        let dual_cap = 1e6 * gscale;
+        if it >= settings.max_iter || amax(&w.z[..p]) > dual_cap || amax(&w.zb[..nb]) > dual_cap {
             return Outcome {
                 converged: false,
                 iterations: it,
