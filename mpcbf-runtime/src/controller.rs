@@ -657,8 +657,9 @@ impl<'w, M: Model> Controller<'w, M> {
                 {
                     continue;
                 }
-                if let Some((obj, its)) = self.solve_set(j, x) {
-                    iterations += its;
+                let (candidate, its) = self.solve_set(j, x);
+                iterations += its;
+                if let Some(obj) = candidate {
                     if found.is_none_or(|(_, best)| obj < best) {
                         found = Some((j, obj));
                         self.best.copy_from_slice(self.cand);
@@ -842,9 +843,10 @@ impl<'w, M: Model> Controller<'w, M> {
     }
 
     /// Solves the subproblem for set `j`, verifying each SCP round's
-    /// candidate; leaves the best verified one in `cand`/`cand_x`.
-    fn solve_set(&mut self, j: usize, x: &[f64]) -> Option<(f64, usize)> {
-        let mut result: Option<(f64, usize)> = None;
+    /// candidate; leaves the best verified one in `cand`/`cand_x` and
+    /// returns its objective, if any, with the iterations spent either way.
+    fn solve_set(&mut self, j: usize, x: &[f64]) -> (Option<f64>, usize) {
+        let mut result: Option<f64> = None;
         let mut its = 0;
         self.u.copy_from_slice(self.warm);
         // The reference for the linearization starts at the warm start's
@@ -861,8 +863,8 @@ impl<'w, M: Model> Controller<'w, M> {
             let verified = self.verify(x, j);
             if verified {
                 let obj = out.objective;
-                if result.is_none_or(|(best, _)| obj < best - 1e-12 * (1.0 + best.abs())) {
-                    result = Some((obj, its));
+                if result.is_none_or(|best| obj < best - 1e-12 * (1.0 + best.abs())) {
+                    result = Some(obj);
                     self.cand.copy_from_slice(self.u);
                 } else {
                     break;
@@ -885,7 +887,7 @@ impl<'w, M: Model> Controller<'w, M> {
             self.u.copy_from_slice(self.cand);
             self.verify(x, j);
         }
-        result.map(|(o, _)| (o, its))
+        (result, its)
     }
 
     /// The tangent halfspaces of the linearized safe-set constraints at the
