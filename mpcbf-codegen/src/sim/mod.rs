@@ -237,27 +237,22 @@ pub struct Trace {
     pub solve_us: Vec<f64>,
 }
 
+/// The Euclidean distance of two states.
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// The nominal reference of a filter: the goal set's local law, clamped.
 fn nominal(problem: &Problem, cert: &Certificate, x: &[f64]) -> Vec<f64> {
     let goal = &problem.mpc.goal;
     let set = cert
         .sets
         .iter()
-        .min_by(|a, b| {
-            let da: f64 = a
-                .center
-                .iter()
-                .zip(goal)
-                .map(|(c, g)| (c - g).powi(2))
-                .sum();
-            let db: f64 = b
-                .center
-                .iter()
-                .zip(goal)
-                .map(|(c, g)| (c - g).powi(2))
-                .sum();
-            da.total_cmp(&db)
-        })
+        .min_by(|a, b| distance(&a.center, goal).total_cmp(&distance(&b.center, goal)))
         .expect("a verified certificate has a set");
     let (lo, hi) = (problem.u_lower(), problem.u_upper());
     (0..problem.m())
@@ -347,13 +342,7 @@ pub fn run(
     let mut cost = 0.0;
     let mut u = vec![0.0; d.nu];
     let mut next = vec![0.0; d.nx];
-    let dist = |x: &[f64]| -> f64 {
-        x.iter()
-            .zip(&problem.mpc.goal)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
+    let dist = |x: &[f64]| distance(x, &problem.mpc.goal);
     let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
     let mut rng = region::Rng::new(opts.seed);
     for k in 0..start.steps {
