@@ -67,8 +67,19 @@ pub enum Status {
 pub struct Settings {
     /// The interior-point settings.
     pub solver: ipm::Settings,
-    /// Sequential-convex rounds per terminal set. Default 2.
+    /// Sequential-convex rounds per terminal set, at most. A round whose
+    /// plan fails verification is followed by one re-linearized at that
+    /// plan. Default 2.
     pub scp_iters: usize,
+    /// Whether a round whose plan verified is also followed by another
+    /// (re-linearized at the plan, while rounds are left and a linearized
+    /// constraint is active). Default `false`: the next control step
+    /// re-linearizes at the shifted plan anyway (a real-time iteration), so
+    /// the extra round buys little. Measured on the specs' closed loops
+    /// (docs/runtime.md): turning it on changed the costs by at most 0.6 %
+    /// and took 21 % more iterations on linear2d, 94 % more on the double
+    /// integrator.
+    pub scp_refine: bool,
     /// Safe-set constraints are tightened by this much in the subproblems
     /// so that solutions verify with room to spare. Default 1e-7.
     pub safe_margin: f64,
@@ -90,6 +101,7 @@ impl Default for Settings {
         Settings {
             solver: ipm::Settings::default(),
             scp_iters: 2,
+            scp_refine: false,
             safe_margin: 1e-7,
             terminal_margin: 1e-6,
             filter_regularization: 1e-4,
@@ -870,15 +882,20 @@ impl<'w, M: Model> Controller<'w, M> {
                     break;
                 }
             }
-            // Re-linearize at the candidate's predicted states, unless the
-            // plan is verified and another round would solve the same
-            // problem again: a round only changes the solution if a
+            // Re-linearize at the candidate's predicted states if it failed
+            // verification. A verified plan is refined only on request, and
+            // only if another round would not solve the same problem again:
+            // a round only changes the solution if a
             // linearized constraint is active (with all of them slack, the
             // convex optimum is optimal for any re-linearization that keeps
             // them slack), or if the reference moved.
             let active = self.linearized_active(j);
             let change = self.predict_into_ref();
-            if verified && (!active || change <= 1e-9 * (1.0 + crate::dense::amax(self.ref_x))) {
+            if verified
+                && (!self.settings.scp_refine
+                    || !active
+                    || change <= 1e-9 * (1.0 + crate::dense::amax(self.ref_x)))
+            {
                 break;
             }
         }

@@ -85,8 +85,22 @@ pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
-/// `√x` without `std`: Newton's iteration from a bit-level first guess,
-/// exact to the last bit or one away. Returns NaN for negative input.
+/// `√x` without `std` (`core` has no `f64::sqrt`): the SSE2 instruction on
+/// x86_64, correctly rounded; NaN for negative input.
+/// (With SSE2, which every x86_64 target has.)
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+pub fn sqrt(x: f64) -> f64 {
+    use core::arch::x86_64::{_mm_cvtsd_f64, _mm_set_sd, _mm_sqrt_pd};
+    // SAFETY: the intrinsics need SSE2, which this item is compiled only
+    // with (it is part of every x86_64 target's baseline); they touch no
+    // memory.
+    unsafe { _mm_cvtsd_f64(_mm_sqrt_pd(_mm_set_sd(x))) }
+}
+
+/// `√x` without `std` elsewhere: Newton's iteration from a bit-level first
+/// guess, exact to the last bit or one away. Returns NaN for negative input.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
 pub fn sqrt(x: f64) -> f64 {
     if !(x > 0.0) {
         return if x == 0.0 { 0.0 } else { f64::NAN };
@@ -104,14 +118,15 @@ pub fn sqrt(x: f64) -> f64 {
 /// The largest absolute entry.
 #[inline(always)]
 pub fn amax(x: &[f64]) -> f64 {
+    // Branch-free, so that the loop vectorizes; NaN is tracked on the side.
     let mut m = 0.0f64;
+    let mut nan = false;
     for v in x {
         let a = if *v < 0.0 { -*v } else { *v };
-        if a > m || a.is_nan() {
-            m = a;
-        }
+        m = if a > m { a } else { m };
+        nan |= a != a;
     }
-    m
+    if nan { f64::NAN } else { m }
 }
 
 #[cfg(test)]
@@ -120,11 +135,24 @@ mod tests {
 
     #[test]
     fn sqrt_matches_known_values() {
+        // Within 4 ulp of x after squaring (the SSE2 root is correctly
+        // rounded; the portable Newton root is within one ulp).
         for x in [0.25, 2.0, 1e-300, 1e300, 12345.678] {
             let r = sqrt(x);
             assert!((r * r - x).abs() <= 4.0 * f64::EPSILON * x, "{x}");
         }
+        assert_eq!(sqrt(0.0), 0.0);
+        assert_eq!(sqrt(f64::INFINITY), f64::INFINITY);
         assert!(sqrt(-1.0).is_nan());
+        assert!(sqrt(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn amax_finds_the_largest_magnitude_and_reports_nan() {
+        assert_eq!(amax(&[1.0, -3.5, 2.0]), 3.5);
+        assert_eq!(amax(&[]), 0.0);
+        assert!(amax(&[1.0, f64::NAN, 5.0]).is_nan());
+        assert!(amax(&[f64::NAN]).is_nan());
     }
 
     #[test]

@@ -122,19 +122,73 @@ pub const fn work_len(s: Shape) -> usize {
     let (nx, nu, n, p) = (s.nx, s.nu, s.n, s.p);
     let nw = nx + nu;
     let nv = n * nu;
-    p * nw + 10 * p // constraints: jac, c, s, z, rp, rc, ds, dz, dsa, dza, jdu
-        + p
-        + 14 * nv // bounds (7 × 2nv)
+    p * nw + 13 * p // constraints: jac, c, s, z, rp, rc, ds, dz, dsa, dza, jdu, 1/s, z/s, 1/z
+        + 20 * nv // bounds (10 × 2nv)
         + 5 * nv // du, rd, gu, gu0, kk
         + 4 * (n + 1) * nx // xs, dxs, gx, gx0
         + n * (nu * nx + nu * nu) // K_k and the factor of R̃uu_k
         + 4 * nx * nx + 3 * nx * nu + 2 * nu * nu + 2 * nx // Riccati scratch
 }
 
-/// The solver's scratch memory, carved from one caller-provided slice.
+/// The solver's scratch memory: one caller-provided slice, carved into
+/// named areas ([`View`]) at the start of every solve.
 pub struct Work<'a> {
     s: Shape,
+    /// The constraints of the last solve; they fix where the areas lie.
+    p: usize,
+    buf: &'a mut [f64],
+}
+
+/// Splits `len` floats off the front of `buf`, or all of them if fewer are
+/// left (callers check the total length first, so this never happens in
+/// practice and never panics).
+pub fn take<'a>(buf: &mut &'a mut [f64], len: usize) -> &'a mut [f64] {
+    let b = core::mem::take(buf);
+    let len = len.min(b.len());
+    let (head, tail) = b.split_at_mut(len);
+    *buf = tail;
+    head
+}
+
+/// Splits exactly `len` floats off the front of `buf`.
+#[inline(always)]
+fn cut<'a>(buf: &mut &'a mut [f64], len: usize) -> Option<&'a mut [f64]> {
+    let (head, tail) = core::mem::take(buf).split_at_mut_checked(len)?;
+    *buf = tail;
+    Some(head)
+}
+
+impl<'a> Work<'a> {
+    /// Takes `buf`, which must hold [`work_len`]`(shape)` floats, as the
+    /// scratch memory for problems of this shape.
+    pub fn new(buf: &'a mut [f64], s: Shape) -> Option<Self> {
+        if buf.len() < work_len(s) {
+            return None;
+        }
+        Some(Work { s, p: 0, buf })
+    }
+
+    /// The constraint values `c_{k,i}` at the last evaluation, stage by
+    /// stage in the order of [`Stages::count`].
+    pub fn constraint_values(&self) -> &[f64] {
+        self.buf.get(..self.p).unwrap_or(&[])
+    }
+
+    /// The states `x_0 … x_N` of the last iterate's rollout.
+    pub fn states(&self) -> &[f64] {
+        let len = (self.s.n + 1) * self.s.nx;
+        self.buf.get(self.p..self.p + len).unwrap_or(&[])
+    }
+}
+
+/// The work areas of one solve, each exactly as long as the shape says.
+/// Carving them at the start of the solve lets the compiler see every
+/// length: with a compile-time shape (generated models) the index checks
+/// in the loops below fold away, so the step path has no panic in it.
+struct View<'a> {
+    // `c` and `xs` come first, where [`Work`] finds them after the solve.
     c: &'a mut [f64],
+    xs: &'a mut [f64],
     jac: &'a mut [f64],
     sl: &'a mut [f64],
     z: &'a mut [f64],
@@ -145,6 +199,12 @@ pub struct Work<'a> {
     dsa: &'a mut [f64],
     dza: &'a mut [f64],
     jdu: &'a mut [f64],
+    // `1/s`, `z/s` and `1/z`, computed once per iteration: the Newton
+    // system and both directions need them, and a division costs several
+    // multiplications' time.
+    is: &'a mut [f64],
+    zs: &'a mut [f64],
+    iz: &'a mut [f64],
     // Bounds: index k is the lower bound of input entry k, nv + k the upper.
     sb: &'a mut [f64],
     zb: &'a mut [f64],
@@ -153,15 +213,17 @@ pub struct Work<'a> {
     dsb: &'a mut [f64],
     dzb: &'a mut [f64],
     dsba: &'a mut [f64],
+    isb: &'a mut [f64],
+    zsb: &'a mut [f64],
+    izb: &'a mut [f64],
     du: &'a mut [f64],
     rd: &'a mut [f64],
     gu: &'a mut [f64],
     kk: &'a mut [f64],
-    xs: &'a mut [f64],
+    gu0: &'a mut [f64],
     dxs: &'a mut [f64],
     gx: &'a mut [f64],
     gx0: &'a mut [f64],
-    gu0: &'a mut [f64],
     gain: &'a mut [f64],
     ruu: &'a mut [f64],
     pm: &'a mut [f64],
@@ -177,88 +239,115 @@ pub struct Work<'a> {
     v2: &'a mut [f64],
 }
 
-/// Splits `len` floats off the front of `buf`.
-pub fn take<'a>(buf: &mut &'a mut [f64], len: usize) -> &'a mut [f64] {
-    let b = core::mem::take(buf);
-    let (head, tail) = b.split_at_mut(len);
-    *buf = tail;
-    head
-}
-
-impl<'a> Work<'a> {
-    /// Carves the work areas out of `buf`, which must hold
-    /// [`work_len`]`(shape)` floats.
-    pub fn new(buf: &'a mut [f64], s: Shape) -> Option<Self> {
-        if buf.len() < work_len(s) {
-            return None;
-        }
-        let (nx, nu, n, p) = (s.nx, s.nu, s.n, s.p);
+impl<'a> View<'a> {
+    /// The areas for `p` constraints (at most the shape's), or `None` if
+    /// `buf` is too short.
+    #[inline(always)]
+    fn carve(buf: &'a mut [f64], s: Shape, p: usize) -> Option<Self> {
+        let (nx, nu, n) = (s.nx, s.nu, s.n);
         let (nw, nv) = (nx + nu, n * nu);
         let mut b = buf;
-        Some(Work {
-            s,
-            c: take(&mut b, p),
-            jac: take(&mut b, p * nw),
-            sl: take(&mut b, p),
-            z: take(&mut b, p),
-            rp: take(&mut b, p),
-            rc: take(&mut b, p),
-            ds: take(&mut b, p),
-            dz: take(&mut b, p),
-            dsa: take(&mut b, p),
-            dza: take(&mut b, p),
-            jdu: take(&mut b, p),
-            sb: take(&mut b, 2 * nv),
-            zb: take(&mut b, 2 * nv),
-            rpb: take(&mut b, 2 * nv),
-            rcb: take(&mut b, 2 * nv),
-            dsb: take(&mut b, 2 * nv),
-            dzb: take(&mut b, 2 * nv),
-            dsba: take(&mut b, 2 * nv),
-            du: take(&mut b, nv),
-            rd: take(&mut b, nv),
-            gu: take(&mut b, nv),
-            kk: take(&mut b, nv),
-            xs: take(&mut b, (n + 1) * nx),
-            dxs: take(&mut b, (n + 1) * nx),
-            gx: take(&mut b, (n + 1) * nx),
-            gx0: take(&mut b, (n + 1) * nx),
-            gu0: take(&mut b, nv),
-            gain: take(&mut b, n * nu * nx),
-            ruu: take(&mut b, n * nu * nu),
-            pm: take(&mut b, nx * nx),
-            pa: take(&mut b, nx * nx),
-            qt: take(&mut b, nx * nx),
-            pn: take(&mut b, nx * nx),
-            pb: take(&mut b, nx * nu),
-            mt: take(&mut b, nx * nu),
-            rux: take(&mut b, nu * nx),
-            rt: take(&mut b, nu * nu),
-            diag: take(&mut b, nu * nu),
-            v1: take(&mut b, nx),
-            v2: take(&mut b, nx),
+        Some(View {
+            c: cut(&mut b, p)?,
+            xs: cut(&mut b, (n + 1) * nx)?,
+            jac: cut(&mut b, p * nw)?,
+            sl: cut(&mut b, p)?,
+            z: cut(&mut b, p)?,
+            rp: cut(&mut b, p)?,
+            rc: cut(&mut b, p)?,
+            ds: cut(&mut b, p)?,
+            dz: cut(&mut b, p)?,
+            dsa: cut(&mut b, p)?,
+            dza: cut(&mut b, p)?,
+            jdu: cut(&mut b, p)?,
+            is: cut(&mut b, p)?,
+            zs: cut(&mut b, p)?,
+            iz: cut(&mut b, p)?,
+            sb: cut(&mut b, 2 * nv)?,
+            zb: cut(&mut b, 2 * nv)?,
+            rpb: cut(&mut b, 2 * nv)?,
+            rcb: cut(&mut b, 2 * nv)?,
+            dsb: cut(&mut b, 2 * nv)?,
+            dzb: cut(&mut b, 2 * nv)?,
+            dsba: cut(&mut b, 2 * nv)?,
+            isb: cut(&mut b, 2 * nv)?,
+            zsb: cut(&mut b, 2 * nv)?,
+            izb: cut(&mut b, 2 * nv)?,
+            du: cut(&mut b, nv)?,
+            rd: cut(&mut b, nv)?,
+            gu: cut(&mut b, nv)?,
+            kk: cut(&mut b, nv)?,
+            gu0: cut(&mut b, nv)?,
+            dxs: cut(&mut b, (n + 1) * nx)?,
+            gx: cut(&mut b, (n + 1) * nx)?,
+            gx0: cut(&mut b, (n + 1) * nx)?,
+            gain: cut(&mut b, n * nu * nx)?,
+            ruu: cut(&mut b, n * nu * nu)?,
+            pm: cut(&mut b, nx * nx)?,
+            pa: cut(&mut b, nx * nx)?,
+            qt: cut(&mut b, nx * nx)?,
+            pn: cut(&mut b, nx * nx)?,
+            pb: cut(&mut b, nx * nu)?,
+            mt: cut(&mut b, nx * nu)?,
+            rux: cut(&mut b, nu * nx)?,
+            rt: cut(&mut b, nu * nu)?,
+            diag: cut(&mut b, nu * nu)?,
+            v1: cut(&mut b, nx)?,
+            v2: cut(&mut b, nx)?,
         })
     }
+}
 
-    /// The constraint values `c_{k,i}` at the last evaluation, stage by
-    /// stage in the order of [`Stages::count`].
-    pub fn constraint_values(&self) -> &[f64] {
-        self.c
+impl<'a> Dynamics<'a> {
+    /// The matrices cut to exactly the shape's sizes, if they are that long.
+    #[inline(always)]
+    fn fit(&self, nx: usize, nu: usize) -> Option<Dynamics<'a>> {
+        Some(Dynamics {
+            a: self.a.get(..nx * nx)?,
+            b: self.b.get(..nx * nu)?,
+            c: self.c.get(..nx)?,
+        })
     }
+}
 
-    /// The states `x_0 … x_N` of the last iterate's rollout.
-    pub fn states(&self) -> &[f64] {
-        self.xs
+impl<'a> StageCost<'a> {
+    /// The cost cut to exactly the shape's sizes, if it is that long; at
+    /// the last stage (`last`) the input terms are empty.
+    #[inline(always)]
+    fn fit(&self, nx: usize, nu: usize, last: bool) -> Option<StageCost<'a>> {
+        let (m, r, rv) = if last {
+            (&[][..], &[][..], &[][..])
+        } else {
+            (
+                self.m.get(..nx * nu)?,
+                self.r.get(..nu * nu)?,
+                self.rv.get(..nu)?,
+            )
+        };
+        Some(StageCost {
+            q: self.q.get(..nx * nx)?,
+            m,
+            r,
+            qv: self.qv.get(..nx)?,
+            rv,
+            constant: self.constant,
+        })
     }
+}
+
+/// The cost of stage `k`, cut to the shape (see [`StageCost::fit`]).
+#[inline(always)]
+fn cost_of<P: Stages>(prob: &P, s: Shape, k: usize) -> Option<StageCost<'_>> {
+    prob.cost(k).fit(s.nx, s.nu, k >= s.n)
 }
 
 /// The largest step in `(0, 1]` keeping `v + α dv ≥ 0`.
 #[inline(always)]
 fn max_step(v: &[f64], dv: &[f64]) -> f64 {
     let mut a = 1.0f64;
-    for i in 0..v.len() {
-        if dv[i] < 0.0 {
-            let t = -v[i] / dv[i];
+    for (v, dv) in v.iter().zip(dv) {
+        if *dv < 0.0 {
+            let t = -v / dv;
             if t < a {
                 a = t;
             }
@@ -277,6 +366,20 @@ fn total<P: Stages>(prob: &P, s: Shape) -> Option<usize> {
     (p <= s.p).then_some(p)
 }
 
+/// The constraints of stage `k` start at `off`; `off + count` is clamped to
+/// `p` so that indexing below `p` needs no further check.
+#[inline(always)]
+fn stage_range(off: usize, count: usize, p: usize) -> core::ops::Range<usize> {
+    off.min(p)..(off + count).min(p)
+}
+
+/// Row `i` of the constraint Jacobian (`nw` wide), or an empty row if `i`
+/// is out of range (it never is: the solve carved `jac` for every row).
+#[inline(always)]
+fn jac_row(jac: &[f64], i: usize, nw: usize) -> &[f64] {
+    jac.get(i * nw..(i + 1) * nw).unwrap_or(&[])
+}
+
 /// Solves from the starting inputs `u` (overwritten by the solution), with
 /// `x0` the initial state; the solution's states are then in
 /// [`Work::states`].
@@ -291,72 +394,102 @@ pub fn solve<P: Stages>(
     u: &mut [f64],
     settings: &Settings,
 ) -> Outcome {
-    let s = prob.shape();
-    if s.nx != w.s.nx || s.nu != w.s.nu || s.n != w.s.n || s.p > w.s.p || x0.len() < s.nx {
-        return Outcome {
-            converged: false,
-            iterations: 0,
-            objective: f64::INFINITY,
-        };
-    }
-    let nv = s.n * s.nu;
     let failed = |iterations| Outcome {
         converged: false,
         iterations,
         objective: f64::INFINITY,
     };
+    let s = prob.shape();
+    let (nx, nu, n) = (s.nx, s.nu, s.n);
+    if nx == 0 || nu == 0 || nx != w.s.nx || nu != w.s.nu || n != w.s.n || s.p > w.s.p {
+        return failed(0);
+    }
+    let nv = n * nu;
+    let nb = 2 * nv;
     let Some(p) = total(prob, s) else {
         return failed(0);
     };
-    let nb = 2 * nv;
+    // Every input cut to the length the shape says, so that no access
+    // below can fail.
+    let (Some(x0), Some(lo), Some(hi), Some(u), Some(dy)) = (
+        x0.get(..nx),
+        lo.get(..nv),
+        hi.get(..nv),
+        u.get_mut(..nv),
+        dynamics.fit(nx, nu),
+    ) else {
+        return failed(0);
+    };
+    w.p = p;
+    let Some(mut v) = View::carve(w.buf, s, p) else {
+        return failed(0);
+    };
+    let w = &mut v;
     // Start strictly inside the bounds, and with slacks that make the
     // general constraints feasible; the duals start at one.
-    for k in 0..nv {
-        let width = hi[k] - lo[k];
-        u[k] = u[k].clamp(lo[k] + 1e-3 * width, hi[k] - 1e-3 * width);
-        if !u[k].is_finite() {
-            u[k] = 0.5 * (lo[k] + hi[k]);
+    for ((u, lo), hi) in u.iter_mut().zip(lo).zip(hi) {
+        let width = hi - lo;
+        *u = if u.is_finite() {
+            u.max(lo + 1e-3 * width).min(hi - 1e-3 * width)
+        } else {
+            0.5 * (lo + hi)
+        };
+    }
+    rollout(&dy, s, x0, u, w.xs);
+    if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
+        return failed(0);
+    }
+    for ((sl, z), c) in w.sl.iter_mut().zip(w.z.iter_mut()).zip(w.c.iter()) {
+        *sl = if c.is_finite() { (-c).max(1e-2) } else { 1.0 };
+        *z = 1.0;
+    }
+    {
+        let (sl, sh) = w.sb.split_at_mut(nv.min(nb));
+        for ((((sl, sh), u), lo), hi) in sl.iter_mut().zip(sh).zip(u.iter()).zip(lo).zip(hi) {
+            *sl = u - lo;
+            *sh = hi - u;
         }
     }
-    rollout(dynamics, s, x0, u, w.xs);
-    eval_all(prob, s, w.xs, u, w.c, w.jac);
-    for i in 0..p {
-        w.sl[i] = if w.c[i].is_finite() {
-            (-w.c[i]).max(1e-2)
-        } else {
-            1.0
-        };
-        w.z[i] = 1.0;
-    }
-    for k in 0..nv {
-        w.sb[k] = u[k] - lo[k];
-        w.sb[nv + k] = hi[k] - u[k];
-    }
-    w.zb[..nb].fill(1.0);
+    w.zb.fill(1.0);
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
     loop {
-        rollout(dynamics, s, x0, u, w.xs);
-        eval_all(prob, s, w.xs, u, w.c, w.jac);
+        rollout(&dy, s, x0, u, w.xs);
+        if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
+            return failed(it);
+        }
         // Dual residual: the gradient of the Lagrangian in the inputs.
-        stage_gradients(prob, s, w, u);
-        adjoint(dynamics, s, w.gx0, w.gu0, w.rd, w.v1, w.v2);
-        for i in 0..p {
-            w.rp[i] = w.c[i] + w.sl[i];
+        if !stage_gradients(prob, s, w, u) {
+            return failed(it);
         }
-        for k in 0..nv {
-            w.rpb[k] = lo[k] - u[k] + w.sb[k];
-            w.rpb[nv + k] = u[k] - hi[k] + w.sb[nv + k];
+        adjoint(&dy, s, w.gx0, w.gu0, w.rd, w.v1, w.v2);
+        for ((rp, c), sl) in w.rp.iter_mut().zip(w.c.iter()).zip(w.sl.iter()) {
+            *rp = c + sl;
         }
-        let mu = (dot(&w.sl[..p], &w.z[..p]) + dot(&w.sb[..nb], &w.zb[..nb])) / (p + nb) as f64;
+        {
+            let (rl, rh) = w.rpb.split_at_mut(nv.min(nb));
+            let (sl, sh) = w.sb.split_at(nv.min(nb));
+            for (((((rl, rh), sl), sh), u), (lo, hi)) in rl
+                .iter_mut()
+                .zip(rh)
+                .zip(sl)
+                .zip(sh)
+                .zip(u.iter())
+                .zip(lo.iter().zip(hi))
+            {
+                *rl = lo - u + sl;
+                *rh = u - hi + sh;
+            }
+        }
+        let mu = (dot(w.sl, w.z) + dot(w.sb, w.zb)) / (p + nb) as f64;
         // `amax` returns NaN if any entry is NaN.
-        let dres = amax(&w.rd[..nv]);
+        let dres = amax(w.rd);
         if !mu.is_finite() || !dres.is_finite() {
             return failed(it);
         }
-        let pres = amax(&w.rp[..p]).max(amax(&w.rpb[..nb]));
+        let pres = amax(w.rp).max(amax(w.rpb));
         if dres <= settings.tol * gscale
-            && pres <= settings.tol * (1.0 + amax(&w.c[..p]))
+            && pres <= settings.tol * (1.0 + amax(w.c))
             && mu <= settings.tol
         {
             return Outcome {
@@ -371,7 +504,7 @@ pub fn solve<P: Stages>(
         // infeasible subproblems (sets that cannot be reached) most of their
         // iterations. A false stop only costs a plan: verification decides.
         let dual_cap = 1e6 * gscale;
-        if it >= settings.max_iter || amax(&w.z[..p]) > dual_cap || amax(&w.zb[..nb]) > dual_cap {
+        if it >= settings.max_iter || amax(w.z) > dual_cap || amax(w.zb) > dual_cap {
             return Outcome {
                 converged: false,
                 iterations: it,
@@ -379,82 +512,151 @@ pub fn solve<P: Stages>(
             };
         }
         it += 1;
-        if !factor(dynamics, prob, s, w, p) {
+        reciprocals(w.sl, w.z, w.is, w.zs, w.iz);
+        reciprocals(w.sb, w.zb, w.isb, w.zsb, w.izb);
+        if !factor(&dy, prob, s, w, p) {
             return failed(it);
         }
 
         // Predictor: rc = s∘z.
-        for i in 0..p {
-            w.rc[i] = w.sl[i] * w.z[i];
+        for ((rc, sl), z) in w.rc.iter_mut().zip(w.sl.iter()).zip(w.z.iter()) {
+            *rc = sl * z;
         }
-        for k in 0..nb {
-            w.rcb[k] = w.sb[k] * w.zb[k];
+        for ((rc, sb), zb) in w.rcb.iter_mut().zip(w.sb.iter()).zip(w.zb.iter()) {
+            *rc = sb * zb;
         }
-        direction(dynamics, prob, s, w);
-        let alpha = max_step(&w.sl[..p], &w.ds[..p])
-            .min(max_step(&w.z[..p], &w.dz[..p]))
-            .min(max_step(&w.sb[..nb], &w.dsb[..nb]))
-            .min(max_step(&w.zb[..nb], &w.dzb[..nb]));
+        if !direction(&dy, prob, s, w, p) {
+            return failed(it);
+        }
+        let alpha = max_step(w.sl, w.ds)
+            .min(max_step(w.z, w.dz))
+            .min(max_step(w.sb, w.dsb))
+            .min(max_step(w.zb, w.dzb));
         let mut mu_aff = 0.0;
-        for i in 0..p {
-            mu_aff += (w.sl[i] + alpha * w.ds[i]) * (w.z[i] + alpha * w.dz[i]);
+        for (((sl, ds), z), dz) in
+            w.sl.iter()
+                .zip(w.ds.iter())
+                .zip(w.z.iter())
+                .zip(w.dz.iter())
+        {
+            mu_aff += (sl + alpha * ds) * (z + alpha * dz);
         }
-        for k in 0..nb {
-            mu_aff += (w.sb[k] + alpha * w.dsb[k]) * (w.zb[k] + alpha * w.dzb[k]);
+        for (((sb, dsb), zb), dzb) in
+            w.sb.iter()
+                .zip(w.dsb.iter())
+                .zip(w.zb.iter())
+                .zip(w.dzb.iter())
+        {
+            mu_aff += (sb + alpha * dsb) * (zb + alpha * dzb);
         }
         mu_aff /= (p + nb) as f64;
         let ratio = (mu_aff / mu).clamp(0.0, 1.0);
         let sigma = ratio * ratio * ratio;
 
         // Corrector: rc = s∘z + Δs_aff∘Δz_aff − σμ.
-        w.dsa[..p].copy_from_slice(&w.ds[..p]);
-        w.dza[..p].copy_from_slice(&w.dz[..p]);
-        w.dsba[..nb].copy_from_slice(&w.dsb[..nb]);
-        for i in 0..p {
-            w.rc[i] = w.sl[i] * w.z[i] + w.dsa[i] * w.dza[i] - sigma * mu;
+        w.dsa.copy_from_slice(w.ds);
+        w.dza.copy_from_slice(w.dz);
+        w.dsba.copy_from_slice(w.dsb);
+        for ((((rc, sl), z), dsa), dza) in
+            w.rc.iter_mut()
+                .zip(w.sl.iter())
+                .zip(w.z.iter())
+                .zip(w.dsa.iter())
+                .zip(w.dza.iter())
+        {
+            *rc = sl * z + dsa * dza - sigma * mu;
         }
-        for k in 0..nb {
-            // dzb still holds the affine direction here.
-            w.rcb[k] = w.sb[k] * w.zb[k] + w.dsba[k] * w.dzb[k] - sigma * mu;
+        // dzb still holds the affine direction here.
+        for ((((rc, sb), zb), dsba), dzb) in w
+            .rcb
+            .iter_mut()
+            .zip(w.sb.iter())
+            .zip(w.zb.iter())
+            .zip(w.dsba.iter())
+            .zip(w.dzb.iter())
+        {
+            *rc = sb * zb + dsba * dzb - sigma * mu;
         }
-        direction(dynamics, prob, s, w);
+        if !direction(&dy, prob, s, w, p) {
+            return failed(it);
+        }
         let step = (0.99
-            * max_step(&w.sl[..p], &w.ds[..p])
-                .min(max_step(&w.z[..p], &w.dz[..p]))
-                .min(max_step(&w.sb[..nb], &w.dsb[..nb]))
-                .min(max_step(&w.zb[..nb], &w.dzb[..nb])))
+            * max_step(w.sl, w.ds)
+                .min(max_step(w.z, w.dz))
+                .min(max_step(w.sb, w.dsb))
+                .min(max_step(w.zb, w.dzb)))
         .min(1.0);
-        for j in 0..nv {
-            u[j] += step * w.du[j];
+        for (u, du) in u.iter_mut().zip(w.du.iter()) {
+            *u += step * du;
         }
-        for i in 0..p {
-            w.sl[i] = (w.sl[i] + step * w.ds[i]).max(1e-300);
-            w.z[i] = (w.z[i] + step * w.dz[i]).max(1e-300);
+        for (((sl, z), ds), dz) in
+            w.sl.iter_mut()
+                .zip(w.z.iter_mut())
+                .zip(w.ds.iter())
+                .zip(w.dz.iter())
+        {
+            *sl = (*sl + step * ds).max(1e-300);
+            *z = (*z + step * dz).max(1e-300);
         }
-        for k in 0..nb {
-            w.sb[k] = (w.sb[k] + step * w.dsb[k]).max(1e-300);
-            w.zb[k] = (w.zb[k] + step * w.dzb[k]).max(1e-300);
+        for (((sb, zb), dsb), dzb) in
+            w.sb.iter_mut()
+                .zip(w.zb.iter_mut())
+                .zip(w.dsb.iter())
+                .zip(w.dzb.iter())
+        {
+            *sb = (*sb + step * dsb).max(1e-300);
+            *zb = (*zb + step * dzb).max(1e-300);
         }
     }
 }
 
-/// `x_0 = x0`, `x_{k+1} = A x_k + B u_k + c`.
+/// `is = 1/s`, `zs = z/s`, `iz = 1/z`, entry by entry.
+#[inline(always)]
+fn reciprocals(s: &[f64], z: &[f64], is: &mut [f64], zs: &mut [f64], iz: &mut [f64]) {
+    for ((((s, z), is), zs), iz) in s
+        .iter()
+        .zip(z)
+        .zip(is.iter_mut())
+        .zip(zs.iter_mut())
+        .zip(iz.iter_mut())
+    {
+        *is = 1.0 / s;
+        *zs = z * *is;
+        *iz = 1.0 / z;
+    }
+}
+
+/// `x_0 = x0`, `x_{k+1} = A x_k + B u_k + c`, for as many stages as `xs`
+/// and `u` hold.
 #[inline(always)]
 pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64]) {
     let (nx, nu) = (s.nx, s.nu);
-    xs[..nx].copy_from_slice(&x0[..nx]);
-    for k in 0..s.n {
-        let (head, tail) = xs.split_at_mut((k + 1) * nx);
-        let xk = &head[k * nx..];
-        let uk = &u[k * nu..(k + 1) * nu];
-        for i in 0..nx {
-            tail[i] = dy.c[i]
-                + dot(&dy.a[i * nx..(i + 1) * nx], xk)
-                + dot(&dy.b[i * nu..(i + 1) * nu], uk);
+    if nx == 0 || nu == 0 {
+        return;
+    }
+    let mut states = xs.chunks_exact_mut(nx);
+    let Some(mut prev) = states.next() else {
+        return;
+    };
+    for (p, x) in prev.iter_mut().zip(x0) {
+        *p = *x;
+    }
+    for (next, uk) in states.zip(u.chunks_exact(nu)).take(s.n) {
+        for (((xi, a), b), c) in next
+            .iter_mut()
+            .zip(dy.a.chunks_exact(nx))
+            .zip(dy.b.chunks_exact(nu))
+            .zip(dy.c)
+        {
+            *xi = c + dot(a, prev) + dot(b, uk);
         }
+        prev = next;
     }
 }
 
+/// Evaluates every stage's constraints; `false` if the stages' counts do
+/// not fit the areas (they always do: the solve carved them from the
+/// same counts).
 #[inline(always)]
 fn eval_all<P: Stages>(
     prob: &mut P,
@@ -463,25 +665,26 @@ fn eval_all<P: Stages>(
     u: &[f64],
     c: &mut [f64],
     jac: &mut [f64],
-) {
+) -> bool {
     let (nx, nu, nw) = (s.nx, s.nu, s.nx + s.nu);
-    let mut off = 0;
+    let (mut c, mut jac) = (c, jac);
     for k in 0..=s.n {
         let m = prob.count(k);
         let uk: &[f64] = if k < s.n {
-            &u[k * nu..(k + 1) * nu]
+            u.get(k * nu..(k + 1) * nu).unwrap_or(&[])
         } else {
             &[]
         };
-        prob.eval(
-            k,
-            &xs[k * nx..(k + 1) * nx],
-            uk,
-            &mut c[off..off + m],
-            &mut jac[off * nw..(off + m) * nw],
-        );
-        off += m;
+        let (Some(xk), Some(ck), Some(jk)) = (
+            xs.get(k * nx..(k + 1) * nx),
+            cut(&mut c, m),
+            cut(&mut jac, m * nw),
+        ) else {
+            return false;
+        };
+        prob.eval(k, xk, uk, ck, jk);
     }
+    true
 }
 
 /// The largest entry of the linear cost terms, for a scale-aware tolerance.
@@ -498,25 +701,28 @@ fn cost_scale<P: Stages>(prob: &P, s: Shape) -> f64 {
     m
 }
 
+/// The objective at the iterate, constants included (infinite if a stage
+/// cost does not fit the shape).
 #[inline(always)]
 fn objective<P: Stages>(prob: &P, s: Shape, xs: &[f64], u: &[f64]) -> f64 {
     let (nx, nu) = (s.nx, s.nu);
     let mut acc = 0.0;
-    for k in 0..=s.n {
-        let c = prob.cost(k);
-        let xk = &xs[k * nx..(k + 1) * nx];
+    for (k, xk) in xs.chunks_exact(nx).enumerate().take(s.n + 1) {
+        let Some(c) = cost_of(prob, s, k) else {
+            return f64::INFINITY;
+        };
         acc += c.constant + dot(c.qv, xk);
-        for i in 0..nx {
-            acc += 0.5 * xk[i] * dot(&c.q[i * nx..(i + 1) * nx], xk);
+        for (xi, q) in xk.iter().zip(c.q.chunks_exact(nx)) {
+            acc += 0.5 * xi * dot(q, xk);
         }
         if k < s.n {
-            let uk = &u[k * nu..(k + 1) * nu];
+            let uk = u.get(k * nu..(k + 1) * nu).unwrap_or(&[]);
             acc += dot(c.rv, uk);
-            for i in 0..nu {
-                acc += 0.5 * uk[i] * dot(&c.r[i * nu..(i + 1) * nu], uk);
+            for (ui, r) in uk.iter().zip(c.r.chunks_exact(nu)) {
+                acc += 0.5 * ui * dot(r, uk);
             }
-            for i in 0..nx {
-                acc += xk[i] * dot(&c.m[i * nu..(i + 1) * nu], uk);
+            for (xi, m) in xk.iter().zip(c.m.chunks_exact(nu)) {
+                acc += xi * dot(m, uk);
             }
         }
     }
@@ -527,61 +733,81 @@ fn objective<P: Stages>(prob: &P, s: Shape, xs: &[f64], u: &[f64]) -> f64 {
 /// into `gx0` ((N+1)·nx) and `gu0` (N·nu): the cost, `Jᵀz` and the bound
 /// multipliers.
 #[inline(always)]
-fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut Work<'_>, u: &[f64]) {
+fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut View<'_>, u: &[f64]) -> bool {
     let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
-    for k in 0..=n {
-        let c = prob.cost(k);
-        let xk = &w.xs[k * nx..(k + 1) * nx];
-        let gx = &mut w.gx0[k * nx..(k + 1) * nx];
-        for i in 0..nx {
-            gx[i] = c.qv[i] + dot(&c.q[i * nx..(i + 1) * nx], xk);
+    let (zl, zh) = w.zb.split_at(nv.min(w.zb.len()));
+    for (k, (gx, xk)) in w
+        .gx0
+        .chunks_exact_mut(nx)
+        .zip(w.xs.chunks_exact(nx))
+        .enumerate()
+    {
+        let Some(c) = cost_of(prob, s, k) else {
+            return false;
+        };
+        for ((g, qv), q) in gx.iter_mut().zip(c.qv).zip(c.q.chunks_exact(nx)) {
+            *g = qv + dot(q, xk);
         }
         if k < n {
-            let uk = &u[k * nu..(k + 1) * nu];
-            for i in 0..nx {
-                gx[i] += dot(&c.m[i * nu..(i + 1) * nu], uk);
+            let (Some(uk), Some(gu), Some(zl), Some(zh)) = (
+                u.get(k * nu..(k + 1) * nu),
+                w.gu0.get_mut(k * nu..(k + 1) * nu),
+                zl.get(k * nu..(k + 1) * nu),
+                zh.get(k * nu..(k + 1) * nu),
+            ) else {
+                return false;
+            };
+            for (g, m) in gx.iter_mut().zip(c.m.chunks_exact(nu)) {
+                *g += dot(m, uk);
             }
-            let gu = &mut w.gu0[k * nu..(k + 1) * nu];
-            for j in 0..nu {
+            for (j, g) in gu.iter_mut().enumerate() {
                 let mut v = c.rv[j] + dot(&c.r[j * nu..(j + 1) * nu], uk);
                 for i in 0..nx {
                     v += c.m[i * nu + j] * xk[i];
                 }
-                let idx = k * nu + j;
-                gu[j] = v + w.zb[nv + idx] - w.zb[idx];
+                *g = v + zh[j] - zl[j];
             }
         }
     }
-    add_constraint_gradients(s, w.jac, |k| prob.count(k), |i| w.z[i], w.gx0, w.gu0);
+    add_constraint_gradients(s, w.jac, |k| prob.count(k), w.z, w.gx0, w.gu0);
+    true
 }
 
 /// `g_k += Σ_i t_i ∇c_{k,i}` over every stage, the state part into `gx` and
-/// the input part into `gu`, with `t_i = weight(i)`.
+/// the input part into `gu`, with the weights `t`.
 #[inline(always)]
 fn add_constraint_gradients(
     s: Shape,
     jac: &[f64],
     counts: impl Fn(usize) -> usize,
-    weight: impl Fn(usize) -> f64,
+    t: &[f64],
     gx: &mut [f64],
     gu: &mut [f64],
 ) {
     let (nx, nu, n, nw) = (s.nx, s.nu, s.n, s.nx + s.nu);
+    let p = t.len();
     let mut off = 0;
     for k in 0..=n {
         let m = counts(k);
-        for i in off..off + m {
-            let t = weight(i);
+        let (Some(gxk), mut guk) = (
+            gx.get_mut(k * nx..(k + 1) * nx),
+            gu.get_mut(k * nu..(k + 1) * nu),
+        ) else {
+            return;
+        };
+        for i in stage_range(off, m, p) {
+            let t = t[i];
             if t == 0.0 {
                 continue;
             }
-            let row = &jac[i * nw..(i + 1) * nw];
-            for l in 0..nx {
-                gx[k * nx + l] += t * row[l];
+            let row = jac_row(jac, i, nw);
+            let (rx, ru) = row.split_at(nx.min(row.len()));
+            for (g, r) in gxk.iter_mut().zip(rx) {
+                *g += t * r;
             }
-            if k < n {
-                for j in 0..nu {
-                    gu[k * nu + j] += t * row[nx + j];
+            if let Some(guk) = guk.as_deref_mut() {
+                for (g, r) in guk.iter_mut().zip(ru) {
+                    *g += t * r;
                 }
             }
         }
@@ -591,19 +817,45 @@ fn add_constraint_gradients(
 
 /// The Newton system's per-stage linear terms into `gx`, `gu`: the
 /// Lagrangian gradients plus, for every constraint, `Jᵀ(z∘rp − rc)/s`,
-/// and the same for the bounds.
+/// and the same for the bounds. The weights `(z∘rp − rc)/s` go through
+/// `jdu`, which the slack step of [`direction`] overwrites afterwards.
 #[inline(always)]
-fn newton_rhs(s: Shape, w: &mut Work<'_>, counts: impl Fn(usize) -> usize) {
-    let (nx, n, nv) = (s.nx, s.n, s.n * s.nu);
-    w.gx[..(n + 1) * nx].copy_from_slice(&w.gx0[..(n + 1) * nx]);
-    for idx in 0..nv {
-        // Lower bound: ∇c = −e; upper bound: ∇c = +e.
-        let tl = (w.zb[idx] * w.rpb[idx] - w.rcb[idx]) / w.sb[idx];
-        let th = (w.zb[nv + idx] * w.rpb[nv + idx] - w.rcb[nv + idx]) / w.sb[nv + idx];
-        w.gu[idx] = w.gu0[idx] + th - tl;
+fn newton_rhs(s: Shape, w: &mut View<'_>, counts: impl Fn(usize) -> usize) {
+    let nv = s.n * s.nu;
+    w.gx.copy_from_slice(w.gx0);
+    {
+        // The weight of bound entry b is `(z/s)_b rp_b − rc_b/s_b`.
+        let nvc = nv.min(w.zb.len());
+        let (zl, zh) = w.zsb.split_at(nvc);
+        let (rl, rh) = w.rpb.split_at(nvc);
+        let (cl, ch) = w.rcb.split_at(nvc);
+        let (sl, sh) = w.isb.split_at(nvc);
+        for (idx, (gu, gu0)) in w.gu.iter_mut().zip(w.gu0.iter()).enumerate() {
+            // Lower bound: ∇c = −e; upper bound: ∇c = +e.
+            let (Some(zl), Some(rl), Some(cl), Some(sl)) =
+                (zl.get(idx), rl.get(idx), cl.get(idx), sl.get(idx))
+            else {
+                return;
+            };
+            let (Some(zh), Some(rh), Some(ch), Some(sh)) =
+                (zh.get(idx), rh.get(idx), ch.get(idx), sh.get(idx))
+            else {
+                return;
+            };
+            let tl = zl * rl - cl * sl;
+            let th = zh * rh - ch * sh;
+            *gu = gu0 + th - tl;
+        }
     }
-    let t = |i: usize| (w.z[i] * w.rp[i] - w.rc[i]) / w.sl[i];
-    add_constraint_gradients(s, w.jac, counts, t, w.gx, w.gu);
+    for ((t, (zs, rp)), (rc, is)) in w
+        .jdu
+        .iter_mut()
+        .zip(w.zs.iter().zip(w.rp.iter()))
+        .zip(w.rc.iter().zip(w.is.iter()))
+    {
+        *t = zs * rp - rc * is;
+    }
+    add_constraint_gradients(s, w.jac, counts, w.jdu, w.gx, w.gu);
 }
 
 /// `out_k = gu_k + Bᵀλ_{k+1}` with `λ_N = gx_N`, `λ_k = gx_k + Aᵀλ_{k+1}`:
@@ -620,22 +872,34 @@ fn adjoint(
     tmp: &mut [f64],
 ) {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
-    lam.copy_from_slice(&gx[n * nx..(n + 1) * nx]);
+    let Some(last) = gx.get(n * nx..(n + 1) * nx) else {
+        return;
+    };
+    lam.copy_from_slice(last);
     for k in (0..n).rev() {
-        for j in 0..nu {
-            let mut v = gu[k * nu + j];
+        let (Some(guk), Some(ok)) = (
+            gu.get(k * nu..(k + 1) * nu),
+            out.get_mut(k * nu..(k + 1) * nu),
+        ) else {
+            return;
+        };
+        for (j, (o, g)) in ok.iter_mut().zip(guk).enumerate() {
+            let mut v = *g;
             for i in 0..nx {
                 v += dy.b[i * nu + j] * lam[i];
             }
-            out[k * nu + j] = v;
+            *o = v;
         }
         if k > 0 {
-            for j in 0..nx {
-                let mut v = gx[k * nx + j];
+            let Some(gxk) = gx.get(k * nx..(k + 1) * nx) else {
+                return;
+            };
+            for (j, (t, g)) in tmp.iter_mut().zip(gxk).enumerate() {
+                let mut v = *g;
                 for i in 0..nx {
                     v += dy.a[i * nx + j] * lam[i];
                 }
-                tmp[j] = v;
+                *t = v;
             }
             lam.copy_from_slice(tmp);
         }
@@ -649,17 +913,21 @@ fn factor<P: Stages>(
     dy: &Dynamics<'_>,
     prob: &mut P,
     s: Shape,
-    w: &mut Work<'_>,
+    w: &mut View<'_>,
     p: usize,
 ) -> bool {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
-    let mut off = p - prob.count(n);
+    let mut off = p.saturating_sub(prob.count(n));
     // P_N = Q̃_N.
-    stage_hessian(prob, s, w, n, off);
+    if !stage_hessian(prob, s, w, n, off) {
+        return false;
+    }
     w.pm.copy_from_slice(w.qt);
     for k in (0..n).rev() {
-        off -= prob.count(k);
-        stage_hessian(prob, s, w, k, off);
+        off = off.saturating_sub(prob.count(k));
+        if !stage_hessian(prob, s, w, k, off) {
+            return false;
+        }
         // PA = P A, PB = P B.
         for i in 0..nx {
             for j in 0..nx {
@@ -677,8 +945,13 @@ fn factor<P: Stages>(
                 w.pb[i * nu + j] = v;
             }
         }
+        let (Some(ruu), Some(gain)) = (
+            w.ruu.get_mut(k * nu * nu..(k + 1) * nu * nu),
+            w.gain.get_mut(k * nu * nx..(k + 1) * nu * nx),
+        ) else {
+            return false;
+        };
         // R̃uu = R̃ + BᵀPB, R̃ux = M̃ᵀ + BᵀPA.
-        let ruu = &mut w.ruu[k * nu * nu..(k + 1) * nu * nu];
         for a in 0..nu {
             for b in 0..nu {
                 let mut v = w.rt[a * nu + b];
@@ -699,14 +972,16 @@ fn factor<P: Stages>(
             return false;
         }
         // K = −R̃uu⁻¹ R̃ux, column by column.
-        let gain = &mut w.gain[k * nu * nx..(k + 1) * nu * nx];
+        let Some(col) = w.v1.get_mut(..nu) else {
+            return false;
+        };
         for j in 0..nx {
             for a in 0..nu {
-                w.v1[a] = w.rux[a * nx + j];
+                col[a] = w.rux[a * nx + j];
             }
-            cholesky_solve(ruu, nu, &mut w.v1[..nu]);
+            cholesky_solve(ruu, nu, col);
             for a in 0..nu {
-                gain[a * nx + j] = -w.v1[a];
+                gain[a * nx + j] = -col[a];
             }
         }
         if k == 0 {
@@ -737,25 +1012,47 @@ fn factor<P: Stages>(
 /// The Newton system's stage Hessian blocks into `qt`, `mt`, `rt`: the
 /// cost, the constraints' curvature weighted by `z`, and `Jᵀ(Z/S)J`.
 #[inline(always)]
-fn stage_hessian<P: Stages>(prob: &mut P, s: Shape, w: &mut Work<'_>, k: usize, off: usize) {
+fn stage_hessian<P: Stages>(
+    prob: &mut P,
+    s: Shape,
+    w: &mut View<'_>,
+    k: usize,
+    off: usize,
+) -> bool {
     let (nx, nu, n, nw, nv) = (s.nx, s.nu, s.n, s.nx + s.nu, s.n * s.nu);
-    w.qt.copy_from_slice(&prob.cost(k).q[..nx * nx]);
+    let p = w.z.len();
+    let Some(c) = cost_of(prob, s, k) else {
+        return false;
+    };
+    w.qt.copy_from_slice(c.q);
     let m = prob.count(k);
+    let range = stage_range(off, m, p);
     if k > 0 {
-        prob.add_hessian(k, &w.xs[k * nx..(k + 1) * nx], &w.z[off..off + m], w.qt);
+        let (Some(xk), Some(zk)) = (w.xs.get(k * nx..(k + 1) * nx), w.z.get(range.clone())) else {
+            return false;
+        };
+        prob.add_hessian(k, xk, zk, w.qt);
     }
     if k < n {
-        let c = prob.cost(k);
-        w.mt.copy_from_slice(&c.m[..nx * nu]);
-        w.rt.copy_from_slice(&c.r[..nu * nu]);
+        let Some(c) = cost_of(prob, s, k) else {
+            return false;
+        };
+        w.mt.copy_from_slice(c.m);
+        w.rt.copy_from_slice(c.r);
         for j in 0..nu {
             let idx = k * nu + j;
-            w.rt[j * nu + j] += w.zb[idx] / w.sb[idx] + w.zb[nv + idx] / w.sb[nv + idx];
+            let (Some(zl), Some(zh)) = (w.zsb.get(idx), w.zsb.get(nv + idx)) else {
+                return false;
+            };
+            w.rt[j * nu + j] += zl + zh;
         }
     }
-    for i in off..off + m {
-        let d = w.z[i] / w.sl[i];
-        let row = &w.jac[i * nw..(i + 1) * nw];
+    for i in range {
+        let d = w.zs[i];
+        let row = jac_row(w.jac, i, nw);
+        if row.len() != nw {
+            return false;
+        }
         for a in 0..nx {
             let ra = d * row[a];
             if ra == 0.0 {
@@ -782,84 +1079,130 @@ fn stage_hessian<P: Stages>(prob: &mut P, s: Shape, w: &mut Work<'_>, k: usize, 
             }
         }
     }
+    true
 }
 
 /// The Newton direction for the current `rc`, `rcb`, with the Riccati
 /// factors in place: the backward pass of the affine terms, the forward
 /// rollout of `Δu_k = K_kΔx_k + k_k`, then the slacks' and duals' steps.
 #[inline(always)]
-fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut Work<'_>) {
+fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut View<'_>, p: usize) -> bool {
     let (nx, nu, n, nw, nv) = (s.nx, s.nu, s.n, s.nx + s.nu, s.n * s.nu);
     newton_rhs(s, w, |k| prob.count(k));
     // Backward: p_N = g_N; ρ_k = g_u,k + Bᵀp_{k+1}; k_k = −R̃uu⁻¹ρ_k;
     // p_k = g_x,k + Aᵀp_{k+1} + K_kᵀρ_k. `v1` holds p.
-    w.v1.copy_from_slice(&w.gx[n * nx..(n + 1) * nx]);
+    let Some(last) = w.gx.get(n * nx..(n + 1) * nx) else {
+        return false;
+    };
+    w.v1.copy_from_slice(last);
     for k in (0..n).rev() {
-        let rho = &mut w.kk[k * nu..(k + 1) * nu];
-        for j in 0..nu {
-            let mut v = w.gu[k * nu + j];
+        let (Some(rho), Some(guk), Some(gain), Some(ruu)) = (
+            w.kk.get_mut(k * nu..(k + 1) * nu),
+            w.gu.get(k * nu..(k + 1) * nu),
+            w.gain.get(k * nu * nx..(k + 1) * nu * nx),
+            w.ruu.get(k * nu * nu..(k + 1) * nu * nu),
+        ) else {
+            return false;
+        };
+        for (j, (r, g)) in rho.iter_mut().zip(guk).enumerate() {
+            let mut v = *g;
             for i in 0..nx {
                 v += dy.b[i * nu + j] * w.v1[i];
             }
-            rho[j] = v;
+            *r = v;
         }
         if k > 0 {
-            let gain = &w.gain[k * nu * nx..(k + 1) * nu * nx];
-            for j in 0..nx {
-                let mut v = w.gx[k * nx + j];
+            let Some(gxk) = w.gx.get(k * nx..(k + 1) * nx) else {
+                return false;
+            };
+            for (j, (t, g)) in w.v2.iter_mut().zip(gxk).enumerate() {
+                let mut v = *g;
                 for i in 0..nx {
                     v += dy.a[i * nx + j] * w.v1[i];
                 }
                 for a in 0..nu {
                     v += gain[a * nx + j] * rho[a];
                 }
-                w.v2[j] = v;
+                *t = v;
             }
             w.v1.copy_from_slice(w.v2);
         }
-        let ruu = &w.ruu[k * nu * nu..(k + 1) * nu * nu];
         cholesky_solve(ruu, nu, rho);
         for v in rho.iter_mut() {
             *v = -*v;
         }
     }
     // Forward: Δx_0 = 0.
-    w.dxs[..nx].fill(0.0);
-    for k in 0..n {
-        let gain = &w.gain[k * nu * nx..(k + 1) * nu * nx];
-        let (head, tail) = w.dxs.split_at_mut((k + 1) * nx);
-        let dx = &head[k * nx..];
-        for a in 0..nu {
-            w.du[k * nu + a] = w.kk[k * nu + a] + dot(&gain[a * nx..(a + 1) * nx], dx);
-        }
-        let du = &w.du[k * nu..(k + 1) * nu];
-        for i in 0..nx {
-            tail[i] = dot(&dy.a[i * nx..(i + 1) * nx], dx) + dot(&dy.b[i * nu..(i + 1) * nu], du);
+    {
+        let mut states = w.dxs.chunks_exact_mut(nx);
+        let Some(mut dx) = states.next() else {
+            return false;
+        };
+        dx.fill(0.0);
+        for ((((next, gain), kk), du), _) in states
+            .zip(w.gain.chunks_exact(nu * nx))
+            .zip(w.kk.chunks_exact(nu))
+            .zip(w.du.chunks_exact_mut(nu))
+            .zip(0..n)
+        {
+            for ((d, kk), g) in du.iter_mut().zip(kk).zip(gain.chunks_exact(nx)) {
+                *d = kk + dot(g, dx);
+            }
+            for ((x, a), b) in next
+                .iter_mut()
+                .zip(dy.a.chunks_exact(nx))
+                .zip(dy.b.chunks_exact(nu))
+            {
+                *x = dot(a, dx) + dot(b, du);
+            }
+            dx = next;
         }
     }
     // Slacks and duals.
     let mut off = 0;
     for k in 0..=n {
         let m = prob.count(k);
-        let dx = &w.dxs[k * nx..(k + 1) * nx];
-        for i in off..off + m {
-            let row = &w.jac[i * nw..(i + 1) * nw];
-            let mut jd = dot(&row[..nx], dx);
-            if k < n {
-                jd += dot(&row[nx..], &w.du[k * nu..(k + 1) * nu]);
+        let (Some(dx), du) = (
+            w.dxs.get(k * nx..(k + 1) * nx),
+            w.du.get(k * nu..(k + 1) * nu),
+        ) else {
+            return false;
+        };
+        for i in stage_range(off, m, p) {
+            let row = jac_row(w.jac, i, nw);
+            let (rx, ru) = row.split_at(nx.min(row.len()));
+            let mut jd = dot(rx, dx);
+            if let Some(du) = du {
+                jd += dot(ru, du);
             }
             w.jdu[i] = jd;
-            w.dz[i] = (w.z[i] / w.sl[i]) * (jd + w.rp[i]) - w.rc[i] / w.sl[i];
-            w.ds[i] = -(w.rc[i] + w.sl[i] * w.dz[i]) / w.z[i];
+            w.dz[i] = w.zs[i] * (jd + w.rp[i]) - w.rc[i] * w.is[i];
+            w.ds[i] = -(w.rc[i] + w.sl[i] * w.dz[i]) * w.iz[i];
         }
         off += m;
     }
-    for k in 0..nv {
-        for (idx, jd) in [(k, -w.du[k]), (nv + k, w.du[k])] {
-            w.dzb[idx] = (w.zb[idx] / w.sb[idx]) * (jd + w.rpb[idx]) - w.rcb[idx] / w.sb[idx];
-            w.dsb[idx] = -(w.rcb[idx] + w.sb[idx] * w.dzb[idx]) / w.zb[idx];
+    let nvc = nv.min(w.dzb.len());
+    for (k, du) in w.du.iter().enumerate().take(nvc) {
+        for (idx, jd) in [(k, -du), (nv + k, *du)] {
+            let (Some(&zs), Some(&is), Some(&iz), Some(&sb), Some(&rpb), Some(&rcb)) = (
+                w.zsb.get(idx),
+                w.isb.get(idx),
+                w.izb.get(idx),
+                w.sb.get(idx),
+                w.rpb.get(idx),
+                w.rcb.get(idx),
+            ) else {
+                return false;
+            };
+            let dzb = zs * (jd + rpb) - rcb * is;
+            let (Some(d), Some(ds)) = (w.dzb.get_mut(idx), w.dsb.get_mut(idx)) else {
+                return false;
+            };
+            *d = dzb;
+            *ds = -(rcb + sb * dzb) * iz;
         }
     }
+    true
 }
 
 /// Cholesky with a growing diagonal shift on failure (the matrix is

@@ -107,12 +107,18 @@ pub enum Class {
 }
 
 impl Class {
+    // Compared as floats: a float-to-integer cast saturates, which costs
+    // several instructions on every constraint evaluation.
+    #[inline(always)]
     fn from_code(v: f64) -> Class {
-        match v as u8 {
-            0 => Class::Affine,
-            1 => Class::ConcaveConstant,
-            2 => Class::Concave,
-            _ => Class::Linearized,
+        if v == 0.0 {
+            Class::Affine
+        } else if v == 1.0 {
+            Class::ConcaveConstant
+        } else if v == 2.0 {
+            Class::Concave
+        } else {
+            Class::Linearized
         }
     }
 
@@ -215,15 +221,18 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         }
     }
 
+    #[inline(always)]
     fn cost(&self, k: usize) -> StageCost<'_> {
         let d = self.model.dims();
         self.costs.stage(k, d.horizon, d.nx + d.nu, d.nu)
     }
 
+    #[inline(always)]
     fn count(&self, k: usize) -> usize {
         stage_count(self.model.dims(), k, self.set)
     }
 
+    #[inline(always)]
     fn eval(&mut self, k: usize, xi: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]) {
         let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
@@ -290,6 +299,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         }
     }
 
+    #[inline(always)]
     fn add_hessian(&mut self, k: usize, xi: &[f64], w: &[f64], hxx: &mut [f64]) {
         let d = self.model.dims();
         let nx = d.nx;

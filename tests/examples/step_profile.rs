@@ -1,0 +1,67 @@
+//! Replays the first scenario's closed loop of a generated controller many
+//! times, for instruction counts that do not depend on a noisy machine:
+//!
+//! ```text
+//! cargo build --release -p mpcbf-tests --example step_profile
+//! valgrind --tool=callgrind target/release/examples/step_profile linear2d 20
+//! ```
+//!
+//! It prints the steps taken and the interior-point iterations they used,
+//! so an instruction count can be divided into per-step and per-iteration
+//! figures (docs/runtime.md).
+
+use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_tests::generated;
+
+fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
+    let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
+    let p = mpcbf_codegen::load(&path).expect("the spec loads");
+    let d = m.dims();
+    let steps = if d.nx > 4 { 20 } else { 200 };
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, settings()).expect("workspace fits");
+    let (mut iterations, mut taken) = (0usize, 0usize);
+    for _ in 0..rounds {
+        c.reset();
+        let mut x = p.scenarios[0].x0.clone();
+        let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
+        for _ in 0..steps {
+            if let Status::Optimal { iterations: i, .. } = c.step(std::hint::black_box(&x), &mut u)
+            {
+                iterations += i;
+            }
+            m.step(&x, &u, &mut next);
+            std::mem::swap(&mut x, &mut next);
+            taken += 1;
+        }
+    }
+    println!("{name}: {taken} steps, {iterations} interior-point iterations");
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let name = args.next().unwrap_or_else(|| "linear2d".into());
+    let rounds = args.next().and_then(|r| r.parse().ok()).unwrap_or(10);
+    match name.as_str() {
+        "linear2d" => replay(generated::linear2d::Linear2d, &name, rounds),
+        "double_integrator" => replay(
+            generated::double_integrator::DoubleIntegrator,
+            &name,
+            rounds,
+        ),
+        "superellipse" => replay(generated::superellipse::Superellipse, &name, rounds),
+        "quadrotor" => replay(generated::quadrotor::Quadrotor, &name, rounds),
+        other => {
+            eprintln!("unknown spec {other}: linear2d, double_integrator, superellipse, quadrotor");
+            std::process::exit(2);
+        }
+    }
+}
+
+fn settings() -> Settings {
+    let mut s = Settings::default();
+    if let Ok(v) = std::env::var("SCP") {
+        s.scp_iters = v.parse().unwrap();
+    }
+    s
+}
