@@ -81,9 +81,10 @@ pub struct Settings {
     /// integrator.
     pub scp_refine: bool,
     /// Safe-set constraints are tightened by this much in the subproblems
-    /// so that solutions verify with room to spare. Default 1e-7.
+    /// so that solutions verify with room to spare. Default 1e-6: a
+    /// hundred times the solver's residual tolerance.
     pub safe_margin: f64,
-    /// Terminal constraints `h_j ≥ margin` in the subproblems. Default 1e-6.
+    /// Terminal constraints `h_j ≥ margin` in the subproblems. Default 1e-5.
     pub terminal_margin: f64,
     /// Weight of the input regularization in filter mode, which makes the
     /// inputs after the first well defined. Default 1e-4.
@@ -102,8 +103,8 @@ impl Default for Settings {
             solver: ipm::Settings::default(),
             scp_iters: 2,
             scp_refine: false,
-            safe_margin: 1e-7,
-            terminal_margin: 1e-6,
+            safe_margin: 1e-6,
+            terminal_margin: 1e-5,
             filter_regularization: 1e-4,
             terminal_sets: true,
         }

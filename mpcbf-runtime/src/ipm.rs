@@ -79,15 +79,21 @@ pub trait Stages {
 pub struct Settings {
     /// Iteration cap. Default 40.
     pub max_iter: usize,
-    /// Relative tolerance on residuals and complementarity. Default 1e-9.
+    /// Relative tolerance on the primal and dual residuals. Default 1e-8:
+    /// a solution may violate a constraint by up to `tol · (1 + max |c|)`,
+    /// which the controller's tightening margins absorb.
     pub tol: f64,
+    /// Tolerance on the duality gap `(s·z)` relative to `1 + |objective|`,
+    /// which bounds the objective's distance from the optimum. Default 1e-7.
+    pub gap_tol: f64,
 }
 
 impl Default for Settings {
     fn default() -> Self {
         Settings {
             max_iter: 40,
-            tol: 1e-9,
+            tol: 1e-8,
+            gap_tol: 1e-7,
         }
     }
 }
@@ -488,9 +494,12 @@ pub fn solve<P: Stages>(
             return failed(it);
         }
         let pres = amax(w.rp).max(amax(w.rpb));
+        // Converged: small residuals, and a duality gap small next to the
+        // objective (the objective is only evaluated once the residuals
+        // pass).
         if dres <= settings.tol * gscale
             && pres <= settings.tol * (1.0 + amax(w.c))
-            && mu <= settings.tol
+            && (p + nb) as f64 * mu <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs())
         {
             return Outcome {
                 converged: true,

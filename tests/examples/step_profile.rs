@@ -63,5 +63,8 @@ fn settings() -> Settings {
     if let Ok(v) = std::env::var("SCP") {
         s.scp_iters = v.parse().unwrap();
     }
+    if let Ok(v) = std::env::var("TOL") {
+        s.solver.tol = v.parse().unwrap();
+    }
     s
 }
