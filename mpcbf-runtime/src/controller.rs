@@ -134,6 +134,7 @@ pub const fn workspace_len(d: Dims) -> usize {
         + 4 * nx1 // plan_x, cand_x, best_x, ref_x
         + d.horizon * d.n_safe * (d.nx + 1) // tangent halfspaces
         + d.n_safe * (2 + d.nx + d.nx * d.nx) // constraint classes and data
+        + 2 * (2 * max_constraints(d) + 2 * nu_t) // the plan's slacks and duals, shifted
         + d.n_safe + d.nx * d.nx + 5 * d.nx + 2 * d.nu // scratch
         + ipm::work_len(shape(d))
 }
@@ -189,6 +190,16 @@ pub struct Controller<'w, M: Model> {
     aff_a: &'w mut [f64],
     aff_b: &'w mut [f64],
     hess_c: &'w mut [f64],
+    /// The slacks, duals and bound duals of the solve that made the plan
+    /// (see [`ipm::Duals`]), and the same shifted one stage for the next
+    /// step's warm start.
+    plan_s: &'w mut [f64],
+    plan_z: &'w mut [f64],
+    plan_zb: &'w mut [f64],
+    warm_s: &'w mut [f64],
+    warm_z: &'w mut [f64],
+    warm_zb: &'w mut [f64],
+    has_duals: bool,
     // Scratch.
     g: &'w mut [f64],
     hess: &'w mut [f64],
@@ -223,10 +234,19 @@ pub enum BuildError {
     BadDimensions,
 }
 
-/// Builds one subproblem from the controller's fields and solves it. A
-/// macro, not a method, because the solver borrows disjoint fields.
+/// Builds one subproblem from the controller's fields and solves it, from
+/// scratch or from the plan's shifted duals (`warm`). A macro, not a method,
+/// because the solver borrows disjoint fields.
 macro_rules! solve_stages {
-    ($c:ident, $set:expr, $terminal_margin:expr) => {{
+    ($c:ident, $set:expr, $terminal_margin:expr) => {
+        solve_stages!($c, $set, $terminal_margin, false)
+    };
+    ($c:ident, $set:expr, $terminal_margin:expr, $warm:expr) => {{
+        let start = $warm.then_some(ipm::Duals {
+            s: &*$c.warm_s,
+            z: &*$c.warm_z,
+            zb: &*$c.warm_zb,
+        });
         let costs = Costs {
             q: &mut *$c.cost_q,
             m: &mut *$c.cost_m,
@@ -268,6 +288,7 @@ macro_rules! solve_stages {
             &mut $c.work,
             $c.u,
             &$c.settings.solver,
+            start,
         )
     }};
 }
@@ -317,6 +338,12 @@ impl<'w, M: Model> Controller<'w, M> {
         let aff_a = take(&mut b, d.n_safe * nx);
         let aff_b = take(&mut b, d.n_safe);
         let hess_c = take(&mut b, d.n_safe * nx * nx);
+        let plan_s = take(&mut b, max_constraints(d));
+        let plan_z = take(&mut b, max_constraints(d));
+        let plan_zb = take(&mut b, 2 * nu_t);
+        let warm_s = take(&mut b, max_constraints(d));
+        let warm_z = take(&mut b, max_constraints(d));
+        let warm_zb = take(&mut b, 2 * nu_t);
         let g = take(&mut b, d.n_safe);
         let hess = take(&mut b, nx * nx);
         let v1 = take(&mut b, nx);
@@ -362,6 +389,13 @@ impl<'w, M: Model> Controller<'w, M> {
             aff_a,
             aff_b,
             hess_c,
+            plan_s,
+            plan_z,
+            plan_zb,
+            warm_s,
+            warm_z,
+            warm_zb,
+            has_duals: false,
             g,
             hess,
             v1,
@@ -399,6 +433,7 @@ impl<'w, M: Model> Controller<'w, M> {
     /// Forgets the plan and the previous input.
     pub fn reset(&mut self) {
         self.has_plan = false;
+        self.has_duals = false;
         self.has_prev_input = false;
         self.since_solve = 0;
     }
@@ -677,6 +712,11 @@ impl<'w, M: Model> Controller<'w, M> {
                         found = Some((j, obj));
                         self.best.copy_from_slice(self.cand);
                         self.best_x.copy_from_slice(self.cand_x);
+                        // The work still holds the solve of this candidate
+                        // (a verified round ends the set's rounds); only a
+                        // step that finds a plan gets here, so these always
+                        // belong to the plan that will be stored.
+                        self.keep_duals();
                     }
                 }
             }
@@ -865,9 +905,16 @@ impl<'w, M: Model> Controller<'w, M> {
         // The reference for the linearization starts at the warm start's
         // predicted states.
         self.predict_into_ref();
-        for _ in 0..self.settings.scp_iters.max(1) {
+        for round in 0..self.settings.scp_iters.max(1) {
             self.linearize();
-            let out = solve_stages!(self, j, self.settings.terminal_margin);
+            // The first round for the plan's own set starts from the plan's
+            // slacks and duals, shifted one stage like the plan; a retry
+            // starts from scratch.
+            let warm = round == 0 && self.has_duals && self.has_plan && j == self.plan_set;
+            if warm {
+                self.shift_duals(j);
+            }
+            let out = solve_stages!(self, j, self.settings.terminal_margin, warm);
             its += out.iterations;
             clamp(self.u, self.lo, self.hi);
             if !self.u.iter().all(|v| v.is_finite()) {
@@ -906,6 +953,64 @@ impl<'w, M: Model> Controller<'w, M> {
             self.verify(x, j);
         }
         (result, its)
+    }
+
+    /// Stores the slacks and duals of the last solve as the plan's.
+    fn keep_duals(&mut self) {
+        let d = self.work.duals();
+        if d.s.len() == self.plan_s.len() && d.zb.len() == self.plan_zb.len() {
+            self.plan_s.copy_from_slice(d.s);
+            self.plan_z.copy_from_slice(d.z);
+            self.plan_zb.copy_from_slice(d.zb);
+            self.has_duals = true;
+        } else {
+            self.has_duals = false;
+        }
+    }
+
+    /// The plan's slacks and duals shifted one stage earlier, like the plan
+    /// itself, into `warm_s`, `warm_z`, `warm_zb`: every constraint takes
+    /// the values of the same constraint one stage later, and the last
+    /// stage, which has no successor, keeps its own.
+    fn shift_duals(&mut self, j: usize) {
+        let d = self.d;
+        let (n, nu) = (d.horizon, d.nu);
+        let nv = n * nu;
+        for k in 0..=n {
+            let to = stage_offset(d, k, j);
+            // Safe-set constraints (stages 1 … N) come first in a stage.
+            if k >= 1 {
+                let from = stage_offset(d, (k + 1).min(n), j);
+                for i in 0..d.n_safe {
+                    self.warm_s[to + i] = self.plan_s[from + i];
+                    self.warm_z[to + i] = self.plan_z[from + i];
+                }
+            }
+            // Then the input rows (stages 0 … N−1), from the next stage
+            // that has them.
+            if k < n {
+                let src = if k + 1 < n { k + 1 } else { k };
+                let from = stage_offset(d, src, j) + if src >= 1 { d.n_safe } else { 0 };
+                let to = to + if k >= 1 { d.n_safe } else { 0 };
+                for r in 0..d.n_rows {
+                    self.warm_s[to + r] = self.plan_s[from + r];
+                    self.warm_z[to + r] = self.plan_z[from + r];
+                }
+            }
+            // The terminal constraint stays where it is.
+            if k == n {
+                let at = to + d.n_safe;
+                self.warm_s[at] = self.plan_s[at];
+                self.warm_z[at] = self.plan_z[at];
+            }
+        }
+        // Bounds: lower ones, then upper ones, stage-major.
+        for block in [0, nv] {
+            for i in 0..nv {
+                let from = if i + nu < nv { i + nu } else { i };
+                self.warm_zb[block + i] = self.plan_zb[block + from];
+            }
+        }
     }
 
     /// The tangent halfspaces of the linearized safe-set constraints at the
@@ -1020,6 +1125,8 @@ impl<'w, M: Model> Controller<'w, M> {
                 self.plan.copy_from_slice(self.u);
                 self.plan_x.copy_from_slice(self.cand_x);
                 self.since_solve += 1;
+                // The stored duals belong to the plan before the shift.
+                self.has_duals = false;
                 let status = Status::Fallback {
                     steps_since_solve: self.since_solve,
                     set: self.plan_set,

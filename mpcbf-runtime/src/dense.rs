@@ -34,8 +34,8 @@ pub fn matvec_t(a: &[f64], r: usize, c: usize, x: &[f64], y: &mut [f64]) {
 #[inline(always)]
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     let mut acc = 0.0;
-    for i in 0..x.len().min(y.len()) {
-        acc += x[i] * y[i];
+    for (a, b) in x.iter().zip(y) {
+        acc += a * b;
     }
     acc
 }

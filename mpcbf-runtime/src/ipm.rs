@@ -185,19 +185,52 @@ impl<'a> Work<'a> {
         let len = (self.s.n + 1) * self.s.nx;
         self.buf.get(self.p..self.p + len).unwrap_or(&[])
     }
+
+    /// The slacks, duals and bound duals the last solve ended with, to
+    /// warm-start a later solve of a similar problem ([`solve`]'s `start`).
+    pub fn duals(&self) -> Duals<'_> {
+        let (p, nb) = (self.p, 2 * self.s.n * self.s.nu);
+        let at = p + (self.s.n + 1) * self.s.nx;
+        let area = |from: usize, len: usize| self.buf.get(from..from + len).unwrap_or(&[]);
+        Duals {
+            s: area(at, p),
+            z: area(at + p, p),
+            zb: area(at + 2 * p, nb),
+        }
+    }
 }
+
+/// Slacks `s` and duals `z` of the general constraints (one per
+/// constraint, in the order of [`Stages::count`]) and the duals `zb` of the
+/// input bounds (the lower bounds of every input entry, then the upper).
+#[derive(Debug, Clone, Copy)]
+pub struct Duals<'a> {
+    /// Slacks, `p` of them.
+    pub s: &'a [f64],
+    /// Constraint duals, `p`.
+    pub z: &'a [f64],
+    /// Bound duals, `2·N·nu`.
+    pub zb: &'a [f64],
+}
+
+/// The least slack and dual a warm start keeps: an interior point needs its
+/// start well inside the cone, and an optimum's inactive duals and active
+/// slacks are near zero.
+pub const WARM_FLOOR: f64 = 1e-3;
 
 /// The work areas of one solve, each exactly as long as the shape says.
 /// Carving them at the start of the solve lets the compiler see every
 /// length: with a compile-time shape (generated models) the index checks
 /// in the loops below fold away, so the step path has no panic in it.
 struct View<'a> {
-    // `c` and `xs` come first, where [`Work`] finds them after the solve.
+    // `c`, `xs`, `sl`, `z` and `zb` come first, where [`Work`] finds them
+    // after the solve.
     c: &'a mut [f64],
     xs: &'a mut [f64],
-    jac: &'a mut [f64],
     sl: &'a mut [f64],
     z: &'a mut [f64],
+    zb: &'a mut [f64],
+    jac: &'a mut [f64],
     rp: &'a mut [f64],
     rc: &'a mut [f64],
     ds: &'a mut [f64],
@@ -213,7 +246,6 @@ struct View<'a> {
     iz: &'a mut [f64],
     // Bounds: index k is the lower bound of input entry k, nv + k the upper.
     sb: &'a mut [f64],
-    zb: &'a mut [f64],
     rpb: &'a mut [f64],
     rcb: &'a mut [f64],
     dsb: &'a mut [f64],
@@ -256,9 +288,10 @@ impl<'a> View<'a> {
         Some(View {
             c: cut(&mut b, p)?,
             xs: cut(&mut b, (n + 1) * nx)?,
-            jac: cut(&mut b, p * nw)?,
             sl: cut(&mut b, p)?,
             z: cut(&mut b, p)?,
+            zb: cut(&mut b, 2 * nv)?,
+            jac: cut(&mut b, p * nw)?,
             rp: cut(&mut b, p)?,
             rc: cut(&mut b, p)?,
             ds: cut(&mut b, p)?,
@@ -270,7 +303,6 @@ impl<'a> View<'a> {
             zs: cut(&mut b, p)?,
             iz: cut(&mut b, p)?,
             sb: cut(&mut b, 2 * nv)?,
-            zb: cut(&mut b, 2 * nv)?,
             rpb: cut(&mut b, 2 * nv)?,
             rcb: cut(&mut b, 2 * nv)?,
             dsb: cut(&mut b, 2 * nv)?,
@@ -379,16 +411,21 @@ fn stage_range(off: usize, count: usize, p: usize) -> core::ops::Range<usize> {
     off.min(p)..(off + count).min(p)
 }
 
-/// Row `i` of the constraint Jacobian (`nw` wide), or an empty row if `i`
-/// is out of range (it never is: the solve carved `jac` for every row).
+/// Row `i` of the constraint Jacobian, split into its state part (`nx`
+/// long) and its input part (`nu` long); `None` if `i` is out of range (it
+/// never is: the solve carved `jac` for every row). The exact lengths let
+/// the products below unroll.
 #[inline(always)]
-fn jac_row(jac: &[f64], i: usize, nw: usize) -> &[f64] {
-    jac.get(i * nw..(i + 1) * nw).unwrap_or(&[])
+fn jac_row(jac: &[f64], i: usize, nx: usize, nu: usize) -> Option<(&[f64], &[f64])> {
+    let nw = nx + nu;
+    jac.get(i * nw..(i + 1) * nw)?.split_at_checked(nx)
 }
 
 /// Solves from the starting inputs `u` (overwritten by the solution), with
 /// `x0` the initial state; the solution's states are then in
-/// [`Work::states`].
+/// [`Work::states`]. With `start`, the slacks and duals start from it
+/// (floored at [`WARM_FLOOR`]) instead of from scratch, if its lengths fit
+/// this problem.
 #[allow(clippy::too_many_arguments)]
 pub fn solve<P: Stages>(
     dynamics: &Dynamics<'_>,
@@ -399,6 +436,7 @@ pub fn solve<P: Stages>(
     w: &mut Work<'_>,
     u: &mut [f64],
     settings: &Settings,
+    start: Option<Duals<'_>>,
 ) -> Outcome {
     let failed = |iterations| Outcome {
         converged: false,
@@ -445,9 +483,38 @@ pub fn solve<P: Stages>(
     if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
         return failed(0);
     }
-    for ((sl, z), c) in w.sl.iter_mut().zip(w.z.iter_mut()).zip(w.c.iter()) {
-        *sl = if c.is_finite() { (-c).max(1e-2) } else { 1.0 };
-        *z = 1.0;
+    match start {
+        Some(d) if d.s.len() == p && d.z.len() == p && d.zb.len() == nb => {
+            // Keep the slack at least as large as the constraint's room, so
+            // a start that became infeasible is not made worse.
+            let floor = |v: f64| {
+                if v.is_finite() {
+                    v.max(WARM_FLOOR)
+                } else {
+                    1.0
+                }
+            };
+            for ((((sl, z), c), s0), z0) in
+                w.sl.iter_mut()
+                    .zip(w.z.iter_mut())
+                    .zip(w.c.iter())
+                    .zip(d.s)
+                    .zip(d.z)
+            {
+                *sl = floor(*s0).max(if c.is_finite() { -c } else { 1.0 });
+                *z = floor(*z0);
+            }
+            for (zb, z0) in w.zb.iter_mut().zip(d.zb) {
+                *zb = floor(*z0);
+            }
+        }
+        _ => {
+            for ((sl, z), c) in w.sl.iter_mut().zip(w.z.iter_mut()).zip(w.c.iter()) {
+                *sl = if c.is_finite() { (-c).max(1e-2) } else { 1.0 };
+                *z = 1.0;
+            }
+            w.zb.fill(1.0);
+        }
     }
     {
         let (sl, sh) = w.sb.split_at_mut(nv.min(nb));
@@ -456,7 +523,6 @@ pub fn solve<P: Stages>(
             *sh = hi - u;
         }
     }
-    w.zb.fill(1.0);
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
     loop {
@@ -793,7 +859,7 @@ fn add_constraint_gradients(
     gx: &mut [f64],
     gu: &mut [f64],
 ) {
-    let (nx, nu, n, nw) = (s.nx, s.nu, s.n, s.nx + s.nu);
+    let (nx, nu, n) = (s.nx, s.nu, s.n);
     let p = t.len();
     let mut off = 0;
     for k in 0..=n {
@@ -809,8 +875,9 @@ fn add_constraint_gradients(
             if t == 0.0 {
                 continue;
             }
-            let row = jac_row(jac, i, nw);
-            let (rx, ru) = row.split_at(nx.min(row.len()));
+            let Some((rx, ru)) = jac_row(jac, i, nx, nu) else {
+                return;
+            };
             for (g, r) in gxk.iter_mut().zip(rx) {
                 *g += t * r;
             }
@@ -1028,7 +1095,7 @@ fn stage_hessian<P: Stages>(
     k: usize,
     off: usize,
 ) -> bool {
-    let (nx, nu, n, nw, nv) = (s.nx, s.nu, s.n, s.nx + s.nu, s.n * s.nu);
+    let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
     let p = w.z.len();
     let Some(c) = cost_of(prob, s, k) else {
         return false;
@@ -1058,32 +1125,31 @@ fn stage_hessian<P: Stages>(
     }
     for i in range {
         let d = w.zs[i];
-        let row = jac_row(w.jac, i, nw);
-        if row.len() != nw {
+        let Some((rx, ru)) = jac_row(w.jac, i, nx, nu) else {
             return false;
-        }
+        };
         for a in 0..nx {
-            let ra = d * row[a];
+            let ra = d * rx[a];
             if ra == 0.0 {
                 continue;
             }
             for b in 0..nx {
-                w.qt[a * nx + b] += ra * row[b];
+                w.qt[a * nx + b] += ra * rx[b];
             }
             if k < n {
                 for b in 0..nu {
-                    w.mt[a * nu + b] += ra * row[nx + b];
+                    w.mt[a * nu + b] += ra * ru[b];
                 }
             }
         }
         if k < n {
             for a in 0..nu {
-                let ra = d * row[nx + a];
+                let ra = d * ru[a];
                 if ra == 0.0 {
                     continue;
                 }
                 for b in 0..nu {
-                    w.rt[a * nu + b] += ra * row[nx + b];
+                    w.rt[a * nu + b] += ra * ru[b];
                 }
             }
         }
@@ -1096,7 +1162,7 @@ fn stage_hessian<P: Stages>(
 /// rollout of `Δu_k = K_kΔx_k + k_k`, then the slacks' and duals' steps.
 #[inline(always)]
 fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut View<'_>, p: usize) -> bool {
-    let (nx, nu, n, nw, nv) = (s.nx, s.nu, s.n, s.nx + s.nu, s.n * s.nu);
+    let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
     newton_rhs(s, w, |k| prob.count(k));
     // Backward: p_N = g_N; ρ_k = g_u,k + Bᵀp_{k+1}; k_k = −R̃uu⁻¹ρ_k;
     // p_k = g_x,k + Aᵀp_{k+1} + K_kᵀρ_k. `v1` holds p.
@@ -1178,8 +1244,9 @@ fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut View<'_>,
             return false;
         };
         for i in stage_range(off, m, p) {
-            let row = jac_row(w.jac, i, nw);
-            let (rx, ru) = row.split_at(nx.min(row.len()));
+            let Some((rx, ru)) = jac_row(w.jac, i, nx, nu) else {
+                return false;
+            };
             let mut jd = dot(rx, dx);
             if let Some(du) = du {
                 jd += dot(ru, du);
