@@ -124,7 +124,7 @@ pub fn amax(x: &[f64]) -> f64 {
     for v in x {
         let a = if *v < 0.0 { -*v } else { *v };
         m = if a > m { a } else { m };
-        nan |= a != a;
+        nan |= a.is_nan();
     }
     if nan { f64::NAN } else { m }
 }
