@@ -4,13 +4,12 @@
 /// `y = A x` for an r×c matrix.
 #[inline(always)]
 pub fn matvec(a: &[f64], r: usize, c: usize, x: &[f64], y: &mut [f64]) {
-    for i in 0..r {
-        let row = &a[i * c..(i + 1) * c];
-        let mut acc = 0.0;
-        for j in 0..c {
-            acc += row[j] * x[j];
-        }
-        y[i] = acc;
+    if c == 0 {
+        y.iter_mut().take(r).for_each(|v| *v = 0.0);
+        return;
+    }
+    for (y, row) in y.iter_mut().zip(a.chunks_exact(c)).take(r) {
+        *y = dot(row, x);
     }
 }
 

@@ -835,12 +835,17 @@ fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut View<'_>, u: &[f64]) -
             for (g, m) in gx.iter_mut().zip(c.m.chunks_exact(nu)) {
                 *g += dot(m, uk);
             }
-            for (j, g) in gu.iter_mut().enumerate() {
-                let mut v = c.rv[j] + dot(&c.r[j * nu..(j + 1) * nu], uk);
-                for i in 0..nx {
-                    v += c.m[i * nu + j] * xk[i];
+            // gu = r + R u + Mᵀx, then the bound duals' part.
+            for ((g, rv), r) in gu.iter_mut().zip(c.rv).zip(c.r.chunks_exact(nu)) {
+                *g = rv + dot(r, uk);
+            }
+            for (x, m) in xk.iter().zip(c.m.chunks_exact(nu)) {
+                for (g, m) in gu.iter_mut().zip(m) {
+                    *g += m * x;
                 }
-                *g = v + zh[j] - zl[j];
+            }
+            for ((g, zh), zl) in gu.iter_mut().zip(zh).zip(zl) {
+                *g = *g + zh - zl;
             }
         }
     }

@@ -10,7 +10,7 @@
 //! - for `k = N`, the terminal constraint `(x_N − x̄_j)ᵀP_j(x_N − x̄_j) − 1 + margin ≤ 0`,
 //!   unless the subproblem has no terminal set.
 
-use crate::dense::{dot, matvec};
+use crate::dense::dot;
 use crate::ipm::{StageCost, Stages};
 use crate::model::{Dims, Model, SafeKind};
 
@@ -53,17 +53,17 @@ impl Costs<'_> {
     pub fn stage(&self, k: usize, n: usize, nxi: usize, nu: usize) -> StageCost<'_> {
         let t = kind(k, n);
         let tm = t.min(1);
-        let rv: &[f64] = if k < n {
-            &self.rv[k * nu..(k + 1) * nu]
-        } else {
-            &[]
-        };
+        // A block that is not there comes back empty, which the solver
+        // rejects ([`crate::ipm`] checks every cost's lengths).
+        fn block(a: &[f64], i: usize, len: usize) -> &[f64] {
+            a.get(i * len..(i + 1) * len).unwrap_or(&[])
+        }
         StageCost {
-            q: &self.q[t * nxi * nxi..(t + 1) * nxi * nxi],
-            m: &self.m[tm * nxi * nu..(tm + 1) * nxi * nu],
-            r: &self.r[tm * nu * nu..(tm + 1) * nu * nu],
-            qv: &self.qv[t * nxi..(t + 1) * nxi],
-            rv,
+            q: block(&*self.q, t, nxi * nxi),
+            m: block(&*self.m, tm, nxi * nu),
+            r: block(&*self.r, tm, nu * nu),
+            qv: block(&*self.qv, t, nxi),
+            rv: if k < n { block(&*self.rv, k, nu) } else { &[] },
             constant: if k == 0 { self.constant } else { 0.0 },
         }
     }
@@ -237,19 +237,29 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
         let nw = nx + 2 * nu;
-        let x = &xi[..nx];
-        let mut row = 0;
+        let Some(x) = xi.get(..nx) else {
+            c.fill(f64::NAN);
+            return;
+        };
+        // One value and one Jacobian row per constraint, in order; running
+        // out of either (impossible: the solver sized them from `count`)
+        // ends the evaluation instead of panicking.
+        let mut rows = c.iter_mut().zip(jac.chunks_exact_mut(nw));
         if k >= 1 {
             let mut have_values = false;
             for i in 0..d.n_safe {
-                let jr = &mut jac[row * nw..(row + 1) * nw];
+                let Some((ci, jr)) = rows.next() else {
+                    return;
+                };
                 jr.fill(0.0);
-                match Class::from_code(self.class[i]) {
+                let (jx, _) = jr.split_at_mut(nx.min(nw));
+                match Class::from_code(self.class.get(i).copied().unwrap_or(f64::NAN)) {
                     Class::Affine => {
-                        let a = &self.aff_a[i * nx..(i + 1) * nx];
-                        c[row] = -(dot(a, x) + self.aff_b[i]) + self.safe_margin;
-                        for l in 0..nx {
-                            jr[l] = -a[l];
+                        let a = self.aff_a.get(i * nx..(i + 1) * nx).unwrap_or(&[]);
+                        let b = self.aff_b.get(i).copied().unwrap_or(f64::NAN);
+                        *ci = -(dot(a, x) + b) + self.safe_margin;
+                        for (j, a) in jx.iter_mut().zip(a) {
+                            *j = -a;
                         }
                     }
                     Class::Concave | Class::ConcaveConstant => {
@@ -258,43 +268,61 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                             have_values = true;
                         }
                         self.model.safe_gradient(i, x, self.grad);
-                        c[row] = -self.g[i] + self.safe_margin;
-                        for l in 0..nx {
-                            jr[l] = -self.grad[l];
+                        let g = self.g.get(i).copied().unwrap_or(f64::NAN);
+                        *ci = -g + self.safe_margin;
+                        for (j, g) in jx.iter_mut().zip(self.grad.iter()) {
+                            *j = -g;
                         }
                     }
                     Class::Linearized => {
                         let at = (k - 1) * d.n_safe + i;
-                        let a = &self.lin_a[at * nx..(at + 1) * nx];
-                        c[row] = dot(a, x) + self.lin_b[at];
-                        jr[..nx].copy_from_slice(a);
+                        let a = self.lin_a.get(at * nx..(at + 1) * nx).unwrap_or(&[]);
+                        let b = self.lin_b.get(at).copied().unwrap_or(f64::NAN);
+                        *ci = dot(a, x) + b;
+                        for (j, a) in jx.iter_mut().zip(a) {
+                            *j = *a;
+                        }
                     }
                 }
-                row += 1;
             }
         }
         if k < d.horizon {
-            let (rows, rhs) = (self.model.rows(), self.model.rows_rhs());
-            for r in 0..d.n_rows {
-                let jr = &mut jac[row * nw..(row + 1) * nw];
+            let (g, rhs) = (self.model.rows(), self.model.rows_rhs());
+            for (coeffs, rhs) in g.chunks_exact(nu).zip(rhs).take(d.n_rows) {
+                let Some((ci, jr)) = rows.next() else {
+                    return;
+                };
                 jr.fill(0.0);
-                let coeffs = &rows[r * nu..(r + 1) * nu];
-                c[row] = dot(coeffs, u) - rhs[r];
-                jr[nx + nu..].copy_from_slice(coeffs);
-                row += 1;
+                *ci = dot(coeffs, u) - rhs;
+                for (j, a) in jr.iter_mut().skip(nx + nu).zip(coeffs) {
+                    *j = *a;
+                }
             }
         }
         if k == d.horizon && self.set != NO_SET {
+            let Some((ci, jr)) = rows.next() else {
+                return;
+            };
             let set = self.model.terminal(self.set);
-            for i in 0..nx {
-                self.t1[i] = x[i] - set.center[i];
+            let (Some(t1), Some(t2), Some(center), Some(p)) = (
+                self.t1.get_mut(..nx),
+                self.t2.get_mut(..nx),
+                set.center.get(..nx),
+                set.p.get(..nx * nx),
+            ) else {
+                *ci = f64::NAN;
+                return;
+            };
+            for ((t, x), c) in t1.iter_mut().zip(x).zip(center) {
+                *t = x - c;
             }
-            matvec(set.p, nx, nx, self.t1, self.t2);
-            c[row] = dot(self.t1, self.t2) - 1.0 + self.terminal_margin;
-            let jr = &mut jac[row * nw..(row + 1) * nw];
+            for (t, row) in t2.iter_mut().zip(p.chunks_exact(nx)) {
+                *t = dot(row, t1);
+            }
+            *ci = dot(t1, t2) - 1.0 + self.terminal_margin;
             jr.fill(0.0);
-            for l in 0..nx {
-                jr[l] = 2.0 * self.t2[l];
+            for (j, t) in jr.iter_mut().zip(t2.iter()) {
+                *j = 2.0 * t;
             }
         }
     }
@@ -304,38 +332,46 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         let d = self.model.dims();
         let nx = d.nx;
         let nxi = nx + d.nu;
-        let x = &xi[..nx];
+        let (Some(x), Some(hxx)) = (xi.get(..nx), hxx.get_mut(..nxi * nxi)) else {
+            return;
+        };
+        /// `hxx[a][b] += weight · h[a][b]` for an nx × nx `h` in the
+        /// nxi × nxi `hxx` (both non-empty).
+        #[inline(always)]
+        fn add(hxx: &mut [f64], nxi: usize, weight: f64, h: &[f64], nx: usize) {
+            for (row, h) in hxx.chunks_exact_mut(nxi).zip(h.chunks_exact(nx)) {
+                for (v, h) in row.iter_mut().zip(h) {
+                    *v += weight * h;
+                }
+            }
+        }
+        if nx == 0 {
+            return;
+        }
         if k >= 1 {
-            for i in 0..d.n_safe {
-                let wi = w[i];
+            for (i, &wi) in w.iter().enumerate().take(d.n_safe) {
                 if wi == 0.0 {
                     continue;
                 }
-                let h: &[f64] = match Class::from_code(self.class[i]) {
+                let code = self.class.get(i).copied().unwrap_or(f64::NAN);
+                let h: &[f64] = match Class::from_code(code) {
                     Class::Affine | Class::Linearized => continue,
-                    Class::ConcaveConstant => &self.hess_c[i * nx * nx..(i + 1) * nx * nx],
+                    Class::ConcaveConstant => {
+                        self.hess_c.get(i * nx * nx..(i + 1) * nx * nx).unwrap_or(&[])
+                    }
                     Class::Concave => {
                         self.model.safe_hessian(i, x, self.hess);
                         self.hess
                     }
                 };
                 // ∇²(−g) = −∇²g.
-                for a in 0..nx {
-                    for b in 0..nx {
-                        hxx[a * nxi + b] -= wi * h[a * nx + b];
-                    }
-                }
+                add(hxx, nxi, -wi, h, nx);
             }
         }
         if k == d.horizon && self.set != NO_SET {
-            let wt = w[stage_count(d, k, self.set) - 1];
+            let wt = w.get(stage_count(d, k, self.set).wrapping_sub(1)).copied().unwrap_or(0.0);
             if wt != 0.0 {
-                let p = self.model.terminal(self.set).p;
-                for a in 0..nx {
-                    for b in 0..nx {
-                        hxx[a * nxi + b] += 2.0 * wt * p[a * nx + b];
-                    }
-                }
+                add(hxx, nxi, 2.0 * wt, self.model.terminal(self.set).p, nx);
             }
         }
     }

@@ -318,6 +318,15 @@ fn items(p: &Problem, cert: &Certificate) -> TokenStream {
             /// `x⁺ = A_d x + B_d u + c_d`, unrolled, zero entries elided.
             #[inline]
             fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+                // Fixed-size views, so no index below can fail. The runtime
+                // always passes full slices; a shorter `x` or `u` gives NaN,
+                // which every check rejects, and a shorter `out` is left as is.
+                let (Some(x), Some(u)) = (x.first_chunk::<#n_l>(), u.first_chunk::<#m_l>()) else {
+                    out.fill(f64::NAN);
+                    return;
+                };
+                let Some(out) = out.first_chunk_mut::<#n_l>() else { return };
+                let _ = (x, u);
                 #step_body
             }
             fn u_lower(&self) -> &[f64] { &U_LOWER }
@@ -333,15 +342,35 @@ fn items(p: &Problem, cert: &Certificate) -> TokenStream {
             #[doc = #doc_safe]
             #[inline]
             fn safe_values(&self, x: &[f64], g: &mut [f64]) {
+                // Fixed-size views, as in `step`.
+                let Some(x) = x.first_chunk::<#n_l>() else {
+                    g.fill(f64::NAN);
+                    return;
+                };
+                let Some(g) = g.first_chunk_mut::<#ns_l>() else { return };
+                let _ = x;
                 #safe_values
             }
             fn safe_gradient(&self, i: usize, x: &[f64], grad: &mut [f64]) {
+                // Fixed-size views, as in `step`.
+                let Some(x) = x.first_chunk::<#n_l>() else {
+                    grad.fill(f64::NAN);
+                    return;
+                };
+                let Some(grad) = grad.first_chunk_mut::<#n_l>() else { return };
+                let _ = x;
                 match i {
                     #grad_arms
                     _ => {}
                 }
             }
             fn safe_hessian(&self, i: usize, x: &[f64], hess: &mut [f64]) {
+                // Fixed-size views, as in `step`.
+                let Some(x) = x.first_chunk::<#n_l>() else {
+                    hess.fill(f64::NAN);
+                    return;
+                };
+                let Some(hess) = hess.first_chunk_mut::<#nn>() else { return };
                 let _ = x;
                 match i {
                     #hess_arms
@@ -359,12 +388,20 @@ fn items(p: &Problem, cert: &Certificate) -> TokenStream {
             /// `h_j(x) = 1 − (x − x̄_j)ᵀ P_j (x − x̄_j)`, unrolled.
             #[inline]
             fn h(&self, j: usize, x: &[f64]) -> f64 {
+                // A fixed-size view, as in `step`; NaN is outside every set.
+                let Some(x) = x.first_chunk::<#n_l>() else { return f64::NAN };
                 match j {
                     #h_arms
                 }
             }
             /// `∇h_j(x) = −2 P_j (x − x̄_j)`, unrolled.
             fn h_gradient(&self, j: usize, x: &[f64], out: &mut [f64]) {
+                // Fixed-size views, as in `step`.
+                let Some(x) = x.first_chunk::<#n_l>() else {
+                    out.fill(f64::NAN);
+                    return;
+                };
+                let Some(out) = out.first_chunk_mut::<#n_l>() else { return };
                 match j {
                     #h_grad_arms
                 }
