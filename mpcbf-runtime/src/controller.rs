@@ -16,7 +16,7 @@
 //!    else a best-effort input, and say which in the [`Status`].
 
 use crate::dense::{dot, matvec};
-use crate::ipm::{self, Dynamics, Shape, Work, take};
+use crate::ipm::{self, Dynamics, Shape, Work, cut};
 use crate::model::{Dims, Model, SafeKind, backup_input};
 use crate::stages::{self, Costs, NO_SET, max_constraints, stage_offset};
 
@@ -157,6 +157,53 @@ pub struct Controller<'w, M: Model> {
     model: M,
     d: Dims,
     settings: Settings,
+    buf: &'w mut [f64],
+    st: State,
+    /// Where the areas [`Controller::plan`] and [`Controller::subproblem`]
+    /// show lie in `buf`.
+    spans: Spans,
+}
+
+/// What a controller remembers between steps besides its workspace.
+#[derive(Debug, Clone, Copy, Default)]
+struct State {
+    cost_constant: f64,
+    has_duals: bool,
+    has_plan: bool,
+    plan_set: usize,
+    since_solve: usize,
+    has_prev_input: bool,
+    fail_solver: bool,
+    linearized: bool,
+    last_iterations: usize,
+}
+
+/// Offsets and lengths of the areas the inspection methods return.
+#[derive(Debug, Clone, Copy, Default)]
+struct Spans {
+    plan: (usize, usize),
+    plan_x: (usize, usize),
+    x_now: (usize, usize),
+    u_prev: (usize, usize),
+    ref_x: (usize, usize),
+    lo: (usize, usize),
+    hi: (usize, usize),
+    u: (usize, usize),
+}
+
+/// `buf[at .. at + len]`, or empty.
+fn area(buf: &[f64], (at, len): (usize, usize)) -> &[f64] {
+    buf.get(at..at.saturating_add(len)).unwrap_or(&[])
+}
+
+/// One step's view of a controller: every area of the workspace carved to
+/// exactly the length the dimensions give it ([`Step::carve`]), and the
+/// plan's flags. Carving at the start of every call lets the compiler see
+/// each length, so with compile-time dimensions (generated models) the
+/// index checks below fold away and the step path cannot panic.
+struct Step<'w, 's, M: Model> {
+    model: &'w M,
+    settings: Settings,
     // The augmented dynamics ξ⁺ = Ā ξ + B̄ u + c̄ and the initial ξ_0.
     abar: &'w mut [f64],
     bbar: &'w mut [f64],
@@ -210,7 +257,9 @@ pub struct Controller<'w, M: Model> {
     x_now: &'w mut [f64],
     u_prev: &'w mut [f64],
     u_tmp: &'w mut [f64],
-    work: Work<'w>,
+    /// The solver's scratch memory, a separate object so that handing it
+    /// to the solver does not hand over the rest of the view.
+    work: &'s mut Work<'w>,
     // State of the plan.
     has_plan: bool,
     plan_set: usize,
@@ -256,8 +305,8 @@ macro_rules! solve_stages {
             constant: $c.cost_constant,
         };
         let mut sp = stages::Subproblem {
-            model: &$c.model,
-            d: $c.d,
+            model: $c.model,
+            d: $c.model.dims(),
             set: $set,
             costs: &costs,
             safe_margin: $c.settings.safe_margin,
@@ -285,7 +334,7 @@ macro_rules! solve_stages {
             $c.xi0,
             $c.lo,
             $c.hi,
-            &mut $c.work,
+            &mut *$c.work,
             $c.u,
             &$c.settings.solver,
             start,
@@ -305,119 +354,57 @@ impl<'w, M: Model> Controller<'w, M> {
         if buf.len() < needed {
             return Err(BuildError::WorkspaceTooSmall { needed });
         }
-        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nu_t = n * nu;
-        let nxi = nx + nu;
-        let nx1 = (n + 1) * nx;
-        let mut b = buf;
-        let abar = take(&mut b, nxi * nxi);
-        let bbar = take(&mut b, nxi * nu);
-        let cbar = take(&mut b, nxi);
-        let xi0 = take(&mut b, nxi);
-        let cost_q = take(&mut b, 3 * nxi * nxi);
-        let cost_m = take(&mut b, 2 * nxi * nu);
-        let cost_r = take(&mut b, 2 * nu * nu);
-        let cost_qv = take(&mut b, 3 * nxi);
-        let cost_rv = take(&mut b, nu_t);
-        let f_n = take(&mut b, nx * nu_t);
-        let e_n = take(&mut b, nx);
-        let u = take(&mut b, nu_t);
-        let warm = take(&mut b, nu_t);
-        let best = take(&mut b, nu_t);
-        let plan = take(&mut b, nu_t);
-        let cand = take(&mut b, nu_t);
-        let lo = take(&mut b, nu_t);
-        let hi = take(&mut b, nu_t);
-        let plan_x = take(&mut b, nx1);
-        let cand_x = take(&mut b, nx1);
-        let best_x = take(&mut b, nx1);
-        let ref_x = take(&mut b, nx1);
-        let lin_a = take(&mut b, n * d.n_safe * nx);
-        let lin_b = take(&mut b, n * d.n_safe);
-        let class = take(&mut b, d.n_safe);
-        let aff_a = take(&mut b, d.n_safe * nx);
-        let aff_b = take(&mut b, d.n_safe);
-        let hess_c = take(&mut b, d.n_safe * nx * nx);
-        let plan_s = take(&mut b, max_constraints(d));
-        let plan_z = take(&mut b, max_constraints(d));
-        let plan_zb = take(&mut b, 2 * nu_t);
-        let warm_s = take(&mut b, max_constraints(d));
-        let warm_z = take(&mut b, max_constraints(d));
-        let warm_zb = take(&mut b, 2 * nu_t);
-        let g = take(&mut b, d.n_safe);
-        let hess = take(&mut b, nx * nx);
-        let v1 = take(&mut b, nx);
-        let v2 = take(&mut b, nx);
-        let v3 = take(&mut b, nx);
-        let v4 = take(&mut b, nx);
-        let x_now = take(&mut b, nx);
-        let u_prev = take(&mut b, nu);
-        let u_tmp = take(&mut b, nu);
-        let Some(work) = Work::new(b, shape(d)) else {
-            return Err(BuildError::WorkspaceTooSmall { needed });
-        };
         let mut c = Controller {
             model,
             d,
             settings,
-            abar,
-            bbar,
-            cbar,
-            xi0,
-            cost_q,
-            cost_m,
-            cost_r,
-            cost_qv,
-            cost_rv,
-            cost_constant: 0.0,
-            f_n,
-            e_n,
-            u,
-            warm,
-            best,
-            plan,
-            cand,
-            lo,
-            hi,
-            plan_x,
-            cand_x,
-            best_x,
-            ref_x,
-            lin_a,
-            lin_b,
-            class,
-            aff_a,
-            aff_b,
-            hess_c,
-            plan_s,
-            plan_z,
-            plan_zb,
-            warm_s,
-            warm_z,
-            warm_zb,
-            has_duals: false,
-            g,
-            hess,
-            v1,
-            v2,
-            v3,
-            v4,
-            x_now,
-            u_prev,
-            u_tmp,
-            work,
-            has_plan: false,
-            plan_set: 0,
-            since_solve: 0,
-            has_prev_input: false,
-            fail_solver: false,
-            linearized: false,
-            last_iterations: 0,
+            buf,
+            st: State::default(),
+            spans: Spans::default(),
         };
-        c.linearized = (0..d.n_safe).any(|i| c.model.safe_kind(i) != SafeKind::Concave);
-        stages::classify(&c.model, c.class, c.aff_a, c.aff_b, c.hess_c, c.v1, c.g);
-        c.precompute();
+        let whole = c.buf.as_ptr();
+        let mut work = None;
+        let Some(mut s) = c.view(&mut work) else {
+            return Err(BuildError::WorkspaceTooSmall { needed });
+        };
+        s.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
+        stages::classify(s.model, s.class, s.aff_a, s.aff_b, s.hess_c, s.v1, s.g);
+        s.precompute();
+        // Offsets from addresses: no pointer is dereferenced.
+        let at = |part: &[f64]| {
+            let off =
+                (part.as_ptr() as usize).wrapping_sub(whole as usize) / core::mem::size_of::<f64>();
+            (off, part.len())
+        };
+        let spans = Spans {
+            plan: at(s.plan),
+            plan_x: at(s.plan_x),
+            x_now: at(s.x_now),
+            u_prev: at(s.u_prev),
+            ref_x: at(s.ref_x),
+            lo: at(s.lo),
+            hi: at(s.hi),
+            u: at(s.u),
+        };
+        let st = s.state();
+        c.st = st;
+        c.spans = spans;
         Ok(c)
+    }
+
+    /// The workspace carved for one call (see [`Step`]); `None` only if
+    /// the workspace is too short, which [`Controller::new`] rules out.
+    #[inline(always)]
+    fn view<'a>(&'a mut self, work: &'a mut Option<Work<'a>>) -> Option<Step<'a, 'a, M>> {
+        // The dimensions come from the model, not from the copy kept at
+        // construction: a generated model's are compile-time constants,
+        // which is what lets the index checks fold. A model whose dimensions
+        // changed since gets no view.
+        let d = self.model.dims();
+        if d != self.d {
+            return None;
+        }
+        Step::carve(&self.model, d, self.settings, &mut *self.buf, self.st, work)
     }
 
     /// The model.
@@ -432,26 +419,26 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// Forgets the plan and the previous input.
     pub fn reset(&mut self) {
-        self.has_plan = false;
-        self.has_duals = false;
-        self.has_prev_input = false;
-        self.since_solve = 0;
+        self.st.has_plan = false;
+        self.st.has_duals = false;
+        self.st.has_prev_input = false;
+        self.st.since_solve = 0;
     }
 
     /// The current verified plan: predicted states `x_0..x_N` (row per
     /// state, flattened), inputs `u_0..u_{N−1}`, and the terminal set.
     pub fn plan(&self) -> Option<Plan<'_>> {
-        self.has_plan.then_some(Plan {
-            states: self.plan_x,
-            inputs: self.plan,
-            set: self.plan_set,
+        self.st.has_plan.then_some(Plan {
+            states: area(self.buf, self.spans.plan_x),
+            inputs: area(self.buf, self.spans.plan),
+            set: self.st.plan_set,
         })
     }
 
     /// Makes every subproblem solve fail, to exercise the fallback path in
     /// tests and fault-injection runs.
     pub fn inject_solver_failure(&mut self, on: bool) {
-        self.fail_solver = on;
+        self.st.fail_solver = on;
     }
 
     /// Fault injection: overwrites the stored plan (its inputs and predicted
@@ -459,20 +446,41 @@ impl<'w, M: Model> Controller<'w, M> {
     /// fallback) with `value`, as a memory fault would. The next step must
     /// notice: the corrupted plan fails verification and is never applied.
     pub fn inject_plan_corruption(&mut self, value: f64) {
-        self.plan.fill(value);
-        self.plan_x.fill(value);
+        let mut work = None;
+        if let Some(s) = self.view(&mut work) {
+            s.plan.fill(value);
+            s.plan_x.fill(value);
+        }
     }
 
     /// One control step of the MPCBF controller (eq. 9): writes the input to
     /// apply into `u_out` and says where it came from.
     pub fn step(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
-        self.run(x, None, u_out)
+        self.call(x, None, u_out)
     }
 
     /// One step of the MPCBF safety filter (eq. 10): the input closest to
     /// `u_ref` whose plan is verified safe.
     pub fn filter(&mut self, x: &[f64], u_ref: &[f64], u_out: &mut [f64]) -> Status {
-        self.run(x, Some(u_ref), u_out)
+        self.call(x, Some(u_ref), u_out)
+    }
+
+    #[inline(always)]
+    fn call(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
+        let mut work = None;
+        let Some(mut s) = self.view(&mut work) else {
+            // Unreachable (the workspace was checked when the controller
+            // was built), but an answer all the same: the middle of the
+            // input box.
+            let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
+            for ((u, l), h) in u_out.iter_mut().zip(lo).zip(hi) {
+                *u = 0.5 * (l + h);
+            }
+            return Status::InvalidState;
+        };
+        let status = s.run(x, u_ref, u_out);
+        self.st = s.state();
+        status
     }
 
     /// For tests and benchmarks: sets up the convex subproblem of terminal
@@ -485,37 +493,136 @@ impl<'w, M: Model> Controller<'w, M> {
         if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        self.begin(x, Mode::Control, None);
-        self.u.copy_from_slice(self.warm);
-        self.predict_into_ref();
-        self.linearize();
-        let out = solve_stages!(self, j, self.settings.terminal_margin);
-        self.last_iterations = out.iterations;
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.begin(x, Mode::Control, None);
+        s.u.copy_from_slice(s.warm);
+        s.predict_into_ref();
+        s.linearize();
+        let out = solve_stages!(s, j, s.settings.terminal_margin);
+        s.last_iterations = out.iterations;
+        self.st = s.state();
         out.converged.then_some(out.objective)
     }
 
     /// Interior-point iterations of the last [`Controller::solve_subproblem`].
     pub fn last_iterations(&self) -> usize {
-        self.last_iterations
+        self.st.last_iterations
     }
 
     /// The data of the last subproblem set up (see
     /// [`Controller::solve_subproblem`]).
     pub fn subproblem(&self) -> Subproblem<'_> {
         Subproblem {
-            state: self.x_now,
-            previous_input: self.has_prev_input.then_some(&*self.u_prev),
-            reference: self.ref_x,
-            lower: self.lo,
-            upper: self.hi,
-            solution: self.u,
+            state: area(self.buf, self.spans.x_now),
+            previous_input: self
+                .st
+                .has_prev_input
+                .then_some(area(self.buf, self.spans.u_prev)),
+            reference: area(self.buf, self.spans.ref_x),
+            lower: area(self.buf, self.spans.lo),
+            upper: area(self.buf, self.spans.hi),
+            solution: area(self.buf, self.spans.u),
             safe_margin: self.settings.safe_margin,
             terminal_margin: self.settings.terminal_margin,
         }
     }
+}
 
+impl<'w, 's, M: Model> Step<'w, 's, M> {
+    /// Carves `buf` into the areas (the layout [`workspace_len`] counts).
+    #[inline(always)]
+    fn carve(
+        model: &'w M,
+        d: Dims,
+        settings: Settings,
+        buf: &'w mut [f64],
+        st: State,
+        work: &'s mut Option<Work<'w>>,
+    ) -> Option<Self> {
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        let nxi = nx + nu;
+        let nx1 = (n + 1) * nx;
+        let mut b = buf;
+        Some(Step {
+            model,
+            settings,
+            abar: cut(&mut b, nxi * nxi)?,
+            bbar: cut(&mut b, nxi * nu)?,
+            cbar: cut(&mut b, nxi)?,
+            xi0: cut(&mut b, nxi)?,
+            cost_q: cut(&mut b, 3 * nxi * nxi)?,
+            cost_m: cut(&mut b, 2 * nxi * nu)?,
+            cost_r: cut(&mut b, 2 * nu * nu)?,
+            cost_qv: cut(&mut b, 3 * nxi)?,
+            cost_rv: cut(&mut b, nu_t)?,
+            f_n: cut(&mut b, nx * nu_t)?,
+            e_n: cut(&mut b, nx)?,
+            u: cut(&mut b, nu_t)?,
+            warm: cut(&mut b, nu_t)?,
+            best: cut(&mut b, nu_t)?,
+            plan: cut(&mut b, nu_t)?,
+            cand: cut(&mut b, nu_t)?,
+            lo: cut(&mut b, nu_t)?,
+            hi: cut(&mut b, nu_t)?,
+            plan_x: cut(&mut b, nx1)?,
+            cand_x: cut(&mut b, nx1)?,
+            best_x: cut(&mut b, nx1)?,
+            ref_x: cut(&mut b, nx1)?,
+            lin_a: cut(&mut b, n * d.n_safe * nx)?,
+            lin_b: cut(&mut b, n * d.n_safe)?,
+            class: cut(&mut b, d.n_safe)?,
+            aff_a: cut(&mut b, d.n_safe * nx)?,
+            aff_b: cut(&mut b, d.n_safe)?,
+            hess_c: cut(&mut b, d.n_safe * nx * nx)?,
+            plan_s: cut(&mut b, max_constraints(d))?,
+            plan_z: cut(&mut b, max_constraints(d))?,
+            plan_zb: cut(&mut b, 2 * nu_t)?,
+            warm_s: cut(&mut b, max_constraints(d))?,
+            warm_z: cut(&mut b, max_constraints(d))?,
+            warm_zb: cut(&mut b, 2 * nu_t)?,
+            g: cut(&mut b, d.n_safe)?,
+            hess: cut(&mut b, nx * nx)?,
+            v1: cut(&mut b, nx)?,
+            v2: cut(&mut b, nx)?,
+            v3: cut(&mut b, nx)?,
+            v4: cut(&mut b, nx)?,
+            x_now: cut(&mut b, nx)?,
+            u_prev: cut(&mut b, nu)?,
+            u_tmp: cut(&mut b, nu)?,
+            work: work.insert(Work::new(b, shape(d))?),
+            cost_constant: st.cost_constant,
+            has_duals: st.has_duals,
+            has_plan: st.has_plan,
+            plan_set: st.plan_set,
+            since_solve: st.since_solve,
+            has_prev_input: st.has_prev_input,
+            fail_solver: st.fail_solver,
+            linearized: st.linearized,
+            last_iterations: st.last_iterations,
+        })
+    }
+
+    /// The flags to keep for the next call.
+    #[inline(always)]
+    fn state(&self) -> State {
+        State {
+            cost_constant: self.cost_constant,
+            has_duals: self.has_duals,
+            has_plan: self.has_plan,
+            plan_set: self.plan_set,
+            since_solve: self.since_solve,
+            has_prev_input: self.has_prev_input,
+            fail_solver: self.fail_solver,
+            linearized: self.linearized,
+            last_iterations: self.last_iterations,
+        }
+    }
+
+    #[inline(always)]
     fn precompute(&mut self) {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nxi = nx + nu;
         let nu_t = n * nu;
@@ -564,8 +671,9 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// What every solve of a step shares: the state, the free response, the
     /// warm start and the stage costs.
+    #[inline(always)]
     fn begin(&mut self, x: &[f64], mode: Mode, u_ref: Option<&[f64]>) {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
         self.x_now.copy_from_slice(&x[..nx]);
         self.xi0[..nx].copy_from_slice(&x[..nx]);
@@ -589,8 +697,9 @@ impl<'w, M: Model> Controller<'w, M> {
     }
 
     /// Fills the stage costs (see [`crate::stages`]) for the mode.
+    #[inline(always)]
     fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nxi = nx + nu;
         let (q2, m1, r1) = (nxi * nxi, nxi * nu, nu * nu);
@@ -667,8 +776,9 @@ impl<'w, M: Model> Controller<'w, M> {
         }
     }
 
+    #[inline(always)]
     fn run(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
         if x.len() < nx || u_out.len() < nu || x[..nx].iter().any(|v| !v.is_finite()) {
             return self.invalid(u_out);
@@ -734,6 +844,7 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// The classic-MPC baseline: one subproblem without a terminal set,
     /// verified over the horizon only.
+    #[inline(always)]
     fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let mut iterations = 0;
         if !self.fail_solver {
@@ -766,8 +877,9 @@ impl<'w, M: Model> Controller<'w, M> {
     /// and `λ_max(P) ≤ tr P`, so `‖goal − x‖ ≥ (‖goal − x̄‖_P − 1)/√tr P`;
     /// the terminal weight is bounded below by its Gershgorin bound. No
     /// eigenvalue solver is needed on the target.
+    #[inline(always)]
     fn cost_floor(&mut self, j: usize) -> f64 {
-        let nx = self.d.nx;
+        let nx = self.model.dims().nx;
         let set = self.model.terminal(j);
         let cost = self.model.cost();
         for i in 0..nx {
@@ -799,8 +911,9 @@ impl<'w, M: Model> Controller<'w, M> {
     /// The largest `vᵀ F_N U` over the input box is its support function.
     /// Sets that fail it are skipped; the test ignores the safe set, so it
     /// never skips a reachable set.
+    #[inline(always)]
     fn reachable(&mut self, j: usize) -> bool {
-        let d = self.d;
+        let d = self.model.dims();
         let nx = d.nx;
         let nu_t = d.horizon * d.nu;
         let set = self.model.terminal(j);
@@ -830,8 +943,9 @@ impl<'w, M: Model> Controller<'w, M> {
     }
 
     /// Sets are tried with the last chosen set first.
+    #[inline(always)]
     fn set_by_rank(&mut self, rank: usize) -> usize {
-        let d = self.d;
+        let d = self.model.dims();
         if self.has_plan && self.plan_set < d.n_sets {
             if rank == 0 {
                 return self.plan_set;
@@ -853,8 +967,9 @@ impl<'w, M: Model> Controller<'w, M> {
     /// The warm start: the shifted verified plan with the set's law
     /// appended, or else the law of a set containing the state rolled out,
     /// or else the goal input.
+    #[inline(always)]
     fn warm_start(&mut self, x: &[f64]) {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         if self.has_plan {
             self.shifted_plan();
@@ -880,8 +995,9 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// `warm ← (u_1, …, u_{N−1}, u_N)` from the plan, with `u_N` the
     /// terminal set's law at `x_N` (the goal input for a horizon-only plan).
+    #[inline(always)]
     fn shifted_plan(&mut self) {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nu_t = n * nu;
         self.warm[..nu_t - nu].copy_from_slice(&self.plan[nu..]);
@@ -898,6 +1014,7 @@ impl<'w, M: Model> Controller<'w, M> {
     /// Solves the subproblem for set `j`, verifying each SCP round's
     /// candidate; leaves the best verified one in `cand`/`cand_x` and
     /// returns its objective, if any, with the iterations spent either way.
+    #[inline(always)]
     fn solve_set(&mut self, j: usize, x: &[f64]) -> (Option<f64>, usize) {
         let mut result: Option<f64> = None;
         let mut its = 0;
@@ -956,9 +1073,13 @@ impl<'w, M: Model> Controller<'w, M> {
     }
 
     /// Stores the slacks and duals of the last solve as the plan's.
+    #[inline(always)]
     fn keep_duals(&mut self) {
         let d = self.work.duals();
-        if d.s.len() == self.plan_s.len() && d.zb.len() == self.plan_zb.len() {
+        if d.s.len() == self.plan_s.len()
+            && d.z.len() == self.plan_z.len()
+            && d.zb.len() == self.plan_zb.len()
+        {
             self.plan_s.copy_from_slice(d.s);
             self.plan_z.copy_from_slice(d.z);
             self.plan_zb.copy_from_slice(d.zb);
@@ -972,18 +1093,34 @@ impl<'w, M: Model> Controller<'w, M> {
     /// itself, into `warm_s`, `warm_z`, `warm_zb`: every constraint takes
     /// the values of the same constraint one stage later, and the last
     /// stage, which has no successor, keeps its own.
+    #[inline(always)]
     fn shift_duals(&mut self, j: usize) {
-        let d = self.d;
+        let d = self.model.dims();
         let (n, nu) = (d.horizon, d.nu);
         let nv = n * nu;
+        // Constraint `from` of the plan becomes constraint `to`; offsets
+        // out of range (impossible: both have this set's layout) are skipped.
+        let (ws, wz, ps, pz) = (
+            &mut *self.warm_s,
+            &mut *self.warm_z,
+            &*self.plan_s,
+            &*self.plan_z,
+        );
+        let mut put = |to: usize, from: usize| {
+            if let (Some(s), Some(z), Some(&s0), Some(&z0)) =
+                (ws.get_mut(to), wz.get_mut(to), ps.get(from), pz.get(from))
+            {
+                *s = s0;
+                *z = z0;
+            }
+        };
         for k in 0..=n {
             let to = stage_offset(d, k, j);
             // Safe-set constraints (stages 1 … N) come first in a stage.
             if k >= 1 {
                 let from = stage_offset(d, (k + 1).min(n), j);
                 for i in 0..d.n_safe {
-                    self.warm_s[to + i] = self.plan_s[from + i];
-                    self.warm_z[to + i] = self.plan_z[from + i];
+                    put(to + i, from + i);
                 }
             }
             // Then the input rows (stages 0 … N−1), from the next stage
@@ -993,15 +1130,12 @@ impl<'w, M: Model> Controller<'w, M> {
                 let from = stage_offset(d, src, j) + if src >= 1 { d.n_safe } else { 0 };
                 let to = to + if k >= 1 { d.n_safe } else { 0 };
                 for r in 0..d.n_rows {
-                    self.warm_s[to + r] = self.plan_s[from + r];
-                    self.warm_z[to + r] = self.plan_z[from + r];
+                    put(to + r, from + r);
                 }
             }
             // The terminal constraint stays where it is.
             if k == n {
-                let at = to + d.n_safe;
-                self.warm_s[at] = self.plan_s[at];
-                self.warm_z[at] = self.plan_z[at];
+                put(to + d.n_safe, to + d.n_safe);
             }
         }
         // Bounds: lower ones, then upper ones, stage-major.
@@ -1015,11 +1149,12 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// The tangent halfspaces of the linearized safe-set constraints at the
     /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
+    #[inline(always)]
     fn linearize(&mut self) {
         if !self.linearized {
             return;
         }
-        let d = self.d;
+        let d = self.model.dims();
         let nx = d.nx;
         for k in 1..=d.horizon {
             let r = &self.ref_x[k * nx..(k + 1) * nx];
@@ -1043,23 +1178,27 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// Whether any linearized safe-set row of the last solve is within 1e-6
     /// of its bound.
+    #[inline(always)]
     fn linearized_active(&self, set: usize) -> bool {
         if !self.linearized {
             return false;
         }
-        let d = self.d;
+        let d = self.model.dims();
         let c = self.work.constraint_values();
         (1..=d.horizon).any(|k| {
             let off = stage_offset(d, k, set);
-            (0..d.n_safe)
-                .any(|i| self.model.safe_kind(i) != SafeKind::Concave && c[off + i] > -1e-6)
+            (0..d.n_safe).any(|i| {
+                self.model.safe_kind(i) != SafeKind::Concave
+                    && c.get(off + i).is_some_and(|v| *v > -1e-6)
+            })
         })
     }
 
     /// `ref_x ←` the rollout of the current `u` from the state on the model;
     /// returns the largest change of any entry.
+    #[inline(always)]
     fn predict_into_ref(&mut self) -> f64 {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
         let mut change = 0.0f64;
         self.ref_x[..nx].copy_from_slice(self.x_now);
@@ -1082,8 +1221,9 @@ impl<'w, M: Model> Controller<'w, M> {
     /// every condition; the margins are zero: inputs inside their bounds,
     /// `g_i ≥ 0` at x_1..x_N, `h_j(x_N) ≥ 0` (unless `j` is [`NO_SET`]),
     /// all finite.
+    #[inline(always)]
     fn verify(&mut self, x: &[f64], j: usize) -> bool {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
         let (rows, rhs) = (self.model.rows(), self.model.rows_rhs());
@@ -1116,8 +1256,9 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// No new plan verified: Theorem 1's shifted plan, the local law, or a
     /// best-effort input, in that order.
+    #[inline(always)]
     fn fallback(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
-        let d = self.d;
+        let d = self.model.dims();
         if self.has_plan {
             // `warm` holds the shifted plan; verify it from the actual state.
             self.u.copy_from_slice(self.warm);
@@ -1148,8 +1289,9 @@ impl<'w, M: Model> Controller<'w, M> {
 
     /// Steers towards the nearest set with the terminal constraint dropped
     /// and a heavy terminal penalty instead.
+    #[inline(always)]
     fn best_effort(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
-        let d = self.d;
+        let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nxi = nx + nu;
         // The nearest set by h at the warm start's terminal state.
@@ -1206,15 +1348,16 @@ impl<'w, M: Model> Controller<'w, M> {
         }
     }
 
+    #[inline(always)]
     fn invalid(&mut self, u_out: &mut [f64]) -> Status {
-        let nu = self.d.nu;
+        let nu = self.model.dims().nu;
         if u_out.len() < nu {
             return Status::InvalidState;
         }
         if self.has_plan {
             // The plan's next input, u_1 (u_0 with a horizon of one), does
             // not depend on the state.
-            let start = if self.d.horizon > 1 { nu } else { 0 };
+            let start = if self.model.dims().horizon > 1 { nu } else { 0 };
             u_out[..nu].copy_from_slice(&self.plan[start..start + nu]);
             clamp(&mut u_out[..nu], self.model.u_lower(), self.model.u_upper());
         } else {
@@ -1223,8 +1366,9 @@ impl<'w, M: Model> Controller<'w, M> {
         Status::InvalidState
     }
 
+    #[inline(always)]
     fn hold(&mut self, u_out: &mut [f64]) {
-        let nu = self.d.nu;
+        let nu = self.model.dims().nu;
         if self.has_prev_input {
             u_out[..nu].copy_from_slice(self.u_prev);
         } else {
@@ -1233,15 +1377,17 @@ impl<'w, M: Model> Controller<'w, M> {
         clamp(&mut u_out[..nu], self.model.u_lower(), self.model.u_upper());
     }
 
+    #[inline(always)]
     fn apply(&mut self, u_out: &mut [f64], status: Status) -> Status {
-        let nu = self.d.nu;
+        let nu = self.model.dims().nu;
         u_out[..nu].copy_from_slice(&self.plan[..nu]);
         self.remember(u_out);
         status
     }
 
+    #[inline(always)]
     fn remember(&mut self, u: &[f64]) {
-        self.u_prev.copy_from_slice(&u[..self.d.nu]);
+        self.u_prev.copy_from_slice(&u[..self.model.dims().nu]);
         self.has_prev_input = true;
     }
 }
@@ -1284,17 +1430,27 @@ pub struct Plan<'a> {
     pub set: usize,
 }
 
+/// Clamps every entry of `u` into its bounds, `lo`/`hi` repeating when they
+/// are shorter (one stage's bounds for a whole plan); NaN becomes the
+/// middle of the box. `max`/`min` rather than `f64::clamp`, which panics on
+/// bounds it cannot order.
+#[inline(always)]
 fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
-    for i in 0..u.len() {
-        let (l, h) = (lo[i % lo.len()], hi[i % hi.len()]);
-        u[i] = if u[i].is_nan() {
+    let (nl, nh) = (lo.len().max(1), hi.len().max(1));
+    for (i, u) in u.iter_mut().enumerate() {
+        let (Some(&l), Some(&h)) = (lo.get(i % nl), hi.get(i % nh)) else {
+            continue;
+        };
+        *u = if u.is_nan() {
             0.5 * (l + h)
         } else {
-            u[i].clamp(l, h)
+            u.max(l).min(h)
         };
     }
 }
 
+/// The trace of an n × n matrix.
+#[inline(always)]
 fn trace(m: &[f64], n: usize) -> f64 {
-    (0..n).map(|i| m[i * n + i]).sum()
+    m.iter().step_by(n + 1).take(n).sum()
 }

@@ -156,9 +156,10 @@ pub fn take<'a>(buf: &mut &'a mut [f64], len: usize) -> &'a mut [f64] {
     head
 }
 
-/// Splits exactly `len` floats off the front of `buf`.
+/// Splits exactly `len` floats off the front of `buf`, or `None` if fewer
+/// are left.
 #[inline(always)]
-fn cut<'a>(buf: &mut &'a mut [f64], len: usize) -> Option<&'a mut [f64]> {
+pub fn cut<'a>(buf: &mut &'a mut [f64], len: usize) -> Option<&'a mut [f64]> {
     let (head, tail) = core::mem::take(buf).split_at_mut_checked(len)?;
     *buf = tail;
     Some(head)
@@ -167,6 +168,7 @@ fn cut<'a>(buf: &mut &'a mut [f64], len: usize) -> Option<&'a mut [f64]> {
 impl<'a> Work<'a> {
     /// Takes `buf`, which must hold [`work_len`]`(shape)` floats, as the
     /// scratch memory for problems of this shape.
+    #[inline(always)]
     pub fn new(buf: &'a mut [f64], s: Shape) -> Option<Self> {
         if buf.len() < work_len(s) {
             return None;
@@ -176,11 +178,13 @@ impl<'a> Work<'a> {
 
     /// The constraint values `c_{k,i}` at the last evaluation, stage by
     /// stage in the order of [`Stages::count`].
+    #[inline(always)]
     pub fn constraint_values(&self) -> &[f64] {
         self.buf.get(..self.p).unwrap_or(&[])
     }
 
     /// The states `x_0 … x_N` of the last iterate's rollout.
+    #[inline(always)]
     pub fn states(&self) -> &[f64] {
         let len = (self.s.n + 1) * self.s.nx;
         self.buf.get(self.p..self.p + len).unwrap_or(&[])
@@ -188,6 +192,7 @@ impl<'a> Work<'a> {
 
     /// The slacks, duals and bound duals the last solve ended with, to
     /// warm-start a later solve of a similar problem ([`solve`]'s `start`).
+    #[inline(always)]
     pub fn duals(&self) -> Duals<'_> {
         let (p, nb) = (self.p, 2 * self.s.n * self.s.nu);
         let at = p + (self.s.n + 1) * self.s.nx;
@@ -716,7 +721,12 @@ pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64
     for (p, x) in prev.iter_mut().zip(x0) {
         *p = *x;
     }
-    for (next, uk) in states.zip(u.chunks_exact(nu)).take(s.n) {
+    // One stage at a time, not zipped (see `direction`).
+    let mut inputs = u.chunks_exact(nu);
+    for next in states.take(s.n) {
+        let Some(uk) = inputs.next() else {
+            return;
+        };
         for (((xi, a), b), c) in next
             .iter_mut()
             .zip(dy.a.chunks_exact(nx))
@@ -811,12 +821,12 @@ fn objective<P: Stages>(prob: &P, s: Shape, xs: &[f64], u: &[f64]) -> f64 {
 fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut View<'_>, u: &[f64]) -> bool {
     let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
     let (zl, zh) = w.zb.split_at(nv.min(w.zb.len()));
-    for (k, (gx, xk)) in w
-        .gx0
-        .chunks_exact_mut(nx)
-        .zip(w.xs.chunks_exact(nx))
-        .enumerate()
-    {
+    // Stage by stage, not zipped (see `direction`).
+    let mut states = w.xs.chunks_exact(nx);
+    for (k, gx) in w.gx0.chunks_exact_mut(nx).enumerate() {
+        let Some(xk) = states.next() else {
+            return false;
+        };
         let Some(c) = cost_of(prob, s, k) else {
             return false;
         };
@@ -1219,12 +1229,16 @@ fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut View<'_>,
             return false;
         };
         dx.fill(0.0);
-        for ((((next, gain), kk), du), _) in states
-            .zip(w.gain.chunks_exact(nu * nx))
-            .zip(w.kk.chunks_exact(nu))
-            .zip(w.du.chunks_exact_mut(nu))
-            .zip(0..n)
-        {
+        // The per-stage blocks are taken one by one rather than zipped:
+        // a zip of chunk iterators computes its length by a division the
+        // optimizer keeps (with a divide-by-zero panic) when it does not
+        // inline the zip.
+        let (mut gains, mut kks) = (w.gain.chunks_exact(nu * nx), w.kk.chunks_exact(nu));
+        let mut dus = w.du.chunks_exact_mut(nu);
+        for next in states.take(n) {
+            let (Some(gain), Some(kk), Some(du)) = (gains.next(), kks.next(), dus.next()) else {
+                return false;
+            };
             for ((d, kk), g) in du.iter_mut().zip(kk).zip(gain.chunks_exact(nx)) {
                 *d = kk + dot(g, dx);
             }

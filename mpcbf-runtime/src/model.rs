@@ -157,6 +157,7 @@ pub fn h(set: &TerminalSet<'_>, x: &[f64]) -> f64 {
 }
 
 /// The local law `ū + K (x − x̄)` of a terminal set.
+#[inline(always)]
 pub fn backup_input(set: &TerminalSet<'_>, x: &[f64], u: &mut [f64]) {
     let (n, m) = (set.center.len(), set.input.len());
     for i in 0..m {

@@ -86,6 +86,7 @@ pub fn stage_count(d: Dims, k: usize, set: usize) -> usize {
 }
 
 /// Where the constraints of stage `k` start in the solver's arrays.
+#[inline(always)]
 pub fn stage_offset(d: Dims, k: usize, set: usize) -> usize {
     (0..k).map(|l| stage_count(d, l, set)).sum()
 }
@@ -339,7 +340,12 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         /// nxi × nxi `hxx` (both non-empty).
         #[inline(always)]
         fn add(hxx: &mut [f64], nxi: usize, weight: f64, h: &[f64], nx: usize) {
-            for (row, h) in hxx.chunks_exact_mut(nxi).zip(h.chunks_exact(nx)) {
+            // Row by row, not zipped (see `ipm::direction`).
+            let mut rows = hxx.chunks_exact_mut(nxi);
+            for h in h.chunks_exact(nx) {
+                let Some(row) = rows.next() else {
+                    return;
+                };
                 for (v, h) in row.iter_mut().zip(h) {
                     *v += weight * h;
                 }
@@ -356,9 +362,10 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                 let code = self.class.get(i).copied().unwrap_or(f64::NAN);
                 let h: &[f64] = match Class::from_code(code) {
                     Class::Affine | Class::Linearized => continue,
-                    Class::ConcaveConstant => {
-                        self.hess_c.get(i * nx * nx..(i + 1) * nx * nx).unwrap_or(&[])
-                    }
+                    Class::ConcaveConstant => self
+                        .hess_c
+                        .get(i * nx * nx..(i + 1) * nx * nx)
+                        .unwrap_or(&[]),
                     Class::Concave => {
                         self.model.safe_hessian(i, x, self.hess);
                         self.hess
@@ -369,7 +376,10 @@ impl<M: Model> Stages for Subproblem<'_, M> {
             }
         }
         if k == d.horizon && self.set != NO_SET {
-            let wt = w.get(stage_count(d, k, self.set).wrapping_sub(1)).copied().unwrap_or(0.0);
+            let wt = w
+                .get(stage_count(d, k, self.set).wrapping_sub(1))
+                .copied()
+                .unwrap_or(0.0);
             if wt != 0.0 {
                 add(hxx, nxi, 2.0 * wt, self.model.terminal(self.set).p, nx);
             }

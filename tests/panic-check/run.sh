@@ -1,20 +1,30 @@
 #!/usr/bin/env bash
-# Tries to prove, by a link, that the generated controller's step path cannot
-# panic (see docs/runtime.md). Exit 0: proven. Exit 1: panic paths remain;
-# their kinds and counts are printed from the optimized LLVM IR.
+# Proves, by a link, that the generated controller's step path cannot panic
+# (see docs/runtime.md). Exit 0: proven. Exit 1: panic paths remain; their
+# kinds and counts are printed from the optimized LLVM IR. Exit 2: the build
+# failed for another reason.
+#
+# `run.sh --canary` builds the same binary with one deliberate out-of-bounds
+# index added, which must fail with exit 1: the check can tell.
 set -uo pipefail
 cd "$(dirname "$0")"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target}"
-if cargo build --release --offline --quiet 2>build.log; then
+features=()
+if [ "${1:-}" = "--canary" ]; then
+    features=(--features canary)
+fi
+log="$CARGO_TARGET_DIR/panic-check-build.log"
+mkdir -p "$CARGO_TARGET_DIR"
+if cargo build --release --quiet "${features[@]}" 2>"$log"; then
     echo "the step path links without a panic handler: no panic is reachable"
     exit 0
 fi
-if ! grep -q "undefined symbol: mpcbf_step_path_can_panic" build.log; then
-    cat build.log
+if ! grep -q "undefined symbol: mpcbf_step_path_can_panic" "$log"; then
+    cat "$log"
     exit 2
 fi
 echo "panic paths remain in the step path (the link needs mpcbf_step_path_can_panic):"
-cargo rustc --release --offline --quiet --bin mpcbf-panic-check -- --emit=llvm-ir \
+cargo rustc --release --quiet "${features[@]}" --bin mpcbf-panic-check -- --emit=llvm-ir \
     -C link-arg=-Wl,--unresolved-symbols=ignore-all 2>/dev/null
 ir=$(ls -t "$CARGO_TARGET_DIR"/release/deps/mpcbf_panic_check-*.ll | head -1)
 grep -oE "call [^@]*@[^(]*(panic_bounds_check|slice_index_fail|panic_fmt|panic_const_[a-z_]*|unwrap_failed|expect_failed)" "$ir" \

@@ -316,6 +316,9 @@ fn items(p: &Problem, cert: &Certificate) -> TokenStream {
             fn b(&self) -> &[f64] { &B_D }
             fn c(&self) -> &[f64] { &C_D }
             /// `x⁺ = A_d x + B_d u + c_d`, unrolled, zero entries elided.
+            /// Here and below, fixed-size views make every index provably in
+            /// bounds: a slice shorter than the dimensions (the runtime
+            /// never passes one) gives NaN, which every check rejects.
             #[inline]
             fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
                 // Fixed-size views, so no index below can fail. The runtime

@@ -29,7 +29,26 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
     #[allow(static_mut_refs)]
     let storage = unsafe { &mut STORAGE };
     let Ok(mut c) = storage.controller(mpcbf_runtime::Settings::default()) else { return 2 };
-    let x = [argc as f64 * 0.01, -0.5];
-    let (u, _) = control_step(&mut c, &x);
-    (u[0] * 100.0) as i32
+    // Everything the optimizer cannot see through: a state of run-time
+    // length and value, both modes, a reset, and the firmware example's
+    // fixed-size path.
+    let a = argc as f64;
+    let xs = [a * 0.01, -0.5, a];
+    let x = xs.get(..argc as usize).unwrap_or(&xs);
+    let (mut u, u_ref) = ([0.0; 1], [a * 0.1]);
+    let mut acc = 0;
+    for _ in 0..argc {
+        let s1 = c.step(x, &mut u);
+        let s2 = c.filter(x, &u_ref, &mut u);
+        acc += matches!(s1, mpcbf_runtime::Status::Optimal { .. }) as i32
+            + matches!(s2, mpcbf_runtime::Status::Optimal { .. }) as i32;
+        if argc > 3 {
+            c.reset();
+        }
+    }
+    let (v, _) = control_step(&mut c, &[a * 0.01, -0.5]);
+    // The canary: an index the optimizer cannot prove in bounds.
+    #[cfg(feature = "canary")]
+    let acc = acc + xs[argc as usize] as i32;
+    acc + (u[0] * 100.0) as i32 + (v[0] * 100.0) as i32
 }
