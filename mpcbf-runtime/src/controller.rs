@@ -119,6 +119,7 @@ const fn shape(d: Dims) -> Shape {
         nu: d.nu,
         n: d.horizon,
         p: max_constraints(d),
+        na: d.nx,
     }
 }
 

@@ -39,8 +39,11 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     acc
 }
 
-/// In-place Cholesky `M = L Lᵀ` of an n×n symmetric matrix; the lower
-/// triangle receives `L`. Returns `false` if `M` is not positive definite
+/// In-place Cholesky `M = L Lᵀ` of an n×n symmetric matrix; the strict
+/// lower triangle receives `L` and the diagonal `1 / L_ii`, so that
+/// [`cholesky_solve`] multiplies instead of dividing (a division costs
+/// several multiplications' time, and the solver reuses each factor for
+/// many right-hand sides). Returns `false` if `M` is not positive definite
 /// (or not finite).
 #[inline(always)]
 pub fn cholesky(m: &mut [f64], n: usize) -> bool {
@@ -52,20 +55,20 @@ pub fn cholesky(m: &mut [f64], n: usize) -> bool {
         if !(d > 0.0) || !d.is_finite() {
             return false;
         }
-        let d = sqrt(d);
-        m[j * n + j] = d;
+        let inv = 1.0 / sqrt(d);
+        m[j * n + j] = inv;
         for i in j + 1..n {
             let mut v = m[i * n + j];
             for k in 0..j {
                 v -= m[i * n + k] * m[j * n + k];
             }
-            m[i * n + j] = v / d;
+            m[i * n + j] = v * inv;
         }
     }
     true
 }
 
-/// Solves `L Lᵀ x = b` in place, with `L` from [`cholesky`].
+/// Solves `L Lᵀ x = b` in place, with the factor from [`cholesky`].
 #[inline(always)]
 pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
     for i in 0..n {
@@ -73,14 +76,14 @@ pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
         for k in 0..i {
             v -= l[i * n + k] * b[k];
         }
-        b[i] = v / l[i * n + i];
+        b[i] = v * l[i * n + i];
     }
     for i in (0..n).rev() {
         let mut v = b[i];
         for k in i + 1..n {
             v -= l[k * n + i] * b[k];
         }
-        b[i] = v / l[i * n + i];
+        b[i] = v * l[i * n + i];
     }
 }
 

@@ -121,6 +121,11 @@ pub struct Shape {
     pub n: usize,
     /// General constraints, summed over the stages.
     pub p: usize,
+    /// The states the dynamics act on: `A` is zero outside its leading
+    /// `na × na` block (`na = nx` in general). The controller's state
+    /// carries the previous input, which nothing multiplies, so its `A` has
+    /// this structure and the Riccati products skip the zeros.
+    pub na: usize,
 }
 
 /// Floats of scratch memory for a problem of this shape.
@@ -384,19 +389,36 @@ fn cost_of<P: Stages>(prob: &P, s: Shape, k: usize) -> Option<StageCost<'_>> {
     prob.cost(k).fit(s.nx, s.nu, k >= s.n)
 }
 
-/// The largest step in `(0, 1]` keeping `v + α dv ≥ 0`.
+/// The largest step in `(0, 1]` keeping `s + α ds ≥ 0` and `z + α dz ≥ 0`
+/// (one pass over both pairs).
 #[inline(always)]
-fn max_step(v: &[f64], dv: &[f64]) -> f64 {
+fn max_step(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64]) -> f64 {
     let mut a = 1.0f64;
-    for (v, dv) in v.iter().zip(dv) {
-        if *dv < 0.0 {
-            let t = -v / dv;
+    for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
+        if *ds < 0.0 {
+            let t = -s / ds;
+            if t < a {
+                a = t;
+            }
+        }
+        if *dz < 0.0 {
+            let t = -z / dz;
             if t < a {
                 a = t;
             }
         }
     }
     a
+}
+
+/// `x·y` over the first `n` entries.
+#[inline(always)]
+fn dot_n(x: &[f64], y: &[f64], n: usize) -> f64 {
+    let mut acc = 0.0;
+    for (a, b) in x.iter().zip(y).take(n) {
+        acc += a * b;
+    }
+    acc
 }
 
 /// Total constraints of the problem, or `None` if more than the work holds.
@@ -450,7 +472,8 @@ pub fn solve<P: Stages>(
     };
     let s = prob.shape();
     let (nx, nu, n) = (s.nx, s.nu, s.n);
-    if nx == 0 || nu == 0 || nx != w.s.nx || nu != w.s.nu || n != w.s.n || s.p > w.s.p {
+    if nx == 0 || nu == 0 || s.na > nx || nx != w.s.nx || nu != w.s.nu || n != w.s.n || s.p > w.s.p
+    {
         return failed(0);
     }
     let nv = n * nu;
@@ -608,10 +631,7 @@ pub fn solve<P: Stages>(
         if !direction(&dy, prob, s, w, p) {
             return failed(it);
         }
-        let alpha = max_step(w.sl, w.ds)
-            .min(max_step(w.z, w.dz))
-            .min(max_step(w.sb, w.dsb))
-            .min(max_step(w.zb, w.dzb));
+        let alpha = max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb));
         let mut mu_aff = 0.0;
         for (((sl, ds), z), dz) in
             w.sl.iter()
@@ -660,12 +680,8 @@ pub fn solve<P: Stages>(
         if !direction(&dy, prob, s, w, p) {
             return failed(it);
         }
-        let step = (0.99
-            * max_step(w.sl, w.ds)
-                .min(max_step(w.z, w.dz))
-                .min(max_step(w.sb, w.dsb))
-                .min(max_step(w.zb, w.dzb)))
-        .min(1.0);
+        let step = (0.99 * max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb)))
+            .min(1.0);
         for (u, du) in u.iter_mut().zip(w.du.iter()) {
             *u += step * du;
         }
@@ -727,13 +743,15 @@ pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64
         let Some(uk) = inputs.next() else {
             return;
         };
-        for (((xi, a), b), c) in next
+        for (i, (((xi, a), b), c)) in next
             .iter_mut()
             .zip(dy.a.chunks_exact(nx))
             .zip(dy.b.chunks_exact(nu))
             .zip(dy.c)
+            .enumerate()
         {
-            *xi = c + dot(a, prev) + dot(b, uk);
+            let ax = if i < s.na { dot_n(a, prev, s.na) } else { 0.0 };
+            *xi = c + ax + dot(b, uk);
         }
         prev = next;
     }
@@ -987,8 +1005,10 @@ fn adjoint(
             };
             for (j, (t, g)) in tmp.iter_mut().zip(gxk).enumerate() {
                 let mut v = *g;
-                for i in 0..nx {
-                    v += dy.a[i * nx + j] * lam[i];
+                if j < s.na {
+                    for i in 0..s.na {
+                        v += dy.a[i * nx + j] * lam[i];
+                    }
                 }
                 *t = v;
             }
@@ -1007,7 +1027,7 @@ fn factor<P: Stages>(
     w: &mut View<'_>,
     p: usize,
 ) -> bool {
-    let (nx, nu, n) = (s.nx, s.nu, s.n);
+    let (nx, nu, n, na) = (s.nx, s.nu, s.n, s.na);
     let mut off = p.saturating_sub(prob.count(n));
     // P_N = Q̃_N.
     if !stage_hessian(prob, s, w, n, off) {
@@ -1019,12 +1039,14 @@ fn factor<P: Stages>(
         if !stage_hessian(prob, s, w, k, off) {
             return false;
         }
-        // PA = P A, PB = P B.
+        // PA = P A (zero beyond column na), PB = P B.
         for i in 0..nx {
             for j in 0..nx {
                 let mut v = 0.0;
-                for l in 0..nx {
-                    v += w.pm[i * nx + l] * dy.a[l * nx + j];
+                if j < na {
+                    for l in 0..na {
+                        v += w.pm[i * nx + l] * dy.a[l * nx + j];
+                    }
                 }
                 w.pa[i * nx + j] = v;
             }
@@ -1053,8 +1075,10 @@ fn factor<P: Stages>(
             }
             for j in 0..nx {
                 let mut v = w.mt[j * nu + a];
-                for l in 0..nx {
-                    v += dy.b[l * nu + a] * w.pa[l * nx + j];
+                if j < na {
+                    for l in 0..nx {
+                        v += dy.b[l * nu + a] * w.pa[l * nx + j];
+                    }
                 }
                 w.rux[a * nx + j] = v;
             }
@@ -1082,8 +1106,10 @@ fn factor<P: Stages>(
         for i in 0..nx {
             for j in 0..nx {
                 let mut v = w.qt[i * nx + j];
-                for l in 0..nx {
-                    v += dy.a[l * nx + i] * w.pa[l * nx + j];
+                if i < na && j < na {
+                    for l in 0..na {
+                        v += dy.a[l * nx + i] * w.pa[l * nx + j];
+                    }
                 }
                 for a in 0..nu {
                     v += w.rux[a * nx + i] * gain[a * nx + j];
@@ -1207,8 +1233,10 @@ fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut View<'_>,
             };
             for (j, (t, g)) in w.v2.iter_mut().zip(gxk).enumerate() {
                 let mut v = *g;
-                for i in 0..nx {
-                    v += dy.a[i * nx + j] * w.v1[i];
+                if j < s.na {
+                    for i in 0..s.na {
+                        v += dy.a[i * nx + j] * w.v1[i];
+                    }
                 }
                 for a in 0..nu {
                     v += gain[a * nx + j] * rho[a];
@@ -1242,12 +1270,14 @@ fn direction<P: Stages>(dy: &Dynamics<'_>, prob: &P, s: Shape, w: &mut View<'_>,
             for ((d, kk), g) in du.iter_mut().zip(kk).zip(gain.chunks_exact(nx)) {
                 *d = kk + dot(g, dx);
             }
-            for ((x, a), b) in next
+            for (i, ((x, a), b)) in next
                 .iter_mut()
                 .zip(dy.a.chunks_exact(nx))
                 .zip(dy.b.chunks_exact(nu))
+                .enumerate()
             {
-                *x = dot(a, dx) + dot(b, du);
+                let ax = if i < s.na { dot_n(a, dx, s.na) } else { 0.0 };
+                *x = ax + dot(b, du);
             }
             dx = next;
         }

@@ -219,6 +219,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
             nu: d.nu,
             n: d.horizon,
             p: max_constraints(d),
+            na: d.nx,
         }
     }
 
