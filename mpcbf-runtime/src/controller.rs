@@ -168,14 +168,23 @@ pub struct Controller<'w, M: Model> {
 /// What a controller remembers between steps besides its workspace.
 #[derive(Debug, Clone, Copy, Default)]
 struct State {
+    /// The constant of this step's stage costs.
     cost_constant: f64,
+    /// Whether `plan_s`, `plan_z`, `plan_zb` belong to the plan.
     has_duals: bool,
+    /// Whether `plan`, `plan_x` hold a verified plan.
     has_plan: bool,
+    /// The terminal set the plan ends in.
     plan_set: usize,
+    /// Steps since the last plan was solved for (fallbacks in between).
     since_solve: usize,
+    /// Whether `u_prev` holds the input applied at the last step.
     has_prev_input: bool,
+    /// Fault injection: every solve fails.
     fail_solver: bool,
+    /// Whether any safe-set constraint is linearized (then SCP rounds help).
     linearized: bool,
+    /// Interior-point iterations of the last `solve_subproblem`.
     last_iterations: usize,
 }
 
@@ -216,7 +225,6 @@ struct Step<'w, 's, M: Model> {
     cost_r: &'w mut [f64],
     cost_qv: &'w mut [f64],
     cost_rv: &'w mut [f64],
-    cost_constant: f64,
     /// `F_N`: x_N = F_N U + e_N (nx × N·nu), for the reachability test.
     f_n: &'w mut [f64],
     e_n: &'w mut [f64],
@@ -247,7 +255,6 @@ struct Step<'w, 's, M: Model> {
     warm_s: &'w mut [f64],
     warm_z: &'w mut [f64],
     warm_zb: &'w mut [f64],
-    has_duals: bool,
     // Scratch.
     g: &'w mut [f64],
     hess: &'w mut [f64],
@@ -261,15 +268,8 @@ struct Step<'w, 's, M: Model> {
     /// The solver's scratch memory, a separate object so that handing it
     /// to the solver does not hand over the rest of the view.
     work: &'s mut Work<'w>,
-    // State of the plan.
-    has_plan: bool,
-    plan_set: usize,
-    since_solve: usize,
-    has_prev_input: bool,
-    fail_solver: bool,
-    /// Whether any safe-set constraint is linearized (then SCP rounds help).
-    linearized: bool,
-    last_iterations: usize,
+    /// The flags kept between calls, carried through this one.
+    st: State,
 }
 
 /// Why a controller could not be built.
@@ -303,7 +303,7 @@ macro_rules! solve_stages {
             r: &mut *$c.cost_r,
             qv: &mut *$c.cost_qv,
             rv: &mut *$c.cost_rv,
-            constant: $c.cost_constant,
+            constant: $c.st.cost_constant,
         };
         let mut sp = stages::Subproblem {
             model: $c.model,
@@ -368,7 +368,7 @@ impl<'w, M: Model> Controller<'w, M> {
         let Some(mut s) = c.view(&mut work) else {
             return Err(BuildError::WorkspaceTooSmall { needed });
         };
-        s.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
+        s.st.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
         stages::classify(s.model, s.class, s.aff_a, s.aff_b, s.hess_c, s.v1, s.g);
         s.precompute();
         // Offsets from addresses: no pointer is dereferenced.
@@ -387,7 +387,7 @@ impl<'w, M: Model> Controller<'w, M> {
             hi: at(s.hi),
             u: at(s.u),
         };
-        let st = s.state();
+        let st = s.st;
         c.st = st;
         c.spans = spans;
         Ok(c)
@@ -480,7 +480,7 @@ impl<'w, M: Model> Controller<'w, M> {
             return Status::InvalidState;
         };
         let status = s.run(x, u_ref, u_out);
-        self.st = s.state();
+        self.st = s.st;
         status
     }
 
@@ -501,8 +501,8 @@ impl<'w, M: Model> Controller<'w, M> {
         s.predict_into_ref();
         s.linearize();
         let out = solve_stages!(s, j, s.settings.terminal_margin);
-        s.last_iterations = out.iterations;
-        self.st = s.state();
+        s.st.last_iterations = out.iterations;
+        self.st = s.st;
         out.converged.then_some(out.objective)
     }
 
@@ -593,32 +593,8 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             u_prev: cut(&mut b, nu)?,
             u_tmp: cut(&mut b, nu)?,
             work: work.insert(Work::new(b, shape(d))?),
-            cost_constant: st.cost_constant,
-            has_duals: st.has_duals,
-            has_plan: st.has_plan,
-            plan_set: st.plan_set,
-            since_solve: st.since_solve,
-            has_prev_input: st.has_prev_input,
-            fail_solver: st.fail_solver,
-            linearized: st.linearized,
-            last_iterations: st.last_iterations,
+            st,
         })
-    }
-
-    /// The flags to keep for the next call.
-    #[inline(always)]
-    fn state(&self) -> State {
-        State {
-            cost_constant: self.cost_constant,
-            has_duals: self.has_duals,
-            has_plan: self.has_plan,
-            plan_set: self.plan_set,
-            since_solve: self.since_solve,
-            has_prev_input: self.has_prev_input,
-            fail_solver: self.fail_solver,
-            linearized: self.linearized,
-            last_iterations: self.last_iterations,
-        }
     }
 
     #[inline(always)]
@@ -679,7 +655,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         self.x_now.copy_from_slice(&x[..nx]);
         self.xi0[..nx].copy_from_slice(&x[..nx]);
         for i in 0..nu {
-            self.xi0[nx + i] = if self.has_prev_input {
+            self.xi0[nx + i] = if self.st.has_prev_input {
                 self.u_prev[i]
             } else {
                 0.0
@@ -714,7 +690,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         match mode {
             Mode::Control => {
                 let cost = self.model.cost();
-                let prev = if self.has_prev_input { 1.0 } else { 0.0 };
+                let prev = if self.st.has_prev_input { 1.0 } else { 0.0 };
                 // The rate term (u_k − u_{k−1})ᵀS(u_k − u_{k−1}) in ξ = (x, u_{k−1}):
                 // 2S on the u_{k−1} block, −2S coupling it to u_k, 2S on u_k.
                 // Stage 0 has it only when the previous input is known.
@@ -752,7 +728,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                     }
                     constant += n as f64 * cost.goal_input[i] * v;
                 }
-                self.cost_constant = constant;
+                self.st.cost_constant = constant;
             }
             Mode::Filter => {
                 // ‖u_0 − u_ref‖² + ε‖U − U_warm‖².
@@ -772,7 +748,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                         constant += r[i] * r[i];
                     }
                 }
-                self.cost_constant = constant;
+                self.st.cost_constant = constant;
             }
         }
     }
@@ -801,7 +777,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
 
         let mut found: Option<(usize, f64)> = None;
         let mut iterations = 0;
-        if !self.fail_solver {
+        if !self.st.fail_solver {
             for rank in 0..d.n_sets {
                 let j = self.set_by_rank(rank);
                 if !self.reachable(j) {
@@ -835,9 +811,9 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         if let Some((j, _)) = found {
             self.plan.copy_from_slice(self.best);
             self.plan_x.copy_from_slice(self.best_x);
-            self.has_plan = true;
-            self.plan_set = j;
-            self.since_solve = 0;
+            self.st.has_plan = true;
+            self.st.plan_set = j;
+            self.st.since_solve = 0;
             return self.apply(u_out, Status::Optimal { set: j, iterations });
         }
         self.fallback(x, u_out)
@@ -848,7 +824,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     #[inline(always)]
     fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let mut iterations = 0;
-        if !self.fail_solver {
+        if !self.st.fail_solver {
             self.u.copy_from_slice(self.warm);
             for _ in 0..self.settings.scp_iters.max(1) {
                 self.predict_into_ref();
@@ -859,17 +835,17 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 if self.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET) {
                     self.plan.copy_from_slice(self.u);
                     self.plan_x.copy_from_slice(self.cand_x);
-                    self.has_plan = true;
-                    self.plan_set = NO_SET;
-                    self.since_solve = 0;
+                    self.st.has_plan = true;
+                    self.st.plan_set = NO_SET;
+                    self.st.since_solve = 0;
                     return self.apply(u_out, Status::HorizonOnly { iterations });
                 }
-                if !self.linearized {
+                if !self.st.linearized {
                     break;
                 }
             }
         }
-        self.has_plan = false;
+        self.st.has_plan = false;
         self.best_effort(x, u_out)
     }
 
@@ -947,13 +923,13 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     #[inline(always)]
     fn set_by_rank(&mut self, rank: usize) -> usize {
         let d = self.model.dims();
-        if self.has_plan && self.plan_set < d.n_sets {
+        if self.st.has_plan && self.st.plan_set < d.n_sets {
             if rank == 0 {
-                return self.plan_set;
+                return self.st.plan_set;
             }
             let mut r = rank - 1;
             for j in 0..d.n_sets {
-                if j == self.plan_set {
+                if j == self.st.plan_set {
                     continue;
                 }
                 if r == 0 {
@@ -972,7 +948,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     fn warm_start(&mut self, x: &[f64]) {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        if self.has_plan {
+        if self.st.has_plan {
             self.shifted_plan();
             return;
         }
@@ -1002,8 +978,8 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nu_t = n * nu;
         self.warm[..nu_t - nu].copy_from_slice(&self.plan[nu..]);
-        if self.plan_set < d.n_sets {
-            let set = self.model.terminal(self.plan_set);
+        if self.st.plan_set < d.n_sets {
+            let set = self.model.terminal(self.st.plan_set);
             backup_input(&set, &self.plan_x[n * nx..(n + 1) * nx], self.u_tmp);
         } else {
             self.u_tmp.copy_from_slice(self.model.cost().goal_input);
@@ -1028,7 +1004,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             // The first round for the plan's own set starts from the plan's
             // slacks and duals, shifted one stage like the plan; a retry
             // starts from scratch.
-            let warm = round == 0 && self.has_duals && self.has_plan && j == self.plan_set;
+            let warm = round == 0 && self.st.has_duals && self.st.has_plan && j == self.st.plan_set;
             if warm {
                 self.shift_duals(j);
             }
@@ -1084,9 +1060,9 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             self.plan_s.copy_from_slice(d.s);
             self.plan_z.copy_from_slice(d.z);
             self.plan_zb.copy_from_slice(d.zb);
-            self.has_duals = true;
+            self.st.has_duals = true;
         } else {
-            self.has_duals = false;
+            self.st.has_duals = false;
         }
     }
 
@@ -1152,7 +1128,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
     #[inline(always)]
     fn linearize(&mut self) {
-        if !self.linearized {
+        if !self.st.linearized {
             return;
         }
         let d = self.model.dims();
@@ -1181,7 +1157,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     /// of its bound.
     #[inline(always)]
     fn linearized_active(&self, set: usize) -> bool {
-        if !self.linearized {
+        if !self.st.linearized {
             return false;
         }
         let d = self.model.dims();
@@ -1260,22 +1236,22 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     #[inline(always)]
     fn fallback(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let d = self.model.dims();
-        if self.has_plan {
+        if self.st.has_plan {
             // `warm` holds the shifted plan; verify it from the actual state.
             self.u.copy_from_slice(self.warm);
-            if self.verify(x, self.plan_set) {
+            if self.verify(x, self.st.plan_set) {
                 self.plan.copy_from_slice(self.u);
                 self.plan_x.copy_from_slice(self.cand_x);
-                self.since_solve += 1;
+                self.st.since_solve += 1;
                 // The stored duals belong to the plan before the shift.
-                self.has_duals = false;
+                self.st.has_duals = false;
                 let status = Status::Fallback {
-                    steps_since_solve: self.since_solve,
-                    set: self.plan_set,
+                    steps_since_solve: self.st.since_solve,
+                    set: self.st.plan_set,
                 };
                 return self.apply(u_out, status);
             }
-            self.has_plan = false;
+            self.st.has_plan = false;
         }
         if let Some(j) = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0) {
             let set = self.model.terminal(j);
@@ -1306,7 +1282,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             }
         }
         let mut violation = f64::INFINITY;
-        if !self.fail_solver {
+        if !self.st.fail_solver {
             self.stage_costs(Mode::Control, None);
             // w (x_N − x̄)ᵀP(x_N − x̄) added to the last stage pulls x_N into C_j.
             let set = self.model.terminal(nearest);
@@ -1319,7 +1295,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 }
                 self.cost_qv[2 * nxi + i] -= 2.0 * weight * self.v1[i];
             }
-            self.cost_constant += weight * dot(set.center, self.v1);
+            self.st.cost_constant += weight * dot(set.center, self.v1);
             self.u.copy_from_slice(self.warm);
             self.predict_into_ref();
             self.linearize();
@@ -1355,7 +1331,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         if u_out.len() < nu {
             return Status::InvalidState;
         }
-        if self.has_plan {
+        if self.st.has_plan {
             // The plan's next input, u_1 (u_0 with a horizon of one), does
             // not depend on the state.
             let start = if self.model.dims().horizon > 1 { nu } else { 0 };
@@ -1370,7 +1346,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     #[inline(always)]
     fn hold(&mut self, u_out: &mut [f64]) {
         let nu = self.model.dims().nu;
-        if self.has_prev_input {
+        if self.st.has_prev_input {
             u_out[..nu].copy_from_slice(self.u_prev);
         } else {
             u_out[..nu].copy_from_slice(self.model.cost().goal_input);
@@ -1389,7 +1365,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     #[inline(always)]
     fn remember(&mut self, u: &[f64]) {
         self.u_prev.copy_from_slice(&u[..self.model.dims().nu]);
-        self.has_prev_input = true;
+        self.st.has_prev_input = true;
     }
 }
 

@@ -411,6 +411,16 @@ fn max_step(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64]) -> f64 {
     a
 }
 
+/// `(s + α ds)·(z + α dz)`: the complementarity after a step of `α`.
+#[inline(always)]
+fn gap_after(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], alpha: f64) -> f64 {
+    let mut acc = 0.0;
+    for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
+        acc += (s + alpha * ds) * (z + alpha * dz);
+    }
+    acc
+}
+
 /// `x·y` over the first `n` entries.
 #[inline(always)]
 fn dot_n(x: &[f64], y: &[f64], n: usize) -> f64 {
@@ -632,24 +642,9 @@ pub fn solve<P: Stages>(
             return failed(it);
         }
         let alpha = max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb));
-        let mut mu_aff = 0.0;
-        for (((sl, ds), z), dz) in
-            w.sl.iter()
-                .zip(w.ds.iter())
-                .zip(w.z.iter())
-                .zip(w.dz.iter())
-        {
-            mu_aff += (sl + alpha * ds) * (z + alpha * dz);
-        }
-        for (((sb, dsb), zb), dzb) in
-            w.sb.iter()
-                .zip(w.dsb.iter())
-                .zip(w.zb.iter())
-                .zip(w.dzb.iter())
-        {
-            mu_aff += (sb + alpha * dsb) * (zb + alpha * dzb);
-        }
-        mu_aff /= (p + nb) as f64;
+        let mu_aff = (gap_after(w.sl, w.ds, w.z, w.dz, alpha)
+            + gap_after(w.sb, w.dsb, w.zb, w.dzb, alpha))
+            / (p + nb) as f64;
         let ratio = (mu_aff / mu).clamp(0.0, 1.0);
         let sigma = ratio * ratio * ratio;
 
