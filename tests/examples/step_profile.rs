@@ -8,7 +8,8 @@
 //!
 //! It prints the steps taken and the interior-point iterations they used,
 //! so an instruction count can be divided into per-step and per-iteration
-//! figures (docs/runtime.md).
+//! figures (docs/runtime.md). `SCP=n` and `TOL=x` override two settings
+//! (see `settings`).
 
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_tests::generated;
@@ -58,13 +59,15 @@ fn main() {
     }
 }
 
+/// The default settings, with two knobs for experiments: `SCP=n` sets
+/// `scp_iters`, `TOL=x` the solver's residual tolerance.
 fn settings() -> Settings {
     let mut s = Settings::default();
     if let Ok(v) = std::env::var("SCP") {
-        s.scp_iters = v.parse().unwrap();
+        s.scp_iters = v.parse().expect("SCP is a count of rounds");
     }
     if let Ok(v) = std::env::var("TOL") {
-        s.solver.tol = v.parse().unwrap();
+        s.solver.tol = v.parse().expect("TOL is a number");
     }
     s
 }
