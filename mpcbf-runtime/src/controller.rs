@@ -1015,6 +1015,11 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 break;
             }
             let verified = self.verify(x, j);
+            // A cold solve whose duals exploded found the set out of reach;
+            // re-linearizing at its plan would not bring it closer.
+            if !verified && out.infeasible && !warm {
+                break;
+            }
             if verified {
                 let obj = out.objective;
                 if result.is_none_or(|best| obj < best - 1e-12 * (1.0 + best.abs())) {

@@ -107,6 +107,9 @@ pub struct Outcome {
     pub iterations: usize,
     /// The objective at the final iterate, constants included.
     pub objective: f64,
+    /// Whether the solve stopped because a dual exploded: the sign that the
+    /// constraints cannot all hold (a hint, like everything here).
+    pub infeasible: bool,
 }
 
 /// The problem's sizes: states, inputs, horizon, and the most general
@@ -479,6 +482,7 @@ pub fn solve<P: Stages>(
         converged: false,
         iterations,
         objective: f64::INFINITY,
+        infeasible: false,
     };
     let s = prob.shape();
     let (nx, nu, n) = (s.nx, s.nu, s.n);
@@ -609,6 +613,7 @@ pub fn solve<P: Stages>(
                 converged: true,
                 iterations: it,
                 objective: objective(prob, s, w.xs, u),
+                infeasible: false,
             };
         }
         // Duals that explode mean the constraints cannot all hold. At an
@@ -617,11 +622,13 @@ pub fn solve<P: Stages>(
         // infeasible subproblems (sets that cannot be reached) most of their
         // iterations. A false stop only costs a plan: verification decides.
         let dual_cap = 1e6 * gscale;
-        if it >= settings.max_iter || amax(w.z) > dual_cap || amax(w.zb) > dual_cap {
+        let exploded = amax(w.z) > dual_cap || amax(w.zb) > dual_cap;
+        if it >= settings.max_iter || exploded {
             return Outcome {
                 converged: false,
                 iterations: it,
                 objective: objective(prob, s, w.xs, u),
+                infeasible: exploded,
             };
         }
         it += 1;
