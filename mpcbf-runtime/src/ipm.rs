@@ -153,17 +153,6 @@ pub struct Work<'a> {
     buf: &'a mut [f64],
 }
 
-/// Splits `len` floats off the front of `buf`, or all of them if fewer are
-/// left (callers check the total length first, so this never happens in
-/// practice and never panics).
-pub fn take<'a>(buf: &mut &'a mut [f64], len: usize) -> &'a mut [f64] {
-    let b = core::mem::take(buf);
-    let len = len.min(b.len());
-    let (head, tail) = b.split_at_mut(len);
-    *buf = tail;
-    head
-}
-
 /// Splits exactly `len` floats off the front of `buf`, or `None` if fewer
 /// are left.
 #[inline(always)]
