@@ -39,21 +39,49 @@ pub struct Builder {
 }
 
 /// Why a build failed; [`BuildError::exit`] prints it for Cargo and exits.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, thiserror::Error)]
+#[error("mpcbf: {}: {failure}", spec.display())]
 pub struct BuildError {
-    /// The spec that failed.
+    /// The spec that failed (empty when no spec was reached).
     pub spec: PathBuf,
-    /// The rendered diagnostics or reason.
-    pub message: String,
+    /// What failed.
+    pub failure: BuildFailure,
 }
 
-impl std::fmt::Display for BuildError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "mpcbf: {}: {}", self.spec.display(), self.message)
-    }
+/// What failed in a build.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildFailure {
+    /// Neither `OUT_DIR` nor [`Builder::out_dir`] says where to write.
+    #[error("OUT_DIR is not set: call compile() from build.rs or set out_dir()")]
+    NoOutDir,
+    /// The spec could not be loaded.
+    #[error(transparent)]
+    Load(#[from] crate::LoadError),
+    /// The certificate is missing or stale, and synthesis is disabled.
+    #[error(
+        "the certificate `{}` is missing or was made for another version of the spec, and synthesis is \
+         disabled; run `mpcbf-gen synth {} --write` and commit the certificate",
+        certificate.display(),
+        spec.display()
+    )]
+    NeedsSynthesis {
+        /// Where the certificate should be.
+        certificate: PathBuf,
+        /// The spec.
+        spec: PathBuf,
+    },
+    /// No verified certificate.
+    #[error(transparent)]
+    Certify(#[from] crate::CertifyError),
+    /// The module could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
 }
-
-impl std::error::Error for BuildError {}
 
 impl BuildError {
     /// Prints the error as `cargo:warning=` lines (which Cargo shows even
@@ -106,68 +134,56 @@ impl Builder {
     pub fn compile(&self) -> Result<Vec<PathBuf>, BuildError> {
         let out = match &self.out_dir {
             Some(d) => d.clone(),
-            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| BuildError {
+            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or(BuildError {
                 spec: PathBuf::new(),
-                message: "OUT_DIR is not set: call compile() from build.rs or set out_dir()".into(),
+                failure: BuildFailure::NoOutDir,
             })?),
         };
         let mut written = Vec::new();
         for spec in &self.specs {
-            let cert = crate::certificate::path_for(spec);
-            if self.cargo {
-                // Emitting any rerun directive replaces Cargo's default rule,
-                // so every file read is listed.
-                println!("cargo:rerun-if-changed={}", spec.display());
-                println!("cargo:rerun-if-changed={}", cert.display());
-            }
-            let fail = |message: String| BuildError {
+            let path = self.compile_one(spec, &out).map_err(|failure| BuildError {
                 spec: spec.clone(),
-                message,
-            };
-            let problem = crate::load(spec).map_err(|e| fail(e.to_string()))?;
-            let stale = match crate::certificate::read(&cert) {
-                Ok(c) => c.spec_sha256 != problem.spec_sha256,
-                Err(_) => true,
-            };
-            if stale && self.synthesis == Synthesis::Never {
-                return Err(fail(format!(
-                    "the certificate `{}` is missing or was made for another version of the spec, and synthesis is \
-                     disabled; run `mpcbf-gen synth {} --write` and commit the certificate",
-                    cert.display(),
-                    spec.display()
-                )));
-            }
-            let (verified, _, _) =
-                crate::certify(&problem, Some(&cert), &Options::default()).map_err(fail)?;
-            let label = spec
-                .file_name()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default();
-            let src = crate::emit::module(&problem, &verified, &label);
-            let stem = spec
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_else(|| problem.name.clone());
-            let path = out.join(format!("{stem}.rs"));
-            write_if_changed(&path, &src)
-                .map_err(|e| fail(format!("cannot write {}: {e}", path.display())))?;
+                failure,
+            })?;
             written.push(path);
         }
         Ok(written)
     }
-}
 
-/// Writes `text` to `path` only if it differs, through a temporary file
-/// renamed into place so a failure never leaves a partial file.
-pub fn write_if_changed(path: &Path, text: &str) -> std::io::Result<bool> {
-    if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
-        return Ok(false);
+    fn compile_one(&self, spec: &Path, out: &Path) -> Result<PathBuf, BuildFailure> {
+        let cert = crate::certificate::path_for(spec);
+        if self.cargo {
+            // Emitting any rerun directive replaces Cargo's default rule,
+            // so every file read is listed.
+            println!("cargo:rerun-if-changed={}", spec.display());
+            println!("cargo:rerun-if-changed={}", cert.display());
+        }
+        let problem = crate::load(spec)?;
+        let stale = match crate::certificate::read(&cert) {
+            Ok(c) => c.spec_sha256 != problem.spec_sha256,
+            Err(_) => true,
+        };
+        if stale && self.synthesis == Synthesis::Never {
+            return Err(BuildFailure::NeedsSynthesis {
+                certificate: cert,
+                spec: spec.to_path_buf(),
+            });
+        }
+        let (verified, _, _) = crate::certify(&problem, Some(&cert), &Options::default())?;
+        let label = spec
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let src = crate::emit::module(&crate::lower::lower(&problem, &verified), &label);
+        let stem = spec
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| problem.name.clone());
+        let path = out.join(format!("{stem}.rs"));
+        crate::files::write_if_changed(&path, &src).map_err(|source| BuildFailure::Write {
+            path: path.clone(),
+            source,
+        })?;
+        Ok(path)
     }
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let tmp = path.with_extension("rs.tmp");
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(&tmp, path)?;
-    Ok(true)
 }

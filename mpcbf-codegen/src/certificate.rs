@@ -7,7 +7,13 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 /// The version of the certificate's JSON layout.
-pub const CERTIFICATE_FORMAT: u32 = 1;
+pub const CERTIFICATE_FORMAT: u32 = 2;
+
+/// Older layouts this tool still reads. Format 1 also stored numbers that
+/// verification never checked (margins, `log_det`, volume, semi-axes, the
+/// shrink factor); they are ignored when read, recomputed by
+/// [`crate::verify::verify`], and dropped when the certificate is written.
+pub const READABLE_FORMATS: [u32; 2] = [1, CERTIFICATE_FORMAT];
 
 /// Which invariance condition synthesis imposed. Verification always checks
 /// discrete-time invariance of the discretized model, whatever was imposed.
@@ -50,8 +56,8 @@ pub enum Multiplier {
 
 /// The verified margins of one set; every one is positive (or an exact zero
 /// for an input whose equilibrium sits on its bound and whose feedback row
-/// is exactly zero).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// is exactly zero). Computed by verification, never read from a file.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Margins {
     /// `1 − ρ − ‖r‖_P`: contraction `ρ` of the closed loop in the set's
     /// norm, less the equilibrium residual `r`.
@@ -88,17 +94,22 @@ pub struct CertifiedSet {
     pub k: DMatrix<f64>,
     /// One per safe-set constraint, in spec order.
     pub multipliers: Vec<Multiplier>,
-    /// `log det X`.
+}
+
+/// What verification measured of one set: its margins and its size, all
+/// recomputed from the stored `P` and `K`. Only [`crate::verify`] makes
+/// these, so every number that reaches generated code or a report was
+/// checked, not copied from a file.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SetFacts {
+    /// The verified margins.
+    pub margins: Margins,
+    /// `log det X`, from the eigenvalues of `P`.
     pub log_det: f64,
     /// The set's volume.
     pub volume: f64,
     /// The semi-axes, largest first.
     pub semi_axes: Vec<f64>,
-    /// The factor the semi-axes were shrunk by after the solver so that
-    /// every margin became strictly positive (1 if none was needed).
-    pub shrink: f64,
-    /// The verified margins.
-    pub margins: Margins,
 }
 
 /// The certificate of one spec.
@@ -116,16 +127,21 @@ pub struct Certificate {
     pub sets: Vec<CertifiedSet>,
 }
 
-/// A value that passed [`crate::verify`]. Only the verifier constructs it, so
-/// a function that takes `Verified<Certificate>` cannot be handed anything
-/// unchecked.
+/// A value that passed [`crate::verify`], with what verification measured
+/// of each set. Only the verifier constructs it, so a function that takes
+/// `Verified<Certificate>` cannot be handed anything unchecked.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Verified<T>(pub(crate) T);
+pub struct Verified<T>(pub(crate) T, pub(crate) Vec<SetFacts>);
 
 impl<T> Verified<T> {
     /// The verified value.
     pub fn get(&self) -> &T {
         &self.0
+    }
+
+    /// Per set, in order, the margins and sizes verification computed.
+    pub fn facts(&self) -> &[SetFacts] {
+        &self.1
     }
 
     /// Gives up the guarantee and returns the value.
@@ -157,33 +173,70 @@ pub fn path_for(spec: &std::path::Path) -> std::path::PathBuf {
     spec.with_extension("cert.json")
 }
 
+/// Why a certificate file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file could not be read.
+    #[error("cannot read `{}`: {source}", path.display())]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not a certificate.
+    #[error("`{}` is not a valid certificate: {source}", path.display())]
+    Json {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Where the JSON is wrong.
+        source: serde_json::Error,
+    },
+    /// The file is in a layout this tool does not read.
+    #[error("`{}` has certificate format {found}, this tool reads formats {:?}; regenerate it with `mpcbf-gen synth SPEC --write`", path.display(), READABLE_FORMATS)]
+    Format {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Its `format_version`.
+        found: u32,
+    },
+}
+
 /// Reads a certificate file. The content is not trusted: pass it to
-/// [`crate::verify::verify`].
-pub fn read(path: &std::path::Path) -> Result<Certificate, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
-    let cert: Certificate = serde_json::from_str(&text)
-        .map_err(|e| format!("`{}` is not a valid certificate: {e}", path.display()))?;
-    if cert.format_version != CERTIFICATE_FORMAT {
-        return Err(format!(
-            "`{}` has certificate format {}, this tool reads format {CERTIFICATE_FORMAT}",
-            path.display(),
-            cert.format_version
-        ));
+/// [`crate::verify::verify`]. Format 1 files are read too (their unchecked
+/// numbers are ignored); [`Certificate::format_version`] says which.
+pub fn read(path: &std::path::Path) -> Result<Certificate, ReadError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let cert: Certificate = serde_json::from_str(&text).map_err(|source| ReadError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if !READABLE_FORMATS.contains(&cert.format_version) {
+        return Err(ReadError::Format {
+            path: path.to_path_buf(),
+            found: cert.format_version,
+        });
     }
     Ok(cert)
 }
 
-/// Writes a verified certificate as pretty JSON, atomically (a temporary
-/// file renamed into place) and only when the bytes changed.
+/// Writes a verified certificate as pretty JSON, in the current format,
+/// atomically and only when the bytes changed.
 pub fn write(path: &std::path::Path, cert: &Verified<Certificate>) -> std::io::Result<bool> {
-    let mut text = serde_json::to_string_pretty(cert.get()).map_err(std::io::Error::other)?;
+    crate::files::write_if_changed(path, &to_json(cert)?)
+}
+
+/// The certificate's JSON as written to files and into generated crates:
+/// pretty, in the current format, with a final newline.
+pub fn to_json(cert: &Verified<Certificate>) -> std::io::Result<String> {
+    let current = Certificate {
+        format_version: CERTIFICATE_FORMAT,
+        ..cert.get().clone()
+    };
+    let mut text = serde_json::to_string_pretty(&current).map_err(std::io::Error::other)?;
     text.push('\n');
-    if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
-        return Ok(false);
-    }
-    let tmp = path.with_extension("cert.json.tmp");
-    std::fs::write(&tmp, &text)?;
-    std::fs::rename(&tmp, path)?;
-    Ok(true)
+    Ok(text)
 }

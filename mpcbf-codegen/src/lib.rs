@@ -1,13 +1,21 @@
 //! # mpcbf-codegen
 //!
-//! The build-time compiler. It reads a spec through `mpcbf-dsl` and will
-//! lowers, synthesizes and verifies invariant sets, and will emit controller
-//! crates; the `mpcbf-gen` binary and the build.rs builder are thin front
-//! doors over this crate.
+//! The build-time compiler, and only that: the library a firmware crate's
+//! `build.rs` uses carries no command line, plotting or simulation (those
+//! are `mpcbf-cli` and `mpcbf-sim`, which sit beside it as bindgen-cli sits
+//! beside bindgen). The passes, chained by [`certify`] and [`generate`]:
+//!
+//! ```text
+//! load (mpcbf-dsl) → synth → verify → lower → emit
+//! ```
 //!
 //! - [`synth`]: SOS/LMI synthesis on Clarabel (feature `solver`);
 //! - [`verify`]: the pure-Rust gate every certificate must pass;
-//! - [`certificate`]: the certificate format and the `Verified` marker.
+//! - [`certificate`]: the certificate format and the `Verified` marker;
+//! - [`lower`]: a problem and its verified certificate as the runtime's
+//!   data, the one derivation both `emit` and the interpreted model use;
+//! - [`emit`]: tokens, formatted once, for a module or a standalone crate;
+//! - [`builder`]: the build.rs front door.
 #![deny(missing_docs)]
 // Numerical checks are written `!(margin > MIN)` on purpose: a NaN margin
 // must fail the check, and the negated form makes that explicit.
@@ -15,58 +23,116 @@
 
 pub mod builder;
 pub mod certificate;
+pub mod display;
 pub mod emit;
-pub mod interp;
-pub mod plot;
+pub mod files;
+pub mod lower;
 pub mod quadratic;
-#[cfg(feature = "solver")]
-pub mod reference;
-pub mod report;
-pub mod sim;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;
 pub mod verify;
 
-pub use builder::{Builder, Synthesis};
+use std::path::{Path, PathBuf};
+
+pub use builder::{BuildError, BuildFailure, Builder, Synthesis};
 pub use mpcbf_dsl::{Diagnostics, Problem};
+
+use certificate::{Certificate, Verified};
 
 /// Reads and validates a spec file. The file name in diagnostics is the
 /// path as given, so messages point where the user looked.
-pub fn load(path: &std::path::Path) -> Result<Problem, LoadError> {
-    let source =
-        std::fs::read_to_string(path).map_err(|e| LoadError::Io(path.display().to_string(), e))?;
+pub fn load(path: &Path) -> Result<Problem, LoadError> {
+    let source = std::fs::read_to_string(path).map_err(|e| LoadError::Io(path.to_path_buf(), e))?;
     mpcbf_dsl::compile(&source, &path.display().to_string()).map_err(LoadError::Spec)
 }
 
 /// Why a spec could not be loaded.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     /// The file could not be read.
-    Io(String, std::io::Error),
+    #[error("error: cannot read `{path}`: {err}", path = .0.display(), err = .1)]
+    Io(PathBuf, std::io::Error),
     /// The spec has errors.
+    #[error("{0}")]
     Spec(Diagnostics),
 }
-
-impl std::fmt::Display for LoadError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            LoadError::Io(p, e) => write!(f, "error: cannot read `{p}`: {e}"),
-            LoadError::Spec(d) => write!(f, "{d}"),
-        }
-    }
-}
-
-impl std::error::Error for LoadError {}
 
 /// Where a verified certificate came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Provenance {
     /// A certificate file whose spec hash matched; only verification ran.
-    Reused,
+    Reused {
+        /// The file's `format_version`; older than
+        /// [`certificate::CERTIFICATE_FORMAT`] means it was read in an old
+        /// layout and `mpcbf-gen synth --write` would rewrite it.
+        format: u32,
+    },
     /// Synthesized now.
     Synthesized,
 }
+
+/// Why no verified certificate could be had for a spec.
+#[derive(Debug, thiserror::Error)]
+pub enum CertifyError {
+    /// The certificate file exists but cannot be read.
+    #[error(transparent)]
+    Read(#[from] certificate::ReadError),
+    /// The certificate matches the spec but fails verification.
+    #[error(
+        "the certificate `{}` fails verification; it was edited or corrupted:\n{}",
+        path.display(),
+        verify::list(failures).trim_end()
+    )]
+    Tampered {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        failures: Vec<verify::Failure>,
+    },
+    /// The certificate is for another version of the spec, and this build
+    /// has no solver to make a new one.
+    #[error(
+        "the certificate `{}` is for another version of the spec, and this build cannot re-synthesize \
+         (the `solver` feature is off); regenerate it with `mpcbf-gen synth --write`",
+        path.display()
+    )]
+    StaleWithoutSolver {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The certificate is for another version of the spec, and synthesis
+    /// was not allowed ([`load_committed`]).
+    #[error(
+        "the certificate `{}` was made for another version of the spec; run `mpcbf-gen synth SPEC --write`",
+        path.display()
+    )]
+    Stale {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Synthesis failed.
+    #[error(transparent)]
+    Synth(#[from] synth::SynthError),
+}
+
+/// A spec and the committed certificate beside it, verified; never
+/// synthesizes. For tests, tools and builds that must not run the solver.
+pub fn load_committed(spec: &Path) -> Result<(Problem, Verified<Certificate>), GenerateError> {
+    let problem = load(spec)?;
+    let path = certificate::path_for(spec);
+    let cert = certificate::read(&path).map_err(CertifyError::from)?;
+    if cert.spec_sha256 != problem.spec_sha256 {
+        return Err(CertifyError::Stale { path }.into());
+    }
+    let verified = verify::verify(&problem, cert)
+        .map_err(|failures| CertifyError::Tampered { path, failures })?;
+    Ok((problem, verified))
+}
+
+/// A verified certificate, where it came from, and what synthesis measured
+/// (empty when it was reused).
+pub type Certified = (Verified<Certificate>, Provenance, Vec<synth::SetReport>);
 
 /// The verified certificate for a spec: the one in `cert_path` when its
 /// spec hash matches (only the pure-Rust verification runs), otherwise a
@@ -74,52 +140,50 @@ pub enum Provenance {
 /// error, never silently replaced: it was edited or corrupted.
 pub fn certify(
     problem: &Problem,
-    cert_path: Option<&std::path::Path>,
+    cert_path: Option<&Path>,
     opts: &synth::Options,
-) -> Result<
-    (
-        certificate::Verified<certificate::Certificate>,
-        Provenance,
-        Vec<synth::SetReport>,
-    ),
-    String,
-> {
+) -> Result<Certified, CertifyError> {
     if let Some(path) = cert_path.filter(|p| p.exists()) {
         let cert = certificate::read(path)?;
         if cert.spec_sha256 == problem.spec_sha256 {
+            let format = cert.format_version;
             return verify::verify(problem, cert)
-                .map(|v| (v, Provenance::Reused, Vec::new()))
-                .map_err(|fs| {
-                    let list: Vec<String> = fs.iter().map(|f| format!("  {f}")).collect();
-                    format!(
-                        "the certificate `{}` fails verification; it was edited or corrupted:\n{}",
-                        path.display(),
-                        list.join("\n")
-                    )
+                .map(|v| (v, Provenance::Reused { format }, Vec::new()))
+                .map_err(|failures| CertifyError::Tampered {
+                    path: path.to_path_buf(),
+                    failures,
                 });
         }
         if !cfg!(feature = "solver") {
-            return Err(format!(
-                "the certificate `{}` is for another version of the spec, and this build cannot re-synthesize \
-                 (the `solver` feature is off); regenerate it with `mpcbf-gen synth --write`",
-                path.display()
-            ));
+            return Err(CertifyError::StaleWithoutSolver {
+                path: path.to_path_buf(),
+            });
         }
     }
-    synth::synthesize(problem, opts)
-        .map(|(v, r)| (v, Provenance::Synthesized, r))
-        .map_err(|e| e.to_string())
+    let (v, r) = synth::synthesize(problem, opts)?;
+    Ok((v, Provenance::Synthesized, r))
+}
+
+/// Why [`generate`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    /// The spec could not be loaded.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// No verified certificate.
+    #[error(transparent)]
+    Certify(#[from] CertifyError),
 }
 
 /// Loads a spec and its verified certificate (reused from beside the spec
 /// when it matches, else synthesized), then emits the controller module.
 pub fn generate(
-    spec: &std::path::Path,
+    spec: &Path,
     label: &str,
     opts: &synth::Options,
-) -> Result<(Problem, String), String> {
-    let problem = load(spec).map_err(|e| e.to_string())?;
+) -> Result<(Problem, String), GenerateError> {
+    let problem = load(spec)?;
     let (cert, _, _) = certify(&problem, Some(&certificate::path_for(spec)), opts)?;
-    let src = emit::module(&problem, &cert, label);
+    let src = emit::module(&lower::lower(&problem, &cert), label);
     Ok((problem, src))
 }

@@ -8,7 +8,9 @@
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 
-use crate::certificate::{Certificate, CertifiedSet, Margins, Multiplier, Verified};
+use crate::certificate::{
+    Certificate, CertifiedSet, Margins, Multiplier, SetFacts, Verified, unit_ball_volume,
+};
 use crate::quadratic::{Quadratic, normalized_min_eig};
 use crate::synth_linalg::{max_eig, spd_inverse};
 
@@ -21,12 +23,76 @@ pub const MIN_MARGIN: f64 = 1e-9;
 /// A condition that failed, naming the fixed point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Failure {
-    /// The fixed point whose set failed.
+    /// The fixed point whose set failed (`*` for the whole certificate).
     pub fixed_point: String,
     /// Which condition.
-    pub condition: String,
+    pub condition: Condition,
     /// The margin found (negative or too small), if one was computed.
     pub margin: Option<f64>,
+}
+
+/// The conditions verification checks, one variant each, so that callers
+/// decide on the kind of a failure and never on its message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Condition {
+    /// The certificate was made for another spec.
+    #[error("the certificate is for spec {certificate} but the spec is {spec}")]
+    SpecMismatch {
+        /// The certificate's spec hash, shortened.
+        certificate: String,
+        /// The spec's hash, shortened.
+        spec: String,
+    },
+    /// One set per fixed point is required.
+    #[error("{sets} sets for {fixed_points} fixed points")]
+    SetCount {
+        /// Sets in the certificate.
+        sets: usize,
+        /// Fixed points in the spec.
+        fixed_points: usize,
+    },
+    /// The set's center or input is not the spec's fixed point.
+    #[error("center or equilibrium input differ from fixed point `{0}` of the spec")]
+    FixedPointMismatch(String),
+    /// A matrix has the wrong shape, or a multiplier is missing.
+    #[error("matrix dimensions do not match the spec")]
+    Dimensions,
+    /// A matrix entry is NaN or infinite.
+    #[error("a matrix entry is not finite")]
+    NotFinite,
+    /// `P[i][j]` and `P[j][i]` are different floats.
+    #[error("P = X⁻¹ is not exactly symmetric")]
+    NotSymmetric,
+    /// `P` has no Cholesky factor.
+    #[error("P = X⁻¹ is not positive definite")]
+    NotPositiveDefinite,
+    /// The stored `X` is not the inverse of `P`.
+    #[error("X and its stored inverse P disagree")]
+    InverseMismatch,
+    /// The Cholesky factor of `P` could not be inverted.
+    #[error("the Cholesky factor of P is singular")]
+    SingularFactor,
+    /// The closed loop does not map the set into itself. Shrinking cannot
+    /// help: the contraction does not depend on the set's size.
+    #[error("the set is not invariant for the discretized closed loop")]
+    NotInvariant,
+    /// An input whose equilibrium sits on its bound has feedback.
+    #[error(
+        "input `{0}` sits on its bound at the equilibrium but its feedback is not exactly zero"
+    )]
+    InputOnBound(String),
+    /// An input leaves its bounds somewhere in the set.
+    #[error("input `{0}` leaves its bounds inside the set")]
+    InputBound(String),
+    /// A polytopic input row is violated somewhere in the set.
+    #[error("input constraint `{0}` is violated inside the set")]
+    InputRow(String),
+    /// The set leaves the safe set through a quadratic or affine constraint.
+    #[error("the set leaves the safe set through `{0}`")]
+    SafeSet(String),
+    /// The SOS certificate of a polynomial constraint does not hold.
+    #[error("the set leaves the safe set through `{0}` (SOS certificate)")]
+    SafeSetSos(String),
 }
 
 impl std::fmt::Display for Failure {
@@ -39,66 +105,66 @@ impl std::fmt::Display for Failure {
     }
 }
 
+/// Failures one per line, each indented by two spaces, for messages.
+pub fn list(failures: &[Failure]) -> String {
+    failures.iter().map(|f| format!("  {f}\n")).collect()
+}
+
 /// Verifies a whole certificate against the problem it claims to certify.
 pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certificate>, Vec<Failure>> {
     let mut failures = Vec::new();
-    let general = |condition: String| Failure {
+    let general = |condition: Condition| Failure {
         fixed_point: "*".into(),
         condition,
         margin: None,
     };
     if cert.spec_sha256 != problem.spec_sha256 {
-        failures.push(general(format!(
-            "the certificate is for spec {} but the spec is {}",
-            short(&cert.spec_sha256),
-            short(&problem.spec_sha256)
-        )));
+        failures.push(general(Condition::SpecMismatch {
+            certificate: short(&cert.spec_sha256),
+            spec: short(&problem.spec_sha256),
+        }));
         return Err(failures);
     }
     if cert.sets.len() != problem.fixed_points.len() {
-        failures.push(general(format!(
-            "{} sets for {} fixed points",
-            cert.sets.len(),
-            problem.fixed_points.len()
-        )));
+        failures.push(general(Condition::SetCount {
+            sets: cert.sets.len(),
+            fixed_points: problem.fixed_points.len(),
+        }));
         return Err(failures);
     }
-    let mut sets = Vec::with_capacity(cert.sets.len());
+    let mut facts = Vec::with_capacity(cert.sets.len());
     for (set, fp) in cert.sets.iter().zip(&problem.fixed_points) {
         if set.fixed_point != fp.name || set.center != fp.state || set.input != fp.input {
             failures.push(Failure {
                 fixed_point: set.fixed_point.clone(),
-                condition: format!(
-                    "center or equilibrium input differ from fixed point `{}` of the spec",
-                    fp.name
-                ),
+                condition: Condition::FixedPointMismatch(fp.name.clone()),
                 margin: None,
             });
             continue;
         }
         match verify_set(problem, set) {
-            Ok(margins) => sets.push(CertifiedSet {
-                margins,
-                ..set.clone()
-            }),
+            Ok(f) => facts.push(f),
             Err(f) => failures.extend(f),
         }
     }
     if failures.is_empty() {
-        Ok(Verified(Certificate { sets, ..cert }))
+        Ok(Verified(cert, facts))
     } else {
         Err(failures)
     }
 }
 
-fn short(h: &str) -> &str {
-    &h[..h.len().min(12)]
+/// The first twelve characters of a hash, for messages (by character: a
+/// hand-edited certificate may hold anything).
+fn short(h: &str) -> String {
+    h.chars().take(12).collect()
 }
 
-/// Checks one set and returns its margins.
-pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<Failure>> {
+/// Checks one set and returns its margins and size, all recomputed from
+/// the stored `P` and `K`.
+pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec<Failure>> {
     let (n, m) = (problem.n(), problem.m());
-    let fail = |condition: String, margin: Option<f64>| Failure {
+    let fail = |condition: Condition, margin: Option<f64>| Failure {
         fixed_point: set.fixed_point.clone(),
         condition,
         margin,
@@ -109,32 +175,26 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
         || set.k.shape() != (m, n)
         || set.multipliers.len() != problem.safe_set.len()
     {
-        return Err(vec![fail(
-            "matrix dimensions do not match the spec".into(),
-            None,
-        )]);
+        return Err(vec![fail(Condition::Dimensions, None)]);
     }
     if p.iter()
         .chain(set.k.iter())
         .chain(set.x.iter())
         .any(|v| !v.is_finite())
     {
-        return Err(vec![fail("a matrix entry is not finite".into(), None)]);
+        return Err(vec![fail(Condition::NotFinite, None)]);
     }
     if (0..n).any(|i| (0..n).any(|j| p[(i, j)] != p[(j, i)])) {
-        return Err(vec![fail("P = X⁻¹ is not exactly symmetric".into(), None)]);
+        return Err(vec![fail(Condition::NotSymmetric, None)]);
     }
     let Some(x) = spd_inverse(p) else {
-        return Err(vec![fail("P = X⁻¹ is not positive definite".into(), None)]);
+        return Err(vec![fail(Condition::NotPositiveDefinite, None)]);
     };
     // X is informational, but a certificate whose X and P disagree has been
     // edited or corrupted.
     let scale = set.x.amax().max(f64::MIN_POSITIVE);
     if (&x - &set.x).amax() > 1e-6 * scale {
-        return Err(vec![fail(
-            "X and its stored inverse P disagree".into(),
-            None,
-        )]);
+        return Err(vec![fail(Condition::InverseMismatch, None)]);
     }
     let mut failures = Vec::new();
     let center = DVector::from_column_slice(&set.center);
@@ -152,10 +212,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
             let l = chol.l();
             // λ_max(L⁻¹ A_clᵀ P A_cl L⁻ᵀ) = ρ²
             let Some(linv) = l.clone().try_inverse() else {
-                return Err(vec![fail(
-                    "the Cholesky factor of P is singular".into(),
-                    None,
-                )]);
+                return Err(vec![fail(Condition::SingularFactor, None)]);
             };
             let t = &linv * a_cl.transpose() * p * &a_cl * linv.transpose();
             1.0 - max_eig(&t).max(0.0).sqrt() - r_p
@@ -163,10 +220,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
         None => f64::NAN,
     };
     if !(invariance > MIN_MARGIN) {
-        failures.push(fail(
-            "the set is not invariant for the discretized closed loop".into(),
-            Some(invariance),
-        ));
+        failures.push(fail(Condition::NotInvariant, Some(invariance)));
     }
 
     // Inputs: ū_i + K_i δ over the ellipsoid ranges over ū_i ± sqrt(K_i X K_iᵀ).
@@ -181,12 +235,9 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
         let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
         if !(margin > MIN_MARGIN || exact) {
             let what = if room == 0.0 {
-                format!(
-                    "input `{}` sits on its bound at the equilibrium but its feedback is not exactly zero",
-                    b.input
-                )
+                Condition::InputOnBound(b.input.clone())
             } else {
-                format!("input `{}` leaves its bounds inside the set", b.input)
+                Condition::InputBound(b.input.clone())
             };
             failures.push(fail(what, Some(margin)));
         }
@@ -201,13 +252,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
         let margin = room - spread;
         let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
         if !(margin > MIN_MARGIN || exact) {
-            failures.push(fail(
-                format!(
-                    "input constraint `{}` is violated inside the set",
-                    row.source
-                ),
-                Some(margin),
-            ));
+            failures.push(fail(Condition::InputRow(row.source.clone()), Some(margin)));
         }
         input_rows.push(margin);
     }
@@ -223,13 +268,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
                 _ => f64::NAN,
             };
             if !(margin > MIN_MARGIN) {
-                failures.push(fail(
-                    format!(
-                        "the set leaves the safe set through `{}` (SOS certificate)",
-                        c.source
-                    ),
-                    Some(margin),
-                ));
+                failures.push(fail(Condition::SafeSetSos(c.source.clone()), Some(margin)));
             }
             safe_set.push(margin);
             continue;
@@ -244,19 +283,24 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<Margins, Vec<
             _ => f64::NAN,
         };
         if !(margin > MIN_MARGIN) {
-            failures.push(fail(
-                format!("the set leaves the safe set through `{}`", c.source),
-                Some(margin),
-            ));
+            failures.push(fail(Condition::SafeSet(c.source.clone()), Some(margin)));
         }
         safe_set.push(margin);
     }
+    let Some((log_det, semi_axes)) = shape_of(p) else {
+        return Err(vec![fail(Condition::NotPositiveDefinite, None)]);
+    };
     if failures.is_empty() {
-        Ok(Margins {
-            invariance,
-            inputs,
-            input_rows,
-            safe_set,
+        Ok(SetFacts {
+            margins: Margins {
+                invariance,
+                inputs,
+                input_rows,
+                safe_set,
+            },
+            log_det,
+            volume: unit_ball_volume(n) * (log_det / 2.0).exp(),
+            semi_axes,
         })
     } else {
         Err(failures)

@@ -4,7 +4,7 @@
 
 use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
 use mpcbf_codegen::synth::{Options, SynthError, synthesize};
-use mpcbf_codegen::verify::verify;
+use mpcbf_codegen::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
@@ -121,7 +121,7 @@ fn refinement_improves_on_the_baseline_for_linear2d() {
     .unwrap();
     for j in [0, 2] {
         assert!(
-            full.get().sets[j].log_det > base.get().sets[j].log_det + 0.1,
+            full.facts()[j].log_det > base.facts()[j].log_det + 0.1,
             "set {j} did not improve"
         );
     }
@@ -150,15 +150,15 @@ fn every_spec_synthesizes_and_beats_the_halfspace_baseline() {
         let p = spec(name);
         let (cert, reports) =
             synthesize(&p, &Options::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
-        for (set, r) in cert.get().sets.iter().zip(&reports) {
+        for ((set, facts), r) in cert.get().sets.iter().zip(cert.facts()).zip(&reports) {
             // Both are verified volumes: the baseline (obstacles as supporting
             // halfspaces, other quadratics as inscribed balls) goes through the
             // same gate, and the refinement only ever accepts growth.
             assert!(
-                set.log_det >= r.baseline_log_det,
+                facts.log_det >= r.baseline_log_det,
                 "{name}/{}: log det {} below the baseline {}",
                 set.fixed_point,
-                set.log_det,
+                facts.log_det,
                 r.baseline_log_det
             );
         }
@@ -340,7 +340,12 @@ fn certificate_files_are_reused_and_tamper_checked() {
 
     let (again, how, _) =
         mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap();
-    assert_eq!(how, mpcbf_codegen::Provenance::Reused);
+    assert_eq!(
+        how,
+        mpcbf_codegen::Provenance::Reused {
+            format: mpcbf_codegen::certificate::CERTIFICATE_FORMAT
+        }
+    );
     assert_eq!(again.get().sets.len(), 3);
 
     let text = std::fs::read_to_string(&cert_path).unwrap();
@@ -348,7 +353,9 @@ fn certificate_files_are_reused_and_tamper_checked() {
     let entry = &mut v["sets"][2]["k"][0][0];
     *entry = serde_json::json!(0.5);
     std::fs::write(&cert_path, serde_json::to_string(&v).unwrap()).unwrap();
-    let err = mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap_err();
+    let err = mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default())
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("edited or corrupted") && err.contains("upper"),
         "{err}"
@@ -362,18 +369,16 @@ fn certificate_files_are_reused_and_tamper_checked() {
 fn quartic_constraints_get_checked_sos_certificates() {
     use mpcbf_codegen::certificate::Multiplier;
     let p = spec("superellipse.mpcbf");
-    let cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
+    let verified = synthesize(&p, &Options::default()).unwrap().0;
+    let semi_axes = verified.facts()[0].semi_axes.clone();
+    let cert = verified.into_inner();
     let Multiplier::Sos { gram, .. } = &cert.sets[0].multipliers[0] else {
         panic!("expected an SOS certificate")
     };
     assert_eq!(gram.nrows(), 6, "monomials of degree ≤ 2 in two variables");
     // The largest disc inside x⁴ + v⁴ ≤ 1 has radius 1: the set at the
     // origin reaches it along its long axis (tolerance 1e-3).
-    assert!(
-        (cert.sets[0].semi_axes[0] - 1.0).abs() <= 1e-3,
-        "{:?}",
-        cert.sets[0].semi_axes
-    );
+    assert!((semi_axes[0] - 1.0).abs() <= 1e-3, "{semi_axes:?}");
     let mut bad = cert.clone();
     if let Multiplier::Sos { gram, .. } = &mut bad.sets[0].multipliers[0] {
         gram[(0, 0)] -= 0.5;
@@ -421,7 +426,7 @@ fn continuous_time_invariance_is_not_trusted_for_the_sampled_model() {
     };
     match synthesize(&p, &ct) {
         Err(SynthError::Verification(f)) => {
-            assert!(f[0].condition.contains("not invariant"), "{:?}", f)
+            assert_eq!(f[0].condition, Condition::NotInvariant, "{f:?}")
         }
         other => panic!("the continuous-time set must fail verification, got {other:?}"),
     }

@@ -13,6 +13,7 @@
 pub mod controller;
 pub mod dense;
 pub mod ipm;
+mod layout;
 pub mod model;
 pub mod stages;
 

@@ -10,8 +10,8 @@
 //! - for `k = N`, the terminal constraint `(x_N − x̄_j)ᵀP_j(x_N − x̄_j) − 1 + margin ≤ 0`,
 //!   unless the subproblem has no terminal set.
 
-use crate::dense::dot;
-use crate::ipm::{StageCost, Stages};
+use crate::dense::{dot, matvec};
+use crate::ipm::{Duals, StageCost, Stages};
 use crate::model::{Dims, Model, SafeKind};
 
 /// No terminal constraint (best effort, or the horizon-only baseline).
@@ -384,6 +384,169 @@ impl<M: Model> Stages for Subproblem<'_, M> {
             if wt != 0.0 {
                 add(hxx, nxi, 2.0 * wt, self.model.terminal(self.set).p, nx);
             }
+        }
+    }
+}
+
+/// Which objective a step's stage costs encode.
+#[derive(Debug, Clone, Copy)]
+pub enum Objective<'a> {
+    /// The MPCBF controller's cost (eq. 9): `(x − goal)ᵀQ(x − goal)` at the
+    /// middle stages and `P` at the last, `(u − u_goal)ᵀR(u − u_goal)`, and
+    /// the rate term, at stage 0 only when the previous input is known.
+    Track {
+        /// Whether the previous input is known.
+        previous_input: bool,
+    },
+    /// The safety filter's (eq. 10): `‖u_0 − u_ref‖² + ε‖U − U_warm‖²`.
+    Filter {
+        /// The reference input (none: only the regularization).
+        u_ref: Option<&'a [f64]>,
+        /// `U_warm`.
+        warm: &'a [f64],
+        /// `ε`.
+        regularization: f64,
+    },
+}
+
+impl Costs<'_> {
+    /// Writes the stage costs of `objective` for `model` (in `ξ = (x,
+    /// u_{k−1})`, see the module docs) and their constant; `scratch` is
+    /// `nx` long.
+    #[inline(always)]
+    pub fn fill<M: Model>(&mut self, model: &M, objective: Objective<'_>, scratch: &mut [f64]) {
+        let d = model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nxi = nx + nu;
+        let (q2, m1, r1) = (nxi * nxi, nxi * nu, nu * nu);
+        self.q.fill(0.0);
+        self.m.fill(0.0);
+        self.r.fill(0.0);
+        self.qv.fill(0.0);
+        self.rv.fill(0.0);
+        // A tiny ridge keeps R̃ positive definite when R = S = 0.
+        let ridge = 1e-9;
+        match objective {
+            Objective::Track { previous_input } => {
+                let cost = model.cost();
+                let prev = if previous_input { 1.0 } else { 0.0 };
+                // The rate term (u_k − u_{k−1})ᵀS(u_k − u_{k−1}) in ξ = (x, u_{k−1}):
+                // 2S on the u_{k−1} block, −2S coupling it to u_k, 2S on u_k.
+                // Stage 0 has it only when the previous input is known.
+                for (t, w) in [(0, prev), (1, 1.0)] {
+                    for i in 0..nu {
+                        for j in 0..nu {
+                            let s2 = 2.0 * cost.s[i * nu + j] * w;
+                            self.q[t * q2 + (nx + i) * nxi + nx + j] = s2;
+                            self.m[t * m1 + (nx + i) * nu + j] = -s2;
+                            self.r[t * r1 + i * nu + j] = 2.0 * cost.r[i * nu + j] + s2;
+                        }
+                        self.r[t * r1 + i * nu + i] += ridge;
+                    }
+                }
+                // (x − goal)ᵀW(x − goal): Q at the middle stages, P at N.
+                let mut constant = 0.0;
+                for (t, w, times) in [(1, cost.q, (n - 1) as f64), (2, cost.p, 1.0)] {
+                    matvec(w, nx, nx, cost.goal, scratch);
+                    for i in 0..nx {
+                        for j in 0..nx {
+                            self.q[t * q2 + i * nxi + j] = 2.0 * w[i * nx + j];
+                        }
+                        self.qv[t * nxi + i] = -2.0 * scratch[i];
+                    }
+                    constant += times * dot(cost.goal, scratch);
+                }
+                // (u − u_goal)ᵀR(u − u_goal) at every input stage.
+                for i in 0..nu {
+                    let mut v = 0.0;
+                    for j in 0..nu {
+                        v += cost.r[i * nu + j] * cost.goal_input[j];
+                    }
+                    for k in 0..n {
+                        self.rv[k * nu + i] = -2.0 * v;
+                    }
+                    constant += n as f64 * cost.goal_input[i] * v;
+                }
+                self.constant = constant;
+            }
+            Objective::Filter {
+                u_ref,
+                warm,
+                regularization,
+            } => {
+                // ‖u_0 − u_ref‖² + ε‖U − U_warm‖².
+                let eps = regularization;
+                let mut constant = 0.0;
+                for i in 0..nu {
+                    self.r[i * nu + i] = 2.0 + 2.0 * eps + ridge;
+                    self.r[r1 + i * nu + i] = 2.0 * eps + ridge;
+                }
+                for k in 0..n * nu {
+                    self.rv[k] = -2.0 * eps * warm[k];
+                    constant += eps * warm[k] * warm[k];
+                }
+                if let Some(r) = u_ref {
+                    for i in 0..nu {
+                        self.rv[i] -= 2.0 * r[i];
+                        constant += r[i] * r[i];
+                    }
+                }
+                self.constant = constant;
+            }
+        }
+    }
+}
+
+/// The plan's slacks and duals (`from`) shifted one stage earlier, like
+/// the plan itself, into `to` (slacks, duals, bound duals): every
+/// constraint takes the values of the same constraint one stage later, and
+/// the last stage, which has no successor, keeps its own. The constraint
+/// order is this module's (see the module docs and [`stage_offset`]).
+#[inline(always)]
+pub fn shift_duals(d: Dims, j: usize, from: Duals<'_>, to: (&mut [f64], &mut [f64], &mut [f64])) {
+    let (n, nu) = (d.horizon, d.nu);
+    let nv = n * nu;
+    // Constraint `from` of the plan becomes constraint `to`; offsets
+    // out of range (impossible: both have this set's layout) are skipped.
+    let (ws, wz, wzb) = to;
+    let (ps, pz, pzb) = (from.s, from.z, from.zb);
+    let mut put = |to: usize, from: usize| {
+        if let (Some(s), Some(z), Some(&s0), Some(&z0)) =
+            (ws.get_mut(to), wz.get_mut(to), ps.get(from), pz.get(from))
+        {
+            *s = s0;
+            *z = z0;
+        }
+    };
+    for k in 0..=n {
+        let to = stage_offset(d, k, j);
+        // Safe-set constraints (stages 1 … N) come first in a stage.
+        if k >= 1 {
+            let from = stage_offset(d, (k + 1).min(n), j);
+            for i in 0..d.n_safe {
+                put(to + i, from + i);
+            }
+        }
+        // Then the input rows (stages 0 … N−1), from the next stage
+        // that has them.
+        if k < n {
+            let src = if k + 1 < n { k + 1 } else { k };
+            let from = stage_offset(d, src, j) + if src >= 1 { d.n_safe } else { 0 };
+            let to = to + if k >= 1 { d.n_safe } else { 0 };
+            for r in 0..d.n_rows {
+                put(to + r, from + r);
+            }
+        }
+        // The terminal constraint stays where it is.
+        if k == n {
+            put(to + d.n_safe, to + d.n_safe);
+        }
+    }
+    // Bounds: lower ones, then upper ones, stage-major.
+    for block in [0, nv] {
+        for i in 0..nv {
+            let from = if i + nu < nv { i + nu } else { i };
+            wzb[block + i] = pzb[block + from];
         }
     }
 }

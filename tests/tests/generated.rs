@@ -2,8 +2,8 @@
 //! what the build compiled, generation is deterministic, and the generated
 //! model is the interpreted model (same numbers to 1e-12).
 
-use mpcbf_codegen::interp::Interpreted;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_sim::Interpreted;
 use mpcbf_tests::generated;
 use mpcbf_tests::{relative, root, specs};
 
@@ -19,7 +19,10 @@ fn emitted(
     let cert =
         mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&path)).unwrap();
     let v = mpcbf_codegen::verify::verify(&p, cert).unwrap();
-    let src = mpcbf_codegen::emit::module(&p, &v, &format!("{name}.mpcbf"));
+    let src = mpcbf_codegen::emit::module(
+        &mpcbf_codegen::lower::lower(&p, &v),
+        &format!("{name}.mpcbf"),
+    );
     (p, v, src)
 }
 

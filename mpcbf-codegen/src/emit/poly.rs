@@ -1,15 +1,14 @@
 //! Unrolled arithmetic: the dynamics and the safe-set polynomials with their
 //! derivatives as straight-line expressions, zero terms elided.
 
-use mpcbf_dsl::{Polynomial, Problem};
-use nalgebra::DMatrix;
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
 use super::lit;
+use crate::lower::{Lowered, Table};
 
 /// `x[i] * x[i] * x[j]` for a monomial over the variable slice `var`.
-fn monomial(powers: &[u32], var: &TokenStream) -> Option<TokenStream> {
+fn monomial(powers: &[u8], var: &TokenStream) -> Option<TokenStream> {
     let mut factors = Vec::new();
     for (i, &e) in powers.iter().enumerate() {
         let i = Literal::usize_unsuffixed(i);
@@ -54,30 +53,33 @@ pub fn expression(terms: &[(f64, Option<TokenStream>)]) -> TokenStream {
     out.unwrap_or_else(|| quote!(0.0))
 }
 
-/// Terms in graded order (constant first) and each term as
-/// `c * x[i] * x[i] * x[j]`, left to right: exactly the operations of the
-/// interpreted model and of `Polynomial::eval`, so generated and
-/// interpreted controllers compute bit-identical values. (Folding `−c`
-/// into a subtraction and eliding zero terms are exact in IEEE arithmetic.)
-fn poly_expr(p: &Polynomial) -> TokenStream {
+/// Terms in table order (graded, constant first) and each term as
+/// `c * x[i] * x[i] * x[j]`, left to right: exactly the operations of
+/// [`Table::eval`], so generated and interpreted controllers compute
+/// bit-identical values. (Folding `−c` into a subtraction and eliding zero
+/// terms are exact in IEEE arithmetic.)
+fn poly_expr(p: &Table) -> TokenStream {
     let x = quote!(x);
-    let terms: Vec<(f64, Option<TokenStream>)> =
-        p.terms().map(|(m, c)| (c, monomial(&m.0, &x))).collect();
+    let terms: Vec<(f64, Option<TokenStream>)> = p
+        .terms()
+        .map(|(c, powers)| (c, monomial(powers, &x)))
+        .collect();
     expression(&terms)
 }
 
 /// The body of `step`: `out[i] = c_i + Σ A_ij x[j] + Σ B_ij u[j]`, summed in
 /// the order of `Model::step`'s default so both agree to the bit.
-pub fn dynamics(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &[f64]) -> TokenStream {
-    let lines = (0..a.nrows()).map(|i| {
-        let mut terms: Vec<(f64, Option<TokenStream>)> = vec![(c[i], None)];
-        for j in 0..a.ncols() {
+pub fn dynamics(l: &Lowered) -> TokenStream {
+    let (n, m) = (l.dims.nx, l.dims.nu);
+    let lines = (0..n).map(|i| {
+        let mut terms: Vec<(f64, Option<TokenStream>)> = vec![(l.c_d[i], None)];
+        for j in 0..n {
             let jl = Literal::usize_unsuffixed(j);
-            terms.push((a[(i, j)], Some(quote!(x[#jl]))));
+            terms.push((l.a_d[i * n + j], Some(quote!(x[#jl]))));
         }
-        for j in 0..b.ncols() {
+        for j in 0..m {
             let jl = Literal::usize_unsuffixed(j);
-            terms.push((b[(i, j)], Some(quote!(u[#jl]))));
+            terms.push((l.b_d[i * m + j], Some(quote!(u[#jl]))));
         }
         let e = expression(&terms);
         let il = Literal::usize_unsuffixed(i);
@@ -87,8 +89,8 @@ pub fn dynamics(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &[f64]) -> TokenStream {
 }
 
 /// The body of `safe_values`.
-pub fn safe_values(p: &Problem) -> TokenStream {
-    let lines = p.safe_set.iter().enumerate().map(|(i, c)| {
+pub fn safe_values(l: &Lowered) -> TokenStream {
+    let lines = l.safe.iter().enumerate().map(|(i, c)| {
         let e = poly_expr(&c.g);
         let il = Literal::usize_unsuffixed(i);
         quote!(g[#il] = #e;)
@@ -96,34 +98,27 @@ pub fn safe_values(p: &Problem) -> TokenStream {
     quote!(#(#lines)*)
 }
 
-/// Match arms of `safe_gradient` and `safe_hessian`, and the body of
-/// `safe_hessian_constant`.
-pub fn derivatives(p: &Problem) -> (TokenStream, TokenStream, TokenStream) {
-    let n = p.n();
+/// Match arms of `safe_gradient` and `safe_hessian`, and the whole
+/// `safe_hessian_constant` method.
+pub fn derivatives(l: &Lowered) -> (TokenStream, TokenStream, TokenStream) {
     let mut grads = Vec::new();
     let mut hessians = Vec::new();
     let mut constant = Vec::new();
-    for (i, c) in p.safe_set.iter().enumerate() {
+    for (i, c) in l.safe.iter().enumerate() {
         let il = Literal::usize_unsuffixed(i);
-        let g_lines = (0..n).map(|k| {
-            let e = poly_expr(&c.g.derivative(k));
+        let g_lines = c.gradient.iter().enumerate().map(|(k, d)| {
+            let e = poly_expr(d);
             let kl = Literal::usize_unsuffixed(k);
             quote!(grad[#kl] = #e;)
         });
         grads.push(quote!(#il => { #(#g_lines)* }));
-        let mut all_constant = true;
-        let h_lines: Vec<TokenStream> = (0..n)
-            .flat_map(|a| (0..n).map(move |b| (a, b)))
-            .map(|(a, b)| {
-                let d = c.g.derivative(a).derivative(b);
-                all_constant &= d.degree() == 0;
-                let e = poly_expr(&d);
-                let idx = Literal::usize_unsuffixed(a * n + b);
-                quote!(hess[#idx] = #e;)
-            })
-            .collect();
+        let h_lines = c.hessian.iter().enumerate().map(|(idx, d)| {
+            let e = poly_expr(d);
+            let idx = Literal::usize_unsuffixed(idx);
+            quote!(hess[#idx] = #e;)
+        });
         hessians.push(quote!(#il => { #(#h_lines)* }));
-        if all_constant {
+        if c.hessian_constant {
             constant.push(i);
         }
     }
@@ -150,22 +145,26 @@ pub fn derivatives(p: &Problem) -> (TokenStream, TokenStream, TokenStream) {
         });
         k += 1;
     }
-    let const_body = if pats.is_empty() {
-        quote!(let _ = i; false)
+    // With no constant Hessian the index is not read, so it is not named.
+    let method = if pats.is_empty() {
+        quote!(
+            fn safe_hessian_constant(&self, _: usize) -> bool {
+                false
+            }
+        )
     } else {
-        quote!(#(#pats)||*)
+        quote!(fn safe_hessian_constant(&self, i: usize) -> bool { #(#pats)||* })
     };
-    (quote!(#(#grads)*), quote!(#(#hessians)*), const_body)
+    (quote!(#(#grads)*), quote!(#(#hessians)*), method)
 }
 
 /// Match arms of `h` and `h_gradient`: `h_j(x) = 1 − dᵀ P d` with
 /// `d = x − x̄_j`, unrolled, summed in the order of `Model::h`'s default
 /// (row by row, zero entries elided) so both agree to the bit.
-pub fn cbf_arms(cert: &crate::certificate::Certificate) -> (TokenStream, TokenStream) {
+pub fn cbf_arms(l: &Lowered) -> (TokenStream, TokenStream) {
     let mut h_arms = Vec::new();
     let mut g_arms = Vec::new();
-    let last = cert.sets.len().saturating_sub(1);
-    for (j, set) in cert.sets.iter().enumerate() {
+    for (j, set) in l.sets.iter().enumerate() {
         let n = set.center.len();
         let d_items = (0..n).map(|i| {
             let il = Literal::usize_unsuffixed(i);
@@ -186,7 +185,7 @@ pub fn cbf_arms(cert: &crate::certificate::Certificate) -> (TokenStream, TokenSt
                 let terms: Vec<(f64, Option<TokenStream>)> = (0..n)
                     .map(|k| {
                         let kl = Literal::usize_unsuffixed(k);
-                        (set.x_inv[(i, k)], Some(quote!(d[#kl])))
+                        (set.p[i * n + k], Some(quote!(d[#kl])))
                     })
                     .collect();
                 expression(&terms)
@@ -197,12 +196,7 @@ pub fn cbf_arms(cert: &crate::certificate::Certificate) -> (TokenStream, TokenSt
             quote!(d[#il] * (#r))
         });
         let quad = join_sum(quad.collect());
-        let pat = if j == last {
-            quote!(_)
-        } else {
-            let jl = Literal::usize_unsuffixed(j);
-            quote!(#jl)
-        };
+        let pat = Literal::usize_unsuffixed(j);
         let d_items: Vec<TokenStream> = d_items.collect();
         h_arms.push(quote!(#pat => {
             let d = [#(#d_items),*];

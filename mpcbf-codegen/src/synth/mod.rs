@@ -32,11 +32,11 @@ use mpcbf_dsl::model::Time;
 use nalgebra::{DMatrix, DVector};
 
 use crate::certificate::{
-    CERTIFICATE_FORMAT, Certificate, CertifiedSet, Invariance, Margins, Multiplier, Verified,
+    CERTIFICATE_FORMAT, Certificate, CertifiedSet, Invariance, Multiplier, Verified,
 };
 use crate::quadratic::Quadratic;
 use crate::synth_linalg::spd_inverse;
-use crate::verify::{self, Failure};
+use crate::verify::{self, Condition, Failure};
 use lmi::{Containment, Step};
 use sdp::Outcome;
 
@@ -76,9 +76,10 @@ impl Default for Options {
 }
 
 /// Why a fixed point could not be given a verified set.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SynthError {
     /// The SDP has no solution: e.g. unstabilizable, or no admissible input.
+    #[error("fixed point `{fixed_point}`: no invariant set exists: {reason}")]
     Infeasible {
         /// The fixed point.
         fixed_point: String,
@@ -86,6 +87,7 @@ pub enum SynthError {
         reason: String,
     },
     /// The solver did not reach a trustworthy solution.
+    #[error("fixed point `{fixed_point}`: {reason}")]
     Solver {
         /// The fixed point.
         fixed_point: String,
@@ -93,6 +95,7 @@ pub enum SynthError {
         reason: String,
     },
     /// The spec asks for something synthesis does not support.
+    #[error("fixed point `{fixed_point}`: {reason}")]
     Unsupported {
         /// The fixed point.
         fixed_point: String,
@@ -101,49 +104,21 @@ pub enum SynthError {
     },
     /// The solver's answer failed independent verification even after
     /// shrinking.
+    #[error("verification failed:\n{}", verify::list(.0))]
     Verification(Vec<Failure>),
 }
 
-impl std::fmt::Display for SynthError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SynthError::Infeasible {
-                fixed_point,
-                reason,
-            } => {
-                write!(
-                    f,
-                    "fixed point `{fixed_point}`: no invariant set exists: {reason}"
-                )
-            }
-            SynthError::Solver {
-                fixed_point,
-                reason,
-            } => write!(f, "fixed point `{fixed_point}`: {reason}"),
-            SynthError::Unsupported {
-                fixed_point,
-                reason,
-            } => write!(f, "fixed point `{fixed_point}`: {reason}"),
-            SynthError::Verification(fs) => {
-                writeln!(f, "verification failed:")?;
-                for x in fs {
-                    writeln!(f, "  {x}")?;
-                }
-                Ok(())
-            }
-        }
-    }
-}
-
-impl std::error::Error for SynthError {}
-
-/// What synthesis measured for one set, beyond the certificate.
+/// What synthesis measured for one set, beyond the certificate: how the
+/// set was found, not what it guarantees (that is [`crate::certificate::SetFacts`]).
 #[derive(Debug, Clone)]
 pub struct SetReport {
     /// `log det X` of the baseline (obstacles as halfspaces).
     pub baseline_log_det: f64,
     /// Shape SDPs solved, baseline included.
     pub sdps: usize,
+    /// The factor the semi-axes were shrunk by after the solver so that
+    /// every margin became strictly positive (1 if none was needed).
+    pub shrink: f64,
     /// Wall time.
     pub elapsed: Duration,
 }
@@ -157,12 +132,11 @@ pub fn synthesize(
     let mut reports = Vec::new();
     for j in 0..problem.fixed_points.len() {
         let t0 = Instant::now();
-        let (set, baseline_log_det, sdps) = synthesize_one(problem, j, opts)?;
+        let (set, report) = synthesize_one(problem, j, opts)?;
         sets.push(set);
         reports.push(SetReport {
-            baseline_log_det,
-            sdps,
             elapsed: t0.elapsed(),
+            ..report
         });
     }
     let cert = Certificate {
@@ -431,7 +405,7 @@ fn synthesize_one(
     problem: &Problem,
     j: usize,
     opts: &Options,
-) -> Result<(CertifiedSet, f64, usize), SynthError> {
+) -> Result<(CertifiedSet, SetReport), SynthError> {
     let d = prepare(problem, j, opts)?;
     let base: Vec<Containment> = d
         .shapes
@@ -464,11 +438,11 @@ fn synthesize_one(
                         c: q.c,
                     },
                     Shape::Quad(q) => {
-                        let (lambda, _) = q.best_multiplier(&best.x_inv);
+                        let (lambda, _) = q.best_multiplier(&best.set.x_inv);
                         Containment::SLemma {
                             quad: q.clone(),
                             lambda,
-                            x_k: best.x.clone(),
+                            x_k: best.set.x.clone(),
                         }
                     }
                     Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
@@ -491,7 +465,21 @@ fn synthesize_one(
             }
         }
     }
-    Ok((best, baseline_log_det, sdps))
+    let report = SetReport {
+        baseline_log_det,
+        sdps,
+        shrink: best.shrink,
+        elapsed: Duration::ZERO,
+    };
+    Ok((best.set, report))
+}
+
+/// A set that passed verification, with the size refinement compares and
+/// the shrink factor it took.
+struct Candidate {
+    set: CertifiedSet,
+    log_det: f64,
+    shrink: f64,
 }
 
 /// Turns a solver shape into a verified set, shrinking it if needed.
@@ -502,7 +490,7 @@ fn certify(
     x: &DMatrix<f64>,
     y: &DMatrix<f64>,
     opts: &Options,
-) -> Result<CertifiedSet, SynthError> {
+) -> Result<Candidate, SynthError> {
     let fp = &problem.fixed_points[j];
     let Some(p0) = spd_inverse(x) else {
         return Err(SynthError::Solver {
@@ -542,8 +530,7 @@ fn certify(
                 },
             })
             .collect();
-        let (log_det, semi_axes) = verify::shape_of(&p).unwrap_or((f64::NEG_INFINITY, Vec::new()));
-        let mut set = CertifiedSet {
+        let set = CertifiedSet {
             fixed_point: fp.name.clone(),
             center: fp.state.clone(),
             input: fp.input.clone(),
@@ -551,26 +538,19 @@ fn certify(
             x_inv: p,
             k: k.clone(),
             multipliers,
-            log_det,
-            volume: crate::certificate::unit_ball_volume(problem.n()) * (log_det / 2.0).exp(),
-            semi_axes,
-            shrink: scale,
-            margins: Margins {
-                invariance: 0.0,
-                inputs: vec![],
-                input_rows: vec![],
-                safe_set: vec![],
-            },
         };
         match verify::verify_set(problem, &set) {
-            Ok(m) => {
-                set.margins = m;
-                return Ok(set);
+            Ok(facts) => {
+                return Ok(Candidate {
+                    set,
+                    log_det: facts.log_det,
+                    shrink: scale,
+                });
             }
             Err(f) => {
                 // Shrinking cannot help invariance, which does not depend on
                 // the size of the set.
-                if f.iter().any(|x| x.condition.contains("not invariant")) {
+                if f.iter().any(|x| x.condition == Condition::NotInvariant) {
                     return Err(SynthError::Verification(f));
                 }
                 last = f;

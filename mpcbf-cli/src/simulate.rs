@@ -1,72 +1,49 @@
 //! The simulation commands: `simulate`, `compare`, `roa`, `montecarlo`.
-//! Argument handling, printing, files and the progress bar live here; the
-//! runs and the plots are `mpcbf_codegen::sim` and `mpcbf_codegen::plot`.
+//! Arguments, printing, files and the progress bar live here; the runs,
+//! their tallies and the plots are `mpcbf_sim`.
 
-use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpcbf_codegen::certificate::{Certificate, Verified};
-use mpcbf_codegen::plot::{self, Outcome, Series};
-use mpcbf_codegen::sim::{self, Kind, Options, RunReport, Start, region};
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
-use mpcbf_runtime::Status;
+use mpcbf_sim::plot::{self, Series};
+use mpcbf_sim::{Kind, Options, RunReport, Start, montecarlo, region, roa};
 use serde::Serialize;
 
 use super::{ControllerArg, ModeArg, SimArgs};
 
-/// A progress bar on stderr, shown only on a terminal and only once a job
-/// has run for a second.
+/// A progress bar on stderr. indicatif draws it only on a terminal; it
+/// appears once a job has run for a second, so quick runs print nothing.
 struct Progress {
-    start: Instant,
-    last: Instant,
-    tty: bool,
-    shown: bool,
-    what: &'static str,
+    bar: ProgressBar,
 }
 
 impl Progress {
     fn new(what: &'static str) -> Self {
-        let now = Instant::now();
-        Progress {
-            start: now,
-            last: now,
-            tty: std::io::stderr().is_terminal(),
-            shown: false,
-            what,
-        }
+        let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr_with_hz(10));
+        bar.set_style(
+            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("#> "),
+        );
+        bar.set_message(what);
+        Progress { bar }
     }
 
     fn update(&mut self, done: usize, total: usize) {
-        let now = Instant::now();
-        if !self.tty
-            || now - self.start < Duration::from_secs(1)
-            || (now - self.last < Duration::from_millis(100) && done < total)
-        {
+        if self.bar.elapsed() < Duration::from_secs(1) && done < total {
             return;
         }
-        self.last = now;
-        self.shown = true;
-        let width = 30;
-        let filled = (done * width).checked_div(total).unwrap_or(width);
-        let mut err = std::io::stderr();
-        let _ = write!(
-            err,
-            "\r{} [{}{}] {done}/{total} ({:.0} s)",
-            self.what,
-            "#".repeat(filled),
-            " ".repeat(width - filled),
-            (now - self.start).as_secs_f64()
-        );
-        let _ = err.flush();
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
     }
 
     fn finish(&self) {
-        if self.shown {
-            eprintln!();
-        }
+        self.bar.finish_and_clear();
     }
 }
 
@@ -135,7 +112,7 @@ pub fn simulate(
     let (problem, cert) = setup(spec)?;
     let n = problem.n();
     let mut starts = if x0.is_empty() {
-        sim::scenarios(&problem)
+        mpcbf_sim::scenarios(&problem)
     } else {
         if x0.len() % n != 0 {
             eprintln!(
@@ -194,14 +171,14 @@ pub fn simulate(
     let opts = options(args);
     let mut progress = Progress::new("simulating");
     let (cmp, traces) =
-        sim::compare::compare(&problem, &cert, &starts, &[kind], &opts, &mut |d, t| {
+        mpcbf_sim::compare::compare(&problem, &cert, &starts, &[kind], &opts, &mut |d, t| {
             progress.update(d, t)
         });
     progress.finish();
     if args.json {
         print_json(&cmp.runs)?;
     } else {
-        print!("{}", sim::compare::markdown(&cmp));
+        print!("{}", mpcbf_sim::compare::markdown(&cmp));
     }
     if let Some(dir) = &args.out {
         write_run_plots(&problem, &cert, dir, &cmp.runs, &traces)?;
@@ -219,7 +196,7 @@ fn write_run_plots(
     cert: &Verified<Certificate>,
     dir: &Path,
     runs: &[RunReport],
-    traces: &[sim::Trace],
+    traces: &[mpcbf_sim::Trace],
 ) -> Result<(), ExitCode> {
     let bounds = region::bounds(problem, cert);
     for (r, t) in runs.iter().zip(traces) {
@@ -266,18 +243,18 @@ fn write_run_plots(
 /// `mpcbf-gen compare`.
 pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
-    let mut starts = sim::scenarios(&problem);
+    let mut starts = mpcbf_sim::scenarios(&problem);
     if let Some(k) = args.steps {
         starts.iter_mut().for_each(|s| s.steps = k);
     }
     let opts = options(args);
     let mut progress = Progress::new("comparing");
     let (cmp, traces) =
-        sim::compare::compare(&problem, &cert, &starts, &Kind::ALL, &opts, &mut |d, t| {
+        mpcbf_sim::compare::compare(&problem, &cert, &starts, &Kind::ALL, &opts, &mut |d, t| {
             progress.update(d, t)
         });
     progress.finish();
-    let md = sim::compare::markdown(&cmp);
+    let md = mpcbf_sim::compare::markdown(&cmp);
     if args.json {
         print_json(&cmp)?;
     } else {
@@ -322,94 +299,15 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
     Ok(())
 }
 
-/// The JSON of `roa`.
-#[derive(Serialize)]
-struct RoaReport {
-    system: String,
-    grid: usize,
-    bounds: Vec<(f64, f64)>,
-    steps: usize,
-    controllers: Vec<RoaRow>,
-}
-
-#[derive(Serialize)]
-struct RoaRow {
-    controller: String,
-    reached: usize,
-    safe: usize,
-    violated: usize,
-    unsafe_starts: usize,
-    cells: Vec<&'static str>,
-}
-
 /// `mpcbf-gen roa`.
 pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
-    let g = g.max(2);
-    let bounds = region::bounds(&problem, &cert);
-    let points = region::grid(&problem, &bounds, g);
     let steps = args.steps.unwrap_or(150);
-    let opts = Options {
-        plan_every: 0,
-        ..options(args)
-    };
-    let total = points.iter().filter(|(_, s)| *s).count() * Kind::ALL.len();
     let mut progress = Progress::new("region of attraction");
-    let mut done_runs = 0;
-    let mut rows = Vec::new();
-    let mut panels = Vec::new();
-    for kind in Kind::ALL {
-        let mut cells = Vec::with_capacity(points.len());
-        for (x, safe) in &points {
-            if !safe {
-                cells.push(Outcome::Unsafe);
-                continue;
-            }
-            let start = Start {
-                label: "grid".to_string(),
-                x0: x.clone(),
-                mode: Mode::Controller,
-                u_ref: None,
-                steps,
-            };
-            let (r, _) = sim::run(&problem, &cert, kind, &start, &opts);
-            cells.push(if r.violations > 0 {
-                Outcome::Violated
-            } else if r.goal_reached_at.is_some() {
-                Outcome::Reached
-            } else {
-                Outcome::Safe
-            });
-            done_runs += 1;
-            progress.update(done_runs, total);
-        }
-        let count = |o: Outcome| cells.iter().filter(|c| **c == o).count();
-        rows.push(RoaRow {
-            controller: kind.name().to_string(),
-            reached: count(Outcome::Reached),
-            safe: count(Outcome::Safe),
-            violated: count(Outcome::Violated),
-            unsafe_starts: count(Outcome::Unsafe),
-            cells: cells
-                .iter()
-                .map(|c| match c {
-                    Outcome::Unsafe => "unsafe_start",
-                    Outcome::Reached => "reached",
-                    Outcome::Safe => "safe",
-                    Outcome::Violated => "violated",
-                })
-                .collect(),
-        });
-        panels.push((kind.name().to_string(), cells));
-    }
+    let report = roa::map(&problem, &cert, g, steps, &options(args), &mut |d, t| {
+        progress.update(d, t)
+    });
     progress.finish();
-    let report = RoaReport {
-        system: problem.name.clone(),
-        grid: g,
-        bounds: bounds.clone(),
-        steps,
-        controllers: rows,
-    };
     if args.json {
         print_json(&report)?;
     } else {
@@ -423,14 +321,20 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
         }
     }
     if let Some(dir) = &args.out {
+        let g = report.grid;
         let title = format!(
             "{}: region of attraction, {g}×{g} starts, {steps} steps",
             problem.name
         );
+        let panels: Vec<(String, Vec<roa::Outcome>)> = report
+            .controllers
+            .iter()
+            .map(|r| (r.controller.clone(), r.outcomes.clone()))
+            .collect();
         write_file(
             dir,
             "roa.svg",
-            &plot::roa(&problem, &bounds, g, &panels, &title),
+            &plot::roa(&problem, &report.bounds, g, &panels, &title),
         )?;
         write_file(
             dir,
@@ -442,122 +346,21 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     Ok(())
 }
 
-/// The JSON of `montecarlo`.
-#[derive(Serialize)]
-struct MonteCarlo {
-    system: String,
-    runs: usize,
-    seed: u64,
-    steps: usize,
-    violations: usize,
-    violations_under_certified_inputs: usize,
-    runs_with_a_verified_plan: usize,
-    recursively_feasible_runs: usize,
-    recursive_feasibility_rate: f64,
-    goal_reached_runs: usize,
-    goal_reach_rate: f64,
-    solve_us: Percentiles,
-}
-
-#[derive(Serialize)]
-struct Percentiles {
-    p50: f64,
-    p90: f64,
-    p99: f64,
-    max: f64,
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
-/// A margin below zero, or NaN, is unsafe.
-#[allow(clippy::neg_cmp_op_on_partial_ord)]
-fn unsafe_margin(m: f64) -> bool {
-    !(m >= 0.0)
-}
-
 /// `mpcbf-gen montecarlo`.
 pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
-    let bounds = region::bounds(&problem, &cert);
-    let starts = region::random_safe_starts(&problem, &bounds, runs, seed);
     let steps = args.steps.unwrap_or(150);
-    let opts = Options {
-        plan_every: 0,
-        ..options(args)
-    };
     let mut progress = Progress::new("monte carlo");
-    let mut times = Vec::new();
-    let (mut violations, mut certified_violations) = (0, 0);
-    let (mut verified, mut feasible, mut reached) = (0, 0, 0);
-    for (i, x0) in starts.iter().enumerate() {
-        let start = Start {
-            label: format!("mc{i}"),
-            x0: x0.clone(),
-            mode: Mode::Controller,
-            u_ref: None,
-            steps,
-        };
-        let (r, t) = sim::run(&problem, &cert, Kind::Mpcbf, &start, &opts);
-        violations += r.violations;
-        // Theorem 2's claim: an input from a verified plan (or a set's law)
-        // keeps the exact model safe.
-        certified_violations += t
-            .statuses
-            .iter()
-            .zip(&t.margins[1..])
-            .filter(|(s, m)| {
-                matches!(
-                    s,
-                    Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
-                ) && unsafe_margin(**m)
-            })
-            .count();
-        if let Some(first) = t
-            .statuses
-            .iter()
-            .position(|s| matches!(s, Status::Optimal { .. }))
-        {
-            verified += 1;
-            if t.statuses[first..]
-                .iter()
-                .all(|s| matches!(s, Status::Optimal { .. }))
-            {
-                feasible += 1;
-            }
-        }
-        reached += usize::from(r.goal_reached_at.is_some());
-        times.extend_from_slice(&t.solve_us);
-        progress.update(i + 1, starts.len());
-    }
-    progress.finish();
-    let mut sorted = times.clone();
-    sorted.sort_by(f64::total_cmp);
-    let n = starts.len().max(1) as f64;
-    let report = MonteCarlo {
-        system: problem.name.clone(),
-        runs: starts.len(),
+    let report = montecarlo::run_many(
+        &problem,
+        &cert,
+        runs,
         seed,
         steps,
-        violations,
-        violations_under_certified_inputs: certified_violations,
-        runs_with_a_verified_plan: verified,
-        recursively_feasible_runs: feasible,
-        recursive_feasibility_rate: feasible as f64 / (verified.max(1)) as f64,
-        goal_reached_runs: reached,
-        goal_reach_rate: reached as f64 / n,
-        solve_us: Percentiles {
-            p50: percentile(&sorted, 0.5),
-            p90: percentile(&sorted, 0.9),
-            p99: percentile(&sorted, 0.99),
-            max: sorted.last().copied().unwrap_or(0.0),
-        },
-    };
+        &options(args),
+        &mut |d, t| progress.update(d, t),
+    );
+    progress.finish();
     if args.json {
         print_json(&report)?;
     } else {
@@ -593,7 +396,7 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
         write_file(
             dir,
             "montecarlo-solve-times.svg",
-            &plot::histogram(&times, 40, "µs per step", &title),
+            &plot::histogram(&report.times, 40, "µs per step", &title),
         )?;
         write_file(
             dir,

@@ -1,12 +1,15 @@
 //! `mpcbf-gen`: the command-line front door of the MPCBF compiler.
-//! It only parses arguments and prints; the work is in `mpcbf_codegen`.
+//! It only parses arguments and prints; the work is in `mpcbf_codegen`
+//! (compiling) and `mpcbf_sim` (running).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use mpcbf_codegen::{LoadError, load, report};
+use mpcbf_codegen::{LoadError, Provenance, load};
+
+mod report;
 
 /// Compile `.mpcbf` specs into guaranteed-safe MPC controllers.
 #[derive(Parser)]
@@ -241,11 +244,12 @@ fn main() -> ExitCode {
                             }
                         }
                     }
-                    if provenance == mpcbf_codegen::Provenance::Reused {
+                    if let Provenance::Reused { format } = provenance {
                         eprintln!(
                             "verified the existing certificate {} (spec unchanged)",
                             cert_path.display()
                         );
+                        note_old_format(&spec, format, write);
                     }
                     if json {
                         match serde_json::to_string_pretty(cert.get()) {
@@ -256,10 +260,7 @@ fn main() -> ExitCode {
                             }
                         }
                     } else {
-                        print!(
-                            "{}",
-                            report::certificate_summary(&problem, cert.get(), &reports)
-                        );
+                        print!("{}", report::certificate_summary(&problem, &cert, &reports));
                     }
                     ExitCode::SUCCESS
                 }
@@ -290,9 +291,6 @@ fn main() -> ExitCode {
     }
 }
 
-// The simulation commands live beside this file; `path` keeps Cargo from
-// taking them for another binary in src/bin/.
-#[path = "mpcbf-gen/simulate.rs"]
 mod simulate;
 
 /// The exit code of a command that reports its own errors.
@@ -352,20 +350,31 @@ fn generate(spec: &std::path::Path, out: Option<PathBuf>, runtime: Option<String
             .ok()
             .and_then(|_| abs_dir.canonicalize().ok())
             .unwrap_or(abs_dir);
-        mpcbf_codegen::emit::krate::relative_path(&abs_dir, &rt)
+        relative_path(&abs_dir, &rt)
     });
     let label = spec
         .file_name()
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_default();
-    let files = mpcbf_codegen::emit::krate::files(&problem, &cert, &label, &runtime);
+    let json = match mpcbf_codegen::certificate::to_json(&cert) {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("error: cannot serialize the certificate: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let lowered = mpcbf_codegen::lower::lower(&problem, &cert);
+    let files = mpcbf_codegen::emit::krate::files(&lowered, &json, &label, &runtime);
     if let Err(e) = mpcbf_codegen::emit::krate::write(&dir, &files) {
         eprintln!("error: cannot write {}: {e}", dir.display());
         return ExitCode::from(2);
     }
     let how = match provenance {
-        mpcbf_codegen::Provenance::Reused => "verified the committed certificate",
-        mpcbf_codegen::Provenance::Synthesized => "synthesized and verified",
+        Provenance::Reused { format } => {
+            note_old_format(spec, format, false);
+            "verified the committed certificate"
+        }
+        Provenance::Synthesized => "synthesized and verified",
     };
     println!(
         "{}: {} invariant sets ({how}); wrote {}",
@@ -374,4 +383,33 @@ fn generate(spec: &std::path::Path, out: Option<PathBuf>, runtime: Option<String
         dir.display()
     );
     ExitCode::SUCCESS
+}
+
+/// `to` relative to `from` (both absolute), with forward slashes, as
+/// Cargo.toml paths are written.
+fn relative_path(from: &std::path::Path, to: &std::path::Path) -> String {
+    let rel = pathdiff::diff_paths(to, from).unwrap_or_else(|| to.to_path_buf());
+    let parts: Vec<String> = rel
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().to_string())
+        .collect();
+    if parts.is_empty() {
+        ".".into()
+    } else {
+        parts.join("/")
+    }
+}
+
+/// Says when a certificate was read in an older layout, and how to update
+/// it (unless it is being rewritten right now).
+fn note_old_format(spec: &std::path::Path, format: u32, rewriting: bool) {
+    let current = mpcbf_codegen::certificate::CERTIFICATE_FORMAT;
+    if format < current && !rewriting {
+        eprintln!(
+            "note: {} is in certificate format {format}; it verified, and its unchecked fields were ignored. \
+             `mpcbf-gen synth {} --write` rewrites it in format {current}",
+            mpcbf_codegen::certificate::path_for(spec).display(),
+            spec.display()
+        );
+    }
 }

@@ -4,8 +4,8 @@
 use mpcbf_dsl::Problem;
 use serde::Serialize;
 
-use super::{Kind, Options, RunReport, Start, Trace, run};
-use crate::certificate::{Certificate, Verified};
+use crate::closed_loop::{Kind, Options, RunReport, Start, Trace, run};
+use mpcbf_codegen::certificate::{Certificate, Verified};
 
 /// The comparison of one spec.
 #[derive(Debug, Clone, PartialEq, Serialize)]

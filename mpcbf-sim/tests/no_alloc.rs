@@ -6,8 +6,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use mpcbf_codegen::interp::Interpreted;
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
+use mpcbf_sim::Interpreted;
 
 struct Counting;
 

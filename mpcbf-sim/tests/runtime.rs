@@ -1,10 +1,10 @@
 //! Closed loops of the runtime controller on the interpreted model, with the
 //! exact discretized model as the plant.
 
-use mpcbf_codegen::interp::Interpreted;
 use mpcbf_codegen::synth::{Options, synthesize};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_sim::Interpreted;
 
 fn load(name: &str) -> (Problem, Interpreted) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -226,7 +226,7 @@ fn subproblems_match_clarabel() {
             let Some(ours) = c.solve_subproblem(&x, j) else {
                 continue;
             };
-            let Some((theirs, _)) = mpcbf_codegen::reference::solve(&m, &c.subproblem(), j) else {
+            let Some((theirs, _)) = mpcbf_sim::reference::solve(&m, &c.subproblem(), j) else {
                 continue;
             };
             let rel = (ours - theirs).abs() / (1.0 + theirs.abs());

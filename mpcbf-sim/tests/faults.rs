@@ -5,13 +5,22 @@
 //! state stays safe whenever a certified input (a verified plan, the
 //! Theorem 1 fallback or a set's local law) was applied.
 
-use mpcbf_codegen::interp::Interpreted;
-use mpcbf_codegen::sim::{self, Kind, Options};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_sim::Interpreted;
+use mpcbf_sim::{self as sim, Kind, Options};
 
-mod common;
-use common::committed as load;
+/// A spec from `specs/` with its committed certificate, verified.
+fn load(
+    name: &str,
+) -> (
+    mpcbf_dsl::Problem,
+    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) {
+    let spec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.mpcbf"));
+    mpcbf_codegen::load_committed(&spec).unwrap()
+}
 
 fn certified(s: &Status) -> bool {
     matches!(

@@ -3,35 +3,12 @@
 
 use std::fmt::Write;
 
+use mpcbf_codegen::certificate::{Certificate, Verified};
+use mpcbf_codegen::display::{num, vec};
+use mpcbf_codegen::synth::SetReport;
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::{Method, Mode, Side, Time};
 use nalgebra::DMatrix;
-
-/// Formats a float compactly: up to 6 significant digits, no trailing zeros.
-pub fn num(x: f64) -> String {
-    if x == 0.0 {
-        return "0".into();
-    }
-    let a = x.abs();
-    if !(1e-4..1e6).contains(&a) {
-        return format!("{x:.3e}");
-    }
-    let digits = (6 - 1 - a.log10().floor() as i32).max(0) as usize;
-    let s = format!("{x:.digits$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
-}
-
-/// Formats a vector as `(a, b, c)`.
-pub fn vec(v: &[f64]) -> String {
-    format!(
-        "({})",
-        v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
-    )
-}
 
 /// Describes a weight matrix: `10·I`, `diag(1, 2)` or its rows.
 pub fn weight(w: &DMatrix<f64>) -> String {
@@ -203,9 +180,10 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
 /// The summary `mpcbf-gen synth` prints.
 pub fn certificate_summary(
     p: &Problem,
-    cert: &crate::certificate::Certificate,
-    reports: &[crate::synth::SetReport],
+    verified: &Verified<Certificate>,
+    reports: &[SetReport],
 ) -> String {
+    let cert = verified.get();
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -214,9 +192,9 @@ pub fn certificate_summary(
         cert.sets.len(),
         cert.invariance
     );
-    for (j, set) in cert.sets.iter().enumerate() {
+    for (j, (set, facts)) in cert.sets.iter().zip(verified.facts()).enumerate() {
         let r = reports.get(j);
-        let m = &set.margins;
+        let m = &facts.margins;
         let _ = writeln!(s, "  {}", set.fixed_point);
         let _ = writeln!(
             s,
@@ -224,17 +202,17 @@ pub fn certificate_summary(
             vec(&set.center),
             vec(&set.input)
         );
-        let _ = writeln!(s, "    semi-axes   {}", vec(&set.semi_axes));
+        let _ = writeln!(s, "    semi-axes   {}", vec(&facts.semi_axes));
         let how = match r {
             Some(r) => format!(
                 "baseline {}, {} SDPs, shrink {}",
                 num(r.baseline_log_det),
                 r.sdps,
-                num(set.shrink)
+                num(r.shrink)
             ),
-            None => format!("from the certificate file, shrink {}", num(set.shrink)),
+            None => "from the certificate file".to_string(),
         };
-        let _ = writeln!(s, "    log det X   {}   ({how})", num(set.log_det));
+        let _ = writeln!(s, "    log det X   {}   ({how})", num(facts.log_det));
         let _ = writeln!(s, "    K           {}", matrix(&set.k));
         let _ = writeln!(
             s,

@@ -12,9 +12,10 @@ pub mod svg;
 
 use mpcbf_dsl::Problem;
 
-use crate::certificate::{Certificate, Verified};
-use crate::sim::Trace;
-use crate::sim::region::Bounds;
+use crate::closed_loop::Trace;
+use crate::region::Bounds;
+use crate::roa::Outcome;
+use mpcbf_codegen::certificate::{Certificate, Verified};
 use svg::{Panel, Svg, color, range};
 
 /// One run to draw: its legend label and trace.
@@ -390,19 +391,6 @@ pub fn margins(series: &[Series<'_>], title: &str) -> String {
         &format!("{title}: safe-set margin (unsafe below 0)"),
     );
     svg.finish()
-}
-
-/// How a start of the region-of-attraction map ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Outcome {
-    /// The start is outside the safe set; not simulated.
-    Unsafe,
-    /// Stayed safe and reached the goal.
-    Reached,
-    /// Stayed safe, did not reach the goal.
-    Safe,
-    /// Left the safe set.
-    Violated,
 }
 
 /// The region-of-attraction map: one panel per controller, one square per

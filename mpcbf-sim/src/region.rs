@@ -3,8 +3,10 @@
 //! map, and random safe starts for Monte Carlo runs.
 
 use mpcbf_dsl::Problem;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
-use crate::certificate::{Certificate, Verified};
+use mpcbf_codegen::certificate::{Certificate, Verified};
 
 /// Per-state intervals `[lo, hi]`.
 pub type Bounds = Vec<(f64, f64)>;
@@ -60,43 +62,26 @@ pub fn bounds(problem: &Problem, cert: &Verified<Certificate>) -> Bounds {
         .collect()
 }
 
-/// A small deterministic generator (xorshift64*), so that Monte Carlo runs
-/// are reproducible from their seed without another dependency.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator from a seed (zero is replaced, xorshift needs a bit set).
-    pub fn new(seed: u64) -> Self {
-        Rng(if seed == 0 {
-            0x9e37_79b9_7f4a_7c15
-        } else {
-            seed
-        })
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        (v >> 11) as f64 / (1u64 << 53) as f64
-    }
+/// The generator every random draw of the lab uses: ChaCha8 seeded from
+/// `seed`. Its output is specified by the algorithm and promised stable by
+/// `rand_chacha` across versions and platforms, so a run is reproducible
+/// from its seed anywhere (`rand`'s `StdRng` makes no such promise).
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
 }
 
 /// `count` starts drawn uniformly from the box and kept only if they are
 /// safe with a margin (rejection sampling); gives up after 1000 draws per
 /// start.
 pub fn random_safe_starts(problem: &Problem, b: &Bounds, count: usize, seed: u64) -> Vec<Vec<f64>> {
-    let mut rng = Rng::new(seed);
+    let mut rng = rng(seed);
     let mut out = Vec::with_capacity(count);
     let mut draws = 0usize;
     while out.len() < count && draws < 1000 * count.max(1) {
         draws += 1;
         let x: Vec<f64> = b
             .iter()
-            .map(|(l, h)| l + (h - l) * rng.next_f64())
+            .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
         if problem.safe_margin(&x) > 1e-9 {
             out.push(x);

@@ -14,18 +14,16 @@
 //!
 //! The report of a run is a public JSON contract (docs/simulate.md).
 
-pub mod compare;
-pub mod region;
-
 use std::time::Instant;
 
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use rand::Rng;
 use serde::Serialize;
 
-use crate::certificate::{Certificate, Verified};
 use crate::interp::Interpreted;
+use mpcbf_codegen::certificate::{Certificate, Verified};
 
 /// Which controller a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -344,7 +342,7 @@ pub fn run(
     let mut next = vec![0.0; d.nx];
     let dist = |x: &[f64]| distance(x, &problem.mpc.goal);
     let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
-    let mut rng = region::Rng::new(opts.seed);
+    let mut rng = crate::region::rng(opts.seed);
     for k in 0..start.steps {
         let t = Instant::now();
         let status = match start.mode {
@@ -373,7 +371,7 @@ pub fn run(
         model.step(&x, &u, &mut next);
         if opts.disturbance > 0.0 {
             for v in next.iter_mut() {
-                *v += opts.disturbance * (2.0 * rng.next_f64() - 1.0);
+                *v += opts.disturbance * (2.0 * rng.random::<f64>() - 1.0);
             }
         }
         std::mem::swap(&mut x, &mut next);

@@ -3,10 +3,19 @@
 //! from MPCBF only where the paper says they should, and the CLI's JSON is
 //! the documented contract.
 
-use mpcbf_codegen::sim::{self, Kind, Options};
+use mpcbf_sim::{self as sim, Kind, Options};
 
-mod common;
-use common::committed as load;
+/// A spec from `specs/` with its committed certificate, verified.
+fn load(
+    name: &str,
+) -> (
+    mpcbf_dsl::Problem,
+    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) {
+    let spec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.mpcbf"));
+    mpcbf_codegen::load_committed(&spec).unwrap()
+}
 
 /// Zero safety violations (margin tolerance 0: every state has
 /// `min_i g_i ≥ 0`) for MPCBF on every scenario of every spec, over the

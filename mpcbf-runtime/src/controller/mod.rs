@@ -1,0 +1,689 @@
+//! The MPCBF controller (paper eq. 9) and safety filter (eq. 10).
+//!
+//! Every step:
+//! 1. for each terminal set `C_j`, in order of promise, solve the convex
+//!    subproblem ([`crate::stages`]) by interior point, with obstacles
+//!    replaced by tangent halfspaces at a reference trajectory (sequential
+//!    convex programming, at most `scp_iters` rounds), warm-started from
+//!    the shifted plan; sets that cannot be reached, or cannot beat the best
+//!    plan found, are skipped by sound tests;
+//! 2. roll every candidate out on the exact model and **verify** it: inputs
+//!    in bounds, every safe-set constraint at every predicted state,
+//!    `h_j(x_N) ≥ 0`, everything finite;
+//! 3. apply the best verified plan, or else the previous verified plan
+//!    shifted with `K_j` appended (the construction in the proof of
+//!    Theorem 1), or else the local law of a set containing the state, or
+//!    else a best-effort input, and say which in the [`Status`].
+
+//!
+//! Its rooms: this module holds the API, [`Status`] and the step's outline
+//! ([`Step::run`]); `layout` the workspace; `select` the order and the
+//! sound skips of terminal sets; `warm` the warm starts; `scp` the
+//! sequential convex rounds; `verify` the check of every plan on the exact
+//! model; `fallback` the ladder of Theorem 1's shifted plan, the local law
+//! and a best-effort input.
+
+use crate::ipm::{self, Work};
+use crate::model::{Dims, Model, SafeKind};
+use crate::stages::{self, max_constraints};
+use layout::{Areas, Sizes, shape};
+
+/// What was applied this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Status {
+    /// A new plan was verified and its first input applied.
+    Optimal {
+        /// The terminal set the plan ends in.
+        set: usize,
+        /// Interior-point iterations spent this step, over all subproblems.
+        iterations: usize,
+    },
+    /// No new plan verified; the previous verified plan, shifted with the
+    /// terminal set's law appended, was verified and applied (Theorem 1).
+    Fallback {
+        /// Steps since the last successful solve.
+        steps_since_solve: usize,
+        /// The terminal set the shifted plan ends in.
+        set: usize,
+    },
+    /// No plan, but the state lies in `C_set`: its local law was applied.
+    BackupLaw {
+        /// The set.
+        set: usize,
+    },
+    /// No verified plan exists (e.g. no set is reachable within the
+    /// horizon). A best-effort input that keeps the input bounds and
+    /// steers towards the nearest set was applied; safety is not certified.
+    NotCertified {
+        /// The least `max(0, −h_j(x_N))` over the sets for the best-effort plan.
+        terminal_violation: f64,
+    },
+    /// Only with [`Settings::terminal_sets`] off (the horizon-only
+    /// baseline of classic MPC): a plan verified over the horizon, with no
+    /// terminal constraint and so no guarantee beyond the horizon.
+    HorizonOnly {
+        /// Interior-point iterations spent this step.
+        iterations: usize,
+    },
+    /// The state contained NaN or infinity; a bounded fallback input was
+    /// applied and the plan was left as it was.
+    InvalidState,
+}
+
+/// Controller settings; defaults in [`Settings::default`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// The interior-point settings.
+    pub solver: ipm::Settings,
+    /// Sequential-convex rounds per terminal set, at most. A round whose
+    /// plan fails verification is followed by one re-linearized at that
+    /// plan. Default 2.
+    pub scp_iters: usize,
+    /// Whether a round whose plan verified is also followed by another
+    /// (re-linearized at the plan, while rounds are left and a linearized
+    /// constraint is active). Default `false`: the next control step
+    /// re-linearizes at the shifted plan anyway (a real-time iteration), so
+    /// the extra round buys little. Measured on the specs' closed loops
+    /// (docs/runtime.md): turning it on changed the costs by at most 0.6 %
+    /// and took 21 % more iterations on linear2d, 94 % more on the double
+    /// integrator.
+    pub scp_refine: bool,
+    /// Safe-set constraints are tightened by this much in the subproblems
+    /// so that solutions verify with room to spare. Default 1e-6: a
+    /// hundred times the solver's residual tolerance.
+    pub safe_margin: f64,
+    /// Terminal constraints `h_j ≥ margin` in the subproblems. Default 1e-5.
+    pub terminal_margin: f64,
+    /// Weight of the input regularization in filter mode, which makes the
+    /// inputs after the first well defined. Default 1e-4.
+    pub filter_regularization: f64,
+    /// Whether the last predicted state must lie in a terminal set. Default
+    /// `true`. Turning it off gives classic MPC, the baseline the MPCBF
+    /// paper compares against: plans are verified over the horizon only,
+    /// steps report [`Status::HorizonOnly`], and nothing is guaranteed
+    /// beyond the horizon. Never turn it off on a real system.
+    pub terminal_sets: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            solver: ipm::Settings::default(),
+            scp_iters: 2,
+            scp_refine: false,
+            safe_margin: 1e-6,
+            terminal_margin: 1e-5,
+            filter_regularization: 1e-4,
+            terminal_sets: true,
+        }
+    }
+}
+
+/// Floats of workspace a controller for these dimensions needs: its own
+/// areas ([`layout`]) and the solver's.
+pub const fn workspace_len(d: Dims) -> usize {
+    Areas::len(Sizes::of(d)) + ipm::work_len(shape(d))
+}
+
+/// General constraints of one subproblem at most: safe set at x_1..x_N,
+/// polytopic rows at u_0..u_{N−1}, and the terminal constraint.
+pub const fn n_constraints(d: Dims) -> usize {
+    max_constraints(d)
+}
+
+/// Which objective a solve uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    Control,
+    Filter,
+}
+
+/// An MPCBF controller over a model, with caller-provided storage.
+pub struct Controller<'w, M: Model> {
+    model: M,
+    d: Dims,
+    settings: Settings,
+    buf: &'w mut [f64],
+    st: State,
+}
+
+/// What a controller remembers between steps besides its workspace.
+#[derive(Debug, Clone, Copy, Default)]
+struct State {
+    /// The constant of this step's stage costs.
+    cost_constant: f64,
+    /// Whether `plan_s`, `plan_z`, `plan_zb` belong to the plan.
+    has_duals: bool,
+    /// Whether `plan`, `plan_x` hold a verified plan.
+    has_plan: bool,
+    /// The terminal set the plan ends in.
+    plan_set: usize,
+    /// Steps since the last plan was solved for (fallbacks in between).
+    since_solve: usize,
+    /// Whether `u_prev` holds the input applied at the last step.
+    has_prev_input: bool,
+    /// Fault injection: every solve fails.
+    fail_solver: bool,
+    /// Whether any safe-set constraint is linearized (then SCP rounds help).
+    linearized: bool,
+    /// Interior-point iterations of the last `solve_subproblem`.
+    last_iterations: usize,
+}
+
+/// One step's view of a controller: every area of the workspace carved to
+/// exactly the length the dimensions give it ([`Step::carve`]), and the
+/// plan's flags. Carving at the start of every call lets the compiler see
+/// each length, so with compile-time dimensions (generated models) the
+/// index checks below fold away and the step path cannot panic.
+struct Step<'w, 's, M: Model> {
+    model: &'w M,
+    settings: Settings,
+    /// The controller's areas.
+    ws: Areas<'w>,
+    /// The solver's scratch memory, a separate object so that handing it
+    /// to the solver does not hand over the rest of the view.
+    work: &'s mut Work<'w>,
+    /// The flags kept between calls, carried through this one.
+    st: State,
+}
+
+/// Why a controller could not be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BuildError {
+    /// The workspace is smaller than [`workspace_len`].
+    WorkspaceTooSmall {
+        /// Floats needed.
+        needed: usize,
+    },
+    /// The model has no terminal set or a zero dimension.
+    BadDimensions,
+}
+
+/// Builds one subproblem from the controller's fields and solves it, from
+/// scratch or from the plan's shifted duals (`warm`). A macro, not a method,
+/// because the solver borrows disjoint fields.
+macro_rules! solve_stages {
+    ($c:ident, $set:expr, $terminal_margin:expr) => {
+        solve_stages!($c, $set, $terminal_margin, false)
+    };
+    ($c:ident, $set:expr, $terminal_margin:expr, $warm:expr) => {{
+        let start = $warm.then_some(ipm::Duals {
+            s: &*$c.ws.warm_s,
+            z: &*$c.ws.warm_z,
+            zb: &*$c.ws.warm_zb,
+        });
+        let costs = stages::Costs {
+            q: &mut *$c.ws.cost_q,
+            m: &mut *$c.ws.cost_m,
+            r: &mut *$c.ws.cost_r,
+            qv: &mut *$c.ws.cost_qv,
+            rv: &mut *$c.ws.cost_rv,
+            constant: $c.st.cost_constant,
+        };
+        let mut sp = stages::Subproblem {
+            model: $c.model,
+            d: $c.model.dims(),
+            set: $set,
+            costs: &costs,
+            safe_margin: $c.settings.safe_margin,
+            terminal_margin: $terminal_margin,
+            lin_a: $c.ws.lin_a,
+            lin_b: $c.ws.lin_b,
+            class: $c.ws.class,
+            aff_a: $c.ws.aff_a,
+            aff_b: $c.ws.aff_b,
+            hess_c: $c.ws.hess_c,
+            g: $c.ws.g,
+            grad: $c.ws.v3,
+            hess: $c.ws.hess,
+            t1: $c.ws.v1,
+            t2: $c.ws.v2,
+        };
+        let dynamics = ipm::Dynamics {
+            a: $c.ws.abar,
+            b: $c.ws.bbar,
+            c: $c.ws.cbar,
+        };
+        let problem = ipm::Problem {
+            dynamics,
+            stages: &mut sp,
+            x0: $c.ws.xi0,
+            lo: $c.ws.lo,
+            hi: $c.ws.hi,
+        };
+        ipm::solve(problem, &mut *$c.work, $c.ws.u, &$c.settings.solver, start)
+    }};
+}
+
+// The rooms come after the macro, which they use.
+mod fallback;
+mod layout;
+mod scp;
+mod select;
+mod verify;
+mod warm;
+
+impl<'w, M: Model> Controller<'w, M> {
+    /// Builds a controller; `buf` must hold [`workspace_len`]`(model.dims())`
+    /// floats.
+    pub fn new(model: M, buf: &'w mut [f64], settings: Settings) -> Result<Self, BuildError> {
+        let d = model.dims();
+        if d.nx == 0 || d.nu == 0 || d.horizon == 0 || d.n_sets == 0 {
+            return Err(BuildError::BadDimensions);
+        }
+        let needed = workspace_len(d);
+        if buf.len() < needed {
+            return Err(BuildError::WorkspaceTooSmall { needed });
+        }
+        let mut c = Controller {
+            model,
+            d,
+            settings,
+            buf,
+            st: State::default(),
+        };
+        let mut work = None;
+        let Some(mut s) = c.view(&mut work) else {
+            return Err(BuildError::WorkspaceTooSmall { needed });
+        };
+        s.st.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
+        let w = &mut s.ws;
+        stages::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
+        s.precompute();
+        let st = s.st;
+        c.st = st;
+        Ok(c)
+    }
+
+    /// The workspace carved for one call (see [`Step`]); `None` only if
+    /// the workspace is too short, which [`Controller::new`] rules out.
+    #[inline(always)]
+    fn view<'a>(&'a mut self, work: &'a mut Option<Work<'a>>) -> Option<Step<'a, 'a, M>> {
+        // The dimensions come from the model, not from the copy kept at
+        // construction: a generated model's are compile-time constants,
+        // which is what lets the index checks fold. A model whose dimensions
+        // changed since gets no view.
+        let d = self.model.dims();
+        if d != self.d {
+            return None;
+        }
+        Step::carve(&self.model, d, self.settings, &mut *self.buf, self.st, work)
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Forgets the plan and the previous input.
+    pub fn reset(&mut self) {
+        self.st.has_plan = false;
+        self.st.has_duals = false;
+        self.st.has_prev_input = false;
+        self.st.since_solve = 0;
+    }
+
+    /// The current verified plan: predicted states `x_0..x_N` (row per
+    /// state, flattened), inputs `u_0..u_{N−1}`, and the terminal set.
+    pub fn plan(&self) -> Option<Plan<'_>> {
+        let at = Areas::at(Sizes::of(self.d));
+        self.st.has_plan.then_some(Plan {
+            states: area(self.buf, at.plan_x),
+            inputs: area(self.buf, at.plan),
+            set: self.st.plan_set,
+        })
+    }
+
+    /// Makes every subproblem solve fail, to exercise the fallback path in
+    /// tests and fault-injection runs.
+    pub fn inject_solver_failure(&mut self, on: bool) {
+        self.st.fail_solver = on;
+    }
+
+    /// Fault injection: overwrites the stored plan (its inputs and predicted
+    /// states, the source of the next warm start and of the Theorem 1
+    /// fallback) with `value`, as a memory fault would. The next step must
+    /// notice: the corrupted plan fails verification and is never applied.
+    pub fn inject_plan_corruption(&mut self, value: f64) {
+        let mut work = None;
+        if let Some(s) = self.view(&mut work) {
+            s.ws.plan.fill(value);
+            s.ws.plan_x.fill(value);
+        }
+    }
+
+    /// One control step of the MPCBF controller (eq. 9): writes the input to
+    /// apply into `u_out` and says where it came from.
+    pub fn step(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        self.call(x, None, u_out)
+    }
+
+    /// One step of the MPCBF safety filter (eq. 10): the input closest to
+    /// `u_ref` whose plan is verified safe.
+    pub fn filter(&mut self, x: &[f64], u_ref: &[f64], u_out: &mut [f64]) -> Status {
+        self.call(x, Some(u_ref), u_out)
+    }
+
+    #[inline(always)]
+    fn call(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
+        let mut work = None;
+        let Some(mut s) = self.view(&mut work) else {
+            // Unreachable (the workspace was checked when the controller
+            // was built), but an answer all the same: the middle of the
+            // input box.
+            let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
+            for ((u, l), h) in u_out.iter_mut().zip(lo).zip(hi) {
+                *u = 0.5 * (l + h);
+            }
+            return Status::InvalidState;
+        };
+        let status = s.run(x, u_ref, u_out);
+        self.st = s.st;
+        status
+    }
+
+    /// For tests and benchmarks: sets up the convex subproblem of terminal
+    /// set `j` from state `x` exactly as the first SCP round of
+    /// [`Controller::step`] does (same warm start, same linearization),
+    /// solves it once without verification, and returns its objective (the
+    /// eq. 9 cost of the solution) if the solver converged.
+    /// [`Controller::subproblem`] then exposes its data.
+    pub fn solve_subproblem(&mut self, x: &[f64], j: usize) -> Option<f64> {
+        if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.begin(x, Mode::Control, None);
+        s.ws.u.copy_from_slice(s.ws.warm);
+        s.predict_into_ref();
+        s.linearize();
+        let out = solve_stages!(s, j, s.settings.terminal_margin);
+        s.st.last_iterations = out.iterations;
+        self.st = s.st;
+        out.converged.then_some(out.objective)
+    }
+
+    /// Interior-point iterations of the last [`Controller::solve_subproblem`].
+    pub fn last_iterations(&self) -> usize {
+        self.st.last_iterations
+    }
+
+    /// The data of the last subproblem set up (see
+    /// [`Controller::solve_subproblem`]).
+    pub fn subproblem(&self) -> Subproblem<'_> {
+        let at = Areas::at(Sizes::of(self.d));
+        Subproblem {
+            state: area(self.buf, at.x_now),
+            previous_input: self.st.has_prev_input.then_some(area(self.buf, at.u_prev)),
+            reference: area(self.buf, at.ref_x),
+            lower: area(self.buf, at.lo),
+            upper: area(self.buf, at.hi),
+            solution: area(self.buf, at.u),
+            safe_margin: self.settings.safe_margin,
+            terminal_margin: self.settings.terminal_margin,
+        }
+    }
+}
+
+/// An area of the workspace, or empty.
+fn area(buf: &[f64], range: core::ops::Range<usize>) -> &[f64] {
+    buf.get(range).unwrap_or(&[])
+}
+
+impl<'w, 's, M: Model> Step<'w, 's, M> {
+    /// Carves `buf` into the controller's areas and the solver's work.
+    #[inline(always)]
+    fn carve(
+        model: &'w M,
+        d: Dims,
+        settings: Settings,
+        buf: &'w mut [f64],
+        st: State,
+        work: &'s mut Option<Work<'w>>,
+    ) -> Option<Self> {
+        let (ws, rest) = Areas::carve(buf, Sizes::of(d))?;
+        Some(Step {
+            model,
+            settings,
+            ws,
+            work: work.insert(Work::new(rest, shape(d))?),
+            st,
+        })
+    }
+
+    #[inline(always)]
+    fn precompute(&mut self) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nxi = nx + nu;
+        let nu_t = n * nu;
+        let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
+        // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u.
+        self.ws.abar.fill(0.0);
+        self.ws.bbar.fill(0.0);
+        self.ws.cbar.fill(0.0);
+        for i in 0..nx {
+            for j in 0..nx {
+                self.ws.abar[i * nxi + j] = a[i * nx + j];
+            }
+            for j in 0..nu {
+                self.ws.bbar[i * nu + j] = b[i * nu + j];
+            }
+            self.ws.cbar[i] = c[i];
+        }
+        for j in 0..nu {
+            self.ws.bbar[(nx + j) * nu + j] = 1.0;
+        }
+        // F_N's block k is A^{N−1−k} B, built from the last block back.
+        for k in (0..n).rev() {
+            for i in 0..nx {
+                for j in 0..nu {
+                    let v = if k == n - 1 {
+                        b[i * nu + j]
+                    } else {
+                        let mut v = 0.0;
+                        for l in 0..nx {
+                            v += a[i * nx + l] * self.ws.f_n[l * nu_t + (k + 1) * nu + j];
+                        }
+                        v
+                    };
+                    self.ws.f_n[i * nu_t + k * nu + j] = v;
+                }
+            }
+        }
+        let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
+        for k in 0..n {
+            for i in 0..nu {
+                self.ws.lo[k * nu + i] = lo[i];
+                self.ws.hi[k * nu + i] = hi[i];
+            }
+        }
+    }
+
+    /// What every solve of a step shares: the state, the free response, the
+    /// warm start and the stage costs.
+    #[inline(always)]
+    fn begin(&mut self, x: &[f64], mode: Mode, u_ref: Option<&[f64]>) {
+        let d = self.model.dims();
+        let (nx, nu) = (d.nx, d.nu);
+        self.ws.x_now.copy_from_slice(&x[..nx]);
+        self.ws.xi0[..nx].copy_from_slice(&x[..nx]);
+        for i in 0..nu {
+            self.ws.xi0[nx + i] = if self.st.has_prev_input {
+                self.ws.u_prev[i]
+            } else {
+                0.0
+            };
+        }
+        // Free response e_N (U = 0) from x.
+        self.ws.v1.copy_from_slice(&x[..nx]);
+        self.ws.u_tmp.fill(0.0);
+        for _ in 0..d.horizon {
+            self.model.step(self.ws.v1, self.ws.u_tmp, self.ws.v2);
+            self.ws.v1.copy_from_slice(self.ws.v2);
+        }
+        self.ws.e_n.copy_from_slice(self.ws.v1);
+        self.warm_start(x);
+        self.stage_costs(mode, u_ref);
+    }
+
+    /// Fills the stage costs of this step (see [`stages::Costs::fill`]).
+    #[inline(always)]
+    fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
+        let objective = match mode {
+            Mode::Control => stages::Objective::Track {
+                previous_input: self.st.has_prev_input,
+            },
+            Mode::Filter => stages::Objective::Filter {
+                u_ref,
+                warm: self.ws.warm,
+                regularization: self.settings.filter_regularization,
+            },
+        };
+        let mut costs = stages::Costs {
+            q: &mut *self.ws.cost_q,
+            m: &mut *self.ws.cost_m,
+            r: &mut *self.ws.cost_r,
+            qv: &mut *self.ws.cost_qv,
+            rv: &mut *self.ws.cost_rv,
+            constant: 0.0,
+        };
+        costs.fill(self.model, objective, self.ws.v1);
+        self.st.cost_constant = costs.constant;
+    }
+
+    #[inline(always)]
+    fn run(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
+        let d = self.model.dims();
+        let (nx, nu) = (d.nx, d.nu);
+        if x.len() < nx || u_out.len() < nu || x[..nx].iter().any(|v| !v.is_finite()) {
+            return self.invalid(u_out);
+        }
+        if let Some(r) = u_ref
+            && (r.len() < nu || r[..nu].iter().any(|v| !v.is_finite()))
+        {
+            return self.invalid(u_out);
+        }
+        let mode = if u_ref.is_some() {
+            Mode::Filter
+        } else {
+            Mode::Control
+        };
+        self.begin(x, mode, u_ref);
+        if !self.settings.terminal_sets {
+            return self.horizon_only(x, u_out);
+        }
+
+        let mut found: Option<(usize, f64)> = None;
+        let mut iterations = 0;
+        if !self.st.fail_solver {
+            for rank in 0..d.n_sets {
+                let j = self.set_by_rank(rank);
+                if !self.reachable(j) {
+                    continue;
+                }
+                // A set whose cost floor is no lower than the best verified
+                // plan's cost cannot win (controller mode only: the filter's
+                // objective has no terminal term).
+                if let Some((_, best)) = found
+                    && mode == Mode::Control
+                    && self.cost_floor(j) >= best
+                {
+                    continue;
+                }
+                let (candidate, its) = self.solve_set(j, x);
+                iterations += its;
+                if let Some(obj) = candidate {
+                    if found.is_none_or(|(_, best)| obj < best) {
+                        found = Some((j, obj));
+                        self.ws.best.copy_from_slice(self.ws.cand);
+                        self.ws.best_x.copy_from_slice(self.ws.cand_x);
+                        // The work still holds the solve of this candidate
+                        // (a verified round ends the set's rounds); only a
+                        // step that finds a plan gets here, so these always
+                        // belong to the plan that will be stored.
+                        self.keep_duals();
+                    }
+                }
+            }
+        }
+        if let Some((j, _)) = found {
+            self.ws.plan.copy_from_slice(self.ws.best);
+            self.ws.plan_x.copy_from_slice(self.ws.best_x);
+            self.st.has_plan = true;
+            self.st.plan_set = j;
+            self.st.since_solve = 0;
+            return self.apply(u_out, Status::Optimal { set: j, iterations });
+        }
+        self.fallback(x, u_out)
+    }
+}
+
+/// The data of the last subproblem set up by
+/// [`Controller::solve_subproblem`], for rebuilding it elsewhere (the
+/// Clarabel reference): minimize the eq. 9 cost from `state` over the
+/// inputs within their bounds, subject to the safe-set constraints at
+/// x_1..x_N (concave ones exactly, the others by their tangent halfspaces
+/// at `reference`), the input rows and the terminal set, each tightened by
+/// its margin. Without a previous input the rate term of `u_0` is absent.
+#[derive(Debug, Clone, Copy)]
+pub struct Subproblem<'a> {
+    /// `x_0`.
+    pub state: &'a [f64],
+    /// The input applied at the previous step, if any.
+    pub previous_input: Option<&'a [f64]>,
+    /// The linearization reference `r_0 … r_N`.
+    pub reference: &'a [f64],
+    /// Lower bounds of `U = (u_0, …, u_{N−1})`.
+    pub lower: &'a [f64],
+    /// Upper bounds of `U`.
+    pub upper: &'a [f64],
+    /// The solver's `U`.
+    pub solution: &'a [f64],
+    /// The safe-set tightening.
+    pub safe_margin: f64,
+    /// The terminal tightening.
+    pub terminal_margin: f64,
+}
+
+/// A verified plan, for plotting and inspection.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan<'a> {
+    /// `x_0, …, x_N`, each `nx` long, concatenated.
+    pub states: &'a [f64],
+    /// `u_0, …, u_{N−1}`, each `nu` long, concatenated.
+    pub inputs: &'a [f64],
+    /// The terminal set `x_N` lies in (`usize::MAX` for a horizon-only plan).
+    pub set: usize,
+}
+
+/// Clamps every entry of `u` into its bounds, `lo`/`hi` repeating when they
+/// are shorter (one stage's bounds for a whole plan); NaN becomes the
+/// middle of the box. `max`/`min` rather than `f64::clamp`, which panics on
+/// bounds it cannot order.
+#[inline(always)]
+fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
+    let (nl, nh) = (lo.len().max(1), hi.len().max(1));
+    for (i, u) in u.iter_mut().enumerate() {
+        let (Some(&l), Some(&h)) = (lo.get(i % nl), hi.get(i % nh)) else {
+            continue;
+        };
+        *u = if u.is_nan() {
+            0.5 * (l + h)
+        } else {
+            u.max(l).min(h)
+        };
+    }
+}
+
+/// The trace of an n × n matrix.
+#[inline(always)]
+fn trace(m: &[f64], n: usize) -> f64 {
+    m.iter().step_by(n + 1).take(n).sum()
+}

@@ -1,0 +1,176 @@
+//! Sequential convex programming: obstacles and other non-concave safe-set
+//! constraints replaced by tangent halfspaces at a reference trajectory,
+//! re-linearized only when a round's plan fails verification (or on
+//! request), as a real-time iteration.
+use super::{Status, Step, clamp};
+use crate::ipm;
+use crate::model::{Model, SafeKind};
+use crate::stages::{self, NO_SET, stage_offset};
+
+impl<M: Model> Step<'_, '_, M> {
+    /// Solves the subproblem for set `j`, verifying each SCP round's
+    /// candidate; leaves the best verified one in `cand`/`cand_x` and
+    /// returns its objective, if any, with the iterations spent either way.
+    #[inline(always)]
+    pub(super) fn solve_set(&mut self, j: usize, x: &[f64]) -> (Option<f64>, usize) {
+        let mut result: Option<f64> = None;
+        let mut its = 0;
+        self.ws.u.copy_from_slice(self.ws.warm);
+        // The reference for the linearization starts at the warm start's
+        // predicted states.
+        self.predict_into_ref();
+        for round in 0..self.settings.scp_iters.max(1) {
+            self.linearize();
+            // The first round for the plan's own set starts from the plan's
+            // slacks and duals, shifted one stage like the plan; a retry
+            // starts from scratch.
+            let warm = round == 0 && self.st.has_duals && self.st.has_plan && j == self.st.plan_set;
+            if warm {
+                self.shift_duals(j);
+            }
+            let out = solve_stages!(self, j, self.settings.terminal_margin, warm);
+            its += out.iterations;
+            clamp(self.ws.u, self.ws.lo, self.ws.hi);
+            if !self.ws.u.iter().all(|v| v.is_finite()) {
+                break;
+            }
+            let verified = self.verify(x, j);
+            // A cold solve whose duals exploded found the set out of reach;
+            // re-linearizing at its plan would not bring it closer.
+            if !verified && out.infeasible && !warm {
+                break;
+            }
+            if verified {
+                let obj = out.objective;
+                if result.is_none_or(|best| obj < best - 1e-12 * (1.0 + best.abs())) {
+                    result = Some(obj);
+                    self.ws.cand.copy_from_slice(self.ws.u);
+                } else {
+                    break;
+                }
+            }
+            // Re-linearize at the candidate's predicted states if it failed
+            // verification. A verified plan is refined only on request, and
+            // only if another round would not solve the same problem again:
+            // a round only changes the solution if a
+            // linearized constraint is active (with all of them slack, the
+            // convex optimum is optimal for any re-linearization that keeps
+            // them slack), or if the reference moved.
+            let active = self.linearized_active(j);
+            let change = self.predict_into_ref();
+            if verified
+                && (!self.settings.scp_refine
+                    || !active
+                    || change <= 1e-9 * (1.0 + crate::dense::amax(self.ws.ref_x)))
+            {
+                break;
+            }
+        }
+        // `cand_x` must hold the states of `cand`.
+        if result.is_some() {
+            self.ws.u.copy_from_slice(self.ws.cand);
+            self.verify(x, j);
+        }
+        (result, its)
+    }
+
+    /// The classic-MPC baseline: one subproblem without a terminal set,
+    /// verified over the horizon only.
+    #[inline(always)]
+    pub(super) fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        let mut iterations = 0;
+        if !self.st.fail_solver {
+            self.ws.u.copy_from_slice(self.ws.warm);
+            for _ in 0..self.settings.scp_iters.max(1) {
+                self.predict_into_ref();
+                self.linearize();
+                let out = solve_stages!(self, NO_SET, 0.0);
+                iterations += out.iterations;
+                clamp(self.ws.u, self.ws.lo, self.ws.hi);
+                if self.ws.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET) {
+                    self.ws.plan.copy_from_slice(self.ws.u);
+                    self.ws.plan_x.copy_from_slice(self.ws.cand_x);
+                    self.st.has_plan = true;
+                    self.st.plan_set = NO_SET;
+                    self.st.since_solve = 0;
+                    return self.apply(u_out, Status::HorizonOnly { iterations });
+                }
+                if !self.st.linearized {
+                    break;
+                }
+            }
+        }
+        self.st.has_plan = false;
+        self.best_effort(x, u_out)
+    }
+
+    /// The tangent halfspaces of the linearized safe-set constraints at the
+    /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
+    #[inline(always)]
+    pub(super) fn linearize(&mut self) {
+        if !self.st.linearized {
+            return;
+        }
+        let d = self.model.dims();
+        let nx = d.nx;
+        for k in 1..=d.horizon {
+            let r = &self.ws.ref_x[k * nx..(k + 1) * nx];
+            self.model.safe_values(r, self.ws.g);
+            for i in 0..d.n_safe {
+                if self.model.safe_kind(i) == SafeKind::Concave {
+                    continue;
+                }
+                let at = (k - 1) * d.n_safe + i;
+                let a = &mut self.ws.lin_a[at * nx..(at + 1) * nx];
+                self.model.safe_gradient(i, r, a);
+                let mut b = -self.ws.g[i] + self.settings.safe_margin;
+                for l in 0..nx {
+                    b += a[l] * r[l];
+                    a[l] = -a[l];
+                }
+                self.ws.lin_b[at] = b;
+            }
+        }
+    }
+
+    /// Whether any linearized safe-set row of the last solve is within 1e-6
+    /// of its bound.
+    #[inline(always)]
+    pub(super) fn linearized_active(&self, set: usize) -> bool {
+        if !self.st.linearized {
+            return false;
+        }
+        let d = self.model.dims();
+        let c = self.work.constraint_values();
+        (1..=d.horizon).any(|k| {
+            let off = stage_offset(d, k, set);
+            (0..d.n_safe).any(|i| {
+                self.model.safe_kind(i) != SafeKind::Concave
+                    && c.get(off + i).is_some_and(|v| *v > -1e-6)
+            })
+        })
+    }
+
+    /// `ref_x ←` the rollout of the current `u` from the state on the model;
+    /// returns the largest change of any entry.
+    #[inline(always)]
+    pub(super) fn predict_into_ref(&mut self) -> f64 {
+        let d = self.model.dims();
+        let (nx, nu) = (d.nx, d.nu);
+        let mut change = 0.0f64;
+        self.ws.ref_x[..nx].copy_from_slice(self.ws.x_now);
+        for k in 0..d.horizon {
+            self.model.step(
+                &self.ws.ref_x[k * nx..(k + 1) * nx],
+                &self.ws.u[k * nu..(k + 1) * nu],
+                self.ws.v4,
+            );
+            for i in 0..nx {
+                let delta = self.ws.v4[i] - self.ws.ref_x[(k + 1) * nx + i];
+                change = change.max(if delta < 0.0 { -delta } else { delta });
+                self.ws.ref_x[(k + 1) * nx + i] = self.ws.v4[i];
+            }
+        }
+        change
+    }
+}

@@ -1,0 +1,91 @@
+//! Warm starts: the inputs from the shifted plan (or a set's local law),
+//! and the slacks and duals of the plan's solve, shifted one stage.
+use super::{Step, clamp};
+use crate::ipm;
+use crate::model::{Model, backup_input};
+use crate::stages;
+
+impl<M: Model> Step<'_, '_, M> {
+    /// The warm start: the shifted verified plan with the set's law
+    /// appended, or else the law of a set containing the state rolled out,
+    /// or else the goal input.
+    #[inline(always)]
+    pub(super) fn warm_start(&mut self, x: &[f64]) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        if self.st.has_plan {
+            self.shifted_plan();
+            return;
+        }
+        let inside = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0);
+        self.ws.ref_x[..nx].copy_from_slice(&x[..nx]);
+        for k in 0..n {
+            match inside {
+                Some(j) => {
+                    let set = self.model.terminal(j);
+                    backup_input(&set, &self.ws.ref_x[k * nx..(k + 1) * nx], self.ws.u_tmp);
+                }
+                None => self.ws.u_tmp.copy_from_slice(self.model.cost().goal_input),
+            }
+            clamp(self.ws.u_tmp, self.model.u_lower(), self.model.u_upper());
+            self.ws.warm[k * nu..(k + 1) * nu].copy_from_slice(self.ws.u_tmp);
+            let (head, tail) = self.ws.ref_x.split_at_mut((k + 1) * nx);
+            self.model
+                .step(&head[k * nx..], self.ws.u_tmp, &mut tail[..nx]);
+        }
+    }
+
+    /// `warm ← (u_1, …, u_{N−1}, u_N)` from the plan, with `u_N` the
+    /// terminal set's law at `x_N` (the goal input for a horizon-only plan).
+    #[inline(always)]
+    pub(super) fn shifted_plan(&mut self) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nu_t = n * nu;
+        self.ws.warm[..nu_t - nu].copy_from_slice(&self.ws.plan[nu..]);
+        if self.st.plan_set < d.n_sets {
+            let set = self.model.terminal(self.st.plan_set);
+            backup_input(&set, &self.ws.plan_x[n * nx..(n + 1) * nx], self.ws.u_tmp);
+        } else {
+            self.ws.u_tmp.copy_from_slice(self.model.cost().goal_input);
+        }
+        clamp(self.ws.u_tmp, self.model.u_lower(), self.model.u_upper());
+        self.ws.warm[nu_t - nu..].copy_from_slice(self.ws.u_tmp);
+    }
+
+    /// Stores the slacks and duals of the last solve as the plan's.
+    #[inline(always)]
+    pub(super) fn keep_duals(&mut self) {
+        let d = self.work.duals();
+        if d.s.len() == self.ws.plan_s.len()
+            && d.z.len() == self.ws.plan_z.len()
+            && d.zb.len() == self.ws.plan_zb.len()
+        {
+            self.ws.plan_s.copy_from_slice(d.s);
+            self.ws.plan_z.copy_from_slice(d.z);
+            self.ws.plan_zb.copy_from_slice(d.zb);
+            self.st.has_duals = true;
+        } else {
+            self.st.has_duals = false;
+        }
+    }
+
+    /// The plan's slacks and duals shifted one stage earlier, like the plan
+    /// itself, into `warm_s`, `warm_z`, `warm_zb` (see
+    /// [`stages::shift_duals`]).
+    #[inline(always)]
+    pub(super) fn shift_duals(&mut self, j: usize) {
+        let w = &mut self.ws;
+        let plan = ipm::Duals {
+            s: w.plan_s,
+            z: w.plan_z,
+            zb: w.plan_zb,
+        };
+        stages::shift_duals(
+            self.model.dims(),
+            j,
+            plan,
+            (&mut *w.warm_s, &mut *w.warm_z, &mut *w.warm_zb),
+        );
+    }
+}

@@ -1,0 +1,670 @@
+//! A primal-dual interior-point method for stage-structured convex problems
+//!
+//! ```text
+//! minimize    Σ_{k<N} ℓ_k(x_k, u_k) + ℓ_N(x_N)
+//! subject to  x_{k+1} = A x_k + B u_k + c,   x_0 given,
+//!             lo ≤ u_k ≤ hi,
+//!             c_{k,i}(x_k, u_k) ≤ 0          (smooth, convex),
+//! ```
+//!
+//! with quadratic stage costs `ℓ_k` ([`StageCost`]) and the constraints
+//! supplied stage by stage by a [`Stages`] implementation.
+//!
+//! The iterate is the input sequence; the states are its exact rollout, so
+//! the dynamics hold at every iterate and the Newton step is the step of
+//! the condensed problem. That step is an unconstrained linear-quadratic
+//! problem along the horizon, solved by a backward Riccati recursion and a
+//! forward rollout: the work per iteration is `O(N (nx + nu)³)` plus the
+//! constraint evaluations, linear in the horizon, where a condensed dense
+//! factorization costs `O((N nu)³)` and builds `O(N²)`-sized Hessians.
+//!
+//! Mehrotra predictor-corrector, infeasible start for the slacks, at most
+//! `max_iter` iterations, so the worst-case work is bounded.
+//! Convergence is only a hint: the controller verifies every plan on the
+//! exact model, so nothing here needs to be trusted.
+//!
+//! Its rooms:
+//! - this module: the problem's types, the settings, the iteration loop
+//!   ([`solve`]) and its step-length rules;
+//! - `layout`: the work areas of one solve, declared once;
+//! - `residuals`: rollouts, constraint evaluations, the objective and the
+//!   gradients of the Lagrangian;
+//! - `riccati`: the Newton system stage by stage: the backward recursion
+//!   that factors it, and the one adjoint recursion that both the dual
+//!   residual and the Newton direction run.
+
+mod layout;
+mod residuals;
+mod riccati;
+
+use crate::dense::{amax, dot};
+pub use crate::layout::cut;
+pub use layout::work_len;
+use layout::{Sizes, View};
+pub use residuals::rollout;
+use residuals::{cost_scale, eval_all, objective, stage_gradients};
+use riccati::{direction, factor};
+
+/// The linear dynamics `x_{k+1} = A x_k + B u_k + c` (row-major).
+#[derive(Debug, Clone, Copy)]
+pub struct Dynamics<'a> {
+    /// `A`, nx × nx.
+    pub a: &'a [f64],
+    /// `B`, nx × nu.
+    pub b: &'a [f64],
+    /// `c`, nx.
+    pub c: &'a [f64],
+}
+
+/// `ℓ(x, u) = ½xᵀQx + xᵀMu + ½uᵀRu + qᵀx + rᵀu + constant` (row-major);
+/// at the last stage only `Q`, `q` and `constant` count.
+#[derive(Debug, Clone, Copy)]
+pub struct StageCost<'a> {
+    /// `Q`, nx × nx, positive semidefinite.
+    pub q: &'a [f64],
+    /// `M`, nx × nu.
+    pub m: &'a [f64],
+    /// `R`, nu × nu; `R + (bound barrier terms)` must be positive definite.
+    pub r: &'a [f64],
+    /// `q`, nx.
+    pub qv: &'a [f64],
+    /// `r`, nu.
+    pub rv: &'a [f64],
+    /// The constant.
+    pub constant: f64,
+}
+
+/// The costs and general constraints of a problem, stage by stage. Stage
+/// `k` runs from 0 to the horizon N; constraints at stage 0 see the given
+/// `x_0` (so only their input part matters), and at stage N there is no
+/// input. Jacobian rows are `nx + nu` wide: `∂c/∂x`, then `∂c/∂u`.
+pub trait Stages {
+    /// The problem's shape. Implementations whose shape is a compile-time
+    /// constant (generated models) let the solver's loops be specialized.
+    fn shape(&self) -> Shape;
+    /// The cost of stage `k`.
+    fn cost(&self, k: usize) -> StageCost<'_>;
+    /// How many constraints stage `k` has.
+    fn count(&self, k: usize) -> usize;
+    /// Writes the values `c_{k,i}(x, u)` into `c` and their gradients into
+    /// the rows of `jac`. At stage N, `u` is empty.
+    fn eval(&mut self, k: usize, x: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]);
+    /// Adds `Σ_i w_i ∇²_x c_{k,i}(x)` to the nx × nx matrix `hxx`;
+    /// constraints must be linear in `u`.
+    fn add_hessian(&mut self, k: usize, x: &[f64], w: &[f64], hxx: &mut [f64]);
+}
+
+/// Solver settings; defaults in [`Settings::default`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Iteration cap. Default 40.
+    pub max_iter: usize,
+    /// Relative tolerance on the primal and dual residuals. Default 1e-8:
+    /// a solution may violate a constraint by up to `tol · (1 + max |c|)`,
+    /// which the controller's tightening margins absorb.
+    pub tol: f64,
+    /// Tolerance on the duality gap `(s·z)` relative to `1 + |objective|`,
+    /// which bounds the objective's distance from the optimum. Default 1e-7.
+    pub gap_tol: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            max_iter: 40,
+            tol: 1e-8,
+            gap_tol: 1e-7,
+        }
+    }
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Whether the tolerances were met.
+    pub converged: bool,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// The objective at the final iterate, constants included.
+    pub objective: f64,
+    /// Whether the solve stopped because a dual exploded: the sign that the
+    /// constraints cannot all hold (a hint, like everything here).
+    pub infeasible: bool,
+}
+
+/// The problem's sizes: states, inputs, horizon, and the most general
+/// constraints any solve will have over all stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    /// States.
+    pub nx: usize,
+    /// Inputs.
+    pub nu: usize,
+    /// Horizon N.
+    pub n: usize,
+    /// General constraints, summed over the stages.
+    pub p: usize,
+    /// The states the dynamics act on: `A` is zero outside its leading
+    /// `na × na` block (`na = nx` in general). The controller's state
+    /// carries the previous input, which nothing multiplies, so its `A` has
+    /// this structure and the Riccati products skip the zeros.
+    pub na: usize,
+}
+
+/// The solver's scratch memory: one caller-provided slice, carved into
+/// named areas ([`View`]) at the start of every solve.
+pub struct Work<'a> {
+    s: Shape,
+    /// The constraints of the last solve; they fix where the areas lie.
+    p: usize,
+    buf: &'a mut [f64],
+}
+
+impl<'a> Work<'a> {
+    /// Takes `buf`, which must hold [`work_len`]`(shape)` floats, as the
+    /// scratch memory for problems of this shape.
+    #[inline(always)]
+    pub fn new(buf: &'a mut [f64], s: Shape) -> Option<Self> {
+        if buf.len() < work_len(s) {
+            return None;
+        }
+        Some(Work { s, p: 0, buf })
+    }
+
+    /// The constraint values `c_{k,i}` at the last evaluation, stage by
+    /// stage in the order of [`Stages::count`].
+    #[inline(always)]
+    pub fn constraint_values(&self) -> &[f64] {
+        self.area(View::at(self.sizes()).c)
+    }
+
+    /// The states `x_0 … x_N` of the last iterate's rollout.
+    #[inline(always)]
+    pub fn states(&self) -> &[f64] {
+        self.area(View::at(self.sizes()).xs)
+    }
+
+    /// The slacks, duals and bound duals the last solve ended with, to
+    /// warm-start a later solve of a similar problem ([`solve`]'s `start`).
+    #[inline(always)]
+    pub fn duals(&self) -> Duals<'_> {
+        let at = View::at(self.sizes());
+        Duals {
+            s: self.area(at.sl),
+            z: self.area(at.z),
+            zb: self.area(at.zb),
+        }
+    }
+
+    /// The sizes of the last solve, which fix where its areas lie.
+    #[inline(always)]
+    fn sizes(&self) -> Sizes {
+        Sizes::of(self.s, self.p)
+    }
+
+    /// One area of the last solve, or empty.
+    #[inline(always)]
+    fn area(&self, range: core::ops::Range<usize>) -> &[f64] {
+        self.buf.get(range).unwrap_or(&[])
+    }
+}
+
+/// Slacks `s` and duals `z` of the general constraints (one per
+/// constraint, in the order of [`Stages::count`]) and the duals `zb` of the
+/// input bounds (the lower bounds of every input entry, then the upper).
+#[derive(Debug, Clone, Copy)]
+pub struct Duals<'a> {
+    /// Slacks, `p` of them.
+    pub s: &'a [f64],
+    /// Constraint duals, `p`.
+    pub z: &'a [f64],
+    /// Bound duals, `2·N·nu`.
+    pub zb: &'a [f64],
+}
+
+/// The least slack and dual a warm start keeps: an interior point needs its
+/// start well inside the cone, and an optimum's inactive duals and active
+/// slacks are near zero.
+pub const WARM_FLOOR: f64 = 1e-3;
+
+impl<'a> Dynamics<'a> {
+    /// The matrices cut to exactly the shape's sizes, if they are that long.
+    #[inline(always)]
+    fn fit(&self, nx: usize, nu: usize) -> Option<Dynamics<'a>> {
+        Some(Dynamics {
+            a: self.a.get(..nx * nx)?,
+            b: self.b.get(..nx * nu)?,
+            c: self.c.get(..nx)?,
+        })
+    }
+}
+
+impl<'a> StageCost<'a> {
+    /// The cost cut to exactly the shape's sizes, if it is that long; at
+    /// the last stage (`last`) the input terms are empty.
+    #[inline(always)]
+    fn fit(&self, nx: usize, nu: usize, last: bool) -> Option<StageCost<'a>> {
+        let (m, r, rv) = if last {
+            (&[][..], &[][..], &[][..])
+        } else {
+            (
+                self.m.get(..nx * nu)?,
+                self.r.get(..nu * nu)?,
+                self.rv.get(..nu)?,
+            )
+        };
+        Some(StageCost {
+            q: self.q.get(..nx * nx)?,
+            m,
+            r,
+            qv: self.qv.get(..nx)?,
+            rv,
+            constant: self.constant,
+        })
+    }
+}
+
+/// The cost of stage `k`, cut to the shape (see [`StageCost::fit`]).
+#[inline(always)]
+fn cost_of<P: Stages>(prob: &P, s: Shape, k: usize) -> Option<StageCost<'_>> {
+    prob.cost(k).fit(s.nx, s.nu, k >= s.n)
+}
+
+/// The largest step in `(0, 1]` keeping `s + α ds ≥ 0` and `z + α dz ≥ 0`
+/// (one pass over both pairs).
+#[inline(always)]
+fn max_step(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64]) -> f64 {
+    let mut a = 1.0f64;
+    for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
+        if *ds < 0.0 {
+            let t = -s / ds;
+            if t < a {
+                a = t;
+            }
+        }
+        if *dz < 0.0 {
+            let t = -z / dz;
+            if t < a {
+                a = t;
+            }
+        }
+    }
+    a
+}
+
+/// `(s + α ds)·(z + α dz)`: the complementarity after a step of `α`.
+#[inline(always)]
+fn gap_after(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], alpha: f64) -> f64 {
+    let mut acc = 0.0;
+    for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
+        acc += (s + alpha * ds) * (z + alpha * dz);
+    }
+    acc
+}
+
+/// `x·y` over the first `n` entries.
+#[inline(always)]
+fn dot_n(x: &[f64], y: &[f64], n: usize) -> f64 {
+    let mut acc = 0.0;
+    for (a, b) in x.iter().zip(y).take(n) {
+        acc += a * b;
+    }
+    acc
+}
+
+/// Total constraints of the problem, or `None` if more than the work holds.
+#[inline(always)]
+fn total<P: Stages>(prob: &P, s: Shape) -> Option<usize> {
+    let mut p = 0;
+    for k in 0..=s.n {
+        p += prob.count(k);
+    }
+    (p <= s.p).then_some(p)
+}
+
+/// The constraints of stage `k` start at `off`; `off + count` is clamped to
+/// `p` so that indexing below `p` needs no further check.
+#[inline(always)]
+fn stage_range(off: usize, count: usize, p: usize) -> core::ops::Range<usize> {
+    off.min(p)..(off + count).min(p)
+}
+
+/// Row `i` of the constraint Jacobian, split into its state part (`nx`
+/// long) and its input part (`nu` long); `None` if `i` is out of range (it
+/// never is: the solve carved `jac` for every row). The exact lengths let
+/// the products below unroll.
+#[inline(always)]
+fn jac_row(jac: &[f64], i: usize, nx: usize, nu: usize) -> Option<(&[f64], &[f64])> {
+    let nw = nx + nu;
+    jac.get(i * nw..(i + 1) * nw)?.split_at_checked(nx)
+}
+
+/// One problem for [`solve`]: the dynamics, the stages (costs and
+/// constraints), the initial state and the input bounds of every stage.
+pub struct Problem<'a, P: Stages> {
+    /// `x_{k+1} = A x_k + B u_k + c`.
+    pub dynamics: Dynamics<'a>,
+    /// Costs and constraints, stage by stage.
+    pub stages: &'a mut P,
+    /// `x_0`.
+    pub x0: &'a [f64],
+    /// Lower bounds of `U = (u_0, …, u_{N−1})`.
+    pub lo: &'a [f64],
+    /// Upper bounds of `U`.
+    pub hi: &'a [f64],
+}
+
+/// Solves from the starting inputs `u` (overwritten by the solution); the
+/// solution's states are then in [`Work::states`]. With `start`, the
+/// slacks and duals start from it (floored at [`WARM_FLOOR`]) instead of
+/// from scratch, if its lengths fit this problem.
+pub fn solve<P: Stages>(
+    problem: Problem<'_, P>,
+    w: &mut Work<'_>,
+    u: &mut [f64],
+    settings: &Settings,
+    start: Option<Duals<'_>>,
+) -> Outcome {
+    let Problem {
+        dynamics,
+        stages: prob,
+        x0,
+        lo,
+        hi,
+    } = problem;
+    let failed = |iterations| Outcome {
+        converged: false,
+        iterations,
+        objective: f64::INFINITY,
+        infeasible: false,
+    };
+    let s = prob.shape();
+    let (nx, nu, n) = (s.nx, s.nu, s.n);
+    if nx == 0 || nu == 0 || s.na > nx || nx != w.s.nx || nu != w.s.nu || n != w.s.n || s.p > w.s.p
+    {
+        return failed(0);
+    }
+    let nv = n * nu;
+    let nb = 2 * nv;
+    let Some(p) = total(prob, s) else {
+        return failed(0);
+    };
+    // Every input cut to the length the shape says, so that no access
+    // below can fail.
+    let (Some(x0), Some(lo), Some(hi), Some(u), Some(dy)) = (
+        x0.get(..nx),
+        lo.get(..nv),
+        hi.get(..nv),
+        u.get_mut(..nv),
+        dynamics.fit(nx, nu),
+    ) else {
+        return failed(0);
+    };
+    w.p = p;
+    let Some((mut v, _)) = View::carve(w.buf, Sizes::of(s, p)) else {
+        return failed(0);
+    };
+    let w = &mut v;
+    interior_inputs(u, lo, hi);
+    rollout(&dy, s, x0, u, w.xs);
+    if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
+        return failed(0);
+    }
+    start_slacks_and_duals(w, start, u, lo, hi);
+    let gscale = 1.0 + cost_scale(prob, s);
+    let mut it = 0;
+    loop {
+        rollout(&dy, s, x0, u, w.xs);
+        if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
+            return failed(it);
+        }
+        // Dual residual: the gradient of the Lagrangian in the inputs.
+        if !stage_gradients(prob, s, w, u) {
+            return failed(it);
+        }
+        if !riccati::backward(&dy, s, riccati::Gradients::of_lagrangian(w)) {
+            return failed(it);
+        }
+        primal_residuals(w, u, lo, hi);
+        let mu = (dot(w.sl, w.z) + dot(w.sb, w.zb)) / (p + nb) as f64;
+        // `amax` returns NaN if any entry is NaN.
+        let dres = amax(w.rd);
+        if !mu.is_finite() || !dres.is_finite() {
+            return failed(it);
+        }
+        let pres = amax(w.rp).max(amax(w.rpb));
+        // Converged: small residuals, and a duality gap small next to the
+        // objective (the objective is only evaluated once the residuals
+        // pass).
+        if dres <= settings.tol * gscale
+            && pres <= settings.tol * (1.0 + amax(w.c))
+            && (p + nb) as f64 * mu <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs())
+        {
+            return Outcome {
+                converged: true,
+                iterations: it,
+                objective: objective(prob, s, w.xs, u),
+                infeasible: false,
+            };
+        }
+        // Duals that explode mean the constraints cannot all hold. At an
+        // optimum they balance the cost's gradient, so a million times its
+        // scale is far beyond any feasible problem's; stopping there spares
+        // infeasible subproblems (sets that cannot be reached) most of their
+        // iterations. A false stop only costs a plan: verification decides.
+        let dual_cap = 1e6 * gscale;
+        let exploded = amax(w.z) > dual_cap || amax(w.zb) > dual_cap;
+        if it >= settings.max_iter || exploded {
+            return Outcome {
+                converged: false,
+                iterations: it,
+                objective: objective(prob, s, w.xs, u),
+                infeasible: exploded,
+            };
+        }
+        it += 1;
+        reciprocals(w.sl, w.z, w.is, w.zs, w.iz);
+        reciprocals(w.sb, w.zb, w.isb, w.zsb, w.izb);
+        if !factor(&dy, prob, s, w, p) {
+            return failed(it);
+        }
+        let Some(step) = predictor_corrector(&dy, prob, s, w, p, mu) else {
+            return failed(it);
+        };
+        take_step(w, u, step);
+    }
+}
+
+/// Moves the starting inputs strictly inside their bounds (NaN and
+/// infinite ones to the middle), as an interior point needs.
+#[inline(always)]
+fn interior_inputs(u: &mut [f64], lo: &[f64], hi: &[f64]) {
+    for ((u, lo), hi) in u.iter_mut().zip(lo).zip(hi) {
+        let width = hi - lo;
+        *u = if u.is_finite() {
+            u.max(lo + 1e-3 * width).min(hi - 1e-3 * width)
+        } else {
+            0.5 * (lo + hi)
+        };
+    }
+}
+
+/// Slacks that make the general constraints feasible at the start, and
+/// duals at one, or both from `start` (floored at [`WARM_FLOOR`]) when its
+/// lengths fit; the bound slacks are the inputs' distances to their bounds.
+#[inline(always)]
+fn start_slacks_and_duals(
+    w: &mut View<'_>,
+    start: Option<Duals<'_>>,
+    u: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+) {
+    let (p, nb) = (w.sl.len(), w.zb.len());
+    match start {
+        Some(d) if d.s.len() == p && d.z.len() == p && d.zb.len() == nb => {
+            // Keep the slack at least as large as the constraint's room, so
+            // a start that became infeasible is not made worse.
+            let floor = |v: f64| {
+                if v.is_finite() {
+                    v.max(WARM_FLOOR)
+                } else {
+                    1.0
+                }
+            };
+            for ((((sl, z), c), s0), z0) in
+                w.sl.iter_mut()
+                    .zip(w.z.iter_mut())
+                    .zip(w.c.iter())
+                    .zip(d.s)
+                    .zip(d.z)
+            {
+                *sl = floor(*s0).max(if c.is_finite() { -c } else { 1.0 });
+                *z = floor(*z0);
+            }
+            for (zb, z0) in w.zb.iter_mut().zip(d.zb) {
+                *zb = floor(*z0);
+            }
+        }
+        _ => {
+            for ((sl, z), c) in w.sl.iter_mut().zip(w.z.iter_mut()).zip(w.c.iter()) {
+                *sl = if c.is_finite() { (-c).max(1e-2) } else { 1.0 };
+                *z = 1.0;
+            }
+            w.zb.fill(1.0);
+        }
+    }
+    let nv = u.len();
+    let (sl, sh) = w.sb.split_at_mut(nv.min(nb));
+    for ((((sl, sh), u), lo), hi) in sl.iter_mut().zip(sh).zip(u.iter()).zip(lo).zip(hi) {
+        *sl = u - lo;
+        *sh = hi - u;
+    }
+}
+
+/// The primal residuals: `c + s` for the general constraints, and for the
+/// bounds `lo − u + s` and `u − hi + s`.
+#[inline(always)]
+fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f64]) {
+    for ((rp, c), sl) in w.rp.iter_mut().zip(w.c.iter()).zip(w.sl.iter()) {
+        *rp = c + sl;
+    }
+    let (nv, nb) = (u.len(), w.rpb.len());
+    let (rl, rh) = w.rpb.split_at_mut(nv.min(nb));
+    let (sl, sh) = w.sb.split_at(nv.min(nb));
+    for (((((rl, rh), sl), sh), u), (lo, hi)) in rl
+        .iter_mut()
+        .zip(rh)
+        .zip(sl)
+        .zip(sh)
+        .zip(u.iter())
+        .zip(lo.iter().zip(hi))
+    {
+        *rl = lo - u + sl;
+        *rh = u - hi + sh;
+    }
+}
+
+/// Mehrotra's predictor-corrector with the factored Newton system: the
+/// affine direction, the centering `σ = (μ_aff/μ)³`, the corrected
+/// direction into `du`, `ds`, `dz`, `dsb`, `dzb`, and the step length that
+/// keeps 1 % of the distance to the boundary. `None` if a direction failed.
+#[inline(always)]
+fn predictor_corrector<P: Stages>(
+    dy: &Dynamics<'_>,
+    prob: &P,
+    s: Shape,
+    w: &mut View<'_>,
+    p: usize,
+    mu: f64,
+) -> Option<f64> {
+    let nb = w.zb.len();
+    // Predictor: rc = s∘z.
+    for ((rc, sl), z) in w.rc.iter_mut().zip(w.sl.iter()).zip(w.z.iter()) {
+        *rc = sl * z;
+    }
+    for ((rc, sb), zb) in w.rcb.iter_mut().zip(w.sb.iter()).zip(w.zb.iter()) {
+        *rc = sb * zb;
+    }
+    if !direction(dy, prob, s, w, p) {
+        return None;
+    }
+    let alpha = max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb));
+    let mu_aff = (gap_after(w.sl, w.ds, w.z, w.dz, alpha)
+        + gap_after(w.sb, w.dsb, w.zb, w.dzb, alpha))
+        / (p + nb) as f64;
+    let ratio = (mu_aff / mu).clamp(0.0, 1.0);
+    let sigma = ratio * ratio * ratio;
+
+    // Corrector: rc = s∘z + Δs_aff∘Δz_aff − σμ.
+    w.dsa.copy_from_slice(w.ds);
+    w.dza.copy_from_slice(w.dz);
+    w.dsba.copy_from_slice(w.dsb);
+    for ((((rc, sl), z), dsa), dza) in
+        w.rc.iter_mut()
+            .zip(w.sl.iter())
+            .zip(w.z.iter())
+            .zip(w.dsa.iter())
+            .zip(w.dza.iter())
+    {
+        *rc = sl * z + dsa * dza - sigma * mu;
+    }
+    // dzb still holds the affine direction here.
+    for ((((rc, sb), zb), dsba), dzb) in w
+        .rcb
+        .iter_mut()
+        .zip(w.sb.iter())
+        .zip(w.zb.iter())
+        .zip(w.dsba.iter())
+        .zip(w.dzb.iter())
+    {
+        *rc = sb * zb + dsba * dzb - sigma * mu;
+    }
+    if !direction(dy, prob, s, w, p) {
+        return None;
+    }
+    Some((0.99 * max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb))).min(1.0))
+}
+
+/// Moves the iterate by `step` along the direction, keeping slacks and
+/// duals strictly positive.
+#[inline(always)]
+fn take_step(w: &mut View<'_>, u: &mut [f64], step: f64) {
+    for (u, du) in u.iter_mut().zip(w.du.iter()) {
+        *u += step * du;
+    }
+    for (((sl, z), ds), dz) in
+        w.sl.iter_mut()
+            .zip(w.z.iter_mut())
+            .zip(w.ds.iter())
+            .zip(w.dz.iter())
+    {
+        *sl = (*sl + step * ds).max(1e-300);
+        *z = (*z + step * dz).max(1e-300);
+    }
+    for (((sb, zb), dsb), dzb) in
+        w.sb.iter_mut()
+            .zip(w.zb.iter_mut())
+            .zip(w.dsb.iter())
+            .zip(w.dzb.iter())
+    {
+        *sb = (*sb + step * dsb).max(1e-300);
+        *zb = (*zb + step * dzb).max(1e-300);
+    }
+}
+
+/// `is = 1/s`, `zs = z/s`, `iz = 1/z`, entry by entry.
+#[inline(always)]
+fn reciprocals(s: &[f64], z: &[f64], is: &mut [f64], zs: &mut [f64], iz: &mut [f64]) {
+    for ((((s, z), is), zs), iz) in s
+        .iter()
+        .zip(z)
+        .zip(is.iter_mut())
+        .zip(zs.iter_mut())
+        .zip(iz.iter_mut())
+    {
+        *is = 1.0 / s;
+        *zs = z * *is;
+        *iz = 1.0 / z;
+    }
+}

@@ -1,0 +1,252 @@
+//! What the iteration loop evaluates at an iterate: the states (a rollout
+//! of the inputs), the constraints, the objective, and the per-stage
+//! gradients of the Lagrangian and of the Newton system's right-hand side.
+
+use super::layout::View;
+use super::{Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, stage_range};
+use crate::dense::{amax, dot};
+
+/// `x_0 = x0`, `x_{k+1} = A x_k + B u_k + c`, for as many stages as `xs`
+/// and `u` hold.
+#[inline(always)]
+pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64]) {
+    let (nx, nu) = (s.nx, s.nu);
+    if nx == 0 || nu == 0 {
+        return;
+    }
+    let mut states = xs.chunks_exact_mut(nx);
+    let Some(mut prev) = states.next() else {
+        return;
+    };
+    for (p, x) in prev.iter_mut().zip(x0) {
+        *p = *x;
+    }
+    // One stage at a time, not zipped (see `direction`).
+    let mut inputs = u.chunks_exact(nu);
+    for next in states.take(s.n) {
+        let Some(uk) = inputs.next() else {
+            return;
+        };
+        for (i, (((xi, a), b), c)) in next
+            .iter_mut()
+            .zip(dy.a.chunks_exact(nx))
+            .zip(dy.b.chunks_exact(nu))
+            .zip(dy.c)
+            .enumerate()
+        {
+            let ax = if i < s.na { dot_n(a, prev, s.na) } else { 0.0 };
+            *xi = c + ax + dot(b, uk);
+        }
+        prev = next;
+    }
+}
+
+/// Evaluates every stage's constraints; `false` if the stages' counts do
+/// not fit the areas (they always do: the solve carved them from the
+/// same counts).
+#[inline(always)]
+pub(super) fn eval_all<P: Stages>(
+    prob: &mut P,
+    s: Shape,
+    xs: &[f64],
+    u: &[f64],
+    c: &mut [f64],
+    jac: &mut [f64],
+) -> bool {
+    let (nx, nu, nw) = (s.nx, s.nu, s.nx + s.nu);
+    let (mut c, mut jac) = (c, jac);
+    for k in 0..=s.n {
+        let m = prob.count(k);
+        let uk: &[f64] = if k < s.n {
+            u.get(k * nu..(k + 1) * nu).unwrap_or(&[])
+        } else {
+            &[]
+        };
+        let (Some(xk), Some(ck), Some(jk)) = (
+            xs.get(k * nx..(k + 1) * nx),
+            cut(&mut c, m),
+            cut(&mut jac, m * nw),
+        ) else {
+            return false;
+        };
+        prob.eval(k, xk, uk, ck, jk);
+    }
+    true
+}
+
+/// The largest entry of the linear cost terms, for a scale-aware tolerance.
+#[inline(always)]
+pub(super) fn cost_scale<P: Stages>(prob: &P, s: Shape) -> f64 {
+    let mut m = 0.0f64;
+    for k in 0..=s.n {
+        let c = prob.cost(k);
+        m = m.max(amax(c.qv));
+        if k < s.n {
+            m = m.max(amax(c.rv));
+        }
+    }
+    m
+}
+
+/// The objective at the iterate, constants included (infinite if a stage
+/// cost does not fit the shape).
+#[inline(always)]
+pub(super) fn objective<P: Stages>(prob: &P, s: Shape, xs: &[f64], u: &[f64]) -> f64 {
+    let (nx, nu) = (s.nx, s.nu);
+    let mut acc = 0.0;
+    for (k, xk) in xs.chunks_exact(nx).enumerate().take(s.n + 1) {
+        let Some(c) = cost_of(prob, s, k) else {
+            return f64::INFINITY;
+        };
+        acc += c.constant + dot(c.qv, xk);
+        for (xi, q) in xk.iter().zip(c.q.chunks_exact(nx)) {
+            acc += 0.5 * xi * dot(q, xk);
+        }
+        if k < s.n {
+            let uk = u.get(k * nu..(k + 1) * nu).unwrap_or(&[]);
+            acc += dot(c.rv, uk);
+            for (ui, r) in uk.iter().zip(c.r.chunks_exact(nu)) {
+                acc += 0.5 * ui * dot(r, uk);
+            }
+            for (xi, m) in xk.iter().zip(c.m.chunks_exact(nu)) {
+                acc += xi * dot(m, uk);
+            }
+        }
+    }
+    acc
+}
+
+/// Per-stage gradients of the Lagrangian's stage terms at the iterate,
+/// into `gx0` ((N+1)·nx) and `gu0` (N·nu): the cost, `Jᵀz` and the bound
+/// multipliers.
+#[inline(always)]
+pub(super) fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut View<'_>, u: &[f64]) -> bool {
+    let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
+    let (zl, zh) = w.zb.split_at(nv.min(w.zb.len()));
+    // Stage by stage, not zipped (see `direction`).
+    let mut states = w.xs.chunks_exact(nx);
+    for (k, gx) in w.gx0.chunks_exact_mut(nx).enumerate() {
+        let Some(xk) = states.next() else {
+            return false;
+        };
+        let Some(c) = cost_of(prob, s, k) else {
+            return false;
+        };
+        for ((g, qv), q) in gx.iter_mut().zip(c.qv).zip(c.q.chunks_exact(nx)) {
+            *g = qv + dot(q, xk);
+        }
+        if k < n {
+            let (Some(uk), Some(gu), Some(zl), Some(zh)) = (
+                u.get(k * nu..(k + 1) * nu),
+                w.gu0.get_mut(k * nu..(k + 1) * nu),
+                zl.get(k * nu..(k + 1) * nu),
+                zh.get(k * nu..(k + 1) * nu),
+            ) else {
+                return false;
+            };
+            for (g, m) in gx.iter_mut().zip(c.m.chunks_exact(nu)) {
+                *g += dot(m, uk);
+            }
+            // gu = r + R u + Mᵀx, then the bound duals' part.
+            for ((g, rv), r) in gu.iter_mut().zip(c.rv).zip(c.r.chunks_exact(nu)) {
+                *g = rv + dot(r, uk);
+            }
+            for (x, m) in xk.iter().zip(c.m.chunks_exact(nu)) {
+                for (g, m) in gu.iter_mut().zip(m) {
+                    *g += m * x;
+                }
+            }
+            for ((g, zh), zl) in gu.iter_mut().zip(zh).zip(zl) {
+                *g = *g + zh - zl;
+            }
+        }
+    }
+    add_constraint_gradients(s, w.jac, |k| prob.count(k), w.z, w.gx0, w.gu0);
+    true
+}
+
+/// `g_k += Σ_i t_i ∇c_{k,i}` over every stage, the state part into `gx` and
+/// the input part into `gu`, with the weights `t`.
+#[inline(always)]
+pub(super) fn add_constraint_gradients(
+    s: Shape,
+    jac: &[f64],
+    counts: impl Fn(usize) -> usize,
+    t: &[f64],
+    gx: &mut [f64],
+    gu: &mut [f64],
+) {
+    let (nx, nu, n) = (s.nx, s.nu, s.n);
+    let p = t.len();
+    let mut off = 0;
+    for k in 0..=n {
+        let m = counts(k);
+        let (Some(gxk), mut guk) = (
+            gx.get_mut(k * nx..(k + 1) * nx),
+            gu.get_mut(k * nu..(k + 1) * nu),
+        ) else {
+            return;
+        };
+        for i in stage_range(off, m, p) {
+            let t = t[i];
+            if t == 0.0 {
+                continue;
+            }
+            let Some((rx, ru)) = jac_row(jac, i, nx, nu) else {
+                return;
+            };
+            for (g, r) in gxk.iter_mut().zip(rx) {
+                *g += t * r;
+            }
+            if let Some(guk) = guk.as_deref_mut() {
+                for (g, r) in guk.iter_mut().zip(ru) {
+                    *g += t * r;
+                }
+            }
+        }
+        off += m;
+    }
+}
+
+/// The Newton system's per-stage linear terms into `gx`, `gu`: the
+/// Lagrangian gradients plus, for every constraint, `Jᵀ(z∘rp − rc)/s`,
+/// and the same for the bounds. The weights `(z∘rp − rc)/s` go through
+/// `jdu`, which the slack step of [`direction`] overwrites afterwards.
+#[inline(always)]
+pub(super) fn newton_rhs(s: Shape, w: &mut View<'_>, counts: impl Fn(usize) -> usize) {
+    let nv = s.n * s.nu;
+    w.gx.copy_from_slice(w.gx0);
+    {
+        // The weight of bound entry b is `(z/s)_b rp_b − rc_b/s_b`.
+        let nvc = nv.min(w.zb.len());
+        let (zl, zh) = w.zsb.split_at(nvc);
+        let (rl, rh) = w.rpb.split_at(nvc);
+        let (cl, ch) = w.rcb.split_at(nvc);
+        let (sl, sh) = w.isb.split_at(nvc);
+        for (idx, (gu, gu0)) in w.gu.iter_mut().zip(w.gu0.iter()).enumerate() {
+            // Lower bound: ∇c = −e; upper bound: ∇c = +e.
+            let (Some(zl), Some(rl), Some(cl), Some(sl)) =
+                (zl.get(idx), rl.get(idx), cl.get(idx), sl.get(idx))
+            else {
+                return;
+            };
+            let (Some(zh), Some(rh), Some(ch), Some(sh)) =
+                (zh.get(idx), rh.get(idx), ch.get(idx), sh.get(idx))
+            else {
+                return;
+            };
+            let tl = zl * rl - cl * sl;
+            let th = zh * rh - ch * sh;
+            *gu = gu0 + th - tl;
+        }
+    }
+    for ((t, (zs, rp)), (rc, is)) in w
+        .jdu
+        .iter_mut()
+        .zip(w.zs.iter().zip(w.rp.iter()))
+        .zip(w.rc.iter().zip(w.is.iter()))
+    {
+        *t = zs * rp - rc * is;
+    }
+    add_constraint_gradients(s, w.jac, counts, w.jdu, w.gx, w.gu);
+}

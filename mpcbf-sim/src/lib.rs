@@ -1,0 +1,31 @@
+//! # mpcbf-sim
+//!
+//! The lab: everything that runs controllers on a computer rather than
+//! compiling them. Firmware never depends on it; `mpcbf-codegen`, which
+//! build scripts use, does not either.
+//!
+//! - [`interp`]: the runtime's `Model` over a spec's lowered data;
+//! - [`closed_loop`]: closed loops on the exact discretized model, with the
+//!   baselines of the paper (classic MPC, long-horizon MPC, CBF-only);
+//! - [`compare`]: every controller on every scenario, as one table;
+//! - [`region`]: the sampling box, grids and random safe starts;
+//! - [`roa`] and [`montecarlo`]: the region-of-attraction map and random
+//!   safe starts, with their tallies;
+//! - [`plot`]: the SVG figures;
+//! - [`reference`]: the online subproblem rebuilt for Clarabel (feature
+//!   `solver`), for tests and benchmarks.
+#![deny(missing_docs)]
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod closed_loop;
+pub mod compare;
+pub mod interp;
+pub mod montecarlo;
+pub mod plot;
+#[cfg(feature = "solver")]
+pub mod reference;
+pub mod region;
+pub mod roa;
+
+pub use closed_loop::{Kind, Options, RunReport, Start, Trace, run, scenarios};
+pub use interp::Interpreted;

@@ -1,0 +1,161 @@
+//! MPCBF from random safe starts: violations (all, and under certified
+//! inputs), recursive feasibility, goal reach and the solve-time
+//! distribution. The report is a public JSON contract (docs/simulate.md).
+
+use mpcbf_codegen::certificate::{Certificate, Verified};
+use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::Mode;
+use mpcbf_runtime::Status;
+use serde::Serialize;
+
+use crate::closed_loop::{Kind, Options, Start, run};
+use crate::region;
+
+/// The JSON of `montecarlo`.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonteCarlo {
+    /// The system.
+    pub system: String,
+    /// Runs made (fewer than asked only if safe starts were too rare).
+    pub runs: usize,
+    /// The seed of the starts.
+    pub seed: u64,
+    /// Control steps per run.
+    pub steps: usize,
+    /// Unsafe states over all runs.
+    pub violations: usize,
+    /// Unsafe states right after a certified input (`optimal`, `fallback`,
+    /// `backup_law`): what Theorem 2 rules out on the exact model.
+    pub violations_under_certified_inputs: usize,
+    /// Runs in which some step verified a plan.
+    pub runs_with_a_verified_plan: usize,
+    /// Of those, runs in which every step from the first verified plan on
+    /// verified a new one.
+    pub recursively_feasible_runs: usize,
+    /// `recursively_feasible_runs / runs_with_a_verified_plan`.
+    pub recursive_feasibility_rate: f64,
+    /// Runs that reached the goal.
+    pub goal_reached_runs: usize,
+    /// `goal_reached_runs / runs`.
+    pub goal_reach_rate: f64,
+    /// Wall-clock solve time per step, µs.
+    pub solve_us: Percentiles,
+    /// Every step's solve time, µs, for the histogram.
+    #[serde(skip)]
+    pub times: Vec<f64>,
+}
+
+/// Percentiles of a distribution.
+#[derive(Debug, Clone, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// The `q`-quantile of sorted values by the nearest rank (0 when empty).
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// A margin below zero, or NaN, is unsafe.
+fn unsafe_margin(m: f64) -> bool {
+    !(m >= 0.0)
+}
+
+/// Whether an input came with a guarantee on the exact model.
+fn certified(s: &Status) -> bool {
+    matches!(
+        s,
+        Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
+    )
+}
+
+/// MPCBF from `runs` random safe starts drawn with `seed`, `steps` steps
+/// each. `progress(done, total)` is called after each run.
+pub fn run_many(
+    problem: &Problem,
+    cert: &Verified<Certificate>,
+    runs: usize,
+    seed: u64,
+    steps: usize,
+    opts: &Options,
+    progress: &mut dyn FnMut(usize, usize),
+) -> MonteCarlo {
+    let bounds = region::bounds(problem, cert);
+    let starts = region::random_safe_starts(problem, &bounds, runs, seed);
+    let opts = Options {
+        plan_every: 0,
+        ..opts.clone()
+    };
+    let mut times = Vec::new();
+    let (mut violations, mut certified_violations) = (0, 0);
+    let (mut verified, mut feasible, mut reached) = (0, 0, 0);
+    for (i, x0) in starts.iter().enumerate() {
+        let start = Start {
+            label: format!("mc{i}"),
+            x0: x0.clone(),
+            mode: Mode::Controller,
+            u_ref: None,
+            steps,
+        };
+        let (r, t) = run(problem, cert, Kind::Mpcbf, &start, &opts);
+        violations += r.violations;
+        // Theorem 2's claim: an input from a verified plan (or a set's law)
+        // keeps the exact model safe.
+        certified_violations += t
+            .statuses
+            .iter()
+            .zip(&t.margins[1..])
+            .filter(|(s, m)| certified(s) && unsafe_margin(**m))
+            .count();
+        if let Some(first) = t
+            .statuses
+            .iter()
+            .position(|s| matches!(s, Status::Optimal { .. }))
+        {
+            verified += 1;
+            if t.statuses[first..]
+                .iter()
+                .all(|s| matches!(s, Status::Optimal { .. }))
+            {
+                feasible += 1;
+            }
+        }
+        reached += usize::from(r.goal_reached_at.is_some());
+        times.extend_from_slice(&t.solve_us);
+        progress(i + 1, starts.len());
+    }
+    let mut sorted = times.clone();
+    sorted.sort_by(f64::total_cmp);
+    let n = starts.len().max(1) as f64;
+    MonteCarlo {
+        system: problem.name.clone(),
+        runs: starts.len(),
+        seed,
+        steps,
+        violations,
+        violations_under_certified_inputs: certified_violations,
+        runs_with_a_verified_plan: verified,
+        recursively_feasible_runs: feasible,
+        recursive_feasibility_rate: feasible as f64 / (verified.max(1)) as f64,
+        goal_reached_runs: reached,
+        goal_reach_rate: reached as f64 / n,
+        solve_us: Percentiles {
+            p50: percentile(&sorted, 0.5),
+            p90: percentile(&sorted, 0.9),
+            p99: percentile(&sorted, 0.99),
+            max: sorted.last().copied().unwrap_or(0.0),
+        },
+        times,
+    }
+}
