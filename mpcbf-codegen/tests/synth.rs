@@ -8,6 +8,8 @@ use mpcbf_codegen::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 fn root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -25,14 +27,12 @@ fn inline(src: &str) -> Problem {
     mpcbf_dsl::compile(src, "inline.mpcbf").unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// A small deterministic generator, so failures reproduce.
-struct Rng(u64);
-impl Rng {
+/// A seeded generator (ChaCha8, as the lab uses), so failures reproduce,
+/// with the draws the sampled checks need.
+struct Sampler(ChaCha8Rng);
+impl Sampler {
     fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        self.0.random::<f64>()
     }
     fn normal(&mut self) -> f64 {
         let (u, v) = (self.next().max(1e-300), self.next());
@@ -49,7 +49,7 @@ impl Rng {
 /// set (tolerance 1e-9 on h), and every sample satisfies every safe-set
 /// constraint and every input bound (tolerance 1e-12).
 fn sampled_checks(p: &Problem, cert: &Certificate, samples: usize) {
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut rng = Sampler(ChaCha8Rng::seed_from_u64(0x9e37_79b9_7f4a_7c15));
     let n = p.n();
     for set in &cert.sets {
         let chol = nalgebra::Cholesky::new(set.x.clone()).expect("X is positive definite");

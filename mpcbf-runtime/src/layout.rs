@@ -76,7 +76,9 @@ macro_rules! layout {
                 Some((view, rest))
             }
 
-            /// The range of every area.
+            /// The range of every area. Inlined, so that a caller that
+            /// reads one range computes only that one.
+            #[inline(always)]
             pub const fn at(sizes: $sizes) -> $at {
                 let $sizes { $($var),* } = sizes;
                 let mut at = 0;

@@ -5,6 +5,7 @@ use mpcbf_codegen::synth::{Options, synthesize};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;
+use rand::Rng;
 
 fn load(name: &str) -> (Problem, Interpreted) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -205,13 +206,8 @@ fn subproblems_match_clarabel() {
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = mpcbf_sim::region::rng(0x2545_f491_4f6c_dd1d);
+        let mut rnd = move || rng.random::<f64>();
         let mut compared = 0;
         for _ in 0..400 {
             // A random safe state near a random set's center, so that the

@@ -6,6 +6,7 @@ use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;
 use mpcbf_tests::generated;
 use mpcbf_tests::{relative, root, specs};
+use rand::Rng;
 
 fn emitted(
     name: &str,
@@ -75,17 +76,6 @@ fn generation_is_deterministic() {
     }
 }
 
-/// A deterministic generator for the equivalence checks.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn close(a: &[f64], b: &[f64], what: &str) {
     for (x, y) in a.iter().zip(b) {
         assert!(
@@ -104,7 +94,9 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
     let interp = Interpreted::new(&p, &cert);
     let d = interp.dims();
     assert_eq!(gen_model.dims(), d);
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    // The lab's seeded generator, so failures reproduce.
+    let mut rng = mpcbf_sim::region::rng(0x1234_5678_9abc_def1);
+    let mut next = move || rng.random::<f64>();
     let (mut o1, mut o2) = (vec![0.0; d.nx], vec![0.0; d.nx]);
     let (mut g1, mut g2) = (vec![0.0; d.n_safe], vec![0.0; d.n_safe]);
     let (mut h1, mut h2) = (vec![0.0; d.nx * d.nx], vec![0.0; d.nx * d.nx]);
@@ -126,10 +118,10 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
             .terminal(j)
             .center
             .iter()
-            .map(|c| c + (rng.next() - 0.5) * 0.6)
+            .map(|c| c + (next() - 0.5) * 0.6)
             .collect();
         let u: Vec<f64> = (0..d.nu)
-            .map(|i| p.u_lower()[i] + rng.next() * (p.u_upper()[i] - p.u_lower()[i]))
+            .map(|i| p.u_lower()[i] + next() * (p.u_upper()[i] - p.u_lower()[i]))
             .collect();
         gen_model.step(&x, &u, &mut o1);
         interp.step(&x, &u, &mut o2);
@@ -153,6 +145,29 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
                 (b.center, b.input, b.p, b.k),
                 "terminal set {j}"
             );
+        }
+        // A set index out of range answers NaN data of the right sizes,
+        // which every check rejects, in both models; never another set's.
+        for j in [d.n_sets, d.n_sets + 1, usize::MAX] {
+            for m in [&gen_model as &dyn Model, &interp as &dyn Model] {
+                let t = m.terminal(j);
+                assert_eq!(
+                    (t.center.len(), t.input.len(), t.p.len(), t.k.len()),
+                    (d.nx, d.nu, d.nx * d.nx, d.nu * d.nx)
+                );
+                assert!(
+                    t.center
+                        .iter()
+                        .chain(t.input)
+                        .chain(t.p)
+                        .chain(t.k)
+                        .all(|v| v.is_nan()),
+                    "terminal({j})"
+                );
+                assert!(m.h(j, &x).is_nan(), "h({j}) is not NaN");
+                m.h_gradient(j, &x, &mut o1);
+                assert!(o1.iter().all(|v| v.is_nan()), "h_gradient({j})");
+            }
         }
         // The controllers, from safe states, until `states` were compared.
         if compared_steps < states {
