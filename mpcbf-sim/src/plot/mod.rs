@@ -49,8 +49,8 @@ fn shade_unsafe(svg: &mut Svg, p: &Panel, problem: &Problem) {
                     svg.rect(
                         p.left + s as f64 * cw,
                         p.top + iy as f64 * ch,
-                        (ix - s) as f64 * cw + 0.3,
-                        ch + 0.3,
+                        (ix - s) as f64 * cw + 1.0,
+                        ch + 1.0,
                         "#d0d0d0",
                         None,
                     );
@@ -435,8 +435,10 @@ pub fn roa(
             svg.rect(
                 p.left + ix as f64 * cw,
                 p.top + (g - 1 - iy) as f64 * ch,
-                cw + 0.3,
-                ch + 0.3,
+                // A pixel of overlap: cells land on whole pixels, and scaled
+                // renderings would otherwise show seams between them.
+                cw + 1.0,
+                ch + 1.0,
                 fill,
                 None,
             );

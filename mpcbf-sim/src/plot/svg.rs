@@ -1,9 +1,17 @@
-//! A minimal SVG writer: panels with linear axes, nice ticks, lines,
-//! shapes and text. Written by hand rather than with a plotting crate so
-//! that plots need no font files or system libraries and are byte-for-byte
-//! deterministic (coordinates are printed with two decimals).
+//! The drawing surface of the figures: panels with linear axes, nice
+//! ticks, lines, shapes and text, rendered by plotters' SVG backend.
+//!
+//! Only plotters' `svg_backend` feature is used: no bitmap backend and no
+//! system fonts (`ttf` is off, so text goes out as SVG `<text>` for the
+//! viewer to set, and nothing depends on the fonts installed). The output
+//! is a pure function of the data: plotters writes every coordinate as a
+//! whole pixel and every attribute in a fixed order, so the same run gives
+//! the same bytes (a test checks). Dashes, which plotters' backend does not
+//! draw, are cut here into segments.
 
-use std::fmt::Write;
+use plotters::prelude::*;
+use plotters::style::FontTransform;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// A color-blind-safe palette (Okabe–Ito), cycled by index.
 pub const PALETTE: [&str; 8] = [
@@ -15,26 +23,120 @@ pub fn color(i: usize) -> &'static str {
     PALETTE[i % PALETTE.len()]
 }
 
-/// `x,y x,y …` with two decimals.
-fn points(pts: &[(f64, f64)]) -> String {
-    let mut d = String::new();
-    for (i, (x, y)) in pts.iter().enumerate() {
-        let _ = write!(d, "{}{x:.2},{y:.2}", if i == 0 { "" } else { " " });
-    }
-    d
+/// One thing to draw, in pixels.
+#[derive(Clone)]
+enum Shape {
+    Line {
+        pts: Vec<(f64, f64)>,
+        stroke: RGBAColor,
+        width: u32,
+    },
+    Fill {
+        pts: Vec<(f64, f64)>,
+        fill: RGBAColor,
+    },
+    Rect {
+        corners: [(f64, f64); 2],
+        color: RGBAColor,
+        filled: bool,
+    },
+    Circle {
+        at: (f64, f64),
+        r: f64,
+        color: RGBAColor,
+        filled: bool,
+    },
+    Text {
+        at: (f64, f64),
+        text: String,
+        size: f64,
+        anchor: HPos,
+        vertical: bool,
+    },
 }
 
-/// An SVG document being written.
+/// An SVG document being drawn: shapes are recorded in order and rendered
+/// by [`Svg::finish`].
 pub struct Svg {
     width: f64,
     height: f64,
-    body: String,
+    shapes: Vec<Shape>,
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+/// A color from `#rrggbb` or a few names; `None` for `none` (nothing is
+/// drawn) or anything else.
+fn rgb(s: &str) -> Option<RGBColor> {
+    match s {
+        "white" => return Some(WHITE),
+        "black" => return Some(BLACK),
+        _ => {}
+    }
+    let hex = s.strip_prefix('#')?;
+    let v = |i: usize| u8::from_str_radix(hex.get(i..i + 2)?, 16).ok();
+    match hex.len() {
+        6 => Some(RGBColor(v(0)?, v(2)?, v(4)?)),
+        3 => {
+            let d = |i: usize| {
+                u8::from_str_radix(hex.get(i..i + 1)?, 16)
+                    .ok()
+                    .map(|x| x * 17)
+            };
+            Some(RGBColor(d(0)?, d(1)?, d(2)?))
+        }
+        _ => None,
+    }
+}
+
+/// A stroke width as a whole number of pixels, at least one (plotters'
+/// backend takes integer widths).
+fn stroke_px(width: f64) -> u32 {
+    width.round().max(1.0) as u32
+}
+
+/// A whole-pixel point.
+fn px((x, y): (f64, f64)) -> (i32, i32) {
+    (x.round() as i32, y.round() as i32)
+}
+
+/// `pts` cut into the "on" pieces of a dash pattern `"on off"` (pixels).
+fn dashes(pts: &[(f64, f64)], pattern: &str) -> Vec<Vec<(f64, f64)>> {
+    let lens: Vec<f64> = pattern
+        .split_whitespace()
+        .filter_map(|t| t.parse().ok())
+        .filter(|v: &f64| *v > 0.0)
+        .collect();
+    let (on, off) = match lens.as_slice() {
+        [on, off, ..] => (*on, *off),
+        _ => return vec![pts.to_vec()],
+    };
+    let mut out = Vec::new();
+    let mut cur: Vec<(f64, f64)> = pts.first().map(|p| vec![*p]).unwrap_or_default();
+    let (mut drawing, mut left) = (true, on);
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        let mut t = 0.0;
+        while len - t > left {
+            t += left;
+            let p = (a.0 + (b.0 - a.0) * t / len, a.1 + (b.1 - a.1) * t / len);
+            if drawing {
+                cur.push(p);
+                out.push(std::mem::take(&mut cur));
+            } else {
+                cur = vec![p];
+            }
+            drawing = !drawing;
+            left = if drawing { on } else { off };
+        }
+        left -= len - t;
+        if drawing {
+            cur.push(b);
+        }
+    }
+    if drawing && cur.len() > 1 {
+        out.push(cur);
+    }
+    out
 }
 
 impl Svg {
@@ -43,11 +145,11 @@ impl Svg {
         Svg {
             width,
             height,
-            body: String::new(),
+            shapes: Vec::new(),
         }
     }
 
-    /// A polyline through pixel points.
+    /// A polyline through pixel points, dashed with a pattern `"on off"`.
     pub fn polyline(
         &mut self,
         pts: &[(f64, f64)],
@@ -56,18 +158,25 @@ impl Svg {
         dash: Option<&str>,
         opacity: f64,
     ) {
+        let Some(color) = rgb(stroke) else { return };
         if pts.len() < 2 {
             return;
         }
-        let d = points(pts);
-        let dash = dash.map_or(String::new(), |d| format!(" stroke-dasharray=\"{d}\""));
-        let _ = writeln!(
-            self.body,
-            "<polyline points=\"{d}\" fill=\"none\" stroke=\"{stroke}\" stroke-width=\"{width}\" stroke-opacity=\"{opacity}\" stroke-linejoin=\"round\"{dash}/>"
-        );
+        let stroke = color.mix(opacity);
+        let pieces = match dash {
+            Some(d) => dashes(pts, d),
+            None => vec![pts.to_vec()],
+        };
+        for pts in pieces {
+            self.shapes.push(Shape::Line {
+                pts,
+                stroke,
+                width: stroke_px(width),
+            });
+        }
     }
 
-    /// A closed polygon.
+    /// A closed polygon with its outline.
     pub fn polygon(
         &mut self,
         pts: &[(f64, f64)],
@@ -76,29 +185,48 @@ impl Svg {
         stroke: &str,
         dash: Option<&str>,
     ) {
-        let d = points(pts);
-        let dash = dash.map_or(String::new(), |d| format!(" stroke-dasharray=\"{d}\""));
-        let _ = writeln!(
-            self.body,
-            "<polygon points=\"{d}\" fill=\"{fill}\" fill-opacity=\"{fill_opacity}\" stroke=\"{stroke}\" stroke-width=\"1.5\"{dash}/>"
-        );
+        if let Some(color) = rgb(fill) {
+            self.shapes.push(Shape::Fill {
+                pts: pts.to_vec(),
+                fill: color.mix(fill_opacity),
+            });
+        }
+        let mut closed = pts.to_vec();
+        closed.extend(pts.first().copied());
+        self.polyline(&closed, stroke, 1.5, dash, 1.0);
     }
 
     /// A rectangle.
     pub fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, fill: &str, stroke: Option<&str>) {
-        let stroke = stroke.map_or(String::new(), |s| format!(" stroke=\"{s}\""));
-        let _ = writeln!(
-            self.body,
-            "<rect x=\"{x:.2}\" y=\"{y:.2}\" width=\"{w:.2}\" height=\"{h:.2}\" fill=\"{fill}\" shape-rendering=\"crispEdges\"{stroke}/>"
-        );
+        let corners = [(x, y), (x + w, y + h)];
+        if let Some(color) = rgb(fill) {
+            self.shapes.push(Shape::Rect {
+                corners,
+                color: color.to_rgba(),
+                filled: true,
+            });
+        }
+        if let Some(color) = stroke.and_then(rgb) {
+            self.shapes.push(Shape::Rect {
+                corners,
+                color: color.to_rgba(),
+                filled: false,
+            });
+        }
     }
 
     /// A circle.
     pub fn circle(&mut self, x: f64, y: f64, r: f64, fill: &str, stroke: &str) {
-        let _ = writeln!(
-            self.body,
-            "<circle cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"{r}\" fill=\"{fill}\" stroke=\"{stroke}\"/>"
-        );
+        for (color, filled) in [(rgb(fill), true), (rgb(stroke), false)] {
+            if let Some(color) = color {
+                self.shapes.push(Shape::Circle {
+                    at: (x, y),
+                    r,
+                    color: color.to_rgba(),
+                    filled,
+                });
+            }
+        }
     }
 
     /// A cross marker.
@@ -107,33 +235,119 @@ impl Svg {
         self.polyline(&[(x - r, y + r), (x + r, y - r)], stroke, 1.5, None, 1.0);
     }
 
-    /// Text; `anchor` is `start`, `middle` or `end`.
+    /// Text on the baseline `y`; `anchor` is `start`, `middle` or `end`.
     pub fn text(&mut self, x: f64, y: f64, s: &str, size: f64, anchor: &str) {
-        let _ = writeln!(
-            self.body,
-            "<text x=\"{x:.2}\" y=\"{y:.2}\" font-size=\"{size}\" text-anchor=\"{anchor}\">{}</text>",
-            esc(s)
-        );
+        let anchor = match anchor {
+            "middle" => HPos::Center,
+            "end" => HPos::Right,
+            _ => HPos::Left,
+        };
+        self.shapes.push(Shape::Text {
+            at: (x, y),
+            text: s.to_string(),
+            size,
+            anchor,
+            vertical: false,
+        });
     }
 
-    /// Vertical text (axis labels).
+    /// Vertical text (axis labels), centered on `(x, y)`.
     pub fn vtext(&mut self, x: f64, y: f64, s: &str, size: f64) {
-        let _ = writeln!(
-            self.body,
-            "<text x=\"{x:.2}\" y=\"{y:.2}\" font-size=\"{size}\" text-anchor=\"middle\" transform=\"rotate(-90 {x:.2} {y:.2})\">{}</text>",
-            esc(s)
-        );
+        self.shapes.push(Shape::Text {
+            at: (x, y),
+            text: s.to_string(),
+            size,
+            anchor: HPos::Center,
+            vertical: true,
+        });
     }
 
     /// The finished document.
     pub fn finish(self) -> String {
-        format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\">\n<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n{}</svg>\n",
-            self.body,
-            w = self.width,
-            h = self.height
-        )
+        let mut out = String::new();
+        let size = (self.width.round() as u32, self.height.round() as u32);
+        // Drawing into a string cannot fail; a backend error would leave
+        // the document as far as it got, which is still valid SVG.
+        let _ = render(&mut out, size, &self.shapes);
+        out
     }
+}
+
+/// Draws the shapes in order on a white page.
+fn render(
+    out: &mut String,
+    size: (u32, u32),
+    shapes: &[Shape],
+) -> Result<(), DrawingAreaErrorKind<<SVGBackend<'static> as DrawingBackend>::ErrorType>> {
+    let root = SVGBackend::with_string(out, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    for shape in shapes {
+        match shape {
+            Shape::Line { pts, stroke, width } => {
+                let style = ShapeStyle {
+                    color: *stroke,
+                    filled: false,
+                    stroke_width: *width,
+                };
+                root.draw(&PathElement::new(
+                    pts.iter().map(|p| px(*p)).collect::<Vec<_>>(),
+                    style,
+                ))?;
+            }
+            Shape::Fill { pts, fill } => {
+                root.draw(&Polygon::new(
+                    pts.iter().map(|p| px(*p)).collect::<Vec<_>>(),
+                    fill.filled(),
+                ))?;
+            }
+            Shape::Rect {
+                corners,
+                color,
+                filled,
+            } => {
+                let style = if *filled {
+                    color.filled()
+                } else {
+                    color.stroke_width(1)
+                };
+                root.draw(&Rectangle::new([px(corners[0]), px(corners[1])], style))?;
+            }
+            Shape::Circle {
+                at,
+                r,
+                color,
+                filled,
+            } => {
+                let style = if *filled {
+                    color.filled()
+                } else {
+                    color.stroke_width(1)
+                };
+                root.draw(&Circle::new(px(*at), r.round().max(1.0) as i32, style))?;
+            }
+            Shape::Text {
+                at,
+                text,
+                size,
+                anchor,
+                vertical,
+            } => {
+                // plotters writes `font-size` as the size over 1.24.
+                let mut style = ("sans-serif", size * 1.24)
+                    .into_font()
+                    .color(&BLACK)
+                    .pos(Pos::new(*anchor, VPos::Bottom));
+                if *vertical {
+                    style = style
+                        .transform(FontTransform::Rotate270)
+                        .pos(Pos::new(HPos::Center, VPos::Center));
+                }
+                root.draw(&Text::new(text.as_str(), px(*at), style))?;
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
 }
 
 /// A rectangle of the document with linear data axes.
@@ -285,6 +499,29 @@ mod tests {
                 .any(|s| (step - s).abs() < 1e-12),
             "{step}"
         );
+    }
+
+    #[test]
+    fn dashes_cut_the_line_into_on_pieces() {
+        // A 20 px line with "5 3": on 0–5, 8–13, 16–20.
+        let pieces = dashes(&[(0.0, 0.0), (20.0, 0.0)], "5 3");
+        let spans: Vec<(f64, f64)> = pieces.iter().map(|p| (p[0].0, p[p.len() - 1].0)).collect();
+        assert_eq!(spans, [(0.0, 5.0), (8.0, 13.0), (16.0, 20.0)]);
+        // Around a corner the pattern continues: 4 px on the first leg,
+        // then the rest of the dash on the second (tolerance 1e-12).
+        let bent = dashes(&[(0.0, 0.0), (4.0, 0.0), (4.0, 10.0)], "5 3");
+        assert_eq!(bent[0].len(), 3, "{bent:?}");
+        assert!((bent[0][2].1 - 1.0).abs() <= 1e-12, "{bent:?}");
+        assert_eq!(dashes(&[(0.0, 0.0), (1.0, 1.0)], "oops").len(), 1);
+    }
+
+    #[test]
+    fn colors_parse_and_none_draws_nothing() {
+        assert_eq!(rgb("#0072b2"), Some(RGBColor(0x00, 0x72, 0xb2)));
+        assert_eq!(rgb("#444"), Some(RGBColor(0x44, 0x44, 0x44)));
+        assert_eq!(rgb("white"), Some(WHITE));
+        assert_eq!(rgb("none"), None);
+        assert_eq!(rgb("#12"), None);
     }
 
     #[test]
