@@ -12,7 +12,7 @@
 //! - [`roa`] and [`montecarlo`]: the region-of-attraction map and random
 //!   safe starts, with their tallies;
 //! - [`plot`]: the SVG figures;
-//! - [`reference`]: the online subproblem rebuilt for Clarabel (feature
+//! - [`reference`](mod@reference): the online subproblem rebuilt for Clarabel (feature
 //!   `solver`), for tests and benchmarks.
 #![deny(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

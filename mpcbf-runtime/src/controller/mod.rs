@@ -17,7 +17,7 @@
 
 //!
 //! Its rooms: this module holds the API, [`Status`] and the step's outline
-//! ([`Step::run`]); `layout` the workspace; `select` the order and the
+//! (`Step::run`); `layout` the workspace; `select` the order and the
 //! sound skips of terminal sets; `warm` the warm starts; `scp` the
 //! sequential convex rounds; `verify` the check of every plan on the exact
 //! model; `fallback` the ladder of Theorem 1's shifted plan, the local law
@@ -120,7 +120,7 @@ impl Default for Settings {
 }
 
 /// Floats of workspace a controller for these dimensions needs: its own
-/// areas ([`layout`]) and the solver's.
+/// areas (the `layout` module) and the solver's.
 pub const fn workspace_len(d: Dims) -> usize {
     Areas::len(Sizes::of(d)) + ipm::work_len(shape(d))
 }

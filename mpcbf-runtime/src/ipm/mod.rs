@@ -152,7 +152,7 @@ pub struct Shape {
 }
 
 /// The solver's scratch memory: one caller-provided slice, carved into
-/// named areas ([`View`]) at the start of every solve.
+/// named areas (the `layout` module's `View`) at the start of every solve.
 pub struct Work<'a> {
     s: Shape,
     /// The constraints of the last solve; they fix where the areas lie.

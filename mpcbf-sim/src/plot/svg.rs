@@ -273,6 +273,15 @@ impl Svg {
     }
 }
 
+/// A filled area, or its one-pixel outline.
+fn area_style(color: RGBAColor, filled: bool) -> ShapeStyle {
+    if filled {
+        color.filled()
+    } else {
+        color.stroke_width(1)
+    }
+}
+
 /// Draws the shapes in order on a white page.
 fn render(
     out: &mut String,
@@ -305,12 +314,10 @@ fn render(
                 color,
                 filled,
             } => {
-                let style = if *filled {
-                    color.filled()
-                } else {
-                    color.stroke_width(1)
-                };
-                root.draw(&Rectangle::new([px(corners[0]), px(corners[1])], style))?;
+                root.draw(&Rectangle::new(
+                    [px(corners[0]), px(corners[1])],
+                    area_style(*color, *filled),
+                ))?;
             }
             Shape::Circle {
                 at,
@@ -318,12 +325,11 @@ fn render(
                 color,
                 filled,
             } => {
-                let style = if *filled {
-                    color.filled()
-                } else {
-                    color.stroke_width(1)
-                };
-                root.draw(&Circle::new(px(*at), r.round().max(1.0) as i32, style))?;
+                root.draw(&Circle::new(
+                    px(*at),
+                    r.round().max(1.0) as i32,
+                    area_style(*color, *filled),
+                ))?;
             }
             Shape::Text {
                 at,
