@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use mpcbf_codegen::{LoadError, Provenance, load};
 
+mod args;
 mod report;
 
 /// Compile `.mpcbf` specs into guaranteed-safe MPC controllers.
@@ -27,6 +28,10 @@ struct Cli {
     /// [default: the runtime this mpcbf-gen was built from, relative to the crate].
     #[arg(long)]
     runtime: Option<String>,
+    /// Overwrite files in the output directory that mpcbf-gen did not
+    /// write (without it, such files stop the generation).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Subcommand)]
@@ -66,7 +71,7 @@ enum Command {
         /// The spec file.
         spec: PathBuf,
         /// A start state, comma-separated (repeatable) [default: the spec's scenarios].
-        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, action = clap::ArgAction::Append)]
+        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, action = clap::ArgAction::Append, value_parser = args::finite)]
         x0: Vec<f64>,
         /// The controller.
         #[arg(long, value_enum, default_value_t = ControllerArg::Mpcbf)]
@@ -76,7 +81,7 @@ enum Command {
         mode: Option<ModeArg>,
         /// The reference input a filter filters, comma-separated
         /// [default: the scenario's, else the goal set's local law].
-        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true)]
+        #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_parser = args::finite)]
         u_ref: Vec<f64>,
         #[command(flatten)]
         sim: SimArgs,
@@ -95,7 +100,7 @@ enum Command {
         /// The spec file.
         spec: PathBuf,
         /// Grid points per axis.
-        #[arg(long, default_value_t = 21)]
+        #[arg(long, default_value_t = 21, value_parser = args::grid)]
         grid: usize,
         #[command(flatten)]
         sim: SimArgs,
@@ -106,7 +111,7 @@ enum Command {
         /// The spec file.
         spec: PathBuf,
         /// Number of random starts.
-        #[arg(long, default_value_t = 1000)]
+        #[arg(long, default_value_t = 1000, value_parser = args::runs)]
         runs: usize,
         /// The random seed.
         #[arg(long, default_value_t = 1)]
@@ -120,17 +125,17 @@ enum Command {
 #[derive(clap::Args, Clone)]
 struct SimArgs {
     /// Control steps per run [default: each scenario's].
-    #[arg(long)]
+    #[arg(long, value_parser = args::steps)]
     steps: Option<usize>,
     /// The goal counts as reached within this distance.
-    #[arg(long, default_value_t = 5e-2)]
+    #[arg(long, default_value_t = 5e-2, value_parser = args::positive)]
     goal_tol: f64,
     /// The horizon of the `classic-long` baseline.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = args::long_horizon)]
     long_horizon: usize,
     /// Model mismatch: add a disturbance uniform in [-D, D] to every state
     /// of the plant each step (seeded by --disturbance-seed).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = args::non_negative)]
     disturbance: f64,
     /// The seed of the disturbance.
     #[arg(long, default_value_t = 1)]
@@ -177,7 +182,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let Some(command) = cli.command else {
         return match cli.spec {
-            Some(spec) => generate(&spec, cli.out, cli.runtime),
+            Some(spec) => generate(&spec, cli.out, cli.runtime, cli.force),
             None => {
                 eprintln!(
                     "error: give a spec to generate a controller crate from, or a command; see --help"
@@ -244,12 +249,18 @@ fn main() -> ExitCode {
                             }
                         }
                     }
-                    if let Provenance::Reused { format } = provenance {
-                        eprintln!(
-                            "verified the existing certificate {} (spec unchanged)",
-                            cert_path.display()
-                        );
-                        note_old_format(&spec, format, write);
+                    match provenance {
+                        Provenance::Reused { format } => {
+                            eprintln!(
+                                "verified the existing certificate {} (spec unchanged)",
+                                cert_path.display()
+                            );
+                            note_old_format(&spec, format, write);
+                        }
+                        Provenance::Synthesized { replaced_stale } if !write => {
+                            note_stale(&spec, replaced_stale)
+                        }
+                        Provenance::Synthesized { .. } => {}
                     }
                     if json {
                         match serde_json::to_string_pretty(cert.get()) {
@@ -318,7 +329,12 @@ fn fail(e: LoadError) -> ExitCode {
 }
 
 /// `mpcbf-gen SPEC [-o DIR]`: writes a standalone controller crate.
-fn generate(spec: &std::path::Path, out: Option<PathBuf>, runtime: Option<String>) -> ExitCode {
+fn generate(
+    spec: &std::path::Path,
+    out: Option<PathBuf>,
+    runtime: Option<String>,
+    force: bool,
+) -> ExitCode {
     let problem = match load(spec) {
         Ok(p) => p,
         Err(e) => return fail(e),
@@ -365,6 +381,18 @@ fn generate(spec: &std::path::Path, out: Option<PathBuf>, runtime: Option<String
     };
     let lowered = mpcbf_codegen::lower::lower(&problem, &cert);
     let files = mpcbf_codegen::emit::krate::files(&lowered, &json, &label, &runtime);
+    let foreign = mpcbf_codegen::emit::krate::foreign(&dir, &files);
+    if !foreign.is_empty() && !force {
+        eprintln!(
+            "error: {} holds files that mpcbf-gen did not write, and would overwrite them:",
+            dir.display()
+        );
+        for f in &foreign {
+            eprintln!("  {}", f.display());
+        }
+        eprintln!("help: choose another directory with -o, or pass --force to overwrite them");
+        return ExitCode::from(1);
+    }
     if let Err(e) = mpcbf_codegen::emit::krate::write(&dir, &files) {
         eprintln!("error: cannot write {}: {e}", dir.display());
         return ExitCode::from(2);
@@ -374,7 +402,10 @@ fn generate(spec: &std::path::Path, out: Option<PathBuf>, runtime: Option<String
             note_old_format(spec, format, false);
             "verified the committed certificate"
         }
-        Provenance::Synthesized => "synthesized and verified",
+        Provenance::Synthesized { replaced_stale } => {
+            note_stale(spec, replaced_stale);
+            "synthesized and verified"
+        }
     };
     println!(
         "{}: {} invariant sets ({how}); wrote {}",
@@ -397,6 +428,19 @@ fn relative_path(from: &std::path::Path, to: &std::path::Path) -> String {
         ".".into()
     } else {
         parts.join("/")
+    }
+}
+
+/// Says when the certificate beside the spec was made for another version
+/// of it, so a new one was synthesized (and not written).
+fn note_stale(spec: &std::path::Path, replaced_stale: bool) {
+    if replaced_stale {
+        eprintln!(
+            "note: {} was made for another version of the spec; synthesized a new one \
+             (`mpcbf-gen synth {} --write` stores it)",
+            mpcbf_codegen::certificate::path_for(spec).display(),
+            spec.display()
+        );
     }
 }
 

@@ -52,7 +52,12 @@ fn setup(spec: &Path) -> Result<(Problem, Verified<Certificate>), ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(super::fail)?;
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
     match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
-        Ok((cert, _, _)) => Ok((problem, cert)),
+        Ok((cert, provenance, _)) => {
+            if let mpcbf_codegen::Provenance::Synthesized { replaced_stale } = provenance {
+                super::note_stale(spec, replaced_stale);
+            }
+            Ok((problem, cert))
+        }
         Err(e) => {
             eprintln!("error: {}: {e}", spec.display());
             Err(ExitCode::from(1))

@@ -126,7 +126,14 @@ fn a_stale_certificate_forces_resynthesis_or_an_error() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(!String::from_utf8_lossy(&out.stderr).contains("verified the existing certificate"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("verified the existing certificate"));
+    // It says that it re-synthesized, and how to store the new certificate.
+    assert!(
+        err.contains("was made for another version of the spec; synthesized a new one")
+            && err.contains("--write"),
+        "{err}"
+    );
 
     // Editing the spec itself makes its certificate stale in the same way.
     let dir = sandbox("edited-spec");
@@ -144,6 +151,7 @@ fn a_stale_certificate_forces_resynthesis_or_an_error() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("synthesized and verified"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("synthesized a new one"));
 }
 
 /// Generating a crate from two working directories, with the spec named by

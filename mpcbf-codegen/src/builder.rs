@@ -169,7 +169,22 @@ impl Builder {
                 spec: spec.to_path_buf(),
             });
         }
-        let (verified, _, _) = crate::certify(&problem, Some(&cert), &Options::default())?;
+        let (verified, provenance, _) = crate::certify(&problem, Some(&cert), &Options::default())?;
+        if self.cargo
+            && provenance
+                == (crate::Provenance::Synthesized {
+                    replaced_stale: true,
+                })
+        {
+            // Cargo shows warnings of a build script that succeeds too.
+            println!(
+                "cargo:warning=mpcbf: {} was made for another version of {}; synthesized a new one \
+                 for this build (`mpcbf-gen synth {} --write` stores it)",
+                cert.display(),
+                spec.display(),
+                spec.display()
+            );
+        }
         let label = spec
             .file_name()
             .map(|s| s.to_string_lossy().to_string())

@@ -69,7 +69,13 @@ pub enum Provenance {
         format: u32,
     },
     /// Synthesized now.
-    Synthesized,
+    Synthesized {
+        /// Whether a certificate file existed but was made for another
+        /// version of the spec (it was not changed: `synth --write` writes
+        /// the new one). Front doors say so rather than re-synthesize
+        /// silently.
+        replaced_stale: bool,
+    },
 }
 
 /// Why no verified certificate could be had for a spec.
@@ -143,6 +149,7 @@ pub fn certify(
     cert_path: Option<&Path>,
     opts: &synth::Options,
 ) -> Result<Certified, CertifyError> {
+    let mut replaced_stale = false;
     if let Some(path) = cert_path.filter(|p| p.exists()) {
         let cert = certificate::read(path)?;
         if cert.spec_sha256 == problem.spec_sha256 {
@@ -159,9 +166,10 @@ pub fn certify(
                 path: path.to_path_buf(),
             });
         }
+        replaced_stale = true;
     }
     let (v, r) = synth::synthesize(problem, opts)?;
-    Ok((v, Provenance::Synthesized, r))
+    Ok((v, Provenance::Synthesized { replaced_stale }, r))
 }
 
 /// Why [`generate`] failed.

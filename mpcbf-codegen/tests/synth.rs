@@ -331,7 +331,12 @@ fn certificate_files_are_reused_and_tamper_checked() {
     .unwrap();
     let cert_path = mpcbf_codegen::certificate::path_for(&spec_path);
     let (cert, how, _) = mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap();
-    assert_eq!(how, mpcbf_codegen::Provenance::Synthesized);
+    assert_eq!(
+        how,
+        mpcbf_codegen::Provenance::Synthesized {
+            replaced_stale: false
+        }
+    );
     assert!(mpcbf_codegen::certificate::write(&cert_path, &cert).unwrap());
     assert!(
         !mpcbf_codegen::certificate::write(&cert_path, &cert).unwrap(),
