@@ -351,7 +351,7 @@ fn generate(
     let dir = out.unwrap_or_else(|| {
         spec.parent()
             .unwrap_or(std::path::Path::new("."))
-            .join(format!("{}-controller", problem.name.replace('_', "-")))
+            .join(mpcbf_dsl::naming::package_name(&problem.name))
     });
     let runtime = runtime.unwrap_or_else(|| {
         let here = std::env::current_dir().unwrap_or_default();

@@ -171,7 +171,7 @@ fn every_spec_synthesizes_and_beats_the_halfspace_baseline() {
 #[test]
 fn scalar_unstable_system_matches_the_analytic_interval() {
     let p = inline(
-        "system s\nstates x\ninputs u\ndynamics discrete { A = [[1.2]], B = [[1]] }\n\
+        "system plant\nstates x\ninputs u\ndynamics discrete { A = [[1.2]], B = [[1]] }\n\
          safe_set { -10 <= x <= 10 }\ninput_constraints { -1 <= u <= 1 }\n\
          fixed_points { origin = [0] }\nmpc { horizon = 5, goal = origin }\n",
     );
@@ -190,7 +190,7 @@ fn scalar_unstable_system_matches_the_analytic_interval() {
 #[test]
 fn stable_2d_system_fills_the_unit_disc() {
     let p = inline(
-        "system s\nstates x, y\ninputs u\ndynamics discrete { A = [[0.5, 0], [0, 0.5]], B = [[0], [0]] }\n\
+        "system plant\nstates x, y\ninputs u\ndynamics discrete { A = [[0.5, 0], [0, 0.5]], B = [[0], [0]] }\n\
          safe_set { x^2 + y^2 <= 1 }\ninput_constraints { -1 <= u <= 1 }\n\
          fixed_points { origin = [0, 0] }\nmpc { horizon = 5, goal = origin }\n",
     );
@@ -202,7 +202,7 @@ fn stable_2d_system_fills_the_unit_disc() {
 #[test]
 fn unstabilizable_fixed_point_is_named() {
     let p = inline(
-        "system s\nstates x\ninputs u\ndynamics discrete { A = [[1.1]], B = [[0]] }\n\
+        "system plant\nstates x\ninputs u\ndynamics discrete { A = [[1.1]], B = [[0]] }\n\
          safe_set { -1 <= x <= 1 }\ninput_constraints { -1 <= u <= 1 }\n\
          fixed_points { stuck = [0] }\nmpc { horizon = 5, goal = stuck }\n",
     );
@@ -278,7 +278,7 @@ fn random_spec(
         safe.push(format!("{} >= {:.6}", terms.join(" + "), r * r));
     }
     format!(
-        "system r\nstates {}\ninputs u\ndynamics discrete {{\n A = [{}]\n B = [{}]\n}}\nsafe_set {{\n{}\n}}\n\
+        "system plant\nstates {}\ninputs u\ndynamics discrete {{\n A = [{}]\n B = [{}]\n}}\nsafe_set {{\n{}\n}}\n\
          input_constraints {{ -1 <= u <= 1 }}\nfixed_points {{ origin = [{}] }}\nmpc {{ horizon = 5, goal = origin }}\n",
         names.join(", "),
         a_rows.join(", "),

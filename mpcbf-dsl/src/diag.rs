@@ -73,6 +73,7 @@ codes! {
     DuplicateSection = "E0104": "a section or entry given twice",
     UnknownKey = "E0105": "an entry that the block does not accept",
     ReservedName = "E0106": "a name reserved for built-in functions or constants",
+    SystemName = "E0107": "a system name that cannot name a generated crate",
     Dimension = "E0201": "a matrix or vector has the wrong dimensions",
     RaggedMatrix = "E0202": "matrix rows of different lengths",
     NonFinite = "E0203": "a number that is infinite or not a number",

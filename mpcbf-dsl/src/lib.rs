@@ -34,6 +34,7 @@ pub mod diag;
 pub mod expr;
 pub mod linalg;
 pub mod model;
+pub mod naming;
 pub mod parse;
 pub mod poly;
 pub mod validate;

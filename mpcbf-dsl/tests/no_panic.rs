@@ -237,14 +237,14 @@ fn deep_nesting_is_rejected_not_overflowed() {
         "-".repeat(100_000),
         "x^".repeat(50_000),
     ] {
-        let src = format!("system s\nconst c = {s}1\n");
+        let src = format!("system plant\nconst c = {s}1\n");
         let err = mpcbf_dsl::compile(&src, "deep.mpcbf").unwrap_err();
         assert_eq!(err.codes(), vec![mpcbf_dsl::Code::Syntax]);
     }
     // A chain of 20 000 sums once overflowed the stack (found by the
     // corpus); it is now refused before parsing, on one line or many.
     for sep in [" + ", " +\n"] {
-        let src = format!("system s\nconst c = {}\n", vec!["1"; 20_000].join(sep));
+        let src = format!("system plant\nconst c = {}\n", vec!["1"; 20_000].join(sep));
         let err = mpcbf_dsl::compile(&src, "long.mpcbf").unwrap_err();
         assert_eq!(err.codes(), vec![mpcbf_dsl::Code::Syntax]);
         assert!(err.render_plain().contains("too long"));
@@ -252,7 +252,7 @@ fn deep_nesting_is_rejected_not_overflowed() {
     // At the limit the statement parses (and fails later, for the missing
     // sections, not for its length).
     let src = format!(
-        "system s\nconst c = {}\n",
+        "system plant\nconst c = {}\n",
         vec!["1"; mpcbf_dsl::MAX_STATEMENT_OPERATORS + 1].join(" + ")
     );
     let err = mpcbf_dsl::compile(&src, "limit.mpcbf").unwrap_err();

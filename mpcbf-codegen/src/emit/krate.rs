@@ -18,7 +18,7 @@ pub fn files(
     spec_label: &str,
     runtime_path: &str,
 ) -> Vec<(String, String)> {
-    let name = package_name(&l.name);
+    let name = mpcbf_dsl::naming::package_name(&l.name);
     let cargo = format!(
         "# {}\n[package]\nname = \"{name}\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[dependencies]\nmpcbf-runtime = {{ path = \"{runtime_path}\" }}\n\n# A standalone crate, even when generated inside another workspace.\n[workspace]\n",
         super::generated_marker(spec_label)
@@ -29,12 +29,6 @@ pub fn files(
         ("certificate.json".into(), certificate_json.to_string()),
         ("src/lib.rs".into(), lib(l, spec_label)),
     ]
-}
-
-/// The crate's package name: the system's, with `-` for `_`, and
-/// `-controller` appended.
-pub fn package_name(system: &str) -> String {
-    format!("{}-controller", system.replace('_', "-"))
 }
 
 /// `src/lib.rs`: the module's items under the crate's own attributes, all

@@ -36,25 +36,7 @@ fn array(v: &[f64]) -> TokenStream {
     quote!([#(#items),*])
 }
 
-/// `linear2d` → `Linear2d`, `double_integrator` → `DoubleIntegrator`.
-pub fn type_name(system: &str) -> String {
-    let mut out = String::new();
-    let mut upper = true;
-    for c in system.chars() {
-        if c == '_' || c == '-' {
-            upper = true;
-        } else if upper {
-            out.extend(c.to_uppercase());
-            upper = false;
-        } else {
-            out.push(c);
-        }
-    }
-    if out.chars().next().is_none_or(|c| c.is_ascii_digit()) {
-        out.insert(0, 'M');
-    }
-    out
-}
+pub use mpcbf_dsl::naming::type_name;
 
 /// The formatted source of the controller module for a lowered spec.
 /// `spec_label` is how the header names the spec (a relative path).

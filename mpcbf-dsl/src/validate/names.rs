@@ -1,5 +1,7 @@
 //! Names: the system, states, inputs and constants, checked for duplicates
-//! and reserved words; constants are evaluated in source order.
+//! and reserved words, and the system's name for what it becomes in
+//! generated code ([`crate::naming`]); constants are evaluated in source
+//! order.
 
 use std::collections::BTreeMap;
 
@@ -49,7 +51,24 @@ pub(crate) fn resolve(cx: &mut Ctx<'_>, spec: &Spec, s: &Sections<'_>) -> Option
     };
 
     let system = match s.system {
-        Some(Item::System { name, .. }) => Some(name.name.clone()),
+        Some(Item::System { name, .. }) => match crate::naming::system_name_problem(&name.name) {
+            None => Some(name.name.clone()),
+            Some(why) => {
+                cx.error(
+                    Diagnostic::new(
+                        Code::SystemName,
+                        format!("`{}` cannot name the generated controller: {why}", name.name),
+                        name.span,
+                        "the system's name",
+                    )
+                    .hint(
+                        "start the name with a letter, and pick one the generated code does not use \
+                         (e.g. `plant`)",
+                    ),
+                );
+                None
+            }
+        },
         _ => None,
     };
     let mut list =
