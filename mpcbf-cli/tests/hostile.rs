@@ -116,9 +116,33 @@ fn missing_and_wrong_files_are_refused() {
         vec!["specs/nope.mpcbf"],
         vec!["check", "specs"],
         vec!["check", "specs/linear2d.cert.json"],
+        // A device never ends: at most the size limit is read.
+        vec!["check", "/dev/zero"],
+        vec!["check", "/dev/urandom"],
     ] {
         refused(&cmd);
     }
+}
+
+/// A UTF-8 byte-order mark, which some editors write, is accepted.
+#[test]
+fn a_byte_order_mark_is_accepted() {
+    let dir = std::env::temp_dir().join(format!("mpcbf-bom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("plant.mpcbf");
+    let mut bytes = b"\xef\xbb\xbf".to_vec();
+    bytes.extend(std::fs::read(root().join(SPEC)).unwrap());
+    std::fs::write(&spec, bytes).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_mpcbf-gen"))
+        .args(["check", &spec.to_string_lossy()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// `-o DIR` never overwrites a file that mpcbf-gen did not write, unless

@@ -42,9 +42,24 @@ use certificate::{Certificate, Verified};
 
 /// Reads and validates a spec file. The file name in diagnostics is the
 /// path as given, so messages point where the user looked.
+///
+/// At most one byte more than [`mpcbf_dsl::MAX_SPEC_BYTES`] is read, so a
+/// device or a huge file is refused without reading it to the end.
 pub fn load(path: &Path) -> Result<Problem, LoadError> {
-    let source = std::fs::read_to_string(path).map_err(|e| LoadError::Io(path.to_path_buf(), e))?;
-    mpcbf_dsl::compile(&source, &path.display().to_string()).map_err(LoadError::Spec)
+    use std::io::Read;
+    let io = |e| LoadError::Io(path.to_path_buf(), e);
+    let file = std::fs::File::open(path).map_err(io)?;
+    if file.metadata().map_err(io)?.is_dir() {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::IsADirectory,
+            "it is a directory",
+        )));
+    }
+    let mut bytes = Vec::new();
+    file.take(mpcbf_dsl::MAX_SPEC_BYTES as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    mpcbf_dsl::compile_bytes(&bytes, &path.display().to_string()).map_err(LoadError::Spec)
 }
 
 /// Why a spec could not be loaded.

@@ -67,6 +67,8 @@ macro_rules! codes {
 
 codes! {
     Syntax = "E0001": "the spec does not follow the grammar",
+    NotText = "E0002": "a file that is not UTF-8 text",
+    Character = "E0003": "an invisible, look-alike or other non-ASCII character outside a comment",
     UnknownName = "E0101": "a name that is not defined",
     DuplicateName = "E0102": "a name defined twice",
     MissingSection = "E0103": "a mandatory section or entry is missing",

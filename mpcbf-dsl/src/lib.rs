@@ -37,6 +37,7 @@ pub mod model;
 pub mod naming;
 pub mod parse;
 pub mod poly;
+pub mod text;
 pub mod validate;
 
 pub use diag::{Code, Diagnostic, Diagnostics, Span};
@@ -73,6 +74,25 @@ pub fn spec_hash(source: &str) -> String {
 
 /// Parses and validates a spec. `file` names it in diagnostics.
 pub fn compile(source: &str, file: &str) -> Result<Problem, Diagnostics> {
+    compile_text(source, file)
+}
+
+/// [`compile`] for the bytes of a file: a spec larger than
+/// [`MAX_SPEC_BYTES`], or one that is not UTF-8 (located at its first bad
+/// byte), is a diagnostic too; a UTF-8 byte-order mark is skipped.
+pub fn compile_bytes(bytes: &[u8], file: &str) -> Result<Problem, Diagnostics> {
+    match text::decode(bytes) {
+        Ok(source) => compile_text(source, file),
+        Err((d, shown)) => Err(Diagnostics {
+            file: file.to_string(),
+            source: shown,
+            errors: vec![d],
+        }),
+    }
+}
+
+fn compile_text(source: &str, file: &str) -> Result<Problem, Diagnostics> {
+    let source = source.strip_prefix('\u{feff}').unwrap_or(source);
     let fail = |errors: Vec<Diagnostic>| Diagnostics {
         file: file.to_string(),
         source: source.to_string(),
@@ -96,6 +116,9 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
             Span::new(0, 0),
             "too large",
         ));
+    }
+    if let Some(d) = text::foreign_character(source) {
+        return Err(d);
     }
     let mut depth = 0usize;
     let mut run = 0usize;

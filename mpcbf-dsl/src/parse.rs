@@ -345,9 +345,15 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     expected.sort_unstable();
     expected.dedup();
     let rest = &source[pos.min(source.len())..];
+    // A name or number is quoted whole, not by its first character.
+    let word_len = rest
+        .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '.'))
+        .unwrap_or(rest.len());
+    let word = &rest[..word_len];
     let found = match rest.chars().next() {
         None => "the end of the file".to_string(),
         Some('\n') | Some('\r') => "the end of the line".to_string(),
+        Some(_) if !word.is_empty() => format!("`{word}`"),
         Some(c) => format!("`{c}`"),
     };
     let message = match expected.as_slice() {
@@ -359,17 +365,82 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
             many[many.len() - 1]
         ),
     };
-    let width = rest
-        .chars()
-        .next()
-        .map(|c| c.len_utf8())
-        .unwrap_or(0)
-        .min(rest.len());
+    let width = if word.is_empty() {
+        rest.chars()
+            .next()
+            .map(|c| c.len_utf8())
+            .unwrap_or(0)
+            .min(rest.len())
+    } else {
+        word_len
+    };
     let d = Diagnostic::new(Code::Syntax, message, Span::new(pos, pos + width), "here");
+    if let Some(k) = nearest_keyword(word) {
+        return d.hint(format!("did you mean `{k}`?"));
+    }
     match syntax_hint(source, pos) {
         Some(h) => d.hint(h),
         None => d,
     }
+}
+
+/// Every keyword of the language.
+const KEYWORDS: [&str; 15] = [
+    "system",
+    "states",
+    "inputs",
+    "const",
+    "dynamics",
+    "polynomial",
+    "discretization",
+    "safe_set",
+    "input_constraints",
+    "fixed_points",
+    "mpc",
+    "scenario",
+    "diag",
+    "continuous",
+    "discrete",
+];
+
+/// The keyword a misspelled word most likely meant: at most two edits away
+/// (one for words of four letters or fewer), and not the word itself.
+fn nearest_keyword(word: &str) -> Option<&'static str> {
+    if word.is_empty() || word.starts_with(|c: char| c.is_ascii_digit()) {
+        return None;
+    }
+    let limit = if word.len() <= 4 { 1 } else { 2 };
+    KEYWORDS
+        .iter()
+        .map(|k| (edit_distance(word, k), *k))
+        .filter(|(d, _)| *d > 0 && *d <= limit)
+        .min()
+        .map(|(_, k)| k)
+}
+
+/// Levenshtein distance, with a transposition counting as one edit.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
+    }
+    for j in 0..=b.len() {
+        d[0][j] = j;
+    }
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut v = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                v = v.min(d[i - 2][j - 2] + 1);
+            }
+            d[i][j] = v;
+        }
+    }
+    d[a.len()][b.len()]
 }
 
 /// Hints for the mistakes people actually make.
@@ -473,4 +544,20 @@ fn unclosed(open: char, at: usize) -> Diagnostic {
         format!("opened here, no matching `{close}`"),
     )
     .hint(hint)
+}
+
+#[cfg(test)]
+mod keyword_tests {
+    use super::*;
+
+    #[test]
+    fn misspelled_keywords_are_suggested() {
+        assert_eq!(nearest_keyword("dynamcis"), Some("dynamics"));
+        assert_eq!(nearest_keyword("safeset"), Some("safe_set"));
+        assert_eq!(nearest_keyword("fixed_point"), Some("fixed_points"));
+        assert_eq!(nearest_keyword("mcp"), Some("mpc"));
+        assert_eq!(nearest_keyword("dynamics"), None, "not the word itself");
+        assert_eq!(nearest_keyword("banana"), None);
+        assert_eq!(nearest_keyword("x"), None);
+    }
 }

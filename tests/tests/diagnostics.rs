@@ -8,6 +8,11 @@ use std::fs;
 
 use mpcbf_tests::{relative, root};
 
+/// A malformed example as text (lossily: some are not UTF-8 on purpose).
+fn read(path: &std::path::Path) -> String {
+    String::from_utf8_lossy(&fs::read(path).unwrap()).into_owned()
+}
+
 fn expected_codes(source: &str) -> Vec<String> {
     let line = source.lines().next().unwrap_or_default();
     let codes = line
@@ -19,9 +24,11 @@ fn expected_codes(source: &str) -> Vec<String> {
 #[test]
 fn every_malformed_spec_gets_its_diagnostic() {
     insta::glob!("../bad", "*.mpcbf", |path| {
-        let source = fs::read_to_string(path).unwrap();
+        // Bytes, not text: some examples are not UTF-8 on purpose.
+        let bytes = fs::read(path).unwrap();
+        let source = String::from_utf8_lossy(&bytes).into_owned();
         let file = relative(path);
-        let errors = match mpcbf_dsl::compile(&source, &file) {
+        let errors = match mpcbf_dsl::compile_bytes(&bytes, &file) {
             Ok(_) => panic!("{file} was accepted but should fail"),
             Err(d) => d,
         };
@@ -54,7 +61,7 @@ fn every_malformed_spec_gets_its_diagnostic() {
 fn catalogue_covers_every_code() {
     let mut seen = std::collections::BTreeSet::new();
     for entry in fs::read_dir(root().join("tests/bad")).unwrap() {
-        let source = fs::read_to_string(entry.unwrap().path()).unwrap();
+        let source = read(&entry.unwrap().path());
         seen.extend(expected_codes(&source));
     }
     let missing: Vec<&str> = mpcbf_dsl::Code::ALL
@@ -106,17 +113,15 @@ fn errors_catalogue_is_generated_from_the_snapshots() {
         // first that expects it at all.
         let expecting: Vec<_> = files
             .iter()
-            .filter(|p| {
-                expected_codes(&fs::read_to_string(p).unwrap()).contains(&code.as_str().to_string())
-            })
+            .filter(|p| expected_codes(&read(p)).contains(&code.as_str().to_string()))
             .collect();
         let example = expecting
             .iter()
-            .find(|p| expected_codes(&fs::read_to_string(p).unwrap()).len() == 1)
+            .find(|p| expected_codes(&read(p)).len() == 1)
             .or(expecting.first())
             .unwrap_or_else(|| panic!("{} has no example in tests/bad", code.as_str()));
         let name = example.file_name().unwrap().to_string_lossy().to_string();
-        let source = fs::read_to_string(example).unwrap();
+        let source = read(example);
         let snap_path = root().join(format!(
             "tests/tests/snapshots/diagnostics__every_malformed_spec_gets_its_diagnostic@{name}.snap"
         ));
