@@ -26,9 +26,17 @@ pub fn type_name(system: &str) -> String {
 }
 
 /// `double_integrator` → `double-integrator-controller`: the generated
-/// crate's package name.
+/// crate's package name, lowercase so that its crate name is snake case.
 pub fn package_name(system: &str) -> String {
-    format!("{}-controller", system.replace('_', "-"))
+    format!(
+        "{}-controller",
+        system.to_ascii_lowercase().replace('_', "-")
+    )
+}
+
+/// The name code uses for the generated crate: `double_integrator_controller`.
+pub fn crate_name(system: &str) -> String {
+    package_name(system).replace('-', "_")
 }
 
 /// Names a generated module defines or uses unqualified, which the
@@ -67,6 +75,8 @@ mod tests {
             package_name("double_integrator"),
             "double-integrator-controller"
         );
+        assert_eq!(package_name("Quad_X"), "quad-x-controller");
+        assert_eq!(crate_name("Quad_X"), "quad_x_controller");
     }
 
     #[test]

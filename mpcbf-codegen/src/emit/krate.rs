@@ -65,8 +65,9 @@ fn readme(l: &Lowered, spec_label: &str) -> String {
         l.spec_sha256.chars().take(16).collect::<String>()
     ));
     s.push_str(&format!(
-        "```rust,ignore\nlet mut storage = {0}_controller::Storage::new();\nlet mut controller = storage.controller(mpcbf_runtime::Settings::default())?;\nlet mut u = [0.0; {1}];\nlet status = controller.step(&x, &mut u); // or controller.filter(&x, &u_ref, &mut u)\n```\n\n",
-        l.name, l.dims.nu
+        "```rust,ignore\nlet mut storage = {0}::Storage::new();\nlet mut controller = storage.controller(mpcbf_runtime::Settings::default())?;\nlet mut u = [0.0; {1}];\nlet status = controller.step(&x, &mut u); // or controller.filter(&x, &u_ref, &mut u)\n```\n\n",
+        mpcbf_dsl::naming::crate_name(&l.name),
+        l.dims.nu
     ));
     s.push_str("## Certificate\n\nEvery terminal set was verified without the SDP solver on the discretized model (`certificate.json`):\n\n");
     s.push_str("| set | center | ū | volume | semi-axes | invariance margin | min safe-set margin |\n|---|---|---|---|---|---|---|\n");

@@ -102,6 +102,7 @@ fn discretize(
         ));
     };
     let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
+    let dt_span = e.get("dt").map(|v| v.value.span);
     let dt = match (time, e.get("dt")) {
         (_, Some(v)) => {
             let dt = values::number(cx, &scope, &v.value, "dt")?;
@@ -174,5 +175,42 @@ fn discretize(
             }
         },
     };
+    if let (Some(dt), Some(span)) = (dt, dt_span)
+        && method != Method::None
+        && let Some(why) = lost_to_rounding(model, &discrete)
+    {
+        cx.error(
+            Diagnostic::new(
+                Code::BadTimeStep,
+                format!("dt = {dt:e} s is so small that {why}"),
+                span,
+                "too small",
+            )
+            .hint(format!(
+                "over one step the dynamics move the state by about dt·max|A| = {:.1e}, below double \
+                 precision; dt is the control period in seconds, e.g. `dt = 0.01`",
+                dt * model.a.amax()
+            )),
+        );
+        return None;
+    }
     Some((Discretization { method, dt }, discrete))
+}
+
+/// Whether the discretized model lost the continuous one to rounding: a
+/// state's own rate (`A_ii ≠ 0`) left no trace on the diagonal of `A_d`
+/// (`1 + dt·A_ii` rounded back to exactly 1), or the inputs do nothing
+/// (`B_d` is exactly zero although `B` is not).
+fn lost_to_rounding(model: &Affine, discrete: &Affine) -> Option<String> {
+    let n = model.a.nrows();
+    if let Some(i) = (0..n).find(|&i| model.a[(i, i)] != 0.0 && discrete.a[(i, i)] == 1.0) {
+        return Some(format!(
+            "the discretized model loses the dynamics to rounding: A_d[{i}][{i}] is exactly 1 although A[{i}][{i}] = {}",
+            model.a[(i, i)]
+        ));
+    }
+    if discrete.b.iter().all(|v| *v == 0.0) && model.b.iter().any(|v| *v != 0.0) {
+        return Some("the inputs have no effect: B_d is zero to double precision".to_string());
+    }
+    None
 }

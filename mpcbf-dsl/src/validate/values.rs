@@ -226,6 +226,12 @@ fn diag(
     vals.map(|d| DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d)))
 }
 
+/// The largest entry of a cost weight. Only the ratios of weights matter
+/// to the controller, and the online solver's tolerances are relative to
+/// the cost's scale: beyond this, small weights drown in rounding and the
+/// controller degrades without a sign.
+pub const MAX_WEIGHT: f64 = 1e8;
+
 /// A cost weight: a number `s` (meaning `s·I`), `diag(…)` or a full matrix.
 pub fn weight(
     cx: &mut Ctx<'_>,
@@ -241,6 +247,24 @@ pub fn weight(
         ValueKind::Expr(e) => DMatrix::identity(n, n) * cx.ok(scope.number(e))?,
         _ => matrix(cx, scope, v, n, n, what, &hint)?,
     };
+    if !(w.amax() <= MAX_WEIGHT) {
+        cx.error(
+            Diagnostic::new(
+                Code::Weight,
+                format!(
+                    "{what} has an entry of {:.3e}, above the limit {MAX_WEIGHT:.0e}",
+                    w.amax()
+                ),
+                v.span,
+                "too large",
+            )
+            .hint(
+                "only ratios of weights matter; scale them all down (the solver's tolerances are \
+                 relative to the cost, and weights beyond 1e8 drown them)",
+            ),
+        );
+        return None;
+    }
     if !crate::linalg::is_symmetric(&w) {
         cx.error(
             Diagnostic::new(
