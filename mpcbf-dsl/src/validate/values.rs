@@ -247,7 +247,8 @@ pub fn weight(
         ValueKind::Expr(e) => DMatrix::identity(n, n) * cx.ok(scope.number(e))?,
         _ => matrix(cx, scope, v, n, n, what, &hint)?,
     };
-    if !(w.amax() <= MAX_WEIGHT) {
+    // Entries are finite here (non-finite numbers are refused where they are read).
+    if w.amax() > MAX_WEIGHT {
         cx.error(
             Diagnostic::new(
                 Code::Weight,
