@@ -1,21 +1,9 @@
 //! The `mpcbf-gen` binary as a user runs it.
 
+mod common;
+use common::{mpcbf_gen, root};
+
 use std::process::Command;
-
-fn root() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn mpcbf_gen(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcbf-gen"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("mpcbf-gen runs")
-}
 
 #[test]
 fn check_prints_a_summary() {

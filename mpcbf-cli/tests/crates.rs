@@ -5,25 +5,13 @@
 //! `MPCBF_CRATE_CASES=N` runs N (each costs a synthesis and a build of a
 //! small crate).
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::{mpcbf_gen, root};
+
 use std::process::Command;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn mpcbf_gen(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcbf-gen"))
-        .args(args)
-        .output()
-        .expect("mpcbf-gen runs")
-}
 
 /// Names a spec may well use that are Rust keywords or otherwise tricky in
 /// generated code.

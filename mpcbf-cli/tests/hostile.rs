@@ -3,14 +3,10 @@
 //! a clean error and a non-zero exit status, never a panic and never a run
 //! that reports success.
 
-use std::process::Command;
+mod common;
+use common::root;
 
-fn root() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use std::process::Command;
 
 /// Runs `mpcbf-gen` and checks it failed cleanly: a non-zero exit, a
 /// message on stderr, and no panic.

@@ -1,0 +1,23 @@
+//! Helpers the CLI's integration tests share. Each test file compiles
+//! its own copy and uses what it needs.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// The workspace root, where the tests run the binary.
+pub fn root() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the crate sits in the workspace")
+        .to_path_buf()
+}
+
+/// Runs `mpcbf-gen` from the workspace root.
+pub fn mpcbf_gen(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcbf-gen"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("mpcbf-gen runs")
+}
