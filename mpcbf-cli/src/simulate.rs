@@ -34,7 +34,7 @@ impl Progress {
         Progress { bar }
     }
 
-    fn update(&mut self, done: usize, total: usize) {
+    fn update(&self, done: usize, total: usize) {
         if self.bar.elapsed() < Duration::from_secs(1) && done < total {
             return;
         }
@@ -174,9 +174,9 @@ pub fn simulate(
         }
     }
     let opts = options(args);
-    let mut progress = Progress::new("simulating");
+    let progress = Progress::new("simulating");
     let (cmp, traces) =
-        mpcbf_sim::compare::compare(&problem, &cert, &starts, &[kind], &opts, &mut |d, t| {
+        mpcbf_sim::compare::compare(&problem, &cert, &starts, &[kind], &opts, &|d, t| {
             progress.update(d, t)
         });
     progress.finish();
@@ -253,9 +253,9 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
         starts.iter_mut().for_each(|s| s.steps = k);
     }
     let opts = options(args);
-    let mut progress = Progress::new("comparing");
+    let progress = Progress::new("comparing");
     let (cmp, traces) =
-        mpcbf_sim::compare::compare(&problem, &cert, &starts, &Kind::ALL, &opts, &mut |d, t| {
+        mpcbf_sim::compare::compare(&problem, &cert, &starts, &Kind::ALL, &opts, &|d, t| {
             progress.update(d, t)
         });
     progress.finish();
@@ -308,8 +308,8 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
 pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let steps = args.steps.unwrap_or(150);
-    let mut progress = Progress::new("region of attraction");
-    let report = roa::map(&problem, &cert, g, steps, &options(args), &mut |d, t| {
+    let progress = Progress::new("region of attraction");
+    let report = roa::map(&problem, &cert, g, steps, &options(args), &|d, t| {
         progress.update(d, t)
     });
     progress.finish();
@@ -355,7 +355,7 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
 pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let steps = args.steps.unwrap_or(150);
-    let mut progress = Progress::new("monte carlo");
+    let progress = Progress::new("monte carlo");
     let report = montecarlo::run_many(
         &problem,
         &cert,
@@ -363,7 +363,7 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
         seed,
         steps,
         &options(args),
-        &mut |d, t| progress.update(d, t),
+        &|d, t| progress.update(d, t),
     );
     progress.finish();
     if args.json {

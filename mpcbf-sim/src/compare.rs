@@ -5,6 +5,7 @@ use mpcbf_dsl::Problem;
 use serde::Serialize;
 
 use crate::closed_loop::{Kind, Options, RunReport, Start, Trace, run};
+use crate::parallel::{self, Progress};
 use mpcbf_codegen::certificate::{Certificate, Verified};
 
 /// The comparison of one spec.
@@ -19,28 +20,28 @@ pub struct Comparison {
     pub runs: Vec<RunReport>,
 }
 
-/// Runs every kind in `kinds` from every start; `progress` is called after
-/// each run with (done, total). Returns the table and the traces in the
-/// same order.
+/// Runs every kind in `kinds` from every start, in parallel; `progress` is
+/// called after each run with (done, total). Returns the table and the
+/// traces in the order start by start, kind by kind.
 pub fn compare(
     problem: &Problem,
     cert: &Verified<Certificate>,
     starts: &[Start],
     kinds: &[Kind],
     opts: &Options,
-    progress: &mut dyn FnMut(usize, usize),
+    progress: Progress<'_>,
 ) -> (Comparison, Vec<Trace>) {
-    let total = starts.len() * kinds.len();
-    let mut runs = Vec::with_capacity(total);
-    let mut traces = Vec::with_capacity(total);
-    for start in starts {
-        for &kind in kinds {
-            let (r, t) = run(problem, cert, kind, start, opts);
-            runs.push(r);
-            traces.push(t);
-            progress(runs.len(), total);
-        }
-    }
+    let jobs: Vec<(&Start, Kind)> = starts
+        .iter()
+        .flat_map(|s| kinds.iter().map(move |k| (s, *k)))
+        .collect();
+    let (runs, traces) = parallel::map(
+        &jobs,
+        |(start, kind)| run(problem, cert, *kind, start, opts),
+        progress,
+    )
+    .into_iter()
+    .unzip();
     (
         Comparison {
             system: problem.name.clone(),

@@ -11,6 +11,7 @@
 //! - [`region`]: the sampling box, grids and random safe starts;
 //! - [`roa`] and [`montecarlo`]: the region-of-attraction map and random
 //!   safe starts, with their tallies;
+//! - [`parallel`]: independent runs on every core, in a deterministic order;
 //! - [`plot`]: the SVG figures;
 //! - [`reference`](mod@reference): the online subproblem rebuilt for Clarabel (feature
 //!   `solver`), for tests and benchmarks.
@@ -21,6 +22,7 @@ pub mod closed_loop;
 pub mod compare;
 pub mod interp;
 pub mod montecarlo;
+pub mod parallel;
 pub mod plot;
 #[cfg(feature = "solver")]
 pub mod reference;

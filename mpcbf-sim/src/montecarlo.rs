@@ -9,6 +9,7 @@ use mpcbf_runtime::Status;
 use serde::Serialize;
 
 use crate::closed_loop::{Kind, Options, Start, run};
+use crate::parallel::{self, Progress};
 use crate::region;
 
 /// The JSON of `montecarlo`.
@@ -81,7 +82,7 @@ fn certified(s: &Status) -> bool {
 }
 
 /// MPCBF from `runs` random safe starts drawn with `seed`, `steps` steps
-/// each. `progress(done, total)` is called after each run.
+/// each, in parallel. `progress(done, total)` is called after each run.
 pub fn run_many(
     problem: &Problem,
     cert: &Verified<Certificate>,
@@ -89,7 +90,7 @@ pub fn run_many(
     seed: u64,
     steps: usize,
     opts: &Options,
-    progress: &mut dyn FnMut(usize, usize),
+    progress: Progress<'_>,
 ) -> MonteCarlo {
     let bounds = region::bounds(problem, cert);
     let starts = region::random_safe_starts(problem, &bounds, runs, seed);
@@ -100,15 +101,24 @@ pub fn run_many(
     let mut times = Vec::new();
     let (mut violations, mut certified_violations) = (0, 0);
     let (mut verified, mut feasible, mut reached) = (0, 0, 0);
-    for (i, x0) in starts.iter().enumerate() {
-        let start = Start {
-            label: format!("mc{i}"),
-            x0: x0.clone(),
-            mode: Mode::Controller,
-            u_ref: None,
-            steps,
-        };
-        let (r, t) = run(problem, cert, Kind::Mpcbf, &start, &opts);
+    let labelled: Vec<(usize, &Vec<f64>)> = starts.iter().enumerate().collect();
+    let finished = parallel::map(
+        &labelled,
+        |(i, x0)| {
+            let start = Start {
+                label: format!("mc{i}"),
+                x0: (*x0).clone(),
+                mode: Mode::Controller,
+                u_ref: None,
+                steps,
+            };
+            run(problem, cert, Kind::Mpcbf, &start, &opts)
+        },
+        progress,
+    );
+    // Tallied in the order of the starts, so the report does not depend on
+    // which thread finished first.
+    for (r, t) in finished {
         violations += r.violations;
         // Theorem 2's claim: an input from a verified plan (or a set's law)
         // keeps the exact model safe.
@@ -133,7 +143,6 @@ pub fn run_many(
         }
         reached += usize::from(r.goal_reached_at.is_some());
         times.extend_from_slice(&t.solve_us);
-        progress(i + 1, starts.len());
     }
     let mut sorted = times.clone();
     sorted.sort_by(f64::total_cmp);

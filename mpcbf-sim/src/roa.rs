@@ -8,6 +8,7 @@ use mpcbf_dsl::model::Mode;
 use serde::Serialize;
 
 use crate::closed_loop::{Kind, Options, Start, run};
+use crate::parallel::{self, Progress};
 use crate::region::{self, Bounds};
 
 /// How a start of the map ended.
@@ -71,15 +72,15 @@ pub struct RoaRow {
 }
 
 /// Runs every controller from every safe point of a `g × g` grid (`g` at
-/// least 2) for `steps` steps. `progress(done, total)` is called after
-/// each run.
+/// least 2) for `steps` steps, in parallel. `progress(done, total)` is
+/// called after each run.
 pub fn map(
     problem: &Problem,
     cert: &Verified<Certificate>,
     g: usize,
     steps: usize,
     opts: &Options,
-    progress: &mut dyn FnMut(usize, usize),
+    progress: Progress<'_>,
 ) -> RoaReport {
     let g = g.max(2);
     let bounds = region::bounds(problem, cert);
@@ -88,34 +89,42 @@ pub fn map(
         plan_every: 0,
         ..opts.clone()
     };
-    let total = points.iter().filter(|(_, s)| *s).count() * Kind::ALL.len();
-    let mut done = 0;
-    let mut controllers = Vec::new();
-    for kind in Kind::ALL {
-        let mut outcomes = Vec::with_capacity(points.len());
-        for (x, safe) in &points {
-            if !safe {
-                outcomes.push(Outcome::Unsafe);
-                continue;
-            }
+    // Every (controller, safe grid point) is one independent run.
+    let jobs: Vec<(Kind, &Vec<f64>)> = Kind::ALL
+        .iter()
+        .flat_map(|k| points.iter().filter(|(_, s)| *s).map(move |(x, _)| (*k, x)))
+        .collect();
+    let results = parallel::map(
+        &jobs,
+        |(kind, x)| {
             let start = Start {
                 label: "grid".to_string(),
-                x0: x.clone(),
+                x0: (*x).clone(),
                 mode: Mode::Controller,
                 u_ref: None,
                 steps,
             };
-            let (r, _) = run(problem, cert, kind, &start, &opts);
-            outcomes.push(if r.violations > 0 {
+            let (r, _) = run(problem, cert, *kind, &start, &opts);
+            if r.violations > 0 {
                 Outcome::Violated
             } else if r.goal_reached_at.is_some() {
                 Outcome::Reached
             } else {
                 Outcome::Safe
-            });
-            done += 1;
-            progress(done, total);
-        }
+            }
+        },
+        progress,
+    );
+    let mut results = results.into_iter();
+    let mut controllers = Vec::new();
+    for kind in Kind::ALL {
+        let outcomes: Vec<Outcome> = points
+            .iter()
+            .map(|(_, safe)| match safe {
+                true => results.next().unwrap_or(Outcome::Unsafe),
+                false => Outcome::Unsafe,
+            })
+            .collect();
         let count = |o: Outcome| outcomes.iter().filter(|c| **c == o).count();
         controllers.push(RoaRow {
             controller: kind.name().to_string(),

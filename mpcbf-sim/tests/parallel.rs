@@ -1,0 +1,75 @@
+//! The lab's runs go to every core, and the reports are the same as on one
+//! thread: every field but the measured times.
+
+use mpcbf_sim::{Kind, Options, compare, montecarlo, roa};
+
+fn load(
+    name: &str,
+) -> (
+    mpcbf_dsl::Problem,
+    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) {
+    let spec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.mpcbf"));
+    mpcbf_codegen::load_committed(&spec).unwrap()
+}
+
+/// `f` on a pool of `threads` threads.
+fn on<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+#[test]
+fn reports_do_not_depend_on_the_number_of_threads() {
+    let (p, cert) = load("linear2d");
+    let opts = Options {
+        disturbance: 1e-3,
+        ..Options::default()
+    };
+    let none = &|_: usize, _: usize| {};
+    let roa = |t| on(t, || roa::map(&p, &cert, 5, 30, &opts, none));
+    let (a, b) = (roa(1), roa(4));
+    let cells = |r: &roa::RoaReport| -> Vec<Vec<&str>> {
+        r.controllers.iter().map(|c| c.cells.clone()).collect()
+    };
+    assert_eq!(cells(&a), cells(&b));
+    assert!(
+        a.controllers.iter().any(|c| c.reached + c.safe > 0),
+        "the map ran"
+    );
+
+    let mc = |t| on(t, || montecarlo::run_many(&p, &cert, 8, 3, 30, &opts, none));
+    let (a, b) = (mc(1), mc(4));
+    let tally = |m: &montecarlo::MonteCarlo| {
+        (
+            m.runs,
+            m.violations,
+            m.violations_under_certified_inputs,
+            m.runs_with_a_verified_plan,
+            m.recursively_feasible_runs,
+            m.goal_reached_runs,
+            m.times.len(),
+        )
+    };
+    assert_eq!(tally(&a), tally(&b));
+    assert_eq!(a.runs, 8);
+
+    let starts = mpcbf_sim::scenarios(&p);
+    let cmp = |t| {
+        on(t, || {
+            let (c, traces) = compare::compare(&p, &cert, &starts, &Kind::ALL, &opts, none);
+            let states: Vec<Vec<Vec<f64>>> = traces.into_iter().map(|t| t.states).collect();
+            let costs: Vec<(String, String, u64)> = c
+                .runs
+                .iter()
+                .map(|r| (r.start.clone(), r.controller.clone(), r.cost.to_bits()))
+                .collect();
+            (costs, states)
+        })
+    };
+    assert_eq!(cmp(1), cmp(4), "same runs, same order, same bits");
+}
