@@ -120,9 +120,13 @@ pub fn map(
     for kind in Kind::ALL {
         let outcomes: Vec<Outcome> = points
             .iter()
-            .map(|(_, safe)| match safe {
-                true => results.next().unwrap_or(Outcome::Unsafe),
-                false => Outcome::Unsafe,
+            // The runs come back in job order: each safe point takes the next.
+            .map(|(_, safe)| {
+                if *safe {
+                    results.next().unwrap_or(Outcome::Unsafe)
+                } else {
+                    Outcome::Unsafe
+                }
             })
             .collect();
         let count = |o: Outcome| outcomes.iter().filter(|c| **c == o).count();
