@@ -9,12 +9,8 @@ use std::process::Command;
 
 use mpcbf_codegen::{Builder, Synthesis};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+mod common;
+use common::root;
 
 /// A fresh directory under target/ holding a copy of linear2d's spec and
 /// certificate.

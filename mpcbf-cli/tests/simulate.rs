@@ -3,19 +3,9 @@
 //! from MPCBF only where the paper says they should, and the CLI's JSON is
 //! the documented contract.
 
+mod common;
+use common::{load, mpcbf_gen};
 use mpcbf_sim::{self as sim, Kind, Options};
-
-/// A spec from `specs/` with its committed certificate, verified.
-fn load(
-    name: &str,
-) -> (
-    mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) {
-    let spec =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.mpcbf"));
-    mpcbf_codegen::load_committed(&spec).unwrap()
-}
 
 /// Zero safety violations (margin tolerance 0: every state has
 /// `min_i g_i ≥ 0`) for MPCBF on every scenario of every spec, over the
@@ -155,18 +145,6 @@ fn baselines_use_their_horizons_and_costs_add_up() {
         "{cost} vs {}",
         r.cost
     );
-}
-
-fn mpcbf_gen(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_mpcbf-gen"))
-        .args(args)
-        .current_dir(
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .parent()
-                .unwrap(),
-        )
-        .output()
-        .unwrap()
 }
 
 fn json(out: &std::process::Output) -> serde_json::Value {

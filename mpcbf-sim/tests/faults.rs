@@ -5,22 +5,12 @@
 //! state stays safe whenever a certified input (a verified plan, the
 //! Theorem 1 fallback or a set's local law) was applied.
 
+mod common;
+use common::load;
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;
 use mpcbf_sim::{self as sim, Kind, Options};
-
-/// A spec from `specs/` with its committed certificate, verified.
-fn load(
-    name: &str,
-) -> (
-    mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) {
-    let spec =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.mpcbf"));
-    mpcbf_codegen::load_committed(&spec).unwrap()
-}
 
 fn certified(s: &Status) -> bool {
     matches!(

@@ -1,18 +1,9 @@
 //! The lab's runs go to every core, and the reports are the same as on one
 //! thread: every field but the measured times.
 
+mod common;
+use common::load;
 use mpcbf_sim::{Kind, Options, compare, montecarlo, roa};
-
-fn load(
-    name: &str,
-) -> (
-    mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) {
-    let spec =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{name}.mpcbf"));
-    mpcbf_codegen::load_committed(&spec).unwrap()
-}
 
 /// `f` on a pool of `threads` threads.
 fn on<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {

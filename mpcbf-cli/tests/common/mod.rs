@@ -21,3 +21,15 @@ pub fn mpcbf_gen(args: &[&str]) -> Output {
         .output()
         .expect("mpcbf-gen runs")
 }
+
+/// A spec from `specs/` with its committed certificate, verified (never
+/// synthesized).
+pub fn load(
+    name: &str,
+) -> (
+    mpcbf_dsl::Problem,
+    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) {
+    let spec = root().join(format!("specs/{name}.mpcbf"));
+    mpcbf_codegen::load_committed(&spec).unwrap()
+}

@@ -1,0 +1,25 @@
+//! Helpers the lab's integration tests share. Each test file compiles its
+//! own copy and uses what it needs.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the crate sits in the workspace")
+        .to_path_buf()
+}
+
+/// A spec from `specs/` with its committed certificate, verified (never
+/// synthesized).
+pub fn load(
+    name: &str,
+) -> (
+    mpcbf_dsl::Problem,
+    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) {
+    let spec = root().join(format!("specs/{name}.mpcbf"));
+    mpcbf_codegen::load_committed(&spec).unwrap()
+}
