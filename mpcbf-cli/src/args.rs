@@ -48,6 +48,27 @@ pub fn non_negative(s: &str) -> Result<f64, String> {
     }
 }
 
+/// What `--disturbance` names: a bound `d` (uniform in `[−d, d]` on every
+/// state), or `spec`, the box the spec's `disturbance` section declares.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DisturbanceArg {
+    /// `[−d, d]` on every state.
+    Bound(f64),
+    /// The spec's declared box.
+    Spec,
+}
+
+/// `spec`, or a finite number of at least zero.
+pub fn disturbance(s: &str) -> Result<DisturbanceArg, String> {
+    if s.trim() == "spec" {
+        Ok(DisturbanceArg::Spec)
+    } else {
+        non_negative(s)
+            .map(DisturbanceArg::Bound)
+            .map_err(|e| format!("{e}, or `spec` for the spec's declared box"))
+    }
+}
+
 /// A count in `lo..=hi`.
 fn count(s: &str, lo: usize, hi: usize) -> Result<usize, String> {
     let v: usize = s

@@ -133,10 +133,14 @@ struct SimArgs {
     /// The horizon of the `classic-long` baseline.
     #[arg(long, default_value_t = 100, value_parser = args::long_horizon)]
     long_horizon: usize,
-    /// Model mismatch: add a disturbance uniform in [-D, D] to every state
-    /// of the plant each step (seeded by --disturbance-seed).
-    #[arg(long, default_value_t = 0.0, value_parser = args::non_negative)]
-    disturbance: f64,
+    /// Model mismatch: add a disturbance to every state of the plant each
+    /// step, from [-D, D], or with `spec` from the box the spec's
+    /// `disturbance` section declares (seeded by --disturbance-seed).
+    #[arg(long, default_value = "0", value_parser = args::disturbance)]
+    disturbance: args::DisturbanceArg,
+    /// How each step's disturbance is drawn from its box.
+    #[arg(long, value_enum, default_value_t = DrawArg::Uniform)]
+    disturbance_draw: DrawArg,
     /// The seed of the disturbance.
     #[arg(long, default_value_t = 1)]
     disturbance_seed: u64,
@@ -160,6 +164,20 @@ enum ControllerArg {
     ClassicLong,
     /// CBF-only: horizon one with the terminal sets.
     Cbf,
+    /// MPCBF without the tube of the spec's declared disturbance (the
+    /// nominal controller, safe only for the exact model).
+    MpcbfNominal,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum DrawArg {
+    /// Uniformly from the box.
+    Uniform,
+    /// A random vertex of the box: every state at a bound.
+    Vertex,
+    /// The worst vertex for safety each step: the least safe-set margin
+    /// after the step.
+    Adversarial,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

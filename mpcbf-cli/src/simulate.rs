@@ -11,10 +11,11 @@ use mpcbf_codegen::certificate::{Certificate, Verified};
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
 use mpcbf_sim::plot::{self, Series};
-use mpcbf_sim::{Kind, Options, RunReport, Start, montecarlo, region, roa};
+use mpcbf_sim::{Draw, Kind, Options, RunReport, Start, montecarlo, region, roa};
 use serde::Serialize;
 
-use super::{ControllerArg, ModeArg, SimArgs};
+use super::args::DisturbanceArg;
+use super::{ControllerArg, DrawArg, ModeArg, SimArgs};
 
 /// A progress bar on stderr. indicatif draws it only on a terminal; it
 /// appears once a job has run for a second, so quick runs print nothing.
@@ -65,14 +66,32 @@ fn setup(spec: &Path) -> Result<(Problem, Verified<Certificate>), ExitCode> {
     }
 }
 
-fn options(sim: &SimArgs) -> Options {
-    Options {
+/// The simulation options, or an error if `--disturbance spec` names a
+/// box the spec does not declare.
+fn options(sim: &SimArgs, problem: &mpcbf_dsl::Problem) -> Result<Options, ExitCode> {
+    let (disturbance, from_spec) = match sim.disturbance {
+        DisturbanceArg::Bound(d) => (d, false),
+        DisturbanceArg::Spec if problem.disturbance.is_some() => (0.0, true),
+        DisturbanceArg::Spec => {
+            eprintln!(
+                "error: --disturbance spec: the spec declares no disturbance; add a `disturbance {{ … }}` section or give a bound, e.g. --disturbance 0.001"
+            );
+            return Err(ExitCode::from(2));
+        }
+    };
+    Ok(Options {
         goal_tol: sim.goal_tol,
         long_horizon: sim.long_horizon,
-        disturbance: sim.disturbance,
+        disturbance,
         seed: sim.disturbance_seed,
+        from_spec,
+        draw: match sim.disturbance_draw {
+            DrawArg::Uniform => Draw::Uniform,
+            DrawArg::Vertex => Draw::Vertex,
+            DrawArg::Adversarial => Draw::Adversarial,
+        },
         ..Options::default()
-    }
+    })
 }
 
 fn print_json<T: Serialize>(v: &T) -> Result<(), ExitCode> {
@@ -150,6 +169,7 @@ pub fn simulate(
         ControllerArg::Classic => Kind::Classic,
         ControllerArg::ClassicLong => Kind::ClassicLong,
         ControllerArg::Cbf => Kind::Cbf,
+        ControllerArg::MpcbfNominal => Kind::MpcbfNominal,
     };
     for s in &mut starts {
         if let Some(k) = args.steps {
@@ -173,7 +193,7 @@ pub fn simulate(
             );
         }
     }
-    let opts = options(args);
+    let opts = options(args, &problem)?;
     let progress = Progress::new("simulating");
     let (cmp, traces) =
         mpcbf_sim::compare::compare(&problem, &cert, &starts, &[kind], &opts, &|d, t| {
@@ -252,10 +272,10 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
     if let Some(k) = args.steps {
         starts.iter_mut().for_each(|s| s.steps = k);
     }
-    let opts = options(args);
+    let opts = options(args, &problem)?;
     let progress = Progress::new("comparing");
     let (cmp, traces) =
-        mpcbf_sim::compare::compare(&problem, &cert, &starts, &Kind::ALL, &opts, &|d, t| {
+        mpcbf_sim::compare::compare(&problem, &cert, &starts, &Kind::for_problem(&problem), &opts, &|d, t| {
             progress.update(d, t)
         });
     progress.finish();
@@ -309,7 +329,7 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let steps = args.steps.unwrap_or(150);
     let progress = Progress::new("region of attraction");
-    let report = roa::map(&problem, &cert, g, steps, &options(args), &|d, t| {
+    let report = roa::map(&problem, &cert, g, steps, &options(args, &problem)?, &|d, t| {
         progress.update(d, t)
     });
     progress.finish();
@@ -362,7 +382,7 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
         runs,
         seed,
         steps,
-        &options(args),
+        &options(args, &problem)?,
         &|d, t| progress.update(d, t),
     );
     progress.finish();

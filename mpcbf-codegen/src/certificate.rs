@@ -69,8 +69,32 @@ pub struct Margins {
     pub input_rows: Vec<f64>,
     /// Per safe-set constraint: `c − 2‖b‖_X` for halfspaces, the smallest
     /// eigenvalue of the normalized S-lemma matrix for quadratics, and
-    /// `(λ_min(G) − N·max|residual|)/max|q_α|` for SOS certificates.
+    /// `(λ_min(G) − N·max|residual|)/max|q_α|` for SOS certificates. With
+    /// a disturbance, these are the margins of the inflated set against the
+    /// tightened constraints (see [`Robust`]).
     pub safe_set: Vec<f64>,
+    /// With a disturbance: the robust conditions' margins.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<Robust>,
+}
+
+/// The margins of the robust conditions of one set (docs/robust.md).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Robust {
+    /// `1 − ρ − max_{w ∈ W} ‖r + w‖_P`: the local law keeps the set
+    /// invariant under every disturbance in `W`.
+    pub backup: f64,
+    /// `1 − ρ − max_{w ∈ W} ‖r + A_cl Φ^{N−1} w‖_P`: a shifted plan that
+    /// ended in the set still ends in it after a disturbance.
+    pub terminal: f64,
+    /// `s = max_{e ∈ B_N} ‖e‖_P`: the set inflated by `1 + s` covers the
+    /// last stage's error box around every point of the set.
+    pub inflation: f64,
+    /// Per input, the room left for the local law at the last stage of a
+    /// shifted plan, under the tube's tightening.
+    pub terminal_inputs: Vec<f64>,
+    /// Per polytopic input row, the same.
+    pub terminal_rows: Vec<f64>,
 }
 
 /// One invariant set `C_j = {x : h_j(x) = 1 − (x − x̄)ᵀ P (x − x̄) ≥ 0}` with
@@ -123,6 +147,11 @@ pub struct Certificate {
     pub spec_sha256: String,
     /// The invariance condition synthesis imposed.
     pub invariance: Invariance,
+    /// The disturbance box the sets are robust to, as the spec declares it
+    /// (absent for a spec without a `disturbance` section). Verification
+    /// refuses a certificate whose box is not the spec's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<mpcbf_dsl::model::Disturbance>,
     /// One set per fixed point, in spec order.
     pub sets: Vec<CertifiedSet>,
 }

@@ -31,6 +31,7 @@ pub mod quadratic;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;
+pub mod tube;
 pub mod verify;
 
 use std::path::{Path, PathBuf};

@@ -56,6 +56,39 @@ pub struct Lowered {
     pub sets: Vec<TerminalData>,
     /// The stage and terminal costs.
     pub cost: CostData,
+    /// With a declared disturbance: the tube (see [`crate::tube`]).
+    pub tube: Option<TubeData>,
+}
+
+/// The tube's tables as the runtime's [`mpcbf_runtime::Tube`] reads them,
+/// flattened stage-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TubeData {
+    /// The disturbance's half-widths `m`, per state.
+    pub half_width: Vec<f64>,
+    /// `K_t`, `nu × nx`.
+    pub gain: Vec<f64>,
+    /// `ē_k`, `(N + 1) × nx`.
+    pub state: Vec<f64>,
+    /// `κ_k`, `(N + 1) × n_safe`.
+    pub safe: Vec<f64>,
+    /// `T_k` of the input bounds, `N × nu`.
+    pub inputs: Vec<f64>,
+    /// `T_k` of the input rows, `N × n_rows`.
+    pub rows: Vec<f64>,
+}
+
+impl TubeData {
+    fn of(t: &crate::tube::Tube) -> TubeData {
+        TubeData {
+            half_width: t.half_width.clone(),
+            gain: row_major(&t.gain),
+            state: t.state.concat(),
+            safe: t.safe.concat(),
+            inputs: t.inputs.concat(),
+            rows: t.rows.concat(),
+        }
+    }
 }
 
 /// One safe-set constraint with its derivatives and its class.
@@ -298,6 +331,12 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             goal: p.mpc.goal.clone(),
             goal_input: p.mpc.goal_input.clone(),
         },
+        // Verification built the same tube before the certificate could be
+        // verified, so it cannot fail here.
+        tube: crate::tube::Tube::of(p)
+            .ok()
+            .flatten()
+            .map(|t| TubeData::of(&t)),
     }
 }
 

@@ -9,10 +9,11 @@ use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 
 use crate::certificate::{
-    Certificate, CertifiedSet, Margins, Multiplier, SetFacts, Verified, unit_ball_volume,
+    Certificate, CertifiedSet, Margins, Multiplier, Robust, SetFacts, Verified, unit_ball_volume,
 };
 use crate::quadratic::{Quadratic, normalized_min_eig};
 use crate::synth_linalg::{max_eig, spd_inverse};
+use crate::tube::{self, Tube};
 
 /// The smallest margin accepted. Margins are relative (normalized
 /// eigenvalues, a contraction factor, distances in the constraint's own
@@ -93,6 +94,41 @@ pub enum Condition {
     /// The SOS certificate of a polynomial constraint does not hold.
     #[error("the set leaves the safe set through `{0}` (SOS certificate)")]
     SafeSetSos(String),
+    /// The certificate's disturbance box is not the spec's.
+    #[error("the certificate is for another disturbance box than the spec's")]
+    DisturbanceMismatch,
+    /// The tube of the spec could not be built.
+    #[error("{0}")]
+    Tube(#[from] tube::TubeError),
+    /// Some disturbance in `W` takes the local law out of the set.
+    /// Shrinking cannot help: a smaller set only makes `W` relatively larger.
+    #[error("the set is not robustly invariant: some disturbance in W takes the local law out of it")]
+    NotRobustlyInvariant,
+    /// A shifted plan that ended in the set can leave it after a disturbance.
+    #[error("a shifted plan that ends in the set can leave it after a disturbance in W")]
+    TerminalNotRobust,
+    /// The local law at the last stage of a shifted plan can break the
+    /// tightened bound of an input.
+    #[error("input `{0}` of the local law leaves its tightened bounds at the last stage of a shifted plan")]
+    InputTube(String),
+    /// The same for a polytopic input row.
+    #[error("input constraint `{0}` of the local law breaks its tightening at the last stage of a shifted plan")]
+    InputRowTube(String),
+}
+
+impl Condition {
+    /// Whether shrinking the set cannot help: invariance does not depend on
+    /// the set's size, and robust invariance only gets harder.
+    pub fn size_cannot_help(&self) -> bool {
+        matches!(
+            self,
+            Condition::NotInvariant
+                | Condition::NotRobustlyInvariant
+                | Condition::TerminalNotRobust
+                | Condition::Tube(_)
+                | Condition::DisturbanceMismatch
+        )
+    }
 }
 
 impl std::fmt::Display for Failure {
@@ -132,6 +168,17 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
         }));
         return Err(failures);
     }
+    if cert.disturbance != problem.disturbance {
+        failures.push(general(Condition::DisturbanceMismatch));
+        return Err(failures);
+    }
+    let tube = match Tube::of(problem) {
+        Ok(t) => t,
+        Err(e) => {
+            failures.push(general(Condition::Tube(e)));
+            return Err(failures);
+        }
+    };
     let mut facts = Vec::with_capacity(cert.sets.len());
     for (set, fp) in cert.sets.iter().zip(&problem.fixed_points) {
         if set.fixed_point != fp.name || set.center != fp.state || set.input != fp.input {
@@ -142,7 +189,7 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
             });
             continue;
         }
-        match verify_set(problem, set) {
+        match verify_set(problem, tube.as_ref(), set) {
             Ok(f) => facts.push(f),
             Err(f) => failures.extend(f),
         }
@@ -161,8 +208,14 @@ fn short(h: &str) -> String {
 }
 
 /// Checks one set and returns its margins and size, all recomputed from
-/// the stored `P` and `K`.
-pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec<Failure>> {
+/// the stored `P` and `K`. With a tube (a spec with a disturbance), the
+/// robust conditions of docs/robust.md are checked too, and containment is
+/// checked for the inflated set against the tightened constraints.
+pub fn verify_set(
+    problem: &Problem,
+    tube: Option<&Tube>,
+    set: &CertifiedSet,
+) -> Result<SetFacts, Vec<Failure>> {
     let (n, m) = (problem.n(), problem.m());
     let fail = |condition: Condition, margin: Option<f64>| Failure {
         fixed_point: set.fixed_point.clone(),
@@ -207,7 +260,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec
     let a_cl = &d.a + &d.b * &set.k;
     let r = &d.a * &center + &d.b * &ubar + DVector::from_column_slice(&d.c) - &center;
     let r_p = (r.transpose() * p * &r)[(0, 0)].max(0.0).sqrt();
-    let invariance = match nalgebra::Cholesky::new(p.clone()) {
+    let rho = match nalgebra::Cholesky::new(p.clone()) {
         Some(chol) => {
             let l = chol.l();
             // λ_max(L⁻¹ A_clᵀ P A_cl L⁻ᵀ) = ρ²
@@ -215,10 +268,11 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec
                 return Err(vec![fail(Condition::SingularFactor, None)]);
             };
             let t = &linv * a_cl.transpose() * p * &a_cl * linv.transpose();
-            1.0 - max_eig(&t).max(0.0).sqrt() - r_p
+            max_eig(&t).max(0.0).sqrt()
         }
         None => f64::NAN,
     };
+    let invariance = 1.0 - rho - r_p;
     if !(invariance > MIN_MARGIN) {
         failures.push(fail(Condition::NotInvariant, Some(invariance)));
     }
@@ -257,10 +311,62 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec
         input_rows.push(margin);
     }
 
-    // Containment in every safe-set constraint.
+    // The robust conditions (docs/robust.md), and the inflation that
+    // containment below is checked with.
+    let robust = tube.map(|t| {
+        let backup = 1.0 - rho - tube::max_norm(p, &r, &t.disturbance);
+        if !(backup > MIN_MARGIN) {
+            failures.push(fail(Condition::NotRobustlyInvariant, Some(backup)));
+        }
+        let terminal = 1.0 - rho - tube::max_norm(p, &r, &(&a_cl * &t.terminal));
+        if !(terminal > MIN_MARGIN) {
+            failures.push(fail(Condition::TerminalNotRobust, Some(terminal)));
+        }
+        let zero = DVector::zeros(n);
+        let inflation = tube::max_norm(p, &zero, &t.last_box);
+        let last = t.horizon() - 1;
+        let mut terminal_inputs = Vec::with_capacity(m);
+        for (i, b) in problem.input_bounds.iter().enumerate() {
+            let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - t.inputs[last][i];
+            let row = set.k.row(i).transpose();
+            let spread = (row.transpose() * &x * &row)[(0, 0)].max(0.0).sqrt();
+            let margin = room - spread - tube::support(&row, &t.terminal);
+            let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
+            if !(margin > MIN_MARGIN || exact) {
+                failures.push(fail(Condition::InputTube(b.input.clone()), Some(margin)));
+            }
+            terminal_inputs.push(margin);
+        }
+        let mut terminal_rows = Vec::with_capacity(problem.input_rows.len());
+        for (ri, row) in problem.input_rows.iter().enumerate() {
+            let a = DVector::from_column_slice(&row.coeffs);
+            let room = row.upper - a.dot(&ubar) - t.rows[last][ri];
+            let ak = set.k.transpose() * &a;
+            let spread = (ak.transpose() * &x * &ak)[(0, 0)].max(0.0).sqrt();
+            let margin = room - spread - tube::support(&ak, &t.terminal);
+            let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
+            if !(margin > MIN_MARGIN || exact) {
+                failures.push(fail(Condition::InputRowTube(row.source.clone()), Some(margin)));
+            }
+            terminal_rows.push(margin);
+        }
+        Robust {
+            backup,
+            terminal,
+            inflation,
+            terminal_inputs,
+            terminal_rows,
+        }
+    });
+
+    // Containment in every safe-set constraint: of the set itself, or with
+    // a disturbance, of the set inflated by `1 + s` in the constraint
+    // tightened by `2 κ_N` (docs/robust.md).
     let mut safe_set = Vec::with_capacity(problem.safe_set.len());
     for (c, mult) in problem.safe_set.iter().zip(&set.multipliers) {
         let Some(q) = Quadratic::around(&c.g, &set.center) else {
+            // Validation refuses a disturbance with polynomials of degree
+            // above 2, and the tube would have failed above.
             let margin = match mult {
                 Multiplier::Sos { s_factor, gram } => {
                     crate::sos::margin(&c.g.shift(&set.center), p, s_factor, gram)
@@ -272,6 +378,10 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec
             }
             safe_set.push(margin);
             continue;
+        };
+        let q = match (tube, &robust) {
+            (Some(t), Some(rb)) => robust_quadratic(&q, t, rb.inflation, safe_set.len()),
+            _ => q,
         };
         let margin = match mult {
             Multiplier::Halfspace if q.is_affine() => {
@@ -297,6 +407,7 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec
                 inputs,
                 input_rows,
                 safe_set,
+                robust,
             },
             log_det,
             volume: unit_ball_volume(n) * (log_det / 2.0).exp(),
@@ -305,6 +416,15 @@ pub fn verify_set(problem: &Problem, set: &CertifiedSet) -> Result<SetFacts, Vec
     } else {
         Err(failures)
     }
+}
+
+/// Safe-set row `i` around a set's center as a robust set must satisfy
+/// it: inflated by `1 + inflation`, tightened by `2 κ_{N,i}` (the
+/// `½ ēᵀ|H|ē` of the tube's last stage plus the curvature bound of the
+/// tightened check, which are equal; see docs/robust.md).
+pub fn robust_quadratic(q: &Quadratic, tube: &Tube, inflation: f64, i: usize) -> Quadratic {
+    let kappa = tube.safe[tube.horizon()][i];
+    tube::inflated(q, inflation, 2.0 * kappa)
 }
 
 /// `log det X` and the semi-axes of `{δ : δᵀ P δ ≤ 1}`, from `P`.

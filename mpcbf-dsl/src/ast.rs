@@ -198,6 +198,9 @@ pub enum Item {
     SafeSet(ConstraintBlock),
     /// `input_constraints { -1 <= u <= 1 … }`
     InputConstraints(ConstraintBlock),
+    /// `disturbance { -0.001 <= x <= 0.001 … }`: the bound on the additive
+    /// disturbance of the discrete-time model.
+    Disturbance(ConstraintBlock),
     /// `fixed_points { name = [..] … }`
     FixedPoints(AssignBlock),
     /// `mpc { horizon = …, … }`

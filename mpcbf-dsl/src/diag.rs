@@ -88,6 +88,7 @@ codes! {
     BoundOrder = "E0501": "a lower bound above its upper bound",
     UnboundedInput = "E0502": "an input without lower and upper bounds",
     NonLinearInputConstraint = "E0503": "an input constraint that is not linear in the inputs",
+    DisturbanceBound = "E0504": "a disturbance entry that is not a bound on one state, or a state bounded on one side only",
     NotEquilibrium = "E0601": "a fixed point that is not an equilibrium for any admissible input",
     FixedPointUnsafe = "E0602": "a fixed point outside the safe set or on its boundary",
     DuplicateFixedPoint = "E0603": "the same fixed point given twice",
@@ -253,6 +254,22 @@ pub fn line_col(source: &str, offset: usize) -> (usize, usize) {
         .unwrap_or(0)
         + 1;
     (line, col)
+}
+
+/// The span of 1-based line `line`, without its indentation and newline
+/// (empty at the end of the source if there is no such line).
+pub fn line_span(source: &str, line: usize) -> Span {
+    let mut start = 0;
+    for _ in 1..line {
+        match source[start..].find('\n') {
+            Some(i) => start += i + 1,
+            None => return Span::new(source.len(), source.len()),
+        }
+    }
+    let end = source[start..].find('\n').map_or(source.len(), |i| start + i);
+    let text = &source[start..end];
+    let indent = text.len() - text.trim_start().len();
+    Span::new(start + indent, start + text.trim_end().len())
 }
 
 fn floor_char_boundary(s: &str, mut i: usize) -> usize {

@@ -43,6 +43,11 @@ pub struct Problem {
     pub input_bounds: Vec<InputBound>,
     /// Extra polytopic input constraints `a·u <= b`.
     pub input_rows: Vec<InputRow>,
+    /// The bound on the additive disturbance of the discrete-time model,
+    /// `x⁺ = A x + B u + c + w` with `w ∈ W`, if the spec declares one.
+    /// Absent from the JSON when the spec has no `disturbance` section.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<Disturbance>,
     /// The fixed points around which invariant sets are synthesized.
     pub fixed_points: Vec<FixedPoint>,
     /// The predictive controller's settings.
@@ -184,6 +189,29 @@ pub struct InputRow {
     pub coeffs: Vec<f64>,
     /// The right-hand side.
     pub upper: f64,
+}
+
+/// The box `W = {w : lower ≤ w ≤ upper}` of the additive disturbance, one
+/// entry per state (zero on both sides for a state the spec does not
+/// name). The guarantees use its symmetric hull `|w_i| ≤ half_width()[i]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Disturbance {
+    /// Lower bound per state.
+    pub lower: Vec<f64>,
+    /// Upper bound per state.
+    pub upper: Vec<f64>,
+}
+
+impl Disturbance {
+    /// `max(|lower_i|, |upper_i|)` per state: the half-widths of the
+    /// symmetric box that the tube and the robust sets are computed for.
+    pub fn half_width(&self) -> Vec<f64> {
+        self.lower
+            .iter()
+            .zip(&self.upper)
+            .map(|(l, u)| l.abs().max(u.abs()))
+            .collect()
+    }
 }
 
 /// Which bound an equilibrium input sits on.

@@ -111,6 +111,7 @@ fn item(p: Pair<'_, Rule>) -> Item {
         }
         Rule::safe_set_block => Item::SafeSet(constraint_block(kw, whole, inner)),
         Rule::input_constraints_block => Item::InputConstraints(constraint_block(kw, whole, inner)),
+        Rule::disturbance_block => Item::Disturbance(constraint_block(kw, whole, inner)),
         other => unreachable!("the grammar has no item {other:?}"),
     }
 }
@@ -324,6 +325,7 @@ fn describe(rule: &Rule) -> Option<&'static str> {
         | Rule::kw_discretization
         | Rule::kw_safe_set
         | Rule::kw_input_constraints
+        | Rule::kw_disturbance
         | Rule::kw_fixed_points
         | Rule::kw_mpc
         | Rule::kw_scenario => "a section keyword",
@@ -385,7 +387,7 @@ fn syntax_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
 }
 
 /// Every keyword of the language.
-const KEYWORDS: [&str; 15] = [
+const KEYWORDS: [&str; 16] = [
     "system",
     "states",
     "inputs",
@@ -395,6 +397,7 @@ const KEYWORDS: [&str; 15] = [
     "discretization",
     "safe_set",
     "input_constraints",
+    "disturbance",
     "fixed_points",
     "mpc",
     "scenario",
@@ -470,7 +473,7 @@ fn syntax_hint(source: &str, pos: usize) -> Option<&'static str> {
     if before.trim().is_empty() && rest.chars().next().is_some_and(|c| c.is_alphabetic()) {
         return Some(
             "a statement starts with one of: system, states, inputs, const, dynamics, discretization, \
-             safe_set, input_constraints, fixed_points, mpc, scenario",
+             safe_set, input_constraints, disturbance, fixed_points, mpc, scenario",
         );
     }
     if rest.starts_with("**") {

@@ -69,6 +69,30 @@ pub struct TerminalSet<'a> {
     pub k: &'a [f64],
 }
 
+/// The tube of a model with a bounded additive disturbance
+/// `x⁺ = f(x, u) + w`, `|w_l| ≤ m_l` (docs/robust.md): the tightening that
+/// makes every verified plan safe for every disturbance sequence. All
+/// tables are computed and checked at build time.
+#[derive(Debug, Clone, Copy)]
+pub struct Tube<'a> {
+    /// The tube gain `K_t`, m×n: the shifted plan corrects its inputs by
+    /// `K_t` times the drift of its states.
+    pub gain: &'a [f64],
+    /// `ē_k`, the half-widths of stage `k`'s error box, for `k = 0 … N`
+    /// ((N + 1) × n).
+    pub state: &'a [f64],
+    /// `κ_k` of every safe-set constraint, for `k = 0 … N`
+    /// ((N + 1) × n_safe). Stage `k` checks
+    /// `g(x) − Σ_l ē_{k,l} |∂_l g(x)| − κ_k ≥ 0`.
+    pub safe: &'a [f64],
+    /// `T_k` of every input bound, for `k = 0 … N − 1` (N × m): stage `k`'s
+    /// input lies in `[lo + T_k, hi − T_k]`.
+    pub inputs: &'a [f64],
+    /// `T_k` of every polytopic input row, for `k = 0 … N − 1`
+    /// (N × n_rows): stage `k` checks `G u + T_k ≤ w`.
+    pub rows: &'a [f64],
+}
+
 /// A discrete-time affine model with polynomial safe-set constraints, box
 /// and polytopic input constraints, and certified terminal sets.
 pub trait Model {
@@ -139,6 +163,11 @@ pub trait Model {
     }
     /// The cost data.
     fn cost(&self) -> Cost<'_>;
+    /// The tube of a model with a declared disturbance. Default: none, and
+    /// the controller's guarantee is for the exact model.
+    fn tube(&self) -> Option<Tube<'_>> {
+        None
+    }
 }
 
 /// `h_j(x) = 1 − (x − x̄)ᵀ P (x − x̄)`.

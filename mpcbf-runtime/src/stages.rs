@@ -7,6 +7,8 @@
 //!   (`−g_i(x_k) + margin ≤ 0`), the others by their tangent halfspace at
 //!   the reference trajectory;
 //! - for `k < N`, the polytopic input rows at `u_k`;
+//! - with a tube (a declared disturbance), each of these tightened by its
+//!   stage's amount (docs/robust.md);
 //! - for `k = N`, the terminal constraint `(x_N − x̄_j)ᵀP_j(x_N − x̄_j) − 1 + margin ≤ 0`,
 //!   unless the subproblem has no terminal set.
 
@@ -189,6 +191,12 @@ pub struct Subproblem<'a, M: Model> {
     pub lin_a: &'a [f64],
     /// See `lin_a`.
     pub lin_b: &'a [f64],
+    /// With a tube: the tightening of every safe-set constraint at stages
+    /// 1 … N (N·n_safe), added to each; empty without.
+    pub tight: &'a [f64],
+    /// With a tube: the tightening of every input row at stages 0 … N − 1
+    /// (N·n_rows); empty without.
+    pub row_tight: &'a [f64],
     /// The classes of the safe-set constraints and their stored data (see
     /// [`classify`]).
     pub class: &'a [f64],
@@ -255,11 +263,16 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                 };
                 jr.fill(0.0);
                 let (jx, _) = jr.split_at_mut(nx.min(nw));
+                let tight = self
+                    .tight
+                    .get((k - 1) * d.n_safe + i)
+                    .copied()
+                    .unwrap_or(0.0);
                 match Class::from_code(self.class.get(i).copied().unwrap_or(f64::NAN)) {
                     Class::Affine => {
                         let a = self.aff_a.get(i * nx..(i + 1) * nx).unwrap_or(&[]);
                         let b = self.aff_b.get(i).copied().unwrap_or(f64::NAN);
-                        *ci = -(dot(a, x) + b) + self.safe_margin;
+                        *ci = -(dot(a, x) + b) + self.safe_margin + tight;
                         for (j, a) in jx.iter_mut().zip(a) {
                             *j = -a;
                         }
@@ -271,7 +284,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                         }
                         self.model.safe_gradient(i, x, self.grad);
                         let g = self.g.get(i).copied().unwrap_or(f64::NAN);
-                        *ci = -g + self.safe_margin;
+                        *ci = -g + self.safe_margin + tight;
                         for (j, g) in jx.iter_mut().zip(self.grad.iter()) {
                             *j = -g;
                         }
@@ -280,7 +293,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                         let at = (k - 1) * d.n_safe + i;
                         let a = self.lin_a.get(at * nx..(at + 1) * nx).unwrap_or(&[]);
                         let b = self.lin_b.get(at).copied().unwrap_or(f64::NAN);
-                        *ci = dot(a, x) + b;
+                        *ci = dot(a, x) + b + tight;
                         for (j, a) in jx.iter_mut().zip(a) {
                             *j = *a;
                         }
@@ -290,12 +303,17 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         }
         if k < d.horizon {
             let (g, rhs) = (self.model.rows(), self.model.rows_rhs());
-            for (coeffs, rhs) in g.chunks_exact(nu).zip(rhs).take(d.n_rows) {
+            for (r, (coeffs, rhs)) in g.chunks_exact(nu).zip(rhs).take(d.n_rows).enumerate() {
                 let Some((ci, jr)) = rows.next() else {
                     return;
                 };
                 jr.fill(0.0);
-                *ci = dot(coeffs, u) - rhs;
+                let tight = self
+                    .row_tight
+                    .get(k * d.n_rows + r)
+                    .copied()
+                    .unwrap_or(0.0);
+                *ci = dot(coeffs, u) - rhs + tight;
                 for (j, a) in jr.iter_mut().skip(nx + nu).zip(coeffs) {
                     *j = *a;
                 }

@@ -121,7 +121,7 @@ fn a_reachable_set_gives_a_verified_plan_and_its_first_input() {
     let mut u = [f64::NAN];
     let status = c.step(&x, &mut u);
     assert!(
-        matches!(status, Status::Optimal { set: 0, iterations } if iterations > 0),
+        matches!(status, Status::Optimal { set: 0, iterations, robust: false } if iterations > 0),
         "{status:?}"
     );
     let plan = c.plan().expect("a verified plan is kept");
@@ -171,7 +171,8 @@ fn a_failed_solver_falls_back_to_the_shifted_plan_then_the_local_law() {
         status,
         Status::Fallback {
             steps_since_solve: 1,
-            set: 0
+            set: 0,
+            robust: false
         }
     );
     assert_eq!(u[0], planned, "Theorem 1: the previous plan's next input");
@@ -180,7 +181,7 @@ fn a_failed_solver_falls_back_to_the_shifted_plan_then_the_local_law() {
     c.reset();
     let inside = [0.1, 0.0];
     let status = c.step(&inside, &mut u);
-    assert_eq!(status, Status::BackupLaw { set: 0 });
+    assert_eq!(status, Status::BackupLaw { set: 0, robust: false });
     assert!(
         (u[0] - (-0.1)).abs() <= 1e-15,
         "u = K x = −0.1, got {}",

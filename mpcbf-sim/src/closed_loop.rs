@@ -36,11 +36,26 @@ pub enum Kind {
     ClassicLong,
     /// CBF-only: horizon one with the terminal sets.
     Cbf,
+    /// MPCBF without the tube of a declared disturbance: the nominal
+    /// controller, safe only for the exact model (the comparison baseline
+    /// for robust specs; the same as `Mpcbf` for the others).
+    MpcbfNominal,
 }
 
 impl Kind {
     /// Every kind, in report order.
     pub const ALL: [Kind; 4] = [Kind::Mpcbf, Kind::Classic, Kind::ClassicLong, Kind::Cbf];
+
+    /// The kinds `compare` runs for `problem`: [`Kind::ALL`], and the
+    /// nominal MPCBF beside the robust one when the spec declares a
+    /// disturbance.
+    pub fn for_problem(problem: &Problem) -> Vec<Kind> {
+        let mut kinds = Kind::ALL.to_vec();
+        if problem.disturbance.is_some() {
+            kinds.insert(1, Kind::MpcbfNominal);
+        }
+        kinds
+    }
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -49,18 +64,19 @@ impl Kind {
             Kind::Classic => "classic",
             Kind::ClassicLong => "classic-long",
             Kind::Cbf => "cbf",
+            Kind::MpcbfNominal => "mpcbf-nominal",
         }
     }
 
     /// Whether the last predicted state must lie in a terminal set.
     pub fn terminal_sets(self) -> bool {
-        matches!(self, Kind::Mpcbf | Kind::Cbf)
+        matches!(self, Kind::Mpcbf | Kind::Cbf | Kind::MpcbfNominal)
     }
 
     /// The horizon it plans over.
     pub fn horizon(self, problem: &Problem, opts: &Options) -> usize {
         match self {
-            Kind::Mpcbf | Kind::Classic => problem.mpc.horizon,
+            Kind::Mpcbf | Kind::Classic | Kind::MpcbfNominal => problem.mpc.horizon,
             Kind::ClassicLong => opts.long_horizon,
             Kind::Cbf => 1,
         }
@@ -83,6 +99,109 @@ pub struct Options {
     pub disturbance: f64,
     /// The seed of the disturbance. Default 1.
     pub seed: u64,
+    /// Draw the disturbance from the box the spec declares (its
+    /// `disturbance` section) instead of `[−d, d]`. Default `false`.
+    pub from_spec: bool,
+    /// How each step's disturbance is drawn from its box. Default uniform.
+    pub draw: Draw,
+}
+
+/// How a step's disturbance is drawn from its box.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Draw {
+    /// Uniformly.
+    #[default]
+    Uniform,
+    /// A random vertex (each state at its lower or upper bound).
+    Vertex,
+    /// The worst vertex for safety: the one that leaves the least
+    /// safe-set margin after the step (a greedy adversary that pushes
+    /// towards the nearest constraint every step).
+    Adversarial,
+}
+
+impl Draw {
+    /// The name in reports and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Draw::Uniform => "uniform",
+            Draw::Vertex => "vertex",
+            Draw::Adversarial => "adversarial",
+        }
+    }
+}
+
+/// Vertices the adversary tries per step at most; a box with more has a
+/// random sample of this many examined.
+const MAX_ADVERSARY_VERTICES: usize = 1 << 10;
+
+/// The disturbance box of a run: `[lower, upper]` per state, or `None` for
+/// the exact model.
+fn disturbance_box(problem: &Problem, opts: &Options) -> Option<(Vec<f64>, Vec<f64>)> {
+    let n = problem.n();
+    let (lo, hi) = if opts.from_spec {
+        let w = problem.disturbance.as_ref()?;
+        (w.lower.clone(), w.upper.clone())
+    } else {
+        (vec![-opts.disturbance; n], vec![opts.disturbance; n])
+    };
+    lo.iter().zip(&hi).any(|(l, h)| h > l).then_some((lo, hi))
+}
+
+/// Adds one step's disturbance to `next`.
+fn disturb(
+    problem: &Problem,
+    opts: &Options,
+    (lo, hi): (&[f64], &[f64]),
+    rng: &mut rand_chacha::ChaCha8Rng,
+    next: &mut [f64],
+) {
+    match opts.draw {
+        // The historical formula for `[−d, d]`, so that earlier runs repeat.
+        Draw::Uniform if !opts.from_spec => {
+            for v in next.iter_mut() {
+                *v += opts.disturbance * (2.0 * rng.random::<f64>() - 1.0);
+            }
+        }
+        Draw::Uniform => {
+            for ((v, l), h) in next.iter_mut().zip(lo).zip(hi) {
+                *v += l + (h - l) * rng.random::<f64>();
+            }
+        }
+        Draw::Vertex => {
+            for ((v, l), h) in next.iter_mut().zip(lo).zip(hi) {
+                *v += if rng.random::<bool>() { *h } else { *l };
+            }
+        }
+        Draw::Adversarial => {
+            let free: Vec<usize> = (0..lo.len()).filter(|&i| hi[i] > lo[i]).collect();
+            let count = 1usize.checked_shl(free.len() as u32).unwrap_or(usize::MAX);
+            let vertex = |bits: usize, out: &mut Vec<f64>| {
+                out.clear();
+                out.extend(next.iter().zip(lo).map(|(v, l)| v + l));
+                for (b, &i) in free.iter().enumerate() {
+                    if bits >> b & 1 == 1 {
+                        out[i] += hi[i] - lo[i];
+                    }
+                }
+            };
+            let mut best = (f64::INFINITY, next.to_vec());
+            let mut cand = Vec::with_capacity(next.len());
+            for t in 0..count.min(MAX_ADVERSARY_VERTICES) {
+                let bits = if count <= MAX_ADVERSARY_VERTICES {
+                    t
+                } else {
+                    rng.random::<u64>() as usize
+                };
+                vertex(bits, &mut cand);
+                let m = problem.safe_margin(&cand);
+                if m < best.0 {
+                    best = (m, cand.clone());
+                }
+            }
+            next.copy_from_slice(&best.1);
+        }
+    }
 }
 
 impl Default for Options {
@@ -93,6 +212,8 @@ impl Default for Options {
             plan_every: 10,
             disturbance: 0.0,
             seed: 1,
+            from_spec: false,
+            draw: Draw::Uniform,
         }
     }
 }
@@ -183,8 +304,13 @@ pub struct RunReport {
     pub steps: usize,
     /// The horizon the controller planned over.
     pub horizon: usize,
-    /// The bound of the plant disturbance (0: the exact model).
+    /// The bound of the plant disturbance, the largest half-width of its
+    /// box (0: the exact model).
     pub disturbance: f64,
+    /// How it was drawn: `uniform`, `vertex` or `adversarial`.
+    pub disturbance_draw: String,
+    /// Whether it was drawn from the spec's declared box.
+    pub disturbance_from_spec: bool,
     /// Steps after which the state was outside the safe set (some
     /// `g_i(x_k) < 0`, k = 1..steps).
     pub violations: usize,
@@ -322,8 +448,10 @@ pub fn run(
     let mut buf = vec![0.0; workspace_len(d)];
     let settings = Settings {
         terminal_sets: kind.terminal_sets(),
+        robust: kind != Kind::MpcbfNominal,
         ..Settings::default()
     };
+    let noise = disturbance_box(problem, opts);
     let mut c =
         Controller::new(model.clone(), &mut buf, settings).expect("dimensions were validated");
     let mut x = start.x0.clone();
@@ -369,10 +497,8 @@ pub fn run(
         }
         cost += stage_cost(problem, &x, &u, trace.inputs.last().map(Vec::as_slice));
         model.step(&x, &u, &mut next);
-        if opts.disturbance > 0.0 {
-            for v in next.iter_mut() {
-                *v += opts.disturbance * (2.0 * rng.random::<f64>() - 1.0);
-            }
+        if let Some((lo, hi)) = &noise {
+            disturb(problem, opts, (lo, hi), &mut rng, &mut next);
         }
         std::mem::swap(&mut x, &mut next);
         trace.inputs.push(u.clone());
@@ -398,7 +524,14 @@ pub fn run(
         x0: start.x0.clone(),
         steps: start.steps,
         horizon,
-        disturbance: opts.disturbance,
+        disturbance: noise.as_ref().map_or(0.0, |(lo, hi)| {
+            lo.iter()
+                .zip(hi)
+                .map(|(l, h)| l.abs().max(h.abs()))
+                .fold(0.0, f64::max)
+        }),
+        disturbance_draw: opts.draw.name().to_string(),
+        disturbance_from_spec: opts.from_spec,
         violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
         min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
         statuses: counts,

@@ -113,6 +113,15 @@ impl Model for Interpreted {
             k,
         }
     }
+    fn tube(&self) -> Option<mpcbf_runtime::Tube<'_>> {
+        self.lowered.tube.as_ref().map(|t| mpcbf_runtime::Tube {
+            gain: &t.gain,
+            state: &t.state,
+            safe: &t.safe,
+            inputs: &t.inputs,
+            rows: &t.rows,
+        })
+    }
     fn cost(&self) -> Cost<'_> {
         let c = &self.lowered.cost;
         Cost {

@@ -93,6 +93,73 @@ fn header(l: &Lowered, spec_label: &str) -> String {
     h
 }
 
+/// The tube's constants and the `Model::tube` method, for a spec with a
+/// disturbance; nothing otherwise (the trait's default says there is none).
+fn tube_items(l: &Lowered, rt: &TokenStream, n_l: &Literal) -> (TokenStream, TokenStream) {
+    let Some(t) = &l.tube else {
+        return (TokenStream::new(), TokenStream::new());
+    };
+    let d = l.dims;
+    let us = Literal::usize_unsuffixed;
+    let (n, m, h) = (d.nx, d.nu, d.horizon);
+    let (w, gain, state, safe, inputs, rows) = (
+        array(&t.half_width),
+        array(&t.gain),
+        array(&t.state),
+        array(&t.safe),
+        array(&t.inputs),
+        array(&t.rows),
+    );
+    let (mn, hs, hsafe, hm, hr) = (
+        us(m * n),
+        us((h + 1) * n),
+        us((h + 1) * d.n_safe),
+        us(h * m),
+        us(h * d.n_rows),
+    );
+    let doc_w = format!(
+        " Half-widths of the declared disturbance `|w_i| ≤ m_i` per state ({}): the certificate and every tightening below are for this box.",
+        l.states.join(", ")
+    );
+    let doc_gain = format!(
+        " Tube gain `K_t`, {m}×{n} row-major: the robust shifted plan corrects its inputs by `K_t` times the drift of its states."
+    );
+    let doc_state = format!(
+        " Half-widths `ē_k` of the error box of stage k = 0 … {h}, {n} per stage."
+    );
+    let doc_safe = format!(
+        " `κ_k = ½ ē_kᵀ|H|ē_k` of every safe-set constraint at stage k = 0 … {h}: stage k checks `g(x) − Σ ē_k|∇g(x)| − κ_k ≥ 0`."
+    );
+    let doc_inputs =
+        format!(" Tightening `T_k` of every input bound at stage k = 0 … {}: `lo + T_k ≤ u_k ≤ hi − T_k`.", h - 1);
+    let doc_rows = format!(
+        " Tightening `T_k` of every polytopic input row at stage k = 0 … {}.",
+        h - 1
+    );
+    let consts = quote! {
+        #[doc = #doc_w]
+        pub const DISTURBANCE: [f64; #n_l] = #w;
+        #[doc = #doc_gain]
+        pub const TUBE_GAIN: [f64; #mn] = #gain;
+        #[doc = #doc_state]
+        pub const TUBE_STATE: [f64; #hs] = #state;
+        #[doc = #doc_safe]
+        pub const TUBE_SAFE: [f64; #hsafe] = #safe;
+        #[doc = #doc_inputs]
+        pub const TUBE_INPUTS: [f64; #hm] = #inputs;
+        #[doc = #doc_rows]
+        pub const TUBE_ROWS: [f64; #hr] = #rows;
+    };
+    let method = quote! {
+        /// The tube of the declared disturbance ([`DISTURBANCE`]): plans
+        /// are tightened so that safety holds for every disturbance in it.
+        fn tube(&self) -> Option<#rt::Tube<'_>> {
+            Some(#rt::Tube { gain: &TUBE_GAIN, state: &TUBE_STATE, safe: &TUBE_SAFE, inputs: &TUBE_INPUTS, rows: &TUBE_ROWS })
+        }
+    };
+    (consts, method)
+}
+
 fn items(l: &Lowered) -> TokenStream {
     let d = l.dims;
     let (n, m, horizon) = (d.nx, d.nu, d.horizon);
@@ -171,6 +238,8 @@ fn items(l: &Lowered) -> TokenStream {
         set_arms
             .push(quote!(#j_l => #rt::TerminalSet { center: &#c, input: &#u, p: &#pp, k: &#k },));
     }
+
+    let (tube_consts, tube_fn) = tube_items(l, &rt, &n_l);
 
     let step_body = poly::dynamics(l);
     let safe_values = poly::safe_values(l);
@@ -307,6 +376,8 @@ fn items(l: &Lowered) -> TokenStream {
 
         #(#set_consts)*
 
+        #tube_consts
+
         /// What [`Model::terminal`](::mpcbf_runtime::Model::terminal) answers
         /// for a set index out of range: all NaN, which every check rejects,
         /// so no index can borrow another set's data.
@@ -399,6 +470,7 @@ fn items(l: &Lowered) -> TokenStream {
             fn cost(&self) -> #rt::Cost<'_> {
                 #rt::Cost { q: &Q, r: &R, s: &S, p: &P_TERMINAL, goal: &GOAL, goal_input: &GOAL_INPUT }
             }
+            #tube_fn
         }
 
         #[doc = #doc_store]

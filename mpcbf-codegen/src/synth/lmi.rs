@@ -56,6 +56,39 @@ pub struct Step<'a> {
     pub rows: &'a [(DVector<f64>, f64)],
     /// Safe-set constraints.
     pub containment: &'a [Containment],
+    /// With a disturbance: the robust conditions (docs/robust.md).
+    pub robust: Option<&'a RobustLmi>,
+}
+
+/// The robust conditions of one shape step, for a fixed contraction `λ`
+/// and inflation `s`: `‖A_cl‖_P ≤ λ` (replacing the `1 − ε` contraction),
+/// `‖v‖_P ≤ 1 − λ` for every vertex `v = r + w` of `W`, `‖v‖_P ≤ (1 −
+/// λ)/λ` for every vertex of `Φ^{N−1} W` (then `‖A_cl v‖_P ≤ 1 − λ`), and
+/// `‖e‖_P ≤ s` for every vertex of the last error box. Each is a 2×2-block
+/// LMI in `X`. Verification checks the exact conditions these imply.
+#[derive(Debug, Clone)]
+pub struct RobustLmi {
+    /// `λ`.
+    pub lambda: f64,
+    /// The vertices `r + w` of the disturbance.
+    pub disturbance: Vec<DVector<f64>>,
+    /// The vertices of `Φ^{N−1} W`.
+    pub terminal: Vec<DVector<f64>>,
+    /// The vertices of the last error box `B_N`.
+    pub last_box: Vec<DVector<f64>>,
+    /// `s`.
+    pub inflation: f64,
+}
+
+/// `vᵀ X⁻¹ v ≤ t²` as `[[t², vᵀ], [v, X]] ⪰ 0`.
+fn norm_lmi(pr: &mut Program, x: &AffMat, v: &DVector<f64>, t: f64) {
+    let n = v.len();
+    let t2 = AffMat::constant(&DMatrix::from_element(1, 1, t * t));
+    let col = AffMat::constant(&DMatrix::from_column_slice(n, 1, v.as_slice()));
+    pr.push(Constraint::Psd(AffMat::blocks(&[
+        vec![&t2, &col.transpose()],
+        vec![&col, x],
+    ])));
 }
 
 /// The program and where its matrices live in the solution vector.
@@ -108,8 +141,13 @@ pub fn build(step: &Step<'_>) -> Built {
     match step.invariance {
         Invariance::Discrete => {
             // [[(1−ε) X, (AX + BY)ᵀ], [AX + BY, X]] ⪰ 0
-            // ⇔ (A + BK)ᵀ X⁻¹ (A + BK) ⪯ (1 − ε) X⁻¹.
-            let top = x.scale(1.0 - step.epsilon);
+            // ⇔ (A + BK)ᵀ X⁻¹ (A + BK) ⪯ (1 − ε) X⁻¹; with a disturbance
+            // the factor is λ².
+            let factor = match step.robust {
+                Some(r) => r.lambda * r.lambda,
+                None => 1.0 - step.epsilon,
+            };
+            let top = x.scale(factor);
             pr.push(Constraint::Psd(AffMat::blocks(&[
                 vec![&top, &ax_by.transpose()],
                 vec![&ax_by, &x],
@@ -135,6 +173,19 @@ pub fn build(step: &Step<'_>) -> Built {
     }
     for (a, room) in step.rows {
         input_lmi(&mut pr, &x, &row_of(&y, a), *room);
+    }
+
+    if let Some(r) = step.robust {
+        let (l, s) = (r.lambda, r.inflation);
+        for v in &r.disturbance {
+            norm_lmi(&mut pr, &x, v, 1.0 - l);
+        }
+        for v in &r.terminal {
+            norm_lmi(&mut pr, &x, v, (1.0 - l) / l);
+        }
+        for v in &r.last_box {
+            norm_lmi(&mut pr, &x, v, s);
+        }
     }
 
     for c in step.containment {

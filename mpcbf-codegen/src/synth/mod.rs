@@ -36,8 +36,9 @@ use crate::certificate::{
 };
 use crate::quadratic::Quadratic;
 use crate::synth_linalg::spd_inverse;
-use crate::verify::{self, Condition, Failure};
-use lmi::{Containment, Step};
+use crate::tube::{self, Tube};
+use crate::verify::{self, Failure};
+use lmi::{Containment, RobustLmi, Step};
 use sdp::Outcome;
 
 /// Synthesis settings; every field has a documented default.
@@ -130,9 +131,16 @@ pub fn synthesize(
 ) -> Result<(Verified<Certificate>, Vec<SetReport>), SynthError> {
     let mut sets = Vec::new();
     let mut reports = Vec::new();
+    let tube = Tube::of(problem).map_err(|e| SynthError::Unsupported {
+        fixed_point: "*".into(),
+        reason: e.to_string(),
+    })?;
     for j in 0..problem.fixed_points.len() {
         let t0 = Instant::now();
-        let (set, report) = synthesize_one(problem, j, opts)?;
+        let (set, report) = match &tube {
+            None => synthesize_one(problem, j, opts, None)?,
+            Some(t) => synthesize_robust(problem, j, opts, t)?,
+        };
         sets.push(set);
         reports.push(SetReport {
             elapsed: t0.elapsed(),
@@ -144,6 +152,7 @@ pub fn synthesize(
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
         spec_sha256: problem.spec_sha256.clone(),
         invariance: opts.invariance,
+        disturbance: problem.disturbance.clone(),
         sets,
     };
     verify::verify(problem, cert)
@@ -163,13 +172,31 @@ enum Shape {
     },
 }
 
+#[derive(Clone)]
 struct Data {
     name: String,
+    /// The constraints the shape steps see: the safe set's, or with a
+    /// disturbance, the inflated and tightened ones.
     shapes: Vec<Shape>,
+    /// The safe set's constraints around the center, as written.
+    originals: Vec<Shape>,
     room: Vec<f64>,
     rows: Vec<(DVector<f64>, f64)>,
     a: DMatrix<f64>,
     b: DMatrix<f64>,
+    robust: Option<RobustLmi>,
+}
+
+impl Clone for Shape {
+    fn clone(&self) -> Self {
+        match self {
+            Shape::Quad(q) => Shape::Quad(q.clone()),
+            Shape::Poly { q, radius } => Shape::Poly {
+                q: q.clone(),
+                radius: *radius,
+            },
+        }
+    }
 }
 
 fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthError> {
@@ -253,11 +280,13 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
     }
     Ok(Data {
         name,
+        originals: shapes.clone(),
         shapes,
         room,
         rows,
         a,
         b,
+        robust: None,
     })
 }
 
@@ -274,6 +303,7 @@ fn solve(
         input_room: &d.room,
         rows: &d.rows,
         containment,
+        robust: d.robust.as_ref(),
     };
     let built = lmi::build(&step);
     match built.program.solve() {
@@ -405,8 +435,17 @@ fn synthesize_one(
     problem: &Problem,
     j: usize,
     opts: &Options,
+    tube: Option<(&Tube, &Data)>,
 ) -> Result<(CertifiedSet, SetReport), SynthError> {
-    let d = prepare(problem, j, opts)?;
+    let prepared;
+    let d = match tube {
+        Some((_, d)) => d,
+        None => {
+            prepared = prepare(problem, j, opts)?;
+            &prepared
+        }
+    };
+    let tube = tube.map(|(t, _)| t);
     let base: Vec<Containment> = d
         .shapes
         .iter()
@@ -415,10 +454,10 @@ fn synthesize_one(
             Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
         })
         .collect();
-    let (x, y) = solve(&d, opts, &base)?;
+    let (x, y) = solve(d, opts, &base)?;
     // The baseline is certified like any other shape, so the comparison
     // with the refined set is between verified volumes.
-    let mut best = certify(problem, j, &d, &x, &y, opts)?;
+    let mut best = certify(problem, j, d, tube, &x, &y, opts)?;
     let baseline_log_det = best.log_det;
     let mut sdps = 1;
     let has_quadratics = d
@@ -449,10 +488,10 @@ fn synthesize_one(
                 })
                 .collect();
             sdps += 1;
-            let Ok((x2, y2)) = solve(&d, opts, &containment) else {
+            let Ok((x2, y2)) = solve(d, opts, &containment) else {
                 break;
             };
-            let Ok(next) = certify(problem, j, &d, &x2, &y2, opts) else {
+            let Ok(next) = certify(problem, j, d, tube, &x2, &y2, opts) else {
                 break;
             };
             let gain = next.log_det - best.log_det;
@@ -487,6 +526,7 @@ fn certify(
     problem: &Problem,
     j: usize,
     d: &Data,
+    tube: Option<&Tube>,
     x: &DMatrix<f64>,
     y: &DMatrix<f64>,
     opts: &Options,
@@ -512,13 +552,23 @@ fn certify(
         let s2 = scale * scale;
         let p = exact_symmetric(&(&p0 / s2));
         let xs = spd_inverse(&p).unwrap_or_else(|| x * s2);
+        // With a disturbance, the multipliers certify the set inflated by
+        // its own `1 + s` (as verification computes it) in the tightened
+        // constraints.
+        let inflation = tube.map(|t| tube::max_norm(&p, &DVector::zeros(p.nrows()), &t.last_box));
         let multipliers: Vec<Multiplier> = d
-            .shapes
+            .originals
             .iter()
-            .map(|s| match s {
+            .enumerate()
+            .map(|(i, s)| match s {
                 Shape::Quad(q) if q.is_affine() => Multiplier::Halfspace,
                 Shape::Quad(q) => Multiplier::SLemma {
-                    lambda: q.best_multiplier(&p).0,
+                    lambda: match (tube, inflation) {
+                        (Some(t), Some(s)) => verify::robust_quadratic(q, t, s, i),
+                        _ => q.clone(),
+                    }
+                    .best_multiplier(&p)
+                    .0,
                 },
                 Shape::Poly { q, .. } => match sos_sdp::certificate(q, &p) {
                     Some((s_factor, gram, _)) => Multiplier::Sos { s_factor, gram },
@@ -539,7 +589,7 @@ fn certify(
             k: k.clone(),
             multipliers,
         };
-        match verify::verify_set(problem, &set) {
+        match verify::verify_set(problem, tube, &set) {
             Ok(facts) => {
                 return Ok(Candidate {
                     set,
@@ -549,8 +599,8 @@ fn certify(
             }
             Err(f) => {
                 // Shrinking cannot help invariance, which does not depend on
-                // the size of the set.
-                if f.iter().any(|x| x.condition == Condition::NotInvariant) {
+                // the size of the set, nor robust invariance.
+                if f.iter().any(|x| x.condition.size_cannot_help()) {
                     return Err(SynthError::Verification(f));
                 }
                 last = f;
@@ -574,4 +624,185 @@ fn exact_symmetric(p: &DMatrix<f64>) -> DMatrix<f64> {
     // Float addition is commutative, so both halves get the same bits.
     let n = p.nrows();
     DMatrix::from_fn(n, n, |i, j| (p[(i, j)] + p[(j, i)]) / 2.0)
+}
+
+/// Contractions `λ` the robust search tries: `‖A_cl‖_P ≤ λ` leaves
+/// `1 − λ` of the set's radius for the disturbance.
+const ROBUST_CONTRACTIONS: [f64; 11] = [
+    0.5, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98, 0.99, 0.995, 0.998, 0.999,
+];
+
+/// Inflations the robust search tries, as multiples of the natural guess
+/// `(1 − λ)·max‖e‖/max‖w‖` (the last error box's size over the
+/// disturbance's, times the disturbance's share of the set's radius).
+const ROBUST_INFLATIONS: [f64; 3] = [0.5, 1.0, 2.0];
+
+/// Vertices beyond which the robust search refuses (2⁸ per vertex set).
+const MAX_SYNTH_GENERATORS: usize = 8;
+
+/// Synthesis of a robust set (docs/robust.md): a grid over the contraction
+/// `λ` and the inflation `s`, one baseline SDP each; the best verified
+/// shape is then refined as in the nominal case.
+fn synthesize_robust(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+    t: &Tube,
+) -> Result<(CertifiedSet, SetReport), SynthError> {
+    let base = prepare(problem, j, opts)?;
+    for g in [&t.disturbance, &t.terminal, &t.last_box] {
+        if g.ncols() > MAX_SYNTH_GENERATORS {
+            return Err(SynthError::Unsupported {
+                fixed_point: base.name.clone(),
+                reason: format!(
+                    "robust synthesis enumerates the vertices of the disturbance box, which needs it to enter at most {MAX_SYNTH_GENERATORS} states"
+                ),
+            });
+        }
+    }
+    let fp = &problem.fixed_points[j];
+    let d = &problem.discrete;
+    let r = &d.a * DVector::from_column_slice(&fp.state)
+        + &d.b * DVector::from_column_slice(&fp.input)
+        + DVector::from_column_slice(&d.c)
+        - DVector::from_column_slice(&fp.state);
+    let zero = DVector::zeros(problem.n());
+    let w = vertices(&r, &t.disturbance);
+    let terminal = vertices(&zero, &t.terminal);
+    let last_box = vertices(&zero, &t.last_box);
+    let size = |v: &[DVector<f64>]| v.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let ratio = size(&last_box) / size(&vertices(&zero, &t.disturbance)).max(f64::MIN_POSITIVE);
+    let last = t.horizon() - 1;
+    let mut best: Option<(f64, CertifiedSet)> = None;
+    let mut last_error = None;
+    let quick = Options {
+        baseline_only: true,
+        ..opts.clone()
+    };
+    let mut chosen = None;
+    for &lambda in &ROBUST_CONTRACTIONS {
+        for &factor in &ROBUST_INFLATIONS {
+            let s = ratio * (1.0 - lambda) * factor;
+            let data = match robust_data(&base, t, last, lambda, s, &w, &terminal, &last_box) {
+                Ok(data) => data,
+                Err(e) => {
+                    last_error = Some(e);
+                    continue;
+                }
+            };
+            match synthesize_one(problem, j, &quick, Some((t, &data))) {
+                Ok((set, _)) => {
+                    let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
+                    if best.as_ref().is_none_or(|(b, _)| log_det > *b) {
+                        best = Some((log_det, set));
+                        chosen = Some(data);
+                    }
+                }
+                Err(e) => last_error = Some(e),
+            }
+        }
+    }
+    let Some(data) = chosen else {
+        return Err(last_error.unwrap_or_else(|| SynthError::Infeasible {
+            fixed_point: base.name.clone(),
+            reason: "no robust set was found".into(),
+        }));
+    };
+    let (set, mut report) = synthesize_one(problem, j, opts, Some((t, &data)))?;
+    report.sdps += ROBUST_CONTRACTIONS.len() * ROBUST_INFLATIONS.len();
+    Ok((set, report))
+}
+
+/// The data of one robust shape step: the inflated, tightened containment
+/// constraints and the rooms of the inputs, which must also hold for the
+/// local law at the last stage of a shifted plan.
+#[allow(clippy::too_many_arguments)]
+fn robust_data(
+    base: &Data,
+    t: &Tube,
+    last: usize,
+    lambda: f64,
+    s: f64,
+    w: &[DVector<f64>],
+    terminal: &[DVector<f64>],
+    last_box: &[DVector<f64>],
+) -> Result<Data, SynthError> {
+    let no_room = |what: &str| SynthError::Infeasible {
+        fixed_point: base.name.clone(),
+        reason: format!(
+            "the tube's tightening leaves {what} no room at the last stage of a plan: the disturbance is too large for this horizon and input bound"
+        ),
+    };
+    let kappa = &t.safe[t.horizon()];
+    let mut shapes = Vec::with_capacity(base.originals.len());
+    for (i, shape) in base.originals.iter().enumerate() {
+        let Shape::Quad(q) = shape else {
+            return Err(SynthError::Unsupported {
+                fixed_point: base.name.clone(),
+                reason: "a disturbance needs safe-set polynomials of degree at most 2".into(),
+            });
+        };
+        let q2 = tube::inflated(q, s, 2.0 * kappa[i]);
+        if !(q2.c > 0.0) {
+            return Err(SynthError::Infeasible {
+                fixed_point: base.name.clone(),
+                reason: "the fixed point is closer to the edge of the safe set than the tube is wide".into(),
+            });
+        }
+        shapes.push(Shape::Quad(q2));
+    }
+    let tighten = |room: f64, spent: f64, what: &str| -> Result<f64, SynthError> {
+        if room == 0.0 {
+            // An input on its bound gets no feedback; the tube must not
+            // spend any of it either.
+            return if spent == 0.0 { Ok(0.0) } else { Err(no_room(what)) };
+        }
+        let left = room - spent;
+        if left <= 0.0 {
+            return Err(no_room(what));
+        }
+        Ok(room.min(lambda * left))
+    };
+    let room = base
+        .room
+        .iter()
+        .zip(&t.inputs[last])
+        .enumerate()
+        .map(|(i, (room, spent))| tighten(*room, *spent, &format!("input {}", i + 1)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let rows = base
+        .rows
+        .iter()
+        .zip(&t.rows[last])
+        .map(|((a, room), spent)| Ok((a.clone(), tighten(*room, *spent, "an input row")?)))
+        .collect::<Result<Vec<_>, SynthError>>()?;
+    Ok(Data {
+        shapes,
+        room,
+        rows,
+        robust: Some(RobustLmi {
+            lambda,
+            disturbance: w.to_vec(),
+            terminal: terminal.to_vec(),
+            last_box: last_box.to_vec(),
+            inflation: s,
+        }),
+        ..base.clone()
+    })
+}
+
+/// The vertices `c + G s`, `s ∈ {−1, 1}^k`, of a zonotope with `k`
+/// generators.
+fn vertices(c: &DVector<f64>, g: &DMatrix<f64>) -> Vec<DVector<f64>> {
+    let k = g.ncols();
+    (0..(1usize << k))
+        .map(|bits| {
+            let mut v = c.clone();
+            for j in 0..k {
+                let sign = if bits >> j & 1 == 1 { 1.0 } else { -1.0 };
+                v.axpy(sign, &g.column(j), 1.0);
+            }
+            v
+        })
+        .collect()
 }

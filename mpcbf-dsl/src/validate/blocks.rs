@@ -18,6 +18,7 @@ pub(crate) struct Sections<'s> {
     pub discretization: Option<&'s AssignBlock>,
     pub safe_set: Option<&'s ConstraintBlock>,
     pub input_constraints: Option<&'s ConstraintBlock>,
+    pub disturbance: Option<&'s ConstraintBlock>,
     pub fixed_points: Option<&'s AssignBlock>,
     pub mpc: Option<&'s AssignBlock>,
     /// Every `scenario NAME { … }`, in order.
@@ -36,7 +37,7 @@ fn item_keyword(item: &Item) -> Span {
         Item::PolyDynamics { keyword, .. } => *keyword,
         Item::Discretization(b) | Item::FixedPoints(b) | Item::Mpc(b) => b.keyword,
         Item::Scenario { block, .. } => block.keyword,
-        Item::SafeSet(b) | Item::InputConstraints(b) => b.keyword,
+        Item::SafeSet(b) | Item::InputConstraints(b) | Item::Disturbance(b) => b.keyword,
     }
 }
 
@@ -90,6 +91,12 @@ impl<'s> Sections<'s> {
                     s.input_constraints,
                     b,
                     "input_constraints",
+                    |b: &ConstraintBlock| b.keyword
+                ),
+                Item::Disturbance(b) => once!(
+                    s.disturbance,
+                    b,
+                    "disturbance",
                     |b: &ConstraintBlock| b.keyword
                 ),
                 Item::FixedPoints(b) => {

@@ -6,6 +6,7 @@
 //! a cascade.
 
 mod blocks;
+mod disturbance;
 mod dynamics;
 mod mpc;
 mod names;
@@ -20,6 +21,7 @@ use crate::diag::{Diagnostic, Span};
 use crate::expr::Scope;
 use crate::model::{FORMAT_VERSION, Problem};
 
+pub use disturbance::MAX_ROBUST_SAFE_SET_DEGREE;
 pub use sets::MAX_SAFE_SET_DEGREE;
 
 /// The largest horizon accepted; longer ones are almost certainly a typo and
@@ -95,6 +97,8 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
         let dynamics = dynamics::check(&mut cx, &names, &sections);
         let safe_set = sets::safe_set(&mut cx, &names, &sections);
         let bounds = sets::input_constraints(&mut cx, &names, &sections);
+        let disturbance =
+            disturbance::disturbance(&mut cx, &names, &sections, safe_set.as_deref());
         let fixed_points = match (&dynamics, &safe_set, &bounds) {
             (Some(d), Some(s), Some(b)) => {
                 points::fixed_points(&mut cx, &names, &sections, d, s, b)
@@ -119,7 +123,8 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
                 &m.modes,
             )
         });
-        let (dynamics, safe_set, bounds) = (dynamics?, safe_set?, bounds?);
+        let (dynamics, safe_set, bounds, disturbance) =
+            (dynamics?, safe_set?, bounds?, disturbance?);
         Some(Problem {
             format_version: FORMAT_VERSION,
             name: names.system,
@@ -133,6 +138,7 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
             safe_set,
             input_bounds: bounds.bounds,
             input_rows: bounds.rows,
+            disturbance,
             fixed_points: fixed_points?,
             mpc: mpc?,
             scenarios: scenarios?,

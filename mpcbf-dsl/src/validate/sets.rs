@@ -16,7 +16,7 @@ pub const MAX_SAFE_SET_DEGREE: u32 = 4;
 
 /// The inequalities of a constraint, one `lhs ≤ rhs` pair at a time, or an
 /// error if a chain mixes directions.
-fn pairs<'c>(
+pub(crate) fn pairs<'c>(
     cx: &mut Ctx<'_>,
     c: &'c Constraint,
 ) -> Option<Vec<(&'c crate::ast::Expr, &'c crate::ast::Expr)>> {

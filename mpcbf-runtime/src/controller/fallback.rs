@@ -26,6 +26,7 @@ impl<M: Model> Step<'_, '_, M> {
                 let status = Status::Fallback {
                     steps_since_solve: self.st.since_solve,
                     set: self.st.plan_set,
+                    robust: self.st.robust,
                 };
                 return self.apply(u_out, status);
             }
@@ -37,7 +38,10 @@ impl<M: Model> Step<'_, '_, M> {
             clamp(self.ws.u_tmp, self.model.u_lower(), self.model.u_upper());
             u_out[..d.nu].copy_from_slice(self.ws.u_tmp);
             self.remember(u_out);
-            return Status::BackupLaw { set: j };
+            return Status::BackupLaw {
+                set: j,
+                robust: self.st.robust,
+            };
         }
         self.best_effort(x, u_out)
     }

@@ -98,6 +98,9 @@ layout! {
         lin_a: n * ns * nx,
         /// Their `b`.
         lin_b: n * ns,
+        /// With a tube: each safe-set constraint's tightening at stages
+        /// 1 … N, evaluated at the reference.
+        tight: n * ns,
         /// Each safe-set constraint's class ([`crate::stages::Class`]) as a code.
         class: ns,
         /// The gradient of each affine safe-set constraint.

@@ -37,6 +37,10 @@ pub enum Status {
         set: usize,
         /// Interior-point iterations spent this step, over all subproblems.
         iterations: usize,
+        /// Whether the plan was verified against the model's tube, so that
+        /// safety holds for every disturbance in the declared bound, not
+        /// only for the exact model.
+        robust: bool,
     },
     /// No new plan verified; the previous verified plan, shifted with the
     /// terminal set's law appended, was verified and applied (Theorem 1).
@@ -45,11 +49,17 @@ pub enum Status {
         steps_since_solve: usize,
         /// The terminal set the shifted plan ends in.
         set: usize,
+        /// Whether the shifted plan was corrected by the tube gain and
+        /// verified against the tube (see `Optimal`).
+        robust: bool,
     },
     /// No plan, but the state lies in `C_set`: its local law was applied.
     BackupLaw {
         /// The set.
         set: usize,
+        /// Whether the set is robustly invariant for the declared
+        /// disturbance (see `Optimal`).
+        robust: bool,
     },
     /// No verified plan exists (e.g. no set is reachable within the
     /// horizon). A best-effort input that keeps the input bounds and
@@ -68,6 +78,28 @@ pub enum Status {
     /// The state contained NaN or infinity; a bounded fallback input was
     /// applied and the plan was left as it was.
     InvalidState,
+}
+
+impl Status {
+    /// Whether the applied input is certified safe: a verified plan, its
+    /// Theorem 1 shift or a set's local law.
+    pub fn is_certified(&self) -> bool {
+        matches!(
+            self,
+            Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
+        )
+    }
+
+    /// Whether the certificate holds for every disturbance in the model's
+    /// declared bound, not only for the exact model.
+    pub fn is_robust(&self) -> bool {
+        matches!(
+            self,
+            Status::Optimal { robust: true, .. }
+                | Status::Fallback { robust: true, .. }
+                | Status::BackupLaw { robust: true, .. }
+        )
+    }
 }
 
 /// Controller settings; defaults in [`Settings::default`].
@@ -103,6 +135,11 @@ pub struct Settings {
     /// steps report [`Status::HorizonOnly`], and nothing is guaranteed
     /// beyond the horizon. Never turn it off on a real system.
     pub terminal_sets: bool,
+    /// Whether to plan with the model's tube when it has one (a spec with
+    /// a `disturbance` section). Default `true`. Turning it off gives the
+    /// nominal controller, which is safe only for the exact model: the
+    /// comparison baseline of `compare` under a disturbance.
+    pub robust: bool,
 }
 
 impl Default for Settings {
@@ -115,6 +152,7 @@ impl Default for Settings {
             terminal_margin: 1e-5,
             filter_regularization: 1e-4,
             terminal_sets: true,
+            robust: true,
         }
     }
 }
@@ -168,6 +206,8 @@ struct State {
     linearized: bool,
     /// Interior-point iterations of the last `solve_subproblem`.
     last_iterations: usize,
+    /// Whether plans are tightened by the model's tube.
+    robust: bool,
 }
 
 /// One step's view of a controller: every area of the workspace carved to
@@ -229,6 +269,11 @@ macro_rules! solve_stages {
             terminal_margin: $terminal_margin,
             lin_a: $c.ws.lin_a,
             lin_b: $c.ws.lin_b,
+            tight: if $c.st.robust { &*$c.ws.tight } else { &[] },
+            row_tight: match $c.model.tube() {
+                Some(t) if $c.st.robust => t.rows,
+                _ => &[],
+            },
             class: $c.ws.class,
             aff_a: $c.ws.aff_a,
             aff_b: $c.ws.aff_b,
@@ -287,6 +332,7 @@ impl<'w, M: Model> Controller<'w, M> {
             return Err(BuildError::WorkspaceTooSmall { needed });
         };
         s.st.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
+        s.st.robust = settings.robust && s.model.tube().is_some_and(|t| tube_fits(t, d));
         let w = &mut s.ws;
         stages::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
         s.precompute();
@@ -504,6 +550,15 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 self.ws.hi[k * nu + i] = hi[i];
             }
         }
+        // With a tube, stage k's inputs keep T_k of room on both sides.
+        if let Some(t) = self.model.tube()
+            && self.st.robust
+        {
+            for (i, t) in t.inputs.iter().enumerate().take(n * nu) {
+                self.ws.lo[i] += t;
+                self.ws.hi[i] -= t;
+            }
+        }
     }
 
     /// What every solve of a step shares: the state, the free response, the
@@ -619,7 +674,15 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             self.st.has_plan = true;
             self.st.plan_set = j;
             self.st.since_solve = 0;
-            return self.apply(u_out, Status::Optimal { set: j, iterations });
+            let robust = self.st.robust;
+            return self.apply(
+                u_out,
+                Status::Optimal {
+                    set: j,
+                    iterations,
+                    robust,
+                },
+            );
         }
         self.fallback(x, u_out)
     }
@@ -680,6 +743,18 @@ fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
             u.max(l).min(h)
         };
     }
+}
+
+/// Whether a tube's tables have the lengths the dimensions give them. A
+/// tube that does not fit is ignored: the controller is then nominal and
+/// its statuses say so.
+fn tube_fits(t: crate::model::Tube<'_>, d: Dims) -> bool {
+    let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    t.gain.len() == nu * nx
+        && t.state.len() == (n + 1) * nx
+        && t.safe.len() == (n + 1) * d.n_safe
+        && t.inputs.len() == n * nu
+        && t.rows.len() == n * d.n_rows
 }
 
 /// The trace of an n × n matrix.

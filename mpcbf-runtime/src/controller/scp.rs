@@ -108,6 +108,9 @@ impl<M: Model> Step<'_, '_, M> {
     /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
     #[inline(always)]
     pub(super) fn linearize(&mut self) {
+        if self.st.robust {
+            self.tighten();
+        }
         if !self.st.linearized {
             return;
         }
@@ -129,6 +132,37 @@ impl<M: Model> Step<'_, '_, M> {
                     a[l] = -a[l];
                 }
                 self.ws.lin_b[at] = b;
+            }
+        }
+    }
+
+    /// With a tube: each safe-set constraint's tightening at stages 1 … N,
+    /// `Σ_l ē_{k,l} |∂_l g(r_k)| + κ_k`, with the gradient frozen at the
+    /// reference (the check of [`Step::verify`] uses the plan's own).
+    #[inline(always)]
+    fn tighten(&mut self) {
+        let Some(t) = self.model.tube() else {
+            return;
+        };
+        let d = self.model.dims();
+        let (nx, ns) = (d.nx, d.n_safe);
+        for k in 1..=d.horizon {
+            let (Some(r), Some(e), Some(kappa)) = (
+                self.ws.ref_x.get(k * nx..(k + 1) * nx),
+                t.state.get(k * nx..(k + 1) * nx),
+                t.safe.get(k * ns..(k + 1) * ns),
+            ) else {
+                return;
+            };
+            for (i, kappa) in kappa.iter().enumerate() {
+                self.model.safe_gradient(i, r, self.ws.v3);
+                let mut v = *kappa;
+                for (e, g) in e.iter().zip(self.ws.v3.iter()) {
+                    v += e * g.abs();
+                }
+                if let Some(slot) = self.ws.tight.get_mut((k - 1) * ns + i) {
+                    *slot = v;
+                }
             }
         }
     }

@@ -14,7 +14,7 @@ impl<M: Model> Step<'_, '_, M> {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         if self.st.has_plan {
-            self.shifted_plan();
+            self.shifted_plan(x);
             return;
         }
         let inside = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0);
@@ -37,8 +37,19 @@ impl<M: Model> Step<'_, '_, M> {
 
     /// `warm ← (u_1, …, u_{N−1}, u_N)` from the plan, with `u_N` the
     /// terminal set's law at `x_N` (the goal input for a horizon-only plan).
+    /// With a tube, the construction of the robust Theorem 1 instead
+    /// (docs/robust.md): from the measured `x`, each input is corrected by
+    /// the tube gain times the drift of its state from the plan's,
+    /// `v'_k = u_{k+1} + K_t (z'_k − x_{k+1})`, and the law is applied at
+    /// the drifted `z'_{N−1}`.
     #[inline(always)]
-    pub(super) fn shifted_plan(&mut self) {
+    pub(super) fn shifted_plan(&mut self, x: &[f64]) {
+        if self.st.robust
+            && let Some(t) = self.model.tube()
+        {
+            self.corrected_shift(x, t.gain);
+            return;
+        }
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let nu_t = n * nu;
@@ -51,6 +62,36 @@ impl<M: Model> Step<'_, '_, M> {
         }
         clamp(self.ws.u_tmp, self.model.u_lower(), self.model.u_upper());
         self.ws.warm[nu_t - nu..].copy_from_slice(self.ws.u_tmp);
+    }
+
+    /// The robust shifted plan (see [`Step::shifted_plan`]).
+    #[inline(always)]
+    fn corrected_shift(&mut self, x: &[f64], gain: &[f64]) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        // z' in v1, its successor in v2.
+        self.ws.v1.copy_from_slice(&x[..nx]);
+        for k in 0..n {
+            if k + 1 < n {
+                for i in 0..nu {
+                    let mut v = self.ws.plan[(k + 1) * nu + i];
+                    for l in 0..nx {
+                        let drift = self.ws.v1[l] - self.ws.plan_x[(k + 1) * nx + l];
+                        v += gain.get(i * nx + l).copied().unwrap_or(0.0) * drift;
+                    }
+                    self.ws.u_tmp[i] = v;
+                }
+            } else if self.st.plan_set < d.n_sets {
+                let set = self.model.terminal(self.st.plan_set);
+                backup_input(&set, self.ws.v1, self.ws.u_tmp);
+            } else {
+                self.ws.u_tmp.copy_from_slice(self.model.cost().goal_input);
+            }
+            clamp(self.ws.u_tmp, self.model.u_lower(), self.model.u_upper());
+            self.ws.warm[k * nu..(k + 1) * nu].copy_from_slice(self.ws.u_tmp);
+            self.model.step(self.ws.v1, self.ws.u_tmp, self.ws.v2);
+            self.ws.v1.copy_from_slice(self.ws.v2);
+        }
     }
 
     /// Stores the slacks and duals of the last solve as the plan's.

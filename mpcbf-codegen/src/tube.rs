@@ -1,0 +1,298 @@
+//! The tube of a spec with a `disturbance` section: how far the real state
+//! can drift from a nominal plan under every disturbance sequence in `W`,
+//! and the constraint tightening that makes plans robust (constraint
+//! restriction, Chisci, Rossiter & Zappa 2001).
+//!
+//! Notation (docs/robust.md has the argument in full). The plant is
+//! `x⁺ = A x + B u + c + w` with `|w_l| ≤ m_l`. A tube gain `K_t` gives
+//! `Φ = A + B K_t`. The error of stage `k` of a plan made now lies in the
+//! box `B_k` of half-widths
+//!
+//! ```text
+//! ē_0 = 0,   ē_{k+1} = ē_k + |Φ^k| m          (|·| entrywise)
+//! ```
+//!
+//! A safe-set row `g ≥ 0` of degree ≤ 2, with constant Hessian `H`, is
+//! checked at stage `k` as
+//!
+//! ```text
+//! g(z) − Σ_l ē_{k,l} |∂_l g(z)| − κ_k ≥ 0,   κ_k = ½ ē_kᵀ |H| ē_k,
+//! ```
+//!
+//! which implies `g(z + e) ≥ 0` for every `e ∈ B_k`. An input bound or row
+//! `aᵀu ≤ b` is checked at stage `k` as `aᵀv + T_k(a) ≤ b` with
+//! `T_k(a) = Σ_{j<k} Σ_l |(aᵀ K_t Φ^j)_l| m_l`. Every number here is a
+//! function of the problem alone, so verification, lowering and the
+//! generated code all read the same tables.
+
+use mpcbf_dsl::Problem;
+use nalgebra::{DMatrix, DVector};
+
+use crate::quadratic::Quadratic;
+
+/// Generators beyond which the maximum of a norm over a box's vertices is
+/// bounded by the triangle inequality instead of enumerated (2¹² vertices).
+pub const MAX_ENUMERATED: usize = 12;
+
+/// The tube of a problem with a disturbance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tube {
+    /// `m`: the half-widths of the disturbance's symmetric box.
+    pub half_width: Vec<f64>,
+    /// `K_t`, m×n: zero when `A` is Schur stable, else the LQR gain of
+    /// the spec's state and input weights.
+    pub gain: DMatrix<f64>,
+    /// `Φ = A + B K_t`.
+    pub phi: DMatrix<f64>,
+    /// `ē_k` for `k = 0 … N` (N + 1 rows of n).
+    pub state: Vec<Vec<f64>>,
+    /// `κ_k` per safe-set row, for `k = 0 … N` (N + 1 rows of n_safe).
+    pub safe: Vec<Vec<f64>>,
+    /// `T_k` per input bound (both sides are tightened alike), for
+    /// `k = 0 … N − 1`.
+    pub inputs: Vec<Vec<f64>>,
+    /// `T_k` per polytopic input row, for `k = 0 … N − 1`.
+    pub rows: Vec<Vec<f64>>,
+    /// `Φ^{N−1} diag(m)`: the generators of the disturbance's effect on
+    /// the last stage of a shifted plan (only the columns of nonzero `m`).
+    pub terminal: DMatrix<f64>,
+    /// `diag(ē_N)`: the generators of the last stage's error box
+    /// (only the nonzero columns).
+    pub last_box: DMatrix<f64>,
+    /// `diag(m)` (only the nonzero columns): the disturbance itself.
+    pub disturbance: DMatrix<f64>,
+}
+
+/// Why a tube could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TubeError {
+    /// The open loop is not Schur stable and the LQR iteration failed.
+    #[error(
+        "the model is not Schur stable and no stabilizing tube gain was found (the LQR iteration on the spec's weights did not converge)"
+    )]
+    NoGain,
+    /// A safe-set row has degree above 2 (validation refuses these).
+    #[error("safe-set constraint `{0}` has degree above 2, which the tube does not cover")]
+    Degree(String),
+}
+
+impl Tube {
+    /// The tube of `problem`, or `None` without a disturbance.
+    pub fn of(problem: &Problem) -> Result<Option<Tube>, TubeError> {
+        let Some(w) = &problem.disturbance else {
+            return Ok(None);
+        };
+        let (n, nu, horizon) = (problem.n(), problem.m(), problem.mpc.horizon);
+        let half_width = w.half_width();
+        let a = &problem.discrete.a;
+        let b = &problem.discrete.b;
+        let gain = if spectral_radius(a) < 1.0 - 1e-9 {
+            DMatrix::zeros(nu, n)
+        } else {
+            lqr(
+                a,
+                b,
+                &problem.mpc.weights.state,
+                &problem.mpc.weights.input,
+            )
+            .ok_or(TubeError::NoGain)?
+        };
+        let phi = a + b * &gain;
+        let hessians = problem
+            .safe_set
+            .iter()
+            .map(|c| {
+                Quadratic::around(&c.g, &vec![0.0; n])
+                    .map(|q| q.q.map(|v| 2.0 * v.abs()))
+                    .ok_or_else(|| TubeError::Degree(c.source.clone()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let m = DVector::from_column_slice(&half_width);
+        let mut state = vec![vec![0.0; n]];
+        let mut inputs = vec![vec![0.0; nu]];
+        let mut rows = vec![vec![0.0; problem.input_rows.len()]];
+        // Φ^k, from k = 0.
+        let mut power = DMatrix::identity(n, n);
+        for k in 0..horizon {
+            let step = power.abs() * &m;
+            let next: Vec<f64> = state[k].iter().zip(step.iter()).map(|(e, d)| e + d).collect();
+            state.push(next);
+            if k + 1 < horizon {
+                let kp = &gain * &power;
+                let t = kp.abs() * &m;
+                let ti: Vec<f64> = inputs[k].iter().zip(t.iter()).map(|(a, b)| a + b).collect();
+                inputs.push(ti);
+                let tr: Vec<f64> = problem
+                    .input_rows
+                    .iter()
+                    .zip(&rows[k])
+                    .map(|(r, prev)| {
+                        let c = DMatrix::from_row_slice(1, nu, &r.coeffs) * &kp;
+                        prev + c.iter().zip(&half_width).map(|(c, m)| c.abs() * m).sum::<f64>()
+                    })
+                    .collect();
+                rows.push(tr);
+            }
+            if k + 1 < horizon {
+                power = &phi * &power;
+            }
+        }
+        // `power` is now Φ^{N−1}.
+        let safe = state
+            .iter()
+            .map(|e| {
+                let e = DVector::from_column_slice(e);
+                hessians
+                    .iter()
+                    .map(|h| 0.5 * (e.transpose() * h * &e)[(0, 0)])
+                    .collect()
+            })
+            .collect();
+        let nonzero: Vec<usize> = (0..n).filter(|&l| half_width[l] > 0.0).collect();
+        let disturbance = DMatrix::from_fn(n, nonzero.len(), |i, j| {
+            if i == nonzero[j] { half_width[i] } else { 0.0 }
+        });
+        let terminal = &power * &disturbance;
+        let last = &state[horizon];
+        let boxed: Vec<usize> = (0..n).filter(|&l| last[l] > 0.0).collect();
+        let last_box =
+            DMatrix::from_fn(n, boxed.len(), |i, j| if i == boxed[j] { last[i] } else { 0.0 });
+        Ok(Some(Tube {
+            half_width,
+            gain,
+            phi,
+            state,
+            safe,
+            inputs,
+            rows,
+            terminal,
+            last_box,
+            disturbance,
+        }))
+    }
+
+    /// The horizon the tables were made for.
+    pub fn horizon(&self) -> usize {
+        self.state.len() - 1
+    }
+}
+
+/// `max over s ∈ {−1, 1}^k of ‖c + G s‖_P`, the largest `P`-norm over the
+/// vertices of the box (zonotope) `c + G [−1, 1]^k`, which is the maximum
+/// over the whole box because a norm is convex. Enumerated for
+/// `k ≤ MAX_ENUMERATED`; beyond, the triangle inequality's upper bound
+/// `‖c‖_P + Σ_j ‖g_j‖_P`, which is sound but looser.
+pub fn max_norm(p: &DMatrix<f64>, c: &DVector<f64>, g: &DMatrix<f64>) -> f64 {
+    let norm = |v: &DVector<f64>| (v.transpose() * p * v)[(0, 0)].max(0.0).sqrt();
+    let k = g.ncols();
+    if k > MAX_ENUMERATED {
+        return norm(c) + (0..k).map(|j| norm(&g.column(j).into_owned())).sum::<f64>();
+    }
+    let mut best: f64 = 0.0;
+    for bits in 0..(1usize << k) {
+        let mut v = c.clone();
+        for j in 0..k {
+            let sign = if bits >> j & 1 == 1 { 1.0 } else { -1.0 };
+            v.axpy(sign, &g.column(j), 1.0);
+        }
+        best = best.max(norm(&v));
+    }
+    best
+}
+
+/// `max over s ∈ [−1, 1]^k of aᵀ G s = Σ_j |aᵀ g_j|`: the support function
+/// of the zonotope `G [−1, 1]^k` in direction `a`.
+pub fn support(a: &DVector<f64>, g: &DMatrix<f64>) -> f64 {
+    (0..g.ncols()).map(|j| a.dot(&g.column(j)).abs()).sum()
+}
+
+/// The constraint a robust set must satisfy instead of `q ≥ 0`: the set
+/// inflated by `1 + s` lies in `{q ≥ margin}`. In the set's own
+/// coordinates (`δ = (1 + s) δ'`) that is `q'(δ') ≥ 0` with
+/// `q' = ((1 + s)² Q, (1 + s) b, c − margin)`.
+pub fn inflated(q: &Quadratic, s: f64, margin: f64) -> Quadratic {
+    let f = 1.0 + s;
+    Quadratic {
+        q: &q.q * (f * f),
+        b: &q.b * f,
+        c: q.c - margin,
+    }
+}
+
+/// The spectral radius of a square matrix.
+fn spectral_radius(a: &DMatrix<f64>) -> f64 {
+    nalgebra::Schur::try_new(a.clone(), f64::EPSILON, 10_000)
+        .map(|s| {
+            s.complex_eigenvalues()
+                .iter()
+                .map(|l| l.norm())
+                .fold(0.0, f64::max)
+        })
+        .unwrap_or(f64::INFINITY)
+}
+
+/// The infinite-horizon LQR gain `K` (`u = K x`) of `(A, B, Q, R)` by
+/// Riccati iteration, if it converges to a stabilizing gain. A ridge of
+/// 1e-9 keeps `R` invertible when the spec's input weight is zero.
+fn lqr(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Option<DMatrix<f64>> {
+    let nu = b.ncols();
+    let r = r + DMatrix::identity(nu, nu) * 1e-9;
+    let mut p = q.clone();
+    for _ in 0..100_000 {
+        let btp = b.transpose() * &p;
+        let s = &r + &btp * b;
+        let k = s.clone().cholesky()?.solve(&(&btp * a));
+        let next = q + a.transpose() * &p * a - a.transpose() * &p * b * &k;
+        let next = (&next + next.transpose()) * 0.5;
+        let change = (&next - &p).amax();
+        p = next;
+        if change <= 1e-12 * p.amax().max(1.0) {
+            let gain = -k;
+            return (spectral_radius(&(a + b * &gain)) < 1.0 - 1e-9).then_some(gain);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The triangle bound is never below the enumerated maximum, and the
+    /// enumeration of one generator is exact: ‖c ± g‖ (tolerance 1e-12).
+    #[test]
+    fn vertex_maximum_and_bound() {
+        let p = DMatrix::from_row_slice(2, 2, &[2.0, 0.3, 0.3, 1.0]);
+        let c = DVector::from_column_slice(&[0.1, -0.2]);
+        let g = DMatrix::from_row_slice(2, 1, &[0.5, 0.25]);
+        let norm = |v: DVector<f64>| (v.transpose() * &p * &v)[(0, 0)].sqrt();
+        let exact = norm(&c + g.column(0)).max(norm(&c - g.column(0)));
+        assert!((max_norm(&p, &c, &g) - exact).abs() < 1e-12);
+        let g2 = DMatrix::from_row_slice(2, 2, &[0.5, 0.1, 0.25, -0.3]);
+        let bound = norm(c.clone())
+            + (0..2).map(|j| norm(g2.column(j).into_owned())).sum::<f64>();
+        assert!(max_norm(&p, &c, &g2) <= bound + 1e-12);
+    }
+
+    /// The support function of a box is the weighted 1-norm.
+    #[test]
+    fn support_of_a_box() {
+        let g = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 2.0]);
+        let a = DVector::from_column_slice(&[-1.0, 3.0]);
+        assert!((support(&a, &g) - 6.5).abs() < 1e-15);
+    }
+
+    /// The LQR gain of a double integrator stabilizes it.
+    #[test]
+    fn lqr_stabilizes_a_double_integrator() {
+        let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.005, 0.1]);
+        let k = lqr(&a, &b, &DMatrix::identity(2, 2), &DMatrix::identity(1, 1)).unwrap();
+        assert!(spectral_radius(&(&a + &b * &k)) < 1.0);
+    }
+}
