@@ -38,9 +38,17 @@ pub mod generated {
     pub mod double_integrator {
         mpcbf_runtime::include_controller!("double_integrator");
     }
+    /// `specs/double_integrator_robust.mpcbf`.
+    pub mod double_integrator_robust {
+        mpcbf_runtime::include_controller!("double_integrator_robust");
+    }
     /// `specs/linear2d.mpcbf`.
     pub mod linear2d {
         mpcbf_runtime::include_controller!("linear2d");
+    }
+    /// `specs/linear2d_robust.mpcbf`.
+    pub mod linear2d_robust {
+        mpcbf_runtime::include_controller!("linear2d_robust");
     }
     /// `specs/quadrotor.mpcbf`.
     pub mod quadrotor {

@@ -35,8 +35,16 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
             include_str!(concat!(env!("OUT_DIR"), "/double_integrator.rs")),
         ),
         (
+            "double_integrator_robust",
+            include_str!(concat!(env!("OUT_DIR"), "/double_integrator_robust.rs")),
+        ),
+        (
             "linear2d",
             include_str!(concat!(env!("OUT_DIR"), "/linear2d.rs")),
+        ),
+        (
+            "linear2d_robust",
+            include_str!(concat!(env!("OUT_DIR"), "/linear2d_robust.rs")),
         ),
         (
             "quadrotor",
@@ -207,6 +215,20 @@ fn generated_models_equal_the_interpreted_ones() {
     equivalent(
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
+        1000,
+        Settings::default(),
+    );
+    // The robust specs plan with their tube, whose tables are constants in
+    // generated code and lowered data in the interpreted model.
+    equivalent(
+        "linear2d_robust",
+        generated::linear2d_robust::Linear2dRobust,
+        1000,
+        Settings::default(),
+    );
+    equivalent(
+        "double_integrator_robust",
+        generated::double_integrator_robust::DoubleIntegratorRobust,
         1000,
         Settings::default(),
     );

@@ -77,6 +77,12 @@ fn header(l: &Lowered, spec_label: &str) -> String {
         l.sets.len(),
         l.invariance
     ));
+    if let Some(t) = &l.tube {
+        h.push_str(&format!(
+            "// robust to the disturbance |w| <= {} per state, every set and plan checked against its tube\n",
+            crate::display::vec(&t.half_width)
+        ));
+    }
     for s in &l.sets {
         let m = &s.facts.margins;
         let min_safe = m.safe_set.iter().copied().fold(f64::INFINITY, f64::min);
