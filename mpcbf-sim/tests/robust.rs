@@ -1,0 +1,147 @@
+//! Bounded disturbances (docs/robust.md): controllers of specs with a
+//! `disturbance` section stay safe for every disturbance in the declared
+//! box, drawn at random or by an adversary; the nominal controller under
+//! the same disturbance does not, so the checks can fail.
+//!
+//! `MPCBF_ROBUST_RUNS` sets the Monte Carlo size (default 1000 runs per
+//! spec and draw).
+
+mod common;
+
+use common::load;
+use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_sim::closed_loop::{Draw, Kind, Options, run};
+use mpcbf_sim::{Interpreted, montecarlo};
+
+fn runs() -> usize {
+    std::env::var("MPCBF_ROBUST_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1000)
+}
+
+fn spec_draw(draw: Draw) -> Options {
+    Options {
+        from_spec: true,
+        draw,
+        ..Options::default()
+    }
+}
+
+/// Monte Carlo from random safe starts, every step disturbed from the
+/// declared box, uniformly and by the greedy adversary: not one unsafe
+/// state after a certified input (exact: margin ≥ 0, no tolerance), and
+/// every certified input says it is robust.
+#[test]
+fn no_violation_under_certified_inputs_for_any_draw() {
+    for (name, steps) in [("linear2d_robust", 150), ("double_integrator_robust", 60)] {
+        let (p, cert) = load(name);
+        for draw in [Draw::Uniform, Draw::Adversarial] {
+            let mc = montecarlo::run_many(&p, &cert, runs(), 7, steps, &spec_draw(draw), &|_, _| {});
+            assert_eq!(mc.runs, runs(), "{name}: safe starts were found");
+            assert_eq!(
+                mc.violations_under_certified_inputs,
+                0,
+                "{name}, {} draws: unsafe states after certified inputs",
+                draw.name()
+            );
+            assert!(
+                mc.runs_with_a_verified_plan * 2 > mc.runs,
+                "{name}: most runs certify ({} of {})",
+                mc.runs_with_a_verified_plan,
+                mc.runs
+            );
+        }
+    }
+}
+
+/// The same disturbance, adversarial, on the spec's scenarios: the nominal
+/// MPCBF (same sets, no tube) leaves the safe set right after inputs it
+/// calls certified, while the robust one never leaves it.
+#[test]
+fn the_nominal_controller_violates_where_the_robust_one_does_not() {
+    for name in ["linear2d_robust", "double_integrator_robust"] {
+        let (p, cert) = load(name);
+        let opts = spec_draw(Draw::Adversarial);
+        let mut nominal_violations = 0;
+        for start in mpcbf_sim::scenarios(&p) {
+            let (robust, trace) = run(&p, &cert, Kind::Mpcbf, &start, &opts);
+            assert_eq!(robust.violations, 0, "{name} {}: robust MPCBF", start.label);
+            assert!(
+                trace
+                    .statuses
+                    .iter()
+                    .filter(|s| s.is_certified())
+                    .all(|s| s.is_robust()),
+                "{name}: a certified robust status"
+            );
+            let (nominal, trace) = run(&p, &cert, Kind::MpcbfNominal, &start, &opts);
+            assert!(trace.statuses.iter().all(|s| !s.is_robust()));
+            // Unsafe states right after a certified (nominal) input.
+            nominal_violations += trace
+                .statuses
+                .iter()
+                .zip(&trace.margins[1..])
+                .filter(|(s, m)| s.is_certified() && !(**m >= 0.0))
+                .count();
+            let w = p.disturbance.as_ref().unwrap().half_width();
+            assert_eq!(nominal.disturbance, w.iter().copied().fold(0.0, f64::max));
+        }
+        assert!(
+            nominal_violations > 0,
+            "{name}: the nominal controller stayed safe, so this test could not fail"
+        );
+    }
+}
+
+/// Theorem 1 made robust: with every solve failing from step 40 on, the
+/// shifted plan, corrected by the tube gain for the measured drift, is
+/// verified and applied step after step under the adversary, and the state
+/// stays safe, for as long as the solver stays down: the shifted plan of a
+/// shifted plan is again feasible.
+#[test]
+fn the_corrected_shift_survives_the_adversary() {
+    for name in ["linear2d_robust", "double_integrator_robust"] {
+        let (p, cert) = load(name);
+        let m = Interpreted::new(&p, &cert);
+        let d = m.dims();
+        let w = p.disturbance.clone().unwrap();
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let mut x = p.scenarios[0].x0.clone();
+        let (mut u, mut next, mut cand) = (vec![0.0; d.nu], vec![0.0; d.nx], vec![0.0; d.nx]);
+        let mut certified_fallbacks = 0;
+        for k in 0..120 {
+            c.inject_solver_failure(k >= 40);
+            let st = c.step(&x, &mut u);
+            if k >= 40 {
+                // The candidate of a candidate is again feasible, so the
+                // fallback never runs out.
+                assert!(
+                    matches!(st, Status::Fallback { robust: true, .. }),
+                    "{name} step {k}: {st:?}"
+                );
+                certified_fallbacks += 1;
+            }
+            m.step(&x, &u, &mut next);
+            // The greedy adversary: the vertex of W that leaves the least margin.
+            let mut worst = f64::INFINITY;
+            let mut pick = next.clone();
+            for bits in 0..(1usize << d.nx) {
+                for i in 0..d.nx {
+                    cand[i] = next[i] + if bits >> i & 1 == 1 { w.upper[i] } else { w.lower[i] };
+                }
+                let margin = p.safe_margin(&cand);
+                if margin < worst {
+                    worst = margin;
+                    pick.copy_from_slice(&cand);
+                }
+            }
+            x.copy_from_slice(&pick);
+            if st.is_certified() {
+                assert!(p.safe_margin(&x) >= 0.0, "{name} step {k}: unsafe after {st:?}");
+            }
+        }
+        assert_eq!(certified_fallbacks, 80, "{name}");
+    }
+}
