@@ -94,6 +94,36 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
     for r in &p.input_rows {
         let _ = writeln!(s, "    {}", r.source);
     }
+    if let Some(w) = &p.disturbance {
+        let _ = writeln!(
+            s,
+            "  disturbance   x⁺ = f_d(x, u) + w, plans tightened by its tube"
+        );
+        for (i, state) in p.states.iter().enumerate() {
+            if w.lower[i] != 0.0 || w.upper[i] != 0.0 {
+                let _ = writeln!(
+                    s,
+                    "    {} <= w_{state} <= {}",
+                    num(w.lower[i]),
+                    num(w.upper[i])
+                );
+            }
+        }
+        match mpcbf_codegen::tube::Tube::of(p) {
+            Ok(Some(t)) => {
+                let _ = writeln!(s, "    tube gain   K_t = {}", matrix(&t.gain));
+                let _ = writeln!(
+                    s,
+                    "    error box   ē_N = {} at the horizon's end",
+                    vec(&t.state[t.horizon()])
+                );
+            }
+            Ok(None) => {}
+            Err(e) => {
+                let _ = writeln!(s, "    tube        {e}");
+            }
+        }
+    }
     let _ = writeln!(s, "  fixed points  {}", p.fixed_points.len());
     let width = p
         .fixed_points
@@ -221,6 +251,16 @@ pub fn certificate_summary(
             vec(&m.inputs),
             vec(&m.safe_set)
         );
+        if let Some(rb) = &m.robust {
+            let _ = writeln!(
+                s,
+                "    robust      backup {}, terminal {}, inflation {}, terminal inputs {}",
+                num(rb.backup),
+                num(rb.terminal),
+                num(rb.inflation),
+                vec(&rb.terminal_inputs)
+            );
+        }
         if let Some(r) = r {
             let _ = writeln!(s, "    time        {:.1} ms", r.elapsed.as_secs_f64() * 1e3);
         }

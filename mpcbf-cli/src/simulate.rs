@@ -274,10 +274,14 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
     }
     let opts = options(args, &problem)?;
     let progress = Progress::new("comparing");
-    let (cmp, traces) =
-        mpcbf_sim::compare::compare(&problem, &cert, &starts, &Kind::for_problem(&problem), &opts, &|d, t| {
-            progress.update(d, t)
-        });
+    let (cmp, traces) = mpcbf_sim::compare::compare(
+        &problem,
+        &cert,
+        &starts,
+        &Kind::for_problem(&problem),
+        &opts,
+        &|d, t| progress.update(d, t),
+    );
     progress.finish();
     let md = mpcbf_sim::compare::markdown(&cmp);
     if args.json {
@@ -329,9 +333,14 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     let (problem, cert) = setup(spec)?;
     let steps = args.steps.unwrap_or(150);
     let progress = Progress::new("region of attraction");
-    let report = roa::map(&problem, &cert, g, steps, &options(args, &problem)?, &|d, t| {
-        progress.update(d, t)
-    });
+    let report = roa::map(
+        &problem,
+        &cert,
+        g,
+        steps,
+        &options(args, &problem)?,
+        &|d, t| progress.update(d, t),
+    );
     progress.finish();
     if args.json {
         print_json(&report)?;

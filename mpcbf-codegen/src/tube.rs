@@ -89,13 +89,8 @@ impl Tube {
         let gain = if spectral_radius(a) < 1.0 - 1e-9 {
             DMatrix::zeros(nu, n)
         } else {
-            lqr(
-                a,
-                b,
-                &problem.mpc.weights.state,
-                &problem.mpc.weights.input,
-            )
-            .ok_or(TubeError::NoGain)?
+            lqr(a, b, &problem.mpc.weights.state, &problem.mpc.weights.input)
+                .ok_or(TubeError::NoGain)?
         };
         let phi = a + b * &gain;
         let hessians = problem
@@ -115,7 +110,11 @@ impl Tube {
         let mut power = DMatrix::identity(n, n);
         for k in 0..horizon {
             let step = power.abs() * &m;
-            let next: Vec<f64> = state[k].iter().zip(step.iter()).map(|(e, d)| e + d).collect();
+            let next: Vec<f64> = state[k]
+                .iter()
+                .zip(step.iter())
+                .map(|(e, d)| e + d)
+                .collect();
             state.push(next);
             if k + 1 < horizon {
                 let kp = &gain * &power;
@@ -128,7 +127,11 @@ impl Tube {
                     .zip(&rows[k])
                     .map(|(r, prev)| {
                         let c = DMatrix::from_row_slice(1, nu, &r.coeffs) * &kp;
-                        prev + c.iter().zip(&half_width).map(|(c, m)| c.abs() * m).sum::<f64>()
+                        prev + c
+                            .iter()
+                            .zip(&half_width)
+                            .map(|(c, m)| c.abs() * m)
+                            .sum::<f64>()
                     })
                     .collect();
                 rows.push(tr);
@@ -155,8 +158,11 @@ impl Tube {
         let terminal = &power * &disturbance;
         let last = &state[horizon];
         let boxed: Vec<usize> = (0..n).filter(|&l| last[l] > 0.0).collect();
-        let last_box =
-            DMatrix::from_fn(n, boxed.len(), |i, j| if i == boxed[j] { last[i] } else { 0.0 });
+        let last_box = DMatrix::from_fn(
+            n,
+            boxed.len(),
+            |i, j| if i == boxed[j] { last[i] } else { 0.0 },
+        );
         Ok(Some(Tube {
             half_width,
             gain,
@@ -274,8 +280,7 @@ mod tests {
         let exact = norm(&c + g.column(0)).max(norm(&c - g.column(0)));
         assert!((max_norm(&p, &c, &g) - exact).abs() < 1e-12);
         let g2 = DMatrix::from_row_slice(2, 2, &[0.5, 0.1, 0.25, -0.3]);
-        let bound = norm(c.clone())
-            + (0..2).map(|j| norm(g2.column(j).into_owned())).sum::<f64>();
+        let bound = norm(c.clone()) + (0..2).map(|j| norm(g2.column(j).into_owned())).sum::<f64>();
         assert!(max_norm(&p, &c, &g2) <= bound + 1e-12);
     }
 

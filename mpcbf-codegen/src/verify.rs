@@ -102,17 +102,23 @@ pub enum Condition {
     Tube(#[from] tube::TubeError),
     /// Some disturbance in `W` takes the local law out of the set.
     /// Shrinking cannot help: a smaller set only makes `W` relatively larger.
-    #[error("the set is not robustly invariant: some disturbance in W takes the local law out of it")]
+    #[error(
+        "the set is not robustly invariant: some disturbance in W takes the local law out of it"
+    )]
     NotRobustlyInvariant,
     /// A shifted plan that ended in the set can leave it after a disturbance.
     #[error("a shifted plan that ends in the set can leave it after a disturbance in W")]
     TerminalNotRobust,
     /// The local law at the last stage of a shifted plan can break the
     /// tightened bound of an input.
-    #[error("input `{0}` of the local law leaves its tightened bounds at the last stage of a shifted plan")]
+    #[error(
+        "input `{0}` of the local law leaves its tightened bounds at the last stage of a shifted plan"
+    )]
     InputTube(String),
     /// The same for a polytopic input row.
-    #[error("input constraint `{0}` of the local law breaks its tightening at the last stage of a shifted plan")]
+    #[error(
+        "input constraint `{0}` of the local law breaks its tightening at the last stage of a shifted plan"
+    )]
     InputRowTube(String),
 }
 
@@ -346,7 +352,10 @@ pub fn verify_set(
             let margin = room - spread - tube::support(&ak, &t.terminal);
             let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
             if !(margin > MIN_MARGIN || exact) {
-                failures.push(fail(Condition::InputRowTube(row.source.clone()), Some(margin)));
+                failures.push(fail(
+                    Condition::InputRowTube(row.source.clone()),
+                    Some(margin),
+                ));
             }
             terminal_rows.push(margin);
         }

@@ -18,8 +18,8 @@ fn root() -> PathBuf {
 fn load(name: &str) -> (mpcbf_dsl::Problem, Certificate) {
     let spec = root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_dsl::compile(&std::fs::read_to_string(&spec).unwrap(), name).unwrap();
-    let cert = mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec))
-        .unwrap();
+    let cert =
+        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
     (p, cert)
 }
 
@@ -39,10 +39,16 @@ fn the_tube_of_a_stable_system_is_its_open_loop_reach() {
     let mut power = DMatrix::identity(2, 2);
     for k in 0..=p.mpc.horizon {
         for l in 0..2 {
-            assert!((t.state[k][l] - e[l]).abs() <= 1e-15 * e[l].max(1e-300), "ē_{k}");
+            assert!(
+                (t.state[k][l] - e[l]).abs() <= 1e-15 * e[l].max(1e-300),
+                "ē_{k}"
+            );
         }
         let disc = e.norm_squared();
-        assert!((t.safe[k][0] - disc).abs() <= 1e-15 * disc.max(1e-300), "κ_{k}");
+        assert!(
+            (t.safe[k][0] - disc).abs() <= 1e-15 * disc.max(1e-300),
+            "κ_{k}"
+        );
         e += &power * &m;
         power = &a * power;
     }
@@ -107,6 +113,9 @@ fn tampered_robust_certificates_are_refused_for_the_right_reason() {
     set.x_inv *= 100.0;
     set.x /= 100.0;
     let found = conditions(small);
-    assert!(found.contains(&Condition::NotRobustlyInvariant), "{found:?}");
+    assert!(
+        found.contains(&Condition::NotRobustlyInvariant),
+        "{found:?}"
+    );
     assert!(found.contains(&Condition::TerminalNotRobust), "{found:?}");
 }

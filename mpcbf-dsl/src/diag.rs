@@ -266,7 +266,9 @@ pub fn line_span(source: &str, line: usize) -> Span {
             None => return Span::new(source.len(), source.len()),
         }
     }
-    let end = source[start..].find('\n').map_or(source.len(), |i| start + i);
+    let end = source[start..]
+        .find('\n')
+        .map_or(source.len(), |i| start + i);
     let text = &source[start..end];
     let indent = text.len() - text.trim_start().len();
     Span::new(start + indent, start + text.trim_end().len())

@@ -308,11 +308,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                     return;
                 };
                 jr.fill(0.0);
-                let tight = self
-                    .row_tight
-                    .get(k * d.n_rows + r)
-                    .copied()
-                    .unwrap_or(0.0);
+                let tight = self.row_tight.get(k * d.n_rows + r).copied().unwrap_or(0.0);
                 *ci = dot(coeffs, u) - rhs + tight;
                 for (j, a) in jr.iter_mut().skip(nx + nu).zip(coeffs) {
                     *j = *a;

@@ -181,7 +181,13 @@ fn a_failed_solver_falls_back_to_the_shifted_plan_then_the_local_law() {
     c.reset();
     let inside = [0.1, 0.0];
     let status = c.step(&inside, &mut u);
-    assert_eq!(status, Status::BackupLaw { set: 0, robust: false });
+    assert_eq!(
+        status,
+        Status::BackupLaw {
+            set: 0,
+            robust: false
+        }
+    );
     assert!(
         (u[0] - (-0.1)).abs() <= 1e-15,
         "u = K x = −0.1, got {}",

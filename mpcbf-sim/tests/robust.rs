@@ -37,7 +37,8 @@ fn no_violation_under_certified_inputs_for_any_draw() {
     for (name, steps) in [("linear2d_robust", 150), ("double_integrator_robust", 60)] {
         let (p, cert) = load(name);
         for draw in [Draw::Uniform, Draw::Adversarial] {
-            let mc = montecarlo::run_many(&p, &cert, runs(), 7, steps, &spec_draw(draw), &|_, _| {});
+            let mc =
+                montecarlo::run_many(&p, &cert, runs(), 7, steps, &spec_draw(draw), &|_, _| {});
             assert_eq!(mc.runs, runs(), "{name}: safe starts were found");
             assert_eq!(
                 mc.violations_under_certified_inputs,
@@ -82,7 +83,7 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
                 .statuses
                 .iter()
                 .zip(&trace.margins[1..])
-                .filter(|(s, m)| s.is_certified() && !(**m >= 0.0))
+                .filter(|(s, m)| s.is_certified() && (m.is_nan() || **m < 0.0))
                 .count();
             let w = p.disturbance.as_ref().unwrap().half_width();
             assert_eq!(nominal.disturbance, w.iter().copied().fold(0.0, f64::max));
@@ -129,7 +130,12 @@ fn the_corrected_shift_survives_the_adversary() {
             let mut pick = next.clone();
             for bits in 0..(1usize << d.nx) {
                 for i in 0..d.nx {
-                    cand[i] = next[i] + if bits >> i & 1 == 1 { w.upper[i] } else { w.lower[i] };
+                    cand[i] = next[i]
+                        + if bits >> i & 1 == 1 {
+                            w.upper[i]
+                        } else {
+                            w.lower[i]
+                        };
                 }
                 let margin = p.safe_margin(&cand);
                 if margin < worst {
@@ -139,7 +145,10 @@ fn the_corrected_shift_survives_the_adversary() {
             }
             x.copy_from_slice(&pick);
             if st.is_certified() {
-                assert!(p.safe_margin(&x) >= 0.0, "{name} step {k}: unsafe after {st:?}");
+                assert!(
+                    p.safe_margin(&x) >= 0.0,
+                    "{name} step {k}: unsafe after {st:?}"
+                );
             }
         }
         assert_eq!(certified_fallbacks, 80, "{name}");

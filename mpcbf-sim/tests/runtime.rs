@@ -158,7 +158,13 @@ fn backup_law_not_certified_and_invalid_state() {
     let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
     c.inject_solver_failure(true);
     let mut u = [0.0];
-    assert_eq!(c.step(&[0.01, 0.0], &mut u), Status::BackupLaw { set: 1, robust: false });
+    assert_eq!(
+        c.step(&[0.01, 0.0], &mut u),
+        Status::BackupLaw {
+            set: 1,
+            robust: false
+        }
+    );
     assert!(u[0].abs() <= 1.0);
     assert!(matches!(
         c.step(&[0.75, -0.25], &mut u),

@@ -118,10 +118,22 @@ fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("step");
     g.measurement_time(Duration::from_secs(5));
     bench_step(&mut g, "linear2d", generated::linear2d::Linear2d);
+    // The robust specs beside their nominal twins: the same system with a
+    // declared disturbance, so the ratio is the tube's cost.
+    bench_step(
+        &mut g,
+        "linear2d_robust",
+        generated::linear2d_robust::Linear2dRobust,
+    );
     bench_step(
         &mut g,
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
+    );
+    bench_step(
+        &mut g,
+        "double_integrator_robust",
+        generated::double_integrator_robust::DoubleIntegratorRobust,
     );
     bench_step(
         &mut g,

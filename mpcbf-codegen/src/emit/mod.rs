@@ -130,14 +130,15 @@ fn tube_items(l: &Lowered, rt: &TokenStream, n_l: &Literal) -> (TokenStream, Tok
     let doc_gain = format!(
         " Tube gain `K_t`, {m}×{n} row-major: the robust shifted plan corrects its inputs by `K_t` times the drift of its states."
     );
-    let doc_state = format!(
-        " Half-widths `ē_k` of the error box of stage k = 0 … {h}, {n} per stage."
-    );
+    let doc_state =
+        format!(" Half-widths `ē_k` of the error box of stage k = 0 … {h}, {n} per stage.");
     let doc_safe = format!(
         " `κ_k = ½ ē_kᵀ|H|ē_k` of every safe-set constraint at stage k = 0 … {h}: stage k checks `g(x) − Σ ē_k|∇g(x)| − κ_k ≥ 0`."
     );
-    let doc_inputs =
-        format!(" Tightening `T_k` of every input bound at stage k = 0 … {}: `lo + T_k ≤ u_k ≤ hi − T_k`.", h - 1);
+    let doc_inputs = format!(
+        " Tightening `T_k` of every input bound at stage k = 0 … {}: `lo + T_k ≤ u_k ≤ hi − T_k`.",
+        h - 1
+    );
     let doc_rows = format!(
         " Tightening `T_k` of every polytopic input row at stage k = 0 … {}.",
         h - 1

@@ -746,7 +746,9 @@ fn robust_data(
         if !(q2.c > 0.0) {
             return Err(SynthError::Infeasible {
                 fixed_point: base.name.clone(),
-                reason: "the fixed point is closer to the edge of the safe set than the tube is wide".into(),
+                reason:
+                    "the fixed point is closer to the edge of the safe set than the tube is wide"
+                        .into(),
             });
         }
         shapes.push(Shape::Quad(q2));
@@ -755,7 +757,11 @@ fn robust_data(
         if room == 0.0 {
             // An input on its bound gets no feedback; the tube must not
             // spend any of it either.
-            return if spent == 0.0 { Ok(0.0) } else { Err(no_room(what)) };
+            return if spent == 0.0 {
+                Ok(0.0)
+            } else {
+                Err(no_room(what))
+            };
         }
         let left = room - spent;
         if left <= 0.0 {

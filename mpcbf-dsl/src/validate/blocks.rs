@@ -93,12 +93,10 @@ impl<'s> Sections<'s> {
                     "input_constraints",
                     |b: &ConstraintBlock| b.keyword
                 ),
-                Item::Disturbance(b) => once!(
-                    s.disturbance,
-                    b,
-                    "disturbance",
-                    |b: &ConstraintBlock| b.keyword
-                ),
+                Item::Disturbance(b) => {
+                    once!(s.disturbance, b, "disturbance", |b: &ConstraintBlock| b
+                        .keyword)
+                }
                 Item::FixedPoints(b) => {
                     once!(s.fixed_points, b, "fixed_points", |b: &AssignBlock| b
                         .keyword)

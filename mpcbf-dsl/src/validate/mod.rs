@@ -97,8 +97,7 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
         let dynamics = dynamics::check(&mut cx, &names, &sections);
         let safe_set = sets::safe_set(&mut cx, &names, &sections);
         let bounds = sets::input_constraints(&mut cx, &names, &sections);
-        let disturbance =
-            disturbance::disturbance(&mut cx, &names, &sections, safe_set.as_deref());
+        let disturbance = disturbance::disturbance(&mut cx, &names, &sections, safe_set.as_deref());
         let fixed_points = match (&dynamics, &safe_set, &bounds) {
             (Some(d), Some(s), Some(b)) => {
                 points::fixed_points(&mut cx, &names, &sections, d, s, b)

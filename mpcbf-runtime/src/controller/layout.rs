@@ -162,10 +162,10 @@ mod tests {
             let ranges = [
                 at.abar, at.bbar, at.cbar, at.xi0, at.cost_q, at.cost_m, at.cost_r, at.cost_qv,
                 at.cost_rv, at.f_n, at.e_n, at.u, at.warm, at.best, at.plan, at.cand, at.lo, at.hi,
-                at.plan_x, at.cand_x, at.best_x, at.ref_x, at.lin_a, at.lin_b, at.tight, at.class, at.aff_a,
-                at.aff_b, at.hess_c, at.plan_s, at.plan_z, at.plan_zb, at.warm_s, at.warm_z,
-                at.warm_zb, at.g, at.hess, at.v1, at.v2, at.v3, at.v4, at.x_now, at.u_prev,
-                at.u_tmp,
+                at.plan_x, at.cand_x, at.best_x, at.ref_x, at.lin_a, at.lin_b, at.tight, at.class,
+                at.aff_a, at.aff_b, at.hess_c, at.plan_s, at.plan_z, at.plan_zb, at.warm_s,
+                at.warm_z, at.warm_zb, at.g, at.hess, at.v1, at.v2, at.v3, at.v4, at.x_now,
+                at.u_prev, at.u_tmp,
             ];
             agrees(Areas::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();

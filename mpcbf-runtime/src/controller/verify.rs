@@ -20,7 +20,11 @@ impl<M: Model> Step<'_, '_, M> {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let (rows, rhs) = (self.model.rows(), self.model.rows_rhs());
-        let tube = if self.st.robust { self.model.tube() } else { None };
+        let tube = if self.st.robust {
+            self.model.tube()
+        } else {
+            None
+        };
         self.ws.cand_x[..nx].copy_from_slice(&x[..nx]);
         for k in 0..n {
             let uk = &self.ws.u[k * nu..(k + 1) * nu];
