@@ -116,6 +116,8 @@ impl Tube {
                 .map(|(e, d)| e + d)
                 .collect();
             state.push(next);
+            // Inputs are tightened at stages 0 … N − 1 only, and Φ^{N−1}
+            // is the last power needed.
             if k + 1 < horizon {
                 let kp = &gain * &power;
                 let t = kp.abs() * &m;
@@ -135,8 +137,6 @@ impl Tube {
                     })
                     .collect();
                 rows.push(tr);
-            }
-            if k + 1 < horizon {
                 power = &phi * &power;
             }
         }
@@ -194,16 +194,23 @@ pub fn max_norm(p: &DMatrix<f64>, c: &DVector<f64>, g: &DMatrix<f64>) -> f64 {
     if k > MAX_ENUMERATED {
         return norm(c) + (0..k).map(|j| norm(&g.column(j).into_owned())).sum::<f64>();
     }
-    let mut best: f64 = 0.0;
-    for bits in 0..(1usize << k) {
-        let mut v = c.clone();
-        for j in 0..k {
-            let sign = if bits >> j & 1 == 1 { 1.0 } else { -1.0 };
-            v.axpy(sign, &g.column(j), 1.0);
-        }
-        best = best.max(norm(&v));
-    }
-    best
+    vertices(c, g).iter().map(norm).fold(0.0, f64::max)
+}
+
+/// The `2^k` vertices `c + G s`, `s ∈ {−1, 1}^k`, of the zonotope with
+/// center `c` and the `k` generators of `G`.
+pub fn vertices(c: &DVector<f64>, g: &DMatrix<f64>) -> Vec<DVector<f64>> {
+    let k = g.ncols();
+    (0..(1usize << k))
+        .map(|bits| {
+            let mut v = c.clone();
+            for j in 0..k {
+                let sign = if bits >> j & 1 == 1 { 1.0 } else { -1.0 };
+                v.axpy(sign, &g.column(j), 1.0);
+            }
+            v
+        })
+        .collect()
 }
 
 /// `max over s ∈ [−1, 1]^k of aᵀ G s = Σ_j |aᵀ g_j|`: the support function

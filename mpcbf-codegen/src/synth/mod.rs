@@ -161,6 +161,7 @@ pub fn synthesize(
 }
 
 /// A safe-set constraint seen from the center.
+#[derive(Clone)]
 enum Shape {
     /// Degree ≤ 2.
     Quad(Quadratic),
@@ -185,18 +186,6 @@ struct Data {
     a: DMatrix<f64>,
     b: DMatrix<f64>,
     robust: Option<RobustLmi>,
-}
-
-impl Clone for Shape {
-    fn clone(&self) -> Self {
-        match self {
-            Shape::Quad(q) => Shape::Quad(q.clone()),
-            Shape::Poly { q, radius } => Shape::Poly {
-                q: q.clone(),
-                radius: *radius,
-            },
-        }
-    }
 }
 
 fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthError> {
@@ -667,13 +656,15 @@ fn synthesize_robust(
         + DVector::from_column_slice(&d.c)
         - DVector::from_column_slice(&fp.state);
     let zero = DVector::zeros(problem.n());
-    let w = vertices(&r, &t.disturbance);
-    let terminal = vertices(&zero, &t.terminal);
-    let last_box = vertices(&zero, &t.last_box);
+    let w = tube::vertices(&r, &t.disturbance);
+    let terminal = tube::vertices(&zero, &t.terminal);
+    let last_box = tube::vertices(&zero, &t.last_box);
     let size = |v: &[DVector<f64>]| v.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let ratio = size(&last_box) / size(&vertices(&zero, &t.disturbance)).max(f64::MIN_POSITIVE);
+    let ratio =
+        size(&last_box) / size(&tube::vertices(&zero, &t.disturbance)).max(f64::MIN_POSITIVE);
     let last = t.horizon() - 1;
-    let mut best: Option<(f64, CertifiedSet)> = None;
+    // The largest verified log det so far, and the data that gave it.
+    let mut best: Option<f64> = None;
     let mut last_error = None;
     let quick = Options {
         baseline_only: true,
@@ -693,8 +684,8 @@ fn synthesize_robust(
             match synthesize_one(problem, j, &quick, Some((t, &data))) {
                 Ok((set, _)) => {
                     let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
-                    if best.as_ref().is_none_or(|(b, _)| log_det > *b) {
-                        best = Some((log_det, set));
+                    if best.is_none_or(|b| log_det > b) {
+                        best = Some(log_det);
                         chosen = Some(data);
                     }
                 }
@@ -795,20 +786,4 @@ fn robust_data(
         }),
         ..base.clone()
     })
-}
-
-/// The vertices `c + G s`, `s ∈ {−1, 1}^k`, of a zonotope with `k`
-/// generators.
-fn vertices(c: &DVector<f64>, g: &DMatrix<f64>) -> Vec<DVector<f64>> {
-    let k = g.ncols();
-    (0..(1usize << k))
-        .map(|bits| {
-            let mut v = c.clone();
-            for j in 0..k {
-                let sign = if bits >> j & 1 == 1 { 1.0 } else { -1.0 };
-                v.axpy(sign, &g.column(j), 1.0);
-            }
-            v
-        })
-        .collect()
 }

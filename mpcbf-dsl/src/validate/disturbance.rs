@@ -12,7 +12,7 @@ use crate::model::{Disturbance, SafeConstraint};
 use crate::poly::Polynomial;
 
 use super::blocks::Sections;
-use super::sets::pairs;
+use super::sets::{Inequality, inequalities};
 use super::{Ctx, Names};
 
 /// The largest safe-set degree the tightening covers.
@@ -33,59 +33,56 @@ pub(crate) fn disturbance(
     let scope = names.state_scope();
     let mut lower: Vec<Option<(f64, Span)>> = vec![None; n];
     let mut upper: Vec<Option<(f64, Span)>> = vec![None; n];
-    let mut ok = true;
-    for c in &block.constraints {
-        let Some(pairs) = pairs(cx, c) else {
+    let (found, mut ok) = inequalities(cx, &block.constraints, &scope);
+    for Inequality {
+        lo: pl,
+        hi: ph,
+        span,
+        ..
+    } in found
+    {
+        // `a ≤ x_i` bounds x_i from below, `x_i ≤ b` from above.
+        let bound = match (bare_state(&pl, n), bare_state(&ph, n)) {
+            (None, Some(i)) => pl.as_constant().map(|v| (i, v, false)),
+            (Some(i), None) => ph.as_constant().map(|v| (i, v, true)),
+            _ => None,
+        };
+        let Some((i, value, is_upper)) = bound else {
+            cx.error(
+                Diagnostic::new(
+                    Code::DisturbanceBound,
+                    "a disturbance entry bounds one state by constants",
+                    span,
+                    "not a bound on one state",
+                )
+                .hint(
+                    "write one line per state the disturbance enters, e.g. `-0.001 <= x <= 0.001`",
+                ),
+            );
             ok = false;
             continue;
         };
-        for (lo, hi) in pairs {
-            let (Some(pl), Some(ph)) = (cx.ok(scope.poly(lo)), cx.ok(scope.poly(hi))) else {
-                ok = false;
-                continue;
-            };
-            let span = lo.span.join(hi.span);
-            // `a ≤ x_i` bounds x_i from below, `x_i ≤ b` from above.
-            let bound = match (bare_state(&pl, n), bare_state(&ph, n)) {
-                (None, Some(i)) => pl.as_constant().map(|v| (i, v, false)),
-                (Some(i), None) => ph.as_constant().map(|v| (i, v, true)),
-                _ => None,
-            };
-            let Some((i, value, is_upper)) = bound else {
-                cx.error(
-                    Diagnostic::new(
-                        Code::DisturbanceBound,
-                        "a disturbance entry bounds one state by constants",
-                        span,
-                        "not a bound on one state",
-                    )
-                    .hint("write one line per state the disturbance enters, e.g. `-0.001 <= x <= 0.001`"),
-                );
-                ok = false;
-                continue;
-            };
-            let slot = if is_upper {
-                &mut upper[i]
-            } else {
-                &mut lower[i]
-            };
-            if let Some((_, first)) = slot {
-                cx.error(
-                    Diagnostic::new(
-                        Code::DuplicateSection,
-                        format!(
-                            "the disturbance on `{}` is bounded twice on the same side",
-                            names.states[i]
-                        ),
-                        span,
-                        "second bound",
-                    )
-                    .label(*first, "first bound"),
-                );
-                ok = false;
-            } else {
-                *slot = Some((value, span));
-            }
+        let slot = if is_upper {
+            &mut upper[i]
+        } else {
+            &mut lower[i]
+        };
+        if let Some((_, first)) = slot {
+            cx.error(
+                Diagnostic::new(
+                    Code::DuplicateSection,
+                    format!(
+                        "the disturbance on `{}` is bounded twice on the same side",
+                        names.states[i]
+                    ),
+                    span,
+                    "second bound",
+                )
+                .label(*first, "first bound"),
+            );
+            ok = false;
+        } else {
+            *slot = Some((value, span));
         }
     }
     let mut w = Disturbance {

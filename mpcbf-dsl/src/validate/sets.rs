@@ -3,6 +3,7 @@
 
 use crate::ast::{Cmp, Constraint};
 use crate::diag::{Code, Diagnostic, Span, line_col};
+use crate::expr::Scope;
 use crate::model::{ConstraintKind, InputBound, InputRow, SafeConstraint};
 use crate::poly::{Monomial, Polynomial};
 
@@ -44,23 +45,29 @@ pub(crate) fn pairs<'c>(
     )
 }
 
-pub(crate) fn safe_set(
+/// One inequality `lo ≤ hi` of a constraint block, both sides as
+/// polynomials.
+pub(crate) struct Inequality<'c> {
+    /// The constraint it comes from (a chain gives two).
+    pub constraint: &'c Constraint,
+    /// The smaller side.
+    pub lo: Polynomial,
+    /// The larger side.
+    pub hi: Polynomial,
+    /// From `lo` to `hi` in the source.
+    pub span: Span,
+}
+
+/// Every inequality of `constraints` in `scope`, chains split in pairs. The
+/// errors are reported; the flag says whether every one was converted.
+pub(crate) fn inequalities<'c>(
     cx: &mut Ctx<'_>,
-    names: &Names,
-    s: &Sections<'_>,
-) -> Option<Vec<SafeConstraint>> {
-    let block = s.safe_set?;
-    let scope = names.state_scope();
+    constraints: &'c [Constraint],
+    scope: &Scope,
+) -> (Vec<Inequality<'c>>, bool) {
     let mut out = Vec::new();
     let mut ok = true;
-    if block.constraints.is_empty() {
-        cx.error(
-            Diagnostic::new(Code::MissingSection, "the safe set has no constraints", block.keyword, "empty")
-                .hint("give at least one bound on the states, e.g. `x^2 + y^2 <= 1`; invariant sets must be bounded"),
-        );
-        return None;
-    }
-    for c in &block.constraints {
+    for c in constraints {
         let Some(pairs) = pairs(cx, c) else {
             ok = false;
             continue;
@@ -70,54 +77,86 @@ pub(crate) fn safe_set(
                 ok = false;
                 continue;
             };
-            // Safe means g = hi − lo ≥ 0.
-            let g = ph.sub(&pl);
-            let span = lo.span.join(hi.span);
-            let degree = g.degree();
-            if degree == 0 {
-                cx.error(
-                    Diagnostic::new(
-                        Code::Degree,
-                        "this constraint does not depend on any state",
-                        span,
-                        "constant",
-                    )
-                    .hint(format!(
-                        "a safe-set constraint is a polynomial in the states ({})",
-                        names.states.join(", ")
-                    )),
-                );
-                ok = false;
-                continue;
-            }
-            if degree > MAX_SAFE_SET_DEGREE {
-                cx.error(
-                    Diagnostic::new(
-                        Code::Degree,
-                        format!("this constraint has degree {degree}"),
-                        span,
-                        format!("degree {degree}"),
-                    )
-                    .hint(format!(
-                        "safe-set polynomials may have degree up to {MAX_SAFE_SET_DEGREE}"
-                    )),
-                );
-                ok = false;
-                continue;
-            }
-            let kind = match degree {
-                1 => ConstraintKind::Halfspace,
-                2 => ConstraintKind::Quadratic,
-                _ => ConstraintKind::Polynomial,
-            };
-            out.push(SafeConstraint {
-                source: collapse_ws(cx.text(c.span)),
-                line: line_col(cx.source, c.span.start).0,
-                g,
-                degree,
-                kind,
+            out.push(Inequality {
+                constraint: c,
+                lo: pl,
+                hi: ph,
+                span: lo.span.join(hi.span),
             });
         }
+    }
+    (out, ok)
+}
+
+pub(crate) fn safe_set(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    s: &Sections<'_>,
+) -> Option<Vec<SafeConstraint>> {
+    let block = s.safe_set?;
+    let scope = names.state_scope();
+    let mut out = Vec::new();
+    if block.constraints.is_empty() {
+        cx.error(
+            Diagnostic::new(Code::MissingSection, "the safe set has no constraints", block.keyword, "empty")
+                .hint("give at least one bound on the states, e.g. `x^2 + y^2 <= 1`; invariant sets must be bounded"),
+        );
+        return None;
+    }
+    let (found, mut ok) = inequalities(cx, &block.constraints, &scope);
+    for Inequality {
+        constraint: c,
+        lo: pl,
+        hi: ph,
+        span,
+    } in found
+    {
+        // Safe means g = hi − lo ≥ 0.
+        let g = ph.sub(&pl);
+        let degree = g.degree();
+        if degree == 0 {
+            cx.error(
+                Diagnostic::new(
+                    Code::Degree,
+                    "this constraint does not depend on any state",
+                    span,
+                    "constant",
+                )
+                .hint(format!(
+                    "a safe-set constraint is a polynomial in the states ({})",
+                    names.states.join(", ")
+                )),
+            );
+            ok = false;
+            continue;
+        }
+        if degree > MAX_SAFE_SET_DEGREE {
+            cx.error(
+                Diagnostic::new(
+                    Code::Degree,
+                    format!("this constraint has degree {degree}"),
+                    span,
+                    format!("degree {degree}"),
+                )
+                .hint(format!(
+                    "safe-set polynomials may have degree up to {MAX_SAFE_SET_DEGREE}"
+                )),
+            );
+            ok = false;
+            continue;
+        }
+        let kind = match degree {
+            1 => ConstraintKind::Halfspace,
+            2 => ConstraintKind::Quadratic,
+            _ => ConstraintKind::Polynomial,
+        };
+        out.push(SafeConstraint {
+            source: collapse_ws(cx.text(c.span)),
+            line: line_col(cx.source, c.span.start).0,
+            g,
+            degree,
+            kind,
+        });
     }
     ok.then_some(out)
 }
@@ -142,83 +181,78 @@ pub(crate) fn input_constraints(
     let mut lower: Vec<Option<(f64, Span)>> = vec![None; m];
     let mut upper: Vec<Option<(f64, Span)>> = vec![None; m];
     let mut rows = Vec::new();
-    let mut ok = true;
-    for c in &block.constraints {
-        let Some(pairs) = pairs(cx, c) else {
+    let (found, mut ok) = inequalities(cx, &block.constraints, &scope);
+    for Inequality {
+        lo: pl,
+        hi: ph,
+        span,
+        ..
+    } in found
+    {
+        // p = lo − hi ≤ 0 must be affine in the inputs.
+        let p = pl.sub(&ph);
+        if p.degree() > 1 {
+            cx.error(
+                Diagnostic::new(
+                    Code::NonLinearInputConstraint,
+                    "input constraints must be linear in the inputs",
+                    span,
+                    format!("degree {}", p.degree()),
+                )
+                .hint("write bounds `lo <= u <= hi` or linear rows such as `u1 + u2 <= 1`"),
+            );
             ok = false;
             continue;
-        };
-        for (lo, hi) in pairs {
-            let (Some(pl), Some(ph)) = (cx.ok(scope.poly(lo)), cx.ok(scope.poly(hi))) else {
-                ok = false;
-                continue;
-            };
-            let span = lo.span.join(hi.span);
-            // p = lo − hi ≤ 0 must be affine in the inputs.
-            let p = pl.sub(&ph);
-            if p.degree() > 1 {
+        }
+        let coeffs: Vec<f64> = (0..m).map(|i| p.coeff(&Monomial::var(m, i))).collect();
+        let k = p.coeff(&Monomial::one(m));
+        let nonzero: Vec<usize> = (0..m).filter(|&i| coeffs[i] != 0.0).collect();
+        match nonzero.as_slice() {
+            [] => {
                 cx.error(
                     Diagnostic::new(
                         Code::NonLinearInputConstraint,
-                        "input constraints must be linear in the inputs",
+                        "this constraint does not depend on any input",
                         span,
-                        format!("degree {}", p.degree()),
+                        "constant",
                     )
-                    .hint("write bounds `lo <= u <= hi` or linear rows such as `u1 + u2 <= 1`"),
+                    .hint(format!(
+                        "input constraints bound the inputs ({})",
+                        names.inputs.join(", ")
+                    )),
                 );
                 ok = false;
-                continue;
             }
-            let coeffs: Vec<f64> = (0..m).map(|i| p.coeff(&Monomial::var(m, i))).collect();
-            let k = p.coeff(&Monomial::one(m));
-            let nonzero: Vec<usize> = (0..m).filter(|&i| coeffs[i] != 0.0).collect();
-            match nonzero.as_slice() {
-                [] => {
+            // A single input with a unit coefficient is a bound.
+            [i] if is_bare_input(&pl, &ph, *i, m) => {
+                let (slot, value) = if coeffs[*i] > 0.0 {
+                    (&mut upper[*i], -k)
+                } else {
+                    (&mut lower[*i], k)
+                };
+                if let Some((_, first)) = slot {
                     cx.error(
                         Diagnostic::new(
-                            Code::NonLinearInputConstraint,
-                            "this constraint does not depend on any input",
+                            Code::DuplicateSection,
+                            format!(
+                                "input `{}` is bounded twice on the same side",
+                                names.inputs[*i]
+                            ),
                             span,
-                            "constant",
+                            "second bound",
                         )
-                        .hint(format!(
-                            "input constraints bound the inputs ({})",
-                            names.inputs.join(", ")
-                        )),
+                        .label(*first, "first bound"),
                     );
                     ok = false;
+                } else {
+                    *slot = Some((value, span));
                 }
-                // A single input with a unit coefficient is a bound.
-                [i] if is_bare_input(&pl, &ph, *i, m) => {
-                    let (slot, value) = if coeffs[*i] > 0.0 {
-                        (&mut upper[*i], -k)
-                    } else {
-                        (&mut lower[*i], k)
-                    };
-                    if let Some((_, first)) = slot {
-                        cx.error(
-                            Diagnostic::new(
-                                Code::DuplicateSection,
-                                format!(
-                                    "input `{}` is bounded twice on the same side",
-                                    names.inputs[*i]
-                                ),
-                                span,
-                                "second bound",
-                            )
-                            .label(*first, "first bound"),
-                        );
-                        ok = false;
-                    } else {
-                        *slot = Some((value, span));
-                    }
-                }
-                _ => rows.push(InputRow {
-                    source: collapse_ws(cx.text(span)),
-                    coeffs,
-                    upper: -k,
-                }),
             }
+            _ => rows.push(InputRow {
+                source: collapse_ws(cx.text(span)),
+                coeffs,
+                upper: -k,
+            }),
         }
     }
     let mut bounds = Vec::new();
