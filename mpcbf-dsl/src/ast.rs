@@ -105,13 +105,26 @@ pub struct Constraint {
     pub span: Span,
 }
 
-/// `x' = expr` inside a polynomial dynamics block (reserved syntax).
+/// `x' = expr` or `x+ = expr` inside a polynomial dynamics block.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Derivative {
     /// The state being defined.
     pub state: Ident,
+    /// Whether it is written `x'` (a derivative) or `x+` (the next state).
+    pub mark: NextMark,
+    /// Where the mark is.
+    pub mark_span: Span,
     /// Its right-hand side.
     pub rhs: Expr,
+}
+
+/// How a polynomial state equation names its left side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NextMark {
+    /// `x'`: the time derivative, for continuous time.
+    Prime,
+    /// `x+`: the next state, for discrete time.
+    Plus,
 }
 
 /// Whether dynamics are given in continuous or discrete time.
@@ -183,10 +196,13 @@ pub enum Item {
         /// The entries.
         block: AssignBlock,
     },
-    /// `dynamics polynomial … { x' = … }`: reserved, rejected by validation.
+    /// `dynamics polynomial continuous { x' = … }` or
+    /// `dynamics polynomial discrete { x+ = … }`.
     PolyDynamics {
         /// The keyword.
         keyword: Span,
+        /// Continuous or discrete time.
+        time: TimeKind,
         /// The entries.
         derivatives: Vec<Derivative>,
         /// The whole block.

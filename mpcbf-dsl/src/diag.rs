@@ -98,6 +98,8 @@ codes! {
     Degree = "E0702": "a polynomial of a degree that is not supported",
     NotPolynomial = "E0703": "an expression that is not a polynomial",
     BadArithmetic = "E0704": "arithmetic that has no value (division by zero, a bad argument)",
+    InputNotAffine = "E0705": "dynamics that are not affine in the inputs (an input squared, a product of inputs, an input times a non-polynomial)",
+    StateEquation = "E0706": "a state equation that is missing, given twice, or written for the other kind of time",
     Unsupported = "E0801": "a language feature that is reserved but not implemented",
     Scenario = "E0901": "a scenario that cannot be simulated",
 }

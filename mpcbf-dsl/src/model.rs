@@ -35,8 +35,16 @@ pub struct Problem {
     /// How the model is brought to discrete time.
     pub discretization: Discretization,
     /// The discrete-time model `x⁺ = A x + B u + c` that synthesis, the
-    /// runtime and the generated code all use.
+    /// runtime and the generated code all use. For polynomial dynamics it
+    /// is the map's part of degree ≤ 1 in the states about the origin
+    /// (`c = f_d(0)`, `A = ∂f_d/∂x(0)`, `B = g_d(0)`), and the whole map
+    /// is [`Problem::polynomial`].
     pub discrete: Affine,
+    /// Polynomial control-affine dynamics, `ẋ = f(x) + g(x) u` or
+    /// `x⁺ = f(x) + g(x) u`, with the discrete-time map every later stage
+    /// uses. Absent from the JSON for matrix dynamics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polynomial: Option<PolynomialDynamics>,
     /// The safe set `X_s`: every constraint `g_i(x) >= 0` holds.
     pub safe_set: Vec<SafeConstraint>,
     /// Lower and upper bound of every input.
@@ -109,12 +117,82 @@ pub struct Affine {
     pub c: Vec<f64>,
 }
 
+/// A control-affine polynomial vector field or map, `f(x) + g(x) u`: per
+/// state `i`, `f_i(x) + Σ_j g_ij(x) u_j`, every polynomial in the states.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControlAffine {
+    /// `f_i`, one per state.
+    pub drift: Vec<Polynomial>,
+    /// `g_ij`: `input[i][j]` multiplies input `j` in the equation of state `i`.
+    pub input: Vec<Vec<Polynomial>>,
+}
+
+impl ControlAffine {
+    /// `f(x) + g(x) u`.
+    pub fn eval(&self, x: &[f64], u: &[f64]) -> Vec<f64> {
+        self.drift
+            .iter()
+            .zip(&self.input)
+            .map(|(f, g)| f.eval(x) + g.iter().zip(u).map(|(g, u)| g.eval(x) * u).sum::<f64>())
+            .collect()
+    }
+
+    /// `f(x)` and `g(x)` as an affine model in `u` with no state part:
+    /// `A = 0`, `B = g(x)`, `c = f(x)`. Equilibrium inputs at `x` are then
+    /// found exactly as for matrix dynamics.
+    pub fn frozen_at(&self, x: &[f64]) -> Affine {
+        let n = self.drift.len();
+        let m = self.input.first().map_or(0, Vec::len);
+        Affine {
+            a: DMatrix::zeros(n, n),
+            b: DMatrix::from_fn(n, m, |i, j| self.input[i][j].eval(x)),
+            c: self.drift.iter().map(|f| f.eval(x)).collect(),
+        }
+    }
+
+    /// The part of degree ≤ 1 in the states about the origin.
+    pub fn affine_part(&self) -> Affine {
+        let n = self.drift.len();
+        let m = self.input.first().map_or(0, Vec::len);
+        let zero = vec![0.0; n];
+        Affine {
+            a: DMatrix::from_fn(n, n, |i, j| self.drift[i].derivative(j).eval(&zero)),
+            b: DMatrix::from_fn(n, m, |i, j| self.input[i][j].eval(&zero)),
+            c: self.drift.iter().map(|f| f.eval(&zero)).collect(),
+        }
+    }
+
+    /// The largest total degree of any `f_i` or `g_ij`.
+    pub fn degree(&self) -> u32 {
+        self.drift
+            .iter()
+            .chain(self.input.iter().flatten())
+            .map(Polynomial::degree)
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+/// Polynomial dynamics as written and as the discrete-time map.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolynomialDynamics {
+    /// The right sides as written: `ẋ` in continuous time, `x⁺` in
+    /// discrete time.
+    pub written: ControlAffine,
+    /// The discrete-time map `x⁺ = f_d(x) + g_d(x) u` that synthesis
+    /// certifies and the controller plans with. Explicit Euler,
+    /// `f_d = x + dt·f`, `g_d = dt·g`, for continuous time; the written
+    /// map for discrete time.
+    pub discrete: ControlAffine,
+}
+
 /// The dynamics as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Dynamics {
     /// Continuous or discrete time.
     pub time: Time,
-    /// The matrices.
+    /// The matrices; for polynomial dynamics, the part of degree ≤ 1 about
+    /// the origin (the whole field is [`Problem::polynomial`]).
     #[serde(flatten)]
     pub model: Affine,
 }

@@ -83,18 +83,28 @@ fn item(p: Pair<'_, Rule>) -> Item {
             }
         }
         Rule::poly_dynamics_block => {
-            let derivatives = inner
-                .filter(|p| p.as_rule() == Rule::derivative)
-                .map(|d| {
-                    let mut i = d.into_inner();
-                    Derivative {
-                        state: ident(i.next().expect("grammar")),
-                        rhs: expr(i.next().expect("grammar")),
+            let mut time = TimeKind::Discrete;
+            let mut derivatives = Vec::new();
+            for p in inner {
+                match p.as_rule() {
+                    Rule::time_kind if p.as_str() == "continuous" => time = TimeKind::Continuous,
+                    Rule::derivative => {
+                        let mut i = p.into_inner();
+                        let state = ident(i.next().expect("grammar"));
+                        let mark = i.next().expect("grammar");
+                        derivatives.push(Derivative {
+                            state,
+                            mark: if mark.as_str() == "'" { NextMark::Prime } else { NextMark::Plus },
+                            mark_span: mark.as_span().into(),
+                            rhs: expr(i.next().expect("grammar")),
+                        });
                     }
-                })
-                .collect();
+                    _ => {}
+                }
+            }
             Item::PolyDynamics {
                 keyword: kw,
+                time,
                 derivatives,
                 span: whole,
             }
@@ -313,7 +323,8 @@ fn describe(rule: &Rule) -> Option<&'static str> {
         Rule::value | Rule::matrix | Rule::vector | Rule::diag => "a value",
         Rule::assign => "an entry `key = value`",
         Rule::constraint => "a constraint such as `x^2 + y^2 <= 1`",
-        Rule::derivative => "an entry `x' = expression`",
+        Rule::derivative => "an equation `x' = expression` (or `x+ = expression` in discrete time)",
+        Rule::next_mark => "`'` (continuous time) or `+` (discrete time)",
         Rule::time_kind => "`continuous` or `discrete`",
         Rule::kw_polynomial => "`polynomial`",
         Rule::ident_list => "a list of names",

@@ -4,7 +4,7 @@
 use crate::ast::{Item, TimeKind};
 use crate::diag::{Code, Diagnostic};
 use crate::linalg;
-use crate::model::{Affine, Discretization, Dynamics, Method, Time};
+use crate::model::{Affine, Discretization, Dynamics, Method, PolynomialDynamics, Time};
 
 use super::blocks::{Entries, Sections};
 use super::values;
@@ -14,19 +14,32 @@ pub(crate) struct Checked {
     pub dynamics: Dynamics,
     pub discretization: Discretization,
     pub discrete: Affine,
+    pub polynomial: Option<PolynomialDynamics>,
+}
+
+impl Checked {
+    /// The discrete-time model as an affine map in the input at the state
+    /// `x`: the model itself for matrix dynamics, `B = g_d(x)` and
+    /// `c = f_d(x)` (with `A = 0`) for polynomial ones. Equilibrium inputs
+    /// are solved on it.
+    pub fn at(&self, x: &[f64]) -> Affine {
+        match &self.polynomial {
+            None => self.discrete.clone(),
+            Some(p) => p.discrete.frozen_at(x),
+        }
+    }
 }
 
 pub(crate) fn check(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option<Checked> {
     let (n, m) = (names.states.len(), names.inputs.len());
     let (time, block) = match s.dynamics? {
         Item::Dynamics { time, block } => (*time, block),
-        Item::PolyDynamics { keyword, span, .. } => {
-            cx.error(
-                Diagnostic::new(Code::Unsupported, "polynomial dynamics are not supported yet", keyword.join(*span), "reserved syntax")
-                    .hint("give the model linearized as `dynamics continuous { A = …, B = … }`; polynomial models are planned"),
-            );
-            return None;
-        }
+        Item::PolyDynamics {
+            keyword,
+            time,
+            derivatives,
+            ..
+        } => return super::polynomial::check(cx, names, s, *keyword, *time, derivatives),
         _ => return None,
     };
     let scope = names.constant_scope();
@@ -65,6 +78,7 @@ pub(crate) fn check(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option
         dynamics: Dynamics { time, model },
         discretization,
         discrete,
+        polynomial: None,
     })
 }
 

@@ -11,6 +11,7 @@ mod dynamics;
 mod mpc;
 mod names;
 mod points;
+mod polynomial;
 mod sets;
 mod values;
 
@@ -22,6 +23,7 @@ use crate::expr::Scope;
 use crate::model::{FORMAT_VERSION, Problem};
 
 pub use disturbance::MAX_ROBUST_SAFE_SET_DEGREE;
+pub use polynomial::MAX_DYNAMICS_DEGREE;
 pub use sets::MAX_SAFE_SET_DEGREE;
 
 /// The largest horizon accepted; longer ones are almost certainly a typo and
@@ -98,6 +100,19 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
         let safe_set = sets::safe_set(&mut cx, &names, &sections);
         let bounds = sets::input_constraints(&mut cx, &names, &sections);
         let disturbance = disturbance::disturbance(&mut cx, &names, &sections, safe_set.as_deref());
+        if let (Some(d), Some(block)) = (&dynamics, sections.disturbance)
+            && d.polynomial.is_some()
+        {
+            cx.error(
+                Diagnostic::new(
+                    crate::diag::Code::Unsupported,
+                    "a disturbance bound with polynomial dynamics is not supported yet",
+                    block.keyword,
+                    "with polynomial dynamics",
+                )
+                .hint("robust sets and the tube are built for matrix dynamics; remove the `disturbance` section or give the model as matrices"),
+            );
+        }
         let fixed_points = match (&dynamics, &safe_set, &bounds) {
             (Some(d), Some(s), Some(b)) => {
                 points::fixed_points(&mut cx, &names, &sections, d, s, b)
@@ -134,6 +149,7 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
             dynamics: dynamics.dynamics,
             discretization: dynamics.discretization,
             discrete: dynamics.discrete,
+            polynomial: dynamics.polynomial,
             safe_set,
             input_bounds: bounds.bounds,
             input_rows: bounds.rows,

@@ -32,19 +32,30 @@ pub(crate) fn equilibrium(
     code: Code,
 ) -> Result<(Vec<f64>, f64, Vec<ActiveBound>), Diagnostic> {
     let fail = |msg: String, label: String| Diagnostic::new(code, msg, span, label);
-    let Some((mut u, residual)) = linalg::equilibrium_input(&d.discrete, x) else {
+    let model = d.at(x);
+    let Some((mut u, residual)) = linalg::equilibrium_input(&model, x) else {
         return Err(fail(
             format!("the equilibrium input of {what} could not be computed"),
             "numerically singular".into(),
         ));
     };
-    let scale = linalg::residual_scale(&d.discrete, x, &u);
+    let scale = linalg::residual_scale(&model, x, &u);
     if residual > EQUILIBRIUM_RTOL * scale + 1e-14 {
+        let (label, hint) = match d.polynomial {
+            None => (
+                format!("residual ‖A x̄ + B ū + c − x̄‖∞ = {residual:.3e}"),
+                "a fixed point needs x̄ = A_d x̄ + B_d ū + c_d for some ū; for continuous dynamics that is A x̄ + B ū + c = 0",
+            ),
+            Some(_) => (
+                format!("residual ‖f_d(x̄) + g_d(x̄) ū − x̄‖∞ = {residual:.3e}"),
+                "a fixed point needs x̄ = f_d(x̄) + g_d(x̄) ū for some ū; for continuous dynamics that is f(x̄) + g(x̄) ū = 0",
+            ),
+        };
         return Err(fail(
             format!("{what} is not an equilibrium of the discretized model for any input"),
-            format!("residual ‖A x̄ + B ū + c − x̄‖∞ = {residual:.3e}"),
+            label,
         )
-        .hint("a fixed point needs x̄ = A_d x̄ + B_d ū + c_d for some ū; for continuous dynamics that is A x̄ + B ū + c = 0"));
+        .hint(hint));
     }
     let mut active = Vec::new();
     for (i, b) in bounds.bounds.iter().enumerate() {
