@@ -54,6 +54,19 @@ pub enum Multiplier {
     },
 }
 
+/// An SOS certificate `q = ‖L w‖²·h + zᵀGz` of `q ≥ 0` on the set
+/// `{h = 1 − δᵀPδ ≥ 0}`, with `z` the monomials of degree ≤ `d` and `w`
+/// those of degree ≤ `d − 1` (`d` from the degree of `q`; see `crate::sos`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sos {
+    /// `L`, so that the multiplier `‖L w‖²` is a sum of squares.
+    #[serde(with = "rows")]
+    pub s_factor: DMatrix<f64>,
+    /// The Gram matrix `G` of the remainder.
+    #[serde(with = "rows")]
+    pub gram: DMatrix<f64>,
+}
+
 /// The verified margins of one set; every one is positive (or an exact zero
 /// for an input whose equilibrium sits on its bound and whose feedback row
 /// is exactly zero). Computed by verification, never read from a file.
@@ -98,7 +111,8 @@ pub struct Robust {
 }
 
 /// One invariant set `C_j = {x : h_j(x) = 1 − (x − x̄)ᵀ P (x − x̄) ≥ 0}` with
-/// its local law `u = ū + K (x − x̄)`.
+/// its local law `u = ū + K (x − x̄)` (plus [`CertifiedSet::law`] for a
+/// polynomial feedback).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CertifiedSet {
     /// The fixed point's name.
@@ -118,6 +132,19 @@ pub struct CertifiedSet {
     pub k: DMatrix<f64>,
     /// One per safe-set constraint, in spec order.
     pub multipliers: Vec<Multiplier>,
+    /// Polynomial dynamics with a polynomial feedback: the law's terms of
+    /// degree ≥ 2, one polynomial in `δ` per input, so that the local law
+    /// is `u = ū + K δ + law(δ)`. Absent for a linear law.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub law: Option<Vec<mpcbf_dsl::Polynomial>>,
+    /// Polynomial dynamics: the SOS certificate of invariance,
+    /// `1 − δ⁺ᵀPδ⁺ ≥ 0` on the set for the exact map under the local law.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub invariance: Option<Sos>,
+    /// A polynomial law: the SOS certificates of its input constraints,
+    /// per input bound (lower, then upper), then per polytopic row.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub input_certificates: Vec<Sos>,
 }
 
 /// What verification measured of one set: its margins and its size, all

@@ -23,11 +23,13 @@
 
 pub mod builder;
 pub mod certificate;
+pub mod closed_loop;
 pub mod display;
 pub mod emit;
 pub mod files;
 pub mod lower;
 pub mod quadratic;
+pub mod rigor;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;

@@ -1,6 +1,7 @@
-//! Sum-of-squares certificates by Gram matrices, for safe-set polynomials of
-//! degree 3 and 4, shared by synthesis (which finds them) and verification
-//! (which checks them in pure Rust).
+//! Sum-of-squares certificates by Gram matrices, shared by synthesis (which
+//! finds them) and verification (which checks them in pure Rust): for
+//! safe-set polynomials of degree 3 and 4, and, with polynomial dynamics,
+//! for invariance and the input bounds of a polynomial local law.
 //!
 //! Around a center, with `δ = x − x̄` and `h(δ) = 1 − δᵀPδ`, the set
 //! `{h ≥ 0}` lies in `{q ≥ 0}` (q the shifted constraint) if
@@ -11,15 +12,24 @@
 //! `h ≥ 0`, both `s·h` and `σ` are non-negative, so `q ≥ 0`. Storing `s` by
 //! its factor `L` makes it a sum of squares exactly, whatever the floats.
 //!
-//! Verification computes the identity residual `e = q − s·h − zᵀGz` and
-//! requires `λ_min(G) > N·max|e_α|` (`N = |z|`): any polynomial `e` of
-//! degree ≤ 4 equals `zᵀEz` for some symmetric `E` with every entry at most
-//! `max|e_α|`, so `‖E‖₂ ≤ N·max|e_α|` and `G + E ⪰ 0` makes `q − s·h` an
-//! exact sum of squares.
+//! In general `z` holds the monomials of degree ≤ `d` and `w` those of
+//! degree ≤ `d − 1`, with `2d` at least the degree of `q` ([`degree_for`]).
+//!
+//! Verification ([`proven_margin`]) computes the identity residual
+//! `e = q − s·h − zᵀGz` with tracked rounding (`crate::rigor`), so that
+//! `ē_α = |ẽ_α| + γ·M_α` bounds every coefficient of the *exact* residual
+//! of the stored numbers. Any polynomial `e` of degree ≤ `2d` equals `zᵀEz`
+//! for a symmetric `E` whose entries are at most `max|e_α|` (put each
+//! coefficient on one pair of Gram entries), so `‖E‖₂ ≤ N·max ē_α`
+//! (`N = |z|`). It then proves `G ⪰ (N·max ē_α) I` by a Cholesky whose own
+//! rounding is covered ([`crate::rigor::proves_psd_above`]), so `G + E ⪰
+//! 0` and `q − s·h` is exactly a sum of squares. This is a proof about the
+//! stored numbers, not a tolerance.
 
 use mpcbf_dsl::{Monomial, Polynomial};
 use nalgebra::DMatrix;
 
+use crate::rigor::{Tracked, gamma, proves_psd_above};
 use crate::synth_linalg::min_eig;
 
 /// Every monomial in `n` variables of degree ≤ `d`, in graded order.
@@ -65,28 +75,95 @@ pub fn h_poly(p: &DMatrix<f64>) -> Polynomial {
     h
 }
 
-/// The verified margin of an SOS certificate: `λ_min(G) − N·max|e_α|`,
-/// relative to the size of `q`'s coefficients. Positive means certified.
+/// The half-degree `d` of the Gram basis for a polynomial of degree
+/// `degree` certified on `{h ≥ 0}` with `h` quadratic: `2d ≥ degree`, and
+/// at least 1 so the multiplier basis is not empty.
+pub fn degree_for(degree: u32) -> u32 {
+    degree.div_ceil(2).max(1)
+}
+
+/// The margin of a safe-set SOS certificate (`q` of degree 3–4 around the
+/// center, `h = 1 − δᵀPδ`); see [`proven_margin`].
 pub fn margin(
     q: &Polynomial,
     p: &DMatrix<f64>,
     s_factor: &DMatrix<f64>,
     gram: &DMatrix<f64>,
 ) -> f64 {
-    let n = q.nvars();
-    let w = basis(n, 1);
-    let z = basis(n, 2);
-    if s_factor.ncols() != w.len() || gram.shape() != (z.len(), z.len()) || q.degree() > 4 {
+    if q.degree() > 4 {
         return f64::NAN;
     }
-    let s = gram_poly(&w, &(s_factor.transpose() * s_factor));
-    let e = q.sub(&s.mul(&h_poly(p))).sub(&gram_poly(&z, gram));
-    let max_e = e.terms().map(|(_, c)| c.abs()).fold(0.0, f64::max);
+    proven_margin(&Tracked::exact(q), p, s_factor, gram, 2, MIN_RELATIVE)
+}
+
+/// The relative margin the gate requires, as `crate::verify::MIN_MARGIN`.
+const MIN_RELATIVE: f64 = 1e-9;
+
+/// The margin of the certificate `q = ‖L w‖²·h + zᵀGz` of `q ≥ 0` on
+/// `{δᵀPδ ≤ 1}` with Gram half-degree `d`: `(λ_min(G) − N·max ē_α)/max|q_α|`
+/// when `G ⪰ (N·max ē_α + required·max|q_α|) I` is proven (see the module
+/// documentation), and at most 0 otherwise, so a certificate that only the
+/// rounded eigenvalues would pass is refused. `q` carries the rounding of
+/// its own computation. NaN when the shapes do not match `d`.
+pub fn proven_margin(
+    q: &Tracked,
+    p: &DMatrix<f64>,
+    s_factor: &DMatrix<f64>,
+    gram: &DMatrix<f64>,
+    d: u32,
+    required: f64,
+) -> f64 {
+    let n = q.value.nvars();
+    let w = basis(n, d.saturating_sub(1));
+    let z = basis(n, d);
+    if d == 0
+        || p.shape() != (n, n)
+        || s_factor.ncols() != w.len()
+        || gram.shape() != (z.len(), z.len())
+        || q.value.degree() > 2 * d
+        || s_factor.iter().chain(gram.iter()).any(|v| !v.is_finite())
+    {
+        return f64::NAN;
+    }
+    // s = Σ_r (Σ_i L_ri w_i)²: each inner sum has distinct monomials, so it
+    // is exact; the squares and their sum are tracked.
+    let mut s = Tracked::constant(n, 0.0);
+    for r in 0..s_factor.nrows() {
+        let mut lin = Polynomial::zero(n);
+        for (i, m) in w.iter().enumerate() {
+            lin.add_term(m.clone(), s_factor[(r, i)]);
+        }
+        let lin = Tracked::exact(&lin);
+        s = s.add(&lin.mul(&lin));
+    }
+    let sh = s.mul(&Tracked::exact(&h_poly(p)));
+    // zᵀGz: each coefficient sums at most N² Gram entries.
+    let gz = Tracked {
+        value: gram_poly(&z, gram),
+        magnitude: gram_poly(&z, &gram.abs()),
+        depth: (z.len() * z.len()) as u64,
+    };
+    let e = q.sub(&sh).sub(&gz);
+    let bound = gamma(e.depth);
+    let max_e = e
+        .value
+        .terms()
+        .map(|(m, c)| (m, c.abs()))
+        .chain(e.magnitude.terms().map(|(m, _)| (m, 0.0)))
+        .map(|(m, c)| c + bound * e.magnitude.coeff(m))
+        .fold(0.0, f64::max);
     let scale = q
+        .value
         .terms()
         .map(|(_, c)| c.abs())
         .fold(f64::MIN_POSITIVE, f64::max);
-    (min_eig(gram) - z.len() as f64 * max_e) / scale
+    let tau = z.len() as f64 * max_e;
+    let margin = (min_eig(gram) - tau) / scale;
+    if proves_psd_above(gram, tau + required * scale) {
+        margin
+    } else {
+        margin.min(0.0)
+    }
 }
 
 #[cfg(test)]
@@ -112,5 +189,26 @@ mod tests {
         let l = DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
         let g = DMatrix::identity(6, 6);
         assert!(!(margin(&q, &p, &l, &g) > 0.0));
+    }
+
+    /// A certificate with no room is refused even when its identity is
+    /// exact: 1 − δ² = 1·h + 0 and 2 − δ² = 1·h + 1 have singular Gram
+    /// matrices. 2 = 1·h + (1 + δ²) has G = I, e = 0 and margin 1/2.
+    #[test]
+    fn proven_margin_needs_room() {
+        let x = Polynomial::var(1, 0);
+        let p = DMatrix::identity(1, 1);
+        let l = DMatrix::from_row_slice(1, 1, &[1.0]);
+        let q1 = Polynomial::constant(1, 1.0).sub(&x.mul(&x));
+        let g0 = DMatrix::zeros(2, 2);
+        assert!(!(proven_margin(&Tracked::exact(&q1), &p, &l, &g0, 1, 1e-9) > 0.0));
+        let q2 = Polynomial::constant(1, 2.0).sub(&x.mul(&x));
+        let mut g1 = DMatrix::zeros(2, 2);
+        g1[(0, 0)] = 1.0;
+        assert!(!(proven_margin(&Tracked::exact(&q2), &p, &l, &g1, 1, 1e-9) > 0.0));
+        let q3 = Polynomial::constant(1, 2.0);
+        let g3 = DMatrix::identity(2, 2);
+        let m = proven_margin(&Tracked::exact(&q3), &p, &l, &g3, 1, 1e-9);
+        assert!((m - 0.5).abs() < 1e-12, "margin {m}");
     }
 }

@@ -11,7 +11,9 @@ use nalgebra::{DMatrix, DVector};
 use crate::certificate::{
     Certificate, CertifiedSet, Margins, Multiplier, Robust, SetFacts, Verified, unit_ball_volume,
 };
+use crate::closed_loop;
 use crate::quadratic::{Quadratic, normalized_min_eig};
+use crate::sos;
 use crate::synth_linalg::{max_eig, spd_inverse};
 use crate::tube::{self, Tube};
 
@@ -77,6 +79,15 @@ pub enum Condition {
     /// help: the contraction does not depend on the set's size.
     #[error("the set is not invariant for the discretized closed loop")]
     NotInvariant,
+    /// Polynomial dynamics: the SOS certificate of invariance does not
+    /// prove that the exact map under the local law keeps the set. A
+    /// smaller set may pass: nonlinear terms shrink with it.
+    #[error("the SOS certificate does not prove the set invariant for the polynomial closed loop")]
+    NotInvariantSos,
+    /// A polynomial law that cannot be: terms of degree below 2 (those are
+    /// `K`), the wrong number of variables, or a law on matrix dynamics.
+    #[error("the polynomial local law is malformed")]
+    MalformedLaw,
     /// An input whose equilibrium sits on its bound has feedback.
     #[error(
         "input `{0}` sits on its bound at the equilibrium but its feedback is not exactly zero"
@@ -243,6 +254,16 @@ pub fn verify_set(
     {
         return Err(vec![fail(Condition::NotFinite, None)]);
     }
+    if let Some(law) = &set.law {
+        let well_formed = problem.polynomial.is_some()
+            && law.len() == m
+            && law.iter().all(|q| {
+                q.nvars() == n && q.is_finite() && q.terms().all(|(mono, _)| mono.degree() >= 2)
+            });
+        if !well_formed {
+            return Err(vec![fail(Condition::MalformedLaw, None)]);
+        }
+    }
     if (0..n).any(|i| (0..n).any(|j| p[(i, j)] != p[(j, i)])) {
         return Err(vec![fail(Condition::NotSymmetric, None)]);
     }
@@ -258,6 +279,23 @@ pub fn verify_set(
     let mut failures = Vec::new();
     let center = DVector::from_column_slice(&set.center);
     let ubar = DVector::from_column_slice(&set.input);
+
+    // Polynomial dynamics: invariance and, for a polynomial law, the inputs
+    // are SOS certificates on the exact map; containment below is the same
+    // as for matrix dynamics.
+    if let Some(poly) = &problem.polynomial {
+        let (invariance, inputs, input_rows) =
+            verify_polynomial(problem, &poly.discrete, set, &x, &mut failures)?;
+        let safe_set = containment(problem, None, None, set, &x, &mut failures);
+        let margins = Margins {
+            invariance,
+            inputs,
+            input_rows,
+            safe_set,
+            robust: None,
+        };
+        return finish(n, p, fail, failures, margins);
+    }
 
     // Invariance of the exact discretized model under u = ū + K δ:
     // δ⁺ = r + A_cl δ with the equilibrium residual r, so the set maps into
@@ -283,39 +321,7 @@ pub fn verify_set(
         failures.push(fail(Condition::NotInvariant, Some(invariance)));
     }
 
-    // Inputs: ū_i + K_i δ over the ellipsoid ranges over ū_i ± sqrt(K_i X K_iᵀ).
-    let mut inputs = Vec::with_capacity(m);
-    for (i, b) in problem.input_bounds.iter().enumerate() {
-        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower);
-        let row = set.k.row(i);
-        let spread = (row * &x * row.transpose())[(0, 0)].max(0.0).sqrt();
-        let margin = room - spread;
-        // An equilibrium on its bound leaves no room: the feedback on that
-        // input must be exactly zero, and then the bound holds exactly.
-        let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
-        if !(margin > MIN_MARGIN || exact) {
-            let what = if room == 0.0 {
-                Condition::InputOnBound(b.input.clone())
-            } else {
-                Condition::InputBound(b.input.clone())
-            };
-            failures.push(fail(what, Some(margin)));
-        }
-        inputs.push(margin);
-    }
-    let mut input_rows = Vec::with_capacity(problem.input_rows.len());
-    for row in &problem.input_rows {
-        let a = DVector::from_column_slice(&row.coeffs);
-        let room = row.upper - a.dot(&ubar);
-        let ak = a.transpose() * &set.k;
-        let spread = (&ak * &x * ak.transpose())[(0, 0)].max(0.0).sqrt();
-        let margin = room - spread;
-        let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
-        if !(margin > MIN_MARGIN || exact) {
-            failures.push(fail(Condition::InputRow(row.source.clone()), Some(margin)));
-        }
-        input_rows.push(margin);
-    }
+    let (inputs, input_rows) = linear_inputs(problem, set, &x, &mut failures);
 
     // The robust conditions (docs/robust.md), and the inflation that
     // containment below is checked with.
@@ -368,9 +374,39 @@ pub fn verify_set(
         }
     });
 
-    // Containment in every safe-set constraint: of the set itself, or with
-    // a disturbance, of the set inflated by `1 + s` in the constraint
-    // tightened by `2 κ_N` (docs/robust.md).
+    let safe_set = containment(problem, tube, robust.as_ref(), set, &x, &mut failures);
+    finish(
+        n,
+        p,
+        fail,
+        failures,
+        Margins {
+            invariance,
+            inputs,
+            input_rows,
+            safe_set,
+            robust,
+        },
+    )
+}
+
+/// Containment in every safe-set constraint: of the set itself, or with
+/// a disturbance, of the set inflated by `1 + s` in the constraint
+/// tightened by `2 κ_N` (docs/robust.md). Failures are appended.
+fn containment(
+    problem: &Problem,
+    tube: Option<&Tube>,
+    robust: Option<&Robust>,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+    failures: &mut Vec<Failure>,
+) -> Vec<f64> {
+    let p = &set.x_inv;
+    let fail = |condition: Condition, margin: Option<f64>| Failure {
+        fixed_point: set.fixed_point.clone(),
+        condition,
+        margin,
+    };
     let mut safe_set = Vec::with_capacity(problem.safe_set.len());
     for (c, mult) in problem.safe_set.iter().zip(&set.multipliers) {
         let Some(q) = Quadratic::around(&c.g, &set.center) else {
@@ -388,13 +424,13 @@ pub fn verify_set(
             safe_set.push(margin);
             continue;
         };
-        let q = match (tube, &robust) {
+        let q = match (tube, robust) {
             (Some(t), Some(rb)) => robust_quadratic(&q, t, rb.inflation, safe_set.len()),
             _ => q,
         };
         let margin = match mult {
             Multiplier::Halfspace if q.is_affine() => {
-                q.c - 2.0 * (q.b.transpose() * &x * &q.b)[(0, 0)].max(0.0).sqrt()
+                q.c - 2.0 * (q.b.transpose() * x * &q.b)[(0, 0)].max(0.0).sqrt()
             }
             Multiplier::SLemma { lambda } if *lambda >= 0.0 && lambda.is_finite() => {
                 normalized_min_eig(&q.s_lemma(p, *lambda), p, q.c)
@@ -406,18 +442,23 @@ pub fn verify_set(
         }
         safe_set.push(margin);
     }
+    safe_set
+}
+
+/// The facts of a set whose checks are all done, or its failures.
+fn finish(
+    n: usize,
+    p: &DMatrix<f64>,
+    fail: impl Fn(Condition, Option<f64>) -> Failure,
+    failures: Vec<Failure>,
+    margins: Margins,
+) -> Result<SetFacts, Vec<Failure>> {
     let Some((log_det, semi_axes)) = shape_of(p) else {
         return Err(vec![fail(Condition::NotPositiveDefinite, None)]);
     };
     if failures.is_empty() {
         Ok(SetFacts {
-            margins: Margins {
-                invariance,
-                inputs,
-                input_rows,
-                safe_set,
-                robust,
-            },
+            margins,
             log_det,
             volume: unit_ball_volume(n) * (log_det / 2.0).exp(),
             semi_axes,
@@ -425,6 +466,143 @@ pub fn verify_set(
     } else {
         Err(failures)
     }
+}
+
+/// Invariance and input bounds of a set of polynomial dynamics, from its
+/// SOS certificates (docs/certificate.md, "Polynomial dynamics"): the
+/// margins of invariance, per input, and per polytopic row. A linear law
+/// keeps the closed-form input check of matrix dynamics. Failed conditions
+/// are appended; only malformed data is an early error.
+fn verify_polynomial(
+    problem: &Problem,
+    map: &mpcbf_dsl::model::ControlAffine,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+    failures: &mut Vec<Failure>,
+) -> Result<(f64, Vec<f64>, Vec<f64>), Vec<Failure>> {
+    let p = &set.x_inv;
+    let fail = |condition: Condition, margin: Option<f64>| Failure {
+        fixed_point: set.fixed_point.clone(),
+        condition,
+        margin,
+    };
+    let law = closed_loop::law(&set.k, set.law.as_deref());
+    let next = closed_loop::deviation_map(map, &set.center, &set.input, &law);
+    let q = closed_loop::invariance_polynomial(&next, p);
+    let invariance = match &set.invariance {
+        Some(c) => sos::proven_margin(
+            &q,
+            p,
+            &c.s_factor,
+            &c.gram,
+            sos::degree_for(q.value.degree()),
+            MIN_MARGIN,
+        ),
+        None => f64::NAN,
+    };
+    if !(invariance > MIN_MARGIN) {
+        failures.push(fail(Condition::NotInvariantSos, Some(invariance)));
+    }
+    let (inputs, input_rows) = if set.law.is_none() {
+        linear_inputs(problem, set, x, failures)
+    } else {
+        let bounds: Vec<(f64, f64)> = problem.input_bounds.iter().map(|b| (b.lower, b.upper)).collect();
+        let rows: Vec<(Vec<f64>, f64)> = problem.input_rows.iter().map(|r| (r.coeffs.clone(), r.upper)).collect();
+        let polys = closed_loop::input_polynomials(&law, &set.input, &bounds, &rows);
+        if set.input_certificates.len() != polys.len() {
+            return Err(vec![fail(Condition::Dimensions, None)]);
+        }
+        let margins: Vec<f64> = polys
+            .iter()
+            .zip(&set.input_certificates)
+            .map(|(q, c)| {
+                // An equilibrium on its bound leaves `±κ_i`, which must be
+                // exactly zero: then the bound holds exactly.
+                if q.value.is_zero() {
+                    return 0.0;
+                }
+                sos::proven_margin(q, p, &c.s_factor, &c.gram, sos::degree_for(q.value.degree()), MIN_MARGIN)
+            })
+            .collect();
+        let mut inputs = Vec::with_capacity(problem.m());
+        for (i, b) in problem.input_bounds.iter().enumerate() {
+            let (lo, hi) = (margins[2 * i], margins[2 * i + 1]);
+            let exact = |v: f64, q: &crate::rigor::Tracked| v == 0.0 && q.value.is_zero();
+            for (v, q) in [(lo, &polys[2 * i]), (hi, &polys[2 * i + 1])] {
+                if !(v > MIN_MARGIN || exact(v, q)) {
+                    let on_bound = (b.upper - set.input[i]).min(set.input[i] - b.lower) == 0.0;
+                    let what = if on_bound {
+                        Condition::InputOnBound(b.input.clone())
+                    } else {
+                        Condition::InputBound(b.input.clone())
+                    };
+                    failures.push(fail(what, Some(v)));
+                }
+            }
+            inputs.push(lo.min(hi));
+        }
+        let mut input_rows = Vec::with_capacity(problem.input_rows.len());
+        for (r, row) in problem.input_rows.iter().enumerate() {
+            let k = 2 * problem.m() + r;
+            let v = margins[k];
+            if !(v > MIN_MARGIN || (v == 0.0 && polys[k].value.is_zero())) {
+                failures.push(fail(Condition::InputRow(row.source.clone()), Some(v)));
+            }
+            input_rows.push(v);
+        }
+        (inputs, input_rows)
+    };
+    Ok((invariance, inputs, input_rows))
+}
+
+/// The closed-form input check of a linear law `ū + Kδ`: over the
+/// ellipsoid, input `i` ranges over `ū_i ± sqrt(K_i X K_iᵀ)`. Returns the
+/// margins per input and per polytopic row; failures are appended.
+fn linear_inputs(
+    problem: &Problem,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+    failures: &mut Vec<Failure>,
+) -> (Vec<f64>, Vec<f64>) {
+    let fail = |condition: Condition, margin: Option<f64>| Failure {
+        fixed_point: set.fixed_point.clone(),
+        condition,
+        margin,
+    };
+    let ubar = DVector::from_column_slice(&set.input);
+    let mut inputs = Vec::with_capacity(problem.m());
+    for (i, b) in problem.input_bounds.iter().enumerate() {
+        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower);
+        let row = set.k.row(i);
+        let spread = (row * x * row.transpose())[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread;
+        // An equilibrium on its bound leaves no room: the feedback on that
+        // input must be exactly zero, and then the bound holds exactly.
+        let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
+        if !(margin > MIN_MARGIN || exact) {
+            let what = if room == 0.0 {
+                Condition::InputOnBound(b.input.clone())
+            } else {
+                Condition::InputBound(b.input.clone())
+            };
+            failures.push(fail(what, Some(margin)));
+        }
+        inputs.push(margin);
+    }
+    let mut input_rows = Vec::with_capacity(problem.input_rows.len());
+    for row in &problem.input_rows {
+        let a = DVector::from_column_slice(&row.coeffs);
+        let room = row.upper - a.dot(&ubar);
+        let ak = a.transpose() * &set.k;
+        let spread = (&ak * x * ak.transpose())[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread;
+        let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
+        if !(margin > MIN_MARGIN || exact) {
+            failures.push(fail(Condition::InputRow(row.source.clone()), Some(margin)));
+        }
+        input_rows.push(margin);
+    }
+    (inputs, input_rows)
 }
 
 /// Safe-set row `i` around a set's center as a robust set must satisfy

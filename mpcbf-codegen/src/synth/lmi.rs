@@ -5,7 +5,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::affine::{AffMat, Affine};
+use super::poly::{self, PolyStep};
 use super::sdp::{Constraint, Program};
+use mpcbf_dsl::Monomial;
 use crate::certificate::Invariance;
 use crate::quadratic::Quadratic;
 
@@ -58,6 +60,9 @@ pub struct Step<'a> {
     pub containment: &'a [Containment],
     /// With a disturbance: the robust conditions (docs/robust.md).
     pub robust: Option<&'a RobustLmi>,
+    /// With polynomial dynamics: the polynomial conditions that replace
+    /// invariance (and, for a polynomial feedback, the input bounds).
+    pub poly: Option<&'a PolyStep>,
 }
 
 /// The robust conditions of one shape step, for a fixed contraction `λ`
@@ -97,8 +102,10 @@ pub struct Built {
     pub program: Program,
     /// `X`.
     pub x: AffMat,
-    /// `Y = K X`.
+    /// `Y = K X`; for a polynomial feedback, `Y(0)`.
     pub y: AffMat,
+    /// The higher terms `Y_β` of a polynomial feedback.
+    pub higher: Vec<(Monomial, AffMat)>,
 }
 
 fn sym_part(m: &DMatrix<f64>) -> DMatrix<f64> {
@@ -138,7 +145,13 @@ pub fn build(step: &Step<'_>) -> Built {
     pr.objective = ts.iter().map(|&t| (t, -1.0)).collect();
 
     let ax_by = x.left_mul(step.a).add(&y.left_mul(step.b));
+    let higher = match step.poly {
+        Some(p) => poly::constrain(&mut pr, &x, &y, p, step.input_room, step.rows),
+        None => Vec::new(),
+    };
+    let linear_inputs = step.poly.is_none_or(|p| p.degree == 0);
     match step.invariance {
+        _ if step.poly.is_some() => {}
         Invariance::Discrete => {
             // [[(1−ε) X, (AX + BY)ᵀ], [AX + BY, X]] ⪰ 0
             // ⇔ (A + BK)ᵀ X⁻¹ (A + BK) ⪯ (1 − ε) X⁻¹; with a disturbance
@@ -165,13 +178,13 @@ pub fn build(step: &Step<'_>) -> Built {
         let c = DMatrix::from_row_slice(1, coeffs.len(), coeffs.as_slice());
         mat.left_mul(&c)
     };
-    for (i, &room) in step.input_room.iter().enumerate() {
+    for (i, &room) in step.input_room.iter().enumerate().filter(|_| linear_inputs) {
         let mut e = DVector::zeros(m);
         e[i] = 1.0;
         let yi = row_of(&y, &e);
         input_lmi(&mut pr, &x, &yi, room);
     }
-    for (a, room) in step.rows {
+    for (a, room) in step.rows.iter().filter(|_| linear_inputs) {
         input_lmi(&mut pr, &x, &row_of(&y, a), *room);
     }
 
@@ -231,7 +244,12 @@ pub fn build(step: &Step<'_>) -> Built {
             }
         }
     }
-    Built { program: pr, x, y }
+    Built {
+        program: pr,
+        x,
+        y,
+        higher,
+    }
 }
 
 fn input_lmi(pr: &mut Program, x: &AffMat, yi: &AffMat, room: f64) {

@@ -22,7 +22,9 @@
 
 pub mod affine;
 pub mod lmi;
+pub mod poly;
 pub mod sdp;
+pub mod sos_matrix;
 pub mod sos_sdp;
 
 use std::time::{Duration, Instant};
@@ -38,7 +40,10 @@ use crate::quadratic::Quadratic;
 use crate::synth_linalg::spd_inverse;
 use crate::tube::{self, Tube};
 use crate::verify::{self, Failure};
+use crate::certificate::Sos;
+use crate::closed_loop;
 use lmi::{Containment, RobustLmi, Step};
+use poly::PolyStep;
 use sdp::Outcome;
 
 /// Synthesis settings; every field has a documented default.
@@ -61,6 +66,10 @@ pub struct Options {
     pub max_shrinks: usize,
     /// Skip the refinement and return the baseline (for comparisons).
     pub baseline_only: bool,
+    /// Polynomial dynamics: the degree of the feedback `Y(δ)`, so the
+    /// local law `v = Y(δ) X⁻¹ δ` has degree one more. 0 (the default) is a
+    /// linear law; matrix dynamics ignore it.
+    pub feedback_degree: u32,
 }
 
 impl Default for Options {
@@ -72,6 +81,7 @@ impl Default for Options {
             tolerance: 1e-4,
             max_shrinks: 40,
             baseline_only: false,
+            feedback_degree: 0,
         }
     }
 }
@@ -135,10 +145,17 @@ pub fn synthesize(
         fixed_point: "*".into(),
         reason: e.to_string(),
     })?;
+    if problem.polynomial.is_some() && tube.is_some() {
+        return Err(SynthError::Unsupported {
+            fixed_point: "*".into(),
+            reason: "a disturbance bound with polynomial dynamics is not supported".into(),
+        });
+    }
     for j in 0..problem.fixed_points.len() {
         let t0 = Instant::now();
         let (set, report) = match &tube {
-            None => synthesize_one(problem, j, opts, None)?,
+            None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts)?,
+            None => synthesize_one(problem, j, opts, None, None)?,
             Some(t) => synthesize_robust(problem, j, opts, t)?,
         };
         sets.push(set);
@@ -186,6 +203,8 @@ struct Data {
     a: DMatrix<f64>,
     b: DMatrix<f64>,
     robust: Option<RobustLmi>,
+    /// With polynomial dynamics: the polynomial conditions of the step.
+    poly: Option<PolyStep>,
 }
 
 fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthError> {
@@ -243,9 +262,20 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
             (a, room)
         })
         .collect();
-    let (a, b) = match opts.invariance {
-        Invariance::Discrete => (problem.discrete.a.clone(), problem.discrete.b.clone()),
-        Invariance::Continuous => {
+    let (a, b) = match (opts.invariance, &problem.polynomial) {
+        // The linearization at the fixed point: what the stabilizability
+        // test and the linear first guess of the region see.
+        (Invariance::Discrete, Some(poly)) => {
+            closed_loop::linearization(&poly.discrete, &fp.state, &fp.input)
+        }
+        (Invariance::Continuous, Some(_)) => {
+            return Err(SynthError::Unsupported {
+                fixed_point: name,
+                reason: "the continuous-time condition is for matrix dynamics only".into(),
+            });
+        }
+        (Invariance::Discrete, None) => (problem.discrete.a.clone(), problem.discrete.b.clone()),
+        (Invariance::Continuous, None) => {
             if problem.dynamics.time != Time::Continuous {
                 return Err(SynthError::Unsupported {
                     fixed_point: name,
@@ -276,14 +306,28 @@ fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthErr
         a,
         b,
         robust: None,
+        poly: problem.polynomial.as_ref().map(|poly| {
+            let (a, b) = closed_loop::factorization(&poly.discrete, &fp.state, &fp.input);
+            PolyStep {
+                a,
+                b,
+                region: DMatrix::identity(fp.state.len(), fp.state.len()),
+                degree: opts.feedback_degree,
+                contraction: POLY_CONTRACTION,
+            }
+        }),
     })
 }
 
-fn solve(
-    d: &Data,
-    opts: &Options,
-    containment: &[Containment],
-) -> Result<(DMatrix<f64>, DMatrix<f64>), SynthError> {
+/// The solver's shape: `X`, `Y` (`Y(0)` for a polynomial feedback) and the
+/// higher terms `Y_β` of a polynomial feedback.
+struct Solved {
+    x: DMatrix<f64>,
+    y: DMatrix<f64>,
+    higher: Vec<(mpcbf_dsl::Monomial, DMatrix<f64>)>,
+}
+
+fn solve(d: &Data, opts: &Options, containment: &[Containment]) -> Result<Solved, SynthError> {
     let step = Step {
         a: &d.a,
         b: &d.b,
@@ -293,12 +337,17 @@ fn solve(
         rows: &d.rows,
         containment,
         robust: d.robust.as_ref(),
+        poly: d.poly.as_ref(),
     };
     let built = lmi::build(&step);
     match built.program.solve() {
         Outcome::Solved(v) => {
             let x = built.x.eval(&v);
-            Ok(((&x + x.transpose()) * 0.5, built.y.eval(&v)))
+            Ok(Solved {
+                x: (&x + x.transpose()) * 0.5,
+                y: built.y.eval(&v),
+                higher: built.higher.iter().map(|(m, y)| (m.clone(), y.eval(&v))).collect(),
+            })
         }
         Outcome::Infeasible => Err(SynthError::Infeasible {
             fixed_point: d.name.clone(),
@@ -420,21 +469,23 @@ fn baseline_containment(q: &Quadratic) -> Containment {
     }
 }
 
+/// One set from prepared data (or data prepared here): the baseline shape,
+/// then the S-lemma refinement.
 fn synthesize_one(
     problem: &Problem,
     j: usize,
     opts: &Options,
-    tube: Option<(&Tube, &Data)>,
+    data: Option<&Data>,
+    tube: Option<&Tube>,
 ) -> Result<(CertifiedSet, SetReport), SynthError> {
     let prepared;
-    let d = match tube {
-        Some((_, d)) => d,
+    let d = match data {
+        Some(d) => d,
         None => {
             prepared = prepare(problem, j, opts)?;
             &prepared
         }
     };
-    let tube = tube.map(|(t, _)| t);
     let base: Vec<Containment> = d
         .shapes
         .iter()
@@ -443,10 +494,10 @@ fn synthesize_one(
             Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
         })
         .collect();
-    let (x, y) = solve(d, opts, &base)?;
+    let solved = solve(d, opts, &base)?;
     // The baseline is certified like any other shape, so the comparison
     // with the refined set is between verified volumes.
-    let mut best = certify(problem, j, d, tube, &x, &y, opts)?;
+    let mut best = certify(problem, j, d, tube, &solved, opts)?;
     let baseline_log_det = best.log_det;
     let mut sdps = 1;
     let has_quadratics = d
@@ -477,10 +528,10 @@ fn synthesize_one(
                 })
                 .collect();
             sdps += 1;
-            let Ok((x2, y2)) = solve(d, opts, &containment) else {
+            let Ok(solved) = solve(d, opts, &containment) else {
                 break;
             };
-            let Ok(next) = certify(problem, j, d, tube, &x2, &y2, opts) else {
+            let Ok(next) = certify(problem, j, d, tube, &solved, opts) else {
                 break;
             };
             let gain = next.log_det - best.log_det;
@@ -516,10 +567,10 @@ fn certify(
     j: usize,
     d: &Data,
     tube: Option<&Tube>,
-    x: &DMatrix<f64>,
-    y: &DMatrix<f64>,
+    solved: &Solved,
     opts: &Options,
 ) -> Result<Candidate, SynthError> {
+    let (x, y) = (&solved.x, &solved.y);
     let fp = &problem.fixed_points[j];
     let Some(p0) = spd_inverse(x) else {
         return Err(SynthError::Solver {
@@ -535,6 +586,9 @@ fn certify(
             k.row_mut(i).fill(0.0);
         }
     }
+    // A polynomial feedback's higher terms, `κ₂(δ) = Σ_β δ^β Y_β X⁻¹ δ`.
+    // The law is a function of δ and does not change when the set shrinks.
+    let law = poly::higher_law(&solved.higher, &p0, &d.room);
     let mut last = Vec::new();
     for attempt in 0..=opts.max_shrinks {
         let scale = shrink_factor(attempt);
@@ -569,7 +623,7 @@ fn certify(
                 },
             })
             .collect();
-        let set = CertifiedSet {
+        let mut set = CertifiedSet {
             fixed_point: fp.name.clone(),
             center: fp.state.clone(),
             input: fp.input.clone(),
@@ -577,7 +631,13 @@ fn certify(
             x_inv: p,
             k: k.clone(),
             multipliers,
+            law: law.clone(),
+            invariance: None,
+            input_certificates: Vec::new(),
         };
+        if let Some(poly) = &problem.polynomial {
+            poly_certificates(problem, &poly.discrete, &mut set);
+        }
         match verify::verify_set(problem, tube, &set) {
             Ok(facts) => {
                 return Ok(Candidate {
@@ -681,7 +741,7 @@ fn synthesize_robust(
                     continue;
                 }
             };
-            match synthesize_one(problem, j, &quick, Some((t, &data))) {
+            match synthesize_one(problem, j, &quick, Some(&data), Some(t)) {
                 Ok((set, _)) => {
                     let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
                     if best.is_none_or(|b| log_det > b) {
@@ -699,7 +759,7 @@ fn synthesize_robust(
             reason: "no robust set was found".into(),
         }));
     };
-    let (set, mut report) = synthesize_one(problem, j, opts, Some((t, &data)))?;
+    let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), Some(t))?;
     report.sdps += ROBUST_CONTRACTIONS.len() * ROBUST_INFLATIONS.len();
     Ok((set, report))
 }
@@ -786,4 +846,116 @@ fn robust_data(
         }),
         ..base.clone()
     })
+}
+
+/// `λ` of the polynomial invariance condition, `δ⁺ᵀX⁻¹δ⁺ ≤ λ δᵀX⁻¹δ` on
+/// the region: a strict decrease leaves the scalar SOS certificate of the
+/// stored set (which verification checks) a margin of `1 − λ` at the
+/// boundary.
+const POLY_CONTRACTION: f64 = 0.98;
+
+/// The regions the polynomial search tries, as multiples `γ` of the
+/// linearization's set: the conditions hold on `{δᵀ X_lin⁻¹ δ ≤ γ}`, and
+/// the set must lie inside it. Large regions see more of the nonlinearity;
+/// small ones cap the set. Tried from large to small.
+const POLY_REGIONS: [f64; 12] = [
+    4.0, 2.0, 1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001,
+];
+
+/// Synthesis for polynomial dynamics (docs/certificate.md, "Polynomial
+/// dynamics"): the linearization's set gives the shape of the region; a
+/// search over its size `γ` solves the polynomial shape step on each
+/// (stopping once the verified volume falls after a success), and the best
+/// verified set is then refined with the exact S-lemma containment.
+fn synthesize_polynomial(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+) -> Result<(CertifiedSet, SetReport), SynthError> {
+    let base = prepare(problem, j, opts)?;
+    let linear = Data {
+        poly: None,
+        ..base.clone()
+    };
+    let containment: Vec<Containment> = linear
+        .shapes
+        .iter()
+        .map(|s| match s {
+            Shape::Quad(q) => baseline_containment(q),
+            Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
+        })
+        .collect();
+    let x_lin = solve(&linear, opts, &containment)?.x;
+    let quick = Options {
+        baseline_only: true,
+        ..opts.clone()
+    };
+    let mut best: Option<(f64, Data)> = None;
+    let mut last_error = None;
+    let mut sdps = 1;
+    for gamma in POLY_REGIONS {
+        let Some(region) = spd_inverse(&(&x_lin * gamma)) else {
+            continue;
+        };
+        let mut data = base.clone();
+        if let Some(p) = data.poly.as_mut() {
+            p.region = exact_symmetric(&region);
+        }
+        sdps += 1;
+        match synthesize_one(problem, j, &quick, Some(&data), None) {
+            Ok((set, _)) => {
+                let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
+                match &best {
+                    Some((b, _)) if log_det <= *b => break,
+                    _ => best = Some((log_det, data)),
+                }
+            }
+            Err(e) => {
+                if best.is_some() {
+                    break;
+                }
+                last_error = Some(e);
+            }
+        }
+    }
+    let Some((_, data)) = best else {
+        return Err(last_error.unwrap_or_else(|| SynthError::Infeasible {
+            fixed_point: base.name.clone(),
+            reason: "no invariant set was found for the polynomial dynamics".into(),
+        }));
+    };
+    let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), None)?;
+    report.sdps += sdps;
+    Ok((set, report))
+}
+
+/// The SOS certificates of a set of polynomial dynamics: invariance of
+/// the exact map under the set's law, and, for a polynomial law, its input
+/// constraints. Where the solver finds none, the certificate is left empty
+/// and verification fails, so the set shrinks.
+fn poly_certificates(problem: &Problem, map: &mpcbf_dsl::model::ControlAffine, set: &mut CertifiedSet) {
+    let p = &set.x_inv;
+    let empty = || Sos {
+        s_factor: DMatrix::zeros(0, 0),
+        gram: DMatrix::zeros(0, 0),
+    };
+    let find = |q: &mpcbf_dsl::Polynomial| -> Sos {
+        let d = crate::sos::degree_for(q.degree());
+        match sos_sdp::certificate_of_degree(q, p, d) {
+            Some((s_factor, gram, _)) => Sos { s_factor, gram },
+            None => empty(),
+        }
+    };
+    let law = closed_loop::law(&set.k, set.law.as_deref());
+    let next = closed_loop::deviation_map(map, &set.center, &set.input, &law);
+    let q = closed_loop::invariance_polynomial(&next, p);
+    set.invariance = Some(find(&q.value));
+    if set.law.is_some() {
+        let bounds: Vec<(f64, f64)> = problem.input_bounds.iter().map(|b| (b.lower, b.upper)).collect();
+        let rows: Vec<(Vec<f64>, f64)> = problem.input_rows.iter().map(|r| (r.coeffs.clone(), r.upper)).collect();
+        set.input_certificates = closed_loop::input_polynomials(&law, &set.input, &bounds, &rows)
+            .iter()
+            .map(|q| if q.value.is_zero() { empty() } else { find(&q.value) })
+            .collect();
+    }
 }

@@ -12,17 +12,28 @@ use super::affine::Affine;
 use super::sdp::{Constraint, Outcome, Program};
 use crate::sos::{basis, h_poly};
 
-/// The certificate `(L, G)` and its solver margin `t`, or `None` when the
-/// solver finds none with `t > 0`.
+/// The certificate `(L, G)` of a safe-set polynomial of degree 3–4 and its
+/// solver margin `t`, or `None` when the solver finds none with `t > 0`.
 pub fn certificate(q: &Polynomial, p: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
+    certificate_of_degree(q, p, 2)
+}
+
+/// The certificate `q = ‖L w‖²·h + zᵀGz` with Gram half-degree `d`
+/// (`z` of degree ≤ `d`, `w` of degree ≤ `d − 1`), maximizing the smallest
+/// eigenvalue `t` of `G`.
+pub fn certificate_of_degree(
+    q: &Polynomial,
+    p: &DMatrix<f64>,
+    d: u32,
+) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
     let n = q.nvars();
     let scale = q.terms().map(|(_, c)| c.abs()).fold(0.0, f64::max);
     if !(scale > 0.0) {
         return None;
     }
     let qn = q.scale(1.0 / scale);
-    let w = basis(n, 1);
-    let z = basis(n, 2);
+    let w = basis(n, d.saturating_sub(1));
+    let z = basis(n, d);
     let h = h_poly(p);
     let mut pr = Program::default();
     let s = pr.symmetric(w.len());
