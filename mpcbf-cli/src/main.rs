@@ -64,6 +64,12 @@ enum Command {
         /// Synthesize even if a matching certificate exists beside the spec.
         #[arg(long)]
         fresh: bool,
+        /// Polynomial dynamics: the degree of the feedback `Y(δ)` (0 is a
+        /// linear local law; 1 adds quadratic terms). A certificate beside
+        /// the spec is reused whatever degree it was made with; pass
+        /// `--fresh` to synthesize with this one.
+        #[arg(long, default_value_t = 0, value_name = "D")]
+        feedback_degree: u32,
     },
     /// Run closed loops on the exact discretized model and report safety,
     /// statuses, goal, cost and solve times.
@@ -237,6 +243,7 @@ fn main() -> ExitCode {
             baseline,
             write,
             fresh,
+            feedback_degree,
         } => {
             let problem = match load(&spec) {
                 Ok(p) => p,
@@ -248,6 +255,7 @@ fn main() -> ExitCode {
                     InvarianceArg::Continuous => mpcbf_codegen::certificate::Invariance::Continuous,
                 },
                 baseline_only: baseline,
+                feedback_degree,
                 ..Default::default()
             };
             let cert_path = mpcbf_codegen::certificate::path_for(&spec);
@@ -357,6 +365,12 @@ fn generate(
         Ok(p) => p,
         Err(e) => return fail(e),
     };
+    // Refuse before any synthesis: the answer would be the same after it.
+    if let Err(e) = mpcbf_sim::interp::Interpreted::supports(&problem) {
+        eprintln!("error: {}: {e}", spec.display());
+        eprintln!("  help: run `mpcbf-gen check` or `mpcbf-gen synth` on it; controllers need the polynomial runtime (issue #14)");
+        return ExitCode::from(1);
+    }
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
     let (cert, provenance, _) =
         match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
@@ -397,7 +411,13 @@ fn generate(
             return ExitCode::from(2);
         }
     };
-    let lowered = mpcbf_codegen::lower::lower(&problem, &cert);
+    let lowered = match mpcbf_codegen::lower::lower(&problem, &cert) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {}: {e}", spec.display());
+            return ExitCode::from(1);
+        }
+    };
     let files = mpcbf_codegen::emit::krate::files(&lowered, &json, &label, &runtime);
     let foreign = mpcbf_codegen::emit::krate::foreign(&dir, &files);
     if !foreign.is_empty() && !force {

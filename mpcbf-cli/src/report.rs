@@ -67,10 +67,30 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
         (_, None) => "no sample time given".into(),
     };
     let _ = writeln!(s, "  dynamics      {time}; {disc}");
-    let _ = writeln!(s, "  A_d           {}", matrix(&p.discrete.a));
-    let _ = writeln!(s, "  B_d           {}", matrix(&p.discrete.b));
-    if p.discrete.c.iter().any(|c| *c != 0.0) {
-        let _ = writeln!(s, "  c_d           {}", vec(&p.discrete.c));
+    if let Some(poly) = &p.polynomial {
+        // The discrete-time map is what is certified: print it exactly,
+        // with shortest round-trip coefficients.
+        let _ = writeln!(
+            s,
+            "  map           x⁺ = f_d(x) + g_d(x)·u, polynomial of degree {} (the model the certificate covers)",
+            poly.discrete.degree()
+        );
+        for (i, name) in p.states.iter().enumerate() {
+            let mut text = poly.discrete.drift[i].display(&p.states).to_string();
+            for (j, u) in p.inputs.iter().enumerate() {
+                let g = &poly.discrete.input[i][j];
+                if !g.is_zero() {
+                    text.push_str(&format!(" + ({})·{u}", g.display(&p.states)));
+                }
+            }
+            let _ = writeln!(s, "    {name}⁺ = {text}");
+        }
+    } else {
+        let _ = writeln!(s, "  A_d           {}", matrix(&p.discrete.a));
+        let _ = writeln!(s, "  B_d           {}", matrix(&p.discrete.b));
+        if p.discrete.c.iter().any(|c| *c != 0.0) {
+            let _ = writeln!(s, "  c_d           {}", vec(&p.discrete.c));
+        }
     }
     let _ = writeln!(
         s,

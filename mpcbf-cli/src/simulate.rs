@@ -51,6 +51,10 @@ impl Progress {
 /// Loads the spec and its verified certificate (reused or synthesized).
 fn setup(spec: &Path) -> Result<(Problem, Verified<Certificate>), ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(super::fail)?;
+    if let Err(e) = mpcbf_sim::interp::Interpreted::supports(&problem) {
+        eprintln!("error: {}: {e}", spec.display());
+        return Err(ExitCode::from(1));
+    }
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
     match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
         Ok((cert, provenance, _)) => {

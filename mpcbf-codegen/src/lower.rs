@@ -255,8 +255,27 @@ fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
         .collect()
 }
 
+/// Why a problem cannot be lowered to the runtime's data.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LowerError {
+    /// The runtime plans with matrix dynamics only, so far; polynomial
+    /// specs are checked and certified (`mpcbf-gen check`, `synth`), and
+    /// their controllers come with the polynomial runtime.
+    #[error(
+        "`{0}` has polynomial dynamics: `mpcbf-gen check` and `synth` certify its sets, but controllers          and simulations are generated for matrix dynamics only, so far"
+    )]
+    PolynomialDynamics(String),
+}
+
 /// Lowers a problem and its verified certificate.
-pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
+pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Result<Lowered, LowerError> {
+    if p.polynomial.is_some() {
+        return Err(LowerError::PolynomialDynamics(p.name.clone()));
+    }
+    Ok(lower_matrix(p, cert))
+}
+
+fn lower_matrix(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
     let n = p.n();
     let safe = p
         .safe_set

@@ -21,8 +21,25 @@ pub struct Interpreted {
 
 impl Interpreted {
     /// Builds the model from a problem and its verified certificate.
+    ///
+    /// # Panics
+    ///
+    /// For polynomial dynamics, which the runtime does not plan with yet
+    /// ([`mpcbf_codegen::lower::LowerError`]); front doors check
+    /// [`Interpreted::supports`] first and report it.
     pub fn new(p: &Problem, cert: &Verified<Certificate>) -> Self {
-        Self::from_lowered(lower(p, cert))
+        match lower(p, cert) {
+            Ok(lowered) => Self::from_lowered(lowered),
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// Whether the model can be built for this problem, and why not.
+    pub fn supports(p: &Problem) -> Result<(), mpcbf_codegen::lower::LowerError> {
+        match p.polynomial {
+            None => Ok(()),
+            Some(_) => Err(mpcbf_codegen::lower::LowerError::PolynomialDynamics(p.name.clone())),
+        }
     }
 
     /// The model of already lowered data.

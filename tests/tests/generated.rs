@@ -21,7 +21,7 @@ fn emitted(
         mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&path)).unwrap();
     let v = mpcbf_codegen::verify::verify(&p, cert).unwrap();
     let src = mpcbf_codegen::emit::module(
-        &mpcbf_codegen::lower::lower(&p, &v),
+        &mpcbf_codegen::lower::lower(&p, &v).expect("matrix dynamics"),
         &format!("{name}.mpcbf"),
     );
     (p, v, src)
