@@ -262,7 +262,7 @@ pub enum LowerError {
     /// specs are checked and certified (`mpcbf-gen check`, `synth`), and
     /// their controllers come with the polynomial runtime.
     #[error(
-        "`{0}` has polynomial dynamics: `mpcbf-gen check` and `synth` certify its sets, but controllers          and simulations are generated for matrix dynamics only, so far"
+        "`{0}` has polynomial dynamics: `mpcbf-gen check` and `synth` certify its sets, but controllers and simulations are generated for matrix dynamics only, so far"
     )]
     PolynomialDynamics(String),
 }

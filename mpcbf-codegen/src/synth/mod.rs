@@ -862,6 +862,10 @@ const POLY_REGIONS: [f64; 12] = [
     4.0, 2.0, 1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001,
 ];
 
+/// Bisection steps between the best region of the grid and the failed one
+/// above it.
+const POLY_BISECTIONS: usize = 5;
+
 /// Synthesis for polynomial dynamics (docs/certificate.md, "Polynomial
 /// dynamics"): the linearization's set gives the shape of the region; a
 /// search over its size `γ` solves the polynomial shape step on each
@@ -890,34 +894,57 @@ fn synthesize_polynomial(
         baseline_only: true,
         ..opts.clone()
     };
-    let mut best: Option<(f64, Data)> = None;
-    let mut last_error = None;
     let mut sdps = 1;
-    for gamma in POLY_REGIONS {
-        let Some(region) = spd_inverse(&(&x_lin * gamma)) else {
-            continue;
-        };
+    let mut attempt = |gamma: f64| -> Result<(f64, Data), SynthError> {
+        sdps += 1;
+        let region = spd_inverse(&(&x_lin * gamma)).ok_or_else(|| SynthError::Solver {
+            fixed_point: base.name.clone(),
+            reason: "the linearization's set is degenerate".into(),
+        })?;
         let mut data = base.clone();
         if let Some(p) = data.poly.as_mut() {
             p.region = exact_symmetric(&region);
         }
-        sdps += 1;
-        match synthesize_one(problem, j, &quick, Some(&data), None) {
-            Ok((set, _)) => {
-                let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
-                match &best {
-                    Some((b, _)) if log_det <= *b => break,
-                    _ => best = Some((log_det, data)),
-                }
-            }
+        let (set, _) = synthesize_one(problem, j, &quick, Some(&data), None)?;
+        let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
+        Ok((log_det, data))
+    };
+    // The grid, large to small, stopping once the volume falls after a
+    // success; `above` is the smallest region that failed before it.
+    let mut best: Option<(f64, f64, Data)> = None;
+    let mut above: Option<f64> = None;
+    let mut last_error = None;
+    for gamma in POLY_REGIONS {
+        match attempt(gamma) {
+            Ok((log_det, data)) => match &best {
+                Some((b, _, _)) if log_det <= *b => break,
+                _ => best = Some((log_det, gamma, data)),
+            },
             Err(e) => {
                 if best.is_some() {
                     break;
                 }
+                above = Some(gamma);
                 last_error = Some(e);
             }
         }
     }
+    // Between the best region and the failed one above it, the boundary is
+    // found by bisection in log scale.
+    if let (Some(mut lo), Some(mut hi)) = (best.as_ref().map(|b| b.1), above) {
+        for _ in 0..POLY_BISECTIONS {
+            let mid = (lo * hi).sqrt();
+            match attempt(mid) {
+                Ok((log_det, data)) if best.as_ref().is_none_or(|b| log_det > b.0) => {
+                    best = Some((log_det, mid, data));
+                    lo = mid;
+                }
+                Ok(_) => break,
+                Err(_) => hi = mid,
+            }
+        }
+    }
+    let best = best.map(|(l, _, d)| (l, d));
     let Some((_, data)) = best else {
         return Err(last_error.unwrap_or_else(|| SynthError::Infeasible {
             fixed_point: base.name.clone(),
