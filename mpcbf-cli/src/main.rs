@@ -368,7 +368,9 @@ fn generate(
     // Refuse before any synthesis: the answer would be the same after it.
     if let Err(e) = mpcbf_sim::interp::Interpreted::supports(&problem) {
         eprintln!("error: {}: {e}", spec.display());
-        eprintln!("  help: run `mpcbf-gen check` or `mpcbf-gen synth` on it; controllers need the polynomial runtime (issue #14)");
+        eprintln!(
+            "  help: run `mpcbf-gen check` or `mpcbf-gen synth` on it; controllers need the polynomial runtime (issue #14)"
+        );
         return ExitCode::from(1);
     }
     let cert_path = mpcbf_codegen::certificate::path_for(spec);

@@ -97,3 +97,36 @@ fn generated_crate_builds_standalone() {
         std::fs::read_to_string(dir.join("src/lib.rs")).unwrap()
     );
 }
+
+/// Polynomial specs: `check` prints the discrete-time map and `synth`
+/// verifies the committed certificate; generating a controller or
+/// simulating is refused with exit code 1 and a message, never a panic.
+#[test]
+fn polynomial_specs_check_and_synth_but_refuse_generation() {
+    let spec = "specs/van_der_pol.mpcbf";
+    let out = mpcbf_gen(&["check", spec]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("x⁺ = f_d(x) + g_d(x)·u, polynomial of degree 3"),
+        "{text}"
+    );
+    assert!(text.contains("v⁺ = "), "{text}");
+    let out = mpcbf_gen(&["synth", spec]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("3 verified invariant sets"));
+    let dir = std::env::temp_dir().join(format!("mpcbf-poly-{}", std::process::id()));
+    let dir_arg = dir.display().to_string();
+    for args in [vec![spec, "-o", dir_arg.as_str()], vec!["simulate", spec]] {
+        let out = mpcbf_gen(&args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("has polynomial dynamics"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!dir.exists(), "nothing is written");
+}

@@ -20,7 +20,14 @@ fn load(name: &str) -> mpcbf_dsl::Problem {
 }
 
 fn bench(c: &mut Criterion) {
-    let specs = ["linear2d", "double_integrator", "superellipse", "quadrotor"];
+    let specs = [
+        "linear2d",
+        "double_integrator",
+        "superellipse",
+        "quadrotor",
+        "van_der_pol",
+        "rigid_body",
+    ];
     let mut g = c.benchmark_group("synthesize");
     g.sample_size(10)
         .measurement_time(Duration::from_secs(20))
@@ -31,6 +38,18 @@ fn bench(c: &mut Criterion) {
             b.iter(|| synthesize(black_box(&p), &Options::default()).unwrap())
         });
     }
+    // A polynomial feedback (degree 1), as the committed Van der Pol
+    // certificate was made.
+    for name in ["van_der_pol", "rigid_body"] {
+        let p = load(&format!("{name}.mpcbf"));
+        let opts = Options {
+            feedback_degree: 1,
+            ..Options::default()
+        };
+        g.bench_function(format!("{name}/feedback_degree_1"), |b| {
+            b.iter(|| synthesize(black_box(&p), &opts).unwrap())
+        });
+    }
     g.finish();
 
     let mut g = c.benchmark_group("verify_cached");
@@ -38,6 +57,18 @@ fn bench(c: &mut Criterion) {
         let p = load(&format!("{name}.mpcbf"));
         let cert = synthesize(&p, &Options::default()).unwrap().0.into_inner();
         g.bench_function(name, |b| {
+            b.iter(|| verify(black_box(&p), cert.clone()).unwrap())
+        });
+    }
+    // The committed polynomial certificates, as a build reuses them.
+    for name in ["van_der_pol", "rigid_body"] {
+        let p = load(&format!("{name}.mpcbf"));
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .parent()
+            .unwrap()
+            .join(format!("specs/{name}.cert.json"));
+        let cert = mpcbf_codegen::certificate::read(&path).unwrap();
+        g.bench_function(format!("{name}/committed"), |b| {
             b.iter(|| verify(black_box(&p), cert.clone()).unwrap())
         });
     }

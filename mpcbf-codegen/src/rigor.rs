@@ -32,7 +32,11 @@ pub const UNIT_ROUNDOFF: f64 = f64::EPSILON / 2.0;
 /// no longer means anything.
 pub fn gamma(k: u64) -> f64 {
     let ku = k as f64 * UNIT_ROUNDOFF;
-    if ku >= 0.5 { f64::INFINITY } else { ku / (1.0 - ku) }
+    if ku >= 0.5 {
+        f64::INFINITY
+    } else {
+        ku / (1.0 - ku)
+    }
 }
 
 /// A polynomial computed in f64 with the magnitude polynomial and the
@@ -190,7 +194,10 @@ mod tests {
         for (k, e) in exact.iter().enumerate() {
             let m = Monomial(vec![k as u32]);
             let err = (t.value.coeff(&m) - e).abs();
-            assert!(err <= t.error_bound(&m) + 4.0 * UNIT_ROUNDOFF * e.abs(), "coefficient {k}");
+            assert!(
+                err <= t.error_bound(&m) + 4.0 * UNIT_ROUNDOFF * e.abs(),
+                "coefficient {k}"
+            );
         }
     }
 

@@ -506,8 +506,16 @@ fn verify_polynomial(
     let (inputs, input_rows) = if set.law.is_none() {
         linear_inputs(problem, set, x, failures)
     } else {
-        let bounds: Vec<(f64, f64)> = problem.input_bounds.iter().map(|b| (b.lower, b.upper)).collect();
-        let rows: Vec<(Vec<f64>, f64)> = problem.input_rows.iter().map(|r| (r.coeffs.clone(), r.upper)).collect();
+        let bounds: Vec<(f64, f64)> = problem
+            .input_bounds
+            .iter()
+            .map(|b| (b.lower, b.upper))
+            .collect();
+        let rows: Vec<(Vec<f64>, f64)> = problem
+            .input_rows
+            .iter()
+            .map(|r| (r.coeffs.clone(), r.upper))
+            .collect();
         let polys = closed_loop::input_polynomials(&law, &set.input, &bounds, &rows);
         if set.input_certificates.len() != polys.len() {
             return Err(vec![fail(Condition::Dimensions, None)]);
@@ -521,7 +529,14 @@ fn verify_polynomial(
                 if q.value.is_zero() {
                     return 0.0;
                 }
-                sos::proven_margin(q, p, &c.s_factor, &c.gram, sos::degree_for(q.value.degree()), MIN_MARGIN)
+                sos::proven_margin(
+                    q,
+                    p,
+                    &c.s_factor,
+                    &c.gram,
+                    sos::degree_for(q.value.degree()),
+                    MIN_MARGIN,
+                )
             })
             .collect();
         let mut inputs = Vec::with_capacity(problem.m());

@@ -63,19 +63,28 @@ fn sampled(p: &Problem, set: &CertifiedSet, samples: usize, seed: u64) -> Sample
         if dir.norm() == 0.0 {
             continue;
         }
-        let radius = if k % 2 == 0 { 1.0 } else { rng.random::<f64>().powf(1.0 / n as f64) };
+        let radius = if k % 2 == 0 {
+            1.0
+        } else {
+            rng.random::<f64>().powf(1.0 / n as f64)
+        };
         let delta = &l_inv_t * (dir.normalize() * radius);
         let x: Vec<f64> = (0..n).map(|i| set.center[i] + delta[i]).collect();
         let u: Vec<f64> = (0..p.m())
             .map(|i| {
                 let linear: f64 = (0..n).map(|j| set.k[(i, j)] * delta[j]).sum();
-                let higher = set.law.as_ref().map_or(0.0, |l| l[i].eval(delta.as_slice()));
+                let higher = set
+                    .law
+                    .as_ref()
+                    .map_or(0.0, |l| l[i].eval(delta.as_slice()));
                 set.input[i] + linear + higher
             })
             .collect();
         let next = map.eval(&x, &u);
         let dn = DVector::from_iterator(n, (0..n).map(|i| next[i] - set.center[i]));
-        out.invariance = out.invariance.min(1.0 - (dn.transpose() * &set.x_inv * &dn)[(0, 0)]);
+        out.invariance = out
+            .invariance
+            .min(1.0 - (dn.transpose() * &set.x_inv * &dn)[(0, 0)]);
         for (b, ui) in p.input_bounds.iter().zip(&u) {
             out.inputs = out.inputs.min((b.upper - ui).min(ui - b.lower));
         }
@@ -98,13 +107,24 @@ fn committed_polynomial_certificates_verify() {
         let (p, cert) = load(name);
         let v = verify(&p, cert).unwrap_or_else(|f| panic!("{name}: {f:?}"));
         for (set, facts) in v.get().sets.iter().zip(v.facts()) {
-            assert!(set.invariance.is_some(), "{name}: an SOS invariance certificate");
-            assert!(facts.margins.invariance > 1e-9, "{name}: {:?}", facts.margins);
+            assert!(
+                set.invariance.is_some(),
+                "{name}: an SOS invariance certificate"
+            );
+            assert!(
+                facts.margins.invariance > 1e-9,
+                "{name}: {:?}",
+                facts.margins
+            );
         }
     }
     // The Van der Pol certificate was made with a polynomial feedback.
     let (_, cert) = load("van_der_pol");
-    assert!(cert.sets.iter().all(|s| s.law.is_some() && !s.input_certificates.is_empty()));
+    assert!(
+        cert.sets
+            .iter()
+            .all(|s| s.law.is_some() && !s.input_certificates.is_empty())
+    );
 }
 
 /// 4000 samples per set (half on the boundary), under the exact map.
@@ -130,7 +150,10 @@ fn an_enlarged_set_fails_both_checks() {
             let set = &mut bad.sets[j];
             set.x_inv = &set.x_inv * 0.25;
             set.x = &set.x * 4.0;
-            assert!(!holds(&sampled(&p, &bad.sets[j], 4000, 7)), "{name}/{j}: the sample check must catch it");
+            assert!(
+                !holds(&sampled(&p, &bad.sets[j], 4000, 7)),
+                "{name}/{j}: the sample check must catch it"
+            );
             assert!(verify(&p, bad).is_err(), "{name}/{j}");
         }
     }
@@ -150,7 +173,12 @@ fn tampered_sos_data_is_refused() {
     // No feedback at the origin, where μ = 1 makes it unstable.
     let mut gain = cert.clone();
     gain.sets[1].k.fill(0.0);
-    gain.sets[1].law.as_mut().unwrap().iter_mut().for_each(|l| *l = mpcbf_dsl::Polynomial::zero(2));
+    gain.sets[1]
+        .law
+        .as_mut()
+        .unwrap()
+        .iter_mut()
+        .for_each(|l| *l = mpcbf_dsl::Polynomial::zero(2));
     assert!(invariance_failed(gain), "the open loop");
     // A quadratic term added to the law: u changes by up to 5·δ₁² ≈ 2.
     let mut law = cert.clone();
@@ -174,12 +202,18 @@ fn tampered_sos_data_is_refused() {
     let mut malformed = cert.clone();
     malformed.sets[0].law.as_mut().unwrap()[0].add_term(mpcbf_dsl::Monomial::var(2, 0), 0.1);
     let f = verify(&p, malformed).unwrap_err();
-    assert!(f.iter().any(|f| f.condition == Condition::MalformedLaw), "{f:?}");
+    assert!(
+        f.iter().any(|f| f.condition == Condition::MalformedLaw),
+        "{f:?}"
+    );
     // A polynomial law on matrix dynamics is malformed too.
     let (lp, mut lc) = load("linear2d");
     lc.sets[0].law = Some(vec![mpcbf_dsl::Polynomial::zero(2)]);
     let f = verify(&lp, lc).unwrap_err();
-    assert!(f.iter().any(|f| f.condition == Condition::MalformedLaw), "{f:?}");
+    assert!(
+        f.iter().any(|f| f.condition == Condition::MalformedLaw),
+        "{f:?}"
+    );
 }
 
 /// `x⁺ = x/2 + x³` (the input has no effect): `|x⁺| > |x|` exactly when
@@ -199,7 +233,10 @@ fn scalar_largest_invariant_interval() {
     let set = &v.get().sets[0];
     let r = 1.0 / set.x_inv[(0, 0)].sqrt();
     let bound = 0.5f64.sqrt();
-    assert!(r <= bound + 1e-12, "r = {r} exceeds the largest invariant interval {bound}");
+    assert!(
+        r <= bound + 1e-12,
+        "r = {r} exceeds the largest invariant interval {bound}"
+    );
     assert!(r >= 0.95 * bound, "r = {r} is below 95 % of {bound}");
     // Just beyond the bound the map expands: no certificate can exist, and
     // an invented one is refused.
@@ -222,7 +259,11 @@ fn polynomial_feedback_synthesizes_and_samples_clean() {
     };
     let (v, _) = mpcbf_codegen::synth::synthesize(&p, &opts).unwrap();
     for (j, set) in v.get().sets.iter().enumerate() {
-        assert!(set.law.as_ref().is_some_and(|l| l.iter().any(|q| !q.is_zero())));
+        assert!(
+            set.law
+                .as_ref()
+                .is_some_and(|l| l.iter().any(|q| !q.is_zero()))
+        );
         assert_eq!(set.input_certificates.len(), 2 * p.m());
         let s = sampled(&p, set, 4000, 100 + j as u64);
         assert!(holds(&s), "{}: {s:?}", set.fixed_point);

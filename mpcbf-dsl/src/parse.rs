@@ -94,7 +94,11 @@ fn item(p: Pair<'_, Rule>) -> Item {
                         let mark = i.next().expect("grammar");
                         derivatives.push(Derivative {
                             state,
-                            mark: if mark.as_str() == "'" { NextMark::Prime } else { NextMark::Plus },
+                            mark: if mark.as_str() == "'" {
+                                NextMark::Prime
+                            } else {
+                                NextMark::Plus
+                            },
                             mark_span: mark.as_span().into(),
                             rhs: expr(i.next().expect("grammar")),
                         });

@@ -38,7 +38,9 @@ impl Interpreted {
     pub fn supports(p: &Problem) -> Result<(), mpcbf_codegen::lower::LowerError> {
         match p.polynomial {
             None => Ok(()),
-            Some(_) => Err(mpcbf_codegen::lower::LowerError::PolynomialDynamics(p.name.clone())),
+            Some(_) => Err(mpcbf_codegen::lower::LowerError::PolynomialDynamics(
+                p.name.clone(),
+            )),
         }
     }
 

@@ -21,6 +21,16 @@ pub fn specs() -> Vec<PathBuf> {
     v
 }
 
+/// The specs that have a generated controller: all but those with
+/// polynomial dynamics, which are certified but wait for the polynomial
+/// runtime (tests/build.rs skips them the same way).
+pub fn controller_specs() -> Vec<PathBuf> {
+    specs()
+        .into_iter()
+        .filter(|p| mpcbf_codegen::load(p).is_ok_and(|p| p.polynomial.is_none()))
+        .collect()
+}
+
 /// A path relative to the workspace root, with forward slashes, for
 /// messages that must not depend on where the checkout lives.
 pub fn relative(p: &Path) -> String {

@@ -5,7 +5,7 @@
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;
 use mpcbf_tests::generated;
-use mpcbf_tests::{relative, root, specs};
+use mpcbf_tests::{controller_specs, relative, root};
 use rand::Rng;
 
 fn emitted(
@@ -57,7 +57,7 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
     ];
     assert_eq!(
         compiled.len(),
-        specs().len(),
+        controller_specs().len(),
         "a spec in specs/ has no compiled module in tests/src/lib.rs"
     );
     for (name, text) in compiled {
@@ -76,7 +76,7 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
 
 #[test]
 fn generation_is_deterministic() {
-    for path in specs() {
+    for path in controller_specs() {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let (_, _, a) = emitted(&name);
         let (_, _, b) = emitted(&name);

@@ -7,9 +7,9 @@ use nalgebra::{DMatrix, DVector};
 use super::affine::{AffMat, Affine};
 use super::poly::{self, PolyStep};
 use super::sdp::{Constraint, Program};
-use mpcbf_dsl::Monomial;
 use crate::certificate::Invariance;
 use crate::quadratic::Quadratic;
+use mpcbf_dsl::Monomial;
 
 /// How one safe-set constraint enters a shape step.
 #[derive(Debug, Clone)]

@@ -33,15 +33,15 @@ use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Time;
 use nalgebra::{DMatrix, DVector};
 
+use crate::certificate::Sos;
 use crate::certificate::{
     CERTIFICATE_FORMAT, Certificate, CertifiedSet, Invariance, Multiplier, Verified,
 };
+use crate::closed_loop;
 use crate::quadratic::Quadratic;
 use crate::synth_linalg::spd_inverse;
 use crate::tube::{self, Tube};
 use crate::verify::{self, Failure};
-use crate::certificate::Sos;
-use crate::closed_loop;
 use lmi::{Containment, RobustLmi, Step};
 use poly::PolyStep;
 use sdp::Outcome;
@@ -960,7 +960,11 @@ fn synthesize_polynomial(
 /// the exact map under the set's law, and, for a polynomial law, its input
 /// constraints. Where the solver finds none, the certificate is left empty
 /// and verification fails, so the set shrinks.
-fn poly_certificates(problem: &Problem, map: &mpcbf_dsl::model::ControlAffine, set: &mut CertifiedSet) {
+fn poly_certificates(
+    problem: &Problem,
+    map: &mpcbf_dsl::model::ControlAffine,
+    set: &mut CertifiedSet,
+) {
     let p = &set.x_inv;
     let empty = || Sos {
         s_factor: DMatrix::zeros(0, 0),
@@ -978,11 +982,25 @@ fn poly_certificates(problem: &Problem, map: &mpcbf_dsl::model::ControlAffine, s
     let q = closed_loop::invariance_polynomial(&next, p);
     set.invariance = Some(find(&q.value));
     if set.law.is_some() {
-        let bounds: Vec<(f64, f64)> = problem.input_bounds.iter().map(|b| (b.lower, b.upper)).collect();
-        let rows: Vec<(Vec<f64>, f64)> = problem.input_rows.iter().map(|r| (r.coeffs.clone(), r.upper)).collect();
+        let bounds: Vec<(f64, f64)> = problem
+            .input_bounds
+            .iter()
+            .map(|b| (b.lower, b.upper))
+            .collect();
+        let rows: Vec<(Vec<f64>, f64)> = problem
+            .input_rows
+            .iter()
+            .map(|r| (r.coeffs.clone(), r.upper))
+            .collect();
         set.input_certificates = closed_loop::input_polynomials(&law, &set.input, &bounds, &rows)
             .iter()
-            .map(|q| if q.value.is_zero() { empty() } else { find(&q.value) })
+            .map(|q| {
+                if q.value.is_zero() {
+                    empty()
+                } else {
+                    find(&q.value)
+                }
+            })
             .collect();
     }
 }

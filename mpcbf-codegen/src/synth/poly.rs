@@ -43,15 +43,22 @@ pub struct PolyStep {
 /// The monomials of degree 1 to `degree` in `n` variables: the higher
 /// terms of `Y(δ)`.
 pub fn higher_monomials(n: usize, degree: u32) -> Vec<Monomial> {
-    basis(n, degree).into_iter().filter(|m| m.degree() > 0).collect()
+    basis(n, degree)
+        .into_iter()
+        .filter(|m| m.degree() > 0)
+        .collect()
 }
 
 /// `Y(δ)` entry `(i, k)` as a polynomial with affine coefficients.
 fn y_entry(y0: &AffMat, higher: &[(Monomial, AffMat)], n: usize, i: usize, k: usize) -> PolyAff {
     let mut out = PolyAff::new();
-    out.entry(Monomial::one(n)).or_default().add_scaled(y0.at(i, k), 1.0);
+    out.entry(Monomial::one(n))
+        .or_default()
+        .add_scaled(y0.at(i, k), 1.0);
     for (m, y) in higher {
-        out.entry(m.clone()).or_default().add_scaled(y.at(i, k), 1.0);
+        out.entry(m.clone())
+            .or_default()
+            .add_scaled(y.at(i, k), 1.0);
     }
     out
 }
@@ -65,6 +72,8 @@ fn constant(n: usize, a: &Affine) -> PolyAff {
 /// Adds the polynomial conditions and returns the variables of `Y`'s
 /// higher terms. `room` and `rows` are as for matrix dynamics; an input
 /// without room gets `Y_i ≡ 0`.
+// Matrix entries are indexed in pairs; iterators would hide the algebra.
+#[allow(clippy::needless_range_loop)]
 pub fn constrain(
     pr: &mut Program,
     x: &AffMat,
@@ -143,7 +152,9 @@ pub fn constrain(
                 })
                 .collect();
             if *rho <= 0.0 {
-                pr.push(Constraint::Zero(cy.into_iter().flat_map(|p| p.into_values()).collect()));
+                pr.push(Constraint::Zero(
+                    cy.into_iter().flat_map(|p| p.into_values()).collect(),
+                ));
                 continue;
             }
             let mut l = vec![vec![PolyAff::new(); n + 1]; n + 1];
@@ -163,7 +174,11 @@ pub fn constrain(
 
 /// The law's terms of degree ≥ 2, `κ₂_i(δ) = Σ_β δ^β (Y_β X⁻¹ δ)_i`, from
 /// the solved `Y_β` and `P = X⁻¹`; `None` when there are none.
-pub fn higher_law(higher: &[(Monomial, DMatrix<f64>)], p: &DMatrix<f64>, room: &[f64]) -> Option<Vec<Polynomial>> {
+pub fn higher_law(
+    higher: &[(Monomial, DMatrix<f64>)],
+    p: &DMatrix<f64>,
+    room: &[f64],
+) -> Option<Vec<Polynomial>> {
     if higher.is_empty() {
         return None;
     }

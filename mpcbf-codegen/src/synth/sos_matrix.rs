@@ -32,7 +32,11 @@ pub fn add_product(out: &mut PolyAff, p: &Polynomial, by: &Monomial, coeff: &Aff
 fn degree(l: &[Vec<PolyAff>]) -> u32 {
     l.iter()
         .flatten()
-        .flat_map(|p| p.iter().filter(|(_, a)| !is_zero(a)).map(|(m, _)| m.degree()))
+        .flat_map(|p| {
+            p.iter()
+                .filter(|(_, a)| !is_zero(a))
+                .map(|(m, _)| m.degree())
+        })
         .max()
         .unwrap_or(0)
 }
@@ -43,6 +47,8 @@ fn is_zero(a: &Affine) -> bool {
 
 /// Imposes `L(δ) ⪰ 0` on `{δᵀRδ ≤ 1}`. A constant `L` becomes a plain
 /// LMI. `n` is the number of variables of `δ`.
+// Matrix entries are indexed in pairs; iterators would hide the algebra.
+#[allow(clippy::needless_range_loop)]
 pub fn psd_on_region(pr: &mut Program, l: &[Vec<PolyAff>], n: usize, region: &DMatrix<f64>) {
     let p = l.len();
     let d = degree(l);
@@ -69,8 +75,12 @@ pub fn psd_on_region(pr: &mut Program, l: &[Vec<PolyAff>], n: usize, region: &DM
     };
     let zb = basis(n, k);
     let yb = basis(n, k - 1);
-    let z: Vec<(usize, &Monomial)> = (0..p).flat_map(|a| zb.iter().map(move |m| (a, m))).collect();
-    let y: Vec<(usize, &Monomial)> = (0..p).flat_map(|a| yb.iter().map(move |m| (a, m))).collect();
+    let z: Vec<(usize, &Monomial)> = (0..p)
+        .flat_map(|a| zb.iter().map(move |m| (a, m)))
+        .collect();
+    let y: Vec<(usize, &Monomial)> = (0..p)
+        .flat_map(|a| yb.iter().map(move |m| (a, m)))
+        .collect();
     let g = pr.symmetric(z.len());
     let s = pr.symmetric(y.len());
     let mut coeff: BTreeMap<Monomial, Affine> = BTreeMap::new();
@@ -85,7 +95,10 @@ pub fn psd_on_region(pr: &mut Program, l: &[Vec<PolyAff>], n: usize, region: &DM
     let mut r = Polynomial::constant(n, 1.0);
     for i in 0..n {
         for j in 0..n {
-            r.add_term(Monomial::var(n, i).mul(&Monomial::var(n, j)), -region[(i, j)]);
+            r.add_term(
+                Monomial::var(n, i).mul(&Monomial::var(n, j)),
+                -region[(i, j)],
+            );
         }
     }
     for (i, (a, mi)) in y.iter().enumerate() {

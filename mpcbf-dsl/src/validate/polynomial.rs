@@ -49,16 +49,27 @@ pub(crate) fn check(
                 None => format!("`{name}` is not a state"),
             };
             cx.error(
-                Diagnostic::new(Code::StateEquation, msg, eq.state.span, "needs a state")
-                    .hint(format!("write one equation per state ({})", names.states.join(", "))),
+                Diagnostic::new(Code::StateEquation, msg, eq.state.span, "needs a state").hint(
+                    format!("write one equation per state ({})", names.states.join(", ")),
+                ),
             );
             ok = false;
             continue;
         };
         if eq.mark != want {
             let (written, needed, kind, meaning) = match want {
-                NextMark::Prime => ("+", "'", "continuous", "the next state, for `dynamics polynomial discrete`"),
-                NextMark::Plus => ("'", "+", "discrete", "the derivative, for `dynamics polynomial continuous`"),
+                NextMark::Prime => (
+                    "+",
+                    "'",
+                    "continuous",
+                    "the next state, for `dynamics polynomial discrete`",
+                ),
+                NextMark::Plus => (
+                    "'",
+                    "+",
+                    "discrete",
+                    "the derivative, for `dynamics polynomial continuous`",
+                ),
             };
             cx.error(
                 Diagnostic::new(
@@ -143,7 +154,11 @@ pub(crate) fn check(
 }
 
 fn quoted(names: &[&str]) -> String {
-    names.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+    names
+        .iter()
+        .map(|s| format!("`{s}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Splits a right side in states and inputs into `f(x)` and `g_j(x)`,
@@ -170,9 +185,16 @@ fn split_inputs(
                 .map(|(_, u)| u.as_str())
                 .collect();
             let msg = if which.len() > 1 {
-                format!("the equation of `{}` multiplies inputs {}", eq.state.name, quoted(&which))
+                format!(
+                    "the equation of `{}` multiplies inputs {}",
+                    eq.state.name,
+                    quoted(&which)
+                )
             } else {
-                format!("the equation of `{}` has input `{}` to a power above 1", eq.state.name, which[0])
+                format!(
+                    "the equation of `{}` has input `{}` to a power above 1",
+                    eq.state.name, which[0]
+                )
             };
             cx.error(
                 Diagnostic::new(Code::InputNotAffine, msg, span, "not affine in the inputs")
@@ -186,7 +208,10 @@ fn split_inputs(
             cx.error(
                 Diagnostic::new(
                     Code::Degree,
-                    format!("the equation of `{}` has a term of degree {degree} in the states", eq.state.name),
+                    format!(
+                        "the equation of `{}` has a term of degree {degree} in the states",
+                        eq.state.name
+                    ),
                     span,
                     format!("degree {degree}"),
                 )
@@ -241,7 +266,7 @@ fn discretize(
     let dt = match e.get("dt") {
         Some(v) => {
             let dt = values::number(cx, &scope, &v.value, "dt")?;
-            if !(dt > 0.0) {
+            if dt <= 0.0 {
                 cx.error(
                     Diagnostic::new(
                         Code::BadTimeStep,
