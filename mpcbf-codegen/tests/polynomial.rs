@@ -269,3 +269,41 @@ fn polynomial_feedback_synthesizes_and_samples_clean() {
         assert!(holds(&s), "{}: {s:?}", set.fixed_point);
     }
 }
+
+/// Every polynomial spec synthesizes from scratch with the default options
+/// (a linear law), and its sets pass the sampled check.
+#[cfg(feature = "solver")]
+#[test]
+fn every_polynomial_spec_synthesizes() {
+    for name in SPECS {
+        let (p, _) = load(name);
+        let (v, _) = mpcbf_codegen::synth::synthesize(&p, &Default::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(v.get().sets.len(), p.fixed_points.len());
+        for (j, set) in v.get().sets.iter().enumerate() {
+            assert!(set.law.is_none(), "{name}: degree 0 is a linear law");
+            let s = sampled(&p, set, 2000, 200 + j as u64);
+            assert!(holds(&s), "{name}/{}: {s:?}", set.fixed_point);
+        }
+    }
+}
+
+/// The build.rs front door refuses a polynomial spec with a typed error
+/// naming it, writes nothing, and does not synthesize.
+#[test]
+fn the_builder_refuses_polynomial_specs() {
+    let out = std::env::temp_dir().join(format!("mpcbf-poly-builder-{}", std::process::id()));
+    let err = mpcbf_codegen::Builder::new()
+        .spec(root().join("specs/van_der_pol.mpcbf"))
+        .out_dir(&out)
+        .synthesis(mpcbf_codegen::Synthesis::Never)
+        .cargo_directives(false)
+        .compile()
+        .unwrap_err();
+    assert!(
+        matches!(err.failure, mpcbf_codegen::BuildFailure::Lower(_)),
+        "{err}"
+    );
+    assert!(err.to_string().contains("has polynomial dynamics"), "{err}");
+    assert!(!out.join("van_der_pol.rs").exists());
+}
