@@ -18,14 +18,8 @@ fn main() {
     names.sort();
     let mut b = mpcbf_codegen::Builder::new();
     b.synthesis(mpcbf_codegen::Synthesis::Never);
-    // Polynomial specs are certified (tests/tests/specs.rs and
-    // mpcbf-codegen/tests/polynomial.rs) but have no controller until the
-    // polynomial runtime lands; the builder refuses them with a clear error.
     for spec in &names {
-        let polynomial = mpcbf_codegen::load(spec).is_ok_and(|p| p.polynomial.is_some());
-        if !polynomial {
-            b.spec(spec);
-        }
+        b.spec(spec);
     }
     b.compile().unwrap_or_else(|e| e.exit());
 }

@@ -82,6 +82,11 @@ fn count(s: &str, lo: usize, hi: usize) -> Result<usize, String> {
     }
 }
 
+/// RK4 substeps per sample of the continuous plant.
+pub fn substeps(s: &str) -> Result<usize, String> {
+    count(s, 1, 10_000)
+}
+
 /// Control steps per run.
 pub fn steps(s: &str) -> Result<usize, String> {
     count(s, 1, MAX_STEPS)

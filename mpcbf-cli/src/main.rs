@@ -147,6 +147,14 @@ struct SimArgs {
     /// How each step's disturbance is drawn from its box.
     #[arg(long, value_enum, default_value_t = DrawArg::Uniform)]
     disturbance_draw: DrawArg,
+    /// The plant: the discrete-time model the certificate covers, or the
+    /// spec's continuous-time field integrated by RK4 (--substeps per
+    /// sample); reports the largest one-step gap between the two.
+    #[arg(long, value_enum, default_value_t = PlantArg::Model)]
+    plant: PlantArg,
+    /// RK4 substeps per sample of the continuous plant.
+    #[arg(long, default_value_t = 20, value_parser = args::substeps)]
+    substeps: usize,
     /// The seed of the disturbance.
     #[arg(long, default_value_t = 1)]
     disturbance_seed: u64,
@@ -173,6 +181,14 @@ enum ControllerArg {
     /// MPCBF without the tube of the spec's declared disturbance (the
     /// nominal controller, safe only for the exact model).
     MpcbfNominal,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PlantArg {
+    /// The exact discrete-time model the certificate covers.
+    Model,
+    /// The spec's continuous-time field, integrated by RK4.
+    Continuous,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -365,14 +381,6 @@ fn generate(
         Ok(p) => p,
         Err(e) => return fail(e),
     };
-    // Refuse before any synthesis: the answer would be the same after it.
-    if let Err(e) = mpcbf_sim::interp::Interpreted::supports(&problem) {
-        eprintln!("error: {}: {e}", spec.display());
-        eprintln!(
-            "  help: run `mpcbf-gen check` or `mpcbf-gen synth` on it; controllers need the polynomial runtime (issue #14)"
-        );
-        return ExitCode::from(1);
-    }
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
     let (cert, provenance, _) =
         match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
@@ -413,13 +421,7 @@ fn generate(
             return ExitCode::from(2);
         }
     };
-    let lowered = match mpcbf_codegen::lower::lower(&problem, &cert) {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: {}: {e}", spec.display());
-            return ExitCode::from(1);
-        }
-    };
+    let lowered = mpcbf_codegen::lower::lower(&problem, &cert);
     let files = mpcbf_codegen::emit::krate::files(&lowered, &json, &label, &runtime);
     let foreign = mpcbf_codegen::emit::krate::foreign(&dir, &files);
     if !foreign.is_empty() && !force {

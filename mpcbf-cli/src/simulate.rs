@@ -11,11 +11,11 @@ use mpcbf_codegen::certificate::{Certificate, Verified};
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
 use mpcbf_sim::plot::{self, Series};
-use mpcbf_sim::{Draw, Kind, Options, RunReport, Start, montecarlo, region, roa};
+use mpcbf_sim::{Draw, Kind, Options, Plant, RunReport, Start, montecarlo, region, roa};
 use serde::Serialize;
 
 use super::args::DisturbanceArg;
-use super::{ControllerArg, DrawArg, ModeArg, SimArgs};
+use super::{ControllerArg, DrawArg, ModeArg, PlantArg, SimArgs};
 
 /// A progress bar on stderr. indicatif draws it only on a terminal; it
 /// appears once a job has run for a second, so quick runs print nothing.
@@ -51,10 +51,6 @@ impl Progress {
 /// Loads the spec and its verified certificate (reused or synthesized).
 fn setup(spec: &Path) -> Result<(Problem, Verified<Certificate>), ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(super::fail)?;
-    if let Err(e) = mpcbf_sim::interp::Interpreted::supports(&problem) {
-        eprintln!("error: {}: {e}", spec.display());
-        return Err(ExitCode::from(1));
-    }
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
     match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
         Ok((cert, provenance, _)) => {
@@ -83,7 +79,18 @@ fn options(sim: &SimArgs, problem: &mpcbf_dsl::Problem) -> Result<Options, ExitC
             return Err(ExitCode::from(2));
         }
     };
+    let plant = match sim.plant {
+        PlantArg::Model => Plant::Model,
+        PlantArg::Continuous => Plant::Continuous {
+            substeps: sim.substeps,
+        },
+    };
+    if let Err(e) = mpcbf_sim::closed_loop::check_plant(problem, plant) {
+        eprintln!("error: --plant continuous: {e}");
+        return Err(ExitCode::from(2));
+    }
     Ok(Options {
+        plant,
         goal_tol: sim.goal_tol,
         long_horizon: sim.long_horizon,
         disturbance,

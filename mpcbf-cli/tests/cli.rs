@@ -98,11 +98,12 @@ fn generated_crate_builds_standalone() {
     );
 }
 
-/// Polynomial specs: `check` prints the discrete-time map and `synth`
-/// verifies the committed certificate; generating a controller or
-/// simulating is refused with exit code 1 and a message, never a panic.
+/// Polynomial specs end to end: `check` prints the discrete-time map,
+/// `synth` verifies the committed certificate, `mpcbf-gen SPEC` writes a
+/// crate whose model is the unrolled map with its Jacobians and polynomial
+/// laws, and `simulate` runs it with no violation.
 #[test]
-fn polynomial_specs_check_and_synth_but_refuse_generation() {
+fn polynomial_specs_check_synth_generate_and_simulate() {
     let spec = "specs/van_der_pol.mpcbf";
     let out = mpcbf_gen(&["check", spec]);
     assert!(out.status.success());
@@ -119,14 +120,31 @@ fn polynomial_specs_check_and_synth_but_refuse_generation() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("3 verified invariant sets"));
-    let dir = std::env::temp_dir().join(format!("mpcbf-poly-{}", std::process::id()));
-    let dir_arg = dir.display().to_string();
-    for args in [vec![spec, "-o", dir_arg.as_str()], vec!["simulate", spec]] {
-        let out = mpcbf_gen(&args);
-        assert_eq!(out.status.code(), Some(1), "{args:?}");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("has polynomial dynamics"), "{err}");
-        assert!(!err.contains("panicked"), "{err}");
+    let dir = root()
+        .join("target")
+        .join("test-generated")
+        .join("van-der-pol-controller");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = mpcbf_gen(&[spec, "-o", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lib = std::fs::read_to_string(dir.join("src/lib.rs")).unwrap();
+    for needle in ["fn jacobian(", "fn local_law(", "nonlinear: true"] {
+        assert!(lib.contains(needle), "the crate lacks `{needle}`");
     }
-    assert!(!dir.exists(), "nothing is written");
+    let out = mpcbf_gen(&["simulate", spec, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let runs = v.as_array().unwrap();
+    assert!(!runs.is_empty());
+    for r in runs {
+        assert_eq!(r["violations"], 0, "{r}");
+    }
 }

@@ -73,9 +73,6 @@ pub enum BuildFailure {
     /// No verified certificate.
     #[error(transparent)]
     Certify(#[from] crate::CertifyError),
-    /// The spec cannot be lowered to a controller.
-    #[error(transparent)]
-    Lower(#[from] crate::lower::LowerError),
     /// The module could not be written.
     #[error("cannot write {}: {source}", path.display())]
     Write {
@@ -192,7 +189,7 @@ impl Builder {
             .file_name()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
-        let src = crate::emit::module(&crate::lower::lower(&problem, &verified)?, &label);
+        let src = crate::emit::module(&crate::lower::lower(&problem, &verified), &label);
         let stem = spec
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())

@@ -199,9 +199,6 @@ pub enum GenerateError {
     /// No verified certificate.
     #[error(transparent)]
     Certify(#[from] CertifyError),
-    /// The spec cannot be lowered to a controller.
-    #[error(transparent)]
-    Lower(#[from] lower::LowerError),
 }
 
 /// Loads a spec and its verified certificate (reused from beside the spec
@@ -213,6 +210,6 @@ pub fn generate(
 ) -> Result<(Problem, String), GenerateError> {
     let problem = load(spec)?;
     let (cert, _, _) = certify(&problem, Some(&certificate::path_for(spec)), opts)?;
-    let src = emit::module(&lower::lower(&problem, &cert)?, label);
+    let src = emit::module(&lower::lower(&problem, &cert), label);
     Ok((problem, src))
 }

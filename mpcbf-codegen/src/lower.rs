@@ -58,6 +58,59 @@ pub struct Lowered {
     pub cost: CostData,
     /// With a declared disturbance: the tube (see [`crate::tube`]).
     pub tube: Option<TubeData>,
+    /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
+    /// and `c_d` are then the map's part of degree ≤ 1 about the origin.
+    pub map: Option<MapData>,
+}
+
+/// A polynomial map `x⁺ = F(x, u)` as tables over the `nx + nu` variables
+/// `(x, u)`, states first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapData {
+    /// `F_i`, one per state.
+    pub step: Vec<Table>,
+    /// `∂F_i/∂x_j`, row-major `nx × nx`.
+    pub jac_x: Vec<Table>,
+    /// `∂F_i/∂u_j`, row-major `nx × nu`.
+    pub jac_u: Vec<Table>,
+}
+
+impl MapData {
+    fn of(map: &mpcbf_dsl::model::ControlAffine, n: usize, m: usize) -> MapData {
+        // f_i(x) + Σ_j g_ij(x) u_j over (x, u).
+        let lift = |p: &Polynomial, input: Option<usize>| {
+            let mut out = Polynomial::zero(n + m);
+            for (mono, c) in p.terms() {
+                let mut e = mono.0.clone();
+                e.resize(n + m, 0);
+                if let Some(j) = input {
+                    e[n + j] += 1;
+                }
+                out.add_term(mpcbf_dsl::Monomial(e), c);
+            }
+            out
+        };
+        let full: Vec<Polynomial> = (0..n)
+            .map(|i| {
+                let mut f = lift(&map.drift[i], None);
+                for j in 0..m {
+                    f = f.add(&lift(&map.input[i][j], Some(j)));
+                }
+                f
+            })
+            .collect();
+        MapData {
+            step: full.iter().map(Table::new).collect(),
+            jac_x: full
+                .iter()
+                .flat_map(|f| (0..n).map(move |j| Table::new(&f.derivative(j))))
+                .collect(),
+            jac_u: full
+                .iter()
+                .flat_map(|f| (0..m).map(move |j| Table::new(&f.derivative(n + j))))
+                .collect(),
+        }
+    }
 }
 
 /// The tube's tables as the runtime's [`mpcbf_runtime::Tube`] reads them,
@@ -123,6 +176,9 @@ pub struct TerminalData {
     pub p: Vec<f64>,
     /// `K`, `nu × nx`: `u = ū + K (x − x̄)`.
     pub k: Vec<f64>,
+    /// A polynomial law's terms of degree ≥ 2, one table per input over
+    /// `δ = x − x̄`: `u = ū + K δ + law(δ)`.
+    pub law: Option<Vec<Table>>,
     /// What verification measured of the set.
     pub facts: SetFacts,
 }
@@ -160,7 +216,8 @@ pub struct Table {
 }
 
 impl Table {
-    /// The table of `p`. Degrees are capped at 4 by validation, so a power
+    /// The table of `p`. Degrees are capped (4 for safe sets, 3 for
+    /// dynamics, 4 for a law) by validation and synthesis, so a power
     /// always fits a byte.
     pub fn new(p: &Polynomial) -> Self {
         let nvars = p.nvars();
@@ -192,12 +249,21 @@ impl Table {
 
     /// The value at `x` (`x` at least `nvars` long).
     pub fn eval(&self, x: &[f64]) -> f64 {
+        self.eval_with(|i| x.get(i).copied().unwrap_or(f64::NAN))
+    }
+
+    /// The value where variable `i` is `var(i)`: the one order of
+    /// operations every evaluation and the emitted code share.
+    pub fn eval_with(&self, var: impl Fn(usize) -> f64) -> f64 {
         let mut acc = 0.0;
         for (c, powers) in self.terms() {
             let mut v = c;
-            for (xi, &e) in x.iter().zip(powers) {
-                for _ in 0..e {
-                    v *= xi;
+            for (i, &e) in powers.iter().enumerate() {
+                if e > 0 {
+                    let xi = var(i);
+                    for _ in 0..e {
+                        v *= xi;
+                    }
                 }
             }
             acc += v;
@@ -255,27 +321,8 @@ fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
         .collect()
 }
 
-/// Why a problem cannot be lowered to the runtime's data.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum LowerError {
-    /// The runtime plans with matrix dynamics only, so far; polynomial
-    /// specs are checked and certified (`mpcbf-gen check`, `synth`), and
-    /// their controllers come with the polynomial runtime.
-    #[error(
-        "`{0}` has polynomial dynamics: `mpcbf-gen check` and `synth` certify its sets, but controllers and simulations are generated for matrix dynamics only, so far"
-    )]
-    PolynomialDynamics(String),
-}
-
 /// Lowers a problem and its verified certificate.
-pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Result<Lowered, LowerError> {
-    if p.polynomial.is_some() {
-        return Err(LowerError::PolynomialDynamics(p.name.clone()));
-    }
-    Ok(lower_matrix(p, cert))
-}
-
-fn lower_matrix(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
+pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
     let n = p.n();
     let safe = p
         .safe_set
@@ -308,6 +355,10 @@ fn lower_matrix(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             input: s.input.clone(),
             p: row_major(&s.x_inv),
             k: row_major(&s.k),
+            law: s
+                .law
+                .as_ref()
+                .map(|law| law.iter().map(Table::new).collect()),
             facts: facts.clone(),
         })
         .collect();
@@ -332,6 +383,7 @@ fn lower_matrix(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             n_safe: p.safe_set.len(),
             n_rows: p.input_rows.len(),
             n_sets: cert.get().sets.len(),
+            nonlinear: p.polynomial.is_some(),
         },
         a_d: row_major(&p.discrete.a),
         b_d: row_major(&p.discrete.b),
@@ -356,6 +408,10 @@ fn lower_matrix(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             .ok()
             .flatten()
             .map(|t| TubeData::of(&t)),
+        map: p
+            .polynomial
+            .as_ref()
+            .map(|poly| MapData::of(&poly.discrete, n, p.m())),
     }
 }
 

@@ -35,10 +35,7 @@ fn format1() -> String {
 /// The module generated from the committed (format 2) certificate.
 fn committed_module() -> String {
     let (p, cert) = mpcbf_codegen::load_committed(&root().join("specs/linear2d.mpcbf")).unwrap();
-    emit::module(
-        &lower::lower(&p, &cert).expect("matrix dynamics"),
-        "linear2d.mpcbf",
-    )
+    emit::module(&lower::lower(&p, &cert), "linear2d.mpcbf")
 }
 
 #[test]
@@ -49,10 +46,7 @@ fn a_format_1_certificate_still_verifies_and_says_so() {
         .expect("a format 1 certificate of the same spec verifies");
     assert_eq!(how, Provenance::Reused { format: 1 });
     assert_eq!(
-        emit::module(
-            &lower::lower(&p, &cert).expect("matrix dynamics"),
-            "linear2d.mpcbf"
-        ),
+        emit::module(&lower::lower(&p, &cert), "linear2d.mpcbf"),
         committed_module(),
         "the same proof gives the same code, whatever layout it was stored in"
     );
@@ -83,10 +77,7 @@ fn numbers_verification_does_not_check_never_reach_generated_code() {
     let p = load(&spec).unwrap();
     let (cert, _, _) =
         certify(&p, Some(&certificate::path_for(&spec)), &Default::default()).unwrap();
-    let module = emit::module(
-        &lower::lower(&p, &cert).expect("matrix dynamics"),
-        "linear2d.mpcbf",
-    );
+    let module = emit::module(&lower::lower(&p, &cert), "linear2d.mpcbf");
     assert_eq!(module, committed_module());
     for forged in [
         "1000000000",

@@ -44,10 +44,7 @@ fn generated_code_names_only_what_validation_reserves() {
     for name in ["linear2d", "double_integrator", "superellipse", "quadrotor"] {
         let spec = root.join(format!("specs/{name}.mpcbf"));
         let (p, cert) = mpcbf_codegen::load_committed(&spec).unwrap();
-        let src = mpcbf_codegen::emit::module(
-            &mpcbf_codegen::lower::lower(&p, &cert).expect("matrix dynamics"),
-            "x",
-        );
+        let src = mpcbf_codegen::emit::module(&mpcbf_codegen::lower::lower(&p, &cert), "x");
         let tokens: TokenStream = src.parse().expect("generated code tokenizes");
         let mut names = Vec::new();
         unqualified_capitals(tokens, &mut names);

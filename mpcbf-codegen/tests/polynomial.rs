@@ -118,11 +118,14 @@ fn committed_polynomial_certificates_verify() {
             );
         }
     }
-    // The Van der Pol certificate was made with a polynomial feedback.
+    // The Van der Pol certificate was made with a polynomial feedback; at
+    // the origin, where the field is odd, its quadratic terms vanish (below
+    // 10⁻¹² of the gain, they were dropped), so that law is linear.
     let (_, cert) = load("van_der_pol");
     assert!(
         cert.sets
             .iter()
+            .filter(|s| s.fixed_point != "origin")
             .all(|s| s.law.is_some() && !s.input_certificates.is_empty())
     );
 }
@@ -173,12 +176,8 @@ fn tampered_sos_data_is_refused() {
     // No feedback at the origin, where μ = 1 makes it unstable.
     let mut gain = cert.clone();
     gain.sets[1].k.fill(0.0);
-    gain.sets[1]
-        .law
-        .as_mut()
-        .unwrap()
-        .iter_mut()
-        .for_each(|l| *l = mpcbf_dsl::Polynomial::zero(2));
+    gain.sets[1].law = None;
+    gain.sets[1].input_certificates.clear();
     assert!(invariance_failed(gain), "the open loop");
     // A quadratic term added to the law: u changes by up to 5·δ₁² ≈ 2.
     let mut law = cert.clone();
@@ -286,24 +285,4 @@ fn every_polynomial_spec_synthesizes() {
             assert!(holds(&s), "{name}/{}: {s:?}", set.fixed_point);
         }
     }
-}
-
-/// The build.rs front door refuses a polynomial spec with a typed error
-/// naming it, writes nothing, and does not synthesize.
-#[test]
-fn the_builder_refuses_polynomial_specs() {
-    let out = std::env::temp_dir().join(format!("mpcbf-poly-builder-{}", std::process::id()));
-    let err = mpcbf_codegen::Builder::new()
-        .spec(root().join("specs/van_der_pol.mpcbf"))
-        .out_dir(&out)
-        .synthesis(mpcbf_codegen::Synthesis::Never)
-        .cargo_directives(false)
-        .compile()
-        .unwrap_err();
-    assert!(
-        matches!(err.failure, mpcbf_codegen::BuildFailure::Lower(_)),
-        "{err}"
-    );
-    assert!(err.to_string().contains("has polynomial dynamics"), "{err}");
-    assert!(!out.join("van_der_pol.rs").exists());
 }

@@ -20,7 +20,7 @@ pub mod stages;
 pub use controller::{
     BuildError, Controller, Plan, Settings, Status, Subproblem, n_constraints, workspace_len,
 };
-pub use model::{Cost, Dims, Model, SafeKind, TerminalSet, Tube};
+pub use model::{Cost, Dims, Model, SafeKind, TerminalSet, Tube, backup_input, step_affine};
 
 /// The runtime's version, for generated headers and compatibility checks.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -20,6 +20,11 @@ pub struct Dims {
     pub n_rows: usize,
     /// Invariant sets (terminal sets) `C_j`.
     pub n_sets: usize,
+    /// Whether the dynamics are nonlinear (polynomial): the subproblem then
+    /// linearizes them at every stage of its reference with
+    /// [`Model::jacobian`], in per-stage areas of the workspace. For a
+    /// linear model `A_d`, `B_d` and `c_d` are used as they are.
+    pub nonlinear: bool,
 }
 
 /// How the online problem treats a safe-set constraint `g(x) ≥ 0`.
@@ -93,8 +98,11 @@ pub struct Tube<'a> {
     pub rows: &'a [f64],
 }
 
-/// A discrete-time affine model with polynomial safe-set constraints, box
-/// and polytopic input constraints, and certified terminal sets.
+/// A discrete-time model, affine or polynomial, with polynomial safe-set
+/// constraints, box and polytopic input constraints, and certified
+/// terminal sets. For a polynomial model, `a`, `b` and `c` are its part of
+/// degree ≤ 1 about the origin, [`Model::step`] is the whole map and
+/// [`Model::jacobian`] its derivatives.
 pub trait Model {
     /// The dimensions.
     fn dims(&self) -> Dims;
@@ -107,18 +115,25 @@ pub trait Model {
     /// `x⁺ = A_d x + B_d u + c_d`. Generated code overrides it with an
     /// unrolled version; the default reads the matrices.
     fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
-        let d = self.dims();
-        let (a, b, c) = (self.a(), self.b(), self.c());
-        for i in 0..d.nx {
-            let mut v = c[i];
-            for j in 0..d.nx {
-                v += a[i * d.nx + j] * x[j];
-            }
-            for j in 0..d.nu {
-                v += b[i * d.nu + j] * u[j];
-            }
-            out[i] = v;
+        step_affine(self, x, u, out);
+    }
+    /// `∂f/∂x` (n×n) and `∂f/∂u` (n×m) of the discrete-time map at
+    /// `(x, u)`, row-major. Only called when [`Dims::nonlinear`]; the
+    /// default is the linear model's `A_d` and `B_d`.
+    fn jacobian(&self, x: &[f64], u: &[f64], a: &mut [f64], b: &mut [f64]) {
+        let _ = (x, u);
+        for (o, v) in a.iter_mut().zip(self.a()) {
+            *o = *v;
         }
+        for (o, v) in b.iter_mut().zip(self.b()) {
+            *o = *v;
+        }
+    }
+    /// The local law of terminal set `j` at `x`. The default is the linear
+    /// law `ū + K (x − x̄)`; a model whose certificate holds a polynomial
+    /// law overrides it.
+    fn local_law(&self, j: usize, x: &[f64], u: &mut [f64]) {
+        backup_input(&self.terminal(j), x, u);
     }
     /// Lower input bounds.
     fn u_lower(&self) -> &[f64];
@@ -167,6 +182,24 @@ pub trait Model {
     /// the controller's guarantee is for the exact model.
     fn tube(&self) -> Option<Tube<'_>> {
         None
+    }
+}
+
+/// `x⁺ = A_d x + B_d u + c_d` from a model's matrices: the default of
+/// [`Model::step`], for implementations that override it for other models.
+#[inline(always)]
+pub fn step_affine<M: Model + ?Sized>(model: &M, x: &[f64], u: &[f64], out: &mut [f64]) {
+    let d = model.dims();
+    let (a, b, c) = (model.a(), model.b(), model.c());
+    for i in 0..d.nx {
+        let mut v = c[i];
+        for j in 0..d.nx {
+            v += a[i * d.nx + j] * x[j];
+        }
+        for j in 0..d.nu {
+            v += b[i * d.nu + j] * u[j];
+        }
+        out[i] = v;
     }
 }
 

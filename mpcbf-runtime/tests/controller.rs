@@ -28,6 +28,7 @@ impl Model for Disc {
             n_safe: 1,
             n_rows: 0,
             n_sets: 1,
+            nonlinear: false,
         }
     }
     fn a(&self) -> &[f64] {

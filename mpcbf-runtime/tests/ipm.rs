@@ -61,6 +61,7 @@ fn solve(prob: &mut Scalar, x0: f64) -> (ipm::Outcome, f64) {
             a: &[1.0],
             b: &[1.0],
             c: &[0.0],
+            varying: false,
         },
         stages: prob,
         x0: &[x0],

@@ -104,6 +104,100 @@ pub struct Options {
     pub from_spec: bool,
     /// How each step's disturbance is drawn from its box. Default uniform.
     pub draw: Draw,
+    /// What the plant is. Default: the discrete-time model the controller
+    /// plans with and the certificate covers.
+    pub plant: Plant,
+}
+
+/// The plant a closed loop runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Plant {
+    /// The exact discrete-time model.
+    #[default]
+    Model,
+    /// The continuous-time vector field as the spec writes it (`ẋ = f(x)
+    /// + g(x)u`, or `A x + B u + c`), integrated over each sample time by
+    /// classic fourth-order Runge–Kutta in this many substeps, the input
+    /// held (the paper's Remark 1: the certificate covers the discrete
+    /// model, not this plant).
+    Continuous {
+        /// RK4 substeps per sample.
+        substeps: usize,
+    },
+}
+
+impl Plant {
+    /// The name in reports: `model` or `continuous`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Plant::Model => "model",
+            Plant::Continuous { .. } => "continuous",
+        }
+    }
+}
+
+/// Why a plant cannot be simulated for a spec.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PlantError {
+    /// The spec gives its dynamics in discrete time: there is no
+    /// continuous-time field to integrate.
+    #[error(
+        "the spec's dynamics are in discrete time: there is no continuous-time plant to integrate"
+    )]
+    DiscreteTime,
+    /// Zero substeps.
+    #[error("the continuous plant needs at least one RK4 substep")]
+    NoSubsteps,
+}
+
+/// Checks that `plant` can be simulated for `problem`.
+pub fn check_plant(problem: &Problem, plant: Plant) -> Result<(), PlantError> {
+    match plant {
+        Plant::Model => Ok(()),
+        Plant::Continuous { substeps: 0 } => Err(PlantError::NoSubsteps),
+        Plant::Continuous { .. } => match (problem.dynamics.time, problem.discretization.dt) {
+            (mpcbf_dsl::model::Time::Continuous, Some(_)) => Ok(()),
+            _ => Err(PlantError::DiscreteTime),
+        },
+    }
+}
+
+/// `ẋ` of the spec's continuous-time field at `(x, u)`.
+fn field(problem: &Problem, x: &[f64], u: &[f64]) -> Vec<f64> {
+    match &problem.polynomial {
+        Some(p) => p.written.eval(x, u),
+        None => {
+            let m = &problem.dynamics.model;
+            (0..problem.n())
+                .map(|i| {
+                    m.c[i]
+                        + (0..problem.n()).map(|j| m.a[(i, j)] * x[j]).sum::<f64>()
+                        + (0..problem.m()).map(|j| m.b[(i, j)] * u[j]).sum::<f64>()
+                })
+                .collect()
+        }
+    }
+}
+
+/// One sample of the continuous plant: RK4 over `dt` in `substeps` steps
+/// with `u` held.
+pub fn continuous_step(problem: &Problem, x: &[f64], u: &[f64], substeps: usize) -> Vec<f64> {
+    let dt = problem.discretization.dt.unwrap_or(0.0);
+    let h = dt / substeps.max(1) as f64;
+    let axpy = |x: &[f64], k: &[f64], a: f64| -> Vec<f64> {
+        x.iter().zip(k).map(|(x, k)| x + a * k).collect()
+    };
+    let mut x = x.to_vec();
+    for _ in 0..substeps.max(1) {
+        let k1 = field(problem, &x, u);
+        let k2 = field(problem, &axpy(&x, &k1, h / 2.0), u);
+        let k3 = field(problem, &axpy(&x, &k2, h / 2.0), u);
+        let k4 = field(problem, &axpy(&x, &k3, h), u);
+        for i in 0..x.len() {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+    x
 }
 
 /// How a step's disturbance is drawn from its box.
@@ -214,6 +308,7 @@ impl Default for Options {
             seed: 1,
             from_spec: false,
             draw: Draw::Uniform,
+            plant: Plant::Model,
         }
     }
 }
@@ -311,6 +406,13 @@ pub struct RunReport {
     pub disturbance_draw: String,
     /// Whether it was drawn from the spec's declared box.
     pub disturbance_from_spec: bool,
+    /// The plant: `model` (the discrete-time model) or `continuous` (the
+    /// continuous-time field integrated by RK4).
+    pub plant: String,
+    /// The largest one-step gap between the plant and the model the
+    /// controller plans with, `max_k ‖x_{k+1} − f_d(x_k, u_k)‖∞` before
+    /// any added disturbance: 0 on the model plant.
+    pub plant_gap: f64,
     /// Steps after which the state was outside the safe set (some
     /// `g_i(x_k) < 0`, k = 1..steps).
     pub violations: usize,
@@ -471,6 +573,7 @@ pub fn run(
     let dist = |x: &[f64]| distance(x, &problem.mpc.goal);
     let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
     let mut rng = crate::region::rng(opts.seed);
+    let mut plant_gap = 0.0f64;
     for k in 0..start.steps {
         let t = Instant::now();
         let status = match start.mode {
@@ -497,6 +600,15 @@ pub fn run(
         }
         cost += stage_cost(problem, &x, &u, trace.inputs.last().map(Vec::as_slice));
         model.step(&x, &u, &mut next);
+        if let Plant::Continuous { substeps } = opts.plant
+            && check_plant(problem, opts.plant).is_ok()
+        {
+            let actual = continuous_step(problem, &x, &u, substeps);
+            for (a, m) in actual.iter().zip(&next) {
+                plant_gap = plant_gap.max((a - m).abs());
+            }
+            next.copy_from_slice(&actual);
+        }
         if let Some((lo, hi)) = &noise {
             disturb(problem, opts, (lo, hi), &mut rng, &mut next);
         }
@@ -532,6 +644,12 @@ pub fn run(
         }),
         disturbance_draw: opts.draw.name().to_string(),
         disturbance_from_spec: opts.from_spec,
+        plant: match check_plant(problem, opts.plant) {
+            Ok(()) => opts.plant.name(),
+            Err(_) => Plant::Model.name(),
+        }
+        .to_string(),
+        plant_gap,
         violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
         min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
         statuses: counts,

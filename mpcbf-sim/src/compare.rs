@@ -80,5 +80,18 @@ pub fn markdown(c: &Comparison) -> String {
             r.solve_time.max_us,
         ));
     }
+    // On the continuous plant, how far it strayed from the model the
+    // controller planned with and the certificate covers.
+    if let Some(gap) = c
+        .runs
+        .iter()
+        .filter(|r| r.plant == "continuous")
+        .map(|r| r.plant_gap)
+        .reduce(f64::max)
+    {
+        s.push_str(&format!(
+            "\nPlant: the continuous-time field (RK4); the largest one-step gap to the discrete-time model was {gap:.3e} (‖·‖∞).\n"
+        ));
+    }
     s
 }

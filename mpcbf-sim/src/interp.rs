@@ -21,27 +21,8 @@ pub struct Interpreted {
 
 impl Interpreted {
     /// Builds the model from a problem and its verified certificate.
-    ///
-    /// # Panics
-    ///
-    /// For polynomial dynamics, which the runtime does not plan with yet
-    /// ([`mpcbf_codegen::lower::LowerError`]); front doors check
-    /// [`Interpreted::supports`] first and report it.
     pub fn new(p: &Problem, cert: &Verified<Certificate>) -> Self {
-        match lower(p, cert) {
-            Ok(lowered) => Self::from_lowered(lowered),
-            Err(e) => panic!("{e}"),
-        }
-    }
-
-    /// Whether the model can be built for this problem, and why not.
-    pub fn supports(p: &Problem) -> Result<(), mpcbf_codegen::lower::LowerError> {
-        match p.polynomial {
-            None => Ok(()),
-            Some(_) => Err(mpcbf_codegen::lower::LowerError::PolynomialDynamics(
-                p.name.clone(),
-            )),
-        }
+        Self::from_lowered(lower(p, cert))
     }
 
     /// The model of already lowered data.
@@ -63,6 +44,12 @@ impl Interpreted {
     }
 }
 
+/// Variable `i` of a map over `(x, u)`, states first.
+fn xu(x: &[f64], u: &[f64], nx: usize, i: usize) -> f64 {
+    let v = if i < nx { x.get(i) } else { u.get(i - nx) };
+    v.copied().unwrap_or(f64::NAN)
+}
+
 impl Model for Interpreted {
     fn dims(&self) -> Dims {
         self.dims
@@ -75,6 +62,47 @@ impl Model for Interpreted {
     }
     fn c(&self) -> &[f64] {
         &self.lowered.c_d
+    }
+    fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let Some(map) = &self.lowered.map else {
+            return mpcbf_runtime::step_affine(self, x, u, out);
+        };
+        let nx = self.dims.nx;
+        for (o, t) in out.iter_mut().zip(&map.step) {
+            *o = t.eval_with(|i| xu(x, u, nx, i));
+        }
+    }
+    fn jacobian(&self, x: &[f64], u: &[f64], a: &mut [f64], b: &mut [f64]) {
+        let Some(map) = &self.lowered.map else {
+            a.iter_mut()
+                .zip(&self.lowered.a_d)
+                .for_each(|(o, v)| *o = *v);
+            b.iter_mut()
+                .zip(&self.lowered.b_d)
+                .for_each(|(o, v)| *o = *v);
+            return;
+        };
+        let nx = self.dims.nx;
+        for (o, t) in a.iter_mut().zip(&map.jac_x) {
+            *o = t.eval_with(|i| xu(x, u, nx, i));
+        }
+        for (o, t) in b.iter_mut().zip(&map.jac_u) {
+            *o = t.eval_with(|i| xu(x, u, nx, i));
+        }
+    }
+    fn local_law(&self, j: usize, x: &[f64], u: &mut [f64]) {
+        mpcbf_runtime::backup_input(&self.terminal(j), x, u);
+        let Some(set) = self.lowered.sets.get(j) else {
+            return;
+        };
+        if let Some(law) = &set.law {
+            for (ui, t) in u.iter_mut().zip(law) {
+                *ui += t.eval_with(|k| match (x.get(k), set.center.get(k)) {
+                    (Some(x), Some(c)) => x - c,
+                    _ => f64::NAN,
+                });
+            }
+        }
     }
     fn u_lower(&self) -> &[f64] {
         &self.lowered.u_lower

@@ -140,6 +140,10 @@ fn bench(cr: &mut Criterion) {
         "superellipse",
         generated::superellipse::Superellipse,
     );
+    // Polynomial dynamics: the map linearized per stage in every SCP round.
+    // Van der Pol (2 states, N = 10) is the one to hold against linear2d.
+    bench_step(&mut g, "van_der_pol", generated::van_der_pol::VanDerPol);
+    bench_step(&mut g, "rigid_body", generated::rigid_body::RigidBody);
     bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
     g.finish();
 

@@ -21,16 +21,6 @@ pub fn specs() -> Vec<PathBuf> {
     v
 }
 
-/// The specs that have a generated controller: all but those with
-/// polynomial dynamics, which are certified but wait for the polynomial
-/// runtime (tests/build.rs skips them the same way).
-pub fn controller_specs() -> Vec<PathBuf> {
-    specs()
-        .into_iter()
-        .filter(|p| mpcbf_codegen::load(p).is_ok_and(|p| p.polynomial.is_none()))
-        .collect()
-}
-
 /// A path relative to the workspace root, with forward slashes, for
 /// messages that must not depend on where the checkout lives.
 pub fn relative(p: &Path) -> String {
@@ -60,6 +50,10 @@ pub mod generated {
     pub mod linear2d_robust {
         mpcbf_runtime::include_controller!("linear2d_robust");
     }
+    /// `specs/rigid_body.mpcbf` (polynomial dynamics).
+    pub mod rigid_body {
+        mpcbf_runtime::include_controller!("rigid_body");
+    }
     /// `specs/quadrotor.mpcbf`.
     pub mod quadrotor {
         mpcbf_runtime::include_controller!("quadrotor");
@@ -67,5 +61,9 @@ pub mod generated {
     /// `specs/superellipse.mpcbf`.
     pub mod superellipse {
         mpcbf_runtime::include_controller!("superellipse");
+    }
+    /// `specs/van_der_pol.mpcbf` (polynomial dynamics and laws).
+    pub mod van_der_pol {
+        mpcbf_runtime::include_controller!("van_der_pol");
     }
 }

@@ -5,7 +5,7 @@
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;
 use mpcbf_tests::generated;
-use mpcbf_tests::{controller_specs, relative, root};
+use mpcbf_tests::{relative, root, specs};
 use rand::Rng;
 
 fn emitted(
@@ -21,7 +21,7 @@ fn emitted(
         mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&path)).unwrap();
     let v = mpcbf_codegen::verify::verify(&p, cert).unwrap();
     let src = mpcbf_codegen::emit::module(
-        &mpcbf_codegen::lower::lower(&p, &v).expect("matrix dynamics"),
+        &mpcbf_codegen::lower::lower(&p, &v),
         &format!("{name}.mpcbf"),
     );
     (p, v, src)
@@ -51,13 +51,21 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
             include_str!(concat!(env!("OUT_DIR"), "/quadrotor.rs")),
         ),
         (
+            "rigid_body",
+            include_str!(concat!(env!("OUT_DIR"), "/rigid_body.rs")),
+        ),
+        (
             "superellipse",
             include_str!(concat!(env!("OUT_DIR"), "/superellipse.rs")),
+        ),
+        (
+            "van_der_pol",
+            include_str!(concat!(env!("OUT_DIR"), "/van_der_pol.rs")),
         ),
     ];
     assert_eq!(
         compiled.len(),
-        controller_specs().len(),
+        specs().len(),
         "a spec in specs/ has no compiled module in tests/src/lib.rs"
     );
     for (name, text) in compiled {
@@ -76,7 +84,7 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
 
 #[test]
 fn generation_is_deterministic() {
-    for path in controller_specs() {
+    for path in specs() {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let (_, _, a) = emitted(&name);
         let (_, _, b) = emitted(&name);
@@ -134,6 +142,20 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
         gen_model.step(&x, &u, &mut o1);
         interp.step(&x, &u, &mut o2);
         close(&o1, &o2, "step");
+        // The Jacobians (a polynomial map's, or the matrices) and every
+        // set's local law (polynomial where the certificate says so).
+        let (mut ja1, mut jb1) = (vec![0.0; d.nx * d.nx], vec![0.0; d.nx * d.nu]);
+        let (mut ja2, mut jb2) = (vec![0.0; d.nx * d.nx], vec![0.0; d.nx * d.nu]);
+        gen_model.jacobian(&x, &u, &mut ja1, &mut jb1);
+        interp.jacobian(&x, &u, &mut ja2, &mut jb2);
+        close(&ja1, &ja2, "jacobian x");
+        close(&jb1, &jb2, "jacobian u");
+        for j in 0..d.n_sets {
+            let (mut l1, mut l2) = (vec![0.0; d.nu], vec![0.0; d.nu]);
+            gen_model.local_law(j, &x, &mut l1);
+            interp.local_law(j, &x, &mut l2);
+            close(&l1, &l2, "local law");
+        }
         gen_model.safe_values(&x, &mut g1);
         interp.safe_values(&x, &mut g2);
         close(&g1, &g2, "safe values");
@@ -247,6 +269,25 @@ fn generated_models_equal_the_interpreted_ones() {
     let mut capped = Settings::default();
     capped.solver.max_iter = 8;
     equivalent("quadrotor", generated::quadrotor::Quadrotor, 100, capped);
+}
+
+/// The polynomial specs: the unrolled map, its Jacobians and the
+/// polynomial local laws against the interpreted tables, and the
+/// controllers, which linearize the map per stage, step for step.
+#[test]
+fn generated_polynomial_models_equal_the_interpreted_ones() {
+    equivalent(
+        "van_der_pol",
+        generated::van_der_pol::VanDerPol,
+        1000,
+        Settings::default(),
+    );
+    equivalent(
+        "rigid_body",
+        generated::rigid_body::RigidBody,
+        1000,
+        Settings::default(),
+    );
 }
 
 /// The generated static storage builds a working controller.

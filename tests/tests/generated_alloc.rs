@@ -1,4 +1,4 @@
-//! The generated controller's step makes zero heap allocations (counting
+//! The generated controllers' steps (linear and polynomial) make zero heap allocations (counting
 //! global allocator), with its storage in a `Storage` value.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use mpcbf_runtime::{Model, Settings};
 use mpcbf_tests::generated::double_integrator::{DoubleIntegrator, Storage as DiStorage};
 use mpcbf_tests::generated::linear2d::{Linear2d, Storage};
+use mpcbf_tests::generated::van_der_pol::{Storage as VdpStorage, VanDerPol};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -41,6 +42,7 @@ static GLOBAL: Counting = Counting;
 fn generated_step_does_not_allocate() {
     let mut storage = Box::new(Storage::new());
     let mut di_storage = Box::new(DiStorage::new());
+    let mut vdp_storage = Box::new(VdpStorage::new());
     COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut c = storage.controller(Settings::default()).unwrap();
@@ -59,6 +61,18 @@ fn generated_step_does_not_allocate() {
     for _ in 0..50 {
         c.filter(&x, &[1.0, 0.0], &mut u);
         DoubleIntegrator.step(&x, &u, &mut next);
+        x = next;
+    }
+    // A polynomial controller: per-stage linearization and polynomial laws.
+    let mut c = vdp_storage.controller(Settings::default()).unwrap();
+    let (mut x, mut u, mut next) = ([-1.0, 0.5], [0.0], [0.0; 2]);
+    for k in 0..100 {
+        if k % 5 == 0 {
+            c.filter(&x, &[0.5], &mut u);
+        } else {
+            c.step(&x, &mut u);
+        }
+        VanDerPol.step(&x, &u, &mut next);
         x = next;
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);

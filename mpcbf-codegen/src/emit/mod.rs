@@ -248,7 +248,13 @@ fn items(l: &Lowered) -> TokenStream {
 
     let (tube_consts, tube_fn) = tube_items(l, &rt, &n_l);
 
-    let step_body = poly::dynamics(l);
+    // Polynomial dynamics: the map replaces the matrices in `step`, and the
+    // model gains `jacobian` (and `local_law` for polynomial laws).
+    let poly_map = poly::map(l);
+    let step_body = match &poly_map {
+        Some((step, _)) => step.clone(),
+        None => poly::dynamics(l),
+    };
     let safe_values = poly::safe_values(l);
     let (grad_arms, hess_arms, const_hess) = poly::derivatives(l);
     let (h_arms, h_grad_arms) = poly::cbf_arms(l);
@@ -288,8 +294,73 @@ fn items(l: &Lowered) -> TokenStream {
             }
         }
     };
-    let step_x = view(l.a_d.iter().any(|v| *v != 0.0), "x", &n_l, "out");
-    let step_u = view(l.b_d.iter().any(|v| *v != 0.0), "u", &m_l, "out");
+    let step_x = view(
+        l.map.is_some() || l.a_d.iter().any(|v| *v != 0.0),
+        "x",
+        &n_l,
+        "out",
+    );
+    let step_u = view(
+        l.map.is_some() || l.b_d.iter().any(|v| *v != 0.0),
+        "u",
+        &m_l,
+        "out",
+    );
+    let jacobian_fn = match &poly_map {
+        Some((_, body)) => {
+            let map = l.map.as_ref().expect("a map goes with its body");
+            let used = |tables: &[crate::lower::Table], from: usize, to: usize| {
+                tables.iter().any(|t| {
+                    t.terms().any(|(_, p)| {
+                        p.iter()
+                            .enumerate()
+                            .any(|(i, e)| *e > 0 && (from..to).contains(&i))
+                    })
+                })
+            };
+            let nxu = n + m;
+            let uses_x = used(&map.jac_x, 0, n) || used(&map.jac_u, 0, n);
+            let uses_u = used(&map.jac_x, n, nxu) || used(&map.jac_u, n, nxu);
+            let jx = view(uses_x, "x", &n_l, "a");
+            let ju = view(uses_u, "u", &m_l, "a");
+            quote! {
+                /// `∂F/∂x` and `∂F/∂u` of the polynomial map, unrolled:
+                /// entries that are identically zero are only zeroed.
+                #[inline]
+                fn jacobian(&self, x: &[f64], u: &[f64], a: &mut [f64], b: &mut [f64]) {
+                    #jx
+                    #ju
+                    let Some(a) = a.first_chunk_mut::<#nn>() else { return };
+                    let Some(b) = b.first_chunk_mut::<#nm>() else { return };
+                    #body
+                }
+            }
+        }
+        None => quote!(),
+    };
+    let law_arms = poly::law_arms(l);
+    let law_fn = if law_arms.is_empty() {
+        quote!()
+    } else {
+        quote! {
+            /// The local law of set `j`: `ū + K (x − x̄)` plus, for the sets
+            /// whose certificate holds one, the polynomial terms `law(x − x̄)`,
+            /// unrolled.
+            #[inline]
+            fn local_law(&self, j: usize, x: &[f64], u: &mut [f64]) {
+                #rt::backup_input(&self.terminal(j), x, u);
+                let Some(x) = x.first_chunk::<#n_l>() else {
+                    u.fill(f64::NAN);
+                    return;
+                };
+                let Some(u) = u.first_chunk_mut::<#m_l>() else { return };
+                match j {
+                    #(#law_arms)*
+                    _ => {}
+                }
+            }
+        }
+    };
     let safe_x = view(l.safe.iter().any(|c| !c.g.is_constant()), "x", &n_l, "g");
     let grad_x = view(
         l.safe
@@ -328,9 +399,37 @@ fn items(l: &Lowered) -> TokenStream {
         plural(n_sets, "certified terminal set"),
         modes.join(", ")
     );
-    let doc_a = format!(" Discretized state matrix `A_d` ({disc}), {n}×{n} row-major.");
-    let doc_b = format!(" Discretized input matrix `B_d` ({disc}), {n}×{m} row-major.");
-    let doc_c = format!(" Discretized affine term `c_d` ({disc}).");
+    let nonlinear = l.map.is_some();
+    let affine_part = if nonlinear {
+        "; for these polynomial dynamics, the map's part of degree ≤ 1 about the origin (`step` is the whole map)"
+    } else {
+        ""
+    };
+    // Line by line, as a reviewer reads it in the generated file.
+    let doc_step = if nonlinear {
+        let first = format!(" `x⁺ = F(x, u)`, the polynomial map ({disc}) that the certificate");
+        quote! {
+            #[doc = #first]
+            /// covers, unrolled, zero terms elided. Here and below,
+            /// fixed-size views make every index provably in bounds: a slice
+            /// shorter than the dimensions (the runtime never passes one)
+            /// gives NaN, which every check rejects, and a shorter output is
+            /// left as it is.
+        }
+    } else {
+        quote! {
+            /// `x⁺ = A_d x + B_d u + c_d`, unrolled, zero entries elided.
+            /// Here and below, fixed-size views make every index provably in
+            /// bounds: a slice shorter than the dimensions (the runtime
+            /// never passes one) gives NaN, which every check rejects, and a
+            /// shorter output is left as it is.
+        }
+    };
+    let doc_a =
+        format!(" Discretized state matrix `A_d` ({disc}), {n}×{n} row-major{affine_part}.");
+    let doc_b =
+        format!(" Discretized input matrix `B_d` ({disc}), {n}×{m} row-major{affine_part}.");
+    let doc_c = format!(" Discretized affine term `c_d` ({disc}){affine_part}.");
     let safe_docs: Vec<String> = l
         .safe
         .iter()
@@ -350,7 +449,7 @@ fn items(l: &Lowered) -> TokenStream {
         pub struct #ty;
 
         /// Dimensions: states, inputs, horizon, safe-set constraints, input rows, terminal sets.
-        pub const DIMS: #rt::Dims = #rt::Dims { nx: #n_l, nu: #m_l, horizon: #h_l, n_safe: #ns_l, n_rows: #nr_l, n_sets: #nsets_l };
+        pub const DIMS: #rt::Dims = #rt::Dims { nx: #n_l, nu: #m_l, horizon: #h_l, n_safe: #ns_l, n_rows: #nr_l, n_sets: #nsets_l, nonlinear: #nonlinear };
         /// Floats of workspace a controller needs (see [`Storage`]).
         pub const WORKSPACE_LEN: usize = #rt::workspace_len(DIMS);
 
@@ -400,11 +499,7 @@ fn items(l: &Lowered) -> TokenStream {
             fn a(&self) -> &[f64] { &A_D }
             fn b(&self) -> &[f64] { &B_D }
             fn c(&self) -> &[f64] { &C_D }
-            /// `x⁺ = A_d x + B_d u + c_d`, unrolled, zero entries elided.
-            /// Here and below, fixed-size views make every index provably in
-            /// bounds: a slice shorter than the dimensions (the runtime
-            /// never passes one) gives NaN, which every check rejects, and a
-            /// shorter output is left as it is.
+            #doc_step
             #[inline]
             fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
                 #step_x
@@ -412,6 +507,8 @@ fn items(l: &Lowered) -> TokenStream {
                 let Some(out) = out.first_chunk_mut::<#n_l>() else { return };
                 #step_body
             }
+            #jacobian_fn
+            #law_fn
             fn u_lower(&self) -> &[f64] { &U_LOWER }
             fn u_upper(&self) -> &[f64] { &U_UPPER }
             fn rows(&self) -> &[f64] { &INPUT_ROWS }

@@ -59,12 +59,119 @@ pub fn expression(terms: &[(f64, Option<TokenStream>)]) -> TokenStream {
 /// bit-identical values. (Folding `−c` into a subtraction and eliding zero
 /// terms are exact in IEEE arithmetic.)
 fn poly_expr(p: &Table) -> TokenStream {
-    let x = quote!(x);
+    poly_expr_in(p, &quote!(x))
+}
+
+/// [`poly_expr`] over the variable slice `var`.
+fn poly_expr_in(p: &Table, var: &TokenStream) -> TokenStream {
     let terms: Vec<(f64, Option<TokenStream>)> = p
         .terms()
-        .map(|(c, powers)| (c, monomial(powers, &x)))
+        .map(|(c, powers)| (c, monomial(powers, var)))
         .collect();
     expression(&terms)
+}
+
+/// A table over `(x, u)` (states first) as an expression: the variables
+/// `x[i]` for `i < nx`, then `u[i − nx]`, in table order, as
+/// [`Table::eval_with`] multiplies them.
+fn map_expr(p: &Table, nx: usize) -> TokenStream {
+    let terms: Vec<(f64, Option<TokenStream>)> = p
+        .terms()
+        .map(|(c, powers)| {
+            let mut factors = Vec::new();
+            for (i, &e) in powers.iter().enumerate() {
+                let v = if i < nx {
+                    let il = Literal::usize_unsuffixed(i);
+                    quote!(x[#il])
+                } else {
+                    let il = Literal::usize_unsuffixed(i - nx);
+                    quote!(u[#il])
+                };
+                for _ in 0..e {
+                    factors.push(v.clone());
+                }
+            }
+            (c, (!factors.is_empty()).then(|| join(&factors)))
+        })
+        .collect();
+    expression(&terms)
+}
+
+/// For polynomial dynamics: the body of `step` (`out[i] = F_i(x, u)`) and
+/// of `jacobian` (every entry of `∂F/∂x` and `∂F/∂u` that is not
+/// identically zero, after zeroing both).
+pub fn map(l: &Lowered) -> Option<(TokenStream, TokenStream)> {
+    let map = l.map.as_ref()?;
+    let nx = l.dims.nx;
+    let step = map.step.iter().enumerate().map(|(i, t)| {
+        let e = map_expr(t, nx);
+        let il = Literal::usize_unsuffixed(i);
+        quote!(out[#il] = #e;)
+    });
+    let entries = |tables: &[Table], name: &str| -> Vec<TokenStream> {
+        let id = proc_macro2::Ident::new(name, proc_macro2::Span::call_site());
+        tables
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.terms().next().is_some())
+            .map(|(k, t)| {
+                let e = map_expr(t, nx);
+                let kl = Literal::usize_unsuffixed(k);
+                quote!(#id[#kl] = #e;)
+            })
+            .collect()
+    };
+    let a = entries(&map.jac_x, "a");
+    let b = entries(&map.jac_u, "b");
+    Some((
+        quote!(#(#step)*),
+        quote! {
+            a.fill(0.0);
+            b.fill(0.0);
+            #(#a)*
+            #(#b)*
+        },
+    ))
+}
+
+/// Match arms of `local_law` for the sets whose law has terms of degree
+/// ≥ 2: `u_i += law_i(d)` with `d = x − x̄`, after the linear law.
+pub fn law_arms(l: &Lowered) -> Vec<TokenStream> {
+    let d = quote!(d);
+    l.sets
+        .iter()
+        .enumerate()
+        .filter_map(|(j, set)| {
+            let law = set.law.as_ref()?;
+            let d_items = (0..set.center.len()).map(|i| {
+                let il = Literal::usize_unsuffixed(i);
+                let c = set.center[i];
+                if c == 0.0 {
+                    quote!(x[#il])
+                } else if c > 0.0 {
+                    let cl = lit(c);
+                    quote!(x[#il] - #cl)
+                } else {
+                    let cl = lit(-c);
+                    quote!(x[#il] + #cl)
+                }
+            });
+            let lines = law
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.terms().next().is_some())
+                .map(|(i, t)| {
+                    let e = poly_expr_in(t, &d);
+                    let il = Literal::usize_unsuffixed(i);
+                    quote!(u[#il] += #e;)
+                });
+            let pat = Literal::usize_unsuffixed(j);
+            Some(quote!(#pat => {
+                let d = [#(#d_items),*];
+                #(#lines)*
+            }))
+        })
+        .collect()
 }
 
 /// The body of `step`: `out[i] = c_i + Σ A_ij x[j] + Σ B_ij u[j]`, summed in

@@ -588,7 +588,14 @@ fn certify(
     }
     // A polynomial feedback's higher terms, `κ₂(δ) = Σ_β δ^β Y_β X⁻¹ δ`.
     // The law is a function of δ and does not change when the set shrinks.
-    let law = poly::higher_law(&solved.higher, &p0, &d.room);
+    let mut law = poly::higher_law(&solved.higher, &p0, &d.room);
+    // A polynomial law's solver noise (terms 10⁻¹² below the largest of
+    // their input's law, e.g. what symmetry makes zero) is dropped, so the
+    // law reviewers read has no dust; verification checks the law as
+    // stored, so this is exact.
+    if problem.polynomial.is_some() {
+        snap_law(&mut k, &mut law);
+    }
     let mut last = Vec::new();
     for attempt in 0..=opts.max_shrinks {
         let scale = shrink_factor(attempt);
@@ -657,6 +664,36 @@ fn certify(
         }
     }
     Err(SynthError::Verification(last))
+}
+
+/// Sets to zero every gain and law coefficient below `10⁻¹²` times the
+/// largest of its input's, and drops a law left without terms.
+fn snap_law(k: &mut DMatrix<f64>, law: &mut Option<Vec<mpcbf_dsl::Polynomial>>) {
+    for i in 0..k.nrows() {
+        let law_max = law
+            .as_ref()
+            .and_then(|l| l.get(i))
+            .map_or(0.0, |p| p.terms().map(|(_, c)| c.abs()).fold(0.0, f64::max));
+        let scale = k.row(i).amax().max(law_max);
+        let floor = 1e-12 * scale;
+        for v in k.row_mut(i).iter_mut() {
+            if v.abs() < floor {
+                *v = 0.0;
+            }
+        }
+        if let Some(p) = law.as_mut().and_then(|l| l.get_mut(i)) {
+            let mut kept = mpcbf_dsl::Polynomial::zero(p.nvars());
+            for (m, c) in p.terms() {
+                if c.abs() >= floor {
+                    kept.add_term(m.clone(), c);
+                }
+            }
+            *p = kept;
+        }
+    }
+    if law.as_ref().is_some_and(|l| l.iter().all(|p| p.is_zero())) {
+        *law = None;
+    }
 }
 
 /// The semi-axis scale of the `attempt`-th verification try.

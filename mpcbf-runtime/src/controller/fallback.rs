@@ -5,7 +5,7 @@
 use super::{Mode, Status, Step, clamp, trace};
 use crate::dense::{dot, matvec};
 use crate::ipm;
-use crate::model::{Model, backup_input};
+use crate::model::Model;
 use crate::stages::{self, NO_SET};
 
 impl<M: Model> Step<'_, '_, M> {
@@ -33,8 +33,7 @@ impl<M: Model> Step<'_, '_, M> {
             self.st.has_plan = false;
         }
         if let Some(j) = (0..d.n_sets).find(|&j| self.model.h(j, x) >= 0.0) {
-            let set = self.model.terminal(j);
-            backup_input(&set, x, self.ws.u_tmp);
+            self.model.local_law(j, x, self.ws.u_tmp);
             clamp(self.ws.u_tmp, self.model.u_lower(), self.model.u_upper());
             u_out[..d.nu].copy_from_slice(self.ws.u_tmp);
             self.remember(u_out);

@@ -19,6 +19,9 @@ pub struct Sizes {
     pub ns: usize,
     /// General constraints of one subproblem at most.
     pub pmax: usize,
+    /// Stages of dynamics the subproblem holds: 1 for a linear model, N for
+    /// a nonlinear one, linearized at every stage of the reference.
+    pub ds: usize,
 }
 
 impl Sizes {
@@ -31,6 +34,7 @@ impl Sizes {
             n: d.horizon,
             ns: d.n_safe,
             pmax: max_constraints(d),
+            ds: if d.nonlinear { d.horizon } else { 1 },
         }
     }
 }
@@ -49,13 +53,18 @@ pub const fn shape(d: Dims) -> Shape {
 
 layout! {
     /// The controller's areas. `ξ = (x, u_prev)` is the solver's state.
-    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax } {
-        /// The augmented dynamics `ξ⁺ = Ā ξ + B̄ u + c̄`: `Ā`.
-        abar: (nx + nu) * (nx + nu),
+    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax, ds } {
+        /// The augmented dynamics `ξ⁺ = Ā ξ + B̄ u + c̄`: `Ā`, once for a
+        /// linear model, per stage for a nonlinear one.
+        abar: ds * (nx + nu) * (nx + nu),
         /// `B̄`.
-        bbar: (nx + nu) * nu,
+        bbar: ds * (nx + nu) * nu,
         /// `c̄`.
-        cbar: nx + nu,
+        cbar: ds * (nx + nu),
+        /// A Jacobian `∂f/∂x` at one stage of the reference.
+        jac_a: nx * nx,
+        /// A Jacobian `∂f/∂u` at one stage of the reference.
+        jac_b: nx * nu,
         /// `ξ_0`.
         xi0: nx + nu,
         /// Stage costs `Q̃` of the three kinds of stage (first, middle, last).
@@ -150,22 +159,28 @@ mod tests {
 
     #[test]
     fn the_length_the_carving_and_the_offsets_agree() {
-        for (nx, nu, n, ns, pmax) in [(1, 1, 1, 0, 1), (2, 1, 10, 3, 31), (12, 4, 20, 25, 521)] {
+        for (nx, nu, n, ns, pmax, ds) in [
+            (1, 1, 1, 0, 1, 1),
+            (2, 1, 10, 3, 31, 1),
+            (2, 1, 10, 3, 31, 10),
+            (12, 4, 20, 25, 521, 1),
+        ] {
             let sizes = Sizes {
                 nx,
                 nu,
                 n,
                 ns,
                 pmax,
+                ds,
             };
             let at = Areas::at(sizes);
             let ranges = [
-                at.abar, at.bbar, at.cbar, at.xi0, at.cost_q, at.cost_m, at.cost_r, at.cost_qv,
-                at.cost_rv, at.f_n, at.e_n, at.u, at.warm, at.best, at.plan, at.cand, at.lo, at.hi,
-                at.plan_x, at.cand_x, at.best_x, at.ref_x, at.lin_a, at.lin_b, at.tight, at.class,
-                at.aff_a, at.aff_b, at.hess_c, at.plan_s, at.plan_z, at.plan_zb, at.warm_s,
-                at.warm_z, at.warm_zb, at.g, at.hess, at.v1, at.v2, at.v3, at.v4, at.x_now,
-                at.u_prev, at.u_tmp,
+                at.abar, at.bbar, at.cbar, at.jac_a, at.jac_b, at.xi0, at.cost_q, at.cost_m,
+                at.cost_r, at.cost_qv, at.cost_rv, at.f_n, at.e_n, at.u, at.warm, at.best, at.plan,
+                at.cand, at.lo, at.hi, at.plan_x, at.cand_x, at.best_x, at.ref_x, at.lin_a,
+                at.lin_b, at.tight, at.class, at.aff_a, at.aff_b, at.hess_c, at.plan_s, at.plan_z,
+                at.plan_zb, at.warm_s, at.warm_z, at.warm_zb, at.g, at.hess, at.v1, at.v2, at.v3,
+                at.v4, at.x_now, at.u_prev, at.u_tmp,
             ];
             agrees(Areas::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();
@@ -174,6 +189,8 @@ mod tests {
                     &*a.abar,
                     &*a.bbar,
                     &*a.cbar,
+                    &*a.jac_a,
+                    &*a.jac_b,
                     &*a.xi0,
                     &*a.cost_q,
                     &*a.cost_m,

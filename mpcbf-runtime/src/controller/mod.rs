@@ -288,6 +288,7 @@ macro_rules! solve_stages {
             a: $c.ws.abar,
             b: $c.ws.bbar,
             c: $c.ws.cbar,
+            varying: $c.model.dims().nonlinear,
         };
         let problem = ipm::Problem {
             dynamics,
@@ -510,6 +511,13 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         let nxi = nx + nu;
         let nu_t = n * nu;
         let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
+        // A nonlinear model is linearized per stage in every SCP round
+        // ([`Step::linearize_dynamics`]); its `F_N` is not built, and the
+        // reachability test that reads it is off.
+        if d.nonlinear {
+            self.input_bounds();
+            return;
+        }
         // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u.
         self.ws.abar.fill(0.0);
         self.ws.bbar.fill(0.0);
@@ -543,6 +551,14 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 }
             }
         }
+        self.input_bounds();
+    }
+
+    /// The bounds of `U`, tightened by the tube when there is one.
+    #[inline(always)]
+    fn input_bounds(&mut self) {
+        let d = self.model.dims();
+        let (nu, n) = (d.nu, d.horizon);
         let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
         for k in 0..n {
             for i in 0..nu {

@@ -95,7 +95,8 @@ impl<M: Model> Step<'_, '_, M> {
                     self.st.since_solve = 0;
                     return self.apply(u_out, Status::HorizonOnly { iterations });
                 }
-                if !self.st.linearized {
+                // Another round only helps if it re-linearizes something.
+                if !self.st.linearized && !self.model.dims().nonlinear {
                     break;
                 }
             }
@@ -108,6 +109,9 @@ impl<M: Model> Step<'_, '_, M> {
     /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
     #[inline(always)]
     pub(super) fn linearize(&mut self) {
+        if self.model.dims().nonlinear {
+            self.linearize_dynamics();
+        }
         if self.st.robust {
             self.tighten();
         }
@@ -132,6 +136,47 @@ impl<M: Model> Step<'_, '_, M> {
                     a[l] = -a[l];
                 }
                 self.ws.lin_b[at] = b;
+            }
+        }
+    }
+
+    /// A nonlinear model's dynamics linearized at the reference: stage `k`
+    /// gets `A_k = ∂f/∂x`, `B_k = ∂f/∂u` at `(r_k, u_k)` and
+    /// `c_k = f(r_k, u_k) − A_k r_k − B_k u_k`, so the linearization is exact
+    /// at the reference (a real-time iteration: every plan is then verified
+    /// on the exact map).
+    #[inline(always)]
+    fn linearize_dynamics(&mut self) {
+        let d = self.model.dims();
+        let (nx, nu) = (d.nx, d.nu);
+        let nxi = nx + nu;
+        for k in 0..d.horizon {
+            let x = &self.ws.ref_x[k * nx..(k + 1) * nx];
+            let u = &self.ws.u[k * nu..(k + 1) * nu];
+            self.model.jacobian(x, u, self.ws.jac_a, self.ws.jac_b);
+            self.model.step(x, u, self.ws.v4);
+            let abar = &mut self.ws.abar[k * nxi * nxi..(k + 1) * nxi * nxi];
+            let bbar = &mut self.ws.bbar[k * nxi * nu..(k + 1) * nxi * nu];
+            let cbar = &mut self.ws.cbar[k * nxi..(k + 1) * nxi];
+            abar.fill(0.0);
+            bbar.fill(0.0);
+            cbar.fill(0.0);
+            for i in 0..nx {
+                let mut c = self.ws.v4[i];
+                for j in 0..nx {
+                    let a = self.ws.jac_a[i * nx + j];
+                    abar[i * nxi + j] = a;
+                    c -= a * x[j];
+                }
+                for j in 0..nu {
+                    let b = self.ws.jac_b[i * nu + j];
+                    bbar[i * nu + j] = b;
+                    c -= b * u[j];
+                }
+                cbar[i] = c;
+            }
+            for j in 0..nu {
+                bbar[(nx + j) * nu + j] = 1.0;
             }
         }
     }

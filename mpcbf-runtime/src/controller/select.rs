@@ -33,10 +33,14 @@ impl<M: Model> Step<'_, '_, M> {
     /// sequence must push `vᵀx_N` up to `min_{x ∈ C_j} vᵀx = vᵀx̄ − √(wᵀPw)`.
     /// The largest `vᵀ F_N U` over the input box is its support function.
     /// Sets that fail it are skipped; the test ignores the safe set, so it
-    /// never skips a reachable set.
+    /// never skips a reachable set. It holds for linear dynamics only, so
+    /// a nonlinear model tries every set.
     #[inline(always)]
     pub(super) fn reachable(&mut self, j: usize) -> bool {
         let d = self.model.dims();
+        if d.nonlinear {
+            return true;
+        }
         let nx = d.nx;
         let nu_t = d.horizon * d.nu;
         let set = self.model.terminal(j);

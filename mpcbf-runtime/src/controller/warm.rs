@@ -2,7 +2,7 @@
 //! and the slacks and duals of the plan's solve, shifted one stage.
 use super::{Step, clamp};
 use crate::ipm;
-use crate::model::{Model, backup_input};
+use crate::model::Model;
 use crate::stages;
 
 impl<M: Model> Step<'_, '_, M> {
@@ -22,8 +22,8 @@ impl<M: Model> Step<'_, '_, M> {
         for k in 0..n {
             match inside {
                 Some(j) => {
-                    let set = self.model.terminal(j);
-                    backup_input(&set, &self.ws.ref_x[k * nx..(k + 1) * nx], self.ws.u_tmp);
+                    self.model
+                        .local_law(j, &self.ws.ref_x[k * nx..(k + 1) * nx], self.ws.u_tmp);
                 }
                 None => self.ws.u_tmp.copy_from_slice(self.model.cost().goal_input),
             }
@@ -55,8 +55,11 @@ impl<M: Model> Step<'_, '_, M> {
         let nu_t = n * nu;
         self.ws.warm[..nu_t - nu].copy_from_slice(&self.ws.plan[nu..]);
         if self.st.plan_set < d.n_sets {
-            let set = self.model.terminal(self.st.plan_set);
-            backup_input(&set, &self.ws.plan_x[n * nx..(n + 1) * nx], self.ws.u_tmp);
+            self.model.local_law(
+                self.st.plan_set,
+                &self.ws.plan_x[n * nx..(n + 1) * nx],
+                self.ws.u_tmp,
+            );
         } else {
             self.ws.u_tmp.copy_from_slice(self.model.cost().goal_input);
         }
@@ -82,8 +85,8 @@ impl<M: Model> Step<'_, '_, M> {
                     self.ws.u_tmp[i] = v;
                 }
             } else if self.st.plan_set < d.n_sets {
-                let set = self.model.terminal(self.st.plan_set);
-                backup_input(&set, self.ws.v1, self.ws.u_tmp);
+                self.model
+                    .local_law(self.st.plan_set, self.ws.v1, self.ws.u_tmp);
             } else {
                 self.ws.u_tmp.copy_from_slice(self.model.cost().goal_input);
             }

@@ -45,15 +45,20 @@ pub use residuals::rollout;
 use residuals::{cost_scale, eval_all, objective, stage_gradients};
 use riccati::{direction, factor};
 
-/// The linear dynamics `x_{k+1} = A x_k + B u_k + c` (row-major).
+/// The linear dynamics `x_{k+1} = A_k x_k + B_k u_k + c_k` (row-major):
+/// one `(A, B, c)` for every stage when `varying` is false, else one per
+/// stage, stored one after another (a nonlinear model linearized along a
+/// reference).
 #[derive(Debug, Clone, Copy)]
 pub struct Dynamics<'a> {
-    /// `A`, nx × nx.
+    /// `A`, nx × nx (per stage when varying).
     pub a: &'a [f64],
-    /// `B`, nx × nu.
+    /// `B`, nx × nu (per stage when varying).
     pub b: &'a [f64],
-    /// `c`, nx.
+    /// `c`, nx (per stage when varying).
     pub c: &'a [f64],
+    /// Whether each stage has its own matrices.
+    pub varying: bool,
 }
 
 /// `ℓ(x, u) = ½xᵀQx + xᵀMu + ½uᵀRu + qᵀx + rᵀu + constant` (row-major);
@@ -228,13 +233,31 @@ pub struct Duals<'a> {
 pub const WARM_FLOOR: f64 = 1e-3;
 
 impl<'a> Dynamics<'a> {
-    /// The matrices cut to exactly the shape's sizes, if they are that long.
+    /// The matrices cut to exactly the shape's sizes (`n` stages when
+    /// varying), if they are that long.
     #[inline(always)]
-    fn fit(&self, nx: usize, nu: usize) -> Option<Dynamics<'a>> {
+    fn fit(&self, nx: usize, nu: usize, n: usize) -> Option<Dynamics<'a>> {
+        let stages = if self.varying { n } else { 1 };
         Some(Dynamics {
-            a: self.a.get(..nx * nx)?,
-            b: self.b.get(..nx * nu)?,
-            c: self.c.get(..nx)?,
+            a: self.a.get(..stages * nx * nx)?,
+            b: self.b.get(..stages * nx * nu)?,
+            c: self.c.get(..stages * nx)?,
+            varying: self.varying,
+        })
+    }
+
+    /// The dynamics of stage `k` (the map from `x_k` to `x_{k+1}`): the same
+    /// matrices at every stage unless varying. `None` past the end.
+    #[inline(always)]
+    pub fn at(&self, k: usize, nx: usize, nu: usize) -> Option<Dynamics<'a>> {
+        if !self.varying {
+            return Some(*self);
+        }
+        Some(Dynamics {
+            a: self.a.get(k * nx * nx..(k + 1) * nx * nx)?,
+            b: self.b.get(k * nx * nu..(k + 1) * nx * nu)?,
+            c: self.c.get(k * nx..(k + 1) * nx)?,
+            varying: false,
         })
     }
 }
@@ -396,7 +419,7 @@ pub fn solve<P: Stages>(
         lo.get(..nv),
         hi.get(..nv),
         u.get_mut(..nv),
-        dynamics.fit(nx, nu),
+        dynamics.fit(nx, nu, n),
     ) else {
         return failed(0);
     };

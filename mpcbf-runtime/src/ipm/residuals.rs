@@ -23,15 +23,15 @@ pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64
     }
     // One stage at a time, not zipped (see `direction`).
     let mut inputs = u.chunks_exact(nu);
-    for next in states.take(s.n) {
-        let Some(uk) = inputs.next() else {
+    for (k, next) in states.take(s.n).enumerate() {
+        let (Some(uk), Some(dk)) = (inputs.next(), dy.at(k, nx, nu)) else {
             return;
         };
         for (i, (((xi, a), b), c)) in next
             .iter_mut()
-            .zip(dy.a.chunks_exact(nx))
-            .zip(dy.b.chunks_exact(nu))
-            .zip(dy.c)
+            .zip(dk.a.chunks_exact(nx))
+            .zip(dk.b.chunks_exact(nu))
+            .zip(dk.c)
             .enumerate()
         {
             let ax = if i < s.na { dot_n(a, prev, s.na) } else { 0.0 };

@@ -73,6 +73,9 @@ pub(super) fn backward(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
     };
     lam.copy_from_slice(last);
     for k in (0..n).rev() {
+        let Some(dk) = dy.at(k, nx, nu) else {
+            return false;
+        };
         let (Some(guk), Some(rk)) = (
             gu.get(k * nu..(k + 1) * nu),
             rho.get_mut(k * nu..(k + 1) * nu),
@@ -82,7 +85,7 @@ pub(super) fn backward(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
         for (j, (r, g)) in rk.iter_mut().zip(guk).enumerate() {
             let mut v = *g;
             for i in 0..nx {
-                v += dy.b[i * nu + j] * lam[i];
+                v += dk.b[i * nu + j] * lam[i];
             }
             *r = v;
         }
@@ -101,7 +104,7 @@ pub(super) fn backward(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
                 let mut v = *g;
                 if j < s.na {
                     for i in 0..s.na {
-                        v += dy.a[i * nx + j] * lam[i];
+                        v += dk.a[i * nx + j] * lam[i];
                     }
                 }
                 if let Some(gain) = gain {
@@ -135,6 +138,9 @@ pub(super) fn factor<P: Stages>(
     }
     w.pm.copy_from_slice(w.qt);
     for k in (0..n).rev() {
+        let Some(dk) = dy.at(k, nx, nu) else {
+            return false;
+        };
         off = off.saturating_sub(prob.count(k));
         if !stage_hessian(prob, s, w, k, off) {
             return false;
@@ -145,7 +151,7 @@ pub(super) fn factor<P: Stages>(
                 let mut v = 0.0;
                 if j < na {
                     for l in 0..na {
-                        v += w.pm[i * nx + l] * dy.a[l * nx + j];
+                        v += w.pm[i * nx + l] * dk.a[l * nx + j];
                     }
                 }
                 w.pa[i * nx + j] = v;
@@ -153,7 +159,7 @@ pub(super) fn factor<P: Stages>(
             for j in 0..nu {
                 let mut v = 0.0;
                 for l in 0..nx {
-                    v += w.pm[i * nx + l] * dy.b[l * nu + j];
+                    v += w.pm[i * nx + l] * dk.b[l * nu + j];
                 }
                 w.pb[i * nu + j] = v;
             }
@@ -169,7 +175,7 @@ pub(super) fn factor<P: Stages>(
             for b in 0..nu {
                 let mut v = w.rt[a * nu + b];
                 for l in 0..nx {
-                    v += dy.b[l * nu + a] * w.pb[l * nu + b];
+                    v += dk.b[l * nu + a] * w.pb[l * nu + b];
                 }
                 ruu[a * nu + b] = v;
             }
@@ -177,7 +183,7 @@ pub(super) fn factor<P: Stages>(
                 let mut v = w.mt[j * nu + a];
                 if j < na {
                     for l in 0..nx {
-                        v += dy.b[l * nu + a] * w.pa[l * nx + j];
+                        v += dk.b[l * nu + a] * w.pa[l * nx + j];
                     }
                 }
                 w.rux[a * nx + j] = v;
@@ -208,7 +214,7 @@ pub(super) fn factor<P: Stages>(
                 let mut v = w.qt[i * nx + j];
                 if i < na && j < na {
                     for l in 0..na {
-                        v += dy.a[l * nx + i] * w.pa[l * nx + j];
+                        v += dk.a[l * nx + i] * w.pa[l * nx + j];
                     }
                 }
                 for a in 0..nu {
@@ -341,8 +347,10 @@ pub(super) fn direction<P: Stages>(
         // inline the zip.
         let (mut gains, mut kks) = (w.gain.chunks_exact(nu * nx), w.kk.chunks_exact(nu));
         let mut dus = w.du.chunks_exact_mut(nu);
-        for next in states.take(n) {
-            let (Some(gain), Some(kk), Some(du)) = (gains.next(), kks.next(), dus.next()) else {
+        for (k, next) in states.take(n).enumerate() {
+            let (Some(gain), Some(kk), Some(du), Some(dk)) =
+                (gains.next(), kks.next(), dus.next(), dy.at(k, nx, nu))
+            else {
                 return false;
             };
             for ((d, kk), g) in du.iter_mut().zip(kk).zip(gain.chunks_exact(nx)) {
@@ -350,8 +358,8 @@ pub(super) fn direction<P: Stages>(
             }
             for (i, ((x, a), b)) in next
                 .iter_mut()
-                .zip(dy.a.chunks_exact(nx))
-                .zip(dy.b.chunks_exact(nu))
+                .zip(dk.a.chunks_exact(nx))
+                .zip(dk.b.chunks_exact(nu))
                 .enumerate()
             {
                 let ax = if i < s.na { dot_n(a, dx, s.na) } else { 0.0 };

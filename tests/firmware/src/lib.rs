@@ -1,11 +1,18 @@
-//! A firmware-like crate: `no_std`, no heap, the controller generated at
-//! build time from `specs/linear2d.mpcbf`.
+//! A firmware-like crate: `no_std`, no heap, the controllers generated at
+//! build time from `specs/linear2d.mpcbf` and, with polynomial dynamics,
+//! `specs/van_der_pol.mpcbf`.
 #![no_std]
 #![deny(warnings, missing_docs)]
 
 /// The generated controller for the paper's example.
 pub mod linear2d {
     mpcbf_runtime::include_controller!("linear2d");
+}
+
+/// The generated controller of a polynomial plant: it linearizes the map
+/// per stage and applies polynomial local laws.
+pub mod van_der_pol {
+    mpcbf_runtime::include_controller!("van_der_pol");
 }
 
 use linear2d::Linear2d;

@@ -1,4 +1,5 @@
-//! Links the generated linear2d controller's step path into a `no_std`,
+//! Links the generated linear2d and van_der_pol (polynomial) controllers'
+//! step paths into a `no_std`,
 //! `no_main` binary whose panic handler calls a symbol that is defined
 //! nowhere. If the optimizer can prove that no panic is reachable from
 //! `main` (one control step), the handler is dropped and the binary links;
@@ -7,7 +8,7 @@
 #![no_std]
 #![no_main]
 
-use mpcbf_firmware_example::{control_step, linear2d};
+use mpcbf_firmware_example::{control_step, linear2d, van_der_pol};
 
 unsafe extern "C" {
     /// Deliberately undefined: linking fails if any panic path survives.
@@ -23,6 +24,7 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
 unsafe extern "C" {}
 
 static mut STORAGE: linear2d::Storage = linear2d::Storage::new();
+static mut POLY_STORAGE: van_der_pol::Storage = van_der_pol::Storage::new();
 
 #[unsafe(no_mangle)]
 pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
@@ -47,8 +49,20 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
         }
     }
     let (v, _) = control_step(&mut c, &[a * 0.01, -0.5]);
+    // The polynomial controller: per-stage linearization, the polynomial
+    // map in verification, polynomial local laws in the fallback.
+    #[allow(static_mut_refs)]
+    let poly = unsafe { &mut POLY_STORAGE };
+    let Ok(mut p) = poly.controller(mpcbf_runtime::Settings::default()) else { return 3 };
+    let mut w = [0.0; 1];
+    for _ in 0..argc {
+        let s = p.step(x, &mut w);
+        acc += matches!(s, mpcbf_runtime::Status::Optimal { .. }) as i32;
+        let s = p.filter(x, &u_ref, &mut w);
+        acc += matches!(s, mpcbf_runtime::Status::Fallback { .. }) as i32;
+    }
     // The canary: an index the optimizer cannot prove in bounds.
     #[cfg(feature = "canary")]
     let acc = acc + xs[argc as usize] as i32;
-    acc + (u[0] * 100.0) as i32 + (v[0] * 100.0) as i32
+    acc + (u[0] * 100.0) as i32 + (v[0] * 100.0) as i32 + (w[0] * 100.0) as i32
 }
