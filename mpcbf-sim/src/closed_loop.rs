@@ -115,11 +115,11 @@ pub enum Plant {
     /// The exact discrete-time model.
     #[default]
     Model,
-    /// The continuous-time vector field as the spec writes it (`ẋ = f(x)
-    /// + g(x)u`, or `A x + B u + c`), integrated over each sample time by
-    /// classic fourth-order Runge–Kutta in this many substeps, the input
-    /// held (the paper's Remark 1: the certificate covers the discrete
-    /// model, not this plant).
+    /// The continuous-time vector field as the spec writes it
+    /// (`ẋ = f(x) + g(x)u`, or `A x + B u + c`), integrated over each
+    /// sample time by classic fourth-order Runge–Kutta in this many
+    /// substeps, the input held (the paper's Remark 1: the certificate
+    /// covers the discrete model, not this plant).
     Continuous {
         /// RK4 substeps per sample.
         substeps: usize,

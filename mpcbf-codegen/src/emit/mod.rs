@@ -285,6 +285,13 @@ fn items(l: &Lowered) -> TokenStream {
                     return;
                 };
             }
+        } else if len.to_string() == "1" {
+            quote! {
+                if #id.is_empty() {
+                    #out.fill(f64::NAN);
+                    return;
+                }
+            }
         } else {
             quote! {
                 if #id.len() < #len {
