@@ -148,13 +148,15 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
         let (mut ja2, mut jb2) = (vec![0.0; d.nx * d.nx], vec![0.0; d.nx * d.nu]);
         gen_model.jacobian(&x, &u, &mut ja1, &mut jb1);
         interp.jacobian(&x, &u, &mut ja2, &mut jb2);
-        close(&ja1, &ja2, "jacobian x");
-        close(&jb1, &jb2, "jacobian u");
+        // The same operations in the same order: equal to the bit.
+        assert_eq!(o1, o2, "step");
+        assert_eq!(ja1, ja2, "jacobian x");
+        assert_eq!(jb1, jb2, "jacobian u");
         for j in 0..d.n_sets {
             let (mut l1, mut l2) = (vec![0.0; d.nu], vec![0.0; d.nu]);
             gen_model.local_law(j, &x, &mut l1);
             interp.local_law(j, &x, &mut l2);
-            close(&l1, &l2, "local law");
+            assert_eq!(l1, l2, "local law of set {j}");
         }
         gen_model.safe_values(&x, &mut g1);
         interp.safe_values(&x, &mut g2);
