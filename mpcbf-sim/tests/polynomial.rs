@@ -238,12 +238,20 @@ fn p_vdp() -> mpcbf_dsl::Problem {
 fn roa_and_monte_carlo_run_on_polynomial_specs() {
     let (p, cert) = load("van_der_pol");
     let roa = sim::roa::map(&p, &cert, 5, 60, &Options::default(), &|_, _| {});
-    let mpcbf = roa.controllers.iter().find(|r| r.controller == "mpcbf").unwrap();
+    let mpcbf = roa
+        .controllers
+        .iter()
+        .find(|r| r.controller == "mpcbf")
+        .unwrap();
     assert_eq!(mpcbf.violated, 0, "{mpcbf:?}");
     assert!(mpcbf.reached + mpcbf.safe > 0, "{mpcbf:?}");
     let mc = sim::montecarlo::run_many(&p, &cert, 40, 5, 60, &Options::default(), &|_, _| {});
     assert_eq!(mc.violations_under_certified_inputs, 0);
     assert_eq!(mc.violations, 0);
     assert_eq!(mc.runs, 40);
-    assert!(mc.runs_with_a_verified_plan >= 35, "{}", mc.runs_with_a_verified_plan);
+    assert!(
+        mc.runs_with_a_verified_plan >= 35,
+        "{}",
+        mc.runs_with_a_verified_plan
+    );
 }
