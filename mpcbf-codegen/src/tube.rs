@@ -74,6 +74,10 @@ pub enum TubeError {
     /// A safe-set row has degree above 2 (validation refuses these).
     #[error("safe-set constraint `{0}` has degree above 2, which the tube does not cover")]
     Degree(String),
+    /// The dynamics are polynomial (validation refuses a disturbance with
+    /// them): the tube is built from the matrices of linear dynamics.
+    #[error("the tube is built for matrix dynamics, and these are polynomial")]
+    Polynomial,
 }
 
 impl Tube {
@@ -82,6 +86,9 @@ impl Tube {
         let Some(w) = &problem.disturbance else {
             return Ok(None);
         };
+        if problem.polynomial.is_some() {
+            return Err(TubeError::Polynomial);
+        }
         let (n, nu, horizon) = (problem.n(), problem.m(), problem.mpc.horizon);
         let half_width = w.half_width();
         let a = &problem.discrete.a;

@@ -286,3 +286,23 @@ fn every_polynomial_spec_synthesizes() {
         }
     }
 }
+
+/// A problem model with polynomial dynamics and a disturbance (validation
+/// refuses the spec, but the JSON model is a contract others may write) is
+/// refused by the gate: the tube covers matrix dynamics only.
+#[test]
+fn a_disturbance_with_polynomial_dynamics_is_refused() {
+    let (mut p, cert) = load("van_der_pol");
+    p.disturbance = Some(mpcbf_dsl::model::Disturbance {
+        lower: vec![-1e-3; 2],
+        upper: vec![1e-3; 2],
+    });
+    let mut cert = cert;
+    cert.disturbance = p.disturbance.clone();
+    let f = verify(&p, cert).unwrap_err();
+    assert!(
+        f.iter()
+            .any(|f| f.condition == Condition::Tube(mpcbf_codegen::tube::TubeError::Polynomial)),
+        "{f:?}"
+    );
+}

@@ -255,3 +255,30 @@ fn roa_and_monte_carlo_run_on_polynomial_specs() {
         mc.runs_with_a_verified_plan
     );
 }
+
+/// Non-finite measurements and states outside the safe set on a polynomial
+/// controller: `InvalidState` and `NotCertified`, a bounded finite input,
+/// and certified control again once the measurement is sane.
+#[test]
+fn bad_measurements_are_reported_on_a_polynomial_controller() {
+    let (p, cert) = load("van_der_pol");
+    let m = Interpreted::new(&p, &cert);
+    let d = m.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    let mut u = vec![0.0; d.nu];
+    let x0 = p.scenarios[0].x0.clone();
+    assert!(matches!(c.step(&x0, &mut u), Status::Optimal { .. }));
+    for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY]] {
+        assert_eq!(c.step(&bad, &mut u), Status::InvalidState);
+        assert!(u.iter().all(|v| v.is_finite() && v.abs() <= 2.0), "{u:?}");
+    }
+    let outside = [1.6, 0.0];
+    assert!(p.safe_margin(&outside) < 0.0);
+    assert!(matches!(
+        c.step(&outside, &mut u),
+        Status::NotCertified { .. }
+    ));
+    assert!(u.iter().all(|v| v.is_finite() && v.abs() <= 2.0), "{u:?}");
+    assert!(certified(&c.step(&x0, &mut u)));
+}
