@@ -52,6 +52,8 @@ fn main() {
         ),
         "superellipse" => replay(generated::superellipse::Superellipse, &name, rounds),
         "quadrotor" => replay(generated::quadrotor::Quadrotor, &name, rounds),
+        "van_der_pol" => replay(generated::van_der_pol::VanDerPol, &name, rounds),
+        "rigid_body" => replay(generated::rigid_body::RigidBody, &name, rounds),
         other => {
             eprintln!("unknown spec {other}: linear2d, double_integrator, superellipse, quadrotor");
             std::process::exit(2);

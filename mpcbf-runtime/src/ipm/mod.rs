@@ -236,21 +236,21 @@ impl<'a> Dynamics<'a> {
     /// The matrices cut to exactly the shape's sizes (`n` stages when
     /// varying), if they are that long.
     #[inline(always)]
-    fn fit(&self, nx: usize, nu: usize, n: usize) -> Option<Dynamics<'a>> {
-        let stages = if self.varying { n } else { 1 };
+    fn fit<const V: bool>(&self, nx: usize, nu: usize, n: usize) -> Option<Dynamics<'a>> {
+        let stages = if V { n } else { 1 };
         Some(Dynamics {
             a: self.a.get(..stages * nx * nx)?,
             b: self.b.get(..stages * nx * nu)?,
             c: self.c.get(..stages * nx)?,
-            varying: self.varying,
+            varying: V,
         })
     }
 
     /// The dynamics of stage `k` (the map from `x_k` to `x_{k+1}`): the same
     /// matrices at every stage unless varying. `None` past the end.
     #[inline(always)]
-    pub fn at(&self, k: usize, nx: usize, nu: usize) -> Option<Dynamics<'a>> {
-        if !self.varying {
+    pub fn at<const V: bool>(&self, k: usize, nx: usize, nu: usize) -> Option<Dynamics<'a>> {
+        if !V {
             return Some(*self);
         }
         Some(Dynamics {
@@ -381,7 +381,26 @@ pub struct Problem<'a, P: Stages> {
 /// solution's states are then in [`Work::states`]. With `start`, the
 /// slacks and duals start from it (floored at [`WARM_FLOOR`]) instead of
 /// from scratch, if its lengths fit this problem.
+#[inline(always)]
 pub fn solve<P: Stages>(
+    problem: Problem<'_, P>,
+    w: &mut Work<'_>,
+    u: &mut [f64],
+    settings: &Settings,
+    start: Option<Duals<'_>>,
+) -> Outcome {
+    // One instantiation per kind of dynamics, so a linear model's loops see
+    // one stage's matrices of known length, exactly as before per-stage
+    // dynamics existed. For a generated model `varying` is a constant and
+    // only one instantiation is kept.
+    if problem.dynamics.varying {
+        solve_with::<P, true>(problem, w, u, settings, start)
+    } else {
+        solve_with::<P, false>(problem, w, u, settings, start)
+    }
+}
+
+fn solve_with<P: Stages, const V: bool>(
     problem: Problem<'_, P>,
     w: &mut Work<'_>,
     u: &mut [f64],
@@ -419,7 +438,7 @@ pub fn solve<P: Stages>(
         lo.get(..nv),
         hi.get(..nv),
         u.get_mut(..nv),
-        dynamics.fit(nx, nu, n),
+        dynamics.fit::<V>(nx, nu, n),
     ) else {
         return failed(0);
     };
@@ -429,7 +448,7 @@ pub fn solve<P: Stages>(
     };
     let w = &mut v;
     interior_inputs(u, lo, hi);
-    rollout(&dy, s, x0, u, w.xs);
+    rollout::<V>(&dy, s, x0, u, w.xs);
     if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
         return failed(0);
     }
@@ -437,7 +456,7 @@ pub fn solve<P: Stages>(
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
     loop {
-        rollout(&dy, s, x0, u, w.xs);
+        rollout::<V>(&dy, s, x0, u, w.xs);
         if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
             return failed(it);
         }
@@ -445,7 +464,7 @@ pub fn solve<P: Stages>(
         if !stage_gradients(prob, s, w, u) {
             return failed(it);
         }
-        if !riccati::backward(&dy, s, riccati::Gradients::of_lagrangian(w)) {
+        if !riccati::backward::<V>(&dy, s, riccati::Gradients::of_lagrangian(w)) {
             return failed(it);
         }
         primal_residuals(w, u, lo, hi);
@@ -488,10 +507,10 @@ pub fn solve<P: Stages>(
         it += 1;
         reciprocals(w.sl, w.z, w.is, w.zs, w.iz);
         reciprocals(w.sb, w.zb, w.isb, w.zsb, w.izb);
-        if !factor(&dy, prob, s, w, p) {
+        if !factor::<P, V>(&dy, prob, s, w, p) {
             return failed(it);
         }
-        let Some(step) = predictor_corrector(&dy, prob, s, w, p, mu) else {
+        let Some(step) = predictor_corrector::<P, V>(&dy, prob, s, w, p, mu) else {
             return failed(it);
         };
         take_step(w, u, step);
@@ -593,7 +612,7 @@ fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f64]) {
 /// direction into `du`, `ds`, `dz`, `dsb`, `dzb`, and the step length that
 /// keeps 1 % of the distance to the boundary. `None` if a direction failed.
 #[inline(always)]
-fn predictor_corrector<P: Stages>(
+fn predictor_corrector<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
     prob: &P,
     s: Shape,
@@ -609,7 +628,7 @@ fn predictor_corrector<P: Stages>(
     for ((rc, sb), zb) in w.rcb.iter_mut().zip(w.sb.iter()).zip(w.zb.iter()) {
         *rc = sb * zb;
     }
-    if !direction(dy, prob, s, w, p) {
+    if !direction::<P, V>(dy, prob, s, w, p) {
         return None;
     }
     let alpha = max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb));
@@ -643,7 +662,7 @@ fn predictor_corrector<P: Stages>(
     {
         *rc = sb * zb + dsba * dzb - sigma * mu;
     }
-    if !direction(dy, prob, s, w, p) {
+    if !direction::<P, V>(dy, prob, s, w, p) {
         return None;
     }
     Some((0.99 * max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb))).min(1.0))

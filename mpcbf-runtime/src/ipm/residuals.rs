@@ -9,7 +9,7 @@ use crate::dense::{amax, dot};
 /// `x_0 = x0`, `x_{k+1} = A x_k + B u_k + c`, for as many stages as `xs`
 /// and `u` hold.
 #[inline(always)]
-pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64]) {
+pub fn rollout<const V: bool>(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64]) {
     let (nx, nu) = (s.nx, s.nu);
     if nx == 0 || nu == 0 {
         return;
@@ -24,7 +24,7 @@ pub fn rollout(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64
     // One stage at a time, not zipped (see `direction`).
     let mut inputs = u.chunks_exact(nu);
     for (k, next) in states.take(s.n).enumerate() {
-        let (Some(uk), Some(dk)) = (inputs.next(), dy.at(k, nx, nu)) else {
+        let (Some(uk), Some(dk)) = (inputs.next(), dy.at::<V>(k, nx, nu)) else {
             return;
         };
         for (i, (((xi, a), b), c)) in next

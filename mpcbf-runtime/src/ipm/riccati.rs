@@ -58,7 +58,7 @@ impl<'v> Gradients<'v> {
 /// the gradient in the inputs of a sum of stage terms with these per-stage
 /// gradients; with them it is the Riccati recursion's affine term.
 #[inline(always)]
-pub(super) fn backward(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
+pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
     let Gradients {
         gx,
@@ -73,7 +73,7 @@ pub(super) fn backward(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
     };
     lam.copy_from_slice(last);
     for k in (0..n).rev() {
-        let Some(dk) = dy.at(k, nx, nu) else {
+        let Some(dk) = dy.at::<V>(k, nx, nu) else {
             return false;
         };
         let (Some(guk), Some(rk)) = (
@@ -123,7 +123,7 @@ pub(super) fn backward(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
 /// The backward Riccati recursion of the Newton system's matrices: for
 /// every stage the factor of `R̃uu_k` and the gain `K_k = −R̃uu⁻¹R̃ux`.
 #[inline(always)]
-pub(super) fn factor<P: Stages>(
+pub(super) fn factor<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
     prob: &mut P,
     s: Shape,
@@ -138,7 +138,7 @@ pub(super) fn factor<P: Stages>(
     }
     w.pm.copy_from_slice(w.qt);
     for k in (0..n).rev() {
-        let Some(dk) = dy.at(k, nx, nu) else {
+        let Some(dk) = dy.at::<V>(k, nx, nu) else {
             return false;
         };
         off = off.saturating_sub(prob.count(k));
@@ -308,7 +308,7 @@ pub(super) fn stage_hessian<P: Stages>(
 /// factors in place: the backward pass of the affine terms, the forward
 /// rollout of `Δu_k = K_kΔx_k + k_k`, then the slacks' and duals' steps.
 #[inline(always)]
-pub(super) fn direction<P: Stages>(
+pub(super) fn direction<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
     prob: &P,
     s: Shape,
@@ -319,7 +319,7 @@ pub(super) fn direction<P: Stages>(
     newton_rhs(s, w, |k| prob.count(k));
     // Backward: p_N = g_N; ρ_k = g_u,k + Bᵀp_{k+1};
     // p_k = g_x,k + Aᵀp_{k+1} + K_kᵀρ_k; then k_k = −R̃uu⁻¹ρ_k.
-    if !backward(dy, s, Gradients::of_newton_rhs(w)) {
+    if !backward::<V>(dy, s, Gradients::of_newton_rhs(w)) {
         return false;
     }
     for k in 0..n {
@@ -349,7 +349,7 @@ pub(super) fn direction<P: Stages>(
         let mut dus = w.du.chunks_exact_mut(nu);
         for (k, next) in states.take(n).enumerate() {
             let (Some(gain), Some(kk), Some(du), Some(dk)) =
-                (gains.next(), kks.next(), dus.next(), dy.at(k, nx, nu))
+                (gains.next(), kks.next(), dus.next(), dy.at::<V>(k, nx, nu))
             else {
                 return false;
             };
