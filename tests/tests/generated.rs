@@ -306,3 +306,36 @@ fn generated_storage_runs_a_closed_loop() {
         x = next;
     }
 }
+
+/// A 1000-step closed loop of each polynomial spec, warm starts and all:
+/// the generated and the interpreted controllers apply the same inputs
+/// with the same statuses at every step, to the bit, since they compute
+/// the same operations in the same order.
+#[test]
+fn polynomial_closed_loops_are_identical_for_1000_steps() {
+    fn closed_loop<G: Model + Clone>(name: &str, gen_model: G) {
+        let (p, cert, _) = emitted(name);
+        let interp = Interpreted::new(&p, &cert);
+        let d = interp.dims();
+        let mut buf1 = vec![0.0; workspace_len(d)];
+        let mut buf2 = vec![0.0; workspace_len(d)];
+        let mut c1 = Controller::new(gen_model.clone(), &mut buf1, Settings::default()).unwrap();
+        let mut c2 = Controller::new(interp.clone(), &mut buf2, Settings::default()).unwrap();
+        let (mut u1, mut u2, mut next) = (vec![0.0; d.nu], vec![0.0; d.nu], vec![0.0; d.nx]);
+        let mut x = p.scenarios[0].x0.clone();
+        for k in 0..1000 {
+            // Every 250 steps the loop restarts from another scenario.
+            if k % 250 == 0 {
+                x = p.scenarios[(k / 250) % p.scenarios.len()].x0.clone();
+            }
+            let (s1, s2) = (c1.step(&x, &mut u1), c2.step(&x, &mut u2));
+            assert_eq!(s1, s2, "{name}: step {k}");
+            assert_eq!(u1, u2, "{name}: step {k}");
+            gen_model.step(&x, &u1, &mut next);
+            std::mem::swap(&mut x, &mut next);
+            assert!(p.safe_margin(&x) >= 0.0, "{name}: step {k}");
+        }
+    }
+    closed_loop("van_der_pol", generated::van_der_pol::VanDerPol);
+    closed_loop("rigid_body", generated::rigid_body::RigidBody);
+}
