@@ -89,7 +89,6 @@ fn discretize(
     time: Time,
     model: &Affine,
 ) -> Option<(Discretization, Affine)> {
-    let scope = names.constant_scope();
     let Some(block) = s.discretization else {
         if time == Time::Continuous {
             let kw = match s.dynamics {
@@ -117,29 +116,7 @@ fn discretize(
     };
     let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
     let dt_span = e.get("dt").map(|v| v.value.span);
-    let dt = match (time, e.get("dt")) {
-        (_, Some(v)) => {
-            let dt = values::number(cx, &scope, &v.value, "dt")?;
-            if dt <= 0.0 {
-                cx.error(
-                    Diagnostic::new(
-                        Code::BadTimeStep,
-                        format!("the sample time must be positive, got {dt}"),
-                        v.value.span,
-                        "dt ≤ 0",
-                    )
-                    .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
-                );
-                return None;
-            }
-            Some(dt)
-        }
-        (Time::Continuous, None) => {
-            e.require(cx, "dt", "dt = 0.01");
-            return None;
-        }
-        (Time::Discrete, None) => None,
-    };
+    let dt = sample_time(cx, names, &e, time)?;
     let method = match (time, e.get("method")) {
         (Time::Discrete, Some(v)) => {
             cx.error(
@@ -209,6 +186,40 @@ fn discretize(
         return None;
     }
     Some((Discretization { method, dt }, discrete))
+}
+
+/// The `dt` entry of a `discretization` block: `Some(None)` when it may be
+/// omitted (discrete time), `None` after reporting a missing or
+/// non-positive one. Shared by matrix and polynomial dynamics.
+pub(crate) fn sample_time(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    e: &Entries<'_>,
+    time: Time,
+) -> Option<Option<f64>> {
+    match e.get("dt") {
+        Some(v) => {
+            let dt = values::number(cx, &names.constant_scope(), &v.value, "dt")?;
+            if dt <= 0.0 {
+                cx.error(
+                    Diagnostic::new(
+                        Code::BadTimeStep,
+                        format!("the sample time must be positive, got {dt}"),
+                        v.value.span,
+                        "dt ≤ 0",
+                    )
+                    .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
+                );
+                return None;
+            }
+            Some(Some(dt))
+        }
+        None if time == Time::Continuous => {
+            e.require(cx, "dt", "dt = 0.01");
+            None
+        }
+        None => Some(None),
+    }
 }
 
 /// Whether the discretized model lost the continuous one to rounding: a

@@ -10,7 +10,6 @@ use crate::poly::{Monomial, Polynomial};
 
 use super::blocks::{Entries, Sections};
 use super::dynamics::Checked;
-use super::values;
 use super::{Ctx, Names};
 
 /// The largest total degree in the states of a polynomial right side.
@@ -240,7 +239,6 @@ fn discretize(
     time: Time,
     written: &ControlAffine,
 ) -> Option<(Discretization, ControlAffine)> {
-    let scope = names.constant_scope();
     let Some(block) = s.discretization else {
         if time == Time::Continuous {
             cx.error(
@@ -263,29 +261,7 @@ fn discretize(
         ));
     };
     let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
-    let dt = match e.get("dt") {
-        Some(v) => {
-            let dt = values::number(cx, &scope, &v.value, "dt")?;
-            if dt <= 0.0 {
-                cx.error(
-                    Diagnostic::new(
-                        Code::BadTimeStep,
-                        format!("the sample time must be positive, got {dt}"),
-                        v.value.span,
-                        "dt ≤ 0",
-                    )
-                    .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
-                );
-                return None;
-            }
-            Some(dt)
-        }
-        None if time == Time::Continuous => {
-            e.require(cx, "dt", "dt = 0.01");
-            return None;
-        }
-        None => None,
-    };
+    let dt = super::dynamics::sample_time(cx, names, &e, time)?;
     let method = match (time, e.get("method")) {
         (Time::Discrete, Some(v)) => {
             cx.error(
