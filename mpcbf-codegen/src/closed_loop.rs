@@ -14,7 +14,7 @@
 //! (`crate::rigor`) from the stored numbers.
 
 use mpcbf_dsl::model::ControlAffine;
-use mpcbf_dsl::{Monomial, Polynomial};
+use mpcbf_dsl::{Monomial, Polynomial, Problem};
 use nalgebra::DMatrix;
 
 use crate::rigor::Tracked;
@@ -78,29 +78,25 @@ pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
 /// and `hi_i − ū_i − κ_i(δ)`; then per polytopic row `a·u ≤ b`,
 /// `b − a·ū − a·κ(δ)`. Only needed for a law with terms of degree ≥ 2
 /// (a linear law has a closed-form check).
-pub fn input_polynomials(
-    law: &[Polynomial],
-    input: &[f64],
-    bounds: &[(f64, f64)],
-    rows: &[(Vec<f64>, f64)],
-) -> Vec<Tracked> {
+pub fn input_polynomials(problem: &Problem, law: &[Polynomial], input: &[f64]) -> Vec<Tracked> {
     let n = law.first().map_or(0, Polynomial::nvars);
-    let mut out = Vec::with_capacity(2 * bounds.len() + rows.len());
-    for (i, (lo, hi)) in bounds.iter().enumerate() {
+    let mut out = Vec::with_capacity(2 * problem.m() + problem.input_rows.len());
+    for (i, b) in problem.input_bounds.iter().enumerate() {
         let k = Tracked::exact(&law[i]);
-        let below = Tracked::constant(n, input[i]).sub(&Tracked::constant(n, *lo));
-        let above = Tracked::constant(n, *hi).sub(&Tracked::constant(n, input[i]));
+        let below = Tracked::constant(n, input[i]).sub(&Tracked::constant(n, b.lower));
+        let above = Tracked::constant(n, b.upper).sub(&Tracked::constant(n, input[i]));
         out.push(k.add(&below));
         out.push(above.sub(&k));
     }
-    for (a, b) in rows {
+    for row in &problem.input_rows {
         let mut au = Tracked::constant(n, 0.0);
         let mut ak = Tracked::constant(n, 0.0);
-        for (j, aj) in a.iter().enumerate() {
-            au = au.add(&Tracked::constant(n, aj * input[j]));
+        for (j, aj) in row.coeffs.iter().enumerate() {
+            // `a_j ū_j` is a rounded product: tracked like every other.
+            au = au.add(&Tracked::constant(n, input[j]).scale(*aj));
             ak = ak.add(&Tracked::exact(&law[j]).scale(*aj));
         }
-        out.push(Tracked::constant(n, *b).sub(&au).sub(&ak));
+        out.push(Tracked::constant(n, row.upper).sub(&au).sub(&ak));
     }
     out
 }

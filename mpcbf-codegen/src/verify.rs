@@ -506,17 +506,7 @@ fn verify_polynomial(
     let (inputs, input_rows) = if set.law.is_none() {
         linear_inputs(problem, set, x, failures)
     } else {
-        let bounds: Vec<(f64, f64)> = problem
-            .input_bounds
-            .iter()
-            .map(|b| (b.lower, b.upper))
-            .collect();
-        let rows: Vec<(Vec<f64>, f64)> = problem
-            .input_rows
-            .iter()
-            .map(|r| (r.coeffs.clone(), r.upper))
-            .collect();
-        let polys = closed_loop::input_polynomials(&law, &set.input, &bounds, &rows);
+        let polys = closed_loop::input_polynomials(problem, &law, &set.input);
         if set.input_certificates.len() != polys.len() {
             return Err(vec![fail(Condition::Dimensions, None)]);
         }

@@ -1019,17 +1019,7 @@ fn poly_certificates(
     let q = closed_loop::invariance_polynomial(&next, p);
     set.invariance = Some(find(&q.value));
     if set.law.is_some() {
-        let bounds: Vec<(f64, f64)> = problem
-            .input_bounds
-            .iter()
-            .map(|b| (b.lower, b.upper))
-            .collect();
-        let rows: Vec<(Vec<f64>, f64)> = problem
-            .input_rows
-            .iter()
-            .map(|r| (r.coeffs.clone(), r.upper))
-            .collect();
-        set.input_certificates = closed_loop::input_polynomials(&law, &set.input, &bounds, &rows)
+        set.input_certificates = closed_loop::input_polynomials(problem, &law, &set.input)
             .iter()
             .map(|q| {
                 if q.value.is_zero() {
