@@ -433,6 +433,18 @@ fn inner_radius(q: &Quadratic) -> f64 {
     lo
 }
 
+/// The baseline treatment of every constraint: [`baseline_containment`]
+/// for degree ≤ 2, the largest certified ball for degree 3–4.
+fn baseline(shapes: &[Shape]) -> Vec<Containment> {
+    shapes
+        .iter()
+        .map(|s| match s {
+            Shape::Quad(q) => baseline_containment(q),
+            Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
+        })
+        .collect()
+}
+
 /// The baseline treatment of a constraint: exact for halfspaces, the
 /// supporting halfspace for a convex obstacle (`Q ⪰ 0`, the unsafe side is
 /// convex), and an inscribed ball otherwise.
@@ -486,15 +498,7 @@ fn synthesize_one(
             &prepared
         }
     };
-    let base: Vec<Containment> = d
-        .shapes
-        .iter()
-        .map(|s| match s {
-            Shape::Quad(q) => baseline_containment(q),
-            Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
-        })
-        .collect();
-    let solved = solve(d, opts, &base)?;
+    let solved = solve(d, opts, &baseline(&d.shapes))?;
     // The baseline is certified like any other shape, so the comparison
     // with the refined set is between verified volumes.
     let mut best = certify(problem, j, d, tube, &solved, opts)?;
@@ -918,15 +922,7 @@ fn synthesize_polynomial(
         poly: None,
         ..base.clone()
     };
-    let containment: Vec<Containment> = linear
-        .shapes
-        .iter()
-        .map(|s| match s {
-            Shape::Quad(q) => baseline_containment(q),
-            Shape::Poly { radius, .. } => Containment::Ball { radius: *radius },
-        })
-        .collect();
-    let x_lin = solve(&linear, opts, &containment)?.x;
+    let x_lin = solve(&linear, opts, &baseline(&linear.shapes))?.x;
     let quick = Options {
         baseline_only: true,
         ..opts.clone()
