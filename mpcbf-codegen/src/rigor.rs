@@ -211,7 +211,10 @@ mod tests {
         let v = nalgebra::DVector::from_vec(vec![1.0, -1.0]) / 2f64.sqrt();
         let bad = DMatrix::identity(2, 2) - &v * v.transpose() * (1.0 + 1e-12);
         assert!(!proves_psd_above(&bad, 0.0));
-        let asym = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.1 + 1e-17, 1.0]);
-        assert!(proves_psd_above(&asym, 0.0) == (asym[(0, 1)] == asym[(1, 0)]));
+        // A matrix that is not exactly symmetric proves nothing, however
+        // definite its symmetric part.
+        let asym = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.1 + 1e-16, 1.0]);
+        assert_ne!(asym[(0, 1)], asym[(1, 0)]);
+        assert!(!proves_psd_above(&asym, 0.0));
     }
 }
