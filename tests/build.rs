@@ -8,13 +8,22 @@ fn main() {
         .parent()
         .expect("tests/ is in the workspace")
         .to_path_buf();
-    let specs = root.join("specs");
-    println!("cargo:rerun-if-changed={}", specs.display());
-    let mut names: Vec<_> = std::fs::read_dir(&specs)
-        .expect("specs/ exists")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "mpcbf"))
-        .collect();
+    let mut dirs = vec![root.join("specs")];
+    // The scaling benchmark's chains, only with its feature (fifteen more
+    // controllers would slow every test build).
+    if std::env::var_os("CARGO_FEATURE_SCALING").is_some() {
+        dirs.push(root.join("tests/scaling"));
+    }
+    let mut names = Vec::new();
+    for dir in &dirs {
+        println!("cargo:rerun-if-changed={}", dir.display());
+        names.extend(
+            std::fs::read_dir(dir)
+                .expect("the spec directory exists")
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|e| e == "mpcbf")),
+        );
+    }
     names.sort();
     let mut b = mpcbf_codegen::Builder::new();
     b.synthesis(mpcbf_codegen::Synthesis::Never);

@@ -125,6 +125,19 @@ enum Command {
         #[command(flatten)]
         sim: SimArgs,
     },
+    /// The worst case of one control step: subproblems, interior-point
+    /// iterations and flops, to budget the control period on a target.
+    Budget {
+        /// The spec file.
+        spec: PathBuf,
+        /// Print the budget as JSON (see docs/runtime.md).
+        #[arg(long)]
+        json: bool,
+        /// The sustained double-precision rate of the target, in Gflop/s,
+        /// for the step time the budget implies.
+        #[arg(long, default_value_t = 1.0, value_parser = args::positive)]
+        gflops: f64,
+    },
 }
 
 /// Options shared by the simulation commands.
@@ -341,9 +354,11 @@ fn main() -> ExitCode {
             seed,
             sim,
         } => done(simulate::montecarlo(&spec, runs, seed, &sim)),
+        Command::Budget { spec, json, gflops } => done(budget::run(&spec, json, gflops)),
     }
 }
 
+mod budget;
 mod simulate;
 
 /// The exit code of a command that reports its own errors.

@@ -148,3 +148,41 @@ fn polynomial_specs_check_synth_generate_and_simulate() {
         assert_eq!(r["violations"], 0, "{r}");
     }
 }
+
+/// `budget` prints the worst case of a step: every set's SCP rounds plus
+/// the best-effort solve, each capped at the solver's iterations, and the
+/// flops those imply; the JSON carries the same numbers.
+#[test]
+fn budget_prints_the_worst_case_of_a_step() {
+    let out = mpcbf_gen(&["budget", "specs/linear2d.mpcbf"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    insta::assert_snapshot!(String::from_utf8(out.stdout).unwrap());
+    for (spec, sets) in [("specs/linear2d.mpcbf", 3), ("specs/quadrotor.mpcbf", 3)] {
+        let out = mpcbf_gen(&["budget", spec, "--json", "--gflops", "2"]);
+        assert!(out.status.success());
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let get = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+        assert_eq!(get("sets"), sets as f64);
+        assert_eq!(get("max_subproblems"), (2 * sets + 1) as f64);
+        assert_eq!(get("max_iterations"), 40.0 * get("max_subproblems"));
+        assert_eq!(
+            get("max_flops"),
+            get("max_iterations") * get("flops_per_iteration")
+        );
+        assert!(get("flops_per_iteration") <= get("flops_per_iteration_dense"));
+        // Seconds at the given rate, to 1e-12 relative.
+        let t = get("max_flops") / 2e9;
+        assert!((get("max_step_seconds") - t).abs() <= 1e-12 * t);
+    }
+    // The quadrotor's safe set is a box (24 rows of one nonzero each) and a
+    // pillar (two): 26 gradient nonzeros of 25 × 12, so its sparse count is
+    // well below the dense one.
+    let out = mpcbf_gen(&["budget", "specs/quadrotor.mpcbf", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["safe_gradient_nonzeros"], 26);
+    assert!(v["flops_per_iteration"].as_u64() < v["flops_per_iteration_dense"].as_u64());
+}

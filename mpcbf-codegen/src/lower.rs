@@ -321,6 +321,32 @@ fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
         .collect()
 }
 
+/// The runtime dimensions of a spec's controller with `n_sets` invariant
+/// sets (one per fixed point once certified).
+pub fn dims(p: &Problem, n_sets: usize) -> Dims {
+    Dims {
+        nx: p.n(),
+        nu: p.m(),
+        horizon: p.mpc.horizon,
+        n_safe: p.safe_set.len(),
+        n_rows: p.input_rows.len(),
+        n_sets,
+        nonlinear: p.polynomial.is_some(),
+        rate: p.mpc.weights.rate.iter().any(|&v| v != 0.0),
+    }
+}
+
+/// The structural nonzeros of the safe-set gradients, over all
+/// constraints: the states each `g_i` depends on (a box row has one). The
+/// worst-case budget counts the stage Hessian's work by them
+/// ([`mpcbf_runtime::budget_sparse`]).
+pub fn safe_gradient_nonzeros(p: &Problem) -> usize {
+    p.safe_set
+        .iter()
+        .map(|c| (0..p.n()).filter(|&j| !c.g.derivative(j).is_zero()).count())
+        .sum()
+}
+
 /// Lowers a problem and its verified certificate.
 pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
     let n = p.n();
@@ -376,15 +402,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
         discretization,
         modes: p.mpc.modes.clone(),
         invariance: cert.get().invariance,
-        dims: Dims {
-            nx: n,
-            nu: p.m(),
-            horizon: p.mpc.horizon,
-            n_safe: p.safe_set.len(),
-            n_rows: p.input_rows.len(),
-            n_sets: cert.get().sets.len(),
-            nonlinear: p.polynomial.is_some(),
-        },
+        dims: dims(p, cert.get().sets.len()),
         a_d: row_major(&p.discrete.a),
         b_d: row_major(&p.discrete.b),
         c_d: p.discrete.c.clone(),

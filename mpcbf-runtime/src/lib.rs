@@ -10,6 +10,7 @@
 #![deny(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+pub mod budget;
 pub mod controller;
 pub mod dense;
 pub mod ipm;
@@ -17,8 +18,10 @@ mod layout;
 pub mod model;
 pub mod stages;
 
+pub use budget::{Budget, budget, budget_sparse};
 pub use controller::{
-    BuildError, Controller, Plan, Settings, Status, Subproblem, n_constraints, workspace_len,
+    BuildError, Controller, Plan, Settings, Status, StepWork, Subproblem, n_constraints,
+    workspace_len,
 };
 pub use model::{Cost, Dims, Model, SafeKind, TerminalSet, Tube, backup_input, step_affine};
 

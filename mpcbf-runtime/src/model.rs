@@ -25,6 +25,11 @@ pub struct Dims {
     /// [`Model::jacobian`], in per-stage areas of the workspace. For a
     /// linear model `A_d`, `B_d` and `c_d` are used as they are.
     pub nonlinear: bool,
+    /// Whether the cost has a rate term `Δuᵀ S Δu` (`S ≠ 0`). Only then
+    /// does the solver's state carry the previous input, `ξ = (x, u_{k−1})`;
+    /// without one it is `x` alone, which makes every Riccati product
+    /// smaller (see [`crate::stages`]).
+    pub rate: bool,
 }
 
 /// How the online problem treats a safe-set constraint `g(x) ≥ 0`.

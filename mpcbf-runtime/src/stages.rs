@@ -16,6 +16,14 @@ use crate::dense::{dot, matvec};
 use crate::ipm::{Duals, StageCost, Stages};
 use crate::model::{Dims, Model, SafeKind};
 
+/// The length of the solver's state: `ξ = (x, u_{k−1})` when the cost has a
+/// rate term, `x` alone when it has none (the previous input would only
+/// carry a zero block through every product).
+#[inline(always)]
+pub const fn xi_len(d: Dims) -> usize {
+    d.nx + if d.rate { d.nu } else { 0 }
+}
+
 /// No terminal constraint (best effort, or the horizon-only baseline).
 pub const NO_SET: usize = usize::MAX;
 
@@ -223,7 +231,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
     fn shape(&self) -> crate::ipm::Shape {
         let d = self.model.dims();
         crate::ipm::Shape {
-            nx: d.nx + d.nu,
+            nx: xi_len(d),
             nu: d.nu,
             n: d.horizon,
             p: max_constraints(d),
@@ -234,7 +242,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
     #[inline(always)]
     fn cost(&self, k: usize) -> StageCost<'_> {
         let d = self.model.dims();
-        self.costs.stage(k, d.horizon, d.nx + d.nu, d.nu)
+        self.costs.stage(k, d.horizon, xi_len(d), d.nu)
     }
 
     #[inline(always)]
@@ -246,7 +254,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
     fn eval(&mut self, k: usize, xi: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]) {
         let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
-        let nw = nx + 2 * nu;
+        let (xi_n, nw) = (xi_len(d), xi_len(d) + nu);
         let Some(x) = xi.get(..nx) else {
             c.fill(f64::NAN);
             return;
@@ -310,7 +318,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                 jr.fill(0.0);
                 let tight = self.row_tight.get(k * d.n_rows + r).copied().unwrap_or(0.0);
                 *ci = dot(coeffs, u) - rhs + tight;
-                for (j, a) in jr.iter_mut().skip(nx + nu).zip(coeffs) {
+                for (j, a) in jr.iter_mut().skip(xi_n).zip(coeffs) {
                     *j = *a;
                 }
             }
@@ -347,7 +355,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
     fn add_hessian(&mut self, k: usize, xi: &[f64], w: &[f64], hxx: &mut [f64]) {
         let d = self.model.dims();
         let nx = d.nx;
-        let nxi = nx + d.nu;
+        let nxi = xi_len(d);
         let (Some(x), Some(hxx)) = (xi.get(..nx), hxx.get_mut(..nxi * nxi)) else {
             return;
         };
@@ -431,7 +439,7 @@ impl Costs<'_> {
     pub fn fill<M: Model>(&mut self, model: &M, objective: Objective<'_>, scratch: &mut [f64]) {
         let d = model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nxi = nx + nu;
+        let nxi = xi_len(d);
         let (q2, m1, r1) = (nxi * nxi, nxi * nu, nu * nu);
         self.q.fill(0.0);
         self.m.fill(0.0);
@@ -446,13 +454,21 @@ impl Costs<'_> {
                 let prev = if previous_input { 1.0 } else { 0.0 };
                 // The rate term (u_k − u_{k−1})ᵀS(u_k − u_{k−1}) in ξ = (x, u_{k−1}):
                 // 2S on the u_{k−1} block, −2S coupling it to u_k, 2S on u_k.
-                // Stage 0 has it only when the previous input is known.
+                // Stage 0 has it only when the previous input is known. A
+                // model without a rate term (`Dims::rate` off, S = 0, which
+                // `Controller::new` checks) has no u_{k−1} block at all.
                 for (t, w) in [(0, prev), (1, 1.0)] {
                     for i in 0..nu {
                         for j in 0..nu {
-                            let s2 = 2.0 * cost.s[i * nu + j] * w;
-                            self.q[t * q2 + (nx + i) * nxi + nx + j] = s2;
-                            self.m[t * m1 + (nx + i) * nu + j] = -s2;
+                            let s2 = if d.rate {
+                                2.0 * cost.s[i * nu + j] * w
+                            } else {
+                                0.0
+                            };
+                            if d.rate {
+                                self.q[t * q2 + (nx + i) * nxi + nx + j] = s2;
+                                self.m[t * m1 + (nx + i) * nu + j] = -s2;
+                            }
                             self.r[t * r1 + i * nu + j] = 2.0 * cost.r[i * nu + j] + s2;
                         }
                         self.r[t * r1 + i * nu + i] += ridge;

@@ -29,6 +29,7 @@ impl Model for Disc {
             n_rows: 0,
             n_sets: 1,
             nonlinear: false,
+            rate: true,
         }
     }
     fn a(&self) -> &[f64] {

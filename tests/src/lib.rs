@@ -67,3 +67,140 @@ pub mod generated {
         mpcbf_runtime::include_controller!("van_der_pol");
     }
 }
+
+/// The scaling benchmark's controllers (`tests/scaling/`, written by the
+/// `scaling_specs` example): chains of `k` double integrators with horizon
+/// `N`, module `chain{k}_n{N}`. Only with the `scaling` feature, so the
+/// test suite does not compile fifteen more controllers.
+#[cfg(feature = "scaling")]
+#[deny(warnings, missing_docs)]
+pub mod scaling {
+    macro_rules! chains {
+        ($($name:ident),* $(,)?) => {
+            $(
+                #[doc = concat!("`tests/scaling/", stringify!($name), ".mpcbf`.")]
+                pub mod $name {
+                    include!(concat!(env!("OUT_DIR"), "/", stringify!($name), ".rs"));
+                }
+            )*
+        };
+    }
+    chains!(
+        chain1_n10, chain1_n20, chain1_n40, chain2_n10, chain2_n20, chain2_n40, chain4_n10,
+        chain4_n20, chain4_n40, chain6_n10, chain6_n20, chain6_n40, chain8_n10, chain8_n20,
+        chain8_n40,
+    );
+}
+
+/// Step times of a generated controller along a closed loop, for the
+/// runtime's tail and scaling figures (docs/runtime.md).
+pub mod timing {
+    use std::hint::black_box;
+    use std::time::Instant;
+
+    use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+
+    /// What one closed loop's steps cost.
+    #[derive(Debug, Clone)]
+    pub struct LoopTimes {
+        /// Steps in the loop.
+        pub steps: usize,
+        /// Each step's time in seconds: the median over the replays, so
+        /// that a step's figure is its own cost and not the machine's
+        /// hiccups.
+        pub per_step: Vec<f64>,
+        /// The largest single measurement over all replays, noise included.
+        pub raw_max: f64,
+        /// Subproblems each step solved.
+        pub subproblems: Vec<usize>,
+        /// Interior-point iterations each step took.
+        pub iterations: Vec<usize>,
+        /// Each step's status, from the first replay.
+        pub statuses: Vec<Status>,
+    }
+
+    /// The `q`-quantile of `v` (nearest rank; `v` need not be sorted).
+    pub fn quantile(v: &[f64], q: f64) -> f64 {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        if s.is_empty() {
+            return f64::NAN;
+        }
+        let rank = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len());
+        s[rank - 1]
+    }
+
+    impl LoopTimes {
+        /// The median step.
+        pub fn median(&self) -> f64 {
+            quantile(&self.per_step, 0.5)
+        }
+        /// The 99th-percentile step.
+        pub fn p99(&self) -> f64 {
+            quantile(&self.per_step, 0.99)
+        }
+        /// The slowest step.
+        pub fn max(&self) -> f64 {
+            self.per_step.iter().copied().fold(0.0, f64::max)
+        }
+        /// Interior-point iterations per subproblem, over the loop.
+        pub fn iterations_per_subproblem(&self) -> f64 {
+            let s: usize = self.subproblems.iter().sum();
+            self.iterations.iter().sum::<usize>() as f64 / s.max(1) as f64
+        }
+        /// Subproblems per step, over the loop.
+        pub fn subproblems_per_step(&self) -> f64 {
+            self.subproblems.iter().sum::<usize>() as f64 / self.steps.max(1) as f64
+        }
+    }
+
+    /// Runs `steps` closed-loop steps of `m` from `x0` on its own model,
+    /// `replays` times from a reset controller, timing every step.
+    /// Replays are identical (the controller is deterministic), which the
+    /// function checks.
+    pub fn closed_loop<M: Model + Clone>(
+        m: M,
+        x0: &[f64],
+        steps: usize,
+        replays: usize,
+    ) -> LoopTimes {
+        let d = m.dims();
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c =
+            Controller::new(m.clone(), &mut buf, Settings::default()).expect("the workspace fits");
+        let mut times = vec![Vec::with_capacity(replays); steps];
+        let (mut subproblems, mut iterations, mut statuses) = (vec![], vec![], vec![]);
+        let mut raw_max = 0.0f64;
+        let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
+        for r in 0..replays.max(1) {
+            c.reset();
+            let mut x = x0.to_vec();
+            for (k, t) in times.iter_mut().enumerate() {
+                let start = Instant::now();
+                let status = c.step(black_box(&x), &mut u);
+                let dt = start.elapsed().as_secs_f64();
+                t.push(dt);
+                raw_max = raw_max.max(dt);
+                let work = c.last_work();
+                if r == 0 {
+                    statuses.push(status);
+                    subproblems.push(work.subproblems);
+                    iterations.push(work.iterations);
+                } else {
+                    assert_eq!(statuses[k], status, "replays are deterministic");
+                }
+                m.step(&x, &u, &mut next);
+                std::mem::swap(&mut x, &mut next);
+            }
+        }
+        let per_step = times.iter().map(|t| quantile(t, 0.5)).collect();
+        LoopTimes {
+            steps,
+            per_step,
+            raw_max,
+            subproblems,
+            iterations,
+            statuses,
+        }
+    }
+}

@@ -407,6 +407,7 @@ fn items(l: &Lowered) -> TokenStream {
         modes.join(", ")
     );
     let nonlinear = l.map.is_some();
+    let rate = l.dims.rate;
     let affine_part = if nonlinear {
         "; for these polynomial dynamics, the map's part of degree ≤ 1 about the origin (`step` is the whole map)"
     } else {
@@ -456,7 +457,7 @@ fn items(l: &Lowered) -> TokenStream {
         pub struct #ty;
 
         /// Dimensions: states, inputs, horizon, safe-set constraints, input rows, terminal sets.
-        pub const DIMS: #rt::Dims = #rt::Dims { nx: #n_l, nu: #m_l, horizon: #h_l, n_safe: #ns_l, n_rows: #nr_l, n_sets: #nsets_l, nonlinear: #nonlinear };
+        pub const DIMS: #rt::Dims = #rt::Dims { nx: #n_l, nu: #m_l, horizon: #h_l, n_safe: #ns_l, n_rows: #nr_l, n_sets: #nsets_l, nonlinear: #nonlinear, rate: #rate };
         /// Floats of workspace a controller needs (see [`Storage`]).
         pub const WORKSPACE_LEN: usize = #rt::workspace_len(DIMS);
 

@@ -51,7 +51,7 @@ impl<M: Model> Step<'_, '_, M> {
     pub(super) fn best_effort(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nxi = nx + nu;
+        let nxi = stages::xi_len(d);
         // The nearest set by h at the warm start's terminal state.
         let mut nearest = 0;
         let mut best_h = f64::NEG_INFINITY;

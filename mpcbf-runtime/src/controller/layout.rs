@@ -4,7 +4,7 @@
 use crate::ipm::Shape;
 use crate::layout::layout;
 use crate::model::Dims;
-use crate::stages::max_constraints;
+use crate::stages::{max_constraints, xi_len};
 
 /// The sizes the controller's areas depend on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,6 +22,8 @@ pub struct Sizes {
     /// Stages of dynamics the subproblem holds: 1 for a linear model, N for
     /// a nonlinear one, linearized at every stage of the reference.
     pub ds: usize,
+    /// The solver's state length, `ξ` ([`xi_len`]).
+    pub xi: usize,
 }
 
 impl Sizes {
@@ -35,15 +37,16 @@ impl Sizes {
             ns: d.n_safe,
             pmax: max_constraints(d),
             ds: if d.nonlinear { d.horizon } else { 1 },
+            xi: xi_len(d),
         }
     }
 }
 
 /// The solver's problem shape for a model: the state carries the previous
-/// input (see [`crate::stages`]).
+/// input when the cost has a rate term (see [`crate::stages`]).
 pub const fn shape(d: Dims) -> Shape {
     Shape {
-        nx: d.nx + d.nu,
+        nx: xi_len(d),
         nu: d.nu,
         n: d.horizon,
         p: max_constraints(d),
@@ -53,28 +56,28 @@ pub const fn shape(d: Dims) -> Shape {
 
 layout! {
     /// The controller's areas. `ξ = (x, u_prev)` is the solver's state.
-    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax, ds } {
+    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax, ds, xi } {
         /// The augmented dynamics `ξ⁺ = Ā ξ + B̄ u + c̄`: `Ā`, once for a
         /// linear model, per stage for a nonlinear one.
-        abar: ds * (nx + nu) * (nx + nu),
+        abar: ds * xi * xi,
         /// `B̄`.
-        bbar: ds * (nx + nu) * nu,
+        bbar: ds * xi * nu,
         /// `c̄`.
-        cbar: ds * (nx + nu),
+        cbar: ds * xi,
         /// A Jacobian `∂f/∂x` at one stage of the reference.
         jac_a: nx * nx,
         /// A Jacobian `∂f/∂u` at one stage of the reference.
         jac_b: nx * nu,
         /// `ξ_0`.
-        xi0: nx + nu,
+        xi0: xi,
         /// Stage costs `Q̃` of the three kinds of stage (first, middle, last).
-        cost_q: 3 * (nx + nu) * (nx + nu),
+        cost_q: 3 * xi * xi,
         /// Stage costs `M̃` of the first and the middle stages.
-        cost_m: 2 * (nx + nu) * nu,
+        cost_m: 2 * xi * nu,
         /// Stage costs `R̃` of the first and the middle stages.
         cost_r: 2 * nu * nu,
         /// Linear state terms of the three kinds of stage.
-        cost_qv: 3 * (nx + nu),
+        cost_qv: 3 * xi,
         /// Linear input terms, per stage.
         cost_rv: n * nu,
         /// `F_N`: `x_N = F_N U + e_N` (`nx × N·nu`), for the reachability test.
@@ -159,11 +162,12 @@ mod tests {
 
     #[test]
     fn the_length_the_carving_and_the_offsets_agree() {
-        for (nx, nu, n, ns, pmax, ds) in [
-            (1, 1, 1, 0, 1, 1),
-            (2, 1, 10, 3, 31, 1),
-            (2, 1, 10, 3, 31, 10),
-            (12, 4, 20, 25, 521, 1),
+        for (nx, nu, n, ns, pmax, ds, xi) in [
+            (1, 1, 1, 0, 1, 1, 2),
+            (2, 1, 10, 3, 31, 1, 3),
+            (2, 1, 10, 3, 31, 10, 3),
+            (12, 4, 20, 25, 521, 1, 16),
+            (12, 4, 20, 25, 521, 1, 12),
         ] {
             let sizes = Sizes {
                 nx,
@@ -172,6 +176,7 @@ mod tests {
                 ns,
                 pmax,
                 ds,
+                xi,
             };
             let at = Areas::at(sizes);
             let ranges = [

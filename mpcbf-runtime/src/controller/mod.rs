@@ -206,8 +206,21 @@ struct State {
     linearized: bool,
     /// Interior-point iterations of the last `solve_subproblem`.
     last_iterations: usize,
+    /// The work of the last step or filter call ([`StepWork`]).
+    work: StepWork,
     /// Whether plans are tightened by the model's tube.
     robust: bool,
+}
+
+/// The solver work one step took, for budgets and benchmarks: every
+/// subproblem solve counts, including retry rounds, the best-effort solve
+/// and the horizon-only baseline's. [`crate::budget`] bounds both.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepWork {
+    /// Convex subproblems solved.
+    pub subproblems: usize,
+    /// Interior-point iterations over all of them.
+    pub iterations: usize,
 }
 
 /// One step's view of a controller: every area of the workspace carved to
@@ -237,6 +250,10 @@ pub enum BuildError {
     },
     /// The model has no terminal set or a zero dimension.
     BadDimensions,
+    /// The cost has a rate weight `S ≠ 0` but the dimensions say it has
+    /// none (`Dims::rate` off), so the solver's state could not carry the
+    /// previous input the rate term needs.
+    UndeclaredRate,
 }
 
 /// Builds one subproblem from the controller's fields and solves it, from
@@ -297,7 +314,10 @@ macro_rules! solve_stages {
             lo: $c.ws.lo,
             hi: $c.ws.hi,
         };
-        ipm::solve(problem, &mut *$c.work, $c.ws.u, &$c.settings.solver, start)
+        let out = ipm::solve(problem, &mut *$c.work, $c.ws.u, &$c.settings.solver, start);
+        $c.st.work.subproblems += 1;
+        $c.st.work.iterations += out.iterations;
+        out
     }};
 }
 
@@ -316,6 +336,9 @@ impl<'w, M: Model> Controller<'w, M> {
         let d = model.dims();
         if d.nx == 0 || d.nu == 0 || d.horizon == 0 || d.n_sets == 0 {
             return Err(BuildError::BadDimensions);
+        }
+        if !d.rate && model.cost().s.iter().any(|&v| v != 0.0) {
+            return Err(BuildError::UndeclaredRate);
         }
         let needed = workspace_len(d);
         if buf.len() < needed {
@@ -429,9 +452,16 @@ impl<'w, M: Model> Controller<'w, M> {
             }
             return Status::InvalidState;
         };
+        s.st.work = StepWork::default();
         let status = s.run(x, u_ref, u_out);
         self.st = s.st;
         status
+    }
+
+    /// The solver work of the last [`Controller::step`] or
+    /// [`Controller::filter`] call (zero after an invalid state).
+    pub fn last_work(&self) -> StepWork {
+        self.st.work
     }
 
     /// For tests and benchmarks: sets up the convex subproblem of terminal
@@ -508,7 +538,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     fn precompute(&mut self) {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nxi = nx + nu;
+        let nxi = stages::xi_len(d);
         let nu_t = n * nu;
         let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
         // A nonlinear model is linearized per stage in every SCP round
@@ -518,7 +548,8 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             self.input_bounds();
             return;
         }
-        // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u.
+        // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u (or ξ = x
+        // without a rate term).
         self.ws.abar.fill(0.0);
         self.ws.bbar.fill(0.0);
         self.ws.cbar.fill(0.0);
@@ -531,8 +562,10 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             }
             self.ws.cbar[i] = c[i];
         }
-        for j in 0..nu {
-            self.ws.bbar[(nx + j) * nu + j] = 1.0;
+        if d.rate {
+            for j in 0..nu {
+                self.ws.bbar[(nx + j) * nu + j] = 1.0;
+            }
         }
         // F_N's block k is A^{N−1−k} B, built from the last block back.
         for k in (0..n).rev() {
@@ -582,10 +615,10 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     #[inline(always)]
     fn begin(&mut self, x: &[f64], mode: Mode, u_ref: Option<&[f64]>) {
         let d = self.model.dims();
-        let (nx, nu) = (d.nx, d.nu);
+        let nx = d.nx;
         self.ws.x_now.copy_from_slice(&x[..nx]);
         self.ws.xi0[..nx].copy_from_slice(&x[..nx]);
-        for i in 0..nu {
+        for i in 0..stages::xi_len(d) - nx {
             self.ws.xi0[nx + i] = if self.st.has_prev_input {
                 self.ws.u_prev[i]
             } else {

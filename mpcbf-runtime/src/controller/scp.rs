@@ -149,7 +149,7 @@ impl<M: Model> Step<'_, '_, M> {
     fn linearize_dynamics(&mut self) {
         let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
-        let nxi = nx + nu;
+        let nxi = stages::xi_len(d);
         for k in 0..d.horizon {
             let x = &self.ws.ref_x[k * nx..(k + 1) * nx];
             let u = &self.ws.u[k * nu..(k + 1) * nu];
@@ -175,8 +175,10 @@ impl<M: Model> Step<'_, '_, M> {
                 }
                 cbar[i] = c;
             }
-            for j in 0..nu {
-                bbar[(nx + j) * nu + j] = 1.0;
+            if d.rate {
+                for j in 0..nu {
+                    bbar[(nx + j) * nu + j] = 1.0;
+                }
             }
         }
     }

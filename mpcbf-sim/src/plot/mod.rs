@@ -504,6 +504,100 @@ pub fn histogram(values: &[f64], bins: usize, xlabel: &str, title: &str) -> Stri
     svg.finish()
 }
 
+/// One line of a [`loglog`] plot: its legend label and `(x, y)` points.
+pub struct Curve {
+    /// Legend label.
+    pub label: String,
+    /// The points, all positive.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Curves on log-log axes (the scaling benchmark's plot): decade ticks with
+/// 2 and 5 in between labelled, so slopes read directly as exponents.
+pub fn loglog(curves: &[Curve], xlabel: &str, ylabel: &str, title: &str) -> String {
+    let mut svg = Svg::new(680.0, 420.0);
+    let logs = |f: fn(&(f64, f64)) -> f64| {
+        curves
+            .iter()
+            .flat_map(move |c| c.points.iter().map(f))
+            .filter(|v| *v > 0.0 && v.is_finite())
+            .map(f64::log10)
+    };
+    let decades = |it: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = it.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        });
+        if lo.is_finite() {
+            (lo - 0.08, hi + 0.08)
+        } else {
+            (0.0, 1.0)
+        }
+    };
+    let p = Panel {
+        left: 80.0,
+        top: 40.0,
+        width: 440.0,
+        height: 300.0,
+        x: decades(&mut logs(|p| p.0)),
+        y: decades(&mut logs(|p| p.1)),
+    };
+    svg.rect(p.left, p.top, p.width, p.height, "none", Some("#444"));
+    // Ticks at 1, 2 and 5 times each power of ten inside the range.
+    for (axis, (lo, hi)) in [(0, p.x), (1, p.y)] {
+        for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
+            for m in [1.0, 2.0, 5.0] {
+                let v = (m * 10f64.powi(e)).log10();
+                if v < lo || v > hi {
+                    continue;
+                }
+                let text = format!("{}", m * 10f64.powi(e));
+                if axis == 0 {
+                    let (px, py) = p.at(v, p.y.0);
+                    svg.polyline(&[(px, py), (px, py + 4.0)], "#444", 1.0, None, 1.0);
+                    svg.text(px, py + 16.0, &text, 11.0, "middle");
+                } else {
+                    let (px, py) = p.at(p.x.0, v);
+                    svg.polyline(&[(px - 4.0, py), (px, py)], "#444", 1.0, None, 1.0);
+                    svg.text(px - 6.0, py + 4.0, &text, 11.0, "end");
+                }
+            }
+        }
+    }
+    svg.text(
+        p.left + p.width / 2.0,
+        p.top + p.height + 34.0,
+        xlabel,
+        13.0,
+        "middle",
+    );
+    svg.vtext(p.left - 50.0, p.top + p.height / 2.0, ylabel, 13.0);
+    svg.text(p.left + p.width / 2.0, p.top - 14.0, title, 14.0, "middle");
+    for (i, c) in curves.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = c
+            .points
+            .iter()
+            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+            .map(|(x, y)| (x.log10(), y.log10()))
+            .collect();
+        p.line(&mut svg, &pts, color(i), 2.0, None, 1.0);
+        for &(x, y) in &pts {
+            let (px, py) = p.at(x, y);
+            svg.circle(px, py, 3.0, color(i), color(i));
+        }
+        let ly = p.top + 14.0 + 18.0 * i as f64;
+        let lx = p.left + p.width + 16.0;
+        svg.polyline(
+            &[(lx, ly - 4.0), (lx + 20.0, ly - 4.0)],
+            color(i),
+            2.0,
+            None,
+            1.0,
+        );
+        svg.text(lx + 26.0, ly, &c.label, 12.0, "start");
+    }
+    svg.finish()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

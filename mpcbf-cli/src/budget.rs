@@ -1,0 +1,101 @@
+//! `mpcbf-gen budget`: the worst-case work of one control step, so a
+//! firmware engineer can budget the control period before flying
+//! (docs/runtime.md, "Worst-case work").
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use mpcbf_codegen::lower::{dims, safe_gradient_nonzeros};
+use mpcbf_runtime::{Settings, budget, budget_sparse};
+use serde::Serialize;
+
+/// What `budget --json` prints (documented in docs/runtime.md).
+#[derive(Serialize)]
+struct Report {
+    spec: String,
+    states: usize,
+    inputs: usize,
+    horizon: usize,
+    sets: usize,
+    safe_constraints: usize,
+    safe_gradient_nonzeros: usize,
+    max_subproblems: usize,
+    max_iterations_per_subproblem: usize,
+    max_iterations: usize,
+    flops_per_iteration: u64,
+    flops_per_iteration_dense: u64,
+    max_flops: u64,
+    gflops: f64,
+    max_step_seconds: f64,
+}
+
+/// Prints the budget of `spec`'s controller at the default settings, with
+/// the step time it implies at `gflops` sustained.
+pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
+    let problem = mpcbf_codegen::load(spec).map_err(crate::fail)?;
+    let d = dims(&problem, problem.fixed_points.len());
+    let settings = Settings::default();
+    let nnz = safe_gradient_nonzeros(&problem);
+    let b = budget_sparse(d, &settings, nnz);
+    let dense = budget(d, &settings);
+    let r = Report {
+        spec: spec.display().to_string(),
+        states: d.nx,
+        inputs: d.nu,
+        horizon: d.horizon,
+        sets: d.n_sets,
+        safe_constraints: d.n_safe,
+        safe_gradient_nonzeros: nnz,
+        max_subproblems: b.max_subproblems,
+        max_iterations_per_subproblem: settings.solver.max_iter,
+        max_iterations: b.max_iterations,
+        flops_per_iteration: b.flops_per_iteration,
+        flops_per_iteration_dense: dense.flops_per_iteration,
+        max_flops: b.max_flops(),
+        gflops,
+        max_step_seconds: b.max_flops() as f64 / (gflops * 1e9),
+    };
+    if json {
+        match serde_json::to_string_pretty(&r) {
+            Ok(s) => println!("{s}"),
+            Err(e) => {
+                eprintln!("error: cannot serialize the budget: {e}");
+                return Err(ExitCode::from(2));
+            }
+        }
+        return Ok(());
+    }
+    println!(
+        "worst case of one step of {} ({} states, {} inputs, N = {}, {} sets)",
+        r.spec, r.states, r.inputs, r.horizon, r.sets
+    );
+    println!(
+        "  subproblems          at most {} ({} sets × {} SCP rounds + 1 best effort)",
+        r.max_subproblems,
+        r.sets,
+        settings.scp_iters.max(1)
+    );
+    println!(
+        "  iterations           at most {} ({} per subproblem)",
+        r.max_iterations, r.max_iterations_per_subproblem
+    );
+    println!(
+        "  flops per iteration  {} ({} safe-set gradient nonzeros; {} if every gradient were dense)",
+        r.flops_per_iteration, r.safe_gradient_nonzeros, r.flops_per_iteration_dense
+    );
+    println!("  flops per step       at most {}", r.max_flops);
+    println!(
+        "  step time            at most {} at {} Gflop/s sustained",
+        seconds(r.max_step_seconds),
+        gflops
+    );
+    Ok(())
+}
+
+fn seconds(s: f64) -> String {
+    if s >= 1e-3 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{:.1} µs", s * 1e6)
+    }
+}

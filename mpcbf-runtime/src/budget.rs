@@ -1,0 +1,121 @@
+//! The worst case of one control step, for budgeting a control period on
+//! a target before it is flown: how many subproblems and interior-point
+//! iterations a step can take at most, and what one iteration costs in
+//! floating-point operations.
+//!
+//! The bounds on solves and iterations are exact consequences of the step's
+//! structure (docs/runtime.md, "Worst-case work"): every terminal set is
+//! tried at most `scp_iters` rounds, the best-effort plan is one more solve,
+//! and no solve runs past `max_iter`. [`Controller::last_work`] reports what
+//! a step really took, and tests hold it to these bounds.
+//!
+//! The flop count is a model of the dense arithmetic of one iteration
+//! (multiplications and additions both counted, divisions and square roots
+//! as one each), taken term by term from the code in [`crate::ipm`]: the
+//! rollout, the constraint evaluations (as affine rows; the model's own
+//! polynomial evaluations come on top), the stage gradients, the adjoint
+//! recursion, the Riccati factorization and two Newton directions
+//! (predictor and corrector). Zero blocks the solver skips (the augmented
+//! state's) are not counted; zero *entries* are, so sparse models do less.
+//!
+//! [`Controller::last_work`]: crate::Controller::last_work
+
+use crate::controller::Settings;
+use crate::model::Dims;
+use crate::stages::{max_constraints, xi_len};
+
+/// The worst case of one step of a controller with these dimensions and
+/// settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Budget {
+    /// Convex subproblems one step can solve at most.
+    pub max_subproblems: usize,
+    /// Interior-point iterations one step can take at most.
+    pub max_iterations: usize,
+    /// Floating-point operations of one interior-point iteration (the
+    /// dense model above).
+    pub flops_per_iteration: u64,
+}
+
+impl Budget {
+    /// The worst case of one step: `max_iterations × flops_per_iteration`.
+    pub const fn max_flops(&self) -> u64 {
+        self.max_iterations as u64 * self.flops_per_iteration
+    }
+}
+
+/// The worst case of one step ([`Budget`]), counting every safe-set
+/// gradient as dense (`n_safe · nx` nonzeros): a bound for any model of
+/// these dimensions. [`budget_sparse`] counts a model's own nonzeros.
+pub const fn budget(d: Dims, s: &Settings) -> Budget {
+    budget_sparse(d, s, d.n_safe * d.nx)
+}
+
+/// [`budget`] for a model whose safe-set gradients have `safe_nonzeros`
+/// structural nonzeros in all (a box row has one): the stage Hessian's
+/// rank-one updates skip zero entries, so they cost what is there.
+pub const fn budget_sparse(d: Dims, s: &Settings, safe_nonzeros: usize) -> Budget {
+    let rounds = if s.scp_iters == 0 { 1 } else { s.scp_iters };
+    // Every set's rounds, or the horizon-only baseline's, then the
+    // best-effort solve when none verified.
+    let solves = if s.terminal_sets {
+        d.n_sets * rounds + 1
+    } else {
+        rounds + 1
+    };
+    Budget {
+        max_subproblems: solves,
+        max_iterations: solves * s.solver.max_iter,
+        flops_per_iteration: flops_per_iteration(d, safe_nonzeros),
+    }
+}
+
+/// Floating-point operations of one interior-point iteration (see the
+/// module documentation for what is counted), for safe-set gradients with
+/// `safe_nonzeros` nonzeros over all `n_safe` rows.
+pub const fn flops_per_iteration(d: Dims, safe_nonzeros: usize) -> u64 {
+    let n = xi_len(d) as u64; // the solver's state
+    let na = d.nx as u64; // the part the dynamics act on
+    let m = d.nu as u64;
+    let stages = d.horizon as u64;
+    let p = max_constraints(d) as u64;
+    let nb = 2 * stages * m;
+    // Per stage: x⁺ = A x + B u + c.
+    let dynamics = 2 * (na * na + n * m) + n;
+    // The rollout of the iterate, and the forward pass of each direction.
+    let rollouts = 3 * stages * dynamics;
+    // Constraint values and Jacobian rows (affine rows), and the stage
+    // gradients: the cost's Q, M, R products plus Jᵀz.
+    let constraints = p * 2 * na;
+    let gradients = stages * 2 * (n * n + n * m + m * m) + p * 2 * (n + m);
+    // Adjoint recursions: the dual residual's and each direction's (with
+    // the gains' Kᵀρ term).
+    let adjoint = stages * 2 * (n * m + na * na);
+    let adjoints = 3 * adjoint + 2 * stages * 2 * n * m;
+    // The Riccati factorization: the stage Hessian (a rank-one update per
+    // constraint row, over its nonzeros: a safe-set row's lie in x, an
+    // input row's in u, the terminal row is dense in x), P·A, P·B, R̃uu,
+    // R̃ux, an m × m Cholesky, the gains, the next P and its symmetrization.
+    let nnz = safe_nonzeros as u64;
+    let hessian =
+        stages * nnz * 2 * (n + m) + stages * d.n_rows as u64 * 2 * m * m + 2 * na * (n + m);
+    let riccati_stage = 2 * n * na * na
+        + 2 * n * n * m
+        + 2 * m * m * n
+        + 2 * m * na * n
+        + (m * m * m) / 3
+        + m
+        + 2 * m * m * n
+        + 2 * na * na * na
+        + 2 * n * n * m
+        + n * n;
+    let factor = hessian + stages * riccati_stage;
+    // Each direction's affine terms (two triangular solves per stage) and
+    // its slacks' and duals' steps; the step lengths and the update.
+    let solves = 2 * stages * 2 * m * m;
+    let steps = 2 * (p * (2 * (n + m) + 6) + nb * 6);
+    let update = 4 * (p + nb) + stages * m * 2;
+    // Reciprocals, residuals and the complementarity measure.
+    let scalars = 8 * (p + nb);
+    rollouts + constraints + gradients + adjoints + factor + solves + steps + update + scalars
+}
