@@ -11,7 +11,8 @@
 //! (each step's time is its median over the replays), the subproblems per
 //! step and the interior-point iterations per subproblem, then the fitted
 //! log-log slopes in `N` and in `nx`, as a Markdown table. It writes the
-//! table and a log-log plot into `SCALING_OUT` (default `target/scaling`).
+//! table and a log-log plot into `SCALING_OUT` (relative to the workspace
+//! root; default `target/scaling`).
 //! `SCALING_REPLAYS` sets the replays per chain (default 5).
 //!
 //! All chains run in one process, one after the other, so their ratios are
@@ -156,9 +157,11 @@ fn main() {
         "step median (µs)",
         "Generated controllers: step time against size",
     );
-    let out = std::env::var("SCALING_OUT")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|_| mpcbf_tests::root().join("target/scaling"));
+    // Relative to the workspace root: cargo runs benchmarks in the
+    // package's directory, which is not where a user typed the command.
+    let out = mpcbf_tests::root().join(
+        std::env::var("SCALING_OUT").unwrap_or_else(|_| "target/scaling".to_string()),
+    );
     std::fs::create_dir_all(&out).expect("the output directory can be created");
     std::fs::write(out.join("scaling.md"), &md).expect("the table can be written");
     std::fs::write(out.join("scaling.svg"), svg).expect("the plot can be written");
