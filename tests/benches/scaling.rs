@@ -159,9 +159,8 @@ fn main() {
     );
     // Relative to the workspace root: cargo runs benchmarks in the
     // package's directory, which is not where a user typed the command.
-    let out = mpcbf_tests::root().join(
-        std::env::var("SCALING_OUT").unwrap_or_else(|_| "target/scaling".to_string()),
-    );
+    let out = mpcbf_tests::root()
+        .join(std::env::var("SCALING_OUT").unwrap_or_else(|_| "target/scaling".to_string()));
     std::fs::create_dir_all(&out).expect("the output directory can be created");
     std::fs::write(out.join("scaling.md"), &md).expect("the table can be written");
     std::fs::write(out.join("scaling.svg"), svg).expect("the plot can be written");
