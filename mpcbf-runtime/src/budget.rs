@@ -16,7 +16,9 @@
 //! polynomial evaluations come on top), the stage gradients, the adjoint
 //! recursion, the Riccati factorization and two Newton directions
 //! (predictor and corrector). Zero blocks the solver skips (the augmented
-//! state's) are not counted; zero *entries* are, so sparse models do less.
+//! state's) are not counted. Zero *entries* are, except in the safe-set
+//! gradients, whose structural nonzeros [`budget_sparse`] takes, because
+//! the stage Hessian's rank-one updates skip zero entries.
 //!
 //! [`Controller::last_work`]: crate::Controller::last_work
 
@@ -45,8 +47,9 @@ impl Budget {
 }
 
 /// The worst case of one step ([`Budget`]), counting every safe-set
-/// gradient as dense (`n_safe · nx` nonzeros): a bound for any model of
-/// these dimensions. [`budget_sparse`] counts a model's own nonzeros.
+/// gradient as dense (`n_safe · nx` nonzeros): the solver's arithmetic for
+/// any model of these dimensions (the model's own evaluations come on
+/// top). [`budget_sparse`] counts a model's own nonzeros.
 pub const fn budget(d: Dims, s: &Settings) -> Budget {
     budget_sparse(d, s, d.n_safe * d.nx)
 }

@@ -24,6 +24,19 @@ pub const fn xi_len(d: Dims) -> usize {
     d.nx + if d.rate { d.nu } else { 0 }
 }
 
+/// The solver's problem shape for a model's subproblems: the state `ξ`
+/// ([`xi_len`]), of which the dynamics act on the first `nx` entries.
+#[inline(always)]
+pub const fn shape(d: Dims) -> crate::ipm::Shape {
+    crate::ipm::Shape {
+        nx: xi_len(d),
+        nu: d.nu,
+        n: d.horizon,
+        p: max_constraints(d),
+        na: d.nx,
+    }
+}
+
 /// No terminal constraint (best effort, or the horizon-only baseline).
 pub const NO_SET: usize = usize::MAX;
 
@@ -229,14 +242,7 @@ pub struct Subproblem<'a, M: Model> {
 impl<M: Model> Stages for Subproblem<'_, M> {
     #[inline(always)]
     fn shape(&self) -> crate::ipm::Shape {
-        let d = self.model.dims();
-        crate::ipm::Shape {
-            nx: xi_len(d),
-            nu: d.nu,
-            n: d.horizon,
-            p: max_constraints(d),
-            na: d.nx,
-        }
+        shape(self.model.dims())
     }
 
     #[inline(always)]
@@ -460,11 +466,7 @@ impl Costs<'_> {
                 for (t, w) in [(0, prev), (1, 1.0)] {
                     for i in 0..nu {
                         for j in 0..nu {
-                            let s2 = if d.rate {
-                                2.0 * cost.s[i * nu + j] * w
-                            } else {
-                                0.0
-                            };
+                            let s2 = 2.0 * cost.s[i * nu + j] * w;
                             if d.rate {
                                 self.q[t * q2 + (nx + i) * nxi + nx + j] = s2;
                                 self.m[t * m1 + (nx + i) * nu + j] = -s2;

@@ -41,8 +41,8 @@ fn within_budget<M: Model + Clone>(name: &str, m: M, steps: usize, fail: bool) -
             w.subproblems <= b.max_subproblems && w.iterations <= b.max_iterations,
             "{name} step {k} ({status:?}): {w:?} beyond the budget {b:?}"
         );
-        // Every counted solve took at least one iteration unless it failed
-        // at once, and a certified step with a new plan solved something.
+        // A step with a new plan solved at least one subproblem, in at
+        // least one iteration.
         if matches!(status, mpcbf_runtime::Status::Optimal { .. }) {
             assert!(
                 w.subproblems >= 1 && w.iterations >= 1,
@@ -75,7 +75,7 @@ fn steps_stay_within_the_worst_case_budget() {
         within_budget("van_der_pol", generated::van_der_pol::VanDerPol, 200, false),
         within_budget("quadrotor", generated::quadrotor::Quadrotor, 5, false),
     ];
-    // The budget is a bound, not a guess: the loops use a fraction of it.
+    // Every loop solved something, so the bound was exercised.
     assert!(most.iter().all(|&m| m > 0), "{most:?}");
     // With the solver failing, steps solve nothing and count nothing.
     assert_eq!(

@@ -1,7 +1,6 @@
 //! The controller's workspace: its areas, declared once (length, carving
 //! and offsets come from this one table), and the solver's shape.
 
-use crate::ipm::Shape;
 use crate::layout::layout;
 use crate::model::Dims;
 use crate::stages::{max_constraints, xi_len};
@@ -39,18 +38,6 @@ impl Sizes {
             ds: if d.nonlinear { d.horizon } else { 1 },
             xi: xi_len(d),
         }
-    }
-}
-
-/// The solver's problem shape for a model: the state carries the previous
-/// input when the cost has a rate term (see [`crate::stages`]).
-pub const fn shape(d: Dims) -> Shape {
-    Shape {
-        nx: xi_len(d),
-        nu: d.nu,
-        n: d.horizon,
-        p: max_constraints(d),
-        na: d.nx,
     }
 }
 

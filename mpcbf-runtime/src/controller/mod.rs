@@ -25,8 +25,8 @@
 
 use crate::ipm::{self, Work};
 use crate::model::{Dims, Model, SafeKind};
-use crate::stages::{self, max_constraints};
-use layout::{Areas, Sizes, shape};
+use crate::stages::{self, max_constraints, shape};
+use layout::{Areas, Sizes};
 
 /// What was applied this step.
 #[derive(Debug, Clone, Copy, PartialEq)]

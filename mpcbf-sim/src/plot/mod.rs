@@ -563,15 +563,7 @@ pub fn loglog(curves: &[Curve], xlabel: &str, ylabel: &str, title: &str) -> Stri
             }
         }
     }
-    svg.text(
-        p.left + p.width / 2.0,
-        p.top + p.height + 34.0,
-        xlabel,
-        13.0,
-        "middle",
-    );
-    svg.vtext(p.left - 50.0, p.top + p.height / 2.0, ylabel, 13.0);
-    svg.text(p.left + p.width / 2.0, p.top - 14.0, title, 14.0, "middle");
+    p.labels(&mut svg, xlabel, ylabel, title);
     for (i, c) in curves.iter().enumerate() {
         let pts: Vec<(f64, f64)> = c
             .points

@@ -404,6 +404,12 @@ impl Panel {
             svg.polyline(&[(px - 4.0, py), (px, py)], "#444", 1.0, None, 1.0);
             svg.text(px - 6.0, py + 4.0, &label(t), 11.0, "end");
         }
+        self.labels(svg, xlabel, ylabel, title);
+    }
+
+    /// The axis labels and the title, without the frame or ticks (for
+    /// plots that draw their own ticks, such as log axes).
+    pub fn labels(&self, svg: &mut Svg, xlabel: &str, ylabel: &str, title: &str) {
         svg.text(
             self.left + self.width / 2.0,
             self.top + self.height + 34.0,
