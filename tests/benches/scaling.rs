@@ -20,7 +20,7 @@
 
 use std::fmt::Write as _;
 
-use mpcbf_runtime::{Model, Settings, budget};
+use mpcbf_runtime::{Model, Settings, budget_sparse};
 use mpcbf_sim::plot::{Curve, loglog};
 use mpcbf_tests::{scaling, timing};
 
@@ -36,7 +36,11 @@ fn measure<M: Model + Clone>(k: usize, n: usize, m: M, replays: usize) -> Row {
     let path = mpcbf_tests::root().join(format!("tests/scaling/chain{k}_n{n}.mpcbf"));
     let p = mpcbf_codegen::load(&path).expect("the chain's spec loads");
     let s = &p.scenarios[0];
-    let flops_per_iteration = budget(m.dims(), &Settings::default()).flops_per_iteration;
+    // The chains' safe sets are boxes: one gradient nonzero per row, which
+    // the stage Hessian's updates exploit and the count must too.
+    let nnz = mpcbf_codegen::lower::safe_gradient_nonzeros(&p);
+    let flops_per_iteration =
+        budget_sparse(m.dims(), &Settings::default(), nnz).flops_per_iteration;
     let times = timing::closed_loop(m, &s.x0, s.steps, replays);
     eprintln!(
         "chain{k}_n{n}: median {:.1} µs, {:.2} iterations per subproblem",
