@@ -34,6 +34,7 @@
 //!   residual and the Newton direction run.
 
 mod layout;
+mod products;
 mod residuals;
 mod riccati;
 

@@ -4,6 +4,7 @@
 //! the dual residual, and a forward rollout gives the direction.
 
 use super::layout::View;
+use super::products;
 use super::residuals::newton_rhs;
 use super::{Dynamics, Shape, Stages, cost_of, dot_n, jac_row, stage_range};
 use crate::dense::{cholesky, cholesky_solve, dot};
@@ -131,6 +132,8 @@ pub(super) fn factor<P: Stages, const V: bool>(
     p: usize,
 ) -> bool {
     let (nx, nu, n, na) = (s.nx, s.nu, s.n, s.na);
+    // Compile-time for a generated model, so only one form is compiled in.
+    let sparse = na >= products::SPARSE_FROM;
     let mut off = p.saturating_sub(prob.count(n));
     // P_N = Q̃_N.
     if !stage_hessian(prob, s, w, n, off) {
@@ -146,24 +149,7 @@ pub(super) fn factor<P: Stages, const V: bool>(
             return false;
         }
         // PA = P A (zero beyond column na), PB = P B.
-        for i in 0..nx {
-            for j in 0..nx {
-                let mut v = 0.0;
-                if j < na {
-                    for l in 0..na {
-                        v += w.pm[i * nx + l] * dk.a[l * nx + j];
-                    }
-                }
-                w.pa[i * nx + j] = v;
-            }
-            for j in 0..nu {
-                let mut v = 0.0;
-                for l in 0..nx {
-                    v += w.pm[i * nx + l] * dk.b[l * nu + j];
-                }
-                w.pb[i * nu + j] = v;
-            }
-        }
+        products::pa_pb(sparse, dk.a, dk.b, s, w.pm, w.pa, w.pb);
         let (Some(ruu), Some(gain)) = (
             w.ruu.get_mut(k * nu * nu..(k + 1) * nu * nu),
             w.gain.get_mut(k * nu * nx..(k + 1) * nu * nx),
@@ -171,24 +157,7 @@ pub(super) fn factor<P: Stages, const V: bool>(
             return false;
         };
         // R̃uu = R̃ + BᵀPB, R̃ux = M̃ᵀ + BᵀPA.
-        for a in 0..nu {
-            for b in 0..nu {
-                let mut v = w.rt[a * nu + b];
-                for l in 0..nx {
-                    v += dk.b[l * nu + a] * w.pb[l * nu + b];
-                }
-                ruu[a * nu + b] = v;
-            }
-            for j in 0..nx {
-                let mut v = w.mt[j * nu + a];
-                if j < na {
-                    for l in 0..nx {
-                        v += dk.b[l * nu + a] * w.pa[l * nx + j];
-                    }
-                }
-                w.rux[a * nx + j] = v;
-            }
-        }
+        products::ruu_rux(sparse, dk.b, s, w.rt, w.mt, w.pb, w.pa, ruu, w.rux);
         if !factor_spd(ruu, w.diag, nu) {
             return false;
         }
@@ -209,14 +178,11 @@ pub(super) fn factor<P: Stages, const V: bool>(
             break;
         }
         // P ← Q̃ + AᵀPA + R̃uxᵀK, symmetrized against rounding.
+        w.pn.copy_from_slice(w.qt);
+        products::add_apa(sparse, dk.a, s, w.pa, w.pn);
         for i in 0..nx {
             for j in 0..nx {
-                let mut v = w.qt[i * nx + j];
-                if i < na && j < na {
-                    for l in 0..na {
-                        v += dk.a[l * nx + i] * w.pa[l * nx + j];
-                    }
-                }
+                let mut v = w.pn[i * nx + j];
                 for a in 0..nu {
                     v += w.rux[a * nx + i] * gain[a * nx + j];
                 }
