@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use mpcbf_codegen::lower::{dims, safe_gradient_nonzeros};
+use mpcbf_codegen::lower::{dims, nonzeros};
 use mpcbf_runtime::{Settings, budget, budget_sparse};
 use serde::Serialize;
 
@@ -19,6 +19,8 @@ struct Report {
     sets: usize,
     safe_constraints: usize,
     safe_gradient_nonzeros: usize,
+    a_nonzeros: usize,
+    b_nonzeros: usize,
     max_subproblems: usize,
     max_iterations_per_subproblem: usize,
     max_iterations: usize,
@@ -35,8 +37,8 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(crate::fail)?;
     let d = dims(&problem, problem.fixed_points.len());
     let settings = Settings::default();
-    let nnz = safe_gradient_nonzeros(&problem);
-    let b = budget_sparse(d, &settings, nnz);
+    let nz = nonzeros(&problem);
+    let b = budget_sparse(d, &settings, nz);
     let dense = budget(d, &settings);
     let r = Report {
         spec: spec.display().to_string(),
@@ -45,7 +47,9 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         horizon: d.horizon,
         sets: d.n_sets,
         safe_constraints: d.n_safe,
-        safe_gradient_nonzeros: nnz,
+        safe_gradient_nonzeros: nz.safe_gradients,
+        a_nonzeros: nz.a,
+        b_nonzeros: nz.b,
         max_subproblems: b.max_subproblems,
         max_iterations_per_subproblem: settings.solver.max_iter,
         max_iterations: b.max_iterations,
@@ -80,8 +84,12 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         r.max_iterations, r.max_iterations_per_subproblem
     );
     println!(
-        "  flops per iteration  {} ({} safe-set gradient nonzeros; {} if every gradient were dense)",
-        r.flops_per_iteration, r.safe_gradient_nonzeros, r.flops_per_iteration_dense
+        "  flops per iteration  {} ({} nonzeros in the safe-set gradients, {} in A_d, {} in B_d; {} if all were dense)",
+        r.flops_per_iteration,
+        r.safe_gradient_nonzeros,
+        r.a_nonzeros,
+        r.b_nonzeros,
+        r.flops_per_iteration_dense
     );
     println!("  flops per step       at most {}", r.max_flops);
     println!(

@@ -179,10 +179,15 @@ fn budget_prints_the_worst_case_of_a_step() {
         assert!((get("max_step_seconds") - t).abs() <= 1e-12 * t);
     }
     // The quadrotor's safe set is a box (24 rows of one nonzero each) and a
-    // pillar (two): 26 gradient nonzeros of 25 × 12, so its sparse count is
-    // well below the dense one.
+    // pillar (two): 26 gradient nonzeros of 25 × 12. Its A_d is the ZOH
+    // of four chains: x and y of four states each (position, velocity,
+    // angle, rate: 4 + 3 + 2 + 1 nonzeros), z and yaw of two (2 + 1), so
+    // 26 of 144; B_d reaches every state of its chain from its input, 12 of
+    // 48. So its sparse count is well below the dense one.
     let out = mpcbf_gen(&["budget", "specs/quadrotor.mpcbf", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["safe_gradient_nonzeros"], 26);
+    assert_eq!(v["a_nonzeros"], 26);
+    assert_eq!(v["b_nonzeros"], 12);
     assert!(v["flops_per_iteration"].as_u64() < v["flops_per_iteration_dense"].as_u64());
 }

@@ -9,7 +9,7 @@
 
 use mpcbf_dsl::model::{Method, Mode};
 use mpcbf_dsl::{Polynomial, Problem};
-use mpcbf_runtime::{Dims, SafeKind};
+use mpcbf_runtime::{Dims, Nonzeros, SafeKind};
 use nalgebra::DMatrix;
 
 use crate::certificate::{Certificate, Invariance, SetFacts, Verified};
@@ -336,15 +336,23 @@ pub fn dims(p: &Problem, n_sets: usize) -> Dims {
     }
 }
 
-/// The structural nonzeros of the safe-set gradients, over all
-/// constraints: the states each `g_i` depends on (a box row has one). The
-/// worst-case budget counts the stage Hessian's work by them
-/// ([`mpcbf_runtime::budget_sparse`]).
-pub fn safe_gradient_nonzeros(p: &Problem) -> usize {
-    p.safe_set
-        .iter()
-        .map(|c| (0..p.n()).filter(|&j| !c.g.derivative(j).is_zero()).count())
-        .sum()
+/// The structural nonzeros the worst-case budget counts the solver's work
+/// by ([`mpcbf_runtime::budget_sparse`]): the states each safe-set `g_i`
+/// depends on (a box row has one), and the nonzero entries of `A_d` and
+/// `B_d` (all of them for polynomial dynamics, whose Jacobian changes).
+pub fn nonzeros(p: &Problem) -> Nonzeros {
+    let (n, m) = (p.n(), p.m());
+    let count = |mat: &DMatrix<f64>| mat.iter().filter(|&&v| v != 0.0).count();
+    let dense = p.polynomial.is_some();
+    Nonzeros {
+        safe_gradients: p
+            .safe_set
+            .iter()
+            .map(|c| (0..n).filter(|&j| !c.g.derivative(j).is_zero()).count())
+            .sum(),
+        a: if dense { n * n } else { count(&p.discrete.a) },
+        b: if dense { n * m } else { count(&p.discrete.b) },
+    }
 }
 
 /// Lowers a problem and its verified certificate.

@@ -16,15 +16,41 @@
 //! polynomial evaluations come on top), the stage gradients, the adjoint
 //! recursion, the Riccati factorization and two Newton directions
 //! (predictor and corrector). Zero blocks the solver skips (the augmented
-//! state's) are not counted. Zero *entries* are, except in the safe-set
-//! gradients, whose structural nonzeros [`budget_sparse`] takes, because
-//! the stage Hessian's rank-one updates skip zero entries.
+//! state's) are not counted. Zero *entries* are, except where the code
+//! skips them: in the safe-set gradients (the stage Hessian's rank-one
+//! updates) and, from `SPARSE_FROM` dynamic states on, in `A` and `B` (the
+//! Riccati products, `ipm/products.rs`). [`budget_sparse`] takes those
+//! structural nonzeros ([`Nonzeros`]); [`budget`] assumes them dense.
 //!
 //! [`Controller::last_work`]: crate::Controller::last_work
 
 use crate::controller::Settings;
+use crate::ipm::SPARSE_FROM;
 use crate::model::Dims;
 use crate::stages::{max_constraints, xi_len};
+
+/// The structural nonzeros the solver's arithmetic depends on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Nonzeros {
+    /// Of the safe-set gradients, over all `n_safe` rows (a box row has one).
+    pub safe_gradients: usize,
+    /// Of `A_d` (`nx × nx`; every entry for nonlinear dynamics, whose
+    /// Jacobian changes).
+    pub a: usize,
+    /// Of `B_d` (`nx × nu`).
+    pub b: usize,
+}
+
+impl Nonzeros {
+    /// Every entry: the most any model of these dimensions can have.
+    pub const fn dense(d: Dims) -> Self {
+        Nonzeros {
+            safe_gradients: d.n_safe * d.nx,
+            a: d.nx * d.nx,
+            b: d.nx * d.nu,
+        }
+    }
+}
 
 /// The worst case of one step of a controller with these dimensions and
 /// settings.
@@ -46,18 +72,17 @@ impl Budget {
     }
 }
 
-/// The worst case of one step ([`Budget`]), counting every safe-set
-/// gradient as dense (`n_safe · nx` nonzeros): the solver's arithmetic for
-/// any model of these dimensions (the model's own evaluations come on
-/// top). [`budget_sparse`] counts a model's own nonzeros.
+/// The worst case of one step ([`Budget`]), counting every entry as a
+/// nonzero ([`Nonzeros::dense`]): the solver's arithmetic for any model of
+/// these dimensions (the model's own evaluations come on top).
+/// [`budget_sparse`] counts a model's own nonzeros.
 pub const fn budget(d: Dims, s: &Settings) -> Budget {
-    budget_sparse(d, s, d.n_safe * d.nx)
+    budget_sparse(d, s, Nonzeros::dense(d))
 }
 
-/// [`budget`] for a model whose safe-set gradients have `safe_nonzeros`
-/// structural nonzeros in all (a box row has one): the stage Hessian's
-/// rank-one updates skip zero entries, so they cost what is there.
-pub const fn budget_sparse(d: Dims, s: &Settings, safe_nonzeros: usize) -> Budget {
+/// [`budget`] for a model with these structural nonzeros: the code skips
+/// zero entries where the module documentation says, so they cost nothing.
+pub const fn budget_sparse(d: Dims, s: &Settings, nz: Nonzeros) -> Budget {
     let rounds = if s.scp_iters == 0 { 1 } else { s.scp_iters };
     // Every set's rounds, or the horizon-only baseline's, then the
     // best-effort solve when none verified.
@@ -69,14 +94,14 @@ pub const fn budget_sparse(d: Dims, s: &Settings, safe_nonzeros: usize) -> Budge
     Budget {
         max_subproblems: solves,
         max_iterations: solves * s.solver.max_iter,
-        flops_per_iteration: flops_per_iteration(d, safe_nonzeros),
+        flops_per_iteration: flops_per_iteration(d, nz),
     }
 }
 
 /// Floating-point operations of one interior-point iteration (see the
-/// module documentation for what is counted), for safe-set gradients with
-/// `safe_nonzeros` nonzeros over all `n_safe` rows.
-pub const fn flops_per_iteration(d: Dims, safe_nonzeros: usize) -> u64 {
+/// module documentation for what is counted) for a model with these
+/// structural nonzeros.
+pub const fn flops_per_iteration(d: Dims, nz: Nonzeros) -> u64 {
     let n = xi_len(d) as u64; // the solver's state
     let na = d.nx as u64; // the part the dynamics act on
     let m = d.nu as u64;
@@ -99,19 +124,22 @@ pub const fn flops_per_iteration(d: Dims, safe_nonzeros: usize) -> u64 {
     // constraint row, over its nonzeros: a safe-set row's lie in x, an
     // input row's in u, the terminal row is dense in x), P·A, P·B, R̃uu,
     // R̃ux, an m × m Cholesky, the gains, the next P and its symmetrization.
-    let nnz = safe_nonzeros as u64;
+    let nnz = nz.safe_gradients as u64;
     let hessian =
         stages * nnz * 2 * (n + m) + stages * d.n_rows as u64 * 2 * m * m + 2 * na * (n + m);
-    let riccati_stage = 2 * n * na * na
-        + 2 * n * n * m
-        + 2 * m * m * n
-        + 2 * m * na * n
-        + (m * m * m) / 3
-        + m
-        + 2 * m * m * n
-        + 2 * na * na * na
-        + 2 * n * n * m
-        + n * n;
+    // P·A, P·B, BᵀPB, BᵀPA, AᵀPA: dense inner products, or sums over the
+    // nonzero entries of A and of B̄ (B and, with a rate term, the identity
+    // that carries the input into ξ).
+    let products = if d.nx >= SPARSE_FROM {
+        let a = nz.a as u64;
+        let bbar = nz.b as u64 + if d.rate { m } else { 0 };
+        2 * n * a + 2 * n * bbar + 2 * m * bbar + 2 * na * bbar + 2 * na * a
+    } else {
+        2 * n * na * na + 2 * n * n * m + 2 * m * m * n + 2 * m * na * n + 2 * na * na * na
+    };
+    // The rest of a stage: the m × m Cholesky, the gains, R̃uxᵀK and the
+    // symmetrization.
+    let riccati_stage = products + (m * m * m) / 3 + m + 2 * m * m * n + 2 * n * n * m + n * n;
     let factor = hessian + stages * riccati_stage;
     // Each direction's affine terms (two triangular solves per stage) and
     // its slacks' and duals' steps; the step lengths and the update.

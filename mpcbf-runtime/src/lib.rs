@@ -18,7 +18,7 @@ mod layout;
 pub mod model;
 pub mod stages;
 
-pub use budget::{Budget, budget, budget_sparse};
+pub use budget::{Budget, Nonzeros, budget, budget_sparse};
 pub use controller::{
     BuildError, Controller, Plan, Settings, Status, StepWork, Subproblem, n_constraints,
     workspace_len,

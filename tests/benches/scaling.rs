@@ -36,11 +36,11 @@ fn measure<M: Model + Clone>(k: usize, n: usize, m: M, replays: usize) -> Row {
     let path = mpcbf_tests::root().join(format!("tests/scaling/chain{k}_n{n}.mpcbf"));
     let p = mpcbf_codegen::load(&path).expect("the chain's spec loads");
     let s = &p.scenarios[0];
-    // The chains' safe sets are boxes: one gradient nonzero per row, which
-    // the stage Hessian's updates exploit and the count must too.
-    let nnz = mpcbf_codegen::lower::safe_gradient_nonzeros(&p);
-    let flops_per_iteration =
-        budget_sparse(m.dims(), &Settings::default(), nnz).flops_per_iteration;
+    // The chains' safe sets are boxes (one gradient nonzero per row) and
+    // their A_d, B_d sparse; the solver skips those zeros, so the count
+    // must too.
+    let nz = mpcbf_codegen::lower::nonzeros(&p);
+    let flops_per_iteration = budget_sparse(m.dims(), &Settings::default(), nz).flops_per_iteration;
     let times = timing::closed_loop(m, &s.x0, s.steps, replays);
     eprintln!(
         "chain{k}_n{n}: median {:.1} µs, {:.2} iterations per subproblem",

@@ -19,11 +19,7 @@ fn row<M: Model + Clone>(name: &str, m: M, replays: usize) {
     let p = mpcbf_codegen::load(&path).expect("the spec loads");
     let s = &p.scenarios[0];
     let d = m.dims();
-    let b = budget_sparse(
-        d,
-        &Settings::default(),
-        mpcbf_codegen::lower::safe_gradient_nonzeros(&p),
-    );
+    let b = budget_sparse(d, &Settings::default(), mpcbf_codegen::lower::nonzeros(&p));
     let t = timing::closed_loop(m, &s.x0, s.steps, replays);
     let worst = t.iterations.iter().copied().max().unwrap_or(0);
     println!(

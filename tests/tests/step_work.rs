@@ -2,7 +2,7 @@
 //! prints, and dropping the previous input from the solver's state when the
 //! cost has no rate term changes nothing but the work.
 
-use mpcbf_codegen::lower::{lower, safe_gradient_nonzeros};
+use mpcbf_codegen::lower::{lower, nonzeros};
 use mpcbf_runtime::{BuildError, Controller, Model, Settings, budget_sparse, workspace_len};
 use mpcbf_sim::Interpreted;
 use mpcbf_tests::{generated, root};
@@ -28,7 +28,7 @@ fn within_budget<M: Model + Clone>(name: &str, m: M, steps: usize, fail: bool) -
     let (p, _) = problem(&format!("specs/{name}.mpcbf"));
     let d = m.dims();
     let settings = Settings::default();
-    let b = budget_sparse(d, &settings, safe_gradient_nonzeros(&p));
+    let b = budget_sparse(d, &settings, nonzeros(&p));
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
     c.inject_solver_failure(fail);

@@ -35,6 +35,7 @@
 
 mod layout;
 mod products;
+pub(crate) use products::SPARSE_FROM;
 mod residuals;
 mod riccati;
 

@@ -17,7 +17,7 @@ use super::Shape;
 /// used. On `step_profile` under callgrind the sparse form cost linear2d
 /// and Van der Pol (2 states) +3 % instructions, and saved the double
 /// integrator (4 states) 1 % and the quadrotor (12 states) 19 %.
-pub(super) const SPARSE_FROM: usize = 4;
+pub(crate) const SPARSE_FROM: usize = 4;
 
 /// `pa = P A` (zero beyond column `na`) and `pb = P B`.
 #[inline(always)]
