@@ -226,12 +226,16 @@ pub fn h(set: &TerminalSet<'_>, x: &[f64]) -> f64 {
 /// The local law `ū + K (x − x̄)` of a terminal set.
 #[inline(always)]
 pub fn backup_input(set: &TerminalSet<'_>, x: &[f64], u: &mut [f64]) {
-    let (n, m) = (set.center.len(), set.input.len());
-    for i in 0..m {
-        let mut v = set.input[i];
-        for k in 0..n {
-            v += set.k[i * n + k] * (x[k] - set.center[k]);
+    // Zipped rather than indexed: `local_law` is not always inlined, and
+    // without the set's constant lengths in view the optimizer would keep a
+    // bounds check (and a panic) on the step path (tests/panic-check).
+    let n = set.center.len();
+    for (i, (u, v0)) in u.iter_mut().zip(set.input).enumerate() {
+        let row = set.k.get(i * n..(i + 1) * n).unwrap_or(&[]);
+        let mut v = *v0;
+        for ((k, x), c) in row.iter().zip(x).zip(set.center) {
+            v += k * (x - c);
         }
-        u[i] = v;
+        *u = v;
     }
 }

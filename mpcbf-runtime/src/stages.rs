@@ -480,11 +480,27 @@ impl Costs<'_> {
                 let mut constant = 0.0;
                 for (t, w, times) in [(1, cost.q, (n - 1) as f64), (2, cost.p, 1.0)] {
                     matvec(w, nx, nx, cost.goal, scratch);
-                    for i in 0..nx {
-                        for j in 0..nx {
-                            self.q[t * q2 + i * nxi + j] = 2.0 * w[i * nx + j];
+                    // Row by row through iterators rather than indexed:
+                    // from nx = 4 on the optimizer cannot prove
+                    // `t·ξ² + i·ξ + j` in bounds, and the step path must hold
+                    // no panic (tests/panic-check). The rows are taken one at
+                    // a time, not zipped (see `ipm::riccati`'s forward pass).
+                    let stage = (
+                        self.q.get_mut(t * q2..(t + 1) * q2),
+                        self.qv.get_mut(t * nxi..(t + 1) * nxi),
+                    );
+                    if let (Some(q), Some(qv)) = stage {
+                        let (mut q_rows, mut w_rows) =
+                            (q.chunks_exact_mut(nxi), w.chunks_exact(nx));
+                        for (qv, s) in qv.iter_mut().zip(scratch.iter()).take(nx) {
+                            let (Some(q), Some(w)) = (q_rows.next(), w_rows.next()) else {
+                                break;
+                            };
+                            for (q, w) in q.iter_mut().zip(w) {
+                                *q = 2.0 * w;
+                            }
+                            *qv = -2.0 * s;
                         }
-                        self.qv[t * nxi + i] = -2.0 * scratch[i];
                     }
                     constant += times * dot(cost.goal, scratch);
                 }

@@ -5,6 +5,7 @@ fn main() {
     mpcbf_codegen::Builder::new()
         .spec("../../specs/linear2d.mpcbf")
         .spec("../../specs/van_der_pol.mpcbf")
+        .spec("../../specs/double_integrator.mpcbf")
         .synthesis(mpcbf_codegen::Synthesis::Never)
         .compile()
         .unwrap_or_else(|e| e.exit());

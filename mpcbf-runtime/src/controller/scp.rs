@@ -119,23 +119,40 @@ impl<M: Model> Step<'_, '_, M> {
             return;
         }
         let d = self.model.dims();
-        let nx = d.nx;
+        let (nx, ns) = (d.nx, d.n_safe);
+        if nx == 0 || ns == 0 {
+            return;
+        }
+        // Stage by stage through checked views and row iterators: the
+        // optimizer cannot prove `((k − 1)·n_s + i)·nx` in bounds for larger
+        // models, and the step path must hold no panic (tests/panic-check).
+        // The rows are taken one at a time, not zipped (see
+        // `ipm::riccati`'s forward pass).
         for k in 1..=d.horizon {
-            let r = &self.ws.ref_x[k * nx..(k + 1) * nx];
+            let views = (
+                self.ws.ref_x.get(k * nx..(k + 1) * nx),
+                self.ws.lin_a.get_mut((k - 1) * ns * nx..k * ns * nx),
+                self.ws.lin_b.get_mut((k - 1) * ns..k * ns),
+            );
+            let (Some(r), Some(rows), Some(bs)) = views else {
+                break;
+            };
             self.model.safe_values(r, self.ws.g);
-            for i in 0..d.n_safe {
+            let mut rows = rows.chunks_exact_mut(nx);
+            for (i, (b_out, g)) in bs.iter_mut().zip(self.ws.g.iter()).enumerate() {
+                let Some(a) = rows.next() else {
+                    break;
+                };
                 if self.model.safe_kind(i) == SafeKind::Concave {
                     continue;
                 }
-                let at = (k - 1) * d.n_safe + i;
-                let a = &mut self.ws.lin_a[at * nx..(at + 1) * nx];
                 self.model.safe_gradient(i, r, a);
-                let mut b = -self.ws.g[i] + self.settings.safe_margin;
-                for l in 0..nx {
-                    b += a[l] * r[l];
-                    a[l] = -a[l];
+                let mut b = -g + self.settings.safe_margin;
+                for (a, r) in a.iter_mut().zip(r) {
+                    b += *a * r;
+                    *a = -*a;
                 }
-                self.ws.lin_b[at] = b;
+                *b_out = b;
             }
         }
     }

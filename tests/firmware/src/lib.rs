@@ -15,6 +15,12 @@ pub mod van_der_pol {
     mpcbf_runtime::include_controller!("van_der_pol");
 }
 
+/// The generated controller of a four-state plant with two inputs: the
+/// Riccati products run over the nonzero entries of A and B.
+pub mod double_integrator {
+    mpcbf_runtime::include_controller!("double_integrator");
+}
+
 use linear2d::Linear2d;
 use mpcbf_runtime::{Controller, Status};
 

@@ -8,7 +8,7 @@
 #![no_std]
 #![no_main]
 
-use mpcbf_firmware_example::{control_step, linear2d, van_der_pol};
+use mpcbf_firmware_example::{control_step, double_integrator, linear2d, van_der_pol};
 
 unsafe extern "C" {
     /// Deliberately undefined: linking fails if any panic path survives.
@@ -25,6 +25,7 @@ unsafe extern "C" {}
 
 static mut STORAGE: linear2d::Storage = linear2d::Storage::new();
 static mut POLY_STORAGE: van_der_pol::Storage = van_der_pol::Storage::new();
+static mut DI_STORAGE: double_integrator::Storage = double_integrator::Storage::new();
 
 #[unsafe(no_mangle)]
 pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
@@ -61,8 +62,25 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
         let s = p.filter(x, &u_ref, &mut w);
         acc += matches!(s, mpcbf_runtime::Status::Fallback { .. }) as i32;
     }
+    // Four states and two inputs: the Riccati products over the nonzero
+    // entries of A and B, and a rate term in the solver state.
+    #[allow(static_mut_refs)]
+    let di = unsafe { &mut DI_STORAGE };
+    let Ok(mut d) = di.controller(mpcbf_runtime::Settings::default()) else { return 4 };
+    let ys = [a * 0.01, -0.5, a, 0.25, -a];
+    let y = ys.get(..argc as usize).unwrap_or(&ys);
+    let mut z = [0.0; 2];
+    for _ in 0..argc {
+        let s = d.step(y, &mut z);
+        acc += matches!(s, mpcbf_runtime::Status::Optimal { .. }) as i32;
+        let s = d.filter(y, &[a, -a], &mut z);
+        acc += matches!(s, mpcbf_runtime::Status::Fallback { .. }) as i32;
+        if argc > 4 {
+            d.reset();
+        }
+    }
     // The canary: an index the optimizer cannot prove in bounds.
     #[cfg(feature = "canary")]
     let acc = acc + xs[argc as usize] as i32;
-    acc + (u[0] * 100.0) as i32 + (v[0] * 100.0) as i32 + (w[0] * 100.0) as i32
+    acc + (u[0] * 100.0) as i32 + (v[0] * 100.0) as i32 + (w[0] * 100.0) as i32 + (z[1] * 100.0) as i32
 }
