@@ -1,6 +1,6 @@
 //! A firmware-like crate: `no_std`, no heap, the controllers generated at
-//! build time from `specs/linear2d.mpcbf` and, with polynomial dynamics,
-//! `specs/van_der_pol.mpcbf`.
+//! build time from `specs/linear2d.mpcbf`, `specs/van_der_pol.mpcbf`
+//! (polynomial dynamics) and `specs/double_integrator.mpcbf` (four states).
 #![no_std]
 #![deny(warnings, missing_docs)]
 

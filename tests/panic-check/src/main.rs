@@ -1,4 +1,5 @@
-//! Links the generated linear2d and van_der_pol (polynomial) controllers'
+//! Links the generated linear2d, van_der_pol (polynomial) and
+//! double_integrator (four states, two inputs) controllers'
 //! step paths into a `no_std`,
 //! `no_main` binary whose panic handler calls a symbol that is defined
 //! nowhere. If the optimizer can prove that no panic is reachable from
