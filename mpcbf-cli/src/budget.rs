@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use mpcbf_codegen::lower::{dims, nonzeros};
-use mpcbf_runtime::{Settings, budget, budget_sparse};
+use mpcbf_runtime::{REACH_ROUNDS, Settings, budget, budget_sparse};
 use serde::Serialize;
 
 /// What `budget --json` prints (documented in docs/runtime.md).
@@ -26,6 +26,7 @@ struct Report {
     max_iterations: usize,
     flops_per_iteration: u64,
     flops_per_iteration_dense: u64,
+    reach_test_flops: u64,
     max_flops: u64,
     gflops: f64,
     max_step_seconds: f64,
@@ -55,6 +56,7 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         max_iterations: b.max_iterations,
         flops_per_iteration: b.flops_per_iteration,
         flops_per_iteration_dense: dense.flops_per_iteration,
+        reach_test_flops: b.reach_flops,
         max_flops: b.max_flops(),
         gflops,
         max_step_seconds: b.max_flops() as f64 / (gflops * 1e9),
@@ -90,6 +92,10 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         r.a_nonzeros,
         r.b_nonzeros,
         r.flops_per_iteration_dense
+    );
+    println!(
+        "  reachability tests   at most {} flops ({} directions per set)",
+        r.reach_test_flops, REACH_ROUNDS
     );
     println!("  flops per step       at most {}", r.max_flops);
     println!(

@@ -171,9 +171,14 @@ fn budget_prints_the_worst_case_of_a_step() {
         assert_eq!(get("max_iterations"), 40.0 * get("max_subproblems"));
         assert_eq!(
             get("max_flops"),
-            get("max_iterations") * get("flops_per_iteration")
+            get("max_iterations") * get("flops_per_iteration") + get("reach_test_flops")
         );
         assert!(get("flops_per_iteration") <= get("flops_per_iteration_dense"));
+        // At worst the reachability tests of a step cost a few iterations
+        // (they skip sets that would each take tens): linear2d 3.1,
+        // the quadrotor 2.1.
+        assert!(get("reach_test_flops") > 0.0);
+        assert!(get("reach_test_flops") < 4.0 * get("flops_per_iteration"));
         // Seconds at the given rate, to 1e-12 relative.
         let t = get("max_flops") / 2e9;
         assert!((get("max_step_seconds") - t).abs() <= 1e-12 * t);

@@ -24,7 +24,7 @@
 //!
 //! [`Controller::last_work`]: crate::Controller::last_work
 
-use crate::controller::Settings;
+use crate::controller::{REACH_ROUNDS, Settings};
 use crate::ipm::SPARSE_FROM;
 use crate::model::Dims;
 use crate::stages::{max_constraints, xi_len};
@@ -63,12 +63,16 @@ pub struct Budget {
     /// Floating-point operations of one interior-point iteration (the
     /// dense model above).
     pub flops_per_iteration: u64,
+    /// Floating-point operations of one step's reachability tests at most
+    /// ([`REACH_ROUNDS`] separating directions for every set).
+    pub reach_flops: u64,
 }
 
 impl Budget {
-    /// The worst case of one step: `max_iterations × flops_per_iteration`.
+    /// The worst case of one step: `max_iterations × flops_per_iteration`
+    /// and the reachability tests.
     pub const fn max_flops(&self) -> u64 {
-        self.max_iterations as u64 * self.flops_per_iteration
+        self.max_iterations as u64 * self.flops_per_iteration + self.reach_flops
     }
 }
 
@@ -95,7 +99,23 @@ pub const fn budget_sparse(d: Dims, s: &Settings, nz: Nonzeros) -> Budget {
         max_subproblems: solves,
         max_iterations: solves * s.solver.max_iter,
         flops_per_iteration: flops_per_iteration(d, nz),
+        reach_flops: if s.terminal_sets && s.skip_unreachable && !d.nonlinear {
+            d.n_sets as u64 * reach_flops(d)
+        } else {
+            0
+        },
     }
+}
+
+/// Floating-point operations of one set's reachability test at most
+/// (`controller::select`): `P` times the offset, then per direction two
+/// products with `P`, two passes over `F_N` (`nx × N·nu`, dense) and the
+/// vectors of the Frank–Wolfe step.
+pub const fn reach_flops(d: Dims) -> u64 {
+    let nx = d.nx as u64;
+    let cols = (d.horizon * d.nu) as u64;
+    let round = 4 * nx * nx + cols * (4 * nx + 3) + 16 * nx + 4;
+    2 * nx * nx + 3 * nx + REACH_ROUNDS as u64 * round
 }
 
 /// Floating-point operations of one interior-point iteration (see the

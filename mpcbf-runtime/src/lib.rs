@@ -18,10 +18,10 @@ mod layout;
 pub mod model;
 pub mod stages;
 
-pub use budget::{Budget, Nonzeros, budget, budget_sparse};
+pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
 pub use controller::{
-    BuildError, Controller, Plan, Settings, Status, StepWork, Subproblem, n_constraints,
-    workspace_len,
+    BuildError, Controller, Plan, REACH_ROUNDS, Settings, Status, StepWork, Subproblem,
+    n_constraints, workspace_len,
 };
 pub use model::{Cost, Dims, Model, SafeKind, TerminalSet, Tube, backup_input, step_affine};
 

@@ -23,6 +23,8 @@ pub struct Sizes {
     pub ds: usize,
     /// The solver's state length, `ξ` ([`xi_len`]).
     pub xi: usize,
+    /// Terminal sets.
+    pub sets: usize,
 }
 
 impl Sizes {
@@ -37,13 +39,14 @@ impl Sizes {
             pmax: max_constraints(d),
             ds: if d.nonlinear { d.horizon } else { 1 },
             xi: xi_len(d),
+            sets: d.n_sets,
         }
     }
 }
 
 layout! {
     /// The controller's areas. `ξ = (x, u_prev)` is the solver's state.
-    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax, ds, xi } {
+    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax, ds, xi, sets } {
         /// The augmented dynamics `ξ⁺ = Ā ξ + B̄ u + c̄`: `Ā`, once for a
         /// linear model, per stage for a nonlinear one.
         abar: ds * xi * xi,
@@ -71,6 +74,9 @@ layout! {
         f_n: nx * n * nu,
         /// `e_N`, the free response.
         e_n: nx,
+        /// Per terminal set, the direction that last proved it out of reach
+        /// (zero: none), where the next step's reachability test starts.
+        sep: sets * nx,
         /// The solver's inputs `U`.
         u: n * nu,
         /// The warm start.
@@ -149,12 +155,12 @@ mod tests {
 
     #[test]
     fn the_length_the_carving_and_the_offsets_agree() {
-        for (nx, nu, n, ns, pmax, ds, xi) in [
-            (1, 1, 1, 0, 1, 1, 2),
-            (2, 1, 10, 3, 31, 1, 3),
-            (2, 1, 10, 3, 31, 10, 3),
-            (12, 4, 20, 25, 521, 1, 16),
-            (12, 4, 20, 25, 521, 1, 12),
+        for (nx, nu, n, ns, pmax, ds, xi, sets) in [
+            (1, 1, 1, 0, 1, 1, 2, 1),
+            (2, 1, 10, 3, 31, 1, 3, 2),
+            (2, 1, 10, 3, 31, 10, 3, 3),
+            (12, 4, 20, 25, 521, 1, 16, 3),
+            (12, 4, 20, 25, 521, 1, 12, 40),
         ] {
             let sizes = Sizes {
                 nx,
@@ -164,15 +170,16 @@ mod tests {
                 pmax,
                 ds,
                 xi,
+                sets,
             };
             let at = Areas::at(sizes);
             let ranges = [
                 at.abar, at.bbar, at.cbar, at.jac_a, at.jac_b, at.xi0, at.cost_q, at.cost_m,
-                at.cost_r, at.cost_qv, at.cost_rv, at.f_n, at.e_n, at.u, at.warm, at.best, at.plan,
-                at.cand, at.lo, at.hi, at.plan_x, at.cand_x, at.best_x, at.ref_x, at.lin_a,
-                at.lin_b, at.tight, at.class, at.aff_a, at.aff_b, at.hess_c, at.plan_s, at.plan_z,
-                at.plan_zb, at.warm_s, at.warm_z, at.warm_zb, at.g, at.hess, at.v1, at.v2, at.v3,
-                at.v4, at.x_now, at.u_prev, at.u_tmp,
+                at.cost_r, at.cost_qv, at.cost_rv, at.f_n, at.e_n, at.sep, at.u, at.warm, at.best,
+                at.plan, at.cand, at.lo, at.hi, at.plan_x, at.cand_x, at.best_x, at.ref_x,
+                at.lin_a, at.lin_b, at.tight, at.class, at.aff_a, at.aff_b, at.hess_c, at.plan_s,
+                at.plan_z, at.plan_zb, at.warm_s, at.warm_z, at.warm_zb, at.g, at.hess, at.v1,
+                at.v2, at.v3, at.v4, at.x_now, at.u_prev, at.u_tmp,
             ];
             agrees(Areas::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();
@@ -191,6 +198,7 @@ mod tests {
                     &*a.cost_rv,
                     &*a.f_n,
                     &*a.e_n,
+                    &*a.sep,
                     &*a.u,
                     &*a.warm,
                     &*a.best,

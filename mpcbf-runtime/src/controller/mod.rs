@@ -140,6 +140,14 @@ pub struct Settings {
     /// nominal controller, which is safe only for the exact model: the
     /// comparison baseline of `compare` under a disturbance.
     pub robust: bool,
+    /// Whether to skip terminal sets the reachability test proves out of
+    /// reach from the current state within N steps (`controller::select`).
+    /// Default `true`. The test is sound (a skipped set has no admissible
+    /// plan ending in it, so its solve could never verify), so turning it
+    /// off changes only the work of a step (and the iteration count its
+    /// status reports), never its input or the set chosen; it is there to
+    /// show that, and to measure the test.
+    pub skip_unreachable: bool,
 }
 
 impl Default for Settings {
@@ -153,6 +161,7 @@ impl Default for Settings {
             filter_regularization: 1e-4,
             terminal_sets: true,
             robust: true,
+            skip_unreachable: true,
         }
     }
 }
@@ -210,6 +219,8 @@ struct State {
     work: StepWork,
     /// Whether plans are tightened by the model's tube.
     robust: bool,
+    /// Whether `sep` was cleared since the controller was built or reset.
+    has_sep: bool,
 }
 
 /// The solver work one step took, for budgets and benchmarks: every
@@ -326,6 +337,7 @@ mod fallback;
 mod layout;
 mod scp;
 mod select;
+pub use select::REACH_ROUNDS;
 mod verify;
 mod warm;
 
@@ -396,6 +408,7 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.has_duals = false;
         self.st.has_prev_input = false;
         self.st.since_solve = 0;
+        self.st.has_sep = false;
     }
 
     /// The current verified plan: predicted states `x_0..x_N` (row per
@@ -484,6 +497,24 @@ impl<'w, M: Model> Controller<'w, M> {
         s.st.last_iterations = out.iterations;
         self.st = s.st;
         out.converged.then_some(out.objective)
+    }
+
+    /// For tests: whether the reachability test a step runs before solving
+    /// terminal set `j` lets it through from state `x` (`false`: no input
+    /// sequence in the box ends in `C_j` after N steps, and the set is
+    /// skipped). The search starts cold, as on a step after a reset. `None`
+    /// for a bad state or set.
+    pub fn set_reachable(&mut self, x: &[f64], j: usize) -> Option<bool> {
+        if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.begin(x, Mode::Control, None);
+        s.ws.sep.fill(0.0);
+        let out = s.reachable(j);
+        self.st = s.st;
+        Some(out)
     }
 
     /// Interior-point iterations of the last [`Controller::solve_subproblem`].
@@ -686,10 +717,16 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
 
         let mut found: Option<(usize, f64)> = None;
         let mut iterations = 0;
+        // The reachability test's directions start afresh after a reset,
+        // so a replay from a reset does the same work.
+        if !self.st.has_sep {
+            self.ws.sep.fill(0.0);
+            self.st.has_sep = true;
+        }
         if !self.st.fail_solver {
             for rank in 0..d.n_sets {
                 let j = self.set_by_rank(rank);
-                if !self.reachable(j) {
+                if self.settings.skip_unreachable && !self.reachable(j) {
                     continue;
                 }
                 // A set whose cost floor is no lower than the best verified

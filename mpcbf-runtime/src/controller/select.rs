@@ -5,6 +5,9 @@ use super::{Step, trace};
 use crate::dense::{dot, matvec};
 use crate::model::Model;
 
+/// Separating directions the reachability test tries per set and step.
+pub const REACH_ROUNDS: usize = 32;
+
 impl<M: Model> Step<'_, '_, M> {
     /// Sets are tried with the last chosen set first.
     #[inline(always)]
@@ -28,13 +31,23 @@ impl<M: Model> Step<'_, '_, M> {
         rank
     }
 
-    /// A necessary condition for reaching `C_j` at step N: with the free
-    /// response `e_N`, `w = x̄ − e_N` and `v = P w`, some admissible input
-    /// sequence must push `vᵀx_N` up to `min_{x ∈ C_j} vᵀx = vᵀx̄ − √(wᵀPw)`.
-    /// The largest `vᵀ F_N U` over the input box is its support function.
-    /// Sets that fail it are skipped; the test ignores the safe set, so it
-    /// never skips a reachable set. It holds for linear dynamics only, so
-    /// a nonlinear model tries every set.
+    /// A necessary condition for reaching `C_j` at step N, by a separating
+    /// hyperplane. The states reachable at N form `R = {F_N U + e_N : U in
+    /// the input box}`; if some direction `c` has `max_{z ∈ R} cᵀz <
+    /// min_{y ∈ C_j} cᵀy`, no plan ends in `C_j` and the set is skipped.
+    /// Directions are `c = P p`, for which the ellipsoid's side needs no
+    /// inverse: `min cᵀy = cᵀx̄ − √(pᵀPp)`, at `y = x̄ − p/√(pᵀPp)`; the
+    /// reachable side is the support function of the box through `F_N`.
+    ///
+    /// `p` starts at `x̄ − e_N` and then takes Frank–Wolfe steps toward the
+    /// point of `C_j − R` nearest the origin in the `P` metric: the sets
+    /// are disjoint exactly when that point is not 0, and then `P p` along
+    /// it separates them. At most [`REACH_ROUNDS`] directions are tried, a
+    /// few hundred flops each; every one that fails to separate only means
+    /// the set is solved. The test ignores the safe set and the terminal
+    /// margin (both only shrink what is reachable), so it never skips a
+    /// set a verified plan could end in. It holds for linear dynamics only,
+    /// so a nonlinear model tries every set.
     #[inline(always)]
     pub(super) fn reachable(&mut self, j: usize) -> bool {
         let d = self.model.dims();
@@ -42,31 +55,96 @@ impl<M: Model> Step<'_, '_, M> {
             return true;
         }
         let nx = d.nx;
-        let nu_t = d.horizon * d.nu;
         let set = self.model.terminal(j);
+        // e_N inside C_j: U = 0 is a candidate, nothing to test.
         for i in 0..nx {
             self.ws.v1[i] = set.center[i] - self.ws.e_n[i];
         }
         matvec(set.p, nx, nx, self.ws.v1, self.ws.v2);
-        let wpw = dot(self.ws.v1, self.ws.v2);
-        if wpw <= 1.0 {
+        if dot(self.ws.v1, self.ws.v2) <= 1.0 {
             return true;
         }
-        // vᵀ(x̄ − e_N) − √(wᵀPw) = wᵀPw − √(wᵀPw) is what the inputs must supply.
-        let need = wpw - crate::dense::sqrt(wpw);
-        let mut supply = 0.0;
-        for col in 0..nu_t {
-            let mut a = 0.0;
-            for i in 0..nx {
-                a += self.ws.v2[i] * self.ws.f_n[i * nu_t + col];
-            }
-            supply += if a > 0.0 {
-                a * self.ws.hi[col]
-            } else {
-                a * self.ws.lo[col]
-            };
+        // The direction that proved the set out of reach last step, if
+        // any: the state moves little in one step, so it usually still does.
+        if let Some(sep) = self.ws.sep.get(j * nx..(j + 1) * nx)
+            && sep.iter().any(|v| *v != 0.0)
+        {
+            self.ws.v1.copy_from_slice(sep);
         }
-        supply >= need * (1.0 - 1e-9)
+        let out = self.separate(j);
+        if let Some(sep) = self.ws.sep.get_mut(j * nx..(j + 1) * nx) {
+            if out {
+                sep.fill(0.0);
+            } else {
+                sep.copy_from_slice(self.ws.v1);
+            }
+        }
+        out
+    }
+
+    /// The search of [`Step::reachable`] from the direction in `v1`: false
+    /// when some direction proves `C_j` out of reach (it is left in `v1`).
+    #[inline(always)]
+    fn separate(&mut self, j: usize) -> bool {
+        let d = self.model.dims();
+        let nx = d.nx;
+        let nu_t = d.horizon * d.nu;
+        let set = self.model.terminal(j);
+        // p (v1), c = P p (v2), the highest reachable point z (v4), the
+        // Frank–Wolfe direction and then P times it (v3).
+        for _ in 0..REACH_ROUNDS {
+            matvec(set.p, nx, nx, self.ws.v1, self.ws.v2);
+            let ppp = dot(self.ws.v1, self.ws.v2);
+            // A direction that has shrunk to nothing: the sets touch, as
+            // far as this test sees.
+            if ppp <= 1e-18 {
+                return true;
+            }
+            let r = crate::dense::sqrt(ppp);
+            // What the inputs must supply along c, and what they can.
+            let mut need = -r;
+            for i in 0..nx {
+                need += self.ws.v2[i] * (set.center[i] - self.ws.e_n[i]);
+                self.ws.v4[i] = self.ws.e_n[i];
+            }
+            let mut supply = 0.0;
+            for col in 0..nu_t {
+                let mut a = 0.0;
+                for i in 0..nx {
+                    a += self.ws.v2[i] * self.ws.f_n[i * nu_t + col];
+                }
+                let u = if a > 0.0 {
+                    self.ws.hi[col]
+                } else {
+                    self.ws.lo[col]
+                };
+                supply += a * u;
+                for i in 0..nx {
+                    self.ws.v4[i] += self.ws.f_n[i * nu_t + col] * u;
+                }
+            }
+            // Separated, with a relative margin for rounding.
+            if need - supply > 1e-9 * (need.abs() + supply.abs()) {
+                return false;
+            }
+            // The Frank–Wolfe step on ‖p‖²_P over C_j − R: toward the
+            // support point s = (x̄ − p/r) − z, by the exact line search
+            // γ = −pᵀP(s − p) / (s − p)ᵀP(s − p), within [0, 1].
+            for i in 0..nx {
+                self.ws.v3[i] = set.center[i] - self.ws.v1[i] / r - self.ws.v4[i] - self.ws.v1[i];
+            }
+            let num = -dot(self.ws.v2, self.ws.v3);
+            matvec(set.p, nx, nx, self.ws.v3, self.ws.v4);
+            let den = dot(self.ws.v3, self.ws.v4);
+            if !(num > 0.0 && den > 0.0) {
+                return true;
+            }
+            let gamma = (num / den).min(1.0);
+            for i in 0..nx {
+                self.ws.v1[i] += gamma * self.ws.v3[i];
+            }
+        }
+        true
     }
 
     /// A lower bound on the eq. 9 cost of any plan ending in `C_j`: its

@@ -1,0 +1,194 @@
+//! The reachability test that skips terminal sets before they are solved
+//! (`controller::select`): it is sound (no set it skips could have ended a
+//! plan), so skipping changes the work of a step and nothing else, and it is
+//! strong enough to skip the sets the double integrator and the quadrotor
+//! cannot reach, which were most of their work.
+
+use mpcbf_runtime::{Controller, Model, Settings, Status, step_affine, workspace_len};
+use mpcbf_tests::{generated, root};
+
+/// A status without its iteration count, which is work.
+fn outcome(s: Status) -> Status {
+    match s {
+        Status::Optimal { set, robust, .. } => Status::Optimal {
+            set,
+            iterations: 0,
+            robust,
+        },
+        Status::HorizonOnly { .. } => Status::HorizonOnly { iterations: 0 },
+        other => other,
+    }
+}
+
+/// One closed loop of the spec's first scenario, `steps` long at most, in
+/// controller mode or (with `filter`) as a safety filter of a reference that
+/// pushes toward the goal's far side: the inputs and outcomes of every step,
+/// and the total iterations.
+fn run<M: Model + Clone>(
+    name: &str,
+    m: M,
+    steps: usize,
+    filter: bool,
+    skip: bool,
+) -> (Vec<Vec<u64>>, Vec<Status>, usize) {
+    let p = mpcbf_codegen::load(&root().join(format!("specs/{name}.mpcbf"))).unwrap();
+    let s = &p.scenarios[0];
+    let d = m.dims();
+    let settings = Settings {
+        skip_unreachable: skip,
+        ..Settings::default()
+    };
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+    let (mut x, mut u, mut next) = (s.x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
+    let (lo, hi) = (m.u_lower().to_vec(), m.u_upper().to_vec());
+    let (mut inputs, mut outcomes, mut iterations) = (vec![], vec![], 0);
+    for _ in 0..steps.min(s.steps) {
+        let status = if filter {
+            let u_ref: Vec<f64> = lo.iter().zip(&hi).map(|(l, h)| 0.1 * l + 0.9 * h).collect();
+            c.filter(&x, &u_ref, &mut u)
+        } else {
+            c.step(&x, &mut u)
+        };
+        inputs.push(u.iter().map(|v| v.to_bits()).collect());
+        outcomes.push(outcome(status));
+        iterations += c.last_work().iterations;
+        m.step(&x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+    }
+    (inputs, outcomes, iterations)
+}
+
+/// Skipping changes no input (to the bit) and no outcome, in both modes;
+/// returns the iterations with and without skipping, controller mode.
+fn same_with_and_without<M: Model + Clone>(name: &str, m: M, steps: usize) -> (usize, usize) {
+    let mut its = (0, 0);
+    for filter in [false, true] {
+        let (u_on, s_on, i_on) = run(name, m.clone(), steps, filter, true);
+        let (u_off, s_off, i_off) = run(name, m.clone(), steps, filter, false);
+        assert_eq!(s_on, s_off, "{name} (filter: {filter}): outcomes");
+        assert_eq!(u_on, u_off, "{name} (filter: {filter}): inputs, to the bit");
+        assert!(
+            i_on <= i_off,
+            "{name} (filter: {filter}): {i_on} > {i_off} iterations"
+        );
+        if !filter {
+            its = (i_on, i_off);
+        }
+    }
+    its
+}
+
+#[test]
+fn skipping_unreachable_sets_changes_nothing_but_the_work() {
+    let (on, off) = same_with_and_without(
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+        200,
+    );
+    // Behind the obstacle the mass cannot reach the far set in N steps;
+    // solving it anyway cost about two thirds of all iterations (measured:
+    // 6.9 against 23.0 per step).
+    assert!(3 * on < off, "double integrator: {on} vs {off} iterations");
+    let (on, off) = same_with_and_without("quadrotor", generated::quadrotor::Quadrotor, 40);
+    // Neither far set can be reached in N = 20 steps of 0.02 s (measured over
+    // the 300 steps: 7.3 against 44.7 iterations per step).
+    assert!(4 * on < off, "quadrotor: {on} vs {off} iterations");
+    let (on, off) = same_with_and_without("linear2d", generated::linear2d::Linear2d, 80);
+    assert!(on <= off);
+    let (on, off) =
+        same_with_and_without("superellipse", generated::superellipse::Superellipse, 80);
+    assert!(on <= off);
+}
+
+/// A deterministic stream of numbers in [0, 1).
+fn uniform(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*seed >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Whether an input sequence, each stage's input clamped into the box,
+/// ends in terminal set `j` after N steps from `x`; `law` picks the input
+/// from the state and the stage.
+fn ends_in<M: Model>(
+    m: &M,
+    x: &[f64],
+    j: usize,
+    mut law: impl FnMut(&[f64], usize, &mut [f64]),
+) -> bool {
+    let d = m.dims();
+    let (mut x, mut next, mut u) = (x.to_vec(), vec![0.0; d.nx], vec![0.0; d.nu]);
+    for k in 0..d.horizon {
+        law(&x, k, &mut u);
+        for ((u, l), h) in u.iter_mut().zip(m.u_lower()).zip(m.u_upper()) {
+            *u = u.max(*l).min(*h);
+        }
+        step_affine(m, &x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+    }
+    m.h(j, &x) >= 0.0
+}
+
+/// Sound: from states around each fixed point, whenever some input
+/// sequence ends in a set (its own local law, or one of 40 random
+/// sequences, corners of the box and inside it), the test lets the set
+/// through. And it has teeth: the local laws do reach sets from some of
+/// the states, and the test does skip sets from others.
+fn sound_on<M: Model + Clone>(name: &str, m: M, states: usize) {
+    let d = m.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    let (lo, hi) = (m.u_lower().to_vec(), m.u_upper().to_vec());
+    let mut seed = 7u64;
+    let (mut skipped, mut reached) = (0, 0);
+    for s in 0..states {
+        // Around a fixed point, up to a unit away in every coordinate.
+        let center = m.terminal(s % d.n_sets).center.to_vec();
+        let x: Vec<f64> = center
+            .iter()
+            .map(|c| c + 2.0 * uniform(&mut seed) - 1.0)
+            .collect();
+        for j in 0..d.n_sets {
+            let through = c.set_reachable(&x, j).unwrap();
+            skipped += usize::from(!through);
+            let by_law = ends_in(&m, &x, j, |x, _, u| m.local_law(j, x, u));
+            reached += usize::from(by_law);
+            assert!(
+                through || !by_law,
+                "{name}: set {j} skipped from {x:?}, its law reaches it"
+            );
+            for trial in 0..40 {
+                let corners = trial % 2 == 0;
+                let reaches = ends_in(&m, &x, j, |_, _, u| {
+                    for ((u, l), h) in u.iter_mut().zip(&lo).zip(&hi) {
+                        let r = uniform(&mut seed);
+                        *u = match corners {
+                            true if r < 0.5 => *l,
+                            true => *h,
+                            false => l + r * (h - l),
+                        };
+                    }
+                });
+                assert!(
+                    through || !reaches,
+                    "{name}: set {j} skipped from {x:?}, a sequence reaches it"
+                );
+            }
+        }
+    }
+    assert!(skipped > 0, "{name}: the test never skipped a set");
+    assert!(reached > 0, "{name}: no local law reached its set");
+}
+
+#[test]
+fn the_test_never_skips_a_set_an_input_sequence_reaches() {
+    sound_on(
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+        60,
+    );
+    sound_on("quadrotor", generated::quadrotor::Quadrotor, 30);
+    sound_on("linear2d", generated::linear2d::Linear2d, 60);
+}
