@@ -11,7 +11,7 @@
 //! figures (docs/runtime.md). `SCP=n` and `TOL=x` override two settings
 //! (see `settings`).
 
-use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated;
 
 fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
@@ -27,10 +27,10 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
         let mut x = p.scenarios[0].x0.clone();
         let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
         for _ in 0..steps {
-            if let Status::Optimal { iterations: i, .. } = c.step(std::hint::black_box(&x), &mut u)
-            {
-                iterations += i;
-            }
+            c.step(std::hint::black_box(&x), &mut u);
+            // Every solve's iterations, the best-effort and retry rounds'
+            // too, not only those of the plan a status reports.
+            iterations += c.last_work().iterations;
             m.step(&x, &u, &mut next);
             std::mem::swap(&mut x, &mut next);
             taken += 1;
