@@ -21,6 +21,8 @@
 //! updates) and, from `SPARSE_FROM` dynamic states on, in `A` and `B` (the
 //! Riccati products, `ipm/products.rs`). [`budget_sparse`] takes those
 //! structural nonzeros ([`Nonzeros`]); [`budget`] assumes them dense.
+//! From 8 states on, rows with a single nonzero (state bounds) also cost
+//! less than counted here; the count stays an upper bound.
 //!
 //! [`Controller::last_work`]: crate::Controller::last_work
 

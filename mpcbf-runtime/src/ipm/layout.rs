@@ -51,6 +51,10 @@ layout! {
         zb: 2 * n * nu,
         /// Constraint Jacobian, one row of `nx + nu` per constraint.
         jac: p * (nx + nu),
+        /// Per row of `jac`, the column of its only nonzero when it has
+        /// exactly one and that lies in the state part (a state bound), or
+        /// −1: such rows cost one product instead of a dense row's.
+        one: p,
         /// Primal residual `c + s`.
         rp: p,
         /// Complementarity residual (predictor `s∘z`, corrector with `σμ`).
@@ -152,8 +156,8 @@ mod tests {
             let sizes = Sizes { nx, nu, n, p };
             let at = View::at(sizes);
             let ranges = [
-                at.c, at.xs, at.sl, at.z, at.zb, at.jac, at.rp, at.rc, at.ds, at.dz, at.dsa,
-                at.dza, at.jdu, at.is, at.zs, at.iz, at.sb, at.rpb, at.rcb, at.dsb, at.dzb,
+                at.c, at.xs, at.sl, at.z, at.zb, at.jac, at.one, at.rp, at.rc, at.ds, at.dz,
+                at.dsa, at.dza, at.jdu, at.is, at.zs, at.iz, at.sb, at.rpb, at.rcb, at.dsb, at.dzb,
                 at.dsba, at.isb, at.zsb, at.izb, at.du, at.rd, at.gu, at.kk, at.gu0, at.dxs, at.gx,
                 at.gx0, at.gain, at.ruu, at.pm, at.pa, at.qt, at.pn, at.pb, at.mt, at.rux, at.rt,
                 at.diag, at.v1, at.v2,
@@ -162,11 +166,12 @@ mod tests {
                 let whole = buf.as_ptr();
                 let (v, rest) = View::carve(buf, sizes)?;
                 let areas = [
-                    &*v.c, &*v.xs, &*v.sl, &*v.z, &*v.zb, &*v.jac, &*v.rp, &*v.rc, &*v.ds, &*v.dz,
-                    &*v.dsa, &*v.dza, &*v.jdu, &*v.is, &*v.zs, &*v.iz, &*v.sb, &*v.rpb, &*v.rcb,
-                    &*v.dsb, &*v.dzb, &*v.dsba, &*v.isb, &*v.zsb, &*v.izb, &*v.du, &*v.rd, &*v.gu,
-                    &*v.kk, &*v.gu0, &*v.dxs, &*v.gx, &*v.gx0, &*v.gain, &*v.ruu, &*v.pm, &*v.pa,
-                    &*v.qt, &*v.pn, &*v.pb, &*v.mt, &*v.rux, &*v.rt, &*v.diag, &*v.v1, &*v.v2,
+                    &*v.c, &*v.xs, &*v.sl, &*v.z, &*v.zb, &*v.jac, &*v.one, &*v.rp, &*v.rc, &*v.ds,
+                    &*v.dz, &*v.dsa, &*v.dza, &*v.jdu, &*v.is, &*v.zs, &*v.iz, &*v.sb, &*v.rpb,
+                    &*v.rcb, &*v.dsb, &*v.dzb, &*v.dsba, &*v.isb, &*v.zsb, &*v.izb, &*v.du, &*v.rd,
+                    &*v.gu, &*v.kk, &*v.gu0, &*v.dxs, &*v.gx, &*v.gx0, &*v.gain, &*v.ruu, &*v.pm,
+                    &*v.pa, &*v.qt, &*v.pn, &*v.pb, &*v.mt, &*v.rux, &*v.rt, &*v.diag, &*v.v1,
+                    &*v.v2,
                 ];
                 Some((areas.iter().map(|a| offset(whole, a)).collect(), rest.len()))
             });

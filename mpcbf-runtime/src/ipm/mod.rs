@@ -364,6 +364,26 @@ fn jac_row(jac: &[f64], i: usize, nx: usize, nu: usize) -> Option<(&[f64], &[f64
     jac.get(i * nw..(i + 1) * nw)?.split_at_checked(nx)
 }
 
+/// From this many states on, rows with a single nonzero state entry (state
+/// bounds) are used through that entry alone (`View::one`). Below it the
+/// scan that finds them costs more than the dense rows it saves: callgrind
+/// on `step_profile`, every row scanned, counted the quadrotor (12 states)
+/// −9.0 %, the double integrator (4) +4.2 % and linear2d (2) +9.6 %.
+const SINGLE_FROM: usize = 8;
+
+/// The column of row `i`'s only nonzero, if it has exactly one and that
+/// lies in the state part (see `View::one`), and the shape uses them
+/// ([`SINGLE_FROM`]). Using it instead of the dense row gives the same
+/// numbers: the skipped terms are products with exact zeros.
+#[inline(always)]
+fn single(s: Shape, one: &[f64], i: usize) -> Option<usize> {
+    if s.nx < SINGLE_FROM {
+        return None;
+    }
+    let c = *one.get(i)?;
+    if c >= 0.0 { Some(c as usize) } else { None }
+}
+
 /// One problem for [`solve`]: the dynamics, the stages (costs and
 /// constraints), the initial state and the input bounds of every stage.
 pub struct Problem<'a, P: Stages> {
@@ -451,7 +471,7 @@ fn solve_with<P: Stages, const V: bool>(
     let w = &mut v;
     interior_inputs(u, lo, hi);
     rollout::<V>(&dy, s, x0, u, w.xs);
-    if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
+    if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one) {
         return failed(0);
     }
     start_slacks_and_duals(w, start, u, lo, hi);
@@ -459,7 +479,7 @@ fn solve_with<P: Stages, const V: bool>(
     let mut it = 0;
     loop {
         rollout::<V>(&dy, s, x0, u, w.xs);
-        if !eval_all(prob, s, w.xs, u, w.c, w.jac) {
+        if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one) {
             return failed(it);
         }
         // Dual residual: the gradient of the Lagrangian in the inputs.

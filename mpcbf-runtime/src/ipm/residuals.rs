@@ -3,7 +3,9 @@
 //! gradients of the Lagrangian and of the Newton system's right-hand side.
 
 use super::layout::View;
-use super::{Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, stage_range};
+use super::{
+    Dynamics, SINGLE_FROM, Shape, Stages, cost_of, cut, dot_n, jac_row, single, stage_range,
+};
 use crate::dense::{amax, dot};
 
 /// `x_0 = x0`, `x_{k+1} = A x_k + B u_k + c`, for as many stages as `xs`
@@ -52,9 +54,10 @@ pub(super) fn eval_all<P: Stages>(
     u: &[f64],
     c: &mut [f64],
     jac: &mut [f64],
+    one: &mut [f64],
 ) -> bool {
     let (nx, nu, nw) = (s.nx, s.nu, s.nx + s.nu);
-    let (mut c, mut jac) = (c, jac);
+    let (mut c, mut jac, mut one) = (c, jac, one);
     for k in 0..=s.n {
         let m = prob.count(k);
         let uk: &[f64] = if k < s.n {
@@ -62,16 +65,42 @@ pub(super) fn eval_all<P: Stages>(
         } else {
             &[]
         };
-        let (Some(xk), Some(ck), Some(jk)) = (
+        let (Some(xk), Some(ck), Some(jk), Some(ok)) = (
             xs.get(k * nx..(k + 1) * nx),
             cut(&mut c, m),
             cut(&mut jac, m * nw),
+            cut(&mut one, m),
         ) else {
             return false;
         };
         prob.eval(k, xk, uk, ck, jk);
+        if nx < SINGLE_FROM {
+            continue;
+        }
+        // Rows one at a time, not zipped (see `riccati::direction`).
+        let mut rows = jk.chunks_exact(nw);
+        for o in ok.iter_mut() {
+            let Some(row) = rows.next() else {
+                return false;
+            };
+            *o = single_column(row, nx);
+        }
     }
     true
+}
+
+/// The column of a Jacobian row's only nonzero if it has exactly one and
+/// that lies in its first `nx` entries, else −1 (a NaN counts as nonzero).
+#[inline(always)]
+fn single_column(row: &[f64], nx: usize) -> f64 {
+    let (mut col, mut count) = (-1.0, 0);
+    for (j, v) in row.iter().enumerate() {
+        if *v != 0.0 {
+            count += 1;
+            col = if j < nx { j as f64 } else { -1.0 };
+        }
+    }
+    if count == 1 { col } else { -1.0 }
 }
 
 /// The largest entry of the linear cost terms, for a scale-aware tolerance.
@@ -161,7 +190,7 @@ pub(super) fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut View<'_>, u
             }
         }
     }
-    add_constraint_gradients(s, w.jac, |k| prob.count(k), w.z, w.gx0, w.gu0);
+    add_constraint_gradients(s, w.jac, w.one, |k| prob.count(k), w.z, w.gx0, w.gu0);
     true
 }
 
@@ -171,6 +200,7 @@ pub(super) fn stage_gradients<P: Stages>(prob: &P, s: Shape, w: &mut View<'_>, u
 pub(super) fn add_constraint_gradients(
     s: Shape,
     jac: &[f64],
+    one: &[f64],
     counts: impl Fn(usize) -> usize,
     t: &[f64],
     gx: &mut [f64],
@@ -195,6 +225,12 @@ pub(super) fn add_constraint_gradients(
             let Some((rx, ru)) = jac_row(jac, i, nx, nu) else {
                 return;
             };
+            if let Some(c) = single(s, one, i) {
+                if let (Some(g), Some(r)) = (gxk.get_mut(c), rx.get(c)) {
+                    *g += t * r;
+                }
+                continue;
+            }
             for (g, r) in gxk.iter_mut().zip(rx) {
                 *g += t * r;
             }
@@ -248,5 +284,29 @@ pub(super) fn newton_rhs(s: Shape, w: &mut View<'_>, counts: impl Fn(usize) -> u
     {
         *t = zs * rp - rc * is;
     }
-    add_constraint_gradients(s, w.jac, counts, w.jdu, w.gx, w.gu);
+    add_constraint_gradients(s, w.jac, w.one, counts, w.jdu, w.gx, w.gu);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::single_column;
+
+    #[test]
+    fn a_row_is_single_only_with_one_nonzero_state_entry() {
+        // Rows of nx = 4 state entries and 2 input entries.
+        assert_eq!(single_column(&[0.0, 0.0, -3.0, 0.0, 0.0, 0.0], 4), 2.0);
+        assert_eq!(single_column(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], 4), 0.0);
+        // Two nonzeros, a nonzero input entry, or none at all: dense.
+        assert_eq!(single_column(&[1.0, 0.0, 2.0, 0.0, 0.0, 0.0], 4), -1.0);
+        assert_eq!(single_column(&[0.0, 0.0, 0.0, 0.0, 0.0, 5.0], 4), -1.0);
+        assert_eq!(single_column(&[0.0, 1.0, 0.0, 0.0, 5.0, 0.0], 4), -1.0);
+        assert_eq!(single_column(&[0.0; 6], 4), -1.0);
+        // A NaN is an entry like any other: alone it is the single one (the
+        // product then is NaN, as the dense row's would be), beside another
+        // it makes the row dense.
+        assert_eq!(single_column(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], 4), 1.0);
+        assert_eq!(single_column(&[1.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], 4), -1.0);
+        // −0.0 is a zero.
+        assert_eq!(single_column(&[-0.0, 0.0, 0.0, 7.0, -0.0, 0.0], 4), 3.0);
+    }
 }

@@ -6,7 +6,7 @@
 use super::layout::View;
 use super::products;
 use super::residuals::newton_rhs;
-use super::{Dynamics, Shape, Stages, cost_of, dot_n, jac_row, stage_range};
+use super::{Dynamics, Shape, Stages, cost_of, dot_n, jac_row, single, stage_range};
 use crate::dense::{cholesky, cholesky_solve, dot};
 
 /// What one backward pass reads and writes: per-stage gradients `gx`
@@ -241,6 +241,13 @@ pub(super) fn stage_hessian<P: Stages>(
         let Some((rx, ru)) = jac_row(w.jac, i, nx, nu) else {
             return false;
         };
+        // A state bound adds one diagonal entry.
+        if let Some(c) = single(s, w.one, i) {
+            if let (Some(r), Some(q)) = (rx.get(c), w.qt.get_mut(c * nx + c)) {
+                *q += d * r * r;
+            }
+            continue;
+        }
         for a in 0..nx {
             let ra = d * rx[a];
             if ra == 0.0 {
@@ -348,10 +355,14 @@ pub(super) fn direction<P: Stages, const V: bool>(
             let Some((rx, ru)) = jac_row(w.jac, i, nx, nu) else {
                 return false;
             };
-            let mut jd = dot(rx, dx);
-            if let Some(du) = du {
-                jd += dot(ru, du);
-            }
+            let jd = match (single(s, w.one, i), du) {
+                (Some(c), _) => match (rx.get(c), dx.get(c)) {
+                    (Some(r), Some(x)) => r * x,
+                    _ => return false,
+                },
+                (None, Some(du)) => dot(rx, dx) + dot(ru, du),
+                (None, None) => dot(rx, dx),
+            };
             w.jdu[i] = jd;
             w.dz[i] = w.zs[i] * (jd + w.rp[i]) - w.rc[i] * w.is[i];
             w.ds[i] = -(w.rc[i] + w.sl[i] * w.dz[i]) * w.iz[i];
