@@ -56,7 +56,9 @@ impl<M: Model> Step<'_, '_, M> {
         }
         let nx = d.nx;
         let set = self.model.terminal(j);
-        // e_N inside C_j: U = 0 is a candidate, nothing to test.
+        // e_N inside C_j: the sets meet as far as this test can tell (U = 0
+        // may lie outside the box, but letting a set through only means
+        // solving it).
         for i in 0..nx {
             self.ws.v1[i] = set.center[i] - self.ws.e_n[i];
         }
@@ -101,10 +103,15 @@ impl<M: Model> Step<'_, '_, M> {
                 return true;
             }
             let r = crate::dense::sqrt(ppp);
-            // What the inputs must supply along c, and what they can.
+            // What the inputs must supply along c, and what they can; `scale`
+            // sums the terms' magnitudes, which bound the rounding error of
+            // both sums (the box's terms can cancel when it excludes 0).
             let mut need = -r;
+            let mut scale = r;
             for i in 0..nx {
-                need += self.ws.v2[i] * (set.center[i] - self.ws.e_n[i]);
+                let t = self.ws.v2[i] * (set.center[i] - self.ws.e_n[i]);
+                need += t;
+                scale += t.abs();
                 self.ws.v4[i] = self.ws.e_n[i];
             }
             let mut supply = 0.0;
@@ -119,12 +126,13 @@ impl<M: Model> Step<'_, '_, M> {
                     self.ws.lo[col]
                 };
                 supply += a * u;
+                scale += (a * u).abs();
                 for i in 0..nx {
                     self.ws.v4[i] += self.ws.f_n[i * nu_t + col] * u;
                 }
             }
-            // Separated, with a relative margin for rounding.
-            if need - supply > 1e-9 * (need.abs() + supply.abs()) {
+            // Separated, with a margin for rounding far above it.
+            if need - supply > 1e-9 * scale {
                 return false;
             }
             // The Frank–Wolfe step on ‖p‖²_P over C_j − R: toward the
