@@ -502,8 +502,9 @@ impl<'w, M: Model> Controller<'w, M> {
     /// For tests: whether the reachability test a step runs before solving
     /// terminal set `j` lets it through from state `x` (`false`: no input
     /// sequence in the box ends in `C_j` after N steps, and the set is
-    /// skipped). The search starts cold, as on a step after a reset. `None`
-    /// for a bad state or set.
+    /// skipped). The search starts cold, as on a step after a reset. Like
+    /// [`Controller::solve_subproblem`] it overwrites the step's scratch
+    /// (the warm start), not the stored plan. `None` for a bad state or set.
     pub fn set_reachable(&mut self, x: &[f64], j: usize) -> Option<bool> {
         if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
             return None;
