@@ -225,7 +225,7 @@ struct State {
 
 /// The solver work one step took, for budgets and benchmarks: every
 /// subproblem solve counts, including retry rounds, the best-effort solve
-/// and the horizon-only baseline's. [`crate::budget`] bounds both.
+/// and the horizon-only baseline's. [`crate::budget()`] bounds both.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StepWork {
     /// Convex subproblems solved.
