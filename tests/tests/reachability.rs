@@ -94,11 +94,10 @@ fn skipping_unreachable_sets_changes_nothing_but_the_work() {
     // Neither far set can be reached in N = 20 steps of 0.02 s (measured over
     // the 300 steps: 7.3 against 44.7 iterations per step).
     assert!(4 * on < off, "quadrotor: {on} vs {off} iterations");
-    let (on, off) = same_with_and_without("linear2d", generated::linear2d::Linear2d, 80);
-    assert!(on <= off);
-    let (on, off) =
-        same_with_and_without("superellipse", generated::superellipse::Superellipse, 80);
-    assert!(on <= off);
+    // All of linear2d's and the superellipse's sets are within reach; the
+    // equalities (and iterations never rising) are checked inside.
+    same_with_and_without("linear2d", generated::linear2d::Linear2d, 80);
+    same_with_and_without("superellipse", generated::superellipse::Superellipse, 80);
 }
 
 /// A deterministic stream of numbers in [0, 1).

@@ -484,7 +484,7 @@ impl<'w, M: Model> Controller<'w, M> {
     /// eq. 9 cost of the solution) if the solver converged.
     /// [`Controller::subproblem`] then exposes its data.
     pub fn solve_subproblem(&mut self, x: &[f64], j: usize) -> Option<f64> {
-        if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
+        if !self.probe_fits(x, j) {
             return None;
         }
         let mut work = None;
@@ -506,7 +506,7 @@ impl<'w, M: Model> Controller<'w, M> {
     /// [`Controller::solve_subproblem`] it overwrites the step's scratch
     /// (the warm start), not the stored plan. `None` for a bad state or set.
     pub fn set_reachable(&mut self, x: &[f64], j: usize) -> Option<bool> {
-        if j >= self.d.n_sets || x.len() < self.d.nx || x.iter().any(|v| !v.is_finite()) {
+        if !self.probe_fits(x, j) {
             return None;
         }
         let mut work = None;
@@ -516,6 +516,12 @@ impl<'w, M: Model> Controller<'w, M> {
         let out = s.reachable(j);
         self.st = s.st;
         Some(out)
+    }
+
+    /// Whether the test probes can take state `x` and set `j`: a set that
+    /// exists and a finite state of the model's length at least.
+    fn probe_fits(&self, x: &[f64], j: usize) -> bool {
+        j < self.d.n_sets && x.len() >= self.d.nx && x.iter().all(|v| v.is_finite())
     }
 
     /// Interior-point iterations of the last [`Controller::solve_subproblem`].

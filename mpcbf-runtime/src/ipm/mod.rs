@@ -371,13 +371,19 @@ fn jac_row(jac: &[f64], i: usize, nx: usize, nu: usize) -> Option<(&[f64], &[f64
 /// −9.0 %, the double integrator (4) +4.2 % and linear2d (2) +9.6 %.
 const SINGLE_FROM: usize = 8;
 
+/// Whether a shape uses its single-nonzero rows ([`SINGLE_FROM`]).
+#[inline(always)]
+const fn uses_single(s: Shape) -> bool {
+    s.nx >= SINGLE_FROM
+}
+
 /// The column of row `i`'s only nonzero, if it has exactly one and that
 /// lies in the state part (see `View::one`), and the shape uses them
-/// ([`SINGLE_FROM`]). Using it instead of the dense row gives the same
+/// ([`uses_single`]). Using it instead of the dense row gives the same
 /// numbers: the skipped terms are products with exact zeros.
 #[inline(always)]
 fn single(s: Shape, one: &[f64], i: usize) -> Option<usize> {
-    if s.nx < SINGLE_FROM {
+    if !uses_single(s) {
         return None;
     }
     let c = *one.get(i)?;

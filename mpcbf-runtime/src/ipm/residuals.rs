@@ -4,7 +4,7 @@
 
 use super::layout::View;
 use super::{
-    Dynamics, SINGLE_FROM, Shape, Stages, cost_of, cut, dot_n, jac_row, single, stage_range,
+    Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, single, stage_range, uses_single,
 };
 use crate::dense::{amax, dot};
 
@@ -74,7 +74,7 @@ pub(super) fn eval_all<P: Stages>(
             return false;
         };
         prob.eval(k, xk, uk, ck, jk);
-        if nx < SINGLE_FROM {
+        if !uses_single(s) {
             continue;
         }
         // Rows one at a time, not zipped (see `riccati::direction`).
