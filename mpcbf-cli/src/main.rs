@@ -152,6 +152,10 @@ struct SimArgs {
     /// The horizon of the `classic-long` baseline.
     #[arg(long, default_value_t = 100, value_parser = args::long_horizon)]
     long_horizon: usize,
+    /// MPCBF tracks the goal alone, without following the island graph's
+    /// routes (docs/routing.md).
+    #[arg(long)]
+    no_route: bool,
     /// Model mismatch: add a disturbance to every state of the plant each
     /// step, from [-D, D], or with `spec` from the box the spec's
     /// `disturbance` section declares (seeded by --disturbance-seed).

@@ -285,6 +285,44 @@ pub fn certificate_summary(
             let _ = writeln!(s, "    time        {:.1} ms", r.elapsed.as_secs_f64() * 1e3);
         }
     }
+    let lowered = mpcbf_codegen::lower::lower(p, verified);
+    if let Some(g) = &lowered.graph {
+        s.push_str(&graph_summary(&lowered, g));
+    }
+    s
+}
+
+/// The island graph's edges and routes (docs/routing.md), and a warning
+/// for every island without a route.
+fn graph_summary(l: &mpcbf_codegen::lower::Lowered, g: &mpcbf_codegen::graph::Graph) -> String {
+    let mut s = String::new();
+    let name = |j: usize| l.sets.get(j).map_or("?", |s| s.fixed_point.as_str());
+    let _ = writeln!(
+        s,
+        "island graph: {} edges, goal island {}",
+        g.edges.len(),
+        name(g.goal)
+    );
+    for e in &g.edges {
+        let kind = match e.kind {
+            mpcbf_codegen::graph::EdgeKind::Center => "from the center",
+            mpcbf_codegen::graph::EdgeKind::Exit => "from the exit point",
+        };
+        let _ = writeln!(
+            s,
+            "  {} → {}   cost {}   ({kind})",
+            name(e.from),
+            name(e.to),
+            num(e.cost)
+        );
+    }
+    for j in (0..g.next.len()).filter(|&j| j != g.goal && g.next[j] != mpcbf_runtime::NO_ROUTE) {
+        let route: Vec<&str> = g.route(j).into_iter().map(name).collect();
+        let _ = writeln!(s, "  route {}", route.join(" → "));
+    }
+    for w in g.warnings(l) {
+        let _ = writeln!(s, "warning: {w}");
+    }
     s
 }
 

@@ -93,6 +93,7 @@ fn options(sim: &SimArgs, problem: &mpcbf_dsl::Problem) -> Result<Options, ExitC
         plant,
         goal_tol: sim.goal_tol,
         long_horizon: sim.long_horizon,
+        route: !sim.no_route,
         disturbance,
         seed: sim.disturbance_seed,
         from_spec,

@@ -189,7 +189,15 @@ impl Builder {
             .file_name()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
-        let src = crate::emit::module(&crate::lower::lower(&problem, &verified), &label);
+        let lowered = crate::lower::lower(&problem, &verified);
+        if self.cargo
+            && let Some(g) = &lowered.graph
+        {
+            for line in g.warnings(&lowered) {
+                println!("cargo:warning=mpcbf: {}: {line}", spec.display());
+            }
+        }
+        let src = crate::emit::module(&lowered, &label);
         let stem = spec
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())

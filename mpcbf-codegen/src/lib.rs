@@ -13,7 +13,8 @@
 //! - [`verify`]: the pure-Rust gate every certificate must pass;
 //! - [`certificate`]: the certificate format and the `Verified` marker;
 //! - [`lower`]: a problem and its verified certificate as the runtime's
-//!   data, the one derivation both `emit` and the interpreted model use;
+//!   data, the one derivation both `emit` and the interpreted model
+//!   ([`interp`]) use, ending with the island graph ([`graph`]);
 //! - [`emit`]: tokens, formatted once, for a module or a standalone crate;
 //! - [`builder`]: the build.rs front door.
 #![deny(missing_docs)]
@@ -27,6 +28,8 @@ pub mod closed_loop;
 pub mod display;
 pub mod emit;
 pub mod files;
+pub mod graph;
+pub mod interp;
 pub mod lower;
 pub mod quadratic;
 pub mod rigor;

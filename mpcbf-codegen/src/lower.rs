@@ -2,7 +2,7 @@
 //! runtime's [`Model`](mpcbf_runtime::Model) serves, derived once.
 //!
 //! Both consumers read this and nothing else: `emit` writes it as constants
-//! and unrolled code, and the interpreted model of `mpcbf-sim` evaluates it
+//! and unrolled code, and the interpreted model ([`crate::interp`]) evaluates it
 //! directly. So the two cannot drift apart: a change to how a matrix is laid
 //! out, a constraint classified or a polynomial ordered happens here, for
 //! both. Matrices are row-major, as the runtime reads them.
@@ -61,6 +61,9 @@ pub struct Lowered {
     /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
     /// and `c_d` are then the map's part of degree ≤ 1 about the origin.
     pub map: Option<MapData>,
+    /// The island graph and its routes toward the goal ([`crate::graph`]),
+    /// derived last, by the runtime's controller on the data above.
+    pub graph: Option<crate::graph::Graph>,
 }
 
 /// A polynomial map `x⁺ = F(x, u)` as tables over the `nx + nu` variables
@@ -402,7 +405,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
         (Method::Euler, Some(dt)) => format!("forward Euler with dt = {} s", num(dt)),
         _ => "given in discrete time".to_string(),
     };
-    Lowered {
+    let mut lowered = Lowered {
         name: p.name.clone(),
         spec_sha256: p.spec_sha256.clone(),
         states: p.states.clone(),
@@ -438,7 +441,13 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             .polynomial
             .as_ref()
             .map(|poly| MapData::of(&poly.discrete, n, p.m())),
-    }
+        graph: None,
+    };
+    lowered.graph = Some(crate::graph::build(
+        &lowered,
+        p.mpc.goal_fixed_point.as_deref(),
+    ));
+    lowered
 }
 
 #[cfg(test)]

@@ -23,7 +23,9 @@ pub use controller::{
     BuildError, Controller, Plan, REACH_ROUNDS, Settings, Status, StepWork, Subproblem,
     n_constraints, workspace_len,
 };
-pub use model::{Cost, Dims, Model, SafeKind, TerminalSet, Tube, backup_input, step_affine};
+pub use model::{
+    Cost, Dims, Model, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube, backup_input, step_affine,
+};
 
 /// The runtime's version, for generated headers and compatibility checks.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

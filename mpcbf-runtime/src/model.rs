@@ -103,6 +103,27 @@ pub struct Tube<'a> {
     pub rows: &'a [f64],
 }
 
+/// No route: [`Routes::next`] of an island from which the goal's island
+/// cannot be reached in the island graph.
+pub const NO_ROUTE: usize = usize::MAX;
+
+/// The island graph's routes toward the goal (docs/routing.md), computed at
+/// build time on the exact model: for each terminal set `j`, the next set on
+/// the cheapest route from `C_j` to the goal's set. A controller whose plan
+/// ends in `C_j` steers its stage costs toward the center of `next[j]`
+/// instead of the goal; the constraints of eq. 9 are unchanged, so routing
+/// changes where the controller goes, never whether it is safe.
+#[derive(Debug, Clone, Copy)]
+pub struct Routes<'a> {
+    /// The goal's island: the set whose center is nearest the goal (the
+    /// goal's own set when the goal is a fixed point).
+    pub goal: usize,
+    /// Per set, the next set on its route: `goal` itself when the goal's set
+    /// is reached directly (and for the goal's set), [`NO_ROUTE`] when the
+    /// graph has no route.
+    pub next: &'a [usize],
+}
+
 /// A discrete-time model, affine or polynomial, with polynomial safe-set
 /// constraints, box and polytopic input constraints, and certified
 /// terminal sets. For a polynomial model, `a`, `b` and `c` are its part of
@@ -186,6 +207,11 @@ pub trait Model {
     /// The tube of a model with a declared disturbance. Default: none, and
     /// the controller's guarantee is for the exact model.
     fn tube(&self) -> Option<Tube<'_>> {
+        None
+    }
+    /// The routes of the island graph. Default: none, and the stage costs
+    /// always track the goal.
+    fn routes(&self) -> Option<Routes<'_>> {
         None
     }
 }

@@ -425,6 +425,11 @@ pub enum Objective<'a> {
     Track {
         /// Whether the previous input is known.
         previous_input: bool,
+        /// The state tracked: the model's goal, or the next island's
+        /// center on a route (`Model::routes`).
+        goal: &'a [f64],
+        /// Its equilibrium input.
+        goal_input: &'a [f64],
     },
     /// The safety filter's (eq. 10): `‖u_0 − u_ref‖² + ε‖U − U_warm‖²`.
     Filter {
@@ -455,7 +460,11 @@ impl Costs<'_> {
         // A tiny ridge keeps R̃ positive definite when R = S = 0.
         let ridge = 1e-9;
         match objective {
-            Objective::Track { previous_input } => {
+            Objective::Track {
+                previous_input,
+                goal,
+                goal_input,
+            } => {
                 let cost = model.cost();
                 let prev = if previous_input { 1.0 } else { 0.0 };
                 // The rate term (u_k − u_{k−1})ᵀS(u_k − u_{k−1}) in ξ = (x, u_{k−1}):
@@ -479,7 +488,7 @@ impl Costs<'_> {
                 // (x − goal)ᵀW(x − goal): Q at the middle stages, P at N.
                 let mut constant = 0.0;
                 for (t, w, times) in [(1, cost.q, (n - 1) as f64), (2, cost.p, 1.0)] {
-                    matvec(w, nx, nx, cost.goal, scratch);
+                    matvec(w, nx, nx, goal, scratch);
                     // Row by row through iterators rather than indexed:
                     // from nx = 4 on the optimizer cannot prove
                     // `t·ξ² + i·ξ + j` in bounds, and the step path must hold
@@ -502,18 +511,18 @@ impl Costs<'_> {
                             *qv = -2.0 * s;
                         }
                     }
-                    constant += times * dot(cost.goal, scratch);
+                    constant += times * dot(goal, scratch);
                 }
                 // (u − u_goal)ᵀR(u − u_goal) at every input stage.
                 for i in 0..nu {
                     let mut v = 0.0;
                     for j in 0..nu {
-                        v += cost.r[i * nu + j] * cost.goal_input[j];
+                        v += cost.r[i * nu + j] * goal_input[j];
                     }
                     for k in 0..n {
                         self.rv[k * nu + i] = -2.0 * v;
                     }
-                    constant += n as f64 * cost.goal_input[i] * v;
+                    constant += n as f64 * goal_input[i] * v;
                 }
                 self.constant = constant;
             }

@@ -107,6 +107,10 @@ pub struct Options {
     /// What the plant is. Default: the discrete-time model the controller
     /// plans with and the certificate covers.
     pub plant: Plant,
+    /// Whether MPCBF follows the island graph's routes
+    /// (`mpcbf_runtime::Settings::route`). Default `true`. The CBF-only
+    /// baseline never does: it is the paper's, a horizon of one step.
+    pub route: bool,
 }
 
 /// The plant a closed loop runs on.
@@ -309,6 +313,7 @@ impl Default for Options {
             from_spec: false,
             draw: Draw::Uniform,
             plant: Plant::Model,
+            route: true,
         }
     }
 }
@@ -431,6 +436,13 @@ pub struct RunReport {
     pub solve_time: Timing,
     /// The last state.
     pub final_state: Vec<f64>,
+    /// The islands the verified plans ended in, in the order the run
+    /// visited them (each change of terminal set once): the route the run
+    /// took, e.g. `west → north → east`.
+    pub islands: Vec<String>,
+    /// The islands the stage costs tracked on routes to the goal's island
+    /// (the waypoints, in order; empty when every step tracked the goal).
+    pub waypoints: Vec<String>,
 }
 
 /// A plan the controller predicted, kept for plots.
@@ -551,6 +563,7 @@ pub fn run(
     let settings = Settings {
         terminal_sets: kind.terminal_sets(),
         robust: kind != Kind::MpcbfNominal,
+        route: opts.route && kind != Kind::Cbf,
         ..Settings::default()
     };
     let noise = disturbance_box(problem, opts);
@@ -574,6 +587,7 @@ pub fn run(
     let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
     let mut rng = crate::region::rng(opts.seed);
     let mut plant_gap = 0.0f64;
+    let (mut islands, mut waypoints) = (Vec::new(), Vec::new());
     for k in 0..start.steps {
         let t = Instant::now();
         let status = match start.mode {
@@ -588,6 +602,12 @@ pub fn run(
         };
         trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
         counts.add(&status);
+        if let Status::Optimal { set, .. } | Status::Fallback { set, .. } = status {
+            push_changed(&mut islands, set);
+        }
+        if let Some(w) = c.waypoint() {
+            push_changed(&mut waypoints, w);
+        }
         if opts.plan_every > 0
             && k % opts.plan_every == 0
             && let Some(plan) = c.plan()
@@ -661,6 +681,27 @@ pub fn run(
             max_us: trace.solve_us.iter().copied().fold(0.0, f64::max),
         },
         final_state: x,
+        islands: names(cert, &islands),
+        waypoints: names(cert, &waypoints),
     };
     (report, trace)
+}
+
+/// Appends `j` unless it is the last entry already.
+fn push_changed(v: &mut Vec<usize>, j: usize) {
+    if v.last() != Some(&j) {
+        v.push(j);
+    }
+}
+
+/// The fixed points of set indices.
+fn names(cert: &Verified<Certificate>, sets: &[usize]) -> Vec<String> {
+    sets.iter()
+        .map(|&j| {
+            cert.get()
+                .sets
+                .get(j)
+                .map_or_else(|| format!("set {j}"), |s| s.fixed_point.clone())
+        })
+        .collect()
 }

@@ -80,6 +80,20 @@ pub fn markdown(c: &Comparison) -> String {
             r.solve_time.max_us,
         ));
     }
+    // The islands of the runs that followed a route through the island
+    // graph, where the table alone would not say how the goal was reached.
+    let routed: Vec<_> = c.runs.iter().filter(|r| !r.waypoints.is_empty()).collect();
+    if !routed.is_empty() {
+        s.push_str("\nRoutes over the island graph (the terminal sets the plans ended in):\n");
+        for r in routed {
+            s.push_str(&format!(
+                "- {}, {}: {}\n",
+                r.start,
+                r.controller,
+                r.islands.join(" → ")
+            ));
+        }
+    }
     // On the continuous plant, how far it strayed from the model the
     // controller planned with and the certificate covers.
     if let Some(gap) = c

@@ -4,7 +4,8 @@
 //! compiling them. Firmware never depends on it; `mpcbf-codegen`, which
 //! build scripts use, does not either.
 //!
-//! - [`interp`]: the runtime's `Model` over a spec's lowered data;
+//! - [`interp`]: the runtime's `Model` over a spec's lowered data (it
+//!   lives in `mpcbf-codegen`, whose island graph probes it);
 //! - [`closed_loop`]: closed loops on the exact discretized model, with the
 //!   baselines of the paper (classic MPC, long-horizon MPC, CBF-only);
 //! - [`compare`]: every controller on every scenario, as one table;
@@ -20,7 +21,6 @@
 
 pub mod closed_loop;
 pub mod compare;
-pub mod interp;
 pub mod montecarlo;
 pub mod parallel;
 pub mod plot;
@@ -30,4 +30,4 @@ pub mod region;
 pub mod roa;
 
 pub use closed_loop::{Draw, Kind, Options, Plant, RunReport, Start, Trace, run, scenarios};
-pub use interp::Interpreted;
+pub use mpcbf_codegen::interp::{self, Interpreted};

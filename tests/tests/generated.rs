@@ -121,6 +121,9 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
     let mut c1 = Controller::new(gen_model.clone(), &mut buf1, settings).unwrap();
     let mut c2 = Controller::new(interp.clone(), &mut buf2, settings).unwrap();
     let (mut u1, mut u2) = (vec![0.0; d.nu], vec![0.0; d.nu]);
+    // The island graph's routes, emitted as constants.
+    let (r1, r2) = (gen_model.routes().unwrap(), interp.routes().unwrap());
+    assert_eq!((r1.goal, r1.next), (r2.goal, r2.next), "{name}: routes");
     let mut compared_steps = 0;
     let mut k = 0;
     // Until `states` controller steps have been compared (unsafe samples

@@ -30,12 +30,14 @@ fn run<M: Model + Clone>(
     steps: usize,
     filter: bool,
     skip: bool,
+    route: bool,
 ) -> (Vec<Vec<u64>>, Vec<Status>, usize) {
     let p = mpcbf_codegen::load(&root().join(format!("specs/{name}.mpcbf"))).unwrap();
     let s = &p.scenarios[0];
     let d = m.dims();
     let settings = Settings {
         skip_unreachable: skip,
+        route,
         ..Settings::default()
     };
     let mut buf = vec![0.0; workspace_len(d)];
@@ -59,21 +61,24 @@ fn run<M: Model + Clone>(
     (inputs, outcomes, iterations)
 }
 
-/// Skipping changes no input (to the bit) and no outcome, in both modes;
-/// returns the iterations with and without skipping, controller mode.
+/// Skipping changes no input (to the bit) and no outcome, in both modes,
+/// with routing on and off; returns the iterations with and without
+/// skipping in controller mode without routing, which tries every set, so
+/// that the counts measure the test alone (routing's first pass leaves most
+/// far sets alone anyway).
 fn same_with_and_without<M: Model + Clone>(name: &str, m: M, steps: usize) -> (usize, usize) {
     let mut its = (0, 0);
-    for filter in [false, true] {
-        let (u_on, s_on, i_on) = run(name, m.clone(), steps, filter, true);
-        let (u_off, s_off, i_off) = run(name, m.clone(), steps, filter, false);
-        assert_eq!(s_on, s_off, "{name} (filter: {filter}): outcomes");
-        assert_eq!(u_on, u_off, "{name} (filter: {filter}): inputs, to the bit");
-        assert!(
-            i_on <= i_off,
-            "{name} (filter: {filter}): {i_on} > {i_off} iterations"
-        );
-        if !filter {
-            its = (i_on, i_off);
+    for route in [false, true] {
+        for filter in [false, true] {
+            let (u_on, s_on, i_on) = run(name, m.clone(), steps, filter, true, route);
+            let (u_off, s_off, i_off) = run(name, m.clone(), steps, filter, false, route);
+            let case = format!("{name} (filter: {filter}, route: {route})");
+            assert_eq!(s_on, s_off, "{case}: outcomes");
+            assert_eq!(u_on, u_off, "{case}: inputs, to the bit");
+            assert!(i_on <= i_off, "{case}: {i_on} > {i_off} iterations");
+            if !filter && !route {
+                its = (i_on, i_off);
+            }
         }
     }
     its

@@ -99,6 +99,79 @@ fn header(l: &Lowered, spec_label: &str) -> String {
     h
 }
 
+/// The island graph's constants and the `Model::routes` method
+/// ([`crate::graph`]); nothing without a graph.
+fn route_items(l: &Lowered, rt: &TokenStream) -> (TokenStream, TokenStream) {
+    let Some(g) = &l.graph else {
+        return (TokenStream::new(), TokenStream::new());
+    };
+    let us = Literal::usize_unsuffixed;
+    let name = |j: usize| {
+        l.sets
+            .get(j)
+            .map_or_else(|| "none".to_string(), |s| s.fixed_point.clone())
+    };
+    let next: Vec<TokenStream> = g
+        .next
+        .iter()
+        .map(|&n| {
+            if n == mpcbf_runtime::NO_ROUTE {
+                quote!(#rt::NO_ROUTE)
+            } else {
+                let n = us(n);
+                quote!(#n)
+            }
+        })
+        .collect();
+    let edges: Vec<TokenStream> = g
+        .edges
+        .iter()
+        .map(|e| {
+            let (f, t) = (us(e.from), us(e.to));
+            let c = lit(e.cost);
+            quote!((#f, #t, #c))
+        })
+        .collect();
+    let (n_sets, n_edges, goal) = (us(g.next.len()), us(g.edges.len()), us(g.goal));
+    let doc_goal = format!(" The goal's island: set {} (`{}`).", g.goal, name(g.goal));
+    let routes: Vec<String> = (0..g.next.len())
+        .filter(|&j| j != g.goal)
+        .map(|j| {
+            if g.next[j] == mpcbf_runtime::NO_ROUTE {
+                format!("`{}`: no route", name(j))
+            } else {
+                let r: Vec<String> = g.route(j).into_iter().map(name).collect();
+                format!("`{}`", r.join(" → "))
+            }
+        })
+        .collect();
+    let doc_next = format!(
+        " Per set, the next island on its cheapest route to the goal's (`NO_ROUTE`: none); the stage costs track that island's center while a plan ends in the set. Routes: {}.",
+        if routes.is_empty() {
+            "none needed".to_string()
+        } else {
+            routes.join("; ")
+        }
+    );
+    let consts = quote! {
+        #[doc = #doc_goal]
+        pub const GOAL_ISLAND: usize = #goal;
+        #[doc = #doc_next]
+        pub const ROUTE_NEXT: [usize; #n_sets] = [#(#next),*];
+        /// The island graph's edges `(from, to, cost)`: a plan from the
+        /// source's center or exit point into the target set verified on
+        /// this model at build time, with its eq. 9 cost (docs/routing.md).
+        pub const ISLAND_EDGES: [(usize, usize, f64); #n_edges] = [#(#edges),*];
+    };
+    let method = quote! {
+        /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`]).
+        fn routes(&self) -> Option<#rt::Routes<'_>> {
+            Some(#rt::Routes { goal: GOAL_ISLAND, next: &ROUTE_NEXT })
+        }
+    };
+    (consts, method)
+}
+
 /// The tube's constants and the `Model::tube` method, for a spec with a
 /// disturbance; nothing otherwise (the trait's default says there is none).
 fn tube_items(l: &Lowered, rt: &TokenStream, n_l: &Literal) -> (TokenStream, TokenStream) {
@@ -247,6 +320,7 @@ fn items(l: &Lowered) -> TokenStream {
     }
 
     let (tube_consts, tube_fn) = tube_items(l, &rt, &n_l);
+    let (route_consts, route_fn) = route_items(l, &rt);
 
     // Polynomial dynamics: the map replaces the matrices in `step`, and the
     // model gains `jacobian` (and `local_law` for polynomial laws).
@@ -492,6 +566,8 @@ fn items(l: &Lowered) -> TokenStream {
 
         #tube_consts
 
+        #route_consts
+
         /// What [`Model::terminal`](::mpcbf_runtime::Model::terminal) answers
         /// for a set index out of range: all NaN, which every check rejects,
         /// so no index can borrow another set's data.
@@ -583,6 +659,7 @@ fn items(l: &Lowered) -> TokenStream {
                 #rt::Cost { q: &Q, r: &R, s: &S, p: &P_TERMINAL, goal: &GOAL, goal_input: &GOAL_INPUT }
             }
             #tube_fn
+            #route_fn
         }
 
         #[doc = #doc_store]

@@ -144,6 +144,11 @@ layout! {
         u_prev: nu,
         /// Scratch of input length.
         u_tmp: nu,
+        /// The state this step's stage costs track: the goal, or the center
+        /// of the next island on the route.
+        target: nx,
+        /// Its equilibrium input.
+        target_u: nu,
     }
 }
 
@@ -174,12 +179,55 @@ mod tests {
             };
             let at = Areas::at(sizes);
             let ranges = [
-                at.abar, at.bbar, at.cbar, at.jac_a, at.jac_b, at.xi0, at.cost_q, at.cost_m,
-                at.cost_r, at.cost_qv, at.cost_rv, at.f_n, at.e_n, at.sep, at.u, at.warm, at.best,
-                at.plan, at.cand, at.lo, at.hi, at.plan_x, at.cand_x, at.best_x, at.ref_x,
-                at.lin_a, at.lin_b, at.tight, at.class, at.aff_a, at.aff_b, at.hess_c, at.plan_s,
-                at.plan_z, at.plan_zb, at.warm_s, at.warm_z, at.warm_zb, at.g, at.hess, at.v1,
-                at.v2, at.v3, at.v4, at.x_now, at.u_prev, at.u_tmp,
+                at.abar,
+                at.bbar,
+                at.cbar,
+                at.jac_a,
+                at.jac_b,
+                at.xi0,
+                at.cost_q,
+                at.cost_m,
+                at.cost_r,
+                at.cost_qv,
+                at.cost_rv,
+                at.f_n,
+                at.e_n,
+                at.sep,
+                at.u,
+                at.warm,
+                at.best,
+                at.plan,
+                at.cand,
+                at.lo,
+                at.hi,
+                at.plan_x,
+                at.cand_x,
+                at.best_x,
+                at.ref_x,
+                at.lin_a,
+                at.lin_b,
+                at.tight,
+                at.class,
+                at.aff_a,
+                at.aff_b,
+                at.hess_c,
+                at.plan_s,
+                at.plan_z,
+                at.plan_zb,
+                at.warm_s,
+                at.warm_z,
+                at.warm_zb,
+                at.g,
+                at.hess,
+                at.v1,
+                at.v2,
+                at.v3,
+                at.v4,
+                at.x_now,
+                at.u_prev,
+                at.u_tmp,
+                at.target,
+                at.target_u,
             ];
             agrees(Areas::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();
@@ -232,6 +280,8 @@ mod tests {
                     &*a.x_now,
                     &*a.u_prev,
                     &*a.u_tmp,
+                    &*a.target,
+                    &*a.target_u,
                 ];
                 Some((areas.iter().map(|a| offset(whole, a)).collect(), rest.len()))
             });

@@ -24,7 +24,7 @@
 //! and a best-effort input.
 
 use crate::ipm::{self, Work};
-use crate::model::{Dims, Model, SafeKind};
+use crate::model::{Dims, Model, NO_ROUTE, SafeKind};
 use crate::stages::{self, max_constraints, shape};
 use layout::{Areas, Sizes};
 
@@ -148,6 +148,15 @@ pub struct Settings {
     /// status reports), never its input or the set chosen; it is there to
     /// show that, and to measure the test.
     pub skip_unreachable: bool,
+    /// Whether to follow the island graph's routes ([`Model::routes`]) in
+    /// controller mode. Default `true`. While the plan ends in an island
+    /// whose route to the goal's island leads through another, the stage
+    /// costs track that next island's center instead of the goal, and a
+    /// step first tries only the sets on the way (the plan's, the next and
+    /// the goal's), the others only if none of those verifies. The
+    /// constraints are those of eq. 9 either way, so safety is unchanged;
+    /// turning it off gives the controller that tracks the goal alone.
+    pub route: bool,
 }
 
 impl Default for Settings {
@@ -162,6 +171,7 @@ impl Default for Settings {
             terminal_sets: true,
             robust: true,
             skip_unreachable: true,
+            route: true,
         }
     }
 }
@@ -195,7 +205,7 @@ pub struct Controller<'w, M: Model> {
 }
 
 /// What a controller remembers between steps besides its workspace.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct State {
     /// The constant of this step's stage costs.
     cost_constant: f64,
@@ -221,6 +231,31 @@ struct State {
     robust: bool,
     /// Whether `sep` was cleared since the controller was built or reset.
     has_sep: bool,
+    /// The island this step's stage costs track, [`NO_ROUTE`] for the goal.
+    waypoint: usize,
+    /// The island [`Controller::route_probe`] tracks, [`NO_ROUTE`] outside it.
+    probe: usize,
+}
+
+impl Default for State {
+    fn default() -> Self {
+        State {
+            cost_constant: 0.0,
+            has_duals: false,
+            has_plan: false,
+            plan_set: 0,
+            since_solve: 0,
+            has_prev_input: false,
+            fail_solver: false,
+            linearized: false,
+            last_iterations: 0,
+            work: StepWork::default(),
+            robust: false,
+            has_sep: false,
+            waypoint: NO_ROUTE,
+            probe: NO_ROUTE,
+        }
+    }
 }
 
 /// The solver work one step took, for budgets and benchmarks: every
@@ -518,6 +553,42 @@ impl<'w, M: Model> Controller<'w, M> {
         Some(out)
     }
 
+    /// The edge test of the island graph (build time, docs/routing.md):
+    /// from state `x`, with no plan and no previous input, whether a plan
+    /// ending in `C_k` verifies on the exact model, its stage costs
+    /// tracking `C_k`'s center. Runs what a step runs for one set (the
+    /// reachability test, the SCP rounds, the verification) and returns the
+    /// verified plan's eq. 9 cost. Forgets the plan, as [`Controller::reset`]
+    /// does. `None` for a bad state or set, or when no plan verifies.
+    pub fn route_probe(&mut self, x: &[f64], k: usize) -> Option<f64> {
+        if !self.probe_fits(x, k) {
+            return None;
+        }
+        self.reset();
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.st.probe = k;
+        s.ws.sep.fill(0.0);
+        s.st.has_sep = true;
+        s.begin(x, Mode::Control, None);
+        let reachable = !s.settings.skip_unreachable || s.reachable(k);
+        let out = if reachable && !s.st.fail_solver {
+            s.solve_set(k, x).0
+        } else {
+            None
+        };
+        s.st.probe = NO_ROUTE;
+        self.st = s.st;
+        self.reset();
+        out
+    }
+
+    /// The island the last step's stage costs tracked on its route to the
+    /// goal (`None`: the goal itself; see [`Settings::route`]).
+    pub fn waypoint(&self) -> Option<usize> {
+        (self.st.waypoint != NO_ROUTE).then_some(self.st.waypoint)
+    }
+
     /// Whether the test probes can take state `x` and set `j`: a set that
     /// exists and a finite state of the model's length at least.
     fn probe_fits(&self, x: &[f64], j: usize) -> bool {
@@ -675,12 +746,51 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         self.stage_costs(mode, u_ref);
     }
 
+    /// The island this step's stage costs track ([`NO_ROUTE`]: the goal)
+    /// and its target state in `target`, `target_u`: with routing on, a
+    /// plan and a route from the plan's island that leads through another
+    /// island first, that island's center; otherwise the goal.
+    #[inline(always)]
+    fn choose_target(&mut self, mode: Mode) {
+        let d = self.model.dims();
+        self.st.waypoint = self.st.probe;
+        if self.st.probe == NO_ROUTE
+            && mode == Mode::Control
+            && self.settings.route
+            && self.st.has_plan
+            && let Some(r) = self.model.routes()
+            && let Some(&next) = r.next.get(self.st.plan_set)
+            && next != r.goal
+            && next < d.n_sets
+        {
+            self.st.waypoint = next;
+        }
+        // Zipped, not `copy_from_slice`, which panics on a model whose
+        // tables are shorter than its dimensions say.
+        let (x, u) = if self.st.waypoint == NO_ROUTE {
+            let cost = self.model.cost();
+            (cost.goal, cost.goal_input)
+        } else {
+            let set = self.model.terminal(self.st.waypoint);
+            (set.center, set.input)
+        };
+        for (t, v) in self.ws.target.iter_mut().zip(x) {
+            *t = *v;
+        }
+        for (t, v) in self.ws.target_u.iter_mut().zip(u) {
+            *t = *v;
+        }
+    }
+
     /// Fills the stage costs of this step (see [`stages::Costs::fill`]).
     #[inline(always)]
     fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
+        self.choose_target(mode);
         let objective = match mode {
             Mode::Control => stages::Objective::Track {
                 previous_input: self.st.has_prev_input,
+                goal: self.ws.target,
+                goal_input: self.ws.target_u,
             },
             Mode::Filter => stages::Objective::Filter {
                 u_ref,
@@ -730,9 +840,18 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             self.ws.sep.fill(0.0);
             self.st.has_sep = true;
         }
-        if !self.st.fail_solver {
+        // On a route, the sets on the way are tried first and the others
+        // only if none of those verifies (`Settings::route`).
+        let routed = self.routed(mode);
+        for pass in 0..2 {
+            if self.st.fail_solver || (pass == 1 && (found.is_some() || !routed)) {
+                break;
+            }
             for rank in 0..d.n_sets {
                 let j = self.set_by_rank(rank);
+                if routed && self.on_route(j) != (pass == 0) {
+                    continue;
+                }
                 if self.settings.skip_unreachable && !self.reachable(j) {
                     continue;
                 }

@@ -1,9 +1,9 @@
 //! Which terminal sets a step tries, and in which order: the plan's own set
 //! first, and sets skipped by two sound tests (one that no input sequence
 //! can reach, and one whose cost floor cannot beat the best plan found).
-use super::{Step, trace};
+use super::{Mode, Step, trace};
 use crate::dense::{dot, matvec};
-use crate::model::Model;
+use crate::model::{Model, NO_ROUTE};
 
 /// Separating directions the reachability test tries per set and step.
 pub const REACH_ROUNDS: usize = 32;
@@ -29,6 +29,29 @@ impl<M: Model> Step<'_, '_, M> {
             }
         }
         rank
+    }
+
+    /// Whether this step follows the island graph: controller mode, routing
+    /// on, and a plan whose island has a route to the goal's. From an
+    /// island without one every set is tried, as without routes.
+    #[inline(always)]
+    pub(super) fn routed(&self, mode: Mode) -> bool {
+        mode == Mode::Control
+            && self.settings.route
+            && self.st.has_plan
+            && self.model.routes().is_some_and(|r| {
+                r.next
+                    .get(self.st.plan_set)
+                    .is_some_and(|&n| n < self.model.dims().n_sets)
+            })
+    }
+
+    /// Whether set `j` is on this step's way: the plan's island, the next
+    /// one on its route, or the goal's.
+    #[inline(always)]
+    pub(super) fn on_route(&self, j: usize) -> bool {
+        let goal = self.model.routes().map_or(NO_ROUTE, |r| r.goal);
+        j == self.st.plan_set || j == self.st.waypoint || j == goal
     }
 
     /// A necessary condition for reaching `C_j` at step N, by a separating
@@ -156,7 +179,8 @@ impl<M: Model> Step<'_, '_, M> {
     }
 
     /// A lower bound on the eq. 9 cost of any plan ending in `C_j`: its
-    /// terminal term. For `x ∈ C_j`, `‖goal − x̄‖_P ≤ √λ_max(P)‖goal − x‖ + 1`
+    /// terminal term, about this step's target (the goal, or the next
+    /// island's center on a route). For `x ∈ C_j`, `‖goal − x̄‖_P ≤ √λ_max(P)‖goal − x‖ + 1`
     /// and `λ_max(P) ≤ tr P`, so `‖goal − x‖ ≥ (‖goal − x̄‖_P − 1)/√tr P`;
     /// the terminal weight is bounded below by its Gershgorin bound. No
     /// eigenvalue solver is needed on the target.
@@ -166,7 +190,7 @@ impl<M: Model> Step<'_, '_, M> {
         let set = self.model.terminal(j);
         let cost = self.model.cost();
         for i in 0..nx {
-            self.ws.v1[i] = cost.goal[i] - set.center[i];
+            self.ws.v1[i] = self.ws.target[i] - set.center[i];
         }
         matvec(set.p, nx, nx, self.ws.v1, self.ws.v2);
         let dist_p = crate::dense::sqrt(dot(self.ws.v1, self.ws.v2).max(0.0));

@@ -98,6 +98,7 @@ pub fn phase(
     series: &[Series<'_>],
     title: &str,
 ) -> String {
+    let graph_of = cert;
     let cert = cert.get();
     let yr = if bounds.len() > 1 {
         bounds[1]
@@ -114,6 +115,10 @@ pub fn phase(
     };
     let mut svg = Svg::new(660.0, p.top + p.height + 70.0);
     shade_unsafe(&mut svg, &p, problem);
+    let graph = mpcbf_codegen::lower::lower(problem, graph_of).graph;
+    if let Some(g) = &graph {
+        draw_graph(&mut svg, &p, cert, g);
+    }
     for j in 0..cert.sets.len() {
         let pts: Vec<(f64, f64)> = ellipse(cert, j).iter().map(|(x, y)| p.at(*x, *y)).collect();
         svg.polygon(&pts, "#2ca02c", 0.08, "#2ca02c", Some("5 3"));
@@ -172,6 +177,16 @@ pub fn phase(
         "invariant sets C_j",
         &mut ly,
     );
+    if graph.as_ref().is_some_and(|g| !g.edges.is_empty()) {
+        entry(&mut svg, EDGE, Some("2 2"), "island graph edges", &mut ly);
+        entry(
+            &mut svg,
+            ROUTE,
+            None,
+            "routes to the goal's island",
+            &mut ly,
+        );
+    }
     if series
         .first()
         .is_some_and(|s| !s.trace.predictions.is_empty())
@@ -190,6 +205,41 @@ pub fn phase(
         );
     }
     svg.finish()
+}
+
+/// The colour of the island graph's edges.
+const EDGE: &str = "#9ecae1";
+/// The colour of its route edges.
+const ROUTE: &str = "#1f77b4";
+
+/// The island graph between the set centers (projected on the first two
+/// states): every edge dotted, the route edges (each island to the next on
+/// its route) solid, with an arrowhead at the target.
+fn draw_graph(svg: &mut Svg, p: &Panel, cert: &Certificate, g: &mpcbf_codegen::graph::Graph) {
+    let at = |j: usize| {
+        let c = &cert.sets[j].center;
+        p.at(c[0], c.get(1).copied().unwrap_or(0.0))
+    };
+    for e in &g.edges {
+        let routed = g.next.get(e.from) == Some(&e.to);
+        let (a, b) = (at(e.from), at(e.to));
+        let (stroke, width, dash) = if routed {
+            (ROUTE, 1.6, None)
+        } else {
+            (EDGE, 0.8, Some("2 2"))
+        };
+        svg.polyline(&[a, b], stroke, width, dash, 0.9);
+        if routed {
+            // An arrowhead a little short of the target's center dot.
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let len = (dx * dx + dy * dy).sqrt().max(1e-9);
+            let (ux, uy) = (dx / len, dy / len);
+            let tip = (b.0 - 5.0 * ux, b.1 - 5.0 * uy);
+            let left = (tip.0 - 7.0 * ux + 3.5 * uy, tip.1 - 7.0 * uy - 3.5 * ux);
+            let right = (tip.0 - 7.0 * ux - 3.5 * uy, tip.1 - 7.0 * uy + 3.5 * ux);
+            svg.polygon(&[tip, left, right], ROUTE, 0.9, ROUTE, None);
+        }
+    }
 }
 
 /// Legend entry `i` to the right of a panel: a swatch, then the label.

@@ -1,10 +1,11 @@
 //! The interpreted model: the runtime's `Model` over the lowered data of a
-//! spec ([`mpcbf_codegen::lower`]), for the CLI, simulations and tests.
-//! Generated crates implement the same trait with constants emitted from
-//! the same lowered data; equivalence tests hold the two together.
+//! spec ([`crate::lower`]), for the island graph's probes at build time and
+//! for the CLI, simulations and tests (through `mpcbf-sim`). Generated
+//! crates implement the same trait with constants emitted from the same
+//! lowered data; equivalence tests hold the two together.
 
-use mpcbf_codegen::certificate::{Certificate, Verified};
-use mpcbf_codegen::lower::{Lowered, lower};
+use crate::certificate::{Certificate, Verified};
+use crate::lower::{Lowered, lower};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
 
@@ -167,6 +168,12 @@ impl Model for Interpreted {
             safe: &t.safe,
             inputs: &t.inputs,
             rows: &t.rows,
+        })
+    }
+    fn routes(&self) -> Option<mpcbf_runtime::Routes<'_>> {
+        self.lowered.graph.as_ref().map(|g| mpcbf_runtime::Routes {
+            goal: g.goal,
+            next: &g.next,
         })
     }
     fn cost(&self) -> Cost<'_> {

@@ -1,0 +1,303 @@
+//! Pass `graph` (part of lowering): the island graph of a spec's verified
+//! terminal sets and the routes over it toward the goal (docs/routing.md).
+//!
+//! An edge `j → k` says the controller can pass from island `C_j` into
+//! `C_k`. It is decided with the runtime's own controller on the exact
+//! model ([`Controller::route_probe`]), never with a solver's tolerance: a
+//! plan ending in `C_k`, its stage costs tracking `C_k`'s center, with no
+//! previous plan or input, must pass the runtime's verification
+//! - **from the center** `x̄_j` (an edge of kind [`EdgeKind::Center`]), or
+//! - **from the exit point**: where the segment from `x̄_j` toward `x̄_k`
+//!   leaves `C_j`, pulled in by [`EXIT_SHRINK`] ([`EdgeKind::Exit`]). A
+//!   controller whose plans end in `C_j` while its costs pull toward
+//!   `x̄_k` drives the state there. When the two sets overlap on that
+//!   segment, the exit point lies in both, and `C_k`'s own law shows that
+//!   a plan into `C_k` exists, so such islands are connected.
+//!
+//! The edge's cost is the verified plan's eq. 9 cost.
+//!
+//! Routes are cheapest paths to the goal's island by edge cost, except that
+//! an island with an edge straight into the goal's island goes there
+//! directly: routing never detours a controller that could already plan
+//! into the goal's set. Everything here is deterministic: a pure function
+//! of the lowered data.
+
+use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
+
+use crate::interp::Interpreted;
+use crate::lower::Lowered;
+
+/// The exit point is this fraction of the way from `x̄_j` to where the
+/// segment toward `x̄_k` leaves `C_j`, so it lies strictly inside.
+pub const EXIT_SHRINK: f64 = 0.98;
+
+/// How an edge was established.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeKind {
+    /// A verified plan from the source's center ends in the target set.
+    Center,
+    /// A verified plan from the source's exit point toward the target's
+    /// center ends in the target set.
+    Exit,
+}
+
+/// One edge of the island graph.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Edge {
+    /// The source island (set index).
+    pub from: usize,
+    /// The target island.
+    pub to: usize,
+    /// The verified plan's eq. 9 cost, tracking the target's center.
+    pub cost: f64,
+    /// How the edge was established.
+    pub kind: EdgeKind,
+}
+
+/// The island graph and its routes toward the goal.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Graph {
+    /// The goal's island: the set of the goal's fixed point, or else the
+    /// set whose center is nearest the goal in the stage weight `Q`.
+    pub goal: usize,
+    /// Every edge, ordered by source then target.
+    pub edges: Vec<Edge>,
+    /// Per island, the next island on its route ([`NO_ROUTE`]: none);
+    /// the goal's island points to itself.
+    pub next: Vec<usize>,
+    /// Per island, the summed edge cost of its route (infinite: none).
+    #[serde(serialize_with = "finite_or_null")]
+    pub cost_to_go: Vec<f64>,
+}
+
+fn finite_or_null<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeSeq;
+    let mut seq = s.serialize_seq(Some(v.len()))?;
+    for x in v {
+        seq.serialize_element(&x.is_finite().then_some(*x))?;
+    }
+    seq.end()
+}
+
+impl Graph {
+    /// The islands from which the goal's island cannot be reached.
+    pub fn unrouted(&self) -> impl Iterator<Item = usize> + '_ {
+        self.next
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| **n == NO_ROUTE)
+            .map(|(j, _)| j)
+    }
+
+    /// What a build should say about the graph: every island from which
+    /// no route leads to the goal's, in words.
+    pub fn warnings(&self, l: &Lowered) -> Vec<String> {
+        let name = |j: usize| l.sets.get(j).map_or("?", |s| s.fixed_point.as_str());
+        self.unrouted()
+            .map(|j| {
+                format!(
+                    "no route from island `{}` to the goal's island `{}`: a controller whose plans end there tracks the goal directly and may stall (add fixed points between them, or lengthen the horizon)",
+                    name(j),
+                    name(self.goal)
+                )
+            })
+            .collect()
+    }
+
+    /// The route from island `j`: `j`, then each next island up to the
+    /// goal's (just `j` when it has none).
+    pub fn route(&self, j: usize) -> Vec<usize> {
+        let mut out = vec![j];
+        let mut at = j;
+        while at != self.goal {
+            match self.next.get(at) {
+                Some(&n) if n != NO_ROUTE && !out.contains(&n) => {
+                    out.push(n);
+                    at = n;
+                }
+                _ => break,
+            }
+        }
+        out
+    }
+}
+
+/// The goal's island of lowered data (see [`Graph::goal`]).
+pub fn goal_island(l: &Lowered, goal_fixed_point: Option<&str>) -> usize {
+    if let Some(name) = goal_fixed_point
+        && let Some(j) = l.sets.iter().position(|s| s.fixed_point == name)
+    {
+        return j;
+    }
+    let nx = l.dims.nx;
+    let dist = |c: &[f64]| {
+        let e: Vec<f64> = c.iter().zip(&l.cost.goal).map(|(a, b)| a - b).collect();
+        (0..nx)
+            .map(|i| e[i] * (0..nx).map(|k| l.cost.q[i * nx + k] * e[k]).sum::<f64>())
+            .sum::<f64>()
+    };
+    (0..l.sets.len())
+        .min_by(|&a, &b| dist(&l.sets[a].center).total_cmp(&dist(&l.sets[b].center)))
+        .unwrap_or(0)
+}
+
+/// Builds the island graph of lowered data whose `graph` is not set yet.
+pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
+    let s = l.sets.len();
+    let goal = goal_island(l, goal_fixed_point);
+    let model = Interpreted::from_lowered(l.clone());
+    let mut buf = vec![0.0; workspace_len(model.dims())];
+    let mut edges = Vec::new();
+    let Ok(mut c) = Controller::new(model, &mut buf, Settings::default()) else {
+        return routes(goal, s, edges);
+    };
+    for j in 0..s {
+        for k in (0..s).filter(|&k| k != j) {
+            let from_center = c.route_probe(&l.sets[j].center, k);
+            let (cost, kind) = match from_center {
+                Some(cost) => (Some(cost), EdgeKind::Center),
+                None => (c.route_probe(&exit_point(l, j, k), k), EdgeKind::Exit),
+            };
+            if let Some(cost) = cost {
+                edges.push(Edge {
+                    from: j,
+                    to: k,
+                    cost,
+                    kind,
+                });
+            }
+        }
+    }
+    routes(goal, s, edges)
+}
+
+/// Where the segment from `x̄_j` to `x̄_k` leaves `C_j`, pulled in by
+/// [`EXIT_SHRINK`] (`x̄_k` itself, pulled in, when it lies inside): with
+/// `d = x̄_k − x̄_j`, the boundary is at `t = 1/√(dᵀ P_j d)`.
+pub fn exit_point(l: &Lowered, j: usize, k: usize) -> Vec<f64> {
+    let (a, b) = (&l.sets[j].center, &l.sets[k].center);
+    let p = &l.sets[j].p;
+    let n = a.len();
+    let d: Vec<f64> = a.iter().zip(b).map(|(a, b)| b - a).collect();
+    let dpd: f64 = (0..n)
+        .map(|i| d[i] * (0..n).map(|m| p[i * n + m] * d[m]).sum::<f64>())
+        .sum();
+    let t = EXIT_SHRINK * if dpd > 1.0 { 1.0 / dpd.sqrt() } else { 1.0 };
+    a.iter().zip(&d).map(|(a, d)| a + t * d).collect()
+}
+
+/// Significant digits of the edge costs the routes compare. Symmetric
+/// islands have costs that differ only by the solver's last digits (the
+/// double integrator's four: 53.527908243615 against …265); rounding makes
+/// those ties, which go to the lower index, so routes do not hang on
+/// rounding.
+pub const ROUTE_DIGITS: i32 = 6;
+
+/// `x` rounded to [`ROUTE_DIGITS`] significant digits.
+fn rounded(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let scale = 10f64.powi(ROUTE_DIGITS - 1 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale
+}
+
+/// Cheapest routes to `goal` over `edges` (Dijkstra from the goal on the
+/// reversed graph, on costs rounded to [`ROUTE_DIGITS`]; ties go to the
+/// lower index, so the result is deterministic), with direct edges into
+/// the goal's island preferred.
+fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
+    let mut cost = vec![f64::INFINITY; s];
+    let mut next = vec![NO_ROUTE; s];
+    let mut done = vec![false; s];
+    if goal < s {
+        cost[goal] = 0.0;
+        next[goal] = goal;
+    }
+    while let Some(v) = (0..s)
+        .filter(|&v| !done[v] && cost[v].is_finite())
+        .min_by(|&a, &b| cost[a].total_cmp(&cost[b]).then(a.cmp(&b)))
+    {
+        done[v] = true;
+        for e in edges.iter().filter(|e| e.to == v && !done[e.from]) {
+            let c = cost[v] + rounded(e.cost);
+            if c < cost[e.from] {
+                cost[e.from] = c;
+                next[e.from] = v;
+            }
+        }
+    }
+    for e in edges.iter().filter(|e| e.to == goal) {
+        next[e.from] = goal;
+        cost[e.from] = rounded(e.cost);
+    }
+    Graph {
+        goal,
+        edges,
+        next,
+        cost_to_go: cost,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn edge(from: usize, to: usize, cost: f64) -> Edge {
+        Edge {
+            from,
+            to,
+            cost,
+            kind: EdgeKind::Center,
+        }
+    }
+
+    #[test]
+    fn routes_take_the_cheapest_path_and_direct_edges_into_the_goal() {
+        // 0 → 1 → 3 costs 2, 0 → 2 → 3 costs 3; 4 has no way to 3; 5 goes
+        // straight to the goal although 5 → 1 → 3 would be cheaper.
+        let edges = vec![
+            edge(0, 1, 1.0),
+            edge(0, 2, 1.0),
+            edge(1, 3, 1.0),
+            edge(2, 3, 2.0),
+            edge(3, 4, 1.0),
+            edge(5, 1, 0.1),
+            edge(5, 3, 5.0),
+        ];
+        let g = routes(3, 6, edges);
+        assert_eq!(g.next, vec![1, 3, 3, 3, NO_ROUTE, 3]);
+        // Sums of exact small binary fractions: equal to the bit.
+        assert_eq!(g.cost_to_go[0], 2.0);
+        assert_eq!(g.cost_to_go[5], 5.0);
+        assert!(g.cost_to_go[4].is_infinite());
+        // Costs equal to six digits are ties, which the lower index wins.
+        let tie = routes(
+            3,
+            4,
+            vec![
+                edge(0, 2, 1.0),
+                edge(0, 1, 1.0 + 1e-9),
+                edge(1, 3, 1.0),
+                edge(2, 3, 1.0),
+            ],
+        );
+        assert_eq!(tie.next[0], 1);
+        // Without rounding, 0 → 2 → 3 would win by 1e-9.
+        let exact = routes(
+            3,
+            4,
+            vec![
+                edge(0, 2, 1.0),
+                edge(0, 1, 1.0 + 1e-3),
+                edge(1, 3, 1.0),
+                edge(2, 3, 1.0),
+            ],
+        );
+        assert_eq!(exact.next[0], 2);
+        assert_eq!(g.route(0), vec![0, 1, 3]);
+        assert_eq!(g.route(4), vec![4]);
+        assert_eq!(g.unrouted().collect::<Vec<_>>(), vec![4]);
+    }
+}

@@ -1,0 +1,138 @@
+//! Routing over the island graph (docs/routing.md): the graph's edges are
+//! plans the runtime verifies, the generated constants are the graph the
+//! compiler built, routing takes the double integrator around its obstacle
+//! to the goal, and it changes no spec's safety and no cost by more than
+//! 2 % unless it is what reaches the goal.
+
+use mpcbf_codegen::graph::{EdgeKind, exit_point};
+use mpcbf_codegen::lower::lower;
+use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
+use mpcbf_sim::{Kind, Options, run, scenarios};
+use mpcbf_tests::{generated, root, specs};
+
+type Certified = mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>;
+
+fn load(name: &str) -> (mpcbf_dsl::Problem, Certified) {
+    mpcbf_codegen::load_committed(&root().join(format!("specs/{name}.mpcbf"))).unwrap()
+}
+
+/// Every edge of the double integrator's graph is a plan the generated
+/// controller verifies from the point the edge names, with the same cost to
+/// the bit (the same operations on the same constants); and the emitted
+/// constants are that graph.
+#[test]
+fn edges_are_verified_plans_and_the_constants_are_the_graph() {
+    use generated::double_integrator as di;
+    let (p, cert) = load("double_integrator");
+    let l = lower(&p, &cert);
+    let g = l.graph.clone().unwrap();
+    assert_eq!(di::GOAL_ISLAND, g.goal);
+    assert_eq!(di::ROUTE_NEXT.to_vec(), g.next);
+    let emitted: Vec<(usize, usize, u64)> = di::ISLAND_EDGES
+        .iter()
+        .map(|&(f, t, c)| (f, t, c.to_bits()))
+        .collect();
+    let built: Vec<(usize, usize, u64)> = g
+        .edges
+        .iter()
+        .map(|e| (e.from, e.to, e.cost.to_bits()))
+        .collect();
+    assert_eq!(emitted, built);
+    let m = di::DoubleIntegrator;
+    let mut buf = vec![0.0; workspace_len(m.dims())];
+    let mut c = Controller::new(m, &mut buf, Settings::default()).unwrap();
+    assert!(!g.edges.is_empty());
+    for e in &g.edges {
+        let from = match e.kind {
+            EdgeKind::Center => l.sets[e.from].center.clone(),
+            EdgeKind::Exit => exit_point(&l, e.from, e.to),
+        };
+        let cost = c.route_probe(&from, e.to);
+        assert_eq!(cost.map(f64::to_bits), Some(e.cost.to_bits()), "{e:?}");
+    }
+    // The obstacle separates west from east: no plan of 8 steps from one
+    // side reaches the other, so the route goes around.
+    let (west, east) = (0, 3);
+    assert_eq!(g.goal, east);
+    assert!(!g.edges.iter().any(|e| e.from == west && e.to == east));
+    assert_eq!(g.route(west).len(), 3, "{:?}", g.route(west));
+    assert!(g.next.iter().all(|&n| n != NO_ROUTE));
+}
+
+/// The acceptance: MPCBF goes around the obstacle to the goal with
+/// no violation and every step certified; without routing it stops at the
+/// obstacle, as it did before routes existed.
+#[test]
+fn the_double_integrator_goes_around_the_obstacle() {
+    let (p, cert) = load("double_integrator");
+    let start = scenarios(&p).remove(0);
+    let (on, _) = run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+    assert_eq!(on.violations, 0);
+    assert_eq!(on.infeasible_steps, 0);
+    assert!(on.goal_reached_at.is_some(), "{on:?}");
+    assert_eq!(on.islands.first().map(String::as_str), Some("west"));
+    assert_eq!(on.islands.last().map(String::as_str), Some("east"));
+    assert_eq!(on.islands.len(), 3, "{:?}", on.islands);
+    let off_opts = Options {
+        route: false,
+        ..Options::default()
+    };
+    let (off, _) = run(&p, &cert, Kind::Mpcbf, &start, &off_opts);
+    assert_eq!(off.violations, 0);
+    assert!(off.goal_reached_at.is_none());
+    assert!(off.waypoints.is_empty());
+    // Measured: 1112 against 6117; the route is what helps.
+    assert!(on.cost < 0.5 * off.cost, "{} vs {}", on.cost, off.cost);
+}
+
+/// On every spec's scenarios, routing keeps every run safe and certified
+/// as it was, and changes its cost by less than 2 % unless it is what
+/// reaches the goal. Runs are cut to 150 steps to keep the test short
+/// (`MPCBF_ROUTING_STEPS` sets another cap; 0 runs the scenarios' own).
+#[test]
+fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
+    let cap: usize = std::env::var("MPCBF_ROUTING_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(150);
+    let mut compared = 0;
+    for spec in specs() {
+        let (p, cert) = mpcbf_codegen::load_committed(&spec).unwrap();
+        for mut start in scenarios(&p) {
+            if cap > 0 {
+                start.steps = start.steps.min(cap);
+            }
+            let (on, _) = run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+            let off_opts = Options {
+                route: false,
+                ..Options::default()
+            };
+            let (off, _) = run(&p, &cert, Kind::Mpcbf, &start, &off_opts);
+            let case = format!("{} {}", p.name, start.label);
+            assert!(on.violations <= off.violations, "{case}: violations");
+            assert!(
+                on.infeasible_steps <= off.infeasible_steps,
+                "{case}: infeasible steps"
+            );
+            // Helping is reaching the goal where the plain controller does
+            // not, or reaching it sooner, or a lower cost; a run that never
+            // tracked a waypoint must cost the same within 2 % either way
+            // (only the sets a step tries differ). Both costs are sums of
+            // hundreds of positive terms of the same scale.
+            let sooner = match (on.goal_reached_at, off.goal_reached_at) {
+                (Some(a), Some(b)) => a < b,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            let bound = 0.02 * off.cost;
+            let msg = format!("{case}: cost {} with routes, {} without", on.cost, off.cost);
+            if on.waypoints.is_empty() {
+                assert!((on.cost - off.cost).abs() <= bound, "{msg}");
+            } else if !sooner {
+                assert!(on.cost <= off.cost + bound, "{msg}");
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 15, "{compared} scenarios");
+}
