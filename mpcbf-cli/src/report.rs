@@ -285,6 +285,13 @@ pub fn certificate_summary(
             let _ = writeln!(s, "    time        {:.1} ms", r.elapsed.as_secs_f64() * 1e3);
         }
     }
+    for d in &cert.dropped {
+        let _ = writeln!(
+            s,
+            "  {} dropped (auto fixed point, no certified set): {}",
+            d.fixed_point, d.reason
+        );
+    }
     let lowered = mpcbf_codegen::lower::lower(p, verified);
     if let Some(g) = &lowered.graph {
         s.push_str(&graph_summary(&lowered, g));

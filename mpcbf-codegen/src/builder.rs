@@ -190,10 +190,16 @@ impl Builder {
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
         let lowered = crate::lower::lower(&problem, &verified);
-        if self.cargo
-            && let Some(g) = &lowered.graph
-        {
-            for line in g.warnings(&lowered) {
+        if self.cargo {
+            let dropped = verified.get().dropped.len();
+            if dropped > 0 {
+                println!(
+                    "cargo:warning=mpcbf: {}: {dropped} auto fixed point(s) have no certified set and were left out (`mpcbf-gen synth {}` lists why)",
+                    spec.display(),
+                    spec.display()
+                );
+            }
+            for line in lowered.graph.iter().flat_map(|g| g.warnings(&lowered)) {
                 println!("cargo:warning=mpcbf: {}: {line}", spec.display());
             }
         }

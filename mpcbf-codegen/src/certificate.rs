@@ -179,8 +179,22 @@ pub struct Certificate {
     /// refuses a certificate whose box is not the spec's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disturbance: Option<mpcbf_dsl::model::Disturbance>,
-    /// One set per fixed point, in spec order.
+    /// One set per fixed point, in spec order, but for the `auto` points in
+    /// `dropped`.
     pub sets: Vec<CertifiedSet>,
+    /// The `auto` fixed points synthesis found no certified set for, with
+    /// why: reported, not failing the build (absent when none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dropped: Vec<Dropped>,
+}
+
+/// An `auto` fixed point without a set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dropped {
+    /// The fixed point.
+    pub fixed_point: String,
+    /// What synthesis said.
+    pub reason: String,
 }
 
 /// A value that passed [`crate::verify`], with what verification measured

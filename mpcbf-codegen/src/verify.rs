@@ -46,7 +46,7 @@ pub enum Condition {
         /// The spec's hash, shortened.
         spec: String,
     },
-    /// One set per fixed point is required.
+    /// One set per fixed point is required, but for dropped `auto` points.
     #[error("{sets} sets for {fixed_points} fixed points")]
     SetCount {
         /// Sets in the certificate.
@@ -178,7 +178,21 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
         }));
         return Err(failures);
     }
-    if cert.sets.len() != problem.fixed_points.len() {
+    // Every fixed point has its set, in order, except `auto` points the
+    // certificate lists as dropped; nothing else may be dropped.
+    let dropped = |name: &str| cert.dropped.iter().any(|d| d.fixed_point == name);
+    let expected: Vec<&mpcbf_dsl::model::FixedPoint> = problem
+        .fixed_points
+        .iter()
+        .filter(|fp| !(fp.auto && dropped(&fp.name)))
+        .collect();
+    let known = |name: &str| {
+        problem
+            .fixed_points
+            .iter()
+            .any(|fp| fp.auto && fp.name == name)
+    };
+    if cert.sets.len() != expected.len() || !cert.dropped.iter().all(|d| known(&d.fixed_point)) {
         failures.push(general(Condition::SetCount {
             sets: cert.sets.len(),
             fixed_points: problem.fixed_points.len(),
@@ -197,7 +211,7 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
         }
     };
     let mut facts = Vec::with_capacity(cert.sets.len());
-    for (set, fp) in cert.sets.iter().zip(&problem.fixed_points) {
+    for (set, fp) in cert.sets.iter().zip(expected) {
         if set.fixed_point != fp.name || set.center != fp.state || set.input != fp.input {
             failures.push(Failure {
                 fixed_point: set.fixed_point.clone(),

@@ -327,6 +327,11 @@ pub struct FixedPoint {
     pub active_bounds: Vec<ActiveBound>,
     /// `min_i g_i(x̄)`, how far inside the safe set it is (positive).
     pub safe_margin: f64,
+    /// Whether it was placed by an `auto` entry (docs/routing.md) rather
+    /// than named in the spec: synthesis may then drop it, with a reason,
+    /// instead of failing the build. Absent in the JSON when `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub auto: bool,
 }
 
 /// A controller mode to build.

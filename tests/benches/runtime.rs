@@ -130,6 +130,9 @@ fn bench(cr: &mut Criterion) {
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
     );
+    // The maze: the same point mass with 54 automatic islands, beside the
+    // double integrator's 4 hand-placed ones (docs/routing.md).
+    bench_step(&mut g, "maze", generated::maze::Maze);
     bench_step(
         &mut g,
         "double_integrator_robust",

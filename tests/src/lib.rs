@@ -54,6 +54,10 @@ pub mod generated {
     pub mod rigid_body {
         mpcbf_runtime::include_controller!("rigid_body");
     }
+    /// `specs/maze.mpcbf` (automatic fixed points, 54 islands).
+    pub mod maze {
+        mpcbf_runtime::include_controller!("maze");
+    }
     /// `specs/quadrotor.mpcbf`.
     pub mod quadrotor {
         mpcbf_runtime::include_controller!("quadrotor");

@@ -46,6 +46,7 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
             "linear2d_robust",
             include_str!(concat!(env!("OUT_DIR"), "/linear2d_robust.rs")),
         ),
+        ("maze", include_str!(concat!(env!("OUT_DIR"), "/maze.rs"))),
         (
             "quadrotor",
             include_str!(concat!(env!("OUT_DIR"), "/quadrotor.rs")),
@@ -259,6 +260,8 @@ fn generated_models_equal_the_interpreted_ones() {
         1000,
         Settings::default(),
     );
+    // 54 islands placed by `auto`, with their island graph.
+    equivalent("maze", generated::maze::Maze, 200, Settings::default());
     equivalent(
         "superellipse",
         generated::superellipse::Superellipse,

@@ -161,7 +161,9 @@ fn route_items(l: &Lowered, rt: &TokenStream) -> (TokenStream, TokenStream) {
         /// The island graph's edges `(from, to, cost)`: a plan from the
         /// source's center or exit point into the target set verified on
         /// this model at build time, with its eq. 9 cost (docs/routing.md).
-        pub const ISLAND_EDGES: [(usize, usize, f64); #n_edges] = [#(#edges),*];
+        /// A `static`, not a `const`: with many islands it is large, and
+        /// nothing on the step path reads it.
+        pub static ISLAND_EDGES: [(usize, usize, f64); #n_edges] = [#(#edges),*];
     };
     let method = quote! {
         /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`]).

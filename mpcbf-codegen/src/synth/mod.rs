@@ -22,6 +22,7 @@
 
 pub mod affine;
 pub mod lmi;
+pub mod parallel;
 pub mod poly;
 pub mod sdp;
 pub mod sos_matrix;
@@ -70,6 +71,10 @@ pub struct Options {
     /// local law `v = Y(δ) X⁻¹ δ` has degree one more. 0 (the default) is a
     /// linear law; matrix dynamics ignore it.
     pub feedback_degree: u32,
+    /// Threads the fixed points' syntheses run on; 0 (the default) takes
+    /// [`parallel::THREADS_VAR`] or else every core. The certificate is the
+    /// same for any number.
+    pub threads: usize,
 }
 
 impl Default for Options {
@@ -82,6 +87,7 @@ impl Default for Options {
             max_shrinks: 40,
             baseline_only: false,
             feedback_degree: 0,
+            threads: 0,
         }
     }
 }
@@ -151,18 +157,49 @@ pub fn synthesize(
             reason: "a disturbance bound with polynomial dynamics is not supported".into(),
         });
     }
-    for j in 0..problem.fixed_points.len() {
+    let one = |j: usize| {
         let t0 = Instant::now();
-        let (set, report) = match &tube {
-            None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts)?,
-            None => synthesize_one(problem, j, opts, None, None)?,
-            Some(t) => synthesize_robust(problem, j, opts, t)?,
+        let out = match &tube {
+            None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts),
+            None => synthesize_one(problem, j, opts, None, None),
+            Some(t) => synthesize_robust(problem, j, opts, t),
         };
-        sets.push(set);
-        reports.push(SetReport {
-            elapsed: t0.elapsed(),
-            ..report
-        });
+        out.map(|(set, report)| {
+            (
+                set,
+                SetReport {
+                    elapsed: t0.elapsed(),
+                    ..report
+                },
+            )
+        })
+    };
+    let mut dropped = Vec::new();
+    for (fp, out) in problem.fixed_points.iter().zip(parallel::map(
+        opts.threads,
+        problem.fixed_points.len(),
+        one,
+    )) {
+        match out {
+            Ok((set, report)) => {
+                sets.push(set);
+                reports.push(report);
+            }
+            // An `auto` point without a set is reported, not fatal.
+            Err(e) if fp.auto => dropped.push(crate::certificate::Dropped {
+                fixed_point: fp.name.clone(),
+                // One line: the reasons are listed in summaries and
+                // build warnings.
+                reason: e
+                    .to_string()
+                    .lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .collect::<Vec<_>>()
+                    .join(" "),
+            }),
+            Err(e) => return Err(e),
+        }
     }
     let cert = Certificate {
         format_version: CERTIFICATE_FORMAT,
@@ -171,6 +208,7 @@ pub fn synthesize(
         invariance: opts.invariance,
         disturbance: problem.disturbance.clone(),
         sets,
+        dropped,
     };
     verify::verify(problem, cert)
         .map(|v| (v, reports))

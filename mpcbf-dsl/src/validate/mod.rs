@@ -5,6 +5,7 @@
 //! skipped rather than run on guesses, so one mistake gives one error and not
 //! a cascade.
 
+mod auto;
 mod blocks;
 mod disturbance;
 mod dynamics;

@@ -126,8 +126,26 @@ pub(crate) fn fixed_points(
     }
     let mut out: Vec<(FixedPoint, Span)> = Vec::new();
     let mut ok = true;
+    let mut auto: Option<&crate::ast::Assign> = None;
     for e in &block.entries {
         let name = &e.key.name;
+        // `auto = spacing(s)` places points once the named ones are known.
+        if name == "auto" {
+            if let Some(first) = auto {
+                cx.error(
+                    Diagnostic::new(
+                        Code::DuplicateName,
+                        "`auto` is given twice",
+                        e.key.span,
+                        "second definition",
+                    )
+                    .label(first.key.span, "first definition"),
+                );
+                ok = false;
+            }
+            auto = auto.or(Some(e));
+            continue;
+        }
         if let Some((_, first)) = out.iter().find(|(p, _)| &p.name == name) {
             cx.error(
                 Diagnostic::new(
@@ -198,6 +216,7 @@ pub(crate) fn fixed_points(
                     residual,
                     active_bounds,
                     safe_margin: m,
+                    auto: false,
                 },
                 e.key.span,
             )),
@@ -207,7 +226,27 @@ pub(crate) fn fixed_points(
             }
         }
     }
-    ok.then(|| out.into_iter().map(|(p, _)| p).collect())
+    if !ok {
+        return None;
+    }
+    let mut points: Vec<FixedPoint> = out.into_iter().map(|(p, _)| p).collect();
+    if let Some(e) = auto {
+        let placed = super::auto::auto_points(cx, names, e, &scope, d, safe, bounds, &points)?;
+        if placed.is_empty() && points.is_empty() {
+            cx.error(
+                Diagnostic::new(
+                    Code::AutoPoints,
+                    "`auto` placed no fixed point",
+                    e.value.span,
+                    "every grid point is outside the safe set or needs an inadmissible input",
+                )
+                .hint("use a smaller spacing, or name a fixed point"),
+            );
+            return None;
+        }
+        points.extend(placed);
+    }
+    Some(points)
 }
 
 /// How close to zero a constraint value must be to count as on the

@@ -1,0 +1,372 @@
+//! Automatic fixed points: `auto = spacing(s)` or `auto = count(n)` in
+//! `fixed_points` places points on a grid over the equilibrium manifold
+//! `{x̄ : x̄ = A_d x̄ + B_d ū + c_d for some ū}` inside the safe set
+//! (docs/routing.md).
+//!
+//! The manifold is affine for matrix dynamics. Its state directions are
+//! parametrized by `r` of the states (the *free* states, chosen by pivoting
+//! in state order, so `px, py` for a point mass), each bounded by a
+//! one-variable linear constraint of the safe set (`-wall <= px <= wall`).
+//! The grid is centered in each range, with at least half a spacing from
+//! its ends; every grid point is completed to a state on the manifold, and
+//! kept when it lies strictly inside the safe set, has an admissible
+//! equilibrium input and is not within half a spacing of a named point.
+//! The order (row-major over the free states) and the names (`auto_i_j`,
+//! the grid indices) are deterministic.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::ast::{Assign, ExprKind, ValueKind};
+use crate::diag::{Code, Diagnostic};
+use crate::expr::Scope;
+use crate::model::{FixedPoint, SafeConstraint};
+
+use super::dynamics::Checked;
+use super::points::{boundary_tolerance, equilibrium, margin};
+use super::sets::Bounds;
+use super::{Ctx, Names};
+
+/// The most grid points an `auto` entry may place before filtering: each
+/// kept one costs a synthesis at build time.
+pub const MAX_AUTO_POINTS: usize = 1000;
+
+/// The most free states (dimensions of the grid).
+pub const MAX_AUTO_DIMENSIONS: usize = 3;
+
+/// How the grid's spacing is given.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Form {
+    /// `spacing(s)`.
+    Spacing(f64),
+    /// `count(n)`: about `n` grid points before filtering.
+    Count(f64),
+}
+
+/// The points of an `auto` entry, after the named points `named`. It reads
+/// every checked section a fixed point depends on, hence the arguments.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn auto_points(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    e: &Assign,
+    scope: &Scope,
+    d: &Checked,
+    safe: &[SafeConstraint],
+    bounds: &Bounds,
+    named: &[FixedPoint],
+) -> Option<Vec<FixedPoint>> {
+    let fail = |msg: String, label: &str, hint: &str| {
+        Diagnostic::new(Code::AutoPoints, msg, e.value.span, label.to_string())
+            .hint(hint.to_string())
+    };
+    let form = match form(scope, e) {
+        Ok(f) => f,
+        Err(diag) => {
+            cx.error(diag);
+            return None;
+        }
+    };
+    if d.polynomial.is_some() {
+        cx.error(fail(
+            "`auto` fixed points need matrix dynamics".into(),
+            "polynomial dynamics",
+            "the equilibrium manifold of polynomial dynamics is not affine; name the fixed points instead",
+        ));
+        return None;
+    }
+    let n = names.states.len();
+    let Some(manifold) = Manifold::of(d, n) else {
+        cx.error(fail(
+            "the equilibrium manifold could not be computed".into(),
+            "numerically singular",
+            "name the fixed points instead",
+        ));
+        return None;
+    };
+    let r = manifold.free.len();
+    if r == 0 {
+        cx.error(fail(
+            "the model has a single equilibrium state, so there is nothing to place".into(),
+            "no free states",
+            "name the one fixed point instead",
+        ));
+        return None;
+    }
+    if r > MAX_AUTO_DIMENSIONS {
+        cx.error(fail(
+            format!("the equilibrium manifold has {r} dimensions; `auto` grids at most {MAX_AUTO_DIMENSIONS}"),
+            "too many free states",
+            "name the fixed points instead",
+        ));
+        return None;
+    }
+    let mut ranges = Vec::new();
+    for &i in &manifold.free {
+        match box_bounds(safe, i) {
+            Some((lo, hi)) if lo < hi => ranges.push((lo, hi)),
+            _ => {
+                let x = &names.states[i];
+                cx.error(fail(
+                    format!("`auto` fixed points need bounds on `{x}` in the safe set"),
+                    &format!("`{x}` is free on the equilibrium manifold but not bounded"),
+                    &format!("add a bound such as `-2 <= {x} <= 2` to `safe_set`, or name the fixed points"),
+                ));
+                return None;
+            }
+        }
+    }
+    let spacing = match form {
+        Form::Spacing(s) => s,
+        Form::Count(c) => {
+            let volume: f64 = ranges.iter().map(|(lo, hi)| hi - lo).product();
+            (volume / c).powf(1.0 / r as f64)
+        }
+    };
+    let axes: Vec<Vec<f64>> = ranges
+        .iter()
+        .map(|&(lo, hi)| axis(lo, hi, spacing))
+        .collect();
+    let total: usize = axes.iter().map(Vec::len).product();
+    if total > MAX_AUTO_POINTS {
+        cx.error(fail(
+            format!("`auto` would place {total} grid points; at most {MAX_AUTO_POINTS}"),
+            "spacing too small",
+            "each point costs a synthesis at build time; use a larger spacing or a smaller count",
+        ));
+        return None;
+    }
+    let mut out = Vec::new();
+    for flat in 0..total {
+        // Row-major over the free states: the last one varies fastest.
+        let mut idx = vec![0; r];
+        let mut rest = flat;
+        for (k, a) in axes.iter().enumerate().rev() {
+            idx[k] = rest % a.len();
+            rest /= a.len();
+        }
+        let theta: Vec<f64> = idx.iter().zip(&axes).map(|(&i, a)| a[i]).collect();
+        let x = manifold.point(&theta);
+        let near_named = named.iter().any(|p| {
+            manifold
+                .free
+                .iter()
+                .zip(&theta)
+                .all(|(&i, t)| (p.state[i] - t).abs() < 0.5 * spacing)
+        });
+        if near_named {
+            continue;
+        }
+        let (m, worst) = margin(safe, &x);
+        if let Some(c) = safe.get(worst)
+            && m <= boundary_tolerance(&c.g, &x)
+        {
+            continue;
+        }
+        let name = format!(
+            "auto_{}",
+            idx.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join("_")
+        );
+        // A point whose equilibrium input is not admissible is off the
+        // usable manifold, not an error: it is left out.
+        let Ok((input, residual, active_bounds)) =
+            equilibrium(d, bounds, names, &x, e.value.span, &name, Code::AutoPoints)
+        else {
+            continue;
+        };
+        out.push(FixedPoint {
+            name,
+            state: x,
+            input,
+            residual,
+            active_bounds,
+            safe_margin: m,
+            auto: true,
+        });
+    }
+    Some(out)
+}
+
+/// The grid form of the entry's value.
+fn form(scope: &Scope, e: &Assign) -> Result<Form, Diagnostic> {
+    let bad = |label: &str| {
+        Diagnostic::new(
+            Code::AutoPoints,
+            "`auto` takes `spacing(s)` or `count(n)`",
+            e.value.span,
+            label.to_string(),
+        )
+        .hint("e.g. `auto = spacing(0.6)` for a grid 0.6 apart, or `auto = count(30)` for about 30 grid points")
+    };
+    let ValueKind::Expr(expr) = &e.value.kind else {
+        return Err(bad("not a call"));
+    };
+    let ExprKind::Call(f, args) = &expr.kind else {
+        return Err(bad("not a call"));
+    };
+    let [arg] = args.as_slice() else {
+        return Err(bad("takes one argument"));
+    };
+    let v = scope.number(arg)?;
+    match f.name.as_str() {
+        "spacing" if v.is_finite() && v > 0.0 => Ok(Form::Spacing(v)),
+        "count" if v.is_finite() && v >= 1.0 && v.fract() == 0.0 => Ok(Form::Count(v)),
+        "spacing" => Err(bad("the spacing must be positive")),
+        "count" => Err(bad("the count must be a whole number of at least 1")),
+        _ => Err(bad("unknown form")),
+    }
+}
+
+/// Grid values in `[lo, hi]` `spacing` apart, centered, at least half a
+/// spacing from both ends (one, the middle, when the range is shorter).
+fn axis(lo: f64, hi: f64, spacing: f64) -> Vec<f64> {
+    let len = hi - lo;
+    let k = ((len / spacing).floor() as usize).max(1);
+    let first = lo + 0.5 * (len - (k - 1) as f64 * spacing);
+    (0..k).map(|i| first + i as f64 * spacing).collect()
+}
+
+/// The tightest bounds on state `i` among the safe set's constraints that
+/// are linear in `x_i` alone, `a x_i + b ≥ 0`.
+fn box_bounds(safe: &[SafeConstraint], i: usize) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for c in safe {
+        let (mut a, mut b, mut other) = (0.0, 0.0, false);
+        for (mono, coef) in c.g.terms() {
+            let degree: u32 = mono.0.iter().sum();
+            match degree {
+                0 => b += coef,
+                1 if mono.0.get(i) == Some(&1) => a += coef,
+                _ => other = true,
+            }
+        }
+        if other || a == 0.0 {
+            continue;
+        }
+        let bound = -b / a;
+        if a > 0.0 {
+            lo = lo.max(bound);
+        } else {
+            hi = hi.min(bound);
+        }
+    }
+    (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+}
+
+/// The affine equilibrium manifold's state part, `x = x_p + N α`.
+struct Manifold {
+    /// A particular equilibrium state.
+    x_p: DVector<f64>,
+    /// The state part of a basis of `ker [A_d − I, B_d]`.
+    basis: DMatrix<f64>,
+    /// The free states, in increasing order.
+    free: Vec<usize>,
+}
+
+impl Manifold {
+    fn of(d: &Checked, n: usize) -> Option<Manifold> {
+        let a = &d.discrete.a;
+        let b = &d.discrete.b;
+        let m = b.ncols();
+        let mut big = DMatrix::zeros(n, n + m);
+        big.view_mut((0, 0), (n, n))
+            .copy_from(&(a - DMatrix::identity(n, n)));
+        big.view_mut((0, n), (n, m)).copy_from(b);
+        let rhs = -DVector::from_column_slice(&d.discrete.c);
+        let svd = big.clone().try_svd(true, true, f64::EPSILON, 10_000)?;
+        let scale = svd.singular_values.max().max(f64::MIN_POSITIVE);
+        let tol = scale * 1e-10;
+        let z = svd.solve(&rhs, tol).ok()?;
+        // The kernel from the normal matrix's eigenvectors with (near) zero
+        // eigenvalues.
+        let gram = big.transpose() * &big;
+        let eig = nalgebra::SymmetricEigen::try_new(gram, f64::EPSILON, 10_000)?;
+        let kernel: Vec<usize> = (0..n + m)
+            .filter(|&k| eig.eigenvalues[k].abs() <= tol * scale)
+            .collect();
+        let mut basis = DMatrix::zeros(n, kernel.len());
+        for (col, &k) in kernel.iter().enumerate() {
+            for i in 0..n {
+                basis[(i, col)] = eig.eigenvectors[(i, k)];
+            }
+        }
+        let free = pivots(&basis);
+        Some(Manifold {
+            x_p: z.rows(0, n).into_owned(),
+            basis,
+            free,
+        })
+    }
+
+    /// The state on the manifold whose free states are `theta`, with the
+    /// free states exactly `theta` and entries at rounding level set to 0.
+    fn point(&self, theta: &[f64]) -> Vec<f64> {
+        let r = self.free.len();
+        let mut sub = DMatrix::zeros(r, self.basis.ncols());
+        let mut rhs = DVector::zeros(r);
+        for (row, &i) in self.free.iter().enumerate() {
+            sub.row_mut(row).copy_from(&self.basis.row(i));
+            rhs[row] = theta[row] - self.x_p[i];
+        }
+        let alpha = sub
+            .svd(true, true)
+            .solve(&rhs, 1e-12)
+            .unwrap_or_else(|_| DVector::zeros(self.basis.ncols()));
+        let x = &self.x_p + &self.basis * alpha;
+        let scale = theta.iter().fold(1.0f64, |a, t| a.max(t.abs()));
+        let mut out: Vec<f64> = x
+            .iter()
+            .map(|v| if v.abs() <= 1e-12 * scale { 0.0 } else { *v })
+            .collect();
+        for (row, &i) in self.free.iter().enumerate() {
+            out[i] = theta[row];
+        }
+        out
+    }
+}
+
+/// The states that parametrize the span of `basis`'s columns: Gaussian
+/// elimination on its rows with pivots chosen in state order (the first
+/// state whose row is independent of those before it), so the choice is
+/// deterministic and prefers the first states.
+fn pivots(basis: &DMatrix<f64>) -> Vec<usize> {
+    let (n, k) = basis.shape();
+    let mut rows: Vec<DVector<f64>> = Vec::new();
+    let mut free = Vec::new();
+    for i in 0..n {
+        let mut v: DVector<f64> = basis.row(i).transpose();
+        for q in &rows {
+            let c = v.dot(q);
+            v -= q * c;
+        }
+        if v.norm() > 1e-8 && rows.len() < k {
+            rows.push(v.normalize());
+            free.push(i);
+        }
+    }
+    free
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_are_centered_and_keep_half_a_spacing_from_the_ends() {
+        let a = axis(-2.0, 2.0, 0.8);
+        assert_eq!(a.len(), 5);
+        // Sums of a few binary-inexact decimals: 1e-12 absolute.
+        for (v, want) in a.iter().zip([-1.6, -0.8, 0.0, 0.8, 1.6]) {
+            assert!((v - want).abs() <= 1e-12, "{a:?}");
+        }
+        let b = axis(0.0, 1.0, 0.3);
+        assert_eq!(b.len(), 3);
+        assert!(
+            (b[0] - 0.2).abs() <= 1e-12 && (b[2] - 0.8).abs() <= 1e-12,
+            "{b:?}"
+        );
+        assert_eq!(axis(0.0, 1.0, 5.0), vec![0.5]);
+    }
+}
