@@ -130,8 +130,14 @@ fn bench(cr: &mut Criterion) {
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
     );
-    // The maze: the same point mass with 54 automatic islands, beside the
-    // double integrator's 4 hand-placed ones (docs/routing.md).
+    // The same point mass with 33 automatic islands beside its 4
+    // hand-placed ones, on the same scenario, and the maze's 54
+    // (docs/routing.md).
+    bench_step(
+        &mut g,
+        "double_integrator_auto",
+        generated::double_integrator_auto::DoubleIntegratorAuto,
+    );
     bench_step(&mut g, "maze", generated::maze::Maze);
     bench_step(
         &mut g,

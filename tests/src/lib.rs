@@ -38,6 +38,10 @@ pub mod generated {
     pub mod double_integrator {
         mpcbf_runtime::include_controller!("double_integrator");
     }
+    /// `specs/double_integrator_auto.mpcbf` (33 automatic islands).
+    pub mod double_integrator_auto {
+        mpcbf_runtime::include_controller!("double_integrator_auto");
+    }
     /// `specs/double_integrator_robust.mpcbf`.
     pub mod double_integrator_robust {
         mpcbf_runtime::include_controller!("double_integrator_robust");

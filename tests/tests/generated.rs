@@ -35,6 +35,10 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
             include_str!(concat!(env!("OUT_DIR"), "/double_integrator.rs")),
         ),
         (
+            "double_integrator_auto",
+            include_str!(concat!(env!("OUT_DIR"), "/double_integrator_auto.rs")),
+        ),
+        (
             "double_integrator_robust",
             include_str!(concat!(env!("OUT_DIR"), "/double_integrator_robust.rs")),
         ),
