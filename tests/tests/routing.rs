@@ -57,6 +57,17 @@ fn edges_are_verified_plans_and_the_constants_are_the_graph() {
     assert!(!g.edges.iter().any(|e| e.from == west && e.to == east));
     assert_eq!(g.route(west).len(), 3, "{:?}", g.route(west));
     assert!(g.next.iter().all(|&n| n != NO_ROUTE));
+    // From the scenario's start behind the obstacle, the first plan ends in
+    // west; the next step's costs track the next island on west's route,
+    // and the plan says so.
+    let x = p.scenarios[0].x0.clone();
+    let mut u = [0.0; 2];
+    c.reset();
+    c.step(&x, &mut u);
+    assert_eq!(c.plan().map(|p| p.set), Some(west));
+    c.step(&x, &mut u);
+    assert_eq!(c.waypoint(), Some(g.next[west]));
+    assert_eq!(c.plan().and_then(|p| p.waypoint), Some(g.next[west]));
 }
 
 /// The acceptance: MPCBF goes around the obstacle to the goal with
@@ -133,7 +144,10 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
             // plain controller does.
             let auto = p.fixed_points.iter().any(|f| f.auto);
             if auto && off.goal_reached_at.is_some() {
-                assert!(on.goal_reached_at.is_some(), "{case}: routing lost the goal");
+                assert!(
+                    on.goal_reached_at.is_some(),
+                    "{case}: routing lost the goal"
+                );
             }
             let bound = if auto { 0.10 } else { 0.02 } * off.cost;
             let msg = format!("{case}: cost {} with routes, {} without", on.cost, off.cost);

@@ -454,6 +454,7 @@ impl<'w, M: Model> Controller<'w, M> {
             states: area(self.buf, at.plan_x),
             inputs: area(self.buf, at.plan),
             set: self.st.plan_set,
+            waypoint: (self.st.waypoint != NO_ROUTE).then_some(self.st.waypoint),
         })
     }
 
@@ -936,6 +937,9 @@ pub struct Plan<'a> {
     pub inputs: &'a [f64],
     /// The terminal set `x_N` lies in (`usize::MAX` for a horizon-only plan).
     pub set: usize,
+    /// The island the plan's costs tracked on its route to the goal's
+    /// island (`None`: the goal; see [`Settings::route`]).
+    pub waypoint: Option<usize>,
 }
 
 /// Clamps every entry of `u` into its bounds, `lo`/`hi` repeating when they

@@ -178,7 +178,7 @@ pub fn phase(
         &mut ly,
     );
     if graph.as_ref().is_some_and(|g| !g.edges.is_empty()) {
-        entry(&mut svg, EDGE, Some("2 2"), "island graph edges", &mut ly);
+        entry(&mut svg, EDGE, None, "island graph edges", &mut ly);
         entry(
             &mut svg,
             ROUTE,
@@ -213,8 +213,8 @@ const EDGE: &str = "#9ecae1";
 const ROUTE: &str = "#1f77b4";
 
 /// The island graph between the set centers (projected on the first two
-/// states): every edge dotted, the route edges (each island to the next on
-/// its route) solid, with an arrowhead at the target.
+/// states): every edge thin and light, the route edges (each island to the
+/// next on its route) dark, with an arrowhead at the target.
 fn draw_graph(svg: &mut Svg, p: &Panel, cert: &Certificate, g: &mpcbf_codegen::graph::Graph) {
     let at = |j: usize| {
         let c = &cert.sets[j].center;
@@ -223,10 +223,12 @@ fn draw_graph(svg: &mut Svg, p: &Panel, cert: &Certificate, g: &mpcbf_codegen::g
     for e in &g.edges {
         let routed = g.next.get(e.from) == Some(&e.to);
         let (a, b) = (at(e.from), at(e.to));
+        // Solid, not dashed: the SVG backend draws a dash pattern as one
+        // segment per dash, which made the maze's 687 edges a megabyte.
         let (stroke, width, dash) = if routed {
             (ROUTE, 1.6, None)
         } else {
-            (EDGE, 0.8, Some("2 2"))
+            (EDGE, 0.6, None)
         };
         svg.polyline(&[a, b], stroke, width, dash, 0.9);
         if routed {
