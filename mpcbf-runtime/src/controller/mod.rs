@@ -6,7 +6,9 @@
 //!    replaced by tangent halfspaces at a reference trajectory (sequential
 //!    convex programming, at most `scp_iters` rounds), warm-started from
 //!    the shifted plan; sets that cannot be reached, or cannot beat the best
-//!    plan found, are skipped by sound tests;
+//!    plan found, are skipped by sound tests. On a route of the island
+//!    graph ([`Settings::route`]) the costs track the next island and the
+//!    sets on the way are tried first;
 //! 2. roll every candidate out on the exact model and **verify** it: inputs
 //!    in bounds, every safe-set constraint at every predicted state,
 //!    `h_j(x_N) ≥ 0`, everything finite;
@@ -579,6 +581,7 @@ impl<'w, M: Model> Controller<'w, M> {
             None
         };
         s.st.probe = NO_ROUTE;
+        s.st.waypoint = NO_ROUTE;
         self.st = s.st;
         self.reset();
         out

@@ -1,5 +1,6 @@
 //! Which terminal sets a step tries, and in which order: the plan's own set
-//! first, and sets skipped by two sound tests (one that no input sequence
+//! first; on a route of the island graph the sets on the way before the
+//! others; and sets skipped by two sound tests (one that no input sequence
 //! can reach, and one whose cost floor cannot beat the best plan found).
 use super::{Mode, Step, trace};
 use crate::dense::{dot, matvec};
