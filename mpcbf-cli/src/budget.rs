@@ -36,7 +36,14 @@ struct Report {
 /// the step time it implies at `gflops` sustained.
 pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(crate::fail)?;
-    let d = dims(&problem, problem.fixed_points.len());
+    // The sets the controller has: the committed certificate's when it
+    // matches the spec (automatic fixed points may have been dropped), else
+    // one per fixed point, an upper bound.
+    let sets = mpcbf_codegen::load_committed(spec)
+        .map_or(problem.fixed_points.len(), |(_, cert)| {
+            cert.get().sets.len()
+        });
+    let d = dims(&problem, sets);
     let settings = Settings::default();
     let nz = nonzeros(&problem);
     let b = budget_sparse(d, &settings, nz);
