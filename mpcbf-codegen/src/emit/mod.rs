@@ -134,29 +134,27 @@ fn route_items(l: &Lowered, rt: &TokenStream) -> (TokenStream, TokenStream) {
         .collect();
     let (n_sets, n_edges, goal) = (us(g.next.len()), us(g.edges.len()), us(g.goal));
     let doc_goal = format!(" The goal's island: set {} (`{}`).", g.goal, name(g.goal));
-    let routes: Vec<String> = (0..g.next.len())
-        .filter(|&j| j != g.goal)
-        .map(|j| {
-            if g.next[j] == mpcbf_runtime::NO_ROUTE {
-                format!("`{}`: no route", name(j))
-            } else {
-                let r: Vec<String> = g.route(j).into_iter().map(name).collect();
-                format!("`{}`", r.join(" → "))
-            }
-        })
-        .collect();
-    let doc_next = format!(
-        " Per set, the next island on its cheapest route to the goal's (`NO_ROUTE`: none); the stage costs track that island's center while a plan ends in the set. Routes: {}.",
-        if routes.is_empty() {
-            "none needed".to_string()
+    // One route per line, so a reviewer reads the graph's effect as a list.
+    let mut doc_next = vec![
+        " Per set, the next island on its cheapest route to the goal's (`NO_ROUTE`: none); the stage costs track that island's center while a plan ends in the set.".to_string(),
+        String::new(),
+        " Routes:".to_string(),
+    ];
+    doc_next.extend((0..g.next.len()).filter(|&j| j != g.goal).map(|j| {
+        if g.next[j] == mpcbf_runtime::NO_ROUTE {
+            format!(" - `{}`: no route", name(j))
         } else {
-            routes.join("; ")
+            let r: Vec<String> = g.route(j).into_iter().map(name).collect();
+            format!(" - `{}`", r.join(" → "))
         }
-    );
+    }));
+    if g.next.len() <= 1 {
+        doc_next.push(" - none needed".to_string());
+    }
     let consts = quote! {
         #[doc = #doc_goal]
         pub const GOAL_ISLAND: usize = #goal;
-        #[doc = #doc_next]
+        #(#[doc = #doc_next])*
         pub const ROUTE_NEXT: [usize; #n_sets] = [#(#next),*];
         /// The island graph's edges `(from, to, cost)`: a plan from the
         /// source's center or exit point into the target set verified on
