@@ -303,7 +303,7 @@ pub fn certificate_summary(
 /// for every island without a route.
 fn graph_summary(l: &mpcbf_codegen::lower::Lowered, g: &mpcbf_codegen::graph::Graph) -> String {
     let mut s = String::new();
-    let name = |j: usize| l.sets.get(j).map_or("?", |s| s.fixed_point.as_str());
+    let name = |j: usize| l.fixed_point(j);
     let _ = writeln!(
         s,
         "island graph: {} edges, goal island {}",

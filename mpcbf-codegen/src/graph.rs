@@ -93,7 +93,7 @@ impl Graph {
     /// What a build should say about the graph: every island from which
     /// no route leads to the goal's, in words.
     pub fn warnings(&self, l: &Lowered) -> Vec<String> {
-        let name = |j: usize| l.sets.get(j).map_or("?", |s| s.fixed_point.as_str());
+        let name = |j: usize| l.fixed_point(j);
         self.unrouted()
             .map(|j| {
                 format!(
@@ -284,7 +284,7 @@ mod tests {
             ],
         );
         assert_eq!(tie.next[0], 1);
-        // Without rounding, 0 → 2 → 3 would win by 1e-9.
+        // A difference rounding keeps (1e-3) is no tie: 0 → 2 → 3 is cheaper.
         let exact = routes(
             3,
             4,

@@ -66,6 +66,14 @@ pub struct Lowered {
     pub graph: Option<crate::graph::Graph>,
 }
 
+impl Lowered {
+    /// The fixed point of terminal set `j`, for messages and docs (`?` for
+    /// an index out of range).
+    pub fn fixed_point(&self, j: usize) -> &str {
+        self.sets.get(j).map_or("?", |s| s.fixed_point.as_str())
+    }
+}
+
 /// A polynomial map `x⁺ = F(x, u)` as tables over the `nx + nu` variables
 /// `(x, u)`, states first.
 #[derive(Debug, Clone, PartialEq)]

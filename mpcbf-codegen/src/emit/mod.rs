@@ -106,11 +106,7 @@ fn route_items(l: &Lowered, rt: &TokenStream) -> (TokenStream, TokenStream) {
         return (TokenStream::new(), TokenStream::new());
     };
     let us = Literal::usize_unsuffixed;
-    let name = |j: usize| {
-        l.sets
-            .get(j)
-            .map_or_else(|| "none".to_string(), |s| s.fixed_point.clone())
-    };
+    let name = |j: usize| l.fixed_point(j);
     let next: Vec<TokenStream> = g
         .next
         .iter()
@@ -144,7 +140,7 @@ fn route_items(l: &Lowered, rt: &TokenStream) -> (TokenStream, TokenStream) {
         if g.next[j] == mpcbf_runtime::NO_ROUTE {
             format!(" - `{}`: no route", name(j))
         } else {
-            let r: Vec<String> = g.route(j).into_iter().map(name).collect();
+            let r: Vec<&str> = g.route(j).into_iter().map(name).collect();
             format!(" - `{}`", r.join(" → "))
         }
     }));

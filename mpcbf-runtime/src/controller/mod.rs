@@ -26,7 +26,7 @@
 //! and a best-effort input.
 
 use crate::ipm::{self, Work};
-use crate::model::{Dims, Model, NO_ROUTE, SafeKind};
+use crate::model::{Dims, Model, SafeKind};
 use crate::stages::{self, max_constraints, shape};
 use layout::{Areas, Sizes};
 
@@ -207,7 +207,7 @@ pub struct Controller<'w, M: Model> {
 }
 
 /// What a controller remembers between steps besides its workspace.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct State {
     /// The constant of this step's stage costs.
     cost_constant: f64,
@@ -233,31 +233,10 @@ struct State {
     robust: bool,
     /// Whether `sep` was cleared since the controller was built or reset.
     has_sep: bool,
-    /// The island this step's stage costs track, [`NO_ROUTE`] for the goal.
-    waypoint: usize,
-    /// The island [`Controller::route_probe`] tracks, [`NO_ROUTE`] outside it.
-    probe: usize,
-}
-
-impl Default for State {
-    fn default() -> Self {
-        State {
-            cost_constant: 0.0,
-            has_duals: false,
-            has_plan: false,
-            plan_set: 0,
-            since_solve: 0,
-            has_prev_input: false,
-            fail_solver: false,
-            linearized: false,
-            last_iterations: 0,
-            work: StepWork::default(),
-            robust: false,
-            has_sep: false,
-            waypoint: NO_ROUTE,
-            probe: NO_ROUTE,
-        }
-    }
+    /// The island this step's stage costs track (`None`: the goal).
+    waypoint: Option<usize>,
+    /// The island [`Controller::route_probe`] tracks (`None` outside it).
+    probe: Option<usize>,
 }
 
 /// The solver work one step took, for budgets and benchmarks: every
@@ -456,7 +435,7 @@ impl<'w, M: Model> Controller<'w, M> {
             states: area(self.buf, at.plan_x),
             inputs: area(self.buf, at.plan),
             set: self.st.plan_set,
-            waypoint: (self.st.waypoint != NO_ROUTE).then_some(self.st.waypoint),
+            waypoint: self.st.waypoint,
         })
     }
 
@@ -570,7 +549,7 @@ impl<'w, M: Model> Controller<'w, M> {
         self.reset();
         let mut work = None;
         let mut s = self.view(&mut work)?;
-        s.st.probe = k;
+        s.st.probe = Some(k);
         s.ws.sep.fill(0.0);
         s.st.has_sep = true;
         s.begin(x, Mode::Control, None);
@@ -580,8 +559,8 @@ impl<'w, M: Model> Controller<'w, M> {
         } else {
             None
         };
-        s.st.probe = NO_ROUTE;
-        s.st.waypoint = NO_ROUTE;
+        s.st.probe = None;
+        s.st.waypoint = None;
         self.st = s.st;
         self.reset();
         out
@@ -590,7 +569,7 @@ impl<'w, M: Model> Controller<'w, M> {
     /// The island the last step's stage costs tracked on its route to the
     /// goal (`None`: the goal itself; see [`Settings::route`]).
     pub fn waypoint(&self) -> Option<usize> {
-        (self.st.waypoint != NO_ROUTE).then_some(self.st.waypoint)
+        self.st.waypoint
     }
 
     /// Whether the test probes can take state `x` and set `j`: a set that
@@ -750,33 +729,32 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         self.stage_costs(mode, u_ref);
     }
 
-    /// The island this step's stage costs track ([`NO_ROUTE`]: the goal)
-    /// and its target state in `target`, `target_u`: with routing on, a
-    /// plan and a route from the plan's island that leads through another
-    /// island first, that island's center; otherwise the goal.
+    /// The island this step's stage costs track (`None`: the goal) and its
+    /// target state in `target`, `target_u`: on a routed step
+    /// ([`Step::routed`]) whose route leads through another island first,
+    /// that island's center; otherwise the goal.
     #[inline(always)]
     fn choose_target(&mut self, mode: Mode) {
-        let d = self.model.dims();
         self.st.waypoint = self.st.probe;
-        if self.st.probe == NO_ROUTE
-            && mode == Mode::Control
-            && self.settings.route
-            && self.st.has_plan
+        if self.st.probe.is_none()
+            && self.routed(mode)
             && let Some(r) = self.model.routes()
             && let Some(&next) = r.next.get(self.st.plan_set)
             && next != r.goal
-            && next < d.n_sets
         {
-            self.st.waypoint = next;
+            self.st.waypoint = Some(next);
         }
         // Zipped, not `copy_from_slice`, which panics on a model whose
         // tables are shorter than its dimensions say.
-        let (x, u) = if self.st.waypoint == NO_ROUTE {
-            let cost = self.model.cost();
-            (cost.goal, cost.goal_input)
-        } else {
-            let set = self.model.terminal(self.st.waypoint);
-            (set.center, set.input)
+        let (x, u) = match self.st.waypoint {
+            None => {
+                let cost = self.model.cost();
+                (cost.goal, cost.goal_input)
+            }
+            Some(w) => {
+                let set = self.model.terminal(w);
+                (set.center, set.input)
+            }
         };
         for (t, v) in self.ws.target.iter_mut().zip(x) {
             *t = *v;

@@ -4,7 +4,7 @@
 //! can reach, and one whose cost floor cannot beat the best plan found).
 use super::{Mode, Step, trace};
 use crate::dense::{dot, matvec};
-use crate::model::{Model, NO_ROUTE};
+use crate::model::Model;
 
 /// Separating directions the reachability test tries per set and step.
 pub const REACH_ROUNDS: usize = 32;
@@ -51,8 +51,8 @@ impl<M: Model> Step<'_, '_, M> {
     /// one on its route, or the goal's.
     #[inline(always)]
     pub(super) fn on_route(&self, j: usize) -> bool {
-        let goal = self.model.routes().map_or(NO_ROUTE, |r| r.goal);
-        j == self.st.plan_set || j == self.st.waypoint || j == goal
+        let goal = self.model.routes().map(|r| r.goal);
+        j == self.st.plan_set || Some(j) == self.st.waypoint || Some(j) == goal
     }
 
     /// A necessary condition for reaching `C_j` at step N, by a separating
