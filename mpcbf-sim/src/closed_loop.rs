@@ -556,8 +556,29 @@ pub fn run(
     start: &Start,
     opts: &Options,
 ) -> (RunReport, Trace) {
+    run_on(
+        &Interpreted::new(problem, cert),
+        problem,
+        cert,
+        kind,
+        start,
+        opts,
+    )
+}
+
+/// [`run`] on a model already built from `problem` and `cert`: commands
+/// that run many closed loops build it once, since lowering includes the
+/// island graph's probes (tens of milliseconds with dozens of islands).
+pub fn run_on(
+    model: &Interpreted,
+    problem: &Problem,
+    cert: &Verified<Certificate>,
+    kind: Kind,
+    start: &Start,
+    opts: &Options,
+) -> (RunReport, Trace) {
     let horizon = kind.horizon(problem, opts);
-    let model = Interpreted::new(problem, cert).with_horizon(horizon);
+    let model = model.clone().with_horizon(horizon);
     let d = model.dims();
     let mut buf = vec![0.0; workspace_len(d)];
     let settings = Settings {

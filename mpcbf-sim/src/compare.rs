@@ -4,7 +4,8 @@
 use mpcbf_dsl::Problem;
 use serde::Serialize;
 
-use crate::closed_loop::{Kind, Options, RunReport, Start, Trace, run};
+use crate::closed_loop::{Kind, Options, RunReport, Start, Trace, run_on};
+use crate::interp::Interpreted;
 use crate::parallel::{self, Progress};
 use mpcbf_codegen::certificate::{Certificate, Verified};
 
@@ -35,9 +36,10 @@ pub fn compare(
         .iter()
         .flat_map(|s| kinds.iter().map(move |k| (s, *k)))
         .collect();
+    let model = Interpreted::new(problem, cert);
     let (runs, traces) = parallel::map(
         &jobs,
-        |(start, kind)| run(problem, cert, *kind, start, opts),
+        |(start, kind)| run_on(&model, problem, cert, *kind, start, opts),
         progress,
     )
     .into_iter()

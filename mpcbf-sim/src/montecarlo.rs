@@ -8,7 +8,8 @@ use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::Status;
 use serde::Serialize;
 
-use crate::closed_loop::{Kind, Options, Start, run};
+use crate::closed_loop::{Kind, Options, Start, run_on};
+use crate::interp::Interpreted;
 use crate::parallel::{self, Progress};
 use crate::region;
 
@@ -102,6 +103,7 @@ pub fn run_many(
     let (mut violations, mut certified_violations) = (0, 0);
     let (mut verified, mut feasible, mut reached) = (0, 0, 0);
     let labelled: Vec<(usize, &Vec<f64>)> = starts.iter().enumerate().collect();
+    let model = Interpreted::new(problem, cert);
     let finished = parallel::map(
         &labelled,
         |(i, x0)| {
@@ -112,7 +114,7 @@ pub fn run_many(
                 u_ref: None,
                 steps,
             };
-            run(problem, cert, Kind::Mpcbf, &start, &opts)
+            run_on(&model, problem, cert, Kind::Mpcbf, &start, &opts)
         },
         progress,
     );

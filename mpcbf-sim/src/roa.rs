@@ -7,7 +7,8 @@ use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
 use serde::Serialize;
 
-use crate::closed_loop::{Kind, Options, Start, run};
+use crate::closed_loop::{Kind, Options, Start, run_on};
+use crate::interp::Interpreted;
 use crate::parallel::{self, Progress};
 use crate::region::{self, Bounds};
 
@@ -94,6 +95,7 @@ pub fn map(
         .iter()
         .flat_map(|k| points.iter().filter(|(_, s)| *s).map(move |(x, _)| (*k, x)))
         .collect();
+    let model = Interpreted::new(problem, cert);
     let results = parallel::map(
         &jobs,
         |(kind, x)| {
@@ -104,7 +106,7 @@ pub fn map(
                 u_ref: None,
                 steps,
             };
-            let (r, _) = run(problem, cert, *kind, &start, &opts);
+            let (r, _) = run_on(&model, problem, cert, *kind, &start, &opts);
             if r.violations > 0 {
                 Outcome::Violated
             } else if r.goal_reached_at.is_some() {
