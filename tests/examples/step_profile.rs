@@ -6,9 +6,10 @@
 //! valgrind --tool=callgrind target/release/examples/step_profile linear2d 20
 //! ```
 //!
-//! It prints the steps taken and the interior-point iterations they used,
+//! It prints the steps taken, the subproblems they solved and the
+//! interior-point iterations those used,
 //! so an instruction count can be divided into per-step and per-iteration
-//! figures (docs/runtime.md). `SCP=n` and `TOL=x` override two settings
+//! figures (docs/runtime.md). `SCP=n`, `TOL=x` and `GAP=x` override three settings
 //! (see `settings`).
 
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
@@ -21,7 +22,7 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
     let steps = if d.nx > 4 { 20 } else { 200 };
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, settings()).expect("workspace fits");
-    let (mut iterations, mut taken) = (0usize, 0usize);
+    let (mut iterations, mut subproblems, mut taken) = (0usize, 0usize, 0usize);
     for _ in 0..rounds {
         c.reset();
         let mut x = p.scenarios[0].x0.clone();
@@ -31,12 +32,15 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
             // Every solve's iterations, the best-effort and retry rounds'
             // too, not only those of the plan a status reports.
             iterations += c.last_work().iterations;
+            subproblems += c.last_work().subproblems;
             m.step(&x, &u, &mut next);
             std::mem::swap(&mut x, &mut next);
             taken += 1;
         }
     }
-    println!("{name}: {taken} steps, {iterations} interior-point iterations");
+    println!(
+        "{name}: {taken} steps, {subproblems} subproblems, {iterations} interior-point iterations"
+    );
 }
 
 fn main() {
@@ -61,8 +65,9 @@ fn main() {
     }
 }
 
-/// The default settings, with two knobs for experiments: `SCP=n` sets
-/// `scp_iters`, `TOL=x` the solver's residual tolerance.
+/// The default settings, with three knobs for experiments: `SCP=n` sets
+/// `scp_iters`, `TOL=x` the solver's residual tolerance and `GAP=x` its
+/// duality-gap tolerance.
 fn settings() -> Settings {
     let mut s = Settings::default();
     if let Ok(v) = std::env::var("SCP") {
@@ -70,6 +75,9 @@ fn settings() -> Settings {
     }
     if let Ok(v) = std::env::var("TOL") {
         s.solver.tol = v.parse().expect("TOL is a number");
+    }
+    if let Ok(v) = std::env::var("GAP") {
+        s.solver.gap_tol = v.parse().expect("GAP is a number");
     }
     s
 }

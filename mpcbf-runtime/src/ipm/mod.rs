@@ -295,11 +295,11 @@ fn cost_of<P: Stages>(prob: &P, s: Shape, k: usize) -> Option<StageCost<'_>> {
     prob.cost(k).fit(s.nx, s.nu, k >= s.n)
 }
 
-/// The largest step in `(0, 1]` keeping `s + α ds ≥ 0` and `z + α dz ≥ 0`
-/// (one pass over both pairs).
+/// The largest step in `(0, cap]` keeping `s + α ds ≥ 0` and
+/// `z + α dz ≥ 0` (one pass over both pairs).
 #[inline(always)]
-fn max_step(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64]) -> f64 {
-    let mut a = 1.0f64;
+fn max_step(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], cap: f64) -> f64 {
+    let mut a = cap;
     for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
         if *ds < 0.0 {
             let t = -s / ds;
@@ -638,7 +638,8 @@ fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f64]) {
 /// Mehrotra's predictor-corrector with the factored Newton system: the
 /// affine direction, the centering `σ = (μ_aff/μ)³`, the corrected
 /// direction into `du`, `ds`, `dz`, `dsb`, `dzb`, and the step length that
-/// keeps 1 % of the distance to the boundary. `None` if a direction failed.
+/// keeps a fraction of the distance to the boundary ([`boundary_fraction`]).
+/// `None` if a direction failed.
 #[inline(always)]
 fn predictor_corrector<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
@@ -659,7 +660,7 @@ fn predictor_corrector<P: Stages, const V: bool>(
     if !direction::<P, V>(dy, prob, s, w, p) {
         return None;
     }
-    let alpha = max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb));
+    let alpha = max_step(w.sl, w.ds, w.z, w.dz, 1.0).min(max_step(w.sb, w.dsb, w.zb, w.dzb, 1.0));
     let mu_aff = (gap_after(w.sl, w.ds, w.z, w.dz, alpha)
         + gap_after(w.sb, w.dsb, w.zb, w.dzb, alpha))
         / (p + nb) as f64;
@@ -693,7 +694,34 @@ fn predictor_corrector<P: Stages, const V: bool>(
     if !direction::<P, V>(dy, prob, s, w, p) {
         return None;
     }
-    Some((0.99 * max_step(w.sl, w.ds, w.z, w.dz).min(max_step(w.sb, w.dsb, w.zb, w.dzb))).min(1.0))
+    let tau = boundary_fraction(mu);
+    let reach = max_step(w.sl, w.ds, w.z, w.dz, 1.0 / tau).min(max_step(
+        w.sb,
+        w.dsb,
+        w.zb,
+        w.dzb,
+        1.0 / tau,
+    ));
+    Some((tau * reach).min(1.0))
+}
+
+/// The fraction of the way to the boundary a step may go: IPOPT's rule
+/// `τ = max(0.99, 1 − μ)` (the fraction-to-the-boundary rule of
+/// Wächter and Biegler, 2006), kept below
+/// `1 − 10⁻⁸` so that a slack or dual never lands on zero.
+///
+/// With a fixed `τ = 0.99` the full Newton step, whenever it is feasible,
+/// was cut to 0.99 of itself, so every residual fell by exactly 100× per
+/// iteration however good the step: near the optimum that is one or two
+/// iterations more per solve. Letting `τ → 1` as `μ → 0` keeps the
+/// iterates away from the boundary early and takes the Newton step whole
+/// at the end. Measured over every spec's scenarios (`simulate`, controller
+/// and filter), it saves 9 % of the iterations overall and 16–34 % on the
+/// controller loops of linear2d, the double integrator, the superellipse,
+/// the rigid body and the quadrotor (docs/runtime.md).
+#[inline(always)]
+fn boundary_fraction(mu: f64) -> f64 {
+    (1.0 - mu).clamp(0.99, 1.0 - 1e-8)
 }
 
 /// Moves the iterate by `step` along the direction, keeping slacks and
