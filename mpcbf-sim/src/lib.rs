@@ -29,5 +29,7 @@ pub mod reference;
 pub mod region;
 pub mod roa;
 
-pub use closed_loop::{Draw, Kind, Options, Plant, RunReport, Start, Trace, run, run_on, scenarios};
+pub use closed_loop::{
+    Draw, Kind, Options, Plant, RunReport, Start, Trace, run, run_on, scenarios,
+};
 pub use mpcbf_codegen::interp::{self, Interpreted};
