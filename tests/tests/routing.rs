@@ -161,3 +161,45 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
     }
     assert!(compared >= 15, "{compared} scenarios");
 }
+
+/// Plans that cost the same to within the solver's accuracy are a tie, and
+/// a routed controller breaks it toward the goal, not by rounding. From
+/// linear2d's `start_a` the plans ending in `lower` and in `origin` are the
+/// same plan (it ends where the two sets overlap): their costs agree far
+/// inside the duality-gap tolerance, and which one the strict comparison
+/// picked depended on the solver's last digits (a change of the step rule
+/// flipped it, and the next six steps with it). The tie goes to `origin`,
+/// one hop from the goal's island against two, whatever the tolerance.
+#[test]
+fn equal_costs_go_to_the_island_nearer_the_goal() {
+    use generated::linear2d as l2;
+    let m = l2::Linear2d;
+    let (lower, origin) = (0, 1);
+    assert_eq!(l2::ROUTE_NEXT[lower], origin);
+    assert_eq!(l2::ROUTE_NEXT[origin], l2::GOAL_ISLAND);
+    let x0 = [-0.2, -0.5];
+    for gap_tol in [1e-7, 1e-8, 1e-9] {
+        let mut settings = Settings::default();
+        settings.solver.gap_tol = gap_tol;
+        let mut buf = vec![0.0; workspace_len(m.dims())];
+        let mut c = Controller::new(m, &mut buf, settings).unwrap();
+        let mut cost = |j| {
+            c.reset();
+            c.solve_subproblem(&x0, j).unwrap()
+        };
+        let (a, b) = (cost(lower), cost(origin));
+        // A tie by the rule's own measure (the solver's gap tolerance).
+        assert!(
+            (a - b).abs() <= gap_tol * (1.0 + b.abs()),
+            "{gap_tol}: {a} vs {b}"
+        );
+        c.reset();
+        let mut u = [0.0];
+        match c.step(&x0, &mut u) {
+            mpcbf_runtime::Status::Optimal { set, .. } => {
+                assert_eq!(set, origin, "gap_tol {gap_tol}")
+            }
+            other => panic!("gap_tol {gap_tol}: {other:?}"),
+        }
+    }
+}

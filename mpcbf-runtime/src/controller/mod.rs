@@ -849,7 +849,11 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 let (candidate, its) = self.solve_set(j, x);
                 iterations += its;
                 if let Some(obj) = candidate {
-                    if found.is_none_or(|(_, best)| obj < best) {
+                    let better = match found {
+                        None => true,
+                        Some(best) => self.beats(mode, (j, obj), best),
+                    };
+                    if better {
                         found = Some((j, obj));
                         self.ws.best.copy_from_slice(self.ws.cand);
                         self.ws.best_x.copy_from_slice(self.ws.cand_x);

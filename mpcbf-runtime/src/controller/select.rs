@@ -55,6 +55,42 @@ impl<M: Model> Step<'_, '_, M> {
         j == self.st.plan_set || Some(j) == self.st.waypoint || Some(j) == goal
     }
 
+    /// Whether a verified plan ending in `C_j` at cost `obj` replaces the
+    /// best one so far, `(k, best)`.
+    ///
+    /// Costs closer than the solver's accuracy are a tie: each objective is
+    /// within its duality-gap tolerance (`gap_tol · (1 + |cost|)`) of its
+    /// subproblem's optimum, so a smaller difference says nothing about the
+    /// plans. When two sets overlap and a plan ends in both, their costs
+    /// agree to 10 or 12 digits, and the strict comparison let rounding
+    /// pick the set, and with it the next steps (linear2d's first step
+    /// chose `origin` or `upper` by its last digits). On a tie a routed
+    /// controller takes the island fewer hops from the goal's, which is
+    /// progress and leaves fewer sets to solve next step; with equal hops,
+    /// and in filter mode or without routes, the strictly cheaper plan
+    /// wins, as before.
+    #[inline(always)]
+    pub(super) fn beats(
+        &self,
+        mode: Mode,
+        (j, obj): (usize, f64),
+        (k, best): (usize, f64),
+    ) -> bool {
+        let routes = match self.model.routes() {
+            Some(r) if mode == Mode::Control && self.settings.route => r,
+            _ => return obj < best,
+        };
+        let tie = self.settings.solver.gap_tol * (1.0 + best.abs());
+        if !((obj - best).abs() <= tie) {
+            return obj < best;
+        }
+        let (hj, hk) = (hops(routes, j), hops(routes, k));
+        if hj != hk {
+            return hj < hk;
+        }
+        obj < best
+    }
+
     /// A necessary condition for reaching `C_j` at step N, by a separating
     /// hyperplane. The states reachable at N form `R = {F_N U + e_N : U in
     /// the input box}`; if some direction `c` has `max_{z ∈ R} cᵀz <
@@ -212,4 +248,22 @@ impl<M: Model> Step<'_, '_, M> {
         }
         if lam > 0.0 { lam * dist * dist } else { 0.0 }
     }
+}
+
+/// How many islands a route passes from `j` to the goal's (0 for the
+/// goal's own), or `usize::MAX` without a route. Bounded by the number of
+/// sets, so a malformed table cannot loop.
+#[inline(always)]
+fn hops(routes: crate::model::Routes<'_>, j: usize) -> usize {
+    let mut at = j;
+    for h in 0..=routes.next.len() {
+        if at == routes.goal {
+            return h;
+        }
+        match routes.next.get(at) {
+            Some(&n) => at = n,
+            None => return usize::MAX,
+        }
+    }
+    usize::MAX
 }

@@ -230,9 +230,19 @@ pub struct Duals<'a> {
 }
 
 /// The least slack and dual a warm start keeps: an interior point needs its
-/// start well inside the cone, and an optimum's inactive duals and active
-/// slacks are near zero.
-pub const WARM_FLOOR: f64 = 1e-3;
+/// start inside the cone, and an optimum's inactive duals and active slacks
+/// are near zero.
+///
+/// It was 10⁻³, which put the start's complementarity `μ` near 10⁻² however
+/// close the shifted plan was to the new optimum, and every warm solve
+/// spent its first iterations only bringing `μ` back down. At 10⁻⁵, with
+/// the step rule of [`boundary_fraction`] in place, the closed loops of
+/// `step_profile` take 5 % fewer iterations on linear2d, 25 % on the double
+/// integrator and 32 % on the superellipse, and 2 % more on the
+/// quadrotor's takeoff; 10⁻⁴ gained almost nothing and 10⁻⁶ no more. Over
+/// every spec's scenarios the statuses and goals are unchanged and the
+/// costs within 0.08 % (docs/runtime.md).
+pub const WARM_FLOOR: f64 = 1e-5;
 
 impl<'a> Dynamics<'a> {
     /// The matrices cut to exactly the shape's sizes (`n` stages when
