@@ -52,8 +52,9 @@ layout! {
         /// Constraint Jacobian, one row of `nx + nu` per constraint.
         jac: p * (nx + nu),
         /// Per row of `jac`, the column of its only nonzero when it has
-        /// exactly one and that lies in the state part (a state bound), or
-        /// −1: such rows cost one product instead of a dense row's.
+        /// exactly one and that lies in the state part (a state bound), as
+        /// bits (`ipm::single_code`): such rows cost one product instead of
+        /// a dense row's.
         one: p,
         /// Primal residual `c + s`.
         rp: p,

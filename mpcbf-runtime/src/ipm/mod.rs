@@ -376,10 +376,13 @@ fn jac_row(jac: &[f64], i: usize, nx: usize, nu: usize) -> Option<(&[f64], &[f64
 
 /// From this many states on, rows with a single nonzero state entry (state
 /// bounds) are used through that entry alone (`View::one`). Below it the
-/// scan that finds them costs more than the dense rows it saves: callgrind
-/// on `step_profile`, every row scanned, counted the quadrotor (12 states)
-/// −9.0 %, the double integrator (4) +4.2 % and linear2d (2) +9.6 %.
-const SINGLE_FROM: usize = 8;
+/// scan that finds them costs more than the dense rows it saves. Callgrind
+/// on `step_profile`, every row scanned, first counted the quadrotor (12
+/// states) −9.0 %, the double integrator (4) +4.2 % and linear2d (2)
+/// +9.6 %, so this was 8; with the branch-free scan and the column stored
+/// as bits ([`single_code`]) the double integrator gains 4.7 % too, while
+/// linear2d has no such rows to gain from.
+const SINGLE_FROM: usize = 4;
 
 /// Whether a shape uses its single-nonzero rows ([`SINGLE_FROM`]).
 #[inline(always)]
@@ -396,8 +399,31 @@ fn single(s: Shape, one: &[f64], i: usize) -> Option<usize> {
     if !uses_single(s) {
         return None;
     }
-    let c = *one.get(i)?;
-    if c >= 0.0 { Some(c as usize) } else { None }
+    single_decode(*one.get(i)?, s.nx)
+}
+
+/// The column a [`single_code`] names, if it is one of `nx` columns.
+#[inline(always)]
+fn single_decode(code: f64, nx: usize) -> Option<usize> {
+    let c = code.to_bits();
+    if c < nx as u64 {
+        Some(c as usize)
+    } else {
+        None
+    }
+}
+
+/// How `View::one` stores a row's single column: the column's bits in the
+/// area's `f64`, so that reading it back is a move, not a float-to-integer
+/// conversion (which saturates, and cost the quadrotor 6 % of its
+/// instructions on the solver's every pass over the rows). The value is
+/// never used as a number.
+#[inline(always)]
+const fn single_code(col: Option<usize>) -> f64 {
+    match col {
+        Some(c) => f64::from_bits(c as u64),
+        None => f64::from_bits(u64::MAX),
+    }
 }
 
 /// One problem for [`solve`]: the dynamics, the stages (costs and

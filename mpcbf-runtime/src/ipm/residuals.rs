@@ -4,7 +4,8 @@
 
 use super::layout::View;
 use super::{
-    Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, single, stage_range, uses_single,
+    Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, single, single_code, stage_range,
+    uses_single,
 };
 use crate::dense::{amax, dot};
 
@@ -90,17 +91,19 @@ pub(super) fn eval_all<P: Stages>(
 }
 
 /// The column of a Jacobian row's only nonzero if it has exactly one and
-/// that lies in its first `nx` entries, else −1 (a NaN counts as nonzero).
+/// that lies in its first `nx` entries (a NaN counts as nonzero), coded by
+/// [`single_code`]. Counted without a branch per entry: almost every row
+/// this runs on (state bounds) has one nonzero and is scanned in full
+/// anyway.
 #[inline(always)]
 fn single_column(row: &[f64], nx: usize) -> f64 {
-    let (mut col, mut count) = (-1.0, 0);
+    let (mut col, mut count) = (usize::MAX, 0usize);
     for (j, v) in row.iter().enumerate() {
-        if *v != 0.0 {
-            count += 1;
-            col = if j < nx { j as f64 } else { -1.0 };
-        }
+        let nonzero = *v != 0.0;
+        count += nonzero as usize;
+        col = if nonzero { j } else { col };
     }
-    if count == 1 { col } else { -1.0 }
+    single_code((count == 1 && col < nx).then_some(col))
 }
 
 /// The largest entry of the linear cost terms, for a scale-aware tolerance.
@@ -289,24 +292,30 @@ pub(super) fn newton_rhs(s: Shape, w: &mut View<'_>, counts: impl Fn(usize) -> u
 
 #[cfg(test)]
 mod tests {
+    use super::super::single_decode;
     use super::single_column;
+
+    /// The single column of a row of 4 state and 2 input entries, decoded
+    /// as the solver decodes it.
+    fn col(row: [f64; 6]) -> Option<usize> {
+        single_decode(single_column(&row, 4), 4)
+    }
 
     #[test]
     fn a_row_is_single_only_with_one_nonzero_state_entry() {
-        // Rows of nx = 4 state entries and 2 input entries.
-        assert_eq!(single_column(&[0.0, 0.0, -3.0, 0.0, 0.0, 0.0], 4), 2.0);
-        assert_eq!(single_column(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], 4), 0.0);
+        assert_eq!(col([0.0, 0.0, -3.0, 0.0, 0.0, 0.0]), Some(2));
+        assert_eq!(col([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]), Some(0));
         // Two nonzeros, a nonzero input entry, or none at all: dense.
-        assert_eq!(single_column(&[1.0, 0.0, 2.0, 0.0, 0.0, 0.0], 4), -1.0);
-        assert_eq!(single_column(&[0.0, 0.0, 0.0, 0.0, 0.0, 5.0], 4), -1.0);
-        assert_eq!(single_column(&[0.0, 1.0, 0.0, 0.0, 5.0, 0.0], 4), -1.0);
-        assert_eq!(single_column(&[0.0; 6], 4), -1.0);
+        assert_eq!(col([1.0, 0.0, 2.0, 0.0, 0.0, 0.0]), None);
+        assert_eq!(col([0.0, 0.0, 0.0, 0.0, 0.0, 5.0]), None);
+        assert_eq!(col([0.0, 1.0, 0.0, 0.0, 5.0, 0.0]), None);
+        assert_eq!(col([0.0; 6]), None);
         // A NaN is an entry like any other: alone it is the single one (the
         // product then is NaN, as the dense row's would be), beside another
         // it makes the row dense.
-        assert_eq!(single_column(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], 4), 1.0);
-        assert_eq!(single_column(&[1.0, f64::NAN, 0.0, 0.0, 0.0, 0.0], 4), -1.0);
+        assert_eq!(col([0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]), Some(1));
+        assert_eq!(col([1.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]), None);
         // −0.0 is a zero.
-        assert_eq!(single_column(&[-0.0, 0.0, 0.0, 7.0, -0.0, 0.0], 4), 3.0);
+        assert_eq!(col([-0.0, 0.0, 0.0, 7.0, -0.0, 0.0]), Some(3));
     }
 }
