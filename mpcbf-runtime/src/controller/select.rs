@@ -64,7 +64,7 @@ impl<M: Model> Step<'_, '_, M> {
     /// plans. When two sets overlap and a plan ends in both, their costs
     /// agree to 10 or 12 digits, and the strict comparison let rounding
     /// pick the set, and with it the next steps (linear2d's first step
-    /// chose `origin` or `upper` by its last digits). On a tie a routed
+    /// chose `lower` or `origin` by its last digits). On a tie a routed
     /// controller takes the island fewer hops from the goal's, which is
     /// progress and leaves fewer sets to solve next step; with equal hops,
     /// and in filter mode or without routes, the strictly cheaper plan
