@@ -7,10 +7,9 @@
 //! ```
 //!
 //! It prints the steps taken, the subproblems they solved and the
-//! interior-point iterations those used,
-//! so an instruction count can be divided into per-step and per-iteration
-//! figures (docs/runtime.md). `SCP=n`, `TOL=x` and `GAP=x` override three settings
-//! (see `settings`).
+//! interior-point iterations those used, so an instruction count can be
+//! divided into per-step and per-iteration figures (docs/runtime.md).
+//! `SCP=n`, `TOL=x` and `GAP=x` override three settings (see `settings`).
 
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated;
