@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
-use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, workspace_len};
 use rand::Rng;
 use serde::Serialize;
 
@@ -473,6 +473,10 @@ pub struct Trace {
     pub predictions: Vec<Prediction>,
     /// Wall time per step, µs.
     pub solve_us: Vec<f64>,
+    /// The work of every step (subproblems and interior-point iterations):
+    /// unlike the wall time, the same on every machine and every run, so
+    /// solver changes are compared by it (`tests/examples/loop_work.rs`).
+    pub work: Vec<StepWork>,
 }
 
 /// The Euclidean distance of two states.
@@ -599,6 +603,7 @@ pub fn run_on(
         h: vec![(0..d.n_sets).map(|j| model.h(j, &x)).collect()],
         predictions: Vec::new(),
         solve_us: Vec::new(),
+        work: Vec::new(),
     };
     let mut counts = StatusCounts::default();
     let mut cost = 0.0;
@@ -622,6 +627,7 @@ pub fn run_on(
             }
         };
         trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
+        trace.work.push(c.last_work());
         counts.add(&status);
         if let Status::Optimal { set, .. } | Status::Fallback { set, .. } = status {
             push_changed(&mut islands, set);
