@@ -256,8 +256,32 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         stage_count(self.model.dims(), k, self.set)
     }
 
+    /// Affine safe-set constraints, tangent halfspaces (fixed for a solve:
+    /// the controller linearizes between solves) and the input rows.
     #[inline(always)]
-    fn eval(&mut self, k: usize, xi: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]) {
+    fn constant_row(&self, k: usize, i: usize) -> bool {
+        let d = self.model.dims();
+        let safe = if k >= 1 { d.n_safe } else { 0 };
+        if i < safe {
+            matches!(
+                Class::from_code(self.class.get(i).copied().unwrap_or(f64::NAN)),
+                Class::Affine | Class::Linearized
+            )
+        } else {
+            k < d.horizon && i < safe + d.n_rows
+        }
+    }
+
+    #[inline(always)]
+    fn eval(
+        &mut self,
+        k: usize,
+        xi: &[f64],
+        u: &[f64],
+        c: &mut [f64],
+        jac: &mut [f64],
+        refresh: bool,
+    ) {
         let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
         let (xi_n, nw) = (xi_len(d), xi_len(d) + nu);
@@ -275,8 +299,6 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                 let Some((ci, jr)) = rows.next() else {
                     return;
                 };
-                jr.fill(0.0);
-                let (jx, _) = jr.split_at_mut(nx.min(nw));
                 let tight = self
                     .tight
                     .get((k - 1) * d.n_safe + i)
@@ -287,8 +309,11 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                         let a = self.aff_a.get(i * nx..(i + 1) * nx).unwrap_or(&[]);
                         let b = self.aff_b.get(i).copied().unwrap_or(f64::NAN);
                         *ci = -(dot(a, x) + b) + self.safe_margin + tight;
-                        for (j, a) in jx.iter_mut().zip(a) {
-                            *j = -a;
+                        if refresh {
+                            jr.fill(0.0);
+                            for (j, a) in jr.iter_mut().zip(a) {
+                                *j = -a;
+                            }
                         }
                     }
                     Class::Concave | Class::ConcaveConstant => {
@@ -299,7 +324,8 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                         self.model.safe_gradient(i, x, self.grad);
                         let g = self.g.get(i).copied().unwrap_or(f64::NAN);
                         *ci = -g + self.safe_margin + tight;
-                        for (j, g) in jx.iter_mut().zip(self.grad.iter()) {
+                        jr.fill(0.0);
+                        for (j, g) in jr.iter_mut().zip(self.grad.iter().take(nx)) {
                             *j = -g;
                         }
                     }
@@ -308,8 +334,11 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                         let a = self.lin_a.get(at * nx..(at + 1) * nx).unwrap_or(&[]);
                         let b = self.lin_b.get(at).copied().unwrap_or(f64::NAN);
                         *ci = dot(a, x) + b + tight;
-                        for (j, a) in jx.iter_mut().zip(a) {
-                            *j = *a;
+                        if refresh {
+                            jr.fill(0.0);
+                            for (j, a) in jr.iter_mut().zip(a) {
+                                *j = *a;
+                            }
                         }
                     }
                 }
@@ -321,11 +350,13 @@ impl<M: Model> Stages for Subproblem<'_, M> {
                 let Some((ci, jr)) = rows.next() else {
                     return;
                 };
-                jr.fill(0.0);
                 let tight = self.row_tight.get(k * d.n_rows + r).copied().unwrap_or(0.0);
                 *ci = dot(coeffs, u) - rhs + tight;
-                for (j, a) in jr.iter_mut().skip(xi_n).zip(coeffs) {
-                    *j = *a;
+                if refresh {
+                    jr.fill(0.0);
+                    for (j, a) in jr.iter_mut().skip(xi_n).zip(coeffs) {
+                        *j = *a;
+                    }
                 }
             }
         }

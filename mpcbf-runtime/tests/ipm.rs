@@ -41,7 +41,15 @@ impl Stages for Scalar {
     fn count(&self, k: usize) -> usize {
         if k == 0 { self.count } else { 0 }
     }
-    fn eval(&mut self, _: usize, _: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]) {
+    fn eval(
+        &mut self,
+        _: usize,
+        _: &[f64],
+        u: &[f64],
+        c: &mut [f64],
+        jac: &mut [f64],
+        _refresh: bool,
+    ) {
         for (i, ci) in c.iter_mut().enumerate() {
             *ci = self.floor - u[0];
             jac[2 * i] = 0.0;

@@ -94,8 +94,27 @@ pub trait Stages {
     /// How many constraints stage `k` has.
     fn count(&self, k: usize) -> usize;
     /// Writes the values `c_{k,i}(x, u)` into `c` and their gradients into
-    /// the rows of `jac`. At stage N, `u` is empty.
-    fn eval(&mut self, k: usize, x: &[f64], u: &[f64], c: &mut [f64], jac: &mut [f64]);
+    /// the rows of `jac`. At stage N, `u` is empty. With `refresh` false
+    /// the rows that [`Stages::constant_row`] names may be left as they
+    /// are: the solver passes the same `jac` back, and the first
+    /// evaluation of every solve refreshes them.
+    fn eval(
+        &mut self,
+        k: usize,
+        x: &[f64],
+        u: &[f64],
+        c: &mut [f64],
+        jac: &mut [f64],
+        refresh: bool,
+    );
+    /// Whether row `i` of stage `k` has the same gradient at every iterate
+    /// of a solve (an affine constraint, or a tangent halfspace fixed for
+    /// the solve). Such rows are written and scanned once per solve, not
+    /// once per iteration. The default names none.
+    #[inline(always)]
+    fn constant_row(&self, _k: usize, _i: usize) -> bool {
+        false
+    }
     /// Adds `Σ_i w_i ∇²_x c_{k,i}(x)` to the nx × nx matrix `hxx`;
     /// constraints must be linear in `u`.
     fn add_hessian(&mut self, k: usize, x: &[f64], w: &[f64], hxx: &mut [f64]);
@@ -513,16 +532,21 @@ fn solve_with<P: Stages, const V: bool>(
     let w = &mut v;
     interior_inputs(u, lo, hi);
     rollout::<V>(&dy, s, x0, u, w.xs);
-    if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one) {
+    if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, true) {
         return failed(0);
     }
     start_slacks_and_duals(w, start, u, lo, hi);
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
     loop {
-        rollout::<V>(&dy, s, x0, u, w.xs);
-        if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one) {
-            return failed(it);
+        // The first iteration's inputs are the start's, whose rollout and
+        // constraints were just evaluated; later ones re-evaluate all but
+        // the constant Jacobian rows.
+        if it > 0 {
+            rollout::<V>(&dy, s, x0, u, w.xs);
+            if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, false) {
+                return failed(it);
+            }
         }
         // Dual residual: the gradient of the Lagrangian in the inputs.
         if !stage_gradients(prob, s, w, u) {

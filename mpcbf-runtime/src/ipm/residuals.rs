@@ -46,7 +46,10 @@ pub fn rollout<const V: bool>(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64]
 
 /// Evaluates every stage's constraints; `false` if the stages' counts do
 /// not fit the areas (they always do: the solve carved them from the
-/// same counts).
+/// same counts). With `refresh` false, the constant rows
+/// ([`Stages::constant_row`]) keep their Jacobian rows and single columns
+/// from the last refresh.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn eval_all<P: Stages>(
     prob: &mut P,
@@ -56,6 +59,7 @@ pub(super) fn eval_all<P: Stages>(
     c: &mut [f64],
     jac: &mut [f64],
     one: &mut [f64],
+    refresh: bool,
 ) -> bool {
     let (nx, nu, nw) = (s.nx, s.nu, s.nx + s.nu);
     let (mut c, mut jac, mut one) = (c, jac, one);
@@ -74,17 +78,19 @@ pub(super) fn eval_all<P: Stages>(
         ) else {
             return false;
         };
-        prob.eval(k, xk, uk, ck, jk);
+        prob.eval(k, xk, uk, ck, jk, refresh);
         if !uses_single(s) {
             continue;
         }
         // Rows one at a time, not zipped (see `riccati::direction`).
         let mut rows = jk.chunks_exact(nw);
-        for o in ok.iter_mut() {
+        for (i, o) in ok.iter_mut().enumerate() {
             let Some(row) = rows.next() else {
                 return false;
             };
-            *o = single_column(row, nx);
+            if refresh || !prob.constant_row(k, i) {
+                *o = single_column(row, nx);
+            }
         }
     }
     true
