@@ -27,7 +27,7 @@
 //! [`Controller::last_work`]: crate::Controller::last_work
 
 use crate::controller::{REACH_ROUNDS, Settings};
-use crate::ipm::SPARSE_FROM;
+use crate::ipm::{MASK_BITS, SPARSE_FROM};
 use crate::model::Dims;
 use crate::stages::{max_constraints, xi_len};
 
@@ -152,7 +152,8 @@ pub const fn flops_per_iteration(d: Dims, nz: Nonzeros) -> u64 {
     // P·A, P·B, BᵀPB, BᵀPA, AᵀPA: dense inner products, or sums over the
     // nonzero entries of A and of B̄ (B and, with a rate term, the identity
     // that carries the input into ξ).
-    let products = if d.nx >= SPARSE_FROM {
+    let xi = d.nx + if d.rate { d.nu } else { 0 };
+    let products = if d.nx >= SPARSE_FROM && xi <= MASK_BITS && d.nu <= MASK_BITS {
         let a = nz.a as u64;
         let bbar = nz.b as u64 + if d.rate { m } else { 0 };
         2 * n * a + 2 * n * bbar + 2 * m * bbar + 2 * na * bbar + 2 * na * a

@@ -134,3 +134,143 @@ fn an_infeasible_problem_does_not_converge() {
     );
     assert!(!out.converged, "{out:?}");
 }
+
+/// `k` double integrators (`nx = 2k`, `nu = k`, dt = 0.1) over `n` stages,
+/// cost `½‖x_k − goal‖² + ½·0.1‖u_k‖²` at every stage, one general
+/// constraint per stage from stage 1 on (`x_k[1] ≤ 0.4`: a state bound),
+/// and the input box `±1`.
+struct Chain {
+    nx: usize,
+    nu: usize,
+    n: usize,
+    q: Vec<f64>,
+    r: Vec<f64>,
+    m: Vec<f64>,
+    qv: Vec<f64>,
+    rv: Vec<f64>,
+}
+
+impl Chain {
+    fn new(k: usize, n: usize) -> Self {
+        let (nx, nu) = (2 * k, k);
+        let mut q = vec![0.0; nx * nx];
+        let mut r = vec![0.0; nu * nu];
+        for i in 0..nx {
+            q[i * nx + i] = 1.0;
+        }
+        for i in 0..nu {
+            r[i * nu + i] = 0.1;
+        }
+        // The goal is 1 in every position: qv = −Q·goal.
+        let qv = (0..nx)
+            .map(|i| if i % 2 == 0 { -1.0 } else { 0.0 })
+            .collect();
+        Chain {
+            nx,
+            nu,
+            n,
+            q,
+            r,
+            m: vec![0.0; nx * nu],
+            qv,
+            rv: vec![0.0; nu],
+        }
+    }
+
+    fn matrices(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (nx, nu, dt) = (self.nx, self.nu, 0.1);
+        let (mut a, mut b) = (vec![0.0; nx * nx], vec![0.0; nx * nu]);
+        for j in 0..nu {
+            let (p, v) = (2 * j, 2 * j + 1);
+            a[p * nx + p] = 1.0;
+            a[p * nx + v] = dt;
+            a[v * nx + v] = 1.0;
+            b[p * nu + j] = 0.5 * dt * dt;
+            b[v * nu + j] = dt;
+        }
+        (a, b, vec![0.0; nx])
+    }
+}
+
+impl Stages for Chain {
+    fn shape(&self) -> Shape {
+        Shape {
+            nx: self.nx,
+            nu: self.nu,
+            n: self.n,
+            p: self.n,
+            na: self.nx,
+        }
+    }
+    fn cost(&self, _: usize) -> StageCost<'_> {
+        StageCost {
+            q: &self.q,
+            m: &self.m,
+            r: &self.r,
+            qv: &self.qv,
+            rv: &self.rv,
+            constant: 0.0,
+        }
+    }
+    fn count(&self, k: usize) -> usize {
+        usize::from(k >= 1)
+    }
+    fn eval(&mut self, _: usize, x: &[f64], _: &[f64], c: &mut [f64], jac: &mut [f64], _: bool) {
+        if let Some(c) = c.first_mut() {
+            *c = x[1] - 0.4;
+            jac.fill(0.0);
+            jac[1] = 1.0;
+        }
+    }
+    fn add_hessian(&mut self, _: usize, _: &[f64], _: &[f64], _: &mut [f64]) {}
+}
+
+/// Solves `chain` from `x0` with its matrices given once (time-invariant)
+/// or once per stage (varying); the inputs and the outcome.
+fn solve_chain(chain: &mut Chain, x0: &[f64], varying: bool) -> (ipm::Outcome, Vec<f64>) {
+    let s = chain.shape();
+    let (a, b, c) = chain.matrices();
+    let times = if varying { s.n } else { 1 };
+    let (a, b, c) = (a.repeat(times), b.repeat(times), c.repeat(times));
+    let mut buf = vec![0.0; ipm::work_len(s)];
+    let mut work = Work::new(&mut buf, s).unwrap();
+    let nv = s.n * s.nu;
+    let mut u = vec![0.0; nv];
+    let (lo, hi) = (vec![-1.0; nv], vec![1.0; nv]);
+    let problem = Problem {
+        dynamics: Dynamics {
+            a: &a,
+            b: &b,
+            c: &c,
+            varying,
+        },
+        stages: chain,
+        x0,
+        lo: &lo,
+        hi: &hi,
+    };
+    let out = ipm::solve(problem, &mut work, &mut u, &Settings::default(), None);
+    (out, u)
+}
+
+#[test]
+fn sparse_products_give_the_dense_results_to_the_bit() {
+    // Time-invariant dynamics run their products over the masks of A and B
+    // (the Riccati products from 6 states on, the rollouts and the adjoint
+    // recursion from 8); per-stage dynamics build a pattern per stage for
+    // the Riccati products and keep every other product dense. Both must
+    // add the same terms in the same order: equal bits, tolerance 0.
+    for k in [1, 2, 3, 4, 5] {
+        let x0: Vec<f64> = (0..2 * k).map(|i| 0.1 * i as f64 - 0.3).collect();
+        let (fixed, u_fixed) = solve_chain(&mut Chain::new(k, 8), &x0, false);
+        let (varying, u_varying) = solve_chain(&mut Chain::new(k, 8), &x0, true);
+        assert!(fixed.converged, "k = {k}: {fixed:?}");
+        assert_eq!(fixed.iterations, varying.iterations, "k = {k}");
+        assert_eq!(fixed.objective.to_bits(), varying.objective.to_bits());
+        let bits = |u: &[f64]| u.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&u_fixed), bits(&u_varying), "k = {k}");
+        // The bounds bind (the goal is far for a ±1 input), so the box's
+        // duals take part too.
+        assert!(u_fixed.iter().any(|v| (v.abs() - 1.0).abs() < 1e-6));
+    }
+}

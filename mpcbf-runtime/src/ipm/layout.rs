@@ -137,6 +137,14 @@ layout! {
         v1: nx,
         /// Scratch of state length.
         v2: nx,
+        /// Row masks of `A` (`ipm::pattern`).
+        mar: nx,
+        /// Column masks of `A`.
+        mac: nx,
+        /// Row masks of `B`.
+        mbr: nx,
+        /// Column masks of `B`.
+        mbc: nu,
     }
 }
 
@@ -161,7 +169,7 @@ mod tests {
                 at.dsa, at.dza, at.jdu, at.is, at.zs, at.iz, at.sb, at.rpb, at.rcb, at.dsb, at.dzb,
                 at.dsba, at.isb, at.zsb, at.izb, at.du, at.rd, at.gu, at.kk, at.gu0, at.dxs, at.gx,
                 at.gx0, at.gain, at.ruu, at.pm, at.pa, at.qt, at.pn, at.pb, at.mt, at.rux, at.rt,
-                at.diag, at.v1, at.v2,
+                at.diag, at.v1, at.v2, at.mar, at.mac, at.mbr, at.mbc,
             ];
             agrees(View::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();
@@ -172,7 +180,7 @@ mod tests {
                     &*v.rcb, &*v.dsb, &*v.dzb, &*v.dsba, &*v.isb, &*v.zsb, &*v.izb, &*v.du, &*v.rd,
                     &*v.gu, &*v.kk, &*v.gu0, &*v.dxs, &*v.gx, &*v.gx0, &*v.gain, &*v.ruu, &*v.pm,
                     &*v.pa, &*v.qt, &*v.pn, &*v.pb, &*v.mt, &*v.rux, &*v.rt, &*v.diag, &*v.v1,
-                    &*v.v2,
+                    &*v.v2, &*v.mar, &*v.mac, &*v.mbr, &*v.mbc,
                 ];
                 Some((areas.iter().map(|a| offset(whole, a)).collect(), rest.len()))
             });

@@ -34,8 +34,21 @@
 //!   residual and the Newton direction run.
 
 mod layout;
+/// The masks of the dynamics in a solve's areas (`pattern::Masks`), when
+/// the rollouts and the adjoint recursion use them ([`pattern::whole`]).
+macro_rules! masks {
+    ($w:expr, $v:ident, $s:expr) => {
+        pattern::whole::<$v>($s).then_some(pattern::Masks {
+            a_rows: &*$w.mar,
+            a_cols: &*$w.mac,
+            b_rows: &*$w.mbr,
+            b_cols: &*$w.mbc,
+        })
+    };
+}
+mod pattern;
+pub(crate) use pattern::{MASK_BITS, SPARSE_FROM};
 mod products;
-pub(crate) use products::SPARSE_FROM;
 mod residuals;
 mod riccati;
 
@@ -44,7 +57,7 @@ pub use crate::layout::cut;
 pub use layout::work_len;
 use layout::{Sizes, View};
 pub use residuals::rollout;
-use residuals::{cost_scale, eval_all, objective, stage_gradients};
+use residuals::{cost_scale, eval_all, objective, rollout_with, stage_gradients};
 use riccati::{direction, factor};
 
 /// The linear dynamics `x_{k+1} = A_k x_k + B_k u_k + c_k` (row-major):
@@ -530,8 +543,13 @@ fn solve_with<P: Stages, const V: bool>(
         return failed(0);
     };
     let w = &mut v;
+    // One pattern for every stage of time-invariant dynamics; varying ones
+    // get theirs stage by stage in the factorization.
+    if pattern::sparse(s) && !V {
+        pattern::build(dy.a, dy.b, s, w.mar, w.mac, w.mbr, w.mbc);
+    }
     interior_inputs(u, lo, hi);
-    rollout::<V>(&dy, s, x0, u, w.xs);
+    rollout_with::<V>(&dy, s, x0, u, w.xs, masks!(w, V, s).as_ref());
     if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, true) {
         return failed(0);
     }
@@ -543,7 +561,7 @@ fn solve_with<P: Stages, const V: bool>(
         // constraints were just evaluated; later ones re-evaluate all but
         // the constant Jacobian rows.
         if it > 0 {
-            rollout::<V>(&dy, s, x0, u, w.xs);
+            rollout_with::<V>(&dy, s, x0, u, w.xs, masks!(w, V, s).as_ref());
             if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, false) {
                 return failed(it);
             }
@@ -552,7 +570,11 @@ fn solve_with<P: Stages, const V: bool>(
         if !stage_gradients(prob, s, w, u) {
             return failed(it);
         }
-        if !riccati::backward::<V>(&dy, s, riccati::Gradients::of_lagrangian(w)) {
+        if !riccati::backward::<V>(
+            &dy,
+            s,
+            riccati::Gradients::of_lagrangian(w, pattern::whole::<V>(s)),
+        ) {
             return failed(it);
         }
         primal_residuals(w, u, lo, hi);

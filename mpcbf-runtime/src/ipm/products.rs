@@ -1,28 +1,22 @@
 //! The Riccati recursion's products with the dynamics, `P·A`, `P·B`,
 //! `BᵀPB`, `BᵀPA` and `AᵀPA`, in two forms ([`super::riccati::factor`]
-//! picks one by size):
+//! picks one by size, [`super::pattern::sparse`]):
 //! - dense inner products, which unroll fully for small models;
-//! - sums of outer products over the nonzero entries of `A` and `B`. The
-//!   matrices of real systems are sparse (the quadrotor's `A_d` has 26
-//!   nonzeros of 144, its `B_d` 12 of 48), and each entry's zero test is
-//!   paid once per row of `P`, not once per product.
+//! - sums of outer products over the nonzero entries of `A` and `B`, found
+//!   through their masks ([`super::pattern`]), so that no entry is tested
+//!   in the loops.
 //!
 //! Both forms add every sum's terms in the same order, starting from the
 //! same value; a skipped term is a product with an exact zero. So they
 //! give the same results to the bit (the closed loops are identical).
 
 use super::Shape;
-
-/// From this many dynamic states (`Shape::na`) on, the sparse form is
-/// used. On `step_profile` under callgrind the sparse form cost linear2d
-/// and Van der Pol (2 states) +3 % instructions, and saved the double
-/// integrator (4 states) 1 % and the quadrotor (12 states) 19 %.
-pub(crate) const SPARSE_FROM: usize = 4;
+use super::pattern::{Masks, mask};
 
 /// `pa = P A` (zero beyond column `na`) and `pb = P B`.
 #[inline(always)]
 pub(super) fn pa_pb(
-    sparse: bool,
+    masks: Option<&Masks<'_>>,
     a: &[f64],
     b: &[f64],
     s: Shape,
@@ -31,7 +25,7 @@ pub(super) fn pa_pb(
     pb: &mut [f64],
 ) {
     let (nx, nu, na) = (s.nx, s.nu, s.na);
-    if !sparse {
+    let Some(mk) = masks else {
         for i in 0..nx {
             for j in 0..nx {
                 let mut v = 0.0;
@@ -51,26 +45,32 @@ pub(super) fn pa_pb(
             }
         }
         return;
-    }
+    };
     pa.fill(0.0);
     pb.fill(0.0);
     for l in 0..na {
-        for j in 0..na {
-            let alj = a[l * nx + j];
-            if alj == 0.0 {
-                continue;
+        let mut bits = mask(mk.a_rows, l);
+        while bits != 0 {
+            let j = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if j >= na {
+                break;
             }
+            let alj = a[l * nx + j];
             for i in 0..nx {
                 pa[i * nx + j] += pm[i * nx + l] * alj;
             }
         }
     }
     for l in 0..nx {
-        for j in 0..nu {
-            let blj = b[l * nu + j];
-            if blj == 0.0 {
-                continue;
+        let mut bits = mask(mk.b_rows, l);
+        while bits != 0 {
+            let j = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if j >= nu {
+                break;
             }
+            let blj = b[l * nu + j];
             for i in 0..nx {
                 pb[i * nu + j] += pm[i * nx + l] * blj;
             }
@@ -83,7 +83,7 @@ pub(super) fn pa_pb(
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn ruu_rux(
-    sparse: bool,
+    masks: Option<&Masks<'_>>,
     b: &[f64],
     s: Shape,
     rt: &[f64],
@@ -94,7 +94,7 @@ pub(super) fn ruu_rux(
     rux: &mut [f64],
 ) {
     let (nx, nu, na) = (s.nx, s.nu, s.na);
-    if !sparse {
+    let Some(mk) = masks else {
         for a in 0..nu {
             for c in 0..nu {
                 let mut v = rt[a * nu + c];
@@ -114,7 +114,7 @@ pub(super) fn ruu_rux(
             }
         }
         return;
-    }
+    };
     for a in 0..nu {
         for c in 0..nu {
             ruu[a * nu + c] = rt[a * nu + c];
@@ -124,11 +124,14 @@ pub(super) fn ruu_rux(
         }
     }
     for l in 0..nx {
-        for a in 0..nu {
-            let bla = b[l * nu + a];
-            if bla == 0.0 {
-                continue;
+        let mut bits = mask(mk.b_rows, l);
+        while bits != 0 {
+            let a = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if a >= nu {
+                break;
             }
+            let bla = b[l * nu + a];
             for c in 0..nu {
                 ruu[a * nu + c] += bla * pb[l * nu + c];
             }
@@ -141,9 +144,9 @@ pub(super) fn ruu_rux(
 
 /// `pn += AᵀPA` on the leading `na × na` block.
 #[inline(always)]
-pub(super) fn add_apa(sparse: bool, a: &[f64], s: Shape, pa: &[f64], pn: &mut [f64]) {
+pub(super) fn add_apa(masks: Option<&Masks<'_>>, a: &[f64], s: Shape, pa: &[f64], pn: &mut [f64]) {
     let (nx, na) = (s.nx, s.na);
-    if !sparse {
+    let Some(mk) = masks else {
         for i in 0..na {
             for j in 0..na {
                 let mut v = pn[i * nx + j];
@@ -154,13 +157,16 @@ pub(super) fn add_apa(sparse: bool, a: &[f64], s: Shape, pa: &[f64], pn: &mut [f
             }
         }
         return;
-    }
+    };
     for l in 0..na {
-        for i in 0..na {
-            let ali = a[l * nx + i];
-            if ali == 0.0 {
-                continue;
+        let mut bits = mask(mk.a_rows, l);
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if i >= na {
+                break;
             }
+            let ali = a[l * nx + i];
             for j in 0..na {
                 pn[i * nx + j] += ali * pa[l * nx + j];
             }

@@ -3,6 +3,7 @@
 //! gradients of the Lagrangian and of the Newton system's right-hand side.
 
 use super::layout::View;
+use super::pattern::{self, Masks, mask};
 use super::{
     Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, single, single_code, stage_range,
     uses_single,
@@ -13,6 +14,19 @@ use crate::dense::{amax, dot};
 /// and `u` hold.
 #[inline(always)]
 pub fn rollout<const V: bool>(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64]) {
+    rollout_with::<V>(dy, s, x0, u, xs, None);
+}
+
+/// [`rollout`], over the nonzeros of `A` and `B` with their masks.
+#[inline(always)]
+pub(super) fn rollout_with<const V: bool>(
+    dy: &Dynamics<'_>,
+    s: Shape,
+    x0: &[f64],
+    u: &[f64],
+    xs: &mut [f64],
+    masks: Option<&Masks<'_>>,
+) {
     let (nx, nu) = (s.nx, s.nu);
     if nx == 0 || nu == 0 {
         return;
@@ -37,8 +51,17 @@ pub fn rollout<const V: bool>(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64]
             .zip(dk.c)
             .enumerate()
         {
-            let ax = if i < s.na { dot_n(a, prev, s.na) } else { 0.0 };
-            *xi = c + ax + dot(b, uk);
+            let (ax, bu) = match masks {
+                Some(m) => (
+                    pattern::dot(mask(m.a_rows, i), a, prev),
+                    pattern::dot(mask(m.b_rows, i), b, uk),
+                ),
+                None => (
+                    if i < s.na { dot_n(a, prev, s.na) } else { 0.0 },
+                    dot(b, uk),
+                ),
+            };
+            *xi = c + ax + bu;
         }
         prev = next;
     }

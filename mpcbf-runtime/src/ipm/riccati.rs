@@ -4,6 +4,7 @@
 //! the dual residual, and a forward rollout gives the direction.
 
 use super::layout::View;
+use super::pattern::{self, Masks, mask};
 use super::products;
 use super::residuals::newton_rhs;
 use super::{Dynamics, Shape, Stages, cost_of, dot_n, jac_row, single, stage_range};
@@ -20,13 +21,31 @@ pub(super) struct Gradients<'v> {
     lam: &'v mut [f64],
     tmp: &'v mut [f64],
     gains: Option<&'v [f64]>,
+    masks: Option<Masks<'v>>,
+}
+
+/// The masks in `w` when `used`, for [`Gradients`].
+#[inline(always)]
+fn masks_in<'v>(
+    used: bool,
+    a_rows: &'v [f64],
+    a_cols: &'v [f64],
+    b_rows: &'v [f64],
+    b_cols: &'v [f64],
+) -> Option<Masks<'v>> {
+    used.then_some(Masks {
+        a_rows,
+        a_cols,
+        b_rows,
+        b_cols,
+    })
 }
 
 impl<'v> Gradients<'v> {
     /// The dual residual: the Lagrangian's stage gradients `gx0`, `gu0`
     /// through the dynamics into `rd`.
     #[inline(always)]
-    pub(super) fn of_lagrangian(w: &'v mut View<'_>) -> Self {
+    pub(super) fn of_lagrangian(w: &'v mut View<'_>, masked: bool) -> Self {
         Gradients {
             gx: w.gx0,
             gu: w.gu0,
@@ -34,6 +53,7 @@ impl<'v> Gradients<'v> {
             lam: w.v1,
             tmp: w.v2,
             gains: None,
+            masks: masks_in(masked, w.mar, w.mac, w.mbr, w.mbc),
         }
     }
 
@@ -41,7 +61,7 @@ impl<'v> Gradients<'v> {
     /// with the closed loop's gains, into `kk` (still to be multiplied by
     /// `−R̃uu⁻¹`).
     #[inline(always)]
-    fn of_newton_rhs(w: &'v mut View<'_>) -> Self {
+    fn of_newton_rhs(w: &'v mut View<'_>, masked: bool) -> Self {
         Gradients {
             gx: w.gx,
             gu: w.gu,
@@ -49,6 +69,7 @@ impl<'v> Gradients<'v> {
             lam: w.v1,
             tmp: w.v2,
             gains: Some(w.gain),
+            masks: masks_in(masked, w.mar, w.mac, w.mbr, w.mbc),
         }
     }
 }
@@ -68,6 +89,7 @@ pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<
         lam,
         tmp,
         gains,
+        masks,
     } = g;
     let Some(last) = gx.get(n * nx..(n + 1) * nx) else {
         return false;
@@ -84,11 +106,16 @@ pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<
             return false;
         };
         for (j, (r, g)) in rk.iter_mut().zip(guk).enumerate() {
-            let mut v = *g;
-            for i in 0..nx {
-                v += dk.b[i * nu + j] * lam[i];
-            }
-            *r = v;
+            *r = match &masks {
+                Some(m) => pattern::col_dot(*g, mask(m.b_cols, j), dk.b, nu, j, lam),
+                None => {
+                    let mut v = *g;
+                    for i in 0..nx {
+                        v += dk.b[i * nu + j] * lam[i];
+                    }
+                    v
+                }
+            };
         }
         if k > 0 {
             let Some(gxk) = gx.get(k * nx..(k + 1) * nx) else {
@@ -102,12 +129,18 @@ pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<
                 None => None,
             };
             for (j, (t, g)) in tmp.iter_mut().zip(gxk).enumerate() {
-                let mut v = *g;
-                if j < s.na {
-                    for i in 0..s.na {
-                        v += dk.a[i * nx + j] * lam[i];
+                let mut v = match &masks {
+                    Some(m) => pattern::col_dot(*g, mask(m.a_cols, j), dk.a, nx, j, lam),
+                    None => {
+                        let mut v = *g;
+                        if j < s.na {
+                            for i in 0..s.na {
+                                v += dk.a[i * nx + j] * lam[i];
+                            }
+                        }
+                        v
                     }
-                }
+                };
                 if let Some(gain) = gain {
                     for a in 0..nu {
                         v += gain[a * nx + j] * rk[a];
@@ -131,9 +164,9 @@ pub(super) fn factor<P: Stages, const V: bool>(
     w: &mut View<'_>,
     p: usize,
 ) -> bool {
-    let (nx, nu, n, na) = (s.nx, s.nu, s.n, s.na);
+    let (nx, nu, n) = (s.nx, s.nu, s.n);
     // Compile-time for a generated model, so only one form is compiled in.
-    let sparse = na >= products::SPARSE_FROM;
+    let sparse = pattern::sparse(s);
     let mut off = p.saturating_sub(prob.count(n));
     // P_N = Q̃_N.
     if !stage_hessian(prob, s, w, n, off) {
@@ -148,8 +181,14 @@ pub(super) fn factor<P: Stages, const V: bool>(
         if !stage_hessian(prob, s, w, k, off) {
             return false;
         }
+        // Varying dynamics have a pattern per stage; time-invariant ones
+        // got theirs once per solve.
+        if sparse && V {
+            pattern::build(dk.a, dk.b, s, w.mar, w.mac, w.mbr, w.mbc);
+        }
+        let masks = masks_in(sparse, w.mar, w.mac, w.mbr, w.mbc);
         // PA = P A (zero beyond column na), PB = P B.
-        products::pa_pb(sparse, dk.a, dk.b, s, w.pm, w.pa, w.pb);
+        products::pa_pb(masks.as_ref(), dk.a, dk.b, s, w.pm, w.pa, w.pb);
         let (Some(ruu), Some(gain)) = (
             w.ruu.get_mut(k * nu * nu..(k + 1) * nu * nu),
             w.gain.get_mut(k * nu * nx..(k + 1) * nu * nx),
@@ -157,7 +196,7 @@ pub(super) fn factor<P: Stages, const V: bool>(
             return false;
         };
         // R̃uu = R̃ + BᵀPB, R̃ux = M̃ᵀ + BᵀPA.
-        products::ruu_rux(sparse, dk.b, s, w.rt, w.mt, w.pb, w.pa, ruu, w.rux);
+        products::ruu_rux(masks.as_ref(), dk.b, s, w.rt, w.mt, w.pb, w.pa, ruu, w.rux);
         if !factor_spd(ruu, w.diag, nu) {
             return false;
         }
@@ -179,7 +218,8 @@ pub(super) fn factor<P: Stages, const V: bool>(
         }
         // P ← Q̃ + AᵀPA + R̃uxᵀK, symmetrized against rounding.
         w.pn.copy_from_slice(w.qt);
-        products::add_apa(sparse, dk.a, s, w.pa, w.pn);
+        let masks = masks_in(sparse, w.mar, w.mac, w.mbr, w.mbc);
+        products::add_apa(masks.as_ref(), dk.a, s, w.pa, w.pn);
         for i in 0..nx {
             for j in 0..nx {
                 let mut v = w.pn[i * nx + j];
@@ -292,7 +332,7 @@ pub(super) fn direction<P: Stages, const V: bool>(
     newton_rhs(s, w, |k| prob.count(k));
     // Backward: p_N = g_N; ρ_k = g_u,k + Bᵀp_{k+1};
     // p_k = g_x,k + Aᵀp_{k+1} + K_kᵀρ_k; then k_k = −R̃uu⁻¹ρ_k.
-    if !backward::<V>(dy, s, Gradients::of_newton_rhs(w)) {
+    if !backward::<V>(dy, s, Gradients::of_newton_rhs(w, pattern::whole::<V>(s))) {
         return false;
     }
     for k in 0..n {
@@ -329,14 +369,19 @@ pub(super) fn direction<P: Stages, const V: bool>(
             for ((d, kk), g) in du.iter_mut().zip(kk).zip(gain.chunks_exact(nx)) {
                 *d = kk + dot(g, dx);
             }
+            let masked = pattern::whole::<V>(s);
             for (i, ((x, a), b)) in next
                 .iter_mut()
                 .zip(dk.a.chunks_exact(nx))
                 .zip(dk.b.chunks_exact(nu))
                 .enumerate()
             {
-                let ax = if i < s.na { dot_n(a, dx, s.na) } else { 0.0 };
-                *x = ax + dot(b, du);
+                *x = if masked {
+                    pattern::dot(mask(w.mar, i), a, dx) + pattern::dot(mask(w.mbr, i), b, du)
+                } else {
+                    let ax = if i < s.na { dot_n(a, dx, s.na) } else { 0.0 };
+                    ax + dot(b, du)
+                };
             }
             dx = next;
         }
