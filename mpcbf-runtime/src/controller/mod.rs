@@ -834,7 +834,12 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 if routed && self.on_route(j) != (pass == 0) {
                     continue;
                 }
-                if self.settings.skip_unreachable && !self.reachable(j) {
+                // The plan's own set needs no test: by Theorem 1 the
+                // shifted plan reaches it (on the exact model; with model
+                // error a wrong guess only costs a solve, as the test never
+                // removes one).
+                let own = self.st.has_plan && j == self.st.plan_set;
+                if self.settings.skip_unreachable && !own && !self.reachable(j) {
                     continue;
                 }
                 // A set whose cost floor is no lower than the best verified
