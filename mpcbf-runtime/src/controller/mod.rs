@@ -235,6 +235,9 @@ struct State {
     has_sep: bool,
     /// The island this step's stage costs track (`None`: the goal).
     waypoint: Option<usize>,
+    /// The island the stage costs tracked when `plan_s`, `plan_z`,
+    /// `plan_zb` were kept: duals are warm starts only for the same costs.
+    duals_waypoint: Option<usize>,
     /// The island [`Controller::route_probe`] tracks (`None` outside it).
     probe: Option<usize>,
 }

@@ -24,7 +24,11 @@ impl<M: Model> Step<'_, '_, M> {
             // The first round for the plan's own set starts from the plan's
             // slacks and duals, shifted one stage like the plan; a retry
             // starts from scratch.
-            let warm = round == 0 && self.st.has_duals && self.st.has_plan && j == self.st.plan_set;
+            let warm = round == 0
+                && self.st.has_duals
+                && self.st.has_plan
+                && j == self.st.plan_set
+                && self.st.duals_waypoint == self.st.waypoint;
             if warm {
                 self.shift_duals(j);
             }

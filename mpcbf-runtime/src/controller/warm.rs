@@ -109,6 +109,7 @@ impl<M: Model> Step<'_, '_, M> {
             self.ws.plan_z.copy_from_slice(d.z);
             self.ws.plan_zb.copy_from_slice(d.zb);
             self.st.has_duals = true;
+            self.st.duals_waypoint = self.st.waypoint;
         } else {
             self.st.has_duals = false;
         }
