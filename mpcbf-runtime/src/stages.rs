@@ -188,6 +188,17 @@ pub fn classify<M: Model>(
     }
 }
 
+/// Whether some safe-set constraint of these classes ([`classify`]) has a
+/// Hessian: a concave one, kept exactly.
+pub fn curved(codes: &[f64]) -> bool {
+    codes.iter().any(|c| {
+        matches!(
+            Class::from_code(*c),
+            Class::Concave | Class::ConcaveConstant
+        )
+    })
+}
+
 /// The most constraints a subproblem can have.
 pub const fn max_constraints(d: Dims) -> usize {
     d.horizon * d.n_safe + d.horizon * d.n_rows + 1
@@ -227,6 +238,10 @@ pub struct Subproblem<'a, M: Model> {
     pub aff_b: &'a [f64],
     /// See `class`.
     pub hess_c: &'a [f64],
+    /// Whether some safe-set constraint is concave, so has a Hessian
+    /// ([`curved`]); without one, [`Stages::add_hessian`] skips the safe
+    /// set.
+    pub curved: bool,
     /// Scratch: safe-set values, a gradient, a Hessian and two vectors.
     pub g: &'a mut [f64],
     /// See `g`.
@@ -414,7 +429,7 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         if nx == 0 {
             return;
         }
-        if k >= 1 {
+        if k >= 1 && self.curved {
             for (i, &wi) in w.iter().enumerate().take(d.n_safe) {
                 if wi == 0.0 {
                     continue;

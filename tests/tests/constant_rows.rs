@@ -69,6 +69,7 @@ fn check<M: Model>(m: &M) -> usize {
         aff_a: &aff_a,
         aff_b: &aff_b,
         hess_c: &hess_c,
+        curved: stages::curved(&codes),
         g: &mut gs,
         grad: &mut grad,
         hess: &mut hess,

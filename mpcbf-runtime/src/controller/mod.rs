@@ -213,6 +213,8 @@ struct State {
     cost_constant: f64,
     /// Whether `plan_s`, `plan_z`, `plan_zb` belong to the plan.
     has_duals: bool,
+    /// Whether some safe-set constraint has a Hessian (`stages::curved`).
+    curved: bool,
     /// Whether `plan`, `plan_x` hold a verified plan.
     has_plan: bool,
     /// The terminal set the plan ends in.
@@ -325,6 +327,7 @@ macro_rules! solve_stages {
             aff_a: $c.ws.aff_a,
             aff_b: $c.ws.aff_b,
             hess_c: $c.ws.hess_c,
+            curved: $c.st.curved,
             g: $c.ws.g,
             grad: $c.ws.v3,
             hess: $c.ws.hess,
@@ -390,6 +393,7 @@ impl<'w, M: Model> Controller<'w, M> {
         s.st.robust = settings.robust && s.model.tube().is_some_and(|t| tube_fits(t, d));
         let w = &mut s.ws;
         stages::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
+        s.st.curved = stages::curved(w.class);
         s.precompute();
         let st = s.st;
         c.st = st;
