@@ -34,18 +34,6 @@
 //!   residual and the Newton direction run.
 
 mod layout;
-/// The masks of the dynamics in a solve's areas (`pattern::Masks`), when
-/// the rollouts and the adjoint recursion use them ([`pattern::whole`]).
-macro_rules! masks {
-    ($w:expr, $v:ident, $s:expr) => {
-        pattern::whole::<$v>($s).then_some(pattern::Masks {
-            a_rows: &*$w.mar,
-            a_cols: &*$w.mac,
-            b_rows: &*$w.mbr,
-            b_cols: &*$w.mbc,
-        })
-    };
-}
 mod pattern;
 pub(crate) use pattern::{MASK_BITS, SPARSE_FROM};
 mod products;
@@ -549,7 +537,14 @@ fn solve_with<P: Stages, const V: bool>(
         pattern::build(dy.a, dy.b, s, w.mar, w.mac, w.mbr, w.mbc);
     }
     interior_inputs(u, lo, hi);
-    rollout_with::<V>(&dy, s, x0, u, w.xs, masks!(w, V, s).as_ref());
+    rollout_with::<V>(
+        &dy,
+        s,
+        x0,
+        u,
+        w.xs,
+        pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
+    );
     if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, true) {
         return failed(0);
     }
@@ -561,7 +556,14 @@ fn solve_with<P: Stages, const V: bool>(
         // constraints were just evaluated; later ones re-evaluate all but
         // the constant Jacobian rows.
         if it > 0 {
-            rollout_with::<V>(&dy, s, x0, u, w.xs, masks!(w, V, s).as_ref());
+            rollout_with::<V>(
+                &dy,
+                s,
+                x0,
+                u,
+                w.xs,
+                pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
+            );
             if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, false) {
                 return failed(it);
             }

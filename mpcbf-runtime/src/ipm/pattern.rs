@@ -60,6 +60,25 @@ pub(super) struct Masks<'v> {
     pub(super) b_cols: &'v [f64],
 }
 
+/// The masks in a solve's four mask areas, when `used` (else `None`: the
+/// products run dense). Taking the areas one by one, not the whole work
+/// view, lets a caller borrow other areas beside them.
+#[inline(always)]
+pub(super) fn masks<'v>(
+    used: bool,
+    a_rows: &'v [f64],
+    a_cols: &'v [f64],
+    b_rows: &'v [f64],
+    b_cols: &'v [f64],
+) -> Option<Masks<'v>> {
+    used.then_some(Masks {
+        a_rows,
+        a_cols,
+        b_rows,
+        b_cols,
+    })
+}
+
 /// Mask `i` of an area, empty past its end.
 #[inline(always)]
 pub(super) fn mask(area: &[f64], i: usize) -> u64 {

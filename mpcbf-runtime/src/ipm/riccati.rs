@@ -24,23 +24,6 @@ pub(super) struct Gradients<'v> {
     masks: Option<Masks<'v>>,
 }
 
-/// The masks in `w` when `used`, for [`Gradients`].
-#[inline(always)]
-fn masks_in<'v>(
-    used: bool,
-    a_rows: &'v [f64],
-    a_cols: &'v [f64],
-    b_rows: &'v [f64],
-    b_cols: &'v [f64],
-) -> Option<Masks<'v>> {
-    used.then_some(Masks {
-        a_rows,
-        a_cols,
-        b_rows,
-        b_cols,
-    })
-}
-
 impl<'v> Gradients<'v> {
     /// The dual residual: the Lagrangian's stage gradients `gx0`, `gu0`
     /// through the dynamics into `rd`.
@@ -53,7 +36,7 @@ impl<'v> Gradients<'v> {
             lam: w.v1,
             tmp: w.v2,
             gains: None,
-            masks: masks_in(masked, w.mar, w.mac, w.mbr, w.mbc),
+            masks: pattern::masks(masked, w.mar, w.mac, w.mbr, w.mbc),
         }
     }
 
@@ -69,7 +52,7 @@ impl<'v> Gradients<'v> {
             lam: w.v1,
             tmp: w.v2,
             gains: Some(w.gain),
-            masks: masks_in(masked, w.mar, w.mac, w.mbr, w.mbc),
+            masks: pattern::masks(masked, w.mar, w.mac, w.mbr, w.mbc),
         }
     }
 }
@@ -186,7 +169,7 @@ pub(super) fn factor<P: Stages, const V: bool>(
         if sparse && V {
             pattern::build(dk.a, dk.b, s, w.mar, w.mac, w.mbr, w.mbc);
         }
-        let masks = masks_in(sparse, w.mar, w.mac, w.mbr, w.mbc);
+        let masks = pattern::masks(sparse, w.mar, w.mac, w.mbr, w.mbc);
         // PA = P A (zero beyond column na), PB = P B.
         products::pa_pb(masks.as_ref(), dk.a, dk.b, s, w.pm, w.pa, w.pb);
         let (Some(ruu), Some(gain)) = (
@@ -218,7 +201,6 @@ pub(super) fn factor<P: Stages, const V: bool>(
         }
         // P ← Q̃ + AᵀPA + R̃uxᵀK, symmetrized against rounding.
         w.pn.copy_from_slice(w.qt);
-        let masks = masks_in(sparse, w.mar, w.mac, w.mbr, w.mbc);
         products::add_apa(masks.as_ref(), dk.a, s, w.pa, w.pn);
         for i in 0..nx {
             for j in 0..nx {
