@@ -134,13 +134,39 @@ pub(super) fn build(
     }
 }
 
+/// The set bits of `mask` below `limit`, ascending: the indices of a row's
+/// or column's nonzeros.
+#[inline(always)]
+pub(super) fn ones(mask: u64, limit: usize) -> Ones {
+    Ones { bits: mask, limit }
+}
+
+/// The iterator of [`ones`].
+pub(super) struct Ones {
+    bits: u64,
+    limit: usize,
+}
+
+impl Iterator for Ones {
+    type Item = usize;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        if self.bits == 0 {
+            return None;
+        }
+        let j = self.bits.trailing_zeros() as usize;
+        self.bits &= self.bits - 1;
+        // Ascending, so every later bit is past the limit too.
+        (j < self.limit).then_some(j)
+    }
+}
+
 /// `Σ_j row[j]·x[j]` over the set bits `j` of `mask`, ascending.
 #[inline(always)]
 pub(super) fn dot(mask: u64, row: &[f64], x: &[f64]) -> f64 {
-    let (mut m, mut acc) = (mask, 0.0);
-    while m != 0 {
-        let j = m.trailing_zeros() as usize;
-        m &= m - 1;
+    let mut acc = 0.0;
+    for j in ones(mask, MASK_BITS) {
         if let (Some(a), Some(b)) = (row.get(j), x.get(j)) {
             acc += a * b;
         }
@@ -152,10 +178,8 @@ pub(super) fn dot(mask: u64, row: &[f64], x: &[f64]) -> f64 {
 /// ascending: a product with column `j` of a row-major matrix.
 #[inline(always)]
 pub(super) fn col_dot(init: f64, mask: u64, m: &[f64], stride: usize, j: usize, x: &[f64]) -> f64 {
-    let (mut bits, mut acc) = (mask, init);
-    while bits != 0 {
-        let i = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
+    let mut acc = init;
+    for i in ones(mask, MASK_BITS) {
         if let (Some(a), Some(b)) = (m.get(i * stride + j), x.get(i)) {
             acc += a * b;
         }

@@ -11,7 +11,7 @@
 //! give the same results to the bit (the closed loops are identical).
 
 use super::Shape;
-use super::pattern::{Masks, mask};
+use super::pattern::{Masks, mask, ones};
 
 /// `pa = P A` (zero beyond column `na`) and `pb = P B`.
 #[inline(always)]
@@ -49,13 +49,7 @@ pub(super) fn pa_pb(
     pa.fill(0.0);
     pb.fill(0.0);
     for l in 0..na {
-        let mut bits = mask(mk.a_rows, l);
-        while bits != 0 {
-            let j = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if j >= na {
-                break;
-            }
+        for j in ones(mask(mk.a_rows, l), na) {
             let alj = a[l * nx + j];
             for i in 0..nx {
                 pa[i * nx + j] += pm[i * nx + l] * alj;
@@ -63,13 +57,7 @@ pub(super) fn pa_pb(
         }
     }
     for l in 0..nx {
-        let mut bits = mask(mk.b_rows, l);
-        while bits != 0 {
-            let j = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if j >= nu {
-                break;
-            }
+        for j in ones(mask(mk.b_rows, l), nu) {
             let blj = b[l * nu + j];
             for i in 0..nx {
                 pb[i * nu + j] += pm[i * nx + l] * blj;
@@ -124,13 +112,7 @@ pub(super) fn ruu_rux(
         }
     }
     for l in 0..nx {
-        let mut bits = mask(mk.b_rows, l);
-        while bits != 0 {
-            let a = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if a >= nu {
-                break;
-            }
+        for a in ones(mask(mk.b_rows, l), nu) {
             let bla = b[l * nu + a];
             for c in 0..nu {
                 ruu[a * nu + c] += bla * pb[l * nu + c];
@@ -159,13 +141,7 @@ pub(super) fn add_apa(masks: Option<&Masks<'_>>, a: &[f64], s: Shape, pa: &[f64]
         return;
     };
     for l in 0..na {
-        let mut bits = mask(mk.a_rows, l);
-        while bits != 0 {
-            let i = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if i >= na {
-                break;
-            }
+        for i in ones(mask(mk.a_rows, l), na) {
             let ali = a[l * nx + i];
             for j in 0..na {
                 pn[i * nx + j] += ali * pa[l * nx + j];
