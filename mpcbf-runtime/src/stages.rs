@@ -287,6 +287,14 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         }
     }
 
+    /// The terminal row, last of stage N, is
+    /// `(x_N − x̄_j)ᵀP_j(x_N − x̄_j) − (1 − margin)`.
+    #[inline(always)]
+    fn ellipsoid_level(&self, k: usize, i: usize) -> Option<f64> {
+        let terminal = k == self.model.dims().horizon && self.set != NO_SET;
+        (terminal && i + 1 == self.count(k)).then_some(1.0 - self.terminal_margin)
+    }
+
     #[inline(always)]
     fn eval(
         &mut self,

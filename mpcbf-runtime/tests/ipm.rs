@@ -274,3 +274,170 @@ fn sparse_products_give_the_dense_results_to_the_bit() {
         assert!(u_fixed.iter().any(|v| (v.abs() - 1.0).abs() < 1e-6));
     }
 }
+
+/// `x⁺ = x + u` with `|u| ≤ 1` over `n` stages from `x_0 = 0`, cost
+/// `½u² + ½x²` per stage, the state bound `x_k ≤ cap` at stages 1 … N and
+/// the terminal interval `p (x_N − center)² ≤ 1`, whose row is named an
+/// ellipsoid's when `ellipsoid` is set. `x_N` reaches `[−n, min(n, cap)]`,
+/// so the problem is feasible exactly when `center − 1/√p` is at most that.
+struct Reach {
+    n: usize,
+    cap: f64,
+    center: f64,
+    p: f64,
+    ellipsoid: bool,
+}
+
+impl Reach {
+    fn reach(&self) -> f64 {
+        (self.n as f64).min(self.cap) + 1.0 / self.p.sqrt()
+    }
+}
+
+impl Stages for Reach {
+    fn shape(&self) -> Shape {
+        Shape {
+            nx: 1,
+            nu: 1,
+            n: self.n,
+            p: self.n + 1,
+            na: 1,
+        }
+    }
+    fn cost(&self, _: usize) -> StageCost<'_> {
+        const ONE: [f64; 1] = [1.0];
+        StageCost {
+            q: &ONE,
+            m: &ZERO,
+            r: &ONE,
+            qv: &ZERO,
+            rv: &ZERO,
+            constant: 0.0,
+        }
+    }
+    fn count(&self, k: usize) -> usize {
+        match k {
+            0 => 0,
+            k if k == self.n => 2,
+            _ => 1,
+        }
+    }
+    fn eval(&mut self, k: usize, x: &[f64], _: &[f64], c: &mut [f64], jac: &mut [f64], _: bool) {
+        if c.is_empty() {
+            return;
+        }
+        jac.fill(0.0);
+        c[0] = x[0] - self.cap;
+        jac[0] = 1.0;
+        if k == self.n {
+            let d = x[0] - self.center;
+            c[1] = self.p * d * d - 1.0;
+            jac[2] = 2.0 * self.p * d;
+        }
+    }
+    fn ellipsoid_level(&self, k: usize, i: usize) -> Option<f64> {
+        (self.ellipsoid && k == self.n && i == 1).then_some(1.0)
+    }
+    fn add_hessian(&mut self, k: usize, _: &[f64], w: &[f64], hxx: &mut [f64]) {
+        if k == self.n {
+            hxx[0] += w[1] * 2.0 * self.p;
+        }
+    }
+}
+
+/// Solves `r`; the outcome and the largest dual (bounds' included) at the
+/// end.
+fn solve_reach(r: &mut Reach) -> (ipm::Outcome, f64) {
+    let s = r.shape();
+    let mut buf = vec![0.0; ipm::work_len(s)];
+    let mut work = Work::new(&mut buf, s).unwrap();
+    let mut u = vec![0.0; s.n];
+    let (lo, hi) = (vec![-1.0; s.n], vec![1.0; s.n]);
+    let problem = Problem {
+        dynamics: Dynamics {
+            a: &[1.0],
+            b: &[1.0],
+            c: &[0.0],
+            varying: false,
+        },
+        stages: r,
+        x0: &[0.0],
+        lo: &lo,
+        hi: &hi,
+    };
+    let out = ipm::solve(problem, &mut work, &mut u, &Settings::default(), None);
+    let d = work.duals();
+    let zmax = d.z.iter().chain(d.zb).fold(0.0f64, |m, z| m.max(*z));
+    (out, zmax)
+}
+
+/// Terminal intervals beyond reach by `gap`, and within it by `gap`.
+const GAPS: [f64; 6] = [0.002, 0.01, 0.05, 0.2, 1.0, 5.0];
+
+#[test]
+fn a_feasible_problem_is_never_certified_infeasible() {
+    // Centers inside what the inputs and the state bound can reach, down to
+    // 0.002 from its edge: the certificate is a proof, so it must never
+    // stop one of these, and the solve converges.
+    for (n, cap) in [(5, 100.0), (5, 3.0), (12, 2.5)] {
+        for ellipsoid in [false, true] {
+            for gap in GAPS {
+                let mut r = Reach {
+                    n,
+                    cap,
+                    center: 0.0,
+                    p: 4.0,
+                    ellipsoid,
+                };
+                r.center = r.reach() - gap;
+                let (out, _) = solve_reach(&mut r);
+                assert!(
+                    out.converged && !out.infeasible,
+                    "n {n}, cap {cap}, center {} (gap {gap} inside): {out:?}",
+                    r.center
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn infeasibility_is_certified_long_before_the_duals_explode() {
+    // Beyond reach by `gap`: the solve stops as infeasible. From 0.05 beyond
+    // it stops with every dual below 10⁶, the explosion test's threshold
+    // (10⁶ times the cost's scale, 1 here without linear cost terms), so the
+    // certificate stopped it; closer to the edge the duals of this small
+    // problem explode about as soon (8–9 iterations).
+    // With `cap` below `n` the state bound, which the controller's
+    // reachability test ignores, is what makes the set unreachable. The
+    // ellipsoid's own bound certifies no later than its tangent alone.
+    let mut faster = 0;
+    for (n, cap) in [(5, 100.0), (5, 3.0), (12, 2.5)] {
+        for gap in GAPS {
+            let mut its = [0; 2];
+            for (slot, ellipsoid) in [false, true].into_iter().enumerate() {
+                let mut r = Reach {
+                    n,
+                    cap,
+                    center: 0.0,
+                    p: 4.0,
+                    ellipsoid,
+                };
+                r.center = r.reach() + gap;
+                let (out, zmax) = solve_reach(&mut r);
+                assert!(
+                    out.infeasible && !out.converged,
+                    "n {n}, cap {cap}, gap {gap}, ellipsoid {ellipsoid}: {out:?}"
+                );
+                assert!(
+                    gap < 0.05 || zmax < 1e6,
+                    "n {n}, cap {cap}, gap {gap}: stopped with a dual of {zmax:e} ({out:?})"
+                );
+                its[slot] = out.iterations;
+            }
+            assert!(its[1] <= its[0], "n {n}, cap {cap}, gap {gap}: {its:?}");
+            faster += usize::from(its[1] < its[0]);
+        }
+    }
+    assert!(faster > 0, "the ellipsoid's bound never certified sooner");
+}

@@ -92,13 +92,16 @@ fn skipping_unreachable_sets_changes_nothing_but_the_work() {
         200,
     );
     // Behind the obstacle the mass cannot reach the far set in N steps;
-    // solving it anyway cost about two thirds of all iterations (measured:
-    // 6.9 against 23.0 per step).
+    // solving it anyway costs about two thirds of all iterations (measured:
+    // 6.9 against 21.7 per step; 23.0 before the solver's infeasibility
+    // certificate, `ipm::farkas`, cut those solves short).
     assert!(3 * on < off, "double integrator: {on} vs {off} iterations");
     let (on, off) = same_with_and_without("quadrotor", generated::quadrotor::Quadrotor, 40);
     // Neither far set can be reached in N = 20 steps of 0.02 s (measured over
-    // the 300 steps: 7.3 against 44.7 iterations per step).
-    assert!(4 * on < off, "quadrotor: {on} vs {off} iterations");
+    // these 40 steps: 6.2 against 21.8 iterations per step, 49.6 before the
+    // infeasibility certificate: it stops each of the two unreachable
+    // solves after about 8 iterations, where the exploding duals took 22).
+    assert!(3 * on < off, "quadrotor: {on} vs {off} iterations");
     // All of linear2d's and the superellipse's sets are within reach; the
     // equalities (and iterations never rising) are checked inside.
     same_with_and_without("linear2d", generated::linear2d::Linear2d, 80);

@@ -33,6 +33,7 @@
 //!   that factors it, and the one adjoint recursion that both the dual
 //!   residual and the Newton direction run.
 
+mod farkas;
 mod layout;
 mod pattern;
 pub(crate) use pattern::{MASK_BITS, SPARSE_FROM};
@@ -116,6 +117,15 @@ pub trait Stages {
     fn constant_row(&self, _k: usize, _i: usize) -> bool {
         false
     }
+    /// The level `ℓ` if row `i` of stage `k` is an ellipsoid's,
+    /// `‖x − x̄‖²_P − ℓ` with `P` positive definite and its gradient `2P(x − x̄)`.
+    /// An infeasibility certificate (`ipm::farkas`) then bounds the row by
+    /// the ellipsoid's support function, which its tangent far
+    /// underestimates. The default names none.
+    #[inline(always)]
+    fn ellipsoid_level(&self, _k: usize, _i: usize) -> Option<f64> {
+        None
+    }
     /// Adds `Σ_i w_i ∇²_x c_{k,i}(x)` to the nx × nx matrix `hxx`;
     /// constraints must be linear in `u`.
     fn add_hessian(&mut self, k: usize, x: &[f64], w: &[f64], hxx: &mut [f64]);
@@ -154,8 +164,10 @@ pub struct Outcome {
     pub iterations: usize,
     /// The objective at the final iterate, constants included.
     pub objective: f64,
-    /// Whether the solve stopped because a dual exploded: the sign that the
-    /// constraints cannot all hold (a hint, like everything here).
+    /// Whether the solve stopped because the constraints cannot all hold:
+    /// its duals proved it (`farkas`, a certificate for the subproblem as
+    /// posed) or exploded (a hint). Either way the caller only loses a plan
+    /// it could not have had.
     pub infeasible: bool,
 }
 
@@ -263,6 +275,12 @@ pub struct Duals<'a> {
 /// every spec's scenarios the statuses and goals are unchanged and the
 /// costs within 0.08 % (docs/runtime.md).
 pub const WARM_FLOOR: f64 = 1e-5;
+
+/// An iteration whose primal residual is above this fraction of the last
+/// one's has stalled, and the duals are checked for a certificate that the
+/// problem is infeasible (`farkas`). A feasible solve past its first short
+/// steps cuts the residual by far more per iteration.
+const STALL: f64 = 0.5;
 
 impl<'a> Dynamics<'a> {
     /// The matrices cut to exactly the shape's sizes (`n` stages when
@@ -551,6 +569,7 @@ fn solve_with<P: Stages, const V: bool>(
     start_slacks_and_duals(w, start, u, lo, hi);
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
+    let mut last_pres = f64::INFINITY;
     loop {
         // The first iteration's inputs are the start's, whose rollout and
         // constraints were just evaluated; later ones re-evaluate all but
@@ -608,14 +627,21 @@ fn solve_with<P: Stages, const V: bool>(
         // iterations. A false stop only costs a plan: verification decides.
         let dual_cap = 1e6 * gscale;
         let exploded = amax(w.z) > dual_cap || amax(w.zb) > dual_cap;
-        if it >= settings.max_iter || exploded {
+        // A primal residual that no longer falls is the mark of a problem
+        // with no feasible point; there the duals are checked for a proof
+        // of it (`farkas`), which they give many iterations before they
+        // explode. Solves that make progress never pay for the check.
+        let stalled = pres > STALL * last_pres;
+        let certified = stalled && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi);
+        if it >= settings.max_iter || exploded || certified {
             return Outcome {
                 converged: false,
                 iterations: it,
                 objective: objective(prob, s, w.xs, u),
-                infeasible: exploded,
+                infeasible: exploded || certified,
             };
         }
+        last_pres = pres;
         it += 1;
         reciprocals(w.sl, w.z, w.is, w.zs, w.iz);
         reciprocals(w.sb, w.zb, w.isb, w.zsb, w.izb);

@@ -40,6 +40,22 @@ impl<'v> Gradients<'v> {
         }
     }
 
+    /// The gradient in the inputs of `zᵀc`: the constraints' stage
+    /// gradients weighted by their duals, left in `gx`, `gu`, through the
+    /// dynamics into `kk` (`ipm::farkas`).
+    #[inline(always)]
+    pub(super) fn of_constraints(w: &'v mut View<'_>, masked: bool) -> Self {
+        Gradients {
+            gx: w.gx,
+            gu: w.gu,
+            rho: w.kk,
+            lam: w.v1,
+            tmp: w.v2,
+            gains: None,
+            masks: pattern::masks(masked, w.mar, w.mac, w.mbr, w.mbc),
+        }
+    }
+
     /// The Newton direction's affine terms: the right-hand side `gx`, `gu`
     /// with the closed loop's gains, into `kk` (still to be multiplied by
     /// `−R̃uu⁻¹`).
