@@ -14,8 +14,9 @@
 //! as one each), taken term by term from the code in [`crate::ipm`]: the
 //! rollout, the constraint evaluations (as affine rows; the model's own
 //! polynomial evaluations come on top), the stage gradients, the adjoint
-//! recursion, the Riccati factorization and two Newton directions
-//! (predictor and corrector). Zero blocks the solver skips (the augmented
+//! recursion, the Riccati factorization, two Newton directions
+//! (predictor and corrector) and the infeasibility certificate's check,
+//! which a stalled iteration makes (`ipm::farkas`). Zero blocks the solver skips (the augmented
 //! state's) are not counted. Zero *entries* are, except where the code
 //! skips them: in the safe-set gradients (the stage Hessian's rank-one
 //! updates) and, from `SPARSE_FROM` dynamic states on, in `A` and `B` (the
@@ -171,5 +172,18 @@ pub const fn flops_per_iteration(d: Dims, nz: Nonzeros) -> u64 {
     let update = 4 * (p + nb) + stages * m * 2;
     // Reciprocals, residuals and the complementarity measure.
     let scalars = 8 * (p + nb);
-    rollouts + constraints + gradients + adjoints + factor + solves + steps + update + scalars
+    // The infeasibility certificate (`ipm::farkas`), at most once per
+    // iteration: zᵀc and the ellipsoid's term, then Jᵀz, one more adjoint
+    // recursion and the box's term.
+    let certificate = 4 * p + p * 2 * (n + m) + adjoint + 4 * stages * m;
+    rollouts
+        + constraints
+        + gradients
+        + adjoints
+        + factor
+        + solves
+        + steps
+        + update
+        + scalars
+        + certificate
 }

@@ -9,7 +9,9 @@
 //! It prints the steps taken, the subproblems they solved and the
 //! interior-point iterations those used, so an instruction count can be
 //! divided into per-step and per-iteration figures (docs/runtime.md).
-//! `SCP=n`, `TOL=x` and `GAP=x` override three settings (see `settings`).
+//! `SCP=n`, `TOL=x` and `GAP=x` override three settings (see `settings`);
+//! `STEPS=n` replays `n` steps of the loop instead of 20 (more than 4
+//! states) or 200.
 
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated;
@@ -18,7 +20,11 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
     let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_codegen::load(&path).expect("the spec loads");
     let d = m.dims();
-    let steps = if d.nx > 4 { 20 } else { 200 };
+    let steps = match std::env::var("STEPS") {
+        Ok(v) => v.parse().expect("STEPS is a count of steps"),
+        Err(_) if d.nx > 4 => 20,
+        Err(_) => 200,
+    };
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, settings()).expect("workspace fits");
     let (mut iterations, mut subproblems, mut taken) = (0usize, 0usize, 0usize);
@@ -57,8 +63,16 @@ fn main() {
         "quadrotor" => replay(generated::quadrotor::Quadrotor, &name, rounds),
         "van_der_pol" => replay(generated::van_der_pol::VanDerPol, &name, rounds),
         "rigid_body" => replay(generated::rigid_body::RigidBody, &name, rounds),
+        "maze" => replay(generated::maze::Maze, &name, rounds),
+        "double_integrator_auto" => replay(
+            generated::double_integrator_auto::DoubleIntegratorAuto,
+            &name,
+            rounds,
+        ),
         other => {
-            eprintln!("unknown spec {other}: linear2d, double_integrator, superellipse, quadrotor");
+            eprintln!(
+                "unknown spec {other}: linear2d, double_integrator, double_integrator_auto, superellipse, quadrotor, van_der_pol, rigid_body, maze"
+            );
             std::process::exit(2);
         }
     }
