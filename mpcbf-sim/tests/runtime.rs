@@ -244,3 +244,49 @@ fn subproblems_match_clarabel() {
         );
     }
 }
+
+/// A subproblem the online solver stops as infeasible (its duals proved it,
+/// `ipm::farkas`, or exploded) has no solution for Clarabel either, on the
+/// identical data: random states around random sets, many of them out of
+/// reach. Clarabel is the independent judge; the proof must never stop a
+/// subproblem it can solve.
+#[test]
+fn subproblems_stopped_as_infeasible_are_infeasible_for_clarabel() {
+    for (name, spread) in [("linear2d", 1.0), ("double_integrator", 3.0)] {
+        let (p, m) = load(name);
+        let d = m.dims();
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let mut rng = mpcbf_sim::region::rng(0x9e37_79b9_7f4a_7c15);
+        let mut rnd = move || rng.random::<f64>();
+        let (mut stopped, mut solved) = (0, 0);
+        for _ in 0..300 {
+            let j = (rnd() * d.n_sets as f64) as usize % d.n_sets;
+            let center = m.terminal(j).center.to_vec();
+            let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * spread).collect();
+            if p.safe_margin(&x) <= 0.0 {
+                continue;
+            }
+            c.reset();
+            let ours = c.solve_subproblem(&x, j);
+            if !c.last_infeasible() {
+                solved += usize::from(ours.is_some());
+                continue;
+            }
+            stopped += 1;
+            let theirs = mpcbf_sim::reference::solve(&m, &c.subproblem(), j);
+            assert!(
+                theirs.is_none(),
+                "{name}: stopped as infeasible after {} iterations, but Clarabel solves it \
+                 (objective {:?}) at x = {x:?}, set {j}",
+                c.last_iterations(),
+                theirs.map(|t| t.0)
+            );
+        }
+        // Both kinds occur, so the check is not vacuous either way.
+        assert!(
+            stopped >= 20 && solved >= 20,
+            "{name}: {stopped} stopped as infeasible, {solved} solved"
+        );
+    }
+}

@@ -229,6 +229,8 @@ struct State {
     linearized: bool,
     /// Interior-point iterations of the last `solve_subproblem`.
     last_iterations: usize,
+    /// Whether the last `solve_subproblem` stopped as infeasible.
+    last_infeasible: bool,
     /// The work of the last step or filter call ([`StepWork`]).
     work: StepWork,
     /// Whether plans are tightened by the model's tube.
@@ -519,6 +521,7 @@ impl<'w, M: Model> Controller<'w, M> {
         s.linearize();
         let out = solve_stages!(s, j, s.settings.terminal_margin);
         s.st.last_iterations = out.iterations;
+        s.st.last_infeasible = out.infeasible;
         self.st = s.st;
         out.converged.then_some(out.objective)
     }
@@ -588,6 +591,13 @@ impl<'w, M: Model> Controller<'w, M> {
     /// Interior-point iterations of the last [`Controller::solve_subproblem`].
     pub fn last_iterations(&self) -> usize {
         self.st.last_iterations
+    }
+
+    /// For tests: whether the last [`Controller::solve_subproblem`] stopped
+    /// because the subproblem has no feasible point (its duals proved it,
+    /// or exploded; see [`crate::ipm::Outcome::infeasible`]).
+    pub fn last_infeasible(&self) -> bool {
+        self.st.last_infeasible
     }
 
     /// The data of the last subproblem set up (see
