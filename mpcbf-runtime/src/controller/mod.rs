@@ -870,6 +870,9 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 }
                 let (candidate, its) = self.solve_set(j, x);
                 iterations += its;
+                if candidate.is_none() {
+                    self.learn_separation(j);
+                }
                 if let Some(obj) = candidate {
                     let better = match found {
                         None => true,

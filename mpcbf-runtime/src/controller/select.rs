@@ -144,6 +144,73 @@ impl<M: Model> Step<'_, '_, M> {
         out
     }
 
+    /// After a solve of `C_j` that found no plan: if the direction from its
+    /// last iterate's terminal state to the set's center, `p = x̄ − x_N`,
+    /// separates the reachable set from `C_j`, it is kept in `sep`, where
+    /// the next step's test starts. An infeasible solve's iterate heads
+    /// for the point nearest the set, so `p` often separates where the
+    /// test's own rounds did not reach one; the set is then skipped on the
+    /// following steps (it stays sound: `sep` is only a starting direction,
+    /// and a skip needs the test's proof).
+    #[inline(always)]
+    pub(super) fn learn_separation(&mut self, j: usize) {
+        let d = self.model.dims();
+        if d.nonlinear || !self.settings.skip_unreachable {
+            return;
+        }
+        let (nx, nxi) = (d.nx, crate::stages::xi_len(d));
+        let at = d.horizon * nxi;
+        let set = self.model.terminal(j);
+        let Some(xn) = self.work.states().get(at..at + nx) else {
+            return;
+        };
+        for i in 0..nx {
+            self.ws.v1[i] = set.center[i] - xn[i];
+        }
+        if self.direction_separates(j)
+            && let Some(sep) = self.ws.sep.get_mut(j * nx..(j + 1) * nx)
+        {
+            sep.copy_from_slice(self.ws.v1);
+        }
+    }
+
+    /// Whether the direction `c = P p` (`p` in `v1`) separates the states
+    /// reachable at step N from `C_j`, with the margin of [`Step::separate`].
+    #[inline(always)]
+    fn direction_separates(&mut self, j: usize) -> bool {
+        let d = self.model.dims();
+        let nx = d.nx;
+        let nu_t = d.horizon * d.nu;
+        let set = self.model.terminal(j);
+        matvec(set.p, nx, nx, self.ws.v1, self.ws.v2);
+        let ppp = dot(self.ws.v1, self.ws.v2);
+        if !(ppp > 1e-18) {
+            return false;
+        }
+        let r = crate::dense::sqrt(ppp);
+        let mut need = -r;
+        let mut scale = r;
+        for i in 0..nx {
+            let t = self.ws.v2[i] * (set.center[i] - self.ws.e_n[i]);
+            need += t;
+            scale += t.abs();
+        }
+        for col in 0..nu_t {
+            let mut a = 0.0;
+            for i in 0..nx {
+                a += self.ws.v2[i] * self.ws.f_n[i * nu_t + col];
+            }
+            let u = if a > 0.0 {
+                self.ws.hi[col]
+            } else {
+                self.ws.lo[col]
+            };
+            need -= a * u;
+            scale += (a * u).abs();
+        }
+        need > 1e-9 * scale
+    }
+
     /// The search of [`Step::reachable`] from the direction in `v1`: false
     /// when some direction proves `C_j` out of reach (it is left in `v1`).
     #[inline(always)]
