@@ -593,6 +593,17 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.last_iterations
     }
 
+    /// For tests: the direction `p` the next step's reachability test of
+    /// terminal set `j` starts from (`c = P_j p` proved `C_j` out of reach
+    /// at the last step, by the test's own search or from a solve that
+    /// found no plan), if any.
+    pub fn separating_direction(&self, j: usize) -> Option<&[f64]> {
+        let nx = self.d.nx;
+        let at = Areas::at(Sizes::of(self.d));
+        let sep = area(self.buf, at.sep).get(j * nx..(j + 1) * nx)?;
+        sep.iter().any(|v| *v != 0.0).then_some(sep)
+    }
+
     /// For tests: whether the last [`Controller::solve_subproblem`] stopped
     /// because the subproblem has no feasible point (its duals proved it,
     /// or exploded; see [`crate::ipm::Outcome::infeasible`]).
