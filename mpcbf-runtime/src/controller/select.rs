@@ -178,23 +178,38 @@ impl<M: Model> Step<'_, '_, M> {
     /// reachable at step N from `C_j`, with the margin of [`Step::separate`].
     #[inline(always)]
     fn direction_separates(&mut self, j: usize) -> bool {
-        let d = self.model.dims();
-        let nx = d.nx;
-        let nu_t = d.horizon * d.nu;
-        let set = self.model.terminal(j);
-        matvec(set.p, nx, nx, self.ws.v1, self.ws.v2);
+        let nx = self.model.dims().nx;
+        matvec(self.model.terminal(j).p, nx, nx, self.ws.v1, self.ws.v2);
         let ppp = dot(self.ws.v1, self.ws.v2);
         if !(ppp > 1e-18) {
             return false;
         }
-        let r = crate::dense::sqrt(ppp);
+        let (gap, scale) = self.separation_gap(j, crate::dense::sqrt(ppp));
+        gap > 1e-9 * scale
+    }
+
+    /// Along `c = P p` (in `v2`, with `r = √(pᵀPp)`): how far the least
+    /// value of `C_j` lies beyond the most the inputs can reach,
+    /// `cᵀx̄ − r − (cᵀe_N + the box's support along F_Nᵀc)` (positive: `c`
+    /// separates), with the sum of the terms' magnitudes, which bounds the
+    /// rounding error of both sums (the box's terms can cancel when it
+    /// excludes 0). The reachable point that attains the support is left in
+    /// `v4`.
+    #[inline(always)]
+    fn separation_gap(&mut self, j: usize, r: f64) -> (f64, f64) {
+        let d = self.model.dims();
+        let nx = d.nx;
+        let nu_t = d.horizon * d.nu;
+        let set = self.model.terminal(j);
         let mut need = -r;
         let mut scale = r;
         for i in 0..nx {
             let t = self.ws.v2[i] * (set.center[i] - self.ws.e_n[i]);
             need += t;
             scale += t.abs();
+            self.ws.v4[i] = self.ws.e_n[i];
         }
+        let mut supply = 0.0;
         for col in 0..nu_t {
             let mut a = 0.0;
             for i in 0..nx {
@@ -205,19 +220,20 @@ impl<M: Model> Step<'_, '_, M> {
             } else {
                 self.ws.lo[col]
             };
-            need -= a * u;
+            supply += a * u;
             scale += (a * u).abs();
+            for i in 0..nx {
+                self.ws.v4[i] += self.ws.f_n[i * nu_t + col] * u;
+            }
         }
-        need > 1e-9 * scale
+        (need - supply, scale)
     }
 
     /// The search of [`Step::reachable`] from the direction in `v1`: false
     /// when some direction proves `C_j` out of reach (it is left in `v1`).
     #[inline(always)]
     fn separate(&mut self, j: usize) -> bool {
-        let d = self.model.dims();
-        let nx = d.nx;
-        let nu_t = d.horizon * d.nu;
+        let nx = self.model.dims().nx;
         let set = self.model.terminal(j);
         // p (v1), c = P p (v2), the highest reachable point z (v4), the
         // Frank–Wolfe direction and then P times it (v3).
@@ -230,36 +246,9 @@ impl<M: Model> Step<'_, '_, M> {
                 return true;
             }
             let r = crate::dense::sqrt(ppp);
-            // What the inputs must supply along c, and what they can; `scale`
-            // sums the terms' magnitudes, which bound the rounding error of
-            // both sums (the box's terms can cancel when it excludes 0).
-            let mut need = -r;
-            let mut scale = r;
-            for i in 0..nx {
-                let t = self.ws.v2[i] * (set.center[i] - self.ws.e_n[i]);
-                need += t;
-                scale += t.abs();
-                self.ws.v4[i] = self.ws.e_n[i];
-            }
-            let mut supply = 0.0;
-            for col in 0..nu_t {
-                let mut a = 0.0;
-                for i in 0..nx {
-                    a += self.ws.v2[i] * self.ws.f_n[i * nu_t + col];
-                }
-                let u = if a > 0.0 {
-                    self.ws.hi[col]
-                } else {
-                    self.ws.lo[col]
-                };
-                supply += a * u;
-                scale += (a * u).abs();
-                for i in 0..nx {
-                    self.ws.v4[i] += self.ws.f_n[i * nu_t + col] * u;
-                }
-            }
             // Separated, with a margin for rounding far above it.
-            if need - supply > 1e-9 * scale {
+            let (gap, scale) = self.separation_gap(j, r);
+            if gap > 1e-9 * scale {
                 return false;
             }
             // The Frank–Wolfe step on ‖p‖²_P over C_j − R: toward the
