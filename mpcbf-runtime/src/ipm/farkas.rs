@@ -63,7 +63,9 @@ pub(super) fn certifies_infeasible<P: Stages, const V: bool>(
     // The box's term is at most zero (U itself is in the box) and the
     // ellipsoids' gain is small next to it until the duals have grown, so a
     // dot product decides most iterates before the gradient is formed.
-    let (mut bound, mut scale) = ellipsoid_gain(prob, s, w.z, w.c);
+    // The gain is a sum of nonnegative terms: its magnitude is itself.
+    let gain = ellipsoid_gain(prob, s, w.z, w.c);
+    let (mut bound, mut scale) = (gain, gain);
     for (z, c) in w.z.iter().zip(w.c.iter()) {
         bound += z * c;
         scale += (z * c).abs();
@@ -91,9 +93,9 @@ pub(super) fn certifies_infeasible<P: Stages, const V: bool>(
 }
 
 /// `Σ z_q (‖d‖_P − √ℓ)²` over the ellipsoids' rows
-/// ([`Stages::ellipsoid_level`]), with its magnitude for the margin.
+/// ([`Stages::ellipsoid_level`]).
 #[inline(always)]
-fn ellipsoid_gain<P: Stages>(prob: &P, s: Shape, z: &[f64], c: &[f64]) -> (f64, f64) {
+fn ellipsoid_gain<P: Stages>(prob: &P, s: Shape, z: &[f64], c: &[f64]) -> f64 {
     let (mut gain, mut off) = (0.0, 0);
     for k in 0..=s.n {
         let m = prob.count(k);
@@ -108,7 +110,7 @@ fn ellipsoid_gain<P: Stages>(prob: &P, s: Shape, z: &[f64], c: &[f64]) -> (f64, 
             }
         }
     }
-    (gain, gain)
+    gain
 }
 
 #[cfg(test)]
