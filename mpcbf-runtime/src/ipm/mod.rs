@@ -632,7 +632,9 @@ fn solve_with<P: Stages, const V: bool>(
         // of it (`farkas`), which they give many iterations before they
         // explode. Solves that make progress never pay for the check.
         let stalled = pres > STALL * last_pres;
-        let certified = stalled && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi);
+        let certified = !exploded
+            && stalled
+            && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi);
         if it >= settings.max_iter || exploded || certified {
             return Outcome {
                 converged: false,
