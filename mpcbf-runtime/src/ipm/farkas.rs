@@ -120,13 +120,16 @@ mod tests {
 
     use super::super::layout::{Sizes, View};
     use super::super::residuals::{eval_all, rollout};
-    use super::super::{Dynamics, Shape, StageCost, Stages};
+    use super::super::{
+        Dynamics, Outcome, Problem, Settings, Shape, StageCost, Stages, Work, solve, work_len,
+    };
     use super::certifies_infeasible;
 
-    /// `x⁺ = x + u` over `n` stages from `x_0 = 0`, `|u| ≤ 1`, the bound
-    /// `x_k ≤ cap` at stages 1 … N and the terminal interval
-    /// `4 (x_N − center)² ≤ 1`, named an ellipsoid's row when `ellipsoid`
-    /// is set. Feasible exactly when `center ≤ min(n, cap) + 1/2` (for
+    /// `x⁺ = x + u` over `n` stages from `x_0 = 0`, `|u| ≤ 1`, cost
+    /// `½u² + ½x²` per stage, the bound `x_k ≤ cap` at stages 1 … N and the
+    /// terminal interval `4 (x_N − center)² ≤ 1`, named an ellipsoid's row
+    /// when `ellipsoid` is set. `x_N` reaches `[−n, min(n, cap)]`, so the
+    /// problem is feasible exactly when `center ≤ min(n, cap) + 1/2` (for
     /// `center ≥ 0`).
     struct Reach {
         n: usize,
@@ -135,7 +138,15 @@ mod tests {
         ellipsoid: bool,
     }
 
+    impl Reach {
+        /// The farthest center a plan can end around.
+        fn reach(&self) -> f64 {
+            (self.n as f64).min(self.cap) + 0.5
+        }
+    }
+
     const ZERO: [f64; 1] = [0.0];
+    const ONE: [f64; 1] = [1.0];
 
     impl Stages for Reach {
         fn shape(&self) -> Shape {
@@ -149,9 +160,9 @@ mod tests {
         }
         fn cost(&self, _: usize) -> StageCost<'_> {
             StageCost {
-                q: &ZERO,
+                q: &ONE,
                 m: &ZERO,
-                r: &ZERO,
+                r: &ONE,
                 qv: &ZERO,
                 rv: &ZERO,
                 constant: 0.0,
@@ -180,7 +191,11 @@ mod tests {
         fn ellipsoid_level(&self, k: usize, i: usize) -> Option<f64> {
             (self.ellipsoid && k == self.n && i == 1).then_some(1.0)
         }
-        fn add_hessian(&mut self, _: usize, _: &[f64], _: &[f64], _: &mut [f64]) {}
+        fn add_hessian(&mut self, k: usize, _: &[f64], w: &[f64], hxx: &mut [f64]) {
+            if k == self.n {
+                hxx[0] += w[1] * 8.0;
+            }
+        }
     }
 
     /// Whether duals `z` at inputs `u` certify `r` infeasible.
@@ -221,13 +236,13 @@ mod tests {
         let mut next = stream(17);
         for (n, cap) in [(4, 100.0), (4, 2.5), (9, 1.0)] {
             for inside in [1.0, 0.1, 1e-3, 1e-9, 0.0] {
-                let reach = (n as f64).min(cap) + 0.5;
                 let mut r = Reach {
                     n,
                     cap,
-                    center: reach - inside,
+                    center: 0.0,
                     ellipsoid: true,
                 };
+                r.center = r.reach() - inside;
                 for _ in 0..2000 {
                     let u: vec::Vec<f64> = (0..n).map(|_| 2.0 * next() - 1.0).collect();
                     let z: vec::Vec<f64> = (0..=n)
@@ -279,5 +294,100 @@ mod tests {
         assert!(certifies(&mut capped, &u, &[0.0, 0.0, 0.0, 4.8, 1.0]));
         assert!(!certifies(&mut capped, &u, &[0.0, 0.0, 0.0, 4.8, 0.0]));
         assert!(!certifies(&mut capped, &u, &[0.0, 0.0, 0.0, 0.0, 1.0]));
+    }
+
+    /// Solves `r`; the outcome and the largest dual (bounds' included) at the
+    /// end.
+    fn solve_reach(r: &mut Reach) -> (Outcome, f64) {
+        let s = r.shape();
+        let mut buf = vec![0.0; work_len(s)];
+        let mut work = Work::new(&mut buf, s).unwrap();
+        let mut u = vec![0.0; s.n];
+        let (lo, hi) = (vec![-1.0; s.n], vec![1.0; s.n]);
+        let problem = Problem {
+            dynamics: Dynamics {
+                a: &[1.0],
+                b: &[1.0],
+                c: &[0.0],
+                varying: false,
+            },
+            stages: r,
+            x0: &[0.0],
+            lo: &lo,
+            hi: &hi,
+        };
+        let out = solve(problem, &mut work, &mut u, &Settings::default(), None);
+        let d = work.duals();
+        let zmax = d.z.iter().chain(d.zb).fold(0.0f64, |m, z| m.max(*z));
+        (out, zmax)
+    }
+
+    /// Terminal intervals beyond reach by `gap`, and within it by `gap`.
+    const GAPS: [f64; 6] = [0.002, 0.01, 0.05, 0.2, 1.0, 5.0];
+
+    #[test]
+    fn a_feasible_problem_is_never_certified_infeasible() {
+        // Centers inside what the inputs and the state bound can reach, down to
+        // 0.002 from its edge: the certificate is a proof, so it must never
+        // stop one of these, and the solve converges.
+        for (n, cap) in [(5, 100.0), (5, 3.0), (12, 2.5)] {
+            for ellipsoid in [false, true] {
+                for gap in GAPS {
+                    let mut r = Reach {
+                        n,
+                        cap,
+                        center: 0.0,
+                        ellipsoid,
+                    };
+                    r.center = r.reach() - gap;
+                    let (out, _) = solve_reach(&mut r);
+                    assert!(
+                        out.converged && !out.infeasible,
+                        "n {n}, cap {cap}, center {} (gap {gap} inside): {out:?}",
+                        r.center
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn infeasibility_is_certified_long_before_the_duals_explode() {
+        // Beyond reach by `gap`: the solve stops as infeasible. From 0.05 beyond
+        // it stops with every dual below 10⁶, the explosion test's threshold
+        // (10⁶ times the cost's scale, 1 here without linear cost terms), so the
+        // certificate stopped it; closer to the edge the duals of this small
+        // problem explode about as soon (8–9 iterations).
+        // With `cap` below `n` the state bound, which the controller's
+        // reachability test ignores, is what makes the set unreachable. The
+        // ellipsoid's own bound certifies no later than its tangent alone.
+        let mut faster = 0;
+        for (n, cap) in [(5, 100.0), (5, 3.0), (12, 2.5)] {
+            for gap in GAPS {
+                let mut its = [0; 2];
+                for (slot, ellipsoid) in [false, true].into_iter().enumerate() {
+                    let mut r = Reach {
+                        n,
+                        cap,
+                        center: 0.0,
+                        ellipsoid,
+                    };
+                    r.center = r.reach() + gap;
+                    let (out, zmax) = solve_reach(&mut r);
+                    assert!(
+                        out.infeasible && !out.converged,
+                        "n {n}, cap {cap}, gap {gap}, ellipsoid {ellipsoid}: {out:?}"
+                    );
+                    assert!(
+                        gap < 0.05 || zmax < 1e6,
+                        "n {n}, cap {cap}, gap {gap}: stopped with a dual of {zmax:e} ({out:?})"
+                    );
+                    its[slot] = out.iterations;
+                }
+                assert!(its[1] <= its[0], "n {n}, cap {cap}, gap {gap}: {its:?}");
+                faster += usize::from(its[1] < its[0]);
+            }
+        }
+        assert!(faster > 0, "the ellipsoid's bound never certified sooner");
     }
 }
