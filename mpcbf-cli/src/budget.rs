@@ -83,9 +83,10 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         r.spec, r.states, r.inputs, r.horizon, r.sets
     );
     println!(
-        "  subproblems          at most {} ({} sets × {} SCP rounds + 1 best effort)",
+        "  subproblems          at most {} ({} sets × {} SCP rounds + {} best-effort rounds)",
         r.max_subproblems,
         r.sets,
+        settings.scp_iters.max(1),
         settings.scp_iters.max(1)
     );
     println!(

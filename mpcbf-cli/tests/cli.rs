@@ -167,7 +167,8 @@ fn budget_prints_the_worst_case_of_a_step() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         let get = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
         assert_eq!(get("sets"), sets as f64);
-        assert_eq!(get("max_subproblems"), (2 * sets + 1) as f64);
+        // Two SCP rounds per set, and two for the best-effort plan.
+        assert_eq!(get("max_subproblems"), (2 * sets + 2) as f64);
         assert_eq!(get("max_iterations"), 40.0 * get("max_subproblems"));
         assert_eq!(
             get("max_flops"),

@@ -5,8 +5,8 @@
 //!
 //! The bounds on solves and iterations are exact consequences of the step's
 //! structure (docs/runtime.md, "Worst-case work"): every terminal set is
-//! tried at most `scp_iters` rounds, the best-effort plan is one more solve,
-//! and no solve runs past `max_iter`. [`Controller::last_work`] reports what
+//! tried at most `scp_iters` rounds, the best-effort plan at most as many
+//! more, and no solve runs past `max_iter`. [`Controller::last_work`] reports what
 //! a step really took, and tests hold it to these bounds.
 //!
 //! The flop count is a model of the dense arithmetic of one iteration
@@ -92,11 +92,11 @@ pub const fn budget(d: Dims, s: &Settings) -> Budget {
 pub const fn budget_sparse(d: Dims, s: &Settings, nz: Nonzeros) -> Budget {
     let rounds = if s.scp_iters == 0 { 1 } else { s.scp_iters };
     // Every set's rounds, or the horizon-only baseline's, then the
-    // best-effort solve when none verified.
+    // best-effort plan's rounds when none verified.
     let solves = if s.terminal_sets {
-        d.n_sets * rounds + 1
+        d.n_sets * rounds + rounds
     } else {
-        rounds + 1
+        rounds + rounds
     };
     Budget {
         max_subproblems: solves,

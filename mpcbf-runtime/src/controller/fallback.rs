@@ -78,10 +78,26 @@ impl<M: Model> Step<'_, '_, M> {
             }
             self.st.cost_constant += weight * dot(set.center, self.ws.v1);
             self.ws.u.copy_from_slice(self.ws.warm);
-            self.predict_into_ref();
-            self.linearize();
-            let _ = solve_stages!(self, NO_SET, 0.0);
-            clamp(self.ws.u, self.ws.lo, self.ws.hi);
+            // Up to `scp_iters` rounds, like a set's: a plan whose exact
+            // rollout leaves the safe set (a linearization that was off, or
+            // a solve that did not converge) is solved again, linearized at
+            // its own states and started from it. Van der Pol's Monte Carlo
+            // (mpcbf-sim/tests/polynomial.rs) met a start where one round's
+            // input left the safe set by 7·10⁻⁴ and the second's kept it.
+            for _ in 0..self.settings.scp_iters.max(1) {
+                self.predict_into_ref();
+                self.linearize();
+                let _ = solve_stages!(self, NO_SET, 0.0);
+                clamp(self.ws.u, self.ws.lo, self.ws.hi);
+                let finite = self.ws.u.iter().all(|v| v.is_finite());
+                if !finite || self.verify(x, NO_SET) {
+                    break;
+                }
+                // Another round only helps if it re-linearizes something.
+                if !self.st.linearized && !self.model.dims().nonlinear {
+                    break;
+                }
+            }
             if self.ws.u.iter().all(|v| v.is_finite()) {
                 self.verify(x, NO_SET);
                 let xn = &self.ws.cand_x[n * nx..(n + 1) * nx];
