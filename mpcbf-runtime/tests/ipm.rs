@@ -274,3 +274,111 @@ fn sparse_products_give_the_dense_results_to_the_bit() {
         assert!(u_fixed.iter().any(|v| (v.abs() - 1.0).abs() < 1e-6));
     }
 }
+
+/// Solves `chain` (time-invariant) from `x0`, starting the inputs at `u0`
+/// and the slacks and duals at `start` if given: the outcome, the inputs
+/// and the slacks and duals it ended with (`s`, `z`, `zb`).
+fn solve_chain_from(
+    chain: &mut Chain,
+    x0: &[f64],
+    u0: &[f64],
+    settings: &Settings,
+    start: Option<&[Vec<f64>; 3]>,
+) -> (ipm::Outcome, Vec<f64>, [Vec<f64>; 3]) {
+    let s = chain.shape();
+    let (a, b, c) = chain.matrices();
+    let mut buf = vec![0.0; ipm::work_len(s)];
+    let mut work = Work::new(&mut buf, s).unwrap();
+    let nv = s.n * s.nu;
+    let mut u = u0.to_vec();
+    let (lo, hi) = (vec![-1.0; nv], vec![1.0; nv]);
+    let problem = Problem {
+        dynamics: Dynamics {
+            a: &a,
+            b: &b,
+            c: &c,
+            varying: false,
+        },
+        stages: chain,
+        x0,
+        lo: &lo,
+        hi: &hi,
+    };
+    let start = start.map(|[s, z, zb]| ipm::Duals { s, z, zb });
+    let out = ipm::solve(problem, &mut work, &mut u, settings, start);
+    let d = work.duals();
+    let duals = [d.s.to_vec(), d.z.to_vec(), d.zb.to_vec()];
+    (out, u, duals)
+}
+
+#[test]
+fn split_steps_reach_the_same_optimum_from_a_cold_start_on_the_bounds() {
+    // The goal is +1 in every position and the inputs start on their lower
+    // bound (as a saturated local law leaves them), so the first Newton
+    // step moves every input away from it, which is where separate primal
+    // and dual steps differ from one step for both. Both rules must reach
+    // the same optimum (strictly convex, so unique; tolerances 1e-6 on the
+    // objective, relative, and 1e-5 on the inputs, from the solver's 1e-8
+    // residuals and 1e-7 gap), and the split one in no more iterations.
+    // What it saves on real subproblems is measured on the specs
+    // (mpcbf-sim/tests/runtime.rs).
+    for k in [1, 2, 4] {
+        let n = 10;
+        let x0 = vec![0.0; 2 * k];
+        let u0 = vec![-1.0; n * k];
+        let split = Settings::default();
+        assert!(split.split_cold, "split steps are the default");
+        let joint = Settings {
+            split_cold: false,
+            ..Settings::default()
+        };
+        let (a, ua, _) = solve_chain_from(&mut Chain::new(k, n), &x0, &u0, &split, None);
+        let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x0, &u0, &joint, None);
+        assert!(a.converged && b.converged, "k = {k}: {a:?} {b:?}");
+        assert!(
+            (a.objective - b.objective).abs() <= 1e-6 * (1.0 + b.objective.abs()),
+            "k = {k}: {} vs {}",
+            a.objective,
+            b.objective
+        );
+        for (x, y) in ua.iter().zip(&ub) {
+            assert!((x - y).abs() <= 1e-5, "k = {k}: {ua:?} vs {ub:?}");
+        }
+        assert!(
+            a.iterations <= b.iterations,
+            "k = {k}: split steps took {} iterations, one step {}",
+            a.iterations,
+            b.iterations
+        );
+    }
+}
+
+#[test]
+fn a_warm_start_takes_one_step_for_primal_and_dual_either_way() {
+    // `split_cold` is about cold starts only: a solve from the slacks and
+    // duals of an earlier one is the same to the bit with it on or off.
+    let (k, n) = (2, 10);
+    let x0 = vec![0.0; 2 * k];
+    let settings = Settings::default();
+    let (first, u, duals) = solve_chain_from(
+        &mut Chain::new(k, n),
+        &x0,
+        &vec![-1.0; n * k],
+        &settings,
+        None,
+    );
+    assert!(first.converged, "{first:?}");
+    // The next state, as a closed loop would meet it, from the same start.
+    let x1 = vec![0.05; 2 * k];
+    let joint = Settings {
+        split_cold: false,
+        ..settings
+    };
+    let (a, ua, _) = solve_chain_from(&mut Chain::new(k, n), &x1, &u, &settings, Some(&duals));
+    let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x1, &u, &joint, Some(&duals));
+    assert!(a.converged, "{a:?}");
+    assert_eq!(a.iterations, b.iterations);
+    assert_eq!(a.objective.to_bits(), b.objective.to_bits());
+    let bits = |u: &[f64]| u.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&ua), bits(&ub));
+}

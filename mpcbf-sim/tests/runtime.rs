@@ -290,3 +290,59 @@ fn subproblems_stopped_as_infeasible_are_infeasible_for_clarabel() {
         );
     }
 }
+
+/// Separate primal and dual steps in cold solves (`ipm::Settings::
+/// split_cold`) are for speed only: over random states around random sets
+/// of linear2d and the double integrator, every subproblem gets the same
+/// verdict with and without them and the same objective (tolerance 1e-6,
+/// relative: the solver stops at a 1e-7 relative gap), and the solved ones
+/// take fewer iterations in all.
+#[test]
+fn split_cold_steps_solve_the_same_subproblems_in_fewer_iterations() {
+    for (name, spread) in [("linear2d", 1.0), ("double_integrator", 3.0)] {
+        let (p, m) = load(name);
+        let d = m.dims();
+        let joint_settings = {
+            let mut s = Settings::default();
+            s.solver.split_cold = false;
+            s
+        };
+        let (mut buf_a, mut buf_b) = (vec![0.0; workspace_len(d)], vec![0.0; workspace_len(d)]);
+        let mut split = Controller::new(m.clone(), &mut buf_a, Settings::default()).unwrap();
+        let mut joint = Controller::new(m.clone(), &mut buf_b, joint_settings).unwrap();
+        let mut rng = mpcbf_sim::region::rng(0x2545_f491_4f6c_dd1d);
+        let mut rnd = move || rng.random::<f64>();
+        let (mut solved, mut its_split, mut its_joint) = (0, 0, 0);
+        for _ in 0..300 {
+            let j = (rnd() * d.n_sets as f64) as usize % d.n_sets;
+            let center = m.terminal(j).center.to_vec();
+            let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * spread).collect();
+            if p.safe_margin(&x) <= 0.0 {
+                continue;
+            }
+            split.reset();
+            joint.reset();
+            let a = split.solve_subproblem(&x, j);
+            let b = joint.solve_subproblem(&x, j);
+            match (a, b) {
+                (Some(a), Some(b)) => {
+                    assert!(
+                        (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                        "{name}: objectives {a} and {b} at x = {x:?}, set {j}"
+                    );
+                    solved += 1;
+                    its_split += split.last_iterations();
+                    its_joint += joint.last_iterations();
+                }
+                (None, None) => {}
+                _ => panic!("{name}: split {a:?}, joint {b:?} at x = {x:?}, set {j}"),
+            }
+        }
+        eprintln!("{name}: {solved} solved, {its_split} iterations split, {its_joint} joint");
+        assert!(solved >= 20, "{name}: {solved} solved");
+        assert!(
+            its_split < its_joint,
+            "{name}: {its_split} iterations with split steps, {its_joint} without"
+        );
+    }
+}

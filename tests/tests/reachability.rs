@@ -92,16 +92,19 @@ fn skipping_unreachable_sets_changes_nothing_but_the_work() {
         200,
     );
     // Behind the obstacle the mass cannot reach the far set in N steps;
-    // solving it anyway costs about two thirds of all iterations (measured:
-    // 6.9 against 21.7 per step; 23.0 before the solver's infeasibility
-    // certificate, `ipm::farkas`, cut those solves short).
-    assert!(3 * on < off, "double integrator: {on} vs {off} iterations");
+    // solving it anyway costs more than half of all iterations (measured:
+    // 6.9 against 16.9 per step; 21.7 before cold solves took separate
+    // primal and dual steps, `ipm::Settings::split_cold`, and 23.0 before
+    // the solver's infeasibility certificate, `ipm::farkas`, cut those
+    // solves short).
+    assert!(2 * on < off, "double integrator: {on} vs {off} iterations");
     let (on, off) = same_with_and_without("quadrotor", generated::quadrotor::Quadrotor, 40);
     // Neither far set can be reached in N = 20 steps of 0.02 s (measured over
-    // these 40 steps: 6.2 against 21.8 iterations per step, 49.6 before the
-    // infeasibility certificate: it stops each of the two unreachable
-    // solves after about 8 iterations, where the exploding duals took 22).
-    assert!(3 * on < off, "quadrotor: {on} vs {off} iterations");
+    // these 40 steps: 6.2 against 17.5 iterations per step; 21.8 before
+    // split cold steps and 49.6 before the infeasibility certificate, which
+    // stops each of the two unreachable solves after a few iterations,
+    // where the exploding duals took 22).
+    assert!(2 * on < off, "quadrotor: {on} vs {off} iterations");
     // All of linear2d's and the superellipse's sets are within reach; the
     // equalities (and iterations never rising) are checked inside.
     same_with_and_without("linear2d", generated::linear2d::Linear2d, 80);

@@ -143,6 +143,12 @@ pub struct Settings {
     /// Tolerance on the duality gap `(s·z)` relative to `1 + |objective|`,
     /// which bounds the objective's distance from the optimum. Default 1e-7.
     pub gap_tol: f64,
+    /// Whether a solve without a warm start takes separate primal and dual
+    /// step lengths. Default `true`: a cold start's first steps are
+    /// otherwise cut to a thousandth by the duals of the bounds its inputs
+    /// leave (`predictor_corrector` in this module says why). Warm starts
+    /// always take one step for both.
+    pub split_cold: bool,
 }
 
 impl Default for Settings {
@@ -151,6 +157,7 @@ impl Default for Settings {
             max_iter: 40,
             tol: 1e-8,
             gap_tol: 1e-7,
+            split_cold: true,
         }
     }
 }
@@ -282,6 +289,33 @@ pub const WARM_FLOOR: f64 = 1e-5;
 /// steps cuts the residual by far more per iteration.
 const STALL: f64 = 0.5;
 
+/// The step lengths of one iteration: `primal` for the inputs and every
+/// slack, `dual` for every dual. They are equal unless the solve takes
+/// separate steps (a cold start, see [`predictor_corrector`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Steps {
+    primal: f64,
+    dual: f64,
+}
+
+impl Steps {
+    /// The smaller of the two, for both: the one step of a joint rule.
+    #[inline(always)]
+    fn joint(self) -> Steps {
+        let a = self.primal.min(self.dual);
+        Steps { primal: a, dual: a }
+    }
+
+    /// The smaller primal and the smaller dual step of two bounds on them.
+    #[inline(always)]
+    fn min(self, other: Steps) -> Steps {
+        Steps {
+            primal: self.primal.min(other.primal),
+            dual: self.dual.min(other.dual),
+        }
+    }
+}
+
 impl<'a> Dynamics<'a> {
     /// The matrices cut to exactly the shape's sizes (`n` stages when
     /// varying), if they are that long.
@@ -343,34 +377,35 @@ fn cost_of<P: Stages>(prob: &P, s: Shape, k: usize) -> Option<StageCost<'_>> {
     prob.cost(k).fit(s.nx, s.nu, k >= s.n)
 }
 
-/// The largest step in `(0, cap]` keeping `s + α ds ≥ 0` and
-/// `z + α dz ≥ 0` (one pass over both pairs).
+/// The largest steps in `(0, cap]` keeping `s + α_p ds ≥ 0` (the primal
+/// step `α_p`) and `z + α_d dz ≥ 0` (the dual step `α_d`), in one pass
+/// over both pairs.
 #[inline(always)]
-fn max_step(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], cap: f64) -> f64 {
-    let mut a = cap;
+fn max_steps(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], cap: f64) -> Steps {
+    let (mut primal, mut dual) = (cap, cap);
     for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
         if *ds < 0.0 {
             let t = -s / ds;
-            if t < a {
-                a = t;
+            if t < primal {
+                primal = t;
             }
         }
         if *dz < 0.0 {
             let t = -z / dz;
-            if t < a {
-                a = t;
+            if t < dual {
+                dual = t;
             }
         }
     }
-    a
+    Steps { primal, dual }
 }
 
-/// `(s + α ds)·(z + α dz)`: the complementarity after a step of `α`.
+/// `(s + α_p ds)·(z + α_d dz)`: the complementarity after the steps.
 #[inline(always)]
-fn gap_after(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], alpha: f64) -> f64 {
+fn gap_after(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], step: Steps) -> f64 {
     let mut acc = 0.0;
     for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
-        acc += (s + alpha * ds) * (z + alpha * dz);
+        acc += (s + step.primal * ds) * (z + step.dual * dz);
     }
     acc
 }
@@ -566,7 +601,9 @@ fn solve_with<P: Stages, const V: bool>(
     if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, true) {
         return failed(0);
     }
-    start_slacks_and_duals(w, start, u, lo, hi);
+    // A cold start takes separate primal and dual steps
+    // (`Settings::split_cold`, `predictor_corrector`).
+    let split = !start_slacks_and_duals(w, start, u, lo, hi) && settings.split_cold;
     let gscale = 1.0 + cost_scale(prob, s);
     let mut it = 0;
     let mut last_pres = f64::INFINITY;
@@ -650,7 +687,7 @@ fn solve_with<P: Stages, const V: bool>(
         if !factor::<P, V>(&dy, prob, s, w, p) {
             return failed(it);
         }
-        let Some(step) = predictor_corrector::<P, V>(&dy, prob, s, w, p, mu) else {
+        let Some(step) = predictor_corrector::<P, V>(&dy, prob, s, w, p, mu, split) else {
             return failed(it);
         };
         take_step(w, u, step);
@@ -674,6 +711,7 @@ fn interior_inputs(u: &mut [f64], lo: &[f64], hi: &[f64]) {
 /// Slacks that make the general constraints feasible at the start, and
 /// duals at one, or both from `start` (floored at [`WARM_FLOOR`]) when its
 /// lengths fit; the bound slacks are the inputs' distances to their bounds.
+/// Whether `start` was used (a warm start).
 #[inline(always)]
 fn start_slacks_and_duals(
     w: &mut View<'_>,
@@ -681,9 +719,9 @@ fn start_slacks_and_duals(
     u: &[f64],
     lo: &[f64],
     hi: &[f64],
-) {
+) -> bool {
     let (p, nb) = (w.sl.len(), w.zb.len());
-    match start {
+    let warm = match start {
         Some(d) if d.s.len() == p && d.z.len() == p && d.zb.len() == nb => {
             // Keep the slack at least as large as the constraint's room, so
             // a start that became infeasible is not made worse.
@@ -707,6 +745,7 @@ fn start_slacks_and_duals(
             for (zb, z0) in w.zb.iter_mut().zip(d.zb) {
                 *zb = floor(*z0);
             }
+            true
         }
         _ => {
             for ((sl, z), c) in w.sl.iter_mut().zip(w.z.iter_mut()).zip(w.c.iter()) {
@@ -714,14 +753,16 @@ fn start_slacks_and_duals(
                 *z = 1.0;
             }
             w.zb.fill(1.0);
+            false
         }
-    }
+    };
     let nv = u.len();
     let (sl, sh) = w.sb.split_at_mut(nv.min(nb));
     for ((((sl, sh), u), lo), hi) in sl.iter_mut().zip(sh).zip(u.iter()).zip(lo).zip(hi) {
         *sl = u - lo;
         *sh = hi - u;
     }
+    warm
 }
 
 /// The primal residuals: `c + s` for the general constraints, and for the
@@ -749,9 +790,22 @@ fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f64]) {
 
 /// Mehrotra's predictor-corrector with the factored Newton system: the
 /// affine direction, the centering `σ = (μ_aff/μ)³`, the corrected
-/// direction into `du`, `ds`, `dz`, `dsb`, `dzb`, and the step length that
-/// keeps a fraction of the distance to the boundary ([`boundary_fraction`]).
+/// direction into `du`, `ds`, `dz`, `dsb`, `dzb`, and the step lengths that
+/// keep a fraction of the distance to the boundary ([`boundary_fraction`]).
 /// `None` if a direction failed.
+///
+/// With `split` the primal and the dual steps are each as long as their own
+/// boundary allows, as interior-point codes for linear programs do (Wright,
+/// *Primal-Dual Interior-Point Methods*, 1997, ch. 11); without it both
+/// take the shorter one. The solve splits them only from a cold start
+/// ([`solve_with`]). There the bound duals start at 1 beside inputs `10⁻³`
+/// of the box from the bound (a saturated local law), so the inputs' first
+/// Newton step away from the bound sends those duals below zero within a
+/// thousandth of a step, and a joint step stalls at that length for two to
+/// four iterations while the inputs barely move. Split, the inputs take
+/// their step and the duals theirs. From a warm start the duals are an
+/// optimum's and the joint step converged in fewer iterations: split there
+/// too, linear2d's loop took 5 % more (docs/runtime.md, "Separate steps").
 #[inline(always)]
 fn predictor_corrector<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
@@ -760,7 +814,14 @@ fn predictor_corrector<P: Stages, const V: bool>(
     w: &mut View<'_>,
     p: usize,
     mu: f64,
-) -> Option<f64> {
+    split: bool,
+) -> Option<Steps> {
+    // The longest steps within the boundary, split or joint.
+    let within = |w: &View<'_>, cap: f64| {
+        let both =
+            max_steps(w.sl, w.ds, w.z, w.dz, cap).min(max_steps(w.sb, w.dsb, w.zb, w.dzb, cap));
+        if split { both } else { both.joint() }
+    };
     let nb = w.zb.len();
     // Predictor: rc = s∘z.
     for ((rc, sl), z) in w.rc.iter_mut().zip(w.sl.iter()).zip(w.z.iter()) {
@@ -772,7 +833,7 @@ fn predictor_corrector<P: Stages, const V: bool>(
     if !direction::<P, V>(dy, prob, s, w, p) {
         return None;
     }
-    let alpha = max_step(w.sl, w.ds, w.z, w.dz, 1.0).min(max_step(w.sb, w.dsb, w.zb, w.dzb, 1.0));
+    let alpha = within(w, 1.0);
     let mu_aff = (gap_after(w.sl, w.ds, w.z, w.dz, alpha)
         + gap_after(w.sb, w.dsb, w.zb, w.dzb, alpha))
         / (p + nb) as f64;
@@ -807,14 +868,11 @@ fn predictor_corrector<P: Stages, const V: bool>(
         return None;
     }
     let tau = boundary_fraction(mu);
-    let reach = max_step(w.sl, w.ds, w.z, w.dz, 1.0 / tau).min(max_step(
-        w.sb,
-        w.dsb,
-        w.zb,
-        w.dzb,
-        1.0 / tau,
-    ));
-    Some((tau * reach).min(1.0))
+    let reach = within(w, 1.0 / tau);
+    Some(Steps {
+        primal: (tau * reach.primal).min(1.0),
+        dual: (tau * reach.dual).min(1.0),
+    })
 }
 
 /// The fraction of the way to the boundary a step may go: IPOPT's rule
@@ -836,12 +894,14 @@ fn boundary_fraction(mu: f64) -> f64 {
     (1.0 - mu).clamp(0.99, 1.0 - 1e-8)
 }
 
-/// Moves the iterate by `step` along the direction, keeping slacks and
-/// duals strictly positive.
+/// Moves the iterate along the direction, the inputs and slacks by the
+/// primal step and the duals by the dual one, keeping slacks and duals
+/// strictly positive.
 #[inline(always)]
-fn take_step(w: &mut View<'_>, u: &mut [f64], step: f64) {
+fn take_step(w: &mut View<'_>, u: &mut [f64], step: Steps) {
+    let Steps { primal, dual } = step;
     for (u, du) in u.iter_mut().zip(w.du.iter()) {
-        *u += step * du;
+        *u += primal * du;
     }
     for (((sl, z), ds), dz) in
         w.sl.iter_mut()
@@ -849,8 +909,8 @@ fn take_step(w: &mut View<'_>, u: &mut [f64], step: f64) {
             .zip(w.ds.iter())
             .zip(w.dz.iter())
     {
-        *sl = (*sl + step * ds).max(1e-300);
-        *z = (*z + step * dz).max(1e-300);
+        *sl = (*sl + primal * ds).max(1e-300);
+        *z = (*z + dual * dz).max(1e-300);
     }
     for (((sb, zb), dsb), dzb) in
         w.sb.iter_mut()
@@ -858,8 +918,8 @@ fn take_step(w: &mut View<'_>, u: &mut [f64], step: f64) {
             .zip(w.dsb.iter())
             .zip(w.dzb.iter())
     {
-        *sb = (*sb + step * dsb).max(1e-300);
-        *zb = (*zb + step * dzb).max(1e-300);
+        *sb = (*sb + primal * dsb).max(1e-300);
+        *zb = (*zb + dual * dzb).max(1e-300);
     }
 }
 
