@@ -624,38 +624,47 @@ fn solve_with<P: Stages, const V: bool>(
                 return failed(it);
             }
         }
-        // Dual residual: the gradient of the Lagrangian in the inputs.
+        // The Lagrangian's stage gradients, which the Newton system's
+        // right-hand side starts from.
         if !stage_gradients(prob, s, w, u) {
-            return failed(it);
-        }
-        if !riccati::backward::<V>(
-            &dy,
-            s,
-            riccati::Gradients::of_lagrangian(w, pattern::whole::<V>(s)),
-        ) {
             return failed(it);
         }
         primal_residuals(w, u, lo, hi);
         let mu = (dot(w.sl, w.z) + dot(w.sb, w.zb)) / (p + nb) as f64;
-        // `amax` returns NaN if any entry is NaN.
-        let dres = amax(w.rd);
-        if !mu.is_finite() || !dres.is_finite() {
+        // `amax` returns NaN if any entry is NaN (and `max` would drop it).
+        let (pres_c, pres_b) = (amax(w.rp), amax(w.rpb));
+        if !mu.is_finite() || !pres_c.is_finite() || !pres_b.is_finite() {
             return failed(it);
         }
-        let pres = amax(w.rp).max(amax(w.rpb));
+        let pres = pres_c.max(pres_b);
         // Converged: small residuals, and a duality gap small next to the
-        // objective (the objective is only evaluated once the residuals
-        // pass).
-        if dres <= settings.tol * gscale
-            && pres <= settings.tol * (1.0 + amax(w.c))
-            && (p + nb) as f64 * mu <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs())
-        {
-            return Outcome {
-                converged: true,
-                iterations: it,
-                objective: objective(prob, s, w.xs, u),
-                infeasible: false,
-            };
+        // objective. The dual residual, the gradient of the Lagrangian in
+        // the inputs, costs an adjoint recursion and serves this test
+        // alone, so it is computed only once the primal residual passes
+        // (and the objective only once both residuals do).
+        if pres <= settings.tol * (1.0 + amax(w.c)) {
+            if !riccati::backward::<V>(
+                &dy,
+                s,
+                riccati::Gradients::of_lagrangian(w, pattern::whole::<V>(s)),
+            ) {
+                return failed(it);
+            }
+            let dres = amax(w.rd);
+            if !dres.is_finite() {
+                return failed(it);
+            }
+            if dres <= settings.tol * gscale
+                && (p + nb) as f64 * mu
+                    <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs())
+            {
+                return Outcome {
+                    converged: true,
+                    iterations: it,
+                    objective: objective(prob, s, w.xs, u),
+                    infeasible: false,
+                };
+            }
         }
         // Duals that explode mean the constraints cannot all hold. At an
         // optimum they balance the cost's gradient, so a million times its
