@@ -805,16 +805,17 @@ fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f64]) {
 ///
 /// With `split` the primal and the dual steps are each as long as their own
 /// boundary allows, as interior-point codes for linear programs do (Wright,
-/// *Primal-Dual Interior-Point Methods*, 1997, ch. 11); without it both
-/// take the shorter one. The solve splits them only from a cold start
-/// ([`solve_with`]). There the bound duals start at 1 beside inputs `10⁻³`
-/// of the box from the bound (a saturated local law), so the inputs' first
-/// Newton step away from the bound sends those duals below zero within a
-/// thousandth of a step, and a joint step stalls at that length for two to
-/// four iterations while the inputs barely move. Split, the inputs take
-/// their step and the duals theirs. From a warm start the duals are an
-/// optimum's and the joint step converged in fewer iterations: split there
-/// too, linear2d's loop took 5 % more (docs/runtime.md, "Separate steps").
+/// *Primal-Dual Interior-Point Methods*, 1997, on step lengths in
+/// practice); without it both take the shorter one. The solve splits them
+/// only from a cold start ([`solve_with`]). There the bound duals start at
+/// 1 beside inputs `10⁻³` of the box from the bound (a saturated local
+/// law), so the inputs' first Newton step away from the bound sends those
+/// duals below zero within a thousandth of a step, and a joint step stalls
+/// at that length for two to four iterations while the inputs barely move.
+/// Split, the inputs take their step and the duals theirs. From a warm
+/// start the duals are an optimum's and the joint step converged in fewer
+/// iterations: split there too, linear2d's first scenario took 3.5 % more
+/// (docs/runtime.md, "Separate steps for cold solves").
 #[inline(always)]
 fn predictor_corrector<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
