@@ -98,8 +98,9 @@ impl<M: Model> Step<'_, '_, M> {
                     break;
                 }
             }
+            // The rounds' last check verified these inputs, which left
+            // their rollout in `cand_x`.
             if self.ws.u.iter().all(|v| v.is_finite()) {
-                self.verify(x, NO_SET);
                 let xn = &self.ws.cand_x[n * nx..(n + 1) * nx];
                 for j in 0..d.n_sets {
                     let v = (-self.model.h(j, xn)).max(0.0);

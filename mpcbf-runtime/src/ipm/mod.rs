@@ -292,7 +292,7 @@ const STALL: f64 = 0.5;
 /// The step lengths of one iteration: `primal` for the inputs and every
 /// slack, `dual` for every dual. They are equal unless the solve takes
 /// separate steps (a cold start, see [`predictor_corrector`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 struct Steps {
     primal: f64,
     dual: f64,
