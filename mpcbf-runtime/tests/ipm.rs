@@ -228,28 +228,8 @@ impl Stages for Chain {
 /// Solves `chain` from `x0` with its matrices given once (time-invariant)
 /// or once per stage (varying); the inputs and the outcome.
 fn solve_chain(chain: &mut Chain, x0: &[f64], varying: bool) -> (ipm::Outcome, Vec<f64>) {
-    let s = chain.shape();
-    let (a, b, c) = chain.matrices();
-    let times = if varying { s.n } else { 1 };
-    let (a, b, c) = (a.repeat(times), b.repeat(times), c.repeat(times));
-    let mut buf = vec![0.0; ipm::work_len(s)];
-    let mut work = Work::new(&mut buf, s).unwrap();
-    let nv = s.n * s.nu;
-    let mut u = vec![0.0; nv];
-    let (lo, hi) = (vec![-1.0; nv], vec![1.0; nv]);
-    let problem = Problem {
-        dynamics: Dynamics {
-            a: &a,
-            b: &b,
-            c: &c,
-            varying,
-        },
-        stages: chain,
-        x0,
-        lo: &lo,
-        hi: &hi,
-    };
-    let out = ipm::solve(problem, &mut work, &mut u, &Settings::default(), None);
+    let u0 = vec![0.0; chain.n * chain.nu];
+    let (out, u, _) = solve_chain_from(chain, x0, varying, &u0, &Settings::default(), None);
     (out, u)
 }
 
@@ -275,18 +255,22 @@ fn sparse_products_give_the_dense_results_to_the_bit() {
     }
 }
 
-/// Solves `chain` (time-invariant) from `x0`, starting the inputs at `u0`
-/// and the slacks and duals at `start` if given: the outcome, the inputs
-/// and the slacks and duals it ended with (`s`, `z`, `zb`).
+/// Solves `chain` from `x0` (its matrices given once, or once per stage
+/// when `varying`), starting the inputs at `u0` and the slacks and duals at
+/// `start` if given: the outcome, the inputs and the slacks and duals it
+/// ended with (`s`, `z`, `zb`).
 fn solve_chain_from(
     chain: &mut Chain,
     x0: &[f64],
+    varying: bool,
     u0: &[f64],
     settings: &Settings,
     start: Option<&[Vec<f64>; 3]>,
 ) -> (ipm::Outcome, Vec<f64>, [Vec<f64>; 3]) {
     let s = chain.shape();
     let (a, b, c) = chain.matrices();
+    let times = if varying { s.n } else { 1 };
+    let (a, b, c) = (a.repeat(times), b.repeat(times), c.repeat(times));
     let mut buf = vec![0.0; ipm::work_len(s)];
     let mut work = Work::new(&mut buf, s).unwrap();
     let nv = s.n * s.nu;
@@ -297,7 +281,7 @@ fn solve_chain_from(
             a: &a,
             b: &b,
             c: &c,
-            varying: false,
+            varying,
         },
         stages: chain,
         x0,
@@ -332,8 +316,8 @@ fn split_steps_reach_the_same_optimum_from_a_cold_start_on_the_bounds() {
             split_cold: false,
             ..Settings::default()
         };
-        let (a, ua, _) = solve_chain_from(&mut Chain::new(k, n), &x0, &u0, &split, None);
-        let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x0, &u0, &joint, None);
+        let (a, ua, _) = solve_chain_from(&mut Chain::new(k, n), &x0, false, &u0, &split, None);
+        let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x0, false, &u0, &joint, None);
         assert!(a.converged && b.converged, "k = {k}: {a:?} {b:?}");
         assert!(
             (a.objective - b.objective).abs() <= 1e-6 * (1.0 + b.objective.abs()),
@@ -363,6 +347,7 @@ fn a_warm_start_takes_one_step_for_primal_and_dual_either_way() {
     let (first, u, duals) = solve_chain_from(
         &mut Chain::new(k, n),
         &x0,
+        false,
         &vec![-1.0; n * k],
         &settings,
         None,
@@ -374,8 +359,15 @@ fn a_warm_start_takes_one_step_for_primal_and_dual_either_way() {
         split_cold: false,
         ..settings
     };
-    let (a, ua, _) = solve_chain_from(&mut Chain::new(k, n), &x1, &u, &settings, Some(&duals));
-    let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x1, &u, &joint, Some(&duals));
+    let (a, ua, _) = solve_chain_from(
+        &mut Chain::new(k, n),
+        &x1,
+        false,
+        &u,
+        &settings,
+        Some(&duals),
+    );
+    let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x1, false, &u, &joint, Some(&duals));
     assert!(a.converged, "{a:?}");
     assert_eq!(a.iterations, b.iterations);
     assert_eq!(a.objective.to_bits(), b.objective.to_bits());

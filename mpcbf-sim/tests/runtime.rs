@@ -202,6 +202,32 @@ fn double_integrator_controller_and_filter_stay_safe() {
     }
 }
 
+/// `draws` random states, each near a random terminal set's center (each
+/// coordinate within `spread / 2` of it) and paired with that set, keeping
+/// those inside the safe set: instances whose terminal constraint is often,
+/// but not always, reachable.
+fn states_near_sets(
+    p: &Problem,
+    m: &Interpreted,
+    seed: u64,
+    spread: f64,
+    draws: usize,
+) -> Vec<(usize, Vec<f64>)> {
+    let n_sets = m.dims().n_sets;
+    let mut rng = mpcbf_sim::region::rng(seed);
+    let mut rnd = move || rng.random::<f64>();
+    let mut out = Vec::new();
+    for _ in 0..draws {
+        let j = (rnd() * n_sets as f64) as usize % n_sets;
+        let center = m.terminal(j).center.to_vec();
+        let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * spread).collect();
+        if p.safe_margin(&x) > 0.0 {
+            out.push((j, x));
+        }
+    }
+    out
+}
+
 /// The online interior-point solver reaches the same optimum as Clarabel on
 /// the identical convex subproblem (same data, same linearization), to
 /// 1e-6 relative, on random states and terminal sets.
@@ -212,18 +238,8 @@ fn subproblems_match_clarabel() {
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
-        let mut rng = mpcbf_sim::region::rng(0x2545_f491_4f6c_dd1d);
-        let mut rnd = move || rng.random::<f64>();
         let mut compared = 0;
-        for _ in 0..400 {
-            // A random safe state near a random set's center, so that the
-            // terminal constraint is often reachable.
-            let j = (rnd() * d.n_sets as f64) as usize % d.n_sets;
-            let center = m.terminal(j).center.to_vec();
-            let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * 0.3).collect();
-            if p.safe_margin(&x) <= 0.0 {
-                continue;
-            }
+        for (j, x) in states_near_sets(&p, &m, 0x2545_f491_4f6c_dd1d, 0.3, 400) {
             c.reset();
             let Some(ours) = c.solve_subproblem(&x, j) else {
                 continue;
@@ -257,16 +273,8 @@ fn subproblems_stopped_as_infeasible_are_infeasible_for_clarabel() {
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
-        let mut rng = mpcbf_sim::region::rng(0x9e37_79b9_7f4a_7c15);
-        let mut rnd = move || rng.random::<f64>();
         let (mut stopped, mut solved) = (0, 0);
-        for _ in 0..300 {
-            let j = (rnd() * d.n_sets as f64) as usize % d.n_sets;
-            let center = m.terminal(j).center.to_vec();
-            let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * spread).collect();
-            if p.safe_margin(&x) <= 0.0 {
-                continue;
-            }
+        for (j, x) in states_near_sets(&p, &m, 0x9e37_79b9_7f4a_7c15, spread, 300) {
             c.reset();
             let ours = c.solve_subproblem(&x, j);
             if !c.last_infeasible() {
@@ -310,16 +318,8 @@ fn split_cold_steps_solve_the_same_subproblems_in_fewer_iterations() {
         let (mut buf_a, mut buf_b) = (vec![0.0; workspace_len(d)], vec![0.0; workspace_len(d)]);
         let mut split = Controller::new(m.clone(), &mut buf_a, Settings::default()).unwrap();
         let mut joint = Controller::new(m.clone(), &mut buf_b, joint_settings).unwrap();
-        let mut rng = mpcbf_sim::region::rng(0x2545_f491_4f6c_dd1d);
-        let mut rnd = move || rng.random::<f64>();
         let (mut solved, mut its_split, mut its_joint) = (0, 0, 0);
-        for _ in 0..300 {
-            let j = (rnd() * d.n_sets as f64) as usize % d.n_sets;
-            let center = m.terminal(j).center.to_vec();
-            let x: Vec<f64> = center.iter().map(|c| c + (rnd() - 0.5) * spread).collect();
-            if p.safe_margin(&x) <= 0.0 {
-                continue;
-            }
+        for (j, x) in states_near_sets(&p, &m, 0x2545_f491_4f6c_dd1d, spread, 300) {
             split.reset();
             joint.reset();
             let a = split.solve_subproblem(&x, j);
