@@ -293,10 +293,11 @@ fn main() -> ExitCode {
             };
             let cert_path = mpcbf_codegen::certificate::path_for(&spec);
             let reuse = (!fresh && !baseline).then_some(cert_path.as_path());
-            match mpcbf_codegen::certify(&problem, reuse, &opts) {
-                Ok((cert, provenance, reports)) => {
+            match mpcbf_codegen::compile(problem, reuse, &opts) {
+                Ok(compiled) => {
+                    let cert = &compiled.certificate;
                     if write {
-                        match mpcbf_codegen::certificate::write(&cert_path, &cert) {
+                        match mpcbf_codegen::certificate::write(&cert_path, cert) {
                             Ok(changed) => eprintln!(
                                 "{} {}",
                                 if changed { "wrote" } else { "unchanged:" },
@@ -308,7 +309,7 @@ fn main() -> ExitCode {
                             }
                         }
                     }
-                    match provenance {
+                    match compiled.provenance {
                         Provenance::Reused { format } => {
                             eprintln!(
                                 "verified the existing certificate {} (spec unchanged)",
@@ -330,7 +331,7 @@ fn main() -> ExitCode {
                             }
                         }
                     } else {
-                        print!("{}", report::certificate_summary(&problem, &cert, &reports));
+                        print!("{}", report::certificate_summary(&compiled));
                     }
                     ExitCode::SUCCESS
                 }
@@ -401,14 +402,14 @@ fn generate(
         Err(e) => return fail(e),
     };
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
-    let (cert, provenance, _) =
-        match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
-            Ok(c) => c,
-            Err(e) => {
-                eprintln!("error: {}: {e}", spec.display());
-                return ExitCode::from(1);
-            }
-        };
+    let compiled = match mpcbf_codegen::compile(problem, Some(&cert_path), &Default::default()) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {}: {e}", spec.display());
+            return ExitCode::from(1);
+        }
+    };
+    let problem = &compiled.problem;
     let dir = out.unwrap_or_else(|| {
         spec.parent()
             .unwrap_or(std::path::Path::new("."))
@@ -433,15 +434,20 @@ fn generate(
         .file_name()
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_default();
-    let json = match mpcbf_codegen::certificate::to_json(&cert) {
+    let json = match mpcbf_codegen::certificate::to_json(&compiled.certificate) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("error: cannot serialize the certificate: {e}");
             return ExitCode::from(2);
         }
     };
-    let lowered = mpcbf_codegen::lower::lower(&problem, &cert);
-    let files = mpcbf_codegen::emit::krate::files(&lowered, &json, &label, &runtime);
+    let files = mpcbf_codegen::emit::krate::files(
+        &compiled.lowered,
+        &compiled.graph,
+        &json,
+        &label,
+        &runtime,
+    );
     let foreign = mpcbf_codegen::emit::krate::foreign(&dir, &files);
     if !foreign.is_empty() && !force {
         eprintln!(
@@ -458,7 +464,7 @@ fn generate(
         eprintln!("error: cannot write {}: {e}", dir.display());
         return ExitCode::from(2);
     }
-    let how = match provenance {
+    let how = match compiled.provenance {
         Provenance::Reused { format } => {
             note_old_format(spec, format, false);
             "verified the committed certificate"
@@ -471,7 +477,7 @@ fn generate(
     println!(
         "{}: {} invariant sets ({how}); wrote {}",
         problem.name,
-        cert.get().sets.len(),
+        compiled.certificate.get().sets.len(),
         dir.display()
     );
     ExitCode::SUCCESS

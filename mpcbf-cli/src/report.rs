@@ -3,9 +3,8 @@
 
 use std::fmt::Write;
 
-use mpcbf_codegen::certificate::{Certificate, Verified};
+use mpcbf_codegen::Compiled;
 use mpcbf_codegen::display::{num, vec};
-use mpcbf_codegen::synth::SetReport;
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::{Method, Mode, Side, Time};
 use nalgebra::DMatrix;
@@ -228,11 +227,8 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
 }
 
 /// The summary `mpcbf-gen synth` prints.
-pub fn certificate_summary(
-    p: &Problem,
-    verified: &Verified<Certificate>,
-    reports: &[SetReport],
-) -> String {
+pub fn certificate_summary(c: &Compiled) -> String {
+    let (p, verified, reports) = (&c.problem, &c.certificate, &c.reports);
     let cert = verified.get();
     let mut s = String::new();
     let _ = writeln!(
@@ -292,10 +288,7 @@ pub fn certificate_summary(
             d.fixed_point, d.reason
         );
     }
-    let lowered = mpcbf_codegen::lower::lower(p, verified);
-    if let Some(g) = &lowered.graph {
-        s.push_str(&graph_summary(&lowered, g));
-    }
+    s.push_str(&graph_summary(&c.lowered, &c.graph));
     s
 }
 

@@ -7,8 +7,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mpcbf_codegen::certificate::{Certificate, Verified};
-use mpcbf_dsl::Problem;
+use mpcbf_codegen::Compiled;
 use mpcbf_dsl::model::Mode;
 use mpcbf_sim::plot::{self, Series};
 use mpcbf_sim::{Draw, Kind, Options, Plant, RunReport, Start, montecarlo, region, roa};
@@ -48,16 +47,17 @@ impl Progress {
     }
 }
 
-/// Loads the spec and its verified certificate (reused or synthesized).
-fn setup(spec: &Path) -> Result<(Problem, Verified<Certificate>), ExitCode> {
+/// Loads and compiles the spec with its verified certificate (reused or
+/// synthesized): once per command, the island graph's probes included.
+fn setup(spec: &Path) -> Result<Compiled, ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(super::fail)?;
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
-    match mpcbf_codegen::certify(&problem, Some(&cert_path), &Default::default()) {
-        Ok((cert, provenance, _)) => {
-            if let mpcbf_codegen::Provenance::Synthesized { replaced_stale } = provenance {
+    match mpcbf_codegen::compile(problem, Some(&cert_path), &Default::default()) {
+        Ok(compiled) => {
+            if let mpcbf_codegen::Provenance::Synthesized { replaced_stale } = compiled.provenance {
                 super::note_stale(spec, replaced_stale);
             }
-            Ok((problem, cert))
+            Ok(compiled)
         }
         Err(e) => {
             eprintln!("error: {}: {e}", spec.display());
@@ -145,10 +145,11 @@ pub fn simulate(
     u_ref: &[f64],
     args: &SimArgs,
 ) -> Result<(), ExitCode> {
-    let (problem, cert) = setup(spec)?;
+    let compiled = setup(spec)?;
+    let problem = &compiled.problem;
     let n = problem.n();
     let mut starts = if x0.is_empty() {
-        mpcbf_sim::scenarios(&problem)
+        mpcbf_sim::scenarios(problem)
     } else {
         if x0.len() % n != 0 {
             eprintln!(
@@ -205,12 +206,11 @@ pub fn simulate(
             );
         }
     }
-    let opts = options(args, &problem)?;
+    let opts = options(args, problem)?;
     let progress = Progress::new("simulating");
-    let (cmp, traces) =
-        mpcbf_sim::compare::compare(&problem, &cert, &starts, &[kind], &opts, &|d, t| {
-            progress.update(d, t)
-        });
+    let (cmp, traces) = mpcbf_sim::compare::compare(&compiled, &starts, &[kind], &opts, &|d, t| {
+        progress.update(d, t)
+    });
     progress.finish();
     if args.json {
         print_json(&cmp.runs)?;
@@ -218,7 +218,7 @@ pub fn simulate(
         print!("{}", mpcbf_sim::compare::markdown(&cmp));
     }
     if let Some(dir) = &args.out {
-        write_run_plots(&problem, &cert, dir, &cmp.runs, &traces)?;
+        write_run_plots(&compiled, dir, &cmp.runs, &traces)?;
         write_file(
             dir,
             "runs.json",
@@ -229,12 +229,12 @@ pub fn simulate(
 }
 
 fn write_run_plots(
-    problem: &Problem,
-    cert: &Verified<Certificate>,
+    compiled: &Compiled,
     dir: &Path,
     runs: &[RunReport],
     traces: &[mpcbf_sim::Trace],
 ) -> Result<(), ExitCode> {
+    let (problem, cert) = (&compiled.problem, &compiled.certificate);
     let bounds = region::bounds(problem, cert);
     for (r, t) in runs.iter().zip(traces) {
         let stem = format!("{}-{}", slug(&r.start), r.controller);
@@ -246,7 +246,7 @@ fn write_run_plots(
         write_file(
             dir,
             &format!("{stem}-phase.svg"),
-            &plot::phase(problem, cert, &bounds, &series, &title),
+            &plot::phase(compiled, &bounds, &series, &title),
         )?;
         write_file(
             dir,
@@ -266,8 +266,7 @@ fn write_run_plots(
         dir,
         "phase.svg",
         &plot::phase(
-            problem,
-            cert,
+            compiled,
             &bounds,
             &series,
             &format!("{}: closed loops", problem.name),
@@ -279,18 +278,18 @@ fn write_run_plots(
 
 /// `mpcbf-gen compare`.
 pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
-    let (problem, cert) = setup(spec)?;
-    let mut starts = mpcbf_sim::scenarios(&problem);
+    let compiled = setup(spec)?;
+    let problem = &compiled.problem;
+    let mut starts = mpcbf_sim::scenarios(problem);
     if let Some(k) = args.steps {
         starts.iter_mut().for_each(|s| s.steps = k);
     }
-    let opts = options(args, &problem)?;
+    let opts = options(args, problem)?;
     let progress = Progress::new("comparing");
     let (cmp, traces) = mpcbf_sim::compare::compare(
-        &problem,
-        &cert,
+        &compiled,
         &starts,
-        &Kind::for_problem(&problem),
+        &Kind::for_problem(problem),
         &opts,
         &|d, t| progress.update(d, t),
     );
@@ -308,7 +307,7 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
             "compare.json",
             &serde_json::to_string_pretty(&cmp).unwrap_or_default(),
         )?;
-        let bounds = region::bounds(&problem, &cert);
+        let bounds = region::bounds(problem, &compiled.certificate);
         for start in &starts {
             let series: Vec<Series<'_>> = cmp
                 .runs
@@ -324,7 +323,7 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
             write_file(
                 dir,
                 &format!("{}-compare.svg", slug(&start.label)),
-                &plot::phase(&problem, &cert, &bounds, &series, &title),
+                &plot::phase(&compiled, &bounds, &series, &title),
             )?;
             write_file(
                 dir,
@@ -342,17 +341,13 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
 
 /// `mpcbf-gen roa`.
 pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
-    let (problem, cert) = setup(spec)?;
+    let compiled = setup(spec)?;
+    let problem = &compiled.problem;
     let steps = args.steps.unwrap_or(150);
     let progress = Progress::new("region of attraction");
-    let report = roa::map(
-        &problem,
-        &cert,
-        g,
-        steps,
-        &options(args, &problem)?,
-        &|d, t| progress.update(d, t),
-    );
+    let report = roa::map(&compiled, g, steps, &options(args, problem)?, &|d, t| {
+        progress.update(d, t)
+    });
     progress.finish();
     if args.json {
         print_json(&report)?;
@@ -380,7 +375,7 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
         write_file(
             dir,
             "roa.svg",
-            &plot::roa(&problem, &report.bounds, g, &panels, &title),
+            &plot::roa(problem, &report.bounds, g, &panels, &title),
         )?;
         write_file(
             dir,
@@ -394,16 +389,16 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
 
 /// `mpcbf-gen montecarlo`.
 pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result<(), ExitCode> {
-    let (problem, cert) = setup(spec)?;
+    let compiled = setup(spec)?;
+    let problem = &compiled.problem;
     let steps = args.steps.unwrap_or(150);
     let progress = Progress::new("monte carlo");
     let report = montecarlo::run_many(
-        &problem,
-        &cert,
+        &compiled,
         runs,
         seed,
         steps,
-        &options(args, &problem)?,
+        &options(args, problem)?,
         &|d, t| progress.update(d, t),
     );
     progress.finish();

@@ -13,9 +13,10 @@ use mpcbf_sim::{self as sim, Kind, Options};
 #[test]
 fn mpcbf_never_violates_on_any_scenario() {
     for name in ["linear2d", "double_integrator", "superellipse", "quadrotor"] {
-        let (p, cert) = load(name);
+        let compiled = load(name);
+        let p = &compiled.problem;
         for start in sim::scenarios(&p) {
-            let (r, t) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+            let (r, t) = sim::run(&compiled, Kind::Mpcbf, &start, &Options::default());
             assert_eq!(r.violations, 0, "{name}/{}: {r:?}", start.label);
             assert!(
                 r.min_margin >= 0.0,
@@ -50,14 +51,15 @@ fn mpcbf_never_violates_on_any_scenario() {
 /// before the wall, while the MPCBF filter never leaves the safe set.
 #[test]
 fn double_integrator_horizon_only_filter_violates_and_mpcbf_does_not() {
-    let (p, cert) = load("double_integrator");
+    let compiled = load("double_integrator");
+    let p = &compiled.problem;
     let start = sim::scenarios(&p)
         .into_iter()
         .find(|s| s.label == "reckless")
         .expect("the spec has the reckless scenario");
     let opts = Options::default();
-    let (mpcbf, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &opts);
-    let (classic, _) = sim::run(&p, &cert, Kind::Classic, &start, &opts);
+    let (mpcbf, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
+    let (classic, _) = sim::run(&compiled, Kind::Classic, &start, &opts);
     assert_eq!(mpcbf.violations, 0, "{mpcbf:?}");
     assert!(
         classic.violations > 0,
@@ -77,10 +79,11 @@ fn double_integrator_horizon_only_filter_violates_and_mpcbf_does_not() {
 fn cbf_only_is_safe_but_more_conservative() {
     let opts = Options::default();
     for name in ["linear2d", "superellipse"] {
-        let (p, cert) = load(name);
+        let compiled = load(name);
+        let p = &compiled.problem;
         let start = sim::scenarios(&p).remove(0);
-        let (m, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &opts);
-        let (c, _) = sim::run(&p, &cert, Kind::Cbf, &start, &opts);
+        let (m, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
+        let (c, _) = sim::run(&compiled, Kind::Cbf, &start, &opts);
         assert_eq!(c.violations, 0, "{name}: {c:?}");
         assert!(
             c.cost > 1.2 * m.cost,
@@ -90,10 +93,11 @@ fn cbf_only_is_safe_but_more_conservative() {
         );
         assert_eq!(c.horizon, 1);
     }
-    let (p, cert) = load("superellipse");
+    let compiled = load("superellipse");
+    let p = &compiled.problem;
     let start = sim::scenarios(&p).remove(0);
-    let (m, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &opts);
-    let (c, _) = sim::run(&p, &cert, Kind::Cbf, &start, &opts);
+    let (m, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
+    let (c, _) = sim::run(&compiled, Kind::Cbf, &start, &opts);
     let (mk, ck) = (m.goal_reached_at.unwrap(), c.goal_reached_at.unwrap());
     assert!(ck > 2 * mk, "CBF reached the goal at {ck}, MPCBF at {mk}");
 }
@@ -102,14 +106,15 @@ fn cbf_only_is_safe_but_more_conservative() {
 /// cost is the closed-loop cost recomputed from the trace.
 #[test]
 fn baselines_use_their_horizons_and_costs_add_up() {
-    let (p, cert) = load("linear2d");
+    let compiled = load("linear2d");
+    let p = &compiled.problem;
     let mut start = sim::scenarios(&p).remove(0);
     start.steps = 30;
     let opts = Options {
         long_horizon: 40,
         ..Options::default()
     };
-    let (r, t) = sim::run(&p, &cert, Kind::ClassicLong, &start, &opts);
+    let (r, t) = sim::run(&compiled, Kind::ClassicLong, &start, &opts);
     assert_eq!(r.horizon, 40);
     assert!(
         t.predictions

@@ -169,9 +169,9 @@ impl Builder {
                 spec: spec.to_path_buf(),
             });
         }
-        let (verified, provenance, _) = crate::certify(&problem, Some(&cert), &Options::default())?;
+        let compiled = crate::compile(problem, Some(&cert), &Options::default())?;
         if self.cargo
-            && provenance
+            && compiled.provenance
                 == (crate::Provenance::Synthesized {
                     replaced_stale: true,
                 })
@@ -189,9 +189,8 @@ impl Builder {
             .file_name()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
-        let lowered = crate::lower::lower(&problem, &verified);
         if self.cargo {
-            let dropped = verified.get().dropped.len();
+            let dropped = compiled.certificate.get().dropped.len();
             if dropped > 0 {
                 println!(
                     "cargo:warning=mpcbf: {}: {dropped} auto fixed point(s) have no certified set and were left out (`mpcbf-gen synth {}` lists why)",
@@ -199,15 +198,15 @@ impl Builder {
                     spec.display()
                 );
             }
-            for line in lowered.graph.iter().flat_map(|g| g.warnings(&lowered)) {
+            for line in compiled.warnings() {
                 println!("cargo:warning=mpcbf: {}: {line}", spec.display());
             }
         }
-        let src = crate::emit::module(&lowered, &label);
+        let src = compiled.module(&label);
         let stem = spec
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_else(|| problem.name.clone());
+            .unwrap_or_else(|| compiled.problem.name.clone());
         let path = out.join(format!("{stem}.rs"));
         crate::files::write_if_changed(&path, &src).map_err(|source| BuildFailure::Write {
             path: path.clone(),

@@ -1,9 +1,11 @@
-//! Pass `graph` (part of lowering): the island graph of a spec's verified
-//! terminal sets and the routes over it toward the goal (docs/routing.md).
+//! The island graph of a spec's verified terminal sets and the routes over
+//! it toward the goal (docs/routing.md): the data the `route` pass
+//! ([`crate::route`]) builds, and the pure functions of it (goal island,
+//! exit points, cheapest routes).
 //!
 //! An edge `j → k` says the controller can pass from island `C_j` into
 //! `C_k`. It is decided with the runtime's own controller on the exact
-//! model ([`Controller::route_probe`]), never with a solver's tolerance: a
+//! model (`Controller::route_probe`), never with a solver's tolerance: a
 //! plan ending in `C_k`, its stage costs tracking `C_k`'s center, with no
 //! previous plan or input, must pass the runtime's verification
 //! - **from the center** `x̄_j` (an edge of kind [`EdgeKind::Center`]), or
@@ -22,9 +24,8 @@
 //! into the goal's set. Everything here is deterministic: a pure function
 //! of the lowered data.
 
-use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
+use mpcbf_runtime::NO_ROUTE;
 
-use crate::interp::Interpreted;
 use crate::lower::Lowered;
 
 /// The exit point is this fraction of the way from `x̄_j` to where the
@@ -142,36 +143,6 @@ pub fn goal_island(l: &Lowered, goal_fixed_point: Option<&str>) -> usize {
         .unwrap_or(0)
 }
 
-/// Builds the island graph of lowered data whose `graph` is not set yet.
-pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
-    let s = l.sets.len();
-    let goal = goal_island(l, goal_fixed_point);
-    let model = Interpreted::from_lowered(l.clone());
-    let mut buf = vec![0.0; workspace_len(model.dims())];
-    let mut edges = Vec::new();
-    let Ok(mut c) = Controller::new(model, &mut buf, Settings::default()) else {
-        return routes(goal, s, edges);
-    };
-    for j in 0..s {
-        for k in (0..s).filter(|&k| k != j) {
-            let from_center = c.route_probe(&l.sets[j].center, k);
-            let (cost, kind) = match from_center {
-                Some(cost) => (Some(cost), EdgeKind::Center),
-                None => (c.route_probe(&exit_point(l, j, k), k), EdgeKind::Exit),
-            };
-            if let Some(cost) = cost {
-                edges.push(Edge {
-                    from: j,
-                    to: k,
-                    cost,
-                    kind,
-                });
-            }
-        }
-    }
-    routes(goal, s, edges)
-}
-
 /// Where the segment from `x̄_j` to `x̄_k` leaves `C_j`, pulled in by
 /// [`EXIT_SHRINK`] (`x̄_k` itself, pulled in, when it lies inside): with
 /// `d = x̄_k − x̄_j`, the boundary is at `t = 1/√(dᵀ P_j d)`.
@@ -207,7 +178,7 @@ fn rounded(x: f64) -> f64 {
 /// reversed graph, on costs rounded to [`ROUTE_DIGITS`]; ties go to the
 /// lower index, so the result is deterministic), with direct edges into
 /// the goal's island preferred.
-fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
+pub fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
     let mut cost = vec![f64::INFINITY; s];
     let mut next = vec![NO_ROUTE; s];
     let mut done = vec![false; s];

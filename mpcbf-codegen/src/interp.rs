@@ -1,12 +1,12 @@
 //! The interpreted model: the runtime's `Model` over the lowered data of a
-//! spec ([`crate::lower`]), for the island graph's probes at build time and
-//! for the CLI, simulations and tests (through `mpcbf-sim`). Generated
+//! spec ([`crate::lower`]) and its island graph, for the `route` pass's
+//! probes at build time and for the CLI, simulations and tests (through
+//! `mpcbf-sim`). Generated
 //! crates implement the same trait with constants emitted from the same
 //! lowered data; equivalence tests hold the two together.
 
-use crate::certificate::{Certificate, Verified};
-use crate::lower::{Lowered, lower};
-use mpcbf_dsl::Problem;
+use crate::graph::Graph;
+use crate::lower::Lowered;
 use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
 
 /// A `Model` backed by heap data.
@@ -14,6 +14,9 @@ use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
 pub struct Interpreted {
     dims: Dims,
     lowered: Lowered,
+    /// The island graph [`Model::routes`] serves (`None`: no routes, as for
+    /// the `route` pass's own probes).
+    graph: Option<Graph>,
     /// What [`Model::terminal`] answers for an index out of range, as
     /// generated code does: NaN of the right sizes, which every check
     /// rejects (center, input, `P`, `K`).
@@ -21,24 +24,21 @@ pub struct Interpreted {
 }
 
 impl Interpreted {
-    /// Builds the model from a problem and its verified certificate.
-    pub fn new(p: &Problem, cert: &Verified<Certificate>) -> Self {
-        Self::from_lowered(lower(p, cert))
-    }
-
-    /// The model of already lowered data.
-    pub fn from_lowered(lowered: Lowered) -> Self {
+    /// The model of lowered data, routed over `graph` if given. Front doors
+    /// take it from [`crate::Compiled::model`].
+    pub fn new(lowered: Lowered, graph: Option<Graph>) -> Self {
         let Dims { nx, nu, .. } = lowered.dims;
         let nan = |len: usize| vec![f64::NAN; len];
         Interpreted {
             dims: lowered.dims,
             no_set: [nan(nx), nan(nu), nan(nx * nx), nan(nu * nx)],
             lowered,
+            graph,
         }
     }
 
     /// The same model planning over another horizon (the baselines of
-    /// [`crate::run`]).
+    /// `mpcbf-sim`).
     pub fn with_horizon(mut self, horizon: usize) -> Self {
         self.dims.horizon = horizon;
         self
@@ -171,7 +171,7 @@ impl Model for Interpreted {
         })
     }
     fn routes(&self) -> Option<mpcbf_runtime::Routes<'_>> {
-        self.lowered.graph.as_ref().map(|g| mpcbf_runtime::Routes {
+        self.graph.as_ref().map(|g| mpcbf_runtime::Routes {
             goal: g.goal,
             next: &g.next,
         })

@@ -3,18 +3,25 @@
 //! The build-time compiler, and only that: the library a firmware crate's
 //! `build.rs` uses carries no command line, plotting or simulation (those
 //! are `mpcbf-cli` and `mpcbf-sim`, which sit beside it as bindgen-cli sits
-//! beside bindgen). The passes, chained by [`certify`] and [`generate`]:
+//! beside bindgen). The passes, each with a typed input and output:
 //!
 //! ```text
-//! load (mpcbf-dsl) → synth → verify → lower → emit
+//! load (mpcbf-dsl) → certify (synth → verify) → lower → route → emit
+//!   Problem           Verified<Certificate>     Lowered  Graph   source
 //! ```
+//!
+//! [`compile`] chains `certify → lower → route` into one [`Compiled`],
+//! which every front door takes; docs/architecture.md says what each pass
+//! assumes and guarantees.
 //!
 //! - [`synth`]: SOS/LMI synthesis on Clarabel (feature `solver`);
 //! - [`verify`]: the pure-Rust gate every certificate must pass;
 //! - [`certificate`]: the certificate format and the `Verified` marker;
 //! - [`lower`]: a problem and its verified certificate as the runtime's
-//!   data, the one derivation both `emit` and the interpreted model
-//!   ([`interp`]) use, ending with the island graph ([`graph`]);
+//!   data, a pure translation that both `emit` and the interpreted model
+//!   ([`interp`]) read;
+//! - [`route`]: the island graph ([`graph`]), decided by the runtime's
+//!   controller on the lowered model;
 //! - [`emit`]: tokens, formatted once, for a module or a standalone crate;
 //! - [`builder`]: the build.rs front door.
 #![deny(missing_docs)]
@@ -25,6 +32,7 @@
 pub mod builder;
 pub mod certificate;
 pub mod closed_loop;
+mod compile;
 pub mod display;
 pub mod emit;
 pub mod files;
@@ -33,6 +41,7 @@ pub mod interp;
 pub mod lower;
 pub mod quadratic;
 pub mod rigor;
+pub mod route;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;
@@ -42,6 +51,7 @@ pub mod verify;
 use std::path::{Path, PathBuf};
 
 pub use builder::{BuildError, BuildFailure, Builder, Synthesis};
+pub use compile::{Compiled, compile, compile_committed};
 pub use mpcbf_dsl::{Diagnostics, Problem};
 
 use certificate::{Certificate, Verified};
@@ -204,15 +214,16 @@ pub enum GenerateError {
     Certify(#[from] CertifyError),
 }
 
-/// Loads a spec and its verified certificate (reused from beside the spec
-/// when it matches, else synthesized), then emits the controller module.
+/// Loads a spec, compiles it with its certificate (reused from beside the
+/// spec when it matches, else synthesized) and emits the controller module:
+/// the whole chain, `load → certify → lower → route → emit`.
 pub fn generate(
     spec: &Path,
     label: &str,
     opts: &synth::Options,
-) -> Result<(Problem, String), GenerateError> {
+) -> Result<(Compiled, String), GenerateError> {
     let problem = load(spec)?;
-    let (cert, _, _) = certify(&problem, Some(&certificate::path_for(spec)), opts)?;
-    let src = emit::module(&lower::lower(&problem, &cert), label);
-    Ok((problem, src))
+    let compiled = compile(problem, Some(&certificate::path_for(spec)), opts)?;
+    let src = compiled.module(label);
+    Ok((compiled, src))
 }

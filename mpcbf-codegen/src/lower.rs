@@ -1,6 +1,11 @@
 //! Pass `lower`: a problem and its verified certificate as the data the
 //! runtime's [`Model`](mpcbf_runtime::Model) serves, derived once.
 //!
+//! Assumes: a validated `Problem` and a `Verified` certificate of it.
+//! Guarantees: a pure translation (no solver, no closed loop), row-major
+//! matrices, coefficient tables whose evaluation order is fixed
+//! ([`Table::eval`]), and constraint classes ([`classify`]).
+//!
 //! Both consumers read this and nothing else: `emit` writes it as constants
 //! and unrolled code, and the interpreted model ([`crate::interp`]) evaluates it
 //! directly. So the two cannot drift apart: a change to how a matrix is laid
@@ -61,9 +66,6 @@ pub struct Lowered {
     /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
     /// and `c_d` are then the map's part of degree ≤ 1 about the origin.
     pub map: Option<MapData>,
-    /// The island graph and its routes toward the goal ([`crate::graph`]),
-    /// derived last, by the runtime's controller on the data above.
-    pub graph: Option<crate::graph::Graph>,
 }
 
 impl Lowered {
@@ -413,7 +415,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
         (Method::Euler, Some(dt)) => format!("forward Euler with dt = {} s", num(dt)),
         _ => "given in discrete time".to_string(),
     };
-    let mut lowered = Lowered {
+    Lowered {
         name: p.name.clone(),
         spec_sha256: p.spec_sha256.clone(),
         states: p.states.clone(),
@@ -449,13 +451,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             .polynomial
             .as_ref()
             .map(|poly| MapData::of(&poly.discrete, n, p.m())),
-        graph: None,
-    };
-    lowered.graph = Some(crate::graph::build(
-        &lowered,
-        p.mpc.goal_fixed_point.as_deref(),
-    ));
-    lowered
+    }
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use mpcbf_codegen::certificate::{self, CERTIFICATE_FORMAT, ReadError};
-use mpcbf_codegen::{CertifyError, Provenance, certify, emit, load, lower};
+use mpcbf_codegen::{CertifyError, Provenance, certify, compile, load};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -34,24 +34,26 @@ fn format1() -> String {
 
 /// The module generated from the committed (format 2) certificate.
 fn committed_module() -> String {
-    let (p, cert) = mpcbf_codegen::load_committed(&root().join("specs/linear2d.mpcbf")).unwrap();
-    emit::module(&lower::lower(&p, &cert), "linear2d.mpcbf")
+    mpcbf_codegen::compile_committed(&root().join("specs/linear2d.mpcbf"))
+        .unwrap()
+        .module("linear2d.mpcbf")
 }
 
 #[test]
 fn a_format_1_certificate_still_verifies_and_says_so() {
     let spec = scratch("v1", &format1());
     let p = load(&spec).unwrap();
-    let (cert, how, _) = certify(&p, Some(&certificate::path_for(&spec)), &Default::default())
+    let c = compile(p, Some(&certificate::path_for(&spec)), &Default::default())
         .expect("a format 1 certificate of the same spec verifies");
-    assert_eq!(how, Provenance::Reused { format: 1 });
+    assert_eq!(c.provenance, Provenance::Reused { format: 1 });
+    let cert = &c.certificate;
     assert_eq!(
-        emit::module(&lower::lower(&p, &cert), "linear2d.mpcbf"),
+        c.module("linear2d.mpcbf"),
         committed_module(),
         "the same proof gives the same code, whatever layout it was stored in"
     );
     // Written again, it is format 2 and carries no unchecked number.
-    certificate::write(&certificate::path_for(&spec), &cert).unwrap();
+    certificate::write(&certificate::path_for(&spec), cert).unwrap();
     let text = std::fs::read_to_string(certificate::path_for(&spec)).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(v["format_version"], CERTIFICATE_FORMAT);
@@ -75,9 +77,9 @@ fn numbers_verification_does_not_check_never_reach_generated_code() {
     }
     let spec = scratch("edited", &serde_json::to_string_pretty(&v).unwrap());
     let p = load(&spec).unwrap();
-    let (cert, _, _) =
-        certify(&p, Some(&certificate::path_for(&spec)), &Default::default()).unwrap();
-    let module = emit::module(&lower::lower(&p, &cert), "linear2d.mpcbf");
+    let module = compile(p, Some(&certificate::path_for(&spec)), &Default::default())
+        .unwrap()
+        .module("linear2d.mpcbf");
     assert_eq!(module, committed_module());
     for forged in [
         "1000000000",

@@ -43,8 +43,8 @@ fn generated_code_names_only_what_validation_reserves() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     for name in ["linear2d", "double_integrator", "superellipse", "quadrotor"] {
         let spec = root.join(format!("specs/{name}.mpcbf"));
-        let (p, cert) = mpcbf_codegen::load_committed(&spec).unwrap();
-        let src = mpcbf_codegen::emit::module(&mpcbf_codegen::lower::lower(&p, &cert), "x");
+        let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
+        let (p, src) = (&compiled.problem, compiled.module("x"));
         let tokens: TokenStream = src.parse().expect("generated code tokenizes");
         let mut names = Vec::new();
         unqualified_capitals(tokens, &mut names);

@@ -19,9 +19,11 @@ pub mod model;
 pub mod stages;
 
 pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
+#[cfg(feature = "lab")]
+pub use controller::SubproblemData;
 pub use controller::{
-    BuildError, Controller, Plan, REACH_ROUNDS, Settings, Status, StepWork, Subproblem,
-    n_constraints, workspace_len,
+    BuildError, Controller, Plan, REACH_ROUNDS, Settings, Status, StepWork, n_constraints,
+    workspace_len,
 };
 pub use model::{
     Cost, Dims, Model, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube, backup_input, step_affine,

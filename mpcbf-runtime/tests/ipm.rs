@@ -94,7 +94,7 @@ fn an_unconstrained_quadratic_reaches_its_closed_form_optimum() {
             },
             x0,
         );
-        assert!(out.converged, "{out:?}");
+        assert!(out.converged(), "{out:?}");
         let u_star = -w * x0 / (1.0 + w);
         assert!(
             (u - u_star).abs() <= 1e-6,
@@ -116,7 +116,7 @@ fn an_active_constraint_holds_the_input_at_its_floor() {
         },
         1.0,
     );
-    assert!(out.converged, "{out:?}");
+    assert!(out.converged(), "{out:?}");
     assert!((u + 0.2).abs() <= 1e-6, "u = {u}");
     assert!(u >= -0.2 - 1e-8, "feasible to the residual tolerance");
 }
@@ -132,7 +132,7 @@ fn an_infeasible_problem_does_not_converge() {
         },
         1.0,
     );
-    assert!(!out.converged, "{out:?}");
+    assert!(out.termination.no_feasible_point(), "{out:?}");
 }
 
 /// `k` double integrators (`nx = 2k`, `nu = k`, dt = 0.1) over `n` stages,
@@ -244,7 +244,7 @@ fn sparse_products_give_the_dense_results_to_the_bit() {
         let x0: Vec<f64> = (0..2 * k).map(|i| 0.1 * i as f64 - 0.3).collect();
         let (fixed, u_fixed) = solve_chain(&mut Chain::new(k, 8), &x0, false);
         let (varying, u_varying) = solve_chain(&mut Chain::new(k, 8), &x0, true);
-        assert!(fixed.converged, "k = {k}: {fixed:?}");
+        assert!(fixed.converged(), "k = {k}: {fixed:?}");
         assert_eq!(fixed.iterations, varying.iterations, "k = {k}");
         assert_eq!(fixed.objective.to_bits(), varying.objective.to_bits());
         let bits = |u: &[f64]| u.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
@@ -318,7 +318,7 @@ fn split_steps_reach_the_same_optimum_from_a_cold_start_on_the_bounds() {
         };
         let (a, ua, _) = solve_chain_from(&mut Chain::new(k, n), &x0, false, &u0, &split, None);
         let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x0, false, &u0, &joint, None);
-        assert!(a.converged && b.converged, "k = {k}: {a:?} {b:?}");
+        assert!(a.converged() && b.converged(), "k = {k}: {a:?} {b:?}");
         assert!(
             (a.objective - b.objective).abs() <= 1e-6 * (1.0 + b.objective.abs()),
             "k = {k}: {} vs {}",
@@ -352,7 +352,7 @@ fn a_warm_start_takes_one_step_for_primal_and_dual_either_way() {
         &settings,
         None,
     );
-    assert!(first.converged, "{first:?}");
+    assert!(first.converged(), "{first:?}");
     // The next state, as a closed loop would meet it, from the same start.
     let x1 = vec![0.05; 2 * k];
     let joint = Settings {
@@ -368,7 +368,7 @@ fn a_warm_start_takes_one_step_for_primal_and_dual_either_way() {
         Some(&duals),
     );
     let (b, ub, _) = solve_chain_from(&mut Chain::new(k, n), &x1, false, &u, &joint, Some(&duals));
-    assert!(a.converged, "{a:?}");
+    assert!(a.converged(), "{a:?}");
     assert_eq!(a.iterations, b.iterations);
     assert_eq!(a.objective.to_bits(), b.objective.to_bits());
     let bits = |u: &[f64]| u.iter().map(|v| v.to_bits()).collect::<Vec<_>>();

@@ -19,10 +19,11 @@ use std::time::Instant;
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, workspace_len};
-use rand::Rng;
 use serde::Serialize;
 
-use crate::interp::Interpreted;
+pub use crate::plant::{Draw, Plant, PlantError, check_plant, continuous_step};
+use crate::plant::{disturb, disturbance_box};
+use mpcbf_codegen::Compiled;
 use mpcbf_codegen::certificate::{Certificate, Verified};
 
 /// Which controller a run uses.
@@ -111,195 +112,6 @@ pub struct Options {
     /// (`mpcbf_runtime::Settings::route`). Default `true`. The CBF-only
     /// baseline never does: it is the paper's, a horizon of one step.
     pub route: bool,
-}
-
-/// The plant a closed loop runs on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Plant {
-    /// The exact discrete-time model.
-    #[default]
-    Model,
-    /// The continuous-time vector field as the spec writes it
-    /// (`ẋ = f(x) + g(x)u`, or `A x + B u + c`), integrated over each
-    /// sample time by classic fourth-order Runge–Kutta in this many
-    /// substeps, the input held (the paper's Remark 1: the certificate
-    /// covers the discrete model, not this plant).
-    Continuous {
-        /// RK4 substeps per sample.
-        substeps: usize,
-    },
-}
-
-impl Plant {
-    /// The name in reports: `model` or `continuous`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Plant::Model => "model",
-            Plant::Continuous { .. } => "continuous",
-        }
-    }
-}
-
-/// Why a plant cannot be simulated for a spec.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum PlantError {
-    /// The spec gives its dynamics in discrete time: there is no
-    /// continuous-time field to integrate.
-    #[error(
-        "the spec's dynamics are in discrete time: there is no continuous-time plant to integrate"
-    )]
-    DiscreteTime,
-    /// Zero substeps.
-    #[error("the continuous plant needs at least one RK4 substep")]
-    NoSubsteps,
-}
-
-/// Checks that `plant` can be simulated for `problem`.
-pub fn check_plant(problem: &Problem, plant: Plant) -> Result<(), PlantError> {
-    match plant {
-        Plant::Model => Ok(()),
-        Plant::Continuous { substeps: 0 } => Err(PlantError::NoSubsteps),
-        Plant::Continuous { .. } => match (problem.dynamics.time, problem.discretization.dt) {
-            (mpcbf_dsl::model::Time::Continuous, Some(_)) => Ok(()),
-            _ => Err(PlantError::DiscreteTime),
-        },
-    }
-}
-
-/// `ẋ` of the spec's continuous-time field at `(x, u)`.
-fn field(problem: &Problem, x: &[f64], u: &[f64]) -> Vec<f64> {
-    match &problem.polynomial {
-        Some(p) => p.written.eval(x, u),
-        None => {
-            let m = &problem.dynamics.model;
-            (0..problem.n())
-                .map(|i| {
-                    m.c[i]
-                        + (0..problem.n()).map(|j| m.a[(i, j)] * x[j]).sum::<f64>()
-                        + (0..problem.m()).map(|j| m.b[(i, j)] * u[j]).sum::<f64>()
-                })
-                .collect()
-        }
-    }
-}
-
-/// One sample of the continuous plant: RK4 over `dt` in `substeps` steps
-/// with `u` held.
-pub fn continuous_step(problem: &Problem, x: &[f64], u: &[f64], substeps: usize) -> Vec<f64> {
-    let dt = problem.discretization.dt.unwrap_or(0.0);
-    let h = dt / substeps.max(1) as f64;
-    let axpy = |x: &[f64], k: &[f64], a: f64| -> Vec<f64> {
-        x.iter().zip(k).map(|(x, k)| x + a * k).collect()
-    };
-    let mut x = x.to_vec();
-    for _ in 0..substeps.max(1) {
-        let k1 = field(problem, &x, u);
-        let k2 = field(problem, &axpy(&x, &k1, h / 2.0), u);
-        let k3 = field(problem, &axpy(&x, &k2, h / 2.0), u);
-        let k4 = field(problem, &axpy(&x, &k3, h), u);
-        for i in 0..x.len() {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-    }
-    x
-}
-
-/// How a step's disturbance is drawn from its box.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Draw {
-    /// Uniformly.
-    #[default]
-    Uniform,
-    /// A random vertex (each state at its lower or upper bound).
-    Vertex,
-    /// The worst vertex for safety: the one that leaves the least
-    /// safe-set margin after the step (a greedy adversary that pushes
-    /// towards the nearest constraint every step).
-    Adversarial,
-}
-
-impl Draw {
-    /// The name in reports and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Draw::Uniform => "uniform",
-            Draw::Vertex => "vertex",
-            Draw::Adversarial => "adversarial",
-        }
-    }
-}
-
-/// Vertices the adversary tries per step at most; a box with more has a
-/// random sample of this many examined.
-const MAX_ADVERSARY_VERTICES: usize = 1 << 10;
-
-/// The disturbance box of a run: `[lower, upper]` per state, or `None` for
-/// the exact model.
-fn disturbance_box(problem: &Problem, opts: &Options) -> Option<(Vec<f64>, Vec<f64>)> {
-    let n = problem.n();
-    let (lo, hi) = if opts.from_spec {
-        let w = problem.disturbance.as_ref()?;
-        (w.lower.clone(), w.upper.clone())
-    } else {
-        (vec![-opts.disturbance; n], vec![opts.disturbance; n])
-    };
-    lo.iter().zip(&hi).any(|(l, h)| h > l).then_some((lo, hi))
-}
-
-/// Adds one step's disturbance to `next`.
-fn disturb(
-    problem: &Problem,
-    opts: &Options,
-    (lo, hi): (&[f64], &[f64]),
-    rng: &mut rand_chacha::ChaCha8Rng,
-    next: &mut [f64],
-) {
-    match opts.draw {
-        // The historical formula for `[−d, d]`, so that earlier runs repeat.
-        Draw::Uniform if !opts.from_spec => {
-            for v in next.iter_mut() {
-                *v += opts.disturbance * (2.0 * rng.random::<f64>() - 1.0);
-            }
-        }
-        Draw::Uniform => {
-            for ((v, l), h) in next.iter_mut().zip(lo).zip(hi) {
-                *v += l + (h - l) * rng.random::<f64>();
-            }
-        }
-        Draw::Vertex => {
-            for ((v, l), h) in next.iter_mut().zip(lo).zip(hi) {
-                *v += if rng.random::<bool>() { *h } else { *l };
-            }
-        }
-        Draw::Adversarial => {
-            let free: Vec<usize> = (0..lo.len()).filter(|&i| hi[i] > lo[i]).collect();
-            let count = 1usize.checked_shl(free.len() as u32).unwrap_or(usize::MAX);
-            let vertex = |bits: usize, out: &mut Vec<f64>| {
-                out.clear();
-                out.extend(next.iter().zip(lo).map(|(v, l)| v + l));
-                for (b, &i) in free.iter().enumerate() {
-                    if bits >> b & 1 == 1 {
-                        out[i] += hi[i] - lo[i];
-                    }
-                }
-            };
-            let mut best = (f64::INFINITY, next.to_vec());
-            let mut cand = Vec::with_capacity(next.len());
-            for t in 0..count.min(MAX_ADVERSARY_VERTICES) {
-                let bits = if count <= MAX_ADVERSARY_VERTICES {
-                    t
-                } else {
-                    rng.random::<u64>() as usize
-                };
-                vertex(bits, &mut cand);
-                let m = problem.safe_margin(&cand);
-                if m < best.0 {
-                    best = (m, cand.clone());
-                }
-            }
-            next.copy_from_slice(&best.1);
-        }
-    }
 }
 
 impl Default for Options {
@@ -552,37 +364,12 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// Runs one closed loop on the exact discretized model.
-pub fn run(
-    problem: &Problem,
-    cert: &Verified<Certificate>,
-    kind: Kind,
-    start: &Start,
-    opts: &Options,
-) -> (RunReport, Trace) {
-    run_on(
-        &Interpreted::new(problem, cert),
-        problem,
-        cert,
-        kind,
-        start,
-        opts,
-    )
-}
-
-/// [`run`] on a model already built from `problem` and `cert`: commands
-/// that run many closed loops build it once, since lowering includes the
-/// island graph's probes (tens of milliseconds with dozens of islands).
-pub fn run_on(
-    model: &Interpreted,
-    problem: &Problem,
-    cert: &Verified<Certificate>,
-    kind: Kind,
-    start: &Start,
-    opts: &Options,
-) -> (RunReport, Trace) {
+/// Runs one closed loop of a compiled spec on its plant (the exact
+/// discretized model unless `opts` says otherwise).
+pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunReport, Trace) {
+    let (problem, cert) = (&c.problem, &c.certificate);
     let horizon = kind.horizon(problem, opts);
-    let model = model.clone().with_horizon(horizon);
+    let model = c.model().with_horizon(horizon);
     let d = model.dims();
     let mut buf = vec![0.0; workspace_len(d)];
     let settings = Settings {

@@ -1,13 +1,11 @@
 //! `compare`: every controller on every scenario of a spec, as one table
 //! in Markdown and JSON.
 
-use mpcbf_dsl::Problem;
 use serde::Serialize;
 
-use crate::closed_loop::{Kind, Options, RunReport, Start, Trace, run_on};
-use crate::interp::Interpreted;
+use crate::closed_loop::{Kind, Options, RunReport, Start, Trace, run};
 use crate::parallel::{self, Progress};
-use mpcbf_codegen::certificate::{Certificate, Verified};
+use mpcbf_codegen::Compiled;
 
 /// The comparison of one spec.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -25,8 +23,7 @@ pub struct Comparison {
 /// called after each run with (done, total). Returns the table and the
 /// traces in the order start by start, kind by kind.
 pub fn compare(
-    problem: &Problem,
-    cert: &Verified<Certificate>,
+    c: &Compiled,
     starts: &[Start],
     kinds: &[Kind],
     opts: &Options,
@@ -36,17 +33,12 @@ pub fn compare(
         .iter()
         .flat_map(|s| kinds.iter().map(move |k| (s, *k)))
         .collect();
-    let model = Interpreted::new(problem, cert);
-    let (runs, traces) = parallel::map(
-        &jobs,
-        |(start, kind)| run_on(&model, problem, cert, *kind, start, opts),
-        progress,
-    )
-    .into_iter()
-    .unzip();
+    let (runs, traces) = parallel::map(&jobs, |(start, kind)| run(c, *kind, start, opts), progress)
+        .into_iter()
+        .unzip();
     (
         Comparison {
-            system: problem.name.clone(),
+            system: c.problem.name.clone(),
             goal_tol: opts.goal_tol,
             runs,
         },

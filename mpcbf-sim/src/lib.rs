@@ -4,10 +4,15 @@
 //! compiling them. Firmware never depends on it; `mpcbf-codegen`, which
 //! build scripts use, does not either.
 //!
+//! Every entry point takes an [`mpcbf_codegen::Compiled`] spec, so a command
+//! compiles (and probes the island graph) once.
+//!
 //! - [`interp`]: the runtime's `Model` over a spec's lowered data (it
-//!   lives in `mpcbf-codegen`, whose island graph probes it);
-//! - [`closed_loop`]: closed loops on the exact discretized model, with the
-//!   baselines of the paper (classic MPC, long-horizon MPC, CBF-only);
+//!   lives in `mpcbf-codegen`, whose `route` pass probes it);
+//! - [`closed_loop`]: closed loops with the baselines of the paper (classic
+//!   MPC, long-horizon MPC, CBF-only);
+//! - [`plant`]: the plant a loop runs on (the exact model or the
+//!   continuous-time field) and the disturbances drawn per step;
 //! - [`compare`]: every controller on every scenario, as one table;
 //! - [`region`]: the sampling box, grids and random safe starts;
 //! - [`roa`] and [`montecarlo`]: the region-of-attraction map and random
@@ -23,13 +28,13 @@ pub mod closed_loop;
 pub mod compare;
 pub mod montecarlo;
 pub mod parallel;
+pub mod plant;
 pub mod plot;
 #[cfg(feature = "solver")]
 pub mod reference;
 pub mod region;
 pub mod roa;
 
-pub use closed_loop::{
-    Draw, Kind, Options, Plant, RunReport, Start, Trace, run, run_on, scenarios,
-};
+pub use closed_loop::{Draw, Kind, Options, Plant, RunReport, Start, Trace, run, scenarios};
+pub use mpcbf_codegen::Compiled;
 pub use mpcbf_codegen::interp::{self, Interpreted};

@@ -2,14 +2,12 @@
 //! inputs), recursive feasibility, goal reach and the solve-time
 //! distribution. The report is a public JSON contract (docs/simulate.md).
 
-use mpcbf_codegen::certificate::{Certificate, Verified};
-use mpcbf_dsl::Problem;
+use mpcbf_codegen::Compiled;
 use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::Status;
 use serde::Serialize;
 
-use crate::closed_loop::{Kind, Options, Start, run_on};
-use crate::interp::Interpreted;
+use crate::closed_loop::{Kind, Options, Start, run};
 use crate::parallel::{self, Progress};
 use crate::region;
 
@@ -85,14 +83,14 @@ fn certified(s: &Status) -> bool {
 /// MPCBF from `runs` random safe starts drawn with `seed`, `steps` steps
 /// each, in parallel. `progress(done, total)` is called after each run.
 pub fn run_many(
-    problem: &Problem,
-    cert: &Verified<Certificate>,
+    c: &Compiled,
     runs: usize,
     seed: u64,
     steps: usize,
     opts: &Options,
     progress: Progress<'_>,
 ) -> MonteCarlo {
+    let (problem, cert) = (&c.problem, &c.certificate);
     let bounds = region::bounds(problem, cert);
     let starts = region::random_safe_starts(problem, &bounds, runs, seed);
     let opts = Options {
@@ -103,7 +101,6 @@ pub fn run_many(
     let (mut violations, mut certified_violations) = (0, 0);
     let (mut verified, mut feasible, mut reached) = (0, 0, 0);
     let labelled: Vec<(usize, &Vec<f64>)> = starts.iter().enumerate().collect();
-    let model = Interpreted::new(problem, cert);
     let finished = parallel::map(
         &labelled,
         |(i, x0)| {
@@ -114,7 +111,7 @@ pub fn run_many(
                 u_ref: None,
                 steps,
             };
-            run_on(&model, problem, cert, Kind::Mpcbf, &start, &opts)
+            run(c, Kind::Mpcbf, &start, &opts)
         },
         progress,
     );

@@ -1,5 +1,5 @@
 //! The runtime's convex subproblem, rebuilt for Clarabel from the same data
-//! ([`mpcbf_runtime::Subproblem`]): the reference that tests check the
+//! ([`mpcbf_runtime::SubproblemData`]): the reference that tests check the
 //! online solver's optimality against and that benchmarks time it against.
 //! It is built independently of the runtime's stage form: condensed, in the
 //! inputs only, with nalgebra.
@@ -10,7 +10,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use mpcbf_runtime::{Model, SafeKind, Subproblem};
+use mpcbf_runtime::{Model, SafeKind, SubproblemData};
 use nalgebra::{DMatrix, DVector};
 
 /// The condensed prediction `x_k = F_k U + e_k`, k = 0..N, from the model.
@@ -36,7 +36,7 @@ fn condense<M: Model>(m: &M, x0: &[f64]) -> (Vec<DMatrix<f64>>, Vec<DVector<f64>
 /// stage form.
 fn cost<M: Model>(
     m: &M,
-    sp: &Subproblem<'_>,
+    sp: &SubproblemData<'_>,
     fs: &[DMatrix<f64>],
     es: &[DVector<f64>],
 ) -> (DMatrix<f64>, DVector<f64>, f64) {
@@ -82,7 +82,7 @@ fn cost<M: Model>(
 
 /// Objective (the eq. 9 cost) and solution, if Clarabel solves it to full
 /// accuracy.
-pub fn solve<M: Model>(m: &M, sp: &Subproblem<'_>, set: usize) -> Option<(f64, Vec<f64>)> {
+pub fn solve<M: Model>(m: &M, sp: &SubproblemData<'_>, set: usize) -> Option<(f64, Vec<f64>)> {
     let d = m.dims();
     let (nx, nu, n) = (d.nx, d.nu, d.horizon);
     let nv = n * nu;

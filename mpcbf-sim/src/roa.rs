@@ -2,13 +2,11 @@
 //! over the first two states (the others at the goal), and how each run
 //! ended. The report is a public JSON contract (docs/simulate.md).
 
-use mpcbf_codegen::certificate::{Certificate, Verified};
-use mpcbf_dsl::Problem;
+use mpcbf_codegen::Compiled;
 use mpcbf_dsl::model::Mode;
 use serde::Serialize;
 
-use crate::closed_loop::{Kind, Options, Start, run_on};
-use crate::interp::Interpreted;
+use crate::closed_loop::{Kind, Options, Start, run};
 use crate::parallel::{self, Progress};
 use crate::region::{self, Bounds};
 
@@ -76,14 +74,14 @@ pub struct RoaRow {
 /// least 2) for `steps` steps, in parallel. `progress(done, total)` is
 /// called after each run.
 pub fn map(
-    problem: &Problem,
-    cert: &Verified<Certificate>,
+    c: &Compiled,
     g: usize,
     steps: usize,
     opts: &Options,
     progress: Progress<'_>,
 ) -> RoaReport {
     let g = g.max(2);
+    let (problem, cert) = (&c.problem, &c.certificate);
     let bounds = region::bounds(problem, cert);
     let points = region::grid(problem, &bounds, g);
     let opts = Options {
@@ -95,7 +93,6 @@ pub fn map(
         .iter()
         .flat_map(|k| points.iter().filter(|(_, s)| *s).map(move |(x, _)| (*k, x)))
         .collect();
-    let model = Interpreted::new(problem, cert);
     let results = parallel::map(
         &jobs,
         |(kind, x)| {
@@ -106,7 +103,7 @@ pub fn map(
                 u_ref: None,
                 steps,
             };
-            let (r, _) = run_on(&model, problem, cert, *kind, &start, &opts);
+            let (r, _) = run(c, *kind, &start, &opts);
             if r.violations > 0 {
                 Outcome::Violated
             } else if r.goal_reached_at.is_some() {

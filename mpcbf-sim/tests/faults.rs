@@ -69,8 +69,9 @@ fn closed_loop(
 /// plan is kept, so the loop resumes certified once the sensor recovers.
 #[test]
 fn non_finite_states_are_reported_and_bounded() {
-    let (p, cert) = load("linear2d");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("linear2d");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let start = p.scenarios[0].x0.clone();
     let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
     let statuses = closed_loop(&p, &m, Settings::default(), &start, 60, |k, _, x| {
@@ -95,8 +96,9 @@ fn non_finite_states_are_reported_and_bounded() {
 /// says `NotCertified`, and control resumes once the state is safe again.
 #[test]
 fn states_outside_the_safe_set_are_not_certified() {
-    let (p, cert) = load("linear2d");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("linear2d");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let d = m.dims();
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
@@ -126,8 +128,9 @@ fn states_outside_the_safe_set_are_not_certified() {
 /// safe; where a plan fails, the fallback or a set's law steps in.
 #[test]
 fn iteration_cap_hit_at_every_step_stays_safe() {
-    let (p, cert) = load("linear2d");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("linear2d");
+    let (p, cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let d = m.dims();
     let mut settings = Settings::default();
     settings.solver.max_iter = 1;
@@ -153,8 +156,9 @@ fn iteration_cap_hit_at_every_step_stays_safe() {
 /// falls back to a set's law, with bounded inputs and the loop safe.
 #[test]
 fn corrupted_warm_start_is_never_applied() {
-    let (p, cert) = load("linear2d");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("linear2d");
+    let (p, cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let x0 = cert.get().sets[0].center.clone();
     for value in [f64::NAN, f64::INFINITY, -1e300, 1e3] {
         let statuses = closed_loop(&p, &m, Settings::default(), &x0, 80, |k, c, _| {
@@ -188,7 +192,8 @@ fn corrupted_warm_start_is_never_applied() {
 #[test]
 fn model_mismatch_is_reported_not_hidden() {
     for name in ["linear2d", "double_integrator"] {
-        let (p, cert) = load(name);
+        let compiled = load(name);
+        let (p, _cert) = (&compiled.problem, &compiled.certificate);
         for d in [1e-3, 1e-2] {
             for start in sim::scenarios(&p) {
                 let opts = Options {
@@ -196,7 +201,7 @@ fn model_mismatch_is_reported_not_hidden() {
                     seed: 7,
                     ..Options::default()
                 };
-                let (r, t) = sim::run(&p, &cert, Kind::Mpcbf, &start, &opts);
+                let (r, t) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
                 assert_eq!(r.disturbance, d);
                 for u in &t.inputs {
                     assert_bounded(&p, u, &format!("{name}/{} d = {d}", start.label));
@@ -207,12 +212,12 @@ fn model_mismatch_is_reported_not_hidden() {
         }
     }
     // The same run without the disturbance is the exact-model run.
-    let (p, cert) = load("linear2d");
+    let compiled = load("linear2d");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
     let start = sim::scenarios(&p).remove(0);
-    let (exact, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+    let (exact, _) = sim::run(&compiled, Kind::Mpcbf, &start, &Options::default());
     let (zero, _) = sim::run(
-        &p,
-        &cert,
+        &compiled,
         Kind::Mpcbf,
         &start,
         &Options {
@@ -223,8 +228,7 @@ fn model_mismatch_is_reported_not_hidden() {
     );
     assert_eq!(exact.final_state, zero.final_state);
     let (disturbed, _) = sim::run(
-        &p,
-        &cert,
+        &compiled,
         Kind::Mpcbf,
         &start,
         &Options {

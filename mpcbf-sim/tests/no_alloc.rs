@@ -7,7 +7,6 @@ use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
-use mpcbf_sim::Interpreted;
 
 struct Counting;
 
@@ -51,7 +50,7 @@ fn step_and_filter_do_not_allocate() {
         let src = std::fs::read_to_string(root.join(format!("specs/{name}.mpcbf"))).unwrap();
         let p = mpcbf_dsl::compile(&src, name).unwrap();
         let (cert, _) = mpcbf_codegen::synth::synthesize(&p, &Default::default()).unwrap();
-        let m = Interpreted::new(&p, &cert);
+        let m = synthesized(p.clone(), cert).model();
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
@@ -92,4 +91,15 @@ fn step_and_filter_do_not_allocate() {
 
 fn k_probe() -> u64 {
     42
+}
+
+/// A freshly synthesized certificate, compiled (lowered and routed).
+fn synthesized(
+    p: mpcbf_dsl::Problem,
+    cert: mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) -> mpcbf_codegen::Compiled {
+    let provenance = mpcbf_codegen::Provenance::Synthesized {
+        replaced_stale: false,
+    };
+    mpcbf_codegen::Compiled::new(p, cert, provenance, Vec::new())
 }

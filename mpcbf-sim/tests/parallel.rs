@@ -16,13 +16,14 @@ fn on<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 
 #[test]
 fn reports_do_not_depend_on_the_number_of_threads() {
-    let (p, cert) = load("linear2d");
+    let compiled = load("linear2d");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
     let opts = Options {
         disturbance: 1e-3,
         ..Options::default()
     };
     let none = &|_: usize, _: usize| {};
-    let roa = |t| on(t, || roa::map(&p, &cert, 5, 30, &opts, none));
+    let roa = |t| on(t, || roa::map(&compiled, 5, 30, &opts, none));
     let (a, b) = (roa(1), roa(4));
     let cells = |r: &roa::RoaReport| -> Vec<Vec<&str>> {
         r.controllers.iter().map(|c| c.cells.clone()).collect()
@@ -33,7 +34,7 @@ fn reports_do_not_depend_on_the_number_of_threads() {
         "the map ran"
     );
 
-    let mc = |t| on(t, || montecarlo::run_many(&p, &cert, 8, 3, 30, &opts, none));
+    let mc = |t| on(t, || montecarlo::run_many(&compiled, 8, 3, 30, &opts, none));
     let (a, b) = (mc(1), mc(4));
     let tally = |m: &montecarlo::MonteCarlo| {
         (
@@ -52,7 +53,7 @@ fn reports_do_not_depend_on_the_number_of_threads() {
     let starts = mpcbf_sim::scenarios(&p);
     let cmp = |t| {
         on(t, || {
-            let (c, traces) = compare::compare(&p, &cert, &starts, &Kind::ALL, &opts, none);
+            let (c, traces) = compare::compare(&compiled, &starts, &Kind::ALL, &opts, none);
             let states: Vec<Vec<Vec<f64>>> = traces.into_iter().map(|t| t.states).collect();
             let costs: Vec<(String, String, u64)> = c
                 .runs

@@ -9,7 +9,7 @@ mod common;
 use common::load;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::closed_loop::{Plant, check_plant, continuous_step};
-use mpcbf_sim::{self as sim, Interpreted, Kind, Options};
+use mpcbf_sim::{self as sim, Kind, Options};
 
 const SPECS: [&str; 2] = ["van_der_pol", "rigid_body"];
 
@@ -27,10 +27,11 @@ fn certified(s: &Status) -> bool {
 #[test]
 fn every_scenario_is_safe_and_recursively_feasible() {
     for name in SPECS {
-        let (p, cert) = load(name);
+        let compiled = load(name);
+        let (p, _cert) = (&compiled.problem, &compiled.certificate);
         for start in sim::scenarios(&p) {
             for kind in [Kind::Mpcbf, Kind::Classic, Kind::Cbf] {
-                let (r, t) = sim::run(&p, &cert, kind, &start, &Options::default());
+                let (r, t) = sim::run(&compiled, kind, &start, &Options::default());
                 assert_eq!(
                     r.violations, 0,
                     "{name}/{}/{}: {r:?}",
@@ -64,7 +65,7 @@ fn every_scenario_is_safe_and_recursively_feasible() {
         // The goal of the Van der Pol spec is reached from every scenario.
         if name == "van_der_pol" {
             for start in sim::scenarios(&p) {
-                let (r, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+                let (r, _) = sim::run(&compiled, Kind::Mpcbf, &start, &Options::default());
                 assert!(r.goal_reached_at.is_some(), "{}: {r:?}", start.label);
             }
         }
@@ -79,8 +80,9 @@ fn every_scenario_is_safe_and_recursively_feasible() {
 #[test]
 fn solver_failure_falls_back_to_the_polynomial_laws() {
     for name in SPECS {
-        let (p, cert) = load(name);
-        let m = Interpreted::new(&p, &cert);
+        let compiled = load(name);
+        let (p, _cert) = (&compiled.problem, &compiled.certificate);
+        let m = compiled.model();
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
@@ -123,8 +125,9 @@ fn solver_failure_falls_back_to_the_polynomial_laws() {
 /// a set's local law takes over directly (`BackupLaw`), certified.
 #[test]
 fn a_corrupted_plan_hands_over_to_the_local_law() {
-    let (p, cert) = load("van_der_pol");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("van_der_pol");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let d = m.dims();
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
@@ -149,8 +152,9 @@ fn a_corrupted_plan_hands_over_to_the_local_law() {
 /// claim, checked here on the runtime's own `local_law`).
 #[test]
 fn polynomial_local_laws_keep_their_sets() {
-    let (p, cert) = load("van_der_pol");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("van_der_pol");
+    let (_p, _cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let d = m.dims();
     let mut rng = sim::region::rng(3);
     let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
@@ -188,9 +192,10 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
         plant,
         ..Options::default()
     };
-    let (p, cert) = load("van_der_pol");
+    let compiled = load("van_der_pol");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
     for start in sim::scenarios(&p) {
-        let (r, _) = sim::run(&p, &cert, Kind::Mpcbf, &start, &opts);
+        let (r, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
         assert_eq!(r.plant, "continuous");
         assert!(
             r.plant_gap > 1e-6 && r.plant_gap < 1e-1,
@@ -199,8 +204,9 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
             r.plant_gap
         );
     }
-    let (p, cert) = load("linear2d");
-    let (r, _) = sim::run(&p, &cert, Kind::Mpcbf, &sim::scenarios(&p)[0], &opts);
+    let compiled = load("linear2d");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
+    let (r, _) = sim::run(&compiled, Kind::Mpcbf, &sim::scenarios(&p)[0], &opts);
     assert!(r.plant_gap < 1e-12, "linear2d: gap {}", r.plant_gap);
     // RK4 converges at order 4: halving the substep cuts one sample's
     // error against a fine reference by about 16.
@@ -228,7 +234,7 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
 }
 
 fn p_vdp() -> mpcbf_dsl::Problem {
-    load("van_der_pol").0
+    load("van_der_pol").problem
 }
 
 /// The region-of-attraction map and Monte Carlo on a polynomial spec
@@ -236,8 +242,9 @@ fn p_vdp() -> mpcbf_dsl::Problem {
 /// no certified input is followed by a violation.
 #[test]
 fn roa_and_monte_carlo_run_on_polynomial_specs() {
-    let (p, cert) = load("van_der_pol");
-    let roa = sim::roa::map(&p, &cert, 5, 60, &Options::default(), &|_, _| {});
+    let compiled = load("van_der_pol");
+    let (_p, _cert) = (&compiled.problem, &compiled.certificate);
+    let roa = sim::roa::map(&compiled, 5, 60, &Options::default(), &|_, _| {});
     let mpcbf = roa
         .controllers
         .iter()
@@ -245,7 +252,7 @@ fn roa_and_monte_carlo_run_on_polynomial_specs() {
         .unwrap();
     assert_eq!(mpcbf.violated, 0, "{mpcbf:?}");
     assert!(mpcbf.reached + mpcbf.safe > 0, "{mpcbf:?}");
-    let mc = sim::montecarlo::run_many(&p, &cert, 40, 5, 60, &Options::default(), &|_, _| {});
+    let mc = sim::montecarlo::run_many(&compiled, 40, 5, 60, &Options::default(), &|_, _| {});
     assert_eq!(mc.violations_under_certified_inputs, 0);
     assert_eq!(mc.violations, 0);
     assert_eq!(mc.runs, 40);
@@ -261,8 +268,9 @@ fn roa_and_monte_carlo_run_on_polynomial_specs() {
 /// and certified control again once the measurement is sane.
 #[test]
 fn bad_measurements_are_reported_on_a_polynomial_controller() {
-    let (p, cert) = load("van_der_pol");
-    let m = Interpreted::new(&p, &cert);
+    let compiled = load("van_der_pol");
+    let (p, _cert) = (&compiled.problem, &compiled.certificate);
+    let m = compiled.model();
     let d = m.dims();
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();

@@ -11,7 +11,7 @@ mod common;
 use common::load;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::closed_loop::{Draw, Kind, Options, run};
-use mpcbf_sim::{Interpreted, montecarlo};
+use mpcbf_sim::montecarlo;
 
 fn runs() -> usize {
     std::env::var("MPCBF_ROBUST_RUNS")
@@ -35,10 +35,11 @@ fn spec_draw(draw: Draw) -> Options {
 #[test]
 fn no_violation_under_certified_inputs_for_any_draw() {
     for (name, steps) in [("linear2d_robust", 150), ("double_integrator_robust", 60)] {
-        let (p, cert) = load(name);
+        let compiled = load(name);
+        let (_p, _cert) = (&compiled.problem, &compiled.certificate);
         for draw in [Draw::Uniform, Draw::Adversarial] {
             let mc =
-                montecarlo::run_many(&p, &cert, runs(), 7, steps, &spec_draw(draw), &|_, _| {});
+                montecarlo::run_many(&compiled, runs(), 7, steps, &spec_draw(draw), &|_, _| {});
             assert_eq!(mc.runs, runs(), "{name}: safe starts were found");
             assert_eq!(
                 mc.violations_under_certified_inputs,
@@ -62,11 +63,12 @@ fn no_violation_under_certified_inputs_for_any_draw() {
 #[test]
 fn the_nominal_controller_violates_where_the_robust_one_does_not() {
     for name in ["linear2d_robust", "double_integrator_robust"] {
-        let (p, cert) = load(name);
+        let compiled = load(name);
+        let (p, _cert) = (&compiled.problem, &compiled.certificate);
         let opts = spec_draw(Draw::Adversarial);
         let mut nominal_violations = 0;
         for start in mpcbf_sim::scenarios(&p) {
-            let (robust, trace) = run(&p, &cert, Kind::Mpcbf, &start, &opts);
+            let (robust, trace) = run(&compiled, Kind::Mpcbf, &start, &opts);
             assert_eq!(robust.violations, 0, "{name} {}: robust MPCBF", start.label);
             assert!(
                 trace
@@ -76,7 +78,7 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
                     .all(|s| s.is_robust()),
                 "{name}: a certified robust status"
             );
-            let (nominal, trace) = run(&p, &cert, Kind::MpcbfNominal, &start, &opts);
+            let (nominal, trace) = run(&compiled, Kind::MpcbfNominal, &start, &opts);
             assert!(trace.statuses.iter().all(|s| !s.is_robust()));
             // Unsafe states right after a certified (nominal) input.
             nominal_violations += trace
@@ -103,8 +105,9 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
 #[test]
 fn the_corrected_shift_survives_the_adversary() {
     for name in ["linear2d_robust", "double_integrator_robust"] {
-        let (p, cert) = load(name);
-        let m = Interpreted::new(&p, &cert);
+        let compiled = load(name);
+        let (p, _cert) = (&compiled.problem, &compiled.certificate);
+        let m = compiled.model();
         let d = m.dims();
         let w = p.disturbance.clone().unwrap();
         let mut buf = vec![0.0; workspace_len(d)];

@@ -14,7 +14,7 @@ fn load(name: &str) -> (Problem, Interpreted) {
     let path = root.join("specs").join(format!("{name}.mpcbf"));
     let p = mpcbf_dsl::compile(&std::fs::read_to_string(path).unwrap(), name).unwrap();
     let (cert, _) = synthesize(&p, &Options::default()).unwrap();
-    let m = Interpreted::new(&p, &cert);
+    let m = synthesized(p.clone(), cert).model();
     (p, m)
 }
 
@@ -345,4 +345,15 @@ fn split_cold_steps_solve_the_same_subproblems_in_fewer_iterations() {
             "{name}: {its_split} iterations with split steps, {its_joint} without"
         );
     }
+}
+
+/// A freshly synthesized certificate, compiled (lowered and routed).
+fn synthesized(
+    p: mpcbf_dsl::Problem,
+    cert: mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) -> mpcbf_codegen::Compiled {
+    let provenance = mpcbf_codegen::Provenance::Synthesized {
+        replaced_stale: false,
+    };
+    mpcbf_codegen::Compiled::new(p, cert, provenance, Vec::new())
 }

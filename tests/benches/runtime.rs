@@ -88,7 +88,7 @@ fn bench_subproblem<M: Model + Clone>(
         sp.solution.to_vec(),
     ];
     let s = Settings::default();
-    let data = mpcbf_runtime::Subproblem {
+    let data = mpcbf_runtime::SubproblemData {
         state: &owned[0],
         previous_input: None,
         reference: &owned[1],

@@ -20,7 +20,7 @@
 
 use std::hash::{DefaultHasher, Hash, Hasher};
 
-use mpcbf_sim::{Interpreted, Kind, Options};
+use mpcbf_sim::{Kind, Options};
 
 fn main() {
     let only: Vec<String> = std::env::args().skip(1).collect();
@@ -34,11 +34,9 @@ fn main() {
         if !only.is_empty() && !only.contains(&name) {
             continue;
         }
-        let (problem, cert) = mpcbf_codegen::load_committed(&path).expect("the spec loads");
-        let model = Interpreted::new(&problem, &cert);
-        for start in mpcbf_sim::scenarios(&problem) {
-            let (report, trace) =
-                mpcbf_sim::run_on(&model, &problem, &cert, Kind::Mpcbf, &start, &opts);
+        let compiled = mpcbf_codegen::compile_committed(&path).expect("the spec loads");
+        for start in mpcbf_sim::scenarios(&compiled.problem) {
+            let (report, trace) = mpcbf_sim::run(&compiled, Kind::Mpcbf, &start, &opts);
             let sub: usize = trace.work.iter().map(|w| w.subproblems).sum();
             let it: usize = trace.work.iter().map(|w| w.iterations).sum();
             let most = trace.work.iter().map(|w| w.iterations).max().unwrap_or(0);

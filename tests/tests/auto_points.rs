@@ -157,9 +157,9 @@ fn parallel_synthesis_is_deterministic() {
 /// crosses to the goal, safely; tracking the goal alone it does not.
 #[test]
 fn the_maze_is_crossed_to_its_goal() {
-    let (p, cert) = mpcbf_codegen::load_committed(&root().join("specs/maze.mpcbf")).unwrap();
-    let start = scenarios(&p).remove(0);
-    let (on, _) = run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+    let maze = mpcbf_codegen::compile_committed(&root().join("specs/maze.mpcbf")).unwrap();
+    let start = scenarios(&maze.problem).remove(0);
+    let (on, _) = run(&maze, Kind::Mpcbf, &start, &Options::default());
     assert_eq!((on.violations, on.infeasible_steps), (0, 0));
     assert!(on.goal_reached_at.is_some(), "{on:?}");
     assert!(on.islands.len() >= 5, "{:?}", on.islands);
@@ -167,7 +167,7 @@ fn the_maze_is_crossed_to_its_goal() {
         route: false,
         ..Options::default()
     };
-    let (off, _) = run(&p, &cert, Kind::Mpcbf, &start, &off);
+    let (off, _) = run(&maze, Kind::Mpcbf, &start, &off);
     assert_eq!(off.violations, 0);
     assert!(off.goal_reached_at.is_none());
 }

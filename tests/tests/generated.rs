@@ -3,28 +3,16 @@
 //! model is the interpreted model (same numbers to 1e-12).
 
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
-use mpcbf_sim::Interpreted;
 use mpcbf_tests::generated;
 use mpcbf_tests::{relative, root, specs};
 use rand::Rng;
 
-fn emitted(
-    name: &str,
-) -> (
-    mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-    String,
-) {
+/// A spec compiled with its committed certificate, and its emitted module.
+fn emitted(name: &str) -> (mpcbf_codegen::Compiled, String) {
     let path = root().join("specs").join(format!("{name}.mpcbf"));
-    let p = mpcbf_codegen::load(&path).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&path)).unwrap();
-    let v = mpcbf_codegen::verify::verify(&p, cert).unwrap();
-    let src = mpcbf_codegen::emit::module(
-        &mpcbf_codegen::lower::lower(&p, &v),
-        &format!("{name}.mpcbf"),
-    );
-    (p, v, src)
+    let compiled = mpcbf_codegen::compile_committed(&path).unwrap();
+    let src = compiled.module(&format!("{name}.mpcbf"));
+    (compiled, src)
 }
 
 #[test]
@@ -74,7 +62,7 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
         "a spec in specs/ has no compiled module in tests/src/lib.rs"
     );
     for (name, text) in compiled {
-        let (_, _, src) = emitted(name);
+        let (_, src) = emitted(name);
         assert_eq!(
             src, text,
             "{name}: the compiled module differs from the emitter's output"
@@ -91,8 +79,8 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
 fn generation_is_deterministic() {
     for path in specs() {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
-        let (_, _, a) = emitted(&name);
-        let (_, _, b) = emitted(&name);
+        let (_, a) = emitted(&name);
+        let (_, b) = emitted(&name);
         assert_eq!(a, b, "{}", relative(&path));
     }
 }
@@ -111,8 +99,8 @@ fn close(a: &[f64], b: &[f64], what: &str) {
 /// controllers, fed the same states, apply the same inputs to 1e-12 with the
 /// same status.
 fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, settings: Settings) {
-    let (p, cert, _) = emitted(name);
-    let interp = Interpreted::new(&p, &cert);
+    let (compiled, _) = emitted(name);
+    let (p, interp) = (&compiled.problem, compiled.model());
     let d = interp.dims();
     assert_eq!(gen_model.dims(), d);
     // The lab's seeded generator, so failures reproduce.
@@ -324,8 +312,8 @@ fn generated_storage_runs_a_closed_loop() {
 #[test]
 fn polynomial_closed_loops_are_identical_for_1000_steps() {
     fn closed_loop<G: Model + Clone>(name: &str, gen_model: G) {
-        let (p, cert, _) = emitted(name);
-        let interp = Interpreted::new(&p, &cert);
+        let (compiled, _) = emitted(name);
+        let (p, interp) = (&compiled.problem, compiled.model());
         let d = interp.dims();
         let mut buf1 = vec![0.0; workspace_len(d)];
         let mut buf2 = vec![0.0; workspace_len(d)];

@@ -6,6 +6,10 @@
 //! links only if the optimizer removed every panic path (docs/runtime.md).
 //! The canary build adds one out-of-bounds index and must fail, so a link
 //! that succeeds means something.
+//!
+//! The same package holds the zero-allocation check of the generated
+//! steps, so both build as firmware does: without the runtime's `lab`
+//! feature, which this workspace's lab crates turn on.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -53,4 +57,21 @@ fn the_step_path_links_without_a_panic_handler() {
         "{}",
         text(&canary)
     );
+}
+
+#[test]
+fn the_generated_steps_do_not_allocate() {
+    let root = mpcbf_tests::root();
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"))
+        .join("panic-check");
+    let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(["run", "--release", "--quiet", "--bin", "alloc_check"])
+        .current_dir(root.join("tests/panic-check"))
+        .env("CARGO_TARGET_DIR", target)
+        .output()
+        .expect("cargo runs");
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    assert!(text(&out).contains("made no allocation"), "{}", text(&out));
 }

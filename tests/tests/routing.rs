@@ -5,15 +5,12 @@
 //! 2 % unless it is what reaches the goal.
 
 use mpcbf_codegen::graph::{EdgeKind, exit_point};
-use mpcbf_codegen::lower::lower;
 use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
 use mpcbf_sim::{Kind, Options, run, scenarios};
 use mpcbf_tests::{generated, root, specs};
 
-type Certified = mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>;
-
-fn load(name: &str) -> (mpcbf_dsl::Problem, Certified) {
-    mpcbf_codegen::load_committed(&root().join(format!("specs/{name}.mpcbf"))).unwrap()
+fn load(name: &str) -> mpcbf_codegen::Compiled {
+    mpcbf_codegen::compile_committed(&root().join(format!("specs/{name}.mpcbf"))).unwrap()
 }
 
 /// Every edge of the double integrator's graph is a plan the generated
@@ -23,9 +20,8 @@ fn load(name: &str) -> (mpcbf_dsl::Problem, Certified) {
 #[test]
 fn edges_are_verified_plans_and_the_constants_are_the_graph() {
     use generated::double_integrator as di;
-    let (p, cert) = load("double_integrator");
-    let l = lower(&p, &cert);
-    let g = l.graph.clone().unwrap();
+    let compiled = load("double_integrator");
+    let (p, l, g) = (&compiled.problem, &compiled.lowered, &compiled.graph);
     assert_eq!(di::GOAL_ISLAND, g.goal);
     assert_eq!(di::ROUTE_NEXT.to_vec(), g.next);
     let emitted: Vec<(usize, usize, u64)> = di::ISLAND_EDGES
@@ -45,7 +41,7 @@ fn edges_are_verified_plans_and_the_constants_are_the_graph() {
     for e in &g.edges {
         let from = match e.kind {
             EdgeKind::Center => l.sets[e.from].center.clone(),
-            EdgeKind::Exit => exit_point(&l, e.from, e.to),
+            EdgeKind::Exit => exit_point(l, e.from, e.to),
         };
         let cost = c.route_probe(&from, e.to);
         assert_eq!(cost.map(f64::to_bits), Some(e.cost.to_bits()), "{e:?}");
@@ -75,9 +71,9 @@ fn edges_are_verified_plans_and_the_constants_are_the_graph() {
 /// obstacle, as it did before routes existed.
 #[test]
 fn the_double_integrator_goes_around_the_obstacle() {
-    let (p, cert) = load("double_integrator");
-    let start = scenarios(&p).remove(0);
-    let (on, _) = run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+    let compiled = load("double_integrator");
+    let start = scenarios(&compiled.problem).remove(0);
+    let (on, _) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
     assert_eq!(on.violations, 0);
     assert_eq!(on.infeasible_steps, 0);
     assert!(on.goal_reached_at.is_some(), "{on:?}");
@@ -88,7 +84,7 @@ fn the_double_integrator_goes_around_the_obstacle() {
         route: false,
         ..Options::default()
     };
-    let (off, _) = run(&p, &cert, Kind::Mpcbf, &start, &off_opts);
+    let (off, _) = run(&compiled, Kind::Mpcbf, &start, &off_opts);
     assert_eq!(off.violations, 0);
     assert!(off.goal_reached_at.is_none());
     assert!(off.waypoints.is_empty());
@@ -108,17 +104,18 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
         .unwrap_or(150);
     let mut compared = 0;
     for spec in specs() {
-        let (p, cert) = mpcbf_codegen::load_committed(&spec).unwrap();
-        for mut start in scenarios(&p) {
+        let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
+        let p = &compiled.problem;
+        for mut start in scenarios(p) {
             if cap > 0 {
                 start.steps = start.steps.min(cap);
             }
-            let (on, _) = run(&p, &cert, Kind::Mpcbf, &start, &Options::default());
+            let (on, _) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
             let off_opts = Options {
                 route: false,
                 ..Options::default()
             };
-            let (off, _) = run(&p, &cert, Kind::Mpcbf, &start, &off_opts);
+            let (off, _) = run(&compiled, Kind::Mpcbf, &start, &off_opts);
             let case = format!("{} {}", p.name, start.label);
             assert!(on.violations <= off.violations, "{case}: violations");
             assert!(

@@ -95,9 +95,10 @@ fn the_state_without_a_rate_term_gives_the_same_closed_loop() {
     assert!(!lean.dims.rate, "the chain has no rate weight");
     let mut augmented = lean.clone();
     augmented.dims.rate = true;
+    let graph = mpcbf_codegen::route::build(&lean, p.mpc.goal_fixed_point.as_deref());
     let models = [
-        Interpreted::from_lowered(lean),
-        Interpreted::from_lowered(augmented),
+        Interpreted::new(lean, Some(graph.clone())),
+        Interpreted::new(augmented, Some(graph)),
     ];
     let d = models[0].dims();
     let mut bufs = [
@@ -138,7 +139,7 @@ fn an_undeclared_rate_term_is_refused() {
     let mut l = lower(&p, &cert);
     assert!(l.dims.rate);
     l.dims.rate = false;
-    let m = Interpreted::from_lowered(l);
+    let m = Interpreted::new(l, None);
     let mut buf = vec![0.0; workspace_len(m.dims())];
     assert!(matches!(
         Controller::new(m, &mut buf, Settings::default()),

@@ -7,16 +7,18 @@
 //! no timestamps, no machine paths, ordered data only, floats in Rust's
 //! shortest round-trip form.
 
+mod consts;
 pub mod krate;
+mod model;
 mod poly;
+mod types;
 
-use mpcbf_dsl::model::Mode;
-use proc_macro2::{Ident, Literal, Span, TokenStream};
-use quote::{format_ident, quote};
+use proc_macro2::{Literal, TokenStream};
+use quote::quote;
 
-use crate::display::{num, vec};
+use crate::display::num;
+use crate::graph::Graph;
 use crate::lower::Lowered;
-use mpcbf_runtime::SafeKind;
 
 /// The generator's version, written into every header.
 pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -38,10 +40,49 @@ fn array(v: &[f64]) -> TokenStream {
 
 pub use mpcbf_dsl::naming::type_name;
 
-/// The formatted source of the controller module for a lowered spec.
-/// `spec_label` is how the header names the spec (a relative path).
-pub fn module(l: &Lowered, spec_label: &str) -> String {
-    format_file(l, spec_label, items(l))
+/// The dimensions as the literals the emitted array types spell: `n`
+/// states, `m` inputs, their products, the horizon `h`, the safe-set
+/// constraints, the input rows and the sets, and `rows` (`n_rows × m`).
+pub(super) struct Lits {
+    pub n: Literal,
+    pub m: Literal,
+    pub nn: Literal,
+    pub nm: Literal,
+    pub mm: Literal,
+    pub mn: Literal,
+    pub h: Literal,
+    pub n_safe: Literal,
+    pub n_rows: Literal,
+    pub n_sets: Literal,
+    pub rows: Literal,
+}
+
+impl Lits {
+    pub(super) fn of(l: &Lowered) -> Lits {
+        let d = l.dims;
+        let us = Literal::usize_unsuffixed;
+        let (n, m) = (d.nx, d.nu);
+        Lits {
+            n: us(n),
+            m: us(m),
+            nn: us(n * n),
+            nm: us(n * m),
+            mm: us(m * m),
+            mn: us(m * n),
+            h: us(d.horizon),
+            n_safe: us(d.n_safe),
+            n_rows: us(d.n_rows),
+            n_sets: us(d.n_sets),
+            rows: us(d.n_rows * m),
+        }
+    }
+}
+
+/// The formatted source of the controller module for a lowered spec and
+/// its island graph. `spec_label` is how the header names the spec (a
+/// relative path).
+pub fn module(l: &Lowered, g: &Graph, spec_label: &str) -> String {
+    format_file(l, spec_label, items(l, g))
 }
 
 /// Formats tokens as one file, once, behind the header. The header is the
@@ -99,587 +140,27 @@ fn header(l: &Lowered, spec_label: &str) -> String {
     h
 }
 
-/// The island graph's constants and the `Model::routes` method
-/// ([`crate::graph`]); nothing without a graph.
-fn route_items(l: &Lowered, rt: &TokenStream) -> (TokenStream, TokenStream) {
-    let Some(g) = &l.graph else {
-        return (TokenStream::new(), TokenStream::new());
-    };
-    let us = Literal::usize_unsuffixed;
-    let name = |j: usize| l.fixed_point(j);
-    let next: Vec<TokenStream> = g
-        .next
-        .iter()
-        .map(|&n| {
-            if n == mpcbf_runtime::NO_ROUTE {
-                quote!(#rt::NO_ROUTE)
-            } else {
-                let n = us(n);
-                quote!(#n)
-            }
-        })
-        .collect();
-    let edges: Vec<TokenStream> = g
-        .edges
-        .iter()
-        .map(|e| {
-            let (f, t) = (us(e.from), us(e.to));
-            let c = lit(e.cost);
-            quote!((#f, #t, #c))
-        })
-        .collect();
-    let (n_sets, n_edges, goal) = (us(g.next.len()), us(g.edges.len()), us(g.goal));
-    let doc_goal = format!(" The goal's island: set {} (`{}`).", g.goal, name(g.goal));
-    // One route per line, so a reviewer reads the graph's effect as a list.
-    let mut doc_next = vec![
-        " Per set, the next island on its cheapest route to the goal's (`NO_ROUTE`: none); the stage costs track that island's center while a plan ends in the set.".to_string(),
-        String::new(),
-        " Routes:".to_string(),
-    ];
-    doc_next.extend((0..g.next.len()).filter(|&j| j != g.goal).map(|j| {
-        if g.next[j] == mpcbf_runtime::NO_ROUTE {
-            format!(" - `{}`: no route", name(j))
-        } else {
-            let r: Vec<&str> = g.route(j).into_iter().map(name).collect();
-            format!(" - `{}`", r.join(" → "))
-        }
-    }));
-    if g.next.len() <= 1 {
-        doc_next.push(" - none needed".to_string());
-    }
-    let consts = quote! {
-        #[doc = #doc_goal]
-        pub const GOAL_ISLAND: usize = #goal;
-        #(#[doc = #doc_next])*
-        pub const ROUTE_NEXT: [usize; #n_sets] = [#(#next),*];
-        /// The island graph's edges `(from, to, cost)`: a plan from the
-        /// source's center or exit point into the target set verified on
-        /// this model at build time, with its eq. 9 cost (docs/routing.md).
-        /// A `static`, not a `const`: with many islands it is large, and
-        /// nothing on the step path reads it.
-        pub static ISLAND_EDGES: [(usize, usize, f64); #n_edges] = [#(#edges),*];
-    };
-    let method = quote! {
-        /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`]).
-        fn routes(&self) -> Option<#rt::Routes<'_>> {
-            Some(#rt::Routes { goal: GOAL_ISLAND, next: &ROUTE_NEXT })
-        }
-    };
-    (consts, method)
-}
-
-/// The tube's constants and the `Model::tube` method, for a spec with a
-/// disturbance; nothing otherwise (the trait's default says there is none).
-fn tube_items(l: &Lowered, rt: &TokenStream, n_l: &Literal) -> (TokenStream, TokenStream) {
-    let Some(t) = &l.tube else {
-        return (TokenStream::new(), TokenStream::new());
-    };
-    let d = l.dims;
-    let us = Literal::usize_unsuffixed;
-    let (n, m, h) = (d.nx, d.nu, d.horizon);
-    let (w, gain, state, safe, inputs, rows) = (
-        array(&t.half_width),
-        array(&t.gain),
-        array(&t.state),
-        array(&t.safe),
-        array(&t.inputs),
-        array(&t.rows),
-    );
-    let (mn, hs, hsafe, hm, hr) = (
-        us(m * n),
-        us((h + 1) * n),
-        us((h + 1) * d.n_safe),
-        us(h * m),
-        us(h * d.n_rows),
-    );
-    let doc_w = format!(
-        " Half-widths of the declared disturbance `|w_i| ≤ m_i` per state ({}): the certificate and every tightening below are for this box.",
-        l.states.join(", ")
-    );
-    let doc_gain = format!(
-        " Tube gain `K_t`, {m}×{n} row-major: the robust shifted plan corrects its inputs by `K_t` times the drift of its states."
-    );
-    let doc_state =
-        format!(" Half-widths `ē_k` of the error box of stage k = 0 … {h}, {n} per stage.");
-    let doc_safe = format!(
-        " `κ_k = ½ ē_kᵀ|H|ē_k` of every safe-set constraint at stage k = 0 … {h}: stage k checks `g(x) − Σ ē_k|∇g(x)| − κ_k ≥ 0`."
-    );
-    let doc_inputs = format!(
-        " Tightening `T_k` of every input bound at stage k = 0 … {}: `lo + T_k ≤ u_k ≤ hi − T_k`.",
-        h - 1
-    );
-    let doc_rows = format!(
-        " Tightening `T_k` of every polytopic input row at stage k = 0 … {}.",
-        h - 1
-    );
-    let consts = quote! {
-        #[doc = #doc_w]
-        pub const DISTURBANCE: [f64; #n_l] = #w;
-        #[doc = #doc_gain]
-        pub const TUBE_GAIN: [f64; #mn] = #gain;
-        #[doc = #doc_state]
-        pub const TUBE_STATE: [f64; #hs] = #state;
-        #[doc = #doc_safe]
-        pub const TUBE_SAFE: [f64; #hsafe] = #safe;
-        #[doc = #doc_inputs]
-        pub const TUBE_INPUTS: [f64; #hm] = #inputs;
-        #[doc = #doc_rows]
-        pub const TUBE_ROWS: [f64; #hr] = #rows;
-    };
-    let method = quote! {
-        /// The tube of the declared disturbance ([`DISTURBANCE`]): plans
-        /// are tightened so that safety holds for every disturbance in it.
-        fn tube(&self) -> Option<#rt::Tube<'_>> {
-            Some(#rt::Tube { gain: &TUBE_GAIN, state: &TUBE_STATE, safe: &TUBE_SAFE, inputs: &TUBE_INPUTS, rows: &TUBE_ROWS })
-        }
-    };
-    (consts, method)
-}
-
-fn items(l: &Lowered) -> TokenStream {
-    let d = l.dims;
-    let (n, m, horizon) = (d.nx, d.nu, d.horizon);
-    let ty = Ident::new(&type_name(&l.name), Span::call_site());
-    let name = &l.name;
+/// The module's items, in the order a reviewer reads them: the system
+/// type, its data, the `Model` implementation, the storage.
+fn items(l: &Lowered, g: &Graph) -> TokenStream {
     let rt = quote!(::mpcbf_runtime);
-    let disc = &l.discretization;
-    let states = l.states.join(", ");
-    let inputs = l.inputs.join(", ");
-    let (n_safe, n_rows, n_sets) = (d.n_safe, d.n_rows, d.n_sets);
-
-    let a_d = array(&l.a_d);
-    let b_d = array(&l.b_d);
-    let c_d = array(&l.c_d);
-    let lo = array(&l.u_lower);
-    let hi = array(&l.u_upper);
-    let rows = array(&l.input_rows);
-    let rhs = array(&l.input_rows_rhs);
-    let c = &l.cost;
-    let (q, r, s, pt) = (array(&c.q), array(&c.r), array(&c.s), array(&c.p));
-    let goal = array(&c.goal);
-    let goal_u = array(&c.goal_input);
-
-    let us = Literal::usize_unsuffixed;
-    let (n_l, m_l, nn, nm, mm, mn) = (us(n), us(m), us(n * n), us(n * m), us(m * m), us(m * n));
-    let (h_l, ns_l, nr_l, nsets_l, rows_l) = (
-        us(horizon),
-        us(n_safe),
-        us(n_rows),
-        us(n_sets),
-        us(n_rows * m),
-    );
-    // Terminal sets.
-    let mut set_consts = Vec::new();
-    let mut set_arms = Vec::new();
-    for (j, set) in l.sets.iter().enumerate() {
-        let c = format_ident!("SET_{}_CENTER", j);
-        let u = format_ident!("SET_{}_INPUT", j);
-        let pp = format_ident!("SET_{}_P", j);
-        let k = format_ident!("SET_{}_K", j);
-        let (cv, uv, pv, kv) = (
-            array(&set.center),
-            array(&set.input),
-            array(&set.p),
-            array(&set.k),
-        );
-        let doc_c = format!(
-            " Center `x̄` of terminal set {j}, fixed point `{}` ({states}).",
-            set.fixed_point
-        );
-        let doc_u = format!(
-            " Equilibrium input `ū` of fixed point `{}` ({inputs}).",
-            set.fixed_point
-        );
-        let doc_p = format!(
-            " `P = X⁻¹` of set {j} (`{}`), row-major: `h(x) = 1 − (x − x̄)ᵀ P (x − x̄)`; volume {}, semi-axes {}.",
-            set.fixed_point,
-            num(set.facts.volume),
-            vec(&set.facts.semi_axes)
-        );
-        let doc_k = format!(
-            " Local law `u = ū + K (x − x̄)` of set {j} (`{}`), {m}×{n} row-major.",
-            set.fixed_point
-        );
-        set_consts.push(quote! {
-            #[doc = #doc_c]
-            pub const #c: [f64; #n_l] = #cv;
-            #[doc = #doc_u]
-            pub const #u: [f64; #m_l] = #uv;
-            #[doc = #doc_p]
-            pub const #pp: [f64; #nn] = #pv;
-            #[doc = #doc_k]
-            pub const #k: [f64; #mn] = #kv;
-        });
-        let j_l = us(j);
-        set_arms
-            .push(quote!(#j_l => #rt::TerminalSet { center: &#c, input: &#u, p: &#pp, k: &#k },));
-    }
-
-    let (tube_consts, tube_fn) = tube_items(l, &rt, &n_l);
-    let (route_consts, route_fn) = route_items(l, &rt);
-
-    // Polynomial dynamics: the map replaces the matrices in `step`, and the
-    // model gains `jacobian` (and `local_law` for polynomial laws).
-    let poly_map = poly::map(l);
-    let step_body = match &poly_map {
-        Some((step, _)) => step.clone(),
-        None => poly::dynamics(l),
-    };
-    let safe_values = poly::safe_values(l);
-    let (grad_arms, hess_arms, const_hess) = poly::derivatives(l);
-    let (h_arms, h_grad_arms) = poly::cbf_arms(l);
-    let kinds: Vec<TokenStream> = l
-        .safe
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let kind = match c.kind {
-                SafeKind::Concave => quote!(Concave),
-                SafeKind::Convex => quote!(Convex),
-                SafeKind::Other => quote!(Other),
-            };
-            let i = Literal::usize_unsuffixed(i);
-            quote!(#i => #rt::SafeKind::#kind,)
-        })
-        .collect();
-    // A fixed-size view of an input slice, or, when the unrolled body never
-    // reads it, only its length check: either way a short slice fills the
-    // output with NaN and returns, and no name goes unused.
-    let view = |used: bool, name: &str, len: &Literal, out: &str| -> TokenStream {
-        let id = Ident::new(name, Span::call_site());
-        let out = Ident::new(out, Span::call_site());
-        if used {
-            quote! {
-                let Some(#id) = #id.first_chunk::<#len>() else {
-                    #out.fill(f64::NAN);
-                    return;
-                };
-            }
-        } else if len.to_string() == "1" {
-            quote! {
-                if #id.is_empty() {
-                    #out.fill(f64::NAN);
-                    return;
-                }
-            }
-        } else {
-            quote! {
-                if #id.len() < #len {
-                    #out.fill(f64::NAN);
-                    return;
-                }
-            }
-        }
-    };
-    let step_x = view(
-        l.map.is_some() || l.a_d.iter().any(|v| *v != 0.0),
-        "x",
-        &n_l,
-        "out",
-    );
-    let step_u = view(
-        l.map.is_some() || l.b_d.iter().any(|v| *v != 0.0),
-        "u",
-        &m_l,
-        "out",
-    );
-    let jacobian_fn = match &poly_map {
-        Some((_, body)) => {
-            let map = l.map.as_ref().expect("a map goes with its body");
-            let used = |tables: &[crate::lower::Table], from: usize, to: usize| {
-                tables.iter().any(|t| {
-                    t.terms().any(|(_, p)| {
-                        p.iter()
-                            .enumerate()
-                            .any(|(i, e)| *e > 0 && (from..to).contains(&i))
-                    })
-                })
-            };
-            let nxu = n + m;
-            let uses_x = used(&map.jac_x, 0, n) || used(&map.jac_u, 0, n);
-            let uses_u = used(&map.jac_x, n, nxu) || used(&map.jac_u, n, nxu);
-            let jx = view(uses_x, "x", &n_l, "a");
-            let ju = view(uses_u, "u", &m_l, "a");
-            quote! {
-                /// `∂F/∂x` and `∂F/∂u` of the polynomial map, unrolled:
-                /// entries that are identically zero are only zeroed.
-                #[inline]
-                fn jacobian(&self, x: &[f64], u: &[f64], a: &mut [f64], b: &mut [f64]) {
-                    #jx
-                    #ju
-                    let Some(a) = a.first_chunk_mut::<#nn>() else { return };
-                    let Some(b) = b.first_chunk_mut::<#nm>() else { return };
-                    #body
-                }
-            }
-        }
-        None => quote!(),
-    };
-    let law_arms = poly::law_arms(l);
-    let law_fn = if law_arms.is_empty() {
-        quote!()
-    } else {
-        quote! {
-            /// The local law of set `j`: `ū + K (x − x̄)` plus, for the sets
-            /// whose certificate holds one, the polynomial terms `law(x − x̄)`,
-            /// unrolled.
-            #[inline]
-            fn local_law(&self, j: usize, x: &[f64], u: &mut [f64]) {
-                #rt::backup_input(&self.terminal(j), x, u);
-                let Some(x) = x.first_chunk::<#n_l>() else {
-                    u.fill(f64::NAN);
-                    return;
-                };
-                let Some(u) = u.first_chunk_mut::<#m_l>() else { return };
-                match j {
-                    #(#law_arms)*
-                    _ => {}
-                }
-            }
-        }
-    };
-    let safe_x = view(l.safe.iter().any(|c| !c.g.is_constant()), "x", &n_l, "g");
-    let grad_x = view(
-        l.safe
-            .iter()
-            .any(|c| c.gradient.iter().any(|t| !t.is_constant())),
-        "x",
-        &n_l,
-        "grad",
-    );
-    let hess_x = view(
-        l.safe.iter().any(|c| !c.hessian_constant),
-        "x",
-        &n_l,
-        "hess",
-    );
-
-    let modes: Vec<&str> = l
-        .modes
-        .iter()
-        .map(|m| {
-            if *m == Mode::Controller {
-                "controller (eq. 9)"
-            } else {
-                "safety filter (eq. 10)"
-            }
-        })
-        .collect();
-    let plural = |k: usize, w: &str| format!("{k} {w}{}", if k == 1 { "" } else { "s" });
-    let doc_ty = format!(
-        " The `{name}` system ({}: {states}; {}: {inputs}) as an [`::mpcbf_runtime::Model`],",
-        plural(n, "state"),
-        plural(m, "input")
-    );
-    let doc_ty2 = format!(
-        " with its {} and the modes {}.",
-        plural(n_sets, "certified terminal set"),
-        modes.join(", ")
-    );
-    let nonlinear = l.map.is_some();
-    let rate = l.dims.rate;
-    let affine_part = if nonlinear {
-        "; for these polynomial dynamics, the map's part of degree ≤ 1 about the origin (`step` is the whole map)"
-    } else {
-        ""
-    };
-    // Line by line, as a reviewer reads it in the generated file.
-    let doc_step = if nonlinear {
-        let first = format!(" `x⁺ = F(x, u)`, the polynomial map ({disc}) that the certificate");
-        quote! {
-            #[doc = #first]
-            /// covers, unrolled, zero terms elided. Here and below,
-            /// fixed-size views make every index provably in bounds: a slice
-            /// shorter than the dimensions (the runtime never passes one)
-            /// gives NaN, which every check rejects, and a shorter output is
-            /// left as it is.
-        }
-    } else {
-        quote! {
-            /// `x⁺ = A_d x + B_d u + c_d`, unrolled, zero entries elided.
-            /// Here and below, fixed-size views make every index provably in
-            /// bounds: a slice shorter than the dimensions (the runtime
-            /// never passes one) gives NaN, which every check rejects, and a
-            /// shorter output is left as it is.
-        }
-    };
-    let doc_a =
-        format!(" Discretized state matrix `A_d` ({disc}), {n}×{n} row-major{affine_part}.");
-    let doc_b =
-        format!(" Discretized input matrix `B_d` ({disc}), {n}×{m} row-major{affine_part}.");
-    let doc_c = format!(" Discretized affine term `c_d` ({disc}){affine_part}.");
-    let safe_docs: Vec<String> = l
-        .safe
-        .iter()
-        .map(|c| format!("`{}` (line {})", c.source, c.line))
-        .collect();
-    let doc_safe = format!(
-        " Safe set `g_i(x) ≥ 0`, in spec order: {}.",
-        safe_docs.join("; ")
-    );
-    let doc_store =
-        format!(" Static storage for a `{ty}` controller: [`WORKSPACE_LEN`] floats, no heap.");
-
+    let n_l = Lits::of(l).n;
+    let (set_consts, set_arms) = consts::sets(l);
+    let (tube_consts, tube_fn) = consts::tube_items(l, &rt, &n_l);
+    let (route_consts, route_fn) = consts::route_items(l, g, &rt);
+    let system = types::system(l);
+    let data = consts::model_data(l);
+    let no_set = consts::no_set(l);
+    let model = model::implementation(l, &set_arms, &tube_fn, &route_fn);
+    let storage = types::storage(l);
     quote! {
-        #[doc = #doc_ty]
-        #[doc = #doc_ty2]
-        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-        pub struct #ty;
-
-        /// Dimensions: states, inputs, horizon, safe-set constraints, input rows, terminal sets.
-        pub const DIMS: #rt::Dims = #rt::Dims { nx: #n_l, nu: #m_l, horizon: #h_l, n_safe: #ns_l, n_rows: #nr_l, n_sets: #nsets_l, nonlinear: #nonlinear, rate: #rate };
-        /// Floats of workspace a controller needs (see [`Storage`]).
-        pub const WORKSPACE_LEN: usize = #rt::workspace_len(DIMS);
-
-        #[doc = #doc_a]
-        pub const A_D: [f64; #nn] = #a_d;
-        #[doc = #doc_b]
-        pub const B_D: [f64; #nm] = #b_d;
-        #[doc = #doc_c]
-        pub const C_D: [f64; #n_l] = #c_d;
-        /// Lower input bounds.
-        pub const U_LOWER: [f64; #m_l] = #lo;
-        /// Upper input bounds.
-        pub const U_UPPER: [f64; #m_l] = #hi;
-        /// Polytopic input rows `G u ≤ w`: `G`, row-major.
-        pub const INPUT_ROWS: [f64; #rows_l] = #rows;
-        /// Right-hand sides `w` of the polytopic input rows.
-        pub const INPUT_ROWS_RHS: [f64; #nr_l] = #rhs;
-        /// Stage weight `Q` on `x − goal`, row-major.
-        pub const Q: [f64; #nn] = #q;
-        /// Stage weight `R` on `u − u_goal`, row-major.
-        pub const R: [f64; #mm] = #r;
-        /// Stage weight `S` on `Δu`, row-major.
-        pub const S: [f64; #mm] = #s;
-        /// Terminal weight `P` on `x_N − goal`, row-major.
-        pub const P_TERMINAL: [f64; #nn] = #pt;
-        /// The goal state.
-        pub const GOAL: [f64; #n_l] = #goal;
-        /// The goal's equilibrium input.
-        pub const GOAL_INPUT: [f64; #m_l] = #goal_u;
-
-        #(#set_consts)*
-
+        #system
+        #data
+        #set_consts
         #tube_consts
-
         #route_consts
-
-        /// What [`Model::terminal`](::mpcbf_runtime::Model::terminal) answers
-        /// for a set index out of range: all NaN, which every check rejects,
-        /// so no index can borrow another set's data.
-        const NO_SET: #rt::TerminalSet<'static> = #rt::TerminalSet {
-            center: &[f64::NAN; #n_l],
-            input: &[f64::NAN; #m_l],
-            p: &[f64::NAN; #nn],
-            k: &[f64::NAN; #mn],
-        };
-
-        impl #rt::Model for #ty {
-            fn dims(&self) -> #rt::Dims { DIMS }
-            fn a(&self) -> &[f64] { &A_D }
-            fn b(&self) -> &[f64] { &B_D }
-            fn c(&self) -> &[f64] { &C_D }
-            #doc_step
-            #[inline]
-            fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
-                #step_x
-                #step_u
-                let Some(out) = out.first_chunk_mut::<#n_l>() else { return };
-                #step_body
-            }
-            #jacobian_fn
-            #law_fn
-            fn u_lower(&self) -> &[f64] { &U_LOWER }
-            fn u_upper(&self) -> &[f64] { &U_UPPER }
-            fn rows(&self) -> &[f64] { &INPUT_ROWS }
-            fn rows_rhs(&self) -> &[f64] { &INPUT_ROWS_RHS }
-            fn safe_kind(&self, i: usize) -> #rt::SafeKind {
-                match i {
-                    #(#kinds)*
-                    _ => #rt::SafeKind::Other,
-                }
-            }
-            #[doc = #doc_safe]
-            #[inline]
-            fn safe_values(&self, x: &[f64], g: &mut [f64]) {
-                #safe_x
-                let Some(g) = g.first_chunk_mut::<#ns_l>() else { return };
-                #safe_values
-            }
-            fn safe_gradient(&self, i: usize, x: &[f64], grad: &mut [f64]) {
-                #grad_x
-                let Some(grad) = grad.first_chunk_mut::<#n_l>() else { return };
-                match i {
-                    #grad_arms
-                    _ => grad.fill(f64::NAN),
-                }
-            }
-            fn safe_hessian(&self, i: usize, x: &[f64], hess: &mut [f64]) {
-                #hess_x
-                let Some(hess) = hess.first_chunk_mut::<#nn>() else { return };
-                match i {
-                    #hess_arms
-                    _ => hess.fill(f64::NAN),
-                }
-            }
-            #const_hess
-            fn terminal(&self, j: usize) -> #rt::TerminalSet<'_> {
-                match j {
-                    #(#set_arms)*
-                    _ => NO_SET,
-                }
-            }
-            /// `h_j(x) = 1 − (x − x̄_j)ᵀ P_j (x − x̄_j)`, unrolled; NaN, which
-            /// is outside every set, for a short `x` or a set out of range.
-            #[inline]
-            fn h(&self, j: usize, x: &[f64]) -> f64 {
-                let Some(x) = x.first_chunk::<#n_l>() else { return f64::NAN };
-                match j {
-                    #h_arms
-                    _ => f64::NAN,
-                }
-            }
-            /// `∇h_j(x) = −2 P_j (x − x̄_j)`, unrolled.
-            fn h_gradient(&self, j: usize, x: &[f64], out: &mut [f64]) {
-                let Some(x) = x.first_chunk::<#n_l>() else {
-                    out.fill(f64::NAN);
-                    return;
-                };
-                let Some(out) = out.first_chunk_mut::<#n_l>() else { return };
-                match j {
-                    #h_grad_arms
-                    _ => out.fill(f64::NAN),
-                }
-            }
-            fn cost(&self) -> #rt::Cost<'_> {
-                #rt::Cost { q: &Q, r: &R, s: &S, p: &P_TERMINAL, goal: &GOAL, goal_input: &GOAL_INPUT }
-            }
-            #tube_fn
-            #route_fn
-        }
-
-        #[doc = #doc_store]
-        pub struct Storage {
-            buf: [f64; WORKSPACE_LEN],
-        }
-
-        impl Storage {
-            /// Zeroed storage; `const`, so it can live in a `static`.
-            pub const fn new() -> Self {
-                Storage { buf: [0.0; WORKSPACE_LEN] }
-            }
-
-            /// A controller over this storage. It cannot fail for the
-            /// generated dimensions, but errors stay values, not panics.
-            pub fn controller(&mut self, settings: #rt::Settings) -> Result<#rt::Controller<'_, #ty>, #rt::BuildError> {
-                #rt::Controller::new(#ty, &mut self.buf, settings)
-            }
-        }
-
-        impl Default for Storage {
-            fn default() -> Self {
-                Self::new()
-            }
-        }
+        #no_set
+        #model
+        #storage
     }
 }

@@ -63,7 +63,7 @@ impl<M: Model> Step<'_, '_, M> {
             }
         }
         let mut violation = f64::INFINITY;
-        if !self.st.fail_solver {
+        if !self.st.lab.fail_solver() {
             self.stage_costs(Mode::Control, None);
             // w (x_N − x̄)ᵀP(x_N − x̄) added to the last stage pulls x_N into C_j.
             let set = self.model.terminal(nearest);

@@ -7,7 +7,7 @@ use crate::stages::{max_constraints, xi_len};
 
 /// The sizes the controller's areas depend on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Sizes {
+pub struct ControllerSizes {
     /// States.
     pub nx: usize,
     /// Inputs.
@@ -27,11 +27,11 @@ pub struct Sizes {
     pub sets: usize,
 }
 
-impl Sizes {
+impl ControllerSizes {
     /// The sizes for a model's dimensions.
     #[inline(always)]
     pub const fn of(d: Dims) -> Self {
-        Sizes {
+        ControllerSizes {
             nx: d.nx,
             nu: d.nu,
             n: d.horizon,
@@ -46,7 +46,7 @@ impl Sizes {
 
 layout! {
     /// The controller's areas. `ξ = (x, u_prev)` is the solver's state.
-    pub struct Areas<'w>, offsets AreasAt, sizes Sizes { nx, nu, n, ns, pmax, ds, xi, sets } {
+    pub struct Areas<'w>, offsets AreasAt, sizes ControllerSizes { nx, nu, n, ns, pmax, ds, xi, sets } {
         /// The augmented dynamics `ξ⁺ = Ā ξ + B̄ u + c̄`: `Ā`, once for a
         /// linear model, per stage for a nonlinear one.
         abar: ds * xi * xi,
@@ -167,7 +167,7 @@ mod tests {
             (12, 4, 20, 25, 521, 1, 16, 3),
             (12, 4, 20, 25, 521, 1, 12, 40),
         ] {
-            let sizes = Sizes {
+            let sizes = ControllerSizes {
                 nx,
                 nu,
                 n,

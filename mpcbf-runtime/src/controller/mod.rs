@@ -28,7 +28,7 @@
 use crate::ipm::{self, Work};
 use crate::model::{Dims, Model, SafeKind};
 use crate::stages::{self, max_constraints, shape};
-use layout::{Areas, Sizes};
+use layout::{Areas, ControllerSizes};
 
 /// What was applied this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -181,7 +181,7 @@ impl Default for Settings {
 /// Floats of workspace a controller for these dimensions needs: its own
 /// areas (the `layout` module) and the solver's.
 pub const fn workspace_len(d: Dims) -> usize {
-    Areas::len(Sizes::of(d)) + ipm::work_len(shape(d))
+    Areas::len(ControllerSizes::of(d)) + ipm::work_len(shape(d))
 }
 
 /// General constraints of one subproblem at most: safe set at x_1..x_N,
@@ -223,14 +223,8 @@ struct State {
     since_solve: usize,
     /// Whether `u_prev` holds the input applied at the last step.
     has_prev_input: bool,
-    /// Fault injection: every solve fails.
-    fail_solver: bool,
     /// Whether any safe-set constraint is linearized (then SCP rounds help).
     linearized: bool,
-    /// Interior-point iterations of the last `solve_subproblem`.
-    last_iterations: usize,
-    /// Whether the last `solve_subproblem` stopped as infeasible.
-    last_infeasible: bool,
     /// The work of the last step or filter call ([`StepWork`]).
     work: StepWork,
     /// Whether plans are tightened by the model's tube.
@@ -242,8 +236,8 @@ struct State {
     /// The island the stage costs tracked when `plan_s`, `plan_z`,
     /// `plan_zb` were kept: duals are warm starts only for the same costs.
     duals_waypoint: Option<usize>,
-    /// The island [`Controller::route_probe`] tracks (`None` outside it).
-    probe: Option<usize>,
+    /// The lab hooks' state: nothing without the `lab` feature.
+    lab: lab::LabState,
 }
 
 /// The solver work one step took, for budgets and benchmarks: every
@@ -358,10 +352,14 @@ macro_rules! solve_stages {
 
 // The rooms come after the macro, which they use.
 mod fallback;
+mod lab;
 mod layout;
 mod scp;
 mod select;
+#[cfg(feature = "lab")]
+pub use lab::SubproblemData;
 pub use select::REACH_ROUNDS;
+mod setup;
 mod verify;
 mod warm;
 
@@ -439,31 +437,13 @@ impl<'w, M: Model> Controller<'w, M> {
     /// The current verified plan: predicted states `x_0..x_N` (row per
     /// state, flattened), inputs `u_0..u_{N−1}`, and the terminal set.
     pub fn plan(&self) -> Option<Plan<'_>> {
-        let at = Areas::at(Sizes::of(self.d));
+        let at = Areas::at(ControllerSizes::of(self.d));
         self.st.has_plan.then_some(Plan {
             states: area(self.buf, at.plan_x),
             inputs: area(self.buf, at.plan),
             set: self.st.plan_set,
             waypoint: self.st.waypoint,
         })
-    }
-
-    /// Makes every subproblem solve fail, to exercise the fallback path in
-    /// tests and fault-injection runs.
-    pub fn inject_solver_failure(&mut self, on: bool) {
-        self.st.fail_solver = on;
-    }
-
-    /// Fault injection: overwrites the stored plan (its inputs and predicted
-    /// states, the source of the next warm start and of the Theorem 1
-    /// fallback) with `value`, as a memory fault would. The next step must
-    /// notice: the corrupted plan fails verification and is never applied.
-    pub fn inject_plan_corruption(&mut self, value: f64) {
-        let mut work = None;
-        if let Some(s) = self.view(&mut work) {
-            s.ws.plan.fill(value);
-            s.ws.plan_x.fill(value);
-        }
     }
 
     /// One control step of the MPCBF controller (eq. 9): writes the input to
@@ -503,128 +483,10 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.work
     }
 
-    /// For tests and benchmarks: sets up the convex subproblem of terminal
-    /// set `j` from state `x` exactly as the first SCP round of
-    /// [`Controller::step`] does (same warm start, same linearization),
-    /// solves it once without verification, and returns its objective (the
-    /// eq. 9 cost of the solution) if the solver converged.
-    /// [`Controller::subproblem`] then exposes its data.
-    pub fn solve_subproblem(&mut self, x: &[f64], j: usize) -> Option<f64> {
-        if !self.probe_fits(x, j) {
-            return None;
-        }
-        let mut work = None;
-        let mut s = self.view(&mut work)?;
-        s.begin(x, Mode::Control, None);
-        s.ws.u.copy_from_slice(s.ws.warm);
-        s.predict_into_ref();
-        s.linearize();
-        let out = solve_stages!(s, j, s.settings.terminal_margin);
-        s.st.last_iterations = out.iterations;
-        s.st.last_infeasible = out.infeasible;
-        self.st = s.st;
-        out.converged.then_some(out.objective)
-    }
-
-    /// For tests: whether the reachability test a step runs before solving
-    /// terminal set `j` lets it through from state `x` (`false`: no input
-    /// sequence in the box ends in `C_j` after N steps, and the set is
-    /// skipped). The search starts cold, as on a step after a reset. Like
-    /// [`Controller::solve_subproblem`] it overwrites the step's scratch
-    /// (the warm start), not the stored plan. `None` for a bad state or set.
-    pub fn set_reachable(&mut self, x: &[f64], j: usize) -> Option<bool> {
-        if !self.probe_fits(x, j) {
-            return None;
-        }
-        let mut work = None;
-        let mut s = self.view(&mut work)?;
-        s.begin(x, Mode::Control, None);
-        s.ws.sep.fill(0.0);
-        let out = s.reachable(j);
-        self.st = s.st;
-        Some(out)
-    }
-
-    /// The edge test of the island graph (build time, docs/routing.md):
-    /// from state `x`, with no plan and no previous input, whether a plan
-    /// ending in `C_k` verifies on the exact model, its stage costs
-    /// tracking `C_k`'s center. Runs what a step runs for one set (the
-    /// reachability test, the SCP rounds, the verification) and returns the
-    /// verified plan's eq. 9 cost. Forgets the plan, as [`Controller::reset`]
-    /// does. `None` for a bad state or set, or when no plan verifies.
-    pub fn route_probe(&mut self, x: &[f64], k: usize) -> Option<f64> {
-        if !self.probe_fits(x, k) {
-            return None;
-        }
-        self.reset();
-        let mut work = None;
-        let mut s = self.view(&mut work)?;
-        s.st.probe = Some(k);
-        s.ws.sep.fill(0.0);
-        s.st.has_sep = true;
-        s.begin(x, Mode::Control, None);
-        let reachable = !s.settings.skip_unreachable || s.reachable(k);
-        let out = if reachable && !s.st.fail_solver {
-            s.solve_set(k, x).0
-        } else {
-            None
-        };
-        s.st.probe = None;
-        s.st.waypoint = None;
-        self.st = s.st;
-        self.reset();
-        out
-    }
-
     /// The island the last step's stage costs tracked on its route to the
     /// goal (`None`: the goal itself; see [`Settings::route`]).
     pub fn waypoint(&self) -> Option<usize> {
         self.st.waypoint
-    }
-
-    /// Whether the test probes can take state `x` and set `j`: a set that
-    /// exists and a finite state of the model's length at least.
-    fn probe_fits(&self, x: &[f64], j: usize) -> bool {
-        j < self.d.n_sets && x.len() >= self.d.nx && x.iter().all(|v| v.is_finite())
-    }
-
-    /// Interior-point iterations of the last [`Controller::solve_subproblem`].
-    pub fn last_iterations(&self) -> usize {
-        self.st.last_iterations
-    }
-
-    /// For tests: the direction `p` the next step's reachability test of
-    /// terminal set `j` starts from (`c = P_j p` proved `C_j` out of reach
-    /// at the last step, by the test's own search or from a solve that
-    /// found no plan), if any.
-    pub fn separating_direction(&self, j: usize) -> Option<&[f64]> {
-        let nx = self.d.nx;
-        let at = Areas::at(Sizes::of(self.d));
-        let sep = area(self.buf, at.sep).get(j * nx..(j + 1) * nx)?;
-        sep.iter().any(|v| *v != 0.0).then_some(sep)
-    }
-
-    /// For tests: whether the last [`Controller::solve_subproblem`] stopped
-    /// because the subproblem has no feasible point (its duals proved it,
-    /// or exploded; see [`crate::ipm::Outcome::infeasible`]).
-    pub fn last_infeasible(&self) -> bool {
-        self.st.last_infeasible
-    }
-
-    /// The data of the last subproblem set up (see
-    /// [`Controller::solve_subproblem`]).
-    pub fn subproblem(&self) -> Subproblem<'_> {
-        let at = Areas::at(Sizes::of(self.d));
-        Subproblem {
-            state: area(self.buf, at.x_now),
-            previous_input: self.st.has_prev_input.then_some(area(self.buf, at.u_prev)),
-            reference: area(self.buf, at.ref_x),
-            lower: area(self.buf, at.lo),
-            upper: area(self.buf, at.hi),
-            solution: area(self.buf, at.u),
-            safe_margin: self.settings.safe_margin,
-            terminal_margin: self.settings.terminal_margin,
-        }
     }
 }
 
@@ -634,192 +496,6 @@ fn area(buf: &[f64], range: core::ops::Range<usize>) -> &[f64] {
 }
 
 impl<'w, 's, M: Model> Step<'w, 's, M> {
-    /// Carves `buf` into the controller's areas and the solver's work.
-    #[inline(always)]
-    fn carve(
-        model: &'w M,
-        d: Dims,
-        settings: Settings,
-        buf: &'w mut [f64],
-        st: State,
-        work: &'s mut Option<Work<'w>>,
-    ) -> Option<Self> {
-        let (ws, rest) = Areas::carve(buf, Sizes::of(d))?;
-        Some(Step {
-            model,
-            settings,
-            ws,
-            work: work.insert(Work::new(rest, shape(d))?),
-            st,
-        })
-    }
-
-    #[inline(always)]
-    fn precompute(&mut self) {
-        let d = self.model.dims();
-        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nxi = stages::xi_len(d);
-        let nu_t = n * nu;
-        let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
-        // A nonlinear model is linearized per stage in every SCP round
-        // ([`Step::linearize_dynamics`]); its `F_N` is not built, and the
-        // reachability test that reads it is off.
-        if d.nonlinear {
-            self.input_bounds();
-            return;
-        }
-        // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u (or ξ = x
-        // without a rate term).
-        self.ws.abar.fill(0.0);
-        self.ws.bbar.fill(0.0);
-        self.ws.cbar.fill(0.0);
-        for i in 0..nx {
-            for j in 0..nx {
-                self.ws.abar[i * nxi + j] = a[i * nx + j];
-            }
-            for j in 0..nu {
-                self.ws.bbar[i * nu + j] = b[i * nu + j];
-            }
-            self.ws.cbar[i] = c[i];
-        }
-        if d.rate {
-            for j in 0..nu {
-                self.ws.bbar[(nx + j) * nu + j] = 1.0;
-            }
-        }
-        // F_N's block k is A^{N−1−k} B, built from the last block back.
-        for k in (0..n).rev() {
-            for i in 0..nx {
-                for j in 0..nu {
-                    let v = if k == n - 1 {
-                        b[i * nu + j]
-                    } else {
-                        let mut v = 0.0;
-                        for l in 0..nx {
-                            v += a[i * nx + l] * self.ws.f_n[l * nu_t + (k + 1) * nu + j];
-                        }
-                        v
-                    };
-                    self.ws.f_n[i * nu_t + k * nu + j] = v;
-                }
-            }
-        }
-        self.input_bounds();
-    }
-
-    /// The bounds of `U`, tightened by the tube when there is one.
-    #[inline(always)]
-    fn input_bounds(&mut self) {
-        let d = self.model.dims();
-        let (nu, n) = (d.nu, d.horizon);
-        let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
-        for k in 0..n {
-            for i in 0..nu {
-                self.ws.lo[k * nu + i] = lo[i];
-                self.ws.hi[k * nu + i] = hi[i];
-            }
-        }
-        // With a tube, stage k's inputs keep T_k of room on both sides.
-        if let Some(t) = self.model.tube()
-            && self.st.robust
-        {
-            for (i, t) in t.inputs.iter().enumerate().take(n * nu) {
-                self.ws.lo[i] += t;
-                self.ws.hi[i] -= t;
-            }
-        }
-    }
-
-    /// What every solve of a step shares: the state, the free response, the
-    /// warm start and the stage costs.
-    #[inline(always)]
-    fn begin(&mut self, x: &[f64], mode: Mode, u_ref: Option<&[f64]>) {
-        let d = self.model.dims();
-        let nx = d.nx;
-        self.ws.x_now.copy_from_slice(&x[..nx]);
-        self.ws.xi0[..nx].copy_from_slice(&x[..nx]);
-        for i in 0..stages::xi_len(d) - nx {
-            self.ws.xi0[nx + i] = if self.st.has_prev_input {
-                self.ws.u_prev[i]
-            } else {
-                0.0
-            };
-        }
-        // Free response e_N (U = 0) from x.
-        self.ws.v1.copy_from_slice(&x[..nx]);
-        self.ws.u_tmp.fill(0.0);
-        for _ in 0..d.horizon {
-            self.model.step(self.ws.v1, self.ws.u_tmp, self.ws.v2);
-            self.ws.v1.copy_from_slice(self.ws.v2);
-        }
-        self.ws.e_n.copy_from_slice(self.ws.v1);
-        self.warm_start(x);
-        self.stage_costs(mode, u_ref);
-    }
-
-    /// The island this step's stage costs track (`None`: the goal) and its
-    /// target state in `target`, `target_u`: on a routed step
-    /// ([`Step::routed`]) whose route leads through another island first,
-    /// that island's center; otherwise the goal.
-    #[inline(always)]
-    fn choose_target(&mut self, mode: Mode) {
-        self.st.waypoint = self.st.probe;
-        if self.st.probe.is_none()
-            && self.routed(mode)
-            && let Some(r) = self.model.routes()
-            && let Some(&next) = r.next.get(self.st.plan_set)
-            && next != r.goal
-        {
-            self.st.waypoint = Some(next);
-        }
-        // Zipped, not `copy_from_slice`, which panics on a model whose
-        // tables are shorter than its dimensions say.
-        let (x, u) = match self.st.waypoint {
-            None => {
-                let cost = self.model.cost();
-                (cost.goal, cost.goal_input)
-            }
-            Some(w) => {
-                let set = self.model.terminal(w);
-                (set.center, set.input)
-            }
-        };
-        for (t, v) in self.ws.target.iter_mut().zip(x) {
-            *t = *v;
-        }
-        for (t, v) in self.ws.target_u.iter_mut().zip(u) {
-            *t = *v;
-        }
-    }
-
-    /// Fills the stage costs of this step (see [`stages::Costs::fill`]).
-    #[inline(always)]
-    fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
-        self.choose_target(mode);
-        let objective = match mode {
-            Mode::Control => stages::Objective::Track {
-                previous_input: self.st.has_prev_input,
-                goal: self.ws.target,
-                goal_input: self.ws.target_u,
-            },
-            Mode::Filter => stages::Objective::Filter {
-                u_ref,
-                warm: self.ws.warm,
-                regularization: self.settings.filter_regularization,
-            },
-        };
-        let mut costs = stages::Costs {
-            q: &mut *self.ws.cost_q,
-            m: &mut *self.ws.cost_m,
-            r: &mut *self.ws.cost_r,
-            qv: &mut *self.ws.cost_qv,
-            rv: &mut *self.ws.cost_rv,
-            constant: 0.0,
-        };
-        costs.fill(self.model, objective, self.ws.v1);
-        self.st.cost_constant = costs.constant;
-    }
-
     #[inline(always)]
     fn run(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
         let d = self.model.dims();
@@ -854,7 +530,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         // only if none of those verifies (`Settings::route`).
         let routed = self.routed(mode);
         for pass in 0..2 {
-            if self.st.fail_solver || (pass == 1 && (found.is_some() || !routed)) {
+            if self.st.lab.fail_solver() || (pass == 1 && (found.is_some() || !routed)) {
                 break;
             }
             for rank in 0..d.n_sets {
@@ -920,33 +596,6 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         }
         self.fallback(x, u_out)
     }
-}
-
-/// The data of the last subproblem set up by
-/// [`Controller::solve_subproblem`], for rebuilding it elsewhere (the
-/// Clarabel reference): minimize the eq. 9 cost from `state` over the
-/// inputs within their bounds, subject to the safe-set constraints at
-/// x_1..x_N (concave ones exactly, the others by their tangent halfspaces
-/// at `reference`), the input rows and the terminal set, each tightened by
-/// its margin. Without a previous input the rate term of `u_0` is absent.
-#[derive(Debug, Clone, Copy)]
-pub struct Subproblem<'a> {
-    /// `x_0`.
-    pub state: &'a [f64],
-    /// The input applied at the previous step, if any.
-    pub previous_input: Option<&'a [f64]>,
-    /// The linearization reference `r_0 … r_N`.
-    pub reference: &'a [f64],
-    /// Lower bounds of `U = (u_0, …, u_{N−1})`.
-    pub lower: &'a [f64],
-    /// Upper bounds of `U`.
-    pub upper: &'a [f64],
-    /// The solver's `U`.
-    pub solution: &'a [f64],
-    /// The safe-set tightening.
-    pub safe_margin: f64,
-    /// The terminal tightening.
-    pub terminal_margin: f64,
 }
 
 /// A verified plan, for plotting and inspection.

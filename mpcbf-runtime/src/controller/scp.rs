@@ -41,7 +41,7 @@ impl<M: Model> Step<'_, '_, M> {
             let verified = self.verify(x, j);
             // A cold solve whose duals exploded found the set out of reach;
             // re-linearizing at its plan would not bring it closer.
-            if !verified && out.infeasible && !warm {
+            if !verified && out.termination.no_feasible_point() && !warm {
                 break;
             }
             if verified {
@@ -83,7 +83,7 @@ impl<M: Model> Step<'_, '_, M> {
     #[inline(always)]
     pub(super) fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let mut iterations = 0;
-        if !self.st.fail_solver {
+        if !self.st.lab.fail_solver() {
             self.ws.u.copy_from_slice(self.ws.warm);
             for _ in 0..self.settings.scp_iters.max(1) {
                 self.predict_into_ref();

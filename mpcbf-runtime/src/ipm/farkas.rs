@@ -118,10 +118,11 @@ mod tests {
     extern crate std;
     use std::vec;
 
-    use super::super::layout::{Sizes, View};
+    use super::super::layout::{SolveSizes, View};
     use super::super::residuals::{eval_all, rollout};
     use super::super::{
-        Dynamics, Outcome, Problem, Settings, Shape, StageCost, Stages, Work, solve, work_len,
+        Dynamics, Outcome, Problem, Settings, Shape, StageCost, Stages, Termination, Work, solve,
+        work_len,
     };
     use super::certifies_infeasible;
 
@@ -201,8 +202,8 @@ mod tests {
     /// Whether duals `z` at inputs `u` certify `r` infeasible.
     fn certifies(r: &mut Reach, u: &[f64], z: &[f64]) -> bool {
         let s = r.shape();
-        let mut buf = vec![0.0; View::len(Sizes::of(s, s.p))];
-        let (mut v, _) = View::carve(&mut buf, Sizes::of(s, s.p)).unwrap();
+        let mut buf = vec![0.0; View::len(SolveSizes::of(s, s.p))];
+        let (mut v, _) = View::carve(&mut buf, SolveSizes::of(s, s.p)).unwrap();
         let dy = Dynamics {
             a: &[1.0],
             b: &[1.0],
@@ -342,7 +343,7 @@ mod tests {
                     r.center = r.reach() - gap;
                     let (out, _) = solve_reach(&mut r);
                     assert!(
-                        out.converged && !out.infeasible,
+                        out.termination == Termination::Converged,
                         "n {n}, cap {cap}, center {} (gap {gap} inside): {out:?}",
                         r.center
                     );
@@ -375,11 +376,13 @@ mod tests {
                     r.center = r.reach() + gap;
                     let (out, zmax) = solve_reach(&mut r);
                     assert!(
-                        out.infeasible && !out.converged,
+                        out.termination.no_feasible_point(),
                         "n {n}, cap {cap}, gap {gap}, ellipsoid {ellipsoid}: {out:?}"
                     );
+                    // The certificate, not the duals' divergence, stopped it.
                     assert!(
-                        gap < 0.05 || zmax < 1e6,
+                        gap < 0.05
+                            || (zmax < 1e6 && out.termination == Termination::ProvedInfeasible),
                         "n {n}, cap {cap}, gap {gap}: stopped with a dual of {zmax:e} ({out:?})"
                     );
                     its[slot] = out.iterations;

@@ -9,7 +9,7 @@ use crate::layout::layout;
 /// The sizes a solve's areas depend on: the (augmented) state and input
 /// dimensions, the horizon and the general constraints of this solve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Sizes {
+pub struct SolveSizes {
     /// States.
     pub nx: usize,
     /// Inputs.
@@ -20,11 +20,11 @@ pub struct Sizes {
     pub p: usize,
 }
 
-impl Sizes {
+impl SolveSizes {
     /// The sizes of a solve with `p` constraints.
     #[inline(always)]
     pub const fn of(s: Shape, p: usize) -> Self {
-        Sizes {
+        SolveSizes {
             nx: s.nx,
             nu: s.nu,
             n: s.n,
@@ -38,7 +38,7 @@ layout! {
     /// of input entry `k` (of `N·nu`), index `N·nu + k` its upper bound.
     /// `c`, `xs`, `sl`, `z` and `zb` come first: [`super::Work`] reads them
     /// after the solve.
-    pub struct View<'a>, offsets ViewAt, sizes Sizes { nx, nu, n, p } {
+    pub struct View<'a>, offsets ViewAt, sizes SolveSizes { nx, nu, n, p } {
         /// Constraint values `c_{k,i}`, stage by stage.
         c: p,
         /// The states `x_0 … x_N` of the iterate's rollout.
@@ -150,7 +150,7 @@ layout! {
 
 /// Floats of scratch memory for a problem of this shape.
 pub const fn work_len(s: Shape) -> usize {
-    View::len(Sizes::of(s, s.p))
+    View::len(SolveSizes::of(s, s.p))
 }
 
 #[cfg(test)]
@@ -162,7 +162,7 @@ mod tests {
     #[test]
     fn the_length_the_carving_and_the_offsets_agree() {
         for (nx, nu, n, p) in [(1, 1, 1, 0), (3, 1, 10, 31), (16, 4, 20, 521), (2, 3, 7, 5)] {
-            let sizes = Sizes { nx, nu, n, p };
+            let sizes = SolveSizes { nx, nu, n, p };
             let at = View::at(sizes);
             let ranges = [
                 at.c, at.xs, at.sl, at.z, at.zb, at.jac, at.one, at.rp, at.rc, at.ds, at.dz,
@@ -196,7 +196,7 @@ mod tests {
             p: 40,
             na: 3,
         };
-        assert_eq!(work_len(s), View::len(Sizes::of(s, 40)));
-        assert!(View::len(Sizes::of(s, 39)) < work_len(s));
+        assert_eq!(work_len(s), View::len(SolveSizes::of(s, 40)));
+        assert!(View::len(SolveSizes::of(s, 39)) < work_len(s));
     }
 }

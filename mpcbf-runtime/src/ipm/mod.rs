@@ -24,8 +24,10 @@
 //! exact model, so nothing here needs to be trusted.
 //!
 //! Its rooms:
-//! - this module: the problem's types, the settings, the iteration loop
-//!   ([`solve`]) and its step-length rules;
+//! - this module: the problem's types, the settings and the iteration loop
+//!   ([`solve`]);
+//! - `step`: where a solve starts, the predictor-corrector direction and
+//!   the step-length rules;
 //! - `layout`: the work areas of one solve, declared once;
 //! - `residuals`: rollouts, constraint evaluations, the objective and the
 //!   gradients of the Lagrangian;
@@ -40,14 +42,19 @@ pub(crate) use pattern::{MASK_BITS, SPARSE_FROM};
 mod products;
 mod residuals;
 mod riccati;
+mod step;
 
 use crate::dense::{amax, dot};
 pub use crate::layout::cut;
 pub use layout::work_len;
-use layout::{Sizes, View};
+use layout::{SolveSizes, View};
 pub use residuals::rollout;
 use residuals::{cost_scale, eval_all, objective, rollout_with, stage_gradients};
-use riccati::{direction, factor};
+use riccati::factor;
+use step::{
+    interior_inputs, predictor_corrector, primal_residuals, reciprocals, start_slacks_and_duals,
+    take_step,
+};
 
 /// The linear dynamics `x_{k+1} = A_k x_k + B_k u_k + c_k` (row-major):
 /// one `(A, B, c)` for every stage when `varying` is false, else one per
@@ -162,20 +169,57 @@ impl Default for Settings {
     }
 }
 
-/// How a solve ended.
+/// How a solve ended, as a value (Clarabel's `SolverStatus` habit): a
+/// caller reads a plan only from [`Termination::Converged`], and tells a
+/// proof that no plan exists from a sign of one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Termination {
+    /// The residuals and the duality gap met their tolerances.
+    Converged,
+    /// The duals prove that no input sequence in the box satisfies the
+    /// constraints as posed (`farkas`): the subproblem has no plan.
+    ProvedInfeasible,
+    /// A dual grew past a million times the cost's scale, far beyond any
+    /// feasible problem's optimum: a strong sign, not a proof, that the
+    /// subproblem has no plan.
+    DualsDiverged,
+    /// `Settings::max_iter` iterations without converging.
+    IterationCap,
+    /// The data did not fit the work areas, or a residual, a factorization
+    /// or a direction was not finite.
+    NumericalFailure,
+}
+
+impl Termination {
+    /// Whether the solve stopped because the constraints cannot all hold,
+    /// proved or signalled by diverging duals. Either way the caller only
+    /// loses a plan it could not have had.
+    pub fn no_feasible_point(self) -> bool {
+        matches!(
+            self,
+            Termination::ProvedInfeasible | Termination::DualsDiverged
+        )
+    }
+}
+
+/// How a solve ended, the iterations it took, and the objective at its
+/// last iterate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
-    /// Whether the tolerances were met.
-    pub converged: bool,
+    /// Why the solve stopped.
+    pub termination: Termination,
     /// Iterations taken.
     pub iterations: usize,
-    /// The objective at the final iterate, constants included.
+    /// The objective at the final iterate, constants included (infinite
+    /// after a [`Termination::NumericalFailure`]).
     pub objective: f64,
-    /// Whether the solve stopped because the constraints cannot all hold:
-    /// its duals proved it (`farkas`, a certificate for the subproblem as
-    /// posed) or exploded (a hint). Either way the caller only loses a plan
-    /// it could not have had.
-    pub infeasible: bool,
+}
+
+impl Outcome {
+    /// Whether the tolerances were met.
+    pub fn converged(&self) -> bool {
+        self.termination == Termination::Converged
+    }
 }
 
 /// The problem's sizes: states, inputs, horizon, and the most general
@@ -244,8 +288,8 @@ impl<'a> Work<'a> {
 
     /// The sizes of the last solve, which fix where its areas lie.
     #[inline(always)]
-    fn sizes(&self) -> Sizes {
-        Sizes::of(self.s, self.p)
+    fn sizes(&self) -> SolveSizes {
+        SolveSizes::of(self.s, self.p)
     }
 
     /// One area of the last solve, or empty.
@@ -288,33 +332,6 @@ pub const WARM_FLOOR: f64 = 1e-5;
 /// problem is infeasible (`farkas`). A feasible solve past its first short
 /// steps cuts the residual by far more per iteration.
 const STALL: f64 = 0.5;
-
-/// The step lengths of one iteration: `primal` for the inputs and every
-/// slack, `dual` for every dual. They are equal unless the solve takes
-/// separate steps (a cold start, see [`predictor_corrector`]).
-#[derive(Debug, Clone, Copy)]
-struct Steps {
-    primal: f64,
-    dual: f64,
-}
-
-impl Steps {
-    /// The smaller of the two, for both: the one step of a joint rule.
-    #[inline(always)]
-    fn joint(self) -> Steps {
-        let a = self.primal.min(self.dual);
-        Steps { primal: a, dual: a }
-    }
-
-    /// The smaller primal and the smaller dual step of two bounds on them.
-    #[inline(always)]
-    fn min(self, other: Steps) -> Steps {
-        Steps {
-            primal: self.primal.min(other.primal),
-            dual: self.dual.min(other.dual),
-        }
-    }
-}
 
 impl<'a> Dynamics<'a> {
     /// The matrices cut to exactly the shape's sizes (`n` stages when
@@ -375,39 +392,6 @@ impl<'a> StageCost<'a> {
 #[inline(always)]
 fn cost_of<P: Stages>(prob: &P, s: Shape, k: usize) -> Option<StageCost<'_>> {
     prob.cost(k).fit(s.nx, s.nu, k >= s.n)
-}
-
-/// The largest steps in `(0, cap]` keeping `s + α_p ds ≥ 0` (the primal
-/// step `α_p`) and `z + α_d dz ≥ 0` (the dual step `α_d`), in one pass
-/// over both pairs.
-#[inline(always)]
-fn max_steps(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], cap: f64) -> Steps {
-    let (mut primal, mut dual) = (cap, cap);
-    for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
-        if *ds < 0.0 {
-            let t = -s / ds;
-            if t < primal {
-                primal = t;
-            }
-        }
-        if *dz < 0.0 {
-            let t = -z / dz;
-            if t < dual {
-                dual = t;
-            }
-        }
-    }
-    Steps { primal, dual }
-}
-
-/// `(s + α_p ds)·(z + α_d dz)`: the complementarity after the steps.
-#[inline(always)]
-fn gap_after(s: &[f64], ds: &[f64], z: &[f64], dz: &[f64], step: Steps) -> f64 {
-    let mut acc = 0.0;
-    for (((s, ds), z), dz) in s.iter().zip(ds).zip(z).zip(dz) {
-        acc += (s + step.primal * ds) * (z + step.dual * dz);
-    }
-    acc
 }
 
 /// `x·y` over the first `n` entries.
@@ -552,10 +536,9 @@ fn solve_with<P: Stages, const V: bool>(
         hi,
     } = problem;
     let failed = |iterations| Outcome {
-        converged: false,
+        termination: Termination::NumericalFailure,
         iterations,
         objective: f64::INFINITY,
-        infeasible: false,
     };
     let s = prob.shape();
     let (nx, nu, n) = (s.nx, s.nu, s.n);
@@ -580,7 +563,7 @@ fn solve_with<P: Stages, const V: bool>(
         return failed(0);
     };
     w.p = p;
-    let Some((mut v, _)) = View::carve(w.buf, Sizes::of(s, p)) else {
+    let Some((mut v, _)) = View::carve(w.buf, SolveSizes::of(s, p)) else {
         return failed(0);
     };
     let w = &mut v;
@@ -659,10 +642,9 @@ fn solve_with<P: Stages, const V: bool>(
                     <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs())
             {
                 return Outcome {
-                    converged: true,
+                    termination: Termination::Converged,
                     iterations: it,
                     objective: objective(prob, s, w.xs, u),
-                    infeasible: false,
                 };
             }
         }
@@ -681,12 +663,20 @@ fn solve_with<P: Stages, const V: bool>(
         let certified = !exploded
             && stalled
             && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi);
-        if it >= settings.max_iter || exploded || certified {
+        let stop = if exploded {
+            Some(Termination::DualsDiverged)
+        } else if certified {
+            Some(Termination::ProvedInfeasible)
+        } else if it >= settings.max_iter {
+            Some(Termination::IterationCap)
+        } else {
+            None
+        };
+        if let Some(termination) = stop {
             return Outcome {
-                converged: false,
+                termination,
                 iterations: it,
                 objective: objective(prob, s, w.xs, u),
-                infeasible: exploded || certified,
             };
         }
         last_pres = pres;
@@ -700,251 +690,5 @@ fn solve_with<P: Stages, const V: bool>(
             return failed(it);
         };
         take_step(w, u, step);
-    }
-}
-
-/// Moves the starting inputs strictly inside their bounds (NaN and
-/// infinite ones to the middle), as an interior point needs.
-#[inline(always)]
-fn interior_inputs(u: &mut [f64], lo: &[f64], hi: &[f64]) {
-    for ((u, lo), hi) in u.iter_mut().zip(lo).zip(hi) {
-        let width = hi - lo;
-        *u = if u.is_finite() {
-            u.max(lo + 1e-3 * width).min(hi - 1e-3 * width)
-        } else {
-            0.5 * (lo + hi)
-        };
-    }
-}
-
-/// Slacks that make the general constraints feasible at the start, and
-/// duals at one, or both from `start` (floored at [`WARM_FLOOR`]) when its
-/// lengths fit; the bound slacks are the inputs' distances to their bounds.
-/// Whether `start` was used (a warm start).
-#[inline(always)]
-fn start_slacks_and_duals(
-    w: &mut View<'_>,
-    start: Option<Duals<'_>>,
-    u: &[f64],
-    lo: &[f64],
-    hi: &[f64],
-) -> bool {
-    let (p, nb) = (w.sl.len(), w.zb.len());
-    let warm = match start {
-        Some(d) if d.s.len() == p && d.z.len() == p && d.zb.len() == nb => {
-            // Keep the slack at least as large as the constraint's room, so
-            // a start that became infeasible is not made worse.
-            let floor = |v: f64| {
-                if v.is_finite() {
-                    v.max(WARM_FLOOR)
-                } else {
-                    1.0
-                }
-            };
-            for ((((sl, z), c), s0), z0) in
-                w.sl.iter_mut()
-                    .zip(w.z.iter_mut())
-                    .zip(w.c.iter())
-                    .zip(d.s)
-                    .zip(d.z)
-            {
-                *sl = floor(*s0).max(if c.is_finite() { -c } else { 1.0 });
-                *z = floor(*z0);
-            }
-            for (zb, z0) in w.zb.iter_mut().zip(d.zb) {
-                *zb = floor(*z0);
-            }
-            true
-        }
-        _ => {
-            for ((sl, z), c) in w.sl.iter_mut().zip(w.z.iter_mut()).zip(w.c.iter()) {
-                *sl = if c.is_finite() { (-c).max(1e-2) } else { 1.0 };
-                *z = 1.0;
-            }
-            w.zb.fill(1.0);
-            false
-        }
-    };
-    let nv = u.len();
-    let (sl, sh) = w.sb.split_at_mut(nv.min(nb));
-    for ((((sl, sh), u), lo), hi) in sl.iter_mut().zip(sh).zip(u.iter()).zip(lo).zip(hi) {
-        *sl = u - lo;
-        *sh = hi - u;
-    }
-    warm
-}
-
-/// The primal residuals: `c + s` for the general constraints, and for the
-/// bounds `lo − u + s` and `u − hi + s`.
-#[inline(always)]
-fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f64]) {
-    for ((rp, c), sl) in w.rp.iter_mut().zip(w.c.iter()).zip(w.sl.iter()) {
-        *rp = c + sl;
-    }
-    let (nv, nb) = (u.len(), w.rpb.len());
-    let (rl, rh) = w.rpb.split_at_mut(nv.min(nb));
-    let (sl, sh) = w.sb.split_at(nv.min(nb));
-    for (((((rl, rh), sl), sh), u), (lo, hi)) in rl
-        .iter_mut()
-        .zip(rh)
-        .zip(sl)
-        .zip(sh)
-        .zip(u.iter())
-        .zip(lo.iter().zip(hi))
-    {
-        *rl = lo - u + sl;
-        *rh = u - hi + sh;
-    }
-}
-
-/// Mehrotra's predictor-corrector with the factored Newton system: the
-/// affine direction, the centering `σ = (μ_aff/μ)³`, the corrected
-/// direction into `du`, `ds`, `dz`, `dsb`, `dzb`, and the step lengths that
-/// keep a fraction of the distance to the boundary ([`boundary_fraction`]).
-/// `None` if a direction failed.
-///
-/// With `split` the primal and the dual steps are each as long as their own
-/// boundary allows, as interior-point codes for linear programs do (Wright,
-/// *Primal-Dual Interior-Point Methods*, 1997, on step lengths in
-/// practice); without it both take the shorter one. The solve splits them
-/// only from a cold start ([`solve_with`]). There the bound duals start at
-/// 1 beside inputs `10⁻³` of the box from the bound (a saturated local
-/// law), so the inputs' first Newton step away from the bound sends those
-/// duals below zero within a thousandth of a step, and a joint step stalls
-/// at that length for two to four iterations while the inputs barely move.
-/// Split, the inputs take their step and the duals theirs. From a warm
-/// start the duals are an optimum's and the joint step converged in fewer
-/// iterations: split there too, linear2d's first scenario took 3.5 % more
-/// (docs/runtime.md, "Separate steps for cold solves").
-#[inline(always)]
-fn predictor_corrector<P: Stages, const V: bool>(
-    dy: &Dynamics<'_>,
-    prob: &P,
-    s: Shape,
-    w: &mut View<'_>,
-    p: usize,
-    mu: f64,
-    split: bool,
-) -> Option<Steps> {
-    // The longest steps within the boundary, split or joint.
-    let within = |w: &View<'_>, cap: f64| {
-        let both =
-            max_steps(w.sl, w.ds, w.z, w.dz, cap).min(max_steps(w.sb, w.dsb, w.zb, w.dzb, cap));
-        if split { both } else { both.joint() }
-    };
-    let nb = w.zb.len();
-    // Predictor: rc = s∘z.
-    for ((rc, sl), z) in w.rc.iter_mut().zip(w.sl.iter()).zip(w.z.iter()) {
-        *rc = sl * z;
-    }
-    for ((rc, sb), zb) in w.rcb.iter_mut().zip(w.sb.iter()).zip(w.zb.iter()) {
-        *rc = sb * zb;
-    }
-    if !direction::<P, V>(dy, prob, s, w, p) {
-        return None;
-    }
-    let alpha = within(w, 1.0);
-    let mu_aff = (gap_after(w.sl, w.ds, w.z, w.dz, alpha)
-        + gap_after(w.sb, w.dsb, w.zb, w.dzb, alpha))
-        / (p + nb) as f64;
-    let ratio = (mu_aff / mu).clamp(0.0, 1.0);
-    let sigma = ratio * ratio * ratio;
-
-    // Corrector: rc = s∘z + Δs_aff∘Δz_aff − σμ.
-    w.dsa.copy_from_slice(w.ds);
-    w.dza.copy_from_slice(w.dz);
-    w.dsba.copy_from_slice(w.dsb);
-    for ((((rc, sl), z), dsa), dza) in
-        w.rc.iter_mut()
-            .zip(w.sl.iter())
-            .zip(w.z.iter())
-            .zip(w.dsa.iter())
-            .zip(w.dza.iter())
-    {
-        *rc = sl * z + dsa * dza - sigma * mu;
-    }
-    // dzb still holds the affine direction here.
-    for ((((rc, sb), zb), dsba), dzb) in w
-        .rcb
-        .iter_mut()
-        .zip(w.sb.iter())
-        .zip(w.zb.iter())
-        .zip(w.dsba.iter())
-        .zip(w.dzb.iter())
-    {
-        *rc = sb * zb + dsba * dzb - sigma * mu;
-    }
-    if !direction::<P, V>(dy, prob, s, w, p) {
-        return None;
-    }
-    let tau = boundary_fraction(mu);
-    let reach = within(w, 1.0 / tau);
-    Some(Steps {
-        primal: (tau * reach.primal).min(1.0),
-        dual: (tau * reach.dual).min(1.0),
-    })
-}
-
-/// The fraction of the way to the boundary a step may go: IPOPT's rule
-/// `τ = max(0.99, 1 − μ)` (the fraction-to-the-boundary rule of
-/// Wächter and Biegler, 2006), kept below
-/// `1 − 10⁻⁸` so that a slack or dual never lands on zero.
-///
-/// With a fixed `τ = 0.99` the full Newton step, whenever it is feasible,
-/// was cut to 0.99 of itself, so every residual fell by exactly 100× per
-/// iteration however good the step: near the optimum that is one or two
-/// iterations more per solve. Letting `τ → 1` as `μ → 0` keeps the
-/// iterates away from the boundary early and takes the Newton step whole
-/// at the end. Measured over every spec's scenarios (`simulate`, controller
-/// and filter), it saves 9 % of the iterations overall and 16–34 % on the
-/// controller loops of linear2d, the double integrator, the superellipse,
-/// the rigid body and the quadrotor (docs/runtime.md).
-#[inline(always)]
-fn boundary_fraction(mu: f64) -> f64 {
-    (1.0 - mu).clamp(0.99, 1.0 - 1e-8)
-}
-
-/// Moves the iterate along the direction, the inputs and slacks by the
-/// primal step and the duals by the dual one, keeping slacks and duals
-/// strictly positive.
-#[inline(always)]
-fn take_step(w: &mut View<'_>, u: &mut [f64], step: Steps) {
-    let Steps { primal, dual } = step;
-    for (u, du) in u.iter_mut().zip(w.du.iter()) {
-        *u += primal * du;
-    }
-    for (((sl, z), ds), dz) in
-        w.sl.iter_mut()
-            .zip(w.z.iter_mut())
-            .zip(w.ds.iter())
-            .zip(w.dz.iter())
-    {
-        *sl = (*sl + primal * ds).max(1e-300);
-        *z = (*z + dual * dz).max(1e-300);
-    }
-    for (((sb, zb), dsb), dzb) in
-        w.sb.iter_mut()
-            .zip(w.zb.iter_mut())
-            .zip(w.dsb.iter())
-            .zip(w.dzb.iter())
-    {
-        *sb = (*sb + primal * dsb).max(1e-300);
-        *zb = (*zb + dual * dzb).max(1e-300);
-    }
-}
-
-/// `is = 1/s`, `zs = z/s`, `iz = 1/z`, entry by entry.
-#[inline(always)]
-fn reciprocals(s: &[f64], z: &[f64], is: &mut [f64], zs: &mut [f64], iz: &mut [f64]) {
-    for ((((s, z), is), zs), iz) in s
-        .iter()
-        .zip(z)
-        .zip(is.iter_mut())
-        .zip(zs.iter_mut())
-        .zip(iz.iter_mut())
-    {
-        *is = 1.0 / s;
-        *zs = z * *is;
-        *iz = 1.0 / z;
     }
 }

@@ -15,7 +15,8 @@ use mpcbf_dsl::Problem;
 use crate::closed_loop::Trace;
 use crate::region::Bounds;
 use crate::roa::Outcome;
-use mpcbf_codegen::certificate::{Certificate, Verified};
+use mpcbf_codegen::Compiled;
+use mpcbf_codegen::certificate::Certificate;
 use svg::{Panel, Svg, color, range};
 
 /// One run to draw: its legend label and trace.
@@ -90,16 +91,39 @@ fn projected_ellipse(center: (f64, f64), a: f64, b: f64, c: f64) -> Vec<(f64, f6
 }
 
 /// The phase plane: unsafe region, invariant sets, trajectories, and for
-/// the first series its predicted horizons with `x_{N|k}` marked.
-pub fn phase(
-    problem: &Problem,
-    cert: &Verified<Certificate>,
-    bounds: &Bounds,
-    series: &[Series<'_>],
-    title: &str,
-) -> String {
-    let graph_of = cert;
-    let cert = cert.get();
+/// the first series its predicted horizons with `x_{N|k}` marked. The first
+/// series is the controller under study: it is drawn last, on top.
+pub fn phase(c: &Compiled, bounds: &Bounds, series: &[Series<'_>], title: &str) -> String {
+    phase_svg(c, bounds, series, title).finish()
+}
+
+/// Up to this many islands every one is labelled; with more, only the
+/// named ones and the goal's, so that a maze of automatic islands stays
+/// readable (the others are named in the certificate and `synth`'s table).
+pub const LABEL_ALL: usize = 12;
+
+/// Which islands the phase plane labels (see [`LABEL_ALL`]).
+pub fn labelled(c: &Compiled) -> Vec<bool> {
+    let sets = &c.certificate.get().sets;
+    if sets.len() <= LABEL_ALL {
+        return vec![true; sets.len()];
+    }
+    let auto = |name: &str| {
+        c.problem
+            .fixed_points
+            .iter()
+            .any(|f| f.auto && f.name == name)
+    };
+    sets.iter()
+        .enumerate()
+        .map(|(j, s)| j == c.graph.goal || !auto(&s.fixed_point))
+        .collect()
+}
+
+/// [`phase`] before it is written out, for tests of its layout.
+pub fn phase_svg(c: &Compiled, bounds: &Bounds, series: &[Series<'_>], title: &str) -> Svg {
+    let (problem, cert, graph) = (&c.problem, c.certificate.get(), &c.graph);
+    let labels = labelled(c);
     let yr = if bounds.len() > 1 {
         bounds[1]
     } else {
@@ -113,17 +137,28 @@ pub fn phase(
         x: bounds[0],
         y: yr,
     };
-    let mut svg = Svg::new(660.0, p.top + p.height + 70.0);
+    // The legend's column is as wide as its longest label.
+    let lx = p.left + p.width + 20.0;
+    let widest = series.iter().map(|s| Svg::text_width(&s.label, 11.0)).fold(
+        Svg::text_width("routes to the goal's island", 11.0),
+        f64::max,
+    );
+    let unlabelled = labels.iter().filter(|l| !**l).count();
+    let notes = usize::from(problem.n() > 2) + usize::from(unlabelled > 0);
+    let mut svg = Svg::new(
+        (lx + 30.0 + widest + 10.0).max(660.0),
+        p.top + p.height + 56.0 + 14.0 * notes.max(1) as f64,
+    );
     shade_unsafe(&mut svg, &p, problem);
-    let graph = mpcbf_codegen::lower::lower(problem, graph_of).graph;
-    if let Some(g) = &graph {
-        draw_graph(&mut svg, &p, cert, g);
-    }
+    draw_graph(&mut svg, &p, cert, graph);
     for j in 0..cert.sets.len() {
         let pts: Vec<(f64, f64)> = ellipse(cert, j).iter().map(|(x, y)| p.at(*x, *y)).collect();
         svg.polygon(&pts, "#2ca02c", 0.08, "#2ca02c", Some("5 3"));
         let (cx, cy) = p.at(cert.sets[j].center[0], cert.sets[j].center[1]);
         svg.circle(cx, cy, 2.5, "#2ca02c", "#2ca02c");
+        if !labels[j] {
+            continue;
+        }
         svg.text(
             cx + 5.0,
             cy - 5.0,
@@ -142,7 +177,7 @@ pub fn phase(
             }
         }
     }
-    for (i, s) in series.iter().enumerate() {
+    for (i, s) in series.iter().enumerate().rev() {
         let pts: Vec<(f64, f64)> = s.trace.states.iter().map(|x| (x[0], x[1])).collect();
         p.line(&mut svg, &pts, color(i), 2.0, None, 1.0);
         if let Some(x0) = s.trace.states.first() {
@@ -160,7 +195,6 @@ pub fn phase(
         title,
     );
     // Legend.
-    let lx = p.left + p.width + 20.0;
     let mut ly = p.top + 10.0;
     let entry = |svg: &mut Svg, stroke: &str, dash: Option<&str>, text: &str, ly: &mut f64| {
         svg.polyline(&[(lx, *ly), (lx + 24.0, *ly)], stroke, 2.0, dash, 1.0);
@@ -177,7 +211,7 @@ pub fn phase(
         "invariant sets C_j",
         &mut ly,
     );
-    if graph.as_ref().is_some_and(|g| !g.edges.is_empty()) {
+    if !graph.edges.is_empty() {
         entry(&mut svg, EDGE, None, "island graph edges", &mut ly);
         entry(
             &mut svg,
@@ -195,16 +229,26 @@ pub fn phase(
     }
     svg.rect(lx, ly - 6.0, 24.0, 10.0, "#d0d0d0", None);
     svg.text(lx + 30.0, ly + 4.0, "outside the safe set", 11.0, "start");
+    let mut note_y = p.top + p.height + 56.0;
     if problem.n() > 2 {
         svg.text(
             p.left,
-            p.top + p.height + 56.0,
+            note_y,
             "other states at the goal for the safe set; invariant sets projected",
             11.0,
             "start",
         );
+        note_y += 14.0;
     }
-    svg.finish()
+    if unlabelled > 0 {
+        let note = format!(
+            "{} of {} islands labelled; `mpcbf-gen synth` names them all",
+            labels.len() - unlabelled,
+            labels.len()
+        );
+        svg.text(p.left, note_y, &note, 11.0, "start");
+    }
+    svg
 }
 
 /// The colour of the island graph's edges.

@@ -262,6 +262,45 @@ impl Svg {
         });
     }
 
+    /// The width in pixels, as a reader's font sets `s` at `size` at most:
+    /// 0.62 em per character, wider than DejaVu Sans's average (0.55 em)
+    /// and Helvetica's, so that layouts made with it do not collide.
+    pub fn text_width(s: &str, size: f64) -> f64 {
+        0.62 * size * s.chars().count() as f64
+    }
+
+    /// The box `(left, top, right, bottom)` every horizontal label takes,
+    /// by [`Svg::text_width`] and its size as height, in drawing order:
+    /// for tests that a figure's labels stay on the page and apart.
+    pub fn text_boxes(&self) -> Vec<(String, [f64; 4])> {
+        self.shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape::Text {
+                    at: (x, y),
+                    text,
+                    size,
+                    anchor,
+                    vertical: false,
+                } => {
+                    let w = Self::text_width(text, *size);
+                    let left = match anchor {
+                        HPos::Center => x - w / 2.0,
+                        HPos::Right => x - w,
+                        _ => *x,
+                    };
+                    Some((text.clone(), [left, y - size, left + w, y + 0.25 * size]))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The page's width and height in pixels.
+    pub fn size(&self) -> (f64, f64) {
+        (self.width, self.height)
+    }
+
     /// The finished document.
     pub fn finish(self) -> String {
         let mut out = String::new();

@@ -12,14 +12,9 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
-/// A spec from `specs/` with its committed certificate, verified (never
-/// synthesized).
-pub fn load(
-    name: &str,
-) -> (
-    mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) {
+/// A spec from `specs/` compiled with its committed certificate, verified
+/// (never synthesized).
+pub fn load(name: &str) -> mpcbf_codegen::Compiled {
     let spec = root().join(format!("specs/{name}.mpcbf"));
-    mpcbf_codegen::load_committed(&spec).unwrap()
+    mpcbf_codegen::compile_committed(&spec).unwrap()
 }

@@ -1,33 +1,25 @@
-//! The generated controllers' steps (linear and polynomial) make zero heap allocations (counting
-//! global allocator), with its storage in a `Storage` value.
+//! The generated controllers' steps (linear2d, the double integrator and
+//! Van der Pol's polynomial one) make zero heap allocations, counted by a
+//! global allocator, with their storage in a `Storage` value. It lives
+//! beside the panic-free link check so that it builds as firmware does:
+//! without the runtime's `lab` feature, which the main workspace's lab
+//! crates turn on. `tests/tests/panic_free.rs` runs it.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use mpcbf_firmware_example::double_integrator::{DoubleIntegrator, Storage as DiStorage};
+use mpcbf_firmware_example::linear2d::{Linear2d, Storage};
+use mpcbf_firmware_example::van_der_pol::{Storage as VdpStorage, VanDerPol};
 use mpcbf_runtime::{Model, Settings};
-use mpcbf_tests::generated::double_integrator::{DoubleIntegrator, Storage as DiStorage};
-use mpcbf_tests::generated::linear2d::{Linear2d, Storage};
-use mpcbf_tests::generated::van_der_pol::{Storage as VdpStorage, VanDerPol};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
-thread_local! {
-    /// Only the test's own thread is counted: the test harness's other
-    /// threads may allocate at any time.
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn count() {
-    if COUNTING.with(|c| c.get()) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
+// The binary is single-threaded: every allocation counted is the loop's.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -38,12 +30,10 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
-fn generated_step_does_not_allocate() {
+fn main() -> std::process::ExitCode {
     let mut storage = Box::new(Storage::new());
     let mut di_storage = Box::new(DiStorage::new());
     let mut vdp_storage = Box::new(VdpStorage::new());
-    COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut c = storage.controller(Settings::default()).unwrap();
     let (mut x, mut u, mut next) = ([-0.2, -0.5], [0.0], [0.0; 2]);
@@ -76,16 +66,18 @@ fn generated_step_does_not_allocate() {
         x = next;
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(
-        after - before,
-        0,
-        "the generated controller allocated {} times",
-        after - before
-    );
+    // The counter must see an allocation, or its zero means nothing.
     let probe = std::hint::black_box(Box::new(1u8));
-    assert!(
-        ALLOCATIONS.load(Ordering::SeqCst) > after,
-        "the counting allocator is not active"
-    );
+    let counted = ALLOCATIONS.load(Ordering::SeqCst) > after;
     drop(probe);
+    if !counted {
+        println!("the counting allocator is not active");
+        return std::process::ExitCode::from(2);
+    }
+    if after != before {
+        println!("the generated controllers allocated {} times", after - before);
+        return std::process::ExitCode::from(1);
+    }
+    println!("the generated controllers' steps made no allocation");
+    std::process::ExitCode::SUCCESS
 }

@@ -1,0 +1,154 @@
+//! The polynomial program: a set and a (polynomial) law per fixed point of
+//! polynomial dynamics, from the matrix SOS conditions of `poly`, with
+//! every certificate rounded and proven by `crate::rigor`.
+
+use mpcbf_dsl::Problem;
+use nalgebra::DMatrix;
+
+use super::{Options, SetReport, SynthError, sos_sdp};
+use crate::certificate::CertifiedSet;
+use crate::certificate::Sos;
+use crate::closed_loop;
+use crate::synth_linalg::spd_inverse;
+use crate::verify::{self};
+
+use super::nominal::*;
+
+/// Synthesis for polynomial dynamics (docs/certificate.md, "Polynomial
+/// dynamics"): the linearization's set gives the shape of the region; a
+/// search over its size `γ` solves the polynomial shape step on each
+/// (stopping once the verified volume falls after a success), and the best
+/// verified set is then refined with the exact S-lemma containment.
+pub(super) fn synthesize_polynomial(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+) -> Result<(CertifiedSet, SetReport), SynthError> {
+    let base = prepare(problem, j, opts)?;
+    let linear = Data {
+        poly: None,
+        ..base.clone()
+    };
+    let x_lin = solve(&linear, opts, &baseline(&linear.shapes))?.x;
+    let quick = Options {
+        baseline_only: true,
+        ..opts.clone()
+    };
+    let mut sdps = 1;
+    let mut attempt = |gamma: f64| -> Result<(f64, Data), SynthError> {
+        sdps += 1;
+        let region = spd_inverse(&(&x_lin * gamma)).ok_or_else(|| SynthError::Solver {
+            fixed_point: base.name.clone(),
+            reason: "the linearization's set is degenerate".into(),
+        })?;
+        let mut data = base.clone();
+        if let Some(p) = data.poly.as_mut() {
+            p.region = exact_symmetric(&region);
+        }
+        let (set, _) = synthesize_one(problem, j, &quick, Some(&data), None)?;
+        let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
+        Ok((log_det, data))
+    };
+    // The grid, large to small, stopping once the volume falls after a
+    // success; `above` is the smallest region that failed before it.
+    let mut best: Option<(f64, f64, Data)> = None;
+    let mut above: Option<f64> = None;
+    let mut last_error = None;
+    for gamma in POLY_REGIONS {
+        match attempt(gamma) {
+            Ok((log_det, data)) => match &best {
+                Some((b, _, _)) if log_det <= *b => break,
+                _ => best = Some((log_det, gamma, data)),
+            },
+            Err(e) => {
+                if best.is_some() {
+                    break;
+                }
+                above = Some(gamma);
+                last_error = Some(e);
+            }
+        }
+    }
+    // Between the best region and the failed one above it, the boundary is
+    // found by bisection in log scale.
+    if let (Some(mut lo), Some(mut hi)) = (best.as_ref().map(|b| b.1), above) {
+        for _ in 0..POLY_BISECTIONS {
+            let mid = (lo * hi).sqrt();
+            match attempt(mid) {
+                Ok((log_det, data)) if best.as_ref().is_none_or(|b| log_det > b.0) => {
+                    best = Some((log_det, mid, data));
+                    lo = mid;
+                }
+                Ok(_) => break,
+                Err(_) => hi = mid,
+            }
+        }
+    }
+    let best = best.map(|(l, _, d)| (l, d));
+    let Some((_, data)) = best else {
+        return Err(last_error.unwrap_or_else(|| SynthError::Infeasible {
+            fixed_point: base.name.clone(),
+            reason: "no invariant set was found for the polynomial dynamics".into(),
+        }));
+    };
+    let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), None)?;
+    report.sdps += sdps;
+    Ok((set, report))
+}
+
+/// The SOS certificates of a set of polynomial dynamics: invariance of
+/// the exact map under the set's law, and, for a polynomial law, its input
+/// constraints. Where the solver finds none, the certificate is left empty
+/// and verification fails, so the set shrinks.
+pub(super) fn poly_certificates(
+    problem: &Problem,
+    map: &mpcbf_dsl::model::ControlAffine,
+    set: &mut CertifiedSet,
+) {
+    let p = &set.x_inv;
+    let empty = || Sos {
+        s_factor: DMatrix::zeros(0, 0),
+        gram: DMatrix::zeros(0, 0),
+    };
+    let find = |q: &mpcbf_dsl::Polynomial| -> Sos {
+        let d = crate::sos::degree_for(q.degree());
+        match sos_sdp::certificate_of_degree(q, p, d) {
+            Some((s_factor, gram, _)) => Sos { s_factor, gram },
+            None => empty(),
+        }
+    };
+    let law = closed_loop::law(&set.k, set.law.as_deref());
+    let next = closed_loop::deviation_map(map, &set.center, &set.input, &law);
+    let q = closed_loop::invariance_polynomial(&next, p);
+    set.invariance = Some(find(&q.value));
+    if set.law.is_some() {
+        set.input_certificates = closed_loop::input_polynomials(problem, &law, &set.input)
+            .iter()
+            .map(|q| {
+                if q.value.is_zero() {
+                    empty()
+                } else {
+                    find(&q.value)
+                }
+            })
+            .collect();
+    }
+}
+
+/// `λ` of the polynomial invariance condition, `δ⁺ᵀX⁻¹δ⁺ ≤ λ δᵀX⁻¹δ` on
+/// the region: a strict decrease leaves the scalar SOS certificate of the
+/// stored set (which verification checks) a margin of `1 − λ` at the
+/// boundary.
+pub(super) const POLY_CONTRACTION: f64 = 0.98;
+
+/// The regions the polynomial search tries, as multiples `γ` of the
+/// linearization's set: the conditions hold on `{δᵀ X_lin⁻¹ δ ≤ γ}`, and
+/// the set must lie inside it. Large regions see more of the nonlinearity;
+/// small ones cap the set. Tried from large to small.
+pub(super) const POLY_REGIONS: [f64; 12] = [
+    4.0, 2.0, 1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001,
+];
+
+/// Bisection steps between the best region of the grid and the failed one
+/// above it.
+pub(super) const POLY_BISECTIONS: usize = 5;

@@ -1,0 +1,229 @@
+//! The lab's view of a controller (feature `lab`): fault injection and the
+//! probes that tests, benchmarks and the build-time island graph use. None
+//! of it is part of the firmware API, and without the feature the
+//! controller's state holds none of its fields ([`LabState`] is empty).
+
+#[cfg(feature = "lab")]
+use super::layout::{Areas, ControllerSizes};
+#[cfg(feature = "lab")]
+use super::{Controller, Mode, area};
+#[cfg(feature = "lab")]
+use crate::model::Model;
+// `solve_stages!` names these at its call site.
+#[cfg(feature = "lab")]
+use crate::{ipm, stages};
+
+/// What the lab hooks keep between calls.
+#[cfg(feature = "lab")]
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct LabState {
+    /// Fault injection: every solve fails.
+    pub(super) fail_solver: bool,
+    /// The island [`Controller::route_probe`] tracks (`None` outside it).
+    pub(super) probe: Option<usize>,
+    /// Interior-point iterations of the last `solve_subproblem`.
+    pub(super) last_iterations: usize,
+    /// Whether the last `solve_subproblem` stopped with no feasible point.
+    pub(super) last_infeasible: bool,
+}
+
+/// Without the feature there is nothing to keep: the step path reads the
+/// two answers below, constants the optimizer folds away.
+#[cfg(not(feature = "lab"))]
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct LabState;
+
+#[cfg(not(feature = "lab"))]
+impl LabState {
+    /// Solves are never failed on purpose.
+    #[inline(always)]
+    pub(super) fn fail_solver(&self) -> bool {
+        false
+    }
+    /// No route probe is under way.
+    #[inline(always)]
+    pub(super) fn probe(&self) -> Option<usize> {
+        None
+    }
+}
+
+#[cfg(feature = "lab")]
+impl LabState {
+    /// Whether every solve fails ([`Controller::inject_solver_failure`]).
+    #[inline(always)]
+    pub(super) fn fail_solver(&self) -> bool {
+        self.fail_solver
+    }
+    /// The island a route probe tracks.
+    #[inline(always)]
+    pub(super) fn probe(&self) -> Option<usize> {
+        self.probe
+    }
+}
+
+#[cfg(feature = "lab")]
+impl<'w, M: Model> Controller<'w, M> {
+    /// Makes every subproblem solve fail, to exercise the fallback path in
+    /// tests and fault-injection runs.
+    pub fn inject_solver_failure(&mut self, on: bool) {
+        self.st.lab.fail_solver = on;
+    }
+
+    /// Fault injection: overwrites the stored plan (its inputs and predicted
+    /// states, the source of the next warm start and of the Theorem 1
+    /// fallback) with `value`, as a memory fault would. The next step must
+    /// notice: the corrupted plan fails verification and is never applied.
+    pub fn inject_plan_corruption(&mut self, value: f64) {
+        let mut work = None;
+        if let Some(s) = self.view(&mut work) {
+            s.ws.plan.fill(value);
+            s.ws.plan_x.fill(value);
+        }
+    }
+
+    /// For tests and benchmarks: sets up the convex subproblem of terminal
+    /// set `j` from state `x` exactly as the first SCP round of
+    /// [`Controller::step`] does (same warm start, same linearization),
+    /// solves it once without verification, and returns its objective (the
+    /// eq. 9 cost of the solution) if the solver converged.
+    /// [`Controller::subproblem`] then exposes its data.
+    pub fn solve_subproblem(&mut self, x: &[f64], j: usize) -> Option<f64> {
+        if !self.probe_fits(x, j) {
+            return None;
+        }
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.begin(x, Mode::Control, None);
+        s.ws.u.copy_from_slice(s.ws.warm);
+        s.predict_into_ref();
+        s.linearize();
+        let out = solve_stages!(s, j, s.settings.terminal_margin);
+        s.st.lab.last_iterations = out.iterations;
+        s.st.lab.last_infeasible = out.termination.no_feasible_point();
+        self.st = s.st;
+        out.converged().then_some(out.objective)
+    }
+
+    /// For tests: whether the reachability test a step runs before solving
+    /// terminal set `j` lets it through from state `x` (`false`: no input
+    /// sequence in the box ends in `C_j` after N steps, and the set is
+    /// skipped). The search starts cold, as on a step after a reset. Like
+    /// [`Controller::solve_subproblem`] it overwrites the step's scratch
+    /// (the warm start), not the stored plan. `None` for a bad state or set.
+    pub fn set_reachable(&mut self, x: &[f64], j: usize) -> Option<bool> {
+        if !self.probe_fits(x, j) {
+            return None;
+        }
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.begin(x, Mode::Control, None);
+        s.ws.sep.fill(0.0);
+        let out = s.reachable(j);
+        self.st = s.st;
+        Some(out)
+    }
+
+    /// The edge test of the island graph (build time, docs/routing.md):
+    /// from state `x`, with no plan and no previous input, whether a plan
+    /// ending in `C_k` verifies on the exact model, its stage costs
+    /// tracking `C_k`'s center. Runs what a step runs for one set (the
+    /// reachability test, the SCP rounds, the verification) and returns the
+    /// verified plan's eq. 9 cost. Forgets the plan, as [`Controller::reset`]
+    /// does. `None` for a bad state or set, or when no plan verifies.
+    pub fn route_probe(&mut self, x: &[f64], k: usize) -> Option<f64> {
+        if !self.probe_fits(x, k) {
+            return None;
+        }
+        self.reset();
+        let mut work = None;
+        let mut s = self.view(&mut work)?;
+        s.st.lab.probe = Some(k);
+        s.ws.sep.fill(0.0);
+        s.st.has_sep = true;
+        s.begin(x, Mode::Control, None);
+        let reachable = !s.settings.skip_unreachable || s.reachable(k);
+        let out = if reachable && !s.st.lab.fail_solver {
+            s.solve_set(k, x).0
+        } else {
+            None
+        };
+        s.st.lab.probe = None;
+        s.st.waypoint = None;
+        self.st = s.st;
+        self.reset();
+        out
+    }
+
+    /// Whether the test probes can take state `x` and set `j`: a set that
+    /// exists and a finite state of the model's length at least.
+    fn probe_fits(&self, x: &[f64], j: usize) -> bool {
+        j < self.d.n_sets && x.len() >= self.d.nx && x.iter().all(|v| v.is_finite())
+    }
+
+    /// Interior-point iterations of the last [`Controller::solve_subproblem`].
+    pub fn last_iterations(&self) -> usize {
+        self.st.lab.last_iterations
+    }
+
+    /// For tests: the direction `p` the next step's reachability test of
+    /// terminal set `j` starts from (`c = P_j p` proved `C_j` out of reach
+    /// at the last step, by the test's own search or from a solve that
+    /// found no plan), if any.
+    pub fn separating_direction(&self, j: usize) -> Option<&[f64]> {
+        let nx = self.d.nx;
+        let at = Areas::at(ControllerSizes::of(self.d));
+        let sep = area(self.buf, at.sep).get(j * nx..(j + 1) * nx)?;
+        sep.iter().any(|v| *v != 0.0).then_some(sep)
+    }
+
+    /// For tests: whether the last [`Controller::solve_subproblem`] stopped
+    /// because the subproblem has no feasible point (its duals proved it,
+    /// or exploded; see [`crate::ipm::Termination::no_feasible_point`]).
+    pub fn last_infeasible(&self) -> bool {
+        self.st.lab.last_infeasible
+    }
+
+    /// The data of the last subproblem set up (see
+    /// [`Controller::solve_subproblem`]).
+    pub fn subproblem(&self) -> SubproblemData<'_> {
+        let at = Areas::at(ControllerSizes::of(self.d));
+        SubproblemData {
+            state: area(self.buf, at.x_now),
+            previous_input: self.st.has_prev_input.then_some(area(self.buf, at.u_prev)),
+            reference: area(self.buf, at.ref_x),
+            lower: area(self.buf, at.lo),
+            upper: area(self.buf, at.hi),
+            solution: area(self.buf, at.u),
+            safe_margin: self.settings.safe_margin,
+            terminal_margin: self.settings.terminal_margin,
+        }
+    }
+}
+
+#[cfg(feature = "lab")]
+/// The data of the last subproblem set up by
+/// [`Controller::solve_subproblem`], for rebuilding it elsewhere (the
+/// Clarabel reference): minimize the eq. 9 cost from `state` over the
+/// inputs within their bounds, subject to the safe-set constraints at
+/// x_1..x_N (concave ones exactly, the others by their tangent halfspaces
+/// at `reference`), the input rows and the terminal set, each tightened by
+/// its margin. Without a previous input the rate term of `u_0` is absent.
+#[derive(Debug, Clone, Copy)]
+pub struct SubproblemData<'a> {
+    /// `x_0`.
+    pub state: &'a [f64],
+    /// The input applied at the previous step, if any.
+    pub previous_input: Option<&'a [f64]>,
+    /// The linearization reference `r_0 … r_N`.
+    pub reference: &'a [f64],
+    /// Lower bounds of `U = (u_0, …, u_{N−1})`.
+    pub lower: &'a [f64],
+    /// Upper bounds of `U`.
+    pub upper: &'a [f64],
+    /// The solver's `U`.
+    pub solution: &'a [f64],
+    /// The safe-set tightening.
+    pub safe_margin: f64,
+    /// The terminal tightening.
+    pub terminal_margin: f64,
+}

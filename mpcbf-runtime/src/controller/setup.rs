@@ -1,0 +1,199 @@
+//! What a step sets up before it solves: the workspace carved for the
+//! call, the data computed once when the controller is built (the augmented
+//! dynamics, `F_N`, the input bounds), and per step the state, the free
+//! response, the warm start, the target the costs track and the stage
+//! costs.
+
+use super::layout::{Areas, ControllerSizes};
+use super::{Mode, Settings, State, Step};
+use crate::ipm::Work;
+use crate::model::{Dims, Model};
+use crate::stages::{self, shape};
+
+impl<'w, 's, M: Model> Step<'w, 's, M> {
+    /// Carves `buf` into the controller's areas and the solver's work.
+    #[inline(always)]
+    pub(super) fn carve(
+        model: &'w M,
+        d: Dims,
+        settings: Settings,
+        buf: &'w mut [f64],
+        st: State,
+        work: &'s mut Option<Work<'w>>,
+    ) -> Option<Self> {
+        let (ws, rest) = Areas::carve(buf, ControllerSizes::of(d))?;
+        Some(Step {
+            model,
+            settings,
+            ws,
+            work: work.insert(Work::new(rest, shape(d))?),
+            st,
+        })
+    }
+
+    #[inline(always)]
+    pub(super) fn precompute(&mut self) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nxi = stages::xi_len(d);
+        let nu_t = n * nu;
+        let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
+        // A nonlinear model is linearized per stage in every SCP round
+        // ([`Step::linearize_dynamics`]); its `F_N` is not built, and the
+        // reachability test that reads it is off.
+        if d.nonlinear {
+            self.input_bounds();
+            return;
+        }
+        // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u (or ξ = x
+        // without a rate term).
+        self.ws.abar.fill(0.0);
+        self.ws.bbar.fill(0.0);
+        self.ws.cbar.fill(0.0);
+        for i in 0..nx {
+            for j in 0..nx {
+                self.ws.abar[i * nxi + j] = a[i * nx + j];
+            }
+            for j in 0..nu {
+                self.ws.bbar[i * nu + j] = b[i * nu + j];
+            }
+            self.ws.cbar[i] = c[i];
+        }
+        if d.rate {
+            for j in 0..nu {
+                self.ws.bbar[(nx + j) * nu + j] = 1.0;
+            }
+        }
+        // F_N's block k is A^{N−1−k} B, built from the last block back.
+        for k in (0..n).rev() {
+            for i in 0..nx {
+                for j in 0..nu {
+                    let v = if k == n - 1 {
+                        b[i * nu + j]
+                    } else {
+                        let mut v = 0.0;
+                        for l in 0..nx {
+                            v += a[i * nx + l] * self.ws.f_n[l * nu_t + (k + 1) * nu + j];
+                        }
+                        v
+                    };
+                    self.ws.f_n[i * nu_t + k * nu + j] = v;
+                }
+            }
+        }
+        self.input_bounds();
+    }
+
+    /// The bounds of `U`, tightened by the tube when there is one.
+    #[inline(always)]
+    pub(super) fn input_bounds(&mut self) {
+        let d = self.model.dims();
+        let (nu, n) = (d.nu, d.horizon);
+        let (lo, hi) = (self.model.u_lower(), self.model.u_upper());
+        for k in 0..n {
+            for i in 0..nu {
+                self.ws.lo[k * nu + i] = lo[i];
+                self.ws.hi[k * nu + i] = hi[i];
+            }
+        }
+        // With a tube, stage k's inputs keep T_k of room on both sides.
+        if let Some(t) = self.model.tube()
+            && self.st.robust
+        {
+            for (i, t) in t.inputs.iter().enumerate().take(n * nu) {
+                self.ws.lo[i] += t;
+                self.ws.hi[i] -= t;
+            }
+        }
+    }
+
+    /// What every solve of a step shares: the state, the free response, the
+    /// warm start and the stage costs.
+    #[inline(always)]
+    pub(super) fn begin(&mut self, x: &[f64], mode: Mode, u_ref: Option<&[f64]>) {
+        let d = self.model.dims();
+        let nx = d.nx;
+        self.ws.x_now.copy_from_slice(&x[..nx]);
+        self.ws.xi0[..nx].copy_from_slice(&x[..nx]);
+        for i in 0..stages::xi_len(d) - nx {
+            self.ws.xi0[nx + i] = if self.st.has_prev_input {
+                self.ws.u_prev[i]
+            } else {
+                0.0
+            };
+        }
+        // Free response e_N (U = 0) from x.
+        self.ws.v1.copy_from_slice(&x[..nx]);
+        self.ws.u_tmp.fill(0.0);
+        for _ in 0..d.horizon {
+            self.model.step(self.ws.v1, self.ws.u_tmp, self.ws.v2);
+            self.ws.v1.copy_from_slice(self.ws.v2);
+        }
+        self.ws.e_n.copy_from_slice(self.ws.v1);
+        self.warm_start(x);
+        self.stage_costs(mode, u_ref);
+    }
+
+    /// The island this step's stage costs track (`None`: the goal) and its
+    /// target state in `target`, `target_u`: on a routed step
+    /// ([`Step::routed`]) whose route leads through another island first,
+    /// that island's center; otherwise the goal.
+    #[inline(always)]
+    pub(super) fn choose_target(&mut self, mode: Mode) {
+        self.st.waypoint = self.st.lab.probe();
+        if self.st.waypoint.is_none()
+            && self.routed(mode)
+            && let Some(r) = self.model.routes()
+            && let Some(&next) = r.next.get(self.st.plan_set)
+            && next != r.goal
+        {
+            self.st.waypoint = Some(next);
+        }
+        // Zipped, not `copy_from_slice`, which panics on a model whose
+        // tables are shorter than its dimensions say.
+        let (x, u) = match self.st.waypoint {
+            None => {
+                let cost = self.model.cost();
+                (cost.goal, cost.goal_input)
+            }
+            Some(w) => {
+                let set = self.model.terminal(w);
+                (set.center, set.input)
+            }
+        };
+        for (t, v) in self.ws.target.iter_mut().zip(x) {
+            *t = *v;
+        }
+        for (t, v) in self.ws.target_u.iter_mut().zip(u) {
+            *t = *v;
+        }
+    }
+
+    /// Fills the stage costs of this step (see [`stages::Costs::fill`]).
+    #[inline(always)]
+    pub(super) fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
+        self.choose_target(mode);
+        let objective = match mode {
+            Mode::Control => stages::Objective::Track {
+                previous_input: self.st.has_prev_input,
+                goal: self.ws.target,
+                goal_input: self.ws.target_u,
+            },
+            Mode::Filter => stages::Objective::Filter {
+                u_ref,
+                warm: self.ws.warm,
+                regularization: self.settings.filter_regularization,
+            },
+        };
+        let mut costs = stages::Costs {
+            q: &mut *self.ws.cost_q,
+            m: &mut *self.ws.cost_m,
+            r: &mut *self.ws.cost_r,
+            qv: &mut *self.ws.cost_qv,
+            rv: &mut *self.ws.cost_rv,
+            constant: 0.0,
+        };
+        costs.fill(self.model, objective, self.ws.v1);
+        self.st.cost_constant = costs.constant;
+    }
+}
