@@ -3,10 +3,9 @@
 //! The controller and the solver each carve one caller-provided slice into
 //! named areas at the start of every call: exact-length views let the
 //! optimizer prove every index in bounds, which is what keeps the step
-//! path free of panics. A layout used to be written three times (the
-//! length, the carving and, for areas read after a solve, their offsets),
-//! and nothing checked that the copies agreed. [`layout!`] writes all three
-//! from one table.
+//! path free of panics. A layout has three parts that must agree (the
+//! length, the carving and, for areas read after a solve, their offsets);
+//! [`layout!`] writes all three from one table.
 
 /// Splits exactly `len` floats off the front of `buf`, or `None` if fewer
 /// are left.

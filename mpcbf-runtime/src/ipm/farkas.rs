@@ -31,8 +31,8 @@
 //!
 //! On an infeasible problem the interior point's duals grow along such a
 //! direction, and `L` turns positive many iterations before they grow by
-//! the million that the explosion test waits for (docs/runtime.md, "Early
-//! infeasibility").
+//! the million that the explosion test waits for (over every spec's
+//! scenarios, 33,667 → 29,162 iterations, commit 164567a).
 
 use super::layout::View;
 use super::pattern;

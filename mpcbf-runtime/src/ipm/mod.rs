@@ -316,15 +316,10 @@ pub struct Duals<'a> {
 /// start inside the cone, and an optimum's inactive duals and active slacks
 /// are near zero.
 ///
-/// It was 10⁻³, which put the start's complementarity `μ` near 10⁻² however
-/// close the shifted plan was to the new optimum, and every warm solve
-/// spent its first iterations only bringing `μ` back down. At 10⁻⁵, with
-/// the step rule of [`boundary_fraction`] in place, the closed loops of
-/// `step_profile` take 5 % fewer iterations on linear2d, 25 % on the double
-/// integrator and 32 % on the superellipse, and 2 % more on the
-/// quadrotor's takeoff; 10⁻⁴ gained almost nothing and 10⁻⁶ no more. Over
-/// every spec's scenarios the statuses and goals are unchanged and the
-/// costs within 0.08 % (docs/runtime.md).
+/// A larger floor puts the start's complementarity `μ` near the floor however
+/// close the shifted plan is to the new optimum, and the solve spends its
+/// first iterations only bringing `μ` back down; smaller ones gain nothing
+/// more (commit ab163c7 has the measurements).
 pub const WARM_FLOOR: f64 = 1e-5;
 
 /// An iteration whose primal residual is above this fraction of the last
@@ -433,12 +428,10 @@ fn jac_row(jac: &[f64], i: usize, nx: usize, nu: usize) -> Option<(&[f64], &[f64
 
 /// From this many states on, rows with a single nonzero state entry (state
 /// bounds) are used through that entry alone (`View::one`). Below it the
-/// scan that finds them costs more than the dense rows it saves. Callgrind
-/// on `step_profile`, every row scanned, first counted the quadrotor (12
-/// states) −9.0 %, the double integrator (4) +4.2 % and linear2d (2)
-/// +9.6 %, so this was 8; with the branch-free scan and the column stored
-/// as bits ([`single_code`]) the double integrator gains 4.7 % too, while
-/// linear2d has no such rows to gain from.
+/// scan that finds them costs more than the dense rows it saves: with the
+/// branch-free scan and the column stored as bits ([`single_code`]) the
+/// double integrator (4 states) gains 4.7 % of its instructions and the
+/// quadrotor 9 % (commit 221a644).
 const SINGLE_FROM: usize = 4;
 
 /// Whether a shape uses its single-nonzero rows ([`SINGLE_FROM`]).

@@ -16,12 +16,10 @@
 use super::Shape;
 
 /// From this many dynamic states (`Shape::na`) on, the Riccati products
-/// run over the masks of `A` and `B`. Callgrind on `step_profile` (2
-/// rounds): the double integrator (4 states) counts 77.3 M instructions
-/// with dense products, 78.5 M with masked ones; the quadrotor (12) saves
-/// about a fifth of its products either way. Skipping zeros by testing
-/// every entry, as before the masks, saved the double integrator 1 % and
-/// the quadrotor 19 % over dense products.
+/// run over the masks of `A` and `B`: below it the fully unrolled dense
+/// products cost fewer instructions (the double integrator, 4 states:
+/// 77.3 M dense against 78.5 M masked on `step_profile`), above it the
+/// masks save about a fifth of the quadrotor's products.
 pub(crate) const SPARSE_FROM: usize = 6;
 
 /// The widest state and input a mask covers: one bit per entry of a `u64`.

@@ -179,7 +179,7 @@ pub(super) fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f6
 /// Split, the inputs take their step and the duals theirs. From a warm
 /// start the duals are an optimum's and the joint step converged in fewer
 /// iterations: split there too, linear2d's first scenario took 3.5 % more
-/// (docs/runtime.md, "Separate steps for cold solves").
+/// (commit 21e67fa).
 #[inline(always)]
 pub(super) fn predictor_corrector<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,

@@ -3,7 +3,6 @@
 
 use mpcbf_dsl::Problem;
 
-use super::shade_unsafe;
 use super::svg::{Panel, Svg, color, range};
 use crate::region::Bounds;
 use crate::roa::Outcome;

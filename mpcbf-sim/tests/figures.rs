@@ -1,0 +1,102 @@
+//! Figures as a reader sees them: every label on the page and clear of the
+//! others (by the text boxes `Svg::text_boxes` estimates, at 0.62 em per
+//! character, wider than the fonts a viewer uses), a maze's automatic
+//! islands left unlabelled, and the controller under study drawn on top.
+
+mod common;
+use common::load;
+use mpcbf_sim::plot::{self, Series};
+use mpcbf_sim::{Kind, Options, region, run, scenarios};
+
+/// Whether two boxes `(left, top, right, bottom)` overlap.
+fn overlap(a: &[f64; 4], b: &[f64; 4]) -> bool {
+    a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
+}
+
+/// Every label of a figure lies on its page, and no two overlap.
+fn legible(svg: &mpcbf_sim::plot::svg::Svg, what: &str) {
+    let (w, h) = svg.size();
+    let boxes = svg.text_boxes();
+    for (text, b) in &boxes {
+        assert!(
+            b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= w && b[3] <= h,
+            "{what}: `{text}` {b:?} runs off the {w}×{h} page"
+        );
+    }
+    for (i, (ta, a)) in boxes.iter().enumerate() {
+        for (tb, b) in &boxes[i + 1..] {
+            assert!(
+                !overlap(a, b),
+                "{what}: `{ta}` {a:?} overprints `{tb}` {b:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_maze_stays_legible_with_its_54_islands() {
+    let maze = load("maze");
+    let (p, cert) = (&maze.problem, &maze.certificate);
+    let start = scenarios(p).remove(0);
+    let (r, t) = run(&maze, Kind::Mpcbf, &start, &Options::default());
+    let series = [Series {
+        label: format!("{} ({})", r.controller, r.start),
+        trace: &t,
+    }];
+    let bounds = region::bounds(p, cert);
+    let svg = plot::phase_svg(&maze, &bounds, &series, "maze: mpcbf from through_the_maze");
+    legible(&svg, "maze");
+    // Only the named fixed point (the goal) is labelled; the note says how
+    // many islands there are and where the others are named.
+    let labels = plot::labelled(&maze);
+    assert!(labels.len() > plot::LABEL_ALL, "{} islands", labels.len());
+    assert_eq!(labels.iter().filter(|l| **l).count(), 1);
+    let texts: Vec<String> = svg.text_boxes().into_iter().map(|(t, _)| t).collect();
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.starts_with("C") && t.ends_with(" goal"))
+    );
+    let note = format!("1 of {} islands labelled", labels.len());
+    assert!(texts.iter().any(|t| t.starts_with(&note)), "{texts:?}");
+    // The legend keeps the whole label of the run.
+    assert!(texts.contains(&"mpcbf (through_the_maze)".to_string()));
+}
+
+#[test]
+fn comparisons_draw_the_controller_under_study_on_top_and_stay_legible() {
+    for name in ["van_der_pol", "double_integrator", "linear2d"] {
+        let c = load(name);
+        let (p, cert) = (&c.problem, &c.certificate);
+        let bounds = region::bounds(p, cert);
+        let start = &scenarios(p)[0];
+        let runs: Vec<_> = Kind::for_problem(p)
+            .into_iter()
+            .map(|k| run(&c, k, start, &Options::default()))
+            .collect();
+        let series: Vec<Series<'_>> = runs
+            .iter()
+            .map(|(r, t)| Series {
+                label: r.controller.clone(),
+                trace: t,
+            })
+            .collect();
+        let svg = plot::phase_svg(&c, &bounds, &series, name);
+        legible(&svg, name);
+        // The last trajectory drawn is the first series' (MPCBF), so no
+        // baseline hides it: its colour's first stroke (the trajectories
+        // come before the legend's swatches) follows every other series'.
+        let text = svg.finish().to_uppercase();
+        let first = |i: usize| {
+            let stroke = format!("STROKE=\"{}\"", plot::svg::color(i).to_uppercase());
+            text.find(&stroke)
+                .unwrap_or_else(|| panic!("{name}: no stroke {stroke}"))
+        };
+        for i in 1..series.len() {
+            assert!(
+                first(0) > first(i),
+                "{name}: series {i} is drawn over MPCBF"
+            );
+        }
+    }
+}
