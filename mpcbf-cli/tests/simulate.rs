@@ -15,7 +15,7 @@ fn mpcbf_never_violates_on_any_scenario() {
     for name in ["linear2d", "double_integrator", "superellipse", "quadrotor"] {
         let compiled = load(name);
         let p = &compiled.problem;
-        for start in sim::scenarios(&p) {
+        for start in sim::scenarios(p) {
             let (r, t) = sim::run(&compiled, Kind::Mpcbf, &start, &Options::default());
             assert_eq!(r.violations, 0, "{name}/{}: {r:?}", start.label);
             assert!(
@@ -53,7 +53,7 @@ fn mpcbf_never_violates_on_any_scenario() {
 fn double_integrator_horizon_only_filter_violates_and_mpcbf_does_not() {
     let compiled = load("double_integrator");
     let p = &compiled.problem;
-    let start = sim::scenarios(&p)
+    let start = sim::scenarios(p)
         .into_iter()
         .find(|s| s.label == "reckless")
         .expect("the spec has the reckless scenario");
@@ -81,7 +81,7 @@ fn cbf_only_is_safe_but_more_conservative() {
     for name in ["linear2d", "superellipse"] {
         let compiled = load(name);
         let p = &compiled.problem;
-        let start = sim::scenarios(&p).remove(0);
+        let start = sim::scenarios(p).remove(0);
         let (m, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
         let (c, _) = sim::run(&compiled, Kind::Cbf, &start, &opts);
         assert_eq!(c.violations, 0, "{name}: {c:?}");
@@ -95,7 +95,7 @@ fn cbf_only_is_safe_but_more_conservative() {
     }
     let compiled = load("superellipse");
     let p = &compiled.problem;
-    let start = sim::scenarios(&p).remove(0);
+    let start = sim::scenarios(p).remove(0);
     let (m, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
     let (c, _) = sim::run(&compiled, Kind::Cbf, &start, &opts);
     let (mk, ck) = (m.goal_reached_at.unwrap(), c.goal_reached_at.unwrap());
@@ -108,7 +108,7 @@ fn cbf_only_is_safe_but_more_conservative() {
 fn baselines_use_their_horizons_and_costs_add_up() {
     let compiled = load("linear2d");
     let p = &compiled.problem;
-    let mut start = sim::scenarios(&p).remove(0);
+    let mut start = sim::scenarios(p).remove(0);
     start.steps = 30;
     let opts = Options {
         long_horizon: 40,

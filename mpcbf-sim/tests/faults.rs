@@ -74,7 +74,7 @@ fn non_finite_states_are_reported_and_bounded() {
     let m = compiled.model();
     let start = p.scenarios[0].x0.clone();
     let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
-    let statuses = closed_loop(&p, &m, Settings::default(), &start, 60, |k, _, x| {
+    let statuses = closed_loop(p, &m, Settings::default(), &start, 60, |k, _, x| {
         if (20..30).contains(&k) {
             x[k % 2] = bad[k % 3];
         }
@@ -116,7 +116,7 @@ fn states_outside_the_safe_set_are_not_certified() {
         if let Status::NotCertified { terminal_violation } = st {
             assert!(!terminal_violation.is_nan());
         }
-        assert_bounded(&p, &u, &format!("{x:?}"));
+        assert_bounded(p, &u, &format!("{x:?}"));
     }
     let st = c.step(&p.scenarios[0].x0, &mut u);
     assert!(matches!(st, Status::Optimal { .. }), "{st:?}");
@@ -138,7 +138,7 @@ fn iteration_cap_hit_at_every_step_stays_safe() {
     // From inside C_1 (certified from the first step) and from start_c,
     // which no set is reachable from at first.
     for x0 in [cert.get().sets[0].center.clone(), p.scenarios[2].x0.clone()] {
-        let statuses = closed_loop(&p, &m, settings, &x0, 200, |_, _, _| {});
+        let statuses = closed_loop(p, &m, settings, &x0, 200, |_, _, _| {});
         for s in &statuses {
             if let Status::Optimal { iterations, .. } = s {
                 assert!(*iterations <= cap, "{s:?}: more than {cap} iterations");
@@ -161,7 +161,7 @@ fn corrupted_warm_start_is_never_applied() {
     let m = compiled.model();
     let x0 = cert.get().sets[0].center.clone();
     for value in [f64::NAN, f64::INFINITY, -1e300, 1e3] {
-        let statuses = closed_loop(&p, &m, Settings::default(), &x0, 80, |k, c, _| {
+        let statuses = closed_loop(p, &m, Settings::default(), &x0, 80, |k, c, _| {
             if k % 10 == 5 {
                 c.inject_plan_corruption(value);
             }
@@ -170,7 +170,7 @@ fn corrupted_warm_start_is_never_applied() {
     }
     // With the solver failing too, the corrupted plan cannot be shifted
     // into a fallback: the set's law takes over, still certified.
-    let statuses = closed_loop(&p, &m, Settings::default(), &x0, 40, |k, c, _| {
+    let statuses = closed_loop(p, &m, Settings::default(), &x0, 40, |k, c, _| {
         if k == 10 {
             c.inject_solver_failure(true);
             c.inject_plan_corruption(f64::NAN);
@@ -195,7 +195,7 @@ fn model_mismatch_is_reported_not_hidden() {
         let compiled = load(name);
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
         for d in [1e-3, 1e-2] {
-            for start in sim::scenarios(&p) {
+            for start in sim::scenarios(p) {
                 let opts = Options {
                     disturbance: d,
                     seed: 7,
@@ -204,7 +204,7 @@ fn model_mismatch_is_reported_not_hidden() {
                 let (r, t) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
                 assert_eq!(r.disturbance, d);
                 for u in &t.inputs {
-                    assert_bounded(&p, u, &format!("{name}/{} d = {d}", start.label));
+                    assert_bounded(p, u, &format!("{name}/{} d = {d}", start.label));
                 }
                 assert!(t.states.iter().all(|x| x.iter().all(|v| v.is_finite())));
                 assert_eq!(r.statuses.invalid_state, 0);
@@ -214,7 +214,7 @@ fn model_mismatch_is_reported_not_hidden() {
     // The same run without the disturbance is the exact-model run.
     let compiled = load("linear2d");
     let (p, _cert) = (&compiled.problem, &compiled.certificate);
-    let start = sim::scenarios(&p).remove(0);
+    let start = sim::scenarios(p).remove(0);
     let (exact, _) = sim::run(&compiled, Kind::Mpcbf, &start, &Options::default());
     let (zero, _) = sim::run(
         &compiled,

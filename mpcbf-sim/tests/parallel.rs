@@ -50,7 +50,7 @@ fn reports_do_not_depend_on_the_number_of_threads() {
     assert_eq!(tally(&a), tally(&b));
     assert_eq!(a.runs, 8);
 
-    let starts = mpcbf_sim::scenarios(&p);
+    let starts = mpcbf_sim::scenarios(p);
     let cmp = |t| {
         on(t, || {
             let (c, traces) = compare::compare(&compiled, &starts, &Kind::ALL, &opts, none);

@@ -29,7 +29,7 @@ fn every_scenario_is_safe_and_recursively_feasible() {
     for name in SPECS {
         let compiled = load(name);
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
-        for start in sim::scenarios(&p) {
+        for start in sim::scenarios(p) {
             for kind in [Kind::Mpcbf, Kind::Classic, Kind::Cbf] {
                 let (r, t) = sim::run(&compiled, kind, &start, &Options::default());
                 assert_eq!(
@@ -64,7 +64,7 @@ fn every_scenario_is_safe_and_recursively_feasible() {
         }
         // The goal of the Van der Pol spec is reached from every scenario.
         if name == "van_der_pol" {
-            for start in sim::scenarios(&p) {
+            for start in sim::scenarios(p) {
                 let (r, _) = sim::run(&compiled, Kind::Mpcbf, &start, &Options::default());
                 assert!(r.goal_reached_at.is_some(), "{}: {r:?}", start.label);
             }
@@ -194,7 +194,7 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
     };
     let compiled = load("van_der_pol");
     let (p, _cert) = (&compiled.problem, &compiled.certificate);
-    for start in sim::scenarios(&p) {
+    for start in sim::scenarios(p) {
         let (r, _) = sim::run(&compiled, Kind::Mpcbf, &start, &opts);
         assert_eq!(r.plant, "continuous");
         assert!(
@@ -206,7 +206,7 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
     }
     let compiled = load("linear2d");
     let (p, _cert) = (&compiled.problem, &compiled.certificate);
-    let (r, _) = sim::run(&compiled, Kind::Mpcbf, &sim::scenarios(&p)[0], &opts);
+    let (r, _) = sim::run(&compiled, Kind::Mpcbf, &sim::scenarios(p)[0], &opts);
     assert!(r.plant_gap < 1e-12, "linear2d: gap {}", r.plant_gap);
     // RK4 converges at order 4: halving the substep cuts one sample's
     // error against a fine reference by about 16.
@@ -230,7 +230,7 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
         check_plant(&discrete, plant),
         Err(mpcbf_sim::closed_loop::PlantError::DiscreteTime)
     );
-    assert!(check_plant(&p, Plant::Continuous { substeps: 0 }).is_err());
+    assert!(check_plant(p, Plant::Continuous { substeps: 0 }).is_err());
 }
 
 fn p_vdp() -> mpcbf_dsl::Problem {

@@ -67,7 +67,7 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
         let opts = spec_draw(Draw::Adversarial);
         let mut nominal_violations = 0;
-        for start in mpcbf_sim::scenarios(&p) {
+        for start in mpcbf_sim::scenarios(p) {
             let (robust, trace) = run(&compiled, Kind::Mpcbf, &start, &opts);
             assert_eq!(robust.violations, 0, "{name} {}: robust MPCBF", start.label);
             assert!(

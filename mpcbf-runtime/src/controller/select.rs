@@ -68,7 +68,7 @@ impl<M: Model> Step<'_, '_, M> {
     /// controller takes the island fewer hops from the goal's, which is
     /// progress and leaves fewer sets to solve next step; with equal hops,
     /// and in filter mode or without routes, the strictly cheaper plan
-    /// wins, as before.
+    /// wins.
     #[inline(always)]
     pub(super) fn beats(
         &self,

@@ -504,9 +504,9 @@ pub fn solve<P: Stages>(
     start: Option<Duals<'_>>,
 ) -> Outcome {
     // One instantiation per kind of dynamics, so a linear model's loops see
-    // one stage's matrices of known length, exactly as before per-stage
-    // dynamics existed. For a generated model `varying` is a constant and
-    // only one instantiation is kept.
+    // one stage's matrices of known length and pay nothing for per-stage
+    // dynamics. For a generated model `varying` is a constant and only one
+    // instantiation is kept.
     if problem.dynamics.varying {
         solve_with::<P, true>(problem, w, u, settings, start)
     } else {

@@ -153,12 +153,12 @@ pub fn phase_svg(c: &Compiled, bounds: &Bounds, series: &[Series<'_>], title: &s
     );
     shade_unsafe(&mut svg, &p, problem);
     draw_graph(&mut svg, &p, cert, graph);
-    for j in 0..cert.sets.len() {
+    for (j, &label) in labels.iter().enumerate() {
         let pts: Vec<(f64, f64)> = ellipse(cert, j).iter().map(|(x, y)| p.at(*x, *y)).collect();
         svg.polygon(&pts, "#2ca02c", 0.08, "#2ca02c", Some("5 3"));
         let (cx, cy) = p.at(cert.sets[j].center[0], cert.sets[j].center[1]);
         svg.circle(cx, cy, 2.5, "#2ca02c", "#2ca02c");
-        if !labels[j] {
+        if !label {
             continue;
         }
         svg.text(
