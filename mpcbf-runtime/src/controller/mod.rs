@@ -117,10 +117,8 @@ pub struct Settings {
     /// (re-linearized at the plan, while rounds are left and a linearized
     /// constraint is active). Default `false`: the next control step
     /// re-linearizes at the shifted plan anyway (a real-time iteration), so
-    /// the extra round buys little. Measured on the specs' closed loops
-    /// (docs/runtime.md): turning it on changed the costs by at most 0.6 %
-    /// and took 21 % more iterations on linear2d, 94 % more on the double
-    /// integrator.
+    /// the extra round buys little: on the specs' closed loops it changes
+    /// the costs by at most 0.6 % for 21–94 % more iterations.
     pub scp_refine: bool,
     /// Safe-set constraints are tightened by this much in the subproblems
     /// so that solutions verify with room to spare. Default 1e-6: a

@@ -254,15 +254,12 @@ pub(super) fn predictor_corrector<P: Stages, const V: bool>(
 /// Wächter and Biegler, 2006), kept below
 /// `1 − 10⁻⁸` so that a slack or dual never lands on zero.
 ///
-/// With a fixed `τ = 0.99` the full Newton step, whenever it is feasible,
-/// was cut to 0.99 of itself, so every residual fell by exactly 100× per
-/// iteration however good the step: near the optimum that is one or two
-/// iterations more per solve. Letting `τ → 1` as `μ → 0` keeps the
-/// iterates away from the boundary early and takes the Newton step whole
-/// at the end. Measured over every spec's scenarios (`simulate`, controller
-/// and filter), it saves 9 % of the iterations overall and 16–34 % on the
-/// controller loops of linear2d, the double integrator, the superellipse,
-/// the rigid body and the quadrotor (docs/runtime.md).
+/// A fixed `τ = 0.99` cuts even a feasible full Newton step to 0.99 of
+/// itself, so every residual falls by exactly 100× per iteration however
+/// good the step: near the optimum that is one or two iterations more per
+/// solve. Letting `τ → 1` as `μ → 0` keeps the iterates away from the
+/// boundary early and takes the Newton step whole at the end (9 % fewer
+/// iterations over every spec's scenarios, commit a1dbeb7).
 #[inline(always)]
 pub(super) fn boundary_fraction(mu: f64) -> f64 {
     (1.0 - mu).clamp(0.99, 1.0 - 1e-8)
