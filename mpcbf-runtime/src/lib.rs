@@ -6,6 +6,11 @@
 //! ([`Controller`]). This crate is `#![no_std]`, never allocates (all
 //! storage comes from the caller, see [`workspace_len`]), and never depends
 //! on the build-time SDP solver. docs/runtime.md explains the design.
+//!
+//! The feature `lab` adds the lab's view of a [`Controller`]: fault
+//! injection and the probes that tests, benchmarks and the build-time
+//! island graph use. Firmware never needs it, and without it the
+//! controller carries none of its state.
 #![no_std]
 #![deny(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
