@@ -2,6 +2,8 @@
 //! sees zero allocations across hundreds of `step` and `filter` calls,
 //! including the fallback and best-effort paths.
 
+mod common;
+use common::synthesized;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -91,15 +93,4 @@ fn step_and_filter_do_not_allocate() {
 
 fn k_probe() -> u64 {
     42
-}
-
-/// A freshly synthesized certificate, compiled (lowered and routed).
-fn synthesized(
-    p: mpcbf_dsl::Problem,
-    cert: mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) -> mpcbf_codegen::Compiled {
-    let provenance = mpcbf_codegen::Provenance::Synthesized {
-        replaced_stale: false,
-    };
-    mpcbf_codegen::Compiled::new(p, cert, provenance, Vec::new())
 }

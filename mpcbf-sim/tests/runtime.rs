@@ -1,6 +1,8 @@
 //! Closed loops of the runtime controller on the interpreted model, with the
 //! exact discretized model as the plant.
 
+mod common;
+use common::synthesized;
 use mpcbf_codegen::synth::{Options, synthesize};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
@@ -345,15 +347,4 @@ fn split_cold_steps_solve_the_same_subproblems_in_fewer_iterations() {
             "{name}: {its_split} iterations with split steps, {its_joint} without"
         );
     }
-}
-
-/// A freshly synthesized certificate, compiled (lowered and routed).
-fn synthesized(
-    p: mpcbf_dsl::Problem,
-    cert: mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
-) -> mpcbf_codegen::Compiled {
-    let provenance = mpcbf_codegen::Provenance::Synthesized {
-        replaced_stale: false,
-    };
-    mpcbf_codegen::Compiled::new(p, cert, provenance, Vec::new())
 }

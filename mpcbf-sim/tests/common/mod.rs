@@ -18,3 +18,14 @@ pub fn load(name: &str) -> mpcbf_codegen::Compiled {
     let spec = root().join(format!("specs/{name}.mpcbf"));
     mpcbf_codegen::compile_committed(&spec).unwrap()
 }
+
+/// A freshly synthesized certificate, compiled (lowered and routed).
+pub fn synthesized(
+    p: mpcbf_dsl::Problem,
+    cert: mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+) -> mpcbf_codegen::Compiled {
+    let provenance = mpcbf_codegen::Provenance::Synthesized {
+        replaced_stale: false,
+    };
+    mpcbf_codegen::Compiled::new(p, cert, provenance, Vec::new())
+}
