@@ -463,7 +463,8 @@ pub fn margins(series: &[Series<'_>], title: &str) -> String {
         Some("4 3"),
         1.0,
     );
-    for (i, s) in series.iter().enumerate() {
+    // The first series, the controller under study, is drawn last, on top.
+    for (i, s) in series.iter().enumerate().rev() {
         let pts: Vec<(f64, f64)> = s
             .trace
             .margins
