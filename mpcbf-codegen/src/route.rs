@@ -4,7 +4,8 @@
 //! Assumes: `Lowered` from [`crate::lower`] (so from a verified
 //! certificate). Guarantees: every edge `j → k` of the returned graph is a
 //! plan into `C_k` that the runtime verified from `C_j`'s center or exit
-//! point ([`crate::graph`]), and the routes are the cheapest paths over
+//! point ([`crate::graph`]) with a finite eq. 9 cost, and the routes are
+//! the cheapest paths over
 //! those edges; the result is a pure function of the lowered data. This is
 //! the one pass that runs closed-loop probes, once per compile.
 
@@ -26,12 +27,15 @@ pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
     let Ok(mut c) = Controller::new(model, &mut buf, Settings::default()) else {
         return routes(goal, s, edges);
     };
+    // A plan can verify although its solve ended without an objective (a
+    // numerical failure leaves it infinite); an edge needs a finite
+    // verified cost, for the routes to compare and for emitted code.
+    let mut probe = |x: &[f64], k: usize| c.route_probe(x, k).filter(|cost| cost.is_finite());
     for j in 0..s {
         for k in (0..s).filter(|&k| k != j) {
-            let from_center = c.route_probe(&l.sets[j].center, k);
-            let (cost, kind) = match from_center {
+            let (cost, kind) = match probe(&l.sets[j].center, k) {
                 Some(cost) => (Some(cost), EdgeKind::Center),
-                None => (c.route_probe(&exit_point(l, j, k), k), EdgeKind::Exit),
+                None => (probe(&exit_point(l, j, k), k), EdgeKind::Exit),
             };
             if let Some(cost) = cost {
                 edges.push(Edge {

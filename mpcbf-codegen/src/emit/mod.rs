@@ -23,8 +23,20 @@ use crate::lower::Lowered;
 /// The generator's version, written into every header.
 pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// A float literal in shortest round-trip form, with its sign as a token.
+/// A float literal in shortest round-trip form, with its sign as a token;
+/// `f64::INFINITY`, `f64::NEG_INFINITY` or `f64::NAN` for a number that has
+/// no literal, so that no value can make emission panic.
 pub(crate) fn lit(x: f64) -> TokenStream {
+    if x.is_nan() {
+        return quote!(f64::NAN);
+    }
+    if x.is_infinite() {
+        return if x > 0.0 {
+            quote!(f64::INFINITY)
+        } else {
+            quote!(f64::NEG_INFINITY)
+        };
+    }
     let l = Literal::f64_unsuffixed(x.abs());
     if x.is_sign_negative() && x != 0.0 {
         quote!(-#l)
@@ -162,5 +174,29 @@ fn items(l: &Lowered, g: &Graph) -> TokenStream {
         #no_set
         #model
         #storage
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lit;
+
+    #[test]
+    fn every_number_is_a_valid_expression() {
+        for x in [0.0, -0.0, 1.5, -2.25e-300, f64::MAX, f64::MIN_POSITIVE] {
+            let e: syn::Expr = syn::parse2(lit(x)).unwrap();
+            let text = quote::quote!(#e).to_string().replace(' ', "");
+            // Shortest round-trip form: the text reads back to the number
+            // (a negative zero reads back as zero, which equals it).
+            assert_eq!(text.parse::<f64>().unwrap(), x, "{x}");
+        }
+        for (x, want) in [
+            (f64::INFINITY, "f64::INFINITY"),
+            (f64::NEG_INFINITY, "f64::NEG_INFINITY"),
+            (f64::NAN, "f64::NAN"),
+        ] {
+            let e: syn::Expr = syn::parse2(lit(x)).unwrap();
+            assert_eq!(quote::quote!(#e).to_string().replace(' ', ""), want);
+        }
     }
 }

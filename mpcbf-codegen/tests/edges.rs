@@ -1,0 +1,33 @@
+//! The island graph keeps only edges with a finite verified cost, so no
+//! number without a literal reaches generated code. A double integrator
+//! with automatic islands at dt = 0.5 has plans that verify although their
+//! solve ended without an objective (an infinite cost); generating its
+//! crate used to panic in the token builder.
+
+use std::path::Path;
+
+#[test]
+fn a_verified_plan_without_a_finite_cost_is_no_edge() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let src = std::fs::read_to_string(root.join("specs/double_integrator_auto.mpcbf")).unwrap();
+    let src = src.replace("dt = 0.1", "dt = 0.5");
+    assert!(src.contains("dt = 0.5"));
+    let problem = mpcbf_dsl::compile(&src, "point_mass.mpcbf").unwrap();
+    let compiled = mpcbf_codegen::compile(problem, None, &Default::default()).unwrap();
+    let g = &compiled.graph;
+    assert!(g.edges.len() > 10, "{} edges", g.edges.len());
+    for e in &g.edges {
+        assert!(e.cost.is_finite(), "{e:?}");
+    }
+    assert!(g.cost_to_go.iter().all(|c| !c.is_nan()));
+    let module = compiled.module("point_mass.mpcbf");
+    syn::parse_file(&module).expect("the generated module parses");
+    let files = mpcbf_codegen::emit::krate::files(
+        &compiled.lowered,
+        &compiled.graph,
+        "{}",
+        "point_mass.mpcbf",
+        "../mpcbf-runtime",
+    );
+    assert_eq!(files.len(), 4);
+}
