@@ -78,9 +78,14 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         }
         return Ok(());
     }
+    let count = |k: usize, w: &str| format!("{k} {w}{}", if k == 1 { "" } else { "s" });
     println!(
-        "worst case of one step of {} ({} states, {} inputs, N = {}, {} sets)",
-        r.spec, r.states, r.inputs, r.horizon, r.sets
+        "worst case of one step of {} ({}, {}, N = {}, {})",
+        r.spec,
+        count(r.states, "state"),
+        count(r.inputs, "input"),
+        r.horizon,
+        count(r.sets, "set")
     );
     println!(
         "  subproblems          at most {} ({} sets × {} SCP rounds + {} best-effort rounds)",

@@ -233,10 +233,11 @@ pub fn certificate_summary(c: &Compiled) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{}: {} verified invariant sets ({:?} invariance)",
+        "{}: {} verified invariant {} ({})",
         p.name,
         cert.sets.len(),
-        cert.invariance
+        if cert.sets.len() == 1 { "set" } else { "sets" },
+        cert.invariance.describe()
     );
     for (j, (set, facts)) in cert.sets.iter().zip(verified.facts()).enumerate() {
         let r = reports.get(j);

@@ -352,12 +352,20 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
     if args.json {
         print_json(&report)?;
     } else {
-        println!("| controller | safe, reached goal | safe | left the safe set |");
-        println!("|---|---:|---:|---:|");
+        // Every grid point is in one column, so a row adds up to the grid.
+        let g = report.grid;
+        println!(
+            "{}: {g}×{g} starts, {} steps each",
+            report.system, report.steps
+        );
+        println!(
+            "| controller | safe, reached goal | safe | left the safe set | start outside the safe set |"
+        );
+        println!("|---|---:|---:|---:|---:|");
         for r in &report.controllers {
             println!(
-                "| {} | {} | {} | {} |",
-                r.controller, r.reached, r.safe, r.violated
+                "| {} | {} | {} | {} | {} |",
+                r.controller, r.reached, r.safe, r.violated, r.unsafe_starts
             );
         }
     }

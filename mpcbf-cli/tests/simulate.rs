@@ -313,3 +313,36 @@ fn roa_and_monte_carlo_report_no_certified_violations() {
     assert_eq!(v["violations_under_certified_inputs"], 0);
     assert!(v["solve_us"]["p50"].as_f64().unwrap() > 0.0);
 }
+
+/// The `roa` table puts every grid point in one column, unsafe starts
+/// included, so each controller's row adds up to the grid.
+#[test]
+fn the_roa_table_adds_up_to_the_grid() {
+    let out = mpcbf_gen(&[
+        "roa",
+        "specs/linear2d.mpcbf",
+        "--grid",
+        "5",
+        "--steps",
+        "20",
+        "--long-horizon",
+        "20",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("5×5 starts, 20 steps each"), "{text}");
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| controller"))
+        .collect();
+    assert_eq!(rows.len(), 4, "{text}");
+    for row in rows {
+        let counts: Vec<usize> = row
+            .split('|')
+            .map(str::trim)
+            .filter_map(|c| c.parse().ok())
+            .collect();
+        assert_eq!(counts.len(), 4, "{row}");
+        assert_eq!(counts.iter().sum::<usize>(), 25, "{row}");
+    }
+}

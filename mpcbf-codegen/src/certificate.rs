@@ -30,6 +30,16 @@ pub enum Invariance {
     Continuous,
 }
 
+impl Invariance {
+    /// The condition in words, for summaries.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Invariance::Discrete => "discrete-time invariance",
+            Invariance::Continuous => "the continuous-time condition of Remark 1",
+        }
+    }
+}
+
 /// How one safe-set constraint is certified for one set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
