@@ -530,6 +530,11 @@ fn unbalanced_bracket(source: &str) -> Option<Diagnostic> {
             }
             Some(&(open, at)) => return Some(unclosed(open, at)),
             None => {
+                if c == '}'
+                    && let Some(d) = section_without_brace(&source[..i])
+                {
+                    return Some(d);
+                }
                 return Some(
                     Diagnostic::new(
                         Code::Syntax,
@@ -543,6 +548,56 @@ fn unbalanced_bracket(source: &str) -> Option<Diagnostic> {
         }
     }
     stack.last().map(|&(open, at)| unclosed(open, at))
+}
+
+/// The sections whose body is a `{ … }` block.
+const BLOCK_SECTIONS: [&str; 8] = [
+    "dynamics",
+    "discretization",
+    "safe_set",
+    "input_constraints",
+    "disturbance",
+    "fixed_points",
+    "mpc",
+    "scenario",
+];
+
+/// A `}` that closes nothing most often ends a section whose `{` was left
+/// out: the last section header before it (outside comments) with no `{`
+/// on its line, reported at its keyword.
+fn section_without_brace(before: &str) -> Option<Diagnostic> {
+    let starts: Vec<usize> = std::iter::once(0)
+        .chain(before.match_indices('\n').map(|(i, _)| i + 1))
+        .collect();
+    for (n, &start) in starts.iter().enumerate().rev() {
+        let end = starts.get(n + 1).map_or(before.len(), |next| next - 1);
+        let code = before[start..end].split('#').next().unwrap_or("");
+        let trimmed = code.trim_start();
+        let word: String = trimmed
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect();
+        if !BLOCK_SECTIONS.contains(&word.as_str()) {
+            continue;
+        }
+        if code.contains('{') {
+            return None;
+        }
+        let at = start + (code.len() - trimmed.len());
+        return Some(
+            Diagnostic::new(
+                Code::Syntax,
+                format!("`{word}` is missing its `{{`"),
+                Span::new(at, at + word.len()),
+                "this section's body needs `{ … }`",
+            )
+            .hint(format!(
+                "write `{} {{` and end the section with `}}`",
+                code.trim()
+            )),
+        );
+    }
+    None
 }
 
 fn unclosed(open: char, at: usize) -> Diagnostic {

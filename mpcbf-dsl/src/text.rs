@@ -60,8 +60,6 @@ fn look_alike(c: char) -> Option<(&'static str, &'static str)> {
         '\u{2018}' | '\u{2019}' | '\u{201c}' | '\u{201d}' => ("a curly quote", "remove it"),
         '\u{d7}' | '\u{b7}' | '\u{2219}' | '\u{22c5}' => ("a multiplication sign", "write `*`"),
         '\u{f7}' | '\u{2215}' => ("a division sign", "write `/`"),
-        '\u{2264}' => ("less-than or equal", "write `<=`"),
-        '\u{2265}' => ("greater-than or equal", "write `>=`"),
         '\u{ff08}' | '\u{ff09}' | '\u{ff3b}' | '\u{ff3d}' => {
             ("a full-width bracket", "write the ASCII bracket")
         }
@@ -70,7 +68,8 @@ fn look_alike(c: char) -> Option<(&'static str, &'static str)> {
 }
 
 /// The first character outside comments that is a control character (other
-/// than tab, carriage return and newline) or not ASCII, as a diagnostic
+/// than tab, carriage return and newline) or not ASCII (other than `≤` and
+/// `≥`), as a diagnostic
 /// that names it by code point. Comments (`#` to the end of the line) may
 /// hold any text.
 pub fn foreign_character(source: &str) -> Option<Diagnostic> {
@@ -81,6 +80,9 @@ pub fn foreign_character(source: &str) -> Option<Diagnostic> {
             '#' => in_comment = true,
             _ if in_comment => {}
             '\t' | '\r' => {}
+            // `≤` and `≥` are the comparisons they plainly are (the grammar's
+            // `cmp`), not look-alikes.
+            '\u{2264}' | '\u{2265}' => {}
             c if c.is_ascii() && !c.is_ascii_control() => {}
             c => {
                 let code = format!("U+{:04X}", c as u32);
@@ -135,6 +137,7 @@ mod tests {
         let d = foreign_character("a\u{a0}= 1").unwrap();
         assert!(d.message.contains("U+00A0 (no-break space)"));
         assert!(foreign_character("x = 1 # x̄ ≤ 1, − and all\ny = 2").is_none());
+        assert!(foreign_character("-1 ≤ x ≤ 1\ny ≥ 0").is_none());
         assert!(
             foreign_character("x\u{0}")
                 .unwrap()

@@ -53,3 +53,35 @@ fn linear2d_fixed_points_match_the_paper() {
     assert_eq!(p.mpc.horizon, 10);
     assert_eq!(p.mpc.goal, vec![0.2, 0.6]);
 }
+
+/// `≤` and `≥` are the comparisons `<=` and `>=`: every committed spec
+/// written with them gives the same model (apart from the spec's hash and
+/// the constraints' text as written).
+#[test]
+fn unicode_comparisons_mean_the_ascii_ones() {
+    for path in specs() {
+        let src = std::fs::read_to_string(&path).unwrap();
+        if !src.contains("<=") && !src.contains(">=") {
+            continue;
+        }
+        // Only outside comments; a comment may say anything.
+        let unicode: String = src
+            .lines()
+            .map(|l| {
+                let (code, comment) = l.split_at(l.find('#').unwrap_or(l.len()));
+                format!("{}{comment}\n", code.replace("<=", "≤").replace(">=", "≥"))
+            })
+            .collect();
+        let name = relative(&path);
+        let a = mpcbf_dsl::compile(&src, &name).unwrap();
+        let mut b = mpcbf_dsl::compile(&unicode, &name)
+            .unwrap_or_else(|d| panic!("{name}: {}", d.render_plain()));
+        b.spec_sha256 = a.spec_sha256.clone();
+        // The constraints' `source` is the text as written.
+        let b = serde_json::to_string(&b)
+            .unwrap()
+            .replace('≤', "<=")
+            .replace('≥', ">=");
+        assert_eq!(serde_json::to_string(&a).unwrap(), b, "{name}");
+    }
+}
