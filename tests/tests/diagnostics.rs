@@ -155,3 +155,20 @@ fn errors_catalogue_is_generated_from_the_snapshots() {
         "docs/errors.md is out of date; regenerate it with `INSTA_UPDATE=always cargo test -p mpcbf-tests --test diagnostics`"
     );
 }
+
+/// The code table of docs/spec-language.md lists every code the language
+/// defines, in order, with its title, and nothing else.
+#[test]
+fn the_spec_language_code_table_is_complete() {
+    let doc = fs::read_to_string(root().join("docs/spec-language.md")).unwrap();
+    let table: Vec<String> = doc
+        .lines()
+        .filter(|l| l.starts_with("| E"))
+        .map(str::to_string)
+        .collect();
+    let expected: Vec<String> = mpcbf_dsl::Code::ALL
+        .iter()
+        .map(|c| format!("| {} | {} |", c.as_str(), c.title()))
+        .collect();
+    assert_eq!(table, expected);
+}
