@@ -80,7 +80,7 @@ codes! {
     RaggedMatrix = "E0202": "matrix rows of different lengths",
     NonFinite = "E0203": "a number that is infinite or not a number",
     WrongShape = "E0204": "a value of the wrong kind (scalar, vector or matrix)",
-    BadTimeStep = "E0301": "a sample time that is not positive",
+    BadTimeStep = "E0301": "a sample time that is not positive, or too small or too large for the dynamics",
     Discretization = "E0302": "a discretization that is missing, unknown or does not apply",
     Horizon = "E0401": "a horizon of zero or an absurdly long one",
     Weight = "E0402": "a cost weight that is negative, non-symmetric or not positive semidefinite",

@@ -80,6 +80,21 @@ pub fn is_symmetric(w: &DMatrix<f64>) -> bool {
     (w - w.transpose()).amax() <= 1e-12 * scale
 }
 
+/// The largest modulus of the eigenvalues of a square matrix (`None` if
+/// they cannot be computed, or for a non-finite matrix).
+pub fn spectral_radius(a: &DMatrix<f64>) -> Option<f64> {
+    if !a.is_square() || a.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let r = a
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
+    r.is_finite().then_some(r)
+}
+
 /// The smallest eigenvalue of a symmetric matrix.
 pub fn min_eigenvalue(w: &DMatrix<f64>) -> Option<f64> {
     if w.is_empty() {

@@ -203,7 +203,7 @@ pub(super) fn solve(
         }),
         Outcome::Failed(s) => Err(SynthError::Solver {
             fixed_point: d.name.clone(),
-            reason: format!("the SDP solver did not converge to a trusted solution ({s}); the problem may be ill-conditioned, e.g. dt so small that A_d ≈ I"),
+            reason: format!("the SDP solver did not converge to a trusted solution ({s}); the problem may be ill-conditioned (a dt far too small or too large for the dynamics, or weights and bounds of very different scales)"),
         }),
     }
 }

@@ -185,8 +185,38 @@ fn discretize(
         );
         return None;
     }
+    if let (Some(dt), Some(span)) = (dt, dt_span)
+        && method != Method::None
+        && let Some(rho) = linalg::spectral_radius(&model.a)
+        && dt * rho > MAX_DT_RATE
+    {
+        cx.error(
+            Diagnostic::new(
+                Code::BadTimeStep,
+                format!(
+                    "dt = {dt} s is too large for these dynamics: their fastest mode has |λ| = {rho:.3} 1/s, so dt·|λ| = {:.1}",
+                    dt * rho
+                ),
+                span,
+                "too large",
+            )
+            .hint(format!(
+                "a sample must be shorter than the fastest mode's time scale, dt·max|λ(A)| ≤ {MAX_DT_RATE} \
+                 (here dt ≤ {:.3} s); dt is the control period in seconds, not milliseconds",
+                MAX_DT_RATE / rho
+            )),
+        );
+        return None;
+    }
     Some((Discretization { method, dt }, discrete))
 }
+
+/// The largest `dt · max|λ(A)|` accepted. Over one sample the fastest mode
+/// of the continuous dynamics then changes by at most `e^10`: beyond it an
+/// unstable mode grows by more than 20,000× per step (synthesis cannot
+/// stabilize what the bounded input cannot reach), and a stable one has
+/// died out, so the controller samples dynamics it can no longer see.
+pub const MAX_DT_RATE: f64 = 10.0;
 
 /// The `dt` entry of a `discretization` block: `Some(None)` when it may be
 /// omitted (discrete time), `None` after reporting a missing or
