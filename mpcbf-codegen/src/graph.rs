@@ -91,19 +91,28 @@ impl Graph {
             .map(|(j, _)| j)
     }
 
-    /// What a build should say about the graph: every island from which
-    /// no route leads to the goal's, in words.
+    /// What a build should say about the graph: one warning that names
+    /// every island from which no route leads to the goal's (none of their
+    /// edges reaches an island with a route, or they would have one), with
+    /// the advice that holds for all of them at once.
     pub fn warnings(&self, l: &Lowered) -> Vec<String> {
-        let name = |j: usize| l.fixed_point(j);
-        self.unrouted()
-            .map(|j| {
-                format!(
-                    "no route from island `{}` to the goal's island `{}`: a controller whose plans end there tracks the goal directly and may stall (add fixed points between them, or lengthen the horizon)",
-                    name(j),
-                    name(self.goal)
-                )
-            })
-            .collect()
+        let name = |j: usize| format!("`{}`", l.fixed_point(j));
+        let cut: Vec<usize> = self.unrouted().collect();
+        if cut.is_empty() {
+            return Vec::new();
+        }
+        const SHOWN: usize = 12;
+        let mut names: Vec<String> = cut.iter().take(SHOWN).map(|&j| name(j)).collect();
+        if cut.len() > SHOWN {
+            names.push(format!("and {} more", cut.len() - SHOWN));
+        }
+        vec![format!(
+            "no route to the goal's island {} from {} of {} islands ({}): no verified plan leads from them to an island with a route, and a controller whose plans end there tracks the goal directly and may stall. If the safe set separates them from the goal (a wall, or a gap no plan of N steps crosses), no fixed point can connect them; otherwise fixed points between them and the goal's island, or a longer horizon, can",
+            name(self.goal),
+            cut.len(),
+            self.next.len(),
+            names.join(", ")
+        )]
     }
 
     /// The route from island `j`: `j`, then each next island up to the

@@ -31,3 +31,26 @@ fn a_verified_plan_without_a_finite_cost_is_no_edge() {
     );
     assert_eq!(files.len(), 4);
 }
+
+/// Islands without a route are reported once, all named, not once each
+/// with the same advice.
+#[test]
+fn islands_without_a_route_are_named_in_one_warning() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let c = mpcbf_codegen::compile_committed(&root.join("specs/linear2d_robust.mpcbf")).unwrap();
+    let cut: Vec<usize> = c.graph.unrouted().collect();
+    assert_eq!(cut.len(), 2, "{:?}", c.graph);
+    let w = c.warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    for j in cut {
+        assert!(
+            w[0].contains(&format!("`{}`", c.lowered.fixed_point(j))),
+            "{}",
+            w[0]
+        );
+    }
+    assert!(w[0].contains("from 2 of 3 islands"), "{}", w[0]);
+    // A spec whose islands are all routed says nothing.
+    let c = mpcbf_codegen::compile_committed(&root.join("specs/double_integrator.mpcbf")).unwrap();
+    assert!(c.warnings().is_empty());
+}
