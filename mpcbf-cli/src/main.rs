@@ -24,8 +24,10 @@ struct Cli {
     /// Where to write the crate [default: the spec's directory, `<system>-controller/`].
     #[arg(short = 'o', long = "out")]
     out: Option<PathBuf>,
-    /// Path to mpcbf-runtime written into the crate's Cargo.toml
-    /// [default: the runtime this mpcbf-gen was built from, relative to the crate].
+    /// Where the crate's mpcbf-runtime comes from: `vendored` (a copy of the
+    /// runtime this mpcbf-gen was built with, written into the crate as
+    /// `mpcbf-runtime/`), `path:P` (or just P), `version:V` or `git:URL`
+    /// [default: vendored].
     #[arg(long)]
     runtime: Option<String>,
     /// Overwrite files in the output directory that mpcbf-gen did not
@@ -415,21 +417,10 @@ fn generate(
             .unwrap_or(std::path::Path::new("."))
             .join(mpcbf_dsl::naming::package_name(&problem.name))
     });
-    let runtime = runtime.unwrap_or_else(|| {
-        let here = std::env::current_dir().unwrap_or_default();
-        let abs_dir = if dir.is_absolute() {
-            dir.clone()
-        } else {
-            here.join(&dir)
-        };
-        let rt = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../mpcbf-runtime");
-        let rt = rt.canonicalize().unwrap_or(rt);
-        let abs_dir = std::fs::create_dir_all(&abs_dir)
-            .ok()
-            .and_then(|_| abs_dir.canonicalize().ok())
-            .unwrap_or(abs_dir);
-        relative_path(&abs_dir, &rt)
-    });
+    let runtime = runtime.as_deref().map_or(
+        mpcbf_codegen::emit::krate::Runtime::Vendored,
+        mpcbf_codegen::emit::krate::Runtime::parse,
+    );
     let label = spec
         .file_name()
         .map(|s| s.to_string_lossy().to_string())
@@ -481,21 +472,6 @@ fn generate(
         dir.display()
     );
     ExitCode::SUCCESS
-}
-
-/// `to` relative to `from` (both absolute), with forward slashes, as
-/// Cargo.toml paths are written.
-fn relative_path(from: &std::path::Path, to: &std::path::Path) -> String {
-    let rel = pathdiff::diff_paths(to, from).unwrap_or_else(|| to.to_path_buf());
-    let parts: Vec<String> = rel
-        .components()
-        .map(|c| c.as_os_str().to_string_lossy().to_string())
-        .collect();
-    if parts.is_empty() {
-        ".".into()
-    } else {
-        parts.join("/")
-    }
 }
 
 /// Says when the certificate beside the spec was made for another version

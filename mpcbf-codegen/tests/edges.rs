@@ -27,7 +27,7 @@ fn a_verified_plan_without_a_finite_cost_is_no_edge() {
         &compiled.graph,
         "{}",
         "point_mass.mpcbf",
-        "../mpcbf-runtime",
+        &mpcbf_codegen::emit::krate::Runtime::Path("../mpcbf-runtime".into()),
     );
     assert_eq!(files.len(), 4);
 }

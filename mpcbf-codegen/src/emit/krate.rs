@@ -10,27 +10,108 @@ use crate::display::{num, vec};
 use crate::graph::Graph;
 use crate::lower::Lowered;
 
+/// Where a generated crate's `mpcbf-runtime` comes from.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum Runtime {
+    /// A copy of the runtime this generator was built with, written into
+    /// the crate as `mpcbf-runtime/` (its sources are embedded in the
+    /// generator): the crate builds anywhere and offline, against exactly
+    /// the runtime its code was generated for, whatever becomes of the
+    /// tree the generator was built from. The default.
+    #[default]
+    Vendored,
+    /// A path to an `mpcbf-runtime` crate, relative to the generated crate
+    /// or absolute.
+    Path(String),
+    /// A registry version requirement, e.g. `0.1`.
+    Version(String),
+    /// A git repository holding `mpcbf-runtime`.
+    Git(String),
+}
+
+impl Runtime {
+    /// Reads `vendored`, `path:P`, `version:V` or `git:URL`; any other text
+    /// is a path, as `--runtime P` always was.
+    pub fn parse(s: &str) -> Runtime {
+        if s == "vendored" {
+            Runtime::Vendored
+        } else if let Some(v) = s.strip_prefix("version:") {
+            Runtime::Version(v.to_string())
+        } else if let Some(u) = s.strip_prefix("git:") {
+            Runtime::Git(u.to_string())
+        } else {
+            Runtime::Path(s.strip_prefix("path:").unwrap_or(s).to_string())
+        }
+    }
+
+    /// The dependency's value in `Cargo.toml`, TOML-quoted.
+    fn dependency(&self) -> String {
+        let q = |s: &str| format!("{s:?}");
+        match self {
+            Runtime::Vendored => format!("{{ path = {} }}", q("mpcbf-runtime")),
+            Runtime::Path(p) => format!("{{ path = {} }}", q(p)),
+            Runtime::Version(v) => q(v),
+            Runtime::Git(u) => format!("{{ git = {} }}", q(u)),
+        }
+    }
+}
+
+/// The runtime's sources, `(path under src/, contents)`, embedded by the
+/// build script.
+const RUNTIME_SOURCES: &[(&str, &str)] = include!(concat!(env!("OUT_DIR"), "/runtime_sources.rs"));
+
+/// The vendored runtime: its manifest and sources under `mpcbf-runtime/`,
+/// each behind the generated marker.
+fn vendored_runtime(spec_label: &str) -> Vec<(String, String)> {
+    let version = mpcbf_runtime::VERSION;
+    let marker = super::generated_marker(spec_label);
+    let mut out = vec![(
+        "mpcbf-runtime/Cargo.toml".to_string(),
+        format!(
+            "# {marker}\n# mpcbf-runtime {version}, vendored: the runtime this controller was generated for.\n\
+             [package]\nname = \"mpcbf-runtime\"\nversion = \"{version}\"\nedition = \"2024\"\n\
+             license = \"MIT OR Apache-2.0\"\npublish = false\n\
+             description = \"The no_std, allocation-free online part of MPCBF controllers (vendored by mpcbf-gen).\"\n\n\
+             [features]\n# Lab hooks (fault injection, probes); firmware never needs them.\nlab = []\n"
+        ),
+    )];
+    for (rel, text) in RUNTIME_SOURCES {
+        out.push((
+            format!("mpcbf-runtime/src/{rel}"),
+            format!("// {marker} (mpcbf-runtime {version}, vendored)\n{text}"),
+        ));
+    }
+    out
+}
+
 /// The files of a generated crate, as (relative path, contents), sorted.
 /// `certificate_json` is the verified certificate as
-/// [`crate::certificate::to_json`] writes it.
+/// [`crate::certificate::to_json`] writes it; `runtime` says where its
+/// `mpcbf-runtime` comes from (a vendored copy adds its files).
 pub fn files(
     l: &Lowered,
     g: &Graph,
     certificate_json: &str,
     spec_label: &str,
-    runtime_path: &str,
+    runtime: &Runtime,
 ) -> Vec<(String, String)> {
     let name = mpcbf_dsl::naming::package_name(&l.name);
     let cargo = format!(
-        "# {}\n[package]\nname = \"{name}\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[dependencies]\nmpcbf-runtime = {{ path = \"{runtime_path}\" }}\n\n# A standalone crate, even when generated inside another workspace.\n[workspace]\n",
-        super::generated_marker(spec_label)
+        "# {}\n[package]\nname = \"{name}\"\nversion = \"0.1.0\"\nedition = \"2024\"\npublish = false\n\n[dependencies]\nmpcbf-runtime = {}\n\n# A standalone crate, even when generated inside another workspace.\n[workspace]\n",
+        super::generated_marker(spec_label),
+        runtime.dependency()
     );
-    vec![
+    let mut out = vec![
         ("Cargo.toml".into(), cargo),
         ("README.md".into(), readme(l, spec_label)),
         ("certificate.json".into(), certificate_json.to_string()),
-        ("src/lib.rs".into(), lib(l, g, spec_label)),
-    ]
+    ];
+    if *runtime == Runtime::Vendored {
+        out.extend(vendored_runtime(spec_label));
+    }
+    out.push(("src/lib.rs".into(), lib(l, g, spec_label)));
+    out.sort();
+    out
 }
 
 /// `src/lib.rs`: the module's items under the crate's own attributes, all
