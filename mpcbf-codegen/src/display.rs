@@ -2,23 +2,7 @@
 //! crates, the CLI's summaries and the simulation tables all print floats
 //! the same way, so one value reads the same everywhere.
 
-/// Formats a float compactly: up to 6 significant digits, no trailing zeros.
-pub fn num(x: f64) -> String {
-    if x == 0.0 {
-        return "0".into();
-    }
-    let a = x.abs();
-    if !(1e-4..1e6).contains(&a) {
-        return format!("{x:.3e}");
-    }
-    let digits = (6 - 1 - a.log10().floor() as i32).max(0) as usize;
-    let s = format!("{x:.digits$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
-}
+pub use mpcbf_dsl::display::num;
 
 /// Formats a vector as `(a, b, c)`.
 pub fn vec(v: &[f64]) -> String {

@@ -31,6 +31,7 @@
 
 pub mod ast;
 pub mod diag;
+pub mod display;
 pub mod expr;
 pub mod linalg;
 pub mod model;

@@ -361,9 +361,12 @@ impl fmt::Display for PolyDisplay<'_> {
                     _ => factors.push(format!("{name}^{e}")),
                 }
             }
+            // Rounded for people (`display::num`); the model's JSON keeps
+            // every bit.
+            let mag = crate::display::num(mag);
             if factors.is_empty() {
                 write!(f, "{mag}")?;
-            } else if mag == 1.0 {
+            } else if mag == "1" {
                 write!(f, "{}", factors.join("*"))?;
             } else {
                 write!(f, "{mag}*{}", factors.join("*"))?;
