@@ -43,8 +43,11 @@ pub enum ExprKind {
     Name(String),
     /// Unary minus.
     Neg(Box<Expr>),
-    /// A binary operation.
-    Binary(BinOp, Box<Expr>, Box<Expr>),
+    /// `a op b op c …` with `+ -` or `* /`, left-associative: evaluated
+    /// left to right, in the order of the left-nested tree it stands for.
+    /// Kept flat, so that a long sum costs no recursion (to build, to
+    /// evaluate or to drop) and only the spec's size bounds it.
+    Chain(Box<Expr>, Vec<(BinOp, Expr)>),
     /// `base ^ exponent`.
     Pow(Box<Expr>, Box<Expr>),
     /// A call of a built-in function such as `sqrt`.

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use crate::ast::{BinOp, Expr, ExprKind};
-use crate::diag::{Code, Diagnostic};
+use crate::diag::{Code, Diagnostic, Span};
 use crate::poly::Polynomial;
 
 /// The largest total degree an expression may reach while being expanded.
@@ -76,38 +76,16 @@ impl Scope {
             }
             ExprKind::Name(name) => self.name(name, e)?,
             ExprKind::Neg(inner) => self.poly(inner)?.scale(-1.0),
-            ExprKind::Binary(op, a, b) => {
-                let (pa, pb) = (self.poly(a)?, self.poly(b)?);
-                match op {
-                    BinOp::Add => pa.add(&pb),
-                    BinOp::Sub => pa.sub(&pb),
-                    BinOp::Mul => {
-                        if pa.degree() + pb.degree() > MAX_EXPANSION_DEGREE {
-                            return Err(too_high(e));
-                        }
-                        pa.mul(&pb)
-                    }
-                    BinOp::Div => {
-                        let d = pb.as_constant().ok_or_else(|| {
-                            Diagnostic::new(
-                                Code::NotPolynomial,
-                                "division by an expression that depends on a variable",
-                                b.span,
-                                "this divisor is not a constant",
-                            )
-                            .hint("a polynomial can only be divided by a constant; multiply the inequality through instead")
-                        })?;
-                        if d == 0.0 {
-                            return Err(Diagnostic::new(
-                                Code::BadArithmetic,
-                                "division by zero",
-                                b.span,
-                                "this is zero",
-                            ));
-                        }
-                        pa.scale(1.0 / d)
-                    }
+            ExprKind::Chain(first, rest) => {
+                // Left to right, as the left-nested tree `((a op b) op c) …`
+                // would be evaluated: each partial result is checked, and
+                // reported, over the span it covers.
+                let mut acc = self.poly(first)?;
+                for (op, b) in rest {
+                    let span = first.span.join(b.span);
+                    acc = self.binary(*op, acc, b, span)?;
                 }
+                acc
             }
             ExprKind::Pow(base, exp) => {
                 let pb = self.poly(base)?;
@@ -132,7 +110,7 @@ impl Scope {
                             ));
                         }
                         if pb.degree() as f64 * ev > MAX_EXPANSION_DEGREE as f64 {
-                            return Err(too_high(e));
+                            return Err(too_high(e.span));
                         }
                         pb.pow(ev as u32)
                     }
@@ -198,13 +176,53 @@ impl Scope {
             }
         };
         if !p.is_finite() {
-            return Err(Diagnostic::new(
-                Code::NonFinite,
-                "this evaluates to a number that is not finite",
-                e.span,
-                "overflows or is undefined",
-            )
-            .hint("every number in a spec must be finite"));
+            return Err(non_finite(e.span));
+        }
+        Ok(p)
+    }
+
+    /// `acc op b`, where `acc` is the chain evaluated up to `b` and `span`
+    /// covers the chain up to and including `b`.
+    fn binary(
+        &self,
+        op: BinOp,
+        pa: Polynomial,
+        b: &Expr,
+        span: Span,
+    ) -> Result<Polynomial, Diagnostic> {
+        let pb = self.poly(b)?;
+        let p = match op {
+            BinOp::Add => pa.add(&pb),
+            BinOp::Sub => pa.sub(&pb),
+            BinOp::Mul => {
+                if pa.degree() + pb.degree() > MAX_EXPANSION_DEGREE {
+                    return Err(too_high(span));
+                }
+                pa.mul(&pb)
+            }
+            BinOp::Div => {
+                let d = pb.as_constant().ok_or_else(|| {
+                    Diagnostic::new(
+                        Code::NotPolynomial,
+                        "division by an expression that depends on a variable",
+                        b.span,
+                        "this divisor is not a constant",
+                    )
+                    .hint("a polynomial can only be divided by a constant; multiply the inequality through instead")
+                })?;
+                if d == 0.0 {
+                    return Err(Diagnostic::new(
+                        Code::BadArithmetic,
+                        "division by zero",
+                        b.span,
+                        "this is zero",
+                    ));
+                }
+                pa.scale(1.0 / d)
+            }
+        };
+        if !p.is_finite() {
+            return Err(non_finite(span));
         }
         Ok(p)
     }
@@ -264,13 +282,23 @@ impl Scope {
     }
 }
 
-fn too_high(e: &Expr) -> Diagnostic {
+fn too_high(span: Span) -> Diagnostic {
     Diagnostic::new(
         Code::Degree,
         format!("this expands to a polynomial of degree above {MAX_EXPANSION_DEGREE}"),
-        e.span,
+        span,
         "degree too high",
     )
+}
+
+fn non_finite(span: Span) -> Diagnostic {
+    Diagnostic::new(
+        Code::NonFinite,
+        "this evaluates to a number that is not finite",
+        span,
+        "overflows or is undefined",
+    )
+    .hint("every number in a spec must be finite")
 }
 
 /// The known name closest to `name` by edit distance, if any is close.

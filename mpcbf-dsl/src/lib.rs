@@ -56,15 +56,16 @@ pub const MAX_SPEC_BYTES: usize = 1 << 20;
 /// exhausting the stack.
 pub const MAX_NESTING: usize = 32;
 
-/// The longest run of unary signs or chained powers accepted on one line,
-/// for the same reason as [`MAX_NESTING`].
+/// The longest run of unary signs, or chain of powers (`a^b^c…`), accepted
+/// on one line, for the same reason as [`MAX_NESTING`].
 pub const MAX_OPERATOR_RUN: usize = 32;
 
-/// The most binary operators (`+ - * / ^`) one statement may chain. Long
-/// chains build deep left-nested expression trees, and evaluating one
-/// recurses on its depth; a full quartic in twelve variables written out by
-/// hand has fewer terms than this.
-pub const MAX_STATEMENT_OPERATORS: usize = 2048;
+/// The most binary operators (`+ - * / ^`) one statement may chain: every
+/// statement that fits in [`MAX_SPEC_BYTES`] (two bytes an operator at
+/// least). Chains of `+ -` and `* /` are flat (`ast::ExprKind::Chain`) and
+/// evaluated iteratively, so their length costs no recursion, and the
+/// spec's size bounds the work; `^` is bounded by [`MAX_OPERATOR_RUN`].
+pub const MAX_STATEMENT_OPERATORS: usize = MAX_SPEC_BYTES / 2;
 
 /// SHA-256 of the spec bytes in lowercase hex: the identity of a spec in
 /// certificates and generated headers.
@@ -175,6 +176,15 @@ fn precheck(source: &str) -> Result<(), Diagnostic> {
             }
             ')' | ']' => depth = depth.saturating_sub(1),
             '^' => pows += 1,
+            // A chain of powers (`a^b^c`, which the parser recurses on)
+            // ends at a binary operator or separator outside brackets, so
+            // a long sum of terms with powers is not a chain. `-` may be
+            // unary inside a chain (`x^-y^-z`) and does not end one; inside
+            // brackets nothing does, which only counts more.
+            '+' | '*' | '/' | ',' | '=' | '<' | '>' | '≤' | '≥' if depth == 0 => {
+                pows = 0;
+                run = if c == '+' { run + 1 } else { 0 };
+            }
             '-' | '+' => run += 1,
             ' ' | '\t' => {}
             _ => run = 0,

@@ -236,7 +236,8 @@ fn expr(p: Pair<'_, Rule>) -> Expr {
     match p.as_rule() {
         Rule::expr | Rule::term => {
             let mut inner = p.into_inner();
-            let mut acc = expr(inner.next().expect("grammar"));
+            let first = expr(inner.next().expect("grammar"));
+            let mut rest = Vec::new();
             while let Some(op) = inner.next() {
                 let rhs = expr(inner.next().expect("an operator is followed by an operand"));
                 let op = match op.as_str() {
@@ -245,13 +246,15 @@ fn expr(p: Pair<'_, Rule>) -> Expr {
                     "*" => BinOp::Mul,
                     _ => BinOp::Div,
                 };
-                let span = acc.span.join(rhs.span);
-                acc = Expr {
-                    kind: ExprKind::Binary(op, Box::new(acc), Box::new(rhs)),
-                    span,
-                };
+                rest.push((op, rhs));
             }
-            acc
+            match rest.last() {
+                None => first,
+                Some((_, last)) => Expr {
+                    span: first.span.join(last.span),
+                    kind: ExprKind::Chain(Box::new(first), rest),
+                },
+            }
         }
         Rule::factor => {
             let mut inner = p.into_inner();

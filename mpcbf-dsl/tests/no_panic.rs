@@ -236,25 +236,33 @@ fn deep_nesting_is_rejected_not_overflowed() {
         "[".repeat(100_000),
         "-".repeat(100_000),
         "x^".repeat(50_000),
+        // Chains of powers that a sum's reset must not cut: through a
+        // unary minus, parentheses and an operator inside them.
+        "x^-".repeat(50_000),
+        "(x)^".repeat(50_000),
+        "x^(1+1)^".repeat(20_000),
     ] {
         let src = format!("system plant\nconst c = {s}1\n");
         let err = mpcbf_dsl::compile(&src, "deep.mpcbf").unwrap_err();
         assert_eq!(err.codes(), vec![mpcbf_dsl::Code::Syntax]);
     }
     // A chain of 20 000 sums once overflowed the stack (found by the
-    // corpus); it is now refused before parsing, on one line or many.
-    for sep in [" + ", " +\n"] {
-        let src = format!("system plant\nconst c = {}\n", vec!["1"; 20_000].join(sep));
+    // corpus). Chains are flat now, so such a sum, on one line or many, and
+    // one that fills the size limit parse and evaluate in this test
+    // thread's small stack; the spec fails later, for its missing
+    // sections, not for its length.
+    let fill = (mpcbf_dsl::MAX_SPEC_BYTES - 64) / 2;
+    for (n, sep) in [(20_000, " + "), (20_000, " +\n"), (fill, "+")] {
+        let src = format!("system plant\nconst c = {}\n", vec!["1"; n].join(sep));
+        assert!(src.len() <= mpcbf_dsl::MAX_SPEC_BYTES);
         let err = mpcbf_dsl::compile(&src, "long.mpcbf").unwrap_err();
-        assert_eq!(err.codes(), vec![mpcbf_dsl::Code::Syntax]);
-        assert!(err.render_plain().contains("too long"));
+        assert!(
+            !err.codes().contains(&mpcbf_dsl::Code::Syntax),
+            "{n}: {err}"
+        );
+        assert!(
+            !err.codes().contains(&mpcbf_dsl::Code::NonFinite),
+            "{n}: {err}"
+        );
     }
-    // At the limit the statement parses (and fails later, for the missing
-    // sections, not for its length).
-    let src = format!(
-        "system plant\nconst c = {}\n",
-        vec!["1"; mpcbf_dsl::MAX_STATEMENT_OPERATORS + 1].join(" + ")
-    );
-    let err = mpcbf_dsl::compile(&src, "limit.mpcbf").unwrap_err();
-    assert!(!err.codes().contains(&mpcbf_dsl::Code::Syntax), "{err}");
 }

@@ -85,3 +85,22 @@ fn unicode_comparisons_mean_the_ascii_ones() {
         assert_eq!(serde_json::to_string(&a).unwrap(), b, "{name}");
     }
 }
+
+/// A fitted polynomial of a thousand terms (3,000 operators in one
+/// statement, past the 2,048 the language once allowed) is a safe-set
+/// constraint like any other: here `x^2` split into a thousand pieces gives
+/// linear2d's unit circle, to rounding.
+#[test]
+fn a_thousand_term_polynomial_is_one_constraint() {
+    let src = std::fs::read_to_string(mpcbf_tests::root().join("specs/linear2d.mpcbf")).unwrap();
+    let terms = vec!["0.001*x^2"; 1000].join(" + ");
+    let long = src.replace("    x^2 + y^2 <= 1 ", &format!("    {terms} + y^2 <= 1 "));
+    assert_ne!(long, src);
+    let a = mpcbf_dsl::compile(&src, "linear2d.mpcbf").unwrap();
+    let b =
+        mpcbf_dsl::compile(&long, "long.mpcbf").unwrap_or_else(|d| panic!("{}", d.render_plain()));
+    let x = [0.3, -0.2];
+    let (ga, gb) = (a.safe_set[0].g.eval(&x), b.safe_set[0].g.eval(&x));
+    // A thousand additions of 0.001·x²: rounding below 1e-12.
+    assert!((ga - gb).abs() <= 1e-12, "{ga} vs {gb}");
+}
