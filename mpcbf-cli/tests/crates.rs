@@ -6,9 +6,7 @@
 //! small crate).
 
 mod common;
-use common::{mpcbf_gen, root};
-
-use std::process::Command;
+use common::{build_offline, mpcbf_gen, root};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -141,13 +139,7 @@ fn every_accepted_spec_generates_a_crate_that_compiles() {
             "an accepted spec did not generate:\n{text}\n{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let build = Command::new(env!("CARGO"))
-            .args(["build", "--offline", "--quiet"])
-            .current_dir(&out_dir)
-            .env("RUSTFLAGS", "-Dwarnings")
-            .env("CARGO_TARGET_DIR", base.join("target"))
-            .output()
-            .expect("cargo runs");
+        let build = build_offline(&out_dir, &base.join("target"));
         assert!(
             build.status.success(),
             "an accepted spec's crate does not build:\n{text}\n{}",

@@ -22,6 +22,18 @@ pub fn mpcbf_gen(args: &[&str]) -> Output {
         .expect("mpcbf-gen runs")
 }
 
+/// Builds the generated crate in `dir` offline with warnings denied, into
+/// the target directory `target`.
+pub fn build_offline(dir: &std::path::Path, target: &std::path::Path) -> Output {
+    Command::new(env!("CARGO"))
+        .args(["build", "--offline", "--quiet"])
+        .current_dir(dir)
+        .env("RUSTFLAGS", "-Dwarnings")
+        .env("CARGO_TARGET_DIR", target)
+        .output()
+        .expect("cargo runs")
+}
+
 /// A spec from `specs/` compiled with its committed certificate, verified
 /// (never synthesized).
 pub fn load(name: &str) -> mpcbf_codegen::Compiled {
