@@ -289,7 +289,12 @@ fn random_spec(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    // A fixed seed, like the sampler's: the run on CI is the run that passed here.
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_5717),
+        ..ProptestConfig::default()
+    })]
 
     /// Random stable and unstable systems with 2–4 states and random box
     /// and ball constraints: every certificate that synthesis accepts passes

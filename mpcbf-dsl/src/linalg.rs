@@ -82,16 +82,25 @@ pub fn is_symmetric(w: &DMatrix<f64>) -> bool {
 
 /// The largest modulus of the eigenvalues of a square matrix (`None` if
 /// they cannot be computed, or for a non-finite matrix).
+///
+/// The Schur iteration runs on `A / max|aᵢⱼ|` with an iteration cap: an
+/// uncapped iteration on entries near `f64::MAX` never ends (nalgebra's
+/// `Schur::new` has no cap), and the scaling keeps such entries finite.
 pub fn spectral_radius(a: &DMatrix<f64>) -> Option<f64> {
     if !a.is_square() || a.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let r = a
-        .clone()
+    let scale = a.amax();
+    if scale == 0.0 {
+        return Some(0.0);
+    }
+    let schur = nalgebra::Schur::try_new(a / scale, f64::EPSILON, 10_000)?;
+    let r = schur
         .complex_eigenvalues()
         .iter()
         .map(|l| l.norm())
-        .fold(0.0, f64::max);
+        .fold(0.0, f64::max)
+        * scale;
     r.is_finite().then_some(r)
 }
 
@@ -108,6 +117,30 @@ pub fn min_eigenvalue(w: &DMatrix<f64>) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spectral_radius_ends_on_extreme_entries() {
+        // A rotation-like block with |λ| = 2 and a diagonal entry of -3.
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, -2.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, -3.0]);
+        let r = spectral_radius(&a).unwrap();
+        assert!((r - 3.0).abs() <= 1e-12, "{r}");
+        assert_eq!(spectral_radius(&DMatrix::zeros(2, 2)), Some(0.0));
+        // Found by the fuzzer: an uncapped Schur iteration never ends on it.
+        // Capped and scaled, it ends with an answer or with none.
+        let tiny = -1e-320;
+        let big = f64::MAX;
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                tiny, 1.0, 1.0, tiny, 0.0, -10.0, 3.3, -10.0, 0.0, big, 1e308, -7.5, 1.0, tiny,
+                big, 1.0,
+            ],
+        );
+        if let Some(r) = spectral_radius(&a) {
+            assert!(r.is_finite() && r > 0.0);
+        }
+    }
 
     #[test]
     fn zoh_of_integrator_is_exact() {

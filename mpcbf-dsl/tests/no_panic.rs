@@ -3,11 +3,12 @@
 //! inside the input, within a time bound.
 //!
 //! Each property runs `MPCBF_FUZZ_CASES` cases (default 2000, what CI
-//! runs). The documented long run, over a million inputs, is in
-//! docs/fuzzing.md. `tests/corpus/` is the regression corpus: inputs that
+//! runs) from a fixed seed (`MPCBF_FUZZ_SEED` sets another, or `random`).
+//! The documented long run, over a million inputs, is in docs/fuzzing.md. `tests/corpus/` is the regression corpus: inputs that
 //! once mattered, replayed on every test run.
 
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 const SEED: &str = include_str!("../../specs/linear2d.mpcbf");
 const DOUBLE: &str = include_str!("../../specs/double_integrator.mpcbf");
@@ -65,14 +66,42 @@ const TOKENS: &[&str] = &[
 /// machine; a typical input takes microseconds.
 const TIME_BOUND: std::time::Duration = std::time::Duration::from_secs(2);
 
-fn cases() -> u32 {
-    std::env::var("MPCBF_FUZZ_CASES")
+/// How long the watchdog waits before it calls an input a hang.
+const WATCHDOG: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// `MPCBF_FUZZ_CASES` cases per property (default 2000) from the seed
+/// `MPCBF_FUZZ_SEED` (a number, or `random`; default a fixed one, so that a
+/// run on CI is the same run as on the machine that submitted it).
+fn config() -> ProptestConfig {
+    let cases = std::env::var("MPCBF_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(2000)
+        .unwrap_or(2000);
+    let rng_seed = match std::env::var("MPCBF_FUZZ_SEED").as_deref() {
+        Ok("random") => RngSeed::Random,
+        Ok(v) => RngSeed::Fixed(v.parse().expect("MPCBF_FUZZ_SEED is a number or `random`")),
+        Err(_) => RngSeed::Fixed(0x6d70_6362_6600),
+    };
+    ProptestConfig {
+        cases,
+        rng_seed,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
 }
 
 fn check(source: &str) {
+    // An input that never returns would hang the run with no word of which
+    // input it was: a watchdog names it and fails the test binary instead.
+    let (done, finished) = std::sync::mpsc::channel::<()>();
+    let input = source.to_string();
+    std::thread::spawn(move || {
+        if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = finished.recv_timeout(WATCHDOG) {
+            eprintln!("an input did not return within {WATCHDOG:?}: {input:?}");
+            std::process::exit(101);
+        }
+    });
+    let _done = done;
     let t = std::time::Instant::now();
     let result = mpcbf_dsl::compile(source, "fuzz.mpcbf");
     let took = t.elapsed();
@@ -117,7 +146,7 @@ fn mutate(seed: &str, edits: &[(usize, usize, usize)]) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     #[test]
     fn arbitrary_text_never_panics(s in "\\PC{0,400}") {
@@ -198,7 +227,7 @@ fn near_valid(n: usize, m: usize, nums: &[f64], degs: &[u32], names: &[usize]) -
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     #[test]
     fn near_valid_specs_never_panic(

@@ -249,9 +249,14 @@ pub(super) fn unstabilizable_mode(
                 m[(n + i, k + n + j)] = bf[(i, j)];
             }
         }
-        let sv = m.singular_values();
-        let tol = 1e-10 * sv.max().max(1.0);
-        if sv.iter().filter(|s| **s > tol).count() < 2 * n {
+        // A decomposition that does not converge proves nothing: the mode
+        // counts as one the inputs cannot move.
+        let rank = m.try_svd(false, false, f64::EPSILON, 10_000).map(|svd| {
+            let sv = svd.singular_values;
+            let tol = 1e-10 * sv.max().max(1.0);
+            sv.iter().filter(|s| **s > tol).count()
+        });
+        if rank.is_none_or(|r| r < 2 * n) {
             return Some(if l.im == 0.0 {
                 format!("{:.6}", l.re)
             } else {

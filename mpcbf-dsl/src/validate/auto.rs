@@ -310,10 +310,11 @@ impl Manifold {
             sub.row_mut(row).copy_from(&self.basis.row(i));
             rhs[row] = theta[row] - self.x_p[i];
         }
+        // Capped: nalgebra's uncapped `svd` may never end on extreme input.
         let alpha = sub
-            .svd(true, true)
-            .solve(&rhs, 1e-12)
-            .unwrap_or_else(|_| DVector::zeros(self.basis.ncols()));
+            .try_svd(true, true, f64::EPSILON, 10_000)
+            .and_then(|svd| svd.solve(&rhs, 1e-12).ok())
+            .unwrap_or_else(|| DVector::zeros(self.basis.ncols()));
         let x = &self.x_p + &self.basis * alpha;
         let scale = theta.iter().fold(1.0f64, |a, t| a.max(t.abs()));
         let mut out: Vec<f64> = x
