@@ -337,10 +337,7 @@ fn main() -> ExitCode {
                     }
                     ExitCode::SUCCESS
                 }
-                Err(e) => {
-                    eprintln!("error: synthesis failed for {}: {e}", spec.display());
-                    ExitCode::from(1)
-                }
+                Err(e) => certify_failed(&spec, &e),
             }
         }
         Command::Simulate {
@@ -392,6 +389,17 @@ fn fail(e: LoadError) -> ExitCode {
     }
 }
 
+/// Prints why no verified certificate could be had: synthesis failures as
+/// located diagnostics, like `check`'s, anything else as one line. Exit 1.
+fn certify_failed(spec: &std::path::Path, e: &mpcbf_codegen::CertifyError) -> ExitCode {
+    match e.diagnostics() {
+        Some(d) if std::io::stderr().is_terminal() => eprint!("{}", d.render_color()),
+        Some(d) => eprint!("{}", d.render_plain()),
+        None => eprintln!("error: {}: {e}", spec.display()),
+    }
+    ExitCode::from(1)
+}
+
 /// `mpcbf-gen SPEC [-o DIR]`: writes a standalone controller crate.
 fn generate(
     spec: &std::path::Path,
@@ -406,10 +414,7 @@ fn generate(
     let cert_path = mpcbf_codegen::certificate::path_for(spec);
     let compiled = match mpcbf_codegen::compile(problem, Some(&cert_path), &Default::default()) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {}: {e}", spec.display());
-            return ExitCode::from(1);
-        }
+        Err(e) => return certify_failed(spec, &e),
     };
     let problem = &compiled.problem;
     let dir = out.unwrap_or_else(|| {

@@ -59,10 +59,7 @@ fn setup(spec: &Path) -> Result<Compiled, ExitCode> {
             }
             Ok(compiled)
         }
-        Err(e) => {
-            eprintln!("error: {}: {e}", spec.display());
-            Err(ExitCode::from(1))
-        }
+        Err(e) => Err(super::certify_failed(spec, &e)),
     }
 }
 

@@ -34,6 +34,35 @@ fn check_rejects_a_bad_spec_with_exit_code_1() {
     );
 }
 
+/// Past `check`, failures are diagnostics too: `check` finds a tube wider
+/// than the room (it needs no solver), and `synth` and generation report
+/// the synthesis causes located at the fixed point, with exit code 1 and
+/// nothing written.
+#[test]
+fn synthesis_failures_are_located_diagnostics() {
+    let out = mpcbf_gen(&["check", "tests/unsynthesizable/tube_too_wide.mpcbf"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("E1005") && err.contains("tests/unsynthesizable/tube_too_wide.mpcbf:15:16"),
+        "{err}"
+    );
+    let spec = "tests/unsynthesizable/unstabilizable_mode.mpcbf";
+    assert!(mpcbf_gen(&["check", spec]).status.success());
+    let out = mpcbf_gen(&["synth", spec]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("E1002") && err.contains(&format!("{spec}:16:16")) && err.contains("help:"),
+        "{err}"
+    );
+    let dir = std::env::temp_dir().join(format!("mpcbf-unsynth-{}", std::process::id()));
+    let out = mpcbf_gen(&[spec, "-o", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("E1002"));
+    assert!(!dir.exists(), "a failed generation wrote {}", dir.display());
+}
+
 #[test]
 fn check_reports_a_missing_file_with_exit_code_2() {
     let out = mpcbf_gen(&["check", "specs/does-not-exist.mpcbf"]);

@@ -208,3 +208,29 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// A build script's synthesis failure carries the diagnostics located in
+/// the spec, which `BuildError::exit` prints: every failing point with its
+/// code, not one line.
+#[test]
+fn a_build_that_cannot_synthesize_says_where_and_why() {
+    let root = common::root();
+    let out = std::env::temp_dir().join(format!("mpcbf-build-unsynth-{}", std::process::id()));
+    let err = Builder::new()
+        .spec(root.join("tests/unsynthesizable/input_on_bound.mpcbf"))
+        .out_dir(&out)
+        .cargo_directives(false)
+        .compile()
+        .unwrap_err();
+    let _ = std::fs::remove_dir_all(&out);
+    let mpcbf_codegen::BuildFailure::Certify(e) = &err.failure else {
+        panic!("{err}");
+    };
+    let d = e.diagnostics().expect("located");
+    assert_eq!(d.codes(), vec![mpcbf_dsl::Code::InputOnBound]);
+    assert!(
+        d.render_plain().contains("input_on_bound.mpcbf:20:16"),
+        "{}",
+        d.render_plain()
+    );
+}

@@ -88,10 +88,16 @@ impl BuildError {
     /// for a failing build script) and on stderr, then exits with status 1:
     /// the build fails with a readable message and no panic backtrace.
     pub fn exit(&self) -> ! {
-        for line in self.to_string().lines() {
+        // Synthesis failures are told located, as `check` tells errors.
+        let text = match &self.failure {
+            BuildFailure::Certify(e) => e.diagnostics().map(|d| d.render_plain()),
+            _ => None,
+        }
+        .unwrap_or_else(|| self.to_string());
+        for line in text.lines() {
             println!("cargo:warning={line}");
         }
-        eprintln!("{self}");
+        eprintln!("{text}");
         std::process::exit(1)
     }
 }

@@ -56,8 +56,9 @@ pub use mpcbf_dsl::{Diagnostics, Problem};
 
 use certificate::{Certificate, Verified};
 
-/// Reads and validates a spec file. The file name in diagnostics is the
-/// path as given, so messages point where the user looked.
+/// Reads and validates a spec file, and runs the checks that need the
+/// tube but no solver ([`synth::precheck`]). The file name in diagnostics
+/// is the path as given, so messages point where the user looked.
 ///
 /// At most one byte more than [`mpcbf_dsl::MAX_SPEC_BYTES`] is read, so a
 /// device or a huge file is refused without reading it to the end.
@@ -75,7 +76,10 @@ pub fn load(path: &Path) -> Result<Problem, LoadError> {
     file.take(mpcbf_dsl::MAX_SPEC_BYTES as u64 + 1)
         .read_to_end(&mut bytes)
         .map_err(io)?;
-    mpcbf_dsl::compile_bytes(&bytes, &path.display().to_string()).map_err(LoadError::Spec)
+    let problem =
+        mpcbf_dsl::compile_bytes(&bytes, &path.display().to_string()).map_err(LoadError::Spec)?;
+    synth::precheck(&problem).map_err(LoadError::Spec)?;
+    Ok(problem)
 }
 
 /// Why a spec could not be loaded.
@@ -148,9 +152,26 @@ pub enum CertifyError {
         /// The file.
         path: PathBuf,
     },
-    /// Synthesis failed.
-    #[error(transparent)]
-    Synth(#[from] synth::SynthError),
+    /// Synthesis failed for one or more fixed points.
+    #[error("{error}")]
+    Synth {
+        /// Every failure.
+        error: synth::SynthError,
+        /// The failures located in the spec, as `check` reports errors
+        /// (`None` for a problem without a source map).
+        diagnostics: Option<Diagnostics>,
+    },
+}
+
+impl CertifyError {
+    /// The failure as located diagnostics, when it has them (synthesis
+    /// failures of a problem loaded from a spec).
+    pub fn diagnostics(&self) -> Option<&Diagnostics> {
+        match self {
+            CertifyError::Synth { diagnostics, .. } => diagnostics.as_ref(),
+            _ => None,
+        }
+    }
 }
 
 /// A spec and the committed certificate beside it, verified; never
@@ -199,7 +220,10 @@ pub fn certify(
         }
         replaced_stale = true;
     }
-    let (v, r) = synth::synthesize(problem, opts)?;
+    let (v, r) = synth::synthesize(problem, opts).map_err(|error| CertifyError::Synth {
+        diagnostics: error.diagnostics(problem),
+        error,
+    })?;
     Ok((v, Provenance::Synthesized { replaced_stale }, r))
 }
 

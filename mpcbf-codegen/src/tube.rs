@@ -190,6 +190,113 @@ impl Tube {
     }
 }
 
+/// A part of the room around a fixed point that the tube's last stage
+/// takes up entirely, so that no robust set can be centered there.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Crowding {
+    /// At the corner `x̄ + e` of the last error box `B_N`, the safe-set
+    /// row is `value`, not above the `2 κ_N` a robust set keeps from it.
+    SafeSet {
+        /// The row as written.
+        constraint: String,
+        /// The corner.
+        corner: Vec<f64>,
+        /// The row's value there.
+        value: f64,
+        /// `2 κ_N`.
+        needed: f64,
+    },
+    /// An input (`row: false`, by name) or input row (by its text) has
+    /// `room` between its equilibrium value and its bound, and the tube
+    /// tightens the bound by `spent` by the last stage of a plan.
+    Input {
+        /// The input or row.
+        what: String,
+        /// Whether it is a polytopic row.
+        row: bool,
+        /// The room at the equilibrium.
+        room: f64,
+        /// `T_{N−1}`.
+        spent: f64,
+    },
+}
+
+/// What the tube leaves no room for around fixed point `j`: conditions
+/// that every robust set centered there must meet, whatever its shape.
+///
+/// A robust set `E` is checked inflated by `1 + s`, `s = max_{e ∈ B_N}
+/// ‖e‖_P`, in each safe-set row tightened by `2 κ_N` (verify.rs), and
+/// `x̄ + B_N ⊆ x̄ + (1 + s) E`; so a corner of `B_N` where a row is at most
+/// `2 κ_N` is a witness that none exists. The corner tried is the one
+/// against the row's gradient at `x̄`, where an affine row is smallest.
+/// The local law gives `ū` at `x̄`, which must clear every bound tightened
+/// by `T_{N−1}`.
+pub fn crowding(problem: &Problem, tube: &Tube, j: usize) -> Vec<Crowding> {
+    let fp = &problem.fixed_points[j];
+    let last = &tube.state[tube.horizon()];
+    let mut out = Vec::new();
+    for (i, c) in problem.safe_set.iter().enumerate() {
+        let grad = c.g.gradient(&fp.state);
+        let corner: Vec<f64> = fp
+            .state
+            .iter()
+            .zip(&grad)
+            .zip(last)
+            .map(|((x, g), e)| if *g > 0.0 { x - e } else { x + e })
+            .collect();
+        let value = c.g.eval(&corner).min(c.g.eval(&fp.state));
+        let needed = 2.0 * tube.safe[tube.horizon()][i];
+        if !(value > needed) {
+            out.push(Crowding::SafeSet {
+                constraint: c.source.clone(),
+                corner,
+                value,
+                needed,
+            });
+        }
+    }
+    let stage = tube.horizon() - 1;
+    let no_room = |room: f64, spent: f64| {
+        if room == 0.0 {
+            spent > 0.0
+        } else {
+            !(room - spent > 0.0)
+        }
+    };
+    for (i, b) in problem.input_bounds.iter().enumerate() {
+        let u = fp.input[i];
+        let room = (b.upper - u).min(u - b.lower);
+        let spent = tube.inputs[stage][i];
+        if no_room(room, spent) {
+            out.push(Crowding::Input {
+                what: b.input.clone(),
+                row: false,
+                room,
+                spent,
+            });
+        }
+    }
+    for (r, row) in problem.input_rows.iter().enumerate() {
+        let room = row.upper
+            - row
+                .coeffs
+                .iter()
+                .zip(&fp.input)
+                .map(|(a, u)| a * u)
+                .sum::<f64>();
+        let spent = tube.rows[stage][r];
+        if no_room(room, spent) {
+            out.push(Crowding::Input {
+                what: row.source.clone(),
+                row: true,
+                room,
+                spent,
+            });
+        }
+    }
+    out
+}
+
 /// `max over s ∈ {−1, 1}^k of ‖c + G s‖_P`, the largest `P`-norm over the
 /// vertices of the box (zonotope) `c + G [−1, 1]^k`, which is the maximum
 /// over the whole box because a norm is convex. Enumerated for

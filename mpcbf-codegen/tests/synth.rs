@@ -3,7 +3,7 @@
 //! verifier's claims independently.
 
 use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
-use mpcbf_codegen::synth::{Options, SynthError, synthesize};
+use mpcbf_codegen::synth::{Cause, Options, SynthError, SynthFailure, synthesize};
 use mpcbf_codegen::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
@@ -207,9 +207,43 @@ fn unstabilizable_fixed_point_is_named() {
          fixed_points { stuck = [0] }\nmpc { horizon = 5, goal = stuck }\n",
     );
     match synthesize(&p, &Options::default()) {
-        Err(SynthError::Infeasible { fixed_point, .. }) => assert_eq!(fixed_point, "stuck"),
-        other => panic!("expected infeasibility, got {other:?}"),
+        Err(e) => assert_eq!(
+            e.failures,
+            vec![SynthFailure {
+                fixed_point: Some("stuck".into()),
+                cause: Cause::Unstabilizable { mode: "1.1".into() }
+            }]
+        ),
+        other => panic!("expected an unstabilizable point, got {other:?}"),
     }
+}
+
+/// Told apart from an unstabilizable one: a mode that an input could move,
+/// but only one that sits on its bound at the point, which gets no
+/// feedback. Every failing point is reported, not only the first.
+#[test]
+fn an_input_on_its_bound_is_named_as_the_cause() {
+    let p = inline(
+        "system plant\nstates x, y\ninputs u, v\n\
+         dynamics discrete { A = [[1.2, 0], [0, 0.5]], B = [[1, 0], [0, 1]], c = [-1.2, 0] }\n\
+         safe_set { -3 <= x <= 3\n -3 <= y <= 3 }\ninput_constraints { -1 <= u <= 1\n -1 <= v <= 1 }\n\
+         fixed_points { edge = [1, 0]\n other = [1, 1] }\nmpc { horizon = 5, goal = edge }\n",
+    );
+    let e = synthesize(&p, &Options::default()).unwrap_err();
+    assert_eq!(e.codes(), vec![mpcbf_dsl::Code::InputOnBound; 2], "{e}");
+    for (f, name) in e.failures.iter().zip(["edge", "other"]) {
+        assert_eq!(f.fixed_point.as_deref(), Some(name));
+        match &f.cause {
+            Cause::InputOnBound { inputs, .. } => assert_eq!(inputs, &["u".to_string()]),
+            other => panic!("{other:?}"),
+        }
+    }
+    let d = e.diagnostics(&p).expect("a spec has a source map");
+    let text = d.render_plain();
+    assert!(
+        text.contains("E1001") && text.contains("inline.mpcbf:"),
+        "{text}"
+    );
 }
 
 fn tampered(f: impl Fn(&mut CertifiedSet)) -> bool {
@@ -434,19 +468,15 @@ fn continuous_time_invariance_is_not_trusted_for_the_sampled_model() {
         invariance: mpcbf_codegen::certificate::Invariance::Continuous,
         ..Options::default()
     };
-    match synthesize(&p, &ct) {
-        Err(SynthError::Verification(f)) => {
+    match synthesize(&p, &ct).map_err(only) {
+        Err((_, Cause::Verification(f))) => {
             assert_eq!(f[0].condition, Condition::NotInvariant, "{f:?}")
         }
         other => panic!("the continuous-time set must fail verification, got {other:?}"),
     }
-    match synthesize(&p, &Options::default()) {
-        Err(SynthError::Infeasible {
-            fixed_point,
-            reason,
-        }) => {
-            assert_eq!(fixed_point, "origin");
-            assert!(reason.contains("not stabilizable"), "{reason}");
+    match synthesize(&p, &Options::default()).map_err(only) {
+        Err((fixed_point, Cause::Unstabilizable { .. })) => {
+            assert_eq!(fixed_point.as_deref(), Some("origin"));
         }
         other => panic!("expected the discrete condition to be infeasible, got {other:?}"),
     }
@@ -459,14 +489,25 @@ fn continuous_time_invariance_is_not_trusted_for_the_sampled_model() {
 fn synthesis_guards_name_the_fixed_point() {
     let mut p = spec("linear2d.mpcbf");
     p.fixed_points[1].state = vec![-0.4, 0.4];
-    match synthesize(&p, &Options::default()) {
-        Err(SynthError::Infeasible { fixed_point, .. }) => assert_eq!(fixed_point, "origin"),
+    match synthesize(&p, &Options::default()).map_err(only) {
+        Err((fixed_point, Cause::NotInside { .. })) => {
+            assert_eq!(fixed_point.as_deref(), Some("origin"))
+        }
         other => panic!("{other:?}"),
     }
     let mut p = spec("linear2d.mpcbf");
     p.fixed_points[2].input = vec![1.5];
-    match synthesize(&p, &Options::default()) {
-        Err(SynthError::Infeasible { fixed_point, .. }) => assert_eq!(fixed_point, "upper"),
+    match synthesize(&p, &Options::default()).map_err(only) {
+        Err((fixed_point, Cause::InputOutsideBounds { .. })) => {
+            assert_eq!(fixed_point.as_deref(), Some("upper"))
+        }
         other => panic!("{other:?}"),
     }
+}
+
+/// The one failure of an error that must have exactly one.
+fn only(e: SynthError) -> (Option<String>, Cause) {
+    assert_eq!(e.failures.len(), 1, "{e}");
+    let f = e.failures.into_iter().next().unwrap();
+    (f.fixed_point, f.cause)
 }

@@ -103,6 +103,13 @@ codes! {
     StateEquation = "E0706": "a state equation that is missing, given twice, or written for the other kind of time",
     Unsupported = "E0801": "a language feature that is reserved but not implemented",
     Scenario = "E0901": "a scenario that cannot be simulated",
+    InputOnBound = "E1001": "a fixed point with an unstable mode that only inputs sitting on their bounds could move",
+    Unstabilizable = "E1002": "a fixed point with an unstable mode that no input moves",
+    NoInvariantSet = "E1003": "a fixed point around which the synthesis programs are infeasible",
+    DisturbanceTooLarge = "E1004": "a disturbance too large for a fixed point's robust set",
+    TubeTooWide = "E1005": "a tube whose last error box does not fit in the room around a fixed point",
+    SolverTrouble = "E1006": "a synthesis program on which the SDP solver did not reach an answer that can be trusted",
+    NotVerified = "E1007": "a synthesized set that fails the independent verification even after shrinking",
 }
 
 impl fmt::Display for Code {

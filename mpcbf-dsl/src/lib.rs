@@ -102,7 +102,9 @@ fn compile_text(source: &str, file: &str) -> Result<Problem, Diagnostics> {
     };
     precheck(source).map_err(|d| fail(vec![d]))?;
     let spec = parse::parse(source).map_err(|d| fail(vec![d]))?;
-    validate::validate(&spec, source, spec_hash(source)).map_err(fail)
+    let mut problem = validate::validate(&spec, source, spec_hash(source)).map_err(fail)?;
+    problem.source.file = file.to_string();
+    Ok(problem)
 }
 
 /// Rejects input whose size or nesting could make the recursive parser work

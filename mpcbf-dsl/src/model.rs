@@ -62,6 +62,51 @@ pub struct Problem {
     pub mpc: Mpc,
     /// Closed-loop runs the CLI simulates.
     pub scenarios: Vec<Scenario>,
+    /// Where the spec wrote what the later passes may fail on, so that
+    /// their failures are located diagnostics too. Not part of the JSON:
+    /// a problem read back from it has an empty map, and those failures
+    /// are then reported without a location.
+    #[serde(skip)]
+    pub source: SourceMap,
+}
+
+/// The spec's text and the spans of the parts that synthesis, routing and
+/// generation report on.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SourceMap {
+    /// The file name shown in diagnostics.
+    pub file: String,
+    /// The spec's text (shared: problems are cloned per simulation).
+    pub text: std::sync::Arc<str>,
+    /// Per fixed point, in [`Problem::fixed_points`]' order: its entry, or
+    /// for a point placed by `auto`, the `auto` entry.
+    pub fixed_points: Vec<crate::diag::Span>,
+    /// The `disturbance` section's keyword.
+    pub disturbance: Option<crate::diag::Span>,
+    /// The `input_constraints` section's keyword.
+    pub input_constraints: Option<crate::diag::Span>,
+    /// The `safe_set` section's keyword.
+    pub safe_set: Option<crate::diag::Span>,
+    /// The value of `dt`.
+    pub dt: Option<crate::diag::Span>,
+    /// The value of the MPC horizon.
+    pub horizon: Option<crate::diag::Span>,
+}
+
+impl SourceMap {
+    /// The span of fixed point `j`, if the map has one.
+    pub fn fixed_point(&self, j: usize) -> Option<crate::diag::Span> {
+        self.fixed_points.get(j).copied()
+    }
+
+    /// Diagnostics against this spec's text.
+    pub fn diagnostics(&self, errors: Vec<crate::diag::Diagnostic>) -> crate::diag::Diagnostics {
+        crate::diag::Diagnostics {
+            file: self.file.clone(),
+            source: self.text.to_string(),
+            errors,
+        }
+    }
 }
 
 impl Problem {

@@ -57,22 +57,116 @@ fn every_malformed_spec_gets_its_diagnostic() {
     });
 }
 
+/// Every spec in `tests/unsynthesizable/` passes validation and fails in
+/// the tube check or synthesis with the diagnostics its header promises,
+/// each located at its fixed point; the rendered messages are snapshots.
+#[test]
+fn every_unsynthesizable_spec_gets_its_diagnostic() {
+    insta::glob!("../unsynthesizable", "*.mpcbf", |path| {
+        let bytes = fs::read(path).unwrap();
+        let source = String::from_utf8_lossy(&bytes).into_owned();
+        let file = relative(path);
+        // What `mpcbf_codegen::load` runs, with the file named as shown.
+        let problem = mpcbf_dsl::compile_bytes(&bytes, &file)
+            .unwrap_or_else(|d| panic!("{file} must pass validation:\n{d}"));
+        let errors = match mpcbf_codegen::synth::precheck(&problem) {
+            Err(d) => d,
+            Ok(()) => match mpcbf_codegen::synth::synthesize(&problem, &Default::default()) {
+                Ok(_) => panic!("{file} was synthesized but should fail"),
+                Err(e) => e.diagnostics(&problem).expect("a spec has a source map"),
+            },
+        };
+        let mut got: Vec<String> = errors
+            .codes()
+            .iter()
+            .map(|c| c.as_str().to_string())
+            .collect();
+        got.dedup();
+        assert_eq!(got, expected_codes(&source), "{file}\n{errors}");
+        for d in &errors.errors {
+            // Located at the fixed point's entry, inside the spec.
+            assert!(
+                d.span().end > d.span().start,
+                "{file}: {} is unlocated",
+                d.code
+            );
+            assert!(d.span().end <= source.len(), "{file}: span past the end");
+            assert!(d.hint.is_some(), "{file}: {} has no hint", d.code);
+        }
+        let rendered = errors.render_plain();
+        assert!(
+            rendered.contains(&format!("{file}:")),
+            "{file}: no file:line:col in\n{rendered}"
+        );
+        insta::assert_snapshot!(rendered);
+    });
+}
+
+/// The catalogues: specs `check` rejects, and specs it accepts that
+/// synthesis (or the tube check) cannot give a set.
+const CATALOGUES: [&str; 2] = ["bad", "unsynthesizable"];
+
+/// Codes no spec triggers deterministically, with why; every other code
+/// has an example.
+const WITHOUT_EXAMPLE: &[(&str, &str)] = &[
+    (
+        "E1003",
+        "the nominal programs are homogeneous in the set's size, so around an interior point with \
+         a stabilizable linearization a small enough set satisfies them: infeasibility takes \
+         polynomial dynamics whose SOS programs fail, or numerical trouble, and a named point's \
+         failed robust search is reported as E1004",
+    ),
+    (
+        "E1006",
+        "it takes a program the solver cannot finish (badly scaled data, Clarabel's iteration \
+         cap); `tiny_time_step_is_solved_or_rejected_with_a_reason` in \
+         mpcbf-codegen/tests/synth.rs accepts it as an outcome",
+    ),
+    (
+        "E1007",
+        "the certify loop shrinks a solver's set until every exact check passes, so this is \
+         reached only if the solver's answer is wrong beyond 40 shrinks; the tamper tests in \
+         mpcbf-codegen/tests/synth.rs exercise the same verification",
+    ),
+];
+
+fn catalogue_files() -> Vec<(String, std::path::PathBuf)> {
+    let mut files = Vec::new();
+    for dir in CATALOGUES {
+        for entry in fs::read_dir(root().join("tests").join(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "mpcbf") {
+                files.push((dir.to_string(), path));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
 #[test]
 fn catalogue_covers_every_code() {
     let mut seen = std::collections::BTreeSet::new();
-    for entry in fs::read_dir(root().join("tests/bad")).unwrap() {
-        let source = read(&entry.unwrap().path());
-        seen.extend(expected_codes(&source));
+    for (_, path) in catalogue_files() {
+        seen.extend(expected_codes(&read(&path)));
     }
     let missing: Vec<&str> = mpcbf_dsl::Code::ALL
         .iter()
         .map(|c| c.as_str())
         .filter(|c| !seen.contains(*c))
+        .filter(|c| !WITHOUT_EXAMPLE.iter().any(|(w, _)| w == c))
         .collect();
     assert!(
         missing.is_empty(),
-        "codes without a malformed example in tests/bad: {missing:?}"
+        "codes without an example in tests/bad or tests/unsynthesizable: {missing:?}"
     );
+    // An exception that gained an example is no exception.
+    for (code, _) in WITHOUT_EXAMPLE {
+        assert!(
+            !seen.contains(*code),
+            "{code} has an example now; drop it from WITHOUT_EXAMPLE"
+        );
+    }
 }
 
 /// `docs/errors.md`, the catalogue of every diagnostic, is generated from
@@ -81,23 +175,23 @@ fn catalogue_covers_every_code() {
 /// `INSTA_UPDATE=always cargo test -p mpcbf-tests --test diagnostics`.
 #[test]
 fn errors_catalogue_is_generated_from_the_snapshots() {
-    let bad = root().join("tests/bad");
-    let mut files: Vec<_> = fs::read_dir(&bad)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "mpcbf"))
-        .collect();
-    files.sort();
+    let files = catalogue_files();
     let mut doc = String::from(
         "# Diagnostics\n\n\
-         <!-- Generated by tests/tests/diagnostics.rs from tests/bad/ and the snapshots of\n\
-         their rendered messages; do not edit. Regenerate with\n\
+         <!-- Generated by tests/tests/diagnostics.rs from tests/bad/, tests/unsynthesizable/\n\
+         and the snapshots of their rendered messages; do not edit. Regenerate with\n\
          `INSTA_UPDATE=always cargo test -p mpcbf-tests --test diagnostics`. -->\n\n\
          Every error `mpcbf-gen` reports on a spec has a stable code, a span\n\
-         (file:line:col) and a hint. Below, each code with a malformed spec that\n\
-         triggers it and the message exactly as rendered (`mpcbf-gen check`,\n\
-         without colors). Exit code 1 means the spec was rejected; 2 means the\n\
-         file could not be read.\n\n",
+         (file:line:col) and a hint. Below, each code with a spec that\n\
+         triggers it and the message exactly as rendered, without colors.\n\n\
+         - `E0001`–`E0901`: `mpcbf-gen check` (and every other command) rejects the\n  \
+         spec (examples in `tests/bad/`).\n\
+         - `E1001`–`E1007`: the spec is valid, but a named fixed point can get no\n  \
+         verified set. `E1005` is found by `check` already (it needs the tube, not\n  \
+         the solver); the others by `synth`, generation or a build, which report\n  \
+         every failing point in one run (examples in `tests/unsynthesizable/`). An\n  \
+         `auto` point with such a cause is dropped with it instead (docs/routing.md).\n\n\
+         Exit code 1 means the spec was rejected; 2 means the file could not be read.\n\n",
     );
     for code in mpcbf_dsl::Code::ALL {
         doc.push_str(&format!(
@@ -109,21 +203,40 @@ fn errors_catalogue_is_generated_from_the_snapshots() {
     }
     doc.push('\n');
     for code in mpcbf_dsl::Code::ALL {
+        let title = code.title();
+        let mut chars = title.chars();
+        let title: String = chars
+            .next()
+            .map(|c| c.to_uppercase().chain(chars).collect())
+            .unwrap_or_default();
+        doc.push_str(&format!("## {}\n\n{title}.\n\n", code.as_str()));
+        if let Some((_, why)) = WITHOUT_EXAMPLE.iter().find(|(c, _)| *c == code.as_str()) {
+            doc.push_str(&format!(
+                "No spec triggers it deterministically: {why}.\n\n"
+            ));
+            continue;
+        }
         // The example: the first file expecting this code alone, else the
         // first that expects it at all.
         let expecting: Vec<_> = files
             .iter()
-            .filter(|p| expected_codes(&read(p)).contains(&code.as_str().to_string()))
+            .filter(|(_, p)| expected_codes(&read(p)).contains(&code.as_str().to_string()))
             .collect();
-        let example = expecting
+        let (dir, example) = expecting
             .iter()
-            .find(|p| expected_codes(&read(p)).len() == 1)
+            .find(|(_, p)| expected_codes(&read(p)).len() == 1)
             .or(expecting.first())
-            .unwrap_or_else(|| panic!("{} has no example in tests/bad", code.as_str()));
+            .copied()
+            .unwrap_or_else(|| panic!("{} has no example", code.as_str()));
         let name = example.file_name().unwrap().to_string_lossy().to_string();
         let source = read(example);
+        let test = if dir == "bad" {
+            "every_malformed_spec_gets_its_diagnostic"
+        } else {
+            "every_unsynthesizable_spec_gets_its_diagnostic"
+        };
         let snap_path = root().join(format!(
-            "tests/tests/snapshots/diagnostics__every_malformed_spec_gets_its_diagnostic@{name}.snap"
+            "tests/tests/snapshots/diagnostics__{test}@{name}.snap"
         ));
         let snap = fs::read_to_string(&snap_path)
             .unwrap_or_else(|_| panic!("no snapshot {}", snap_path.display()));
@@ -133,15 +246,8 @@ fn errors_catalogue_is_generated_from_the_snapshots() {
             .nth(2)
             .unwrap_or_default()
             .trim_end();
-        let title = code.title();
-        let mut chars = title.chars();
-        let title: String = chars
-            .next()
-            .map(|c| c.to_uppercase().chain(chars).collect())
-            .unwrap_or_default();
         doc.push_str(&format!(
-            "## {}\n\n{title}.\n\n`tests/bad/{name}`:\n\n```text\n{}\n```\n\n```text\n{body}\n```\n\n",
-            code.as_str(),
+            "`tests/{dir}/{name}`:\n\n```text\n{}\n```\n\n```text\n{body}\n```\n\n",
             source.trim_end()
         ));
     }

@@ -24,8 +24,12 @@ fn json_models_are_stable() {
         let source = std::fs::read_to_string(&path).unwrap();
         let problem = mpcbf_dsl::compile(&source, &relative(&path)).unwrap();
         let json = serde_json::to_string_pretty(&problem).unwrap();
-        // The JSON reads back into the identical model: it is a faithful contract.
-        let back: mpcbf_dsl::Problem = serde_json::from_str(&json).unwrap();
+        // The JSON reads back into the identical model: it is a faithful
+        // contract. The source map (where things were written, for
+        // diagnostics) is not part of it.
+        let mut back: mpcbf_dsl::Problem = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.source, mpcbf_dsl::model::SourceMap::default());
+        back.source = problem.source.clone();
         assert_eq!(back, problem);
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         insta::assert_snapshot!(format!("model_{name}"), json);

@@ -126,9 +126,9 @@ fn header(l: &Lowered, spec_label: &str) -> String {
     let mut h = format!("// {}\n", generated_marker(spec_label));
     h.push_str(&format!("// spec sha256: {}\n", l.spec_sha256));
     h.push_str(&format!(
-        "// certificate: {} invariant set(s), {:?} invariance imposed, verified on the discretized model\n",
+        "// certificate: {} invariant set(s), {} imposed, verified on the discretized model\n",
         l.sets.len(),
-        l.invariance
+        l.invariance.describe()
     ));
     if let Some(t) = &l.tube {
         h.push_str(&format!(

@@ -21,6 +21,7 @@
 //! `Verified<Certificate>`.
 
 pub mod affine;
+mod failure;
 pub mod lmi;
 mod nominal;
 pub mod parallel;
@@ -40,7 +41,9 @@ use mpcbf_dsl::Problem;
 
 use crate::certificate::{CERTIFICATE_FORMAT, Certificate, Invariance, Verified};
 use crate::tube::Tube;
-use crate::verify::{self, Failure};
+use crate::verify;
+
+pub use failure::{Cause, SynthError, SynthFailure, precheck};
 
 /// Synthesis settings; every field has a documented default.
 #[derive(Debug, Clone)]
@@ -87,39 +90,6 @@ impl Default for Options {
     }
 }
 
-/// Why a fixed point could not be given a verified set.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SynthError {
-    /// The SDP has no solution: e.g. unstabilizable, or no admissible input.
-    #[error("fixed point `{fixed_point}`: no invariant set exists: {reason}")]
-    Infeasible {
-        /// The fixed point.
-        fixed_point: String,
-        /// What the solver said and what it likely means.
-        reason: String,
-    },
-    /// The solver did not reach a trustworthy solution.
-    #[error("fixed point `{fixed_point}`: {reason}")]
-    Solver {
-        /// The fixed point.
-        fixed_point: String,
-        /// Its status.
-        reason: String,
-    },
-    /// The spec asks for something synthesis does not support.
-    #[error("fixed point `{fixed_point}`: {reason}")]
-    Unsupported {
-        /// The fixed point.
-        fixed_point: String,
-        /// What.
-        reason: String,
-    },
-    /// The solver's answer failed independent verification even after
-    /// shrinking.
-    #[error("verification failed:\n{}", verify::list(.0))]
-    Verification(Vec<Failure>),
-}
-
 /// What synthesis measured for one set, beyond the certificate: how the
 /// set was found, not what it guarantees (that is [`crate::certificate::SetFacts`]).
 #[derive(Debug, Clone)]
@@ -136,28 +106,38 @@ pub struct SetReport {
 }
 
 /// Synthesizes and verifies one set per fixed point.
+///
+/// Every named fixed point is tried; if any gets no set, the error lists
+/// each of them with its cause. An `auto` point without a set is dropped
+/// with its reason (docs/routing.md).
 pub fn synthesize(
     problem: &Problem,
     opts: &Options,
 ) -> Result<(Verified<Certificate>, Vec<SetReport>), SynthError> {
     let mut sets = Vec::new();
     let mut reports = Vec::new();
-    let tube = Tube::of(problem).map_err(|e| SynthError::Unsupported {
-        fixed_point: "*".into(),
-        reason: e.to_string(),
-    })?;
+    let tube =
+        Tube::of(problem).map_err(|e| SynthError::one(None, Cause::Unsupported(e.to_string())))?;
     if problem.polynomial.is_some() && tube.is_some() {
-        return Err(SynthError::Unsupported {
-            fixed_point: "*".into(),
-            reason: "a disturbance bound with polynomial dynamics is not supported".into(),
-        });
+        return Err(SynthError::one(
+            None,
+            Cause::Unsupported(
+                "a disturbance bound with polynomial dynamics is not supported".into(),
+            ),
+        ));
     }
     let one = |j: usize| {
         let t0 = Instant::now();
         let out = match &tube {
             None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts),
             None => synthesize_one(problem, j, opts, None, None),
-            Some(t) => synthesize_robust(problem, j, opts, t),
+            Some(t) => synthesize_robust(problem, j, opts, t).map_err(|cause| {
+                if problem.fixed_points[j].auto {
+                    cause
+                } else {
+                    robust_cause(problem, j, opts, cause)
+                }
+            }),
         };
         out.map(|(set, report)| {
             (
@@ -170,6 +150,7 @@ pub fn synthesize(
         })
     };
     let mut dropped = Vec::new();
+    let mut failures = Vec::new();
     for (fp, out) in problem.fixed_points.iter().zip(parallel::map(
         opts.threads,
         problem.fixed_points.len(),
@@ -181,11 +162,11 @@ pub fn synthesize(
                 reports.push(report);
             }
             // An `auto` point without a set is reported, not fatal.
-            Err(e) if fp.auto => dropped.push(crate::certificate::Dropped {
+            Err(cause) if fp.auto => dropped.push(crate::certificate::Dropped {
                 fixed_point: fp.name.clone(),
                 // One line: the reasons are listed in summaries and
                 // build warnings.
-                reason: e
+                reason: cause
                     .to_string()
                     .lines()
                     .map(str::trim)
@@ -193,8 +174,14 @@ pub fn synthesize(
                     .collect::<Vec<_>>()
                     .join(" "),
             }),
-            Err(e) => return Err(e),
+            Err(cause) => failures.push(SynthFailure {
+                fixed_point: Some(fp.name.clone()),
+                cause,
+            }),
         }
+    }
+    if !failures.is_empty() {
+        return Err(SynthError { failures });
     }
     let cert = Certificate {
         format_version: CERTIFICATE_FORMAT,
@@ -207,5 +194,92 @@ pub fn synthesize(
     };
     verify::verify(problem, cert)
         .map(|v| (v, reports))
-        .map_err(SynthError::Verification)
+        .map_err(|f| verification_error(problem, f))
+}
+
+/// A whole certificate's failures, one [`SynthFailure`] per fixed point.
+fn verification_error(problem: &Problem, failures: Vec<verify::Failure>) -> SynthError {
+    let mut out: Vec<SynthFailure> = Vec::new();
+    for f in failures {
+        let point = problem
+            .fixed_points
+            .iter()
+            .any(|p| p.name == f.fixed_point)
+            .then(|| f.fixed_point.clone());
+        match out.iter_mut().find(|o| o.fixed_point == point) {
+            Some(SynthFailure {
+                cause: Cause::Verification(list),
+                ..
+            }) => list.push(f),
+            _ => out.push(SynthFailure {
+                fixed_point: point,
+                cause: Cause::Verification(vec![f]),
+            }),
+        }
+    }
+    SynthError { failures: out }
+}
+
+/// The most states for which a failed robust point's largest passing
+/// disturbance is searched: each probe is a robust search of its own.
+const BISECT_MAX_STATES: usize = 6;
+
+/// A named point's robust search failed in its programs: said as a
+/// disturbance too large, with the largest scale of the box in
+/// `[1/64, 1]` that passes (bisection, six quick searches), when the
+/// system is small enough for that to be cheap. Causes that no smaller
+/// disturbance changes are kept.
+fn robust_cause(problem: &Problem, j: usize, opts: &Options, cause: Cause) -> Cause {
+    if !matches!(
+        cause,
+        Cause::Infeasible | Cause::Solver { .. } | Cause::Verification(_)
+    ) {
+        return cause;
+    }
+    let Some(w) = &problem.disturbance else {
+        return cause;
+    };
+    let half_width = w.half_width();
+    if problem.n() > BISECT_MAX_STATES {
+        return Cause::DisturbanceTooLarge {
+            largest: None,
+            half_width,
+        };
+    }
+    let quick = Options {
+        baseline_only: true,
+        threads: 1,
+        ..opts.clone()
+    };
+    let scaled = |scale: f64| {
+        let mut p = problem.clone();
+        if let Some(d) = p.disturbance.as_mut() {
+            d.lower.iter_mut().for_each(|v| *v *= scale);
+            d.upper.iter_mut().for_each(|v| *v *= scale);
+        }
+        p
+    };
+    let passes = |scale: f64| {
+        let p = scaled(scale);
+        matches!(Tube::of(&p), Ok(Some(t)) if synthesize_robust(&p, j, &quick, &t).is_ok())
+    };
+    let (mut lo, mut hi) = (1.0 / 64.0, 1.0);
+    if !passes(lo) {
+        return Cause::DisturbanceTooLarge {
+            largest: None,
+            half_width,
+        };
+    }
+    for _ in 0..5 {
+        let mid = 0.5 * (lo + hi);
+        if passes(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Cause::DisturbanceTooLarge {
+        largest: Some((lo, half_width.iter().map(|m| m * lo).collect())),
+        half_width,
+    }
 }

@@ -11,7 +11,7 @@ use super::lmi::{Containment, RobustLmi, Step};
 use super::poly::PolyStep;
 use super::polynomial::{POLY_CONTRACTION, poly_certificates};
 use super::sdp::Outcome;
-use super::{Options, SetReport, SynthError, lmi, poly, sos_sdp};
+use super::{Cause, Options, SetReport, lmi, poly, sos_sdp};
 use crate::certificate::{CertifiedSet, Invariance, Multiplier};
 use crate::closed_loop;
 use crate::quadratic::Quadratic;
@@ -34,7 +34,6 @@ pub(super) enum Shape {
 
 #[derive(Clone)]
 pub(super) struct Data {
-    pub(super) name: String,
     /// The constraints the shape steps see: the safe set's, or with a
     /// disturbance, the inflated and tightened ones.
     pub(super) shapes: Vec<Shape>,
@@ -49,16 +48,15 @@ pub(super) struct Data {
     pub(super) poly: Option<PolyStep>,
 }
 
-pub(super) fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, SynthError> {
+pub(super) fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Data, Cause> {
     let fp = &problem.fixed_points[j];
-    let name = fp.name.clone();
     let mut shapes = Vec::with_capacity(problem.safe_set.len());
     for c in &problem.safe_set {
         let value = c.g.eval(&fp.state);
         if !(value > 0.0) {
-            return Err(SynthError::Infeasible {
-                fixed_point: name,
-                reason: format!("it is not strictly inside `{}` (g = {value:.3e})", c.source),
+            return Err(Cause::NotInside {
+                constraint: c.source.clone(),
+                value,
             });
         }
         match Quadratic::around(&c.g, &fp.state) {
@@ -67,12 +65,8 @@ pub(super) fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Dat
                 let q = c.g.shift(&fp.state);
                 let radius = sos_sdp::inner_radius(&q);
                 if !(radius > 0.0) {
-                    return Err(SynthError::Infeasible {
-                        fixed_point: name,
-                        reason: format!(
-                            "no SOS certificate of `{}` exists for any ball around it",
-                            c.source
-                        ),
+                    return Err(Cause::NoSosBall {
+                        constraint: c.source.clone(),
                     });
                 }
                 shapes.push(Shape::Poly { q, radius });
@@ -86,12 +80,8 @@ pub(super) fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Dat
         .map(|(b, u)| (b.upper - u).min(u - b.lower))
         .collect();
     if let Some(i) = room.iter().position(|r| *r < 0.0) {
-        return Err(SynthError::Infeasible {
-            fixed_point: name,
-            reason: format!(
-                "its equilibrium input {} is outside its bounds",
-                problem.inputs[i]
-            ),
+        return Err(Cause::InputOutsideBounds {
+            input: problem.inputs[i].clone(),
         });
     }
     let ubar = DVector::from_column_slice(&fp.input);
@@ -111,18 +101,16 @@ pub(super) fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Dat
             closed_loop::linearization(&poly.discrete, &fp.state, &fp.input)
         }
         (Invariance::Continuous, Some(_)) => {
-            return Err(SynthError::Unsupported {
-                fixed_point: name,
-                reason: "the continuous-time condition is for matrix dynamics only".into(),
-            });
+            return Err(Cause::Unsupported(
+                "the continuous-time condition is for matrix dynamics only".into(),
+            ));
         }
         (Invariance::Discrete, None) => (problem.discrete.a.clone(), problem.discrete.b.clone()),
         (Invariance::Continuous, None) => {
             if problem.dynamics.time != Time::Continuous {
-                return Err(SynthError::Unsupported {
-                    fixed_point: name,
-                    reason: "the continuous-time condition needs continuous-time dynamics".into(),
-                });
+                return Err(Cause::Unsupported(
+                    "the continuous-time condition needs continuous-time dynamics".into(),
+                ));
             }
             (
                 problem.dynamics.model.a.clone(),
@@ -131,16 +119,23 @@ pub(super) fn prepare(problem: &Problem, j: usize, opts: &Options) -> Result<Dat
         }
     };
     if let Some(mode) = unstabilizable_mode(&a, &b, &room, opts.invariance) {
-        return Err(SynthError::Infeasible {
-            fixed_point: name,
-            reason: format!(
-                "the mode with eigenvalue {mode} of the model is not stabilizable by the inputs that have room to move \
-                 (inputs whose equilibrium sits on a bound get no feedback)"
-            ),
+        // Told apart by the same test with every input free: a mode that
+        // some input could move but only one on its bound does.
+        let all = vec![1.0; room.len()];
+        return Err(match unstabilizable_mode(&a, &b, &all, opts.invariance) {
+            Some(mode) => Cause::Unstabilizable { mode },
+            None => Cause::InputOnBound {
+                mode,
+                inputs: room
+                    .iter()
+                    .zip(&problem.inputs)
+                    .filter(|(r, _)| **r == 0.0)
+                    .map(|(_, name)| name.clone())
+                    .collect(),
+            },
         });
     }
     Ok(Data {
-        name,
         originals: shapes.clone(),
         shapes,
         room,
@@ -173,7 +168,7 @@ pub(super) fn solve(
     d: &Data,
     opts: &Options,
     containment: &[Containment],
-) -> Result<Solved, SynthError> {
+) -> Result<Solved, Cause> {
     let step = Step {
         a: &d.a,
         b: &d.b,
@@ -192,19 +187,15 @@ pub(super) fn solve(
             Ok(Solved {
                 x: (&x + x.transpose()) * 0.5,
                 y: built.y.eval(&v),
-                higher: built.higher.iter().map(|(m, y)| (m.clone(), y.eval(&v))).collect(),
+                higher: built
+                    .higher
+                    .iter()
+                    .map(|(m, y)| (m.clone(), y.eval(&v)))
+                    .collect(),
             })
         }
-        Outcome::Infeasible => Err(SynthError::Infeasible {
-            fixed_point: d.name.clone(),
-            reason: "the LMIs are infeasible: the fixed point cannot be stabilized with the feedback the input \
-                     bounds allow (an input on its bound gets no feedback), or it is unstabilizable"
-                .into(),
-        }),
-        Outcome::Failed(s) => Err(SynthError::Solver {
-            fixed_point: d.name.clone(),
-            reason: format!("the SDP solver did not converge to a trusted solution ({s}); the problem may be ill-conditioned (a dt far too small or too large for the dynamics, or weights and bounds of very different scales)"),
-        }),
+        Outcome::Infeasible => Err(Cause::Infeasible),
+        Outcome::Failed(s) => Err(Cause::Solver { status: s }),
     }
 }
 
@@ -257,10 +248,16 @@ pub(super) fn unstabilizable_mode(
             sv.iter().filter(|s| **s > tol).count()
         });
         if rank.is_none_or(|r| r < 2 * n) {
+            let num = mpcbf_dsl::display::num;
             return Some(if l.im == 0.0 {
-                format!("{:.6}", l.re)
+                num(l.re)
             } else {
-                format!("{:.6}{:+.6}i", l.re, l.im)
+                format!(
+                    "{}{}{}i",
+                    num(l.re),
+                    if l.im < 0.0 { "" } else { "+" },
+                    num(l.im)
+                )
             });
         }
     }
@@ -340,7 +337,7 @@ pub(super) fn synthesize_one(
     opts: &Options,
     data: Option<&Data>,
     tube: Option<&Tube>,
-) -> Result<(CertifiedSet, SetReport), SynthError> {
+) -> Result<(CertifiedSet, SetReport), Cause> {
     let prepared;
     let d = match data {
         Some(d) => d,
@@ -424,13 +421,12 @@ pub(super) fn certify(
     tube: Option<&Tube>,
     solved: &Solved,
     opts: &Options,
-) -> Result<Candidate, SynthError> {
+) -> Result<Candidate, Cause> {
     let (x, y) = (&solved.x, &solved.y);
     let fp = &problem.fixed_points[j];
     let Some(p0) = spd_inverse(x) else {
-        return Err(SynthError::Solver {
-            fixed_point: d.name.clone(),
-            reason: "the solver's X is not positive definite".into(),
+        return Err(Cause::Solver {
+            status: "the solver's X is not positive definite".into(),
         });
     };
     let mut k = y * &p0;
@@ -512,13 +508,13 @@ pub(super) fn certify(
                 // Shrinking cannot help invariance, which does not depend on
                 // the size of the set, nor robust invariance.
                 if f.iter().any(|x| x.condition.size_cannot_help()) {
-                    return Err(SynthError::Verification(f));
+                    return Err(Cause::Verification(f));
                 }
                 last = f;
             }
         }
     }
-    Err(SynthError::Verification(last))
+    Err(Cause::Verification(last))
 }
 
 /// Sets to zero every gain and law coefficient below `10⁻¹²` times the

@@ -5,7 +5,7 @@
 use mpcbf_dsl::Problem;
 use nalgebra::DMatrix;
 
-use super::{Options, SetReport, SynthError, sos_sdp};
+use super::{Cause, Options, SetReport, sos_sdp};
 use crate::certificate::CertifiedSet;
 use crate::certificate::Sos;
 use crate::closed_loop;
@@ -23,7 +23,7 @@ pub(super) fn synthesize_polynomial(
     problem: &Problem,
     j: usize,
     opts: &Options,
-) -> Result<(CertifiedSet, SetReport), SynthError> {
+) -> Result<(CertifiedSet, SetReport), Cause> {
     let base = prepare(problem, j, opts)?;
     let linear = Data {
         poly: None,
@@ -35,11 +35,10 @@ pub(super) fn synthesize_polynomial(
         ..opts.clone()
     };
     let mut sdps = 1;
-    let mut attempt = |gamma: f64| -> Result<(f64, Data), SynthError> {
+    let mut attempt = |gamma: f64| -> Result<(f64, Data), Cause> {
         sdps += 1;
-        let region = spd_inverse(&(&x_lin * gamma)).ok_or_else(|| SynthError::Solver {
-            fixed_point: base.name.clone(),
-            reason: "the linearization's set is degenerate".into(),
+        let region = spd_inverse(&(&x_lin * gamma)).ok_or_else(|| Cause::Solver {
+            status: "the linearization's set is degenerate".into(),
         })?;
         let mut data = base.clone();
         if let Some(p) = data.poly.as_mut() {
@@ -86,10 +85,7 @@ pub(super) fn synthesize_polynomial(
     }
     let best = best.map(|(l, _, d)| (l, d));
     let Some((_, data)) = best else {
-        return Err(last_error.unwrap_or_else(|| SynthError::Infeasible {
-            fixed_point: base.name.clone(),
-            reason: "no invariant set was found for the polynomial dynamics".into(),
-        }));
+        return Err(last_error.unwrap_or(Cause::Infeasible));
     };
     let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), None)?;
     report.sdps += sdps;

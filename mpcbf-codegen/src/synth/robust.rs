@@ -6,7 +6,7 @@ use mpcbf_dsl::Problem;
 use nalgebra::DVector;
 
 use super::lmi::RobustLmi;
-use super::{Options, SetReport, SynthError};
+use super::{Cause, Options, SetReport};
 use crate::certificate::CertifiedSet;
 use crate::tube::{self, Tube};
 use crate::verify::{self};
@@ -21,17 +21,22 @@ pub(super) fn synthesize_robust(
     j: usize,
     opts: &Options,
     t: &Tube,
-) -> Result<(CertifiedSet, SetReport), SynthError> {
+) -> Result<(CertifiedSet, SetReport), Cause> {
     let base = prepare(problem, j, opts)?;
     for g in [&t.disturbance, &t.terminal, &t.last_box] {
         if g.ncols() > MAX_SYNTH_GENERATORS {
-            return Err(SynthError::Unsupported {
-                fixed_point: base.name.clone(),
-                reason: format!(
-                    "robust synthesis enumerates the vertices of the disturbance box, which needs it to enter at most {MAX_SYNTH_GENERATORS} states"
-                ),
-            });
+            return Err(Cause::Unsupported(format!(
+                "robust synthesis enumerates the vertices of the disturbance box, which needs it to enter at most {MAX_SYNTH_GENERATORS} states"
+            )));
         }
+    }
+    // What no shape can fix is told before any program is solved.
+    let crowded = tube::crowding(problem, t, j);
+    if !crowded.is_empty() {
+        return Err(Cause::TubeTooWide {
+            last_box: t.state[t.horizon()].clone(),
+            crowded,
+        });
     }
     let fp = &problem.fixed_points[j];
     let d = &problem.discrete;
@@ -78,10 +83,7 @@ pub(super) fn synthesize_robust(
         }
     }
     let Some(data) = chosen else {
-        return Err(last_error.unwrap_or_else(|| SynthError::Infeasible {
-            fixed_point: base.name.clone(),
-            reason: "no robust set was found".into(),
-        }));
+        return Err(last_error.unwrap_or(Cause::Infeasible));
     };
     let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), Some(t))?;
     report.sdps += ROBUST_CONTRACTIONS.len() * ROBUST_INFLATIONS.len();
@@ -101,34 +103,28 @@ pub(super) fn robust_data(
     w: &[DVector<f64>],
     terminal: &[DVector<f64>],
     last_box: &[DVector<f64>],
-) -> Result<Data, SynthError> {
-    let no_room = |what: &str| SynthError::Infeasible {
-        fixed_point: base.name.clone(),
-        reason: format!(
-            "the tube's tightening leaves {what} no room at the last stage of a plan: the disturbance is too large for this horizon and input bound"
-        ),
+) -> Result<Data, Cause> {
+    // `tube::crowding` has refused every case below before this runs; a
+    // failure here is the same cause, without the numbers.
+    let no_room = |_: &str| Cause::TubeTooWide {
+        last_box: t.state[t.horizon()].clone(),
+        crowded: Vec::new(),
     };
     let kappa = &t.safe[t.horizon()];
     let mut shapes = Vec::with_capacity(base.originals.len());
     for (i, shape) in base.originals.iter().enumerate() {
         let Shape::Quad(q) = shape else {
-            return Err(SynthError::Unsupported {
-                fixed_point: base.name.clone(),
-                reason: "a disturbance needs safe-set polynomials of degree at most 2".into(),
-            });
+            return Err(Cause::Unsupported(
+                "a disturbance needs safe-set polynomials of degree at most 2".into(),
+            ));
         };
         let q2 = tube::inflated(q, s, 2.0 * kappa[i]);
         if !(q2.c > 0.0) {
-            return Err(SynthError::Infeasible {
-                fixed_point: base.name.clone(),
-                reason:
-                    "the fixed point is closer to the edge of the safe set than the tube is wide"
-                        .into(),
-            });
+            return Err(no_room("the safe set"));
         }
         shapes.push(Shape::Quad(q2));
     }
-    let tighten = |room: f64, spent: f64, what: &str| -> Result<f64, SynthError> {
+    let tighten = |room: f64, spent: f64, what: &str| -> Result<f64, Cause> {
         if room == 0.0 {
             // An input on its bound gets no feedback; the tube must not
             // spend any of it either.
@@ -156,7 +152,7 @@ pub(super) fn robust_data(
         .iter()
         .zip(&t.rows[last])
         .map(|((a, room), spent)| Ok((a.clone(), tighten(*room, *spent, "an input row")?)))
-        .collect::<Result<Vec<_>, SynthError>>()?;
+        .collect::<Result<Vec<_>, Cause>>()?;
     Ok(Data {
         shapes,
         room,

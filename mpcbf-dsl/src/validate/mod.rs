@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 use crate::ast::Spec;
 use crate::diag::{Diagnostic, Span};
 use crate::expr::Scope;
-use crate::model::{FORMAT_VERSION, Problem};
+use crate::model::{FORMAT_VERSION, Problem, SourceMap};
 
 pub use disturbance::MAX_ROBUST_SAFE_SET_DEGREE;
 pub use polynomial::MAX_DYNAMICS_DEGREE;
@@ -158,7 +158,12 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
             fixed_points: fixed_points?,
             mpc: mpc?,
             scenarios: scenarios?,
+            source: SourceMap::default(),
         })
+    });
+    let problem = problem.map(|mut p| {
+        p.source = source_map(&sections, &p, source);
+        p
     });
 
     if cx.errors.is_empty() {
@@ -168,6 +173,38 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
     } else {
         cx.errors.sort_by_key(|d| (d.span().start, d.code));
         Err(cx.errors)
+    }
+}
+
+/// The spans the passes after validation report on. The file name is set
+/// by the front door, which knows it.
+fn source_map(s: &blocks::Sections<'_>, p: &Problem, source: &str) -> SourceMap {
+    fn entry<'a>(
+        block: Option<&'a crate::ast::AssignBlock>,
+        key: &str,
+    ) -> Option<&'a crate::ast::Assign> {
+        block.and_then(|b| b.entries.iter().find(|e| e.key.name == key))
+    }
+    let fixed_points = p
+        .fixed_points
+        .iter()
+        .map(|f| {
+            let key = if f.auto { "auto" } else { f.name.as_str() };
+            entry(s.fixed_points, key)
+                .map(|e| e.span)
+                .or(s.fixed_points.map(|b| b.keyword))
+                .unwrap_or_default()
+        })
+        .collect();
+    SourceMap {
+        file: String::new(),
+        text: source.into(),
+        fixed_points,
+        disturbance: s.disturbance.map(|b| b.keyword),
+        input_constraints: s.input_constraints.map(|b| b.keyword),
+        safe_set: s.safe_set.map(|b| b.keyword),
+        dt: entry(s.discretization, "dt").map(|e| e.value.span),
+        horizon: entry(s.mpc, "horizon").map(|e| e.value.span),
     }
 }
 
