@@ -3,7 +3,8 @@
 //! an optional obstacle, an optional disturbance box, optional automatic
 //! islands) go through `synth`, crate generation, `simulate` and `budget`,
 //! and every command ends in success or a reported error (exit 1 or 2),
-//! never a panic (exit 101). A few cases per run; `MPCBF_BACKEND_CASES=N`
+//! never a panic (exit 101); when synthesis fails, every command that
+//! synthesizes says so with a coded diagnostic (`E1001`–`E1007`). A few cases per run; `MPCBF_BACKEND_CASES=N`
 //! runs N (each costs a synthesis, and auto islands several).
 
 mod common;
@@ -89,8 +90,9 @@ fn no_command_panics_on_a_spec_check_accepts() {
     let base = root().join("target").join("test-backend");
     let mut rng = ChaCha8Rng::seed_from_u64(0x0bac_ce55);
     let (mut accepted, mut tried) = (0, 0);
-    // Per command, how many ended in success.
+    // Per command, how many ended in success; synthesis failures by code.
     let mut succeeded = [0usize; 4];
+    let mut codes = std::collections::BTreeMap::new();
     while accepted < cases {
         tried += 1;
         assert!(
@@ -109,6 +111,7 @@ fn no_command_panics_on_a_spec_check_accepts() {
         }
         accepted += 1;
         let out_dir = dir.join("crate").to_string_lossy().to_string();
+        let mut synth_failed = false;
         for (slot, args) in [
             vec!["synth", p.as_str()],
             vec![
@@ -133,13 +136,40 @@ fn no_command_panics_on_a_spec_check_accepts() {
                 out.status.code()
             );
             succeeded[slot] += usize::from(out.status.success());
+            // A spec `check` accepted that synthesis cannot serve fails
+            // with a coded diagnostic, in every command that synthesizes.
+            if slot == 0 {
+                synth_failed = !out.status.success();
+            }
+            if !out.status.success() && synth_failed {
+                let code = diagnostic_code(&stderr).unwrap_or_else(|| {
+                    panic!(
+                        "`mpcbf-gen {}` failed without a coded diagnostic:\n{text}\n{stderr}",
+                        args.join(" ")
+                    )
+                });
+                if slot == 0 {
+                    *codes.entry(code).or_insert(0usize) += 1;
+                }
+            }
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
     eprintln!(
-        "{accepted} accepted specs of {tried}; succeeded: synth {}, generate {}, simulate {}, budget {}",
+        "{accepted} accepted specs of {tried}; succeeded: synth {}, generate {}, simulate {}, budget {}; synth failures {codes:?}",
         succeeded[0], succeeded[1], succeeded[2], succeeded[3]
     );
     // The cases must reach the back end, not only fail before it.
     assert!(succeeded[1] > 0, "no accepted spec generated a crate");
+}
+
+/// The first diagnostic code (`E` and four digits) in a command's output.
+fn diagnostic_code(stderr: &str) -> Option<String> {
+    let b = stderr.as_bytes();
+    (0..b.len().saturating_sub(4)).find_map(|i| {
+        let code = &b[i..i + 5];
+        let word_start = i == 0 || !b[i - 1].is_ascii_alphanumeric();
+        (word_start && code[0] == b'E' && code[1..].iter().all(u8::is_ascii_digit))
+            .then(|| String::from_utf8_lossy(code).into_owned())
+    })
 }

@@ -511,3 +511,22 @@ fn only(e: SynthError) -> (Option<String>, Cause) {
     let f = e.failures.into_iter().next().unwrap();
     (f.fixed_point, f.cause)
 }
+
+/// A double integrator sampled at about 1 kHz, found by the back-end
+/// property test: Clarabel ends the baseline at reduced accuracy
+/// (`AlmostSolved`), which used to fail the point (E1006). No answer is
+/// trusted anyway, so it is certified like any other and verifies.
+#[test]
+fn a_reduced_accuracy_answer_is_certified_not_refused() {
+    let p = inline(
+        "system plant\nstates p, v\ninputs u\n\
+         dynamics continuous { A = [[0, 1], [0, 0]], B = [[0], [1]] }\n\
+         discretization { method = zoh, dt = 0.001089 }\n\
+         safe_set { -2.244 <= p <= 2.244\n -1 <= v <= 1 }\n\
+         input_constraints { -1.954 <= u <= 1.954 }\n\
+         fixed_points { home = [0, 0] }\n\
+         mpc { horizon = 7, goal = home, state_weight = diag(4.066, 4.232), input_weight = 0.936 }\n",
+    );
+    let (cert, _) = synthesize(&p, &Options::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cert.get().sets.len(), 1);
+}

@@ -162,6 +162,10 @@ pub(super) struct Solved {
     pub(super) x: DMatrix<f64>,
     pub(super) y: DMatrix<f64>,
     pub(super) higher: Vec<(mpcbf_dsl::Monomial, DMatrix<f64>)>,
+    /// Whether the solver reached its requested accuracy. A reduced-accuracy
+    /// baseline is still certified (verification decides); refinement
+    /// stops at one.
+    pub(super) accurate: bool,
 }
 
 pub(super) fn solve(
@@ -181,22 +185,23 @@ pub(super) fn solve(
         poly: d.poly.as_ref(),
     };
     let built = lmi::build(&step);
-    match built.program.solve() {
-        Outcome::Solved(v) => {
-            let x = built.x.eval(&v);
-            Ok(Solved {
-                x: (&x + x.transpose()) * 0.5,
-                y: built.y.eval(&v),
-                higher: built
-                    .higher
-                    .iter()
-                    .map(|(m, y)| (m.clone(), y.eval(&v)))
-                    .collect(),
-            })
-        }
-        Outcome::Infeasible => Err(Cause::Infeasible),
-        Outcome::Failed(s) => Err(Cause::Solver { status: s }),
-    }
+    let (v, accurate) = match built.program.solve() {
+        Outcome::Solved(v) => (v, true),
+        Outcome::Inaccurate(v) => (v, false),
+        Outcome::Infeasible => return Err(Cause::Infeasible),
+        Outcome::Failed(s) => return Err(Cause::Solver { status: s }),
+    };
+    let x = built.x.eval(&v);
+    Ok(Solved {
+        accurate,
+        x: (&x + x.transpose()) * 0.5,
+        y: built.y.eval(&v),
+        higher: built
+            .higher
+            .iter()
+            .map(|(m, y)| (m.clone(), y.eval(&v)))
+            .collect(),
+    })
 }
 
 /// An eigenvalue `λ` of `A` that is not stable (see below) and that the free inputs cannot
@@ -383,6 +388,9 @@ pub(super) fn synthesize_one(
             let Ok(solved) = solve(d, opts, &containment) else {
                 break;
             };
+            if !solved.accurate {
+                break;
+            }
             let Ok(next) = certify(problem, j, d, tube, &solved, opts) else {
                 break;
             };

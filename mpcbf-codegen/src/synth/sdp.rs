@@ -30,12 +30,16 @@ pub struct Program {
     pub constraints: Vec<Constraint>,
 }
 
-/// How a solve ended. Only `Solved` is trusted, and even then only after
+/// How a solve ended. No answer is trusted: each is only a candidate for
 /// independent verification.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Outcome {
     /// Solved to the requested accuracy.
     Solved(Vec<f64>),
+    /// Solved to reduced accuracy (Clarabel's `AlmostSolved`): still a
+    /// candidate, since verification decides, but not a reason to go on
+    /// refining.
+    Inaccurate(Vec<f64>),
     /// Proven infeasible.
     Infeasible,
     /// Anything else: inaccurate, iteration limit, numerical trouble.
@@ -217,6 +221,7 @@ mod clarabel_backend {
             solver.solve();
             match solver.solution.status {
                 SolverStatus::Solved => Outcome::Solved(solver.solution.x.clone()),
+                SolverStatus::AlmostSolved => Outcome::Inaccurate(solver.solution.x.clone()),
                 SolverStatus::PrimalInfeasible => Outcome::Infeasible,
                 other => Outcome::Failed(format!("solver status {other:?}")),
             }
