@@ -146,6 +146,32 @@ pub fn min_eig(m: &DMatrix<f64>) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// Clarabel calls these through the `blas-sys`/`lapack-sys` declarations,
+/// which name no library. Referencing them from here puts mpcbf-lapack's
+/// objects in the link whatever order the linker meets the archives in.
+#[cfg(feature = "pure-rust-lapack")]
+#[used]
+static PROVIDER: Provider = Provider([
+    mpcbf_lapack::dgemm_ as *const (),
+    mpcbf_lapack::dgemv_ as *const (),
+    mpcbf_lapack::dsymv_ as *const (),
+    mpcbf_lapack::dsyrk_ as *const (),
+    mpcbf_lapack::dsyr2k_ as *const (),
+    mpcbf_lapack::dpotrf_ as *const (),
+    mpcbf_lapack::dpotrs_ as *const (),
+    mpcbf_lapack::dgesv_ as *const (),
+    mpcbf_lapack::dsyevr_ as *const (),
+    mpcbf_lapack::dgesdd_ as *const (),
+    mpcbf_lapack::dgesvd_ as *const (),
+]);
+
+#[cfg(feature = "pure-rust-lapack")]
+struct Provider(#[allow(dead_code)] [*const (); 11]);
+
+// SAFETY: the addresses are only kept, never called through.
+#[cfg(feature = "pure-rust-lapack")]
+unsafe impl Sync for Provider {}
+
 #[cfg(feature = "solver")]
 mod clarabel_backend {
     use clarabel::algebra::CscMatrix;
