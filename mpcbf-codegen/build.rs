@@ -54,7 +54,9 @@ fn embed_runtime() {
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     embed_runtime();
-    if std::env::var_os("CARGO_FEATURE_SOLVER").is_none() {
+    // Only the opt-in `openblas` feature links a system library; the
+    // default solver's BLAS/LAPACK is mpcbf-lapack, in pure Rust.
+    if std::env::var_os("CARGO_FEATURE_OPENBLAS").is_none() {
         return;
     }
     let dirs = [
@@ -82,9 +84,9 @@ fn main() {
     });
     if !found {
         eprintln!(
-            "\nerror: mpcbf-codegen's SDP solver (Clarabel) needs a system BLAS/LAPACK, and libopenblas was not found.\n\
+            "\nerror: mpcbf-codegen's `openblas` feature links the system's OpenBLAS, and libopenblas was not found.\n\
              \n    Debian/Ubuntu:  sudo apt-get install libopenblas-dev\n    Fedora:         sudo dnf install openblas-devel\n    macOS:          brew install openblas\n\
-             \nOr build without synthesis (committed certificates only): --no-default-features.\n\
+             \nOr build without the feature: the default provider, mpcbf-lapack, is pure Rust.\n\
              If OpenBLAS is installed elsewhere, set OPENBLAS_LIB_DIR.\n"
         );
         std::process::exit(1);

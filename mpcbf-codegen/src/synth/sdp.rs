@@ -149,7 +149,7 @@ pub fn min_eig(m: &DMatrix<f64>) -> f64 {
 /// Clarabel calls these through the `blas-sys`/`lapack-sys` declarations,
 /// which name no library. Referencing them from here puts mpcbf-lapack's
 /// objects in the link whatever order the linker meets the archives in.
-#[cfg(feature = "pure-rust-lapack")]
+#[cfg(all(feature = "solver", not(feature = "openblas")))]
 #[used]
 static PROVIDER: Provider = Provider([
     mpcbf_lapack::dgemm_ as *const (),
@@ -165,11 +165,11 @@ static PROVIDER: Provider = Provider([
     mpcbf_lapack::dgesvd_ as *const (),
 ]);
 
-#[cfg(feature = "pure-rust-lapack")]
+#[cfg(all(feature = "solver", not(feature = "openblas")))]
 struct Provider(#[allow(dead_code)] [*const (); 11]);
 
 // SAFETY: the addresses are only kept, never called through.
-#[cfg(feature = "pure-rust-lapack")]
+#[cfg(all(feature = "solver", not(feature = "openblas")))]
 unsafe impl Sync for Provider {}
 
 #[cfg(feature = "solver")]
