@@ -235,6 +235,16 @@ fn triangle(upper: bool, j: usize, n: usize) -> core::ops::Range<usize> {
     if upper { 0..j + 1 } else { j..n }
 }
 
+/// `C ← β C` on the `uplo` triangle, `β = 0` setting it to zero.
+fn scale_triangle(c: &mut faer::MatMut<'_, f64>, upper: bool, beta: f64) {
+    let n = c.nrows();
+    for j in 0..n {
+        for i in triangle(upper, j, n) {
+            c[(i, j)] = if beta == 0.0 { 0.0 } else { beta * c[(i, j)] };
+        }
+    }
+}
+
 /// `C ← α A Aᵀ + β C` (`N`, `A` is n×k) or `C ← α Aᵀ A + β C` (`T`, `C`;
 /// `A` is k×n), on the `uplo` triangle of `C` only.
 ///
@@ -275,11 +285,7 @@ pub unsafe extern "C" fn dsyrk_(
         let upper = u == b'U';
         let mut cm = view_mut(c, n, n, ldc as usize);
         let (alpha, beta) = (*alpha, *beta);
-        for j in 0..n {
-            for i in triangle(upper, j, n) {
-                cm[(i, j)] = if beta == 0.0 { 0.0 } else { beta * cm[(i, j)] };
-            }
-        }
+        scale_triangle(&mut cm, upper, beta);
         if alpha == 0.0 || k == 0 {
             return;
         }
@@ -352,11 +358,7 @@ pub unsafe extern "C" fn dsyr2k_(
         let upper = u == b'U';
         let mut cm = view_mut(c, n, n, ldc as usize);
         let (alpha, beta) = (*alpha, *beta);
-        for j in 0..n {
-            for i in triangle(upper, j, n) {
-                cm[(i, j)] = if beta == 0.0 { 0.0 } else { beta * cm[(i, j)] };
-            }
-        }
+        scale_triangle(&mut cm, upper, beta);
         if alpha == 0.0 || k == 0 {
             return;
         }

@@ -106,7 +106,7 @@ pub(super) fn robust_data(
 ) -> Result<Data, Cause> {
     // `tube::crowding` has refused every case below before this runs; a
     // failure here is the same cause, without the numbers.
-    let no_room = |_: &str| Cause::TubeTooWide {
+    let no_room = || Cause::TubeTooWide {
         last_box: t.state[t.horizon()].clone(),
         crowded: Vec::new(),
     };
@@ -120,23 +120,23 @@ pub(super) fn robust_data(
         };
         let q2 = tube::inflated(q, s, 2.0 * kappa[i]);
         if !(q2.c > 0.0) {
-            return Err(no_room("the safe set"));
+            return Err(no_room());
         }
         shapes.push(Shape::Quad(q2));
     }
-    let tighten = |room: f64, spent: f64, what: &str| -> Result<f64, Cause> {
+    let tighten = |room: f64, spent: f64| -> Result<f64, Cause> {
         if room == 0.0 {
             // An input on its bound gets no feedback; the tube must not
             // spend any of it either.
             return if spent == 0.0 {
                 Ok(0.0)
             } else {
-                Err(no_room(what))
+                Err(no_room())
             };
         }
         let left = room - spent;
         if left <= 0.0 {
-            return Err(no_room(what));
+            return Err(no_room());
         }
         Ok(room.min(lambda * left))
     };
@@ -144,14 +144,13 @@ pub(super) fn robust_data(
         .room
         .iter()
         .zip(&t.inputs[last])
-        .enumerate()
-        .map(|(i, (room, spent))| tighten(*room, *spent, &format!("input {}", i + 1)))
+        .map(|(room, spent)| tighten(*room, *spent))
         .collect::<Result<Vec<_>, _>>()?;
     let rows = base
         .rows
         .iter()
         .zip(&t.rows[last])
-        .map(|((a, room), spent)| Ok((a.clone(), tighten(*room, *spent, "an input row")?)))
+        .map(|((a, room), spent)| Ok((a.clone(), tighten(*room, *spent)?)))
         .collect::<Result<Vec<_>, Cause>>()?;
     Ok(Data {
         shapes,
