@@ -13,6 +13,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated;
 
+mod peers;
+use peers::{BoxQp, Mpcbf, Osqp, QpModel, Tiny};
+
 fn problem(name: &str) -> mpcbf_dsl::Problem {
     let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
     mpcbf_codegen::load(&path).unwrap()
@@ -114,6 +117,65 @@ fn bench_subproblem<M: Model + Clone>(
     });
 }
 
+/// The classic box QP of a spec (`peers/mod.rs`) solved by mpcbf's classic
+/// controller, OSQP and TinyMPC, each replaying the states of mpcbf's
+/// classic closed loop in order with its own warm starts, as a controller
+/// would. `tests/tests/peers.rs` checks that the three agree on these
+/// states.
+fn bench_classic<
+    M: Model + Clone,
+    const NX: usize,
+    const NU: usize,
+    const HX: usize,
+    const HU: usize,
+>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+) {
+    let p = problem(name);
+    let qp = BoxQp::of::<_, NX, NU>(&m, peers::TINY_RHO);
+    let mut ours = Mpcbf::new(QpModel::new(m, qp.clone()));
+    let mut c = ours.controller();
+    let states = peers::trajectory(&mut c, &p.scenarios[0].x0, if NX > 4 { 20 } else { 200 });
+    let mut u = vec![0.0; NU];
+    let mut k = 0;
+    g.bench_function(format!("{name}/mpcbf"), |b| {
+        b.iter(|| {
+            if k % states.len() == 0 {
+                c.reset();
+            }
+            let st = c.step(black_box(&states[k % states.len()]), &mut u);
+            k += 1;
+            st
+        })
+    });
+    let mut osqp = Osqp::new(&qp);
+    let mut k = 0;
+    g.bench_function(format!("{name}/osqp"), |b| {
+        b.iter(|| {
+            if k % states.len() == 0 {
+                osqp = Osqp::new(&qp);
+            }
+            let u = osqp.solve(black_box(&states[k % states.len()]));
+            k += 1;
+            u
+        })
+    });
+    let mut tiny = Tiny::<NX, NU, HX, HU>::new(&qp);
+    let mut k = 0;
+    g.bench_function(format!("{name}/tinympc"), |b| {
+        b.iter(|| {
+            if k % states.len() == 0 {
+                tiny = Tiny::new(&qp);
+            }
+            let u = tiny.first(black_box(&states[k % states.len()]));
+            k += 1;
+            u
+        })
+    });
+}
+
 fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("step");
     g.measurement_time(Duration::from_secs(5));
@@ -154,6 +216,18 @@ fn bench(cr: &mut Criterion) {
     bench_step(&mut g, "van_der_pol", generated::van_der_pol::VanDerPol);
     bench_step(&mut g, "rigid_body", generated::rigid_body::RigidBody);
     bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
+    g.finish();
+
+    // The classic box QP, with OSQP and TinyMPC beside mpcbf (benches/peers/mod.rs).
+    let mut g = cr.benchmark_group("classic");
+    g.measurement_time(Duration::from_secs(5));
+    bench_classic::<_, 2, 1, 11, 10>(&mut g, "linear2d", generated::linear2d::Linear2d);
+    bench_classic::<_, 4, 2, 9, 8>(
+        &mut g,
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+    );
+    bench_classic::<_, 12, 4, 21, 20>(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
     g.finish();
 
     let mut g = cr.benchmark_group("subproblem");
