@@ -138,7 +138,30 @@ pub mod timing {
         s[rank - 1]
     }
 
+    /// Step times, for their quantiles.
+    pub struct Times<'a>(pub &'a [f64]);
+
+    impl Times<'_> {
+        /// The median step.
+        pub fn median(&self) -> f64 {
+            quantile(self.0, 0.5)
+        }
+        /// The 99th-percentile step.
+        pub fn p99(&self) -> f64 {
+            quantile(self.0, 0.99)
+        }
+        /// The slowest step.
+        pub fn max(&self) -> f64 {
+            self.0.iter().copied().fold(0.0, f64::max)
+        }
+    }
+
     impl LoopTimes {
+        /// Every step but the first: a controller's first step solves cold
+        /// (no plan to shift), which a firmware budget meets once, at start.
+        pub fn warm(&self) -> Times<'_> {
+            Times(self.per_step.get(1..).unwrap_or(&[]))
+        }
         /// The median step.
         pub fn median(&self) -> f64 {
             quantile(&self.per_step, 0.5)
