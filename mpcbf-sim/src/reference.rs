@@ -126,7 +126,8 @@ pub fn solve<M: Model>(m: &M, sp: &SubproblemData<'_>, set: usize) -> Option<(f6
                 m.safe_gradient(i, &zero, &mut grad);
                 m.safe_hessian(i, &zero, &mut hess);
                 let hm = DMatrix::from_row_slice(nx, nx, &hess) * -0.5;
-                let eig = nalgebra::SymmetricEigen::new(hm);
+                // Capped: nalgebra's `new` iterates without a bound.
+                let eig = nalgebra::SymmetricEigen::try_new(hm, f64::EPSILON, 10_000)?;
                 let mut lt = Vec::new();
                 for (c, &l) in eig.eigenvalues.iter().enumerate() {
                     if l > 1e-14 {

@@ -112,10 +112,21 @@ fn sym_part(m: &DMatrix<f64>) -> DMatrix<f64> {
     (m + m.transpose()) * 0.5
 }
 
-/// Splits a symmetric matrix into `Q₊ − W Wᵀ` with `Q₊ ⪰ 0`.
+/// Splits a symmetric matrix into `Q₊ − W Wᵀ` with `Q₊ ⪰ 0`: by its
+/// eigenvalues, or, if their iteration does not converge, by a diagonal
+/// shift. Either split only shapes a candidate that verification decides,
+/// so the shift's looser `Q₊` costs conservatism, never soundness.
+///
+/// The eigen-iteration has a cap: nalgebra's `SymmetricEigen::new` has
+/// none, and its Schur sibling once never returned on a matrix of huge
+/// entries (`mpcbf_dsl::linalg`). Within the cap it is `new`'s iteration,
+/// to the bit.
 fn split(q: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = q.nrows();
-    let e = nalgebra::SymmetricEigen::new(sym_part(q));
+    let sym = sym_part(q);
+    let Some(e) = nalgebra::SymmetricEigen::try_new(sym.clone(), f64::EPSILON, 10_000) else {
+        return shift_split(&sym);
+    };
     let mut plus = DMatrix::zeros(n, n);
     let mut w_cols = Vec::new();
     for (k, &l) in e.eigenvalues.iter().enumerate() {
@@ -132,6 +143,25 @@ fn split(q: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
         DMatrix::from_columns(&w_cols)
     };
     (plus, w)
+}
+
+/// `Q = (Q + σI) − (√σ I)(√σ I)ᵀ` with `σ` the Gershgorin bound of `Q`'s
+/// most negative eigenvalue, so that `Q + σI ⪰ 0`.
+fn shift_split(sym: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = sym.nrows();
+    let sigma = (0..n)
+        .map(|i| {
+            let off: f64 = (0..n).filter(|&j| j != i).map(|j| sym[(i, j)].abs()).sum();
+            off - sym[(i, i)]
+        })
+        .fold(0.0, f64::max);
+    if sigma == 0.0 {
+        return (sym.clone(), DMatrix::zeros(n, 0));
+    }
+    (
+        sym + DMatrix::identity(n, n) * sigma,
+        DMatrix::identity(n, n) * sigma.sqrt(),
+    )
 }
 
 /// Builds the program of one step.
@@ -263,5 +293,30 @@ fn input_lmi(pr: &mut Program, x: &AffMat, yi: &AffMat, room: f64) {
             vec![&r2, yi],
             vec![&yi.transpose(), x],
         ])));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `Q₊ − WWᵀ` gives back `Q`, and `Q₊` is positive semidefinite, for
+    /// both splits; tolerances relative to `max|qᵢⱼ|`.
+    #[test]
+    fn splits_give_back_the_matrix() {
+        let q = DMatrix::from_row_slice(3, 3, &[2.0, -3.0, 0.5, -3.0, 1.0, 4.0, 0.5, 4.0, -2.0]);
+        for (name, (plus, w)) in [("eigen", split(&q)), ("shift", shift_split(&q))] {
+            let back = &plus - &w * w.transpose();
+            assert!((back - &q).amax() <= 1e-12 * q.amax(), "{name}");
+            let min = nalgebra::SymmetricEigen::new(plus.clone())
+                .eigenvalues
+                .min();
+            assert!(min >= -1e-12 * q.amax(), "{name}: Q₊ has eigenvalue {min}");
+            assert!(w.ncols() > 0, "{name}: Q is indefinite, so W is not empty");
+        }
+        // Entries near the largest float: the capped iteration ends.
+        let (plus, w) = split(&(&q * 1e300));
+        assert_eq!(plus.nrows(), 3);
+        assert_eq!(w.nrows(), 3);
     }
 }
