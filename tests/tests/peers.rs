@@ -56,6 +56,8 @@ fn check<M: Model + Clone, const NX: usize, const NU: usize, const HX: usize, co
     let width: Vec<f64> = (0..NU).map(|i| qp.upper[i] - qp.lower[i]).collect();
     let (mut worst_osqp, mut worst_tiny) = (0.0f64, 0.0f64);
     let (mut active, mut interior) = (0, 0);
+    // Iterations of mpcbf, OSQP and TinyMPC, summed over the states.
+    let mut work = [0usize; 3];
     let (mut osqp, mut tiny) = (Osqp::new(&qp), Tiny::<NX, NU, HX, HU>::new(&qp));
     for (k, x) in paths.iter().flatten().enumerate() {
         if k % steps == 0 {
@@ -76,10 +78,15 @@ fn check<M: Model + Clone, const NX: usize, const NU: usize, const HX: usize, co
         };
         active += plan.iter().enumerate().any(on_bound) as usize;
         interior += !plan.iter().enumerate().all(on_bound) as usize;
-        let o = osqp
+        let (o, io) = osqp
             .solve(x)
             .unwrap_or_else(|| panic!("{name} step {k}: OSQP did not solve"));
-        let (t, converged) = tiny.solve(x);
+        let (t, converged, it) = tiny.solve(x);
+        if let Status::HorizonOnly { iterations } = st {
+            work[0] += iterations;
+        }
+        work[1] += io as usize;
+        work[2] += it;
         assert!(converged, "{name} step {k}: TinyMPC did not converge");
         for (who, u) in [("OSQP", &o), ("TinyMPC", &t)] {
             let slack = 1e-3 * width.iter().cloned().fold(0.0, f64::max);
@@ -114,8 +121,11 @@ fn check<M: Model + Clone, const NX: usize, const NU: usize, const HX: usize, co
         "{name}: every input of every plan is on a bound"
     );
     println!(
-        "{name}: {} states, {active} plans touch a bound, {interior} have inputs off them; worst objective gap OSQP {worst_osqp:.2e}, TinyMPC {worst_tiny:.2e}",
-        3 * steps
+        "{name}: {} states, {active} plans touch a bound, {interior} have inputs off them; worst objective gap OSQP {worst_osqp:.2e}, TinyMPC {worst_tiny:.2e}; iterations per state mpcbf {:.1}, OSQP {:.1}, TinyMPC {:.1}",
+        3 * steps,
+        work[0] as f64 / (3 * steps) as f64,
+        work[1] as f64 / (3 * steps) as f64,
+        work[2] as f64 / (3 * steps) as f64,
     );
 }
 

@@ -401,14 +401,18 @@ impl Osqp {
         }
     }
 
-    /// Solves from `x0`; the inputs, or `None` unless OSQP reports solved.
-    pub fn solve(&mut self, x0: &[f64]) -> Option<Vec<f64>> {
+    /// Solves from `x0`; the inputs and OSQP's iterations, or `None`
+    /// unless it reports solved.
+    pub fn solve(&mut self, x0: &[f64]) -> Option<(Vec<f64>, u32)> {
         self.lower[..self.nx].copy_from_slice(x0);
         self.upper[..self.nx].copy_from_slice(x0);
         self.problem.update_bounds(&self.lower, &self.upper);
         let ux = self.nx * (self.horizon + 1);
         match self.problem.solve() {
-            osqp::Status::Solved(s) => Some(s.x()[ux..ux + self.nu * self.horizon].to_vec()),
+            st @ osqp::Status::Solved(_) => {
+                let x = st.x()?;
+                Some((x[ux..ux + self.nu * self.horizon].to_vec(), st.iter()))
+            }
             _ => None,
         }
     }
@@ -476,8 +480,9 @@ impl<const NX: usize, const NU: usize, const HX: usize, const HU: usize> Tiny<NX
         }
     }
 
-    /// Solves from `x0`: the inputs, and whether TinyMPC converged.
-    pub fn solve(&mut self, x0: &[f64]) -> (Vec<f64>, bool) {
+    /// Solves from `x0`: the inputs, whether TinyMPC converged, and its
+    /// iterations.
+    pub fn solve(&mut self, x0: &[f64]) -> (Vec<f64>, bool, usize) {
         let x = nalgebra034::SVector::<f64, NX>::from_column_slice(x0) - self.goal;
         let sol = self
             .solver
@@ -485,12 +490,13 @@ impl<const NX: usize, const NU: usize, const HX: usize, const HU: usize> Tiny<NX
             .u_constraints(self.u_con.as_mut())
             .solve();
         let converged = sol.reason == tinympc_rs::TerminationReason::Converged;
+        let iterations = sol.iterations;
         let u = sol.u_prediction_full();
         let u = u
             .iter()
             .enumerate()
             .map(|(i, v)| v * self.scale[i % NU] + self.goal_input[i % NU]);
-        (u.collect(), converged)
+        (u.collect(), converged, iterations)
     }
 
     /// The first input only, as a controller applies it.
