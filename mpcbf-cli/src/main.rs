@@ -296,7 +296,25 @@ fn main() -> ExitCode {
             let cert_path = mpcbf_codegen::certificate::path_for(&spec);
             let reuse = (!fresh && !baseline).then_some(cert_path.as_path());
             match mpcbf_codegen::compile(problem, reuse, &opts) {
-                Ok(compiled) => {
+                Ok(mut compiled) => {
+                    // Writing an existing certificate adds the contraction
+                    // claims an older one lacks; its sets stay as they are.
+                    if write && matches!(compiled.provenance, Provenance::Reused { .. }) {
+                        match mpcbf_codegen::synth::contraction::attach(
+                            &compiled.problem,
+                            compiled.certificate.clone(),
+                        ) {
+                            Ok(c) => compiled.certificate = c,
+                            Err(f) => {
+                                eprintln!(
+                                    "error: the contraction claims added to {} do not verify:\n{}",
+                                    cert_path.display(),
+                                    mpcbf_codegen::verify::list(&f)
+                                );
+                                return ExitCode::from(2);
+                            }
+                        }
+                    }
                     let cert = &compiled.certificate;
                     if write {
                         match mpcbf_codegen::certificate::write(&cert_path, cert) {

@@ -226,6 +226,30 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
     s
 }
 
+/// The radius, in the set's own metric, that the arrival bound is quoted
+/// for: `V ≤ 0.01`, a tenth of the set's size.
+const ARRIVAL_LEVEL: f64 = 0.01;
+
+/// A set's verified contraction claim and the arrival bound it implies
+/// (docs/certificate.md, "Contraction").
+fn contraction(set: &mpcbf_codegen::certificate::CertifiedSet) -> String {
+    let Some(c) = &set.contraction else {
+        return "none claimed (a format 2 certificate: `mpcbf-gen synth SPEC --write` adds it)"
+            .to_string();
+    };
+    let within = match c.steps_within(ARRIVAL_LEVEL) {
+        Some(t) => {
+            format!("the law reaches V ≤ {ARRIVAL_LEVEL} from anywhere in the set within {t} steps")
+        }
+        None => format!("no bound to V ≤ {ARRIVAL_LEVEL}"),
+    };
+    format!(
+        "V(δ⁺) ≤ λ·V(δ) + μ, λ = {}, μ = {}: {within}",
+        num(c.lambda),
+        num(c.mu)
+    )
+}
+
 /// The summary `mpcbf-gen synth` prints.
 pub fn certificate_summary(c: &Compiled) -> String {
     let (p, verified, reports) = (&c.problem, &c.certificate, &c.reports);
@@ -268,6 +292,7 @@ pub fn certificate_summary(c: &Compiled) -> String {
             vec(&m.inputs),
             vec(&m.safe_set)
         );
+        let _ = writeln!(s, "    contraction {}", contraction(set));
         if let Some(rb) = &m.robust {
             let _ = writeln!(
                 s,

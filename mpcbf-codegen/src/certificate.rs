@@ -6,14 +6,22 @@ use mpcbf_dsl::model::rows;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+/// The smallest margin verification accepts ([`crate::verify`]). Margins are relative (normalized
+/// eigenvalues, a contraction factor, distances in the constraint's own
+/// units), and f64 rounding in these computations is below 1e-13; a margin
+/// of 1e-9 is therefore real, not an artefact of rounding.
+pub const MIN_MARGIN: f64 = 1e-9;
+
 /// The version of the certificate's JSON layout.
-pub const CERTIFICATE_FORMAT: u32 = 2;
+pub const CERTIFICATE_FORMAT: u32 = 3;
 
 /// Older layouts this tool still reads. Format 1 also stored numbers that
 /// verification never checked (margins, `log_det`, volume, semi-axes, the
 /// shrink factor); they are ignored when read, recomputed by
 /// [`crate::verify::verify`], and dropped when the certificate is written.
-pub const READABLE_FORMATS: [u32; 2] = [1, CERTIFICATE_FORMAT];
+/// Format 2 has no contraction claims ([`CertifiedSet::contraction`]);
+/// `mpcbf-gen synth SPEC --write` adds them without changing the sets.
+pub const READABLE_FORMATS: [u32; 3] = [1, 2, CERTIFICATE_FORMAT];
 
 /// Which invariance condition synthesis imposed. Verification always checks
 /// discrete-time invariance of the discretized model, whatever was imposed.
@@ -155,6 +163,50 @@ pub struct CertifiedSet {
     /// per input bound (lower, then upper), then per polytopic row.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub input_certificates: Vec<Sos>,
+    /// How fast the local law contracts the set (docs/certificate.md,
+    /// "Contraction"). Absent in format 2, or where synthesis proved none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contraction: Option<Contraction>,
+}
+
+/// The claim `V(δ⁺) ≤ λ·V(δ) + μ` for every `δ` in the set, `V(δ) = δᵀPδ`,
+/// `δ⁺` the exact model's step under the set's local law, with `λ < 1`.
+/// From any state of the set the law then reaches `{V ≤ ε}` within
+/// [`Contraction::steps_within`] steps. `μ` covers the equilibrium's
+/// residual (the model's fixed point is exact only to rounding).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Contraction {
+    /// `λ`, below 1.
+    pub lambda: f64,
+    /// `μ ≥ 0`.
+    pub mu: f64,
+    /// Polynomial dynamics: the SOS certificate of
+    /// `λ·δᵀPδ + μ − V(δ⁺) ≥ 0` on the set. Linear dynamics need none: the
+    /// claim follows from `‖A + BK‖_P`, which verification computes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sos: Option<Sos>,
+}
+
+impl Contraction {
+    /// The fewest steps `t` with `λᵗ + μ/(1 − λ) ≤ ε`: from `V(δ₀) ≤ 1`,
+    /// `V(δ_t) ≤ λᵗ V(δ₀) + μ(1 + λ + … + λ^(t−1))` is at most `ε` by then.
+    /// `None` if the claim is not a contraction (`λ ≥ 1`) or `ε` is below
+    /// the floor `μ/(1 − λ)` it leaves.
+    pub fn steps_within(&self, eps: f64) -> Option<usize> {
+        let (l, m) = (self.lambda, self.mu);
+        if !((0.0..1.0).contains(&l) && m >= 0.0 && eps > 0.0) {
+            return None;
+        }
+        let room = eps - m / (1.0 - l);
+        if !(room > 0.0) {
+            return None;
+        }
+        if room >= 1.0 || l == 0.0 {
+            return Some(usize::from(room < 1.0));
+        }
+        let t = (room.ln() / l.ln()).ceil();
+        (t.is_finite() && t >= 0.0).then_some(t as usize)
+    }
 }
 
 /// What verification measured of one set: its margins and its size, all
@@ -171,6 +223,21 @@ pub struct SetFacts {
     pub volume: f64,
     /// The semi-axes, largest first.
     pub semi_axes: Vec<f64>,
+    /// The verified contraction claim, if the certificate makes one.
+    pub contraction: Option<Rate>,
+}
+
+/// A verified [`Contraction`]: its `λ` and `μ`, and the margin by which
+/// verification proved it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rate {
+    /// `λ`.
+    pub lambda: f64,
+    /// `μ`.
+    pub mu: f64,
+    /// How much room the proof had (as the other margins: above
+    /// `crate::verify::MIN_MARGIN`).
+    pub margin: f64,
 }
 
 /// The certificate of one spec.

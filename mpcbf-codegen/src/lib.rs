@@ -33,6 +33,7 @@ pub mod builder;
 pub mod certificate;
 pub mod closed_loop;
 mod compile;
+pub mod contraction;
 pub mod display;
 pub mod emit;
 pub mod files;

@@ -9,19 +9,17 @@ use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 
 use crate::certificate::{
-    Certificate, CertifiedSet, Margins, Multiplier, Robust, SetFacts, Verified, unit_ball_volume,
+    Certificate, CertifiedSet, Margins, Multiplier, Rate, Robust, SetFacts, Verified,
+    unit_ball_volume,
 };
 use crate::closed_loop;
+use crate::contraction;
 use crate::quadratic::{Quadratic, normalized_min_eig};
 use crate::sos;
-use crate::synth_linalg::{max_eig, spd_inverse};
+use crate::synth_linalg::spd_inverse;
 use crate::tube::{self, Tube};
 
-/// The smallest margin accepted. Margins are relative (normalized
-/// eigenvalues, a contraction factor, distances in the constraint's own
-/// units), and f64 rounding in these computations is below 1e-13; a margin
-/// of 1e-9 is therefore real, not an artefact of rounding.
-pub const MIN_MARGIN: f64 = 1e-9;
+pub use crate::certificate::MIN_MARGIN;
 
 /// A condition that failed, naming the fixed point.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,6 +77,10 @@ pub enum Condition {
     /// help: the contraction does not depend on the set's size.
     #[error("the set is not invariant for the discretized closed loop")]
     NotInvariant,
+    /// The set's contraction claim `V(δ⁺) ≤ λV(δ) + μ` is not proven
+    /// (docs/certificate.md, "Contraction").
+    #[error("the contraction claim of the local law is not proven")]
+    NotContracting,
     /// Polynomial dynamics: the SOS certificate of invariance does not
     /// prove that the exact map under the local law keeps the set. A
     /// smaller set may pass: nonlinear terms shrink with it.
@@ -301,6 +303,10 @@ pub fn verify_set(
         let (invariance, inputs, input_rows) =
             verify_polynomial(problem, &poly.discrete, set, &x, &mut failures)?;
         let safe_set = containment(problem, None, None, set, &x, &mut failures);
+        let rate = contraction::verify(problem, set, None).unwrap_or_else(|m| {
+            failures.push(fail(Condition::NotContracting, Some(m)));
+            None
+        });
         let margins = Margins {
             invariance,
             inputs,
@@ -308,7 +314,7 @@ pub fn verify_set(
             safe_set,
             robust: None,
         };
-        return finish(n, p, fail, failures, margins);
+        return finish(n, p, fail, failures, margins, rate);
     }
 
     // Invariance of the exact discretized model under u = ū + K δ:
@@ -317,18 +323,8 @@ pub fn verify_set(
     let d = &problem.discrete;
     let a_cl = &d.a + &d.b * &set.k;
     let r = &d.a * &center + &d.b * &ubar + DVector::from_column_slice(&d.c) - &center;
-    let r_p = (r.transpose() * p * &r)[(0, 0)].max(0.0).sqrt();
-    let rho = match nalgebra::Cholesky::new(p.clone()) {
-        Some(chol) => {
-            let l = chol.l();
-            // λ_max(L⁻¹ A_clᵀ P A_cl L⁻ᵀ) = ρ²
-            let Some(linv) = l.clone().try_inverse() else {
-                return Err(vec![fail(Condition::SingularFactor, None)]);
-            };
-            let t = &linv * a_cl.transpose() * p * &a_cl * linv.transpose();
-            max_eig(&t).max(0.0).sqrt()
-        }
-        None => f64::NAN,
+    let Some((rho, r_p)) = contraction::linear_norms(problem, set) else {
+        return Err(vec![fail(Condition::SingularFactor, None)]);
     };
     let invariance = 1.0 - rho - r_p;
     if !(invariance > MIN_MARGIN) {
@@ -389,6 +385,10 @@ pub fn verify_set(
     });
 
     let safe_set = containment(problem, tube, robust.as_ref(), set, &x, &mut failures);
+    let rate = contraction::verify(problem, set, Some((rho, r_p))).unwrap_or_else(|m| {
+        failures.push(fail(Condition::NotContracting, Some(m)));
+        None
+    });
     finish(
         n,
         p,
@@ -401,6 +401,7 @@ pub fn verify_set(
             safe_set,
             robust,
         },
+        rate,
     )
 }
 
@@ -466,6 +467,7 @@ fn finish(
     fail: impl Fn(Condition, Option<f64>) -> Failure,
     failures: Vec<Failure>,
     margins: Margins,
+    contraction: Option<Rate>,
 ) -> Result<SetFacts, Vec<Failure>> {
     let Some((log_det, semi_axes)) = shape_of(p) else {
         return Err(vec![fail(Condition::NotPositiveDefinite, None)]);
@@ -476,6 +478,7 @@ fn finish(
             log_det,
             volume: unit_ball_volume(n) * (log_det / 2.0).exp(),
             semi_axes,
+            contraction,
         })
     } else {
         Err(failures)

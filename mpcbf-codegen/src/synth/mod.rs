@@ -21,6 +21,7 @@
 //! `Verified<Certificate>`.
 
 pub mod affine;
+pub mod contraction;
 mod failure;
 pub mod lmi;
 mod nominal;
@@ -182,6 +183,10 @@ pub fn synthesize(
     }
     if !failures.is_empty() {
         return Err(SynthError { failures });
+    }
+    // How fast each law contracts its set, proven once the sets are final.
+    for set in &mut sets {
+        set.contraction = contraction::claim(problem, set);
     }
     let cert = Certificate {
         format_version: CERTIFICATE_FORMAT,

@@ -500,6 +500,7 @@ pub(super) fn certify(
             law: law.clone(),
             invariance: None,
             input_certificates: Vec::new(),
+            contraction: None,
         };
         if let Some(poly) = &problem.polynomial {
             poly_certificates(problem, &poly.discrete, &mut set);

@@ -1,0 +1,164 @@
+//! Contraction claims: every set's local law satisfies
+//! `V(δ⁺) ≤ λ·V(δ) + μ` on the set, `V(δ) = δᵀPδ`, with `λ < 1`
+//! (docs/certificate.md, "Contraction"). Invariance (`V(δ⁺) ≤ 1`) proves
+//! that the law keeps the set; this proves that it brings the state to the
+//! center, and how fast: [`Contraction::steps_within`].
+//!
+//! - Linear dynamics: `δ⁺ = r + A_cl δ` with the equilibrium's residual `r`,
+//!   so `V(δ⁺) ≤ (1 + η)ρ²V(δ) + (1 + 1/η)‖r‖²_P` for every `η > 0`, with
+//!   `ρ = ‖A_cl‖_P`, the number invariance is checked with. A claim
+//!   `(λ, μ)` holds when `ρ² < λ − MIN_MARGIN` and `μ ≥ (1 + 1/η)‖r‖²_P`
+//!   for `(1 + η)ρ² = λ − MIN_MARGIN`; no further certificate is stored.
+//! - Polynomial dynamics: an SOS certificate of
+//!   `λ·δᵀPδ + μ − V(δ⁺) ≥ 0` on `{δᵀPδ ≤ 1}`, checked like every other
+//!   with tracked rounding (`crate::sos::proven_margin`). `μ > 0` is
+//!   needed there: the polynomial vanishes at the center otherwise, and no
+//!   Gram matrix with room could prove it.
+//!
+//! Synthesis makes the claims (`synth::contraction`); this module only
+//! checks them, without the solver.
+
+use mpcbf_dsl::Problem;
+use nalgebra::{DMatrix, DVector};
+
+use crate::certificate::{CertifiedSet, Contraction, MIN_MARGIN, Rate};
+use crate::closed_loop;
+use crate::rigor::Tracked;
+use crate::sos;
+use crate::synth_linalg::max_eig;
+
+/// `ρ = ‖A_cl‖_P` and `‖r‖_P` of a set of linear dynamics, `A_cl = A + BK`
+/// and `r = A x̄ + B ū + c − x̄`; `ρ` is NaN if `P` has no Cholesky factor,
+/// `None` if the factor cannot be inverted.
+pub fn linear_norms(problem: &Problem, set: &CertifiedSet) -> Option<(f64, f64)> {
+    let d = &problem.discrete;
+    let p = &set.x_inv;
+    let center = DVector::from_column_slice(&set.center);
+    let ubar = DVector::from_column_slice(&set.input);
+    let a_cl = &d.a + &d.b * &set.k;
+    let r = &d.a * &center + &d.b * &ubar + DVector::from_column_slice(&d.c) - &center;
+    let r_p = (r.transpose() * p * &r)[(0, 0)].max(0.0).sqrt();
+    let rho = match nalgebra::Cholesky::new(p.clone()) {
+        Some(chol) => {
+            // λ_max(L⁻¹ A_clᵀ P A_cl L⁻ᵀ) = ρ²
+            let linv = chol.l().try_inverse()?;
+            let t = &linv * a_cl.transpose() * p * &a_cl * linv.transpose();
+            max_eig(&t).max(0.0).sqrt()
+        }
+        None => f64::NAN,
+    };
+    Some((rho, r_p))
+}
+
+/// The relative slack a linear claim leaves above `ρ²`, so that `μ` stays
+/// small: `η ≈ 10⁻⁶` makes `μ ≈ 2·10⁶ ‖r‖²_P`, and `‖r‖_P` is rounding.
+const LINEAR_SLACK: f64 = 1e-6;
+
+/// The claim synthesis makes for a linear set, or `None` if `ρ` leaves no
+/// room below 1.
+pub fn linear_claim(rho: f64, r_p: f64) -> Option<Contraction> {
+    let rho2 = rho * rho;
+    let lambda = rho2 + LINEAR_SLACK * (1.0 - rho2) + 2.0 * MIN_MARGIN;
+    if !(lambda < 1.0 && r_p.is_finite()) {
+        return None;
+    }
+    let mu = 2.0 * linear_mu_needed(lambda, rho2, r_p);
+    Some(Contraction {
+        lambda,
+        mu,
+        sos: None,
+    })
+}
+
+/// The `μ` a linear claim with this `λ` needs: `(1 + 1/η)‖r‖²_P` with
+/// `(1 + η)ρ² = λ − MIN_MARGIN` (and `‖r‖²_P` for a dead-beat law).
+fn linear_mu_needed(lambda: f64, rho2: f64, r_p: f64) -> f64 {
+    if rho2 == 0.0 {
+        return r_p * r_p;
+    }
+    let eta = (lambda - MIN_MARGIN) / rho2 - 1.0;
+    (1.0 + 1.0 / eta) * r_p * r_p
+}
+
+/// The margin of a linear claim: positive beyond [`MIN_MARGIN`] when it
+/// holds (see the module documentation).
+pub fn linear_margin(c: &Contraction, rho: f64, r_p: f64) -> f64 {
+    if c.sos.is_some() || !(c.lambda.is_finite() && c.mu >= 0.0 && c.mu.is_finite()) {
+        return f64::NAN;
+    }
+    let rho2 = rho * rho;
+    let room = c.lambda - MIN_MARGIN - rho2;
+    if !(room > 0.0) {
+        return room;
+    }
+    let short = c.mu - linear_mu_needed(c.lambda, rho2, r_p);
+    if !(short >= 0.0) {
+        return short.min(0.0);
+    }
+    room.min(1.0 - c.lambda)
+}
+
+/// `λ·δᵀPδ + μ − V(δ⁺)` with tracked rounding, `δ⁺` the map `next`.
+pub fn polynomial(next: &[Tracked], p: &DMatrix<f64>, lambda: f64, mu: f64) -> Tracked {
+    let n = p.nrows();
+    let mut v = Tracked::constant(n, 0.0);
+    for i in 0..n {
+        for j in 0..n {
+            if p[(i, j)] != 0.0 {
+                v = v.add(&next[i].mul(&next[j]).scale(p[(i, j)]));
+            }
+        }
+    }
+    let quad = Tracked::constant(n, 1.0).sub(&Tracked::exact(&sos::h_poly(p)));
+    quad.scale(lambda).add(&Tracked::constant(n, mu)).sub(&v)
+}
+
+/// The exact closed-loop map of a set of polynomial dynamics, in `δ`.
+pub fn next_of(map: &mpcbf_dsl::model::ControlAffine, set: &CertifiedSet) -> Vec<Tracked> {
+    let law = closed_loop::law(&set.k, set.law.as_deref());
+    closed_loop::deviation_map(map, &set.center, &set.input, &law)
+}
+
+/// The margin of a polynomial claim (its SOS certificate, [`sos::proven_margin`]).
+pub fn polynomial_margin(
+    c: &Contraction,
+    map: &mpcbf_dsl::model::ControlAffine,
+    set: &CertifiedSet,
+) -> f64 {
+    let Some(cert) = &c.sos else {
+        return f64::NAN;
+    };
+    if !(c.lambda < 1.0 && c.lambda.is_finite() && c.mu >= 0.0 && c.mu.is_finite()) {
+        return f64::NAN;
+    }
+    let q = polynomial(&next_of(map, set), &set.x_inv, c.lambda, c.mu);
+    let d = sos::degree_for(q.value.degree());
+    sos::proven_margin(&q, &set.x_inv, &cert.s_factor, &cert.gram, d, MIN_MARGIN)
+        .min(1.0 - c.lambda)
+}
+
+/// The verified rate of a set's claim, `Ok(None)` without one, `Err` with
+/// the failed margin.
+pub fn verify(
+    problem: &Problem,
+    set: &CertifiedSet,
+    rho_r: Option<(f64, f64)>,
+) -> Result<Option<Rate>, f64> {
+    let Some(c) = &set.contraction else {
+        return Ok(None);
+    };
+    let margin = match (&problem.polynomial, rho_r) {
+        (Some(poly), _) => polynomial_margin(c, &poly.discrete, set),
+        (None, Some((rho, r_p))) => linear_margin(c, rho, r_p),
+        (None, None) => f64::NAN,
+    };
+    if margin > MIN_MARGIN {
+        Ok(Some(Rate {
+            lambda: c.lambda,
+            mu: c.mu,
+            margin,
+        }))
+    } else {
+        Err(margin)
+    }
+}
