@@ -177,6 +177,9 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
             }
         );
     }
+    for (name, why) in &p.auto_skipped {
+        let _ = writeln!(s, "    {name} left out: {why}");
+    }
     let goal = match &p.mpc.goal_fixed_point {
         Some(name) => format!("{name} {}", vec(&p.mpc.goal)),
         None => vec(&p.mpc.goal),
@@ -232,10 +235,14 @@ const ARRIVAL_LEVEL: f64 = 0.01;
 
 /// A set's verified contraction claim and the arrival bound it implies
 /// (docs/certificate.md, "Contraction").
-fn contraction(set: &mpcbf_codegen::certificate::CertifiedSet) -> String {
+fn contraction(set: &mpcbf_codegen::certificate::CertifiedSet, format: u32) -> String {
     let Some(c) = &set.contraction else {
-        return "none claimed (a format 2 certificate: `mpcbf-gen synth SPEC --write` adds it)"
-            .to_string();
+        return if format < mpcbf_codegen::certificate::CERTIFICATE_FORMAT {
+            "none claimed (an older certificate: `mpcbf-gen synth SPEC --write` adds it)"
+        } else {
+            "none proven (no rate below 1 verified for the law)"
+        }
+        .to_string();
     };
     let within = match c.steps_within(ARRIVAL_LEVEL) {
         Some(t) => {
@@ -292,7 +299,11 @@ pub fn certificate_summary(c: &Compiled) -> String {
             vec(&m.inputs),
             vec(&m.safe_set)
         );
-        let _ = writeln!(s, "    contraction {}", contraction(set));
+        let _ = writeln!(
+            s,
+            "    contraction {}",
+            contraction(set, cert.format_version)
+        );
         if let Some(rb) = &m.robust {
             let _ = writeln!(
                 s,

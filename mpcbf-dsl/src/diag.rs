@@ -94,7 +94,7 @@ codes! {
     DuplicateFixedPoint = "E0603": "the same fixed point given twice",
     GoalUnsafe = "E0604": "a goal outside the safe set",
     GoalNotEquilibrium = "E0605": "a goal that is not an equilibrium for any admissible input",
-    AutoPoints = "E0606": "an `auto` fixed-point entry that cannot place points (unknown form, unbounded or degenerate equilibrium manifold, polynomial dynamics)",
+    AutoPoints = "E0606": "an `auto` fixed-point entry that cannot place points (unknown form, unbounded or degenerate equilibrium manifold, polynomial dynamics without a base equilibrium)",
     NotAState = "E0701": "a safe-set polynomial that uses a name that is not a state",
     Degree = "E0702": "a polynomial of a degree that is not supported",
     NotPolynomial = "E0703": "an expression that is not a polynomial",

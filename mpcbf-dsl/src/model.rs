@@ -68,6 +68,12 @@ pub struct Problem {
     /// are then reported without a location.
     #[serde(skip)]
     pub source: SourceMap,
+    /// `auto` grid points of polynomial dynamics left out, with why: where
+    /// Newton's method found no equilibrium, its matrix was singular, or
+    /// the equilibrium input is not admissible. Reported by `check`; not
+    /// part of the JSON model.
+    #[serde(skip)]
+    pub auto_skipped: Vec<(String, String)>,
 }
 
 /// The spec's text and the spans of the parts that synthesis, routing and

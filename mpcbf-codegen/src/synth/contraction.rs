@@ -17,9 +17,12 @@ use crate::verify::{self, MIN_MARGIN};
 /// often does better near the center and worse at the boundary.
 const POLY_RATES: [f64; 9] = [0.5, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999];
 
-/// `μ` of a polynomial claim: the Gram matrix's room at the center. Then
-/// `{V ≤ ε}` is reached for every `ε > μ/(1 − λ)`, `5·10⁻⁵` at `λ = 0.98`.
-const POLY_MU: f64 = 1e-6;
+/// The `μ` a polynomial claim tries at each rate, smallest first: the Gram
+/// matrix's room at the center, which the proof needs above `MIN_MARGIN`
+/// (on the unstable plant of `validate::auto_poly`'s tests `10⁻⁶` leaves
+/// `10⁻⁹`, `10⁻⁴` leaves `10⁻⁷`). `{V ≤ ε}` is then reached for every
+/// `ε > μ/(1 − λ)`: `5·10⁻⁵` at `λ = 0.98` and `μ = 10⁻⁶`.
+const POLY_MUS: [f64; 3] = [1e-6, 1e-5, 1e-4];
 
 /// The claim synthesis makes for a set: closed form for linear dynamics,
 /// an SOS certificate for polynomial ones (needs the solver); `None` where
@@ -33,14 +36,17 @@ pub fn claim(problem: &Problem, set: &CertifiedSet) -> Option<Contraction> {
         }
         Some(poly) => {
             let next = next_of(&poly.discrete, set);
-            POLY_RATES.iter().find_map(|&lambda| {
-                let q = polynomial(&next, &set.x_inv, lambda, POLY_MU);
+            let rates = POLY_RATES
+                .iter()
+                .flat_map(|&l| POLY_MUS.iter().map(move |&m| (l, m)));
+            rates.into_iter().find_map(|(lambda, mu)| {
+                let q = polynomial(&next, &set.x_inv, lambda, mu);
                 let d = sos::degree_for(q.value.degree());
                 let (s_factor, gram, _) =
                     super::sos_sdp::certificate_of_degree(&q.value, &set.x_inv, d)?;
                 let c = Contraction {
                     lambda,
-                    mu: POLY_MU,
+                    mu,
                     sos: Some(Sos { s_factor, gram }),
                 };
                 (polynomial_margin(&c, &poly.discrete, set) > MIN_MARGIN).then_some(c)

@@ -3,7 +3,9 @@
 //! `{x̄ : x̄ = A_d x̄ + B_d ū + c_d for some ū}` inside the safe set
 //! (docs/routing.md).
 //!
-//! The manifold is affine for matrix dynamics. Its state directions are
+//! For polynomial dynamics the manifold is curved: `auto_poly` picks its
+//! free states at a base equilibrium and solves each grid point by Newton.
+//! For matrix dynamics it is affine. Its state directions are
 //! parametrized by `r` of the states (the *free* states, chosen by pivoting
 //! in state order, so `px, py` for a point mass), each bounded by a
 //! one-variable linear constraint of the safe set (`-wall <= px <= wall`).
@@ -66,22 +68,66 @@ pub(crate) fn auto_points(
             return None;
         }
     };
-    if d.polynomial.is_some() {
-        cx.error(fail(
-            "`auto` fixed points need matrix dynamics".into(),
-            "polynomial dynamics",
-            "the equilibrium manifold of polynomial dynamics is not affine; name the fixed points instead",
-        ));
-        return None;
-    }
-    let n = names.states.len();
-    let Some(manifold) = Manifold::of(d, n) else {
-        cx.error(fail(
-            "the equilibrium manifold could not be computed".into(),
-            "numerically singular",
-            "name the fixed points instead",
-        ));
-        return None;
+    // Matrix dynamics: an affine manifold. Polynomial dynamics: a curved one,
+    // solved point by point from a base equilibrium (`auto_poly`).
+    let curved = match &d.polynomial {
+        None => None,
+        Some(poly) => {
+            let n = names.states.len();
+            let base = match named.first() {
+                Some(p) => Some((p.state.clone(), p.input.clone())),
+                None => {
+                    let zero = vec![0.0; n];
+                    equilibrium(
+                        d,
+                        bounds,
+                        names,
+                        &zero,
+                        e.value.span,
+                        "the origin",
+                        Code::AutoPoints,
+                    )
+                    .ok()
+                    .map(|(u, _, _)| (zero, u))
+                }
+            };
+            let Some((x0, u0)) = base else {
+                cx.error(fail(
+                    "`auto` fixed points of polynomial dynamics need an equilibrium to start from"
+                        .into(),
+                    "no named fixed point, and the origin is not an equilibrium",
+                    "name one fixed point; the grid is solved outward from the first named one",
+                ));
+                return None;
+            };
+            let Some(free) = super::auto_poly::free_states(&poly.discrete, &x0, &u0) else {
+                cx.error(fail(
+                    "the equilibrium manifold could not be computed".into(),
+                    "numerically singular",
+                    "name the fixed points instead",
+                ));
+                return None;
+            };
+            Some((&poly.discrete, free, x0, u0))
+        }
+    };
+    let manifold = match &curved {
+        Some((_, free, x0, _)) => Manifold {
+            x_p: DVector::from_column_slice(x0),
+            basis: DMatrix::zeros(x0.len(), 0),
+            free: free.clone(),
+        },
+        None => match Manifold::of(d, names.states.len()) {
+            Some(m) => m,
+            None => {
+                cx.error(fail(
+                    "the equilibrium manifold could not be computed".into(),
+                    "numerically singular",
+                    "name the fixed points instead",
+                ));
+                return None;
+            }
+        },
     };
     let r = manifold.free.len();
     if r == 0 {
@@ -136,6 +182,8 @@ pub(crate) fn auto_points(
         return None;
     }
     let mut out = Vec::new();
+    // Polynomial dynamics: each grid point's equilibrium, for continuation.
+    let mut solved: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; total];
     for flat in 0..total {
         // Row-major over the free states: the last one varies fastest.
         let mut idx = vec![0; r];
@@ -145,7 +193,40 @@ pub(crate) fn auto_points(
             rest /= a.len();
         }
         let theta: Vec<f64> = idx.iter().zip(&axes).map(|(&i, a)| a[i]).collect();
-        let x = manifold.point(&theta);
+        let name = format!(
+            "auto_{}",
+            idx.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join("_")
+        );
+        let x = match &curved {
+            None => manifold.point(&theta),
+            Some((map, free, x0, u0)) => {
+                // Start from the nearest solved neighbour: one step back
+                // along the last axis, else along an earlier one, else the
+                // base equilibrium.
+                let mut stride = 1;
+                let mut start = None;
+                for k in (0..r).rev() {
+                    if start.is_none() && idx[k] > 0 {
+                        start = solved[flat - stride].as_ref();
+                    }
+                    stride *= axes[k].len();
+                }
+                let (xs, us) = start.map_or((x0, u0), |(x, u)| (x, u));
+                match super::auto_poly::solve(map, free, &theta, xs, us) {
+                    Ok(p) => {
+                        solved[flat] = Some(p.clone());
+                        p.0
+                    }
+                    Err(why) => {
+                        cx.skipped.push((name, why.describe().to_string()));
+                        continue;
+                    }
+                }
+            }
+        };
         let near_named = named.iter().any(|p| {
             manifold
                 .free
@@ -162,18 +243,15 @@ pub(crate) fn auto_points(
         {
             continue;
         }
-        let name = format!(
-            "auto_{}",
-            idx.iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join("_")
-        );
         // A point whose equilibrium input is not admissible is off the
         // usable manifold, not an error: it is left out.
         let Ok((input, residual, active_bounds)) =
             equilibrium(d, bounds, names, &x, e.value.span, &name, Code::AutoPoints)
         else {
+            if curved.is_some() {
+                cx.skipped
+                    .push((name, "no admissible equilibrium input".to_string()));
+            }
             continue;
         };
         out.push(FixedPoint {
@@ -332,7 +410,7 @@ impl Manifold {
 /// elimination on its rows with pivots chosen in state order (the first
 /// state whose row is independent of those before it), so the choice is
 /// deterministic and prefers the first states.
-fn pivots(basis: &DMatrix<f64>) -> Vec<usize> {
+pub(super) fn pivots(basis: &DMatrix<f64>) -> Vec<usize> {
     let (n, k) = basis.shape();
     let mut rows: Vec<DVector<f64>> = Vec::new();
     let mut free = Vec::new();

@@ -6,6 +6,7 @@
 //! a cascade.
 
 mod auto;
+mod auto_poly;
 mod blocks;
 mod disturbance;
 mod dynamics;
@@ -35,6 +36,8 @@ pub const MAX_HORIZON: usize = 10_000;
 pub(crate) struct Ctx<'a> {
     pub source: &'a str,
     pub errors: Vec<Diagnostic>,
+    /// `auto` grid points left out, with why (polynomial dynamics).
+    pub skipped: Vec<(String, String)>,
 }
 
 impl Ctx<'_> {
@@ -92,6 +95,7 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
     let mut cx = Ctx {
         source,
         errors: Vec::new(),
+        skipped: Vec::new(),
     };
     let sections = blocks::Sections::collect(&mut cx, spec);
     let names = names::resolve(&mut cx, spec, &sections);
@@ -159,10 +163,13 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
             mpc: mpc?,
             scenarios: scenarios?,
             source: SourceMap::default(),
+            auto_skipped: Vec::new(),
         })
     });
+    let skipped = std::mem::take(&mut cx.skipped);
     let problem = problem.map(|mut p| {
         p.source = source_map(&sections, &p, source);
+        p.auto_skipped = skipped;
         p
     });
 
