@@ -229,14 +229,10 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
     s
 }
 
-/// The radius, in the set's own metric, that the arrival bound is quoted
-/// for: `V ≤ 0.01`, a tenth of the set's size.
-const ARRIVAL_LEVEL: f64 = 0.01;
-
-/// A set's verified contraction claim and the arrival bound it implies
+/// A set's contraction claim as verified, and the arrival bound it implies
 /// (docs/certificate.md, "Contraction").
-fn contraction(set: &mpcbf_codegen::certificate::CertifiedSet, format: u32) -> String {
-    let Some(c) = &set.contraction else {
+fn contraction(facts: &mpcbf_codegen::certificate::SetFacts, format: u32) -> String {
+    let Some(r) = &facts.contraction else {
         return if format < mpcbf_codegen::certificate::CERTIFICATE_FORMAT {
             "none claimed (an older certificate: `mpcbf-gen synth SPEC --write` adds it)"
         } else {
@@ -244,17 +240,7 @@ fn contraction(set: &mpcbf_codegen::certificate::CertifiedSet, format: u32) -> S
         }
         .to_string();
     };
-    let within = match c.steps_within(ARRIVAL_LEVEL) {
-        Some(t) => {
-            format!("the law reaches V ≤ {ARRIVAL_LEVEL} from anywhere in the set within {t} steps")
-        }
-        None => format!("no bound to V ≤ {ARRIVAL_LEVEL}"),
-    };
-    format!(
-        "V(δ⁺) ≤ λ·V(δ) + μ, λ = {}, μ = {}: {within}",
-        num(c.lambda),
-        num(c.mu)
-    )
+    r.describe()
 }
 
 /// The summary `mpcbf-gen synth` prints.
@@ -302,7 +288,7 @@ pub fn certificate_summary(c: &Compiled) -> String {
         let _ = writeln!(
             s,
             "    contraction {}",
-            contraction(set, cert.format_version)
+            contraction(facts, cert.format_version)
         );
         if let Some(rb) = &m.robust {
             let _ = writeln!(

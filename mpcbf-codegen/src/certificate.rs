@@ -240,6 +240,32 @@ pub struct Rate {
     pub margin: f64,
 }
 
+impl Rate {
+    /// [`Contraction::steps_within`] of the verified claim.
+    pub fn steps_within(&self, eps: f64) -> Option<usize> {
+        Contraction {
+            lambda: self.lambda,
+            mu: self.mu,
+            sos: None,
+        }
+        .steps_within(eps)
+    }
+
+    /// One line for generated docs and reports: the claim and the steps the
+    /// law needs to reach `V ≤ 0.01`, a tenth of the set's size.
+    pub fn describe(&self) -> String {
+        let within = match self.steps_within(0.01) {
+            Some(t) => format!("reaches V ≤ 0.01 within {t} steps"),
+            None => "no bound to V ≤ 0.01".to_string(),
+        };
+        format!(
+            "V(δ⁺) ≤ λ·V(δ) + μ with λ = {}, μ = {}: the law {within}",
+            crate::display::num(self.lambda),
+            crate::display::num(self.mu)
+        )
+    }
+}
+
 /// The certificate of one spec.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Certificate {

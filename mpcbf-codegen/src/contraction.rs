@@ -138,14 +138,26 @@ pub fn polynomial_margin(
 }
 
 /// The verified rate of a set's claim, `Ok(None)` without one, `Err` with
-/// the failed margin.
+/// the failed margin. A linear set without a stored claim (an older
+/// certificate) gets the one synthesis would make, derived from `ρ` and
+/// `‖r‖_P` like everything else verification reports, so the same `P` and
+/// `K` give the same rate whatever layout they were stored in.
 pub fn verify(
     problem: &Problem,
     set: &CertifiedSet,
     rho_r: Option<(f64, f64)>,
 ) -> Result<Option<Rate>, f64> {
-    let Some(c) = &set.contraction else {
-        return Ok(None);
+    let derived;
+    let c = match (&set.contraction, &problem.polynomial, rho_r) {
+        (Some(c), _, _) => c,
+        (None, None, Some((rho, r_p))) => match linear_claim(rho, r_p) {
+            Some(c) => {
+                derived = c;
+                &derived
+            }
+            None => return Ok(None),
+        },
+        (None, _, _) => return Ok(None),
     };
     let margin = match (&problem.polynomial, rho_r) {
         (Some(poly), _) => polynomial_margin(c, &poly.discrete, set),
@@ -158,6 +170,9 @@ pub fn verify(
             mu: c.mu,
             margin,
         }))
+    } else if set.contraction.is_none() {
+        // A derived claim that does not verify is no claim, not a failure.
+        Ok(None)
     } else {
         Err(margin)
     }

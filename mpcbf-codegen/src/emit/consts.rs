@@ -133,8 +133,12 @@ pub(super) fn sets(l: &Lowered) -> (TokenStream, Vec<TokenStream>) {
             vec(&set.facts.semi_axes)
         );
         let doc_k = format!(
-            " Local law `u = ū + K (x − x̄)` of set {j} (`{}`), {m}×{n} row-major.",
-            set.fixed_point
+            " Local law `u = ū + K (x − x̄)` of set {j} (`{}`), {m}×{n} row-major. {}.",
+            set.fixed_point,
+            match &set.facts.contraction {
+                Some(r) => format!("Contraction: {}", r.describe()),
+                None => "No contraction claim".to_string(),
+            }
         );
         set_consts.push(quote! {
             #[doc = #doc_c]

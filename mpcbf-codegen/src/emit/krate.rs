@@ -153,12 +153,20 @@ fn readme(l: &Lowered, spec_label: &str) -> String {
         l.dims.nu
     ));
     s.push_str("## Certificate\n\nEvery terminal set was verified without the SDP solver on the discretized model (`certificate.json`):\n\n");
-    s.push_str("| set | center | ū | volume | semi-axes | invariance margin | min safe-set margin |\n|---|---|---|---|---|---|---|\n");
+    s.push_str("| set | center | ū | volume | semi-axes | invariance margin | min safe-set margin | contraction λ | steps to V ≤ 0.01 |\n|---|---|---|---|---|---|---|---|---|\n");
     for set in &l.sets {
         let m = &set.facts.margins;
         let min_safe = m.safe_set.iter().copied().fold(f64::INFINITY, f64::min);
+        let (lambda, steps) = match &set.facts.contraction {
+            Some(r) => (
+                num(r.lambda),
+                r.steps_within(0.01)
+                    .map_or("none".to_string(), |t| t.to_string()),
+            ),
+            None => ("none".to_string(), "none".to_string()),
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {lambda} | {steps} |\n",
             set.fixed_point,
             vec(&set.center),
             vec(&set.input),
@@ -168,6 +176,7 @@ fn readme(l: &Lowered, spec_label: &str) -> String {
             num(min_safe)
         ));
     }
+    s.push_str("\nThe contraction columns: each local law satisfies `V(δ⁺) ≤ λ·V(δ) + μ` on its set (`V(δ) = (x − x̄)ᵀP(x − x̄)`), verified from the certificate, so from anywhere in the set the law alone reaches `V ≤ 0.01` within the steps given.\n");
     s.push_str("\nEach step applies a plan only after rolling it out on the exact model and checking every input bound, every safe-set constraint and the terminal set; otherwise the Theorem 1 fallback. The returned `Status` says which.\n");
     s
 }
