@@ -59,8 +59,8 @@ pub fn deviation_map(
         .collect()
 }
 
-/// `q(δ) = 1 − δ⁺ᵀ P δ⁺`.
-pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
+/// `V(δ⁺) = δ⁺ᵀ P δ⁺`, with tracked rounding.
+pub fn value_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
     let n = p.nrows();
     let mut v = Tracked::constant(n, 0.0);
     for i in 0..n {
@@ -70,7 +70,12 @@ pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
             }
         }
     }
-    Tracked::constant(n, 1.0).sub(&v)
+    v
+}
+
+/// `q(δ) = 1 − δ⁺ᵀ P δ⁺`.
+pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
+    Tracked::constant(p.nrows(), 1.0).sub(&value_polynomial(next, p))
 }
 
 /// The polynomials that must be non-negative on the set for the law to

@@ -27,10 +27,21 @@ use crate::rigor::Tracked;
 use crate::sos;
 use crate::synth_linalg::max_eig;
 
-/// `ρ = ‖A_cl‖_P` and `‖r‖_P` of a set of linear dynamics, `A_cl = A + BK`
-/// and `r = A x̄ + B ū + c − x̄`; `ρ` is NaN if `P` has no Cholesky factor,
-/// `None` if the factor cannot be inverted.
-pub fn linear_norms(problem: &Problem, set: &CertifiedSet) -> Option<(f64, f64)> {
+/// A linear set's closed loop `δ⁺ = r + A_cl δ` and its norms in `P`.
+pub struct LinearLoop {
+    /// `A_cl = A + BK`.
+    pub a_cl: DMatrix<f64>,
+    /// The equilibrium's residual `r = A x̄ + B ū + c − x̄`.
+    pub residual: DVector<f64>,
+    /// `ρ = ‖A_cl‖_P`; NaN if `P` has no Cholesky factor.
+    pub rho: f64,
+    /// `‖r‖_P`.
+    pub r_p: f64,
+}
+
+/// The closed loop of a set of linear dynamics, `None` if the Cholesky
+/// factor of `P` cannot be inverted.
+pub fn linear_loop(problem: &Problem, set: &CertifiedSet) -> Option<LinearLoop> {
     let d = &problem.discrete;
     let p = &set.x_inv;
     let center = DVector::from_column_slice(&set.center);
@@ -47,7 +58,12 @@ pub fn linear_norms(problem: &Problem, set: &CertifiedSet) -> Option<(f64, f64)>
         }
         None => f64::NAN,
     };
-    Some((rho, r_p))
+    Some(LinearLoop {
+        a_cl,
+        residual: r,
+        rho,
+        r_p,
+    })
 }
 
 /// The relative slack a linear claim leaves above `ρ²`, so that `μ` stays
@@ -101,14 +117,7 @@ pub fn linear_margin(c: &Contraction, rho: f64, r_p: f64) -> f64 {
 /// `λ·δᵀPδ + μ − V(δ⁺)` with tracked rounding, `δ⁺` the map `next`.
 pub fn polynomial(next: &[Tracked], p: &DMatrix<f64>, lambda: f64, mu: f64) -> Tracked {
     let n = p.nrows();
-    let mut v = Tracked::constant(n, 0.0);
-    for i in 0..n {
-        for j in 0..n {
-            if p[(i, j)] != 0.0 {
-                v = v.add(&next[i].mul(&next[j]).scale(p[(i, j)]));
-            }
-        }
-    }
+    let v = closed_loop::value_polynomial(next, p);
     let quad = Tracked::constant(n, 1.0).sub(&Tracked::exact(&sos::h_poly(p)));
     quad.scale(lambda).add(&Tracked::constant(n, mu)).sub(&v)
 }

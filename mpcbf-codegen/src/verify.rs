@@ -293,7 +293,6 @@ pub fn verify_set(
         return Err(vec![fail(Condition::InverseMismatch, None)]);
     }
     let mut failures = Vec::new();
-    let center = DVector::from_column_slice(&set.center);
     let ubar = DVector::from_column_slice(&set.input);
 
     // Polynomial dynamics: invariance and, for a polynomial law, the inputs
@@ -320,10 +319,13 @@ pub fn verify_set(
     // Invariance of the exact discretized model under u = ū + K δ:
     // δ⁺ = r + A_cl δ with the equilibrium residual r, so the set maps into
     // itself when ρ + ‖r‖_P ≤ 1, ρ the contraction of A_cl in the P-norm.
-    let d = &problem.discrete;
-    let a_cl = &d.a + &d.b * &set.k;
-    let r = &d.a * &center + &d.b * &ubar + DVector::from_column_slice(&d.c) - &center;
-    let Some((rho, r_p)) = contraction::linear_norms(problem, set) else {
+    let Some(contraction::LinearLoop {
+        a_cl,
+        residual: r,
+        rho,
+        r_p,
+    }) = contraction::linear_loop(problem, set)
+    else {
         return Err(vec![fail(Condition::SingularFactor, None)]);
     };
     let invariance = 1.0 - rho - r_p;

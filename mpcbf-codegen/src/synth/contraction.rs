@@ -6,7 +6,7 @@ use mpcbf_dsl::Problem;
 
 use crate::certificate::{Certificate, CertifiedSet, Contraction, Sos, Verified};
 use crate::contraction::{
-    linear_claim, linear_margin, linear_norms, next_of, polynomial, polynomial_margin,
+    linear_claim, linear_loop, linear_margin, next_of, polynomial, polynomial_margin,
 };
 use crate::sos;
 use crate::verify::{self, MIN_MARGIN};
@@ -30,9 +30,9 @@ const POLY_MUS: [f64; 3] = [1e-6, 1e-5, 1e-4];
 pub fn claim(problem: &Problem, set: &CertifiedSet) -> Option<Contraction> {
     match &problem.polynomial {
         None => {
-            let (rho, r_p) = linear_norms(problem, set)?;
-            let c = linear_claim(rho, r_p)?;
-            (linear_margin(&c, rho, r_p) > MIN_MARGIN).then_some(c)
+            let l = linear_loop(problem, set)?;
+            let c = linear_claim(l.rho, l.r_p)?;
+            (linear_margin(&c, l.rho, l.r_p) > MIN_MARGIN).then_some(c)
         }
         Some(poly) => {
             let next = next_of(&poly.discrete, set);
