@@ -68,22 +68,35 @@ pub(crate) fn auto_points(
             return None;
         }
     };
+    let unsolvable = || {
+        fail(
+            "the equilibrium manifold could not be computed".into(),
+            "numerically singular",
+            "name the fixed points instead",
+        )
+    };
     // Matrix dynamics: an affine manifold. Polynomial dynamics: a curved one,
     // solved point by point from a base equilibrium (`auto_poly`).
-    let curved = match &d.polynomial {
-        None => None,
+    let grid = match &d.polynomial {
+        None => match Manifold::of(d, names.states.len()) {
+            Some(m) => Grid::Affine(m),
+            None => {
+                cx.error(unsolvable());
+                return None;
+            }
+        },
         Some(poly) => {
-            let n = names.states.len();
             let base = match named.first() {
                 Some(p) => Some((p.state.clone(), p.input.clone())),
                 None => {
-                    let zero = vec![0.0; n];
+                    let zero = vec![0.0; names.states.len()];
+                    let span = e.value.span;
                     equilibrium(
                         d,
                         bounds,
                         names,
                         &zero,
-                        e.value.span,
+                        span,
                         "the origin",
                         Code::AutoPoints,
                     )
@@ -101,35 +114,19 @@ pub(crate) fn auto_points(
                 return None;
             };
             let Some(free) = super::auto_poly::free_states(&poly.discrete, &x0, &u0) else {
-                cx.error(fail(
-                    "the equilibrium manifold could not be computed".into(),
-                    "numerically singular",
-                    "name the fixed points instead",
-                ));
+                cx.error(unsolvable());
                 return None;
             };
-            Some((&poly.discrete, free, x0, u0))
+            Grid::Curved {
+                map: &poly.discrete,
+                free,
+                x0,
+                u0,
+            }
         }
     };
-    let manifold = match &curved {
-        Some((_, free, x0, _)) => Manifold {
-            x_p: DVector::from_column_slice(x0),
-            basis: DMatrix::zeros(x0.len(), 0),
-            free: free.clone(),
-        },
-        None => match Manifold::of(d, names.states.len()) {
-            Some(m) => m,
-            None => {
-                cx.error(fail(
-                    "the equilibrium manifold could not be computed".into(),
-                    "numerically singular",
-                    "name the fixed points instead",
-                ));
-                return None;
-            }
-        },
-    };
-    let r = manifold.free.len();
+    let free = grid.free();
+    let r = free.len();
     if r == 0 {
         cx.error(fail(
             "the model has a single equilibrium state, so there is nothing to place".into(),
@@ -147,7 +144,7 @@ pub(crate) fn auto_points(
         return None;
     }
     let mut ranges = Vec::new();
-    for &i in &manifold.free {
+    for &i in free {
         match box_bounds(safe, i) {
             Some((lo, hi)) if lo < hi => ranges.push((lo, hi)),
             _ => {
@@ -200,9 +197,9 @@ pub(crate) fn auto_points(
                 .collect::<Vec<_>>()
                 .join("_")
         );
-        let x = match &curved {
-            None => manifold.point(&theta),
-            Some((map, free, x0, u0)) => {
+        let x = match &grid {
+            Grid::Affine(manifold) => manifold.point(&theta),
+            Grid::Curved { map, free, x0, u0 } => {
                 // Start from the nearest solved neighbour: one step back
                 // along the last axis, else along an earlier one, else the
                 // base equilibrium.
@@ -228,9 +225,7 @@ pub(crate) fn auto_points(
             }
         };
         let near_named = named.iter().any(|p| {
-            manifold
-                .free
-                .iter()
+            free.iter()
                 .zip(&theta)
                 .all(|(&i, t)| (p.state[i] - t).abs() < 0.5 * spacing)
         });
@@ -248,7 +243,7 @@ pub(crate) fn auto_points(
         let Ok((input, residual, active_bounds)) =
             equilibrium(d, bounds, names, &x, e.value.span, &name, Code::AutoPoints)
         else {
-            if curved.is_some() {
+            if matches!(grid, Grid::Curved { .. }) {
                 cx.skipped
                     .push((name, "no admissible equilibrium input".to_string()));
             }
@@ -331,6 +326,30 @@ fn box_bounds(safe: &[SafeConstraint], i: usize) -> Option<(f64, f64)> {
         }
     }
     (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+}
+
+/// Where the grid's points come from.
+enum Grid<'a> {
+    /// Matrix dynamics: each point completed on the affine manifold.
+    Affine(Manifold),
+    /// Polynomial dynamics: each point solved by Newton from a base
+    /// equilibrium `(x0, u0)` or a solved neighbour (`auto_poly`).
+    Curved {
+        map: &'a crate::model::ControlAffine,
+        free: Vec<usize>,
+        x0: Vec<f64>,
+        u0: Vec<f64>,
+    },
+}
+
+impl Grid<'_> {
+    /// The free states, in increasing order.
+    fn free(&self) -> &[usize] {
+        match self {
+            Grid::Affine(m) => &m.free,
+            Grid::Curved { free, .. } => free,
+        }
+    }
 }
 
 /// The affine equilibrium manifold's state part, `x = x_p + N α`.
