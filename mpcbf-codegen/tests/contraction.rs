@@ -3,28 +3,13 @@
 //! `V(δ⁺) ≤ λV(δ) + μ` holds on every set; a claim beyond what the law
 //! does is refused; and the arrival bound is what the claim implies.
 
-use std::path::{Path, PathBuf};
-
 use mpcbf_codegen::certificate::{Certificate, CertifiedSet, Contraction};
 use mpcbf_codegen::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::DVector;
-use rand::{Rng, SeedableRng};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the crate sits in the workspace")
-        .to_path_buf()
-}
-
-fn load(name: &str) -> (Problem, Certificate) {
-    let spec = root().join(format!("specs/{name}.mpcbf"));
-    let p = mpcbf_dsl::compile(&std::fs::read_to_string(&spec).unwrap(), name).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
-    (p, cert)
-}
+mod common;
+use common::{law_input, load, set_samples};
 
 const SPECS: [&str; 10] = [
     "double_integrator",
@@ -57,33 +42,11 @@ fn step(p: &Problem, x: &[f64], u: &[f64]) -> Vec<f64> {
 /// of the verifier's code.
 fn worst_excess(p: &Problem, set: &CertifiedSet, c: &Contraction, samples: usize) -> f64 {
     let n = p.n();
-    let chol = nalgebra::Cholesky::new(set.x_inv.clone()).unwrap();
-    let l_inv_t = chol.l().try_inverse().unwrap().transpose();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let v = |d: &DVector<f64>| (d.transpose() * &set.x_inv * d)[(0, 0)];
     let mut worst = f64::NEG_INFINITY;
-    for k in 0..samples {
-        let dir = DVector::from_fn(n, |_, _| rng.random::<f64>() * 2.0 - 1.0);
-        if dir.norm() == 0.0 {
-            continue;
-        }
-        let radius = if k % 2 == 0 {
-            1.0
-        } else {
-            rng.random::<f64>().powf(1.0 / n as f64)
-        };
-        let delta = &l_inv_t * (dir.normalize() * radius);
+    for delta in set_samples(set, samples, 7) {
         let x: Vec<f64> = (0..n).map(|i| set.center[i] + delta[i]).collect();
-        let u: Vec<f64> = (0..p.m())
-            .map(|i| {
-                let linear: f64 = (0..n).map(|j| set.k[(i, j)] * delta[j]).sum();
-                let higher = set
-                    .law
-                    .as_ref()
-                    .map_or(0.0, |l| l[i].eval(delta.as_slice()));
-                set.input[i] + linear + higher
-            })
-            .collect();
+        let u = law_input(set, &delta);
         let next = step(p, &x, &u);
         let dn = DVector::from_iterator(n, (0..n).map(|i| next[i] - set.center[i]));
         worst = worst.max(v(&dn) - c.lambda * v(&delta) - c.mu);

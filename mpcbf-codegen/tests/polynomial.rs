@@ -4,28 +4,13 @@
 //! by the gate; and a scalar system's largest invariant interval, known in
 //! closed form, bounds what synthesis finds.
 
-use std::path::{Path, PathBuf};
-
 use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
 use mpcbf_codegen::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
-use rand::{Rng, SeedableRng};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the crate sits in the workspace")
-        .to_path_buf()
-}
-
-fn load(name: &str) -> (Problem, Certificate) {
-    let spec = root().join(format!("specs/{name}.mpcbf"));
-    let p = mpcbf_dsl::compile(&std::fs::read_to_string(&spec).unwrap(), name).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
-    (p, cert)
-}
+mod common;
+use common::{law_input, load, set_samples};
 
 const SPECS: [&str; 2] = ["van_der_pol", "rigid_body"];
 
@@ -49,37 +34,14 @@ struct Sampled {
 fn sampled(p: &Problem, set: &CertifiedSet, samples: usize, seed: u64) -> Sampled {
     let map = &p.polynomial.as_ref().unwrap().discrete;
     let n = p.n();
-    let chol = nalgebra::Cholesky::new(set.x_inv.clone()).unwrap();
-    let l_inv_t = chol.l().try_inverse().unwrap().transpose();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut out = Sampled {
         invariance: f64::INFINITY,
         inputs: f64::INFINITY,
         safe: f64::INFINITY,
     };
-    for k in 0..samples {
-        // A uniform direction; radius 1 for half the samples (the boundary).
-        let dir = DVector::from_fn(n, |_, _| rng.random::<f64>() * 2.0 - 1.0);
-        if dir.norm() == 0.0 {
-            continue;
-        }
-        let radius = if k % 2 == 0 {
-            1.0
-        } else {
-            rng.random::<f64>().powf(1.0 / n as f64)
-        };
-        let delta = &l_inv_t * (dir.normalize() * radius);
+    for delta in set_samples(set, samples, seed) {
         let x: Vec<f64> = (0..n).map(|i| set.center[i] + delta[i]).collect();
-        let u: Vec<f64> = (0..p.m())
-            .map(|i| {
-                let linear: f64 = (0..n).map(|j| set.k[(i, j)] * delta[j]).sum();
-                let higher = set
-                    .law
-                    .as_ref()
-                    .map_or(0.0, |l| l[i].eval(delta.as_slice()));
-                set.input[i] + linear + higher
-            })
-            .collect();
+        let u = law_input(set, &delta);
         let next = map.eval(&x, &u);
         let dn = DVector::from_iterator(n, (0..n).map(|i| next[i] - set.center[i]));
         out.invariance = out
