@@ -440,7 +440,7 @@ pub struct Tiny<const NX: usize, const NU: usize, const HX: usize, const HU: usi
     goal: nalgebra034::SVector<f64, NX>,
     goal_input: nalgebra034::SVector<f64, NU>,
     /// `D`.
-    scale: Vec<f64>,
+    scale: nalgebra034::SVector<f64, NU>,
 }
 
 impl<const NX: usize, const NU: usize, const HX: usize, const HU: usize> Tiny<NX, NU, HX, HU> {
@@ -472,7 +472,7 @@ impl<const NX: usize, const NU: usize, const HX: usize, const HU: usize> Tiny<NX
         use tinympc_rs::{ProjectMultiExt, ProjectSingleExt};
         let u_con = [bounds.time_fixed().constraint_owned()];
         Tiny {
-            scale: qp.scale.clone(),
+            scale: nalgebra034::SVector::from_column_slice(&qp.scale),
             solver,
             u_con,
             goal: nalgebra034::SVector::from_column_slice(&qp.goal),
@@ -480,40 +480,34 @@ impl<const NX: usize, const NU: usize, const HX: usize, const HU: usize> Tiny<NX
         }
     }
 
+    /// TinyMPC's solve from `x0`, in its deviations from the goal.
+    fn run(&mut self, x0: &[f64]) -> tinympc_rs::Solution<'_, f64, NX, NU, HX, HU> {
+        let x = nalgebra034::SVector::<f64, NX>::from_column_slice(x0) - self.goal;
+        self.solver
+            .initial_condition(x)
+            .u_constraints(self.u_con.as_mut())
+            .solve()
+    }
+
     /// Solves from `x0`: the inputs, whether TinyMPC converged, and its
     /// iterations.
     pub fn solve(&mut self, x0: &[f64]) -> (Vec<f64>, bool, usize) {
-        let x = nalgebra034::SVector::<f64, NX>::from_column_slice(x0) - self.goal;
-        let sol = self
-            .solver
-            .initial_condition(x)
-            .u_constraints(self.u_con.as_mut())
-            .solve();
+        let (scale, goal_input) = (self.scale, self.goal_input);
+        let sol = self.run(x0);
         let converged = sol.reason == tinympc_rs::TerminationReason::Converged;
-        let iterations = sol.iterations;
         let u = sol.u_prediction_full();
         let u = u
             .iter()
             .enumerate()
-            .map(|(i, v)| v * self.scale[i % NU] + self.goal_input[i % NU]);
-        (u.collect(), converged, iterations)
+            .map(|(i, v)| v * scale[i % NU] + goal_input[i % NU]);
+        (u.collect(), converged, sol.iterations)
     }
 
     /// The first input only, as a controller applies it.
     #[inline(always)]
     pub fn first(&mut self, x0: &[f64]) -> nalgebra034::SVector<f64, NU> {
-        let x = nalgebra034::SVector::<f64, NX>::from_column_slice(x0) - self.goal;
-        let u = self
-            .solver
-            .initial_condition(x)
-            .u_constraints(self.u_con.as_mut())
-            .solve()
-            .u_now();
-        u.component_mul(&self.scale_vec()) + self.goal_input
-    }
-
-    fn scale_vec(&self) -> nalgebra034::SVector<f64, NU> {
-        nalgebra034::SVector::from_column_slice(&self.scale)
+        let (scale, goal_input) = (self.scale, self.goal_input);
+        self.run(x0).u_now().component_mul(&scale) + goal_input
     }
 }
 
