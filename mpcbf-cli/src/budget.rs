@@ -30,6 +30,18 @@ struct Report {
     max_flops: u64,
     gflops: f64,
     max_step_seconds: f64,
+    /// Per island but the goal's, the route follower's arrival bound in
+    /// steps (docs/routing.md, "Arrival"); empty without a committed
+    /// certificate.
+    arrival: Vec<ArrivalBound>,
+}
+
+/// One island's arrival bound.
+#[derive(Serialize)]
+struct ArrivalBound {
+    island: String,
+    /// `null`: none proven.
+    steps: Option<usize>,
 }
 
 /// Prints the budget of `spec`'s controller at the default settings, with
@@ -44,6 +56,18 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
             cert.get().sets.len()
         });
     let d = dims(&problem, sets);
+    // The arrival bounds come from the island graph, so from a compile of
+    // the committed certificate (no synthesis); without one there are none.
+    let compiled = mpcbf_codegen::compile_committed(spec).ok();
+    let arrival = compiled.as_ref().map_or_else(Vec::new, |c| {
+        (0..c.graph.next.len())
+            .filter(|&j| j != c.graph.goal)
+            .map(|j| ArrivalBound {
+                island: c.lowered.fixed_point(j).to_string(),
+                steps: c.graph.arrival.get(j).and_then(|a| a.reach),
+            })
+            .collect()
+    });
     let settings = Settings::default();
     let nz = nonzeros(&problem);
     let b = budget_sparse(d, &settings, nz);
@@ -67,6 +91,7 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         max_flops: b.max_flops(),
         gflops,
         max_step_seconds: b.max_flops() as f64 / (gflops * 1e9),
+        arrival,
     };
     if json {
         match serde_json::to_string_pretty(&r) {
@@ -116,6 +141,12 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         seconds(r.max_step_seconds),
         gflops
     );
+    if let Some(c) = compiled.filter(|c| c.graph.next.len() > 1) {
+        println!("arrival bounds (route follower, nominal model; docs/routing.md \"Arrival\"):");
+        for line in c.graph.arrival_lines(&c.lowered) {
+            println!("  {line}");
+        }
+    }
     Ok(())
 }
 

@@ -327,9 +327,12 @@ fn graph_summary(l: &mpcbf_codegen::lower::Lowered, g: &mpcbf_codegen::graph::Gr
         name(g.goal)
     );
     for e in &g.edges {
-        let kind = match e.kind {
-            mpcbf_codegen::graph::EdgeKind::Center => "from the center",
-            mpcbf_codegen::graph::EdgeKind::Exit => "from the exit point",
+        let kind = match (e.kind, e.launch) {
+            (mpcbf_codegen::graph::EdgeKind::Center, Some(eps)) => {
+                format!("from the center; launch set V ≤ {}", num(eps))
+            }
+            (mpcbf_codegen::graph::EdgeKind::Center, None) => "from the center".to_string(),
+            (mpcbf_codegen::graph::EdgeKind::Exit, _) => "from the exit point".to_string(),
         };
         let _ = writeln!(
             s,
@@ -342,6 +345,15 @@ fn graph_summary(l: &mpcbf_codegen::lower::Lowered, g: &mpcbf_codegen::graph::Gr
     for j in (0..g.next.len()).filter(|&j| j != g.goal && g.next[j] != mpcbf_runtime::NO_ROUTE) {
         let route: Vec<&str> = g.route(j).into_iter().map(name).collect();
         let _ = writeln!(s, "  route {}", route.join(" → "));
+    }
+    if g.next.len() > 1 {
+        let _ = writeln!(
+            s,
+            "arrival (route follower, nominal model; docs/routing.md \"Arrival\"):"
+        );
+        for line in g.arrival_lines(l) {
+            let _ = writeln!(s, "  {line}");
+        }
     }
     for w in g.warnings(l) {
         let _ = writeln!(s, "warning: {w}");

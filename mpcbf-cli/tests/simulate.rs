@@ -29,6 +29,7 @@ fn mpcbf_never_violates_on_any_scenario() {
                 + c.horizon_only
                 + c.fallback
                 + c.backup_law
+                + c.follower
                 + c.not_certified
                 + c.invalid_state;
             assert_eq!(total, start.steps);

@@ -54,6 +54,55 @@ pub struct Edge {
     pub cost: f64,
     /// How the edge was established.
     pub kind: EdgeKind,
+    /// `ε_jk`, the level of the edge's launch set `{V_j ≤ ε_jk}` around
+    /// `x̄_j`, from every state of which its plan from the center, corrected
+    /// by `K_j`, was proven to verify ([`crate::launch`]); `None`: an edge
+    /// from the exit point, a spec with a disturbance, or no level passed.
+    pub launch: Option<f64>,
+}
+
+/// An edge's plan from `x̄_j`: inputs `N × m`, states `(N + 1) × n`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgePlan {
+    /// `ū_0 … ū_{N−1}`.
+    pub inputs: Vec<f64>,
+    /// `x̄_0 = x̄_j, …, x̄_N`.
+    pub states: Vec<f64>,
+}
+
+/// The steps each island grants the solver's plans before the follower
+/// asks for contraction, in horizons: part of every bound, so that a
+/// controller on time is never overridden (the maze's plans spend up to
+/// two horizons in an island before they leave it).
+pub const GRACE_HORIZONS: usize = 4;
+
+/// What the route follower knows of one island (docs/routing.md,
+/// "Arrival"), along its route.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct IslandArrival {
+    /// The island the launch plan leads to: the next on the follower's
+    /// route, the fewest proven steps to the goal's island.
+    pub next: Option<usize>,
+    /// `ε_j`: the launch level of the edge to that island.
+    pub launch: Option<f64>,
+    /// `S_j`: the steps the local law needs from anywhere in `C_j` into the
+    /// launch set ([`crate::launch::law_steps`]).
+    pub steer: Option<usize>,
+    /// `R_j`: the steps within which the follower reaches the goal's
+    /// island from anywhere in `C_j` on the nominal model, summed along
+    /// its route (`G + S + N` per edge, `G` the grace of
+    /// [`GRACE_HORIZONS`]; `0` for the goal's island). `None`: no
+    /// way to the goal's island over edges with a launch set and islands
+    /// with a contraction rate.
+    pub bound: Option<usize>,
+    /// The bound the theorem gives for every state of `C_j`: the largest
+    /// `R_i` over the islands that meet `C_j` (itself included), since a
+    /// state in several starts the follower with the largest of theirs.
+    /// This is the number `synth` prints.
+    pub reach: Option<usize>,
+    /// The edge's plan from `x̄_j` that the launch set was proven for.
+    #[serde(skip)]
+    pub plan: Option<EdgePlan>,
 }
 
 /// The island graph and its routes toward the goal.
@@ -70,6 +119,9 @@ pub struct Graph {
     /// Per island, the summed edge cost of its route (infinite: none).
     #[serde(serialize_with = "finite_or_null")]
     pub cost_to_go: Vec<f64>,
+    /// Per island, the route follower's data and arrival bound
+    /// ([`crate::launch::arrival`]; empty until it is computed).
+    pub arrival: Vec<IslandArrival>,
 }
 
 fn finite_or_null<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
@@ -113,6 +165,42 @@ impl Graph {
             self.next.len(),
             names.join(", ")
         )]
+    }
+
+    /// The route follower's arrival bound of every island but the goal's,
+    /// one line each, for reports and generated docs: `R` steps from
+    /// anywhere in the island, and what they are made of.
+    pub fn arrival_lines(&self, l: &Lowered) -> Vec<String> {
+        let n = l.dims.horizon;
+        let name = |j: usize| l.fixed_point(j);
+        (0..self.next.len())
+            .filter(|&j| j != self.goal)
+            .map(|j| {
+                let a = self.arrival.get(j);
+                match a.and_then(|a| Some((a.reach?, a.bound?, a.steer?, a.launch?, a.next?))) {
+                    Some((reach, b, steer, eps, k)) => {
+                        let route = format!(
+                            "{} of grace, {steer} law steps into V ≤ {}, {n} to `{}`, then its bound",
+                            GRACE_HORIZONS * n,
+                            crate::display::num(eps),
+                            name(k)
+                        );
+                        if reach == b {
+                            format!("`{}`: within {b} steps ({route})", name(j))
+                        } else {
+                            format!(
+                                "`{}`: within {reach} steps, the largest bound of the islands it meets (its own {b}: {route})",
+                                name(j)
+                            )
+                        }
+                    }
+                    None => format!(
+                        "`{}`: no bound (no way to the goal's island over edges with a launch set)",
+                        name(j)
+                    ),
+                }
+            })
+            .collect()
     }
 
     /// The route from island `j`: `j`, then each next island up to the
@@ -217,6 +305,7 @@ pub fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
         edges,
         next,
         cost_to_go: cost,
+        arrival: Vec::new(),
     }
 }
 
@@ -230,6 +319,7 @@ mod tests {
             to,
             cost,
             kind: EdgeKind::Center,
+            launch: None,
         }
     }
 

@@ -6,6 +6,7 @@
 //! lowered data; equivalence tests hold the two together.
 
 use crate::graph::Graph;
+use crate::launch::Tables;
 use crate::lower::Lowered;
 use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
 
@@ -17,6 +18,8 @@ pub struct Interpreted {
     /// The island graph [`Model::routes`] serves (`None`: no routes, as for
     /// the `route` pass's own probes).
     graph: Option<Graph>,
+    /// The route follower's tables of `graph` ([`crate::launch::Tables`]).
+    arrival: Option<Tables>,
     /// What [`Model::terminal`] answers for an index out of range, as
     /// generated code does: NaN of the right sizes, which every check
     /// rejects (center, input, `P`, `K`).
@@ -29,7 +32,9 @@ impl Interpreted {
     pub fn new(lowered: Lowered, graph: Option<Graph>) -> Self {
         let Dims { nx, nu, .. } = lowered.dims;
         let nan = |len: usize| vec![f64::NAN; len];
+        let arrival = graph.as_ref().and_then(|g| Tables::of(&lowered, g));
         Interpreted {
+            arrival,
             dims: lowered.dims,
             no_set: [nan(nx), nan(nu), nan(nx * nx), nan(nu * nx)],
             lowered,
@@ -174,6 +179,7 @@ impl Model for Interpreted {
         self.graph.as_ref().map(|g| mpcbf_runtime::Routes {
             goal: g.goal,
             next: &g.next,
+            arrival: self.arrival.as_ref().map(Tables::view),
         })
     }
     fn cost(&self) -> Cost<'_> {

@@ -39,6 +39,7 @@ pub mod emit;
 pub mod files;
 pub mod graph;
 pub mod interp;
+pub mod launch;
 pub mod lower;
 pub mod quadratic;
 pub mod rigor;

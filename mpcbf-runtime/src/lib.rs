@@ -27,11 +27,12 @@ pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
 #[cfg(feature = "lab")]
 pub use controller::SubproblemData;
 pub use controller::{
-    BuildError, Controller, Plan, REACH_ROUNDS, Settings, Status, StepWork, n_constraints,
-    workspace_len,
+    BuildError, Controller, ENTRY_MARGIN, Follow, Plan, REACH_ROUNDS, Settings, Status, StepWork,
+    n_constraints, workspace_len,
 };
 pub use model::{
-    Cost, Dims, Model, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube, backup_input, step_affine,
+    Arrival, Cost, Dims, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube,
+    backup_input, step_affine,
 };
 
 /// The runtime's version, for generated headers and compatibility checks.

@@ -122,6 +122,45 @@ pub struct Routes<'a> {
     /// is reached directly (and for the goal's set), [`NO_ROUTE`] when the
     /// graph has no route.
     pub next: &'a [usize],
+    /// The data of the route follower that makes arrival a theorem
+    /// (docs/routing.md, "Arrival"). `None`: routes without a proven bound.
+    pub arrival: Option<Arrival<'a>>,
+}
+
+/// No proven bound: [`Arrival::bound`] of an island whose route has an
+/// edge without a launch set or an island without a contraction rate.
+pub const NO_BOUND: usize = usize::MAX;
+
+/// What the route follower reads, all computed and checked at build time
+/// on the exact model (docs/routing.md, "Arrival"). Per set `j` with a
+/// bound, leading to `k = next[j]`:
+/// - the launch set `L_j = {V_j(x − x̄_j) ≤ ε_j}`, from every state of which
+///   the launch plan below, corrected by `K_j`, was proven to verify into
+///   `C_k`;
+/// - `S_j`, the steps within which `C_j`'s local law takes every state of
+///   `C_j` into `L_j` (by its contraction);
+/// - `R_j`, the number of steps within which the follower reaches the
+///   goal's island from anywhere in `C_j`: per island on the way a grace
+///   of some horizons for the solver's plans, `S_j` law steps, and N.
+#[derive(Debug, Clone, Copy)]
+pub struct Arrival<'a> {
+    /// Per set: `R_j` ([`NO_BOUND`]: none; `0` for the goal's island).
+    pub bound: &'a [usize],
+    /// Per set: `k`, the island its launch plan leads to, the next on the
+    /// follower's route (the fewest proven steps; it may differ from
+    /// [`Routes::next`], the cheapest). [`NO_ROUTE`]: none.
+    pub next: &'a [usize],
+    /// Per set: `S_j`, the local law's steps from `V_j ≤ 1` into `L_j`
+    /// (applied consecutively).
+    pub steer: &'a [usize],
+    /// Per set: `ε_j` (`0` without a launch set).
+    pub launch: &'a [f64],
+    /// Per set: the launch plan's inputs `u_0 … u_{N−1}` (N × m per set,
+    /// zero without a launch set).
+    pub inputs: &'a [f64],
+    /// Per set: the launch plan's states `x_0 = x̄_j, …, x_N`
+    /// ((N + 1) × n per set).
+    pub states: &'a [f64],
 }
 
 /// A discrete-time model, affine or polynomial, with polynomial safe-set

@@ -112,6 +112,9 @@ pub struct Options {
     /// (`mpcbf_runtime::Settings::route`). Default `true`. The CBF-only
     /// baseline never does: it is the paper's, a horizon of one step.
     pub route: bool,
+    /// Whether routed MPCBF keeps the route follower's arrival bound
+    /// (`mpcbf_runtime::Settings::follow`). Default `true`.
+    pub follow: bool,
 }
 
 impl Default for Options {
@@ -126,6 +129,7 @@ impl Default for Options {
             draw: Draw::Uniform,
             plant: Plant::Model,
             route: true,
+            follow: true,
         }
     }
 }
@@ -173,6 +177,8 @@ pub struct StatusCounts {
     pub fallback: usize,
     /// A terminal set's local law was applied.
     pub backup_law: usize,
+    /// The route follower applied a verified plan of its own (docs/routing.md, "Arrival").
+    pub follower: usize,
     /// No verified plan; a best-effort input was applied.
     pub not_certified: usize,
     /// The state was not finite.
@@ -186,6 +192,7 @@ impl StatusCounts {
             Status::HorizonOnly { .. } => self.horizon_only += 1,
             Status::Fallback { .. } => self.fallback += 1,
             Status::BackupLaw { .. } => self.backup_law += 1,
+            Status::Follower { .. } => self.follower += 1,
             Status::NotCertified { .. } => self.not_certified += 1,
             Status::InvalidState => self.invalid_state += 1,
         }
@@ -376,6 +383,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         terminal_sets: kind.terminal_sets(),
         robust: kind != Kind::MpcbfNominal,
         route: opts.route && kind != Kind::Cbf,
+        follow: opts.follow,
         ..Settings::default()
     };
     let noise = disturbance_box(problem, opts);

@@ -25,7 +25,7 @@ pub struct MonteCarlo {
     /// Unsafe states over all runs.
     pub violations: usize,
     /// Unsafe states right after a certified input (`optimal`, `fallback`,
-    /// `backup_law`): what Theorem 2 rules out on the exact model.
+    /// `backup_law`, `follower`): what Theorem 2 rules out on the exact model.
     pub violations_under_certified_inputs: usize,
     /// Runs in which some step verified a plan.
     pub runs_with_a_verified_plan: usize,
@@ -74,10 +74,7 @@ fn unsafe_margin(m: f64) -> bool {
 
 /// Whether an input came with a guarantee on the exact model.
 fn certified(s: &Status) -> bool {
-    matches!(
-        s,
-        Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
-    )
+    s.is_certified()
 }
 
 /// MPCBF from `runs` random safe starts drawn with `seed`, `steps` steps

@@ -200,3 +200,63 @@ fn equal_costs_go_to_the_island_nearer_the_goal() {
         }
     }
 }
+
+/// The route follower (docs/routing.md, "Arrival") on every spec's
+/// scenarios, against the routed controller without it: no run loses
+/// safety, certification or its goal, and costs stay within 5 % unless
+/// the follower is what reaches the goal, or reaches it sooner. Runs are
+/// cut like the test above (`MPCBF_ROUTING_STEPS`).
+#[test]
+fn the_follower_keeps_safety_goals_and_costs() {
+    let cap: usize = std::env::var("MPCBF_ROUTING_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(150);
+    let mut compared = 0;
+    for spec in specs() {
+        let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
+        let p = &compiled.problem;
+        for mut start in scenarios(p) {
+            if cap > 0 {
+                start.steps = start.steps.min(cap);
+            }
+            let (on, _) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
+            let off_opts = Options {
+                follow: false,
+                ..Options::default()
+            };
+            let (off, _) = run(&compiled, Kind::Mpcbf, &start, &off_opts);
+            let case = format!("{} {}", p.name, start.label);
+            eprintln!(
+                "{case}: cost {:.1} with the follower ({} of its steps, goal {:?}), {:.1} without (goal {:?})",
+                on.cost, on.statuses.follower, on.goal_reached_at, off.cost, off.goal_reached_at
+            );
+            assert_eq!(on.violations, 0, "{case}: violations");
+            assert!(
+                on.infeasible_steps <= off.infeasible_steps,
+                "{case}: infeasible steps"
+            );
+            if off.goal_reached_at.is_some() {
+                assert!(
+                    on.goal_reached_at.is_some(),
+                    "{case}: the follower lost the goal"
+                );
+            }
+            let sooner = match (on.goal_reached_at, off.goal_reached_at) {
+                (Some(a), Some(b)) => a < b,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            if !sooner {
+                assert!(
+                    on.cost <= 1.05 * off.cost,
+                    "{case}: cost {} with the follower, {} without",
+                    on.cost,
+                    off.cost
+                );
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 15, "{compared} scenarios");
+}

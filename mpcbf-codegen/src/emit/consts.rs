@@ -9,6 +9,7 @@ use quote::{format_ident, quote};
 use super::{Lits, array, lit};
 use crate::display::{num, vec};
 use crate::graph::Graph;
+use crate::launch::Tables;
 use crate::lower::Lowered;
 
 /// The dimensions, the model's matrices, the input bounds and rows, and the
@@ -238,13 +239,94 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
         /// nothing on the step path reads it.
         pub static ISLAND_EDGES: [(usize, usize, f64); #n_edges] = [#(#edges),*];
     };
+    let (arrival_consts, arrival) = arrival_items(l, g, rt);
+    let consts = quote! { #consts #arrival_consts };
     let method = quote! {
-        /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`]).
+        /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`])
+        /// and the route follower's tables.
         fn routes(&self) -> Option<#rt::Routes<'_>> {
-            Some(#rt::Routes { goal: GOAL_ISLAND, next: &ROUTE_NEXT })
+            Some(#rt::Routes { goal: GOAL_ISLAND, next: &ROUTE_NEXT, arrival: #arrival })
         }
     };
     (consts, method)
+}
+
+/// The route follower's constants ([`crate::launch::Tables`]) and the
+/// expression of `Routes::arrival`: `None` when no island has a bound.
+fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, TokenStream) {
+    let Some(t) = Tables::of(l, g) else {
+        return (TokenStream::new(), quote!(None));
+    };
+    let us = Literal::usize_unsuffixed;
+    let s = us(t.bound.len());
+    let bound: Vec<TokenStream> = t
+        .bound
+        .iter()
+        .map(|&b| {
+            if b == mpcbf_runtime::NO_BOUND {
+                quote!(#rt::NO_BOUND)
+            } else {
+                let b = us(b);
+                quote!(#b)
+            }
+        })
+        .collect();
+    let next: Vec<TokenStream> = t
+        .next
+        .iter()
+        .map(|&k| {
+            if k == mpcbf_runtime::NO_ROUTE {
+                quote!(#rt::NO_ROUTE)
+            } else {
+                let k = us(k);
+                quote!(#k)
+            }
+        })
+        .collect();
+    let steer: Vec<Literal> = t.steer.iter().map(|&v| us(v)).collect();
+    let launch = array(&t.launch);
+    let inputs = array(&t.inputs);
+    let states = array(&t.states);
+    let (n_in, n_st) = (us(t.inputs.len()), us(t.states.len()));
+    let mut doc_bound = vec![
+        " Per set, `R`: the steps of its route's proof (`NO_BOUND`: none; docs/routing.md, \"Arrival\"). From a state in several sets the route follower starts with the largest of their `R`, so the bound for every state of a set, listed here, is the largest `R` of the sets it meets. On the nominal model the follower reaches the goal's island:".to_string(),
+        String::new(),
+    ];
+    doc_bound.extend(
+        g.arrival_lines(l)
+            .into_iter()
+            .map(|line| format!(" - {line}")),
+    );
+    let consts = quote! {
+        #(#[doc = #doc_bound])*
+        pub const ARRIVAL_BOUND: [usize; #s] = [#(#bound),*];
+        /// Per set, the island its launch plan leads to: the next on the
+        /// follower's route, which has the fewest proven steps (it may
+        /// differ from [`ROUTE_NEXT`], the cheapest; `NO_ROUTE`: none).
+        pub const ARRIVAL_NEXT: [usize; #s] = [#(#next),*];
+        /// Per set, the local law's steps from `V ≤ 1` into the launch set
+        /// (`mpcbf_codegen::launch::law_steps`).
+        pub const STEER_STEPS: [usize; #s] = [#(#steer),*];
+        /// Per set, `ε`: the launch set `V ≤ ε` of the edge to the next
+        /// island, proven at build time for every state in it (0: none).
+        pub const LAUNCH_LEVEL: [f64; #s] = #launch;
+        /// Per set, the launch plan's inputs (N × m): the edge's verified
+        /// plan from the set's center.
+        pub static LAUNCH_INPUTS: [f64; #n_in] = #inputs;
+        /// Per set, the launch plan's states (N + 1 of n).
+        pub static LAUNCH_STATES: [f64; #n_st] = #states;
+    };
+    let expr = quote! {
+        Some(#rt::Arrival {
+            bound: &ARRIVAL_BOUND,
+            next: &ARRIVAL_NEXT,
+            steer: &STEER_STEPS,
+            launch: &LAUNCH_LEVEL,
+            inputs: &LAUNCH_INPUTS,
+            states: &LAUNCH_STATES,
+        })
+    };
+    (consts, expr)
 }
 
 /// The tube's constants and the `Model::tube` method, for a spec with a

@@ -131,6 +131,20 @@ impl<'w, M: Model> Controller<'w, M> {
     /// verified plan's eq. 9 cost. Forgets the plan, as [`Controller::reset`]
     /// does. `None` for a bad state or set, or when no plan verifies.
     pub fn route_probe(&mut self, x: &[f64], k: usize) -> Option<f64> {
+        self.route_plan(x, k, &mut [], &mut [])
+    }
+
+    /// [`Controller::route_probe`], also writing the verified plan: its
+    /// inputs `u_0 … u_{N−1}` into `inputs` and its exact-model rollout
+    /// `x_0 = x, …, x_N` into `states`, when they are long enough (the
+    /// launch sets of docs/routing.md start from this plan).
+    pub fn route_plan(
+        &mut self,
+        x: &[f64],
+        k: usize,
+        inputs: &mut [f64],
+        states: &mut [f64],
+    ) -> Option<f64> {
         if !self.probe_fits(x, k) {
             return None;
         }
@@ -147,6 +161,15 @@ impl<'w, M: Model> Controller<'w, M> {
         } else {
             None
         };
+        // The rounds leave the verified inputs in `cand`; their rollout is
+        // redone, as the last verification may have been a later round's.
+        if out.is_some() && inputs.len() >= s.ws.cand.len() && states.len() >= s.ws.cand_x.len() {
+            s.ws.u.copy_from_slice(s.ws.cand);
+            if s.verify(x, k) {
+                inputs[..s.ws.cand.len()].copy_from_slice(s.ws.cand);
+                states[..s.ws.cand_x.len()].copy_from_slice(s.ws.cand_x);
+            }
+        }
         s.st.lab.probe = None;
         s.st.waypoint = None;
         self.st = s.st;

@@ -77,6 +77,16 @@ pub enum Status {
         /// Interior-point iterations spent this step.
         iterations: usize,
     },
+    /// The route follower applied a verified plan of its own instead of
+    /// the solver's, which would have broken its bound on the steps to the
+    /// goal's island (docs/routing.md, "Arrival"; [`Controller::arrival`]).
+    Follower {
+        /// The terminal set the applied plan ends in.
+        set: usize,
+        /// Which plan: the committed one shifted, the launch plan, or the
+        /// island's local law.
+        action: Follow,
+    },
     /// The state contained NaN or infinity; a bounded fallback input was
     /// applied and the plan was left as it was.
     InvalidState,
@@ -88,7 +98,10 @@ impl Status {
     pub fn is_certified(&self) -> bool {
         matches!(
             self,
-            Status::Optimal { .. } | Status::Fallback { .. } | Status::BackupLaw { .. }
+            Status::Optimal { .. }
+                | Status::Fallback { .. }
+                | Status::BackupLaw { .. }
+                | Status::Follower { .. }
         )
     }
 
@@ -157,6 +170,12 @@ pub struct Settings {
     /// constraints are those of eq. 9 either way, so safety is unchanged;
     /// turning it off gives the controller that tracks the goal alone.
     pub route: bool,
+    /// Whether routed steps also keep the route follower's bound on the
+    /// steps to the goal's island ([`Model::routes`]' `arrival`; docs/routing.md,
+    /// "Arrival"). Default `true`. The follower only chooses among verified
+    /// plans, so safety is unchanged; turning it off gives the routed
+    /// controller without the bound, for comparison.
+    pub follow: bool,
 }
 
 impl Default for Settings {
@@ -172,6 +191,7 @@ impl Default for Settings {
             robust: true,
             skip_unreachable: true,
             route: true,
+            follow: true,
         }
     }
 }
@@ -234,6 +254,8 @@ struct State {
     /// The island the stage costs tracked when `plan_s`, `plan_z`,
     /// `plan_zb` were kept: duals are warm starts only for the same costs.
     duals_waypoint: Option<usize>,
+    /// The route follower's budget and witness.
+    follow: follow::FollowState,
     /// The lab hooks' state: nothing without the `lab` feature.
     lab: lab::LabState,
 }
@@ -350,6 +372,8 @@ macro_rules! solve_stages {
 
 // The rooms come after the macro, which they use.
 mod fallback;
+mod follow;
+pub use follow::{ENTRY_MARGIN, Follow};
 mod lab;
 mod layout;
 mod scp;
@@ -430,6 +454,7 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.has_prev_input = false;
         self.st.since_solve = 0;
         self.st.has_sep = false;
+        self.st.follow = follow::FollowState::default();
     }
 
     /// The current verified plan: predicted states `x_0..x_N` (row per
@@ -486,6 +511,15 @@ impl<'w, M: Model> Controller<'w, M> {
     pub fn waypoint(&self) -> Option<usize> {
         self.st.waypoint
     }
+
+    /// The route follower's bound after the last step: the state reaches
+    /// the goal's island within this many more steps on the nominal model
+    /// (docs/routing.md, "Arrival"). `None` when nothing is proven: no
+    /// follower data, no island with a bound reached yet, or already in the
+    /// goal's island.
+    pub fn arrival(&self) -> Option<usize> {
+        (self.st.follow.witness != follow::Witness::None).then_some(self.st.follow.budget)
+    }
 }
 
 /// An area of the workspace, or empty.
@@ -511,6 +545,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         } else {
             Mode::Control
         };
+        self.follow_begin(x, mode);
         self.begin(x, mode, u_ref);
         if !self.settings.terminal_sets {
             return self.horizon_only(x, u_out);
@@ -576,6 +611,12 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 }
             }
         }
+        if let Some((j, _)) = found
+            && !self.follow_accepts(mode, j)
+            && let Some(status) = self.follow_step(x, mode, u_out)
+        {
+            return status;
+        }
         if let Some((j, _)) = found {
             self.ws.plan.copy_from_slice(self.ws.best);
             self.ws.plan_x.copy_from_slice(self.ws.best_x);
@@ -591,6 +632,9 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                     robust,
                 },
             );
+        }
+        if let Some(status) = self.follow_step(x, mode, u_out) {
+            return status;
         }
         self.fallback(x, u_out)
     }

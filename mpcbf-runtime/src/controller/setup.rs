@@ -149,6 +149,9 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         {
             self.st.waypoint = Some(next);
         }
+        if let Some(w) = self.follow_waypoint(self.ws.x_now) {
+            self.st.waypoint = Some(w);
+        }
         // Zipped, not `copy_from_slice`, which panics on a model whose
         // tables are shorter than its dimensions say.
         let (x, u) = match self.st.waypoint {

@@ -1,0 +1,551 @@
+//! The launch set of an island graph edge `j → k` (docs/routing.md,
+//! "Arrival"): the largest level `ε` such that from **every** state of
+//! `L = {x : (x − x̄_j)ᵀ P_j (x − x̄_j) ≤ ε}` the edge's plan from the
+//! center, corrected by `C_j`'s gain, verifies into `C_k`.
+//!
+//! The plan `(x̄_t, ū_t)` starts at `x̄_0 = x̄_j`. From `x_0 = x̄_j + e_0`
+//! the policy `u_t = ū_t + K_j e_t`, `e_t = x_t − x̄_t`, gives the error
+//! map `e_{t+1} = F(x̄_t + e_t, ū_t + K_j e_t) − x̄_{t+1}`, a polynomial in
+//! `e_t` expanded exactly: its linear part `J_t` and terms of degree ≥ 2
+//! (none for linear dynamics). The error is kept as
+//!
+//! ```text
+//! e_t = G_t z + d_t,   ‖z‖₂ ≤ √ε,   |d_t| ≤ ρ_t (entrywise),
+//! G_0 = L⁻ᵀ (P_j = L Lᵀ),   ρ_0 = 0,
+//! G_{t+1} = J_t G_t,   ρ_{t+1} = |J_t| ρ_t + Σ_{|α|≥2} |c_α| r_t^α + |c_0|,
+//! ```
+//!
+//! with `r_t = √ε ‖rows of G_t‖ + ρ_t` the box around `e_t` and `c_0` the
+//! rollout's rounding. A linear function `aᵀe_t` is then at most
+//! `√ε ‖G_tᵀa‖ + |a|ᵀρ_t`, and a polynomial `g(x̄_t + e)` is at least
+//! `g(x̄_t) − (that bound for ∇g) − Σ_{|α|≥2} |g_α| r_t^α` (its Taylor
+//! expansion at `x̄_t`, exact). The checks, each with room `MIN_MARGIN`:
+//! every input bound and row at stages `0 … N−1`, every safe-set
+//! constraint at stages `1 … N`, and `h_k ≥ 0` at stage `N`.
+//!
+//! Assumes: the plan verified from the center (the `route` pass's probe).
+//! Guarantees: for the returned `ε`, every state of `L` has a plan into
+//! `C_k` that passes the runtime's verification on the nominal model, the
+//! one [`mpcbf_runtime`]'s follower builds. Specs with a disturbance get no
+//! launch sets: their plans are verified against the tube, which this
+//! argument does not carry.
+
+use mpcbf_dsl::{Monomial, Polynomial};
+use nalgebra::{DMatrix, DVector};
+
+use mpcbf_runtime::NO_ROUTE;
+
+use crate::certificate::MIN_MARGIN;
+use crate::graph::{EdgePlan, GRACE_HORIZONS, Graph, IslandArrival};
+use crate::lower::{Lowered, Table};
+
+/// The smallest level tried: below it a launch set would take the local
+/// law more steps to reach than any control period makes useful.
+pub const MIN_LEVEL: f64 = 1e-9;
+
+/// One stage's error map, expanded at the plan.
+struct Stage {
+    /// `J_t`, n×n.
+    jac: DMatrix<f64>,
+    /// Per state: `|c_α|` and `α` of every term of degree ≥ 2.
+    higher: Vec<Vec<(f64, Vec<u32>)>>,
+    /// Per state: `|c_0|`, how far the expansion's constant is from
+    /// `x̄_{t+1}` (rounding).
+    constant: Vec<f64>,
+}
+
+/// The largest level `ε ≤ 1` of edge `j → k`'s launch set, or `None` when
+/// not even [`MIN_LEVEL`] passes (or the spec has a disturbance).
+pub fn level(l: &Lowered, j: usize, k: usize, plan: &EdgePlan) -> Option<f64> {
+    if l.tube.is_some() {
+        return None;
+    }
+    let d = l.dims;
+    let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    if plan.inputs.len() != n * nu || plan.states.len() != (n + 1) * nx {
+        return None;
+    }
+    let set = &l.sets[j];
+    let p = DMatrix::from_row_slice(nx, nx, &set.p);
+    let gain = DMatrix::from_row_slice(nu, nx, &set.k);
+    let chol = p.cholesky()?;
+    let g0 = chol.l().transpose().try_inverse()?;
+    let stages: Vec<Stage> = (0..n).map(|t| stage(l, &gain, plan, t)).collect();
+    // Taylor expansions at the plan's states, of every safe-set row and of
+    // the target set's h_k, computed once for all levels.
+    let safe: Vec<Vec<Polynomial>> = (1..=n)
+        .map(|t| {
+            let x = &plan.states[t * nx..(t + 1) * nx];
+            l.safe.iter().map(|c| table(&c.g, nx).shift(x)).collect()
+        })
+        .collect();
+    let terminal = h_polynomial(l, k).shift(&plan.states[n * nx..]);
+    let passes = |eps: f64| check(l, &gain, plan, &g0, &stages, &safe, &terminal, eps);
+    // Halve from 1 to the first level that passes, then bisect between it
+    // and its double: the margins shrink monotonically with ε.
+    let mut eps = 1.0;
+    while !passes(eps) {
+        eps *= 0.5;
+        if eps < MIN_LEVEL {
+            return None;
+        }
+    }
+    if eps < 1.0 {
+        let (mut lo, mut hi) = (eps, 2.0 * eps);
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            if passes(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        eps = lo;
+    }
+    Some(eps)
+}
+
+/// Stage `t`'s error map `e ↦ F(x̄_t + e, ū_t + K e) − x̄_{t+1}`.
+fn stage(l: &Lowered, gain: &DMatrix<f64>, plan: &EdgePlan, t: usize) -> Stage {
+    let d = l.dims;
+    let (nx, nu) = (d.nx, d.nu);
+    let x = &plan.states[t * nx..(t + 1) * nx];
+    let u = &plan.inputs[t * nu..(t + 1) * nu];
+    let next = &plan.states[(t + 1) * nx..(t + 2) * nx];
+    // The substitution (x, u) = (x̄_t + e, ū_t + K e), affine in e.
+    let subs: Vec<Polynomial> = (0..nx)
+        .map(|i| Polynomial::var(nx, i).add(&Polynomial::constant(nx, x[i])))
+        .chain((0..nu).map(|i| {
+            let mut p = Polynomial::constant(nx, u[i]);
+            for c in 0..nx {
+                p = p.add(&Polynomial::var(nx, c).scale(gain[(i, c)]));
+            }
+            p
+        }))
+        .collect();
+    let maps: Vec<Polynomial> = match &l.map {
+        Some(map) => map.step.iter().map(|f| compose(f, &subs, nx)).collect(),
+        None => (0..nx)
+            .map(|i| {
+                let mut f = Polynomial::constant(nx, l.c_d[i]);
+                let row = l.a_d[i * nx..(i + 1) * nx]
+                    .iter()
+                    .chain(&l.b_d[i * nu..(i + 1) * nu]);
+                for (s, c) in subs.iter().zip(row) {
+                    f = f.add(&s.scale(*c));
+                }
+                f
+            })
+            .collect(),
+    };
+    let mut jac = DMatrix::zeros(nx, nx);
+    let mut higher = vec![Vec::new(); nx];
+    let mut constant: Vec<f64> = next.iter().map(|v| -v).collect();
+    for (i, f) in maps.iter().enumerate() {
+        for (m, c) in f.terms() {
+            match m.degree() {
+                0 => constant[i] += c,
+                1 => {
+                    let v = m.0.iter().position(|&e| e == 1).unwrap_or(0);
+                    jac[(i, v)] += c;
+                }
+                _ => higher[i].push((c.abs(), m.0.clone())),
+            }
+        }
+    }
+    Stage {
+        jac,
+        higher,
+        constant: constant.iter().map(|c| c.abs()).collect(),
+    }
+}
+
+/// Whether level `eps` passes every check (see the module's docs).
+#[allow(clippy::too_many_arguments)]
+fn check(
+    l: &Lowered,
+    gain: &DMatrix<f64>,
+    plan: &EdgePlan,
+    g0: &DMatrix<f64>,
+    stages: &[Stage],
+    safe: &[Vec<Polynomial>],
+    terminal: &Polynomial,
+    eps: f64,
+) -> bool {
+    let d = l.dims;
+    let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    let root = eps.sqrt();
+    let mut g = g0.clone();
+    let mut rho = DVector::zeros(nx);
+    for t in 0..=n {
+        // The box around e_t.
+        let r: Vec<f64> = (0..nx).map(|i| root * g.row(i).norm() + rho[i]).collect();
+        let linear = |a: &DVector<f64>| root * (g.transpose() * a).norm() + a.abs().dot(&rho);
+        if t < n {
+            // Inputs ū_t + K e_t inside the box and the rows.
+            let u = &plan.inputs[t * nu..(t + 1) * nu];
+            for (i, ((u, lo), hi)) in u.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
+                let reach = linear(&gain.row(i).transpose());
+                if !(u - reach - lo >= MIN_MARGIN && hi - u - reach >= MIN_MARGIN) {
+                    return false;
+                }
+            }
+            for (row, rhs) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
+                let a = DVector::from_row_slice(row);
+                let value: f64 = a.iter().zip(u).map(|(a, u)| a * u).sum();
+                let reach = linear(&(gain.transpose() * &a));
+                if !(rhs - value - reach >= MIN_MARGIN) {
+                    return false;
+                }
+            }
+        }
+        if t >= 1 {
+            for q in &safe[t - 1] {
+                if !(lower_bound(q, &linear, &r) >= MIN_MARGIN) {
+                    return false;
+                }
+            }
+        }
+        if t == n {
+            return lower_bound(terminal, &linear, &r) >= MIN_MARGIN;
+        }
+        let s = &stages[t];
+        let mut next_rho = s.jac.abs() * &rho;
+        for i in 0..nx {
+            next_rho[i] += s.constant[i]
+                + s.higher[i]
+                    .iter()
+                    .map(|(c, m)| c * power(&r, m))
+                    .sum::<f64>();
+        }
+        g = &s.jac * &g;
+        rho = next_rho;
+    }
+    false
+}
+
+/// A lower bound of `q(e)` over the error set, `q` expanded at the plan.
+fn lower_bound(q: &Polynomial, linear: &impl Fn(&DVector<f64>) -> f64, r: &[f64]) -> f64 {
+    let nx = r.len();
+    let mut grad = DVector::zeros(nx);
+    let mut value = 0.0;
+    let mut rest = 0.0;
+    for (m, c) in q.terms() {
+        match m.degree() {
+            0 => value += c,
+            1 => grad[m.0.iter().position(|&e| e == 1).unwrap_or(0)] += c,
+            _ => rest += c.abs() * power(r, &m.0),
+        }
+    }
+    value - linear(&grad) - rest
+}
+
+/// `r^α`.
+fn power(r: &[f64], alpha: &[u32]) -> f64 {
+    r.iter()
+        .zip(alpha)
+        .map(|(r, &a)| r.powi(a as i32))
+        .product()
+}
+
+/// The polynomial of a table over its first `nvars` variables.
+fn table(t: &Table, nvars: usize) -> Polynomial {
+    let mut p = Polynomial::zero(nvars);
+    for (c, powers) in t.terms() {
+        let mut e: Vec<u32> = powers.iter().map(|&e| u32::from(e)).collect();
+        e.resize(nvars, 0);
+        p.add_term(Monomial(e), c);
+    }
+    p
+}
+
+/// `h_k(x) = 1 − (x − x̄_k)ᵀ P_k (x − x̄_k)` as a polynomial.
+fn h_polynomial(l: &Lowered, k: usize) -> Polynomial {
+    let nx = l.dims.nx;
+    let set = &l.sets[k];
+    let delta: Vec<Polynomial> = (0..nx)
+        .map(|i| Polynomial::var(nx, i).add(&Polynomial::constant(nx, -set.center[i])))
+        .collect();
+    let mut h = Polynomial::constant(nx, 1.0);
+    for a in 0..nx {
+        for b in 0..nx {
+            h = h.sub(&delta[a].mul(&delta[b]).scale(set.p[a * nx + b]));
+        }
+    }
+    h
+}
+
+/// `f(subs(e))` for a table `f` over `(x, u)` and affine substitutions.
+fn compose(f: &Table, subs: &[Polynomial], nvars: usize) -> Polynomial {
+    let mut out = Polynomial::zero(nvars);
+    for (c, powers) in f.terms() {
+        let mut term = Polynomial::constant(nvars, c);
+        for (v, &e) in powers.iter().enumerate() {
+            if e > 0 {
+                term = term.mul(&subs[v].pow(u32::from(e)));
+            }
+        }
+        out = out.add(&term);
+    }
+    out
+}
+
+/// The route follower's data per island. First along the cost routes the
+/// stage costs follow (`graph.next`), wherever every edge on the way has a
+/// launch set; then, for the other islands, the fewest proven steps over
+/// any edges with a launch set (Dijkstra from the islands already bound,
+/// ties to the lower index). Edge `j → k` takes `S_j + N` steps, `S_j` the
+/// law's steps from `V_j ≤ 1` to its level by `C_j`'s contraction
+/// certificate, after a grace of [`GRACE_HORIZONS`] `· N` steps:
+/// `R_goal = 0`, `R_j = G + S_j + N + R_k`. Following the cost
+/// route where it can is what keeps the follower out of the way: a plan
+/// into the route's next island always leaves a witness within budget.
+pub fn arrival(
+    l: &Lowered,
+    graph: &Graph,
+    plans: &[((usize, usize), EdgePlan)],
+) -> Vec<IslandArrival> {
+    let s = l.sets.len();
+    let n = l.dims.horizon;
+    let mut out: Vec<IslandArrival> = (0..s)
+        .map(|j| IslandArrival {
+            next: None,
+            launch: None,
+            steer: None,
+            bound: (j == graph.goal).then_some(0),
+            reach: (j == graph.goal).then_some(0),
+            plan: None,
+        })
+        .collect();
+    // Edge j → k as the follower's: its level, S_j and the bound through k.
+    let through = |out: &[IslandArrival], j: usize, k: usize| -> Option<IslandArrival> {
+        let e = graph.edges.iter().find(|e| (e.from, e.to) == (j, k))?;
+        let eps = e.launch?;
+        let steer = law_steps(l, j, eps)?;
+        let bound = (GRACE_HORIZONS * n)
+            .checked_add(steer)?
+            .checked_add(n)?
+            .checked_add(out[k].bound?)?;
+        Some(IslandArrival {
+            next: Some(k),
+            launch: Some(eps),
+            steer: Some(steer),
+            bound: Some(bound),
+            reach: None,
+            plan: plans
+                .iter()
+                .find(|(e, _)| *e == (j, k))
+                .map(|(_, p)| p.clone()),
+        })
+    };
+    // Along the cost routes, from the goal outward (at most s hops).
+    for _ in 0..s {
+        for j in 0..s {
+            let k = graph.next[j];
+            if j != graph.goal
+                && out[j].bound.is_none()
+                && k != NO_ROUTE
+                && let Some(a) = through(&out, j, k)
+            {
+                out[j] = a;
+            }
+        }
+    }
+    let fixed: Vec<bool> = out.iter().map(|a| a.bound.is_some()).collect();
+    let mut done = vec![false; s];
+    while let Some(v) = (0..s)
+        .filter(|&v| !done[v] && out[v].bound.is_some())
+        .min_by_key(|&v| (out[v].bound, v))
+    {
+        done[v] = true;
+        for e in graph.edges.iter().filter(|e| e.to == v && !done[e.from]) {
+            let j = e.from;
+            if !fixed[j]
+                && let Some(a) = through(&out, j, v)
+                && out[j].bound.is_none_or(|b| a.bound.is_some_and(|c| c < b))
+            {
+                out[j] = a;
+            }
+        }
+    }
+    // The printed bound: a state in several islands starts the follower
+    // with the largest of their bounds (the most room for the solver's
+    // plans), so an island's own bound holds for all of it only as the
+    // largest over the islands that meet it.
+    let reach: Vec<Option<usize>> = (0..s)
+        .map(|j| {
+            let own = out[j].bound?;
+            Some(
+                (0..s)
+                    .filter(|&i| i != j && intersect(l, i, j))
+                    .filter_map(|i| out[i].bound)
+                    .fold(own, usize::max),
+            )
+        })
+        .collect();
+    for (a, r) in out.iter_mut().zip(reach) {
+        a.reach = r;
+    }
+    out
+}
+
+/// Whether ellipsoids `C_i` and `C_j` may meet: they are disjoint exactly
+/// when some `λ ∈ (0, 1)` has
+/// `f(λ) = λ(1 − λ) dᵀ P_i (λ P_i + (1 − λ) P_j)⁻¹ P_j d > 1`, `d = x̄_i − x̄_j`
+/// (the least of `λ V_i + (1 − λ) V_j` exceeds 1). `f` is concave, so a
+/// grid and a golden-section refinement find its maximum; missing it only
+/// reports a meeting that is not, which loosens a bound, never breaks it.
+pub fn intersect(l: &Lowered, i: usize, j: usize) -> bool {
+    let nx = l.dims.nx;
+    let (a, b) = (&l.sets[i], &l.sets[j]);
+    let pi = DMatrix::from_row_slice(nx, nx, &a.p);
+    let pj = DMatrix::from_row_slice(nx, nx, &b.p);
+    let d = DVector::from_iterator(nx, a.center.iter().zip(&b.center).map(|(x, y)| x - y));
+    let f = |lam: f64| -> f64 {
+        let m = &pi * lam + &pj * (1.0 - lam);
+        match m.cholesky() {
+            Some(c) => lam * (1.0 - lam) * (&pi * &d).dot(&c.solve(&(&pj * &d))),
+            None => 0.0,
+        }
+    };
+    let grid = 64;
+    let best =
+        (1..grid).max_by(|&x, &y| f(x as f64 / grid as f64).total_cmp(&f(y as f64 / grid as f64)));
+    let Some(k) = best else { return true };
+    let (mut lo, mut hi) = ((k - 1) as f64 / grid as f64, (k + 1) as f64 / grid as f64);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..40 {
+        let (x1, x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        if f(x1) < f(x2) {
+            lo = x1;
+        } else {
+            hi = x2;
+        }
+    }
+    !(f(0.5 * (lo + hi)) > 1.0)
+}
+
+/// Most law steps [`law_steps`] counts for a linear law before it gives up.
+pub const MAX_LAW_STEPS: usize = 100_000;
+
+/// `S_j(ε)`: the steps within which `C_j`'s local law takes every state of
+/// `C_j` (`V_j ≤ 1`) into `V_j ≤ ε`, on the nominal model.
+///
+/// A linear law on linear dynamics is exact: `δ_t = Φᵗ δ_0` with
+/// `Φ = A + B K`, so `V_j(δ_t) ≤ c_t V_j(δ_0)` with
+/// `c_t = ‖P^{1/2} Φᵗ P^{−1/2}‖₂²`, and `S` is the first `t` with
+/// `c_t ≤ ε (1 − 10⁻⁶)` (the factor covers the equilibrium's rounding
+/// residual). This is much tighter than the one-step rate of the
+/// contraction certificate, which volume-maximizing synthesis leaves at
+/// `λ ≈ 1 − 10⁻⁶`. Any other law uses the certificate's verified
+/// `V⁺ ≤ λ V + μ` ([`crate::certificate::Rate::steps_within`]).
+pub fn law_steps(l: &Lowered, j: usize, eps: f64) -> Option<usize> {
+    let set = &l.sets[j];
+    if l.map.is_some() || set.law.is_some() {
+        return set.facts.contraction.as_ref()?.steps_within(eps);
+    }
+    let (nx, nu) = (l.dims.nx, l.dims.nu);
+    let p = DMatrix::from_row_slice(nx, nx, &set.p);
+    let phi = DMatrix::from_row_slice(nx, nx, &l.a_d)
+        + DMatrix::from_row_slice(nx, nu, &l.b_d) * DMatrix::from_row_slice(nu, nx, &set.k);
+    let chol = p.cholesky()?;
+    // ‖P^{1/2} Φᵗ P^{−1/2}‖ with P = L Lᵀ: ‖Lᵀ Φᵗ L⁻ᵀ‖.
+    let lt = chol.l().transpose();
+    let lt_inv = lt.clone().try_inverse()?;
+    let q = &lt * phi * &lt_inv;
+    let mut m: DMatrix<f64> = DMatrix::identity(nx, nx);
+    for t in 0..=MAX_LAW_STEPS {
+        let c = m.singular_values().max().powi(2);
+        if c <= eps * (1.0 - 1e-6) {
+            return Some(t);
+        }
+        // Lᵀ Φ^{t+1} L⁻ᵀ = (Lᵀ Φ L⁻ᵀ)(Lᵀ Φᵗ L⁻ᵀ).
+        m = &q * m;
+        if !m.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+    }
+    None
+}
+
+/// The follower's data flattened as [`mpcbf_runtime::Arrival`] reads it,
+/// for the interpreted model and emitted code alike.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tables {
+    /// `R_j` ([`mpcbf_runtime::NO_BOUND`]: none).
+    pub bound: Vec<usize>,
+    /// The island each launch plan leads to ([`NO_ROUTE`]: none).
+    pub next: Vec<usize>,
+    /// `S_j` (`0` without a bound).
+    pub steer: Vec<usize>,
+    /// `ε_j` (`0` without a launch set).
+    pub launch: Vec<f64>,
+    /// The launch plans' inputs, `N × m` per set.
+    pub inputs: Vec<f64>,
+    /// The launch plans' states, `(N + 1) × n` per set.
+    pub states: Vec<f64>,
+}
+
+impl Tables {
+    /// The tables of a graph's arrival data; `None` when no island but the
+    /// goal's has a bound (then the follower has nothing to do).
+    pub fn of(l: &Lowered, graph: &Graph) -> Option<Tables> {
+        let d = l.dims;
+        let bounded =
+            |j: usize| j != graph.goal && graph.arrival.get(j).is_some_and(|a| a.bound.is_some());
+        if !(0..l.sets.len()).any(bounded) {
+            return None;
+        }
+        let mut t = Tables {
+            bound: Vec::new(),
+            next: Vec::new(),
+            steer: Vec::new(),
+            launch: Vec::new(),
+            inputs: Vec::new(),
+            states: Vec::new(),
+        };
+        for (j, a) in graph.arrival.iter().enumerate() {
+            t.bound.push(a.bound.unwrap_or(mpcbf_runtime::NO_BOUND));
+            let plan = a
+                .plan
+                .as_ref()
+                .filter(|_| a.bound.is_some() && j != graph.goal);
+            t.next
+                .push(a.next.filter(|_| plan.is_some()).unwrap_or(NO_ROUTE));
+            t.steer.push(if plan.is_some() {
+                a.steer.unwrap_or(0)
+            } else {
+                0
+            });
+            t.launch.push(if plan.is_some() {
+                a.launch.unwrap_or(0.0)
+            } else {
+                0.0
+            });
+            match plan {
+                Some(p) => {
+                    t.inputs.extend(&p.inputs);
+                    t.states.extend(&p.states);
+                }
+                None => {
+                    t.inputs.extend(std::iter::repeat_n(0.0, d.horizon * d.nu));
+                    t.states
+                        .extend(l.sets[j].center.iter().cycle().take((d.horizon + 1) * d.nx));
+                }
+            }
+        }
+        Some(t)
+    }
+
+    /// The runtime's view of the tables.
+    pub fn view(&self) -> mpcbf_runtime::Arrival<'_> {
+        mpcbf_runtime::Arrival {
+            bound: &self.bound,
+            next: &self.next,
+            steer: &self.steer,
+            launch: &self.launch,
+            inputs: &self.inputs,
+            states: &self.states,
+        }
+    }
+}

@@ -1,0 +1,206 @@
+//! The route follower's proof, checked from outside (docs/routing.md,
+//! "Arrival"): launch sets hold for sampled states, the follower alone
+//! (every solve failed) brings sampled starts to the goal's island within
+//! the printed bound with certified inputs only. What it costs on the
+//! specs' scenarios is in `tests/tests/routing.rs`.
+//!
+//! Sizes: `MPCBF_LAUNCH_SAMPLES` states per launch set (default 16) and
+//! `MPCBF_ARRIVAL_STARTS` starts per spec (default 12; the full
+//! size is 500).
+
+use std::path::Path;
+
+use mpcbf_codegen::Compiled;
+use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use nalgebra::{DMatrix, DVector};
+
+/// The committed specs whose islands have arrival bounds.
+const SPECS: [&str; 2] = ["maze", "double_integrator_auto"];
+
+fn compiled(spec: &str) -> Compiled {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    mpcbf_codegen::compile_committed(&root.join(format!("specs/{spec}.mpcbf"))).unwrap()
+}
+
+fn size(var: &str, default: usize) -> usize {
+    std::env::var(var)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// A deterministic generator (64-bit LCG, top bits).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// A point of `{δ : δᵀPδ ≤ level}`: uniform direction, radius
+    /// `√level · s` with `s` drawn, or 1 − 1e-12 (the boundary) every
+    /// fourth draw.
+    fn in_ellipsoid(&mut self, p: &[f64], level: f64, i: usize) -> Vec<f64> {
+        let n = (p.len() as f64).sqrt() as usize;
+        let pm = DMatrix::from_row_slice(n, n, p);
+        let l = pm.cholesky().unwrap().l();
+        let z = DVector::from_fn(n, |_, _| 2.0 * self.next() - 1.0);
+        let z = z.normalize();
+        let s = if i % 4 == 0 {
+            1.0 - 1e-12
+        } else {
+            self.next().powf(1.0 / n as f64)
+        };
+        let e = l.transpose().try_inverse().unwrap() * z * (level.sqrt() * s);
+        e.iter().copied().collect()
+    }
+}
+
+/// Every safe-set value at `x` is ≥ 0.
+fn safe(model: &impl Model, x: &[f64]) -> bool {
+    let mut g = vec![0.0; model.dims().n_safe];
+    model.safe_values(x, &mut g);
+    g.iter().all(|v| *v >= 0.0)
+}
+
+/// From states sampled in each launch set (boundary included), the launch
+/// plan corrected by `K_j` keeps every input in its box and every state
+/// safe, and ends in the next island: what `launch::level` proves for all.
+#[test]
+fn launch_sets_hold_for_sampled_states() {
+    let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
+    for spec in SPECS {
+        let c = compiled(spec);
+        let model = c.model();
+        let l = &c.lowered;
+        let (nx, nu, n) = (l.dims.nx, l.dims.nu, l.dims.horizon);
+        let mut rng = Lcg(7);
+        let mut launched = 0;
+        for (j, a) in c.graph.arrival.iter().enumerate() {
+            let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
+                continue;
+            };
+            launched += 1;
+            let set = &l.sets[j];
+            for i in 0..samples {
+                let e = rng.in_ellipsoid(&set.p, eps, i);
+                let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
+                for t in 0..n {
+                    let (xp, up) = (
+                        &plan.states[t * nx..(t + 1) * nx],
+                        &plan.inputs[t * nu..(t + 1) * nu],
+                    );
+                    let u: Vec<f64> = (0..nu)
+                        .map(|r| {
+                            up[r]
+                                + (0..nx)
+                                    .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
+                                    .sum::<f64>()
+                        })
+                        .collect();
+                    for ((u, lo), hi) in u.iter().zip(&l.u_lower).zip(&l.u_upper) {
+                        assert!(
+                            u >= lo && u <= hi,
+                            "{spec}: {} sample {i} stage {t}: input {u} outside [{lo}, {hi}]",
+                            l.fixed_point(j),
+                        );
+                    }
+                    let mut next = vec![0.0; nx];
+                    model.step(&x, &u, &mut next);
+                    x = next;
+                    assert!(
+                        safe(&model, &x),
+                        "{spec}: {} sample {i} stage {}: unsafe",
+                        l.fixed_point(j),
+                        t + 1
+                    );
+                }
+                let h = model.h(k, &x);
+                assert!(
+                    h >= 0.0,
+                    "{spec}: {} → {}: sample {i} ends outside, h = {h}",
+                    l.fixed_point(j),
+                    l.fixed_point(k)
+                );
+            }
+        }
+        // Not vacuous: most islands of these specs have a launch set.
+        assert!(
+            2 * launched > l.sets.len(),
+            "{spec}: {launched} of {} islands launch",
+            l.sets.len()
+        );
+    }
+}
+
+/// With every solve failed only the follower acts: from starts sampled in
+/// islands with a bound it reaches the goal's island within that bound
+/// (the theorem) and within a few thousand steps (its practice), every
+/// input certified, every state safe, and its budget falls by one a step.
+#[test]
+fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
+    let starts = size("MPCBF_ARRIVAL_STARTS", 12);
+    const CAP: usize = 5000;
+    for spec in SPECS {
+        let c = compiled(spec);
+        let model = c.model();
+        let l = &c.lowered;
+        let goal = c.graph.goal;
+        let bounded: Vec<usize> = (0..l.sets.len())
+            .filter(|&j| j != goal && c.graph.arrival[j].bound.is_some())
+            .collect();
+        let mut rng = Lcg(11);
+        let mut buf = vec![0.0; workspace_len(model.dims())];
+        let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+        let mut longest = 0;
+        for i in 0..starts {
+            let j = bounded[i * 7919 % bounded.len()];
+            let set = &l.sets[j];
+            let e = rng.in_ellipsoid(&set.p, 1.0, i + 1);
+            let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
+            let bound = c.graph.arrival[j].reach.unwrap();
+            ctl.reset();
+            ctl.inject_solver_failure(true);
+            let mut u = vec![0.0; l.dims.nu];
+            let mut budget: Option<usize> = None;
+            let mut t = 0;
+            while model.h(goal, &x) < 0.0 {
+                assert!(
+                    t < CAP.min(bound),
+                    "{spec}: start {i} in {} not there after {t} steps",
+                    l.fixed_point(j)
+                );
+                let st = ctl.step(&x, &mut u);
+                assert!(
+                    matches!(st, Status::Follower { .. }),
+                    "{spec}: start {i} step {t}: {st:?}"
+                );
+                assert!(st.is_certified());
+                let now = ctl.arrival();
+                if let (Some(b), Some(n)) = (budget, now) {
+                    assert_eq!(
+                        n + 1,
+                        b,
+                        "{spec}: start {i} step {t}: the budget falls by one"
+                    );
+                }
+                assert!(
+                    now.is_some_and(|n| n < bound),
+                    "{spec}: start {i} step {t}: budget {now:?}"
+                );
+                budget = now;
+                let mut next = vec![0.0; l.dims.nx];
+                model.step(&x, &u, &mut next);
+                x = next;
+                assert!(safe(&model, &x), "{spec}: start {i} step {t}: unsafe");
+                t += 1;
+            }
+            longest = longest.max(t);
+        }
+        eprintln!(
+            "{spec}: {starts} starts, the slowest in the goal's island after {longest} steps"
+        );
+    }
+}

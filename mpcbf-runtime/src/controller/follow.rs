@@ -1,0 +1,395 @@
+//! The route follower (docs/routing.md, "Arrival"): it keeps a budget of
+//! steps within which the state reaches the goal's island, proven at build
+//! time ([`crate::model::Arrival`]), and a witness that the budget still
+//! holds. It starts when the state is in an island with a bound, with that
+//! bound as its budget. A step's plan from the solver is applied only if it
+//! leaves a witness for one step less; otherwise the follower applies the
+//! step the proof is made of:
+//!
+//! - **Transit** (a committed plan enters `C_m` at stage `r`, with
+//!   `r` plus `C_m`'s anchor bound within the budget): the plan shifted
+//!   (Theorem 1's construction);
+//! - **Anchor** (the state is in `C_j`, `s` consecutive law steps after it
+//!   was anywhere in `C_j`): inside the launch set `{V_j ≤ ε_j}` the launch
+//!   plan corrected by `K_j` (proven to verify into `C_k`, `k` the next
+//!   island), else `C_j`'s local law, which reaches the launch set within
+//!   `S_j` consecutive steps.
+//!
+//! A plan that keeps the state in `C_j` counts as a fresh anchor, and is
+//! applied while the budget affords that: every bound includes a grace of
+//! some horizons per island for the solver's own plans.
+//!
+//! Every input it applies is a plan that passed [`Step::verify`] on the
+//! exact model, so safety is as without it; the follower only decides which
+//! verified plan goes first. It runs in controller mode with routes on and
+//! a model that serves [`crate::model::Arrival`] of the right lengths.
+use super::{Mode, Status, Step};
+use crate::model::{Arrival, Model, NO_BOUND};
+
+/// A predicted state enters a set when `h ≥` this, not merely `≥ 0`: the
+/// entry is then still an entry when the plant's arithmetic differs from
+/// the plan's in the last bits (generated against interpreted models).
+pub const ENTRY_MARGIN: f64 = 1e-9;
+
+/// What the follower applied instead of the solver's plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Follow {
+    /// The committed plan, shifted with its set's law appended: the
+    /// solver's plan would have entered its island too late.
+    Shifted,
+    /// The launch plan of the island's edge, from inside its launch set.
+    Launch,
+    /// The island's local law, which contracts toward the launch set.
+    Steer,
+}
+
+/// Why the budget holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) enum Witness {
+    /// None known: the follower waits for a plan into an island with a
+    /// bound, or for the state to be in one.
+    #[default]
+    None,
+    /// The state is in `C_set`, `s` consecutive law steps after it was
+    /// anywhere in it; `steering`: the stage costs track `C_set`'s center.
+    Anchor {
+        set: usize,
+        s: usize,
+        steering: bool,
+    },
+    /// The plan enters `C_set` (`h ≥ ENTRY_MARGIN`) at stage `entry`.
+    Transit { set: usize, entry: usize },
+}
+
+/// The follower's memory between steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct FollowState {
+    /// Steps within which the goal's island is reached, from this step on.
+    pub(super) budget: usize,
+    pub(super) witness: Witness,
+}
+
+impl<'w, M: Model> Step<'w, '_, M> {
+    /// The follower's tables when this step follows them.
+    #[inline(always)]
+    pub(super) fn arrival(&self, mode: Mode) -> Option<Arrival<'w>> {
+        if mode != Mode::Control || !self.settings.route || !self.settings.follow {
+            return None;
+        }
+        let model: &'w M = self.model;
+        let r = model.routes()?;
+        let a = r.arrival?;
+        let d = self.model.dims();
+        let s = d.n_sets;
+        let fits = a.bound.len() == s
+            && a.next.len() == s
+            && a.steer.len() == s
+            && a.launch.len() == s
+            && a.inputs.len() == s * d.horizon * d.nu
+            && a.states.len() == s * (d.horizon + 1) * d.nx
+            && r.next.len() == s
+            && r.goal < s;
+        fits.then_some(a)
+    }
+
+    /// `V_j(x) = 1 − h_j(x)`.
+    #[inline(always)]
+    fn level_of(&self, j: usize, x: &[f64]) -> f64 {
+        1.0 - self.model.h(j, x)
+    }
+
+    /// Brings the witness up to the measured state before the step plans:
+    /// a transit that is due anchors in its set, an anchor the state left
+    /// (model error) is dropped, and without a witness the state anchors in
+    /// the island with the least bound that contains it. In the goal's
+    /// island there is nothing left to prove.
+    #[inline(always)]
+    pub(super) fn follow_begin(&mut self, x: &[f64], mode: Mode) {
+        let Some(a) = self.arrival(mode) else {
+            self.st.follow = FollowState::default();
+            return;
+        };
+        let goal = self.model.routes().map_or(0, |r| r.goal);
+        let mut f = self.st.follow;
+        f.witness = match f.witness {
+            Witness::Transit { set, entry: 0 } if self.model.h(set, x) >= 0.0 => Witness::Anchor {
+                set,
+                s: 0,
+                steering: false,
+            },
+            Witness::Transit { entry: 0, .. } => Witness::None,
+            Witness::Anchor { set, .. } if !(self.model.h(set, x) >= 0.0) => Witness::None,
+            w => w,
+        };
+        if self.model.h(goal, x) >= 0.0 {
+            self.st.follow = FollowState::default();
+            return;
+        }
+        if f.witness == Witness::None {
+            // Anchored in the island with the least bound, with the largest
+            // bound of the islands the state is in as the budget: the most
+            // room for the solver's plans into any of them. The printed
+            // bound of an island covers the islands it meets for this.
+            let (mut least, mut most) = (NO_BOUND, 0);
+            for j in 0..self.model.dims().n_sets {
+                let b = a.bound.get(j).copied().unwrap_or(NO_BOUND);
+                if b == NO_BOUND || !(self.model.h(j, x) >= 0.0) {
+                    continue;
+                }
+                most = most.max(b);
+                if b < least {
+                    least = b;
+                    f.witness = Witness::Anchor {
+                        set: j,
+                        s: 0,
+                        steering: false,
+                    };
+                }
+            }
+            f.budget = most;
+        }
+        self.st.follow = f;
+    }
+
+    /// The island the stage costs track instead of the route's next one:
+    /// an anchor's own, once the follower had to steer, until the state is
+    /// inside the launch set.
+    #[inline(always)]
+    pub(super) fn follow_waypoint(&self, x: &[f64]) -> Option<usize> {
+        let Witness::Anchor {
+            set,
+            steering: true,
+            ..
+        } = self.st.follow.witness
+        else {
+            return None;
+        };
+        let a = self.model.routes()?.arrival?;
+        let eps = a.launch.get(set).copied().unwrap_or(0.0);
+        (self.level_of(set, x) > eps).then_some(set)
+    }
+
+    /// The stage at which a verified plan's states (`best_x`) first enter
+    /// `C_m`, and the bound that leaves from the next step on:
+    /// `(entry − 1)` plus the bound of an anchor in `C_m` (`R_m` without
+    /// its grace, which the budget may or may not still afford).
+    #[inline(always)]
+    fn transit_bound(&self, a: &Arrival<'_>, m: usize) -> Option<(usize, usize)> {
+        let d = self.model.dims();
+        let (nx, n) = (d.nx, d.horizon);
+        let goal = self.model.routes()?.goal;
+        let rest = if m == goal {
+            0
+        } else {
+            self.anchor_bound(a, m, 0)?
+        };
+        let entry = (1..=n).find(|&i| {
+            let xi = self.ws.best_x.get(i * nx..(i + 1) * nx).unwrap_or(&[]);
+            self.model.h(m, xi) >= ENTRY_MARGIN
+        })?;
+        Some((entry, (entry - 1).checked_add(rest)?))
+    }
+
+    /// `R` of an anchor in `C_j` after `s` law steps: `(S_j − s)⁺ + N + R_k`.
+    #[inline(always)]
+    fn anchor_bound(&self, a: &Arrival<'_>, j: usize, s: usize) -> Option<usize> {
+        let k = *a.next.get(j)?;
+        let rest = *a.bound.get(k)?;
+        if rest == NO_BOUND || a.bound.get(j).copied() == Some(NO_BOUND) {
+            return None;
+        }
+        let steer = a.steer.get(j)?.saturating_sub(s);
+        steer
+            .checked_add(self.model.dims().horizon)?
+            .checked_add(rest)
+    }
+
+    /// Whether the solver's verified plan (ending in `C_m`, held in
+    /// `best`/`best_x`) keeps the budget; updates the witness when it does.
+    /// `false` only when the follower has a step of its own to take.
+    #[inline(always)]
+    pub(super) fn follow_accepts(&mut self, mode: Mode, m: usize) -> bool {
+        let Some(a) = self.arrival(mode) else {
+            return true;
+        };
+        let f = self.st.follow;
+        // Not yet bound: the follower starts when the state is in an island
+        // with a bound (`follow_begin`). Starting from a plan's entry
+        // instead would leave no slack: a receding horizon keeps entering
+        // at stage N, and the follower would hold the shifted plan.
+        if f.witness == Witness::None {
+            return true;
+        }
+        let transit = self.transit_bound(&a, m);
+        let next_budget = f.budget.saturating_sub(1);
+        if let Some((entry, bound)) = transit
+            && bound <= next_budget
+        {
+            self.st.follow = FollowState {
+                budget: next_budget,
+                witness: Witness::Transit {
+                    set: m,
+                    entry: entry - 1,
+                },
+            };
+            return true;
+        }
+        // Still in the island: a fresh anchor, while the budget affords
+        // starting its contraction over (the bound's grace).
+        if let Witness::Anchor { set, steering, .. } = f.witness {
+            let nx = self.model.dims().nx;
+            let next = self.ws.best_x.get(nx..2 * nx).unwrap_or(&[]);
+            if self.model.h(set, next) >= 0.0
+                && self
+                    .anchor_bound(&a, set, 0)
+                    .is_some_and(|b| b <= next_budget)
+            {
+                self.st.follow = FollowState {
+                    budget: next_budget,
+                    witness: Witness::Anchor {
+                        set,
+                        s: 0,
+                        steering,
+                    },
+                };
+                return true;
+            }
+        }
+        false
+    }
+
+    /// The follower's own step (the solver's plan was refused, or there was
+    /// none): the witness's construction, verified like every plan.
+    /// `None` when it has none, or its plan does not verify (model error),
+    /// and the ladder of `fallback` takes over.
+    #[inline(always)]
+    pub(super) fn follow_step(
+        &mut self,
+        x: &[f64],
+        mode: Mode,
+        u_out: &mut [f64],
+    ) -> Option<Status> {
+        let a = self.arrival(mode)?;
+        let f = self.st.follow;
+        let next_budget = f.budget.saturating_sub(1);
+        let status = match f.witness {
+            Witness::None => return None,
+            Witness::Transit { set, entry } => {
+                if !(self.st.has_plan && self.st.plan_set == set && entry >= 1) {
+                    self.st.follow = FollowState::default();
+                    return None;
+                }
+                // `warm` holds the shifted plan (`warm_start`).
+                self.ws.u.copy_from_slice(self.ws.warm);
+                if !self.verify(x, set) {
+                    self.st.follow = FollowState::default();
+                    return None;
+                }
+                self.st.since_solve += 1;
+                self.st.follow.witness = Witness::Transit {
+                    set,
+                    entry: entry - 1,
+                };
+                Status::Follower {
+                    set,
+                    action: Follow::Shifted,
+                }
+            }
+            Witness::Anchor { set, s, .. } => {
+                let k = a.next.get(set).copied()?;
+                if k >= self.model.dims().n_sets {
+                    self.st.follow = FollowState::default();
+                    return None;
+                }
+                let eps = a.launch.get(set).copied().unwrap_or(0.0);
+                if self.level_of(set, x) <= eps && self.launch_plan(&a, set, x) && self.verify(x, k)
+                {
+                    self.st.follow.witness = Witness::Transit {
+                        set: k,
+                        entry: self.model.dims().horizon - 1,
+                    };
+                    self.st.since_solve = 0;
+                    Status::Follower {
+                        set: k,
+                        action: Follow::Launch,
+                    }
+                } else {
+                    self.law_plan(set, x);
+                    if !self.verify(x, set) {
+                        self.st.follow = FollowState::default();
+                        return None;
+                    }
+                    self.st.follow.witness = Witness::Anchor {
+                        set,
+                        s: s + 1,
+                        steering: true,
+                    };
+                    self.st.since_solve = 0;
+                    Status::Follower {
+                        set,
+                        action: Follow::Steer,
+                    }
+                }
+            }
+        };
+        self.st.follow.budget = next_budget;
+        // The verified inputs are in `u`, their rollout in `cand_x`.
+        self.ws.plan.copy_from_slice(self.ws.u);
+        self.ws.plan_x.copy_from_slice(self.ws.cand_x);
+        self.st.has_plan = true;
+        if let Status::Follower { set, .. } = status {
+            self.st.plan_set = set;
+        }
+        // The stored duals belong to another plan.
+        self.st.has_duals = false;
+        Some(self.apply(u_out, status))
+    }
+
+    /// `u` ← island `j`'s launch plan from `x`, corrected by `K_j`:
+    /// `u_t = ū_t + K_j (x_t − x̄_t)`, rolled out on the model in `cand_x`.
+    /// `false` when the plan's tables do not fit.
+    #[inline(always)]
+    fn launch_plan(&mut self, a: &Arrival<'_>, j: usize, x: &[f64]) -> bool {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let (Some(inputs), Some(states)) = (
+            a.inputs.get(j * n * nu..(j + 1) * n * nu),
+            a.states.get(j * (n + 1) * nx..(j + 1) * (n + 1) * nx),
+        ) else {
+            return false;
+        };
+        let set = self.model.terminal(j);
+        self.ws.cand_x[..nx].copy_from_slice(&x[..nx]);
+        for t in 0..n {
+            let (head, tail) = self.ws.cand_x.split_at_mut((t + 1) * nx);
+            let xt = &head[t * nx..];
+            let ut = &mut self.ws.u[t * nu..(t + 1) * nu];
+            for (i, u) in ut.iter_mut().enumerate() {
+                let row = set.k.get(i * nx..(i + 1) * nx).unwrap_or(&[]);
+                let plan_x = states.get(t * nx..(t + 1) * nx).unwrap_or(&[]);
+                let mut v = inputs.get(t * nu + i).copied().unwrap_or(f64::NAN);
+                for ((k, x), p) in row.iter().zip(xt).zip(plan_x) {
+                    v += k * (x - p);
+                }
+                *u = v;
+            }
+            self.model.step(xt, ut, &mut tail[..nx]);
+        }
+        true
+    }
+
+    /// `u` ← the local law of `C_j` rolled out from `x` for N steps.
+    #[inline(always)]
+    fn law_plan(&mut self, j: usize, x: &[f64]) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        self.ws.cand_x[..nx].copy_from_slice(&x[..nx]);
+        for t in 0..n {
+            let (head, tail) = self.ws.cand_x.split_at_mut((t + 1) * nx);
+            let xt = &head[t * nx..];
+            let ut = &mut self.ws.u[t * nu..(t + 1) * nu];
+            self.model.local_law(j, xt, ut);
+            self.model.step(xt, ut, &mut tail[..nx]);
+        }
+    }
+}
