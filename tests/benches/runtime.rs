@@ -43,14 +43,26 @@ fn bench_step<M: Model + Clone>(
     name: &str,
     m: M,
 ) {
+    bench_step_with(g, name, name, m, Settings::default());
+}
+
+/// [`bench_step`] with other settings, under `label`; the replayed states
+/// are the default controller's, so both replay the same states.
+fn bench_step_with<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    label: &str,
+    m: M,
+    settings: Settings,
+) {
     let p = problem(name);
     let d = m.dims();
     let states = trajectory(&m, &p.scenarios[0].x0, if d.nx > 4 { 20 } else { 200 });
     let mut buf = vec![0.0; workspace_len(d)];
-    let mut c = Controller::new(m, &mut buf, Settings::default()).unwrap();
+    let mut c = Controller::new(m, &mut buf, settings).unwrap();
     let mut u = vec![0.0; d.nu];
     let mut k = 0;
-    g.bench_function(name, |b| {
+    g.bench_function(label, |b| {
         b.iter(|| {
             // Replays the closed loop in order so warm starts are realistic.
             if k % states.len() == 0 {
@@ -201,6 +213,20 @@ fn bench(cr: &mut Criterion) {
         generated::double_integrator_auto::DoubleIntegratorAuto,
     );
     bench_step(&mut g, "maze", generated::maze::Maze);
+    // The route follower's cost (docs/routing.md, "Arrival"): the same
+    // replays without it, for the specs whose islands have bounds.
+    let unfollowed = Settings {
+        follow: false,
+        ..Settings::default()
+    };
+    bench_step_with(
+        &mut g,
+        "double_integrator_auto",
+        "double_integrator_auto/no_follow",
+        generated::double_integrator_auto::DoubleIntegratorAuto,
+        unfollowed,
+    );
+    bench_step_with(&mut g, "maze", "maze/no_follow", generated::maze::Maze, unfollowed);
     bench_step(
         &mut g,
         "double_integrator_robust",
@@ -215,6 +241,13 @@ fn bench(cr: &mut Criterion) {
     // Van der Pol (2 states, N = 10) is the one to hold against linear2d.
     bench_step(&mut g, "van_der_pol", generated::van_der_pol::VanDerPol);
     bench_step(&mut g, "rigid_body", generated::rigid_body::RigidBody);
+    bench_step_with(
+        &mut g,
+        "rigid_body",
+        "rigid_body/no_follow",
+        generated::rigid_body::RigidBody,
+        unfollowed,
+    );
     bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
     g.finish();
 
