@@ -119,6 +119,9 @@ pub struct Graph {
     /// Per island, the summed edge cost of its route (infinite: none).
     #[serde(serialize_with = "finite_or_null")]
     pub cost_to_go: Vec<f64>,
+    /// Per island, the islands whose sets meet it (`crate::launch::intersect`),
+    /// in index order: the safety filter's neighbourhoods.
+    pub meets: Vec<Vec<usize>>,
     /// Per island, the route follower's data and arrival bound
     /// ([`crate::launch::arrival`]; empty until it is computed).
     pub arrival: Vec<IslandArrival>,
@@ -201,6 +204,20 @@ impl Graph {
                 }
             })
             .collect()
+    }
+
+    /// The islands that meet each island ([`Graph::meets`]) as adjacency
+    /// lists, as [`mpcbf_runtime::Routes`] reads them: every neighbour in
+    /// island order, and where each island's start (`n_sets + 1` offsets).
+    pub fn adjacency(&self) -> (Vec<usize>, Vec<usize>) {
+        let mut targets = Vec::new();
+        let mut start = Vec::with_capacity(self.meets.len() + 1);
+        for m in &self.meets {
+            start.push(targets.len());
+            targets.extend(m);
+        }
+        start.push(targets.len());
+        (targets, start)
     }
 
     /// The route from island `j`: `j`, then each next island up to the
@@ -305,6 +322,7 @@ pub fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
         edges,
         next,
         cost_to_go: cost,
+        meets: Vec::new(),
         arrival: Vec::new(),
     }
 }

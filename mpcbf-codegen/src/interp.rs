@@ -20,6 +20,8 @@ pub struct Interpreted {
     graph: Option<Graph>,
     /// The route follower's tables of `graph` ([`crate::launch::Tables`]).
     arrival: Option<Tables>,
+    /// `graph`'s adjacency lists ([`Graph::adjacency`]).
+    adjacency: (Vec<usize>, Vec<usize>),
     /// What [`Model::terminal`] answers for an index out of range, as
     /// generated code does: NaN of the right sizes, which every check
     /// rejects (center, input, `P`, `K`).
@@ -33,8 +35,10 @@ impl Interpreted {
         let Dims { nx, nu, .. } = lowered.dims;
         let nan = |len: usize| vec![f64::NAN; len];
         let arrival = graph.as_ref().and_then(|g| Tables::of(&lowered, g));
+        let adjacency = graph.as_ref().map(Graph::adjacency).unwrap_or_default();
         Interpreted {
             arrival,
+            adjacency,
             dims: lowered.dims,
             no_set: [nan(nx), nan(nu), nan(nx * nx), nan(nu * nx)],
             lowered,
@@ -179,6 +183,8 @@ impl Model for Interpreted {
         self.graph.as_ref().map(|g| mpcbf_runtime::Routes {
             goal: g.goal,
             next: &g.next,
+            neighbors: &self.adjacency.0,
+            neighbor_start: &self.adjacency.1,
             arrival: self.arrival.as_ref().map(Tables::view),
         })
     }

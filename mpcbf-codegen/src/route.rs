@@ -15,7 +15,7 @@ use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 
 use crate::graph::{Edge, EdgeKind, EdgePlan, Graph, exit_point, goal_island, routes};
 use crate::interp::Interpreted;
-use crate::launch::{arrival, level};
+use crate::launch::{arrival, intersect, level};
 use crate::lower::Lowered;
 
 /// How much of each input's half range the launch plans leave free, tried
@@ -61,6 +61,9 @@ pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
     }
     let mut graph = routes(goal, s, edges);
     let plans = launch_plans(l, &mut graph);
+    graph.meets = (0..s)
+        .map(|j| (0..s).filter(|&i| i != j && intersect(l, i, j)).collect())
+        .collect();
     graph.arrival = arrival(l, &graph, &plans);
     graph
 }

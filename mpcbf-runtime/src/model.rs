@@ -122,6 +122,13 @@ pub struct Routes<'a> {
     /// is reached directly (and for the goal's set), [`NO_ROUTE`] when the
     /// graph has no route.
     pub next: &'a [usize],
+    /// The islands whose sets meet each set, as adjacency lists: set `j`'s
+    /// are `neighbors[neighbor_start[j]..neighbor_start[j + 1]]`. The
+    /// safety filter first tries its plan's set and these
+    /// (docs/routing.md, "The filter"). Empty: every set, always.
+    pub neighbors: &'a [usize],
+    /// Where each set's targets start in `neighbors` (`n_sets + 1` entries).
+    pub neighbor_start: &'a [usize],
     /// The data of the route follower that makes arrival a theorem
     /// (docs/routing.md, "Arrival"). `None`: routes without a proven bound.
     pub arrival: Option<Arrival<'a>>,

@@ -75,6 +75,47 @@ fn bench_step_with<M: Model + Clone>(
     });
 }
 
+/// The safety filter on a spec's filter scenario (the first with a
+/// reference input), replaying its closed loop in order.
+fn bench_filter<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+    settings: Settings,
+    label: &str,
+) {
+    let p = problem(name);
+    let sc = p
+        .scenarios
+        .iter()
+        .find(|s| s.reference_input.is_some())
+        .expect("a filter scenario");
+    let u_ref = sc.reference_input.clone().unwrap();
+    let d = m.dims();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+    let (mut x, mut u, mut next) = (sc.x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
+    let mut states = Vec::new();
+    for _ in 0..sc.steps {
+        states.push(x.clone());
+        c.filter(&x, &u_ref, &mut u);
+        m.step(&x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+    }
+    c.reset();
+    let mut k = 0;
+    g.bench_function(label, |b| {
+        b.iter(|| {
+            if k % states.len() == 0 {
+                c.reset();
+            }
+            let st = c.filter(black_box(&states[k % states.len()]), &u_ref, &mut u);
+            k += 1;
+            st
+        })
+    });
+}
+
 fn bench_subproblem<M: Model + Clone>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
@@ -226,7 +267,13 @@ fn bench(cr: &mut Criterion) {
         generated::double_integrator_auto::DoubleIntegratorAuto,
         unfollowed,
     );
-    bench_step_with(&mut g, "maze", "maze/no_follow", generated::maze::Maze, unfollowed);
+    bench_step_with(
+        &mut g,
+        "maze",
+        "maze/no_follow",
+        generated::maze::Maze,
+        unfollowed,
+    );
     bench_step(
         &mut g,
         "double_integrator_robust",
@@ -249,6 +296,38 @@ fn bench(cr: &mut Criterion) {
         unfollowed,
     );
     bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
+    g.finish();
+
+    // The safety filter with 4 hand-placed islands and with 33 automatic
+    // ones, and the same without its neighbourhoods (docs/routing.md,
+    // "The filter").
+    let mut g = cr.benchmark_group("filter");
+    g.measurement_time(Duration::from_secs(5));
+    let everywhere = Settings {
+        route: false,
+        ..Settings::default()
+    };
+    bench_filter(
+        &mut g,
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+        Settings::default(),
+        "double_integrator",
+    );
+    bench_filter(
+        &mut g,
+        "double_integrator_auto",
+        generated::double_integrator_auto::DoubleIntegratorAuto,
+        Settings::default(),
+        "double_integrator_auto",
+    );
+    bench_filter(
+        &mut g,
+        "double_integrator_auto",
+        generated::double_integrator_auto::DoubleIntegratorAuto,
+        everywhere,
+        "double_integrator_auto/every_set",
+    );
     g.finish();
 
     // The classic box QP, with OSQP and TinyMPC beside mpcbf (benches/peers/mod.rs).

@@ -260,3 +260,57 @@ fn the_follower_keeps_safety_goals_and_costs() {
     }
     assert!(compared >= 15, "{compared} scenarios");
 }
+
+/// The safety filter with routes tries its plan's island and the islands
+/// next to it first (docs/routing.md, "The filter"). On every committed
+/// filter scenario it keeps its outcome against the filter that tries
+/// every set: no violation, as many certified and infeasible steps, the
+/// goal reached as often, and its deviation from the reference within 1 %.
+#[test]
+fn the_filter_keeps_its_outcomes_with_neighbourhoods() {
+    let mut compared = 0;
+    for spec in specs() {
+        let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
+        let p = &compiled.problem;
+        for start in scenarios(p)
+            .into_iter()
+            .filter(|s| s.mode == mpcbf_dsl::model::Mode::Filter)
+        {
+            let (on, trace_on) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
+            let off_opts = Options {
+                route: false,
+                ..Options::default()
+            };
+            let (off, trace_off) = run(&compiled, Kind::Mpcbf, &start, &off_opts);
+            let case = format!("{} {}", p.name, start.label);
+            let work = |t: &mpcbf_sim::Trace| t.work.iter().map(|w| w.subproblems).sum::<usize>();
+            eprintln!(
+                "{case}: deviation {:.3} with neighbourhoods ({} subproblems), {:.3} over every set ({})",
+                on.cost,
+                work(&trace_on),
+                off.cost,
+                work(&trace_off)
+            );
+            assert_eq!(on.violations, 0, "{case}");
+            assert_eq!(on.violations, off.violations, "{case}");
+            assert_eq!(on.infeasible_steps, off.infeasible_steps, "{case}");
+            assert_eq!(
+                on.statuses.not_certified, off.statuses.not_certified,
+                "{case}"
+            );
+            assert_eq!(
+                on.goal_reached_at.is_some(),
+                off.goal_reached_at.is_some(),
+                "{case}"
+            );
+            assert!(
+                (on.cost - off.cost).abs() <= 0.01 * off.cost,
+                "{case}: {} against {}",
+                on.cost,
+                off.cost
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 3, "{compared} filter scenarios");
+}

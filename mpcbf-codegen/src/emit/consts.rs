@@ -209,6 +209,10 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
         })
         .collect();
     let (n_sets, n_edges, goal) = (us(g.next.len()), us(g.edges.len()), us(g.goal));
+    let (targets, start) = g.adjacency();
+    let (n_start, n_targets) = (us(start.len()), us(targets.len()));
+    let targets: Vec<Literal> = targets.into_iter().map(us).collect();
+    let start: Vec<Literal> = start.into_iter().map(us).collect();
     let doc_goal = format!(" The goal's island: set {} (`{}`).", g.goal, name(g.goal));
     // One route per line, so a reviewer reads the graph's effect as a list.
     let mut doc_next = vec![
@@ -238,6 +242,11 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
         /// A `static`, not a `const`: with many islands it is large, and
         /// nothing on the step path reads it.
         pub static ISLAND_EDGES: [(usize, usize, f64); #n_edges] = [#(#edges),*];
+        /// Per set, the sets whose ellipsoids meet it, in index order: the
+        /// safety filter tries its plan's island and these first.
+        pub static ISLAND_NEIGHBORS: [usize; #n_targets] = [#(#targets),*];
+        /// Where each set's neighbours start in [`ISLAND_NEIGHBORS`].
+        pub const NEIGHBOR_START: [usize; #n_start] = [#(#start),*];
     };
     let (arrival_consts, arrival) = arrival_items(l, g, rt);
     let consts = quote! { #consts #arrival_consts };
@@ -245,7 +254,13 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
         /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`])
         /// and the route follower's tables.
         fn routes(&self) -> Option<#rt::Routes<'_>> {
-            Some(#rt::Routes { goal: GOAL_ISLAND, next: &ROUTE_NEXT, arrival: #arrival })
+            Some(#rt::Routes {
+                goal: GOAL_ISLAND,
+                next: &ROUTE_NEXT,
+                neighbors: &ISLAND_NEIGHBORS,
+                neighbor_start: &NEIGHBOR_START,
+                arrival: #arrival,
+            })
         }
     };
     (consts, method)

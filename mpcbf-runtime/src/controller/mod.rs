@@ -568,7 +568,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             }
             for rank in 0..d.n_sets {
                 let j = self.set_by_rank(rank);
-                if routed && self.on_route(j) != (pass == 0) {
+                if routed && self.on_route(mode, j) != (pass == 0) {
                     continue;
                 }
                 // The plan's own set needs no test: by Theorem 1 the

@@ -35,24 +35,41 @@ impl<M: Model> Step<'_, '_, M> {
     /// Whether this step follows the island graph: controller mode, routing
     /// on, and a plan whose island has a route to the goal's. From an
     /// island without one every set is tried, as without routes.
+    ///
+    /// In filter mode a step is routed when the graph has edges from the
+    /// plan's island: it tries that island and its neighbours first.
     #[inline(always)]
     pub(super) fn routed(&self, mode: Mode) -> bool {
-        mode == Mode::Control
-            && self.settings.route
-            && self.st.has_plan
-            && self.model.routes().is_some_and(|r| {
-                r.next
-                    .get(self.st.plan_set)
-                    .is_some_and(|&n| n < self.model.dims().n_sets)
-            })
+        if !(self.settings.route && self.st.has_plan) {
+            return false;
+        }
+        let Some(r) = self.model.routes() else {
+            return false;
+        };
+        match mode {
+            Mode::Control => r
+                .next
+                .get(self.st.plan_set)
+                .is_some_and(|&n| n < self.model.dims().n_sets),
+            Mode::Filter => neighbors(r, self.st.plan_set).is_some_and(|n| !n.is_empty()),
+        }
     }
 
-    /// Whether set `j` is on this step's way: the plan's island, the next
-    /// one on its route, or the goal's.
+    /// Whether set `j` is on this step's way: in controller mode the plan's
+    /// island, the next one on its route, or the goal's; in filter mode
+    /// the plan's island or a neighbour of it in the graph.
     #[inline(always)]
-    pub(super) fn on_route(&self, j: usize) -> bool {
-        let goal = self.model.routes().map(|r| r.goal);
-        j == self.st.plan_set || Some(j) == self.st.waypoint || Some(j) == goal
+    pub(super) fn on_route(&self, mode: Mode, j: usize) -> bool {
+        let Some(r) = self.model.routes() else {
+            return true;
+        };
+        if j == self.st.plan_set {
+            return true;
+        }
+        match mode {
+            Mode::Control => Some(j) == self.st.waypoint || j == r.goal,
+            Mode::Filter => neighbors(r, self.st.plan_set).is_some_and(|n| n.contains(&j)),
+        }
     }
 
     /// Whether a verified plan ending in `C_j` at cost `obj` replaces the
@@ -322,4 +339,11 @@ fn hops(routes: crate::model::Routes<'_>, j: usize) -> usize {
         }
     }
     usize::MAX
+}
+
+/// The targets of set `j`'s edges, when the tables have them.
+#[inline(always)]
+fn neighbors<'a>(r: crate::model::Routes<'a>, j: usize) -> Option<&'a [usize]> {
+    let (a, b) = (*r.neighbor_start.get(j)?, *r.neighbor_start.get(j + 1)?);
+    r.neighbors.get(a..b)
 }

@@ -142,6 +142,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     pub(super) fn choose_target(&mut self, mode: Mode) {
         self.st.waypoint = self.st.lab.probe();
         if self.st.waypoint.is_none()
+            && mode == Mode::Control
             && self.routed(mode)
             && let Some(r) = self.model.routes()
             && let Some(&next) = r.next.get(self.st.plan_set)
