@@ -72,9 +72,12 @@ pub struct EdgePlan {
 
 /// The steps each island grants the solver's plans before the follower
 /// asks for contraction, in horizons: part of every bound, so that a
-/// controller on time is never overridden (the maze's plans spend up to
-/// two horizons in an island before they leave it).
-pub const GRACE_HORIZONS: usize = 4;
+/// controller on time is rarely overridden. Over 500 sampled starts
+/// (`mpcbf-codegen/tests/arrival.rs`), 4, 8 and 12 horizons left 325, 220
+/// and 184 follower steps on the maze, whose slowest arrival took 95, 100
+/// and 92 steps against 83 without the follower; 12 matches
+/// double_integrator_auto's 41 without it.
+pub const GRACE_HORIZONS: usize = 12;
 
 /// What the route follower knows of one island (docs/routing.md,
 /// "Arrival"), along its route.

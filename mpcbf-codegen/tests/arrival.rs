@@ -204,3 +204,77 @@ fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
         );
     }
 }
+
+/// The claim itself, with the solver on: from starts sampled anywhere in
+/// islands with a bound, the routed controller with its follower enters
+/// the goal's island within the printed bound, every input certified and
+/// every state safe.
+#[test]
+fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
+    let starts = size("MPCBF_ARRIVAL_STARTS", 12);
+    for spec in SPECS {
+        let c = compiled(spec);
+        let model = c.model();
+        let l = &c.lowered;
+        let goal = c.graph.goal;
+        let bounded: Vec<usize> = (0..l.sets.len())
+            .filter(|&j| j != goal && c.graph.arrival[j].bound.is_some())
+            .collect();
+        let mut rng = Lcg(13);
+        let mut buf = vec![0.0; workspace_len(model.dims())];
+        let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+        let (mut longest, mut overrides) = (0, 0);
+        let (mut plain_longest, mut plain_missed) = (0, 0);
+        for i in 0..starts {
+            let j = bounded[i * 7919 % bounded.len()];
+            let set = &l.sets[j];
+            let e = rng.in_ellipsoid(&set.p, 1.0, i + 1);
+            let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
+            let bound = c.graph.arrival[j].reach.unwrap();
+            ctl.reset();
+            let mut u = vec![0.0; l.dims.nu];
+            let mut t = 0;
+            while model.h(goal, &x) < 0.0 {
+                assert!(
+                    t < bound,
+                    "{spec}: start {i} in {} not there after {t} steps",
+                    l.fixed_point(j)
+                );
+                let st = ctl.step(&x, &mut u);
+                assert!(st.is_certified(), "{spec}: start {i} step {t}: {st:?}");
+                overrides += usize::from(matches!(st, Status::Follower { .. }));
+                let mut next = vec![0.0; l.dims.nx];
+                model.step(&x, &u, &mut next);
+                x = next;
+                assert!(safe(&model, &x), "{spec}: start {i} step {t}: unsafe");
+                t += 1;
+            }
+            longest = longest.max(t);
+            // For the record: the routed controller without the follower
+            // from the same start (no claim is made about it).
+            let mut buf = vec![0.0; workspace_len(model.dims())];
+            let unfollowed = Settings {
+                follow: false,
+                ..Settings::default()
+            };
+            let mut plain = Controller::new(model.clone(), &mut buf, unfollowed).unwrap();
+            let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
+            let mut t = 0;
+            while model.h(goal, &x) < 0.0 && t < bound {
+                plain.step(&x, &mut u);
+                let mut next = vec![0.0; l.dims.nx];
+                model.step(&x, &u, &mut next);
+                x = next;
+                t += 1;
+            }
+            if t < bound {
+                plain_longest = plain_longest.max(t);
+            } else {
+                plain_missed += 1;
+            }
+        }
+        eprintln!(
+            "{spec}: {starts} starts, the slowest in the goal's island after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
+        );
+    }
+}

@@ -15,9 +15,9 @@
 //!   island), else `C_j`'s local law, which reaches the launch set within
 //!   `S_j` consecutive steps.
 //!
-//! A plan that keeps the state in `C_j` counts as a fresh anchor, and is
-//! applied while the budget affords that: every bound includes a grace of
-//! some horizons per island for the solver's own plans.
+//! A plan whose next state is in an island with a bound counts as a fresh
+//! anchor there, and is applied while the budget affords that: every bound
+//! includes a grace of some horizons per island for the solver's own plans.
 //!
 //! Every input it applies is a plan that passed [`Step::verify`] on the
 //! exact model, so safety is as without it; the follower only decides which
@@ -234,26 +234,34 @@ impl<'w, M: Model> Step<'w, '_, M> {
             };
             return true;
         }
-        // Still in the island: a fresh anchor, while the budget affords
-        // starting its contraction over (the bound's grace).
-        if let Witness::Anchor { set, steering, .. } = f.witness {
-            let nx = self.model.dims().nx;
-            let next = self.ws.best_x.get(nx..2 * nx).unwrap_or(&[]);
-            if self.model.h(set, next) >= 0.0
-                && self
-                    .anchor_bound(&a, set, 0)
-                    .is_some_and(|b| b <= next_budget)
+        // The next state in an island (the anchor's own, or any other with
+        // a bound): a fresh anchor there, while the budget affords starting
+        // its contraction over (the bound's grace). The least such bound.
+        let nx = self.model.dims().nx;
+        let next = self.ws.best_x.get(nx..2 * nx).unwrap_or(&[]);
+        let mut fresh: Option<(usize, usize)> = None;
+        for i in 0..self.model.dims().n_sets {
+            if let Some(b) = self.anchor_bound(&a, i, 0)
+                && b <= next_budget
+                && fresh.is_none_or(|(_, best)| b < best)
+                && self.model.h(i, next) >= 0.0
             {
-                self.st.follow = FollowState {
-                    budget: next_budget,
-                    witness: Witness::Anchor {
-                        set,
-                        s: 0,
-                        steering,
-                    },
-                };
-                return true;
+                fresh = Some((i, b));
             }
+        }
+        if let Some((set, _)) = fresh {
+            // Steering continues only in the island it began in.
+            let steering =
+                matches!(f.witness, Witness::Anchor { set: s, steering: true, .. } if s == set);
+            self.st.follow = FollowState {
+                budget: next_budget,
+                witness: Witness::Anchor {
+                    set,
+                    s: 0,
+                    steering,
+                },
+            };
+            return true;
         }
         false
     }
