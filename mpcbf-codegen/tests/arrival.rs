@@ -135,44 +135,83 @@ fn launch_sets_hold_for_sampled_states() {
     }
 }
 
+/// A start sampled in an island with a bound: the island, the state and
+/// the island's printed bound.
+struct Start {
+    island: usize,
+    x0: Vec<f64>,
+    bound: usize,
+}
+
+/// `n` starts in the islands with a bound (the goal's excluded), spread
+/// over them, each drawn uniformly in its island with every fourth on the
+/// boundary.
+fn starts(c: &Compiled, n: usize, seed: u64) -> Vec<Start> {
+    let l = &c.lowered;
+    let bounded: Vec<usize> = (0..l.sets.len())
+        .filter(|&j| j != c.graph.goal && c.graph.arrival[j].bound.is_some())
+        .collect();
+    let mut rng = Lcg(seed);
+    (0..n)
+        .map(|i| {
+            let j = bounded[i * 7919 % bounded.len()];
+            let set = &l.sets[j];
+            let e = rng.in_ellipsoid(&set.p, 1.0, i + 1);
+            Start {
+                island: j,
+                x0: set.center.iter().zip(&e).map(|(c, e)| c + e).collect(),
+                bound: c.graph.arrival[j].reach.unwrap(),
+            }
+        })
+        .collect()
+}
+
+/// Steps the nominal closed loop from `x0` until the state is in the
+/// goal's island or `cap` steps have passed, checking every state safe;
+/// `each` sees every step's index and status. The steps taken, `None` at
+/// the cap.
+fn drive<M: Model + Clone>(
+    ctl: &mut Controller<'_, M>,
+    c: &Compiled,
+    x0: &[f64],
+    cap: usize,
+    mut each: impl FnMut(usize, Status, &Controller<'_, M>),
+) -> Option<usize> {
+    let model = c.model();
+    let (nx, nu) = (c.lowered.dims.nx, c.lowered.dims.nu);
+    let (mut x, mut u, mut next) = (x0.to_vec(), vec![0.0; nu], vec![0.0; nx]);
+    for t in 0..cap {
+        if model.h(c.graph.goal, &x) >= 0.0 {
+            return Some(t);
+        }
+        let st = ctl.step(&x, &mut u);
+        each(t, st, ctl);
+        model.step(&x, &u, &mut next);
+        std::mem::swap(&mut x, &mut next);
+        assert!(safe(&model, &x), "step {t}: unsafe at {x:?}");
+    }
+    (model.h(c.graph.goal, &x) >= 0.0).then_some(cap)
+}
+
 /// With every solve failed only the follower acts: from starts sampled in
 /// islands with a bound it reaches the goal's island within that bound
 /// (the theorem) and within a few thousand steps (its practice), every
 /// input certified, every state safe, and its budget falls by one a step.
 #[test]
 fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
-    let starts = size("MPCBF_ARRIVAL_STARTS", 12);
+    let n = size("MPCBF_ARRIVAL_STARTS", 12);
     const CAP: usize = 5000;
     for spec in SPECS {
         let c = compiled(spec);
         let model = c.model();
-        let l = &c.lowered;
-        let goal = c.graph.goal;
-        let bounded: Vec<usize> = (0..l.sets.len())
-            .filter(|&j| j != goal && c.graph.arrival[j].bound.is_some())
-            .collect();
-        let mut rng = Lcg(11);
         let mut buf = vec![0.0; workspace_len(model.dims())];
-        let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+        let mut ctl = Controller::new(model, &mut buf, Settings::default()).unwrap();
         let mut longest = 0;
-        for i in 0..starts {
-            let j = bounded[i * 7919 % bounded.len()];
-            let set = &l.sets[j];
-            let e = rng.in_ellipsoid(&set.p, 1.0, i + 1);
-            let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
-            let bound = c.graph.arrival[j].reach.unwrap();
+        for (i, s) in starts(&c, n, 11).iter().enumerate() {
             ctl.reset();
             ctl.inject_solver_failure(true);
-            let mut u = vec![0.0; l.dims.nu];
             let mut budget: Option<usize> = None;
-            let mut t = 0;
-            while model.h(goal, &x) < 0.0 {
-                assert!(
-                    t < CAP.min(bound),
-                    "{spec}: start {i} in {} not there after {t} steps",
-                    l.fixed_point(j)
-                );
-                let st = ctl.step(&x, &mut u);
+            let steps = drive(&mut ctl, &c, &s.x0, CAP.min(s.bound), |t, st, ctl| {
                 assert!(
                     matches!(st, Status::Follower { .. }),
                     "{spec}: start {i} step {t}: {st:?}"
@@ -187,94 +226,67 @@ fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
                     );
                 }
                 assert!(
-                    now.is_some_and(|n| n < bound),
+                    now.is_some_and(|n| n < s.bound),
                     "{spec}: start {i} step {t}: budget {now:?}"
                 );
                 budget = now;
-                let mut next = vec![0.0; l.dims.nx];
-                model.step(&x, &u, &mut next);
-                x = next;
-                assert!(safe(&model, &x), "{spec}: start {i} step {t}: unsafe");
-                t += 1;
-            }
-            longest = longest.max(t);
+            });
+            let Some(steps) = steps else {
+                panic!(
+                    "{spec}: start {i} in {} not there within {}",
+                    c.lowered.fixed_point(s.island),
+                    s.bound
+                );
+            };
+            longest = longest.max(steps);
         }
-        eprintln!(
-            "{spec}: {starts} starts, the slowest in the goal's island after {longest} steps"
-        );
+        eprintln!("{spec}: {n} starts, the slowest in the goal's island after {longest} steps");
     }
 }
 
 /// The claim itself, with the solver on: from starts sampled anywhere in
 /// islands with a bound, the routed controller with its follower enters
 /// the goal's island within the printed bound, every input certified and
-/// every state safe.
+/// every state safe. The routed controller without the follower runs from
+/// the same starts for the record (no claim is made about it).
 #[test]
 fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
-    let starts = size("MPCBF_ARRIVAL_STARTS", 12);
+    let n = size("MPCBF_ARRIVAL_STARTS", 12);
+    let unfollowed = Settings {
+        follow: false,
+        ..Settings::default()
+    };
     for spec in SPECS {
         let c = compiled(spec);
         let model = c.model();
-        let l = &c.lowered;
-        let goal = c.graph.goal;
-        let bounded: Vec<usize> = (0..l.sets.len())
-            .filter(|&j| j != goal && c.graph.arrival[j].bound.is_some())
-            .collect();
-        let mut rng = Lcg(13);
         let mut buf = vec![0.0; workspace_len(model.dims())];
         let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+        let mut buf2 = vec![0.0; workspace_len(model.dims())];
+        let mut plain = Controller::new(model, &mut buf2, unfollowed).unwrap();
         let (mut longest, mut overrides) = (0, 0);
         let (mut plain_longest, mut plain_missed) = (0, 0);
-        for i in 0..starts {
-            let j = bounded[i * 7919 % bounded.len()];
-            let set = &l.sets[j];
-            let e = rng.in_ellipsoid(&set.p, 1.0, i + 1);
-            let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
-            let bound = c.graph.arrival[j].reach.unwrap();
+        for (i, s) in starts(&c, n, 13).iter().enumerate() {
             ctl.reset();
-            let mut u = vec![0.0; l.dims.nu];
-            let mut t = 0;
-            while model.h(goal, &x) < 0.0 {
-                assert!(
-                    t < bound,
-                    "{spec}: start {i} in {} not there after {t} steps",
-                    l.fixed_point(j)
-                );
-                let st = ctl.step(&x, &mut u);
+            let steps = drive(&mut ctl, &c, &s.x0, s.bound, |t, st, _| {
                 assert!(st.is_certified(), "{spec}: start {i} step {t}: {st:?}");
                 overrides += usize::from(matches!(st, Status::Follower { .. }));
-                let mut next = vec![0.0; l.dims.nx];
-                model.step(&x, &u, &mut next);
-                x = next;
-                assert!(safe(&model, &x), "{spec}: start {i} step {t}: unsafe");
-                t += 1;
-            }
-            longest = longest.max(t);
-            // For the record: the routed controller without the follower
-            // from the same start (no claim is made about it).
-            let mut buf = vec![0.0; workspace_len(model.dims())];
-            let unfollowed = Settings {
-                follow: false,
-                ..Settings::default()
+            });
+            let Some(steps) = steps else {
+                panic!(
+                    "{spec}: start {i} in {} not there within {}",
+                    c.lowered.fixed_point(s.island),
+                    s.bound
+                );
             };
-            let mut plain = Controller::new(model.clone(), &mut buf, unfollowed).unwrap();
-            let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
-            let mut t = 0;
-            while model.h(goal, &x) < 0.0 && t < bound {
-                plain.step(&x, &mut u);
-                let mut next = vec![0.0; l.dims.nx];
-                model.step(&x, &u, &mut next);
-                x = next;
-                t += 1;
-            }
-            if t < bound {
-                plain_longest = plain_longest.max(t);
-            } else {
-                plain_missed += 1;
+            longest = longest.max(steps);
+            plain.reset();
+            match drive(&mut plain, &c, &s.x0, s.bound, |_, _, _| {}) {
+                Some(t) => plain_longest = plain_longest.max(t),
+                None => plain_missed += 1,
             }
         }
         eprintln!(
-            "{spec}: {starts} starts, the slowest in the goal's island after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
+            "{spec}: {n} starts, the slowest in the goal's island after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
         );
     }
 }

@@ -6,7 +6,7 @@
 
 use mpcbf_codegen::graph::{EdgeKind, exit_point};
 use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
-use mpcbf_sim::{Kind, Options, run, scenarios};
+use mpcbf_sim::{Kind, Options, RunReport, run, scenarios};
 use mpcbf_tests::{generated, root, specs};
 
 fn load(name: &str) -> mpcbf_codegen::Compiled {
@@ -96,8 +96,14 @@ fn the_double_integrator_goes_around_the_obstacle() {
 /// as it was, and changes its cost by less than 2 % on the specs with
 /// hand-placed islands unless it is what reaches the goal. Runs are cut to 150 steps to keep the test short
 /// (`MPCBF_ROUTING_STEPS` sets another cap; 0 runs the scenarios' own).
-#[test]
-fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
+/// Every spec's scenarios, cut to `MPCBF_ROUTING_STEPS` steps (150 by
+/// default; 0 runs the scenarios' own), run with the default options and
+/// with `off`; `check` sees the case's name, the problem and both reports.
+/// The number of scenarios.
+fn on_and_off(
+    off: Options,
+    mut check: impl FnMut(&str, &mpcbf_dsl::Problem, &RunReport, &RunReport),
+) -> usize {
     let cap: usize = std::env::var("MPCBF_ROUTING_STEPS")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -111,51 +117,58 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
                 start.steps = start.steps.min(cap);
             }
             let (on, _) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
-            let off_opts = Options {
-                route: false,
-                ..Options::default()
-            };
-            let (off, _) = run(&compiled, Kind::Mpcbf, &start, &off_opts);
-            let case = format!("{} {}", p.name, start.label);
-            assert!(on.violations <= off.violations, "{case}: violations");
-            assert!(
-                on.infeasible_steps <= off.infeasible_steps,
-                "{case}: infeasible steps"
-            );
-            // Helping is reaching the goal where the plain controller does
-            // not, or reaching it sooner, or a lower cost; a run that never
-            // tracked a waypoint must cost the same within 2 % either way
-            // (only the sets a step tries differ). Both costs are sums of
-            // hundreds of positive terms of the same scale.
-            let sooner = match (on.goal_reached_at, off.goal_reached_at) {
-                (Some(a), Some(b)) => a < b,
-                (Some(_), None) => true,
-                _ => false,
-            };
-            // Specs with automatic islands are where routes are meant to
-            // matter; there the plain controller can hop between the many
-            // islands too, and routing, whose stage costs stop at each
-            // waypoint's rest state, may cost more. Measured on
-            // double_integrator_auto: 1176 against 1099 (+7 %), both
-            // arriving. The bound there is 10 % and arriving whenever the
-            // plain controller does.
-            let auto = p.fixed_points.iter().any(|f| f.auto);
-            if auto && off.goal_reached_at.is_some() {
-                assert!(
-                    on.goal_reached_at.is_some(),
-                    "{case}: routing lost the goal"
-                );
-            }
-            let bound = if auto { 0.10 } else { 0.02 } * off.cost;
-            let msg = format!("{case}: cost {} with routes, {} without", on.cost, off.cost);
-            if on.waypoints.is_empty() {
-                assert!((on.cost - off.cost).abs() <= bound, "{msg}");
-            } else if !sooner {
-                assert!(on.cost <= off.cost + bound, "{msg}");
-            }
+            let (off, _) = run(&compiled, Kind::Mpcbf, &start, &off);
+            check(&format!("{} {}", p.name, start.label), p, &on, &off);
             compared += 1;
         }
     }
+    compared
+}
+
+#[test]
+fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
+    let off = Options {
+        route: false,
+        ..Options::default()
+    };
+    let compared = on_and_off(off, |case, p, on, off| {
+        assert!(on.violations <= off.violations, "{case}: violations");
+        assert!(
+            on.infeasible_steps <= off.infeasible_steps,
+            "{case}: infeasible steps"
+        );
+        // Helping is reaching the goal where the plain controller does
+        // not, or reaching it sooner, or a lower cost; a run that never
+        // tracked a waypoint must cost the same within 2 % either way
+        // (only the sets a step tries differ). Both costs are sums of
+        // hundreds of positive terms of the same scale.
+        let sooner = match (on.goal_reached_at, off.goal_reached_at) {
+            (Some(a), Some(b)) => a < b,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        // Specs with automatic islands are where routes are meant to
+        // matter; there the plain controller can hop between the many
+        // islands too, and routing, whose stage costs stop at each
+        // waypoint's rest state, may cost more. Measured on
+        // double_integrator_auto: 1176 against 1099 (+7 %), both
+        // arriving. The bound there is 10 % and arriving whenever the
+        // plain controller does.
+        let auto = p.fixed_points.iter().any(|f| f.auto);
+        if auto && off.goal_reached_at.is_some() {
+            assert!(
+                on.goal_reached_at.is_some(),
+                "{case}: routing lost the goal"
+            );
+        }
+        let bound = if auto { 0.10 } else { 0.02 } * off.cost;
+        let msg = format!("{case}: cost {} with routes, {} without", on.cost, off.cost);
+        if on.waypoints.is_empty() {
+            assert!((on.cost - off.cost).abs() <= bound, "{msg}");
+        } else if !sooner {
+            assert!(on.cost <= off.cost + bound, "{msg}");
+        }
+    });
     assert!(compared >= 15, "{compared} scenarios");
 }
 
@@ -208,56 +221,40 @@ fn equal_costs_go_to_the_island_nearer_the_goal() {
 /// cut like the test above (`MPCBF_ROUTING_STEPS`).
 #[test]
 fn the_follower_keeps_safety_goals_and_costs() {
-    let cap: usize = std::env::var("MPCBF_ROUTING_STEPS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(150);
-    let mut compared = 0;
-    for spec in specs() {
-        let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
-        let p = &compiled.problem;
-        for mut start in scenarios(p) {
-            if cap > 0 {
-                start.steps = start.steps.min(cap);
-            }
-            let (on, _) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
-            let off_opts = Options {
-                follow: false,
-                ..Options::default()
-            };
-            let (off, _) = run(&compiled, Kind::Mpcbf, &start, &off_opts);
-            let case = format!("{} {}", p.name, start.label);
-            eprintln!(
-                "{case}: cost {:.1} with the follower ({} of its steps, goal {:?}), {:.1} without (goal {:?})",
-                on.cost, on.statuses.follower, on.goal_reached_at, off.cost, off.goal_reached_at
-            );
-            assert_eq!(on.violations, 0, "{case}: violations");
+    let off = Options {
+        follow: false,
+        ..Options::default()
+    };
+    let compared = on_and_off(off, |case, _, on, off| {
+        eprintln!(
+            "{case}: cost {:.1} with the follower ({} of its steps, goal {:?}), {:.1} without (goal {:?})",
+            on.cost, on.statuses.follower, on.goal_reached_at, off.cost, off.goal_reached_at
+        );
+        assert_eq!(on.violations, 0, "{case}: violations");
+        assert!(
+            on.infeasible_steps <= off.infeasible_steps,
+            "{case}: infeasible steps"
+        );
+        if off.goal_reached_at.is_some() {
             assert!(
-                on.infeasible_steps <= off.infeasible_steps,
-                "{case}: infeasible steps"
+                on.goal_reached_at.is_some(),
+                "{case}: the follower lost the goal"
             );
-            if off.goal_reached_at.is_some() {
-                assert!(
-                    on.goal_reached_at.is_some(),
-                    "{case}: the follower lost the goal"
-                );
-            }
-            let sooner = match (on.goal_reached_at, off.goal_reached_at) {
-                (Some(a), Some(b)) => a < b,
-                (Some(_), None) => true,
-                _ => false,
-            };
-            if !sooner {
-                assert!(
-                    on.cost <= 1.05 * off.cost,
-                    "{case}: cost {} with the follower, {} without",
-                    on.cost,
-                    off.cost
-                );
-            }
-            compared += 1;
         }
-    }
+        let sooner = match (on.goal_reached_at, off.goal_reached_at) {
+            (Some(a), Some(b)) => a < b,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        if !sooner {
+            assert!(
+                on.cost <= 1.05 * off.cost,
+                "{case}: cost {} with the follower, {} without",
+                on.cost,
+                off.cost
+            );
+        }
+    });
     assert!(compared >= 15, "{compared} scenarios");
 }
 

@@ -187,18 +187,7 @@ pub(super) fn no_set(l: &Lowered) -> TokenStream {
 pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, TokenStream) {
     let us = Literal::usize_unsuffixed;
     let name = |j: usize| l.fixed_point(j);
-    let next: Vec<TokenStream> = g
-        .next
-        .iter()
-        .map(|&n| {
-            if n == mpcbf_runtime::NO_ROUTE {
-                quote!(#rt::NO_ROUTE)
-            } else {
-                let n = us(n);
-                quote!(#n)
-            }
-        })
-        .collect();
+    let next = indices(&g.next, mpcbf_runtime::NO_ROUTE, &quote!(#rt::NO_ROUTE));
     let edges: Vec<TokenStream> = g
         .edges
         .iter()
@@ -274,30 +263,8 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
     };
     let us = Literal::usize_unsuffixed;
     let s = us(t.bound.len());
-    let bound: Vec<TokenStream> = t
-        .bound
-        .iter()
-        .map(|&b| {
-            if b == mpcbf_runtime::NO_BOUND {
-                quote!(#rt::NO_BOUND)
-            } else {
-                let b = us(b);
-                quote!(#b)
-            }
-        })
-        .collect();
-    let next: Vec<TokenStream> = t
-        .next
-        .iter()
-        .map(|&k| {
-            if k == mpcbf_runtime::NO_ROUTE {
-                quote!(#rt::NO_ROUTE)
-            } else {
-                let k = us(k);
-                quote!(#k)
-            }
-        })
-        .collect();
+    let bound = indices(&t.bound, mpcbf_runtime::NO_BOUND, &quote!(#rt::NO_BOUND));
+    let next = indices(&t.next, mpcbf_runtime::NO_ROUTE, &quote!(#rt::NO_ROUTE));
     let steer: Vec<Literal> = t.steer.iter().map(|&v| us(v)).collect();
     let launch = array(&t.launch);
     let inputs = array(&t.inputs);
@@ -414,4 +381,18 @@ pub(super) fn tube_items(
         }
     };
     (consts, method)
+}
+
+/// `usize` literals, with `none` spelled as the runtime's constant.
+fn indices(v: &[usize], none: usize, none_name: &TokenStream) -> Vec<TokenStream> {
+    v.iter()
+        .map(|&k| {
+            if k == none {
+                none_name.clone()
+            } else {
+                let k = Literal::usize_unsuffixed(k);
+                quote!(#k)
+            }
+        })
+        .collect()
 }
