@@ -73,11 +73,12 @@ pub struct EdgePlan {
 /// The steps each island grants the solver's plans before the follower
 /// asks for contraction, in horizons: part of every bound, so that a
 /// controller on time is rarely overridden. Over 500 sampled starts
-/// (`mpcbf-codegen/tests/arrival.rs`), 4, 8 and 12 horizons left 325, 220
-/// and 184 follower steps on the maze, whose slowest arrival took 95, 100
-/// and 92 steps against 83 without the follower; 12 matches
-/// double_integrator_auto's 41 without it.
-pub const GRACE_HORIZONS: usize = 12;
+/// (`mpcbf-codegen/tests/arrival.rs`), 4, 8, 12 and 24 horizons left 325,
+/// 220, 184 and 36 follower steps on the maze, whose slowest arrival took
+/// 95, 100, 92 and 90 steps against 83 without the follower; at 12 one
+/// start of its region-of-attraction map still arrived after the map's
+/// 150-step cut, at 24 none.
+pub const GRACE_HORIZONS: usize = 24;
 
 /// What the route follower knows of one island (docs/routing.md,
 /// "Arrival"), along its route.
