@@ -27,6 +27,9 @@ fn main() {
     names.sort();
     let mut b = mpcbf_codegen::Builder::new();
     b.synthesis(mpcbf_codegen::Synthesis::Never);
+    // The C API too, so its `extern "C"` functions compile under the same
+    // lints and the C-ABI tests and bench can call them.
+    b.c_api(true);
     for spec in &names {
         b.spec(spec);
     }

@@ -34,6 +34,11 @@ struct Cli {
     /// write (without it, such files stop the generation).
     #[arg(long)]
     force: bool,
+    /// Also emit the C API: the crate builds as a static library, with
+    /// `include/<system>_controller.h` and a C closed-loop example in
+    /// `examples/c/` (docs/codegen.md, "C API").
+    #[arg(long = "c-api")]
+    c_api: bool,
 }
 
 #[derive(Subcommand)]
@@ -241,7 +246,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let Some(command) = cli.command else {
         return match cli.spec {
-            Some(spec) => generate(&spec, cli.out, cli.runtime, cli.force),
+            Some(spec) => generate(
+                &spec,
+                cli.out,
+                cli.runtime,
+                cli.force,
+                mpcbf_codegen::emit::Options { c_api: cli.c_api },
+            ),
             None => {
                 eprintln!(
                     "error: give a spec to generate a controller crate from, or a command; see --help"
@@ -424,6 +435,7 @@ fn generate(
     out: Option<PathBuf>,
     runtime: Option<String>,
     force: bool,
+    opts: mpcbf_codegen::emit::Options,
 ) -> ExitCode {
     let problem = match load(spec) {
         Ok(p) => p,
@@ -461,6 +473,7 @@ fn generate(
         &json,
         &label,
         &runtime,
+        &opts,
     );
     let foreign = mpcbf_codegen::emit::krate::foreign(&dir, &files);
     if !foreign.is_empty() && !force {

@@ -36,6 +36,7 @@ pub struct Builder {
     out_dir: Option<PathBuf>,
     synthesis: Synthesis,
     cargo: bool,
+    emit: crate::emit::Options,
 }
 
 /// Why a build failed; [`BuildError::exit`] prints it for Cargo and exits.
@@ -129,6 +130,16 @@ impl Builder {
         self
     }
 
+    /// Whether to emit the C API (default off): each module gets a `c_api`
+    /// module of `extern "C"` functions, and its header is written to
+    /// `include/<system>_controller.h` in the output directory. The crate
+    /// that includes the module provides the panic handler and the
+    /// `staticlib` crate type itself (docs/codegen.md, "C API").
+    pub fn c_api(&mut self, on: bool) -> &mut Self {
+        self.emit.c_api = on;
+        self
+    }
+
     /// Whether to print `cargo:` directives (default on; off for tests).
     pub fn cargo_directives(&mut self, on: bool) -> &mut Self {
         self.cargo = on;
@@ -208,7 +219,17 @@ impl Builder {
                 println!("cargo:warning=mpcbf: {}: {line}", spec.display());
             }
         }
-        let src = compiled.module(&label);
+        let src = compiled.module_with(&label, &self.emit);
+        if self.emit.c_api {
+            let header = out.join(crate::emit::c_header::path(&compiled.lowered));
+            let text = crate::emit::c_header::header(&compiled.lowered, &label);
+            crate::files::write_if_changed(&header, &text).map_err(|source| {
+                BuildFailure::Write {
+                    path: header.clone(),
+                    source,
+                }
+            })?;
+        }
         let stem = spec
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())

@@ -64,6 +64,11 @@ impl Compiled {
         crate::emit::module(&self.lowered, &self.graph, spec_label)
     }
 
+    /// [`Compiled::module`] with [`crate::emit::Options`] (the C API).
+    pub fn module_with(&self, spec_label: &str, opts: &crate::emit::Options) -> String {
+        crate::emit::module_with(&self.lowered, &self.graph, spec_label, opts)
+    }
+
     /// What a build should say about the graph ([`Graph::warnings`]).
     pub fn warnings(&self) -> Vec<String> {
         self.graph.warnings(&self.lowered)

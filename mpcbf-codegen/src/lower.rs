@@ -66,6 +66,8 @@ pub struct Lowered {
     /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
     /// and `c_d` are then the map's part of degree ≤ 1 about the origin.
     pub map: Option<MapData>,
+    /// The spec's scenarios, for the generated examples.
+    pub scenarios: Vec<mpcbf_dsl::model::Scenario>,
 }
 
 impl Lowered {
@@ -451,6 +453,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             .polynomial
             .as_ref()
             .map(|poly| MapData::of(&poly.discrete, n, p.m())),
+        scenarios: p.scenarios.clone(),
     }
 }
 

@@ -28,6 +28,7 @@ fn a_verified_plan_without_a_finite_cost_is_no_edge() {
         "{}",
         "point_mass.mpcbf",
         &mpcbf_codegen::emit::krate::Runtime::Path("../mpcbf-runtime".into()),
+        &Default::default(),
     );
     assert_eq!(files.len(), 4);
 }

@@ -18,6 +18,7 @@
 pub mod budget;
 pub mod controller;
 pub mod dense;
+pub mod ffi;
 pub mod ipm;
 mod layout;
 pub mod model;

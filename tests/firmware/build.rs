@@ -7,6 +7,8 @@ fn main() {
         .spec("../../specs/van_der_pol.mpcbf")
         .spec("../../specs/double_integrator.mpcbf")
         .synthesis(mpcbf_codegen::Synthesis::Never)
+        // The C entry points too: the panic-free link check calls them.
+        .c_api(true)
         .compile()
         .unwrap_or_else(|e| e.exit());
 }

@@ -7,6 +7,9 @@
 //! no timestamps, no machine paths, ordered data only, floats in Rust's
 //! shortest round-trip form.
 
+pub mod c_api;
+pub mod c_example;
+pub mod c_header;
 mod consts;
 pub mod krate;
 mod model;
@@ -90,11 +93,25 @@ impl Lits {
     }
 }
 
+/// What to emit beyond the Rust API.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Options {
+    /// The C API: a `c_api` module of `extern "C"` functions
+    /// ([`c_api`]), and its header ([`c_header`]). A crate also gets a
+    /// `staticlib` target and a C closed-loop example ([`c_example`]).
+    pub c_api: bool,
+}
+
 /// The formatted source of the controller module for a lowered spec and
 /// its island graph. `spec_label` is how the header names the spec (a
 /// relative path).
 pub fn module(l: &Lowered, g: &Graph, spec_label: &str) -> String {
-    format_file(l, spec_label, items(l, g))
+    module_with(l, g, spec_label, &Options::default())
+}
+
+/// [`module`] with [`Options`].
+pub fn module_with(l: &Lowered, g: &Graph, spec_label: &str, opts: &Options) -> String {
+    format_file(l, spec_label, items(l, g, opts))
 }
 
 /// Formats tokens as one file, once, behind the header. The header is the
@@ -153,8 +170,9 @@ fn header(l: &Lowered, spec_label: &str) -> String {
 }
 
 /// The module's items, in the order a reviewer reads them: the system
-/// type, its data, the `Model` implementation, the storage.
-fn items(l: &Lowered, g: &Graph) -> TokenStream {
+/// type, its data, the `Model` implementation, the storage, and the C API
+/// when asked for.
+fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
     let rt = quote!(::mpcbf_runtime);
     let n_l = Lits::of(l).n;
     let (set_consts, set_arms) = consts::sets(l);
@@ -165,6 +183,7 @@ fn items(l: &Lowered, g: &Graph) -> TokenStream {
     let no_set = consts::no_set(l);
     let model = model::implementation(l, &set_arms, &tube_fn, &route_fn);
     let storage = types::storage(l);
+    let c_api = opts.c_api.then(|| c_api::module(l));
     quote! {
         #system
         #data
@@ -174,6 +193,7 @@ fn items(l: &Lowered, g: &Graph) -> TokenStream {
         #no_set
         #model
         #storage
+        #c_api
     }
 }
 

@@ -47,21 +47,31 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         }
         // ξ = (x, u_prev): x⁺ = A x + B u + c, u_prev⁺ = u (or ξ = x
         // without a rate term).
-        self.ws.abar.fill(0.0);
-        self.ws.bbar.fill(0.0);
-        self.ws.cbar.fill(0.0);
+        // Set-up code, run once: every index goes through `get`, so no panic
+        // path depends on the optimizer seeing the dimensions (it does not
+        // when a C entry point and `Storage` both call `Controller::new`).
+        let ws = &mut self.ws;
+        ws.abar.fill(0.0);
+        ws.bbar.fill(0.0);
+        ws.cbar.fill(0.0);
+        let set = |m: &mut [f64], i: usize, v: f64| {
+            if let Some(e) = m.get_mut(i) {
+                *e = v;
+            }
+        };
+        let at = |m: &[f64], i: usize| m.get(i).copied().unwrap_or(0.0);
         for i in 0..nx {
             for j in 0..nx {
-                self.ws.abar[i * nxi + j] = a[i * nx + j];
+                set(ws.abar, i * nxi + j, at(a, i * nx + j));
             }
             for j in 0..nu {
-                self.ws.bbar[i * nu + j] = b[i * nu + j];
+                set(ws.bbar, i * nu + j, at(b, i * nu + j));
             }
-            self.ws.cbar[i] = c[i];
+            set(ws.cbar, i, at(c, i));
         }
         if d.rate {
             for j in 0..nu {
-                self.ws.bbar[(nx + j) * nu + j] = 1.0;
+                set(ws.bbar, (nx + j) * nu + j, 1.0);
             }
         }
         // F_N's block k is A^{N−1−k} B, built from the last block back.
@@ -69,15 +79,15 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             for i in 0..nx {
                 for j in 0..nu {
                     let v = if k == n - 1 {
-                        b[i * nu + j]
+                        at(b, i * nu + j)
                     } else {
                         let mut v = 0.0;
                         for l in 0..nx {
-                            v += a[i * nx + l] * self.ws.f_n[l * nu_t + (k + 1) * nu + j];
+                            v += at(a, i * nx + l) * at(ws.f_n, l * nu_t + (k + 1) * nu + j);
                         }
                         v
                     };
-                    self.ws.f_n[i * nu_t + k * nu + j] = v;
+                    set(ws.f_n, i * nu_t + k * nu + j, v);
                 }
             }
         }

@@ -27,12 +27,60 @@ unsafe extern "C" {}
 static mut STORAGE: linear2d::Storage = linear2d::Storage::new();
 static mut POLY_STORAGE: van_der_pol::Storage = van_der_pol::Storage::new();
 static mut DI_STORAGE: double_integrator::Storage = double_integrator::Storage::new();
+static mut C_SLOT: core::mem::MaybeUninit<linear2d::c_api::Slot> = core::mem::MaybeUninit::uninit();
+
+/// Every C entry point of the linear2d controller once or more.
+fn c_entry_points(argc: i32) -> i32 {
+    use linear2d::c_api::*;
+    use mpcbf_runtime::ffi::{CSettings, CStepInfo};
+    let pick = |p: *mut u8| match argc {
+        1 => core::ptr::null_mut(),
+        2 => p.wrapping_add(1),
+        _ => p,
+    };
+    #[allow(static_mut_refs)]
+    let slot = unsafe { C_SLOT.as_mut_ptr() };
+    let c = pick(slot.cast()).cast::<Slot>();
+    let mut settings = core::mem::MaybeUninit::<CSettings>::uninit();
+    let mut info = core::mem::MaybeUninit::<CStepInfo>::uninit();
+    let (mut x, mut u, mut states, mut inputs, mut set) = (
+        [argc as f64 * 0.01, -0.5],
+        [0.0; 1],
+        [0.0; 22],
+        [0.0; 10],
+        0u32,
+    );
+    let mut acc = 0;
+    unsafe {
+        acc += linear2d_default_settings(settings.as_mut_ptr()) as i32;
+        if argc > 3 {
+            acc += linear2d_init(c, core::ptr::null()) as i32;
+        }
+        acc += linear2d_init(c, settings.as_ptr()) as i32;
+        for _ in 0..argc {
+            let xp = pick(x.as_mut_ptr().cast()).cast::<f64>();
+            acc += linear2d_step(c, xp, u.as_mut_ptr()) as i32;
+            acc += linear2d_filter(c, xp, x.as_ptr(), u.as_mut_ptr()) as i32;
+            acc += linear2d_plan(c, states.as_mut_ptr(), inputs.as_mut_ptr(), &mut set) as i32;
+            acc += linear2d_info(c, info.as_mut_ptr()) as i32;
+            acc += linear2d_model_step(x.as_ptr(), u.as_ptr(), x.as_mut_ptr()) as i32;
+        }
+        if argc > 4 {
+            acc += linear2d_reset(c) as i32;
+        }
+        acc += (linear2d_storage_size() + linear2d_storage_align()) as i32;
+        acc += *linear2d_spec_sha256() as i32 + *linear2d_version() as i32;
+    }
+    acc + set as i32 + (states[argc as usize % 22] + inputs[0] + u[0]) as i32
+}
 
 #[unsafe(no_mangle)]
 pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
     #[allow(static_mut_refs)]
     let storage = unsafe { &mut STORAGE };
-    let Ok(mut c) = storage.controller(mpcbf_runtime::Settings::default()) else { return 2 };
+    let Ok(mut c) = storage.controller(mpcbf_runtime::Settings::default()) else {
+        return 2;
+    };
     // Everything the optimizer cannot see through: a state of run-time
     // length and value, both modes, a reset, and the firmware example's
     // fixed-size path.
@@ -55,7 +103,9 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
     // map in verification, polynomial local laws in the fallback.
     #[allow(static_mut_refs)]
     let poly = unsafe { &mut POLY_STORAGE };
-    let Ok(mut p) = poly.controller(mpcbf_runtime::Settings::default()) else { return 3 };
+    let Ok(mut p) = poly.controller(mpcbf_runtime::Settings::default()) else {
+        return 3;
+    };
     let mut w = [0.0; 1];
     for _ in 0..argc {
         let s = p.step(x, &mut w);
@@ -67,7 +117,9 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
     // entries of A and B, and a rate term in the solver state.
     #[allow(static_mut_refs)]
     let di = unsafe { &mut DI_STORAGE };
-    let Ok(mut d) = di.controller(mpcbf_runtime::Settings::default()) else { return 4 };
+    let Ok(mut d) = di.controller(mpcbf_runtime::Settings::default()) else {
+        return 4;
+    };
     let ys = [a * 0.01, -0.5, a, 0.25, -a];
     let y = ys.get(..argc as usize).unwrap_or(&ys);
     let mut z = [0.0; 2];
@@ -80,8 +132,14 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
             d.reset();
         }
     }
+    // The C entry points, with pointers the optimizer cannot see through:
+    // null, misaligned or valid by `argc`, storage initialized or not.
+    acc += c_entry_points(argc);
     // The canary: an index the optimizer cannot prove in bounds.
     #[cfg(feature = "canary")]
     let acc = acc + xs[argc as usize] as i32;
-    acc + (u[0] * 100.0) as i32 + (v[0] * 100.0) as i32 + (w[0] * 100.0) as i32 + (z[1] * 100.0) as i32
+    acc + (u[0] * 100.0) as i32
+        + (v[0] * 100.0) as i32
+        + (w[0] * 100.0) as i32
+        + (z[1] * 100.0) as i32
 }

@@ -1,5 +1,5 @@
 //! The generated controllers' steps (linear2d, the double integrator and
-//! Van der Pol's polynomial one) make zero heap allocations, counted by a
+//! Van der Pol's polynomial one, and linear2d's C entry points) make zero heap allocations, counted by a
 //! global allocator, with their storage in a `Storage` value. It lives
 //! beside the panic-free link check so that it builds as firmware does:
 //! without the runtime's `lab` feature, which the main workspace's lab
@@ -34,6 +34,9 @@ fn main() -> std::process::ExitCode {
     let mut storage = Box::new(Storage::new());
     let mut di_storage = Box::new(DiStorage::new());
     let mut vdp_storage = Box::new(VdpStorage::new());
+    let mut slot = Box::new(std::mem::MaybeUninit::<
+        mpcbf_firmware_example::linear2d::c_api::Slot,
+    >::uninit());
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut c = storage.controller(Settings::default()).unwrap();
     let (mut x, mut u, mut next) = ([-0.2, -0.5], [0.0], [0.0; 2]);
@@ -65,6 +68,27 @@ fn main() -> std::process::ExitCode {
         VanDerPol.step(&x, &u, &mut next);
         x = next;
     }
+    // The C entry points, on storage placed as C would place it.
+    let c = slot.as_mut_ptr();
+    let (mut x, mut u) = ([-0.2, -0.5], [0.0]);
+    let (mut states, mut inputs, mut set) = ([0.0; 22], [0.0; 10], 0u32);
+    let mut info = std::mem::MaybeUninit::uninit();
+    unsafe {
+        use mpcbf_firmware_example::linear2d::c_api::*;
+        linear2d_init(c, std::ptr::null());
+        for k in 0..100 {
+            if k % 4 == 0 {
+                linear2d_filter(c, x.as_ptr(), [0.5].as_ptr(), u.as_mut_ptr());
+            } else {
+                linear2d_step(c, x.as_ptr(), u.as_mut_ptr());
+            }
+            linear2d_plan(c, states.as_mut_ptr(), inputs.as_mut_ptr(), &mut set);
+            linear2d_info(c, info.as_mut_ptr());
+            linear2d_model_step(x.as_ptr(), u.as_ptr(), x.as_mut_ptr());
+        }
+        linear2d_reset(c);
+    }
+    std::hint::black_box((&states, &inputs, set));
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     // The counter must see an allocation, or its zero means nothing.
     let probe = std::hint::black_box(Box::new(1u8));
@@ -75,7 +99,10 @@ fn main() -> std::process::ExitCode {
         return std::process::ExitCode::from(2);
     }
     if after != before {
-        println!("the generated controllers allocated {} times", after - before);
+        println!(
+            "the generated controllers allocated {} times",
+            after - before
+        );
         return std::process::ExitCode::from(1);
     }
     println!("the generated controllers' steps made no allocation");

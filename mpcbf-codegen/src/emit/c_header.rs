@@ -1,0 +1,439 @@
+//! `include/<system>_controller.h`: the C declarations of the `c_api`
+//! module, documented like the Rust API. Plain text (C has no token
+//! formatter here), written in a fixed order from the lowered data only,
+//! so it is deterministic. C99 and C++ both read it.
+
+use mpcbf_runtime::ffi::{CSettings, CStepInfo};
+
+use super::c_api::{STORAGE_ALIGN, prefix, storage_size};
+use crate::display::{num, vec};
+use crate::lower::Lowered;
+
+/// The header's path inside a generated crate (or `OUT_DIR`).
+pub fn path(l: &Lowered) -> String {
+    format!("include/{}_controller.h", prefix(&l.name))
+}
+
+/// The step outcomes and API errors, as `(suffix, value, meaning)`; the
+/// values are `mpcbf_runtime::ffi::CStatus`'s.
+const STATUSES: &[(&str, i32, &str)] = &[
+    (
+        "OK",
+        0,
+        "Done (init, reset, plan, info, settings, model step).",
+    ),
+    (
+        "OPTIMAL",
+        1,
+        "A new plan was verified on the exact model and its first input applied. Certified.",
+    ),
+    (
+        "FALLBACK",
+        2,
+        "No new plan verified: the previous plan, shifted with the terminal set's law (Theorem 1). Certified.",
+    ),
+    (
+        "BACKUP_LAW",
+        3,
+        "No plan, but the state is in a terminal set: its local law. Certified.",
+    ),
+    (
+        "FOLLOWER",
+        4,
+        "The route follower's own verified plan, keeping its arrival bound. Certified.",
+    ),
+    (
+        "HORIZON_ONLY",
+        5,
+        "Terminal sets turned off in the settings: verified over the horizon only. NOT certified beyond it.",
+    ),
+    (
+        "NOT_CERTIFIED",
+        6,
+        "No verified plan exists: a best-effort input within the input bounds. NOT certified.",
+    ),
+    (
+        "INVALID_STATE",
+        7,
+        "The state or reference held NaN or infinity: the middle of the input box was written. NOT certified.",
+    ),
+    (
+        "NULL_POINTER",
+        16,
+        "A required pointer was null; nothing was read or written.",
+    ),
+    (
+        "MISALIGNED",
+        17,
+        "A pointer was misaligned (storage: STORAGE_ALIGN; arrays: double).",
+    ),
+    (
+        "NOT_INITIALIZED",
+        18,
+        "The storage was not initialized by init, or was moved or copied after it.",
+    ),
+    (
+        "INVALID_SETTINGS",
+        19,
+        "A setting was out of its documented range; nothing changed.",
+    ),
+    (
+        "NO_PLAN",
+        20,
+        "No verified plan to read (before the first certified step, or after a reset).",
+    ),
+];
+
+/// The header's text.
+pub fn header(l: &Lowered, spec_label: &str) -> String {
+    let p = prefix(&l.name);
+    let up = p.to_ascii_uppercase();
+    let d = l.dims;
+    let mut h = String::new();
+    let line = |h: &mut String, s: &str| {
+        h.push_str(s);
+        h.push('\n');
+    };
+    line(
+        &mut h,
+        &format!("/* {} */", super::generated_marker(spec_label)),
+    );
+    line(&mut h, &format!("/* spec sha256: {} */", l.spec_sha256));
+    line(&mut h, "/**");
+    line(&mut h, &format!(" * @file {p}_controller.h"));
+    line(
+        &mut h,
+        &format!(
+            " * The `{}` MPCBF controller, callable from C99 and C++. The library is",
+            l.name
+        ),
+    );
+    line(
+        &mut h,
+        " * the generated crate built as a static library (docs/codegen.md, \"C API\").",
+    );
+    line(&mut h, " *");
+    line(
+        &mut h,
+        &format!(
+            " * States ({}, in this order): {}.",
+            d.nx,
+            l.states.join(", ")
+        ),
+    );
+    line(&mut h, &format!(" * Inputs ({}, in this order):", d.nu));
+    for (i, name) in l.inputs.iter().enumerate() {
+        line(
+            &mut h,
+            &format!(
+                " *   {name} in [{}, {}]",
+                num(l.u_lower[i]),
+                num(l.u_upper[i])
+            ),
+        );
+    }
+    line(
+        &mut h,
+        &format!(
+            " * Values are in the spec's units; the model is {}.",
+            l.discretization
+        ),
+    );
+    line(
+        &mut h,
+        &format!(
+            " * Horizon {}, {} certified terminal set(s), goal {}.",
+            d.horizon,
+            d.n_sets,
+            vec(&l.cost.goal)
+        ),
+    );
+    line(&mut h, " *");
+    for s in [
+        " * Use: place a controller (statically, or anywhere aligned and unmoved),",
+        &format!(" * call {p}_init once, then {p}_step (or {p}_filter) every control period."),
+        " * The step path does not allocate, cannot panic (proven by a link check) and",
+        " * does bounded work. Calls on one controller must not overlap; separate",
+        " * controllers are independent. A controller must not be copied or moved",
+        " * after init (a moved one reports NOT_INITIALIZED until initialized again).",
+        " * Arrays may overlap: inputs are read before outputs are written.",
+        " */",
+    ] {
+        line(&mut h, s);
+    }
+    line(&mut h, &format!("#ifndef {up}_CONTROLLER_H"));
+    line(&mut h, &format!("#define {up}_CONTROLLER_H"));
+    line(&mut h, "");
+    line(&mut h, "#include <stddef.h>");
+    line(&mut h, "#include <stdint.h>");
+    line(&mut h, "");
+    line(&mut h, "#ifdef __cplusplus");
+    line(&mut h, "extern \"C\" {");
+    line(&mut h, "#endif");
+    line(&mut h, "");
+    let define = |h: &mut String, name: &str, value: &str, doc: &str| {
+        h.push_str(&format!("/** {doc} */\n#define {up}_{name} {value}\n"));
+    };
+    define(&mut h, "NX", &d.nx.to_string(), "States.");
+    define(&mut h, "NU", &d.nu.to_string(), "Inputs.");
+    define(
+        &mut h,
+        "HORIZON",
+        &d.horizon.to_string(),
+        "Prediction horizon N.",
+    );
+    define(
+        &mut h,
+        "N_SETS",
+        &d.n_sets.to_string(),
+        "Certified terminal sets (islands).",
+    );
+    define(
+        &mut h,
+        "PLAN_STATES_LEN",
+        &((d.horizon + 1) * d.nx).to_string(),
+        "Doubles of a plan's states x_0..x_N.",
+    );
+    define(
+        &mut h,
+        "PLAN_INPUTS_LEN",
+        &(d.horizon * d.nu).to_string(),
+        "Doubles of a plan's inputs u_0..u_{N-1}.",
+    );
+    define(
+        &mut h,
+        "STORAGE_SIZE",
+        &storage_size(l).to_string(),
+        "Bytes of a controller's storage (checked against the library at its build).",
+    );
+    define(
+        &mut h,
+        "STORAGE_ALIGN",
+        &STORAGE_ALIGN.to_string(),
+        "Alignment of a controller's storage.",
+    );
+    define(
+        &mut h,
+        "SPEC_SHA256",
+        &format!("\"{}\"", l.spec_sha256),
+        &format!("SHA-256 of the spec; {p}_spec_sha256() returns the library's."),
+    );
+    define(
+        &mut h,
+        "VERSION",
+        &format!("\"{}\"", super::GENERATOR_VERSION),
+        &format!("mpcbf-gen version; {p}_version() returns the library's."),
+    );
+    line(&mut h, "");
+    line(
+        &mut h,
+        "/** What a call did. A step returns OPTIMAL..INVALID_STATE; other calls OK or an error. */",
+    );
+    line(&mut h, &format!("typedef enum {p}_status {{"));
+    for (i, (name, value, doc)) in STATUSES.iter().enumerate() {
+        let comma = if i + 1 < STATUSES.len() { "," } else { "" };
+        line(&mut h, &format!("    /** {doc} */"));
+        line(&mut h, &format!("    {up}_{name} = {value}{comma}"));
+    }
+    line(&mut h, &format!("}} {p}_status;"));
+    line(&mut h, "");
+    line(
+        &mut h,
+        "/** Whether a step's input is certified safe: OPTIMAL, FALLBACK, BACKUP_LAW or FOLLOWER. */",
+    );
+    line(
+        &mut h,
+        &format!(
+            "#define {up}_STATUS_IS_CERTIFIED(s) ((s) >= {up}_OPTIMAL && (s) <= {up}_FOLLOWER)"
+        ),
+    );
+    line(&mut h, "");
+    for s in [
+        format!(
+            "/** Controller settings; {p}_default_settings fills the defaults. Flags: 0 off, nonzero on. */"
+        ),
+        format!("typedef struct {p}_settings {{"),
+        "    /** Interior-point iterations per subproblem, at most: 1 to 1000 (default 40). */"
+            .into(),
+        "    uint32_t max_iter;".into(),
+        "    /** Sequential-convex rounds per terminal set: 1 to 100 (default 2). */".into(),
+        "    uint32_t scp_iters;".into(),
+        "    /** Relative residual tolerance, in (0, 1) (default 1e-8). */".into(),
+        "    double tol;".into(),
+        "    /** Duality-gap tolerance, in (0, 1) (default 1e-7). */".into(),
+        "    double gap_tol;".into(),
+        "    /** Safe-set tightening in the subproblems, >= 0 (default 1e-6). */".into(),
+        "    double safe_margin;".into(),
+        "    /** Terminal-set tightening in the subproblems, >= 0 (default 1e-5). */".into(),
+        "    double terminal_margin;".into(),
+        "    /** Filter-mode input regularization, >= 0 (default 1e-4). */".into(),
+        "    double filter_regularization;".into(),
+        "    /** Separate primal and dual step lengths on cold starts (default on). */".into(),
+        "    uint8_t split_cold;".into(),
+        "    /** Another SCP round after a verified one (default off). */".into(),
+        "    uint8_t scp_refine;".into(),
+        "    /** The last predicted state must lie in a terminal set (default on; keep it on). */"
+            .into(),
+        "    uint8_t terminal_sets;".into(),
+        "    /** Plan with the disturbance tube when the spec has one (default on). */".into(),
+        "    uint8_t robust;".into(),
+        "    /** Skip terminal sets proven out of reach (default on; changes work only). */".into(),
+        "    uint8_t skip_unreachable;".into(),
+        "    /** Follow the island graph's routes (default on). */".into(),
+        "    uint8_t route;".into(),
+        "    /** Keep the route follower's arrival bound (default on). */".into(),
+        "    uint8_t follow;".into(),
+        format!("}} {p}_settings;"),
+        String::new(),
+        "/** What the last step did, beyond its status; -1 means none. */".into(),
+        format!("typedef struct {p}_step_info {{"),
+        "    /** NOT_CERTIFIED: the best-effort plan's least terminal violation; else 0. */".into(),
+        "    double terminal_violation;".into(),
+        "    /** The last step's status (OK before the first step or after a reset). */".into(),
+        format!("    {p}_status status;"),
+        "    /** The terminal set of the applied plan or law, or -1. */".into(),
+        "    int32_t set;".into(),
+        "    /** Interior-point iterations of the step, over all subproblems. */".into(),
+        "    uint32_t iterations;".into(),
+        "    /** Convex subproblems the step solved. */".into(),
+        "    uint32_t subproblems;".into(),
+        "    /** FALLBACK: steps since the last solve; else 0. */".into(),
+        "    uint32_t steps_since_solve;".into(),
+        "    /** The island the costs tracked on the route, or -1 for the goal. */".into(),
+        "    int32_t waypoint;".into(),
+        "    /** Proven bound on the steps left to the goal's island, or -1. */".into(),
+        "    int32_t arrival;".into(),
+        "    /** 1 when the certificate holds for every disturbance in the declared bound. */"
+            .into(),
+        "    uint8_t robust;".into(),
+        format!("}} {p}_step_info;"),
+        String::new(),
+        "/** A controller's storage: opaque, STORAGE_SIZE bytes aligned for double and pointers. */"
+            .to_string(),
+        format!("typedef union {p}_controller {{"),
+        "    double align_double_;".into(),
+        "    void *align_pointer_;".into(),
+        "    uint64_t align_u64_;".into(),
+        format!("    unsigned char bytes_[{up}_STORAGE_SIZE];"),
+        format!("}} {p}_controller;"),
+        String::new(),
+        "/* The library's layouts, checked by the compiler that reads this header. */".into(),
+        format!(
+            "typedef char {p}_settings_layout_check_[sizeof({p}_settings) == {} ? 1 : -1];",
+            core::mem::size_of::<CSettings>()
+        ),
+        format!(
+            "typedef char {p}_step_info_layout_check_[sizeof({p}_step_info) == {} ? 1 : -1];",
+            core::mem::size_of::<CStepInfo>()
+        ),
+        String::new(),
+    ] {
+        line(&mut h, &s);
+    }
+    let fun = |h: &mut String, doc: &[&str], decl: String| {
+        h.push_str("/**\n");
+        for d in doc {
+            h.push_str(&format!(" * {d}\n"));
+        }
+        h.push_str(" */\n");
+        h.push_str(&decl);
+        h.push_str("\n\n");
+    };
+    fun(
+        &mut h,
+        &["Bytes the library's storage takes (at most STORAGE_SIZE)."],
+        format!("size_t {p}_storage_size(void);"),
+    );
+    fun(
+        &mut h,
+        &["Alignment the library's storage needs (at most STORAGE_ALIGN)."],
+        format!("size_t {p}_storage_align(void);"),
+    );
+    fun(
+        &mut h,
+        &[
+            "The spec's SHA-256 the library was generated from, hex, NUL-terminated;",
+            "compare it with SPEC_SHA256 to catch a header from another build.",
+        ],
+        format!("const char *{p}_spec_sha256(void);"),
+    );
+    fun(
+        &mut h,
+        &["The library's mpcbf-gen version, NUL-terminated."],
+        format!("const char *{p}_version(void);"),
+    );
+    fun(
+        &mut h,
+        &["Writes the default settings to `out`. Returns OK, NULL_POINTER or MISALIGNED."],
+        format!("{p}_status {p}_default_settings({p}_settings *out);"),
+    );
+    fun(
+        &mut h,
+        &[
+            "Builds a controller in `c` with `settings` (NULL: the defaults); needed once",
+            "before any other call on `c`, and again to start over with new settings.",
+            "Returns OK, NULL_POINTER, MISALIGNED or INVALID_SETTINGS.",
+        ],
+        format!("{p}_status {p}_init({p}_controller *c, const {p}_settings *settings);"),
+    );
+    fun(
+        &mut h,
+        &[
+            "One control step (MPCBF, eq. 9): reads the state `x` (NX doubles) and writes",
+            "the input to apply to `u_out` (NU doubles). Returns a step outcome; the",
+            "input is certified safe when STATUS_IS_CERTIFIED holds. An API error",
+            "(NULL_POINTER, MISALIGNED, NOT_INITIALIZED) writes nothing.",
+        ],
+        format!(
+            "{p}_status {p}_step({p}_controller *c, const double x[{up}_NX], double u_out[{up}_NU]);"
+        ),
+    );
+    fun(
+        &mut h,
+        &[
+            "One safety-filter step (eq. 10): the verified input closest to `u_ref`",
+            "(NU doubles). Returns as step does.",
+        ],
+        format!(
+            "{p}_status {p}_filter({p}_controller *c, const double x[{up}_NX], const double u_ref[{up}_NU],\n    double u_out[{up}_NU]);"
+        ),
+    );
+    fun(
+        &mut h,
+        &["Forgets the plan and the previous input. Returns OK or an API error."],
+        format!("{p}_status {p}_reset({p}_controller *c);"),
+    );
+    fun(
+        &mut h,
+        &[
+            "Copies the current verified plan: predicted states x_0..x_N (PLAN_STATES_LEN",
+            "doubles, state by state), inputs u_0..u_{N-1} (PLAN_INPUTS_LEN doubles) and the",
+            "terminal set x_N lies in (UINT32_MAX for a horizon-only plan). Each output may",
+            "be NULL. Returns OK, NO_PLAN or an API error.",
+        ],
+        format!(
+            "{p}_status {p}_plan(const {p}_controller *c, double states[{up}_PLAN_STATES_LEN],\n    double inputs[{up}_PLAN_INPUTS_LEN], uint32_t *set);"
+        ),
+    );
+    fun(
+        &mut h,
+        &["Writes what the last step did to `out`. Returns OK or an API error."],
+        format!("{p}_status {p}_info(const {p}_controller *c, {p}_step_info *out);"),
+    );
+    fun(
+        &mut h,
+        &[
+            "One step of the exact discretized model every plan is verified on:",
+            "x_next = f(x, u), for simulations and tests. Returns OK or an API error.",
+        ],
+        format!(
+            "{p}_status {p}_model_step(const double x[{up}_NX], const double u[{up}_NU], double x_next[{up}_NX]);"
+        ),
+    );
+    line(&mut h, "#ifdef __cplusplus");
+    line(&mut h, "}");
+    line(&mut h, "#endif");
+    line(&mut h, "");
+    line(&mut h, &format!("#endif /* {up}_CONTROLLER_H */"));
+    h
+}

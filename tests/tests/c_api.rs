@@ -1,0 +1,332 @@
+//! The generated controllers from C (issue #36): `mpcbf-gen --c-api`
+//! crates build as static libraries; the generated C closed loop compiles
+//! as C99 and as C++ with `-Wall -Wextra -Werror -pedantic` and links
+//! against them; and its inputs equal the Rust controller's bit for bit
+//! over every scenario. The entry points' error statuses are checked from
+//! Rust on the same functions (the tests crate's modules carry the C API).
+//!
+//! The three specs cover a linear plant (linear2d), a polynomial one with a
+//! filter scenario (van_der_pol) and two inputs with routes between islands
+//! (double_integrator).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use mpcbf_codegen::emit::{Options, krate};
+use mpcbf_dsl::model::Mode;
+use mpcbf_runtime::ffi::{CSettings, CStatus, CStepInfo};
+use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
+use mpcbf_tests::generated::{double_integrator, linear2d, van_der_pol};
+use mpcbf_tests::root;
+
+/// Where the generated crates and their builds go.
+fn work_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target"))
+        .join("c-api")
+}
+
+fn run(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("the command runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{cmd:?} failed:\n{text}");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Generates `specs/<name>.mpcbf` as a crate with the C API (its runtime
+/// vendored, as users get it), builds its static library, and compiles the
+/// C example as C99 and as C++ against it. Returns the two executables.
+fn build(name: &str) -> (PathBuf, PathBuf) {
+    let spec = root().join(format!("specs/{name}.mpcbf"));
+    let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
+    let json = mpcbf_codegen::certificate::to_json(&compiled.certificate).unwrap();
+    let label = format!("{name}.mpcbf");
+    let files = krate::files(
+        &compiled.lowered,
+        &compiled.graph,
+        &json,
+        &label,
+        &krate::Runtime::Vendored,
+        &Options { c_api: true },
+    );
+    let dir = work_dir().join(name);
+    krate::write(&dir, &files).unwrap();
+    let target = work_dir().join("target");
+    run(Command::new(env!("CARGO"))
+        .args(["build", "--release", "--quiet", "--offline"])
+        .current_dir(&dir)
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("RUSTFLAGS"));
+    let krate_name = mpcbf_dsl::naming::crate_name(&compiled.problem.name);
+    let lib = target.join(format!("release/lib{krate_name}.a"));
+    assert!(lib.exists(), "{} was not built", lib.display());
+    let flags = ["-Wall", "-Wextra", "-Werror", "-pedantic"];
+    let example = dir.join("examples/c/closed_loop.c");
+    let include = dir.join("include");
+    let c_bin = dir.join("closed_loop_c");
+    run(Command::new("cc")
+        .arg("-std=c99")
+        .args(flags)
+        .arg("-I")
+        .arg(&include)
+        .arg(&example)
+        .arg(&lib)
+        .arg("-o")
+        .arg(&c_bin));
+    let cpp_bin = dir.join("closed_loop_cpp");
+    run(Command::new("c++")
+        .arg("-std=c++11")
+        .args(flags)
+        .arg("-I")
+        .arg(&include)
+        .args(["-x", "c++"])
+        .arg(&example)
+        .args(["-x", "none"])
+        .arg(&lib)
+        .arg("-o")
+        .arg(&cpp_bin));
+    (c_bin, cpp_bin)
+}
+
+/// One line of the example's output: scenario, step, status, inputs.
+#[derive(Debug, PartialEq)]
+struct Line {
+    scenario: String,
+    step: usize,
+    status: i32,
+    inputs: Vec<u64>,
+}
+
+fn parse(out: &str) -> Vec<Line> {
+    out.lines()
+        .map(|l| {
+            let mut w = l.split(' ');
+            Line {
+                scenario: w.next().unwrap().to_string(),
+                step: w.next().unwrap().parse().unwrap(),
+                status: w.next().unwrap().parse().unwrap(),
+                inputs: w.map(|v| v.parse::<f64>().unwrap().to_bits()).collect(),
+            }
+        })
+        .collect()
+}
+
+/// The same closed loops in Rust: the controller through its Rust API on
+/// a fresh workspace per scenario, the model stepped by `Model::step`.
+fn rust_loops<M: Model + Copy>(model: M, name: &str) -> Vec<Line> {
+    let spec = root().join(format!("specs/{name}.mpcbf"));
+    let problem = mpcbf_codegen::load(&spec).unwrap();
+    let d = model.dims();
+    let mut lines = Vec::new();
+    for s in &problem.scenarios {
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(model, &mut buf, Settings::default()).unwrap();
+        let (mut x, mut u, mut next) = (s.x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
+        let reference = s.reference_input.clone().unwrap_or(vec![0.0; d.nu]);
+        for k in 0..s.steps {
+            let status = if s.mode == Mode::Filter {
+                c.filter(&x, &reference, &mut u)
+            } else {
+                c.step(&x, &mut u)
+            };
+            lines.push(Line {
+                scenario: s.name.clone(),
+                step: k,
+                status: CStatus::of(&status) as i32,
+                inputs: u.iter().map(|v| v.to_bits()).collect(),
+            });
+            model.step(&x, &u, &mut next);
+            x.clone_from(&next);
+        }
+    }
+    lines
+}
+
+/// Both languages' runs equal the Rust controller's, line for line and bit
+/// for bit. Both sides run the same Rust code on the same doubles (the C
+/// side through the static library, built in release), and Rust never
+/// contracts `a·b + c` into a fused multiply-add on its own, so nothing
+/// may differ: the tolerance is zero.
+fn same_loops<M: Model + Copy>(model: M, name: &str) {
+    let rust = rust_loops(model, name);
+    assert!(!rust.is_empty(), "{name} has no scenario");
+    let (c_bin, cpp_bin) = build(name);
+    for bin in [c_bin, cpp_bin] {
+        let c = parse(&run(&mut Command::new(&bin)));
+        assert_eq!(c.len(), rust.len(), "{name}: {} steps", bin.display());
+        for (a, b) in c.iter().zip(&rust) {
+            assert_eq!(a, b, "{name} ({}): C against Rust", bin.display());
+        }
+    }
+}
+
+#[test]
+fn c_closed_loops_equal_the_rust_controller_bit_for_bit() {
+    same_loops(linear2d::Linear2d, "linear2d");
+    same_loops(van_der_pol::VanDerPol, "van_der_pol");
+    same_loops(double_integrator::DoubleIntegrator, "double_integrator");
+}
+
+/// Storage for the entry points below, aligned as C aligns it.
+fn slot() -> Box<std::mem::MaybeUninit<linear2d::c_api::Slot>> {
+    Box::new(std::mem::MaybeUninit::uninit())
+}
+
+#[test]
+fn bad_pointers_and_settings_come_back_as_statuses() {
+    use linear2d::c_api::*;
+    let mut s = slot();
+    let c = s.as_mut_ptr();
+    let (x, mut u) = ([-0.2, -0.5], [7.0]);
+    let null = std::ptr::null_mut::<Slot>();
+    unsafe {
+        // Before init: not initialized, nothing written.
+        assert_eq!(
+            linear2d_step(c, x.as_ptr(), u.as_mut_ptr()),
+            CStatus::NotInitialized
+        );
+        assert_eq!(u, [7.0]);
+        assert_eq!(linear2d_init(null, std::ptr::null()), CStatus::NullPointer);
+        let odd = c.cast::<u8>().wrapping_add(4).cast::<Slot>();
+        assert_eq!(linear2d_init(odd, std::ptr::null()), CStatus::Misaligned);
+        // Settings out of range.
+        let mut settings = std::mem::MaybeUninit::<CSettings>::uninit();
+        assert_eq!(
+            linear2d_default_settings(settings.as_mut_ptr()),
+            CStatus::Ok
+        );
+        let good = settings.assume_init();
+        assert_eq!(good, CSettings::from_settings(&Settings::default()));
+        for bad in [
+            CSettings {
+                tol: f64::NAN,
+                ..good
+            },
+            CSettings {
+                max_iter: 0,
+                ..good
+            },
+            CSettings {
+                scp_iters: 101,
+                ..good
+            },
+            CSettings {
+                safe_margin: -1.0,
+                ..good
+            },
+            CSettings {
+                gap_tol: 1.0,
+                ..good
+            },
+        ] {
+            assert_eq!(linear2d_init(c, &bad), CStatus::InvalidSettings);
+        }
+        assert_eq!(linear2d_init(c, &good), CStatus::Ok);
+        // Null or misaligned arrays: an error, and nothing written.
+        assert_eq!(
+            linear2d_step(c, std::ptr::null(), u.as_mut_ptr()),
+            CStatus::NullPointer
+        );
+        assert_eq!(
+            linear2d_step(c, x.as_ptr(), std::ptr::null_mut()),
+            CStatus::NullPointer
+        );
+        let bytes = [0u8; 24];
+        let odd_x = bytes.as_ptr().wrapping_add(1).cast::<f64>();
+        assert_eq!(linear2d_step(c, odd_x, u.as_mut_ptr()), CStatus::Misaligned);
+        assert_eq!(
+            linear2d_filter(c, x.as_ptr(), std::ptr::null(), u.as_mut_ptr()),
+            CStatus::NullPointer
+        );
+        assert_eq!(u, [7.0]);
+        // Nothing planned yet.
+        assert_eq!(
+            linear2d_plan(
+                c,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+                std::ptr::null_mut()
+            ),
+            CStatus::NoPlan
+        );
+        // A NaN state is a status with a bounded input, not a NaN input.
+        let nan = [f64::NAN, 0.0];
+        assert_eq!(
+            linear2d_step(c, nan.as_ptr(), u.as_mut_ptr()),
+            CStatus::InvalidState
+        );
+        assert!(u[0].is_finite() && u[0].abs() <= 1.0, "{u:?}");
+        // A copy of initialized storage is not initialized: the controller
+        // inside it would borrow the original's workspace.
+        let mut moved = slot();
+        std::ptr::copy_nonoverlapping(c, moved.as_mut_ptr(), 1);
+        assert_eq!(
+            linear2d_step(moved.as_mut_ptr(), x.as_ptr(), u.as_mut_ptr()),
+            CStatus::NotInitialized
+        );
+        assert_eq!(linear2d_reset(moved.as_mut_ptr()), CStatus::NotInitialized);
+        // Storage as the header sizes it.
+        assert!(linear2d_storage_size() <= STORAGE_SIZE);
+        assert!(linear2d_storage_align() <= STORAGE_ALIGN);
+        let sha = std::ffi::CStr::from_ptr(linear2d_spec_sha256());
+        assert_eq!(sha.to_str().unwrap().len(), 64);
+    }
+}
+
+#[test]
+fn plan_and_info_are_the_controllers() {
+    use linear2d::c_api::*;
+    let mut s = slot();
+    let c = s.as_mut_ptr();
+    let mut buf = vec![0.0; linear2d::WORKSPACE_LEN];
+    let mut r = Controller::new(linear2d::Linear2d, &mut buf, Settings::default()).unwrap();
+    let mut x = [-0.2, -0.5];
+    let (mut u, mut v) = ([0.0], [0.0]);
+    unsafe {
+        assert_eq!(linear2d_init(c, std::ptr::null()), CStatus::Ok);
+        let mut info = std::mem::MaybeUninit::<CStepInfo>::uninit();
+        assert_eq!(linear2d_info(c, info.as_mut_ptr()), CStatus::Ok);
+        assert_eq!(info.assume_init().status, CStatus::Ok);
+        for _ in 0..30 {
+            let status = linear2d_step(c, x.as_ptr(), u.as_mut_ptr());
+            let rust = r.step(&x, &mut v);
+            assert_eq!(status, CStatus::of(&rust));
+            assert_eq!(u[0].to_bits(), v[0].to_bits());
+            let (mut states, mut inputs, mut set) = ([0.0; 22], [0.0; 10], 0u32);
+            assert_eq!(
+                linear2d_plan(c, states.as_mut_ptr(), inputs.as_mut_ptr(), &mut set),
+                CStatus::Ok
+            );
+            let p = r.plan().unwrap();
+            assert_eq!(&states[..], p.states);
+            assert_eq!(&inputs[..], p.inputs);
+            assert_eq!(set as usize, p.set);
+            assert_eq!(linear2d_info(c, info.as_mut_ptr()), CStatus::Ok);
+            let i = info.assume_init();
+            assert_eq!(i.status, status);
+            assert_eq!(i.set as usize, p.set);
+            assert_eq!(i.iterations as usize, r.last_work().iterations);
+            assert_eq!(i.arrival, r.arrival().map_or(-1, |a| a as i32));
+            // The state stepped in place: the arrays may overlap.
+            assert_eq!(
+                linear2d_model_step(x.as_ptr(), u.as_ptr(), x.as_mut_ptr()),
+                CStatus::Ok
+            );
+        }
+        assert_eq!(linear2d_reset(c), CStatus::Ok);
+        assert_eq!(
+            linear2d_plan(
+                c,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+                std::ptr::null_mut()
+            ),
+            CStatus::NoPlan
+        );
+    }
+}
