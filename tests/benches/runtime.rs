@@ -10,6 +10,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated;
 
@@ -71,6 +72,53 @@ fn bench_step_with<M: Model + Clone>(
             let st = c.step(black_box(&states[k % states.len()]), &mut u);
             k += 1;
             st
+        })
+    });
+}
+
+/// A generated controller's C entry points, for [`bench_step_c`].
+struct CEntry<S> {
+    init: unsafe extern "C" fn(*mut S, *const CSettings) -> CStatus,
+    step: unsafe extern "C" fn(*mut S, *const f64, *mut f64) -> CStatus,
+    reset: unsafe extern "C" fn(*mut S) -> CStatus,
+}
+
+/// [`bench_step`] through the C API (issue #36): the same replay, each step
+/// a call of the `extern "C"` entry point through a function pointer the
+/// optimizer cannot see through, as a C caller linking the static library
+/// makes it. Beside the Rust call, the difference is the boundary: the
+/// pointer checks, the copies in and out, and the call itself.
+fn bench_step_c<M: Model + Clone, S>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+    entry: CEntry<S>,
+) {
+    let p = problem(name);
+    let d = m.dims();
+    let states = trajectory(&m, &p.scenarios[0].x0, if d.nx > 4 { 20 } else { 200 });
+    let mut slot = Box::new(std::mem::MaybeUninit::<S>::uninit());
+    let c = slot.as_mut_ptr();
+    let CEntry { init, step, reset } = black_box(entry);
+    // SAFETY: `c` is storage for the slot type the entry points take.
+    assert_eq!(unsafe { init(c, std::ptr::null()) }, CStatus::Ok);
+    let mut u = vec![0.0; d.nu];
+    let mut k = 0;
+    g.bench_function(format!("{name}/c_api"), |b| {
+        b.iter(|| {
+            // SAFETY: as above; `x` holds nx doubles and `u` nu.
+            unsafe {
+                if k % states.len() == 0 {
+                    reset(c);
+                }
+                let st = step(
+                    c,
+                    black_box(states[k % states.len()].as_ptr()),
+                    u.as_mut_ptr(),
+                );
+                k += 1;
+                st
+            }
         })
     });
 }
@@ -233,6 +281,15 @@ fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("step");
     g.measurement_time(Duration::from_secs(5));
     bench_step(&mut g, "linear2d", generated::linear2d::Linear2d);
+    {
+        use generated::linear2d::c_api::*;
+        let entry = CEntry {
+            init: linear2d_init,
+            step: linear2d_step,
+            reset: linear2d_reset,
+        };
+        bench_step_c(&mut g, "linear2d", generated::linear2d::Linear2d, entry);
+    }
     // The robust specs beside their nominal twins: the same system with a
     // declared disturbance, so the ratio is the tube's cost.
     bench_step(
@@ -245,6 +302,20 @@ fn bench(cr: &mut Criterion) {
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
     );
+    {
+        use generated::double_integrator::c_api::*;
+        let entry = CEntry {
+            init: double_integrator_init,
+            step: double_integrator_step,
+            reset: double_integrator_reset,
+        };
+        bench_step_c(
+            &mut g,
+            "double_integrator",
+            generated::double_integrator::DoubleIntegrator,
+            entry,
+        );
+    }
     // The same point mass with 33 automatic islands beside its 4
     // hand-placed ones, on the same scenario, and the maze's 54
     // (docs/routing.md).
@@ -287,6 +358,20 @@ fn bench(cr: &mut Criterion) {
     // Polynomial dynamics: the map linearized per stage in every SCP round.
     // Van der Pol (2 states, N = 10) is the one to hold against linear2d.
     bench_step(&mut g, "van_der_pol", generated::van_der_pol::VanDerPol);
+    {
+        use generated::van_der_pol::c_api::*;
+        let entry = CEntry {
+            init: van_der_pol_init,
+            step: van_der_pol_step,
+            reset: van_der_pol_reset,
+        };
+        bench_step_c(
+            &mut g,
+            "van_der_pol",
+            generated::van_der_pol::VanDerPol,
+            entry,
+        );
+    }
     bench_step(&mut g, "rigid_body", generated::rigid_body::RigidBody);
     bench_step_with(
         &mut g,

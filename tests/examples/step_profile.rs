@@ -11,10 +11,51 @@
 //! divided into per-step and per-iteration figures (docs/runtime.md).
 //! `SCP=n`, `TOL=x` and `GAP=x` override three settings (see `settings`);
 //! `STEPS=n` replays `n` steps of the loop instead of 20 (more than 4
-//! states) or 200.
+//! states) or 200. `C_API=1` makes every step a call of the generated
+//! `extern "C"` entry point through a function pointer, as C calls it
+//! (linear2d, double_integrator and van_der_pol), for the boundary's cost
+//! beside the Rust call's (docs/runtime.md, "The C boundary").
 
+use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated;
+
+/// The C entry points [`replay_c`] calls.
+type Init<S> = unsafe extern "C" fn(*mut S, *const CSettings) -> CStatus;
+type Step<S> = unsafe extern "C" fn(*mut S, *const f64, *mut f64) -> CStatus;
+type Reset<S> = unsafe extern "C" fn(*mut S) -> CStatus;
+
+/// [`replay`] through the C entry points.
+fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<S>, Reset<S>)) {
+    let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
+    let p = mpcbf_codegen::load(&path).expect("the spec loads");
+    let d = m.dims();
+    let steps = match std::env::var("STEPS") {
+        Ok(v) => v.parse().expect("STEPS is a count of steps"),
+        Err(_) if d.nx > 4 => 20,
+        Err(_) => 200,
+    };
+    let (init, step, reset) = std::hint::black_box(entry);
+    let mut slot = Box::new(std::mem::MaybeUninit::<S>::uninit());
+    let c = slot.as_mut_ptr();
+    let settings = CSettings::from_settings(&settings());
+    // SAFETY: `c` is storage of the type the entry points take; the arrays
+    // hold nx and nu doubles.
+    unsafe {
+        assert_eq!(init(c, &settings), CStatus::Ok);
+        for _ in 0..rounds {
+            reset(c);
+            let mut x = p.scenarios[0].x0.clone();
+            let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
+            for _ in 0..steps {
+                step(c, std::hint::black_box(x.as_ptr()), u.as_mut_ptr());
+                m.step(&x, &u, &mut next);
+                std::mem::swap(&mut x, &mut next);
+            }
+        }
+    }
+    println!("{name}: {} steps through the C API", rounds * steps);
+}
 
 fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
     let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
@@ -52,6 +93,43 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next().unwrap_or_else(|| "linear2d".into());
     let rounds = args.next().and_then(|r| r.parse().ok()).unwrap_or(10);
+    if std::env::var_os("C_API").is_some() {
+        use generated::{double_integrator as di, linear2d as l2, van_der_pol as vdp};
+        match name.as_str() {
+            "linear2d" => {
+                use l2::c_api::*;
+                let e = (
+                    linear2d_init as Init<Slot>,
+                    linear2d_step as Step<Slot>,
+                    linear2d_reset as Reset<Slot>,
+                );
+                replay_c(l2::Linear2d, &name, rounds, e)
+            }
+            "double_integrator" => {
+                use di::c_api::*;
+                let e = (
+                    double_integrator_init as Init<Slot>,
+                    double_integrator_step as Step<Slot>,
+                    double_integrator_reset as Reset<Slot>,
+                );
+                replay_c(di::DoubleIntegrator, &name, rounds, e)
+            }
+            "van_der_pol" => {
+                use vdp::c_api::*;
+                let e = (
+                    van_der_pol_init as Init<Slot>,
+                    van_der_pol_step as Step<Slot>,
+                    van_der_pol_reset as Reset<Slot>,
+                );
+                replay_c(vdp::VanDerPol, &name, rounds, e)
+            }
+            other => {
+                eprintln!("C_API: linear2d, double_integrator or van_der_pol, not {other}");
+                std::process::exit(2);
+            }
+        }
+        return;
+    }
     match name.as_str() {
         "linear2d" => replay(generated::linear2d::Linear2d, &name, rounds),
         "double_integrator" => replay(

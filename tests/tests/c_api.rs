@@ -68,16 +68,17 @@ fn build(name: &str) -> (PathBuf, PathBuf) {
     let flags = ["-Wall", "-Wextra", "-Werror", "-pedantic"];
     let example = dir.join("examples/c/closed_loop.c");
     let include = dir.join("include");
-    let c_bin = dir.join("closed_loop_c");
-    run(Command::new("cc")
-        .arg("-std=c99")
-        .args(flags)
-        .arg("-I")
-        .arg(&include)
-        .arg(&example)
-        .arg(&lib)
-        .arg("-o")
-        .arg(&c_bin));
+    // The C99 build is the generated Makefile's (its flags are the ones
+    // above), pointed at the shared target directory.
+    run(Command::new("make")
+        .arg("-s")
+        .arg("-B")
+        .arg("-C")
+        .arg(dir.join("examples/c"))
+        .arg(format!("LIB={}", lib.display()))
+        .env_remove("CFLAGS")
+        .env_remove("CC"));
+    let c_bin = dir.join("examples/c/closed_loop");
     let cpp_bin = dir.join("closed_loop_cpp");
     run(Command::new("c++")
         .arg("-std=c++11")
