@@ -25,16 +25,23 @@ type Init<S> = unsafe extern "C" fn(*mut S, *const CSettings) -> CStatus;
 type Step<S> = unsafe extern "C" fn(*mut S, *const f64, *mut f64) -> CStatus;
 type Reset<S> = unsafe extern "C" fn(*mut S) -> CStatus;
 
-/// [`replay`] through the C entry points.
-fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<S>, Reset<S>)) {
+/// The first scenario's start and the steps to replay (`STEPS`, or 20
+/// with more than 4 states and 200 otherwise).
+fn replay_of(name: &str, d: mpcbf_runtime::Dims) -> (Vec<f64>, usize) {
     let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_codegen::load(&path).expect("the spec loads");
-    let d = m.dims();
     let steps = match std::env::var("STEPS") {
         Ok(v) => v.parse().expect("STEPS is a count of steps"),
         Err(_) if d.nx > 4 => 20,
         Err(_) => 200,
     };
+    (p.scenarios[0].x0.clone(), steps)
+}
+
+/// [`replay`] through the C entry points.
+fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<S>, Reset<S>)) {
+    let d = m.dims();
+    let (x0, steps) = replay_of(name, d);
     let (init, step, reset) = std::hint::black_box(entry);
     let mut slot = Box::new(std::mem::MaybeUninit::<S>::uninit());
     let c = slot.as_mut_ptr();
@@ -45,7 +52,7 @@ fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<
         assert_eq!(init(c, &settings), CStatus::Ok);
         for _ in 0..rounds {
             reset(c);
-            let mut x = p.scenarios[0].x0.clone();
+            let mut x = x0.clone();
             let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
             for _ in 0..steps {
                 step(c, std::hint::black_box(x.as_ptr()), u.as_mut_ptr());
@@ -58,20 +65,14 @@ fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<
 }
 
 fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
-    let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
-    let p = mpcbf_codegen::load(&path).expect("the spec loads");
     let d = m.dims();
-    let steps = match std::env::var("STEPS") {
-        Ok(v) => v.parse().expect("STEPS is a count of steps"),
-        Err(_) if d.nx > 4 => 20,
-        Err(_) => 200,
-    };
+    let (x0, steps) = replay_of(name, d);
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, settings()).expect("workspace fits");
     let (mut iterations, mut subproblems, mut taken) = (0usize, 0usize, 0usize);
     for _ in 0..rounds {
         c.reset();
-        let mut x = p.scenarios[0].x0.clone();
+        let mut x = x0.clone();
         let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
         for _ in 0..steps {
             c.step(std::hint::black_box(&x), &mut u);
