@@ -331,3 +331,86 @@ fn plan_and_info_are_the_controllers() {
         );
     }
 }
+
+/// The fenced block of `lang` in docs/codegen.md's "C API" section.
+fn docs_block(lang: &str) -> String {
+    let docs = std::fs::read_to_string(root().join("docs/codegen.md")).unwrap();
+    let section = &docs[docs
+        .find("## C API")
+        .expect("docs/codegen.md has a C API section")..];
+    let start = section
+        .find(&format!("```{lang}\n"))
+        .unwrap_or_else(|| panic!("no {lang} block in the C API section"))
+        + lang.len()
+        + 4;
+    let len = section[start..].find("```").unwrap();
+    section[start..start + len].to_string()
+}
+
+/// The CMake snippet and the Makefile line of docs/codegen.md link a
+/// firmware program against a `--c-api` crate, exactly as written: CMake
+/// runs `cargo build --release` in the crate and links the library it
+/// wrote; make links the same library. Both programs (the generated closed
+/// loop as `main.c`) run every scenario.
+#[test]
+fn the_docs_cmake_and_make_lines_link_the_library() {
+    let dir = work_dir().join("firmware");
+    let _ = std::fs::remove_dir_all(&dir);
+    let spec = root().join("specs/linear2d.mpcbf");
+    let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
+    let json = mpcbf_codegen::certificate::to_json(&compiled.certificate).unwrap();
+    let files = krate::files(
+        &compiled.lowered,
+        &compiled.graph,
+        &json,
+        "linear2d.mpcbf",
+        &krate::Runtime::Vendored,
+        &Options { c_api: true },
+    );
+    krate::write(&dir.join("linear2d-controller"), &files).unwrap();
+    let main = files
+        .iter()
+        .find(|(p, _)| p == "examples/c/closed_loop.c")
+        .map(|(_, t)| t.clone())
+        .unwrap();
+    std::fs::write(dir.join("main.c"), main).unwrap();
+    std::fs::write(
+        dir.join("CMakeLists.txt"),
+        format!(
+            "cmake_minimum_required(VERSION 3.13)\nproject(firmware C)\nadd_executable(firmware main.c)\n{}",
+            docs_block("cmake")
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("Makefile"),
+        format!("CFLAGS = -std=c99 -O2\n{}", docs_block("make")),
+    )
+    .unwrap();
+    // The crate's own target directory, as the snippet expects.
+    let build = dir.join("build");
+    run(Command::new("cmake")
+        .arg("-S")
+        .arg(&dir)
+        .arg("-B")
+        .arg(&build)
+        .env_remove("CARGO_TARGET_DIR"));
+    run(Command::new("cmake")
+        .arg("--build")
+        .arg(&build)
+        .env_remove("CARGO_TARGET_DIR")
+        .env_remove("RUSTFLAGS"));
+    run(Command::new("make")
+        .arg("-s")
+        .arg("-C")
+        .arg(&dir)
+        .arg("firmware")
+        .env_remove("CFLAGS")
+        .env_remove("CC"));
+    let problem = &compiled.problem;
+    let steps: usize = problem.scenarios.iter().map(|s| s.steps).sum();
+    for bin in [build.join("firmware"), dir.join("firmware")] {
+        let out = run(&mut Command::new(&bin));
+        assert_eq!(out.lines().count(), steps, "{}", bin.display());
+    }
+}

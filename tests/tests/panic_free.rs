@@ -4,8 +4,9 @@
 //! the controller's construction) into a `no_std`, `no_main` binary whose
 //! panic handler calls a symbol defined nowhere. The release build with LTO
 //! links only if the optimizer removed every panic path (docs/runtime.md).
-//! The canary build adds one out-of-bounds index and must fail, so a link
-//! that succeeds means something.
+//! The canary (`src/bin/canary.rs`, one control step and one
+//! out-of-bounds index, in the same profile) must fail, so a link that
+//! succeeds means something.
 //!
 //! The same package holds the zero-allocation check of the generated
 //! steps, so both build as firmware does: without the runtime's `lab`
@@ -47,9 +48,9 @@ fn the_step_path_links_without_a_panic_handler() {
         "{}",
         text(&out)
     );
-    // The canary shares the build, so it runs in the same test: one
-    // deliberate out-of-bounds index must make the link fail and be
-    // reported as a bounds check.
+    // The canary shares the dependencies' build, so it runs in the same
+    // test: one deliberate out-of-bounds index must make the link fail and
+    // be reported as a bounds check.
     let canary = run(&["--canary"]);
     assert_eq!(canary.status.code(), Some(1), "{}", text(&canary));
     assert!(

@@ -135,9 +135,6 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
     // The C entry points, with pointers the optimizer cannot see through:
     // null, misaligned or valid by `argc`, storage initialized or not.
     acc += c_entry_points(argc);
-    // The canary: an index the optimizer cannot prove in bounds.
-    #[cfg(feature = "canary")]
-    let acc = acc + xs[argc as usize] as i32;
     acc + (u[0] * 100.0) as i32
         + (v[0] * 100.0) as i32
         + (w[0] * 100.0) as i32
