@@ -41,6 +41,53 @@ pub fn matrix(m: &DMatrix<f64>) -> String {
     format!("[{}]", rows.join(", "))
 }
 
+/// What the Euler map leaves out of the sampled continuous plant
+/// (`mpcbf_codegen::sampling`), for a polynomial continuous-time spec.
+fn sampling_summary(s: &mut String, p: &Problem) {
+    use mpcbf_codegen::sampling::{NoGap, gap};
+    match gap(p, mpcbf_codegen::sampling::default_cuts(p.n())) {
+        Ok(g) => {
+            let boxed: Vec<String> = g
+                .states
+                .iter()
+                .map(|(l, h)| format!("[{}, {}]", num(*l), num(*h)))
+                .collect();
+            let _ = writeln!(
+                s,
+                "  sampling      the plant ẋ = f(x) + g(x)·u with u held over each dt differs from the map by at most"
+            );
+            let _ = writeln!(
+                s,
+                "                {} per step (per state), and moves at most {} between samples,",
+                vec(&g.step),
+                vec(&g.between)
+            );
+            let _ = writeln!(
+                s,
+                "                for x in {} and u in the input box (proven, interval arithmetic);",
+                boxed.join(" × ")
+            );
+            let _ = writeln!(
+                s,
+                "                the certificate covers the map, not this gap"
+            );
+        }
+        Err(NoGap::Unbounded) => {
+            let _ = writeln!(
+                s,
+                "  sampling      no bound on the gap to the continuous plant: the safe set gives no box around it"
+            );
+        }
+        Err(NoGap::NoEnclosure) => {
+            let _ = writeln!(
+                s,
+                "  sampling      no bound on the gap to the continuous plant: no enclosure of one sample's flow was found"
+            );
+        }
+        Err(NoGap::DiscreteTime | NoGap::NotPolynomial) => {}
+    }
+}
+
 /// The summary `mpcbf-gen check` prints for a valid spec.
 pub fn problem_summary(p: &Problem, path: &str) -> String {
     let mut s = String::new();
@@ -84,6 +131,7 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
             }
             let _ = writeln!(s, "    {name}⁺ = {text}");
         }
+        sampling_summary(&mut s, p);
     } else {
         let _ = writeln!(s, "  A_d           {}", matrix(&p.discrete.a));
         let _ = writeln!(s, "  B_d           {}", matrix(&p.discrete.b));

@@ -195,6 +195,13 @@ fn polynomial_specs_check_synth_generate_and_simulate() {
         "{text}"
     );
     assert!(text.contains("v⁺ = "), "{text}");
+    // The gap to the sampled continuous plant, with the box it holds on.
+    assert!(
+        text.contains("sampling      the plant")
+            && text.contains("for x in [-1.5, 1.5] × [-1.5, 1.5]")
+            && text.contains("the certificate covers the map, not this gap"),
+        "{text}"
+    );
     let out = mpcbf_gen(&["synth", spec]);
     assert!(
         out.status.success(),

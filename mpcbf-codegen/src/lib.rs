@@ -44,6 +44,7 @@ pub mod lower;
 pub mod quadratic;
 pub mod rigor;
 pub mod route;
+pub mod sampling;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;

@@ -1,0 +1,403 @@
+//! How far the sampled continuous-time plant can move from the Euler map
+//! the certificate speaks about (issue #31, its first part): a rigorous
+//! bound, per state, on the one-step gap `|φ_h(x, u) − (x + h·F(x, u))|`,
+//! where `φ_h` is the flow of `ẋ = F(x, u) = f(x) + g(x)u` over one sample
+//! `h` with `u` held, for every `x` in a box around the safe set and every
+//! `u` in the input box; and on how far the state moves between samples.
+//!
+//! The argument, per sub-box `X_s` of the box:
+//! 1. **Enclosure.** A box `B ⊇ X_s` with `X_s + [0, h]·F(B, U) ⊆ B`
+//!    contains every trajectory from `X_s` over `[0, h]` (the Picard
+//!    operator maps `B`-valued paths to `B`-valued paths, and `F` is
+//!    polynomial, so locally Lipschitz: the solution exists and is that
+//!    fixed point).
+//! 2. **Remainder.** `φ_h − x − hF(x) = ∫₀^h (F(φ_s) − F(x)) ds` and
+//!    `F(φ_s) − F(x) = ∫₀^s J(φ_r) F(φ_r) dr` with `J = ∂F/∂x` (u fixed),
+//!    so `|gap_i| ≤ h²/2 · sup_{B×U} |(J F)_i|`.
+//! 3. **Between samples.** `|φ_s − x|_i ≤ h · sup_{B×U} |F_i|`.
+//!
+//! The suprema are interval evaluations, each operation rounded outward by
+//! one ulp, so the bound holds for the exact field despite floating point.
+//! Subdividing the box keeps each enclosure small; the bound is the
+//! largest over the sub-boxes.
+
+use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::{ControlAffine, SafeConstraint, Time};
+use mpcbf_dsl::poly::Polynomial;
+
+/// A closed interval `[lo, hi]`, arithmetic rounded outward.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+}
+
+/// The next float below `x` (toward −∞); infinities and NaN unchanged.
+fn down(x: f64) -> f64 {
+    if !x.is_finite() {
+        return x;
+    }
+    if x == 0.0 {
+        return -f64::from_bits(1);
+    }
+    let b = x.to_bits();
+    f64::from_bits(if x > 0.0 { b - 1 } else { b + 1 })
+}
+
+/// The next float above `x`.
+fn up(x: f64) -> f64 {
+    -down(-x)
+}
+
+impl Interval {
+    /// `[lo, hi]`.
+    pub fn new(lo: f64, hi: f64) -> Interval {
+        Interval { lo, hi }
+    }
+
+    /// The point `x`.
+    pub fn point(x: f64) -> Interval {
+        Interval { lo: x, hi: x }
+    }
+
+    fn add(self, o: Interval) -> Interval {
+        Interval::new(down(self.lo + o.lo), up(self.hi + o.hi))
+    }
+
+    fn mul(self, o: Interval) -> Interval {
+        let p = [
+            self.lo * o.lo,
+            self.lo * o.hi,
+            self.hi * o.lo,
+            self.hi * o.hi,
+        ];
+        let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Interval::new(down(lo), up(hi))
+    }
+
+    fn pow(self, e: u32) -> Interval {
+        if e == 0 {
+            return Interval::point(1.0);
+        }
+        // Even powers of an interval around 0 start at 0, not at a negative
+        // product of its ends.
+        let mut r = self;
+        for _ in 1..e {
+            r = r.mul(self);
+        }
+        if e % 2 == 0 && self.lo < 0.0 && self.hi > 0.0 {
+            r.lo = 0.0;
+        }
+        if e % 2 == 0 {
+            r.lo = r.lo.max(0.0);
+        }
+        r
+    }
+
+    /// The larger of `|lo|` and `|hi|`.
+    pub fn mag(self) -> f64 {
+        self.lo.abs().max(self.hi.abs())
+    }
+
+    fn hull(self, o: Interval) -> Interval {
+        Interval::new(self.lo.min(o.lo), self.hi.max(o.hi))
+    }
+
+    fn contains(self, o: Interval) -> bool {
+        self.lo <= o.lo && o.hi <= self.hi
+    }
+}
+
+/// `p` over the box `x` (one interval per variable).
+fn eval(p: &Polynomial, x: &[Interval]) -> Interval {
+    let mut acc = Interval::point(0.0);
+    for (mono, c) in p.terms() {
+        let mut t = Interval::point(c);
+        for (e, xi) in mono.0.iter().zip(x) {
+            if *e > 0 {
+                t = t.mul(xi.pow(*e));
+            }
+        }
+        acc = acc.add(t);
+    }
+    acc
+}
+
+/// What [`gap`] proves, for one sample time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SamplingGap {
+    /// The state box the bound holds on (a box around the safe set).
+    pub states: Vec<(f64, f64)>,
+    /// The sample time `h`.
+    pub dt: f64,
+    /// Per state: `|φ_h − (x + hF)|` at most this, the Euler model's error
+    /// over one sample.
+    pub step: Vec<f64>,
+    /// Per state: `|φ_s − x|` at most this for `s ∈ [0, h]`, how far the
+    /// state moves between two samples.
+    pub between: Vec<f64>,
+    /// Sub-boxes per state the box was cut into.
+    pub cuts: usize,
+}
+
+/// Why no bound was computed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NoGap {
+    /// Discrete-time dynamics: there is no continuous plant.
+    DiscreteTime,
+    /// Matrix dynamics: the model is the exact zero-order hold (or the
+    /// spec's own Euler map of a linear field, not covered here).
+    NotPolynomial,
+    /// No box around the safe set was found from its constraints (box
+    /// bounds, or a concave quadratic).
+    Unbounded,
+    /// No enclosure of one sample's trajectories was found on some
+    /// sub-box: the field grows too fast over `h` there.
+    NoEnclosure,
+}
+
+/// Sub-boxes per state [`gap`] cuts the box into by default: 16 for one or
+/// two states, 8 for three, 4 beyond, so the work stays under 4096 boxes
+/// up to six states (and `4^n` beyond).
+pub fn default_cuts(n: usize) -> usize {
+    match n {
+        0..=2 => 16,
+        3 => 8,
+        _ => 4,
+    }
+}
+
+/// The bound for a polynomial continuous-time spec discretized by Euler,
+/// with the box cut into `cuts` pieces per state.
+pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
+    if p.dynamics.time != Time::Continuous {
+        return Err(NoGap::DiscreteTime);
+    }
+    let (Some(poly), Some(dt)) = (&p.polynomial, p.discretization.dt) else {
+        return Err(NoGap::NotPolynomial);
+    };
+    let n = p.n();
+    let states = safe_box(&p.safe_set, n).ok_or(NoGap::Unbounded)?;
+    let inputs: Vec<Interval> = p
+        .u_lower()
+        .iter()
+        .zip(p.u_upper())
+        .map(|(&l, h)| Interval::new(l, h))
+        .collect();
+    let field = Field::of(&poly.written, n);
+    let cuts = cuts.max(1);
+    let (mut step, mut between) = (vec![0.0f64; n], vec![0.0f64; n]);
+    // Every sub-box, by its index in base `cuts`.
+    let total = cuts.checked_pow(n as u32).ok_or(NoGap::NoEnclosure)?;
+    for idx in 0..total {
+        let mut r = idx;
+        let sub: Vec<Interval> = states
+            .iter()
+            .map(|&(lo, hi)| {
+                let k = r % cuts;
+                r /= cuts;
+                let w = (hi - lo) / cuts as f64;
+                // Outward, so neighbouring sub-boxes overlap by rounding.
+                Interval::new(down(lo + k as f64 * w), up(lo + (k + 1) as f64 * w))
+            })
+            .collect();
+        let b = field
+            .enclosure(&sub, &inputs, dt)
+            .ok_or(NoGap::NoEnclosure)?;
+        for i in 0..n {
+            let jf = field.jf(i, &b, &inputs).mag();
+            step[i] = step[i].max(up(0.5 * dt * dt * jf));
+            between[i] = between[i].max(up(dt * field.f(i, &b, &inputs).mag()));
+        }
+    }
+    Ok(SamplingGap {
+        states,
+        dt,
+        step,
+        between,
+        cuts,
+    })
+}
+
+/// The continuous field `F_i = f_i + Σ_j g_ij u_j` and the polynomials of
+/// `(J F)_i = Σ_k ∂F_i/∂x_k · F_k`, kept in the state variables with the
+/// inputs as intervals.
+struct Field {
+    drift: Vec<Polynomial>,
+    input: Vec<Vec<Polynomial>>,
+    /// `∂f_i/∂x_k`, row-major.
+    d_drift: Vec<Polynomial>,
+    /// `∂g_ij/∂x_k`, `[(i·n + k)][j]`.
+    d_input: Vec<Vec<Polynomial>>,
+    n: usize,
+}
+
+impl Field {
+    fn of(w: &ControlAffine, n: usize) -> Field {
+        let mut d_drift = Vec::new();
+        let mut d_input = Vec::new();
+        for i in 0..n {
+            for k in 0..n {
+                d_drift.push(w.drift[i].derivative(k));
+                d_input.push(w.input[i].iter().map(|g| g.derivative(k)).collect());
+            }
+        }
+        Field {
+            drift: w.drift.clone(),
+            input: w.input.clone(),
+            d_drift,
+            d_input,
+            n,
+        }
+    }
+
+    fn f(&self, i: usize, x: &[Interval], u: &[Interval]) -> Interval {
+        let mut v = eval(&self.drift[i], x);
+        for (g, uj) in self.input[i].iter().zip(u) {
+            v = v.add(eval(g, x).mul(*uj));
+        }
+        v
+    }
+
+    fn df(&self, i: usize, k: usize, x: &[Interval], u: &[Interval]) -> Interval {
+        let mut v = eval(&self.d_drift[i * self.n + k], x);
+        for (g, uj) in self.d_input[i * self.n + k].iter().zip(u) {
+            v = v.add(eval(g, x).mul(*uj));
+        }
+        v
+    }
+
+    fn jf(&self, i: usize, x: &[Interval], u: &[Interval]) -> Interval {
+        let mut v = Interval::point(0.0);
+        for k in 0..self.n {
+            v = v.add(self.df(i, k, x, u).mul(self.f(k, x, u)));
+        }
+        v
+    }
+
+    /// A box `B ⊇ x0` with `x0 + [0, h]·F(B, U) ⊆ B`, by inflating the
+    /// first Picard image and checking.
+    fn enclosure(&self, x0: &[Interval], u: &[Interval], h: f64) -> Option<Vec<Interval>> {
+        let t = Interval::new(0.0, h);
+        let image = |b: &[Interval]| -> Vec<Interval> {
+            (0..self.n)
+                .map(|i| x0[i].add(t.mul(self.f(i, b, u))))
+                .collect()
+        };
+        let mut b: Vec<Interval> = x0.to_vec();
+        for _ in 0..30 {
+            let next = image(&b);
+            if next.iter().zip(&b).all(|(n, b)| b.contains(*n)) {
+                return Some(b);
+            }
+            // Inflate the image by a tenth of its width (and a little more
+            // for a point), the usual step of such a search.
+            b = next
+                .iter()
+                .zip(&b)
+                .map(|(n, b)| {
+                    let h = n.hull(*b);
+                    let w = 0.1 * (h.hi - h.lo) + 1e-12;
+                    Interval::new(down(h.lo - w), up(h.hi + w))
+                })
+                .collect();
+            if b.iter().any(|i| !(i.lo.is_finite() && i.hi.is_finite())) {
+                return None;
+            }
+        }
+        None
+    }
+}
+
+/// A box around `{g_i ≥ 0 for all i}`: each state's tightest bounds from
+/// the constraints that bound it alone (`a x_k + b ≥ 0`) or bound an
+/// ellipsoid (`c + Σ_k b_k x_k − Σ_k a_k x_k² ≥ 0` with every `a_k > 0`
+/// and no cross terms), intersected. `None` if a state stays unbounded.
+pub fn safe_box(safe: &[SafeConstraint], n: usize) -> Option<Vec<(f64, f64)>> {
+    let mut bounds = vec![(f64::NEG_INFINITY, f64::INFINITY); n];
+    for c in safe {
+        let (mut c0, mut lin, mut quad, mut other) = (0.0, vec![0.0; n], vec![0.0; n], false);
+        for (mono, coef) in c.g.terms() {
+            let nonzero: Vec<(usize, u32)> = mono
+                .0
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| **e > 0)
+                .map(|(k, e)| (k, *e))
+                .collect();
+            match nonzero.as_slice() {
+                [] => c0 += coef,
+                [(k, 1)] => lin[*k] += coef,
+                [(k, 2)] => quad[*k] += coef,
+                _ => other = true,
+            }
+        }
+        if other {
+            continue;
+        }
+        let curved: Vec<usize> = (0..n).filter(|&k| quad[k] != 0.0).collect();
+        if curved.is_empty() {
+            // Linear: only a constraint on one state bounds it.
+            let vars: Vec<usize> = (0..n).filter(|&k| lin[k] != 0.0).collect();
+            if let [k] = vars.as_slice() {
+                let bound = -c0 / lin[*k];
+                let b = &mut bounds[*k];
+                if lin[*k] > 0.0 {
+                    b.0 = b.0.max(down(bound));
+                } else {
+                    b.1 = b.1.min(up(bound));
+                }
+            }
+            continue;
+        }
+        // An ellipsoid: every state with a linear term must be curved too,
+        // and all curvatures negative (`−a_k x_k²`).
+        if curved.iter().any(|&k| quad[k] >= 0.0) || (0..n).any(|k| lin[k] != 0.0 && quad[k] == 0.0)
+        {
+            continue;
+        }
+        // c0 + Σ b x − Σ a x² = r − Σ a (x − m)², m = b / 2a, r = c0 + Σ b²/4a.
+        let r: f64 = c0
+            + curved
+                .iter()
+                .map(|&k| lin[k] * lin[k] / (-4.0 * quad[k]))
+                .sum::<f64>();
+        if r < 0.0 {
+            continue;
+        }
+        for &k in &curved {
+            let a = -quad[k];
+            let m = lin[k] / (2.0 * a);
+            let w = up((r / a).sqrt() * (1.0 + 1e-12));
+            let b = &mut bounds[k];
+            b.0 = b.0.max(down(m - w));
+            b.1 = b.1.min(up(m + w));
+        }
+    }
+    bounds
+        .iter()
+        .all(|(l, h)| l.is_finite() && h.is_finite() && l <= h)
+        .then_some(bounds)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outward_rounding_contains_the_exact_result() {
+        let a = Interval::point(0.1);
+        let s = a.add(Interval::point(0.2));
+        // The exact sum of the two doubles, 0.30000000000000001665…, lies
+        // between the doubles 0.3 and 0.30000000000000004 (the rounded
+        // sum); the interval must hold both.
+        assert!(s.lo <= 0.3 && s.hi >= 0.30000000000000004);
+        assert!(s.hi - s.lo < 1e-15);
+        let sq = Interval::new(-2.0, 3.0).pow(2);
+        assert_eq!(sq.lo, 0.0);
+        assert!(sq.hi >= 9.0);
+    }
+}
