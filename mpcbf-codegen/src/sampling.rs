@@ -360,17 +360,21 @@ pub fn safe_box(safe: &[SafeConstraint], n: usize) -> Option<Vec<(f64, f64)>> {
             continue;
         }
         // c0 + Σ b x − Σ a x² = r − Σ a (x − m)², m = b / 2a, r = c0 + Σ b²/4a.
-        let r: f64 = c0
-            + curved
-                .iter()
-                .map(|&k| lin[k] * lin[k] / (-4.0 * quad[k]))
-                .sum::<f64>();
+        // `r` in interval arithmetic: its terms may nearly cancel.
+        let mut r = Interval::point(c0);
+        for &k in &curved {
+            let b = Interval::point(lin[k]);
+            r = r.add(b.mul(b).mul(Interval::point(up(1.0 / (-4.0 * quad[k])))));
+        }
+        let r = r.hi;
         if r < 0.0 {
             continue;
         }
         for &k in &curved {
             let a = -quad[k];
             let m = lin[k] / (2.0 * a);
+            // sqrt and the divisions are correctly rounded; the factor
+            // covers them and the rounding of `m`.
             let w = up((r / a).sqrt() * (1.0 + 1e-12));
             let b = &mut bounds[k];
             b.0 = b.0.max(down(m - w));

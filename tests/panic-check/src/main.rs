@@ -11,18 +11,7 @@
 
 use mpcbf_firmware_example::{control_step, double_integrator, linear2d, van_der_pol};
 
-unsafe extern "C" {
-    /// Deliberately undefined: linking fails if any panic path survives.
-    fn mpcbf_step_path_can_panic() -> !;
-}
-
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-    unsafe { mpcbf_step_path_can_panic() }
-}
-
-#[link(name = "c")]
-unsafe extern "C" {}
+mod handler;
 
 static mut STORAGE: linear2d::Storage = linear2d::Storage::new();
 static mut POLY_STORAGE: van_der_pol::Storage = van_der_pol::Storage::new();

@@ -11,18 +11,8 @@
 
 use mpcbf_firmware_example::{control_step, linear2d};
 
-unsafe extern "C" {
-    /// Deliberately undefined: linking fails if any panic path survives.
-    fn mpcbf_step_path_can_panic() -> !;
-}
-
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-    unsafe { mpcbf_step_path_can_panic() }
-}
-
-#[link(name = "c")]
-unsafe extern "C" {}
+#[path = "../handler.rs"]
+mod handler;
 
 static mut STORAGE: linear2d::Storage = linear2d::Storage::new();
 
