@@ -82,15 +82,12 @@ impl Interval {
         if e == 0 {
             return Interval::point(1.0);
         }
-        // Even powers of an interval around 0 start at 0, not at a negative
-        // product of its ends.
         let mut r = self;
         for _ in 1..e {
             r = r.mul(self);
         }
-        if e % 2 == 0 && self.lo < 0.0 && self.hi > 0.0 {
-            r.lo = 0.0;
-        }
+        // An even power is never negative, though the product of an
+        // interval around 0 with itself has a negative end.
         if e % 2 == 0 {
             r.lo = r.lo.max(0.0);
         }

@@ -487,12 +487,9 @@ pub unsafe fn plan<M: Model, const W: usize, const XS: usize, const US: usize>(
         Ok(c) => c,
         Err(e) => return e,
     };
-    for e in [check(states), check(inputs)] {
-        if e == Err(CStatus::Misaligned) {
-            return CStatus::Misaligned;
-        }
-    }
-    if check(set) == Err(CStatus::Misaligned) {
+    // Each output may be null (skipped), but not misaligned.
+    let misaligned = Err(CStatus::Misaligned);
+    if check(states) == misaligned || check(inputs) == misaligned || check(set) == misaligned {
         return CStatus::Misaligned;
     }
     let Some(p) = c.plan() else {
