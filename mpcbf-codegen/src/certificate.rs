@@ -159,6 +159,11 @@ pub struct CertifiedSet {
     /// `1 − δ⁺ᵀPδ⁺ ≥ 0` on the set for the exact map under the local law.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub invariance: Option<Sos>,
+    /// Polynomial dynamics with a disturbance: the level `ρ² < 1` the
+    /// invariance certificate proves instead of 1, `δ⁺ᵀPδ⁺ ≤ ρ²` on the set,
+    /// which leaves room `1 − ρ` for the disturbance (docs/robust.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<f64>,
     /// A polynomial law: the SOS certificates of its input constraints,
     /// per input bound (lower, then upper), then per polytopic row.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

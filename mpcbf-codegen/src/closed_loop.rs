@@ -75,7 +75,13 @@ pub fn value_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
 
 /// `q(δ) = 1 − δ⁺ᵀ P δ⁺`.
 pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
-    Tracked::constant(p.nrows(), 1.0).sub(&value_polynomial(next, p))
+    level_polynomial(next, p, 1.0)
+}
+
+/// `q(δ) = ρ² − δ⁺ᵀ P δ⁺`: on the set, the step lands in the set shrunk to
+/// `‖δ⁺‖_P ≤ ρ` (a robust set's invariance, docs/robust.md).
+pub fn level_polynomial(next: &[Tracked], p: &DMatrix<f64>, level: f64) -> Tracked {
+    Tracked::constant(p.nrows(), level).sub(&value_polynomial(next, p))
 }
 
 /// The polynomials that must be non-negative on the set for the law to

@@ -35,7 +35,7 @@ pub struct Interval {
 }
 
 /// The next float below `x` (toward −∞); infinities and NaN unchanged.
-fn down(x: f64) -> f64 {
+pub(crate) fn down(x: f64) -> f64 {
     if !x.is_finite() {
         return x;
     }
@@ -47,7 +47,7 @@ fn down(x: f64) -> f64 {
 }
 
 /// The next float above `x`.
-fn up(x: f64) -> f64 {
+pub(crate) fn up(x: f64) -> f64 {
     -down(-x)
 }
 
@@ -62,11 +62,11 @@ impl Interval {
         Interval { lo: x, hi: x }
     }
 
-    fn add(self, o: Interval) -> Interval {
+    pub(crate) fn add(self, o: Interval) -> Interval {
         Interval::new(down(self.lo + o.lo), up(self.hi + o.hi))
     }
 
-    fn mul(self, o: Interval) -> Interval {
+    pub(crate) fn mul(self, o: Interval) -> Interval {
         let p = [
             self.lo * o.lo,
             self.lo * o.hi,
@@ -109,7 +109,7 @@ impl Interval {
 }
 
 /// `p` over the box `x` (one interval per variable).
-fn eval(p: &Polynomial, x: &[Interval]) -> Interval {
+pub(crate) fn eval(p: &Polynomial, x: &[Interval]) -> Interval {
     let mut acc = Interval::point(0.0);
     for (mono, c) in p.terms() {
         let mut t = Interval::point(c);
@@ -187,20 +187,8 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
     let field = Field::of(&poly.written, n);
     let cuts = cuts.max(1);
     let (mut step, mut between) = (vec![0.0f64; n], vec![0.0f64; n]);
-    // Every sub-box, by its index in base `cuts`.
-    let total = cuts.checked_pow(n as u32).ok_or(NoGap::NoEnclosure)?;
-    for idx in 0..total {
-        let mut r = idx;
-        let sub: Vec<Interval> = states
-            .iter()
-            .map(|&(lo, hi)| {
-                let k = r % cuts;
-                r /= cuts;
-                let w = (hi - lo) / cuts as f64;
-                // Outward, so neighbouring sub-boxes overlap by rounding.
-                Interval::new(down(lo + k as f64 * w), up(lo + (k + 1) as f64 * w))
-            })
-            .collect();
+    cuts.checked_pow(n as u32).ok_or(NoGap::NoEnclosure)?;
+    for sub in sub_boxes(&states, cuts) {
         let b = field
             .enclosure(&sub, &inputs, dt)
             .ok_or(NoGap::NoEnclosure)?;
@@ -219,10 +207,33 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
     })
 }
 
+/// The `cuts^n` sub-boxes of `states`, each cut into `cuts` equal pieces
+/// per state, rounded outward so that together they cover the box.
+pub(crate) fn sub_boxes(
+    states: &[(f64, f64)],
+    cuts: usize,
+) -> impl Iterator<Item = Vec<Interval>> + '_ {
+    let cuts = cuts.max(1);
+    let total = cuts.saturating_pow(states.len() as u32);
+    (0..total).map(move |idx| {
+        // The sub-box by its index in base `cuts`.
+        let mut r = idx;
+        states
+            .iter()
+            .map(|&(lo, hi)| {
+                let k = r % cuts;
+                r /= cuts;
+                let w = (hi - lo) / cuts as f64;
+                Interval::new(down(lo + k as f64 * w), up(lo + (k + 1) as f64 * w))
+            })
+            .collect()
+    })
+}
+
 /// The continuous field `F_i = f_i + Σ_j g_ij u_j` and the polynomials of
 /// `(J F)_i = Σ_k ∂F_i/∂x_k · F_k`, kept in the state variables with the
 /// inputs as intervals.
-struct Field {
+pub(crate) struct Field {
     drift: Vec<Polynomial>,
     input: Vec<Vec<Polynomial>>,
     /// `∂f_i/∂x_k`, row-major.
@@ -233,7 +244,7 @@ struct Field {
 }
 
 impl Field {
-    fn of(w: &ControlAffine, n: usize) -> Field {
+    pub(crate) fn of(w: &ControlAffine, n: usize) -> Field {
         let mut d_drift = Vec::new();
         let mut d_input = Vec::new();
         for i in 0..n {
@@ -251,7 +262,7 @@ impl Field {
         }
     }
 
-    fn f(&self, i: usize, x: &[Interval], u: &[Interval]) -> Interval {
+    pub(crate) fn f(&self, i: usize, x: &[Interval], u: &[Interval]) -> Interval {
         let mut v = eval(&self.drift[i], x);
         for (g, uj) in self.input[i].iter().zip(u) {
             v = v.add(eval(g, x).mul(*uj));
@@ -259,7 +270,12 @@ impl Field {
         v
     }
 
-    fn df(&self, i: usize, k: usize, x: &[Interval], u: &[Interval]) -> Interval {
+    /// `g_ij` over the box.
+    pub(crate) fn g(&self, i: usize, j: usize, x: &[Interval]) -> Interval {
+        eval(&self.input[i][j], x)
+    }
+
+    pub(crate) fn df(&self, i: usize, k: usize, x: &[Interval], u: &[Interval]) -> Interval {
         let mut v = eval(&self.d_drift[i * self.n + k], x);
         for (g, uj) in self.d_input[i * self.n + k].iter().zip(u) {
             v = v.add(eval(g, x).mul(*uj));

@@ -74,10 +74,12 @@ pub enum TubeError {
     /// A safe-set row has degree above 2 (validation refuses these).
     #[error("safe-set constraint `{0}` has degree above 2, which the tube does not cover")]
     Degree(String),
-    /// The dynamics are polynomial (validation refuses a disturbance with
-    /// them): the tube is built from the matrices of linear dynamics.
-    #[error("the tube is built for matrix dynamics, and these are polynomial")]
-    Polynomial,
+    /// Polynomial dynamics: no box around the safe set was found from its
+    /// constraints, so the Jacobian of the map has no bound.
+    #[error(
+        "the tube of polynomial dynamics bounds the map's Jacobian over a box around the safe set, and the safe set's constraints bound no box (give every state a bound, or a disc or ellipsoid around all of them)"
+    )]
+    Unbounded,
 }
 
 impl Tube {
@@ -86,11 +88,11 @@ impl Tube {
         let Some(w) = &problem.disturbance else {
             return Ok(None);
         };
-        if problem.polynomial.is_some() {
-            return Err(TubeError::Polynomial);
+        let half_width = w.half_width();
+        if let Some(poly) = &problem.polynomial {
+            return crate::robust_poly::tube(problem, &poly.discrete, half_width).map(Some);
         }
         let (n, nu, horizon) = (problem.n(), problem.m(), problem.mpc.horizon);
-        let half_width = w.half_width();
         let a = &problem.discrete.a;
         let b = &problem.discrete.b;
         let gain = if spectral_radius(a) < 1.0 - 1e-9 {
@@ -100,15 +102,6 @@ impl Tube {
                 .ok_or(TubeError::NoGain)?
         };
         let phi = a + b * &gain;
-        let hessians = problem
-            .safe_set
-            .iter()
-            .map(|c| {
-                Quadratic::around(&c.g, &vec![0.0; n])
-                    .map(|q| q.q.map(|v| 2.0 * v.abs()))
-                    .ok_or_else(|| TubeError::Degree(c.source.clone()))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
         let m = DVector::from_column_slice(&half_width);
         let mut state = vec![vec![0.0; n]];
         let mut inputs = vec![vec![0.0; nu]];
@@ -148,28 +141,10 @@ impl Tube {
             }
         }
         // `power` is now Φ^{N−1}.
-        let safe = state
-            .iter()
-            .map(|e| {
-                let e = DVector::from_column_slice(e);
-                hessians
-                    .iter()
-                    .map(|h| 0.5 * (e.transpose() * h * &e)[(0, 0)])
-                    .collect()
-            })
-            .collect();
-        let nonzero: Vec<usize> = (0..n).filter(|&l| half_width[l] > 0.0).collect();
-        let disturbance = DMatrix::from_fn(n, nonzero.len(), |i, j| {
-            if i == nonzero[j] { half_width[i] } else { 0.0 }
-        });
+        let safe = curvature(problem, &state)?;
+        let disturbance = diagonal(&half_width);
         let terminal = &power * &disturbance;
-        let last = &state[horizon];
-        let boxed: Vec<usize> = (0..n).filter(|&l| last[l] > 0.0).collect();
-        let last_box = DMatrix::from_fn(
-            n,
-            boxed.len(),
-            |i, j| if i == boxed[j] { last[i] } else { 0.0 },
-        );
+        let last_box = diagonal(&state[horizon]);
         Ok(Some(Tube {
             half_width,
             gain,
@@ -188,6 +163,40 @@ impl Tube {
     pub fn horizon(&self) -> usize {
         self.state.len() - 1
     }
+}
+
+/// `κ_k = ½ ē_kᵀ |H| ē_k` per stage and safe-set row, `H` the row's
+/// (constant) Hessian: the curvature term of the tightened check.
+pub(crate) fn curvature(problem: &Problem, state: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, TubeError> {
+    let n = problem.n();
+    let hessians = problem
+        .safe_set
+        .iter()
+        .map(|c| {
+            Quadratic::around(&c.g, &vec![0.0; n])
+                .map(|q| q.q.map(|v| 2.0 * v.abs()))
+                .ok_or_else(|| TubeError::Degree(c.source.clone()))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(state
+        .iter()
+        .map(|e| {
+            let e = DVector::from_column_slice(e);
+            hessians
+                .iter()
+                .map(|h| 0.5 * (e.transpose() * h * &e)[(0, 0)])
+                .collect()
+        })
+        .collect())
+}
+
+/// `diag(v)` with only its nonzero columns: the generators of the box of
+/// half-widths `v`.
+pub(crate) fn diagonal(v: &[f64]) -> DMatrix<f64> {
+    let nonzero: Vec<usize> = (0..v.len()).filter(|&l| v[l] > 0.0).collect();
+    DMatrix::from_fn(v.len(), nonzero.len(), |i, j| {
+        if i == nonzero[j] { v[i] } else { 0.0 }
+    })
 }
 
 /// A part of the room around a fixed point that the tube's last stage
@@ -347,7 +356,7 @@ pub fn inflated(q: &Quadratic, s: f64, margin: f64) -> Quadratic {
 }
 
 /// The spectral radius of a square matrix.
-fn spectral_radius(a: &DMatrix<f64>) -> f64 {
+pub(crate) fn spectral_radius(a: &DMatrix<f64>) -> f64 {
     nalgebra::Schur::try_new(a.clone(), f64::EPSILON, 10_000)
         .map(|s| {
             s.complex_eigenvalues()
@@ -361,7 +370,7 @@ fn spectral_radius(a: &DMatrix<f64>) -> f64 {
 /// The infinite-horizon LQR gain `K` (`u = K x`) of `(A, B, Q, R)` by
 /// Riccati iteration, if it converges to a stabilizing gain. A ridge of
 /// 1e-9 keeps `R` invertible when the spec's input weight is zero.
-fn lqr(
+pub(crate) fn lqr(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,

@@ -15,6 +15,7 @@ use crate::certificate::{
 use crate::closed_loop;
 use crate::contraction;
 use crate::quadratic::{Quadratic, normalized_min_eig};
+use crate::robust_poly;
 use crate::sos;
 use crate::synth_linalg::spd_inverse;
 use crate::tube::{self, Tube};
@@ -86,6 +87,10 @@ pub enum Condition {
     /// smaller set may pass: nonlinear terms shrink with it.
     #[error("the SOS certificate does not prove the set invariant for the polynomial closed loop")]
     NotInvariantSos,
+    /// A robust set of polynomial dynamics has a polynomial law: its
+    /// terminal input condition is proven for linear laws only.
+    #[error("a robust set of polynomial dynamics needs a linear local law")]
+    RobustLaw,
     /// A polynomial law that cannot be: terms of degree below 2 (those are
     /// `K`), the wrong number of variables, or a law on matrix dynamics.
     #[error("the polynomial local law is malformed")]
@@ -293,15 +298,48 @@ pub fn verify_set(
         return Err(vec![fail(Condition::InverseMismatch, None)]);
     }
     let mut failures = Vec::new();
-    let ubar = DVector::from_column_slice(&set.input);
 
     // Polynomial dynamics: invariance and, for a polynomial law, the inputs
     // are SOS certificates on the exact map; containment below is the same
     // as for matrix dynamics.
     if let Some(poly) = &problem.polynomial {
+        let level = match (tube, set.level) {
+            (None, None) => 1.0,
+            (Some(_), Some(l)) if l > 0.0 && l < 1.0 => l,
+            (Some(_), None) | (Some(_), Some(_)) => {
+                return Err(vec![fail(Condition::NotRobustlyInvariant, None)]);
+            }
+            (None, Some(_)) => return Err(vec![fail(Condition::MalformedLaw, None)]),
+        };
+        if tube.is_some() && set.law.is_some() {
+            return Err(vec![fail(Condition::RobustLaw, None)]);
+        }
         let (invariance, inputs, input_rows) =
-            verify_polynomial(problem, &poly.discrete, set, &x, &mut failures)?;
-        let safe_set = containment(problem, None, None, set, &x, &mut failures);
+            verify_polynomial(problem, &poly.discrete, set, &x, level, &mut failures)?;
+        let robust = tube.map(|t| {
+            // `‖δ⁺ + w‖_P ≤ ρ + ‖w‖_P` with `ρ = √level` rounded up.
+            let rho = crate::sampling::up(level.sqrt() * (1.0 + 1e-15));
+            let zero = DVector::zeros(n);
+            let backup = 1.0 - rho - tube::max_norm(p, &zero, &t.disturbance);
+            if !(backup > MIN_MARGIN) {
+                failures.push(fail(Condition::NotRobustlyInvariant, Some(backup)));
+            }
+            let drift = robust_poly::terminal_generators(&poly.discrete, t, set, &x);
+            let terminal = 1.0 - rho - tube::max_norm(p, &zero, &drift);
+            if !(terminal > MIN_MARGIN) {
+                failures.push(fail(Condition::TerminalNotRobust, Some(terminal)));
+            }
+            let (terminal_inputs, terminal_rows) =
+                terminal_inputs(problem, t, set, &x, &mut failures);
+            Robust {
+                backup,
+                terminal,
+                inflation: tube::max_norm(p, &zero, &t.last_box),
+                terminal_inputs,
+                terminal_rows,
+            }
+        });
+        let safe_set = containment(problem, tube, robust.as_ref(), set, &x, &mut failures);
         let rate = contraction::verify(problem, set, None).unwrap_or_else(|m| {
             failures.push(fail(Condition::NotContracting, Some(m)));
             None
@@ -311,7 +349,7 @@ pub fn verify_set(
             inputs,
             input_rows,
             safe_set,
-            robust: None,
+            robust,
         };
         return finish(n, p, fail, failures, margins, rate);
     }
@@ -348,35 +386,7 @@ pub fn verify_set(
         }
         let zero = DVector::zeros(n);
         let inflation = tube::max_norm(p, &zero, &t.last_box);
-        let last = t.horizon() - 1;
-        let mut terminal_inputs = Vec::with_capacity(m);
-        for (i, b) in problem.input_bounds.iter().enumerate() {
-            let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - t.inputs[last][i];
-            let row = set.k.row(i).transpose();
-            let spread = (row.transpose() * &x * &row)[(0, 0)].max(0.0).sqrt();
-            let margin = room - spread - tube::support(&row, &t.terminal);
-            let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
-            if !(margin > MIN_MARGIN || exact) {
-                failures.push(fail(Condition::InputTube(b.input.clone()), Some(margin)));
-            }
-            terminal_inputs.push(margin);
-        }
-        let mut terminal_rows = Vec::with_capacity(problem.input_rows.len());
-        for (ri, row) in problem.input_rows.iter().enumerate() {
-            let a = DVector::from_column_slice(&row.coeffs);
-            let room = row.upper - a.dot(&ubar) - t.rows[last][ri];
-            let ak = set.k.transpose() * &a;
-            let spread = (ak.transpose() * &x * &ak)[(0, 0)].max(0.0).sqrt();
-            let margin = room - spread - tube::support(&ak, &t.terminal);
-            let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
-            if !(margin > MIN_MARGIN || exact) {
-                failures.push(fail(
-                    Condition::InputRowTube(row.source.clone()),
-                    Some(margin),
-                ));
-            }
-            terminal_rows.push(margin);
-        }
+        let (terminal_inputs, terminal_rows) = terminal_inputs(problem, t, set, &x, &mut failures);
         Robust {
             backup,
             terminal,
@@ -405,6 +415,55 @@ pub fn verify_set(
         },
         rate,
     )
+}
+
+/// Condition 4 of docs/robust.md: the linear law `ū + Kδ` over the set
+/// widened by the tube's terminal generators stays within every input
+/// bound and row tightened by `T_{N−1}`. The margins per input and per
+/// row; failures are appended.
+fn terminal_inputs(
+    problem: &Problem,
+    t: &Tube,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+    failures: &mut Vec<Failure>,
+) -> (Vec<f64>, Vec<f64>) {
+    let fail = |condition: Condition, margin: Option<f64>| Failure {
+        fixed_point: set.fixed_point.clone(),
+        condition,
+        margin,
+    };
+    let ubar = DVector::from_column_slice(&set.input);
+    let last = t.horizon() - 1;
+    let mut terminal_inputs = Vec::with_capacity(problem.m());
+    for (i, b) in problem.input_bounds.iter().enumerate() {
+            let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - t.inputs[last][i];
+            let row = set.k.row(i).transpose();
+            let spread = (row.transpose() * x * &row)[(0, 0)].max(0.0).sqrt();
+            let margin = room - spread - tube::support(&row, &t.terminal);
+            let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
+            if !(margin > MIN_MARGIN || exact) {
+                failures.push(fail(Condition::InputTube(b.input.clone()), Some(margin)));
+            }
+            terminal_inputs.push(margin);
+        }
+        let mut terminal_rows = Vec::with_capacity(problem.input_rows.len());
+        for (ri, row) in problem.input_rows.iter().enumerate() {
+            let a = DVector::from_column_slice(&row.coeffs);
+            let room = row.upper - a.dot(&ubar) - t.rows[last][ri];
+            let ak = set.k.transpose() * &a;
+            let spread = (ak.transpose() * x * &ak)[(0, 0)].max(0.0).sqrt();
+            let margin = room - spread - tube::support(&ak, &t.terminal);
+            let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
+            if !(margin > MIN_MARGIN || exact) {
+                failures.push(fail(
+                    Condition::InputRowTube(row.source.clone()),
+                    Some(margin),
+                ));
+            }
+            terminal_rows.push(margin);
+        }
+        (terminal_inputs, terminal_rows)
 }
 
 /// Containment in every safe-set constraint: of the set itself, or with
@@ -497,6 +556,7 @@ fn verify_polynomial(
     map: &mpcbf_dsl::model::ControlAffine,
     set: &CertifiedSet,
     x: &DMatrix<f64>,
+    level: f64,
     failures: &mut Vec<Failure>,
 ) -> Result<(f64, Vec<f64>, Vec<f64>), Vec<Failure>> {
     let p = &set.x_inv;
@@ -507,7 +567,7 @@ fn verify_polynomial(
     };
     let law = closed_loop::law(&set.k, set.law.as_deref());
     let next = closed_loop::deviation_map(map, &set.center, &set.input, &law);
-    let q = closed_loop::invariance_polynomial(&next, p);
+    let q = closed_loop::level_polynomial(&next, p, level);
     let invariance = match &set.invariance {
         Some(c) => sos::proven_margin(
             &q,

@@ -249,11 +249,11 @@ fn every_polynomial_spec_synthesizes() {
     }
 }
 
-/// A problem model with polynomial dynamics and a disturbance (validation
-/// refuses the spec, but the JSON model is a contract others may write) is
-/// refused by the gate: the tube covers matrix dynamics only.
+/// A nominal polynomial certificate does not pass as a robust one: with a
+/// disturbance box added to the problem and the certificate, every set
+/// lacks the level that leaves room for it, and the gate refuses.
 #[test]
-fn a_disturbance_with_polynomial_dynamics_is_refused() {
+fn a_nominal_polynomial_certificate_is_not_robust() {
     let (mut p, cert) = load("van_der_pol");
     p.disturbance = Some(mpcbf_dsl::model::Disturbance {
         lower: vec![-1e-3; 2],
@@ -262,9 +262,9 @@ fn a_disturbance_with_polynomial_dynamics_is_refused() {
     let mut cert = cert;
     cert.disturbance = p.disturbance.clone();
     let f = verify(&p, cert).unwrap_err();
+    assert_eq!(f.len(), p.fixed_points.len(), "{f:?}");
     assert!(
-        f.iter()
-            .any(|f| f.condition == Condition::Tube(mpcbf_codegen::tube::TubeError::Polynomial)),
+        f.iter().all(|f| f.condition == Condition::NotRobustlyInvariant),
         "{f:?}"
     );
 }

@@ -119,3 +119,141 @@ fn tampered_robust_certificates_are_refused_for_the_right_reason() {
     );
     assert!(found.contains(&Condition::TerminalNotRobust), "{found:?}");
 }
+
+/// The robust polynomial certificate verifies with robust margins, and
+/// every set proves a level below 1 (docs/robust.md, "Polynomial dynamics").
+#[test]
+fn the_robust_polynomial_certificate_verifies_with_levels() {
+    let (p, cert) = load("van_der_pol_robust");
+    assert!(cert.sets.iter().all(|s| s.level.is_some_and(|l| l < 1.0)));
+    let v = verify(&p, cert).unwrap();
+    for f in v.facts() {
+        let r = f.margins.robust.as_ref().expect("robust margins");
+        assert!(r.backup > 0.0 && r.terminal > 0.0 && r.inflation > 0.0);
+    }
+}
+
+/// The polynomial tube (`robust_poly`): its Jacobian bound `M` holds on
+/// 2000 random `(x, u)` of the safe box and the input box (the bound is an
+/// interval evaluation; the sample is a float evaluation, so a relative
+/// 1e-12 covers the sample's own rounding), and is not vacuous (each
+/// nonzero entry is reached to a half). Then the tube's claim itself: on
+/// 300 random plans (random inputs within each stage's tightened bounds),
+/// the plant disturbed at random vertices of `W` and corrected by the tube
+/// gain stays within `ē_k` of the plan at every stage, while both stay in
+/// the box where `M` holds (exact comparison, plus the same 1e-12).
+#[test]
+fn the_polynomial_tube_bounds_the_jacobian_and_the_error() {
+    use rand::{Rng, SeedableRng};
+    let (p, _) = load("van_der_pol_robust");
+    let t = Tube::of(&p).unwrap().unwrap();
+    let map = &p.polynomial.as_ref().unwrap().discrete;
+    let (n, nu) = (p.n(), p.m());
+    let bx = mpcbf_codegen::sampling::safe_box(&p.safe_set, n).unwrap();
+    let (lo, hi) = (p.u_lower(), p.u_upper());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let jacobian = |x: &[f64], u: &[f64]| {
+        DMatrix::from_fn(n, n, |i, k| {
+            map.drift[i].derivative(k).eval(x)
+                + (0..nu)
+                    .map(|l| {
+                        map.input[i][l].derivative(k).eval(x) * u[l]
+                            + map.input[i][l].eval(x) * t.gain[(l, k)]
+                    })
+                    .sum::<f64>()
+        })
+    };
+    let mut largest: DMatrix<f64> = DMatrix::zeros(n, n);
+    for _ in 0..2000 {
+        let x: Vec<f64> = bx.iter().map(|&(l, h)| rng.random_range(l..h)).collect();
+        let u: Vec<f64> = (0..nu).map(|j| rng.random_range(lo[j]..hi[j])).collect();
+        let j = jacobian(&x, &u);
+        for (s, (b, l)) in j.iter().zip(t.phi.iter().zip(largest.iter_mut())) {
+            assert!(s.abs() <= b * (1.0 + 1e-12), "|J| = {} > M = {b}", s.abs());
+            *l = l.max(s.abs());
+        }
+    }
+    for (l, b) in largest.iter().zip(t.phi.iter()) {
+        assert!(*b == 0.0 || *l >= 0.5 * b, "M = {b} is vacuous: largest {l}");
+    }
+
+    let inside = |x: &[f64]| x.iter().zip(&bx).all(|(x, (l, h))| l <= x && x <= h);
+    let in_inputs = |u: &[f64]| (0..nu).all(|j| lo[j] <= u[j] && u[j] <= hi[j]);
+    let mut checked = 0;
+    for _ in 0..300 {
+        let mut z: Vec<f64> = bx.iter().map(|&(l, h)| rng.random_range(l..h)).collect();
+        while p.safe_margin(&z) < 0.0 {
+            z = bx.iter().map(|&(l, h)| rng.random_range(l..h)).collect();
+        }
+        let mut x = z.clone();
+        for k in 0..p.mpc.horizon {
+            let v: Vec<f64> = (0..nu)
+                .map(|j| rng.random_range(lo[j] + t.inputs[k][j]..hi[j] - t.inputs[k][j]))
+                .collect();
+            let u: Vec<f64> = (0..nu)
+                .map(|j| v[j] + (0..n).map(|l| t.gain[(j, l)] * (x[l] - z[l])).sum::<f64>())
+                .collect();
+            if !(inside(&z) && inside(&x) && in_inputs(&u)) {
+                break;
+            }
+            let zn = map.eval(&z, &v);
+            let mut xn = map.eval(&x, &u);
+            for (i, xi) in xn.iter_mut().enumerate() {
+                *xi += if rng.random::<bool>() { 1.0 } else { -1.0 } * t.half_width[i];
+            }
+            for i in 0..n {
+                let e = (xn[i] - zn[i]).abs();
+                assert!(
+                    e <= t.state[k + 1][i] * (1.0 + 1e-12),
+                    "stage {}: |e_{i}| = {e} > ē = {}",
+                    k + 1,
+                    t.state[k + 1][i]
+                );
+            }
+            checked += 1;
+            (z, x) = (zn, xn);
+        }
+    }
+    assert!(checked > 1000, "only {checked} stages were checked");
+}
+
+/// Tampering with a robust polynomial certificate: a level raised to
+/// leave no room for the disturbance, a level lowered below what its SOS
+/// certificate proves, a missing level, a set shrunk tenfold and a
+/// polynomial law are each refused for that reason.
+#[test]
+fn tampered_robust_polynomial_certificates_are_refused() {
+    let (p, cert) = load("van_der_pol_robust");
+    let conditions = |c: Certificate| -> Vec<Condition> {
+        verify(&p, c)
+            .expect_err("must be refused")
+            .into_iter()
+            .map(|f| f.condition)
+            .collect()
+    };
+    let mut raised = cert.clone();
+    raised.sets[0].level = Some(0.99999);
+    let found = conditions(raised);
+    assert!(found.contains(&Condition::NotRobustlyInvariant), "{found:?}");
+    assert!(found.contains(&Condition::TerminalNotRobust), "{found:?}");
+
+    let mut lowered = cert.clone();
+    lowered.sets[1].level = Some(0.3);
+    assert_eq!(conditions(lowered), vec![Condition::NotInvariantSos]);
+
+    let mut missing = cert.clone();
+    missing.sets[2].level = None;
+    assert_eq!(conditions(missing), vec![Condition::NotRobustlyInvariant]);
+
+    let mut small = cert.clone();
+    small.sets[1].x_inv *= 100.0;
+    small.sets[1].x /= 100.0;
+    let found = conditions(small);
+    assert!(found.contains(&Condition::TerminalNotRobust), "{found:?}");
+
+    let mut law = cert.clone();
+    let mut cubic = mpcbf_dsl::Polynomial::zero(2);
+    cubic.add_term(mpcbf_dsl::Monomial(vec![3, 0]), 1e-3);
+    law.sets[0].law = Some(vec![cubic]);
+    assert_eq!(conditions(law), vec![Condition::RobustLaw]);
+}

@@ -34,7 +34,11 @@ fn spec_draw(draw: Draw) -> Options {
 /// every certified input says it is robust.
 #[test]
 fn no_violation_under_certified_inputs_for_any_draw() {
-    for (name, steps) in [("linear2d_robust", 150), ("double_integrator_robust", 60)] {
+    for (name, steps) in [
+        ("linear2d_robust", 150),
+        ("double_integrator_robust", 60),
+        ("van_der_pol_robust", 150),
+    ] {
         let compiled = load(name);
         let (_p, _cert) = (&compiled.problem, &compiled.certificate);
         for draw in [Draw::Uniform, Draw::Adversarial] {
@@ -62,7 +66,11 @@ fn no_violation_under_certified_inputs_for_any_draw() {
 /// calls certified, while the robust one never leaves it.
 #[test]
 fn the_nominal_controller_violates_where_the_robust_one_does_not() {
-    for name in ["linear2d_robust", "double_integrator_robust"] {
+    for name in [
+        "linear2d_robust",
+        "double_integrator_robust",
+        "van_der_pol_robust",
+    ] {
         let compiled = load(name);
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
         let opts = spec_draw(Draw::Adversarial);
@@ -104,7 +112,11 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
 /// shifted plan is again feasible.
 #[test]
 fn the_corrected_shift_survives_the_adversary() {
-    for name in ["linear2d_robust", "double_integrator_robust"] {
+    for name in [
+        "linear2d_robust",
+        "double_integrator_robust",
+        "van_der_pol_robust",
+    ] {
         let compiled = load(name);
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
         let m = compiled.model();

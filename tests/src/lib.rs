@@ -74,6 +74,11 @@ pub mod generated {
     pub mod van_der_pol {
         mpcbf_runtime::include_controller!("van_der_pol");
     }
+    /// `specs/van_der_pol_robust.mpcbf` (polynomial dynamics with a
+    /// disturbance, planned with its tube).
+    pub mod van_der_pol_robust {
+        mpcbf_runtime::include_controller!("van_der_pol_robust");
+    }
 }
 
 /// The scaling benchmark's controllers (`tests/scaling/`, written by the

@@ -57,6 +57,10 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
             "van_der_pol",
             include_str!(concat!(env!("OUT_DIR"), "/van_der_pol.rs")),
         ),
+        (
+            "van_der_pol_robust",
+            include_str!(concat!(env!("OUT_DIR"), "/van_der_pol_robust.rs")),
+        ),
     ];
     assert_eq!(
         compiled.len(),
@@ -314,6 +318,13 @@ fn generated_polynomial_models_equal_the_interpreted_ones() {
         1000,
         Settings::default(),
     );
+    // Polynomial dynamics with a disturbance: the tube's tables too.
+    equivalent(
+        "van_der_pol_robust",
+        generated::van_der_pol_robust::VanDerPolRobust,
+        1000,
+        Settings::default(),
+    );
 }
 
 /// The generated static storage builds a working controller.
@@ -362,4 +373,8 @@ fn polynomial_closed_loops_are_identical_for_1000_steps() {
     }
     closed_loop("van_der_pol", generated::van_der_pol::VanDerPol);
     closed_loop("rigid_body", generated::rigid_body::RigidBody);
+    closed_loop(
+        "van_der_pol_robust",
+        generated::van_der_pol_robust::VanDerPolRobust,
+    );
 }

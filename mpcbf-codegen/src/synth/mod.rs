@@ -119,20 +119,12 @@ pub fn synthesize(
     let mut reports = Vec::new();
     let tube =
         Tube::of(problem).map_err(|e| SynthError::one(None, Cause::Unsupported(e.to_string())))?;
-    if problem.polynomial.is_some() && tube.is_some() {
-        return Err(SynthError::one(
-            None,
-            Cause::Unsupported(
-                "a disturbance bound with polynomial dynamics is not supported".into(),
-            ),
-        ));
-    }
     let one = |j: usize| {
         let t0 = Instant::now();
         let out = match &tube {
-            None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts),
+            None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts, None),
             None => synthesize_one(problem, j, opts, None, None),
-            Some(t) => synthesize_robust(problem, j, opts, t).map_err(|cause| {
+            Some(t) => robust_one(problem, j, opts, t).map_err(|cause| {
                 if problem.fixed_points[j].auto {
                     cause
                 } else {
@@ -202,6 +194,20 @@ pub fn synthesize(
         .map_err(|f| verification_error(problem, f))
 }
 
+/// The robust program of the dynamics' kind.
+fn robust_one(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+    t: &Tube,
+) -> Result<(crate::certificate::CertifiedSet, SetReport), Cause> {
+    if problem.polynomial.is_some() {
+        synthesize_polynomial(problem, j, opts, Some(t))
+    } else {
+        synthesize_robust(problem, j, opts, t)
+    }
+}
+
 /// A whole certificate's failures, one [`SynthFailure`] per fixed point.
 fn verification_error(problem: &Problem, failures: Vec<verify::Failure>) -> SynthError {
     let mut out: Vec<SynthFailure> = Vec::new();
@@ -266,7 +272,7 @@ fn robust_cause(problem: &Problem, j: usize, opts: &Options, cause: Cause) -> Ca
     };
     let passes = |scale: f64| {
         let p = scaled(scale);
-        matches!(Tube::of(&p), Ok(Some(t)) if synthesize_robust(&p, j, &quick, &t).is_ok())
+        matches!(Tube::of(&p), Ok(Some(t)) if robust_one(&p, j, &quick, &t).is_ok())
     };
     let (mut lo, mut hi) = (1.0 / 64.0, 1.0);
     if !passes(lo) {

@@ -499,11 +499,12 @@ pub(super) fn certify(
             multipliers,
             law: law.clone(),
             invariance: None,
+            level: None,
             input_certificates: Vec::new(),
             contraction: None,
         };
         if let Some(poly) = &problem.polynomial {
-            poly_certificates(problem, &poly.discrete, &mut set);
+            poly_certificates(problem, &poly.discrete, tube, &mut set);
         }
         match verify::verify_set(problem, tube, &set) {
             Ok(facts) => {

@@ -9,7 +9,9 @@ use super::{Cause, Options, SetReport, sos_sdp};
 use crate::certificate::CertifiedSet;
 use crate::certificate::Sos;
 use crate::closed_loop;
+use crate::robust_poly;
 use crate::synth_linalg::spd_inverse;
+use crate::tube::Tube;
 use crate::verify::{self};
 
 use super::nominal::*;
@@ -23,8 +25,68 @@ pub(super) fn synthesize_polynomial(
     problem: &Problem,
     j: usize,
     opts: &Options,
+    tube: Option<&Tube>,
 ) -> Result<(CertifiedSet, SetReport), Cause> {
-    let base = prepare(problem, j, opts)?;
+    let Some(t) = tube else {
+        return synthesize_at(problem, j, opts, None, POLY_CONTRACTION);
+    };
+    if opts.feedback_degree > 0 {
+        return Err(Cause::Unsupported(
+            "a robust set of polynomial dynamics needs a linear local law (feedback degree 0)"
+                .into(),
+        ));
+    }
+    let crowded = crate::tube::crowding(problem, t, j);
+    if !crowded.is_empty() {
+        return Err(Cause::TubeTooWide {
+            last_box: t.state[t.horizon()].clone(),
+            crowded,
+        });
+    }
+    // A robust set needs room below level 1 for the disturbance, so the
+    // law must contract faster than nominal invariance asks: the largest
+    // verified set over a grid of contractions.
+    let mut best: Option<(f64, (CertifiedSet, SetReport))> = None;
+    let mut last_error = None;
+    let mut sdps = 0;
+    for &lambda in &ROBUST_POLY_CONTRACTIONS {
+        match synthesize_at(problem, j, opts, Some(t), lambda) {
+            Ok((set, report)) => {
+                sdps += report.sdps;
+                let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
+                if best.as_ref().is_none_or(|(b, _)| log_det > *b) {
+                    best = Some((log_det, (set, report)));
+                }
+            }
+            Err(e) => last_error = Some(e),
+        }
+    }
+    match best {
+        Some((_, (set, report))) => Ok((set, SetReport { sdps, ..report })),
+        None => Err(last_error.unwrap_or(Cause::Infeasible)),
+    }
+}
+
+/// The contractions `λ` (of `V(δ⁺) ≤ λ V(δ)` on the region) the robust
+/// polynomial search tries.
+pub(super) const ROBUST_POLY_CONTRACTIONS: [f64; 5] = [0.95, 0.9, 0.8, 0.7, 0.5];
+
+/// The slack the level of a robust set leaves below what the backup and
+/// terminal conditions need, so that their margins clear `MIN_MARGIN`.
+const LEVEL_SLACK: f64 = 1e-6;
+
+/// The region search at one contraction `λ` of the shape step.
+fn synthesize_at(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+    tube: Option<&Tube>,
+    lambda: f64,
+) -> Result<(CertifiedSet, SetReport), Cause> {
+    let mut base = prepare(problem, j, opts)?;
+    if let Some(p) = base.poly.as_mut() {
+        p.contraction = lambda;
+    }
     let linear = Data {
         poly: None,
         ..base.clone()
@@ -44,7 +106,7 @@ pub(super) fn synthesize_polynomial(
         if let Some(p) = data.poly.as_mut() {
             p.region = exact_symmetric(&region);
         }
-        let (set, _) = synthesize_one(problem, j, &quick, Some(&data), None)?;
+        let (set, _) = synthesize_one(problem, j, &quick, Some(&data), tube)?;
         let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
         Ok((log_det, data))
     };
@@ -87,7 +149,7 @@ pub(super) fn synthesize_polynomial(
     let Some((_, data)) = best else {
         return Err(last_error.unwrap_or(Cause::Infeasible));
     };
-    let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), None)?;
+    let (set, mut report) = synthesize_one(problem, j, opts, Some(&data), tube)?;
     report.sdps += sdps;
     Ok((set, report))
 }
@@ -99,8 +161,23 @@ pub(super) fn synthesize_polynomial(
 pub(super) fn poly_certificates(
     problem: &Problem,
     map: &mpcbf_dsl::model::ControlAffine,
+    tube: Option<&Tube>,
     set: &mut CertifiedSet,
 ) {
+    // With a tube, invariance is proven at the level that leaves room for
+    // the disturbance; without room, no certificate (verification refuses).
+    let level = match tube {
+        None => 1.0,
+        Some(t) => {
+            let level = spd_inverse(&set.x_inv)
+                .and_then(|x| robust_poly::needed_level(map, t, set, &x, LEVEL_SLACK));
+            set.level = level;
+            match level {
+                Some(l) => l,
+                None => return,
+            }
+        }
+    };
     let p = &set.x_inv;
     let empty = || Sos {
         s_factor: DMatrix::zeros(0, 0),
@@ -115,7 +192,7 @@ pub(super) fn poly_certificates(
     };
     let law = closed_loop::law(&set.k, set.law.as_deref());
     let next = closed_loop::deviation_map(map, &set.center, &set.input, &law);
-    let q = closed_loop::invariance_polynomial(&next, p);
+    let q = closed_loop::level_polynomial(&next, p, level);
     set.invariance = Some(find(&q.value));
     if set.law.is_some() {
         set.input_certificates = closed_loop::input_polynomials(problem, &law, &set.input)

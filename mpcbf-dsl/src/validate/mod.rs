@@ -105,19 +105,6 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
         let safe_set = sets::safe_set(&mut cx, &names, &sections);
         let bounds = sets::input_constraints(&mut cx, &names, &sections);
         let disturbance = disturbance::disturbance(&mut cx, &names, &sections, safe_set.as_deref());
-        if let (Some(d), Some(block)) = (&dynamics, sections.disturbance)
-            && d.polynomial.is_some()
-        {
-            cx.error(
-                Diagnostic::new(
-                    crate::diag::Code::Unsupported,
-                    "a disturbance bound with polynomial dynamics is not supported yet",
-                    block.keyword,
-                    "with polynomial dynamics",
-                )
-                .hint("robust sets and the tube are built for matrix dynamics; remove the `disturbance` section or give the model as matrices"),
-            );
-        }
         let fixed_points = match (&dynamics, &safe_set, &bounds) {
             (Some(d), Some(s), Some(b)) => {
                 points::fixed_points(&mut cx, &names, &sections, d, s, b)
