@@ -41,10 +41,13 @@ pub fn matrix(m: &DMatrix<f64>) -> String {
     format!("[{}]", rows.join(", "))
 }
 
-/// What the Euler map leaves out of the sampled continuous plant
-/// (`mpcbf_codegen::sampling`), for a polynomial continuous-time spec.
+/// What the model leaves out of the sampled continuous plant
+/// (`mpcbf_codegen::sampling`), for a continuous-time spec, and whether the
+/// certificate covers it (`plant = continuous`).
 fn sampling_summary(s: &mut String, p: &Problem) {
     use mpcbf_codegen::sampling::{NoGap, gap};
+    use mpcbf_dsl::model::{Method, Plant};
+    let covered = p.discretization.plant == Plant::Continuous;
     match gap(p, mpcbf_codegen::sampling::default_cuts(p.n())) {
         Ok(g) => {
             let boxed: Vec<String> = g
@@ -59,7 +62,7 @@ fn sampling_summary(s: &mut String, p: &Problem) {
             let _ = writeln!(
                 s,
                 "                {} per step (per state), and moves at most {} between samples,",
-                vec(&g.step),
+                vec(&g.model_gap()),
                 vec(&g.between)
             );
             let _ = writeln!(
@@ -67,10 +70,33 @@ fn sampling_summary(s: &mut String, p: &Problem) {
                 "                for x in {} and u in the input box (proven, interval arithmetic);",
                 boxed.join(" × ")
             );
-            let _ = writeln!(
-                s,
-                "                the certificate covers the map, not this gap"
-            );
+            if g.method == Method::Zoh {
+                let _ = writeln!(
+                    s,
+                    "                the zero-order hold is the flow itself (0 but for the rounding of exp(A·dt));"
+                );
+            }
+            if covered {
+                let _ = writeln!(
+                    s,
+                    "                plant = continuous: the certificate covers this plant, at the samples and between them"
+                );
+                let _ = writeln!(
+                    s,
+                    "                (the gap joins the disturbance box; plans keep {} from the safe set's edge for the path between samples)",
+                    vec(&g.segment())
+                );
+            } else if g.method == Method::Zoh {
+                let _ = writeln!(
+                    s,
+                    "                the certificate covers the samples; add `plant = continuous` to cover the path between them"
+                );
+            } else {
+                let _ = writeln!(
+                    s,
+                    "                the certificate covers the map, not this gap; add `plant = continuous` to the discretization to cover the plant"
+                );
+            }
         }
         Err(NoGap::Unbounded) => {
             let _ = writeln!(
@@ -84,7 +110,7 @@ fn sampling_summary(s: &mut String, p: &Problem) {
                 "  sampling      no bound on the gap to the continuous plant: no enclosure of one sample's flow was found"
             );
         }
-        Err(NoGap::DiscreteTime | NoGap::NotPolynomial) => {}
+        Err(NoGap::DiscreteTime) => {}
     }
 }
 
@@ -161,23 +187,38 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
     for r in &p.input_rows {
         let _ = writeln!(s, "    {}", r.source);
     }
-    if let Some(w) = &p.disturbance {
+    let continuous = p.discretization.plant == mpcbf_dsl::model::Plant::Continuous;
+    if p.disturbance.is_some() || continuous {
         let _ = writeln!(
             s,
             "  disturbance   x⁺ = f_d(x, u) + w, plans tightened by its tube"
         );
-        for (i, state) in p.states.iter().enumerate() {
-            if w.lower[i] != 0.0 || w.upper[i] != 0.0 {
-                let _ = writeln!(
-                    s,
-                    "    {} <= w_{state} <= {}",
-                    num(w.lower[i]),
-                    num(w.upper[i])
-                );
+        match &p.disturbance {
+            Some(w) => {
+                for (i, state) in p.states.iter().enumerate() {
+                    if w.lower[i] != 0.0 || w.upper[i] != 0.0 {
+                        let _ = writeln!(
+                            s,
+                            "    {} <= w_{state} <= {}",
+                            num(w.lower[i]),
+                            num(w.upper[i])
+                        );
+                    }
+                }
+            }
+            None => {
+                let _ = writeln!(s, "    none declared: the sampling gap alone");
             }
         }
         match mpcbf_codegen::tube::Tube::of(p) {
             Ok(Some(t)) => {
+                if continuous {
+                    let _ = writeln!(
+                        s,
+                        "    with gap    |w| ≤ {} per state (declared plus the sampling gap)",
+                        vec(&t.half_width)
+                    );
+                }
                 let _ = writeln!(s, "    tube gain   K_t = {}", matrix(&t.gain));
                 let _ = writeln!(
                     s,

@@ -407,6 +407,10 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
         &|d, t| progress.update(d, t),
     );
     progress.finish();
+    let continuous = matches!(
+        options(args, problem)?.plant,
+        mpcbf_sim::Plant::Continuous { .. }
+    );
     if args.json {
         print_json(&report)?;
     } else {
@@ -414,10 +418,26 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
             "{}: {} random safe starts (seed {seed}), {steps} steps each",
             report.system, report.runs
         );
+        if continuous {
+            println!(
+                "  plant: continuous (RK4); {}",
+                if report.plant_certified {
+                    "the certificate covers it (plant = continuous)"
+                } else {
+                    "the certificate covers the model only (add `plant = continuous` to the discretization)"
+                }
+            );
+        }
         println!(
             "  safety violations: {} ({} under certified inputs)",
             report.violations, report.violations_under_certified_inputs
         );
+        if continuous {
+            println!(
+                "  between samples: {} samples under certified inputs left the safe set at an RK4 substep",
+                report.violations_between_samples_under_certified_inputs
+            );
+        }
         println!(
             "  recursive feasibility: {} of {} runs with a verified plan ({:.1} %)",
             report.recursively_feasible_runs,

@@ -287,6 +287,12 @@ pub struct Certificate {
     /// refuses a certificate whose box is not the spec's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disturbance: Option<mpcbf_dsl::model::Disturbance>,
+    /// With `plant = continuous`: the proven sampling gap per state
+    /// (`mpcbf_codegen::sampling`), which the sets' disturbance box adds to
+    /// the declared one (docs/robust.md). Verification recomputes it from
+    /// the spec and refuses a certificate that records another.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling_gap: Option<Vec<f64>>,
     /// One set per fixed point, in spec order, but for the `auto` points in
     /// `dropped`.
     pub sets: Vec<CertifiedSet>,

@@ -48,6 +48,7 @@ pub mod sampling;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;
+pub mod nonlinear_tube;
 pub mod robust_poly;
 pub mod tube;
 pub mod verify;

@@ -22,7 +22,7 @@
 //! largest over the sub-boxes.
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::{ControlAffine, SafeConstraint, Time};
+use mpcbf_dsl::model::{ControlAffine, Method, SafeConstraint, Time};
 use mpcbf_dsl::poly::Polynomial;
 
 /// A closed interval `[lo, hi]`, arithmetic rounded outward.
@@ -138,6 +138,33 @@ pub struct SamplingGap {
     pub between: Vec<f64>,
     /// Sub-boxes per state the box was cut into.
     pub cuts: usize,
+    /// The spec's discretization: Euler (the model is `x + hF`) or the
+    /// exact zero-order hold of a linear field.
+    pub method: Method,
+}
+
+impl SamplingGap {
+    /// Per state, how far the plant's next sample can be from the model's:
+    /// the Euler remainder `step` for an Euler model, and zero for the
+    /// zero-order hold of a linear field, which is the flow itself (up to
+    /// the rounding of its matrix exponential, see docs/robust.md).
+    pub fn model_gap(&self) -> Vec<f64> {
+        match self.method {
+            Method::Zoh => vec![0.0; self.step.len()],
+            _ => self.step.clone(),
+        }
+    }
+
+    /// Per state, how far the path between two samples can be from the
+    /// segment joining the sample to the model's next state: `|φ_t − x −
+    /// tF| ≤ step` for every `t ≤ h` (the same remainder), plus, for the
+    /// zero-order hold, the distance `step` between `x + hF` and the flow.
+    pub fn segment(&self) -> Vec<f64> {
+        match self.method {
+            Method::Zoh => self.step.iter().map(|s| up(2.0 * s)).collect(),
+            _ => self.step.clone(),
+        }
+    }
 }
 
 /// Why no bound was computed.
@@ -145,9 +172,6 @@ pub struct SamplingGap {
 pub enum NoGap {
     /// Discrete-time dynamics: there is no continuous plant.
     DiscreteTime,
-    /// Matrix dynamics: the model is the exact zero-order hold (or the
-    /// spec's own Euler map of a linear field, not covered here).
-    NotPolynomial,
     /// No box around the safe set was found from its constraints (box
     /// bounds, or a concave quadratic).
     Unbounded,
@@ -167,14 +191,36 @@ pub fn default_cuts(n: usize) -> usize {
     }
 }
 
-/// The bound for a polynomial continuous-time spec discretized by Euler,
-/// with the box cut into `cuts` pieces per state.
-pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
+/// The continuous-time field of a spec as polynomials: the written field
+/// of polynomial dynamics, or `A x + B u + c` of matrix dynamics; `None`
+/// for discrete-time dynamics.
+pub fn field(p: &Problem) -> Option<ControlAffine> {
     if p.dynamics.time != Time::Continuous {
-        return Err(NoGap::DiscreteTime);
+        return None;
     }
-    let (Some(poly), Some(dt)) = (&p.polynomial, p.discretization.dt) else {
-        return Err(NoGap::NotPolynomial);
+    if let Some(poly) = &p.polynomial {
+        return Some(poly.written.clone());
+    }
+    let (n, m) = (p.n(), p.m());
+    let model = &p.dynamics.model;
+    let drift = (0..n)
+        .map(|i| {
+            (0..n).fold(Polynomial::constant(n, model.c[i]), |acc, j| {
+                acc.add(&Polynomial::var(n, j).scale(model.a[(i, j)]))
+            })
+        })
+        .collect();
+    let input = (0..n)
+        .map(|i| (0..m).map(|j| Polynomial::constant(n, model.b[(i, j)])).collect())
+        .collect();
+    Some(ControlAffine { drift, input })
+}
+
+/// The bound for a continuous-time spec, with the box cut into `cuts`
+/// pieces per state.
+pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
+    let (Some(written), Some(dt)) = (field(p), p.discretization.dt) else {
+        return Err(NoGap::DiscreteTime);
     };
     let n = p.n();
     let states = safe_box(&p.safe_set, n).ok_or(NoGap::Unbounded)?;
@@ -184,7 +230,7 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
         .zip(p.u_upper())
         .map(|(&l, h)| Interval::new(l, h))
         .collect();
-    let field = Field::of(&poly.written, n);
+    let field = Field::of(&written, n);
     let cuts = cuts.max(1);
     let (mut step, mut between) = (vec![0.0f64; n], vec![0.0f64; n]);
     cuts.checked_pow(n as u32).ok_or(NoGap::NoEnclosure)?;
@@ -204,6 +250,7 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
         step,
         between,
         cuts,
+        method: p.discretization.method,
     })
 }
 
@@ -273,6 +320,23 @@ impl Field {
     /// `g_ij` over the box.
     pub(crate) fn g(&self, i: usize, j: usize, x: &[Interval]) -> Interval {
         eval(&self.input[i][j], x)
+    }
+
+    /// `∂F_i/∂x_k + Σ_l g_il K_lk` over a box of states and inputs: an
+    /// entry of the Jacobian of `x ↦ F(x, v + K x)`.
+    pub(crate) fn closed(
+        &self,
+        gain: &nalgebra::DMatrix<f64>,
+        i: usize,
+        k: usize,
+        x: &[Interval],
+        u: &[Interval],
+    ) -> Interval {
+        let mut v = self.df(i, k, x, u);
+        for l in 0..gain.nrows() {
+            v = v.add(self.g(i, l, x).mul(Interval::point(gain[(l, k)])));
+        }
+        v
     }
 
     pub(crate) fn df(&self, i: usize, k: usize, x: &[Interval], u: &[Interval]) -> Interval {

@@ -26,9 +26,12 @@
 //! generated code all read the same tables.
 
 use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::Plant;
 use nalgebra::{DMatrix, DVector};
 
 use crate::quadratic::Quadratic;
+use crate::sampling::{self, NoGap, SamplingGap};
+use crate::synth_linalg::{lqr, spectral_radius};
 
 /// Generators beyond which the maximum of a norm over a box's vertices is
 /// bounded by the triangle inequality instead of enumerated (2¹² vertices).
@@ -61,6 +64,10 @@ pub struct Tube {
     pub last_box: DMatrix<f64>,
     /// `diag(m)` (only the nonzero columns): the disturbance itself.
     pub disturbance: DMatrix<f64>,
+    /// With `plant = continuous`: the proven sampling bound, whose model
+    /// gap is part of `m` and whose segment bound and motion widen the
+    /// safe-set checks ([`Tube::between_samples`]).
+    pub sampling: Option<SamplingGap>,
 }
 
 /// Why a tube could not be built.
@@ -80,18 +87,65 @@ pub enum TubeError {
         "the tube of polynomial dynamics bounds the map's Jacobian over a box around the safe set, and the safe set's constraints bound no box (give every state a bound, or a disc or ellipsoid around all of them)"
     )]
     Unbounded,
+    /// `plant = continuous`: the sampling bound could not be proven.
+    #[error("{}", sampling_reason(.0))]
+    Sampling(NoGap),
 }
 
 impl Tube {
-    /// The tube of `problem`, or `None` without a disturbance.
+    /// The tube of `problem`, or `None` for a spec without a disturbance
+    /// that certifies its model. With `plant = continuous`, `m` is the
+    /// declared box (or zero) plus the sampling bound's model gap, and the
+    /// safe-set checks cover the path between samples.
     pub fn of(problem: &Problem) -> Result<Option<Tube>, TubeError> {
-        let Some(w) = &problem.disturbance else {
-            return Ok(None);
+        let n = problem.n();
+        let continuous = problem.discretization.plant == Plant::Continuous;
+        let declared = match &problem.disturbance {
+            Some(w) => w.half_width(),
+            None if continuous => vec![0.0; n],
+            None => return Ok(None),
         };
-        let half_width = w.half_width();
-        if let Some(poly) = &problem.polynomial {
-            return crate::robust_poly::tube(problem, &poly.discrete, half_width).map(Some);
-        }
+        let sampling = if continuous {
+            Some(sampling::gap(problem, sampling::default_cuts(n)).map_err(TubeError::Sampling)?)
+        } else {
+            None
+        };
+        let half_width = match &sampling {
+            Some(g) => declared
+                .iter()
+                .zip(g.model_gap())
+                .map(|(d, g)| sampling::up(d + g))
+                .collect(),
+            None => declared,
+        };
+        let tube = match &problem.polynomial {
+            Some(poly) => {
+                let t = crate::nonlinear_tube::tables(problem, &poly.discrete, &half_width)
+                    .ok_or(TubeError::Unbounded)?;
+                Tube {
+                    safe: curvature(problem, &t.state)?,
+                    disturbance: diagonal(&half_width),
+                    terminal: diagonal(&t.terminal),
+                    last_box: diagonal(&t.state[t.state.len() - 1]),
+                    half_width,
+                    gain: t.gain,
+                    phi: t.bound,
+                    state: t.state,
+                    inputs: t.inputs,
+                    rows: t.rows,
+                    sampling: None,
+                }
+            }
+            None => Tube::linear(problem, half_width)?,
+        };
+        Ok(Some(match sampling {
+            Some(g) => tube.between_samples(problem, g)?,
+            None => tube,
+        }))
+    }
+
+    /// The tube of matrix dynamics for half-widths `half_width`.
+    fn linear(problem: &Problem, half_width: Vec<f64>) -> Result<Tube, TubeError> {
         let (n, nu, horizon) = (problem.n(), problem.m(), problem.mpc.horizon);
         let a = &problem.discrete.a;
         let b = &problem.discrete.b;
@@ -145,7 +199,7 @@ impl Tube {
         let disturbance = diagonal(&half_width);
         let terminal = &power * &disturbance;
         let last_box = diagonal(&state[horizon]);
-        Ok(Some(Tube {
+        Ok(Tube {
             half_width,
             gain,
             phi,
@@ -156,12 +210,66 @@ impl Tube {
             terminal,
             last_box,
             disturbance,
-        }))
+            sampling: None,
+        })
+    }
+
+    /// The tube widened to keep the continuous plant safe between samples
+    /// (docs/robust.md, "The sampled continuous plant"): the path over a
+    /// sample lies within `σ_seg` (the gap's segment bound) of the segment
+    /// from the sample to the model's next state, so every stage's box
+    /// grows by `σ_seg`, and a row whose Hessian is not negative
+    /// semidefinite loses `⅛ Dᵀ|H|D` more along a segment of length `D`
+    /// (the motion bound). Stage 0 is not checked and stays as it was.
+    fn between_samples(mut self, problem: &Problem, g: SamplingGap) -> Result<Tube, TubeError> {
+        let segment = g.segment();
+        for e in self.state.iter_mut().skip(1) {
+            for (e, s) in e.iter_mut().zip(&segment) {
+                *e = sampling::up(*e + s);
+            }
+        }
+        let mut safe = curvature(problem, &self.state)?;
+        let n = problem.n();
+        let d = DVector::from_column_slice(&g.between);
+        for (i, c) in problem.safe_set.iter().enumerate() {
+            let q = Quadratic::around(&c.g, &vec![0.0; n])
+                .ok_or_else(|| TubeError::Degree(c.source.clone()))?;
+            // H = 2Q; concave rows lose nothing along a segment.
+            let concave = nalgebra::SymmetricEigen::new(q.q.clone())
+                .eigenvalues
+                .iter()
+                .all(|l| *l <= 0.0);
+            if concave {
+                continue;
+            }
+            let h = q.q.map(|v| 2.0 * v.abs());
+            let sag = sampling::up(0.125 * (d.transpose() * h * &d)[(0, 0)] * (1.0 + 1e-12));
+            for k in safe.iter_mut().skip(1) {
+                k[i] = sampling::up(k[i] + sag);
+            }
+        }
+        self.safe = safe;
+        self.last_box = diagonal(&self.state[self.horizon()]);
+        self.sampling = Some(g);
+        Ok(self)
     }
 
     /// The horizon the tables were made for.
     pub fn horizon(&self) -> usize {
         self.state.len() - 1
+    }
+}
+
+/// Why a sampling bound is missing, in words.
+fn sampling_reason(why: &NoGap) -> &'static str {
+    match why {
+        NoGap::DiscreteTime => "`plant = continuous` needs continuous-time dynamics",
+        NoGap::Unbounded => {
+            "`plant = continuous` bounds the sampling gap over a box around the safe set, and the safe set's constraints bound no box (give every state a bound, or a disc or ellipsoid around all of them)"
+        }
+        NoGap::NoEnclosure => {
+            "`plant = continuous`: no enclosure of one sample's flow was found on part of the box around the safe set (the field grows too fast over dt there); a shorter dt helps"
+        }
     }
 }
 
@@ -353,46 +461,6 @@ pub fn inflated(q: &Quadratic, s: f64, margin: f64) -> Quadratic {
         b: &q.b * f,
         c: q.c - margin,
     }
-}
-
-/// The spectral radius of a square matrix.
-pub(crate) fn spectral_radius(a: &DMatrix<f64>) -> f64 {
-    nalgebra::Schur::try_new(a.clone(), f64::EPSILON, 10_000)
-        .map(|s| {
-            s.complex_eigenvalues()
-                .iter()
-                .map(|l| l.norm())
-                .fold(0.0, f64::max)
-        })
-        .unwrap_or(f64::INFINITY)
-}
-
-/// The infinite-horizon LQR gain `K` (`u = K x`) of `(A, B, Q, R)` by
-/// Riccati iteration, if it converges to a stabilizing gain. A ridge of
-/// 1e-9 keeps `R` invertible when the spec's input weight is zero.
-pub(crate) fn lqr(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-) -> Option<DMatrix<f64>> {
-    let nu = b.ncols();
-    let r = r + DMatrix::identity(nu, nu) * 1e-9;
-    let mut p = q.clone();
-    for _ in 0..100_000 {
-        let btp = b.transpose() * &p;
-        let s = &r + &btp * b;
-        let k = s.clone().cholesky()?.solve(&(&btp * a));
-        let next = q + a.transpose() * &p * a - a.transpose() * &p * b * &k;
-        let next = (&next + next.transpose()) * 0.5;
-        let change = (&next - &p).amax();
-        p = next;
-        if change <= 1e-12 * p.amax().max(1.0) {
-            let gain = -k;
-            return (spectral_radius(&(a + b * &gain)) < 1.0 - 1e-9).then_some(gain);
-        }
-    }
-    None
 }
 
 #[cfg(test)]

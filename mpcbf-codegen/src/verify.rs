@@ -115,6 +115,11 @@ pub enum Condition {
     /// The certificate's disturbance box is not the spec's.
     #[error("the certificate is for another disturbance box than the spec's")]
     DisturbanceMismatch,
+    /// The certificate's sampling gap is not the one the spec's
+    /// `plant = continuous` proves (or it has one and the spec certifies
+    /// its model).
+    #[error("the certificate is for another sampling gap than the spec's plant has")]
+    SamplingMismatch,
     /// The tube of the spec could not be built.
     #[error("{0}")]
     Tube(#[from] tube::TubeError),
@@ -151,6 +156,7 @@ impl Condition {
                 | Condition::TerminalNotRobust
                 | Condition::Tube(_)
                 | Condition::DisturbanceMismatch
+                | Condition::SamplingMismatch
         )
     }
 }
@@ -217,6 +223,13 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
             return Err(failures);
         }
     };
+    let gap = tube
+        .as_ref()
+        .and_then(|t| t.sampling.as_ref().map(|g| g.model_gap()));
+    if cert.sampling_gap != gap {
+        failures.push(general(Condition::SamplingMismatch));
+        return Err(failures);
+    }
     let mut facts = Vec::with_capacity(cert.sets.len());
     for (set, fp) in cert.sets.iter().zip(expected) {
         if set.fixed_point != fp.name || set.center != fp.state || set.input != fp.input {

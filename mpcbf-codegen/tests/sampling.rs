@@ -34,11 +34,12 @@ fn rk4(w: &ControlAffine, x: &[f64], u: &[f64], h: f64) -> Vec<f64> {
 fn holds_on_samples(name: &str, cuts: usize) {
     let p = problem(name);
     let g = gap(&p, cuts).unwrap_or_else(|e| panic!("{name}: {e:?}"));
-    let w = &p.polynomial.as_ref().unwrap().written;
+    let w = &mpcbf_codegen::sampling::field(&p).unwrap();
     let (lo, hi) = (p.u_lower(), p.u_upper());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
     let n = p.n();
     let (mut worst_step, mut worst_between) = (vec![0.0f64; n], vec![0.0f64; n]);
+    let mut worst_segment = vec![0.0f64; n];
     let substeps = 400;
     for _ in 0..2000 {
         let x: Vec<f64> = g
@@ -52,10 +53,23 @@ fn holds_on_samples(name: &str, cuts: usize) {
         let f = w.eval(&x, &u);
         let euler: Vec<f64> = x.iter().zip(&f).map(|(x, f)| x + g.dt * f).collect();
         let mut y = x.clone();
-        for _ in 0..substeps {
+        for s in 1..=substeps {
             y = rk4(w, &y, &u, g.dt / substeps as f64);
+            let t = g.dt * s as f64 / substeps as f64;
             for i in 0..n {
                 worst_between[i] = worst_between[i].max((y[i] - x[i]).abs());
+                // The path against the Euler line `x + tF`, at every t ≤ h.
+                worst_segment[i] = worst_segment[i].max((y[i] - x[i] - t * f[i]).abs());
+            }
+        }
+        // The zero-order hold is the flow: the model's own error is RK4's.
+        if g.method == mpcbf_dsl::model::Method::Zoh {
+            let d = &p.discrete;
+            for i in 0..n {
+                let model = (0..n).map(|j| d.a[(i, j)] * x[j]).sum::<f64>()
+                    + (0..p.m()).map(|j| d.b[(i, j)] * u[j]).sum::<f64>()
+                    + d.c[i];
+                assert!((model - y[i]).abs() < 1e-12, "{name}: ZOH against RK4");
             }
         }
         for i in 0..n {
@@ -68,6 +82,12 @@ fn holds_on_samples(name: &str, cuts: usize) {
             worst_step[i] <= g.step[i] + 1e-12,
             "{name}: state {i}: gap {} above the bound {}",
             worst_step[i],
+            g.step[i]
+        );
+        assert!(
+            worst_segment[i] <= g.step[i] + 1e-12,
+            "{name}: state {i}: the path left the Euler line by {}, bound {}",
+            worst_segment[i],
             g.step[i]
         );
         assert!(
@@ -100,7 +120,19 @@ fn rigid_body_gap_bound_holds() {
     holds_on_samples("rigid_body", 8);
 }
 
+/// A linear field is bounded the same way; its zero-order hold has no
+/// model gap and twice the segment bound.
 #[test]
-fn specs_without_a_continuous_polynomial_plant_say_why() {
-    assert_eq!(gap(&problem("linear2d"), 4), Err(NoGap::NotPolynomial));
+fn linear2d_gap_bound_holds() {
+    holds_on_samples("linear2d", 16);
+    let g = gap(&problem("linear2d"), 16).unwrap();
+    assert!(g.model_gap().iter().all(|v| *v == 0.0));
+    assert!(g.segment().iter().zip(&g.step).all(|(s, e)| *s >= 2.0 * e));
+}
+
+#[test]
+fn discrete_time_specs_have_no_continuous_plant() {
+    let mut p = problem("double_integrator");
+    p.dynamics.time = mpcbf_dsl::model::Time::Discrete;
+    assert_eq!(gap(&p, 4), Err(NoGap::DiscreteTime));
 }

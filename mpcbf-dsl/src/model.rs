@@ -268,6 +268,33 @@ pub struct Discretization {
     /// The sample time in seconds; for discrete-time dynamics it is optional
     /// and only labels time axes.
     pub dt: Option<f64>,
+    /// The plant the certificate covers: the discrete-time model (the
+    /// default), or the continuous-time field with the input held over each
+    /// sample (`plant = continuous`, docs/robust.md). Absent from the JSON
+    /// for the model.
+    #[serde(default, skip_serializing_if = "Plant::is_model")]
+    pub plant: Plant,
+}
+
+/// Which plant the guarantee is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Plant {
+    /// The discrete-time model `x⁺ = f_d(x, u)` (plus the declared
+    /// disturbance).
+    #[default]
+    Model,
+    /// The continuous-time field `ẋ = f(x) + g(x)u` with `u` held over each
+    /// sample: the compiler adds its proven sampling gap to the disturbance
+    /// and keeps the state safe between samples too.
+    Continuous,
+}
+
+impl Plant {
+    /// Whether this is the default, the model.
+    pub fn is_model(&self) -> bool {
+        *self == Plant::Model
+    }
 }
 
 /// What shape a safe-set constraint has, which decides how synthesis

@@ -21,7 +21,7 @@ use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, workspace_len};
 use serde::Serialize;
 
-pub use crate::plant::{Draw, Plant, PlantError, check_plant, continuous_step};
+pub use crate::plant::{Draw, Plant, PlantError, check_plant, continuous_path, continuous_step};
 use crate::plant::{disturb, disturbance_box};
 use mpcbf_codegen::Compiled;
 use mpcbf_codegen::certificate::{Certificate, Verified};
@@ -237,9 +237,16 @@ pub struct RunReport {
     /// controller plans with, `max_k ‖x_{k+1} − f_d(x_k, u_k)‖∞` before
     /// any added disturbance: 0 on the model plant.
     pub plant_gap: f64,
+    /// Whether the certificate covers this plant: always on the model, and
+    /// on the continuous plant only for a spec with `plant = continuous`
+    /// (docs/robust.md).
+    pub plant_certified: bool,
     /// Steps after which the state was outside the safe set (some
     /// `g_i(x_k) < 0`, k = 1..steps).
     pub violations: usize,
+    /// On the continuous plant: samples whose path left the safe set at some
+    /// RK4 substep (the state at the end of the sample included).
+    pub violations_between_samples: usize,
     /// The least safe-set margin `min_k min_i g_i(x_k)` over the run.
     pub min_margin: f64,
     /// How often each status occurred.
@@ -286,6 +293,9 @@ pub struct Trace {
     pub statuses: Vec<Status>,
     /// `min_i g_i(x_k)` for every state.
     pub margins: Vec<f64>,
+    /// On the continuous plant, per sample, the least margin over its RK4
+    /// substeps (empty on the model).
+    pub between: Vec<f64>,
     /// `h_j(x_k)` for every state and set.
     pub h: Vec<Vec<f64>>,
     /// Predicted plans, every [`Options::plan_every`] steps.
@@ -395,6 +405,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         inputs: Vec::new(),
         statuses: Vec::new(),
         margins: vec![problem.safe_margin(&x)],
+        between: Vec::new(),
         h: vec![(0..d.n_sets).map(|j| model.h(j, &x)).collect()],
         predictions: Vec::new(),
         solve_us: Vec::new(),
@@ -445,7 +456,8 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         if let Plant::Continuous { substeps } = opts.plant
             && check_plant(problem, opts.plant).is_ok()
         {
-            let actual = continuous_step(problem, &x, &u, substeps);
+            let (actual, least) = continuous_path(problem, &x, &u, substeps);
+            trace.between.push(least);
             for (a, m) in actual.iter().zip(&next) {
                 plant_gap = plant_gap.max((a - m).abs());
             }
@@ -492,7 +504,14 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         }
         .to_string(),
         plant_gap,
+        plant_certified: match opts.plant {
+            Plant::Model => true,
+            Plant::Continuous { .. } => {
+                problem.discretization.plant == mpcbf_dsl::model::Plant::Continuous
+            }
+        },
         violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
+        violations_between_samples: trace.between.iter().filter(|m| !(**m >= 0.0)).count(),
         min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
         statuses: counts,
         infeasible_steps: counts.not_certified + counts.invalid_state,

@@ -27,6 +27,12 @@ pub struct MonteCarlo {
     /// Unsafe states right after a certified input (`optimal`, `fallback`,
     /// `backup_law`, `follower`): what Theorem 2 rules out on the exact model.
     pub violations_under_certified_inputs: usize,
+    /// On the continuous plant: samples after a certified input whose path
+    /// left the safe set at some RK4 substep between the samples.
+    pub violations_between_samples_under_certified_inputs: usize,
+    /// Whether the certificate covers the plant the runs used (see
+    /// `RunReport::plant_certified`).
+    pub plant_certified: bool,
     /// Runs in which some step verified a plan.
     pub runs_with_a_verified_plan: usize,
     /// Of those, runs in which every step from the first verified plan on
@@ -95,7 +101,8 @@ pub fn run_many(
         ..opts.clone()
     };
     let mut times = Vec::new();
-    let (mut violations, mut certified_violations) = (0, 0);
+    let (mut violations, mut certified_violations, mut between) = (0, 0, 0);
+    let mut plant_certified = true;
     let (mut verified, mut feasible, mut reached) = (0, 0, 0);
     let labelled: Vec<(usize, &Vec<f64>)> = starts.iter().enumerate().collect();
     let finished = parallel::map(
@@ -124,6 +131,13 @@ pub fn run_many(
             .zip(&t.margins[1..])
             .filter(|(s, m)| certified(s) && unsafe_margin(**m))
             .count();
+        between += t
+            .statuses
+            .iter()
+            .zip(&t.between)
+            .filter(|(s, m)| certified(s) && unsafe_margin(**m))
+            .count();
+        plant_certified &= r.plant_certified;
         if let Some(first) = t
             .statuses
             .iter()
@@ -150,6 +164,8 @@ pub fn run_many(
         steps,
         violations,
         violations_under_certified_inputs: certified_violations,
+        violations_between_samples_under_certified_inputs: between,
+        plant_certified,
         runs_with_a_verified_plan: verified,
         recursively_feasible_runs: feasible,
         recursive_feasibility_rate: feasible as f64 / (verified.max(1)) as f64,

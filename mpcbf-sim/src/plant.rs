@@ -81,12 +81,25 @@ fn field(problem: &Problem, x: &[f64], u: &[f64]) -> Vec<f64> {
 /// One sample of the continuous plant: RK4 over `dt` in `substeps` steps
 /// with `u` held.
 pub fn continuous_step(problem: &Problem, x: &[f64], u: &[f64], substeps: usize) -> Vec<f64> {
+    continuous_path(problem, x, u, substeps).0
+}
+
+/// One sample of the continuous plant and the least safe-set margin over
+/// its substeps (the states strictly between the two samples and the last
+/// one): how close the path between samples came to the safe set's edge.
+pub fn continuous_path(
+    problem: &Problem,
+    x: &[f64],
+    u: &[f64],
+    substeps: usize,
+) -> (Vec<f64>, f64) {
     let dt = problem.discretization.dt.unwrap_or(0.0);
     let h = dt / substeps.max(1) as f64;
     let axpy = |x: &[f64], k: &[f64], a: f64| -> Vec<f64> {
         x.iter().zip(k).map(|(x, k)| x + a * k).collect()
     };
     let mut x = x.to_vec();
+    let mut least = f64::INFINITY;
     for _ in 0..substeps.max(1) {
         let k1 = field(problem, &x, u);
         let k2 = field(problem, &axpy(&x, &k1, h / 2.0), u);
@@ -95,8 +108,9 @@ pub fn continuous_step(problem: &Problem, x: &[f64], u: &[f64], substeps: usize)
         for i in 0..x.len() {
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
+        least = least.min(problem.safe_margin(&x));
     }
-    x
+    (x, least)
 }
 
 /// How a step's disturbance is drawn from its box.

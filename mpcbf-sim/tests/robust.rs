@@ -61,9 +61,10 @@ fn no_violation_under_certified_inputs_for_any_draw() {
     }
 }
 
-/// The same disturbance, adversarial, on the spec's scenarios: the nominal
-/// MPCBF (same sets, no tube) leaves the safe set right after inputs it
-/// calls certified, while the robust one never leaves it.
+/// The same disturbance, adversarial, on the spec's scenarios and 40 random
+/// safe starts (150 steps): the nominal MPCBF (same sets, no tube) leaves
+/// the safe set right after inputs it calls certified, while the robust one
+/// never leaves it.
 #[test]
 fn the_nominal_controller_violates_where_the_robust_one_does_not() {
     for name in [
@@ -75,7 +76,18 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
         let opts = spec_draw(Draw::Adversarial);
         let mut nominal_violations = 0;
-        for start in mpcbf_sim::scenarios(p) {
+        let bounds = mpcbf_sim::region::bounds(p, &compiled.certificate);
+        let random = mpcbf_sim::region::random_safe_starts(p, &bounds, 40, 3)
+            .into_iter()
+            .enumerate()
+            .map(|(i, x0)| mpcbf_sim::Start {
+                label: format!("random{i}"),
+                x0,
+                mode: mpcbf_dsl::model::Mode::Controller,
+                u_ref: None,
+                steps: 150,
+            });
+        for start in mpcbf_sim::scenarios(p).into_iter().chain(random) {
             let (robust, trace) = run(&compiled, Kind::Mpcbf, &start, &opts);
             assert_eq!(robust.violations, 0, "{name} {}: robust MPCBF", start.label);
             assert!(
@@ -169,3 +181,35 @@ fn the_corrected_shift_survives_the_adversary() {
         assert_eq!(certified_fallbacks, 80, "{name}");
     }
 }
+
+/// `plant = continuous` (docs/robust.md, "The sampled continuous plant"):
+/// Monte Carlo from random safe starts on the RK4 plant (20 substeps per
+/// 10 ms sample, the input held), 300 steps: not one unsafe sample and not
+/// one unsafe substep between samples after a certified input (exact:
+/// margin ≥ 0). The run says the certificate covers this plant, and says
+/// it does not for the spec that certifies its Euler model.
+#[test]
+fn the_continuous_plant_stays_safe_at_and_between_samples() {
+    let opts = Options {
+        plant: mpcbf_sim::Plant::Continuous { substeps: 20 },
+        ..Options::default()
+    };
+    let compiled = load("van_der_pol_continuous");
+    let mc = montecarlo::run_many(&compiled, runs(), 11, 300, &opts, &|_, _| {});
+    assert_eq!(mc.runs, runs());
+    assert!(mc.plant_certified);
+    assert_eq!(mc.violations_under_certified_inputs, 0, "at the samples");
+    assert_eq!(
+        mc.violations_between_samples_under_certified_inputs, 0,
+        "between the samples"
+    );
+    assert!(
+        mc.runs_with_a_verified_plan * 2 > mc.runs,
+        "most runs certify ({} of {})",
+        mc.runs_with_a_verified_plan,
+        mc.runs
+    );
+    let model_only = montecarlo::run_many(&load("van_der_pol"), 2, 11, 20, &opts, &|_, _| {});
+    assert!(!model_only.plant_certified);
+}
+

@@ -74,6 +74,11 @@ pub mod generated {
     pub mod van_der_pol {
         mpcbf_runtime::include_controller!("van_der_pol");
     }
+    /// `specs/van_der_pol_continuous.mpcbf` (polynomial dynamics certified
+    /// for the sampled continuous-time plant).
+    pub mod van_der_pol_continuous {
+        mpcbf_runtime::include_controller!("van_der_pol_continuous");
+    }
     /// `specs/van_der_pol_robust.mpcbf` (polynomial dynamics with a
     /// disturbance, planned with its tube).
     pub mod van_der_pol_robust {

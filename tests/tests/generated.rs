@@ -58,6 +58,10 @@ fn generated_code_is_snapshotted_and_is_what_was_compiled() {
             include_str!(concat!(env!("OUT_DIR"), "/van_der_pol.rs")),
         ),
         (
+            "van_der_pol_continuous",
+            include_str!(concat!(env!("OUT_DIR"), "/van_der_pol_continuous.rs")),
+        ),
+        (
             "van_der_pol_robust",
             include_str!(concat!(env!("OUT_DIR"), "/van_der_pol_robust.rs")),
         ),
@@ -316,6 +320,13 @@ fn generated_polynomial_models_equal_the_interpreted_ones() {
         "rigid_body",
         generated::rigid_body::RigidBody,
         1000,
+        Settings::default(),
+    );
+    // Certified for the continuous plant: the tube of its sampling gap.
+    equivalent(
+        "van_der_pol_continuous",
+        generated::van_der_pol_continuous::VanDerPolContinuous,
+        300,
         Settings::default(),
     );
     // Polynomial dynamics with a disturbance: the tube's tables too.

@@ -281,9 +281,29 @@ impl SynthError {
 /// ([`crate::tube::crowding`]). An `auto` point is left to synthesis,
 /// which drops it with the same reason.
 pub fn precheck(problem: &Problem) -> Result<(), Diagnostics> {
-    let Ok(Some(tube)) = crate::tube::Tube::of(problem) else {
-        // No disturbance, or a tube that synthesis reports on.
-        return Ok(());
+    let tube = match crate::tube::Tube::of(problem) {
+        Ok(Some(tube)) => tube,
+        Ok(None) => return Ok(()),
+        // A tube that cannot be built (no box around the safe set, no
+        // enclosure of the sampled flow, no stabilizing gain) is reported
+        // before any program is solved.
+        Err(e) => {
+            let map = &problem.source;
+            let (span, label) = match (&e, map.safe_set, map.disturbance) {
+                (crate::tube::TubeError::Unbounded, Some(s), _)
+                | (crate::tube::TubeError::Sampling(_), Some(s), _) => (s, "this safe set"),
+                (_, _, Some(d)) => (d, "the disturbance"),
+                _ => (map.safe_set.unwrap_or_default(), "in this spec"),
+            };
+            let d = Diagnostic::new(
+                Code::Unsupported,
+                format!("the disturbance tube cannot be built: {e}"),
+                span,
+                label,
+            )
+            .hint("see docs/robust.md for what the tube needs");
+            return Err(map.diagnostics(vec![d]));
+        }
     };
     let errors: Vec<Diagnostic> = problem
         .fixed_points

@@ -186,6 +186,9 @@ pub fn synthesize(
         spec_sha256: problem.spec_sha256.clone(),
         invariance: opts.invariance,
         disturbance: problem.disturbance.clone(),
+        sampling_gap: tube
+            .as_ref()
+            .and_then(|t| t.sampling.as_ref().map(|g| g.model_gap())),
         sets,
         dropped,
     };

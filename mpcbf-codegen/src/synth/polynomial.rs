@@ -49,15 +49,23 @@ pub(super) fn synthesize_polynomial(
     let mut best: Option<(f64, (CertifiedSet, SetReport))> = None;
     let mut last_error = None;
     let mut sdps = 0;
-    for &lambda in &ROBUST_POLY_CONTRACTIONS {
+    // The contractions per step from rates per second, so that a shorter
+    // sample asks for the same decay in time (discrete time: dt = 1/20).
+    let dt = problem.discretization.dt.unwrap_or(0.05);
+    for rate in ROBUST_POLY_RATES {
+        let lambda = (-rate * dt).exp();
+        // From gentle to strong: a stronger contraction only pays while the
+        // set grows, so the search stops once it no longer does.
         match synthesize_at(problem, j, opts, Some(t), lambda) {
             Ok((set, report)) => {
                 sdps += report.sdps;
                 let log_det = verify::shape_of(&set.x_inv).map_or(f64::NEG_INFINITY, |s| s.0);
-                if best.as_ref().is_none_or(|(b, _)| log_det > *b) {
-                    best = Some((log_det, (set, report)));
+                if best.as_ref().is_some_and(|(b, _)| log_det <= *b) {
+                    break;
                 }
+                best = Some((log_det, (set, report)));
             }
+            Err(_) if best.is_some() => break,
             Err(e) => last_error = Some(e),
         }
     }
@@ -67,9 +75,9 @@ pub(super) fn synthesize_polynomial(
     }
 }
 
-/// The contractions `λ` (of `V(δ⁺) ≤ λ V(δ)` on the region) the robust
-/// polynomial search tries.
-pub(super) const ROBUST_POLY_CONTRACTIONS: [f64; 5] = [0.95, 0.9, 0.8, 0.7, 0.5];
+/// The decay rates `c` (per second) the robust polynomial search tries, as
+/// contractions `λ = e^{−c·dt}` of `V(δ⁺) ≤ λ V(δ)` on the region.
+pub(super) const ROBUST_POLY_RATES: [f64; 6] = [0.5, 1.0, 2.0, 4.0, 8.0, 14.0];
 
 /// The slack the level of a robust set leaves below what the backup and
 /// terminal conditions need, so that their margins clear `MIN_MARGIN`.

@@ -4,7 +4,9 @@
 use crate::ast::{Item, TimeKind};
 use crate::diag::{Code, Diagnostic};
 use crate::linalg;
-use crate::model::{Affine, Discretization, Dynamics, Method, PolynomialDynamics, Time};
+use crate::model::{
+    Affine, Discretization, Dynamics, Method, Plant, PolynomialDynamics, Time,
+};
 
 use super::blocks::{Entries, Sections};
 use super::values;
@@ -110,11 +112,12 @@ fn discretize(
             Discretization {
                 method: Method::None,
                 dt: None,
+                plant: Plant::Model,
             },
             model.clone(),
         ));
     };
-    let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
+    let e = Entries::new(cx, block, "discretization", &["method", "dt", "plant"]);
     let dt_span = e.get("dt").map(|v| v.value.span);
     let dt = sample_time(cx, names, &e, time)?;
     let method = match (time, e.get("method")) {
@@ -208,7 +211,8 @@ fn discretize(
         );
         return None;
     }
-    Some((Discretization { method, dt }, discrete))
+    let plant = super::dynamics::plant(cx, &e, time)?;
+    Some((Discretization { method, dt, plant }, discrete))
 }
 
 /// The largest `dt · max|λ(A)|` accepted. Over one sample the fastest mode
@@ -250,6 +254,44 @@ pub(crate) fn sample_time(
         }
         None => Some(None),
     }
+}
+
+/// The `plant` entry of a `discretization` block: `model` (the default)
+/// or `continuous`, which only continuous-time dynamics have. `None` after
+/// reporting. Shared by matrix and polynomial dynamics.
+pub(crate) fn plant(cx: &mut Ctx<'_>, e: &Entries<'_>, time: Time) -> Option<Plant> {
+    let Some(v) = e.get("plant") else {
+        return Some(Plant::Model);
+    };
+    let plant = match cx.text(v.value.span) {
+        "model" => Plant::Model,
+        "continuous" => Plant::Continuous,
+        other => {
+            cx.error(
+                Diagnostic::new(
+                    Code::Discretization,
+                    format!("unknown plant `{other}`"),
+                    v.value.span,
+                    "unknown plant",
+                )
+                .hint("use `plant = continuous` (certify the sampled continuous-time field) or `plant = model` (the discrete-time model, the default)"),
+            );
+            return None;
+        }
+    };
+    if plant == Plant::Continuous && time == Time::Discrete {
+        cx.error(
+            Diagnostic::new(
+                Code::Discretization,
+                "discrete-time dynamics have no continuous plant",
+                v.value.span,
+                "with discrete-time dynamics",
+            )
+            .hint("`plant = continuous` certifies a continuous-time field sampled every dt; write the dynamics as `dynamics continuous` (or `dynamics polynomial continuous`), or remove the entry"),
+        );
+        return None;
+    }
+    Some(plant)
 }
 
 /// Whether the discretized model lost the continuous one to rounding: a

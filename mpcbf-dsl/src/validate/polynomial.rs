@@ -5,7 +5,9 @@
 
 use crate::ast::{Derivative, NextMark, TimeKind};
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{ControlAffine, Discretization, Dynamics, Method, PolynomialDynamics, Time};
+use crate::model::{
+    ControlAffine, Discretization, Dynamics, Method, Plant, PolynomialDynamics, Time,
+};
 use crate::poly::{Monomial, Polynomial};
 
 use super::blocks::{Entries, Sections};
@@ -256,11 +258,12 @@ fn discretize(
             Discretization {
                 method: Method::None,
                 dt: None,
+                plant: Plant::Model,
             },
             written.clone(),
         ));
     };
-    let e = Entries::new(cx, block, "discretization", &["method", "dt"]);
+    let e = Entries::new(cx, block, "discretization", &["method", "dt", "plant"]);
     let dt = super::dynamics::sample_time(cx, names, &e, time)?;
     let method = match (time, e.get("method")) {
         (Time::Discrete, Some(v)) => {
@@ -317,7 +320,8 @@ fn discretize(
         );
         return None;
     }
-    Some((Discretization { method, dt }, discrete))
+    let plant = super::dynamics::plant(cx, &e, time)?;
+    Some((Discretization { method, dt, plant }, discrete))
 }
 
 /// `x⁺ = x + dt·(f(x) + g(x) u)`.
