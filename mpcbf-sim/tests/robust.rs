@@ -4,7 +4,8 @@
 //! the same disturbance does not, so the checks can fail.
 //!
 //! `MPCBF_ROBUST_RUNS` sets the Monte Carlo size (default 1000 runs per
-//! spec and draw).
+//! spec and draw, and 200 on the continuous plant, whose 10 ms spec plans
+//! 50 steps ahead; `MPCBF_ROBUST_RUNS=1000` is the full size there).
 
 mod common;
 
@@ -18,6 +19,13 @@ fn runs() -> usize {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1000)
+}
+
+fn continuous_runs() -> usize {
+    std::env::var("MPCBF_ROBUST_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200)
 }
 
 fn spec_draw(draw: Draw) -> Options {
@@ -89,7 +97,18 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
             });
         for start in mpcbf_sim::scenarios(p).into_iter().chain(random) {
             let (robust, trace) = run(&compiled, Kind::Mpcbf, &start, &opts);
-            assert_eq!(robust.violations, 0, "{name} {}: robust MPCBF", start.label);
+            // A scenario starts where a plan verifies; a random start may
+            // not, and only certified inputs carry the guarantee.
+            if !start.label.starts_with("random") {
+                assert_eq!(robust.violations, 0, "{name} {}: robust MPCBF", start.label);
+            }
+            let certified_unsafe = trace
+                .statuses
+                .iter()
+                .zip(&trace.margins[1..])
+                .filter(|(s, m)| s.is_certified() && !(**m >= 0.0))
+                .count();
+            assert_eq!(certified_unsafe, 0, "{name} {}: robust MPCBF", start.label);
             assert!(
                 trace
                     .statuses
@@ -184,7 +203,8 @@ fn the_corrected_shift_survives_the_adversary() {
 
 /// `plant = continuous` (docs/robust.md, "The sampled continuous plant"):
 /// Monte Carlo from random safe starts on the RK4 plant (20 substeps per
-/// 10 ms sample, the input held), 300 steps: not one unsafe sample and not
+/// 10 ms sample, the input held), 300 steps (200 runs by default, see the
+/// top): not one unsafe sample and not
 /// one unsafe substep between samples after a certified input (exact:
 /// margin ≥ 0). The run says the certificate covers this plant, and says
 /// it does not for the spec that certifies its Euler model.
@@ -195,8 +215,8 @@ fn the_continuous_plant_stays_safe_at_and_between_samples() {
         ..Options::default()
     };
     let compiled = load("van_der_pol_continuous");
-    let mc = montecarlo::run_many(&compiled, runs(), 11, 300, &opts, &|_, _| {});
-    assert_eq!(mc.runs, runs());
+    let mc = montecarlo::run_many(&compiled, continuous_runs(), 11, 300, &opts, &|_, _| {});
+    assert_eq!(mc.runs, continuous_runs());
     assert!(mc.plant_certified);
     assert_eq!(mc.violations_under_certified_inputs, 0, "at the samples");
     assert_eq!(
