@@ -26,6 +26,7 @@ fn bench(c: &mut Criterion) {
         "superellipse",
         "quadrotor",
         "van_der_pol",
+        "van_der_pol_robust",
         "rigid_body",
     ];
     let mut g = c.benchmark_group("synthesize");

@@ -90,15 +90,16 @@ pub fn markdown(c: &Comparison) -> String {
     }
     // On the continuous plant, how far it strayed from the model the
     // controller planned with and the certificate covers.
-    if let Some(gap) = c
-        .runs
-        .iter()
-        .filter(|r| r.plant == "continuous")
-        .map(|r| r.plant_gap)
-        .reduce(f64::max)
-    {
+    let continuous: Vec<&RunReport> = c.runs.iter().filter(|r| r.plant == "continuous").collect();
+    if let Some(gap) = continuous.iter().map(|r| r.plant_gap).reduce(f64::max) {
+        let between: usize = continuous.iter().map(|r| r.violations_between_samples).sum();
+        let covered = if continuous.iter().all(|r| r.plant_certified) {
+            "the certificate covers this plant (plant = continuous)"
+        } else {
+            "the certificate covers the model, not this plant (add `plant = continuous` to the discretization)"
+        };
         s.push_str(&format!(
-            "\nPlant: the continuous-time field (RK4); the largest one-step gap to the discrete-time model was {gap:.3e} (‖·‖∞).\n"
+            "\nPlant: the continuous-time field (RK4); the largest one-step gap to the discrete-time model was {gap:.3e} (‖·‖∞); {between} samples left the safe set between samples; {covered}.\n"
         ));
     }
     s

@@ -27,8 +27,10 @@ pub struct MonteCarlo {
     /// Unsafe states right after a certified input (`optimal`, `fallback`,
     /// `backup_law`, `follower`): what Theorem 2 rules out on the exact model.
     pub violations_under_certified_inputs: usize,
-    /// On the continuous plant: samples after a certified input whose path
-    /// left the safe set at some RK4 substep between the samples.
+    /// On the continuous plant: samples whose path left the safe set at
+    /// some RK4 substep, where the sample's input was certified and its
+    /// start was covered too (reached by a certified input, or inside an
+    /// island): what `plant = continuous` rules out.
     pub violations_between_samples_under_certified_inputs: usize,
     /// Whether the certificate covers the plant the runs used (see
     /// `RunReport::plant_certified`).
@@ -131,11 +133,15 @@ pub fn run_many(
             .zip(&t.margins[1..])
             .filter(|(s, m)| certified(s) && unsafe_margin(**m))
             .count();
-        between += t
-            .statuses
-            .iter()
-            .zip(&t.between)
-            .filter(|(s, m)| certified(s) && unsafe_margin(**m))
+        // The path of sample k is covered when its input is certified and
+        // its start was: reached by a certified input, or inside an island
+        // (docs/robust.md, "plant = continuous").
+        between += (0..t.between.len())
+            .filter(|&k| {
+                let start_covered = (k > 0 && certified(&t.statuses[k - 1]))
+                    || t.h[k].iter().any(|h| *h >= 0.0);
+                certified(&t.statuses[k]) && start_covered && unsafe_margin(t.between[k])
+            })
             .count();
         plant_certified &= r.plant_certified;
         if let Some(first) = t

@@ -75,11 +75,7 @@ fn no_violation_under_certified_inputs_for_any_draw() {
 /// never leaves it.
 #[test]
 fn the_nominal_controller_violates_where_the_robust_one_does_not() {
-    for name in [
-        "linear2d_robust",
-        "double_integrator_robust",
-        "van_der_pol_robust",
-    ] {
+    for name in ["linear2d_robust", "double_integrator_robust"] {
         let compiled = load(name);
         let (p, _cert) = (&compiled.problem, &compiled.certificate);
         let opts = spec_draw(Draw::Adversarial);
@@ -134,6 +130,31 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
             "{name}: the nominal controller stayed safe, so this test could not fail"
         );
     }
+}
+
+/// Polynomial dynamics: the Van der Pol controller certified for its Euler
+/// model, under the robust spec's box (±2·10⁻³) drawn by the same
+/// adversary, leaves the safe set right after inputs it calls certified
+/// (300 random starts, 300 steps), where the robust spec's controller never
+/// does (the first test). The robust spec's own sets with the tube switched
+/// off (`mpcbf-nominal`) stayed safe after certified inputs from its three
+/// scenarios and 200 random starts (150 steps each, measured once):
+/// they sit further from the constraints than the nominal spec's.
+#[test]
+fn the_nominal_polynomial_controller_violates_under_the_adversary() {
+    let robust = load("van_der_pol_robust");
+    let w = robust.problem.disturbance.as_ref().unwrap().half_width();
+    let opts = Options {
+        disturbance: w.iter().copied().fold(0.0, f64::max),
+        draw: Draw::Adversarial,
+        ..Options::default()
+    };
+    assert!(w.iter().all(|m| *m == opts.disturbance), "a cube");
+    let mc = montecarlo::run_many(&load("van_der_pol"), 300, 7, 300, &opts, &|_, _| {});
+    assert!(
+        mc.violations_under_certified_inputs > 0,
+        "the nominal controller stayed safe, so the robust check could not fail"
+    );
 }
 
 /// Theorem 1 made robust: with every solve failing from step 40 on, the
@@ -204,8 +225,9 @@ fn the_corrected_shift_survives_the_adversary() {
 /// `plant = continuous` (docs/robust.md, "The sampled continuous plant"):
 /// Monte Carlo from random safe starts on the RK4 plant (20 substeps per
 /// 10 ms sample, the input held), 300 steps (200 runs by default, see the
-/// top): not one unsafe sample and not
-/// one unsafe substep between samples after a certified input (exact:
+/// top): not one unsafe sample after a certified input, and not one unsafe
+/// substep between samples whose input was certified and whose start was
+/// covered (reached by a certified input, or in an island; exact:
 /// margin ≥ 0). The run says the certificate covers this plant, and says
 /// it does not for the spec that certifies its Euler model.
 #[test]

@@ -372,6 +372,13 @@ fn bench(cr: &mut Criterion) {
             entry,
         );
     }
+    // The same oscillator with a declared disturbance: the nonlinear tube's
+    // cost (docs/robust.md, "Polynomial dynamics").
+    bench_step(
+        &mut g,
+        "van_der_pol_robust",
+        generated::van_der_pol_robust::VanDerPolRobust,
+    );
     bench_step(&mut g, "rigid_body", generated::rigid_body::RigidBody);
     bench_step_with(
         &mut g,

@@ -250,6 +250,31 @@ fn errors_catalogue_is_generated_from_the_snapshots() {
             "`tests/{dir}/{name}`:\n\n```text\n{}\n```\n\n```text\n{body}\n```\n\n",
             source.trim_end()
         ));
+        // Every other spec with this code, by the comment it opens with,
+        // so each unsupported combination has its line here.
+        let others: Vec<String> = expecting
+            .iter()
+            .filter(|(_, p)| p != example)
+            .map(|(d, p)| {
+                let text = read(p);
+                let why: Vec<&str> = text
+                    .lines()
+                    .skip(1)
+                    .take_while(|l| l.starts_with('#'))
+                    .map(|l| l.trim_start_matches('#').trim())
+                    .collect();
+                format!(
+                    "- `tests/{d}/{}`: {}\n",
+                    p.file_name().unwrap().to_string_lossy(),
+                    why.join(" ")
+                )
+            })
+            .collect();
+        if !others.is_empty() {
+            doc.push_str("Also:\n\n");
+            doc.extend(others);
+            doc.push('\n');
+        }
     }
     let path = root().join("docs/errors.md");
     if std::env::var("INSTA_UPDATE").is_ok_and(|v| v == "always") {
