@@ -164,6 +164,10 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
         if p.discrete.c.iter().any(|c| *c != 0.0) {
             let _ = writeln!(s, "  c_d           {}", vec(&p.discrete.c));
         }
+        // Only asked for: the exact hold's samples need no bound.
+        if p.discretization.plant == mpcbf_dsl::model::Plant::Continuous {
+            sampling_summary(&mut s, p);
+        }
     }
     let _ = writeln!(
         s,

@@ -41,15 +41,15 @@ pub mod graph;
 pub mod interp;
 pub mod launch;
 pub mod lower;
+pub mod nonlinear_tube;
 pub mod quadratic;
 pub mod rigor;
+pub mod robust_poly;
 pub mod route;
 pub mod sampling;
 pub mod sos;
 pub mod synth;
 pub mod synth_linalg;
-pub mod nonlinear_tube;
-pub mod robust_poly;
 pub mod tube;
 pub mod verify;
 

@@ -110,7 +110,12 @@ pub fn tables(problem: &Problem, map: &ControlAffine, m: &[f64]) -> Option<Table
     let inputs = input_box(problem);
     let (a, b) = closed_loop::linearization(map, &problem.mpc.goal, &problem.mpc.goal_input);
     let mut gains = vec![DMatrix::zeros(nu, n)];
-    if let Some(k) = lqr(&a, &b, &problem.mpc.weights.state, &problem.mpc.weights.input) {
+    if let Some(k) = lqr(
+        &a,
+        &b,
+        &problem.mpc.weights.state,
+        &problem.mpc.weights.input,
+    ) {
         gains.push(k);
     }
     let size = |t: &Tables| t.state[t.state.len() - 1].iter().sum::<f64>();

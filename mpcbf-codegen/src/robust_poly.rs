@@ -68,7 +68,11 @@ pub fn terminal_generators(
 ) -> DMatrix<f64> {
     let n = set.center.len();
     let drift: Vec<f64> = (0..n)
-        .map(|i| (0..t.terminal.ncols()).map(|j| t.terminal[(i, j)].abs()).sum())
+        .map(|i| {
+            (0..t.terminal.ncols())
+                .map(|j| t.terminal[(i, j)].abs())
+                .sum()
+        })
         .collect();
     let l = closed_loop_lipschitz(map, set, x, &drift);
     tube::diagonal(&mul_up(&l, &drift))

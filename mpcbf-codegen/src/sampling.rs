@@ -211,7 +211,11 @@ pub fn field(p: &Problem) -> Option<ControlAffine> {
         })
         .collect();
     let input = (0..n)
-        .map(|i| (0..m).map(|j| Polynomial::constant(n, model.b[(i, j)])).collect())
+        .map(|i| {
+            (0..m)
+                .map(|j| Polynomial::constant(n, model.b[(i, j)]))
+                .collect()
+        })
         .collect();
     Some(ControlAffine { drift, input })
 }

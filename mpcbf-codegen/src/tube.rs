@@ -114,7 +114,7 @@ impl Tube {
             Some(g) => declared
                 .iter()
                 .zip(g.model_gap())
-                .map(|(d, g)| sampling::up(d + g))
+                .map(|(d, g)| if g == 0.0 { *d } else { sampling::up(d + g) })
                 .collect(),
             None => declared,
         };

@@ -450,33 +450,33 @@ fn terminal_inputs(
     let last = t.horizon() - 1;
     let mut terminal_inputs = Vec::with_capacity(problem.m());
     for (i, b) in problem.input_bounds.iter().enumerate() {
-            let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - t.inputs[last][i];
-            let row = set.k.row(i).transpose();
-            let spread = (row.transpose() * x * &row)[(0, 0)].max(0.0).sqrt();
-            let margin = room - spread - tube::support(&row, &t.terminal);
-            let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
-            if !(margin > MIN_MARGIN || exact) {
-                failures.push(fail(Condition::InputTube(b.input.clone()), Some(margin)));
-            }
-            terminal_inputs.push(margin);
+        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - t.inputs[last][i];
+        let row = set.k.row(i).transpose();
+        let spread = (row.transpose() * x * &row)[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread - tube::support(&row, &t.terminal);
+        let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
+        if !(margin > MIN_MARGIN || exact) {
+            failures.push(fail(Condition::InputTube(b.input.clone()), Some(margin)));
         }
-        let mut terminal_rows = Vec::with_capacity(problem.input_rows.len());
-        for (ri, row) in problem.input_rows.iter().enumerate() {
-            let a = DVector::from_column_slice(&row.coeffs);
-            let room = row.upper - a.dot(&ubar) - t.rows[last][ri];
-            let ak = set.k.transpose() * &a;
-            let spread = (ak.transpose() * x * &ak)[(0, 0)].max(0.0).sqrt();
-            let margin = room - spread - tube::support(&ak, &t.terminal);
-            let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
-            if !(margin > MIN_MARGIN || exact) {
-                failures.push(fail(
-                    Condition::InputRowTube(row.source.clone()),
-                    Some(margin),
-                ));
-            }
-            terminal_rows.push(margin);
+        terminal_inputs.push(margin);
+    }
+    let mut terminal_rows = Vec::with_capacity(problem.input_rows.len());
+    for (ri, row) in problem.input_rows.iter().enumerate() {
+        let a = DVector::from_column_slice(&row.coeffs);
+        let room = row.upper - a.dot(&ubar) - t.rows[last][ri];
+        let ak = set.k.transpose() * &a;
+        let spread = (ak.transpose() * x * &ak)[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread - tube::support(&ak, &t.terminal);
+        let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
+        if !(margin > MIN_MARGIN || exact) {
+            failures.push(fail(
+                Condition::InputRowTube(row.source.clone()),
+                Some(margin),
+            ));
         }
-        (terminal_inputs, terminal_rows)
+        terminal_rows.push(margin);
+    }
+    (terminal_inputs, terminal_rows)
 }
 
 /// Containment in every safe-set constraint: of the set itself, or with

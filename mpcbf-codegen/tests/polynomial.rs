@@ -264,7 +264,8 @@ fn a_nominal_polynomial_certificate_is_not_robust() {
     let f = verify(&p, cert).unwrap_err();
     assert_eq!(f.len(), p.fixed_points.len(), "{f:?}");
     assert!(
-        f.iter().all(|f| f.condition == Condition::NotRobustlyInvariant),
+        f.iter()
+            .all(|f| f.condition == Condition::NotRobustlyInvariant),
         "{f:?}"
     );
 }

@@ -174,7 +174,10 @@ fn the_polynomial_tube_bounds_the_jacobian_and_the_error() {
         }
     }
     for (l, b) in largest.iter().zip(t.phi.iter()) {
-        assert!(*b == 0.0 || *l >= 0.5 * b, "M = {b} is vacuous: largest {l}");
+        assert!(
+            *b == 0.0 || *l >= 0.5 * b,
+            "M = {b} is vacuous: largest {l}"
+        );
     }
 
     let inside = |x: &[f64]| x.iter().zip(&bx).all(|(x, (l, h))| l <= x && x <= h);
@@ -234,7 +237,10 @@ fn tampered_robust_polynomial_certificates_are_refused() {
     let mut raised = cert.clone();
     raised.sets[0].level = Some(0.99999);
     let found = conditions(raised);
-    assert!(found.contains(&Condition::NotRobustlyInvariant), "{found:?}");
+    assert!(
+        found.contains(&Condition::NotRobustlyInvariant),
+        "{found:?}"
+    );
     assert!(found.contains(&Condition::TerminalNotRobust), "{found:?}");
 
     let mut lowered = cert.clone();
@@ -256,4 +262,43 @@ fn tampered_robust_polynomial_certificates_are_refused() {
     cubic.add_term(mpcbf_dsl::Monomial(vec![3, 0]), 1e-3);
     law.sets[0].law = Some(vec![cubic]);
     assert_eq!(conditions(law), vec![Condition::RobustLaw]);
+}
+
+/// `plant = continuous` on a linear zero-order hold: no model gap (the
+/// hold is the flow), so `W` stays the declared box, here none; only the
+/// path between samples widens every checked stage, by twice the Euler
+/// remainder. Such a spec synthesizes and verifies, and the certificate
+/// records the (zero) gap; a certificate for the spec without the entry is
+/// refused.
+#[test]
+fn a_linear_hold_certified_for_the_continuous_plant() {
+    let source = std::fs::read_to_string(root().join("specs/linear2d.mpcbf")).unwrap();
+    let continuous = source.replace(
+        "discretization { method = zoh, dt = 0.01 }",
+        "discretization { method = zoh, dt = 0.01, plant = continuous }",
+    );
+    assert_ne!(source, continuous);
+    let p = mpcbf_dsl::compile(&continuous, "linear2d_continuous").unwrap();
+    let t = Tube::of(&p)
+        .unwrap()
+        .expect("a tube without a disturbance section");
+    let g = t.sampling.clone().unwrap();
+    assert!(t.half_width.iter().all(|m| *m == 0.0));
+    assert!(g.model_gap().iter().all(|m| *m == 0.0));
+    for k in 1..=p.mpc.horizon {
+        for (e, s) in t.state[k].iter().zip(g.segment()) {
+            assert!(*e >= s && s > 0.0, "stage {k}: {e} < {s}");
+        }
+    }
+    let (v, _) = mpcbf_codegen::synth::synthesize(&p, &Default::default()).unwrap();
+    assert_eq!(v.get().sampling_gap, Some(vec![0.0, 0.0]));
+    let nominal = mpcbf_dsl::compile(&source, "linear2d").unwrap();
+    let mut cert = v.into_inner();
+    cert.spec_sha256 = nominal.spec_sha256.clone();
+    let found: Vec<Condition> = verify(&nominal, cert)
+        .expect_err("a certificate for the continuous plant is not the model's")
+        .into_iter()
+        .map(|f| f.condition)
+        .collect();
+    assert_eq!(found, vec![Condition::SamplingMismatch]);
 }

@@ -92,7 +92,10 @@ pub fn markdown(c: &Comparison) -> String {
     // controller planned with and the certificate covers.
     let continuous: Vec<&RunReport> = c.runs.iter().filter(|r| r.plant == "continuous").collect();
     if let Some(gap) = continuous.iter().map(|r| r.plant_gap).reduce(f64::max) {
-        let between: usize = continuous.iter().map(|r| r.violations_between_samples).sum();
+        let between: usize = continuous
+            .iter()
+            .map(|r| r.violations_between_samples)
+            .sum();
         let covered = if continuous.iter().all(|r| r.plant_certified) {
             "the certificate covers this plant (plant = continuous)"
         } else {

@@ -138,8 +138,8 @@ pub fn run_many(
         // (docs/robust.md, "plant = continuous").
         between += (0..t.between.len())
             .filter(|&k| {
-                let start_covered = (k > 0 && certified(&t.statuses[k - 1]))
-                    || t.h[k].iter().any(|h| *h >= 0.0);
+                let start_covered =
+                    (k > 0 && certified(&t.statuses[k - 1])) || t.h[k].iter().any(|h| *h >= 0.0);
                 certified(&t.statuses[k]) && start_covered && unsafe_margin(t.between[k])
             })
             .count();

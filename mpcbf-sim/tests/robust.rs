@@ -254,4 +254,3 @@ fn the_continuous_plant_stays_safe_at_and_between_samples() {
     let model_only = montecarlo::run_many(&load("van_der_pol"), 2, 11, 20, &opts, &|_, _| {});
     assert!(!model_only.plant_certified);
 }
-

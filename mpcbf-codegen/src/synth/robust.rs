@@ -49,8 +49,21 @@ pub(super) fn synthesize_robust(
     let terminal = tube::vertices(&zero, &t.terminal);
     let last_box = tube::vertices(&zero, &t.last_box);
     let size = |v: &[DVector<f64>]| v.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let ratio =
-        size(&last_box) / size(&tube::vertices(&zero, &t.disturbance)).max(f64::MIN_POSITIVE);
+    let w_size = size(&tube::vertices(&zero, &t.disturbance));
+    // The inflation guess: `s ≈ ‖B_N‖/‖W‖ · (1 − λ)` when the backup
+    // condition binds. Without a disturbance (`plant = continuous` on an
+    // exact hold: only the path between samples widens `B_N`) nothing
+    // binds it, and `s` is guessed against the nominal set's smallest
+    // semi-axis instead, the same for every `λ`.
+    let (ratio, per_lambda) = if w_size > 0.0 {
+        (size(&last_box) / w_size, true)
+    } else {
+        let x = solve(&base, opts, &baseline(&base.shapes))?.x;
+        let axis = crate::synth_linalg::min_eig(&x)
+            .max(f64::MIN_POSITIVE)
+            .sqrt();
+        (size(&last_box) / axis, false)
+    };
     let last = t.horizon() - 1;
     // The largest verified log det so far, and the data that gave it.
     let mut best: Option<f64> = None;
@@ -62,7 +75,7 @@ pub(super) fn synthesize_robust(
     let mut chosen = None;
     for &lambda in &ROBUST_CONTRACTIONS {
         for &factor in &ROBUST_INFLATIONS {
-            let s = ratio * (1.0 - lambda) * factor;
+            let s = ratio * if per_lambda { 1.0 - lambda } else { 1.0 } * factor;
             let data = match robust_data(&base, t, last, lambda, s, &w, &terminal, &last_box) {
                 Ok(data) => data,
                 Err(e) => {

@@ -4,9 +4,7 @@
 use crate::ast::{Item, TimeKind};
 use crate::diag::{Code, Diagnostic};
 use crate::linalg;
-use crate::model::{
-    Affine, Discretization, Dynamics, Method, Plant, PolynomialDynamics, Time,
-};
+use crate::model::{Affine, Discretization, Dynamics, Method, Plant, PolynomialDynamics, Time};
 
 use super::blocks::{Entries, Sections};
 use super::values;
