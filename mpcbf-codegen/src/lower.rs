@@ -144,11 +144,16 @@ pub struct TubeData {
     pub inputs: Vec<f64>,
     /// `T_k` of the input rows, `N × n_rows`.
     pub rows: Vec<f64>,
+    /// With `plant = continuous`: the sampling bound's model gap (part of
+    /// `half_width`) and segment bound (part of `state` from stage 1), per
+    /// state.
+    pub sampling: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 impl TubeData {
     fn of(t: &crate::tube::Tube) -> TubeData {
         TubeData {
+            sampling: t.sampling.as_ref().map(|g| (g.model_gap(), g.segment())),
             half_width: t.half_width.clone(),
             gain: row_major(&t.gain),
             state: t.state.concat(),

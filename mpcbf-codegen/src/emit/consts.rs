@@ -339,10 +339,29 @@ pub(super) fn tube_items(
         us(h * m),
         us(h * d.n_rows),
     );
-    let doc_w = format!(
-        " Half-widths of the declared disturbance `|w_i| ≤ m_i` per state ({}): the certificate and every tightening below are for this box.",
-        l.states.join(", ")
-    );
+    let doc_w = match &t.sampling {
+        None => format!(
+            " Half-widths of the declared disturbance `|w_i| ≤ m_i` per state ({}): the certificate and every tightening below are for this box.",
+            l.states.join(", ")
+        ),
+        Some(_) => format!(
+            " Half-widths `|w_i| ≤ m_i` per state ({}): the declared disturbance (if any) plus [`SAMPLING_GAP`], so the certificate and every tightening below cover the sampled continuous-time plant (`plant = continuous`).",
+            l.states.join(", ")
+        ),
+    };
+    let sampling = t.sampling.as_ref().map(|(gap, segment)| {
+        let (gap, segment) = (array(gap), array(segment));
+        quote! {
+            /// The proven bound, per state, on how far the continuous-time
+            /// plant's next sample can be from the model's (input held over
+            /// the sample): part of [`DISTURBANCE`].
+            pub const SAMPLING_GAP: [f64; #n_l] = #gap;
+            /// The proven bound, per state, on how far the path between two
+            /// samples can be from the segment to the model's next state: every
+            /// stage from 1 on of [`TUBE_STATE`] includes it.
+            pub const SAMPLING_SEGMENT: [f64; #n_l] = #segment;
+        }
+    });
     let doc_gain = format!(
         " Tube gain `K_t`, {m}×{n} row-major: the robust shifted plan corrects its inputs by `K_t` times the drift of its states."
     );
@@ -372,6 +391,7 @@ pub(super) fn tube_items(
         pub const TUBE_INPUTS: [f64; #hm] = #inputs;
         #[doc = #doc_rows]
         pub const TUBE_ROWS: [f64; #hr] = #rows;
+        #sampling
     };
     let method = quote! {
         /// The tube of the declared disturbance ([`DISTURBANCE`]): plans
