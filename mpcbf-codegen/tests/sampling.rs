@@ -65,11 +65,11 @@ fn holds_on_samples(name: &str, cuts: usize) {
         // The zero-order hold is the flow: the model's own error is RK4's.
         if g.method == mpcbf_dsl::model::Method::Zoh {
             let d = &p.discrete;
-            for i in 0..n {
+            for (i, yi) in y.iter().enumerate() {
                 let model = (0..n).map(|j| d.a[(i, j)] * x[j]).sum::<f64>()
                     + (0..p.m()).map(|j| d.b[(i, j)] * u[j]).sum::<f64>()
                     + d.c[i];
-                assert!((model - y[i]).abs() < 1e-12, "{name}: ZOH against RK4");
+                assert!((model - yi).abs() < 1e-12, "{name}: ZOH against RK4");
             }
         }
         for i in 0..n {

@@ -102,7 +102,7 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
                 .statuses
                 .iter()
                 .zip(&trace.margins[1..])
-                .filter(|(s, m)| s.is_certified() && !(**m >= 0.0))
+                .filter(|(s, m)| s.is_certified() && (m.is_nan() || **m < 0.0))
                 .count();
             assert_eq!(certified_unsafe, 0, "{name} {}: robust MPCBF", start.label);
             assert!(
