@@ -430,6 +430,15 @@ pub fn verify_set(
     )
 }
 
+/// A failure of `set` with its condition and margin.
+fn failure_of(set: &CertifiedSet) -> impl Fn(Condition, Option<f64>) -> Failure + '_ {
+    |condition, margin| Failure {
+        fixed_point: set.fixed_point.clone(),
+        condition,
+        margin,
+    }
+}
+
 /// Condition 4 of docs/robust.md: the linear law `ū + Kδ` over the set
 /// widened by the tube's terminal generators stays within every input
 /// bound and row tightened by `T_{N−1}`. The margins per input and per
@@ -441,11 +450,7 @@ fn terminal_inputs(
     x: &DMatrix<f64>,
     failures: &mut Vec<Failure>,
 ) -> (Vec<f64>, Vec<f64>) {
-    let fail = |condition: Condition, margin: Option<f64>| Failure {
-        fixed_point: set.fixed_point.clone(),
-        condition,
-        margin,
-    };
+    let fail = failure_of(set);
     let ubar = DVector::from_column_slice(&set.input);
     let last = t.horizon() - 1;
     let mut terminal_inputs = Vec::with_capacity(problem.m());
@@ -661,11 +666,7 @@ fn linear_inputs(
     x: &DMatrix<f64>,
     failures: &mut Vec<Failure>,
 ) -> (Vec<f64>, Vec<f64>) {
-    let fail = |condition: Condition, margin: Option<f64>| Failure {
-        fixed_point: set.fixed_point.clone(),
-        condition,
-        margin,
-    };
+    let fail = failure_of(set);
     let ubar = DVector::from_column_slice(&set.input);
     let mut inputs = Vec::with_capacity(problem.m());
     for (i, b) in problem.input_bounds.iter().enumerate() {

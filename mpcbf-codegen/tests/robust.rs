@@ -74,7 +74,12 @@ fn an_unstable_system_gets_a_stabilizing_tube_gain() {
 /// The committed robust certificates verify, and say how robust they are.
 #[test]
 fn committed_robust_certificates_verify_with_robust_margins() {
-    for name in ["linear2d_robust", "double_integrator_robust"] {
+    for name in [
+        "linear2d_robust",
+        "double_integrator_robust",
+        "van_der_pol_robust",
+        "van_der_pol_continuous",
+    ] {
         let (p, cert) = load(name);
         let v = verify(&p, cert).unwrap();
         for f in v.facts() {
@@ -120,16 +125,15 @@ fn tampered_robust_certificates_are_refused_for_the_right_reason() {
     assert!(found.contains(&Condition::TerminalNotRobust), "{found:?}");
 }
 
-/// The robust polynomial certificate verifies with robust margins, and
-/// every set proves a level below 1 (docs/robust.md, "Polynomial dynamics").
+/// Every set of a robust polynomial certificate proves a level below 1
+/// (docs/robust.md, "Polynomial dynamics"), and the continuous plant's
+/// records its sampling gap.
 #[test]
-fn the_robust_polynomial_certificate_verifies_with_levels() {
-    let (p, cert) = load("van_der_pol_robust");
-    assert!(cert.sets.iter().all(|s| s.level.is_some_and(|l| l < 1.0)));
-    let v = verify(&p, cert).unwrap();
-    for f in v.facts() {
-        let r = f.margins.robust.as_ref().expect("robust margins");
-        assert!(r.backup > 0.0 && r.terminal > 0.0 && r.inflation > 0.0);
+fn robust_polynomial_certificates_carry_their_levels() {
+    for name in ["van_der_pol_robust", "van_der_pol_continuous"] {
+        let (_, cert) = load(name);
+        assert!(cert.sets.iter().all(|s| s.level.is_some_and(|l| l < 1.0)));
+        assert_eq!(cert.sampling_gap.is_some(), name.ends_with("continuous"));
     }
 }
 
