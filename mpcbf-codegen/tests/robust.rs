@@ -23,6 +23,15 @@ fn load(name: &str) -> (mpcbf_dsl::Problem, Certificate) {
     (p, cert)
 }
 
+/// The conditions `c` is refused for, in order.
+fn refusals(p: &mpcbf_dsl::Problem, c: Certificate) -> Vec<Condition> {
+    verify(p, c)
+        .expect_err("must be refused")
+        .into_iter()
+        .map(|f| f.condition)
+        .collect()
+}
+
 /// linear2d is Schur stable, so the tube gain is zero and `Φ = A_d`:
 /// `ē_1 = m`, `ē_2 = m + |A_d| m`, …, and for the unit disc (`H = −2I`)
 /// `κ_k = ½ ē_kᵀ|H|ē_k = ‖ē_k‖²`. Inputs are not tightened (`K_t = 0`).
@@ -95,13 +104,7 @@ fn committed_robust_certificates_verify_with_robust_margins() {
 #[test]
 fn tampered_robust_certificates_are_refused_for_the_right_reason() {
     let (p, cert) = load("linear2d_robust");
-    let conditions = |c: Certificate| -> Vec<Condition> {
-        verify(&p, c)
-            .expect_err("must be refused")
-            .into_iter()
-            .map(|f| f.condition)
-            .collect()
-    };
+    let conditions = |c: Certificate| refusals(&p, c);
 
     let mut other = cert.clone();
     other.disturbance.as_mut().unwrap().upper[0] = 1e-4;
@@ -231,13 +234,7 @@ fn the_polynomial_tube_bounds_the_jacobian_and_the_error() {
 #[test]
 fn tampered_robust_polynomial_certificates_are_refused() {
     let (p, cert) = load("van_der_pol_robust");
-    let conditions = |c: Certificate| -> Vec<Condition> {
-        verify(&p, c)
-            .expect_err("must be refused")
-            .into_iter()
-            .map(|f| f.condition)
-            .collect()
-    };
+    let conditions = |c: Certificate| refusals(&p, c);
     let mut raised = cert.clone();
     raised.sets[0].level = Some(0.99999);
     let found = conditions(raised);
