@@ -55,16 +55,6 @@ pub fn jacobian_bound(
     m
 }
 
-/// The input box as intervals.
-fn input_box(problem: &Problem) -> Vec<Interval> {
-    problem
-        .u_lower()
-        .iter()
-        .zip(problem.u_upper())
-        .map(|(&l, h)| Interval::new(l, h))
-        .collect()
-}
-
 /// `M v`, each product and sum rounded up (`M, v ≥ 0`).
 pub(crate) fn mul_up(m: &DMatrix<f64>, v: &[f64]) -> Vec<f64> {
     (0..m.nrows())
@@ -107,7 +97,7 @@ pub struct Tables {
 pub fn tables(problem: &Problem, map: &ControlAffine, m: &[f64]) -> Option<Tables> {
     let (n, nu) = (problem.n(), problem.m());
     let states = sampling::safe_box(&problem.safe_set, n)?;
-    let inputs = input_box(problem);
+    let inputs = sampling::input_box(problem);
     let (a, b) = closed_loop::linearization(map, &problem.mpc.goal, &problem.mpc.goal_input);
     let mut gains = vec![DMatrix::zeros(nu, n)];
     if let Some(k) = lqr(

@@ -228,12 +228,7 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
     };
     let n = p.n();
     let states = safe_box(&p.safe_set, n).ok_or(NoGap::Unbounded)?;
-    let inputs: Vec<Interval> = p
-        .u_lower()
-        .iter()
-        .zip(p.u_upper())
-        .map(|(&l, h)| Interval::new(l, h))
-        .collect();
+    let inputs = input_box(p);
     let field = Field::of(&written, n);
     let cuts = cuts.max(1);
     let (mut step, mut between) = (vec![0.0f64; n], vec![0.0f64; n]);
@@ -256,6 +251,15 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
         cuts,
         method: p.discretization.method,
     })
+}
+
+/// The input box as intervals.
+pub(crate) fn input_box(p: &Problem) -> Vec<Interval> {
+    p.u_lower()
+        .iter()
+        .zip(p.u_upper())
+        .map(|(&l, h)| Interval::new(l, h))
+        .collect()
 }
 
 /// The `cuts^n` sub-boxes of `states`, each cut into `cuts` equal pieces

@@ -197,13 +197,21 @@ pub fn synthesize(
         .map_err(|f| verification_error(problem, f))
 }
 
-/// The robust program of the dynamics' kind.
+/// The robust program of the dynamics' kind, after the one check that no
+/// shape can fix: a last error box that crowds the fixed point out.
 fn robust_one(
     problem: &Problem,
     j: usize,
     opts: &Options,
     t: &Tube,
 ) -> Result<(crate::certificate::CertifiedSet, SetReport), Cause> {
+    let crowded = crate::tube::crowding(problem, t, j);
+    if !crowded.is_empty() {
+        return Err(Cause::TubeTooWide {
+            last_box: t.state[t.horizon()].clone(),
+            crowded,
+        });
+    }
     if problem.polynomial.is_some() {
         synthesize_polynomial(problem, j, opts, Some(t))
     } else {

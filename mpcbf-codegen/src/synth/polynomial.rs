@@ -36,13 +36,6 @@ pub(super) fn synthesize_polynomial(
                 .into(),
         ));
     }
-    let crowded = crate::tube::crowding(problem, t, j);
-    if !crowded.is_empty() {
-        return Err(Cause::TubeTooWide {
-            last_box: t.state[t.horizon()].clone(),
-            crowded,
-        });
-    }
     // A robust set needs room below level 1 for the disturbance, so the
     // law must contract faster than nominal invariance asks: the largest
     // verified set over a grid of contractions.

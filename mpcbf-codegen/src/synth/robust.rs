@@ -30,14 +30,6 @@ pub(super) fn synthesize_robust(
             )));
         }
     }
-    // What no shape can fix is told before any program is solved.
-    let crowded = tube::crowding(problem, t, j);
-    if !crowded.is_empty() {
-        return Err(Cause::TubeTooWide {
-            last_box: t.state[t.horizon()].clone(),
-            crowded,
-        });
-    }
     let fp = &problem.fixed_points[j];
     let d = &problem.discrete;
     let r = &d.a * DVector::from_column_slice(&fp.state)
