@@ -54,20 +54,62 @@ pub struct Edge {
     pub cost: f64,
     /// How the edge was established.
     pub kind: EdgeKind,
-    /// `ε_jk`, the level of the edge's launch set `{V_j ≤ ε_jk}` around
-    /// `x̄_j`, from every state of which its plan from the center, corrected
-    /// by `K_j`, was proven to verify ([`crate::launch`]); `None`: an edge
-    /// from the exit point, a spec with a disturbance, or no level passed.
+    /// `ε_jk`, the level of the edge's launch set `{V_j(x − e) ≤ ε_jk}`
+    /// around its launch point `e` (the center `x̄_j`, or for an edge from
+    /// the exit point a point on the way there), from every state of which
+    /// its launch plan, corrected by `K_j`, was proven to verify
+    /// ([`crate::launch`]); `None`: a spec with a disturbance, no level
+    /// passed, or (exit edges) no approach to the point was proven
+    /// ([`crate::approach`]).
     pub launch: Option<f64>,
 }
 
-/// An edge's plan from `x̄_j`: inputs `N × m`, states `(N + 1) × n`.
+/// An edge's launch plan from its launch point (`x̄_j`, or a point on the
+/// way to the exit point): inputs `N × m`, states `(N + 1) × n`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EdgePlan {
     /// `ū_0 … ū_{N−1}`.
     pub inputs: Vec<f64>,
-    /// `x̄_0 = x̄_j, …, x̄_N`.
+    /// `x̄_0 = e, …, x̄_N`: `e` is the launch point.
     pub states: Vec<f64>,
+    /// The launch point's equilibrium input (`ū_j` at the center).
+    pub point_input: Vec<f64>,
+    /// How the follower gets from `C_j` to a launch point other than the
+    /// center ([`crate::approach`]); `None` from the center, where `C_j`'s
+    /// law alone does.
+    pub approach: Option<Approach>,
+}
+
+/// A launch point on the segment toward the next island, with its
+/// equilibrium input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaunchPoint {
+    /// `e`.
+    pub point: Vec<f64>,
+    /// `ū_e`, with `A e + B ū_e + c = e`.
+    pub input: Vec<f64>,
+}
+
+/// The proven approach from anywhere in `C_j` to a launch set around `e`
+/// ([`crate::approach`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Approach {
+    /// `r`: the error radius the hops keep, in `P_j`'s norm.
+    pub radius: f64,
+    /// `H`: the hops from `x̄_j` to `e`.
+    pub hops: usize,
+    /// `S`: `C_j`'s law steps from anywhere in `C_j` to `‖x − x̄_j‖ ≤ r/2`.
+    pub settle: usize,
+    /// `T`: the law steps that halve the error after a hop.
+    pub wait: usize,
+}
+
+impl Approach {
+    /// Steps from anywhere in `C_j` into the launch set: `S + (H − 1) T`.
+    pub fn steps(&self) -> usize {
+        self.settle
+            .saturating_add(self.hops.saturating_sub(1).saturating_mul(self.wait))
+    }
 }
 
 /// The steps each island grants the solver's plans before the follower
@@ -90,8 +132,12 @@ pub struct IslandArrival {
     /// `ε_j`: the launch level of the edge to that island.
     pub launch: Option<f64>,
     /// `S_j`: the steps the local law needs from anywhere in `C_j` into the
-    /// launch set ([`crate::launch::law_steps`]).
+    /// launch set ([`crate::launch::law_steps`]), or the approach's
+    /// ([`Approach::steps`]) when the launch point is not the center.
     pub steer: Option<usize>,
+    /// The approach to a launch point other than the center, when the
+    /// edge's plan starts there (`None`: from the center).
+    pub approach: Option<Approach>,
     /// `R_j`: the steps within which the follower reaches the goal's
     /// island from anywhere in `C_j` on the nominal model, summed along
     /// its route (`G + S + N` per edge, `G` the grace of
@@ -186,10 +232,17 @@ impl Graph {
                 let a = self.arrival.get(j);
                 match a.and_then(|a| Some((a.reach?, a.bound?, a.steer?, a.launch?, a.next?))) {
                     Some((reach, b, steer, eps, k)) => {
+                        let steering = match a.and_then(|a| a.approach.as_ref()) {
+                            Some(ap) => format!(
+                                "{steer} law steps toward a launch point on the way out ({} hops) into V ≤ {} about it",
+                                ap.hops,
+                                crate::display::num(eps)
+                            ),
+                            None => format!("{steer} law steps into V ≤ {}", crate::display::num(eps)),
+                        };
                         let route = format!(
-                            "{} of grace, {steer} law steps into V ≤ {}, {n} to `{}`, then its bound",
+                            "{} of grace, {steering}, {n} to `{}`, then its bound",
                             GRACE_HORIZONS * n,
-                            crate::display::num(eps),
                             name(k)
                         );
                         if reach == b {
@@ -262,9 +315,18 @@ pub fn goal_island(l: &Lowered, goal_fixed_point: Option<&str>) -> usize {
 }
 
 /// Where the segment from `x̄_j` to `x̄_k` leaves `C_j`, pulled in by
-/// [`EXIT_SHRINK`] (`x̄_k` itself, pulled in, when it lies inside): with
-/// `d = x̄_k − x̄_j`, the boundary is at `t = 1/√(dᵀ P_j d)`.
+/// [`EXIT_SHRINK`] (`x̄_k` itself, pulled in, when it lies inside):
+/// `x̄_j + t (x̄_k − x̄_j)` with `t` from [`exit_fraction`].
 pub fn exit_point(l: &Lowered, j: usize, k: usize) -> Vec<f64> {
+    let (a, b) = (&l.sets[j].center, &l.sets[k].center);
+    let t = exit_fraction(l, j, k);
+    a.iter().zip(b).map(|(a, b)| a + t * (b - a)).collect()
+}
+
+/// The exit point's fraction of the way from `x̄_j` to `x̄_k`: with
+/// `d = x̄_k − x̄_j` the boundary is at `1/√(dᵀ P_j d)`, pulled in by
+/// [`EXIT_SHRINK`] (and at most 1).
+pub fn exit_fraction(l: &Lowered, j: usize, k: usize) -> f64 {
     let (a, b) = (&l.sets[j].center, &l.sets[k].center);
     let p = &l.sets[j].p;
     let n = a.len();
@@ -272,8 +334,7 @@ pub fn exit_point(l: &Lowered, j: usize, k: usize) -> Vec<f64> {
     let dpd: f64 = (0..n)
         .map(|i| d[i] * (0..n).map(|m| p[i * n + m] * d[m]).sum::<f64>())
         .sum();
-    let t = EXIT_SHRINK * if dpd > 1.0 { 1.0 / dpd.sqrt() } else { 1.0 };
-    a.iter().zip(&d).map(|(a, d)| a + t * d).collect()
+    EXIT_SHRINK * if dpd > 1.0 { 1.0 / dpd.sqrt() } else { 1.0 }
 }
 
 /// Significant digits of the edge costs the routes compare. Symmetric

@@ -1,9 +1,11 @@
 //! The launch set of an island graph edge `j → k` (docs/routing.md,
 //! "Arrival"): the largest level `ε` such that from **every** state of
-//! `L = {x : (x − x̄_j)ᵀ P_j (x − x̄_j) ≤ ε}` the edge's plan from the
-//! center, corrected by `C_j`'s gain, verifies into `C_k`.
+//! `L = {x : (x − x̄_0)ᵀ P_j (x − x̄_0) ≤ ε}` the edge's launch plan from
+//! its launch point `x̄_0`, corrected by `C_j`'s gain, verifies into `C_k`.
+//! The launch point is `x̄_j`, or for an edge from an exit point a point on
+//! the way there that the follower approaches ([`crate::approach`]).
 //!
-//! The plan `(x̄_t, ū_t)` starts at `x̄_0 = x̄_j`. From `x_0 = x̄_j + e_0`
+//! The plan `(x̄_t, ū_t)` starts at `x̄_0`. From `x_0 = x̄_0 + e_0`
 //! the policy `u_t = ū_t + K_j e_t`, `e_t = x_t − x̄_t`, gives the error
 //! map `e_{t+1} = F(x̄_t + e_t, ū_t + K_j e_t) − x̄_{t+1}`, a polynomial in
 //! `e_t` expanded exactly: its linear part `J_t` and terms of degree ≥ 2
@@ -23,7 +25,7 @@
 //! every input bound and row at stages `0 … N−1`, every safe-set
 //! constraint at stages `1 … N`, and `h_k ≥ 0` at stage `N`.
 //!
-//! Assumes: the plan verified from the center (the `route` pass's probe).
+//! Assumes: the plan verified from its launch point (the `route` pass's probe).
 //! Guarantees: for the returned `ε`, every state of `L` has a plan into
 //! `C_k` that passes the runtime's verification on the nominal model, the
 //! one [`mpcbf_runtime`]'s follower builds. Specs with a disturbance get no
@@ -292,11 +294,14 @@ fn compose(f: &Table, subs: &[Polynomial], nvars: usize) -> Polynomial {
 
 /// The route follower's data per island. First along the cost routes the
 /// stage costs follow (`graph.next`), wherever every edge on the way has a
-/// launch set; then, for the other islands, the fewest proven steps over
+/// launch set from its center; then, for the other islands, the fewest
+/// proven steps over
 /// any edges with a launch set (Dijkstra from the islands already bound,
 /// ties to the lower index). Edge `j → k` takes `S_j + N` steps, `S_j` the
 /// law's steps from `V_j ≤ 1` to its level by `C_j`'s contraction
-/// certificate, after a grace of [`GRACE_HORIZONS`] `· N` steps:
+/// certificate (or the approach's steps to a launch point other than the
+/// center, [`crate::approach::Approach::steps`]), after a grace of
+/// [`GRACE_HORIZONS`] `· N` steps:
 /// `R_goal = 0`, `R_j = G + S_j + N + R_k`. Following the cost
 /// route where it can is what keeps the follower out of the way: a plan
 /// into the route's next island always leaves a witness within budget.
@@ -312,40 +317,53 @@ pub fn arrival(
             next: None,
             launch: None,
             steer: None,
+            approach: None,
             bound: (j == graph.goal).then_some(0),
             reach: (j == graph.goal).then_some(0),
             plan: None,
         })
         .collect();
     // Edge j → k as the follower's: its level, S_j and the bound through k.
-    let through = |out: &[IslandArrival], j: usize, k: usize| -> Option<IslandArrival> {
-        let e = graph.edges.iter().find(|e| (e.from, e.to) == (j, k))?;
-        let eps = e.launch?;
-        let steer = law_steps(l, j, eps)?;
-        let bound = (GRACE_HORIZONS * n)
-            .checked_add(steer)?
-            .checked_add(n)?
-            .checked_add(out[k].bound?)?;
-        Some(IslandArrival {
-            next: Some(k),
-            launch: Some(eps),
-            steer: Some(steer),
-            bound: Some(bound),
-            reach: None,
-            plan: plans
+    let through =
+        |out: &[IslandArrival], j: usize, k: usize, center: bool| -> Option<IslandArrival> {
+            let e = graph.edges.iter().find(|e| (e.from, e.to) == (j, k))?;
+            let eps = e.launch?;
+            let plan = plans
                 .iter()
                 .find(|(e, _)| *e == (j, k))
-                .map(|(_, p)| p.clone()),
-        })
-    };
-    // Along the cost routes, from the goal outward (at most s hops).
+                .map(|(_, p)| p.clone())?;
+            if center && plan.approach.is_some() {
+                return None;
+            }
+            let steer = match &plan.approach {
+                Some(a) => a.steps(),
+                None => law_steps(l, j, eps)?,
+            };
+            let bound = (GRACE_HORIZONS * n)
+                .checked_add(steer)?
+                .checked_add(n)?
+                .checked_add(out[k].bound?)?;
+            Some(IslandArrival {
+                next: Some(k),
+                launch: Some(eps),
+                steer: Some(steer),
+                approach: plan.approach.clone(),
+                bound: Some(bound),
+                reach: None,
+                plan: Some(plan),
+            })
+        };
+    // Along the cost routes, from the goal outward (at most s hops), over
+    // edges launched from a center: an approach's count is far looser than
+    // the law's, and where the cost routes need one the fewest steps over
+    // every edge below are the better bound.
     for _ in 0..s {
         for j in 0..s {
             let k = graph.next[j];
             if j != graph.goal
                 && out[j].bound.is_none()
                 && k != NO_ROUTE
-                && let Some(a) = through(&out, j, k)
+                && let Some(a) = through(&out, j, k, true)
             {
                 out[j] = a;
             }
@@ -361,7 +379,7 @@ pub fn arrival(
         for e in graph.edges.iter().filter(|e| e.to == v && !done[e.from]) {
             let j = e.from;
             if !fixed[j]
-                && let Some(a) = through(&out, j, v)
+                && let Some(a) = through(&out, j, v, false)
                 && out[j].bound.is_none_or(|b| a.bound.is_some_and(|c| c < b))
             {
                 out[j] = a;
@@ -482,8 +500,16 @@ pub struct Tables {
     pub launch: Vec<f64>,
     /// The launch plans' inputs, `N × m` per set.
     pub inputs: Vec<f64>,
-    /// The launch plans' states, `(N + 1) × n` per set.
+    /// The launch plans' states, `(N + 1) × n` per set: the first is the
+    /// launch point.
     pub states: Vec<f64>,
+    /// The approach's hops `H` to the launch point (`0`: the launch point
+    /// is the center).
+    pub hops: Vec<usize>,
+    /// The approach's radius `r` (`0` without one).
+    pub radius: Vec<f64>,
+    /// The launch points' equilibrium inputs, `m` per set.
+    pub point_inputs: Vec<f64>,
 }
 
 impl Tables {
@@ -503,6 +529,9 @@ impl Tables {
             launch: Vec::new(),
             inputs: Vec::new(),
             states: Vec::new(),
+            hops: Vec::new(),
+            radius: Vec::new(),
+            point_inputs: Vec::new(),
         };
         for (j, a) in graph.arrival.iter().enumerate() {
             t.bound.push(a.bound.unwrap_or(mpcbf_runtime::NO_BOUND));
@@ -522,15 +551,20 @@ impl Tables {
             } else {
                 0.0
             });
+            let approach = plan.and_then(|p| p.approach.as_ref());
+            t.hops.push(approach.map_or(0, |a| a.hops));
+            t.radius.push(approach.map_or(0.0, |a| a.radius));
             match plan {
                 Some(p) => {
                     t.inputs.extend(&p.inputs);
                     t.states.extend(&p.states);
+                    t.point_inputs.extend(&p.point_input);
                 }
                 None => {
                     t.inputs.extend(std::iter::repeat_n(0.0, d.horizon * d.nu));
                     t.states
                         .extend(l.sets[j].center.iter().cycle().take((d.horizon + 1) * d.nx));
+                    t.point_inputs.extend(&l.sets[j].input);
                 }
             }
         }
@@ -546,6 +580,9 @@ impl Tables {
             launch: &self.launch,
             inputs: &self.inputs,
             states: &self.states,
+            hops: &self.hops,
+            radius: &self.radius,
+            point_inputs: &self.point_inputs,
         }
     }
 }

@@ -29,6 +29,7 @@
 // must fail the check, and the negated form makes that explicit.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod approach;
 pub mod builder;
 pub mod certificate;
 pub mod closed_loop;

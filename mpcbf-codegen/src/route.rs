@@ -13,9 +13,10 @@
 
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 
-use crate::graph::{Edge, EdgeKind, EdgePlan, Graph, exit_point, goal_island, routes};
+use crate::approach::{approach, launch_points};
+use crate::graph::{Edge, EdgeKind, EdgePlan, Graph, LaunchPoint, exit_point, goal_island, routes};
 use crate::interp::Interpreted;
-use crate::launch::{arrival, intersect, level};
+use crate::launch::{arrival, intersect, law_steps, level};
 use crate::lower::Lowered;
 
 /// How much of each input's half range the launch plans leave free, tried
@@ -24,10 +25,18 @@ use crate::lower::Lowered;
 /// `K_j e` that the launch set needs.
 pub const LAUNCH_INPUT_ROOM: [f64; 3] = [0.05, 0.2, 0.5];
 
+/// How much of the target set's level the launch plans leave free, tried
+/// in order for the edges that got no launch set without: a plan that ends
+/// on the target's boundary, as a plan from too far for N steps does, has
+/// no room for the error of a launch set.
+pub const TARGET_ROOM: [f64; 2] = [0.0, 0.3];
+
 /// Builds the island graph of lowered data: for every ordered pair of
 /// islands, a route probe from the source's center, else from its exit
-/// point; then, for every edge from a center, its launch plan and
-/// level ([`crate::launch`]) and the follower's arrival bounds. The probes'
+/// point; then, for every edge, its launch plan and level
+/// ([`crate::launch`], with an approach to the launch point for an edge
+/// from an exit point, [`crate::approach`]) and the follower's arrival
+/// bounds. The probes'
 /// model has no routes of its own.
 pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
     let s = l.sets.len();
@@ -68,25 +77,50 @@ pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
     graph
 }
 
-/// The launch plan and level of every edge from a center: probes
-/// from the center on the model with each [`LAUNCH_INPUT_ROOM`] taken off
-/// the input box, each checked on the real one; the highest level wins
-/// (ties to the first). Stores the level on the edge.
+/// The launch plan and level of every edge but the goal's: from a center,
+/// probes from the center; from an exit point, probes from each launch
+/// point on the way there ([`crate::approach::launch_points`]), kept only
+/// with a proven approach. Each probe runs on the model with each
+/// [`LAUNCH_INPUT_ROOM`] taken off the input box (and, for the edges still
+/// without a launch set, [`TARGET_ROOM`] off the target set) and is checked
+/// on the real one. The fewest steps into the launch set win (ties to the
+/// first): from the center that is the highest level. Stores the level on
+/// the edge.
 fn launch_plans(l: &Lowered, graph: &mut Graph) -> Vec<((usize, usize), EdgePlan)> {
     let d = l.dims;
-    let route: Vec<(usize, usize)> = graph
+    // Every edge's launch points: its center, or the points on its way out.
+    let route: Vec<((usize, usize), Vec<LaunchPoint>)> = graph
         .edges
         .iter()
-        .filter(|e| e.kind == EdgeKind::Center && e.from != graph.goal)
-        .map(|e| (e.from, e.to))
+        .filter(|e| e.from != graph.goal)
+        .map(|e| {
+            let points = match e.kind {
+                EdgeKind::Center => vec![LaunchPoint {
+                    point: l.sets[e.from].center.clone(),
+                    input: l.sets[e.from].input.clone(),
+                }],
+                EdgeKind::Exit => launch_points(l, e.from, e.to),
+            };
+            ((e.from, e.to), points)
+        })
+        .filter(|(_, points)| !points.is_empty())
         .collect();
-    let mut best: Vec<Option<(f64, EdgePlan)>> = vec![None; route.len()];
-    for room in LAUNCH_INPUT_ROOM {
+    let mut best: Vec<Option<(usize, f64, EdgePlan)>> = vec![None; route.len()];
+    let rooms = TARGET_ROOM
+        .iter()
+        .flat_map(|&t| LAUNCH_INPUT_ROOM.iter().map(move |&u| (t, u)));
+    for (target, room) in rooms {
         let mut tight = l.clone();
         for (lo, hi) in tight.u_lower.iter_mut().zip(tight.u_upper.iter_mut()) {
             let half = 0.5 * (*hi - *lo);
             *lo += room * half;
             *hi -= room * half;
+        }
+        // The target's level 1 − t: `P / (1 − t)`.
+        for set in &mut tight.sets {
+            for v in &mut set.p {
+                *v /= 1.0 - target;
+            }
         }
         let model = Interpreted::new(tight, None);
         let mut buf = vec![0.0; workspace_len(model.dims())];
@@ -95,28 +129,51 @@ fn launch_plans(l: &Lowered, graph: &mut Graph) -> Vec<((usize, usize), EdgePlan
         };
         let mut inputs = vec![0.0; d.horizon * d.nu];
         let mut states = vec![0.0; (d.horizon + 1) * d.nx];
-        for (slot, &(j, k)) in best.iter_mut().zip(&route) {
-            inputs.fill(f64::NAN);
-            let ok = c
-                .route_plan(&l.sets[j].center, k, &mut inputs, &mut states)
-                .is_some();
-            if !ok || !inputs.iter().all(|v| v.is_finite()) {
+        for (slot, ((j, k), points)) in best.iter_mut().zip(&route) {
+            let (j, k) = (*j, *k);
+            // Room in the target only where the plans into all of it had
+            // no launch set.
+            if target > 0.0 && slot.is_some() {
                 continue;
             }
-            let plan = EdgePlan {
-                inputs: inputs.clone(),
-                states: states.clone(),
-            };
-            if let Some(eps) = level(l, j, k, &plan)
-                && slot.as_ref().is_none_or(|(b, _)| eps > *b)
-            {
-                *slot = Some((eps, plan));
+            for e in points {
+                inputs.fill(f64::NAN);
+                let ok = c
+                    .route_plan(&e.point, k, &mut inputs, &mut states)
+                    .is_some();
+                if !ok || !inputs.iter().all(|v| v.is_finite()) {
+                    continue;
+                }
+                let mut plan = EdgePlan {
+                    inputs: inputs.clone(),
+                    states: states.clone(),
+                    point_input: e.input.clone(),
+                    approach: None,
+                };
+                let Some(eps) = level(l, j, k, &plan) else {
+                    continue;
+                };
+                // From the center a level without a law count (no
+                // contraction rate) is still the edge's level.
+                let steps = if e.point == l.sets[j].center {
+                    Some(law_steps(l, j, eps).unwrap_or(usize::MAX))
+                } else {
+                    plan.approach = approach(l, j, e, eps);
+                    plan.approach.as_ref().map(|a| a.steps())
+                };
+                if let Some(steps) = steps
+                    && slot
+                        .as_ref()
+                        .is_none_or(|(b, b_eps, _)| steps < *b || (steps == *b && eps > *b_eps))
+                {
+                    *slot = Some((steps, eps, plan));
+                }
             }
         }
     }
     let mut out = Vec::new();
-    for (found, (j, k)) in best.into_iter().zip(route) {
-        if let Some((eps, plan)) = found {
+    for (found, ((j, k), _)) in best.into_iter().zip(route) {
+        if let Some((_, eps, plan)) = found {
             if let Some(e) = graph.edges.iter_mut().find(|e| (e.from, e.to) == (j, k)) {
                 e.launch = Some(eps);
             }

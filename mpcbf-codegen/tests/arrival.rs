@@ -14,8 +14,15 @@ use mpcbf_codegen::Compiled;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use nalgebra::{DMatrix, DVector};
 
-/// The committed specs whose islands have arrival bounds.
-const SPECS: [&str; 2] = ["maze", "double_integrator_auto"];
+/// The committed specs whose islands have arrival bounds: launch points at
+/// the centers (the first two) and on the way to exit points (the others,
+/// whose plans from a center reach no other island within N steps).
+const SPECS: [&str; 4] = [
+    "maze",
+    "double_integrator_auto",
+    "double_integrator",
+    "quadrotor",
+];
 
 fn compiled(spec: &str) -> Compiled {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -84,9 +91,11 @@ fn launch_sets_hold_for_sampled_states() {
             };
             launched += 1;
             let set = &l.sets[j];
+            // The launch point: the plan's first state.
+            let point = &plan.states[..nx];
             for i in 0..samples {
                 let e = rng.in_ellipsoid(&set.p, eps, i);
-                let mut x: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
+                let mut x: Vec<f64> = point.iter().zip(&e).map(|(c, e)| c + e).collect();
                 for t in 0..n {
                     let (xp, up) = (
                         &plan.states[t * nx..(t + 1) * nx],
@@ -133,6 +142,118 @@ fn launch_sets_hold_for_sampled_states() {
             l.sets.len()
         );
     }
+}
+
+/// `(x − y)ᵀ P (x − y)`.
+fn form(p: &[f64], x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len();
+    (0..n)
+        .map(|a| (x[a] - y[a]) * (0..n).map(|b| p[a * n + b] * (x[b] - y[b])).sum::<f64>())
+        .sum()
+}
+
+/// What `approach` proves, from sampled states: about every hop's
+/// reference `r_i`, the law `u = ū_i + K (x − r_i)` keeps the inputs in
+/// their box and the state in `C_j` (so safe) from anywhere within `r` of
+/// `r_i`, and brings it within `r/2` in `T` steps; `C_j`'s own law brings
+/// any state of `C_j` within `r/2` of `x̄_j` in `S` steps; hops are at most
+/// `r/2` long. Tolerance: none; the claims are strict inequalities checked
+/// in floating point on the nominal model.
+#[test]
+fn approaches_hold_for_sampled_states() {
+    let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
+    let mut approached = 0;
+    for spec in SPECS {
+        let c = compiled(spec);
+        let model = c.model();
+        let l = &c.lowered;
+        let (nx, nu) = (l.dims.nx, l.dims.nu);
+        let mut rng = Lcg(5);
+        for (j, a) in c.graph.arrival.iter().enumerate() {
+            let (Some(ap), Some(plan)) = (&a.approach, &a.plan) else {
+                continue;
+            };
+            approached += 1;
+            let set = &l.sets[j];
+            let name = l.fixed_point(j);
+            let e = &plan.states[..nx];
+            let (r, h) = (ap.radius, ap.hops);
+            let reference = |i: usize| {
+                let th = i as f64 / h as f64;
+                let x: Vec<f64> = (0..nx)
+                    .map(|q| set.center[q] + th * (e[q] - set.center[q]))
+                    .collect();
+                let u: Vec<f64> = (0..nu)
+                    .map(|q| set.input[q] + th * (plan.point_input[q] - set.input[q]))
+                    .collect();
+                (x, u)
+            };
+            for i in 0..h {
+                let (a, _) = reference(i);
+                let (b, _) = reference(i + 1);
+                assert!(
+                    form(&set.p, &a, &b) <= 0.25 * r * r,
+                    "{spec} {name}: hop {i}"
+                );
+            }
+            // The launch set holds the last reference's ball.
+            assert!(r * r <= a.launch.unwrap(), "{spec} {name}: r² > ε");
+            let hops = [1, h / 2, h];
+            for (n, &i) in hops.iter().cycle().take(samples).enumerate() {
+                let (rx, ru) = reference(i);
+                let d = rng.in_ellipsoid(&set.p, r * r, n);
+                let mut x: Vec<f64> = rx.iter().zip(&d).map(|(c, d)| c + d).collect();
+                for t in 0..ap.wait {
+                    let u: Vec<f64> = (0..nu)
+                        .map(|q| {
+                            ru[q]
+                                + (0..nx)
+                                    .map(|z| set.k[q * nx + z] * (x[z] - rx[z]))
+                                    .sum::<f64>()
+                        })
+                        .collect();
+                    for ((u, lo), hi) in u.iter().zip(&l.u_lower).zip(&l.u_upper) {
+                        assert!(
+                            u >= lo && u <= hi,
+                            "{spec} {name}: hop {i} step {t}: input {u}"
+                        );
+                    }
+                    let mut next = vec![0.0; nx];
+                    model.step(&x, &u, &mut next);
+                    x = next;
+                    assert!(
+                        model.h(j, &x) >= 0.0 && safe(&model, &x),
+                        "{spec} {name}: hop {i} step {t}: left C_j"
+                    );
+                    assert!(form(&set.p, &x, &rx) <= r * r * (1.0 + 1e-9));
+                }
+                assert!(
+                    form(&set.p, &x, &rx) <= 0.25 * r * r,
+                    "{spec} {name}: hop {i}: not halved in {} steps",
+                    ap.wait
+                );
+            }
+            for n in 0..samples {
+                let d = rng.in_ellipsoid(&set.p, 1.0, n);
+                let mut x: Vec<f64> = set.center.iter().zip(&d).map(|(c, d)| c + d).collect();
+                let mut u = vec![0.0; nu];
+                for _ in 0..ap.settle {
+                    model.local_law(j, &x, &mut u);
+                    let mut next = vec![0.0; nx];
+                    model.step(&x, &u, &mut next);
+                    x = next;
+                }
+                assert!(
+                    form(&set.p, &x, &set.center) <= 0.25 * r * r,
+                    "{spec} {name}: not settled in {} steps",
+                    ap.settle
+                );
+            }
+        }
+    }
+    // Not vacuous: the double integrator's and the quadrotor's islands
+    // launch from points on the way out.
+    assert!(approached >= 4, "{approached} approaches");
 }
 
 /// A start sampled in an island with a bound: the island, the state and

@@ -141,11 +141,16 @@ pub const NO_BOUND: usize = usize::MAX;
 /// What the route follower reads, all computed and checked at build time
 /// on the exact model (docs/routing.md, "Arrival"). Per set `j` with a
 /// bound, leading to `k = next[j]`:
-/// - the launch set `L_j = {V_j(x − x̄_j) ≤ ε_j}`, from every state of which
-///   the launch plan below, corrected by `K_j`, was proven to verify into
+/// - the launch set `L_j = {V_j(x − e_j) ≤ ε_j}` around the launch point
+///   `e_j` (the first of the launch plan's states: `x̄_j`, or a point on
+///   the way to the exit toward `C_k`), from every state of which the
+///   launch plan below, corrected by `K_j`, was proven to verify into
 ///   `C_k`;
-/// - `S_j`, the steps within which `C_j`'s local law takes every state of
-///   `C_j` into `L_j` (by its contraction);
+/// - `S_j`, the steps within which the follower takes every state of
+///   `C_j` into `L_j`: `C_j`'s local law alone (by its contraction) when
+///   `e_j = x̄_j`, else that law about a reference moved from `x̄_j` to
+///   `e_j` in `H_j` hops, each taken once the state is within `r_j / 2` of
+///   the reference in `P_j`'s norm;
 /// - `R_j`, the number of steps within which the follower reaches the
 ///   goal's island from anywhere in `C_j`: per island on the way a grace
 ///   of some horizons for the solver's plans, `S_j` law steps, and N.
@@ -165,9 +170,18 @@ pub struct Arrival<'a> {
     /// Per set: the launch plan's inputs `u_0 … u_{N−1}` (N × m per set,
     /// zero without a launch set).
     pub inputs: &'a [f64],
-    /// Per set: the launch plan's states `x_0 = x̄_j, …, x_N`
+    /// Per set: the launch plan's states `x_0 = e_j, …, x_N`
     /// ((N + 1) × n per set).
     pub states: &'a [f64],
+    /// Per set: `H_j`, the hops of the approach to `e_j` (`0`: `e_j = x̄_j`,
+    /// no approach).
+    pub hops: &'a [usize],
+    /// Per set: `r_j`, the approach's radius in `P_j`'s norm (`0`: none).
+    pub radius: &'a [f64],
+    /// Per set: `ū` at `e_j` (m per set), so that the `i`-th reference
+    /// `x̄_j + (i/H_j)(e_j − x̄_j)` has the input
+    /// `ū_j + (i/H_j)(ū_{e_j} − ū_j)`, an equilibrium of the linear model.
+    pub point_inputs: &'a [f64],
 }
 
 /// A discrete-time model, affine or polynomial, with polynomial safe-set

@@ -269,7 +269,14 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
     let launch = array(&t.launch);
     let inputs = array(&t.inputs);
     let states = array(&t.states);
-    let (n_in, n_st) = (us(t.inputs.len()), us(t.states.len()));
+    let hops: Vec<Literal> = t.hops.iter().map(|&v| us(v)).collect();
+    let radius = array(&t.radius);
+    let point_inputs = array(&t.point_inputs);
+    let (n_in, n_st, n_pi) = (
+        us(t.inputs.len()),
+        us(t.states.len()),
+        us(t.point_inputs.len()),
+    );
     let mut doc_bound = vec![
         " Per set, `R`: the steps of its route's proof (`NO_BOUND`: none; docs/routing.md, \"Arrival\"). From a state in several sets the route follower starts with the largest of their `R`, so the bound for every state of a set, listed here, is the largest `R` of the sets it meets. On the nominal model the follower reaches the goal's island:".to_string(),
         String::new(),
@@ -286,17 +293,30 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
         /// follower's route, which has the fewest proven steps (it may
         /// differ from [`ROUTE_NEXT`], the cheapest; `NO_ROUTE`: none).
         pub const ARRIVAL_NEXT: [usize; #s] = [#(#next),*];
-        /// Per set, the local law's steps from `V ≤ 1` into the launch set
-        /// (`mpcbf_codegen::launch::law_steps`).
+        /// Per set, the steering steps from `V ≤ 1` into the launch set: the
+        /// local law's (`mpcbf_codegen::launch::law_steps`), or the
+        /// approach's when the launch point is not the center
+        /// (`mpcbf_codegen::approach`).
         pub const STEER_STEPS: [usize; #s] = [#(#steer),*];
-        /// Per set, `ε`: the launch set `V ≤ ε` of the edge to the next
-        /// island, proven at build time for every state in it (0: none).
+        /// Per set, `ε`: the launch set `V(x − e) ≤ ε` around the launch
+        /// point `e` of the edge to the next island, proven at build time
+        /// for every state in it (0: none).
         pub const LAUNCH_LEVEL: [f64; #s] = #launch;
         /// Per set, the launch plan's inputs (N × m): the edge's verified
-        /// plan from the set's center.
+        /// plan from its launch point.
         pub static LAUNCH_INPUTS: [f64; #n_in] = #inputs;
-        /// Per set, the launch plan's states (N + 1 of n).
+        /// Per set, the launch plan's states (N + 1 of n); the first is the
+        /// launch point `e`: the set's center, or a point on the way to its
+        /// exit toward the next island.
         pub static LAUNCH_STATES: [f64; #n_st] = #states;
+        /// Per set, the hops of the approach from the center to the launch
+        /// point (0: the launch point is the center).
+        pub const LAUNCH_HOPS: [usize; #s] = [#(#hops),*];
+        /// Per set, the approach's radius in the set's `P` norm: a hop is
+        /// taken once the state is within half of it of the reference.
+        pub const LAUNCH_RADIUS: [f64; #s] = #radius;
+        /// Per set, the launch point's equilibrium input (m per set).
+        pub const LAUNCH_POINT_INPUTS: [f64; #n_pi] = #point_inputs;
     };
     let expr = quote! {
         Some(#rt::Arrival {
@@ -306,6 +326,9 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
             launch: &LAUNCH_LEVEL,
             inputs: &LAUNCH_INPUTS,
             states: &LAUNCH_STATES,
+            hops: &LAUNCH_HOPS,
+            radius: &LAUNCH_RADIUS,
+            point_inputs: &LAUNCH_POINT_INPUTS,
         })
     };
     (consts, expr)

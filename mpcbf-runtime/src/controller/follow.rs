@@ -9,11 +9,14 @@
 //! - **Transit** (a committed plan enters `C_m` at stage `r`, with
 //!   `r` plus `C_m`'s anchor bound within the budget): the plan shifted
 //!   (Theorem 1's construction);
-//! - **Anchor** (the state is in `C_j`, `s` consecutive law steps after it
-//!   was anywhere in `C_j`): inside the launch set `{V_j ≤ ε_j}` the launch
-//!   plan corrected by `K_j` (proven to verify into `C_k`, `k` the next
-//!   island), else `C_j`'s local law, which reaches the launch set within
-//!   `S_j` consecutive steps.
+//! - **Anchor** (the state is in `C_j`, `s` consecutive steering steps
+//!   after it was anywhere in `C_j`): inside the launch set
+//!   `{V_j(x − e_j) ≤ ε_j}` the launch plan corrected by `K_j` (proven to
+//!   verify into `C_k`, `k` the next island), else a steering step, which
+//!   reaches the launch set within `S_j` consecutive steps: `C_j`'s local
+//!   law when the launch point `e_j` is the center, else that law about a
+//!   reference that hops from `x̄_j` to `e_j` (the approach, whose hop is
+//!   part of the anchor).
 //!
 //! A plan whose next state is in an island with a bound counts as a fresh
 //! anchor there, and is applied while the budget affords that: every bound
@@ -31,6 +34,10 @@ use crate::model::{Arrival, Model, NO_BOUND};
 /// the plan's in the last bits (generated against interpreted models).
 pub const ENTRY_MARGIN: f64 = 1e-9;
 
+/// The most hops an approach may have ([`Arrival::hops`]): the follower's
+/// scan of an approach's references is bounded by it, so a step's work is.
+pub const MAX_HOPS: usize = 256;
+
 /// What the follower applied instead of the solver's plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Follow {
@@ -39,7 +46,8 @@ pub enum Follow {
     Shifted,
     /// The launch plan of the island's edge, from inside its launch set.
     Launch,
-    /// The island's local law, which contracts toward the launch set.
+    /// The island's local law, which contracts toward the launch set, or
+    /// (on an approach) that law about the approach's current reference.
     Steer,
 }
 
@@ -50,15 +58,24 @@ pub(super) enum Witness {
     /// bound, or for the state to be in one.
     #[default]
     None,
-    /// The state is in `C_set`, `s` consecutive law steps after it was
-    /// anywhere in it; `steering`: the stage costs track `C_set`'s center.
+    /// The state is in `C_set`, `s` consecutive steering steps after it
+    /// was anywhere in it; `steering`: the stage costs track `C_set`'s
+    /// launch point; `hop`: the approach's reference (`0`: the center).
     Anchor {
         set: usize,
         s: usize,
         steering: bool,
+        hop: usize,
     },
     /// The plan enters `C_set` (`h ≥ ENTRY_MARGIN`) at stage `entry`.
     Transit { set: usize, entry: usize },
+}
+
+/// A launch point and its equilibrium input, from the follower's tables.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Point<'a> {
+    pub(super) state: &'a [f64],
+    pub(super) input: &'a [f64],
 }
 
 /// The follower's memory between steps.
@@ -87,6 +104,10 @@ impl<'w, M: Model> Step<'w, '_, M> {
             && a.launch.len() == s
             && a.inputs.len() == s * d.horizon * d.nu
             && a.states.len() == s * (d.horizon + 1) * d.nx
+            && a.hops.len() == s
+            && a.hops.iter().all(|&h| h <= MAX_HOPS)
+            && a.radius.len() == s
+            && a.point_inputs.len() == s * d.nu
             && r.next.len() == s
             && r.goal < s;
         fits.then_some(a)
@@ -116,6 +137,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                 set,
                 s: 0,
                 steering: false,
+                hop: 0,
             },
             Witness::Transit { entry: 0, .. } => Witness::None,
             Witness::Anchor { set, .. } if !(self.model.h(set, x) >= 0.0) => Witness::None,
@@ -143,6 +165,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                         set: j,
                         s: 0,
                         steering: false,
+                        hop: 0,
                     };
                 }
             }
@@ -153,9 +176,10 @@ impl<'w, M: Model> Step<'w, '_, M> {
 
     /// The island the stage costs track instead of the route's next one:
     /// an anchor's own, once the follower had to steer, until the state is
-    /// inside the launch set.
+    /// inside the launch set; with the point they track, when it is not
+    /// the island's center: its launch point and that point's input.
     #[inline(always)]
-    pub(super) fn follow_waypoint(&self, x: &[f64]) -> Option<usize> {
+    pub(super) fn follow_waypoint(&self, x: &[f64]) -> Option<(usize, Option<Point<'w>>)> {
         let Witness::Anchor {
             set,
             steering: true,
@@ -164,9 +188,98 @@ impl<'w, M: Model> Step<'w, '_, M> {
         else {
             return None;
         };
-        let a = self.model.routes()?.arrival?;
+        let model: &'w M = self.model;
+        let a = model.routes()?.arrival?;
         let eps = a.launch.get(set).copied().unwrap_or(0.0);
-        (self.level_of(set, x) > eps).then_some(set)
+        (self.launch_level(&a, set, x) > eps).then(|| (set, self.launch_point(&a, set)))
+    }
+
+    /// Island `j`'s launch point and its input, when it has an approach
+    /// (`H_j > 0`); `None` when the launch point is the center.
+    #[inline(always)]
+    fn launch_point(&self, a: &Arrival<'w>, j: usize) -> Option<Point<'w>> {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        if a.hops.get(j).copied().unwrap_or(0) == 0 {
+            return None;
+        }
+        let start = j * (n + 1) * nx;
+        Some(Point {
+            state: a.states.get(start..start + nx)?,
+            input: a.point_inputs.get(j * nu..(j + 1) * nu)?,
+        })
+    }
+
+    /// `V_j(x − e_j)`, the level the launch set bounds: `1 − h_j(x)` when
+    /// the launch point is the center, else `P_j`'s form about `e_j`.
+    #[inline(always)]
+    fn launch_level(&self, a: &Arrival<'w>, j: usize, x: &[f64]) -> f64 {
+        match self.launch_point(a, j) {
+            None => self.level_of(j, x),
+            Some(e) => self.form(j, x, e.state, 1.0),
+        }
+    }
+
+    /// `(x − r)ᵀ P_j (x − r)` with `r = c + θ (e − c)`, `c = x̄_j`, `e` the
+    /// launch point (`θ` = 1: `r = e`; the reference of hop `i` is at
+    /// `θ = i / H_j`). Computed without storing `x − r`; NaN when the
+    /// tables are short.
+    #[inline(always)]
+    fn form(&self, j: usize, x: &[f64], e: &[f64], theta: f64) -> f64 {
+        let set = self.model.terminal(j);
+        let nx = self.model.dims().nx;
+        let off = |i: usize| -> f64 {
+            match (x.get(i), set.center.get(i), e.get(i)) {
+                (Some(x), Some(c), Some(e)) => x - (c + theta * (e - c)),
+                _ => f64::NAN,
+            }
+        };
+        let mut v = 0.0;
+        for a in 0..nx {
+            let da = off(a);
+            let mut row = 0.0;
+            for b in 0..nx {
+                row += set.p.get(a * nx + b).copied().unwrap_or(f64::NAN) * off(b);
+            }
+            v += da * row;
+        }
+        v
+    }
+
+    /// The approach's hop for this steering step of an anchor in `C_j`
+    /// after `s` steps at hop `hop`: at the anchor's first step the last
+    /// reference within `r_j` of the state (any law about it keeps the
+    /// state in `C_j`), else `hop`; then on while the state is within
+    /// `r_j / 2` of the reference, each hop being at most `r_j / 2` long.
+    /// `0` without an approach: `C_j`'s own law.
+    #[inline(always)]
+    fn hop(&self, a: &Arrival<'w>, j: usize, s: usize, hop: usize, x: &[f64]) -> usize {
+        let (Some(e), Some(&h), Some(&r)) =
+            (self.launch_point(a, j), a.hops.get(j), a.radius.get(j))
+        else {
+            return 0;
+        };
+        // `arrival` refused tables with more than `MAX_HOPS`; the loops are
+        // bounded by the constant all the same.
+        let h = h.min(MAX_HOPS);
+        let at = |i: usize| self.form(j, x, e.state, i as f64 / h as f64);
+        let mut i = hop.min(h);
+        if s == 0 {
+            i = 0;
+            for c in (1..=h).rev() {
+                if at(c) <= r * r {
+                    i = c;
+                    break;
+                }
+            }
+        }
+        for _ in 0..h {
+            if !(i < h && at(i) <= 0.25 * r * r) {
+                break;
+            }
+            i += 1;
+        }
+        i
     }
 
     /// The stage at which a verified plan's states (`best_x`) first enter
@@ -259,6 +372,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                     set,
                     s: 0,
                     steering,
+                    hop: 0,
                 },
             };
             return true;
@@ -303,14 +417,16 @@ impl<'w, M: Model> Step<'w, '_, M> {
                     action: Follow::Shifted,
                 }
             }
-            Witness::Anchor { set, s, .. } => {
+            Witness::Anchor { set, s, hop, .. } => {
                 let k = a.next.get(set).copied()?;
                 if k >= self.model.dims().n_sets {
                     self.st.follow = FollowState::default();
                     return None;
                 }
                 let eps = a.launch.get(set).copied().unwrap_or(0.0);
-                if self.level_of(set, x) <= eps && self.launch_plan(&a, set, x) && self.verify(x, k)
+                if self.launch_level(&a, set, x) <= eps
+                    && self.launch_plan(&a, set, x)
+                    && self.verify(x, k)
                 {
                     self.st.follow.witness = Witness::Transit {
                         set: k,
@@ -322,7 +438,11 @@ impl<'w, M: Model> Step<'w, '_, M> {
                         action: Follow::Launch,
                     }
                 } else {
-                    self.law_plan(set, x);
+                    let hop = self.hop(&a, set, s, hop, x);
+                    match self.launch_point(&a, set) {
+                        Some(e) if hop > 0 => self.reference_plan(&a, set, e, hop, x),
+                        _ => self.law_plan(set, x),
+                    }
                     if !self.verify(x, set) {
                         self.st.follow = FollowState::default();
                         return None;
@@ -331,6 +451,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                         set,
                         s: s + 1,
                         steering: true,
+                        hop,
                     };
                     self.st.since_solve = 0;
                     Status::Follower {
@@ -384,6 +505,37 @@ impl<'w, M: Model> Step<'w, '_, M> {
             self.model.step(xt, ut, &mut tail[..nx]);
         }
         true
+    }
+
+    /// `u` ← the local law of `C_j` about hop `i`'s reference, rolled out
+    /// from `x` for N steps: `u = ū_θ + K_j (x − r_θ)`, `θ = i / H_j`, with
+    /// `(r_θ, ū_θ)` interpolated between `(x̄_j, ū_j)` and the launch point.
+    #[inline(always)]
+    fn reference_plan(&mut self, a: &Arrival<'w>, j: usize, e: Point<'w>, i: usize, x: &[f64]) {
+        let d = self.model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let set = self.model.terminal(j);
+        let h = a.hops.get(j).copied().unwrap_or(1).max(1);
+        let theta = i.min(h) as f64 / h as f64;
+        self.ws.cand_x[..nx].copy_from_slice(&x[..nx]);
+        for t in 0..n {
+            let (head, tail) = self.ws.cand_x.split_at_mut((t + 1) * nx);
+            let xt = &head[t * nx..];
+            let ut = &mut self.ws.u[t * nu..(t + 1) * nu];
+            for (r, u) in ut.iter_mut().enumerate() {
+                let (ub, ue) = match (set.input.get(r), e.input.get(r)) {
+                    (Some(b), Some(e)) => (*b, *e),
+                    _ => (f64::NAN, f64::NAN),
+                };
+                let mut v = ub + theta * (ue - ub);
+                let row = set.k.get(r * nx..(r + 1) * nx).unwrap_or(&[]);
+                for (((k, x), c), p) in row.iter().zip(xt).zip(set.center).zip(e.state) {
+                    v += k * (x - (c + theta * (p - c)));
+                }
+                *u = v;
+            }
+            self.model.step(xt, ut, &mut tail[..nx]);
+        }
     }
 
     /// `u` ← the local law of `C_j` rolled out from `x` for N steps.

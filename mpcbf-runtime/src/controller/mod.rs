@@ -373,7 +373,7 @@ macro_rules! solve_stages {
 // The rooms come after the macro, which they use.
 mod fallback;
 mod follow;
-pub use follow::{ENTRY_MARGIN, Follow};
+pub use follow::{ENTRY_MARGIN, Follow, MAX_HOPS};
 mod lab;
 mod layout;
 mod scp;

@@ -160,17 +160,22 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         {
             self.st.waypoint = Some(next);
         }
-        if let Some(w) = self.follow_waypoint(self.ws.x_now) {
+        // The follower's steering tracks its island's launch point: the
+        // center, or the point its approach leads to.
+        let mut point = None;
+        if let Some((w, p)) = self.follow_waypoint(self.ws.x_now) {
             self.st.waypoint = Some(w);
+            point = p;
         }
         // Zipped, not `copy_from_slice`, which panics on a model whose
         // tables are shorter than its dimensions say.
-        let (x, u) = match self.st.waypoint {
-            None => {
+        let (x, u) = match (self.st.waypoint, point) {
+            (_, Some(p)) => (p.state, p.input),
+            (None, None) => {
                 let cost = self.model.cost();
                 (cost.goal, cost.goal_input)
             }
-            Some(w) => {
+            (Some(w), None) => {
                 let set = self.model.terminal(w);
                 (set.center, set.input)
             }
