@@ -325,3 +325,66 @@ fn the_filter_keeps_its_outcomes_with_neighbourhoods() {
     }
     assert!(compared >= 3, "{compared} filter scenarios");
 }
+
+/// The region-of-attraction map does not lose a start to the follower:
+/// on every spec with arrival bounds, the routed controller with the
+/// follower reaches the goal from at least as many safe grid starts as
+/// without it, in the same number of steps. A `g × g` grid over the map's
+/// plane (`MPCBF_ROA_GRID`, default 5; `mpcbf-gen roa` draws 21) and
+/// `MPCBF_ROA_STEPS` steps per run (default 150, the map's).
+#[test]
+fn the_follower_keeps_the_region_of_attraction() {
+    let g = std::env::var("MPCBF_ROA_GRID")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5);
+    let steps = std::env::var("MPCBF_ROA_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(150);
+    let mut bounded = 0;
+    for spec in specs() {
+        let c = mpcbf_codegen::compile_committed(&spec).unwrap();
+        let has_bounds = c
+            .graph
+            .arrival
+            .iter()
+            .enumerate()
+            .any(|(j, a)| j != c.graph.goal && a.bound.is_some());
+        if !has_bounds {
+            continue;
+        }
+        bounded += 1;
+        let bounds = mpcbf_sim::region::bounds(&c.problem, &c.certificate);
+        let points = mpcbf_sim::region::grid(&c.problem, &bounds, g);
+        let reached = |follow: bool| {
+            let opts = Options {
+                follow,
+                ..Options::default()
+            };
+            points
+                .iter()
+                .filter(|(_, safe)| *safe)
+                .filter(|(x, _)| {
+                    let start = mpcbf_sim::Start {
+                        label: "grid".into(),
+                        x0: x.clone(),
+                        mode: mpcbf_dsl::model::Mode::Controller,
+                        u_ref: None,
+                        steps,
+                    };
+                    let (r, _) = run(&c, Kind::Mpcbf, &start, &opts);
+                    r.violations == 0 && r.goal_reached_at.is_some()
+                })
+                .count()
+        };
+        let (on, off) = (reached(true), reached(false));
+        eprintln!(
+            "{}: {on} starts of {} reach the goal with the follower, {off} without",
+            c.problem.name,
+            points.len()
+        );
+        assert!(on >= off, "{}: {on} against {off}", c.problem.name);
+    }
+    assert!(bounded >= 4, "{bounded} specs with bounds");
+}
