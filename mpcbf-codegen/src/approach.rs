@@ -98,9 +98,9 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
     // Below √ε by a hair, so that r² ≤ ε holds after rounding too.
     let mut radius = (1.0 - dist - MIN_MARGIN).min(eps.sqrt() * (1.0 - 1e-9));
     for u in [&set.input, &e.input] {
-        for i in 0..nu {
+        for (i, ((u, lo), hi)) in u.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
             let reach = support(&gain.row(i).transpose());
-            for room in [u[i] - l.u_lower[i], l.u_upper[i] - u[i]] {
+            for room in [u - lo, hi - u] {
                 radius = radius.min(bounded_by(room, reach)?);
             }
         }

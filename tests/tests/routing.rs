@@ -388,3 +388,67 @@ fn the_follower_keeps_the_region_of_attraction() {
     }
     assert!(bounded >= 4, "{bounded} specs with bounds");
 }
+
+/// The filter's floor (docs/routing.md, "The filter") keeps every filter
+/// scenario's outcome against the filter without it: the same statuses
+/// step by step in kind (certified or not), no violation, and a total
+/// deviation `Σ ‖u − u_ref‖²` within 0.1 % (the floor stops at a plan
+/// within twice the duality-gap tolerance of the relaxation, so only the
+/// solver's accuracy may differ); and it is what makes many islands cheap:
+/// double_integrator_auto solves at most half the subproblems.
+#[test]
+fn the_filter_floor_keeps_outcomes_and_saves_solves() {
+    let mut compared = 0;
+    for spec in specs() {
+        let c = mpcbf_codegen::compile_committed(&spec).unwrap();
+        let p = &c.problem;
+        // Polynomial models have no floor: both runs would be one.
+        if c.model().dims().nonlinear {
+            continue;
+        }
+        for sc in p.scenarios.iter().filter(|s| s.reference_input.is_some()) {
+            let model = c.model();
+            let d = model.dims();
+            let u_ref = sc.reference_input.clone().unwrap();
+            let run = |floor: bool| {
+                let mut buf = vec![0.0; workspace_len(d)];
+                let mut ctl =
+                    Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+                ctl.disable_filter_floor(!floor);
+                let (mut x, mut u, mut next) = (sc.x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
+                let (mut dev, mut solves, mut certified, mut unsafe_states) =
+                    (0.0, 0, Vec::new(), 0);
+                for _ in 0..sc.steps {
+                    let st = ctl.filter(&x, &u_ref, &mut u);
+                    certified.push(st.is_certified());
+                    solves += ctl.last_work().subproblems;
+                    dev += u
+                        .iter()
+                        .zip(&u_ref)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f64>();
+                    model.step(&x, &u, &mut next);
+                    std::mem::swap(&mut x, &mut next);
+                    let mut g = vec![0.0; d.n_safe];
+                    model.safe_values(&x, &mut g);
+                    unsafe_states += usize::from(g.iter().any(|v| *v < 0.0));
+                }
+                (dev, solves, certified, unsafe_states)
+            };
+            let (on, off) = (run(true), run(false));
+            let case = format!("{} {}", p.name, sc.name);
+            eprintln!(
+                "{case}: deviation {:.3} with the floor ({} subproblems), {:.3} without ({})",
+                on.0, on.1, off.0, off.1
+            );
+            assert_eq!(on.3, 0, "{case}: unsafe states");
+            assert_eq!(on.2, off.2, "{case}: statuses");
+            assert!((on.0 - off.0).abs() <= 1e-3 * off.0, "{case}: deviation");
+            if p.name == "double_integrator_auto" {
+                assert!(2 * on.1 <= off.1, "{case}: {} against {}", on.1, off.1);
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 3, "{compared} filter scenarios");
+}

@@ -19,6 +19,8 @@ use crate::{ipm, stages};
 pub(super) struct LabState {
     /// Fault injection: every solve fails.
     pub(super) fail_solver: bool,
+    /// The filter solves every set it would without its floor.
+    pub(super) no_floor: bool,
     /// The island [`Controller::route_probe`] tracks (`None` outside it).
     pub(super) probe: Option<usize>,
     /// Interior-point iterations of the last `solve_subproblem`.
@@ -45,6 +47,11 @@ impl LabState {
     pub(super) fn probe(&self) -> Option<usize> {
         None
     }
+    /// The filter's floor is always on.
+    #[inline(always)]
+    pub(super) fn no_floor(&self) -> bool {
+        false
+    }
 }
 
 #[cfg(feature = "lab")]
@@ -59,6 +66,11 @@ impl LabState {
     pub(super) fn probe(&self) -> Option<usize> {
         self.probe
     }
+    /// Whether the filter's floor is off ([`Controller::disable_filter_floor`]).
+    #[inline(always)]
+    pub(super) fn no_floor(&self) -> bool {
+        self.no_floor
+    }
 }
 
 #[cfg(feature = "lab")]
@@ -67,6 +79,12 @@ impl<'w, M: Model> Controller<'w, M> {
     /// tests and fault-injection runs.
     pub fn inject_solver_failure(&mut self, on: bool) {
         self.st.lab.fail_solver = on;
+    }
+
+    /// Turns the safety filter's floor off (docs/routing.md, "The filter"),
+    /// so that a test can hold the filter with it to the one without.
+    pub fn disable_filter_floor(&mut self, off: bool) {
+        self.st.lab.no_floor = off;
     }
 
     /// Fault injection: overwrites the stored plan (its inputs and predicted

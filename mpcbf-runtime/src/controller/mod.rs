@@ -527,7 +527,18 @@ fn area(buf: &[f64], range: core::ops::Range<usize>) -> &[f64] {
     buf.get(range).unwrap_or(&[])
 }
 
+/// Sets a filter step solves before its floor (`Step::filter_floor`).
+const FLOOR_AFTER: usize = 1;
+
 impl<'w, 's, M: Model> Step<'w, 's, M> {
+    /// Whether a plan of cost `obj` is at the filter's floor `f`, to twice
+    /// the duality-gap tolerance of either solve: no other set's first
+    /// round can do better by more than the solver's accuracy.
+    #[inline(always)]
+    fn at_floor(&self, obj: f64, f: f64) -> bool {
+        obj <= f + 2.0 * self.settings.solver.gap_tol * (1.0 + f.abs())
+    }
+
     #[inline(always)]
     fn run(&mut self, x: &[f64], u_ref: Option<&[f64]>, u_out: &mut [f64]) -> Status {
         let d = self.model.dims();
@@ -562,11 +573,22 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         // On a route, the sets on the way are tried first and the others
         // only if none of those verifies (`Settings::route`).
         let routed = self.routed(mode);
+        // The filter's floor (`Step::filter_floor`), solved once a set has
+        // a plan and another is due, for linear dynamics: on the polynomial
+        // specs' filter scenarios it was rarely reached and cost more solves
+        // than it saved (Van der Pol's `free_cycle`: 861 against 771).
+        let mut floor: Option<Option<f64>> = None;
+        let mut solved = 0;
+        let mut at_floor = false;
         for pass in 0..2 {
-            if self.st.lab.fail_solver() || (pass == 1 && (found.is_some() || !routed)) {
+            if self.st.lab.fail_solver() || at_floor || (pass == 1 && (found.is_some() || !routed))
+            {
                 break;
             }
             for rank in 0..d.n_sets {
+                if at_floor {
+                    break;
+                }
                 let j = self.set_by_rank(rank);
                 if routed && self.on_route(mode, j) != (pass == 0) {
                     continue;
@@ -588,8 +610,22 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 {
                     continue;
                 }
+                if mode == Mode::Filter
+                    && !d.nonlinear
+                    && !self.st.lab.no_floor()
+                    && floor.is_none()
+                    && solved >= FLOOR_AFTER
+                    && let Some((_, best)) = found
+                {
+                    let f = self.filter_floor(&mut iterations);
+                    floor = Some(f);
+                    if f.is_some_and(|f| self.at_floor(best, f)) {
+                        break;
+                    }
+                }
                 let (candidate, its) = self.solve_set(j, x);
                 iterations += its;
+                solved += 1;
                 if candidate.is_none() {
                     self.learn_separation(j);
                 }
@@ -598,6 +634,11 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                         None => true,
                         Some(best) => self.beats(mode, (j, obj), best),
                     };
+                    if let Some(Some(f)) = floor
+                        && self.at_floor(obj, f)
+                    {
+                        at_floor = true;
+                    }
                     if better {
                         found = Some((j, obj));
                         self.ws.best.copy_from_slice(self.ws.cand);

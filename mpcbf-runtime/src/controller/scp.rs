@@ -109,6 +109,21 @@ impl<M: Model> Step<'_, '_, M> {
         self.best_effort(x, u_out)
     }
 
+    /// The filter's floor: the subproblem without a terminal set, first
+    /// round, a relaxation of every set's first round (the same objective
+    /// and linearization, one constraint fewer). A set whose plan costs no
+    /// more, to the solver's accuracy, cannot be beaten by another set's
+    /// first round. `None` when it did not converge.
+    #[inline(always)]
+    pub(super) fn filter_floor(&mut self, iterations: &mut usize) -> Option<f64> {
+        self.ws.u.copy_from_slice(self.ws.warm);
+        self.predict_into_ref();
+        self.linearize();
+        let out = solve_stages!(self, NO_SET, 0.0);
+        *iterations += out.iterations;
+        (out.converged() && out.objective.is_finite()).then_some(out.objective)
+    }
+
     /// The tangent halfspaces of the linearized safe-set constraints at the
     /// reference: `−g(r) − ∇g(r)ᵀ(x − r) + margin ≤ 0` as `aᵀx + b ≤ 0`.
     #[inline(always)]
