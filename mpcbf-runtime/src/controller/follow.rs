@@ -230,6 +230,10 @@ impl<'w, M: Model> Step<'w, '_, M> {
         let nx = self.model.dims().nx;
         let off = |i: usize| -> f64 {
             match (x.get(i), set.center.get(i), e.get(i)) {
+                // At θ = 1 the launch point itself, not `c + (e − c)`,
+                // which may differ in the last bit from the point the
+                // launch set was proven about.
+                (Some(x), Some(_), Some(e)) if theta == 1.0 => x - e,
                 (Some(x), Some(c), Some(e)) => x - (c + theta * (e - c)),
                 _ => f64::NAN,
             }
