@@ -31,7 +31,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::certificate::MIN_MARGIN;
 use crate::graph::{Approach, LaunchPoint, exit_fraction};
-use crate::launch::{MAX_LAW_STEPS, law_steps};
+use crate::launch::{MAX_LAW_STEPS, law_steps, linear_steps};
 use crate::lower::Lowered;
 
 /// Where a launch point may sit on the way from `x̄_j` to the exit point,
@@ -114,7 +114,9 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
     if !(radius >= MIN_RADIUS) {
         return None;
     }
-    let wait = halving_steps(l, j)?;
+    // T: c_T ≤ 1/4, with c_t ≤ 1 on the way (the error never leaves its
+    // ball while it halves).
+    let wait = linear_steps(l, j, 0.25, true)?;
     let settle = law_steps(l, j, 0.25 * radius * radius)?;
     // Hops of at most r/2 each: ‖e − x̄_j‖ / H ≤ r/2.
     let hops = ((2.0 * dist / radius) * (1.0 + 1e-9)).ceil().max(1.0);
@@ -141,28 +143,4 @@ fn bounded_by(room: f64, reach: f64) -> Option<f64> {
     } else {
         (room >= 0.0).then_some(f64::INFINITY)
     }
-}
-
-/// `T`: the first `t` with `c_t ≤ 1/4 (1 − 10⁻⁶)`, if every `c_s` before
-/// it is at most 1 (so the error never leaves its ball while it halves).
-fn halving_steps(l: &Lowered, j: usize) -> Option<usize> {
-    let set = &l.sets[j];
-    let (nx, nu) = (l.dims.nx, l.dims.nu);
-    let p = DMatrix::from_row_slice(nx, nx, &set.p);
-    let phi = DMatrix::from_row_slice(nx, nx, &l.a_d)
-        + DMatrix::from_row_slice(nx, nu, &l.b_d) * DMatrix::from_row_slice(nu, nx, &set.k);
-    let lt = p.cholesky()?.l().transpose();
-    let q = &lt * phi * lt.clone().try_inverse()?;
-    let mut m: DMatrix<f64> = DMatrix::identity(nx, nx);
-    for t in 0..=MAX_LAW_STEPS {
-        let c = m.singular_values().max().powi(2);
-        if c <= 0.25 * (1.0 - 1e-6) {
-            return Some(t);
-        }
-        if !(c <= 1.0) {
-            return None;
-        }
-        m = &q * m;
-    }
-    None
 }

@@ -462,6 +462,14 @@ pub fn law_steps(l: &Lowered, j: usize, eps: f64) -> Option<usize> {
     if l.map.is_some() || set.law.is_some() {
         return set.facts.contraction.as_ref()?.steps_within(eps);
     }
+    linear_steps(l, j, eps, false)
+}
+
+/// `S_j(ε)` for a linear law on linear dynamics (see [`law_steps`]): the
+/// first `t` with `c_t ≤ ε (1 − 10⁻⁶)`; with `bounded`, `None` if some
+/// `c_s` before it exceeds 1 (the error leaves its ball on the way).
+pub fn linear_steps(l: &Lowered, j: usize, eps: f64, bounded: bool) -> Option<usize> {
+    let set = &l.sets[j];
     let (nx, nu) = (l.dims.nx, l.dims.nu);
     let p = DMatrix::from_row_slice(nx, nx, &set.p);
     let phi = DMatrix::from_row_slice(nx, nx, &l.a_d)
@@ -476,6 +484,9 @@ pub fn law_steps(l: &Lowered, j: usize, eps: f64) -> Option<usize> {
         let c = m.singular_values().max().powi(2);
         if c <= eps * (1.0 - 1e-6) {
             return Some(t);
+        }
+        if bounded && !(c <= 1.0) {
+            return None;
         }
         // Lᵀ Φ^{t+1} L⁻ᵀ = (Lᵀ Φ L⁻ᵀ)(Lᵀ Φᵗ L⁻ᵀ).
         m = &q * m;

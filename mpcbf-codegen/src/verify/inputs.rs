@@ -29,38 +29,20 @@ pub(super) fn terminal_inputs(
     x: &DMatrix<f64>,
     failures: &mut Vec<Failure>,
 ) -> (Vec<f64>, Vec<f64>) {
-    let fail = failure_of(set);
-    let ubar = DVector::from_column_slice(&set.input);
     let last = t.horizon() - 1;
-    let mut terminal_inputs = Vec::with_capacity(problem.m());
-    for (i, b) in problem.input_bounds.iter().enumerate() {
-        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - t.inputs[last][i];
-        let row = set.k.row(i).transpose();
-        let spread = (row.transpose() * x * &row)[(0, 0)].max(0.0).sqrt();
-        let margin = room - spread - tube::support(&row, &t.terminal);
-        let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
-        if !(margin > MIN_MARGIN || exact) {
-            failures.push(fail(Condition::InputTube(b.input.clone()), Some(margin)));
-        }
-        terminal_inputs.push(margin);
-    }
-    let mut terminal_rows = Vec::with_capacity(problem.input_rows.len());
-    for (ri, row) in problem.input_rows.iter().enumerate() {
-        let a = DVector::from_column_slice(&row.coeffs);
-        let room = row.upper - a.dot(&ubar) - t.rows[last][ri];
-        let ak = set.k.transpose() * &a;
-        let spread = (ak.transpose() * x * &ak)[(0, 0)].max(0.0).sqrt();
-        let margin = room - spread - tube::support(&ak, &t.terminal);
-        let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
-        if !(margin > MIN_MARGIN || exact) {
-            failures.push(fail(
-                Condition::InputRowTube(row.source.clone()),
-                Some(margin),
-            ));
-        }
-        terminal_rows.push(margin);
-    }
-    (terminal_inputs, terminal_rows)
+    let widen = Widen {
+        input: &|i, row| (t.inputs[last][i], tube::support(row, &t.terminal)),
+        row: &|r, ak| (t.rows[last][r], tube::support(ak, &t.terminal)),
+    };
+    margins(
+        problem,
+        set,
+        x,
+        &widen,
+        failures,
+        |b, _| Condition::InputTube(b),
+        Condition::InputRowTube,
+    )
 }
 
 /// The closed-form input check of a linear law `ū + Kδ`: over the
@@ -72,39 +54,84 @@ pub(super) fn linear_inputs(
     x: &DMatrix<f64>,
     failures: &mut Vec<Failure>,
 ) -> (Vec<f64>, Vec<f64>) {
+    let widen = Widen {
+        input: &|_, _| (0.0, 0.0),
+        row: &|_, _| (0.0, 0.0),
+    };
+    // An equilibrium on its bound leaves no room: the feedback on that
+    // input must be exactly zero, and then the bound holds exactly.
+    let input = |b, room: f64| {
+        if room == 0.0 {
+            Condition::InputOnBound(b)
+        } else {
+            Condition::InputBound(b)
+        }
+    };
+    margins(
+        problem,
+        set,
+        x,
+        &widen,
+        failures,
+        input,
+        Condition::InputRow,
+    )
+}
+
+/// What a check takes off each bound beyond the ellipsoid's spread: per
+/// input `i` (with `Kᵢᵀ`) and per row `r` (with `Kᵀa_r`), the tightening
+/// taken off the room and the extra support subtracted from the margin.
+struct Widen<'a> {
+    input: Tightening<'a>,
+    row: Tightening<'a>,
+}
+
+/// `(index, direction) ↦ (tightening, extra support)`.
+type Tightening<'a> = &'a dyn Fn(usize, &DVector<f64>) -> (f64, f64);
+
+/// The margins of `ū + Kδ` over `δᵀX⁻¹δ ≤ 1` against every input bound
+/// and row, each `room − tightening − sqrt(cᵀXc) − extra`, with `c` the
+/// bound's direction through `K`. A margin fails below `MIN_MARGIN`,
+/// unless the room is exactly 0 and the law does not move that input
+/// (then the bound holds exactly); the failure's condition comes from
+/// `input` (with the room) or `row`.
+fn margins(
+    problem: &Problem,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+    widen: &Widen<'_>,
+    failures: &mut Vec<Failure>,
+    input: impl Fn(String, f64) -> Condition,
+    row: impl Fn(String) -> Condition,
+) -> (Vec<f64>, Vec<f64>) {
     let fail = failure_of(set);
     let ubar = DVector::from_column_slice(&set.input);
     let mut inputs = Vec::with_capacity(problem.m());
     for (i, b) in problem.input_bounds.iter().enumerate() {
-        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower);
-        let row = set.k.row(i);
-        let spread = (row * x * row.transpose())[(0, 0)].max(0.0).sqrt();
-        let margin = room - spread;
-        // An equilibrium on its bound leaves no room: the feedback on that
-        // input must be exactly zero, and then the bound holds exactly.
-        let exact = room == 0.0 && row.iter().all(|v| *v == 0.0);
+        let k = set.k.row(i).transpose();
+        let (tight, extra) = (widen.input)(i, &k);
+        let room = (b.upper - set.input[i]).min(set.input[i] - b.lower) - tight;
+        let spread = (k.transpose() * x * &k)[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread - extra;
+        let exact = room == 0.0 && k.iter().all(|v| *v == 0.0);
         if !(margin > MIN_MARGIN || exact) {
-            let what = if room == 0.0 {
-                Condition::InputOnBound(b.input.clone())
-            } else {
-                Condition::InputBound(b.input.clone())
-            };
-            failures.push(fail(what, Some(margin)));
+            failures.push(fail(input(b.input.clone(), room), Some(margin)));
         }
         inputs.push(margin);
     }
-    let mut input_rows = Vec::with_capacity(problem.input_rows.len());
-    for row in &problem.input_rows {
-        let a = DVector::from_column_slice(&row.coeffs);
-        let room = row.upper - a.dot(&ubar);
-        let ak = a.transpose() * &set.k;
-        let spread = (&ak * x * ak.transpose())[(0, 0)].max(0.0).sqrt();
-        let margin = room - spread;
+    let mut rows = Vec::with_capacity(problem.input_rows.len());
+    for (r, ir) in problem.input_rows.iter().enumerate() {
+        let a = DVector::from_column_slice(&ir.coeffs);
+        let ak = set.k.transpose() * &a;
+        let (tight, extra) = (widen.row)(r, &ak);
+        let room = ir.upper - a.dot(&ubar) - tight;
+        let spread = (ak.transpose() * x * &ak)[(0, 0)].max(0.0).sqrt();
+        let margin = room - spread - extra;
         let exact = room == 0.0 && ak.iter().all(|v| *v == 0.0);
         if !(margin > MIN_MARGIN || exact) {
-            failures.push(fail(Condition::InputRow(row.source.clone()), Some(margin)));
+            failures.push(fail(row(ir.source.clone()), Some(margin)));
         }
-        input_rows.push(margin);
+        rows.push(margin);
     }
-    (inputs, input_rows)
+    (inputs, rows)
 }
