@@ -123,11 +123,28 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
     if !(hops <= MAX_HOPS as f64) {
         return None;
     }
+    let hops = hops as usize;
+    // The references `r_i = x̄_j + (i/H)(e − x̄_j)` with their inputs, all
+    // of radius r, and `e` itself last.
+    let mut refs = Vec::with_capacity(hops * (nx + nu + 1));
+    for i in 1..=hops {
+        let theta = i as f64 / hops as f64;
+        if i == hops {
+            refs.extend(&e.point);
+            refs.extend(&e.input);
+        } else {
+            refs.extend((0..nx).map(|q| set.center[q] + theta * (e.point[q] - set.center[q])));
+            refs.extend((0..nu).map(|q| set.input[q] + theta * (e.input[q] - set.input[q])));
+        }
+        refs.push(radius);
+    }
     let a = Approach {
         radius,
-        hops: hops as usize,
+        hops,
         settle,
         wait,
+        travel: hops.saturating_sub(1).saturating_mul(wait),
+        refs,
     };
     (a.steps() <= MAX_LAW_STEPS).then_some(a)
 }
@@ -136,7 +153,7 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
 /// `reach`: `(room − MIN_MARGIN) / reach`; unlimited for a row the law does
 /// not move, if the reference's input itself is admissible (an island
 /// whose equilibrium input lies on a bound has such a law).
-fn bounded_by(room: f64, reach: f64) -> Option<f64> {
+pub(crate) fn bounded_by(room: f64, reach: f64) -> Option<f64> {
     if reach > 0.0 {
         let r = (room - MIN_MARGIN) / reach;
         (r >= 0.0).then_some(r)

@@ -91,24 +91,33 @@ pub struct LaunchPoint {
 }
 
 /// The proven approach from anywhere in `C_j` to a launch set around `e`
-/// ([`crate::approach`]).
+/// ([`crate::approach`], [`crate::approach_poly`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Approach {
-    /// `r`: the error radius the hops keep, in `P_j`'s norm.
+    /// `r_0`: the error radius about the center, in `P_j`'s norm; for
+    /// linear dynamics every reference's.
     pub radius: f64,
     /// `H`: the hops from `x̄_j` to `e`.
     pub hops: usize,
-    /// `S`: `C_j`'s law steps from anywhere in `C_j` to `‖x − x̄_j‖ ≤ r/2`.
+    /// `S`: `C_j`'s law steps from anywhere in `C_j` to `‖x − x̄_j‖ ≤ r_0/2`.
     pub settle: usize,
-    /// `T`: the law steps that halve the error after a hop.
+    /// `T`: the most law steps that halve the error after a hop.
     pub wait: usize,
+    /// `Σ T_i` over the hops but the last: the steps from the first hop to
+    /// the last (`(H − 1) T` for linear dynamics).
+    pub travel: usize,
+    /// The references `r_1 … r_H` (`r_H = e`), each its state, its
+    /// equilibrium input and its radius `ρ_i`: for linear dynamics the
+    /// segment's points `x̄_j + (i/H)(e − x̄_j)`, all of radius `r_0`; for
+    /// polynomial dynamics equilibria on a curve ([`crate::approach_poly`]).
+    #[serde(skip)]
+    pub refs: Vec<f64>,
 }
 
 impl Approach {
-    /// Steps from anywhere in `C_j` into the launch set: `S + (H − 1) T`.
+    /// Steps from anywhere in `C_j` into the launch set: `S + Σ T_i`.
     pub fn steps(&self) -> usize {
-        self.settle
-            .saturating_add(self.hops.saturating_sub(1).saturating_mul(self.wait))
+        self.settle.saturating_add(self.travel)
     }
 }
 

@@ -46,14 +46,14 @@ use crate::lower::{Lowered, Table};
 pub const MIN_LEVEL: f64 = 1e-9;
 
 /// One stage's error map, expanded at the plan.
-struct Stage {
+pub(crate) struct Stage {
     /// `J_t`, n×n.
-    jac: DMatrix<f64>,
+    pub(crate) jac: DMatrix<f64>,
     /// Per state: `|c_α|` and `α` of every term of degree ≥ 2.
-    higher: Vec<Vec<(f64, Vec<u32>)>>,
+    pub(crate) higher: Vec<Vec<(f64, Vec<u32>)>>,
     /// Per state: `|c_0|`, how far the expansion's constant is from
     /// `x̄_{t+1}` (rounding).
-    constant: Vec<f64>,
+    pub(crate) constant: Vec<f64>,
 }
 
 /// The largest level `ε ≤ 1` of edge `j → k`'s launch set, or `None` when
@@ -108,7 +108,7 @@ pub fn level(l: &Lowered, j: usize, k: usize, plan: &EdgePlan) -> Option<f64> {
 }
 
 /// Stage `t`'s error map `e ↦ F(x̄_t + e, ū_t + K e) − x̄_{t+1}`.
-fn stage(l: &Lowered, gain: &DMatrix<f64>, plan: &EdgePlan, t: usize) -> Stage {
+pub(crate) fn stage(l: &Lowered, gain: &DMatrix<f64>, plan: &EdgePlan, t: usize) -> Stage {
     let d = l.dims;
     let (nx, nu) = (d.nx, d.nu);
     let x = &plan.states[t * nx..(t + 1) * nx];
@@ -521,6 +521,11 @@ pub struct Tables {
     pub radius: Vec<f64>,
     /// The launch points' equilibrium inputs, `m` per set.
     pub point_inputs: Vec<f64>,
+    /// The approaches' references, state, input and radius per row
+    /// ([`crate::graph::Approach::refs`]).
+    pub refs: Vec<f64>,
+    /// Per set and one more: its first row in `refs`.
+    pub ref_start: Vec<usize>,
 }
 
 impl Tables {
@@ -543,6 +548,8 @@ impl Tables {
             hops: Vec::new(),
             radius: Vec::new(),
             point_inputs: Vec::new(),
+            refs: Vec::new(),
+            ref_start: vec![0],
         };
         for (j, a) in graph.arrival.iter().enumerate() {
             t.bound.push(a.bound.unwrap_or(mpcbf_runtime::NO_BOUND));
@@ -565,6 +572,10 @@ impl Tables {
             let approach = plan.and_then(|p| p.approach.as_ref());
             t.hops.push(approach.map_or(0, |a| a.hops));
             t.radius.push(approach.map_or(0.0, |a| a.radius));
+            if let Some(a) = approach {
+                t.refs.extend(&a.refs);
+            }
+            t.ref_start.push(t.refs.len() / (d.nx + d.nu + 1));
             match plan {
                 Some(p) => {
                     t.inputs.extend(&p.inputs);
@@ -594,6 +605,8 @@ impl Tables {
             hops: &self.hops,
             radius: &self.radius,
             point_inputs: &self.point_inputs,
+            refs: &self.refs,
+            ref_start: &self.ref_start,
         }
     }
 }

@@ -30,6 +30,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod approach;
+pub mod approach_poly;
 pub mod builder;
 pub mod certificate;
 pub mod closed_loop;

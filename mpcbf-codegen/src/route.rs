@@ -14,6 +14,7 @@
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 
 use crate::approach::{approach, launch_points};
+use crate::approach_poly;
 use crate::graph::{Edge, EdgeKind, EdgePlan, Graph, LaunchPoint, exit_point, goal_island, routes};
 use crate::interp::Interpreted;
 use crate::launch::{arrival, intersect, law_steps, level};
@@ -99,6 +100,7 @@ fn launch_plans(l: &Lowered, graph: &mut Graph) -> Vec<((usize, usize), EdgePlan
                     point: l.sets[e.from].center.clone(),
                     input: l.sets[e.from].input.clone(),
                 }],
+                EdgeKind::Exit if l.map.is_some() => approach_poly::launch_points(l, e.from, e.to),
                 EdgeKind::Exit => launch_points(l, e.from, e.to),
             };
             ((e.from, e.to), points)
@@ -158,7 +160,11 @@ fn launch_plans(l: &Lowered, graph: &mut Graph) -> Vec<((usize, usize), EdgePlan
                 let steps = if e.point == l.sets[j].center {
                     Some(law_steps(l, j, eps).unwrap_or(usize::MAX))
                 } else {
-                    plan.approach = approach(l, j, e, eps);
+                    plan.approach = if l.map.is_some() {
+                        approach_poly::approach(l, j, e, eps)
+                    } else {
+                        approach(l, j, e, eps)
+                    };
                     plan.approach.as_ref().map(|a| a.steps())
                 };
                 if let Some(steps) = steps

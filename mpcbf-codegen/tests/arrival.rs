@@ -14,19 +14,40 @@ use mpcbf_codegen::Compiled;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use nalgebra::{DMatrix, DVector};
 
-/// The committed specs whose islands have arrival bounds: launch points at
-/// the centers (the first two) and on the way to exit points (the others,
-/// whose plans from a center reach no other island within N steps).
-const SPECS: [&str; 4] = [
+/// The specs whose islands have arrival bounds: launch points at the
+/// centers (the first two) and on the way to exit points (the others,
+/// whose plans from a center reach no other island within N steps). The
+/// committed ones, and the arrival issue's unstable polynomial plant
+/// (`tests/fixtures/unstable_poly.mpcbf`, synthesized here); its and Van
+/// der Pol's approaches follow a curved equilibrium manifold.
+const SPECS: [&str; 6] = [
     "maze",
     "double_integrator_auto",
     "double_integrator",
     "quadrotor",
+    "van_der_pol",
+    UNSTABLE,
 ];
 
+/// The fixture among [`SPECS`].
+const UNSTABLE: &str = "fixtures/unstable_poly";
+
 fn compiled(spec: &str) -> Compiled {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if spec == UNSTABLE {
+        let path = root.join("tests").join(format!("{spec}.mpcbf"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let p = mpcbf_dsl::compile(&text, "unstable_poly.mpcbf").unwrap();
+        return mpcbf_codegen::compile(p, None, &Default::default()).unwrap();
+    }
+    let root = root.join("..");
     mpcbf_codegen::compile_committed(&root.join(format!("specs/{spec}.mpcbf"))).unwrap()
+}
+
+/// Starts per spec: the fixture's closed loop crosses 24 islands in some
+/// 20 000 steps, so it gets a quarter of the others' (at least one).
+fn starts_of(spec: &str, n: usize) -> usize {
+    if spec == UNSTABLE { n.div_ceil(4) } else { n }
 }
 
 fn size(var: &str, default: usize) -> usize {
@@ -153,16 +174,20 @@ fn form(p: &[f64], x: &[f64], y: &[f64]) -> f64 {
 }
 
 /// What `approach` proves, from sampled states: about every hop's
-/// reference `r_i`, the law `u = ū_i + K (x − r_i)` keeps the inputs in
-/// their box and the state in `C_j` (so safe) from anywhere within `r` of
-/// `r_i`, and brings it within `r/2` in `T` steps; `C_j`'s own law brings
-/// any state of `C_j` within `r/2` of `x̄_j` in `S` steps; hops are at most
-/// `r/2` long. Tolerance: none; the claims are strict inequalities checked
-/// in floating point on the nominal model.
+/// reference `r_i` with radius `ρ_i`, the law `u = ū_i + K (x − r_i)`
+/// keeps the inputs in their box and the state in `C_j` (so safe) from
+/// anywhere within `ρ_i` of `r_i`, and brings it within `ρ_i/2` in `T`
+/// steps; `C_j`'s own law brings any state of `C_j` within `ρ_0/2` of
+/// `x̄_j` in `S` steps; from within `ρ_i/2` of `r_i` the state is within
+/// `ρ_{i+1}` of the next. On a segment (linear dynamics) every `ρ_i` is
+/// `r`; on a curve (polynomial) the references are tabulated equilibria.
+/// Tolerance: none; the claims are strict inequalities checked in floating
+/// point on the nominal model, but for the ball's `1e-9` relative.
 #[test]
 fn approaches_hold_for_sampled_states() {
     let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
     let mut approached = 0;
+    let mut curved = 0;
     for spec in SPECS {
         let c = compiled(spec);
         let model = c.model();
@@ -177,8 +202,24 @@ fn approaches_hold_for_sampled_states() {
             let set = &l.sets[j];
             let name = l.fixed_point(j);
             let e = &plan.states[..nx];
-            let (r, h) = (ap.radius, ap.hops);
-            let reference = |i: usize| {
+            let h = ap.hops;
+            let width = nx + nu + 1;
+            let tabulated = !ap.refs.is_empty();
+            if tabulated {
+                curved += 1;
+                assert_eq!(ap.refs.len(), h * width, "{spec} {name}");
+                let last = &ap.refs[(h - 1) * width..];
+                assert_eq!(&last[..nx], e, "{spec} {name}: r_H = e");
+            }
+            // (r_i, ū_i, ρ_i), i = 0 … H.
+            let reference = |i: usize| -> (Vec<f64>, Vec<f64>, f64) {
+                if i == 0 {
+                    return (set.center.clone(), set.input.clone(), ap.radius);
+                }
+                if tabulated {
+                    let row = &ap.refs[(i - 1) * width..i * width];
+                    return (row[..nx].to_vec(), row[nx..nx + nu].to_vec(), row[nx + nu]);
+                }
                 let th = i as f64 / h as f64;
                 let x: Vec<f64> = (0..nx)
                     .map(|q| set.center[q] + th * (e[q] - set.center[q]))
@@ -186,23 +227,41 @@ fn approaches_hold_for_sampled_states() {
                 let u: Vec<f64> = (0..nu)
                     .map(|q| set.input[q] + th * (plan.point_input[q] - set.input[q]))
                     .collect();
-                (x, u)
+                (x, u, ap.radius)
             };
             for i in 0..h {
-                let (a, _) = reference(i);
-                let (b, _) = reference(i + 1);
+                let (a, _, ra) = reference(i);
+                let (b, ub, rb) = reference(i + 1);
                 assert!(
-                    form(&set.p, &a, &b) <= 0.25 * r * r,
+                    form(&set.p, &a, &b).sqrt() + 0.5 * ra <= rb * (1.0 + 1e-12),
                     "{spec} {name}: hop {i}"
+                );
+                // Every reference is an equilibrium (to Newton's 1e-13).
+                let mut next = vec![0.0; nx];
+                model.step(&b, &ub, &mut next);
+                let off = next
+                    .iter()
+                    .zip(&b)
+                    .map(|(n, b)| (n - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    off <= 1e-12,
+                    "{spec} {name}: reference {} off by {off}",
+                    i + 1
                 );
             }
             // The launch set holds the last reference's ball.
-            assert!(r * r <= a.launch.unwrap(), "{spec} {name}: r² > ε");
-            let hops = [1, h / 2, h];
+            let (_, _, r_last) = reference(h);
+            assert!(
+                r_last * r_last <= a.launch.unwrap(),
+                "{spec} {name}: r² > ε"
+            );
+            let hops = [1, h / 2, h.saturating_sub(1).max(1)];
             for (n, &i) in hops.iter().cycle().take(samples).enumerate() {
-                let (rx, ru) = reference(i);
+                let (rx, ru, r) = reference(i);
                 let d = rng.in_ellipsoid(&set.p, r * r, n);
                 let mut x: Vec<f64> = rx.iter().zip(&d).map(|(c, d)| c + d).collect();
+                let mut halved = false;
                 for t in 0..ap.wait {
                     let u: Vec<f64> = (0..nu)
                         .map(|q| {
@@ -226,9 +285,10 @@ fn approaches_hold_for_sampled_states() {
                         "{spec} {name}: hop {i} step {t}: left C_j"
                     );
                     assert!(form(&set.p, &x, &rx) <= r * r * (1.0 + 1e-9));
+                    halved |= form(&set.p, &x, &rx) <= 0.25 * r * r;
                 }
                 assert!(
-                    form(&set.p, &x, &rx) <= 0.25 * r * r,
+                    halved,
                     "{spec} {name}: hop {i}: not halved in {} steps",
                     ap.wait
                 );
@@ -244,7 +304,7 @@ fn approaches_hold_for_sampled_states() {
                     x = next;
                 }
                 assert!(
-                    form(&set.p, &x, &set.center) <= 0.25 * r * r,
+                    form(&set.p, &x, &set.center) <= 0.25 * ap.radius * ap.radius,
                     "{spec} {name}: not settled in {} steps",
                     ap.settle
                 );
@@ -252,8 +312,10 @@ fn approaches_hold_for_sampled_states() {
         }
     }
     // Not vacuous: the double integrator's and the quadrotor's islands
-    // launch from points on the way out.
+    // launch from points on the way out, and most of the fixture's from
+    // points on its curve.
     assert!(approached >= 4, "{approached} approaches");
+    assert!(curved >= 20, "{curved} approaches along a curve");
 }
 
 /// A start sampled in an island with a bound: the island, the state and
@@ -321,14 +383,14 @@ fn drive<M: Model + Clone>(
 #[test]
 fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
     let n = size("MPCBF_ARRIVAL_STARTS", 12);
-    const CAP: usize = 5000;
+    const CAP: usize = 30_000;
     for spec in SPECS {
         let c = compiled(spec);
         let model = c.model();
         let mut buf = vec![0.0; workspace_len(model.dims())];
         let mut ctl = Controller::new(model, &mut buf, Settings::default()).unwrap();
         let mut longest = 0;
-        for (i, s) in starts(&c, n, 11).iter().enumerate() {
+        for (i, s) in starts(&c, starts_of(spec, n), 11).iter().enumerate() {
             ctl.reset();
             ctl.inject_solver_failure(true);
             let mut budget: Option<usize> = None;
@@ -361,6 +423,7 @@ fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
             };
             longest = longest.max(steps);
         }
+        let n = starts_of(spec, n);
         eprintln!("{spec}: {n} starts, the slowest in the goal's island after {longest} steps");
     }
 }
@@ -386,6 +449,7 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
         let mut plain = Controller::new(model, &mut buf2, unfollowed).unwrap();
         let (mut longest, mut overrides) = (0, 0);
         let (mut plain_longest, mut plain_missed) = (0, 0);
+        let n = starts_of(spec, n);
         for (i, s) in starts(&c, n, 13).iter().enumerate() {
             ctl.reset();
             let steps = drive(&mut ctl, &c, &s.x0, s.bound, |t, st, _| {

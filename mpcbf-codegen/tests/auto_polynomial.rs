@@ -55,12 +55,20 @@ fn residual(p: &Problem, x: &[f64], u: &[f64]) -> f64 {
 fn auto_points_lie_on_the_curved_manifold() {
     let p = compile(UNSTABLE);
     let auto: Vec<_> = p.fixed_points.iter().filter(|f| f.auto).collect();
-    // x1 on a grid 0.06 apart over [−0.4, 0.4], the one next to `origin`
-    // left out: 12 points.
-    assert_eq!(auto.len(), 12, "{:?}", p.fixed_points);
+    // The manifold's tangent at the origin is (1, 2) in (x1, x2): the grid
+    // runs over x2, 0.06 apart through `origin` (which leaves that point
+    // out), at least half a spacing inside [−0.5, 0.5]: k·0.06 for
+    // k = −7 … 7 but 0, 14 points.
+    assert_eq!(auto.len(), 14, "{:?}", p.fixed_points);
     assert!(p.auto_skipped.is_empty(), "{:?}", p.auto_skipped);
     for f in &auto {
         let (x1, x2) = (f.state[0], f.state[1]);
+        let k = (x2 / 0.06).round();
+        assert!(
+            k != 0.0 && k.abs() <= 7.0 && (x2 - k * 0.06).abs() <= 1e-12,
+            "{}: {x2}",
+            f.name
+        );
         // Newton stops at 1e-13 relative; the input is solved again by the
         // validator's least squares.
         assert!(
@@ -134,7 +142,7 @@ fn polynomial_auto_islands_synthesize_with_contraction() {
     let cert = v.get();
     // One boundary point may not verify; it is dropped, not fatal.
     assert!(
-        cert.sets.len() >= 12,
+        cert.sets.len() >= 13,
         "{} sets, dropped {:?}",
         cert.sets.len(),
         cert.dropped
@@ -144,5 +152,63 @@ fn polynomial_auto_islands_synthesize_with_contraction() {
             .contraction
             .unwrap_or_else(|| panic!("{}: no contraction", set.fixed_point));
         assert!(rate.lambda < 1.0);
+    }
+}
+
+/// The arrival issue's example: from (−0.2, −0.25), outside every island,
+/// the routed controller with its follower reaches `up` on the unstable
+/// plant, with islands placed by hand on the equilibrium curve and with
+/// automatic ones (`tests/fixtures/unstable_poly*.mpcbf`): every state
+/// safe, every input certified, and the goal's island entered within the
+/// bound the follower started with (plus the steps before it started).
+#[test]
+fn the_unstable_example_reaches_up_from_the_issue_start() {
+    use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
+    for fixture in ["unstable_poly", "unstable_poly_auto"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("tests/fixtures/{fixture}.mpcbf"));
+        let p = compile(&std::fs::read_to_string(&path).unwrap());
+        let c = mpcbf_codegen::compile(p, None, &Default::default()).unwrap();
+        let model = c.model();
+        let goal = c.graph.goal;
+        assert_eq!(c.lowered.fixed_point(goal), "up");
+        let mut buf = vec![0.0; workspace_len(model.dims())];
+        let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+        let (mut x, mut u, mut next) = (vec![-0.2, -0.25], vec![0.0], vec![0.0; 2]);
+        let mut g = vec![0.0; model.dims().n_safe];
+        // (step, budget) when the follower first had a bound.
+        let mut started: Option<(usize, usize)> = None;
+        let mut arrived = None;
+        for t in 0..30_000 {
+            if model.h(goal, &x) >= 0.0 {
+                arrived = Some(t);
+                break;
+            }
+            let st = ctl.step(&x, &mut u);
+            assert!(st.is_certified(), "{fixture}: step {t}: {st:?}");
+            if started.is_none()
+                && let Some(b) = ctl.arrival()
+            {
+                started = Some((t, b));
+            }
+            model.step(&x, &u, &mut next);
+            std::mem::swap(&mut x, &mut next);
+            model.safe_values(&x, &mut g);
+            assert!(
+                g.iter().all(|v| *v >= 0.0),
+                "{fixture}: step {t}: unsafe {x:?}"
+            );
+        }
+        let (t0, budget) =
+            started.unwrap_or_else(|| panic!("{fixture}: the follower never started"));
+        let t = arrived.unwrap_or_else(|| panic!("{fixture}: `up` not reached, at {x:?}"));
+        // The budget read after step t0 counts from step t0 + 1.
+        assert!(
+            t <= t0 + 1 + budget,
+            "{fixture}: in `up` at {t}, bound {t0} + 1 + {budget}"
+        );
+        eprintln!(
+            "{fixture}: in `up`'s island at step {t} (the follower's bound: {t0} + 1 + {budget})"
+        );
     }
 }

@@ -149,8 +149,8 @@ pub const NO_BOUND: usize = usize::MAX;
 /// - `S_j`, the steps within which the follower takes every state of
 ///   `C_j` into `L_j`: `C_j`'s local law alone (by its contraction) when
 ///   `e_j = x̄_j`, else that law about a reference moved from `x̄_j` to
-///   `e_j` in `H_j` hops, each taken once the state is within `r_j / 2` of
-///   the reference in `P_j`'s norm;
+///   `e_j` in `H_j` hops, each taken once the state is within half the
+///   reference's radius of it in `P_j`'s norm;
 /// - `R_j`, the number of steps within which the follower reaches the
 ///   goal's island from anywhere in `C_j`: per island on the way a grace
 ///   of some horizons for the solver's plans, `S_j` law steps, and N.
@@ -178,10 +178,18 @@ pub struct Arrival<'a> {
     pub hops: &'a [usize],
     /// Per set: `r_j`, the approach's radius in `P_j`'s norm (`0`: none).
     pub radius: &'a [f64],
-    /// Per set: `ū` at `e_j` (m per set), so that the `i`-th reference
-    /// `x̄_j + (i/H_j)(e_j − x̄_j)` has the input
-    /// `ū_j + (i/H_j)(ū_{e_j} − ū_j)`, an equilibrium of the linear model.
+    /// Per set: `ū` at `e_j` (m per set).
     pub point_inputs: &'a [f64],
+    /// The approaches' references `1 … H_j` (the last is `e_j`; the center
+    /// is reference 0, with radius `r_j`): per reference its state (n), its
+    /// equilibrium input (m) and its radius `ρ_i` (1) in `P_j`'s norm.
+    /// For a linear model they are the segment's points
+    /// `x̄_j + (i/H_j)(e_j − x̄_j)`, all of radius `r_j`; for a polynomial
+    /// one, equilibria on the curved manifold. Set `j`'s are rows
+    /// `ref_start[j] .. ref_start[j + 1]`, `H_j` of them.
+    pub refs: &'a [f64],
+    /// Per set and one more: where its rows of [`Arrival::refs`] start.
+    pub ref_start: &'a [usize],
 }
 
 /// A discrete-time model, affine or polynomial, with polynomial safe-set

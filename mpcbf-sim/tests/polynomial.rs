@@ -76,7 +76,9 @@ fn every_scenario_is_safe_and_recursively_feasible() {
 /// (Theorem 1, every step `Fallback`), its tail filled by the set's local
 /// law (polynomial for Van der Pol), so that after N steps the input
 /// applied is the law itself at the state. Every input is certified and the
-/// state stays safe.
+/// state stays safe. The route follower is off: in an island with an
+/// arrival bound it would take these steps instead (its own steps are
+/// checked in `mpcbf-codegen/tests/arrival.rs`).
 #[test]
 fn solver_failure_falls_back_to_the_polynomial_laws() {
     for name in SPECS {
@@ -85,7 +87,11 @@ fn solver_failure_falls_back_to_the_polynomial_laws() {
         let m = compiled.model();
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
-        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let settings = Settings {
+            follow: false,
+            ..Settings::default()
+        };
+        let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
         let (mut x, mut u, mut next) =
             (p.scenarios[0].x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
         let mut law = vec![0.0; d.nu];

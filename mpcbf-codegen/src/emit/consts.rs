@@ -272,6 +272,9 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
     let hops: Vec<Literal> = t.hops.iter().map(|&v| us(v)).collect();
     let radius = array(&t.radius);
     let point_inputs = array(&t.point_inputs);
+    let refs = array(&t.refs);
+    let ref_start: Vec<Literal> = t.ref_start.iter().map(|&v| us(v)).collect();
+    let (n_refs, n_starts) = (us(t.refs.len()), us(t.ref_start.len()));
     let (n_in, n_st, n_pi) = (
         us(t.inputs.len()),
         us(t.states.len()),
@@ -312,11 +315,20 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
         /// Per set, the hops of the approach from the center to the launch
         /// point (0: the launch point is the center).
         pub const LAUNCH_HOPS: [usize; #s] = [#(#hops),*];
-        /// Per set, the approach's radius in the set's `P` norm: a hop is
-        /// taken once the state is within half of it of the reference.
+        /// Per set, the approach's radius about the center in the set's `P`
+        /// norm: a hop is taken once the state is within half a reference's
+        /// radius of it.
         pub const LAUNCH_RADIUS: [f64; #s] = #radius;
         /// Per set, the launch point's equilibrium input (m per set).
         pub const LAUNCH_POINT_INPUTS: [f64; #n_pi] = #point_inputs;
+        /// The approaches' references, per set its `LAUNCH_HOPS` rows, the
+        /// last its launch point: per row a state (n), its equilibrium input
+        /// (m) and its radius in the set's `P` norm (1). Points of the
+        /// segment from the center for linear dynamics, equilibria solved
+        /// on the curved manifold for polynomial ones.
+        pub static LAUNCH_REFS: [f64; #n_refs] = #refs;
+        /// Per set and one more, its first row of [`LAUNCH_REFS`].
+        pub const LAUNCH_REF_START: [usize; #n_starts] = [#(#ref_start),*];
     };
     let expr = quote! {
         Some(#rt::Arrival {
@@ -329,6 +341,8 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
             hops: &LAUNCH_HOPS,
             radius: &LAUNCH_RADIUS,
             point_inputs: &LAUNCH_POINT_INPUTS,
+            refs: &LAUNCH_REFS,
+            ref_start: &LAUNCH_REF_START,
         })
     };
     (consts, expr)

@@ -165,9 +165,17 @@ pub(crate) fn auto_points(
             (volume / c).powf(1.0 / r as f64)
         }
     };
+    // A curved manifold's grid passes through its base equilibrium, from
+    // which it is solved: the base's neighbours are then a spacing away on
+    // it, not up to one and a half where a named point would have pushed a
+    // centered grid's point out.
     let axes: Vec<Vec<f64>> = ranges
         .iter()
-        .map(|&(lo, hi)| axis(lo, hi, spacing))
+        .zip(free)
+        .map(|(&(lo, hi), &i)| match &grid {
+            Grid::Curved { x0, .. } => anchored(lo, hi, spacing, x0[i]),
+            Grid::Affine(_) => axis(lo, hi, spacing),
+        })
         .collect();
     let total: usize = axes.iter().map(Vec::len).product();
     if total > MAX_AUTO_POINTS {
@@ -301,6 +309,21 @@ fn axis(lo: f64, hi: f64, spacing: f64) -> Vec<f64> {
     (0..k).map(|i| first + i as f64 * spacing).collect()
 }
 
+/// The points `a + k·spacing` at least half a spacing inside `(lo, hi)`,
+/// `k` whole; [`axis`] when there are none.
+fn anchored(lo: f64, hi: f64, spacing: f64, a: f64) -> Vec<f64> {
+    let first = ((lo + 0.5 * spacing - a) / spacing).ceil();
+    let last = ((hi - 0.5 * spacing - a) / spacing).floor();
+    // NaN-safe: anything but a sane count falls back.
+    let sane = first <= last && last - first < 1e6;
+    if !sane {
+        return axis(lo, hi, spacing);
+    }
+    (first as i64..=last as i64)
+        .map(|k| a + k as f64 * spacing)
+        .collect()
+}
+
 /// The tightest bounds on state `i` among the safe set's constraints that
 /// are linear in `x_i` alone, `a x_i + b ≥ 0`.
 fn box_bounds(safe: &[SafeConstraint], i: usize) -> Option<(f64, f64)> {
@@ -425,25 +448,40 @@ impl Manifold {
     }
 }
 
-/// The states that parametrize the span of `basis`'s columns: Gaussian
-/// elimination on its rows with pivots chosen in state order (the first
-/// state whose row is independent of those before it), so the choice is
-/// deterministic and prefers the first states.
+/// The states that parametrize the span of `basis`'s columns: Gram–Schmidt
+/// on its rows with the largest remaining row as the next pivot (ties, to
+/// a relative 1e-9, to the first state), returned in state order. The
+/// manifold then extends most along the free states, so a grid spaced `s`
+/// over them has neighbours about `s` apart on it, not steeply further;
+/// the choice is deterministic.
 pub(super) fn pivots(basis: &DMatrix<f64>) -> Vec<usize> {
     let (n, k) = basis.shape();
-    let mut rows: Vec<DVector<f64>> = Vec::new();
-    let mut free = Vec::new();
-    for i in 0..n {
-        let mut v: DVector<f64> = basis.row(i).transpose();
-        for q in &rows {
-            let c = v.dot(q);
-            v -= q * c;
+    let mut rows: Vec<DVector<f64>> = (0..n).map(|i| basis.row(i).transpose()).collect();
+    let mut free: Vec<usize> = Vec::new();
+    for _ in 0..k {
+        let norm = |i: usize| {
+            if free.contains(&i) {
+                0.0
+            } else {
+                rows[i].norm()
+            }
+        };
+        let most = (0..n).map(norm).fold(0.0f64, f64::max);
+        let independent = most > 1e-8;
+        if !independent {
+            break;
         }
-        if v.norm() > 1e-8 && rows.len() < k {
-            rows.push(v.normalize());
-            free.push(i);
+        let Some(i) = (0..n).find(|&i| norm(i) >= most * (1.0 - 1e-9)) else {
+            break;
+        };
+        let q = rows[i].normalize();
+        for v in &mut rows {
+            let c = v.dot(&q);
+            *v -= &q * c;
         }
+        free.push(i);
     }
+    free.sort_unstable();
     free
 }
 

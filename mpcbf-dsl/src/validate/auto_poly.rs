@@ -47,9 +47,9 @@ fn residual(map: &ControlAffine, x: &[f64], u: &[f64]) -> (DVector<f64>, DMatrix
 }
 
 /// The free states at the base equilibrium `(x, u)`: the states that
-/// parametrize the state part of the residual Jacobian's kernel, chosen in
-/// state order (`super::auto::pivots`). `None` if the kernel cannot be
-/// computed.
+/// parametrize the state part of the residual Jacobian's kernel, those
+/// along which it extends most (`super::auto::pivots`). `None` if the
+/// kernel cannot be computed.
 pub(super) fn free_states(map: &ControlAffine, x: &[f64], u: &[f64]) -> Option<Vec<usize>> {
     let n = x.len();
     let (_, j) = residual(map, x, u);
@@ -167,11 +167,13 @@ mod tests {
     fn newton_lands_on_the_curve() {
         let map = plant();
         let free = free_states(&map, &[0.0, 0.0], &[0.0]).unwrap();
-        assert_eq!(free, vec![0], "the first state parametrizes the curve");
-        let (x, u) = solve(&map, &free, &[0.177], &[0.0, 0.0], &[0.0]).unwrap();
-        // x1 = 0.177 exactly; x2 solves x2/2 + x2³ = 0.177: 0.3.
-        assert_eq!(x[0], 0.177);
-        assert!((x[1] - 0.3).abs() <= 1e-12, "{x:?}");
+        // The tangent at the origin is (1, 2): the curve extends most along
+        // x2, which parametrizes it.
+        assert_eq!(free, vec![1], "the second state parametrizes the curve");
+        let (x, u) = solve(&map, &free, &[0.3], &[0.0, 0.0], &[0.0]).unwrap();
+        // x2 = 0.3 exactly; x1 = x2/2 + x2³ = 0.177.
+        assert_eq!(x[1], 0.3);
+        assert!((x[0] - 0.177).abs() <= 1e-12, "{x:?}");
         assert!((u[0] + 0.177).abs() <= 1e-12, "{u:?}");
     }
 

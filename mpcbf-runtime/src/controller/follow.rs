@@ -16,7 +16,8 @@
 //!   reaches the launch set within `S_j` consecutive steps: `C_j`'s local
 //!   law when the launch point `e_j` is the center, else that law about a
 //!   reference that hops from `x̄_j` to `e_j` (the approach, whose hop is
-//!   part of the anchor).
+//!   part of the anchor): along the segment for a linear model, along
+//!   equilibria tabulated at build time on a curved manifold.
 //!
 //! A plan whose next state is in an island with a bound counts as a fresh
 //! anchor there, and is applied while the budget affords that: every bound
@@ -108,6 +109,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
             && a.hops.iter().all(|&h| h <= MAX_HOPS)
             && a.radius.len() == s
             && a.point_inputs.len() == s * d.nu
+            && a.ref_start.len() == s + 1
             && r.next.len() == s
             && r.goal < s;
         fits.then_some(a)
@@ -210,31 +212,57 @@ impl<'w, M: Model> Step<'w, '_, M> {
         })
     }
 
+    /// Island `j`'s tabulated references, `H_j` rows of `(state, input,
+    /// radius)`, where the tables list them (equilibria solved on a curved
+    /// manifold at build time); `None` for a set whose references are the
+    /// segment's points, all with the set's radius.
+    #[inline(always)]
+    fn refs_of(&self, a: &Arrival<'w>, j: usize) -> Option<&'w [f64]> {
+        let d = self.model.dims();
+        let width = d.nx + d.nu + 1;
+        let (start, end) = (*a.ref_start.get(j)?, *a.ref_start.get(j + 1)?);
+        let rows = end.checked_sub(start)?;
+        if rows == 0 || a.hops.get(j) != Some(&rows) {
+            return None;
+        }
+        a.refs
+            .get(start.checked_mul(width)?..end.checked_mul(width)?)
+    }
+
+    /// Row `i` (`1 ≤ i ≤ H_j`) of a set's tabulated references: the
+    /// reference and its radius.
+    #[inline(always)]
+    fn ref_row(&self, refs: &'w [f64], i: usize) -> Option<(Point<'w>, f64)> {
+        let d = self.model.dims();
+        let (nx, nu) = (d.nx, d.nu);
+        let width = nx + nu + 1;
+        let r = refs.get(i.checked_sub(1)?.checked_mul(width)?..i.checked_mul(width)?)?;
+        let point = Point {
+            state: r.get(..nx)?,
+            input: r.get(nx..nx + nu)?,
+        };
+        Some((point, *r.get(nx + nu)?))
+    }
+
     /// `V_j(x − e_j)`, the level the launch set bounds: `1 − h_j(x)` when
     /// the launch point is the center, else `P_j`'s form about `e_j`.
     #[inline(always)]
     fn launch_level(&self, a: &Arrival<'w>, j: usize, x: &[f64]) -> f64 {
         match self.launch_point(a, j) {
             None => self.level_of(j, x),
-            Some(e) => self.form(j, x, e.state, 1.0),
+            Some(e) => self.form(j, x, e.state),
         }
     }
 
-    /// `(x − r)ᵀ P_j (x − r)` with `r = c + θ (e − c)`, `c = x̄_j`, `e` the
-    /// launch point (`θ` = 1: `r = e`; the reference of hop `i` is at
-    /// `θ = i / H_j`). Computed without storing `x − r`; NaN when the
-    /// tables are short.
+    /// `(x − r)ᵀ P_j (x − r)`, computed without storing `x − r`; NaN when
+    /// the tables are short.
     #[inline(always)]
-    fn form(&self, j: usize, x: &[f64], e: &[f64], theta: f64) -> f64 {
+    fn form(&self, j: usize, x: &[f64], r: &[f64]) -> f64 {
         let set = self.model.terminal(j);
         let nx = self.model.dims().nx;
         let off = |i: usize| -> f64 {
-            match (x.get(i), set.center.get(i), e.get(i)) {
-                // At θ = 1 the launch point itself, not `c + (e − c)`,
-                // which may differ in the last bit from the point the
-                // launch set was proven about.
-                (Some(x), Some(_), Some(e)) if theta == 1.0 => x - e,
-                (Some(x), Some(c), Some(e)) => x - (c + theta * (e - c)),
+            match (x.get(i), r.get(i)) {
+                (Some(x), Some(r)) => x - r,
                 _ => f64::NAN,
             }
         };
@@ -252,38 +280,55 @@ impl<'w, M: Model> Step<'w, '_, M> {
 
     /// The approach's hop for this steering step of an anchor in `C_j`
     /// after `s` steps at hop `hop`: at the anchor's first step the last
-    /// reference within `r_j` of the state (any law about it keeps the
-    /// state in `C_j`), else `hop`; then on while the state is within
-    /// `r_j / 2` of the reference, each hop being at most `r_j / 2` long.
-    /// `0` without an approach: `C_j`'s own law.
+    /// reference `r_c` within its radius `ρ_c` of the state (any law about
+    /// it keeps the state in `C_j`), else `hop`; then on while the state is
+    /// within `ρ_i / 2` of reference `i`, the next being within `ρ_{i+1}`
+    /// of any such state. `0` (the center, radius `r_j`) without an
+    /// approach: `C_j`'s own law.
     #[inline(always)]
     fn hop(&self, a: &Arrival<'w>, j: usize, s: usize, hop: usize, x: &[f64]) -> usize {
-        let (Some(e), Some(&h), Some(&r)) =
-            (self.launch_point(a, j), a.hops.get(j), a.radius.get(j))
-        else {
+        let Some(refs) = self.refs_of(a, j) else {
             return 0;
         };
+        let h = a.hops.get(j).copied().unwrap_or(0);
         // `arrival` refused tables with more than `MAX_HOPS`; the loops are
         // bounded by the constant all the same.
         let h = h.min(MAX_HOPS);
-        let at = |i: usize| self.form(j, x, e.state, i as f64 / h as f64);
         let mut i = hop.min(h);
         if s == 0 {
             i = 0;
             for c in (1..=h).rev() {
-                if at(c) <= r * r {
+                if self.within(j, refs, c, x, 1.0) {
                     i = c;
                     break;
                 }
             }
         }
         for _ in 0..h {
-            if !(i < h && at(i) <= 0.25 * r * r) {
+            if i >= h {
+                break;
+            }
+            let near = if i == 0 {
+                let rho = a.radius.get(j).copied().unwrap_or(0.0);
+                self.form(j, x, self.model.terminal(j).center) <= 0.25 * rho * rho
+            } else {
+                self.within(j, refs, i, x, 0.25)
+            };
+            if !near {
                 break;
             }
             i += 1;
         }
         i
+    }
+
+    /// Whether `x` is within `√share · ρ_i` of reference `i ≥ 1` of `refs`.
+    #[inline(always)]
+    fn within(&self, j: usize, refs: &'w [f64], i: usize, x: &[f64], share: f64) -> bool {
+        match self.ref_row(refs, i) {
+            Some((r, rho)) => self.form(j, x, r.state) <= share * rho * rho,
+            None => false,
+        }
     }
 
     /// The stage at which a verified plan's states (`best_x`) first enter
@@ -443,9 +488,13 @@ impl<'w, M: Model> Step<'w, '_, M> {
                     }
                 } else {
                     let hop = self.hop(&a, set, s, hop, x);
-                    match self.launch_point(&a, set) {
-                        Some(e) if hop > 0 => self.reference_plan(&a, set, e, hop, x),
-                        _ => self.law_plan(set, x),
+                    let reference = match self.refs_of(&a, set) {
+                        Some(t) => self.ref_row(t, hop),
+                        None => None,
+                    };
+                    match reference {
+                        Some((r, _)) => self.reference_plan(set, r, x),
+                        None => self.law_plan(set, x),
                     }
                     if !self.verify(x, set) {
                         self.st.follow = FollowState::default();
@@ -511,30 +560,23 @@ impl<'w, M: Model> Step<'w, '_, M> {
         true
     }
 
-    /// `u` ← the local law of `C_j` about hop `i`'s reference, rolled out
-    /// from `x` for N steps: `u = ū_θ + K_j (x − r_θ)`, `θ = i / H_j`, with
-    /// `(r_θ, ū_θ)` interpolated between `(x̄_j, ū_j)` and the launch point.
+    /// `u` ← the local law of `C_j` about the reference `(r, ū)`, rolled
+    /// out from `x` for N steps: `u = ū + K_j (x − r)`.
     #[inline(always)]
-    fn reference_plan(&mut self, a: &Arrival<'w>, j: usize, e: Point<'w>, i: usize, x: &[f64]) {
+    fn reference_plan(&mut self, j: usize, r: Point<'w>, x: &[f64]) {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let set = self.model.terminal(j);
-        let h = a.hops.get(j).copied().unwrap_or(1).max(1);
-        let theta = i.min(h) as f64 / h as f64;
         self.ws.cand_x[..nx].copy_from_slice(&x[..nx]);
         for t in 0..n {
             let (head, tail) = self.ws.cand_x.split_at_mut((t + 1) * nx);
             let xt = &head[t * nx..];
             let ut = &mut self.ws.u[t * nu..(t + 1) * nu];
-            for (r, u) in ut.iter_mut().enumerate() {
-                let (ub, ue) = match (set.input.get(r), e.input.get(r)) {
-                    (Some(b), Some(e)) => (*b, *e),
-                    _ => (f64::NAN, f64::NAN),
-                };
-                let mut v = ub + theta * (ue - ub);
-                let row = set.k.get(r * nx..(r + 1) * nx).unwrap_or(&[]);
-                for (((k, x), c), p) in row.iter().zip(xt).zip(set.center).zip(e.state) {
-                    v += k * (x - (c + theta * (p - c)));
+            for (q, u) in ut.iter_mut().enumerate() {
+                let mut v = r.input.get(q).copied().unwrap_or(f64::NAN);
+                let row = set.k.get(q * nx..(q + 1) * nx).unwrap_or(&[]);
+                for ((k, x), p) in row.iter().zip(xt).zip(r.state) {
+                    v += k * (x - p);
                 }
                 *u = v;
             }
