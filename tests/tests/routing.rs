@@ -2,7 +2,8 @@
 //! plans the runtime verifies, the generated constants are the graph the
 //! compiler built, routing takes the double integrator around its obstacle
 //! to the goal, and it changes no spec's safety and no cost by more than
-//! 2 % unless it is what reaches the goal.
+//! 2 % unless it is what reaches the goal (10 % with automatic islands, and
+//! wherever both arrive).
 
 use mpcbf_codegen::graph::{EdgeKind, exit_point};
 use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
@@ -109,7 +110,12 @@ fn on_and_off(
         .and_then(|v| v.parse().ok())
         .unwrap_or(150);
     let mut compared = 0;
-    for spec in specs() {
+    // The committed specs, and a point mass with drag whose automatic
+    // islands made routing cost 28 % more before plans were ranked by
+    // progress (tests/routing/).
+    let mut all = specs();
+    all.push(root().join("tests/routing/point_mass_drag.mpcbf"));
+    for spec in all {
         let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
         let p = &compiled.problem;
         for mut start in scenarios(p) {
@@ -149,9 +155,10 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
         };
         // Specs with automatic islands are where routes are meant to
         // matter; there the plain controller can hop between the many
-        // islands too, and routing, whose stage costs stop at each
+        // islands too, and routing, whose stage costs track each
         // waypoint's rest state, may cost more. Measured on
-        // double_integrator_auto: 1176 against 1099 (+7 %), both
+        // double_integrator_auto: 1176 against 1099 (+7 %), on the point
+        // mass with drag 1513 against 1506 and 1650 against 1649, both
         // arriving. The bound there is 10 % and arriving whenever the
         // plain controller does.
         let auto = p.fixed_points.iter().any(|f| f.auto);
@@ -161,21 +168,18 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
                 "{case}: routing lost the goal"
             );
         }
-        // Known and open (issue #32, arrival): on van_der_pol_continuous
-        // (10 ms samples, N = 50) the route makes `from_left` rest at the
-        // origin island before going on, which its plans could see past:
-        // 5332 against 4708 (+13 %) over the whole scenario, 3676 against
-        // 3383 (+9 %) in the first 150 steps, both arriving (875 and 849
-        // steps). The bound there is 15 % until routing skips a waypoint
-        // the horizon sees past.
-        let waypoint_rest = case == "van_der_pol_continuous from_left";
-        let bound = if auto {
-            0.10
-        } else if waypoint_rest {
-            0.15
-        } else {
-            0.02
-        } * off.cost;
+        // Wherever both arrive, within 10 % whichever is sooner
+        // (van_der_pol_continuous `from_left`, where routing used to rest
+        // at the origin island, now costs 4658 against 4708).
+        if on.goal_reached_at.is_some() && off.goal_reached_at.is_some() {
+            assert!(
+                on.cost <= 1.10 * off.cost,
+                "{case}: cost {} with routes, {} without, both arriving",
+                on.cost,
+                off.cost
+            );
+        }
+        let bound = if auto { 0.10 } else { 0.02 } * off.cost;
         let msg = format!("{case}: cost {} with routes, {} without", on.cost, off.cost);
         if on.waypoints.is_empty() {
             assert!((on.cost - off.cost).abs() <= bound, "{msg}");
@@ -186,8 +190,9 @@ fn routing_changes_no_safety_and_no_cost_but_where_it_helps() {
     assert!(compared >= 15, "{compared} scenarios");
 }
 
-/// Plans that cost the same to within the solver's accuracy are a tie, and
-/// a routed controller breaks it toward the goal, not by rounding. From
+/// A routed controller ranks plans by progress first, so plans that cost
+/// the same to within the solver's accuracy go toward the goal, not by
+/// rounding. From
 /// linear2d's `start_a` the plans ending in `lower` and in `origin` are the
 /// same plan (it ends where the two sets overlap): their costs agree far
 /// inside the duality-gap tolerance, and which one the strict comparison
@@ -280,7 +285,12 @@ fn the_follower_keeps_safety_goals_and_costs() {
 #[test]
 fn the_filter_keeps_its_outcomes_with_neighbourhoods() {
     let mut compared = 0;
-    for spec in specs() {
+    // The committed specs, and a point mass with drag whose automatic
+    // islands made routing cost 28 % more before plans were ranked by
+    // progress (tests/routing/).
+    let mut all = specs();
+    all.push(root().join("tests/routing/point_mass_drag.mpcbf"));
+    for spec in all {
         let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
         let p = &compiled.problem;
         for start in scenarios(p)
@@ -399,7 +409,12 @@ fn the_follower_keeps_the_region_of_attraction() {
 #[test]
 fn the_filter_floor_keeps_outcomes_and_saves_solves() {
     let mut compared = 0;
-    for spec in specs() {
+    // The committed specs, and a point mass with drag whose automatic
+    // islands made routing cost 28 % more before plans were ranked by
+    // progress (tests/routing/).
+    let mut all = specs();
+    all.push(root().join("tests/routing/point_mass_drag.mpcbf"));
+    for spec in all {
         let c = mpcbf_codegen::compile_committed(&spec).unwrap();
         let p = &c.problem;
         // Polynomial models have no floor: both runs would be one.

@@ -75,17 +75,21 @@ impl<M: Model> Step<'_, '_, M> {
     /// Whether a verified plan ending in `C_j` at cost `obj` replaces the
     /// best one so far, `(k, best)`.
     ///
-    /// Costs closer than the solver's accuracy are a tie: each objective is
-    /// within its duality-gap tolerance (`gap_tol · (1 + |cost|)`) of its
-    /// subproblem's optimum, so a smaller difference says nothing about the
-    /// plans. When two sets overlap and a plan ends in both, their costs
-    /// agree to 10 or 12 digits, and the strict comparison let rounding
-    /// pick the set, and with it the next steps (linear2d's first step
-    /// chose `lower` or `origin` by its last digits). On a tie a routed
-    /// controller takes the island fewer hops from the goal's, which is
-    /// progress and leaves fewer sets to solve next step; with equal hops,
-    /// and in filter mode or without routes, the strictly cheaper plan
-    /// wins.
+    /// A controller with routes puts progress first: the plan into the
+    /// island fewer route hops from the goal's wins (islands without a
+    /// route count as farthest), and among equal hops the cheaper. Its
+    /// stage costs track the route's next island, a rest state, so a plan
+    /// that stays behind is often cheaper than one that reaches on, and
+    /// taking the cheaper slowed the state at every waypoint and kept it on
+    /// the graph's coarse detours: the maze's `through_the_maze` cost 8912
+    /// against 6667 now, a point mass with drag 28 % over the unrouted
+    /// controller against 0.5 % now. In filter mode or without routes the
+    /// cheaper plan wins.
+    ///
+    /// Progress first also settles what a tolerance on near-ties used to:
+    /// overlapping sets whose plans cost the same to 10 or 12 digits, where
+    /// rounding picked the set (linear2d's first step chose `lower` or
+    /// `origin` by its last digits).
     #[inline(always)]
     pub(super) fn beats(
         &self,
@@ -97,10 +101,6 @@ impl<M: Model> Step<'_, '_, M> {
             Some(r) if mode == Mode::Control && self.settings.route => r,
             _ => return obj < best,
         };
-        let tie = self.settings.solver.gap_tol * (1.0 + best.abs());
-        if !((obj - best).abs() <= tie) {
-            return obj < best;
-        }
         let (hj, hk) = (hops(routes, j), hops(routes, k));
         if hj != hk {
             return hj < hk;
