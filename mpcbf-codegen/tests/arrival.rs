@@ -6,7 +6,7 @@
 //!
 //! Sizes: `MPCBF_LAUNCH_SAMPLES` states per launch set (default 16) and
 //! `MPCBF_ARRIVAL_STARTS` starts per spec (default 12; the full
-//! size is 500).
+//! size is 500); `MPCBF_ARRIVAL_SPECS=van_der_pol,maze` runs only those.
 
 use std::path::Path;
 
@@ -42,6 +42,15 @@ fn compiled(spec: &str) -> Compiled {
     }
     let root = root.join("..");
     mpcbf_codegen::compile_committed(&root.join(format!("specs/{spec}.mpcbf"))).unwrap()
+}
+
+/// Whether `spec` is among `MPCBF_ARRIVAL_SPECS` (comma-separated names,
+/// for full-size runs of some; every spec when unset).
+fn selected(spec: &str) -> bool {
+    match std::env::var("MPCBF_ARRIVAL_SPECS") {
+        Ok(v) => v.split(',').any(|s| s == spec),
+        Err(_) => true,
+    }
 }
 
 /// Starts per spec: the fixture's closed loop crosses 24 islands in some
@@ -99,7 +108,7 @@ fn safe(model: &impl Model, x: &[f64]) -> bool {
 #[test]
 fn launch_sets_hold_for_sampled_states() {
     let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
-    for spec in SPECS {
+    for spec in SPECS.into_iter().filter(|s| selected(s)) {
         let c = compiled(spec);
         let model = c.model();
         let l = &c.lowered;
@@ -188,7 +197,7 @@ fn approaches_hold_for_sampled_states() {
     let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
     let mut approached = 0;
     let mut curved = 0;
-    for spec in SPECS {
+    for spec in SPECS.into_iter().filter(|s| selected(s)) {
         let c = compiled(spec);
         let model = c.model();
         let l = &c.lowered;
@@ -384,7 +393,7 @@ fn drive<M: Model + Clone>(
 fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
     let n = size("MPCBF_ARRIVAL_STARTS", 12);
     const CAP: usize = 30_000;
-    for spec in SPECS {
+    for spec in SPECS.into_iter().filter(|s| selected(s)) {
         let c = compiled(spec);
         let model = c.model();
         let mut buf = vec![0.0; workspace_len(model.dims())];
@@ -440,7 +449,7 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
         follow: false,
         ..Settings::default()
     };
-    for spec in SPECS {
+    for spec in SPECS.into_iter().filter(|s| selected(s)) {
         let c = compiled(spec);
         let model = c.model();
         let mut buf = vec![0.0; workspace_len(model.dims())];
