@@ -322,9 +322,11 @@ fn approaches_hold_for_sampled_states() {
     }
     // Not vacuous: the double integrator's and the quadrotor's islands
     // launch from points on the way out, and most of the fixture's from
-    // points on its curve.
-    assert!(approached >= 4, "{approached} approaches");
-    assert!(curved >= 20, "{curved} approaches along a curve");
+    // points on its curve (checked when every spec ran).
+    if std::env::var("MPCBF_ARRIVAL_SPECS").is_err() {
+        assert!(approached >= 4, "{approached} approaches");
+        assert!(curved >= 20, "{curved} approaches along a curve");
+    }
 }
 
 /// A start sampled in an island with a bound: the island, the state and
