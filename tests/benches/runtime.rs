@@ -358,6 +358,15 @@ fn bench(cr: &mut Criterion) {
     // Polynomial dynamics: the map linearized per stage in every SCP round.
     // Van der Pol (2 states, N = 10) is the one to hold against linear2d.
     bench_step(&mut g, "van_der_pol", generated::van_der_pol::VanDerPol);
+    // Its islands have arrival bounds along a curved manifold: the
+    // follower's cost on a polynomial model.
+    bench_step_with(
+        &mut g,
+        "van_der_pol",
+        "van_der_pol/no_follow",
+        generated::van_der_pol::VanDerPol,
+        unfollowed,
+    );
     {
         use generated::van_der_pol::c_api::*;
         let entry = CEntry {
