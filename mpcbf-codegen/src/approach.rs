@@ -91,25 +91,11 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
     let gain = DMatrix::from_row_slice(nu, nx, &set.k);
     let off = DVector::from_iterator(nx, (0..nx).map(|i| e.point[i] - set.center[i]));
     let dist = off.dot(&(&p * &off)).max(0.0).sqrt();
-    // The largest `r` with `ū + K δ` admissible for `‖δ‖ ≤ r` at both ends
-    // of the segment, row by row ([`bounded_by`]; the support of `aᵀKδ`
-    // is `r ‖Kᵀa‖_{P⁻¹}`).
-    let support = |a: &DVector<f64>| a.dot(&(&p_inv * a)).max(0.0).sqrt();
-    // Below √ε by a hair, so that r² ≤ ε holds after rounding too.
+    // Below √ε by a hair, so that r² ≤ ε holds after rounding too; and `ū + K δ`
+    // admissible for `‖δ‖ ≤ r` at both ends of the segment.
     let mut radius = (1.0 - dist - MIN_MARGIN).min(eps.sqrt() * (1.0 - 1e-9));
     for u in [&set.input, &e.input] {
-        for (i, ((u, lo), hi)) in u.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
-            let reach = support(&gain.row(i).transpose());
-            for room in [u - lo, hi - u] {
-                radius = radius.min(bounded_by(room, reach)?);
-            }
-        }
-        for (row, rhs) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
-            let a = DVector::from_row_slice(row);
-            let value: f64 = row.iter().zip(u.iter()).map(|(a, u)| a * u).sum();
-            let reach = support(&(gain.transpose() * &a));
-            radius = radius.min(bounded_by(rhs - value, reach)?);
-        }
+        radius = radius.min(input_radius(l, &gain, &p_inv, u)?);
     }
     if !(radius >= MIN_RADIUS) {
         return None;
@@ -147,6 +133,32 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
         refs,
     };
     (a.steps() <= MAX_LAW_STEPS).then_some(a)
+}
+
+/// The largest `r` with `ū + K δ` admissible for `‖δ‖_P ≤ r`, bound by
+/// bound and row by row ([`bounded_by`]; the support of `aᵀKδ` is
+/// `r ‖Kᵀa‖_{P⁻¹}`); `None` where `ū` itself is not admissible.
+pub(crate) fn input_radius(
+    l: &Lowered,
+    gain: &DMatrix<f64>,
+    p_inv: &DMatrix<f64>,
+    u: &[f64],
+) -> Option<f64> {
+    let nu = l.dims.nu;
+    let support = |a: &DVector<f64>| a.dot(&(p_inv * a)).max(0.0).sqrt();
+    let mut radius = f64::INFINITY;
+    for (i, ((u, lo), hi)) in u.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
+        let reach = support(&gain.row(i).transpose());
+        for room in [u - lo, hi - u] {
+            radius = radius.min(bounded_by(room, reach)?);
+        }
+    }
+    for (row, rhs) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
+        let a = DVector::from_row_slice(row);
+        let value: f64 = row.iter().zip(u).map(|(a, u)| a * u).sum();
+        radius = radius.min(bounded_by(rhs - value, support(&(gain.transpose() * &a)))?);
+    }
+    Some(radius)
 }
 
 /// The radius a bound's `room` at the reference allows at a support

@@ -40,7 +40,7 @@
 use mpcbf_runtime::MAX_HOPS;
 use nalgebra::{DMatrix, DVector};
 
-use crate::approach::{LAUNCH_POINTS, MIN_RADIUS, bounded_by};
+use crate::approach::{LAUNCH_POINTS, MIN_RADIUS, input_radius};
 use crate::certificate::MIN_MARGIN;
 use crate::graph::{Approach, EXIT_SHRINK, EdgePlan, LaunchPoint};
 use crate::launch::{MAX_LAW_STEPS, Stage, law_steps, stage};
@@ -212,23 +212,11 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
     let p = DMatrix::from_row_slice(nx, nx, &set.p);
     let p_inv = p.clone().cholesky()?.inverse();
     let gain = DMatrix::from_row_slice(nu, nx, &set.k);
-    let support = |a: &DVector<f64>| a.dot(&(&p_inv * a)).max(0.0).sqrt();
     // The radius a reference allows: its ball inside C_j, and the law's
     // inputs admissible on it.
     let allowed = |q: &LaunchPoint| -> Option<f64> {
-        let mut r = 1.0 - distance(&p, &q.point, &set.center) - MIN_MARGIN;
-        for (i, ((u, lo), hi)) in q.input.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
-            let reach = support(&gain.row(i).transpose());
-            for room in [u - lo, hi - u] {
-                r = r.min(bounded_by(room, reach)?);
-            }
-        }
-        for (row, rhs) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
-            let a = DVector::from_row_slice(row);
-            let value: f64 = row.iter().zip(&q.input).map(|(a, u)| a * u).sum();
-            r = r.min(bounded_by(rhs - value, support(&(gain.transpose() * &a)))?);
-        }
-        Some(r)
+        let inside = 1.0 - distance(&p, &q.point, &set.center) - MIN_MARGIN;
+        Some(inside.min(input_radius(l, &gain, &p_inv, &q.input)?))
     };
     // At `e`, below √ε by a hair, so that r² ≤ ε holds after rounding too.
     let last = allowed(e)?.min(eps.sqrt() * (1.0 - 1e-9));
