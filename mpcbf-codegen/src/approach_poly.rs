@@ -43,7 +43,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::approach::{LAUNCH_POINTS, MIN_RADIUS, input_radius};
 use crate::certificate::MIN_MARGIN;
 use crate::graph::{Approach, EXIT_SHRINK, EdgePlan, LaunchPoint};
-use crate::launch::{MAX_LAW_STEPS, Stage, law_steps, stage};
+use crate::launch::{MAX_LAW_STEPS, Stage, law_steps, power, stage};
 use crate::lower::{Lowered, MapData};
 
 /// Newton steps per curve point.
@@ -154,13 +154,13 @@ pub fn launch_points(l: &Lowered, j: usize, k: usize) -> Vec<LaunchPoint> {
             return Vec::new();
         };
         if distance(&p, &q.point, from) > EXIT_SHRINK {
-            past = Some((theta, q));
+            past = Some(theta);
             break;
         }
         last = (theta, q);
     }
     let (lo, hi) = match past {
-        Some((hi, _)) => (last.0, hi),
+        Some(hi) => (last.0, hi),
         // The whole way lies in C_j: the launch points are on the way to
         // `x̄_k` itself.
         None => (1.0, 1.0),
@@ -342,8 +342,8 @@ fn settle_steps(
 }
 
 /// The steps within which the law about the equilibrium `q` takes an error
-/// of `‖δ‖ ≤ from` to `‖δ‖ ≤ to`, never leaving the `from`-ball (the
-/// module's `β`): `T_i` with `from = r`, `to = r/2`. `None` when the ball
+/// of `‖δ‖ ≤ r` to `‖δ‖ ≤ to`, never leaving the `r`-ball (the
+/// module's `β`): `T_i` with `to = r/2`. `None` when the ball
 /// is not kept, or the descent stalls above `to` or takes more than
 /// [`MAX_LAW_STEPS`].
 fn descent_steps(
@@ -352,10 +352,9 @@ fn descent_steps(
     p: &DMatrix<f64>,
     p_inv: &DMatrix<f64>,
     q: &LaunchPoint,
-    from: f64,
+    r: f64,
     to: f64,
 ) -> Option<usize> {
-    let r = from;
     let nx = l.dims.nx;
     // The reference as a one-stage plan that stays put: `stage` expands
     // δ ↦ F(r + δ, ū + K δ) − r exactly.
@@ -376,16 +375,7 @@ fn descent_steps(
         let w: Vec<f64> = diag_inv.iter().map(|v| b * v).collect();
         let rest: f64 = (0..nx)
             .map(|i| {
-                let higher: f64 = s.higher[i]
-                    .iter()
-                    .map(|(c, m)| {
-                        c * m
-                            .iter()
-                            .zip(&w)
-                            .map(|(&a, w)| w.powi(a as i32))
-                            .product::<f64>()
-                    })
-                    .sum();
+                let higher: f64 = s.higher[i].iter().map(|(c, m)| c * power(&w, m)).sum();
                 diag_p[i] * (s.constant[i] + higher)
             })
             .sum();
@@ -400,7 +390,7 @@ fn descent_steps(
         if next <= to {
             return Some(t);
         }
-        // Stalled above r/2: the remainder's fixed point is too high.
+        // Stalled above `to`: the remainder's fixed point is too high.
         if !(next < b * (1.0 - 1e-12)) {
             return None;
         }

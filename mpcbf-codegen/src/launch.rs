@@ -243,7 +243,7 @@ fn lower_bound(q: &Polynomial, linear: &impl Fn(&DVector<f64>) -> f64, r: &[f64]
 }
 
 /// `r^α`.
-fn power(r: &[f64], alpha: &[u32]) -> f64 {
+pub(crate) fn power(r: &[f64], alpha: &[u32]) -> f64 {
     r.iter()
         .zip(alpha)
         .map(|(r, &a)| r.powi(a as i32))
