@@ -137,7 +137,9 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
 
 /// The largest `r` with `ū + K δ` admissible for `‖δ‖_P ≤ r`, bound by
 /// bound and row by row ([`bounded_by`]; the support of `aᵀKδ` is
-/// `r ‖Kᵀa‖_{P⁻¹}`); `None` where `ū` itself is not admissible.
+/// `r ‖Kᵀa‖_{P⁻¹}`); `None` where `ū` itself is not admissible. With a
+/// tube, admissible at every stage of a steering rollout: each bound and
+/// row tightened by its largest `T_t` ([`steering_tightening`]).
 pub(crate) fn input_radius(
     l: &Lowered,
     gain: &DMatrix<f64>,
@@ -145,20 +147,46 @@ pub(crate) fn input_radius(
     u: &[f64],
 ) -> Option<f64> {
     let nu = l.dims.nu;
+    let (tight, row_tight) = steering_tightening(l);
     let support = |a: &DVector<f64>| a.dot(&(p_inv * a)).max(0.0).sqrt();
     let mut radius = f64::INFINITY;
     for (i, ((u, lo), hi)) in u.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
         let reach = support(&gain.row(i).transpose());
-        for room in [u - lo, hi - u] {
+        for room in [u - lo - tight[i], hi - u - tight[i]] {
             radius = radius.min(bounded_by(room, reach)?);
         }
     }
-    for (row, rhs) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
+    let rows = l.input_rows.chunks(nu).zip(&l.input_rows_rhs);
+    for ((row, rhs), t) in rows.zip(&row_tight) {
         let a = DVector::from_row_slice(row);
         let value: f64 = row.iter().zip(u).map(|(a, u)| a * u).sum();
-        radius = radius.min(bounded_by(rhs - value, support(&(gain.transpose() * &a)))?);
+        radius = radius.min(bounded_by(
+            rhs - value - t,
+            support(&(gain.transpose() * &a)),
+        )?);
     }
     Some(radius)
+}
+
+/// The tube's largest tightening over the horizon's stages, of every input
+/// bound and of every input row (zeros without a tube): a steering step
+/// rolls a law out for N stages, and the runtime verifies stage `t` with
+/// `T_t`.
+pub(crate) fn steering_tightening(l: &Lowered) -> (Vec<f64>, Vec<f64>) {
+    let (nu, rows, n) = (l.dims.nu, l.dims.n_rows, l.dims.horizon);
+    let widest = |table: &[f64], width: usize| -> Vec<f64> {
+        (0..width)
+            .map(|i| {
+                (0..n)
+                    .filter_map(|t| table.get(t * width + i))
+                    .fold(0.0f64, |m, v| m.max(*v))
+            })
+            .collect()
+    };
+    match &l.tube {
+        Some(t) => (widest(&t.inputs, nu), widest(&t.rows, rows)),
+        None => (vec![0.0; nu], vec![0.0; rows]),
+    }
 }
 
 /// The radius a bound's `room` at the reference allows at a support

@@ -40,7 +40,7 @@
 use mpcbf_runtime::MAX_HOPS;
 use nalgebra::{DMatrix, DVector};
 
-use crate::approach::{LAUNCH_POINTS, MIN_RADIUS, input_radius};
+use crate::approach::{LAUNCH_POINTS, MIN_RADIUS, input_radius, steering_tightening};
 use crate::certificate::MIN_MARGIN;
 use crate::graph::{Approach, EXIT_SHRINK, EdgePlan, LaunchPoint};
 use crate::launch::{MAX_LAW_STEPS, Stage, law_steps, power, stage};
@@ -109,19 +109,23 @@ fn distance(p: &DMatrix<f64>, x: &[f64], c: &[f64]) -> f64 {
     v.dot(&(p * &v)).max(0.0).sqrt()
 }
 
-/// Whether `ū` is admissible with [`MIN_MARGIN`] of room.
+/// Whether `ū` is admissible with [`MIN_MARGIN`] of room, with a tube at
+/// every stage of a steering rollout ([`steering_tightening`]).
 fn admissible(l: &Lowered, u: &[f64]) -> bool {
     let nu = u.len();
+    let (tight, row_tight) = steering_tightening(l);
     let boxed = u
         .iter()
         .zip(l.u_lower.iter().zip(&l.u_upper))
-        .all(|(u, (lo, hi))| u - lo >= MIN_MARGIN && hi - u >= MIN_MARGIN);
+        .zip(&tight)
+        .all(|((u, (lo, hi)), t)| u - lo - t >= MIN_MARGIN && hi - u - t >= MIN_MARGIN);
     boxed
         && l.input_rows
             .chunks(nu.max(1))
             .zip(&l.input_rows_rhs)
-            .all(|(row, rhs)| {
-                rhs - row.iter().zip(u).map(|(a, u)| a * u).sum::<f64>() >= MIN_MARGIN
+            .zip(&row_tight)
+            .all(|((row, rhs), t)| {
+                rhs - t - row.iter().zip(u).map(|(a, u)| a * u).sum::<f64>() >= MIN_MARGIN
             })
 }
 
@@ -134,7 +138,7 @@ pub fn launch_points(l: &Lowered, j: usize, k: usize) -> Vec<LaunchPoint> {
     let (Some(map), a) = (l.map.as_ref(), &l.sets[j]) else {
         return Vec::new();
     };
-    if a.law.is_some() || l.tube.is_some() {
+    if a.law.is_some() {
         return Vec::new();
     }
     let nx = l.dims.nx;

@@ -58,9 +58,9 @@ pub struct Edge {
     /// around its launch point `e` (the center `x̄_j`, or for an edge from
     /// the exit point a point on the way there), from every state of which
     /// its launch plan, corrected by `K_j`, was proven to verify
-    /// ([`crate::launch`]); `None`: a spec with a disturbance, no level
-    /// passed, or (exit edges) no approach to the point was proven
-    /// ([`crate::approach`]).
+    /// ([`crate::launch`]; with a disturbance, against the tube's
+    /// tightened checks); `None`: no level passed, or (exit edges) no
+    /// approach to the point was proven ([`crate::approach`]).
     pub launch: Option<f64>,
 }
 

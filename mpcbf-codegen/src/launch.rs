@@ -25,12 +25,18 @@
 //! every input bound and row at stages `0 … N−1`, every safe-set
 //! constraint at stages `1 … N`, and `h_k ≥ 0` at stage `N`.
 //!
+//! With a tube (a spec with a disturbance) every check is the tightened one
+//! the runtime verifies (docs/robust.md): stage `t`'s inputs in
+//! `[lo + T_t, hi − T_t]`, its rows `aᵀu + T_t(a) ≤ b`, and its safe-set
+//! rows `g − Σ_l ē_{t,l} |∂_l g| − κ_t ≥ 0`, where `|∂_l g(x̄_t + e)|` is
+//! bounded above over the error set as `|∂_l g(x̄_t)|` plus the bound of its
+//! change (the same expansion). The claim stays one on the nominal model:
+//! the tube only makes the checks stricter.
+//!
 //! Assumes: the plan verified from its launch point (the `route` pass's probe).
 //! Guarantees: for the returned `ε`, every state of `L` has a plan into
 //! `C_k` that passes the runtime's verification on the nominal model, the
-//! one [`mpcbf_runtime`]'s follower builds. Specs with a disturbance get no
-//! launch sets: their plans are verified against the tube, which this
-//! argument does not carry.
+//! one [`mpcbf_runtime`]'s follower builds.
 
 use mpcbf_dsl::{Monomial, Polynomial};
 use nalgebra::{DMatrix, DVector};
@@ -56,12 +62,16 @@ pub(crate) struct Stage {
     pub(crate) constant: Vec<f64>,
 }
 
+/// One stage's safe-set row, expanded at the plan's state: `g` and, with a
+/// tube, its partial derivatives (for the tightening's `|∂_l g|`).
+struct SafeRow {
+    g: Polynomial,
+    grad: Vec<Polynomial>,
+}
+
 /// The largest level `ε ≤ 1` of edge `j → k`'s launch set, or `None` when
-/// not even [`MIN_LEVEL`] passes (or the spec has a disturbance).
+/// not even [`MIN_LEVEL`] passes.
 pub fn level(l: &Lowered, j: usize, k: usize, plan: &EdgePlan) -> Option<f64> {
-    if l.tube.is_some() {
-        return None;
-    }
     let d = l.dims;
     let (nx, nu, n) = (d.nx, d.nu, d.horizon);
     if plan.inputs.len() != n * nu || plan.states.len() != (n + 1) * nx {
@@ -75,10 +85,23 @@ pub fn level(l: &Lowered, j: usize, k: usize, plan: &EdgePlan) -> Option<f64> {
     let stages: Vec<Stage> = (0..n).map(|t| stage(l, &gain, plan, t)).collect();
     // Taylor expansions at the plan's states, of every safe-set row and of
     // the target set's h_k, computed once for all levels.
-    let safe: Vec<Vec<Polynomial>> = (1..=n)
+    let safe: Vec<Vec<SafeRow>> = (1..=n)
         .map(|t| {
             let x = &plan.states[t * nx..(t + 1) * nx];
-            l.safe.iter().map(|c| table(&c.g, nx).shift(x)).collect()
+            l.safe
+                .iter()
+                .map(|c| {
+                    let g = table(&c.g, nx);
+                    let grad = match l.tube {
+                        Some(_) => (0..nx).map(|v| g.derivative(v).shift(x)).collect(),
+                        None => Vec::new(),
+                    };
+                    SafeRow {
+                        g: g.shift(x),
+                        grad,
+                    }
+                })
+                .collect()
         })
         .collect();
     let terminal = h_polynomial(l, k).shift(&plan.states[n * nx..]);
@@ -170,12 +193,19 @@ fn check(
     plan: &EdgePlan,
     g0: &DMatrix<f64>,
     stages: &[Stage],
-    safe: &[Vec<Polynomial>],
+    safe: &[Vec<SafeRow>],
     terminal: &Polynomial,
     eps: f64,
 ) -> bool {
     let d = l.dims;
     let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+    // The tube's tightening of stage t: (T_t of input i, T_t of row r,
+    // ē_{t,l}, κ_t of safe row i); zero without a tube.
+    let tube = l.tube.as_ref();
+    let input_tight = |t: usize, i: usize| tube.map_or(0.0, |b| b.inputs[t * nu + i]);
+    let row_tight = |t: usize, r: usize| tube.map_or(0.0, |b| b.rows[t * d.n_rows + r]);
+    let box_at = |t: usize| tube.map(|b| &b.state[t * nx..(t + 1) * nx]);
+    let kappa = |t: usize, i: usize| tube.map_or(0.0, |b| b.safe[t * d.n_safe + i]);
     let root = eps.sqrt();
     let mut g = g0.clone();
     let mut rho = DVector::zeros(nx);
@@ -187,23 +217,30 @@ fn check(
             // Inputs ū_t + K e_t inside the box and the rows.
             let u = &plan.inputs[t * nu..(t + 1) * nu];
             for (i, ((u, lo), hi)) in u.iter().zip(&l.u_lower).zip(&l.u_upper).enumerate() {
-                let reach = linear(&gain.row(i).transpose());
+                let reach = linear(&gain.row(i).transpose()) + input_tight(t, i);
                 if !(u - reach - lo >= MIN_MARGIN && hi - u - reach >= MIN_MARGIN) {
                     return false;
                 }
             }
-            for (row, rhs) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
+            let rows = l.input_rows.chunks(nu).zip(&l.input_rows_rhs);
+            for (ri, (row, rhs)) in rows.enumerate() {
                 let a = DVector::from_row_slice(row);
                 let value: f64 = a.iter().zip(u).map(|(a, u)| a * u).sum();
-                let reach = linear(&(gain.transpose() * &a));
+                let reach = linear(&(gain.transpose() * &a)) + row_tight(t, ri);
                 if !(rhs - value - reach >= MIN_MARGIN) {
                     return false;
                 }
             }
         }
         if t >= 1 {
-            for q in &safe[t - 1] {
-                if !(lower_bound(q, &linear, &r) >= MIN_MARGIN) {
+            for (i, q) in safe[t - 1].iter().enumerate() {
+                let mut value = lower_bound(&q.g, &linear, &r) - kappa(t, i);
+                if let Some(e) = box_at(t) {
+                    for (e, dg) in e.iter().zip(&q.grad) {
+                        value -= e * upper_abs(dg, &linear, &r);
+                    }
+                }
+                if !(value >= MIN_MARGIN) {
                     return false;
                 }
             }
@@ -228,8 +265,20 @@ fn check(
 
 /// A lower bound of `q(e)` over the error set, `q` expanded at the plan.
 fn lower_bound(q: &Polynomial, linear: &impl Fn(&DVector<f64>) -> f64, r: &[f64]) -> f64 {
-    let nx = r.len();
-    let mut grad = DVector::zeros(nx);
+    let (value, grad, rest) = split(q, r);
+    value - linear(&grad) - rest
+}
+
+/// An upper bound of `|q(e)|` over the error set, `q` expanded at the plan.
+fn upper_abs(q: &Polynomial, linear: &impl Fn(&DVector<f64>) -> f64, r: &[f64]) -> f64 {
+    let (value, grad, rest) = split(q, r);
+    value.abs() + linear(&grad) + rest
+}
+
+/// `q`'s constant, its linear part's coefficients, and the bound
+/// `Σ_{|α|≥2} |q_α| r^α` of the rest over the box `|e| ≤ r`.
+fn split(q: &Polynomial, r: &[f64]) -> (f64, DVector<f64>, f64) {
+    let mut grad = DVector::zeros(r.len());
     let mut value = 0.0;
     let mut rest = 0.0;
     for (m, c) in q.terms() {
@@ -239,7 +288,7 @@ fn lower_bound(q: &Polynomial, linear: &impl Fn(&DVector<f64>) -> f64, r: &[f64]
             _ => rest += c.abs() * power(r, &m.0),
         }
     }
-    value - linear(&grad) - rest
+    (value, grad, rest)
 }
 
 /// `r^α`.

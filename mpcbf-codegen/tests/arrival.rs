@@ -11,6 +11,7 @@
 use std::path::Path;
 
 use mpcbf_codegen::Compiled;
+use mpcbf_codegen::lower::Lowered;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use nalgebra::{DMatrix, DVector};
 
@@ -19,14 +20,20 @@ use nalgebra::{DMatrix, DVector};
 /// whose plans from a center reach no other island within N steps). The
 /// committed ones, and the arrival issue's unstable polynomial plant
 /// (`tests/fixtures/unstable_poly.mpcbf`, synthesized here); its and Van
-/// der Pol's approaches follow a curved equilibrium manifold.
-const SPECS: [&str; 6] = [
+/// der Pol's approaches follow a curved equilibrium manifold. The last
+/// three have a disturbance (van_der_pol_continuous's is its sampling
+/// gap): their plans are verified against the tube, and so are the
+/// launch sets' and approaches' checks here.
+const SPECS: [&str; 9] = [
     "maze",
     "double_integrator_auto",
     "double_integrator",
     "quadrotor",
     "van_der_pol",
     UNSTABLE,
+    "double_integrator_robust",
+    "van_der_pol_robust",
+    "van_der_pol_continuous",
 ];
 
 /// The fixture among [`SPECS`].
@@ -102,9 +109,52 @@ fn safe(model: &impl Model, x: &[f64]) -> bool {
     g.iter().all(|v| *v >= 0.0)
 }
 
+/// Whether input `u` passes stage `t`'s check of the runtime's
+/// verification: the box and the rows, with a tube tightened by its `T_t`
+/// (`t = None`: by the largest over the horizon, for a law's rollout).
+fn inputs_pass(l: &Lowered, t: Option<usize>, u: &[f64]) -> bool {
+    let (nu, nr, n) = (l.dims.nu, l.dims.n_rows, l.dims.horizon);
+    let stages: Vec<usize> = match t {
+        Some(t) => vec![t],
+        None => (0..n).collect(),
+    };
+    stages.into_iter().all(|t| {
+        let tight = |table: &[f64], w: usize, i: usize| table[t * w + i];
+        let boxed = (0..nu).all(|i| {
+            let c = l.tube.as_ref().map_or(0.0, |b| tight(&b.inputs, nu, i));
+            u[i] >= l.u_lower[i] + c && u[i] <= l.u_upper[i] - c
+        });
+        let rows = (0..nr).all(|r| {
+            let c = l.tube.as_ref().map_or(0.0, |b| tight(&b.rows, nr, r));
+            let v: f64 = (0..nu).map(|i| l.input_rows[r * nu + i] * u[i]).sum();
+            v + c <= l.input_rows_rhs[r]
+        });
+        boxed && rows
+    })
+}
+
+/// Whether state `x` passes stage `t`'s safe-set check of the runtime's
+/// verification: `g_i ≥ 0`, with a tube `g_i − Σ_l ē_{t,l} |∂_l g_i| − κ_t ≥ 0`.
+fn state_passes(model: &impl Model, l: &Lowered, t: usize, x: &[f64]) -> bool {
+    let (nx, ns) = (l.dims.nx, l.dims.n_safe);
+    let mut g = vec![0.0; ns];
+    model.safe_values(x, &mut g);
+    let Some(b) = &l.tube else {
+        return g.iter().all(|v| *v >= 0.0);
+    };
+    let mut grad = vec![0.0; nx];
+    (0..ns).all(|i| {
+        model.safe_gradient(i, x, &mut grad);
+        let e = &b.state[t * nx..(t + 1) * nx];
+        let spread: f64 = e.iter().zip(&grad).map(|(e, g)| e * g.abs()).sum();
+        g[i] - spread - b.safe[t * ns + i] >= 0.0
+    })
+}
+
 /// From states sampled in each launch set (boundary included), the launch
 /// plan corrected by `K_j` keeps every input in its box and every state
-/// safe, and ends in the next island: what `launch::level` proves for all.
+/// safe (with a tube, the tightened checks the runtime verifies), and ends
+/// in the next island: what `launch::level` proves for all.
 #[test]
 fn launch_sets_hold_for_sampled_states() {
     let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
@@ -139,18 +189,16 @@ fn launch_sets_hold_for_sampled_states() {
                                     .sum::<f64>()
                         })
                         .collect();
-                    for ((u, lo), hi) in u.iter().zip(&l.u_lower).zip(&l.u_upper) {
-                        assert!(
-                            u >= lo && u <= hi,
-                            "{spec}: {} sample {i} stage {t}: input {u} outside [{lo}, {hi}]",
-                            l.fixed_point(j),
-                        );
-                    }
+                    assert!(
+                        inputs_pass(l, Some(t), &u),
+                        "{spec}: {} sample {i} stage {t}: input {u:?} fails its check",
+                        l.fixed_point(j),
+                    );
                     let mut next = vec![0.0; nx];
                     model.step(&x, &u, &mut next);
                     x = next;
                     assert!(
-                        safe(&model, &x),
+                        state_passes(&model, l, t + 1, &x),
                         "{spec}: {} sample {i} stage {}: unsafe",
                         l.fixed_point(j),
                         t + 1
@@ -280,17 +328,16 @@ fn approaches_hold_for_sampled_states() {
                                     .sum::<f64>()
                         })
                         .collect();
-                    for ((u, lo), hi) in u.iter().zip(&l.u_lower).zip(&l.u_upper) {
-                        assert!(
-                            u >= lo && u <= hi,
-                            "{spec} {name}: hop {i} step {t}: input {u}"
-                        );
-                    }
+                    assert!(
+                        inputs_pass(l, None, &u),
+                        "{spec} {name}: hop {i} step {t}: input {u:?}"
+                    );
                     let mut next = vec![0.0; nx];
                     model.step(&x, &u, &mut next);
                     x = next;
+                    let horizon = l.dims.horizon;
                     assert!(
-                        model.h(j, &x) >= 0.0 && safe(&model, &x),
+                        model.h(j, &x) >= 0.0 && state_passes(&model, l, horizon, &x),
                         "{spec} {name}: hop {i} step {t}: left C_j"
                     );
                     assert!(form(&set.p, &x, &rx) <= r * r * (1.0 + 1e-9));
@@ -485,4 +532,165 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
             "{spec}: {n} starts, the slowest in the goal's island after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
         );
     }
+}
+
+/// The tube enters the launch check: on the specs with a disturbance the
+/// stored level is `launch::level`'s; without the tube it is no lower;
+/// with the tube inflated until it binds (every `ē` and `T` times
+/// `INFLATE`, `κ`, quadratic in `ē`, times its square) it is lower on some edge and no higher on any, and states
+/// sampled in the inflated level's set (boundary included) pass the
+/// inflated checks along the corrected launch plan. Each part inflated
+/// alone (the error boxes `ē`, the `κ`, the inputs' `T`) lowers some edge's
+/// level too. The committed tubes alone do not bind (their levels are set
+/// by `h_k` and the input box), so this is what shows each tightening is
+/// checked at all.
+#[test]
+fn the_tube_tightens_launch_sets_and_approaches() {
+    const INFLATE: f64 = 40.0;
+    let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
+    let mut lowered_somewhere = false;
+    for spec in ["double_integrator_robust", "van_der_pol_robust"] {
+        if !selected(spec) {
+            continue;
+        }
+        let c = compiled(spec);
+        let l = &c.lowered;
+        let model = c.model();
+        let mut nominal = l.clone();
+        nominal.tube = None;
+        let mut inflated = l.clone();
+        if let Some(t) = inflated.tube.as_mut() {
+            for v in t.state.iter_mut().chain(&mut t.inputs).chain(&mut t.rows) {
+                *v *= INFLATE;
+            }
+            // κ is quadratic in ē.
+            for v in &mut t.safe {
+                *v *= INFLATE * INFLATE;
+            }
+        }
+        let (nx, nu, n) = (l.dims.nx, l.dims.nu, l.dims.horizon);
+        let mut rng = Lcg(3);
+        for (j, a) in c.graph.arrival.iter().enumerate() {
+            let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
+                continue;
+            };
+            let name = l.fixed_point(j);
+            assert_eq!(
+                mpcbf_codegen::launch::level(l, j, k, plan),
+                Some(eps),
+                "{spec} {name}"
+            );
+            let free = mpcbf_codegen::launch::level(&nominal, j, k, plan);
+            assert!(
+                free.is_some_and(|f| f >= eps),
+                "{spec} {name}: {free:?} < {eps}"
+            );
+            let Some(tight) = mpcbf_codegen::launch::level(&inflated, j, k, plan) else {
+                lowered_somewhere = true;
+                continue;
+            };
+            assert!(tight <= eps, "{spec} {name}: inflated {tight} > {eps}");
+            lowered_somewhere |= tight < eps;
+            let set = &l.sets[j];
+            for i in 0..samples {
+                let e = rng.in_ellipsoid(&set.p, tight, i);
+                let mut x: Vec<f64> = plan.states[..nx]
+                    .iter()
+                    .zip(&e)
+                    .map(|(c, e)| c + e)
+                    .collect();
+                for t in 0..n {
+                    let (xp, up) = (
+                        &plan.states[t * nx..(t + 1) * nx],
+                        &plan.inputs[t * nu..(t + 1) * nu],
+                    );
+                    let u: Vec<f64> = (0..nu)
+                        .map(|r| {
+                            up[r]
+                                + (0..nx)
+                                    .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
+                                    .sum::<f64>()
+                        })
+                        .collect();
+                    assert!(
+                        inputs_pass(&inflated, Some(t), &u),
+                        "{spec} {name}: stage {t}"
+                    );
+                    let mut next = vec![0.0; nx];
+                    model.step(&x, &u, &mut next);
+                    x = next;
+                    assert!(
+                        state_passes(&model, &inflated, t + 1, &x),
+                        "{spec} {name}: sample {i} stage {}",
+                        t + 1
+                    );
+                }
+                assert!(
+                    model.h(k, &x) >= 0.0,
+                    "{spec} {name}: sample {i} ends outside"
+                );
+            }
+        }
+    }
+    if std::env::var("MPCBF_ARRIVAL_SPECS").is_err() {
+        assert!(lowered_somewhere, "the inflated tube never binds");
+    }
+    // Each part alone.
+    type Part = fn(&mut mpcbf_codegen::lower::TubeData) -> &mut Vec<f64>;
+    let parts: [(&str, Part, f64); 3] = [
+        ("error boxes", |t| &mut t.state, INFLATE),
+        ("kappa", |t| &mut t.safe, INFLATE * INFLATE),
+        ("input tightening", |t| &mut t.inputs, INFLATE),
+    ];
+    for (what, part, by) in parts {
+        let mut lowered = false;
+        for spec in ["double_integrator_robust", "van_der_pol_robust"] {
+            let c = compiled(spec);
+            let mut one = c.lowered.clone();
+            if let Some(t) = one.tube.as_mut() {
+                part(t).iter_mut().for_each(|v| *v *= by);
+            }
+            for (j, a) in c.graph.arrival.iter().enumerate() {
+                let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
+                    continue;
+                };
+                let tight = mpcbf_codegen::launch::level(&one, j, k, plan);
+                assert!(tight.is_none_or(|t| t <= eps), "{spec}: {what}");
+                lowered |= tight.is_none_or(|t| t < eps);
+            }
+        }
+        assert!(lowered, "the {what} inflated never bind");
+    }
+    // The approaches' radii: the steering rollouts' inputs are checked
+    // with the tightening of every stage.
+    let mut narrowed = false;
+    for spec in ["double_integrator_robust", "van_der_pol_robust"] {
+        let c = compiled(spec);
+        let mut one = c.lowered.clone();
+        if let Some(t) = one.tube.as_mut() {
+            t.inputs.iter_mut().for_each(|v| *v *= INFLATE);
+        }
+        let nx = one.dims.nx;
+        for (j, a) in c.graph.arrival.iter().enumerate() {
+            let (Some(plan), Some(eps), Some(ap)) = (&a.plan, a.launch, &a.approach) else {
+                continue;
+            };
+            let e = mpcbf_codegen::graph::LaunchPoint {
+                point: plan.states[..nx].to_vec(),
+                input: plan.point_input.clone(),
+            };
+            let tight = if one.map.is_some() {
+                mpcbf_codegen::approach_poly::approach(&one, j, &e, eps)
+            } else {
+                mpcbf_codegen::approach::approach(&one, j, &e, eps)
+            };
+            let r = tight.map_or(0.0, |t| t.radius);
+            assert!(r <= ap.radius, "{spec}: radius {r} > {}", ap.radius);
+            narrowed |= r < ap.radius;
+        }
+    }
+    assert!(
+        narrowed,
+        "the input tightening inflated never narrows an approach"
+    );
 }

@@ -161,65 +161,104 @@ fn the_nominal_polynomial_controller_violates_under_the_adversary() {
 /// shifted plan, corrected by the tube gain for the measured drift, is
 /// verified and applied step after step under the adversary, and the state
 /// stays safe, for as long as the solver stays down: the shifted plan of a
-/// shifted plan is again feasible.
+/// shifted plan is again feasible. The route follower is off here: with it
+/// on, its own plans take over (the next test).
 #[test]
 fn the_corrected_shift_survives_the_adversary() {
-    for name in [
-        "linear2d_robust",
-        "double_integrator_robust",
-        "van_der_pol_robust",
-    ] {
-        let compiled = load(name);
-        let (p, _cert) = (&compiled.problem, &compiled.certificate);
-        let m = compiled.model();
-        let d = m.dims();
-        let w = p.disturbance.clone().unwrap();
-        let mut buf = vec![0.0; workspace_len(d)];
-        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
-        let mut x = p.scenarios[0].x0.clone();
-        let (mut u, mut next, mut cand) = (vec![0.0; d.nu], vec![0.0; d.nx], vec![0.0; d.nx]);
-        let mut certified_fallbacks = 0;
-        for k in 0..120 {
-            c.inject_solver_failure(k >= 40);
-            let st = c.step(&x, &mut u);
-            if k >= 40 {
-                // The candidate of a candidate is again feasible, so the
-                // fallback never runs out.
-                assert!(
-                    matches!(st, Status::Fallback { robust: true, .. }),
-                    "{name} step {k}: {st:?}"
-                );
-                certified_fallbacks += 1;
+    let settings = Settings {
+        follow: false,
+        ..Settings::default()
+    };
+    for name in ROBUST {
+        let down = solver_down_under_adversary(name, settings, |st| {
+            // The candidate of a candidate is again feasible, so the
+            // fallback never runs out.
+            matches!(st, Status::Fallback { robust: true, .. })
+        });
+        assert_eq!(down, 80, "{name}");
+    }
+}
+
+/// The same with the route follower on (the default): where an island has
+/// an arrival bound, its plans (a law's rollout, a launch, a shift) take
+/// over from the corrected shift, and they are verified against the same
+/// tube, so every step is certified and robust and every state safe under
+/// the adversary. Not vacuous: the follower acts on some spec.
+#[test]
+fn the_follower_survives_the_adversary() {
+    let mut followed = 0;
+    for name in ROBUST {
+        solver_down_under_adversary(name, Settings::default(), |st| {
+            followed += usize::from(matches!(st, Status::Follower { .. }));
+            matches!(
+                st,
+                Status::Fallback { robust: true, .. } | Status::Follower { robust: true, .. }
+            )
+        });
+    }
+    assert!(followed > 0, "the follower never acted");
+}
+
+/// The robust specs whose first scenario starts where a plan verifies.
+const ROBUST: [&str; 3] = [
+    "linear2d_robust",
+    "double_integrator_robust",
+    "van_der_pol_robust",
+];
+
+/// Runs `name`'s first scenario for 120 steps under the greedy adversary
+/// (each step the vertex of `W` that leaves the least safe margin), every
+/// solve failing from step 40 on; asserts `ok` of every status from then
+/// on and a safe state after every certified input. The steps checked.
+fn solver_down_under_adversary(
+    name: &str,
+    settings: Settings,
+    mut ok: impl FnMut(Status) -> bool,
+) -> usize {
+    let compiled = load(name);
+    let p = &compiled.problem;
+    let m = compiled.model();
+    let d = m.dims();
+    let w = p.disturbance.clone().unwrap();
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+    let mut x = p.scenarios[0].x0.clone();
+    let (mut u, mut next, mut cand) = (vec![0.0; d.nu], vec![0.0; d.nx], vec![0.0; d.nx]);
+    let mut checked = 0;
+    for k in 0..120 {
+        c.inject_solver_failure(k >= 40);
+        let st = c.step(&x, &mut u);
+        if k >= 40 {
+            assert!(ok(st), "{name} step {k}: {st:?}");
+            checked += 1;
+        }
+        m.step(&x, &u, &mut next);
+        let mut worst = f64::INFINITY;
+        let mut pick = next.clone();
+        for bits in 0..(1usize << d.nx) {
+            for i in 0..d.nx {
+                cand[i] = next[i]
+                    + if bits >> i & 1 == 1 {
+                        w.upper[i]
+                    } else {
+                        w.lower[i]
+                    };
             }
-            m.step(&x, &u, &mut next);
-            // The greedy adversary: the vertex of W that leaves the least margin.
-            let mut worst = f64::INFINITY;
-            let mut pick = next.clone();
-            for bits in 0..(1usize << d.nx) {
-                for i in 0..d.nx {
-                    cand[i] = next[i]
-                        + if bits >> i & 1 == 1 {
-                            w.upper[i]
-                        } else {
-                            w.lower[i]
-                        };
-                }
-                let margin = p.safe_margin(&cand);
-                if margin < worst {
-                    worst = margin;
-                    pick.copy_from_slice(&cand);
-                }
-            }
-            x.copy_from_slice(&pick);
-            if st.is_certified() {
-                assert!(
-                    p.safe_margin(&x) >= 0.0,
-                    "{name} step {k}: unsafe after {st:?}"
-                );
+            let margin = p.safe_margin(&cand);
+            if margin < worst {
+                worst = margin;
+                pick.copy_from_slice(&cand);
             }
         }
-        assert_eq!(certified_fallbacks, 80, "{name}");
+        x.copy_from_slice(&pick);
+        if st.is_certified() {
+            assert!(
+                p.safe_margin(&x) >= 0.0,
+                "{name} step {k}: unsafe after {st:?}"
+            );
+        }
     }
+    checked
 }
 
 /// `plant = continuous` (docs/robust.md, "The sampled continuous plant"):

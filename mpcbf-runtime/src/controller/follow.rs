@@ -464,6 +464,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                 Status::Follower {
                     set,
                     action: Follow::Shifted,
+                    robust: self.st.robust,
                 }
             }
             Witness::Anchor { set, s, hop, .. } => {
@@ -485,6 +486,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                     Status::Follower {
                         set: k,
                         action: Follow::Launch,
+                        robust: self.st.robust,
                     }
                 } else {
                     let hop = self.hop(&a, set, s, hop, x);
@@ -510,6 +512,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                     Status::Follower {
                         set,
                         action: Follow::Steer,
+                        robust: self.st.robust,
                     }
                 }
             }

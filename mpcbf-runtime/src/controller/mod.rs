@@ -86,6 +86,10 @@ pub enum Status {
         /// Which plan: the committed one shifted, the launch plan, or the
         /// island's local law.
         action: Follow,
+        /// Whether the plan was verified against the model's tube (see
+        /// `Optimal`): the follower's plans pass the same check as the
+        /// solver's.
+        robust: bool,
     },
     /// The state contained NaN or infinity; a bounded fallback input was
     /// applied and the plan was left as it was.
@@ -113,6 +117,7 @@ impl Status {
             Status::Optimal { robust: true, .. }
                 | Status::Fallback { robust: true, .. }
                 | Status::BackupLaw { robust: true, .. }
+                | Status::Follower { robust: true, .. }
         )
     }
 }
