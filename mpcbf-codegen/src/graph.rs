@@ -263,13 +263,39 @@ impl Graph {
                             )
                         }
                     }
-                    None => format!(
-                        "`{}`: no bound (no way to the goal's island over edges with a launch set)",
-                        name(j)
-                    ),
+                    None => format!("`{}`: no bound ({})", name(j), self.unbound_reason(l, j)),
                 }
             })
             .collect()
+    }
+
+    /// Why island `j` has no arrival bound, with what would give one: the
+    /// first edge on its cost route without a launch set, or no route.
+    fn unbound_reason(&self, l: &Lowered, j: usize) -> String {
+        let name = |j: usize| l.fixed_point(j);
+        let route = self.route(j);
+        if route.last() != Some(&self.goal) {
+            return "no route to the goal's island".to_string();
+        }
+        let edge = route.windows(2).find_map(|w| {
+            let e = self.edges.iter().find(|e| (e.from, e.to) == (w[0], w[1]))?;
+            e.launch.is_none().then_some(e)
+        });
+        let Some(e) = edge else {
+            return "no way to the goal's island over edges with a launch set".to_string();
+        };
+        let (a, b) = (name(e.from), name(e.to));
+        let why = match e.kind {
+            EdgeKind::Center => format!(
+                "its plans from `{a}`'s center, corrected by `{a}`'s law, leave no room for an error"
+            ),
+            EdgeKind::Exit => format!(
+                "no plan from a point on the way to `{a}`'s exit point leaves room for an approach to it"
+            ),
+        };
+        format!(
+            "the edge `{a}` → `{b}` on its route has no launch set: {why}; a fixed point between `{a}` and `{b}`, or a longer horizon, would give one"
+        )
     }
 
     /// The islands that meet each island ([`Graph::meets`]) as adjacency

@@ -20,11 +20,13 @@ use nalgebra::{DMatrix, DVector};
 /// whose plans from a center reach no other island within N steps). The
 /// committed ones, and the arrival issue's unstable polynomial plant
 /// (`tests/fixtures/unstable_poly.mpcbf`, synthesized here); its and Van
-/// der Pol's approaches follow a curved equilibrium manifold. The last
-/// three have a disturbance (van_der_pol_continuous's is its sampling
-/// gap): their plans are verified against the tube, and so are the
-/// launch sets' and approaches' checks here.
-const SPECS: [&str; 9] = [
+/// der Pol's approaches follow a curved equilibrium manifold. Three have a
+/// disturbance (van_der_pol_continuous's is its sampling gap): their plans
+/// are verified against the tube, and so are the launch sets' and
+/// approaches' checks here. The last is linear2d with the fixed point
+/// between `origin` and `upper` that `synth` asks for
+/// (`tests/fixtures/linear2d_midpoint.mpcbf`); linear2d itself has none.
+const SPECS: [&str; 10] = [
     "maze",
     "double_integrator_auto",
     "double_integrator",
@@ -34,17 +36,20 @@ const SPECS: [&str; 9] = [
     "double_integrator_robust",
     "van_der_pol_robust",
     "van_der_pol_continuous",
+    "fixtures/linear2d_midpoint",
 ];
 
-/// The fixture among [`SPECS`].
+/// The unstable polynomial fixture among [`SPECS`].
 const UNSTABLE: &str = "fixtures/unstable_poly";
 
+/// A committed spec with its certificate, or a fixture (`fixtures/…`,
+/// synthesized here).
 fn compiled(spec: &str) -> Compiled {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if spec == UNSTABLE {
+    if let Some(name) = spec.strip_prefix("fixtures/") {
         let path = root.join("tests").join(format!("{spec}.mpcbf"));
         let text = std::fs::read_to_string(&path).unwrap();
-        let p = mpcbf_dsl::compile(&text, "unstable_poly.mpcbf").unwrap();
+        let p = mpcbf_dsl::compile(&text, &format!("{name}.mpcbf")).unwrap();
         return mpcbf_codegen::compile(p, None, &Default::default()).unwrap();
     }
     let root = root.join("..");
