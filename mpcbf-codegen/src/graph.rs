@@ -178,11 +178,11 @@ pub struct Graph {
     /// Per island, the summed edge cost of its route (infinite: none).
     #[serde(serialize_with = "finite_or_null")]
     pub cost_to_go: Vec<f64>,
-    /// Per island, the islands whose sets meet it (`crate::launch::intersect`),
+    /// Per island, the islands whose sets meet it (`crate::bounds::intersect`),
     /// in index order: the safety filter's neighbourhoods.
     pub meets: Vec<Vec<usize>>,
     /// Per island, the route follower's data and arrival bound
-    /// ([`crate::launch::arrival`]; empty until it is computed).
+    /// ([`crate::bounds::arrival`]; empty until it is computed).
     pub arrival: Vec<IslandArrival>,
 }
 

@@ -5,8 +5,8 @@
 //! crates implement the same trait with constants emitted from the same
 //! lowered data; equivalence tests hold the two together.
 
+use crate::bounds::Tables;
 use crate::graph::Graph;
-use crate::launch::Tables;
 use crate::lower::Lowered;
 use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
 
@@ -18,7 +18,7 @@ pub struct Interpreted {
     /// The island graph [`Model::routes`] serves (`None`: no routes, as for
     /// the `route` pass's own probes).
     graph: Option<Graph>,
-    /// The route follower's tables of `graph` ([`crate::launch::Tables`]).
+    /// The route follower's tables of `graph` ([`crate::bounds::Tables`]).
     arrival: Option<Tables>,
     /// `graph`'s adjacency lists ([`Graph::adjacency`]).
     adjacency: (Vec<usize>, Vec<usize>),

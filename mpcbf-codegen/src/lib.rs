@@ -31,6 +31,7 @@
 
 pub mod approach;
 pub mod approach_poly;
+pub mod bounds;
 pub mod builder;
 pub mod certificate;
 pub mod closed_loop;

@@ -15,9 +15,10 @@ use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 
 use crate::approach::{approach, launch_points};
 use crate::approach_poly;
+use crate::bounds::{arrival, intersect};
 use crate::graph::{Edge, EdgeKind, EdgePlan, Graph, LaunchPoint, exit_point, goal_island, routes};
 use crate::interp::Interpreted;
-use crate::launch::{arrival, intersect, law_steps, level};
+use crate::launch::{law_steps, level};
 use crate::lower::Lowered;
 
 /// How much of each input's half range the launch plans leave free, tried

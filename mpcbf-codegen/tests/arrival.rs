@@ -8,12 +8,11 @@
 //! `MPCBF_ARRIVAL_STARTS` starts per spec (default 12; the full
 //! size is 500); `MPCBF_ARRIVAL_SPECS=van_der_pol,maze` runs only those.
 
-use std::path::Path;
+mod common;
 
+use common::arrival::{Lcg, compiled, form, inputs_pass, safe, selected, size, state_passes};
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::lower::Lowered;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
-use nalgebra::{DMatrix, DVector};
 
 /// The specs whose islands have arrival bounds: launch points at the
 /// centers (the first two) and on the way to exit points (the others,
@@ -42,118 +41,10 @@ const SPECS: [&str; 10] = [
 /// The unstable polynomial fixture among [`SPECS`].
 const UNSTABLE: &str = "fixtures/unstable_poly";
 
-/// A committed spec with its certificate, or a fixture (`fixtures/…`,
-/// synthesized here).
-fn compiled(spec: &str) -> Compiled {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if let Some(name) = spec.strip_prefix("fixtures/") {
-        let path = root.join("tests").join(format!("{spec}.mpcbf"));
-        let text = std::fs::read_to_string(&path).unwrap();
-        let p = mpcbf_dsl::compile(&text, &format!("{name}.mpcbf")).unwrap();
-        return mpcbf_codegen::compile(p, None, &Default::default()).unwrap();
-    }
-    let root = root.join("..");
-    mpcbf_codegen::compile_committed(&root.join(format!("specs/{spec}.mpcbf"))).unwrap()
-}
-
-/// Whether `spec` is among `MPCBF_ARRIVAL_SPECS` (comma-separated names,
-/// for full-size runs of some; every spec when unset).
-fn selected(spec: &str) -> bool {
-    match std::env::var("MPCBF_ARRIVAL_SPECS") {
-        Ok(v) => v.split(',').any(|s| s == spec),
-        Err(_) => true,
-    }
-}
-
 /// Starts per spec: the fixture's closed loop crosses 24 islands in some
 /// 20 000 steps, so it gets a quarter of the others' (at least one).
 fn starts_of(spec: &str, n: usize) -> usize {
     if spec == UNSTABLE { n.div_ceil(4) } else { n }
-}
-
-fn size(var: &str, default: usize) -> usize {
-    std::env::var(var)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-/// A deterministic generator (64-bit LCG, top bits).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// A point of `{δ : δᵀPδ ≤ level}`: uniform direction, radius
-    /// `√level · s` with `s` drawn, or 1 − 1e-12 (the boundary) every
-    /// fourth draw.
-    fn in_ellipsoid(&mut self, p: &[f64], level: f64, i: usize) -> Vec<f64> {
-        let n = (p.len() as f64).sqrt() as usize;
-        let pm = DMatrix::from_row_slice(n, n, p);
-        let l = pm.cholesky().unwrap().l();
-        let z = DVector::from_fn(n, |_, _| 2.0 * self.next() - 1.0);
-        let z = z.normalize();
-        let s = if i % 4 == 0 {
-            1.0 - 1e-12
-        } else {
-            self.next().powf(1.0 / n as f64)
-        };
-        let e = l.transpose().try_inverse().unwrap() * z * (level.sqrt() * s);
-        e.iter().copied().collect()
-    }
-}
-
-/// Every safe-set value at `x` is ≥ 0.
-fn safe(model: &impl Model, x: &[f64]) -> bool {
-    let mut g = vec![0.0; model.dims().n_safe];
-    model.safe_values(x, &mut g);
-    g.iter().all(|v| *v >= 0.0)
-}
-
-/// Whether input `u` passes stage `t`'s check of the runtime's
-/// verification: the box and the rows, with a tube tightened by its `T_t`
-/// (`t = None`: by the largest over the horizon, for a law's rollout).
-fn inputs_pass(l: &Lowered, t: Option<usize>, u: &[f64]) -> bool {
-    let (nu, nr, n) = (l.dims.nu, l.dims.n_rows, l.dims.horizon);
-    let stages: Vec<usize> = match t {
-        Some(t) => vec![t],
-        None => (0..n).collect(),
-    };
-    stages.into_iter().all(|t| {
-        let tight = |table: &[f64], w: usize, i: usize| table[t * w + i];
-        let boxed = (0..nu).all(|i| {
-            let c = l.tube.as_ref().map_or(0.0, |b| tight(&b.inputs, nu, i));
-            u[i] >= l.u_lower[i] + c && u[i] <= l.u_upper[i] - c
-        });
-        let rows = (0..nr).all(|r| {
-            let c = l.tube.as_ref().map_or(0.0, |b| tight(&b.rows, nr, r));
-            let v: f64 = (0..nu).map(|i| l.input_rows[r * nu + i] * u[i]).sum();
-            v + c <= l.input_rows_rhs[r]
-        });
-        boxed && rows
-    })
-}
-
-/// Whether state `x` passes stage `t`'s safe-set check of the runtime's
-/// verification: `g_i ≥ 0`, with a tube `g_i − Σ_l ē_{t,l} |∂_l g_i| − κ_t ≥ 0`.
-fn state_passes(model: &impl Model, l: &Lowered, t: usize, x: &[f64]) -> bool {
-    let (nx, ns) = (l.dims.nx, l.dims.n_safe);
-    let mut g = vec![0.0; ns];
-    model.safe_values(x, &mut g);
-    let Some(b) = &l.tube else {
-        return g.iter().all(|v| *v >= 0.0);
-    };
-    let mut grad = vec![0.0; nx];
-    (0..ns).all(|i| {
-        model.safe_gradient(i, x, &mut grad);
-        let e = &b.state[t * nx..(t + 1) * nx];
-        let spread: f64 = e.iter().zip(&grad).map(|(e, g)| e * g.abs()).sum();
-        g[i] - spread - b.safe[t * ns + i] >= 0.0
-    })
 }
 
 /// From states sampled in each launch set (boundary included), the launch
@@ -225,14 +116,6 @@ fn launch_sets_hold_for_sampled_states() {
             l.sets.len()
         );
     }
-}
-
-/// `(x − y)ᵀ P (x − y)`.
-fn form(p: &[f64], x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len();
-    (0..n)
-        .map(|a| (x[a] - y[a]) * (0..n).map(|b| p[a * n + b] * (x[b] - y[b])).sum::<f64>())
-        .sum()
 }
 
 /// What `approach` proves, from sampled states: about every hop's
@@ -537,165 +420,4 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
             "{spec}: {n} starts, the slowest in the goal's island after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
         );
     }
-}
-
-/// The tube enters the launch check: on the specs with a disturbance the
-/// stored level is `launch::level`'s; without the tube it is no lower;
-/// with the tube inflated until it binds (every `ē` and `T` times
-/// `INFLATE`, `κ`, quadratic in `ē`, times its square) it is lower on some edge and no higher on any, and states
-/// sampled in the inflated level's set (boundary included) pass the
-/// inflated checks along the corrected launch plan. Each part inflated
-/// alone (the error boxes `ē`, the `κ`, the inputs' `T`) lowers some edge's
-/// level too. The committed tubes alone do not bind (their levels are set
-/// by `h_k` and the input box), so this is what shows each tightening is
-/// checked at all.
-#[test]
-fn the_tube_tightens_launch_sets_and_approaches() {
-    const INFLATE: f64 = 40.0;
-    let samples = size("MPCBF_LAUNCH_SAMPLES", 16);
-    let mut lowered_somewhere = false;
-    for spec in ["double_integrator_robust", "van_der_pol_robust"] {
-        if !selected(spec) {
-            continue;
-        }
-        let c = compiled(spec);
-        let l = &c.lowered;
-        let model = c.model();
-        let mut nominal = l.clone();
-        nominal.tube = None;
-        let mut inflated = l.clone();
-        if let Some(t) = inflated.tube.as_mut() {
-            for v in t.state.iter_mut().chain(&mut t.inputs).chain(&mut t.rows) {
-                *v *= INFLATE;
-            }
-            // κ is quadratic in ē.
-            for v in &mut t.safe {
-                *v *= INFLATE * INFLATE;
-            }
-        }
-        let (nx, nu, n) = (l.dims.nx, l.dims.nu, l.dims.horizon);
-        let mut rng = Lcg(3);
-        for (j, a) in c.graph.arrival.iter().enumerate() {
-            let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
-                continue;
-            };
-            let name = l.fixed_point(j);
-            assert_eq!(
-                mpcbf_codegen::launch::level(l, j, k, plan),
-                Some(eps),
-                "{spec} {name}"
-            );
-            let free = mpcbf_codegen::launch::level(&nominal, j, k, plan);
-            assert!(
-                free.is_some_and(|f| f >= eps),
-                "{spec} {name}: {free:?} < {eps}"
-            );
-            let Some(tight) = mpcbf_codegen::launch::level(&inflated, j, k, plan) else {
-                lowered_somewhere = true;
-                continue;
-            };
-            assert!(tight <= eps, "{spec} {name}: inflated {tight} > {eps}");
-            lowered_somewhere |= tight < eps;
-            let set = &l.sets[j];
-            for i in 0..samples {
-                let e = rng.in_ellipsoid(&set.p, tight, i);
-                let mut x: Vec<f64> = plan.states[..nx]
-                    .iter()
-                    .zip(&e)
-                    .map(|(c, e)| c + e)
-                    .collect();
-                for t in 0..n {
-                    let (xp, up) = (
-                        &plan.states[t * nx..(t + 1) * nx],
-                        &plan.inputs[t * nu..(t + 1) * nu],
-                    );
-                    let u: Vec<f64> = (0..nu)
-                        .map(|r| {
-                            up[r]
-                                + (0..nx)
-                                    .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
-                                    .sum::<f64>()
-                        })
-                        .collect();
-                    assert!(
-                        inputs_pass(&inflated, Some(t), &u),
-                        "{spec} {name}: stage {t}"
-                    );
-                    let mut next = vec![0.0; nx];
-                    model.step(&x, &u, &mut next);
-                    x = next;
-                    assert!(
-                        state_passes(&model, &inflated, t + 1, &x),
-                        "{spec} {name}: sample {i} stage {}",
-                        t + 1
-                    );
-                }
-                assert!(
-                    model.h(k, &x) >= 0.0,
-                    "{spec} {name}: sample {i} ends outside"
-                );
-            }
-        }
-    }
-    if std::env::var("MPCBF_ARRIVAL_SPECS").is_err() {
-        assert!(lowered_somewhere, "the inflated tube never binds");
-    }
-    // Each part alone.
-    type Part = fn(&mut mpcbf_codegen::lower::TubeData) -> &mut Vec<f64>;
-    let parts: [(&str, Part, f64); 3] = [
-        ("error boxes", |t| &mut t.state, INFLATE),
-        ("kappa", |t| &mut t.safe, INFLATE * INFLATE),
-        ("input tightening", |t| &mut t.inputs, INFLATE),
-    ];
-    for (what, part, by) in parts {
-        let mut lowered = false;
-        for spec in ["double_integrator_robust", "van_der_pol_robust"] {
-            let c = compiled(spec);
-            let mut one = c.lowered.clone();
-            if let Some(t) = one.tube.as_mut() {
-                part(t).iter_mut().for_each(|v| *v *= by);
-            }
-            for (j, a) in c.graph.arrival.iter().enumerate() {
-                let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
-                    continue;
-                };
-                let tight = mpcbf_codegen::launch::level(&one, j, k, plan);
-                assert!(tight.is_none_or(|t| t <= eps), "{spec}: {what}");
-                lowered |= tight.is_none_or(|t| t < eps);
-            }
-        }
-        assert!(lowered, "the {what} inflated never bind");
-    }
-    // The approaches' radii: the steering rollouts' inputs are checked
-    // with the tightening of every stage.
-    let mut narrowed = false;
-    for spec in ["double_integrator_robust", "van_der_pol_robust"] {
-        let c = compiled(spec);
-        let mut one = c.lowered.clone();
-        if let Some(t) = one.tube.as_mut() {
-            t.inputs.iter_mut().for_each(|v| *v *= INFLATE);
-        }
-        let nx = one.dims.nx;
-        for (j, a) in c.graph.arrival.iter().enumerate() {
-            let (Some(plan), Some(eps), Some(ap)) = (&a.plan, a.launch, &a.approach) else {
-                continue;
-            };
-            let e = mpcbf_codegen::graph::LaunchPoint {
-                point: plan.states[..nx].to_vec(),
-                input: plan.point_input.clone(),
-            };
-            let tight = if one.map.is_some() {
-                mpcbf_codegen::approach_poly::approach(&one, j, &e, eps)
-            } else {
-                mpcbf_codegen::approach::approach(&one, j, &e, eps)
-            };
-            let r = tight.map_or(0.0, |t| t.radius);
-            assert!(r <= ap.radius, "{spec}: radius {r} > {}", ap.radius);
-            narrowed |= r < ap.radius;
-        }
-    }
-    assert!(
-        narrowed,
-        "the input tightening inflated never narrows an approach"
-    );
 }

@@ -7,9 +7,9 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use super::{Lits, array, lit};
+use crate::bounds::Tables;
 use crate::display::{num, vec};
 use crate::graph::Graph;
-use crate::launch::Tables;
 use crate::lower::Lowered;
 
 /// The dimensions, the model's matrices, the input bounds and rows, and the
@@ -255,7 +255,7 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
     (consts, method)
 }
 
-/// The route follower's constants ([`crate::launch::Tables`]) and the
+/// The route follower's constants ([`crate::bounds::Tables`]) and the
 /// expression of `Routes::arrival`: `None` when no island has a bound.
 fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, TokenStream) {
     let Some(t) = Tables::of(l, g) else {

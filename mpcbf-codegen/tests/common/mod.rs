@@ -5,6 +5,8 @@
 
 #![allow(dead_code)]
 
+pub mod arrival;
+
 use std::path::{Path, PathBuf};
 
 use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
