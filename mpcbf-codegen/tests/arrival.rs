@@ -421,3 +421,69 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
         );
     }
 }
+
+/// Starts outside every island (drawn about the islands, safe, in none):
+/// when the first step's verified plan enters an island with a bound, the
+/// follower starts with that plan's entry plus the island's `R` as its
+/// budget, and the closed loop enters the goal's island within it, every
+/// input certified and every state safe: with the solver on, and with every
+/// solve failed from the second step on (the follower's shifted plan, then
+/// its launches and laws). Starts whose first plan enters no island with a
+/// bound are not covered (`Controller::arrival` stays `None`) and skipped;
+/// each spec covers some. The fixture's 20 000-step loops are left to
+/// `the_unstable_example_reaches_up_from_the_issue_start`.
+#[test]
+fn starts_outside_every_island_are_bound_from_the_first_plan() {
+    let n = size("MPCBF_ARRIVAL_STARTS", 12);
+    for spec in SPECS.into_iter().filter(|s| selected(s) && *s != UNSTABLE) {
+        let c = compiled(spec);
+        let l = &c.lowered;
+        let model = c.model();
+        let (nx, nu) = (l.dims.nx, l.dims.nu);
+        let mut buf = vec![0.0; workspace_len(model.dims())];
+        let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+        let mut rng = Lcg(17);
+        let (mut drawn, mut covered, mut longest) = (0, 0, 0);
+        for i in 0..200 * n {
+            if covered == n {
+                break;
+            }
+            let j = i % l.sets.len();
+            let set = &l.sets[j];
+            let e = rng.in_ellipsoid(&set.p, 2.25, i + 1);
+            let x0: Vec<f64> = set.center.iter().zip(&e).map(|(c, e)| c + e).collect();
+            let inside = (0..l.sets.len()).any(|k| model.h(k, &x0) >= 0.0);
+            if inside || !safe(&model, &x0) {
+                continue;
+            }
+            drawn += 1;
+            for fail in [false, true] {
+                ctl.reset();
+                ctl.inject_solver_failure(false);
+                let (mut u, mut x) = (vec![0.0; nu], vec![0.0; nx]);
+                let st = ctl.step(&x0, &mut u);
+                let Some(budget) = ctl.arrival() else {
+                    break;
+                };
+                assert!(st.is_certified(), "{spec}: start {i}: {st:?}");
+                ctl.inject_solver_failure(fail);
+                model.step(&x0, &u, &mut x);
+                assert!(safe(&model, &x), "{spec}: start {i}: unsafe");
+                let steps = drive(&mut ctl, &c, &x, budget, |t, st, _| {
+                    assert!(st.is_certified(), "{spec}: start {i} step {t}: {st:?}");
+                });
+                let Some(steps) = steps else {
+                    panic!(
+                        "{spec}: start {i} (solves failed: {fail}) not there within 1 + {budget}"
+                    )
+                };
+                longest = longest.max(steps + 1);
+                covered += usize::from(!fail);
+            }
+        }
+        eprintln!(
+            "{spec}: {covered} of {drawn} starts outside every island covered, the slowest in the goal's island after {longest} steps"
+        );
+        assert!(covered > 0, "{spec}: no start outside the islands covered");
+    }
+}

@@ -28,7 +28,7 @@
 //! verified plan goes first. It runs in controller mode with routes on and
 //! a model that serves [`crate::model::Arrival`] of the right lengths.
 use super::{Mode, Status, Step};
-use crate::model::{Arrival, Model, NO_BOUND};
+use crate::model::{Arrival, Model, NO_BOUND, NO_ROUTE};
 
 /// A predicted state enters a set when `h ≥` this, not merely `≥ 0`: the
 /// entry is then still an entry when the plant's arithmetic differs from
@@ -375,14 +375,34 @@ impl<'w, M: Model> Step<'w, '_, M> {
             return true;
         };
         let f = self.st.follow;
-        // Not yet bound: the follower starts when the state is in an island
-        // with a bound (`follow_begin`). Starting from a plan's entry
-        // instead would leave no slack: a receding horizon keeps entering
-        // at stage N, and the follower would hold the shifted plan.
+        let transit = self.transit_bound(&a, m);
+        // Not yet bound (the state in no island with a bound, nor the
+        // goal's: `follow_begin`): the follower starts in transit on this
+        // plan, with its island's whole `R_m`, grace included, on top of
+        // the steps to its entry, so that the solver's next plans, which
+        // keep entering at stage N, have the grace's room before the
+        // follower holds the shifted plan. Plans into no island with a
+        // bound leave it unbound.
         if f.witness == Witness::None {
+            let goal = self.model.routes().map_or(NO_ROUTE, |r| r.goal);
+            let whole = if m == goal {
+                Some(0)
+            } else {
+                a.bound.get(m).copied().filter(|&b| b != NO_BOUND)
+            };
+            if let (Some((entry, _)), Some(r)) = (transit, whole)
+                && let Some(budget) = (entry - 1).checked_add(r)
+            {
+                self.st.follow = FollowState {
+                    budget,
+                    witness: Witness::Transit {
+                        set: m,
+                        entry: entry - 1,
+                    },
+                };
+            }
             return true;
         }
-        let transit = self.transit_bound(&a, m);
         let next_budget = f.budget.saturating_sub(1);
         if let Some((entry, bound)) = transit
             && bound <= next_budget
