@@ -10,7 +10,9 @@
 
 mod common;
 
-use common::arrival::{Lcg, compiled, form, inputs_pass, safe, selected, size, state_passes};
+use common::arrival::{
+    Lcg, compiled, form, inputs_pass, launch_passes, safe, selected, size, state_passes,
+};
 use mpcbf_codegen::Compiled;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 
@@ -58,7 +60,7 @@ fn launch_sets_hold_for_sampled_states() {
         let c = compiled(spec);
         let model = c.model();
         let l = &c.lowered;
-        let (nx, nu, n) = (l.dims.nx, l.dims.nu, l.dims.horizon);
+        let nx = l.dims.nx;
         let mut rng = Lcg(7);
         let mut launched = 0;
         for (j, a) in c.graph.arrival.iter().enumerate() {
@@ -71,42 +73,14 @@ fn launch_sets_hold_for_sampled_states() {
             let point = &plan.states[..nx];
             for i in 0..samples {
                 let e = rng.in_ellipsoid(&set.p, eps, i);
-                let mut x: Vec<f64> = point.iter().zip(&e).map(|(c, e)| c + e).collect();
-                for t in 0..n {
-                    let (xp, up) = (
-                        &plan.states[t * nx..(t + 1) * nx],
-                        &plan.inputs[t * nu..(t + 1) * nu],
-                    );
-                    let u: Vec<f64> = (0..nu)
-                        .map(|r| {
-                            up[r]
-                                + (0..nx)
-                                    .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
-                                    .sum::<f64>()
-                        })
-                        .collect();
-                    assert!(
-                        inputs_pass(l, Some(t), &u),
-                        "{spec}: {} sample {i} stage {t}: input {u:?} fails its check",
+                let x: Vec<f64> = point.iter().zip(&e).map(|(c, e)| c + e).collect();
+                if let Err(why) = launch_passes(&model, l, j, k, plan, &x) {
+                    panic!(
+                        "{spec}: {} → {}: sample {i}: {why}",
                         l.fixed_point(j),
-                    );
-                    let mut next = vec![0.0; nx];
-                    model.step(&x, &u, &mut next);
-                    x = next;
-                    assert!(
-                        state_passes(&model, l, t + 1, &x),
-                        "{spec}: {} sample {i} stage {}: unsafe",
-                        l.fixed_point(j),
-                        t + 1
+                        l.fixed_point(k)
                     );
                 }
-                let h = model.h(k, &x);
-                assert!(
-                    h >= 0.0,
-                    "{spec}: {} → {}: sample {i} ends outside, h = {h}",
-                    l.fixed_point(j),
-                    l.fixed_point(k)
-                );
             }
         }
         // Not vacuous: most islands of these specs have a launch set.

@@ -4,8 +4,7 @@
 
 mod common;
 
-use common::arrival::{Lcg, compiled, inputs_pass, selected, size, state_passes};
-use mpcbf_runtime::Model;
+use common::arrival::{Lcg, compiled, launch_passes, selected, size};
 
 /// The tube enters the launch check: on the specs with a disturbance the
 /// stored level is `launch::level`'s; without the tube it is no lower;
@@ -41,7 +40,7 @@ fn the_tube_tightens_launch_sets_and_approaches() {
                 *v *= INFLATE * INFLATE;
             }
         }
-        let (nx, nu, n) = (l.dims.nx, l.dims.nu, l.dims.horizon);
+        let nx = l.dims.nx;
         let mut rng = Lcg(3);
         for (j, a) in c.graph.arrival.iter().enumerate() {
             let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
@@ -67,41 +66,14 @@ fn the_tube_tightens_launch_sets_and_approaches() {
             let set = &l.sets[j];
             for i in 0..samples {
                 let e = rng.in_ellipsoid(&set.p, tight, i);
-                let mut x: Vec<f64> = plan.states[..nx]
+                let x: Vec<f64> = plan.states[..nx]
                     .iter()
                     .zip(&e)
                     .map(|(c, e)| c + e)
                     .collect();
-                for t in 0..n {
-                    let (xp, up) = (
-                        &plan.states[t * nx..(t + 1) * nx],
-                        &plan.inputs[t * nu..(t + 1) * nu],
-                    );
-                    let u: Vec<f64> = (0..nu)
-                        .map(|r| {
-                            up[r]
-                                + (0..nx)
-                                    .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
-                                    .sum::<f64>()
-                        })
-                        .collect();
-                    assert!(
-                        inputs_pass(&inflated, Some(t), &u),
-                        "{spec} {name}: stage {t}"
-                    );
-                    let mut next = vec![0.0; nx];
-                    model.step(&x, &u, &mut next);
-                    x = next;
-                    assert!(
-                        state_passes(&model, &inflated, t + 1, &x),
-                        "{spec} {name}: sample {i} stage {}",
-                        t + 1
-                    );
+                if let Err(why) = launch_passes(&model, &inflated, j, k, plan, &x) {
+                    panic!("{spec} {name}: sample {i}: {why}");
                 }
-                assert!(
-                    model.h(k, &x) >= 0.0,
-                    "{spec} {name}: sample {i} ends outside"
-                );
             }
         }
     }

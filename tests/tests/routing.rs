@@ -341,9 +341,11 @@ fn the_filter_keeps_its_outcomes_with_neighbourhoods() {
 /// follower reaches the goal from at least as many safe grid starts as
 /// without it, in the same number of steps. A `g × g` grid over the map's
 /// plane (`MPCBF_ROA_GRID`, default 5; `mpcbf-gen roa` draws 21) and
-/// `MPCBF_ROA_STEPS` steps per run (default 150, the map's).
+/// `MPCBF_ROA_STEPS` steps per run (default 150, the map's);
+/// `MPCBF_ROA_SPECS=quadrotor,maze` runs only those.
 #[test]
 fn the_follower_keeps_the_region_of_attraction() {
+    let only = std::env::var("MPCBF_ROA_SPECS").ok();
     let g = std::env::var("MPCBF_ROA_GRID")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -354,6 +356,13 @@ fn the_follower_keeps_the_region_of_attraction() {
         .unwrap_or(150);
     let mut bounded = 0;
     for spec in specs() {
+        let name = spec.file_stem().unwrap().to_string_lossy().to_string();
+        if only
+            .as_ref()
+            .is_some_and(|o| !o.split(',').any(|s| s == name))
+        {
+            continue;
+        }
         let c = mpcbf_codegen::compile_committed(&spec).unwrap();
         let has_bounds = c
             .graph
@@ -396,7 +405,9 @@ fn the_follower_keeps_the_region_of_attraction() {
         );
         assert!(on >= off, "{}: {on} against {off}", c.problem.name);
     }
-    assert!(bounded >= 4, "{bounded} specs with bounds");
+    if only.is_none() {
+        assert!(bounded >= 4, "{bounded} specs with bounds");
+    }
 }
 
 /// The filter's floor (docs/routing.md, "The filter") keeps every filter

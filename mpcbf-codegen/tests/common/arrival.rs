@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use mpcbf_codegen::Compiled;
+use mpcbf_codegen::graph::EdgePlan;
 use mpcbf_codegen::lower::Lowered;
 use mpcbf_runtime::Model;
 use nalgebra::{DMatrix, DVector};
@@ -124,4 +125,50 @@ pub fn form(p: &[f64], x: &[f64], y: &[f64]) -> f64 {
     (0..n)
         .map(|a| (x[a] - y[a]) * (0..n).map(|b| p[a * n + b] * (x[b] - y[b])).sum::<f64>())
         .sum()
+}
+
+/// Rolls island `j`'s launch plan, corrected by `K_j`, out from `x0` on the
+/// nominal model and checks what the runtime would verify with `checks`'s
+/// tube (the spec's own, or an altered one): every input at its stage,
+/// every state at its stage, and the last in `C_k`. The first failure.
+pub fn launch_passes(
+    model: &impl Model,
+    checks: &Lowered,
+    j: usize,
+    k: usize,
+    plan: &EdgePlan,
+    x0: &[f64],
+) -> Result<(), String> {
+    let (nx, nu, n) = (checks.dims.nx, checks.dims.nu, checks.dims.horizon);
+    let set = &checks.sets[j];
+    let mut x = x0.to_vec();
+    for t in 0..n {
+        let (xp, up) = (
+            &plan.states[t * nx..(t + 1) * nx],
+            &plan.inputs[t * nu..(t + 1) * nu],
+        );
+        let u: Vec<f64> = (0..nu)
+            .map(|r| {
+                up[r]
+                    + (0..nx)
+                        .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
+                        .sum::<f64>()
+            })
+            .collect();
+        if !inputs_pass(checks, Some(t), &u) {
+            return Err(format!("stage {t}: input {u:?} fails its check"));
+        }
+        let mut next = vec![0.0; nx];
+        model.step(&x, &u, &mut next);
+        x = next;
+        if !state_passes(model, checks, t + 1, &x) {
+            return Err(format!("stage {}: unsafe", t + 1));
+        }
+    }
+    let h = model.h(k, &x);
+    if h >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("ends outside, h = {h}"))
+    }
 }

@@ -28,7 +28,7 @@
 //! verified plan goes first. It runs in controller mode with routes on and
 //! a model that serves [`crate::model::Arrival`] of the right lengths.
 use super::{Mode, Status, Step};
-use crate::model::{Arrival, Model, NO_BOUND, NO_ROUTE};
+use crate::model::{Arrival, Model, NO_BOUND};
 
 /// A predicted state enters a set when `h ≥` this, not merely `≥ 0`: the
 /// entry is then still an entry when the plant's arithmetic differs from
@@ -378,20 +378,26 @@ impl<'w, M: Model> Step<'w, '_, M> {
         let transit = self.transit_bound(&a, m);
         // Not yet bound (the state in no island with a bound, nor the
         // goal's: `follow_begin`): the follower starts in transit on this
-        // plan, with its island's whole `R_m`, grace included, on top of
-        // the steps to its entry, so that the solver's next plans, which
-        // keep entering at stage N, have the grace's room before the
-        // follower holds the shifted plan. Plans into no island with a
-        // bound leave it unbound.
+        // plan, with the bound `C_m` prints (the largest `R` of `C_m` and
+        // the islands that meet it, grace included) on top of the steps to
+        // its entry: the room a start inside `C_m` has, for the solver's
+        // next plans, which keep entering at stage N and may end in a
+        // neighbour. Plans into no island with a bound leave it unbound.
         if f.witness == Witness::None {
-            let goal = self.model.routes().map_or(NO_ROUTE, |r| r.goal);
-            let whole = if m == goal {
-                Some(0)
-            } else {
-                a.bound.get(m).copied().filter(|&b| b != NO_BOUND)
-            };
-            if let (Some((entry, _)), Some(r)) = (transit, whole)
-                && let Some(budget) = (entry - 1).checked_add(r)
+            let own = a.bound.get(m).copied().unwrap_or(NO_BOUND);
+            let mut most = if own == NO_BOUND { 0 } else { own };
+            if let Some(r) = self.model.routes()
+                && let Some(near) = super::select::neighbors(r, m)
+            {
+                for &i in near {
+                    let b = a.bound.get(i).copied().unwrap_or(NO_BOUND);
+                    if b != NO_BOUND {
+                        most = most.max(b);
+                    }
+                }
+            }
+            if let Some((entry, _)) = transit
+                && let Some(budget) = (entry - 1).checked_add(most)
             {
                 self.st.follow = FollowState {
                     budget,

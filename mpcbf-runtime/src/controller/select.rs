@@ -341,9 +341,9 @@ fn hops(routes: crate::model::Routes<'_>, j: usize) -> usize {
     usize::MAX
 }
 
-/// The targets of set `j`'s edges, when the tables have them.
+/// The islands whose sets meet set `j`, when the tables have them.
 #[inline(always)]
-fn neighbors<'a>(r: crate::model::Routes<'a>, j: usize) -> Option<&'a [usize]> {
+pub(super) fn neighbors<'a>(r: crate::model::Routes<'a>, j: usize) -> Option<&'a [usize]> {
     let (a, b) = (*r.neighbor_start.get(j)?, *r.neighbor_start.get(j + 1)?);
     r.neighbors.get(a..b)
 }
