@@ -42,6 +42,9 @@ struct ArrivalBound {
     island: String,
     /// `null`: none proven.
     steps: Option<usize>,
+    /// Without a bound, why, and what would give one (as the text output
+    /// says it); `null` with one.
+    why: Option<String>,
 }
 
 /// Prints the budget of `spec`'s controller at the default settings, with
@@ -65,6 +68,12 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
             .map(|j| ArrivalBound {
                 island: c.lowered.fixed_point(j).to_string(),
                 steps: c.graph.arrival.get(j).and_then(|a| a.reach),
+                why: c
+                    .graph
+                    .arrival
+                    .get(j)
+                    .is_none_or(|a| a.reach.is_none())
+                    .then(|| c.graph.unbound_reason(&c.lowered, j)),
             })
             .collect()
     });

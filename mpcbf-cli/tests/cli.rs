@@ -285,6 +285,20 @@ fn budget_prints_the_worst_case_of_a_step() {
     assert_eq!(v["a_nonzeros"], 26);
     assert_eq!(v["b_nonzeros"], 12);
     assert!(v["flops_per_iteration"].as_u64() < v["flops_per_iteration_dense"].as_u64());
+    // Arrival: the quadrotor's islands have bounds and no reason; linear2d's
+    // have none, and the reason names the edge without a launch set.
+    for a in v["arrival"].as_array().unwrap() {
+        assert!(a["steps"].as_u64().is_some() && a["why"].is_null(), "{a}");
+    }
+    let out = mpcbf_gen(&["budget", "specs/linear2d.mpcbf", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let arrival = v["arrival"].as_array().unwrap();
+    assert_eq!(arrival.len(), 2);
+    for a in arrival {
+        assert!(a["steps"].is_null(), "{a}");
+        let why = a["why"].as_str().unwrap();
+        assert!(why.contains("`origin` → `upper`"), "{why}");
+    }
 }
 
 /// By default a generated crate carries its own copy of the runtime it was

@@ -271,7 +271,7 @@ impl Graph {
 
     /// Why island `j` has no arrival bound, with what would give one: the
     /// first edge on its cost route without a launch set, or no route.
-    fn unbound_reason(&self, l: &Lowered, j: usize) -> String {
+    pub fn unbound_reason(&self, l: &Lowered, j: usize) -> String {
         let name = |j: usize| l.fixed_point(j);
         let route = self.route(j);
         if route.last() != Some(&self.goal) {
