@@ -11,7 +11,7 @@
 mod common;
 
 use common::arrival::{
-    Lcg, compiled, form, inputs_pass, launch_passes, safe, selected, size, state_passes,
+    Lcg, compiled, corrected, form, inputs_pass, launch_passes, safe, selected, size, state_passes,
 };
 use mpcbf_codegen::Compiled;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
@@ -182,14 +182,7 @@ fn approaches_hold_for_sampled_states() {
                 let mut x: Vec<f64> = rx.iter().zip(&d).map(|(c, d)| c + d).collect();
                 let mut halved = false;
                 for t in 0..ap.wait {
-                    let u: Vec<f64> = (0..nu)
-                        .map(|q| {
-                            ru[q]
-                                + (0..nx)
-                                    .map(|z| set.k[q * nx + z] * (x[z] - rx[z]))
-                                    .sum::<f64>()
-                        })
-                        .collect();
+                    let u = corrected(&set.k, &ru, &x, &rx);
                     assert!(
                         inputs_pass(l, None, &u),
                         "{spec} {name}: hop {i} step {t}: input {u:?}"

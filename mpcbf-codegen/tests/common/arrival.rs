@@ -147,14 +147,7 @@ pub fn launch_passes(
             &plan.states[t * nx..(t + 1) * nx],
             &plan.inputs[t * nu..(t + 1) * nu],
         );
-        let u: Vec<f64> = (0..nu)
-            .map(|r| {
-                up[r]
-                    + (0..nx)
-                        .map(|q| set.k[r * nx + q] * (x[q] - xp[q]))
-                        .sum::<f64>()
-            })
-            .collect();
+        let u = corrected(&set.k, up, &x, xp);
         if !inputs_pass(checks, Some(t), &u) {
             return Err(format!("stage {t}: input {u:?} fails its check"));
         }
@@ -171,4 +164,17 @@ pub fn launch_passes(
     } else {
         Err(format!("ends outside, h = {h}"))
     }
+}
+
+/// A law about a reference: `u = ū + K (x − x̄)`, `K` row-major.
+pub fn corrected(k: &[f64], u_ref: &[f64], x: &[f64], x_ref: &[f64]) -> Vec<f64> {
+    let nx = x.len();
+    (0..u_ref.len())
+        .map(|r| {
+            u_ref[r]
+                + (0..nx)
+                    .map(|q| k[r * nx + q] * (x[q] - x_ref[q]))
+                    .sum::<f64>()
+        })
+        .collect()
 }
