@@ -21,10 +21,12 @@ struct Report {
     safe_gradient_nonzeros: usize,
     a_nonzeros: usize,
     b_nonzeros: usize,
+    solver_written: bool,
     max_subproblems: usize,
     max_iterations_per_subproblem: usize,
     max_iterations: usize,
     flops_per_iteration: u64,
+    flops_per_iteration_generic: u64,
     flops_per_iteration_dense: u64,
     reach_test_flops: u64,
     max_flops: u64,
@@ -81,6 +83,14 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
     let nz = nonzeros(&problem);
     let b = budget_sparse(d, &settings, nz);
     let dense = budget(d, &settings);
+    let generic = budget_sparse(
+        d,
+        &settings,
+        mpcbf_runtime::Nonzeros {
+            written: false,
+            ..nz
+        },
+    );
     let r = Report {
         spec: spec.display().to_string(),
         states: d.nx,
@@ -91,10 +101,12 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         safe_gradient_nonzeros: nz.safe_gradients,
         a_nonzeros: nz.a,
         b_nonzeros: nz.b,
+        solver_written: nz.written,
         max_subproblems: b.max_subproblems,
         max_iterations_per_subproblem: settings.solver.max_iter,
         max_iterations: b.max_iterations,
         flops_per_iteration: b.flops_per_iteration,
+        flops_per_iteration_generic: generic.flops_per_iteration,
         flops_per_iteration_dense: dense.flops_per_iteration,
         reach_test_flops: b.reach_flops,
         max_flops: b.max_flops(),
@@ -140,6 +152,12 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         r.b_nonzeros,
         r.flops_per_iteration_dense
     );
+    if r.solver_written {
+        println!(
+            "  generated solver     products with A_d and B_d written out; {} flops per iteration with the generic ones",
+            r.flops_per_iteration_generic
+        );
+    }
     println!(
         "  reachability tests   at most {} flops ({} directions per set)",
         r.reach_test_flops, REACH_ROUNDS

@@ -61,6 +61,8 @@ fn xu(x: &[f64], u: &[f64], nx: usize, i: usize) -> f64 {
 }
 
 impl Model for Interpreted {
+    // The reference: the solver's generic products.
+    type Kernels = mpcbf_runtime::ipm::Generic;
     fn dims(&self) -> Dims {
         self.dims
     }

@@ -372,6 +372,9 @@ pub fn nonzeros(p: &Problem) -> Nonzeros {
             .sum(),
         a: if dense { n * n } else { count(&p.discrete.a) },
         b: if dense { n * m } else { count(&p.discrete.b) },
+        // The emitter writes the solver's products out for affine dynamics
+        // (`emit::solver`).
+        written: !dense,
     }
 }
 

@@ -2,7 +2,9 @@
 //! names: every capitalized name the emitted code defines or uses without a
 //! path is in `mpcbf_dsl::naming::TAKEN_TYPE_NAMES` (which validation
 //! refuses as a type), unless it has an underscore (a type name never has
-//! one) or is a derive macro (macros live in their own namespace).
+//! one), is the solver's kernel type (the system's type followed by
+//! `Kernels`, which no system's type can equal) or is a derive macro
+//! (macros live in their own namespace).
 
 use std::path::Path;
 
@@ -53,6 +55,7 @@ fn generated_code_names_only_what_validation_reserves() {
         for n in &names {
             assert!(
                 *n == own
+                    || *n == format!("{own}Kernels")
                     || n.contains('_')
                     || DERIVES.contains(&n.as_str())
                     || TAKEN_TYPE_NAMES.contains(&n.as_str()),

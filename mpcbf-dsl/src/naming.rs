@@ -45,7 +45,7 @@ pub fn crate_name(system: &str) -> String {
 /// item it emits is listed here.
 pub const TAKEN_TYPE_NAMES: &[&str] = &[
     "Self", "Storage", "DIMS", "Q", "R", "S", "GOAL", "Some", "None", "Ok", "Err", "Result",
-    "Option", "Default",
+    "Option", "Default", "Kernels", "WRITTEN",
 ];
 
 /// Why a system name cannot name a generated crate, if it cannot.

@@ -20,8 +20,12 @@
 //! state's) are not counted. Zero *entries* are, except where the code
 //! skips them: in the safe-set gradients (the stage Hessian's rank-one
 //! updates) and, from `SPARSE_FROM` dynamic states on, in `A` and `B` (the
-//! Riccati products, `ipm/products.rs`). [`budget_sparse`] takes those
-//! structural nonzeros ([`Nonzeros`]); [`budget`] assumes them dense.
+//! Riccati products, `ipm/products.rs`); with the products written out for
+//! the model (`ipm::Kernels`, `Nonzeros::written`) every product with `A`
+//! and `B` counts their nonzeros alone (a unit entry is counted as a
+//! multiplication though the kernel only adds it, so the count stays an
+//! upper bound). [`budget_sparse`] takes those structural nonzeros
+//! ([`Nonzeros`]); [`budget`] assumes them dense.
 //! From 8 states on, rows with a single nonzero (state bounds) also cost
 //! less than counted here; the count stays an upper bound.
 //!
@@ -42,6 +46,11 @@ pub struct Nonzeros {
     pub a: usize,
     /// Of `B_d` (`nx × nu`).
     pub b: usize,
+    /// Whether the solver's products with `A_d` and `B_d` are written out
+    /// for the model (`ipm::Kernels`, generated for affine dynamics): then
+    /// the rollouts, the adjoint recursions and the Riccati products cost
+    /// only the nonzeros at every size.
+    pub written: bool,
 }
 
 impl Nonzeros {
@@ -51,6 +60,7 @@ impl Nonzeros {
             safe_gradients: d.n_safe * d.nx,
             a: d.nx * d.nx,
             b: d.nx * d.nu,
+            written: false,
         }
     }
 }
@@ -131,8 +141,15 @@ pub const fn flops_per_iteration(d: Dims, nz: Nonzeros) -> u64 {
     let stages = d.horizon as u64;
     let p = max_constraints(d) as u64;
     let nb = 2 * stages * m;
-    // Per stage: x⁺ = A x + B u + c.
-    let dynamics = 2 * (na * na + n * m) + n;
+    // Per stage: x⁺ = A x + B u + c, over the nonzeros of A and B̄ (B and,
+    // with a rate term, the identity that carries the input into ξ) when
+    // written out.
+    let (a_nz, bbar_nz) = (nz.a as u64, nz.b as u64 + if d.rate { m } else { 0 });
+    let dynamics = if nz.written {
+        2 * (a_nz + bbar_nz) + n
+    } else {
+        2 * (na * na + n * m) + n
+    };
     // The rollout of the iterate, and the forward pass of each direction.
     let rollouts = 3 * stages * dynamics;
     // Constraint values and Jacobian rows (affine rows), and the stage
@@ -141,7 +158,11 @@ pub const fn flops_per_iteration(d: Dims, nz: Nonzeros) -> u64 {
     let gradients = stages * 2 * (n * n + n * m + m * m) + p * 2 * (n + m);
     // Adjoint recursions: the dual residual's and each direction's (with
     // the gains' Kᵀρ term).
-    let adjoint = stages * 2 * (n * m + na * na);
+    let adjoint = if nz.written {
+        stages * 2 * (bbar_nz + a_nz)
+    } else {
+        stages * 2 * (n * m + na * na)
+    };
     let adjoints = 3 * adjoint + 2 * stages * 2 * n * m;
     // The Riccati factorization: the stage Hessian (a rank-one update per
     // constraint row, over its nonzeros: a safe-set row's lie in x, an
@@ -154,9 +175,9 @@ pub const fn flops_per_iteration(d: Dims, nz: Nonzeros) -> u64 {
     // nonzero entries of A and of B̄ (B and, with a rate term, the identity
     // that carries the input into ξ).
     let xi = d.nx + if d.rate { d.nu } else { 0 };
-    let products = if d.nx >= SPARSE_FROM && xi <= MASK_BITS && d.nu <= MASK_BITS {
-        let a = nz.a as u64;
-        let bbar = nz.b as u64 + if d.rate { m } else { 0 };
+    let masked = d.nx >= SPARSE_FROM && xi <= MASK_BITS && d.nu <= MASK_BITS;
+    let products = if nz.written || masked {
+        let (a, bbar) = (a_nz, bbar_nz);
         2 * n * a + 2 * n * bbar + 2 * m * bbar + 2 * na * bbar + 2 * na * a
     } else {
         2 * n * na * na + 2 * n * n * m + 2 * m * m * n + 2 * m * na * n + 2 * na * na * na

@@ -198,6 +198,10 @@ pub struct Arrival<'a> {
 /// degree ≤ 1 about the origin, [`Model::step`] is the whole map and
 /// [`Model::jacobian`] its derivatives.
 pub trait Model {
+    /// The solver's products with `A_d` and `B_d` written out for this
+    /// model ([`crate::ipm::Kernels`]; generated code emits them for affine
+    /// dynamics), or [`crate::ipm::Generic`].
+    type Kernels: crate::ipm::Kernels;
     /// The dimensions.
     fn dims(&self) -> Dims;
     /// `A_d`, n×n.

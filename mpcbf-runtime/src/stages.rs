@@ -255,6 +255,10 @@ pub struct Subproblem<'a, M: Model> {
 }
 
 impl<M: Model> Stages for Subproblem<'_, M> {
+    // The model's own: the solver checks that the dynamics it is handed are
+    // the model's (`ipm::kernels`).
+    type Kernels = M::Kernels;
+
     #[inline(always)]
     fn shape(&self) -> crate::ipm::Shape {
         shape(self.model.dims())

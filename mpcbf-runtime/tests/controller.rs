@@ -20,6 +20,7 @@ const P: [f64; 4] = [16.0, 0.0, 0.0, 16.0];
 const K: [f64; 2] = [-1.0, -1.5];
 
 impl Model for Disc {
+    type Kernels = mpcbf_runtime::ipm::Generic;
     fn dims(&self) -> Dims {
         Dims {
             nx: 2,

@@ -1,6 +1,8 @@
 //! The interior point on problems with closed-form answers.
 
-use mpcbf_runtime::ipm::{self, Dynamics, Problem, Settings, Shape, StageCost, Stages, Work};
+use mpcbf_runtime::ipm::{
+    self, Dynamics, Generic, Problem, Settings, Shape, StageCost, Stages, Work,
+};
 
 /// `x⁺ = x + u`, one stage, cost `½u² + ½·w·x_1²`, and `count` copies of the
 /// constraint `u ≥ floor` (as `floor − u ≤ 0`) at stage 0.
@@ -13,6 +15,7 @@ struct Scalar {
 const ZERO: [f64; 1] = [0.0];
 
 impl Stages for Scalar {
+    type Kernels = Generic;
     fn shape(&self) -> Shape {
         Shape {
             nx: 1,
@@ -193,6 +196,7 @@ impl Chain {
 }
 
 impl Stages for Chain {
+    type Kernels = Generic;
     fn shape(&self) -> Shape {
         Shape {
             nx: self.nx,

@@ -12,7 +12,7 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
-use mpcbf_tests::generated;
+use mpcbf_tests::{Reference, generated};
 
 mod peers;
 use peers::{BoxQp, Mpcbf, Osqp, QpModel, Tiny};
@@ -74,6 +74,17 @@ fn bench_step_with<M: Model + Clone>(
             st
         })
     });
+}
+
+/// [`bench_step`] of the same model on the solver's generic products,
+/// under `{name}/generic`.
+fn generic_step<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+) {
+    let label = format!("{name}/generic");
+    bench_step_with(g, name, &label, Reference(m), Settings::default());
 }
 
 /// A generated controller's C entry points, for [`bench_step_c`].
@@ -213,6 +224,15 @@ fn bench_subproblem<M: Model + Clone>(
             c.solve_subproblem(black_box(&x), set)
         })
     });
+    // The same subproblem on the solver's generic products.
+    let mut gbuf = vec![0.0; workspace_len(d)];
+    let mut gc = Controller::new(Reference(m.clone()), &mut gbuf, Settings::default()).unwrap();
+    g.bench_function(format!("{name}/mpcbf-runtime-generic"), |b| {
+        b.iter(|| {
+            gc.reset();
+            gc.solve_subproblem(black_box(&x), set)
+        })
+    });
     g.bench_function(format!("{name}/clarabel"), |b| {
         b.iter(|| mpcbf_sim::reference::solve(&m, black_box(&data), set))
     });
@@ -281,6 +301,9 @@ fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("step");
     g.measurement_time(Duration::from_secs(5));
     bench_step(&mut g, "linear2d", generated::linear2d::Linear2d);
+    // The generated solver's kernels against the generic products, on the
+    // same model and replay (`mpcbf_tests::Reference`).
+    generic_step(&mut g, "linear2d", generated::linear2d::Linear2d);
     {
         use generated::linear2d::c_api::*;
         let entry = CEntry {
@@ -298,6 +321,11 @@ fn bench(cr: &mut Criterion) {
         generated::linear2d_robust::Linear2dRobust,
     );
     bench_step(
+        &mut g,
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+    );
+    generic_step(
         &mut g,
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
@@ -397,6 +425,7 @@ fn bench(cr: &mut Criterion) {
         unfollowed,
     );
     bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
+    generic_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
     g.finish();
 
     // The safety filter with 4 hand-placed islands and with 33 automatic

@@ -14,7 +14,9 @@
 //! states) or 200. `C_API=1` makes every step a call of the generated
 //! `extern "C"` entry point through a function pointer, as C calls it
 //! (linear2d, double_integrator and van_der_pol), for the boundary's cost
-//! beside the Rust call's (docs/runtime.md, "The C boundary").
+//! beside the Rust call's (docs/runtime.md, "The C boundary"). `GENERIC=1`
+//! solves with the generic products instead of the generated solver's
+//! kernels (`mpcbf_tests::Reference`), for the two side by side.
 
 use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
@@ -132,18 +134,18 @@ fn main() {
         return;
     }
     match name.as_str() {
-        "linear2d" => replay(generated::linear2d::Linear2d, &name, rounds),
-        "double_integrator" => replay(
+        "linear2d" => pick(generated::linear2d::Linear2d, &name, rounds),
+        "double_integrator" => pick(
             generated::double_integrator::DoubleIntegrator,
             &name,
             rounds,
         ),
-        "superellipse" => replay(generated::superellipse::Superellipse, &name, rounds),
-        "quadrotor" => replay(generated::quadrotor::Quadrotor, &name, rounds),
-        "van_der_pol" => replay(generated::van_der_pol::VanDerPol, &name, rounds),
-        "rigid_body" => replay(generated::rigid_body::RigidBody, &name, rounds),
-        "maze" => replay(generated::maze::Maze, &name, rounds),
-        "double_integrator_auto" => replay(
+        "superellipse" => pick(generated::superellipse::Superellipse, &name, rounds),
+        "quadrotor" => pick(generated::quadrotor::Quadrotor, &name, rounds),
+        "van_der_pol" => pick(generated::van_der_pol::VanDerPol, &name, rounds),
+        "rigid_body" => pick(generated::rigid_body::RigidBody, &name, rounds),
+        "maze" => pick(generated::maze::Maze, &name, rounds),
+        "double_integrator_auto" => pick(
             generated::double_integrator_auto::DoubleIntegratorAuto,
             &name,
             rounds,
@@ -154,6 +156,16 @@ fn main() {
             );
             std::process::exit(2);
         }
+    }
+}
+
+/// [`replay`] of the generated model, or with `GENERIC` set of the same
+/// model on the solver's generic products.
+fn pick<M: Model + Clone>(m: M, name: &str, rounds: usize) {
+    if std::env::var_os("GENERIC").is_some() {
+        replay(mpcbf_tests::Reference(m), name, rounds)
+    } else {
+        replay(m, name, rounds)
     }
 }
 

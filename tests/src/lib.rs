@@ -245,3 +245,93 @@ pub mod timing {
         }
     }
 }
+
+/// A model with the solver's generic products: every method is the inner
+/// model's, but `Kernels` is [`mpcbf_runtime::ipm::Generic`], so a
+/// controller over it runs the reference solver where one over the inner
+/// model runs the generated kernels (`tests/tests/solver.rs`, the
+/// `generic` benchmarks).
+#[derive(Debug, Clone, Copy)]
+pub struct Reference<M>(pub M);
+
+impl<M: mpcbf_runtime::Model> mpcbf_runtime::Model for Reference<M> {
+    type Kernels = mpcbf_runtime::ipm::Generic;
+    #[inline(always)]
+    fn dims(&self) -> mpcbf_runtime::Dims {
+        self.0.dims()
+    }
+    fn a(&self) -> &[f64] {
+        self.0.a()
+    }
+    fn b(&self) -> &[f64] {
+        self.0.b()
+    }
+    fn c(&self) -> &[f64] {
+        self.0.c()
+    }
+    #[inline(always)]
+    fn step(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        self.0.step(x, u, out)
+    }
+    #[inline(always)]
+    fn jacobian(&self, x: &[f64], u: &[f64], a: &mut [f64], b: &mut [f64]) {
+        self.0.jacobian(x, u, a, b)
+    }
+    #[inline(always)]
+    fn local_law(&self, j: usize, x: &[f64], u: &mut [f64]) {
+        self.0.local_law(j, x, u)
+    }
+    fn u_lower(&self) -> &[f64] {
+        self.0.u_lower()
+    }
+    fn u_upper(&self) -> &[f64] {
+        self.0.u_upper()
+    }
+    fn rows(&self) -> &[f64] {
+        self.0.rows()
+    }
+    fn rows_rhs(&self) -> &[f64] {
+        self.0.rows_rhs()
+    }
+    #[inline(always)]
+    fn safe_kind(&self, i: usize) -> mpcbf_runtime::SafeKind {
+        self.0.safe_kind(i)
+    }
+    #[inline(always)]
+    fn safe_values(&self, x: &[f64], g: &mut [f64]) {
+        self.0.safe_values(x, g)
+    }
+    #[inline(always)]
+    fn safe_gradient(&self, i: usize, x: &[f64], grad: &mut [f64]) {
+        self.0.safe_gradient(i, x, grad)
+    }
+    #[inline(always)]
+    fn safe_hessian(&self, i: usize, x: &[f64], hess: &mut [f64]) {
+        self.0.safe_hessian(i, x, hess)
+    }
+    #[inline(always)]
+    fn safe_hessian_constant(&self, i: usize) -> bool {
+        self.0.safe_hessian_constant(i)
+    }
+    #[inline(always)]
+    fn terminal(&self, j: usize) -> mpcbf_runtime::TerminalSet<'_> {
+        self.0.terminal(j)
+    }
+    #[inline(always)]
+    fn h(&self, j: usize, x: &[f64]) -> f64 {
+        self.0.h(j, x)
+    }
+    #[inline(always)]
+    fn h_gradient(&self, j: usize, x: &[f64], out: &mut [f64]) {
+        self.0.h_gradient(j, x, out)
+    }
+    fn cost(&self) -> mpcbf_runtime::Cost<'_> {
+        self.0.cost()
+    }
+    fn tube(&self) -> Option<mpcbf_runtime::Tube<'_>> {
+        self.0.tube()
+    }
+    fn routes(&self) -> Option<mpcbf_runtime::Routes<'_>> {
+        self.0.routes()
+    }
+}

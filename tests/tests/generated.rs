@@ -211,25 +211,8 @@ fn equivalent<G: Model + Clone>(name: &str, gen_model: G, states: usize, setting
         // A set index out of range answers NaN data of the right sizes,
         // which every check rejects, in both models; never another set's.
         for j in [d.n_sets, d.n_sets + 1, usize::MAX] {
-            for m in [&gen_model as &dyn Model, &interp as &dyn Model] {
-                let t = m.terminal(j);
-                assert_eq!(
-                    (t.center.len(), t.input.len(), t.p.len(), t.k.len()),
-                    (d.nx, d.nu, d.nx * d.nx, d.nu * d.nx)
-                );
-                assert!(
-                    t.center
-                        .iter()
-                        .chain(t.input)
-                        .chain(t.p)
-                        .chain(t.k)
-                        .all(|v| v.is_nan()),
-                    "terminal({j})"
-                );
-                assert!(m.h(j, &x).is_nan(), "h({j}) is not NaN");
-                m.h_gradient(j, &x, &mut o1);
-                assert!(o1.iter().all(|v| v.is_nan()), "h_gradient({j})");
-            }
+            out_of_range(&gen_model, j, &x, d);
+            out_of_range(&interp, j, &x, d);
         }
         // The controllers, from safe states, until `states` were compared.
         if compared_steps < states {
@@ -303,6 +286,29 @@ fn generated_models_equal_the_interpreted_ones() {
     let mut capped = Settings::default();
     capped.solver.max_iter = 8;
     equivalent("quadrotor", generated::quadrotor::Quadrotor, 100, capped);
+}
+
+/// What a model answers for a set index `j` past its sets: NaN data of the
+/// right sizes, which every check rejects; never another set's.
+fn out_of_range<M: Model>(m: &M, j: usize, x: &[f64], d: mpcbf_runtime::Dims) {
+    let t = m.terminal(j);
+    assert_eq!(
+        (t.center.len(), t.input.len(), t.p.len(), t.k.len()),
+        (d.nx, d.nu, d.nx * d.nx, d.nu * d.nx)
+    );
+    assert!(
+        t.center
+            .iter()
+            .chain(t.input)
+            .chain(t.p)
+            .chain(t.k)
+            .all(|v| v.is_nan()),
+        "terminal({j})"
+    );
+    assert!(m.h(j, x).is_nan(), "h({j}) is not NaN");
+    let mut o = vec![0.0; d.nx];
+    m.h_gradient(j, x, &mut o);
+    assert!(o.iter().all(|v| v.is_nan()), "h_gradient({j})");
 }
 
 /// The polynomial specs: the unrolled map, its Jacobians and the

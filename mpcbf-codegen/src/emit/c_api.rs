@@ -241,6 +241,7 @@ mod probe {
     pub struct Probe;
 
     impl Model for Probe {
+        type Kernels = mpcbf_runtime::ipm::Generic;
         fn dims(&self) -> Dims {
             Dims {
                 nx: 0,

@@ -14,6 +14,7 @@ mod consts;
 pub mod krate;
 mod model;
 mod poly;
+pub(crate) mod solver;
 mod types;
 
 use proc_macro2::{Literal, TokenStream};
@@ -170,8 +171,8 @@ fn header(l: &Lowered, spec_label: &str) -> String {
 }
 
 /// The module's items, in the order a reviewer reads them: the system
-/// type, its data, the `Model` implementation, the storage, and the C API
-/// when asked for.
+/// type, its data, the `Model` implementation, the solver's kernels, the
+/// storage, and the C API when asked for.
 fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
     let rt = quote!(::mpcbf_runtime);
     let n_l = Lits::of(l).n;
@@ -182,6 +183,7 @@ fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
     let data = consts::model_data(l);
     let no_set = consts::no_set(l);
     let model = model::implementation(l, &set_arms, &tube_fn, &route_fn);
+    let kernels = solver::kernels(l);
     let storage = types::storage(l);
     let c_api = opts.c_api.then(|| c_api::module(l));
     quote! {
@@ -192,6 +194,7 @@ fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
         #route_consts
         #no_set
         #model
+        #kernels
         #storage
         #c_api
     }

@@ -21,6 +21,7 @@ pub(super) fn implementation(
     let (n, m) = (d.nx, d.nu);
     let ty = Ident::new(&type_name(&l.name), Span::call_site());
     let rt = quote!(::mpcbf_runtime);
+    let kernels_ty = super::solver::kernels_type(l);
     let disc = &l.discretization;
     let Lits {
         n: n_l,
@@ -203,6 +204,7 @@ pub(super) fn implementation(
     );
     quote! {
         impl #rt::Model for #ty {
+            type Kernels = #kernels_ty;
             fn dims(&self) -> #rt::Dims { DIMS }
             fn a(&self) -> &[f64] { &A_D }
             fn b(&self) -> &[f64] { &B_D }

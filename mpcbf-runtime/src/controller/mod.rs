@@ -252,6 +252,8 @@ struct State {
     work: StepWork,
     /// Whether plans are tightened by the model's tube.
     robust: bool,
+    /// Whether the subproblems' solves run the model's written-out kernels.
+    written: bool,
     /// Whether `sep` was cleared since the controller was built or reset.
     has_sep: bool,
     /// The island this step's stage costs track (`None`: the goal).
@@ -423,6 +425,9 @@ impl<'w, M: Model> Controller<'w, M> {
         stages::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
         s.st.curved = stages::curved(w.class);
         s.precompute();
+        s.st.written = !d.nonlinear
+            && <M::Kernels as ipm::Kernels>::WRITTEN
+            && <M::Kernels as ipm::Kernels>::matches(s.ws.abar, s.ws.bbar, s.ws.cbar);
         let st = s.st;
         c.st = st;
         Ok(c)
@@ -510,6 +515,14 @@ impl<'w, M: Model> Controller<'w, M> {
     /// [`Controller::filter`] call (zero after an invalid state).
     pub fn last_work(&self) -> StepWork {
         self.st.work
+    }
+
+    /// Whether the subproblems are solved with the model's written-out
+    /// kernels (`ipm::Kernels`: generated code for affine dynamics), as
+    /// opposed to the generic products. Both give the same plans
+    /// (docs/runtime.md, "The generated solver").
+    pub fn solver_written(&self) -> bool {
+        self.st.written
     }
 
     /// The island the last step's stage costs tracked on its route to the

@@ -50,6 +50,7 @@ const MARGIN: f64 = 1e-9;
 /// positive). Uses `gx`, `gu`, `kk`, `v1` and `v2` as scratch, which the
 /// next direction overwrites; needs the constraint values and Jacobian
 /// rows of the iterate, as the iteration loop leaves them.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn certifies_infeasible<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
@@ -59,6 +60,7 @@ pub(super) fn certifies_infeasible<P: Stages, const V: bool>(
     u: &[f64],
     lo: &[f64],
     hi: &[f64],
+    written: bool,
 ) -> bool {
     // The box's term is at most zero (U itself is in the box) and the
     // ellipsoids' gain is small next to it until the duals have grown, so a
@@ -76,7 +78,12 @@ pub(super) fn certifies_infeasible<P: Stages, const V: bool>(
     w.gx.fill(0.0);
     w.gu.fill(0.0);
     add_constraint_gradients(s, w.jac, w.one, |k| prob.count(k), w.z, w.gx, w.gu);
-    if !backward::<V>(dy, s, Gradients::of_constraints(w, pattern::whole::<V>(s))) {
+    if !backward::<P::Kernels, V>(
+        dy,
+        s,
+        Gradients::of_constraints(w, pattern::whole::<V>(s)),
+        written,
+    ) {
         return false;
     }
     for (((rho, u), lo), hi) in w.kk.iter().zip(u).zip(lo).zip(hi) {
@@ -121,8 +128,8 @@ mod tests {
     use super::super::layout::{SolveSizes, View};
     use super::super::residuals::{eval_all, rollout};
     use super::super::{
-        Dynamics, Outcome, Problem, Settings, Shape, StageCost, Stages, Termination, Work, solve,
-        work_len,
+        Dynamics, Generic, Outcome, Problem, Settings, Shape, StageCost, Stages, Termination, Work,
+        solve, work_len,
     };
     use super::certifies_infeasible;
 
@@ -150,6 +157,7 @@ mod tests {
     const ONE: [f64; 1] = [1.0];
 
     impl Stages for Reach {
+        type Kernels = Generic;
         fn shape(&self) -> Shape {
             Shape {
                 nx: 1,
@@ -214,7 +222,7 @@ mod tests {
         assert!(eval_all(r, s, v.xs, u, v.c, v.jac, v.one, true));
         v.z.copy_from_slice(z);
         let (lo, hi) = (vec![-1.0; s.n], vec![1.0; s.n]);
-        certifies_infeasible::<Reach, false>(&dy, r, s, &mut v, u, &lo, &hi)
+        certifies_infeasible::<Reach, false>(&dy, r, s, &mut v, u, &lo, &hi, false)
     }
 
     /// A reproducible stream in [0, 1).

@@ -36,6 +36,8 @@
 //!   residual and the Newton direction run.
 
 mod farkas;
+mod kernels;
+pub use kernels::{Generic, Kernels};
 mod layout;
 mod pattern;
 pub(crate) use pattern::{MASK_BITS, SPARSE_FROM};
@@ -95,6 +97,10 @@ pub struct StageCost<'a> {
 /// `x_0` (so only their input part matters), and at stage N there is no
 /// input. Jacobian rows are `nx + nu` wide: `∂c/∂x`, then `∂c/∂u`.
 pub trait Stages {
+    /// The products with the dynamics, written out for one model
+    /// ([`Kernels`]), or [`Generic`]. Used only when the solve's dynamics
+    /// are time-invariant and are the ones the kernels hold.
+    type Kernels: Kernels;
     /// The problem's shape. Implementations whose shape is a compile-time
     /// constant (generated models) let the solver's loops be specialized.
     fn shape(&self) -> Shape;
@@ -559,6 +565,9 @@ fn solve_with<P: Stages, const V: bool>(
     let Some((mut v, _)) = View::carve(w.buf, SolveSizes::of(s, p)) else {
         return failed(0);
     };
+    // The written-out products, when these are their dynamics (checked
+    // entry by entry: a few comparisons per solve).
+    let written = !V && P::Kernels::WRITTEN && P::Kernels::matches(dy.a, dy.b, dy.c);
     let w = &mut v;
     // One pattern for every stage of time-invariant dynamics; varying ones
     // get theirs stage by stage in the factorization.
@@ -566,13 +575,14 @@ fn solve_with<P: Stages, const V: bool>(
         pattern::build(dy.a, dy.b, s, w.mar, w.mac, w.mbr, w.mbc);
     }
     interior_inputs(u, lo, hi);
-    rollout_with::<V>(
+    rollout_with::<P::Kernels, V>(
         &dy,
         s,
         x0,
         u,
         w.xs,
         pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
+        written,
     );
     if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, true) {
         return failed(0);
@@ -588,13 +598,14 @@ fn solve_with<P: Stages, const V: bool>(
         // constraints were just evaluated; later ones re-evaluate all but
         // the constant Jacobian rows.
         if it > 0 {
-            rollout_with::<V>(
+            rollout_with::<P::Kernels, V>(
                 &dy,
                 s,
                 x0,
                 u,
                 w.xs,
                 pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
+                written,
             );
             if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, false) {
                 return failed(it);
@@ -619,10 +630,11 @@ fn solve_with<P: Stages, const V: bool>(
         // alone, so it is computed only once the primal residual passes
         // (and the objective only once both residuals do).
         if pres <= settings.tol * (1.0 + amax(w.c)) {
-            if !riccati::backward::<V>(
+            if !riccati::backward::<P::Kernels, V>(
                 &dy,
                 s,
                 riccati::Gradients::of_lagrangian(w, pattern::whole::<V>(s)),
+                written,
             ) {
                 return failed(it);
             }
@@ -655,7 +667,7 @@ fn solve_with<P: Stages, const V: bool>(
         let stalled = pres > STALL * last_pres;
         let certified = !exploded
             && stalled
-            && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi);
+            && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi, written);
         let stop = if exploded {
             Some(Termination::DualsDiverged)
         } else if certified {
@@ -676,10 +688,10 @@ fn solve_with<P: Stages, const V: bool>(
         it += 1;
         reciprocals(w.sl, w.z, w.is, w.zs, w.iz);
         reciprocals(w.sb, w.zb, w.isb, w.zsb, w.izb);
-        if !factor::<P, V>(&dy, prob, s, w, p) {
+        if !factor::<P, V>(&dy, prob, s, w, p, written) {
             return failed(it);
         }
-        let Some(step) = predictor_corrector::<P, V>(&dy, prob, s, w, p, mu, split) else {
+        let Some(step) = predictor_corrector::<P, V>(&dy, prob, s, w, p, mu, split, written) else {
             return failed(it);
         };
         take_step(w, u, step);

@@ -2,6 +2,7 @@
 //! of the inputs), the constraints, the objective, and the per-stage
 //! gradients of the Lagrangian and of the Newton system's right-hand side.
 
+use super::kernels::{Generic, Kernels};
 use super::layout::View;
 use super::pattern::{self, Masks, mask};
 use super::{
@@ -14,18 +15,20 @@ use crate::dense::{amax, dot};
 /// and `u` hold.
 #[inline(always)]
 pub fn rollout<const V: bool>(dy: &Dynamics<'_>, s: Shape, x0: &[f64], u: &[f64], xs: &mut [f64]) {
-    rollout_with::<V>(dy, s, x0, u, xs, None);
+    rollout_with::<Generic, V>(dy, s, x0, u, xs, None, false);
 }
 
-/// [`rollout`], over the nonzeros of `A` and `B` with their masks.
+/// [`rollout`], over the nonzeros of `A` and `B` with their masks, or by
+/// the written-out kernel when `written` (`ipm::kernels`).
 #[inline(always)]
-pub(super) fn rollout_with<const V: bool>(
+pub(super) fn rollout_with<K: Kernels, const V: bool>(
     dy: &Dynamics<'_>,
     s: Shape,
     x0: &[f64],
     u: &[f64],
     xs: &mut [f64],
     masks: Option<&Masks<'_>>,
+    written: bool,
 ) {
     let (nx, nu) = (s.nx, s.nu);
     if nx == 0 || nu == 0 {
@@ -44,6 +47,10 @@ pub(super) fn rollout_with<const V: bool>(
         let (Some(uk), Some(dk)) = (inputs.next(), dy.at::<V>(k, nx, nu)) else {
             return;
         };
+        if written && K::rollout(prev, uk, next) {
+            prev = next;
+            continue;
+        }
         for (i, (((xi, a), b), c)) in next
             .iter_mut()
             .zip(dk.a.chunks_exact(nx))

@@ -3,6 +3,7 @@
 //! through the adjoint recursion ([`backward`]), the same one that gives
 //! the dual residual, and a forward rollout gives the direction.
 
+use super::kernels::Kernels;
 use super::layout::View;
 use super::pattern::{self, Masks, mask};
 use super::products;
@@ -77,9 +78,16 @@ impl<'v> Gradients<'v> {
 /// and the Newton direction: `λ_N = gx_N`, `ρ_k = gu_k + Bᵀλ_{k+1}`, and
 /// `λ_k = gx_k + Aᵀλ_{k+1} (+ K_kᵀρ_k with gains)`. Without gains `ρ` is
 /// the gradient in the inputs of a sum of stage terms with these per-stage
-/// gradients; with them it is the Riccati recursion's affine term.
+/// gradients; with them it is the Riccati recursion's affine term. With
+/// `written` the products with `A` and `B` are the model's kernels
+/// (`ipm::kernels`).
 #[inline(always)]
-pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<'_>) -> bool {
+pub(super) fn backward<K: Kernels, const V: bool>(
+    dy: &Dynamics<'_>,
+    s: Shape,
+    g: Gradients<'_>,
+    written: bool,
+) -> bool {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
     let Gradients {
         gx,
@@ -104,17 +112,19 @@ pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<
         ) else {
             return false;
         };
-        for (j, (r, g)) in rk.iter_mut().zip(guk).enumerate() {
-            *r = match &masks {
-                Some(m) => pattern::col_dot(*g, mask(m.b_cols, j), dk.b, nu, j, lam),
-                None => {
-                    let mut v = *g;
-                    for i in 0..nx {
-                        v += dk.b[i * nu + j] * lam[i];
+        if !(written && K::adjoint_u(guk, lam, rk)) {
+            for (j, (r, g)) in rk.iter_mut().zip(guk).enumerate() {
+                *r = match &masks {
+                    Some(m) => pattern::col_dot(*g, mask(m.b_cols, j), dk.b, nu, j, lam),
+                    None => {
+                        let mut v = *g;
+                        for i in 0..nx {
+                            v += dk.b[i * nu + j] * lam[i];
+                        }
+                        v
                     }
-                    v
-                }
-            };
+                };
+            }
         }
         if k > 0 {
             let Some(gxk) = gx.get(k * nx..(k + 1) * nx) else {
@@ -127,6 +137,19 @@ pub(super) fn backward<const V: bool>(dy: &Dynamics<'_>, s: Shape, g: Gradients<
                 },
                 None => None,
             };
+            if written && K::adjoint_x(gxk, lam, tmp) {
+                if let Some(gain) = gain {
+                    for (j, t) in tmp.iter_mut().enumerate() {
+                        let mut v = *t;
+                        for a in 0..nu {
+                            v += gain[a * nx + j] * rk[a];
+                        }
+                        *t = v;
+                    }
+                }
+                lam.copy_from_slice(tmp);
+                continue;
+            }
             for (j, (t, g)) in tmp.iter_mut().zip(gxk).enumerate() {
                 let mut v = match &masks {
                     Some(m) => pattern::col_dot(*g, mask(m.a_cols, j), dk.a, nx, j, lam),
@@ -162,6 +185,7 @@ pub(super) fn factor<P: Stages, const V: bool>(
     s: Shape,
     w: &mut View<'_>,
     p: usize,
+    written: bool,
 ) -> bool {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
     // Compile-time for a generated model, so only one form is compiled in.
@@ -187,7 +211,9 @@ pub(super) fn factor<P: Stages, const V: bool>(
         }
         let masks = pattern::masks(sparse, w.mar, w.mac, w.mbr, w.mbc);
         // PA = P A (zero beyond column na), PB = P B.
-        products::pa_pb(masks.as_ref(), dk.a, dk.b, s, w.pm, w.pa, w.pb);
+        if !(written && P::Kernels::pa_pb(w.pm, w.pa, w.pb)) {
+            products::pa_pb(masks.as_ref(), dk.a, dk.b, s, w.pm, w.pa, w.pb);
+        }
         let (Some(ruu), Some(gain)) = (
             w.ruu.get_mut(k * nu * nu..(k + 1) * nu * nu),
             w.gain.get_mut(k * nu * nx..(k + 1) * nu * nx),
@@ -195,7 +221,9 @@ pub(super) fn factor<P: Stages, const V: bool>(
             return false;
         };
         // R̃uu = R̃ + BᵀPB, R̃ux = M̃ᵀ + BᵀPA.
-        products::ruu_rux(masks.as_ref(), dk.b, s, w.rt, w.mt, w.pb, w.pa, ruu, w.rux);
+        if !(written && P::Kernels::ruu_rux(w.rt, w.mt, w.pb, w.pa, ruu, w.rux)) {
+            products::ruu_rux(masks.as_ref(), dk.b, s, w.rt, w.mt, w.pb, w.pa, ruu, w.rux);
+        }
         if !factor_spd(ruu, w.diag, nu) {
             return false;
         }
@@ -217,7 +245,9 @@ pub(super) fn factor<P: Stages, const V: bool>(
         }
         // P ← Q̃ + AᵀPA + R̃uxᵀK, symmetrized against rounding.
         w.pn.copy_from_slice(w.qt);
-        products::add_apa(masks.as_ref(), dk.a, s, w.pa, w.pn);
+        if !(written && P::Kernels::add_apa(w.pa, w.pn)) {
+            products::add_apa(masks.as_ref(), dk.a, s, w.pa, w.pn);
+        }
         for i in 0..nx {
             for j in 0..nx {
                 let mut v = w.pn[i * nx + j];
@@ -325,12 +355,18 @@ pub(super) fn direction<P: Stages, const V: bool>(
     s: Shape,
     w: &mut View<'_>,
     p: usize,
+    written: bool,
 ) -> bool {
     let (nx, nu, n, nv) = (s.nx, s.nu, s.n, s.n * s.nu);
     newton_rhs(s, w, |k| prob.count(k));
     // Backward: p_N = g_N; ρ_k = g_u,k + Bᵀp_{k+1};
     // p_k = g_x,k + Aᵀp_{k+1} + K_kᵀρ_k; then k_k = −R̃uu⁻¹ρ_k.
-    if !backward::<V>(dy, s, Gradients::of_newton_rhs(w, pattern::whole::<V>(s))) {
+    if !backward::<P::Kernels, V>(
+        dy,
+        s,
+        Gradients::of_newton_rhs(w, pattern::whole::<V>(s)),
+        written,
+    ) {
         return false;
     }
     for k in 0..n {
@@ -366,6 +402,10 @@ pub(super) fn direction<P: Stages, const V: bool>(
             };
             for ((d, kk), g) in du.iter_mut().zip(kk).zip(gain.chunks_exact(nx)) {
                 *d = kk + dot(g, dx);
+            }
+            if written && P::Kernels::forward(dx, du, next) {
+                dx = next;
+                continue;
             }
             let masked = pattern::whole::<V>(s);
             for (i, ((x, a), b)) in next

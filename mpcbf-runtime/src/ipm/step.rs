@@ -180,6 +180,7 @@ pub(super) fn primal_residuals(w: &mut View<'_>, u: &[f64], lo: &[f64], hi: &[f6
 /// start the duals are an optimum's and the joint step converged in fewer
 /// iterations: split there too, linear2d's first scenario took 3.5 % more
 /// (commit 21e67fa).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn predictor_corrector<P: Stages, const V: bool>(
     dy: &Dynamics<'_>,
@@ -189,6 +190,7 @@ pub(super) fn predictor_corrector<P: Stages, const V: bool>(
     p: usize,
     mu: f64,
     split: bool,
+    written: bool,
 ) -> Option<Steps> {
     // The longest steps within the boundary, split or joint.
     let within = |w: &View<'_>, cap: f64| {
@@ -204,7 +206,7 @@ pub(super) fn predictor_corrector<P: Stages, const V: bool>(
     for ((rc, sb), zb) in w.rcb.iter_mut().zip(w.sb.iter()).zip(w.zb.iter()) {
         *rc = sb * zb;
     }
-    if !direction::<P, V>(dy, prob, s, w, p) {
+    if !direction::<P, V>(dy, prob, s, w, p, written) {
         return None;
     }
     let alpha = within(w, 1.0);
@@ -238,7 +240,7 @@ pub(super) fn predictor_corrector<P: Stages, const V: bool>(
     {
         *rc = sb * zb + dsba * dzb - sigma * mu;
     }
-    if !direction::<P, V>(dy, prob, s, w, p) {
+    if !direction::<P, V>(dy, prob, s, w, p, written) {
         return None;
     }
     let tau = boundary_fraction(mu);

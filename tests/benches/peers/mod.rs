@@ -214,6 +214,9 @@ impl<M: Model> QpModel<M> {
 }
 
 impl<M: Model> Model for QpModel<M> {
+    // Its dynamics are the model's, its state has no rate part: other
+    // shapes than the model's kernels were written for.
+    type Kernels = mpcbf_runtime::ipm::Generic;
     #[inline(always)]
     fn dims(&self) -> Dims {
         Dims {
