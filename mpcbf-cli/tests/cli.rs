@@ -285,6 +285,17 @@ fn budget_prints_the_worst_case_of_a_step() {
     assert_eq!(v["a_nonzeros"], 26);
     assert_eq!(v["b_nonzeros"], 12);
     assert!(v["flops_per_iteration"].as_u64() < v["flops_per_iteration_dense"].as_u64());
+    // Affine dynamics: the generated solver's products with A_d and B_d run
+    // over their nonzeros at every size, below the generic solver's count
+    // (which from 6 states on skips zeros in the Riccati products only).
+    assert_eq!(v["solver_written"], true);
+    assert!(v["flops_per_iteration"].as_u64() < v["flops_per_iteration_generic"].as_u64());
+    assert!(v["flops_per_iteration_generic"].as_u64() < v["flops_per_iteration_dense"].as_u64());
+    // Polynomial dynamics keep the generic products: the two counts agree.
+    let out = mpcbf_gen(&["budget", "specs/van_der_pol.mpcbf", "--json"]);
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(p["solver_written"], false);
+    assert_eq!(p["flops_per_iteration"], p["flops_per_iteration_generic"]);
     // Arrival: the quadrotor's islands have bounds and no reason; linear2d's
     // have none, and the reason names the edge without a launch set.
     for a in v["arrival"].as_array().unwrap() {
