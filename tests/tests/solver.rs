@@ -140,23 +140,31 @@ fn generated_and_generic_solvers_give_the_same_closed_loops() {
 }
 
 /// Each kernel against the products written plainly from the model's
-/// matrices, on random data: a wrong literal, index or order of operands
+/// matrices (and the curvature against the model's Hessians), on random data: a wrong literal, index or order of operands
 /// would show here even where a closed loop happens not to reach it.
 /// Tolerance 1e-12 relative to the terms' magnitudes (the plain products
 /// add the same terms, possibly in another order).
 #[test]
 fn kernels_are_the_products_they_name() {
-    check_kernels::<generated::linear2d::Linear2dKernels, _>(generated::linear2d::Linear2d);
+    // linear2d's disc is concave with a constant Hessian; the double
+    // integrator's and the quadrotor's concave rows are affine (no
+    // curvature), the superellipse's quartic has a Hessian that varies.
+    check_kernels::<generated::linear2d::Linear2dKernels, _>(generated::linear2d::Linear2d, true);
     check_kernels::<generated::double_integrator::DoubleIntegratorKernels, _>(
         generated::double_integrator::DoubleIntegrator,
+        false,
     );
-    check_kernels::<generated::quadrotor::QuadrotorKernels, _>(generated::quadrotor::Quadrotor);
+    check_kernels::<generated::quadrotor::QuadrotorKernels, _>(
+        generated::quadrotor::Quadrotor,
+        false,
+    );
     check_kernels::<generated::superellipse::SuperellipseKernels, _>(
         generated::superellipse::Superellipse,
+        false,
     );
 }
 
-fn check_kernels<K: mpcbf_runtime::ipm::Kernels, M: Model>(m: M) {
+fn check_kernels<K: mpcbf_runtime::ipm::Kernels, M: Model>(m: M, curved: bool) {
     let d = m.dims();
     let (nx, nu) = (d.nx, d.nu);
     let xi = nx + if d.rate { nu } else { 0 };
@@ -283,4 +291,32 @@ fn check_kernels<K: mpcbf_runtime::ipm::Kernels, M: Model>(m: M) {
         // Wrong lengths are refused, never read past.
         assert!(!K::rollout(&x[1..], &u, &mut next));
     }
+    // The curvature correction, where written: −Σ w_i ∇²g_i over the
+    // concave rows, from the model's own Hessians.
+    let ns = d.n_safe;
+    let w = rnd(ns);
+    let h0 = rnd(xi * xi);
+    let mut hxx = h0.clone();
+    if K::add_curvature(&w, &mut hxx) {
+        let mut want = h0.clone();
+        let (mut h, zero) = (vec![0.0; nx * nx], vec![0.0; nx]);
+        for (i, wi) in w.iter().enumerate() {
+            if m.safe_kind(i) != mpcbf_runtime::SafeKind::Concave {
+                continue;
+            }
+            m.safe_hessian(i, &zero, &mut h);
+            for a in 0..nx {
+                for b in 0..nx {
+                    want[a * xi + b] -= wi * h[a * nx + b];
+                }
+            }
+        }
+        close(&hxx, &want, 1.0, "curvature");
+        assert!(!K::add_curvature(&w[1..], &mut hxx), "a short w is refused");
+    }
+    assert_eq!(
+        K::add_curvature(&w, &mut hxx),
+        curved,
+        "the curvature is written exactly when some concave row has a constant, nonzero Hessian"
+    );
 }

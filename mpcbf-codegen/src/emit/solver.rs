@@ -295,6 +295,7 @@ pub(super) fn kernels(l: &Lowered) -> TokenStream {
         }
     }
 
+    let curvature = curvature(l, xi);
     let v_roll = views(&[("x", xi), ("u", nu)], &[("next", xi)]);
     let v_fwd = views(&[("dx", xi), ("du", nu)], &[("next", xi)]);
     let v_adj_u = views(&[("gu", nu), ("lam", xi)], &[("out", nu)]);
@@ -401,6 +402,57 @@ pub(super) fn kernels(l: &Lowered) -> TokenStream {
                 #(#apa)*
                 true
             }
+
+            #curvature
+        }
+    }
+}
+
+/// `add_curvature` when every concave safe-set row has a constant Hessian
+/// and one of them is curved, else nothing (the generic classes run). The
+/// generic code adds `(−w_i)·H_ab` to every entry, row after row; each
+/// written term is that product (`w_i·|H_ab|` added or subtracted, exact),
+/// in the same order, and zero entries have none.
+fn curvature(l: &Lowered, xi: usize) -> TokenStream {
+    use mpcbf_runtime::SafeKind;
+    let nx = l.dims.nx;
+    let concave: Vec<(usize, &crate::lower::SafeConstraint)> = l
+        .safe
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.kind == SafeKind::Concave)
+        .collect();
+    if concave.is_empty() || concave.iter().any(|(_, c)| !c.hessian_constant) {
+        return TokenStream::new();
+    }
+    let mut lines = Vec::new();
+    for (i, c) in &concave {
+        for (idx, t) in c.hessian.iter().enumerate().take(nx * nx) {
+            let h = t.eval(&vec![0.0; nx]);
+            if h == 0.0 {
+                continue;
+            }
+            let (a, b) = (idx / nx, idx % nx);
+            let o = at("hxx", a * xi + b);
+            let p = product(h.abs(), &at("w", *i));
+            // −w·H: added for a negative entry, subtracted for a positive.
+            lines.push(if h < 0.0 {
+                quote!(#o += #p;)
+            } else {
+                quote!(#o -= #p;)
+            });
+        }
+    }
+    if lines.is_empty() {
+        return TokenStream::new();
+    }
+    let v = views(&[("w", l.dims.n_safe)], &[("hxx", xi * xi)]);
+    quote! {
+        #[inline(always)]
+        fn add_curvature(w: &[f64], hxx: &mut [f64]) -> bool {
+            #v
+            #(#lines)*
+            true
         }
     }
 }

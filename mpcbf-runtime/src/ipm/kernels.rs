@@ -89,6 +89,20 @@ pub trait Kernels {
         let _ = (pa, pn);
         false
     }
+
+    /// The curvature correction of the model's safe-set rows,
+    /// `hxx += Σ_i w_i ∇²(−g_i)` over the rows kept exactly (concave), with
+    /// `w` the stage's safe-set duals and `hxx` the stage's `ξ × ξ` block.
+    /// Written out when every concave row's Hessian is a constant, known at
+    /// build time: the rows without curvature have no term and the others'
+    /// entries are literals. Unlike the products above it does not depend
+    /// on the dynamics, only on the safe set the kernels were generated
+    /// with (`stages::Subproblem::add_hessian` calls it).
+    #[inline(always)]
+    fn add_curvature(w: &[f64], hxx: &mut [f64]) -> bool {
+        let _ = (w, hxx);
+        false
+    }
 }
 
 /// No kernels: every product is the generic one. The interpreted model's,
