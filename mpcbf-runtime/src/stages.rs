@@ -443,13 +443,13 @@ impl<M: Model> Stages for Subproblem<'_, M> {
         }
         // The model's rows known at build time to be curved, written out
         // (`ipm::Kernels::add_curvature`), or the classes found at run time.
-        let written = k >= 1
+        if k >= 1
             && self.curved
-            && <M::Kernels as crate::ipm::Kernels>::add_curvature(
+            && !<M::Kernels as crate::ipm::Kernels>::add_curvature(
                 w.get(..d.n_safe).unwrap_or(&[]),
                 hxx,
-            );
-        if k >= 1 && self.curved && !written {
+            )
+        {
             for (i, &wi) in w.iter().enumerate().take(d.n_safe) {
                 if wi == 0.0 {
                     continue;

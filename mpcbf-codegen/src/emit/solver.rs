@@ -275,22 +275,23 @@ pub(super) fn kernels(l: &Lowered) -> TokenStream {
     for i in 0..nx {
         for j in 0..nx {
             let t: Vec<_> = (0..nx).map(|l| (m.a(l, i), at("pa", l * xi + j))).collect();
-            if t.iter().all(|(k, _)| *k == 0.0) {
-                continue;
-            }
             let o = at("pn", i * xi + j);
-            // One term is `+=` or `-=`: the same single addition.
             let nonzero: Vec<&(f64, TokenStream)> = t.iter().filter(|(k, _)| *k != 0.0).collect();
-            if let [(k, v)] = nonzero[..] {
-                let p = product(k.abs(), v);
-                apa.push(if *k < 0.0 {
-                    quote!(#o -= #p;)
-                } else {
-                    quote!(#o += #p;)
-                });
-            } else {
-                let s = sum(Some(o.clone()), &t);
-                apa.push(quote!(#o = #s;));
+            match nonzero[..] {
+                [] => {}
+                // One term is `+=` or `-=`: the same single addition.
+                [(k, v)] => {
+                    let p = product(k.abs(), v);
+                    apa.push(if *k < 0.0 {
+                        quote!(#o -= #p;)
+                    } else {
+                        quote!(#o += #p;)
+                    });
+                }
+                _ => {
+                    let s = sum(Some(o.clone()), &t);
+                    apa.push(quote!(#o = #s;));
+                }
             }
         }
     }
@@ -425,10 +426,11 @@ fn curvature(l: &Lowered, xi: usize) -> TokenStream {
     if concave.is_empty() || concave.iter().any(|(_, c)| !c.hessian_constant) {
         return TokenStream::new();
     }
-    let mut lines = Vec::new();
+    let (mut lines, origin) = (Vec::new(), vec![0.0; nx]);
     for (i, c) in &concave {
         for (idx, t) in c.hessian.iter().enumerate().take(nx * nx) {
-            let h = t.eval(&vec![0.0; nx]);
+            // A constant Hessian: its value anywhere.
+            let h = t.eval(&origin);
             if h == 0.0 {
                 continue;
             }

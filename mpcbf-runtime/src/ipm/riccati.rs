@@ -140,11 +140,7 @@ pub(super) fn backward<K: Kernels, const V: bool>(
             if written && K::adjoint_x(gxk, lam, tmp) {
                 if let Some(gain) = gain {
                     for (j, t) in tmp.iter_mut().enumerate() {
-                        let mut v = *t;
-                        for a in 0..nu {
-                            v += gain[a * nx + j] * rk[a];
-                        }
-                        *t = v;
+                        *t = plus_gain_term(*t, gain, rk, j, nx);
                     }
                 }
                 lam.copy_from_slice(tmp);
@@ -164,9 +160,7 @@ pub(super) fn backward<K: Kernels, const V: bool>(
                     }
                 };
                 if let Some(gain) = gain {
-                    for a in 0..nu {
-                        v += gain[a * nx + j] * rk[a];
-                    }
+                    v = plus_gain_term(v, gain, rk, j, nx);
                 }
                 *t = v;
             }
@@ -174,6 +168,16 @@ pub(super) fn backward<K: Kernels, const V: bool>(
         }
     }
     true
+}
+
+/// `v + Σ_a K[a][j]·ρ_a`: column `j`'s term of `Kᵀρ` added to `v` (the
+/// adjoint recursion's gains, after the product with `A`, either one).
+#[inline(always)]
+fn plus_gain_term(mut v: f64, gain: &[f64], rho: &[f64], j: usize, nx: usize) -> f64 {
+    for (a, r) in rho.iter().enumerate() {
+        v += gain[a * nx + j] * r;
+    }
+    v
 }
 
 /// The backward Riccati recursion of the Newton system's matrices: for
