@@ -10,7 +10,8 @@ use clap::{Parser, Subcommand};
 use mpcbf_codegen::{LoadError, Provenance, load};
 
 mod args;
-mod report;
+
+use mpcbf_sim::report;
 
 /// Compile `.mpcbf` specs into guaranteed-safe MPC controllers.
 #[derive(Parser)]
@@ -96,6 +97,11 @@ enum Command {
         /// [default: the scenario's, else the goal set's local law].
         #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_parser = args::finite)]
         u_ref: Vec<f64>,
+        /// Add each run's per-step arrays (t in seconds, x, u, status,
+        /// margin, set, waypoint) to the JSON, on stdout with --json and in
+        /// runs.json with --out (docs/simulate.md, "Trajectories").
+        #[arg(long)]
+        trajectory: bool,
         #[command(flatten)]
         sim: SimArgs,
     },
@@ -375,9 +381,18 @@ fn main() -> ExitCode {
             controller,
             mode,
             u_ref,
+            trajectory,
             sim,
         } => done(simulate::simulate(
-            &spec, &x0, controller, mode, &u_ref, &sim,
+            &spec,
+            &simulate::Request {
+                x0: &x0,
+                controller,
+                mode,
+                u_ref: &u_ref,
+                trajectory,
+            },
+            &sim,
         )),
         Command::Compare { spec, sim } => done(simulate::compare(&spec, &sim)),
         Command::Roa { spec, grid, sim } => done(simulate::roa(&spec, grid, &sim)),

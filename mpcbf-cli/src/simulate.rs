@@ -133,15 +133,60 @@ fn slug(s: &str) -> String {
         .collect()
 }
 
+/// What `mpcbf-gen simulate` runs, beyond the options every simulation
+/// command shares.
+pub struct Request<'a> {
+    /// Start states, `n` values each (empty: the spec's scenarios).
+    pub x0: &'a [f64],
+    /// The controller.
+    pub controller: ControllerArg,
+    /// Controller or filter, overriding the scenarios'.
+    pub mode: Option<ModeArg>,
+    /// The filter's reference input (empty: the scenario's).
+    pub u_ref: &'a [f64],
+    /// Whether the JSON carries each run's per-step arrays.
+    pub trajectory: bool,
+}
+
+/// The runs as `simulate` writes them in JSON: the summaries, each with
+/// its trajectory when asked for.
+fn runs_json(
+    compiled: &Compiled,
+    runs: &[RunReport],
+    traces: &[mpcbf_sim::Trace],
+    trajectory: bool,
+) -> serde_json::Value {
+    let value = if trajectory {
+        let with: Vec<mpcbf_sim::trajectory::RunWithTrajectory<'_>> = runs
+            .iter()
+            .zip(traces)
+            .map(|(report, t)| mpcbf_sim::trajectory::RunWithTrajectory {
+                report,
+                trajectory: mpcbf_sim::Trajectory::of(compiled, t),
+            })
+            .collect();
+        serde_json::to_value(with)
+    } else {
+        serde_json::to_value(runs)
+    };
+    value.unwrap_or_default()
+}
+
 /// `mpcbf-gen simulate`.
-pub fn simulate(
-    spec: &Path,
-    x0: &[f64],
-    controller: ControllerArg,
-    mode: Option<ModeArg>,
-    u_ref: &[f64],
-    args: &SimArgs,
-) -> Result<(), ExitCode> {
+pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), ExitCode> {
+    let Request {
+        x0,
+        controller,
+        mode,
+        u_ref,
+        trajectory,
+    } = *req;
+    if trajectory && !args.json && args.out.is_none() {
+        eprintln!(
+            "error: --trajectory adds the per-step arrays to the JSON: give --json (stdout) or --out DIR (runs.json)"
+        );
+        return Err(ExitCode::from(2));
+    }
     let compiled = setup(spec)?;
     let problem = &compiled.problem;
     let n = problem.n();
@@ -209,8 +254,9 @@ pub fn simulate(
         progress.update(d, t)
     });
     progress.finish();
+    let json = runs_json(&compiled, &cmp.runs, &traces, trajectory);
     if args.json {
-        print_json(&cmp.runs)?;
+        print_json(&json)?;
     } else {
         print!("{}", mpcbf_sim::compare::markdown(&cmp));
     }
@@ -219,7 +265,7 @@ pub fn simulate(
         write_file(
             dir,
             "runs.json",
-            &serde_json::to_string_pretty(&cmp.runs).unwrap_or_default(),
+            &serde_json::to_string_pretty(&json).unwrap_or_default(),
         )?;
     }
     Ok(())
@@ -325,7 +371,7 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
             write_file(
                 dir,
                 &format!("{}-margins.svg", slug(&start.label)),
-                &plot::margins(&series, &title),
+                &plot::margins(&series, problem.discretization.dt, &title),
             )?;
         }
         eprintln!(

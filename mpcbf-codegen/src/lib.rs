@@ -84,8 +84,14 @@ pub fn load(path: &Path) -> Result<Problem, LoadError> {
     file.take(mpcbf_dsl::MAX_SPEC_BYTES as u64 + 1)
         .read_to_end(&mut bytes)
         .map_err(io)?;
-    let problem =
-        mpcbf_dsl::compile_bytes(&bytes, &path.display().to_string()).map_err(LoadError::Spec)?;
+    load_bytes(&bytes, &path.display().to_string())
+}
+
+/// [`load`] for a spec held in memory (the Python package's `loads`):
+/// validates `bytes` and runs [`synth::precheck`]; `name` stands for the
+/// file in diagnostics.
+pub fn load_bytes(bytes: &[u8], name: &str) -> Result<Problem, LoadError> {
+    let problem = mpcbf_dsl::compile_bytes(bytes, name).map_err(LoadError::Spec)?;
     synth::precheck(&problem).map_err(LoadError::Spec)?;
     Ok(problem)
 }

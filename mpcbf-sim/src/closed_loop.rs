@@ -291,6 +291,9 @@ pub struct Trace {
     pub inputs: Vec<Vec<f64>>,
     /// The status of every step.
     pub statuses: Vec<Status>,
+    /// The island every step's costs tracked on its route to the goal's
+    /// (`None`: the goal itself; [`Controller::waypoint`]).
+    pub waypoints: Vec<Option<usize>>,
     /// `min_i g_i(x_k)` for every state.
     pub margins: Vec<f64>,
     /// On the continuous plant, per sample, the least margin over its RK4
@@ -404,6 +407,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         states: vec![x.clone()],
         inputs: Vec::new(),
         statuses: Vec::new(),
+        waypoints: Vec::new(),
         margins: vec![problem.safe_margin(&x)],
         between: Vec::new(),
         h: vec![(0..d.n_sets).map(|j| model.h(j, &x)).collect()],
@@ -441,6 +445,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         if let Some(w) = c.waypoint() {
             push_changed(&mut waypoints, w);
         }
+        trace.waypoints.push(c.waypoint());
         if opts.plan_every > 0
             && k % opts.plan_every == 0
             && let Some(plan) = c.plan()

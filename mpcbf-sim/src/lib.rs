@@ -19,6 +19,9 @@
 //!   safe starts, with their tallies;
 //! - [`parallel`]: independent runs on every core, in a deterministic order;
 //! - [`plot`]: the SVG figures;
+//! - [`report`]: the summaries `check` and `synth` print;
+//! - [`trajectory`]: a run's per-step arrays (`simulate --trajectory`, the
+//!   Python package);
 //! - [`reference`](mod@reference): the online subproblem rebuilt for Clarabel (feature
 //!   `solver`), for tests and benchmarks.
 #![deny(missing_docs)]
@@ -33,8 +36,11 @@ pub mod plot;
 #[cfg(feature = "solver")]
 pub mod reference;
 pub mod region;
+pub mod report;
 pub mod roa;
+pub mod trajectory;
 
 pub use closed_loop::{Draw, Kind, Options, Plant, RunReport, Start, Trace, run, scenarios};
 pub use mpcbf_codegen::Compiled;
 pub use mpcbf_codegen::interp::{self, Interpreted};
+pub use trajectory::Trajectory;

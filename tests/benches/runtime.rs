@@ -4,7 +4,9 @@
 //! runtime's interior point and Clarabel on the identical convex subproblem
 //! (same data), with the objectives' agreement printed.
 //!
-//! Run with `cargo bench -p mpcbf-tests --bench runtime`.
+//! Run with `cargo bench -p mpcbf-tests --bench runtime`; the `classic`
+//! group, with OSQP and TinyMPC beside mpcbf, needs `--features peers`
+//! (and CMake, for OSQP).
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -14,7 +16,11 @@ use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::{Reference, generated};
 
+// The peers (OSQP needs CMake) come with the `peers` feature:
+// `cargo bench -p mpcbf-tests --features peers --bench runtime`.
+#[cfg(feature = "peers")]
 mod peers;
+#[cfg(feature = "peers")]
 use peers::{BoxQp, Mpcbf, Osqp, QpModel, Tiny};
 
 fn problem(name: &str) -> mpcbf_dsl::Problem {
@@ -243,6 +249,7 @@ fn bench_subproblem<M: Model + Clone>(
 /// classic closed loop in order with its own warm starts, as a controller
 /// would. `tests/tests/peers.rs` checks that the three agree on these
 /// states.
+#[cfg(feature = "peers")]
 fn bench_classic<
     M: Model + Clone,
     const NX: usize,
@@ -461,16 +468,19 @@ fn bench(cr: &mut Criterion) {
     g.finish();
 
     // The classic box QP, with OSQP and TinyMPC beside mpcbf (benches/peers/mod.rs).
-    let mut g = cr.benchmark_group("classic");
-    g.measurement_time(Duration::from_secs(5));
-    bench_classic::<_, 2, 1, 11, 10>(&mut g, "linear2d", generated::linear2d::Linear2d);
-    bench_classic::<_, 4, 2, 9, 8>(
-        &mut g,
-        "double_integrator",
-        generated::double_integrator::DoubleIntegrator,
-    );
-    bench_classic::<_, 12, 4, 21, 20>(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
-    g.finish();
+    #[cfg(feature = "peers")]
+    {
+        let mut g = cr.benchmark_group("classic");
+        g.measurement_time(Duration::from_secs(5));
+        bench_classic::<_, 2, 1, 11, 10>(&mut g, "linear2d", generated::linear2d::Linear2d);
+        bench_classic::<_, 4, 2, 9, 8>(
+            &mut g,
+            "double_integrator",
+            generated::double_integrator::DoubleIntegrator,
+        );
+        bench_classic::<_, 12, 4, 21, 20>(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
+        g.finish();
+    }
 
     let mut g = cr.benchmark_group("subproblem");
     g.measurement_time(Duration::from_secs(5));

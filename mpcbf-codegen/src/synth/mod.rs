@@ -74,6 +74,21 @@ pub struct Options {
     /// [`parallel::THREADS_VAR`] or else every core. The certificate is the
     /// same for any number.
     pub threads: usize,
+    /// Called with `(done, total)` fixed points after each set is
+    /// synthesized (from whichever thread finished it), so a front door
+    /// can show progress. Default none. It only observes: the certificate
+    /// is the same with or without it.
+    pub progress: Option<ProgressHook>,
+}
+
+/// A synthesis progress callback ([`Options::progress`]).
+#[derive(Clone)]
+pub struct ProgressHook(pub std::sync::Arc<dyn Fn(usize, usize) + Send + Sync>);
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressHook")
+    }
 }
 
 impl Default for Options {
@@ -87,6 +102,7 @@ impl Default for Options {
             baseline_only: false,
             feedback_degree: 0,
             threads: 0,
+            progress: None,
         }
     }
 }
@@ -119,28 +135,17 @@ pub fn synthesize(
     let mut reports = Vec::new();
     let tube =
         Tube::of(problem).map_err(|e| SynthError::one(None, Cause::Unsupported(e.to_string())))?;
+    let total = problem.fixed_points.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let one = |j: usize| {
-        let t0 = Instant::now();
-        let out = match &tube {
-            None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts, None),
-            None => synthesize_one(problem, j, opts, None, None),
-            Some(t) => robust_one(problem, j, opts, t).map_err(|cause| {
-                if problem.fixed_points[j].auto {
-                    cause
-                } else {
-                    robust_cause(problem, j, opts, cause)
-                }
-            }),
-        };
-        out.map(|(set, report)| {
-            (
-                set,
-                SetReport {
-                    elapsed: t0.elapsed(),
-                    ..report
-                },
-            )
-        })
+        let out = synthesize_point(problem, j, opts, tube.as_ref());
+        if let Some(ProgressHook(hook)) = &opts.progress {
+            hook(
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                total,
+            );
+        }
+        out
     };
     let mut dropped = Vec::new();
     let mut failures = Vec::new();
@@ -195,6 +200,37 @@ pub fn synthesize(
     verify::verify(problem, cert)
         .map(|v| (v, reports))
         .map_err(|f| verification_error(problem, f))
+}
+
+/// The set of fixed point `j`, by the program of the spec's kind (nominal,
+/// polynomial or robust), timed.
+fn synthesize_point(
+    problem: &Problem,
+    j: usize,
+    opts: &Options,
+    tube: Option<&Tube>,
+) -> Result<(crate::certificate::CertifiedSet, SetReport), Cause> {
+    let t0 = Instant::now();
+    let out = match tube {
+        None if problem.polynomial.is_some() => synthesize_polynomial(problem, j, opts, None),
+        None => synthesize_one(problem, j, opts, None, None),
+        Some(t) => robust_one(problem, j, opts, t).map_err(|cause| {
+            if problem.fixed_points[j].auto {
+                cause
+            } else {
+                robust_cause(problem, j, opts, cause)
+            }
+        }),
+    };
+    out.map(|(set, report)| {
+        (
+            set,
+            SetReport {
+                elapsed: t0.elapsed(),
+                ..report
+            },
+        )
+    })
 }
 
 /// The robust program of the dynamics' kind, after the one check that no

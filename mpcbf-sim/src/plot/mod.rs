@@ -302,7 +302,8 @@ fn legend(svg: &mut Svg, p: &Panel, i: usize, stroke: &str, text: &str) {
 pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
     let (w, ph) = (720.0, 150.0);
     let mut svg = Svg::new(w, 3.0 * (ph + 70.0) + 30.0);
-    let steps = trace.inputs.len().max(1) as f64;
+    let clock = Clock::of(problem.discretization.dt);
+    let steps = clock.at(trace.inputs.len().max(1));
     // The three panels share their left edge, width, height and time axis.
     let row = |top: f64, y: (f64, f64)| Panel {
         left: 80.0,
@@ -332,7 +333,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
             .inputs
             .iter()
             .enumerate()
-            .map(|(k, u)| (k as f64, u[i]))
+            .map(|(k, u)| (clock.at(k), u[i]))
             .collect();
         p.line(&mut svg, &pts, color(i), 1.5, None, 1.0);
         legend(&mut svg, &p, i, color(i), &problem.inputs[i]);
@@ -357,7 +358,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
     }
     p.axes(
         &mut svg,
-        "step k",
+        &clock.label,
         "input",
         &format!("{title}: inputs (bounds dashed)"),
     );
@@ -376,12 +377,12 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
         .margins
         .iter()
         .enumerate()
-        .map(|(k, m)| (k as f64, *m))
+        .map(|(k, m)| (clock.at(k), *m))
         .collect();
     p.line(&mut svg, &pts, color(0), 1.5, None, 1.0);
     p.axes(
         &mut svg,
-        "step k",
+        &clock.label,
         "min_i g_i(x_k)",
         "safe-set margin (unsafe below 0)",
     );
@@ -413,14 +414,14 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
             .h
             .iter()
             .enumerate()
-            .map(|(k, h)| (k as f64, h[j].max(-5.0)))
+            .map(|(k, h)| (clock.at(k), h[j].max(-5.0)))
             .collect();
         p.line(&mut svg, &pts, color(j + 1), 1.5, None, 1.0);
         legend(&mut svg, &p, j, color(j + 1), &format!("h_{}", j + 1));
     }
     p.axes(
         &mut svg,
-        "step k",
+        &clock.label,
         "h_j(x_k)",
         "invariant-set functions (inside C_j when ≥ 0; clipped at −5)",
     );
@@ -428,16 +429,17 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
 }
 
 /// The safe-set margin of several runs over time, with the unsafe region
-/// below zero marked.
-pub fn margins(series: &[Series<'_>], title: &str) -> String {
+/// below zero marked; `dt` (seconds) puts the time axis in seconds.
+pub fn margins(series: &[Series<'_>], dt: Option<f64>, title: &str) -> String {
     let mut svg = Svg::new(720.0, 330.0);
-    let steps = series
+    let clock = Clock::of(dt);
+    let steps = clock.at(series
         .iter()
         .map(|s| s.trace.margins.len())
         .max()
         .unwrap_or(1)
-        .max(2) as f64
-        - 1.0;
+        .max(2)
+        - 1);
     let p = Panel {
         left: 80.0,
         top: 40.0,
@@ -470,7 +472,7 @@ pub fn margins(series: &[Series<'_>], title: &str) -> String {
             .margins
             .iter()
             .enumerate()
-            .map(|(k, m)| (k as f64, *m))
+            .map(|(k, m)| (clock.at(k), *m))
             .collect();
         p.line(&mut svg, &pts, color(i), 1.8, None, 1.0);
         let ly = p.top + 10.0 + 18.0 * i as f64;
@@ -485,11 +487,42 @@ pub fn margins(series: &[Series<'_>], title: &str) -> String {
     }
     p.axes(
         &mut svg,
-        "step k",
+        &clock.label,
         "min_i g_i(x_k)",
         &format!("{title}: safe-set margin (unsafe below 0)"),
     );
     svg.finish()
+}
+
+/// The time axis of a run's figures: seconds when the spec has a sample
+/// time, else steps.
+struct Clock {
+    dt: f64,
+    label: String,
+}
+
+impl Clock {
+    fn of(dt: Option<f64>) -> Clock {
+        match dt {
+            // The step count stays readable from the label: k = t / dt.
+            Some(dt) if dt > 0.0 && dt.is_finite() => Clock {
+                dt,
+                label: format!(
+                    "time t (s), step k = t / {}",
+                    mpcbf_codegen::display::num(dt)
+                ),
+            },
+            _ => Clock {
+                dt: 1.0,
+                label: "step k".to_string(),
+            },
+        }
+    }
+
+    /// The axis position of step `k`.
+    fn at(&self, k: usize) -> f64 {
+        k as f64 * self.dt
+    }
 }
 
 #[cfg(test)]

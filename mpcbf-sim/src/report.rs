@@ -1,5 +1,7 @@
-//! Human-readable summaries printed by the CLI. Machine-readable output is
-//! JSON and lives with the types it serializes.
+//! The human-readable summaries of a spec (`mpcbf-gen check`) and of its
+//! certificate (`mpcbf-gen synth`), written once for every front door: the
+//! CLI prints them, the Python package returns them (`Spec.summary`).
+//! Machine-readable output is JSON and lives with the types it serializes.
 
 use std::fmt::Write;
 

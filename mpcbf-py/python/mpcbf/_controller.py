@@ -1,0 +1,99 @@
+"""The controller: the runtime's ``Controller``, step by step from Python."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+
+class Status(enum.Enum):
+    """What a control step applied (the runtime's ``Status``)."""
+
+    OPTIMAL = "optimal"
+    """A new plan was verified on the exact model and its first input applied."""
+    FALLBACK = "fallback"
+    """The previous verified plan, shifted with the terminal set's law (Theorem 1)."""
+    BACKUP_LAW = "backup_law"
+    """No plan, but the state lies in a certified set: its local law."""
+    FOLLOWER = "follower"
+    """The route follower's own verified plan (the arrival bound)."""
+    HORIZON_ONLY = "horizon_only"
+    """Terminal sets off (classic MPC): verified over the horizon only."""
+    NOT_CERTIFIED = "not_certified"
+    """No verified plan: a best-effort input within the bounds; not certified."""
+    INVALID_STATE = "invalid_state"
+    """The state held NaN or infinity: the middle of the input box."""
+
+    @property
+    def certified(self) -> bool:
+        """Whether the applied input is certified safe: a verified plan, its
+        Theorem 1 shift, a set's local law or the follower's verified plan."""
+        return self in (Status.OPTIMAL, Status.FALLBACK, Status.BACKUP_LAW, Status.FOLLOWER)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The last verified plan."""
+
+    states: np.ndarray
+    """``x_0 … x_N``, shape (N + 1, nx)."""
+    inputs: np.ndarray
+    """``u_0 … u_{N−1}``, shape (N, nu)."""
+    set: Optional[int]
+    """The terminal set ``x_N`` lies in (``None`` for a horizon-only plan)."""
+
+
+class Controller:
+    """An MPCBF controller over a compiled spec (``Compiled.controller``).
+
+    It owns its workspace; use one per thread. Inputs are copied in and out,
+    so the arrays passed are never kept.
+    """
+
+    def __init__(self, inner, states: list[str], inputs: list[str]) -> None:
+        self._inner = inner
+        self.states = states
+        self.inputs = inputs
+
+    def step(self, x) -> tuple[np.ndarray, Status]:
+        """One control step (eq. 9): the input to apply and the status. A
+        state with NaN or infinity gives ``Status.INVALID_STATE`` and the
+        middle of the input box, as on firmware."""
+        u, status, _ = self._inner.step([float(v) for v in np.asarray(x, dtype=float).ravel()])
+        return np.asarray(u, dtype=float), Status(status)
+
+    def filter(self, x, u_ref) -> tuple[np.ndarray, Status]:
+        """One safety-filter step (eq. 10): the input nearest ``u_ref`` whose
+        plan verifies, and the status."""
+        xs = [float(v) for v in np.asarray(x, dtype=float).ravel()]
+        us = [float(v) for v in np.asarray(u_ref, dtype=float).ravel()]
+        u, status, _ = self._inner.filter(xs, us)
+        return np.asarray(u, dtype=float), Status(status)
+
+    def plan(self) -> Optional[Plan]:
+        """The last verified plan, or ``None`` (before the first certified
+        step, after a reset, or after a step that kept none)."""
+        p = self._inner.plan()
+        if p is None:
+            return None
+        states, inputs, s = p
+        return Plan(np.asarray(states, dtype=float), np.asarray(inputs, dtype=float), s)
+
+    def reset(self) -> None:
+        """Forgets the plan and the warm starts."""
+        self._inner.reset()
+
+    def info(self) -> dict:
+        """What the last step did: ``status`` (a :class:`Status` or ``None``
+        before the first step), ``fields`` (the status's own: ``set``,
+        ``iterations``, ``robust``, ...), ``subproblems`` and ``iterations``
+        (the work), ``waypoint`` (the island tracked on the route, ``None``:
+        the goal) and ``arrival`` (the route follower's bound on the steps
+        left to the goal's island, ``None`` when nothing is proven)."""
+        d = self._inner.info()
+        if d["status"] is not None:
+            d["status"] = Status(d["status"])
+        return d
