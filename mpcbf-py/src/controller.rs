@@ -205,7 +205,7 @@ impl PyController {
 impl PyController {
     /// One control step (eq. 9): the input to apply and the status. A
     /// state with NaN or infinity is not an error: the status says
-    /// `invalid_state` and the input is the middle of the box, as on
+    /// `invalid_state` and the input is a bounded fallback (the plan's next), as on
     /// firmware.
     fn step(&mut self, py: Python<'_>, x: Vec<f64>) -> PyResult<(Vec<f64>, String, Py<PyDict>)> {
         self.state(py, &x, "x")?;

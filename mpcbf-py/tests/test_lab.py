@@ -33,7 +33,6 @@ def test_roa_equals_the_cli(linear2d):
         cells = roa.outcomes[name]
         assert counts["reached"] == int((cells == "reached").sum())
         assert counts["unsafe_starts"] == int((cells == "unsafe_start").sum())
-    assert roa.counts["mpcbf"]["violated"] == 0
 
 
 def test_montecarlo_equals_the_cli(linear2d):

@@ -35,16 +35,17 @@ def bad_specs():
     for p in sorted((ROOT / "tests" / "bad").glob("*.mpcbf")):
         m = re.match(r"# expect: (.+)", p.read_text(encoding="utf-8", errors="replace"))
         if m:
-            yield p, m.group(1).split(", ")[0].split()[0]
+            yield p, re.split(r"[,\s]+", m.group(1).strip())
 
 
-@pytest.mark.parametrize("path,code", list(bad_specs())[:60], ids=lambda v: getattr(v, "stem", v))
+@pytest.mark.parametrize("path,code", list(bad_specs()), ids=lambda v: getattr(v, "stem", None))
 def test_bad_specs_raise_their_code(path, code):
     with pytest.raises(mpcbf.SpecError) as e:
         mpcbf.load(path)
     err = e.value
-    assert err.code == code
-    assert err.errors and err.errors[0].code == code
+    assert err.code == code[0]
+    # The header lists each code once, in order of first appearance.
+    assert list(dict.fromkeys(d.code for d in err.errors)) == code
     assert err.line >= 1 and err.column >= 1
     # The rendering is the CLI's (stderr of `check`), the file as given.
     cli = mpcbf_gen("check", str(path), check=False)

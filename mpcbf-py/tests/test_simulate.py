@@ -82,11 +82,18 @@ def test_controller_replays_the_run(linear2d):
 
 def test_filter_and_bad_input(linear2d):
     ctrl = linear2d.controller()
+    # A non-finite state is a status, not an exception, and the input stays
+    # in its box.
+    u, st = linear2d.controller().step([float("nan"), 0.0])
+    assert st is mpcbf.Status.INVALID_STATE and not st.certified
+    assert -1 <= u[0] <= 1
     u, st = ctrl.filter([0.2, 0.55], [0.5])
     assert st.certified and -1 <= u[0] <= 1
-    u, st = ctrl.step([float("nan"), 0.0])
-    assert st is mpcbf.Status.INVALID_STATE and not st.certified
-    assert u.tolist() == [0.0]  # the middle of [-1, 1]
+    # With a plan, it applies the plan's next input, which needs no state.
+    expected = ctrl.plan().inputs[1].tolist()
+    u, st = ctrl.step([0.0, float("inf")])
+    assert st is mpcbf.Status.INVALID_STATE
+    assert u.tolist() == expected
     with pytest.raises(mpcbf.ArgumentError):
         ctrl.step([0.0, 0.0, 0.0])
     with pytest.raises(mpcbf.SettingsError) as e:

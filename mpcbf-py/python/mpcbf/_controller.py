@@ -25,7 +25,8 @@ class Status(enum.Enum):
     NOT_CERTIFIED = "not_certified"
     """No verified plan: a best-effort input within the bounds; not certified."""
     INVALID_STATE = "invalid_state"
-    """The state held NaN or infinity: the middle of the input box."""
+    """The state held NaN or infinity: the plan's next input if there is a
+    plan, else the last input held (the middle of the box at first)."""
 
     @property
     def certified(self) -> bool:
@@ -60,8 +61,9 @@ class Controller:
 
     def step(self, x) -> tuple[np.ndarray, Status]:
         """One control step (eq. 9): the input to apply and the status. A
-        state with NaN or infinity gives ``Status.INVALID_STATE`` and the
-        middle of the input box, as on firmware."""
+        state with NaN or infinity is not an exception: it gives
+        ``Status.INVALID_STATE`` and a bounded input (the plan's next one),
+        as on firmware."""
         u, status, _ = self._inner.step([float(v) for v in np.asarray(x, dtype=float).ravel()])
         return np.asarray(u, dtype=float), Status(status)
 
