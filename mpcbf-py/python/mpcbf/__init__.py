@@ -50,22 +50,23 @@ def load(path: PathLike) -> "Spec":
     """Reads and validates a spec file, with every check ``mpcbf-gen check``
     runs. Raises :class:`SpecError` (with the CLI's codes, lines, columns and
     hints) or :class:`MpcbfIOError`."""
-    return Spec(_mpcbf.load(os.fspath(path)))
+    return Spec(_mpcbf.load(os.fspath(path)), Path(path).name)
 
 
 def loads(text: str, name: str = "<string>") -> "Spec":
     """Validates a spec held in a string; ``name`` stands for the file in
     diagnostics. Such a spec has no certificate beside it: use
     :meth:`Spec.synthesize`."""
-    return Spec(_mpcbf.loads(text, name))
+    return Spec(_mpcbf.loads(text, name), name)
 
 
 class Spec:
     """A validated spec: its summary, its problem model, and the two ways to
     a verified certificate."""
 
-    def __init__(self, inner: "_mpcbf._Spec") -> None:
+    def __init__(self, inner: "_mpcbf._Spec", label: str) -> None:
         self._inner = inner
+        self._label = label
         self.states, self.inputs, self.fixed_points = inner.names()
 
     @property
@@ -113,13 +114,13 @@ class Spec:
         like a spec error) or :class:`CertificateError`."""
         hook = progress_printer("synthesizing", progress)
         inner = self._inner.synthesize(fresh, feedback_degree, hook)
-        return Compiled(inner, self.certificate_path)
+        return Compiled(inner, self.certificate_path, self._label)
 
     def certify(self) -> "Compiled":
         """The committed certificate beside the file, verified without the
         solver; never synthesizes. Raises :class:`CertificateError` when it
         is missing, stale or fails verification."""
-        return Compiled(self._inner.certify(), self.certificate_path)
+        return Compiled(self._inner.certify(), self.certificate_path, self._label)
 
     def __repr__(self) -> str:
         where = f" from {self.path}" if self.path else ""
@@ -135,9 +136,12 @@ class Compiled:
     """A spec with its verified certificate, lowered and routed: what the
     generated controller is made of and what the lab runs."""
 
-    def __init__(self, inner: "_mpcbf._Compiled", certificate_path: Optional[Path] = None) -> None:
+    def __init__(
+        self, inner: "_mpcbf._Compiled", certificate_path: Optional[Path] = None, label: str = ""
+    ) -> None:
         self._inner = inner
         self._certificate_path = certificate_path
+        self._label = label or f"{inner.name}.mpcbf"
         self.states, self.inputs = inner.names()
 
     @property
@@ -336,8 +340,7 @@ class Compiled:
         header and a C example). ``runtime``: ``vendored`` (a copy of the
         runtime inside the crate), ``path:P``, ``version:V`` or ``git:URL``.
         Refuses to overwrite files it did not write unless ``force``."""
-        label = f"{self.name}.mpcbf"
-        return Path(self._inner.generate(os.fspath(out_dir), c_api, runtime, force, label))
+        return Path(self._inner.generate(os.fspath(out_dir), c_api, runtime, force, self._label))
 
     def phase_svg(self, runs: list[SimResult], title: Optional[str] = None) -> str:
         """The phase-plane figure of several runs of this spec, as SVG."""
