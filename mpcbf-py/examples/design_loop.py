@@ -58,7 +58,7 @@ def main() -> int:
 
     # 4. The figures: the project's phase plane (SVG) and a matplotlib plot.
     (out / "phase.svg").write_text(compiled.phase_svg(runs, "linear2d, obstacle moved"))
-    runs[0].plot(out / "start_a.png", states=spec.states)
+    runs[0].plot(out / "start_a.png")
     print(f"wrote {out / 'phase.svg'} and {out / 'start_a.png'}")
     return 1 if worst else 0
 

@@ -27,9 +27,12 @@ def test_plot_written_to_a_file(tmp_path, linear2d):
 
     run = linear2d.simulate(scenario="start_c", steps=100)
     path = tmp_path / "run.png"
-    fig = run.plot(path, states=["x", "y"])
+    fig = run.plot(path)
     assert len(fig.axes) == 3
-    assert fig.axes[2].get_xlabel() == "time t (s)"
+    assert fig.axes[2].get_xlabel() == "time t (s), dt = 0.01 s"
+    # The legends name the spec's states and inputs, and the shading.
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["x", "y", "input not certified"]
+    assert fig.axes[1].get_legend().get_texts()[0].get_text() == "u"
     img = matplotlib.image.imread(path)
     assert img.shape[0] > 300 and img.shape[1] > 400
     # Not a blank page: the lines put many distinct colours on it.

@@ -143,6 +143,7 @@ class Compiled:
         self._certificate_path = certificate_path
         self._label = label or f"{inner.name}.mpcbf"
         self.states, self.inputs = inner.names()
+        self._names = (inner.name, self.states, self.inputs)
 
     @property
     def name(self) -> str:
@@ -279,7 +280,7 @@ class Compiled:
             route=route,
             follow=follow,
         )
-        return SimResult._of(self._inner.simulate(opts))
+        return SimResult._of(self._inner.simulate(opts), self._names)
 
     def compare(
         self,
@@ -295,7 +296,7 @@ class Compiled:
 
         hook = progress_printer("comparing", progress)
         table, runs = self._inner.compare(_options(**opts), steps, hook)
-        return Comparison(json.loads(table), [SimResult._of(r) for r in runs], self)
+        return Comparison(json.loads(table), [SimResult._of(r, self._names) for r in runs], self)
 
     def roa(
         self,

@@ -89,8 +89,9 @@ class SimResult:
       for none.
     """
 
-    def __init__(self, inner, data: dict) -> None:
+    def __init__(self, inner, data: dict, names: tuple[str, list[str], list[str]]) -> None:
         self._inner = inner
+        self.system, self.state_names, self.input_names = names
         traj = data.pop("trajectory")
         self.summary: dict = data
         """The run's summary, the fields of ``simulate --json``."""
@@ -111,8 +112,8 @@ class SimResult:
         self.set_names: list[str] = traj["sets"]
 
     @staticmethod
-    def _of(inner) -> "SimResult":
-        return SimResult(inner, json.loads(inner.json()))
+    def _of(inner, names: tuple[str, list[str], list[str]]) -> "SimResult":
+        return SimResult(inner, json.loads(inner.json()), names)
 
     def __getattr__(self, name: str) -> Any:
         summary = self.__dict__.get("summary", {})
@@ -144,34 +145,44 @@ class SimResult:
             f.write(svg)
 
     def plot(self, path: "os.PathLike[str] | str | None" = None, states: Optional[list[str]] = None):
-        """A matplotlib figure of the run: states, inputs and the safe-set
-        margin over time (seconds), uncertified steps shaded. Saved to
-        ``path`` when given. Needs matplotlib (``pip install matplotlib``)."""
+        """A matplotlib figure of the run: states, inputs and the least
+        safe-set margin over time (seconds), the steps whose input was not
+        certified shaded. Saved to ``path`` when given. Needs matplotlib
+        (``pip install "./mpcbf-py[plot]"``)."""
         import matplotlib
 
         if path is not None and matplotlib.get_backend().lower() not in ("agg", "svg", "pdf"):
             matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        from matplotlib.patches import Patch
 
         fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7), constrained_layout=True)
-        unit = "time t (s)" if self.dt else "step k"
-        names = states or [f"x{i}" for i in range(self.x.shape[1])]
+        unit = f"time t (s), dt = {self.dt:g} s" if self.dt else "step k"
+        names = states or self.state_names
         for i in range(self.x.shape[1]):
             axes[0].plot(self.t, self.x[:, i], label=names[i] if i < len(names) else f"x{i}")
         axes[0].set_ylabel("state")
-        axes[0].legend(loc="best", fontsize="small")
         for i in range(self.u.shape[1]):
-            axes[1].step(self.t[:-1], self.u[:, i], where="post", label=f"u{i}")
+            label = self.input_names[i] if i < len(self.input_names) else f"u{i}"
+            axes[1].step(self.t[:-1], self.u[:, i], where="post", label=label)
         axes[1].set_ylabel("input")
-        axes[1].legend(loc="best", fontsize="small")
-        axes[2].plot(self.t[1:], self.margin, color="C0")
-        axes[2].axhline(0.0, color="C3", linestyle="--", linewidth=1)
+        axes[2].plot(self.t[1:], self.margin, color="C0", label="margin")
+        axes[2].axhline(0.0, color="C3", linestyle="--", linewidth=1, label="unsafe below")
         axes[2].set_ylabel("least safe-set margin")
         axes[2].set_xlabel(unit)
-        for k in np.flatnonzero(~self.certified):
-            for ax in axes:
-                ax.axvspan(self.t[k], self.t[k + 1], color="C3", alpha=0.08, linewidth=0)
-        fig.suptitle(f"{self.summary['controller']} from {self.summary['start']}")
+        # One band per run of consecutive uncertified steps.
+        bad = np.flatnonzero(~self.certified)
+        if bad.size:
+            breaks = np.flatnonzero(np.diff(bad) > 1)
+            for a, b in zip(np.r_[bad[0], bad[breaks + 1]], np.r_[bad[breaks], bad[-1]]):
+                for ax in axes:
+                    ax.axvspan(self.t[a], self.t[b + 1], color="C3", alpha=0.12, linewidth=0, zorder=0)
+        shade = [Patch(color="C3", alpha=0.12, label="input not certified")] if bad.size else []
+        for ax in axes:
+            handles, _ = ax.get_legend_handles_labels()
+            ax.legend(handles=handles + shade, loc="best", fontsize="small")
+        s = self.summary
+        fig.suptitle(f"{self.system}: {s['controller']} from {s['start']}")
         if path is not None:
             fig.savefig(path)
         return fig
