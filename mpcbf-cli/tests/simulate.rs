@@ -4,7 +4,7 @@
 //! the documented contract.
 
 mod common;
-use common::{load, mpcbf_gen};
+use common::{json, load, mpcbf_gen};
 use mpcbf_sim::{self as sim, Kind, Options};
 
 /// Zero safety violations (margin tolerance 0: every state has
@@ -151,15 +151,6 @@ fn baselines_use_their_horizons_and_costs_add_up() {
         "{cost} vs {}",
         r.cost
     );
-}
-
-fn json(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// Every key of the `simulate --json` report is documented in

@@ -3,16 +3,7 @@
 //! loop visits, and `--trajectory` without a JSON destination is refused.
 
 mod common;
-use common::mpcbf_gen;
-
-fn json(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
+use common::{json, mpcbf_gen};
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
     v.as_array()

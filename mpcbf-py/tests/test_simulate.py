@@ -74,8 +74,9 @@ def test_controller_replays_the_run(linear2d):
     info = ctrl.info()
     assert info["status"] == mpcbf.Status(run.status[-1])
     assert info["iterations"] >= 0 and info["subproblems"] >= 1
-    plan = ctrl.plan()
-    assert plan.states.shape == (11, 2) and plan.inputs.shape == (10, 1)
+    states, inputs, s = ctrl.plan()
+    assert states.shape == (11, 2) and inputs.shape == (10, 1)
+    assert s == run.set[-1] and states[0].tolist() == run.x[149].tolist()
     ctrl.reset()
     assert ctrl.plan() is None and ctrl.info()["status"] is None
 

@@ -347,14 +347,11 @@ fn docs_block(lang: &str) -> String {
     section[start..start + len].to_string()
 }
 
-/// The CMake snippet and the Makefile line of docs/codegen.md link a
-/// firmware program against a `--c-api` crate, exactly as written: CMake
-/// runs `cargo build --release` in the crate and links the library it
-/// wrote; make links the same library. Both programs (the generated closed
-/// loop as `main.c`) run every scenario.
-#[test]
-fn the_docs_cmake_and_make_lines_link_the_library() {
-    let dir = work_dir().join("firmware");
+/// A firmware folder as docs/codegen.md's "C API" section has it: the
+/// `--c-api` crate of linear2d in `linear2d-controller/` and the generated
+/// closed loop as `main.c`. Returns the folder and the scenarios' steps.
+fn firmware(name: &str) -> (PathBuf, usize) {
+    let dir = work_dir().join(name);
     let _ = std::fs::remove_dir_all(&dir);
     let spec = root().join("specs/linear2d.mpcbf");
     let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
@@ -374,6 +371,47 @@ fn the_docs_cmake_and_make_lines_link_the_library() {
         .map(|(_, t)| t.clone())
         .unwrap();
     std::fs::write(dir.join("main.c"), main).unwrap();
+    let steps = compiled.problem.scenarios.iter().map(|s| s.steps).sum();
+    (dir, steps)
+}
+
+/// The Makefile line of docs/codegen.md links the library `cargo build
+/// --release` writes in the crate (its own target directory, as the line
+/// expects), and the program (the generated closed loop as `main.c`) runs
+/// every scenario.
+#[test]
+fn the_docs_make_line_links_the_library() {
+    let (dir, steps) = firmware("firmware-make");
+    run(Command::new(env!("CARGO"))
+        .args(["build", "--release", "--quiet", "--offline"])
+        .current_dir(dir.join("linear2d-controller"))
+        .env_remove("CARGO_TARGET_DIR")
+        .env_remove("RUSTFLAGS"));
+    std::fs::write(
+        dir.join("Makefile"),
+        format!("CFLAGS = -std=c99 -O2\n{}", docs_block("make")),
+    )
+    .unwrap();
+    run(Command::new("make")
+        .arg("-s")
+        .arg("-C")
+        .arg(&dir)
+        .arg("firmware")
+        .env_remove("CFLAGS")
+        .env_remove("CC"));
+    let out = run(&mut Command::new(dir.join("firmware")));
+    assert_eq!(out.lines().count(), steps);
+}
+
+/// The CMake snippet of docs/codegen.md links the crate exactly as
+/// written: CMake runs `cargo build --release` in the crate and links the
+/// library it wrote, and the program runs every scenario. CMake is not
+/// part of Rust, so this test comes with the `cmake` feature of
+/// mpcbf-tests, which `.ci/run` turns on after installing CMake.
+#[cfg(feature = "cmake")]
+#[test]
+fn the_docs_cmake_snippet_links_the_library() {
+    let (dir, steps) = firmware("firmware-cmake");
     std::fs::write(
         dir.join("CMakeLists.txt"),
         format!(
@@ -382,12 +420,6 @@ fn the_docs_cmake_and_make_lines_link_the_library() {
         ),
     )
     .unwrap();
-    std::fs::write(
-        dir.join("Makefile"),
-        format!("CFLAGS = -std=c99 -O2\n{}", docs_block("make")),
-    )
-    .unwrap();
-    // The crate's own target directory, as the snippet expects.
     let build = dir.join("build");
     run(Command::new("cmake")
         .arg("-S")
@@ -400,17 +432,6 @@ fn the_docs_cmake_and_make_lines_link_the_library() {
         .arg(&build)
         .env_remove("CARGO_TARGET_DIR")
         .env_remove("RUSTFLAGS"));
-    run(Command::new("make")
-        .arg("-s")
-        .arg("-C")
-        .arg(&dir)
-        .arg("firmware")
-        .env_remove("CFLAGS")
-        .env_remove("CC"));
-    let problem = &compiled.problem;
-    let steps: usize = problem.scenarios.iter().map(|s| s.steps).sum();
-    for bin in [build.join("firmware"), dir.join("firmware")] {
-        let out = run(&mut Command::new(&bin));
-        assert_eq!(out.lines().count(), steps, "{}", bin.display());
-    }
+    let out = run(&mut Command::new(build.join("firmware")));
+    assert_eq!(out.lines().count(), steps);
 }

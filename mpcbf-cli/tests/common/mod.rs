@@ -40,3 +40,13 @@ pub fn load(name: &str) -> mpcbf_codegen::Compiled {
     let spec = root().join(format!("specs/{name}.mpcbf"));
     mpcbf_codegen::compile_committed(&spec).unwrap()
 }
+
+/// The JSON a successful run printed (its stderr in the panic otherwise).
+pub fn json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}

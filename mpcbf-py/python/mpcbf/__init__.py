@@ -27,6 +27,7 @@ from typing import Callable, Optional, Union
 from . import _mpcbf
 from ._controller import Controller, Plan, Status
 from ._results import Comparison, MonteCarlo, Roa, SetInfo, SimResult
+from . import errors
 from .errors import (
     ArgumentError,
     CertificateError,
@@ -365,14 +366,5 @@ __all__ = [
     "MonteCarlo",
     "SetInfo",
     "Progress",
-    "Diagnostic",
-    "MpcbfError",
-    "SpecError",
-    "SynthesisError",
-    "CertificateError",
-    "ArgumentError",
-    "SettingsError",
-    "PlantError",
-    "GenerateError",
-    "MpcbfIOError",
+    *errors.__all__,
 ]

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -35,9 +34,8 @@ class Status(enum.Enum):
         return self in (Status.OPTIMAL, Status.FALLBACK, Status.BACKUP_LAW, Status.FOLLOWER)
 
 
-@dataclass(frozen=True)
-class Plan:
-    """The last verified plan."""
+class Plan(NamedTuple):
+    """The last verified plan; unpacks as ``states, inputs, set``."""
 
     states: np.ndarray
     """``x_0 … x_N``, shape (N + 1, nx)."""
