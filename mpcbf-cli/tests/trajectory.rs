@@ -53,7 +53,8 @@ fn trajectories_are_documented_and_agree_with_the_summary() {
     assert_eq!(t["u"].as_array().unwrap().len(), steps);
     let margin = floats(&t["margin"]);
     assert_eq!(margin.len(), steps);
-    let violations = margin.iter().filter(|m| !(**m >= 0.0)).count();
+    // NaN counts as a violation, as in the report.
+    let violations = margin.iter().filter(|m| m.is_nan() || **m < 0.0).count();
     assert_eq!(violations as u64, run["violations"].as_u64().unwrap());
     let least = margin.iter().copied().fold(f64::INFINITY, f64::min);
     assert_eq!(least, run["min_margin"].as_f64().unwrap());
