@@ -5,8 +5,10 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use mpcbf_codegen::display::num;
 use mpcbf_codegen::lower::{dims, nonzeros};
 use mpcbf_runtime::{REACH_ROUNDS, Settings, budget, budget_sparse};
+use mpcbf_sim::report::{StepBudget, seconds};
 use serde::Serialize;
 
 /// What `budget --json` prints (documented in docs/runtime.md).
@@ -30,8 +32,15 @@ struct Report {
     flops_per_iteration_dense: u64,
     reach_test_flops: u64,
     max_flops: u64,
+    flops_per_second: f64,
     gflops: f64,
     max_step_seconds: f64,
+    /// The spec's sample time (`null` without one).
+    dt: Option<f64>,
+    /// `max_step_seconds / dt` (`null` without a dt).
+    period_fraction: Option<f64>,
+    /// Whether the worst case fits the period (`null` without a dt).
+    fits_period: Option<bool>,
     /// Per island but the goal's, the route follower's arrival bound in
     /// steps (docs/routing.md, "Arrival"); empty without a committed
     /// certificate.
@@ -50,8 +59,9 @@ struct ArrivalBound {
 }
 
 /// Prints the budget of `spec`'s controller at the default settings, with
-/// the step time it implies at `gflops` sustained.
-pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
+/// the step time it implies at `rate` flop/s sustained, held against the
+/// spec's dt.
+pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(crate::fail)?;
     // The sets the controller has: the committed certificate's when it
     // matches the spec (automatic fixed points may have been dropped), else
@@ -91,6 +101,8 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
             ..nz
         },
     );
+    let period = StepBudget::of(&problem, sets, rate);
+    debug_assert_eq!(period.max_flops, b.max_flops());
     let r = Report {
         spec: spec.display().to_string(),
         states: d.nx,
@@ -110,8 +122,12 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         flops_per_iteration_dense: dense.flops_per_iteration,
         reach_test_flops: b.reach_flops,
         max_flops: b.max_flops(),
-        gflops,
-        max_step_seconds: b.max_flops() as f64 / (gflops * 1e9),
+        flops_per_second: rate,
+        gflops: rate / 1e9,
+        max_step_seconds: period.max_seconds,
+        dt: period.dt,
+        period_fraction: period.period_fraction(),
+        fits_period: period.fits_period(),
         arrival,
     };
     if json {
@@ -158,16 +174,25 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
             r.flops_per_iteration_generic
         );
     }
-    println!(
-        "  reachability tests   at most {} flops ({} directions per set)",
-        r.reach_test_flops, REACH_ROUNDS
-    );
+    if r.reach_test_flops > 0 {
+        println!(
+            "  reachability tests   at most {} flops ({} directions per set)",
+            r.reach_test_flops, REACH_ROUNDS
+        );
+    } else if d.nonlinear {
+        println!(
+            "  reachability tests   none: with polynomial dynamics every set is solved (the test needs linear ones)"
+        );
+    } else {
+        println!("  reachability tests   none");
+    }
     println!("  flops per step       at most {}", r.max_flops);
     println!(
         "  step time            at most {} at {} Gflop/s sustained",
         seconds(r.max_step_seconds),
-        gflops
+        num(r.gflops)
     );
+    println!("  control period       {}", period.verdict());
     if let Some(c) = compiled.filter(|c| c.graph.next.len() > 1) {
         println!("arrival bounds (route follower, nominal model; docs/routing.md \"Arrival\"):");
         for line in c.graph.arrival_lines(&c.lowered) {
@@ -175,12 +200,4 @@ pub fn run(spec: &Path, json: bool, gflops: f64) -> Result<(), ExitCode> {
         }
     }
     Ok(())
-}
-
-fn seconds(s: f64) -> String {
-    if s >= 1e-3 {
-        format!("{:.2} ms", s * 1e3)
-    } else {
-        format!("{:.1} µs", s * 1e6)
-    }
 }

@@ -146,10 +146,14 @@ enum Command {
         /// Print the budget as JSON (see docs/runtime.md).
         #[arg(long)]
         json: bool,
-        /// The sustained double-precision rate of the target, in Gflop/s,
-        /// for the step time the budget implies.
-        #[arg(long, default_value_t = 1.0, value_parser = args::positive)]
-        gflops: f64,
+        /// The sustained double-precision rate of the target in flop/s,
+        /// for the step time the budget implies and its comparison with the
+        /// spec's dt [default: 1e9].
+        #[arg(long, value_parser = args::positive, conflicts_with = "gflops")]
+        flops_per_second: Option<f64>,
+        /// The same rate in Gflop/s.
+        #[arg(long, value_parser = args::positive)]
+        gflops: Option<f64>,
     },
 }
 
@@ -402,7 +406,17 @@ fn main() -> ExitCode {
             seed,
             sim,
         } => done(simulate::montecarlo(&spec, runs, seed, &sim)),
-        Command::Budget { spec, json, gflops } => done(budget::run(&spec, json, gflops)),
+        Command::Budget {
+            spec,
+            json,
+            flops_per_second,
+            gflops,
+        } => {
+            let rate = flops_per_second
+                .or(gflops.map(|g| g * 1e9))
+                .unwrap_or(mpcbf_sim::report::DEFAULT_FLOPS_PER_SECOND);
+            done(budget::run(&spec, json, rate))
+        }
     }
 }
 

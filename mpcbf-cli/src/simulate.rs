@@ -172,6 +172,28 @@ fn runs_json(
     value.unwrap_or_default()
 }
 
+/// Says on stderr which runs had steps slower than the control period on
+/// this machine: the loop would have missed its deadline there.
+fn warn_overruns(problem: &mpcbf_dsl::Problem, runs: &[RunReport]) {
+    let Some(dt) = problem.discretization.dt else {
+        return;
+    };
+    for r in runs {
+        if let Some(k) = r.steps_over_dt.filter(|k| *k > 0) {
+            eprintln!(
+                "warning: {} from {}: {k} of {} steps took longer than dt = {} s on this machine \
+                 (slowest {}); these are the interpreted model's wall times, and \
+                 `mpcbf-gen budget` bounds a generated controller's step against dt",
+                r.controller,
+                r.start,
+                r.steps,
+                mpcbf_codegen::display::num(dt),
+                mpcbf_sim::report::seconds(r.solve_time.max_us * 1e-6),
+            );
+        }
+    }
+}
+
 /// `mpcbf-gen simulate`.
 pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), ExitCode> {
     let Request {
@@ -254,6 +276,7 @@ pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), Ex
         progress.update(d, t)
     });
     progress.finish();
+    warn_overruns(problem, &cmp.runs);
     let json = runs_json(&compiled, &cmp.runs, &traces, trajectory);
     if args.json {
         print_json(&json)?;

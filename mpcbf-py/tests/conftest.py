@@ -30,7 +30,8 @@ def without_times(v):
     """A report without its wall-clock fields, the only ones that differ
     between two runs of the same loop."""
     if isinstance(v, dict):
-        return {k: without_times(x) for k, x in v.items() if k not in ("solve_time", "solve_us")}
+        timed = ("solve_time", "solve_us", "steps_over_dt")
+        return {k: without_times(x) for k, x in v.items() if k not in timed}
     if isinstance(v, list):
         return [without_times(x) for x in v]
     return v

@@ -260,6 +260,10 @@ pub struct RunReport {
     pub cost: f64,
     /// Wall time of the controller per step.
     pub solve_time: Timing,
+    /// Steps whose wall time exceeded the spec's sample time `dt` on this
+    /// machine (`None` without a `dt`): a real-time overrun, measured on
+    /// the interpreted model.
+    pub steps_over_dt: Option<usize>,
     /// The last state.
     pub final_state: Vec<f64>,
     /// The islands the verified plans ended in, in the order the run
@@ -526,6 +530,10 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             median_us: median(&trace.solve_us),
             max_us: trace.solve_us.iter().copied().fold(0.0, f64::max),
         },
+        steps_over_dt: problem
+            .discretization
+            .dt
+            .map(|dt| trace.solve_us.iter().filter(|us| **us * 1e-6 > dt).count()),
         final_state: x,
         islands: names(cert, &islands),
         waypoints: names(cert, &waypoints),

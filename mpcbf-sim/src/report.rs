@@ -349,7 +349,7 @@ pub fn certificate_summary(c: &Compiled) -> String {
         p.name,
         cert.sets.len(),
         if cert.sets.len() == 1 { "set" } else { "sets" },
-        cert.invariance.describe()
+        covers(p, cert.invariance)
     );
     for (j, (set, facts)) in cert.sets.iter().zip(verified.facts()).enumerate() {
         let r = reports.get(j);
@@ -407,7 +407,116 @@ pub fn certificate_summary(c: &Compiled) -> String {
         );
     }
     s.push_str(&graph_summary(&c.lowered, &c.graph));
+    let b = StepBudget::of(p, cert.sets.len(), DEFAULT_FLOPS_PER_SECOND);
+    let _ = writeln!(
+        s,
+        "step budget: at most {} flops, {} at {} Gflop/s sustained; {} (`mpcbf-gen budget` details it)",
+        b.max_flops,
+        seconds(b.max_seconds),
+        num(b.flops_per_second / 1e9),
+        b.verdict()
+    );
     s
+}
+
+/// What a certificate's sets are invariant for: the exact model, the model
+/// under the declared disturbance, and with `plant = continuous` the
+/// sampled continuous-time plant (the sampling gap joins the disturbance).
+fn covers(p: &Problem, invariance: mpcbf_codegen::certificate::Invariance) -> String {
+    use mpcbf_codegen::certificate::Invariance;
+    use mpcbf_dsl::model::Plant;
+    if invariance == Invariance::Continuous {
+        return invariance.describe().to_string();
+    }
+    let continuous = p.discretization.plant == Plant::Continuous;
+    match (p.disturbance.is_some(), continuous) {
+        (false, false) => "discrete-time invariance of the exact model".to_string(),
+        (true, false) => {
+            "robust discrete-time invariance: the model plus every disturbance in the declared box"
+                .to_string()
+        }
+        (false, true) => "robust invariance of the sampled continuous plant: the model plus its proven sampling gap".to_string(),
+        (true, true) => "robust invariance of the sampled continuous plant: the model plus the declared disturbance and the proven sampling gap".to_string(),
+    }
+}
+
+/// The rate a step's worst case is timed at unless one is given: 1 Gflop/s
+/// sustained, a fast microcontroller's double-precision rate or a slow
+/// desktop core's.
+pub const DEFAULT_FLOPS_PER_SECOND: f64 = 1e9;
+
+/// A step's worst-case work at the default settings, timed at a rate and
+/// held against the spec's sample time (`mpcbf-gen budget`, and the last
+/// line of `synth`'s summary).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepBudget {
+    /// The worst case's floating-point operations
+    /// (`mpcbf_runtime::budget_sparse`).
+    pub max_flops: u64,
+    /// The rate it is timed at.
+    pub flops_per_second: f64,
+    /// `max_flops / flops_per_second`.
+    pub max_seconds: f64,
+    /// The spec's sample time, if it has one.
+    pub dt: Option<f64>,
+}
+
+impl StepBudget {
+    /// The budget of a controller of `p` with `sets` sets.
+    pub fn of(p: &Problem, sets: usize, flops_per_second: f64) -> StepBudget {
+        let d = mpcbf_codegen::lower::dims(p, sets);
+        let b = mpcbf_runtime::budget_sparse(
+            d,
+            &mpcbf_runtime::Settings::default(),
+            mpcbf_codegen::lower::nonzeros(p),
+        );
+        let max_flops = b.max_flops();
+        StepBudget {
+            max_flops,
+            flops_per_second,
+            max_seconds: max_flops as f64 / flops_per_second,
+            dt: p.discretization.dt,
+        }
+    }
+
+    /// The worst case as a fraction of the period, if the spec has a `dt`.
+    pub fn period_fraction(&self) -> Option<f64> {
+        self.dt
+            .filter(|dt| *dt > 0.0)
+            .map(|dt| self.max_seconds / dt)
+    }
+
+    /// Whether the worst case fits the period, if the spec has a `dt`.
+    pub fn fits_period(&self) -> Option<bool> {
+        self.period_fraction().map(|f| f <= 1.0)
+    }
+
+    /// The comparison in words.
+    pub fn verdict(&self) -> String {
+        match (self.dt, self.period_fraction()) {
+            (Some(dt), Some(f)) if f <= 1.0 => {
+                format!("fits dt = {} s ({:.1} % of the period)", num(dt), 100.0 * f)
+            }
+            (Some(dt), Some(f)) => format!(
+                "does NOT fit dt = {} s: {:.2}× the period; a faster target, fewer sets, \
+                 a shorter horizon or a lower iteration cap (max_iter) shortens it",
+                num(dt),
+                f
+            ),
+            _ => "the spec has no dt to compare it with".to_string(),
+        }
+    }
+}
+
+/// A duration for people: ms from a millisecond up, else µs, else s.
+pub fn seconds(s: f64) -> String {
+    if s >= 1.0 {
+        format!("{} s", num(s))
+    } else if s >= 1e-3 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{:.1} µs", s * 1e6)
+    }
 }
 
 /// The island graph's edges and routes (docs/routing.md), and a warning
