@@ -136,3 +136,99 @@ fn simulate_counts_steps_over_dt() {
         assert_eq!(k > 0, slowest > 0.01, "{r}");
     }
 }
+
+/// `compare --json` says per row whether the certificate covers it: the
+/// baselines without terminal sets never, the nominal controllers only on
+/// the exact model without disturbance, MPCBF whenever the plant and the
+/// drawn disturbance are inside what its tube holds.
+#[test]
+fn compare_says_which_rows_the_certificate_covers() {
+    let rows = |args: &[&str]| -> Vec<(String, bool)> {
+        let v = json(&mpcbf_gen(args));
+        v["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                (
+                    r["controller"].as_str().unwrap().to_string(),
+                    r["covered"].as_bool().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let check = |rows: &[(String, bool)], expected: &[(&str, bool)]| {
+        for (name, want) in expected {
+            for (c, got) in rows.iter().filter(|(c, _)| c == name) {
+                assert_eq!(got, want, "{c}: {rows:?}");
+            }
+        }
+    };
+    let robust = "specs/double_integrator_robust.mpcbf";
+    let under_box = rows(&[
+        "compare",
+        robust,
+        "--steps",
+        "5",
+        "--disturbance",
+        "spec",
+        "--json",
+    ]);
+    check(
+        &under_box,
+        &[
+            ("mpcbf", true),
+            ("mpcbf-nominal", false),
+            ("classic", false),
+            ("classic-long", false),
+            ("cbf", false),
+        ],
+    );
+    let exact = rows(&["compare", robust, "--steps", "5", "--json"]);
+    check(
+        &exact,
+        &[
+            ("mpcbf", true),
+            ("mpcbf-nominal", true),
+            ("cbf", true),
+            ("classic", false),
+        ],
+    );
+    // A disturbance beyond the declared box is covered by nothing.
+    let beyond = rows(&[
+        "compare",
+        robust,
+        "--steps",
+        "5",
+        "--disturbance",
+        "0.5",
+        "--json",
+    ]);
+    check(&beyond, &[("mpcbf", false), ("mpcbf-nominal", false)]);
+    // The sampled continuous plant: covered for MPCBF with `plant =
+    // continuous`, not for the nominal controllers.
+    let cont = rows(&[
+        "compare",
+        "specs/van_der_pol_continuous.mpcbf",
+        "--steps",
+        "5",
+        "--plant",
+        "continuous",
+        "--json",
+    ]);
+    check(
+        &cont,
+        &[("mpcbf", true), ("cbf", false), ("classic", false)],
+    );
+    let vdp = rows(&[
+        "compare",
+        "specs/linear2d.mpcbf",
+        "--steps",
+        "5",
+        "--plant",
+        "continuous",
+        "--json",
+    ]);
+    // linear2d certifies the model only: its continuous plant is not covered.
+    check(&vdp, &[("mpcbf", false)]);
+}

@@ -239,8 +239,13 @@ pub struct RunReport {
     pub plant_gap: f64,
     /// Whether the certificate covers this plant: always on the model, and
     /// on the continuous plant only for a spec with `plant = continuous`
-    /// (docs/robust.md).
+    /// (docs/robust.md). About the plant alone; [`RunReport::covered`]
+    /// says whether this run's controller is covered on it.
     pub plant_certified: bool,
+    /// Whether the certificate's guarantee covers this run: this
+    /// controller, on this plant, under this disturbance ([`covered`]).
+    /// The baselines without terminal sets never are.
+    pub covered: bool,
     /// Steps after which the state was outside the safe set (some
     /// `g_i(x_k) < 0`, k = 1..steps).
     pub violations: usize,
@@ -519,6 +524,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
                 problem.discretization.plant == mpcbf_dsl::model::Plant::Continuous
             }
         },
+        covered: covered(problem, kind, opts),
         violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
         violations_between_samples: trace.between.iter().filter(|m| !(**m >= 0.0)).count(),
         min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
@@ -539,6 +545,41 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         waypoints: names(cert, &waypoints),
     };
     (report, trace)
+}
+
+/// Whether the certificate covers a run of `kind` under `opts`: what the
+/// run's plant adds to the model must be inside what the controller plans
+/// for. MPCBF plans with the tube, which holds the declared box and, with
+/// `plant = continuous`, the sampling gap; the nominal MPCBF and CBF-only
+/// (horizon one, for which no tube is built) plan for the exact model
+/// alone; classic MPC has no terminal set, so nothing holds beyond its
+/// horizon.
+pub fn covered(problem: &Problem, kind: Kind, opts: &Options) -> bool {
+    use mpcbf_dsl::model::Plant as Certified;
+    let spec_continuous = problem.discretization.plant == Certified::Continuous;
+    let continuous =
+        matches!(opts.plant, Plant::Continuous { .. }) && check_plant(problem, opts.plant).is_ok();
+    // The box the run draws from, as half-widths (none: no noise).
+    let noise: Vec<f64> = match disturbance_box(problem, opts) {
+        Some((lo, hi)) => lo
+            .iter()
+            .zip(&hi)
+            .map(|(l, h)| l.abs().max(h.abs()))
+            .collect(),
+        None => Vec::new(),
+    };
+    match kind {
+        Kind::Classic | Kind::ClassicLong => false,
+        Kind::Cbf | Kind::MpcbfNominal => !continuous && noise.is_empty(),
+        Kind::Mpcbf => {
+            let declared = problem
+                .disturbance
+                .as_ref()
+                .map_or_else(|| vec![0.0; problem.n()], |w| w.half_width());
+            let inside = noise.iter().zip(&declared).all(|(n, d)| n <= d);
+            (!continuous || spec_continuous) && (noise.is_empty() || inside)
+        }
+    }
 }
 
 /// Appends `j` unless it is the last entry already.
