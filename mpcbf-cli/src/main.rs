@@ -470,10 +470,9 @@ fn generate(
         Ok(p) => p,
         Err(e) => return fail(e),
     };
-    let cert_path = mpcbf_codegen::certificate::path_for(spec);
-    let compiled = match mpcbf_codegen::compile(problem, Some(&cert_path), &Default::default()) {
+    let compiled = match compile_announced(spec, problem) {
         Ok(c) => c,
-        Err(e) => return certify_failed(spec, &e),
+        Err(code) => return code,
     };
     let problem = &compiled.problem;
     let dir = out.unwrap_or_else(|| {
@@ -525,10 +524,7 @@ fn generate(
             note_old_format(spec, format, false);
             "verified the committed certificate"
         }
-        Provenance::Synthesized { replaced_stale } => {
-            note_stale(spec, replaced_stale);
-            "synthesized and verified"
-        }
+        Provenance::Synthesized { .. } => "synthesized and verified",
     };
     println!(
         "{}: {} invariant sets ({how}); wrote {}",
@@ -537,6 +533,65 @@ fn generate(
         dir.display()
     );
     ExitCode::SUCCESS
+}
+
+/// Compiles a spec with the certificate beside it for the commands that
+/// synthesize only when they must (crate generation and the simulations).
+/// When the certificate is missing or stale it says so on stderr before
+/// synthesis starts (which can take minutes), shows the fixed points done
+/// on a terminal, and ends with the time taken and how to store the new
+/// certificate. Failures are printed as `certify_failed` prints them.
+fn compile_announced(
+    spec: &std::path::Path,
+    problem: mpcbf_dsl::Problem,
+) -> Result<mpcbf_codegen::Compiled, ExitCode> {
+    use mpcbf_codegen::certificate;
+    let cert_path = certificate::path_for(spec);
+    // Only a readable certificate with the spec's hash is reused; a file
+    // that cannot be read is certify's error to report, not a synthesis.
+    let why = match certificate::read(&cert_path) {
+        Ok(c) if c.spec_sha256 == problem.spec_sha256 => None,
+        Ok(_) => Some("the certificate beside it was made for another version of the spec"),
+        Err(_) if !cert_path.exists() => Some("there is no certificate beside it"),
+        Err(_) => None,
+    };
+    let mut opts = mpcbf_codegen::synth::Options::default();
+    let progress = simulate::Progress::new("synthesizing");
+    let start = std::time::Instant::now();
+    if let Some(why) = why {
+        let n = problem.fixed_points.len();
+        eprintln!(
+            "note: {}: {why}; synthesizing and verifying {n} invariant set{} …",
+            spec.display(),
+            if n == 1 { "" } else { "s" }
+        );
+        let bar = progress.clone();
+        opts.progress = Some(mpcbf_codegen::synth::ProgressHook(std::sync::Arc::new(
+            move |done, total| bar.update(done, total),
+        )));
+    }
+    let out = mpcbf_codegen::compile(problem, Some(&cert_path), &opts);
+    progress.finish();
+    match out {
+        Ok(compiled) => {
+            if let Provenance::Synthesized { replaced_stale } = compiled.provenance {
+                eprintln!(
+                    "note: synthesized {} sets in {}",
+                    compiled.certificate.get().sets.len(),
+                    mpcbf_sim::report::seconds(start.elapsed().as_secs_f64())
+                );
+                note_stale(spec, replaced_stale);
+                if !replaced_stale {
+                    eprintln!(
+                        "note: `mpcbf-gen synth {} --write` stores the certificate, so the next run only verifies it",
+                        spec.display()
+                    );
+                }
+            }
+            Ok(compiled)
+        }
+        Err(e) => Err(certify_failed(spec, &e)),
+    }
 }
 
 /// Says when the certificate beside the spec was made for another version

@@ -18,12 +18,13 @@ use super::{ControllerArg, DrawArg, ModeArg, PlantArg, SimArgs};
 
 /// A progress bar on stderr. indicatif draws it only on a terminal; it
 /// appears once a job has run for a second, so quick runs print nothing.
-struct Progress {
+#[derive(Clone)]
+pub(crate) struct Progress {
     bar: ProgressBar,
 }
 
 impl Progress {
-    fn new(what: &'static str) -> Self {
+    pub(crate) fn new(what: &'static str) -> Self {
         let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr_with_hz(10));
         bar.set_style(
             ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed})")
@@ -34,7 +35,7 @@ impl Progress {
         Progress { bar }
     }
 
-    fn update(&self, done: usize, total: usize) {
+    pub(crate) fn update(&self, done: usize, total: usize) {
         if self.bar.elapsed() < Duration::from_secs(1) && done < total {
             return;
         }
@@ -42,7 +43,7 @@ impl Progress {
         self.bar.set_position(done as u64);
     }
 
-    fn finish(&self) {
+    pub(crate) fn finish(&self) {
         self.bar.finish_and_clear();
     }
 }
@@ -51,16 +52,7 @@ impl Progress {
 /// synthesized): once per command, the island graph's probes included.
 fn setup(spec: &Path) -> Result<Compiled, ExitCode> {
     let problem = mpcbf_codegen::load(spec).map_err(super::fail)?;
-    let cert_path = mpcbf_codegen::certificate::path_for(spec);
-    match mpcbf_codegen::compile(problem, Some(&cert_path), &Default::default()) {
-        Ok(compiled) => {
-            if let mpcbf_codegen::Provenance::Synthesized { replaced_stale } = compiled.provenance {
-                super::note_stale(spec, replaced_stale);
-            }
-            Ok(compiled)
-        }
-        Err(e) => Err(super::certify_failed(spec, &e)),
-    }
+    super::compile_announced(spec, problem)
 }
 
 /// The simulation options, or an error if `--disturbance spec` names a

@@ -234,3 +234,33 @@ fn a_build_that_cannot_synthesize_says_where_and_why() {
         d.render_plain()
     );
 }
+
+/// A command that synthesizes because the certificate is missing says so
+/// before it starts, then how long it took and how to keep the result; with
+/// the certificate in place it says nothing of synthesis.
+#[test]
+fn synthesis_in_a_simulation_is_announced() {
+    let dir = sandbox("announced");
+    std::fs::remove_file(dir.join("linear2d.cert.json")).unwrap();
+    let out = mpcbf_gen(&dir, &["simulate", "linear2d.mpcbf", "--steps", "3"]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let before = err
+        .find("there is no certificate beside it; synthesizing and verifying 3 invariant sets")
+        .unwrap_or_else(|| panic!("{err}"));
+    let after = err
+        .find("synthesized 3 sets in")
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(before < after, "{err}");
+    assert!(err.contains("--write` stores the certificate"), "{err}");
+    // Stored, it is only verified: no word of synthesis.
+    assert!(
+        mpcbf_gen(&dir, &["synth", "linear2d.mpcbf", "--write"])
+            .status
+            .success()
+    );
+    let out = mpcbf_gen(&dir, &["simulate", "linear2d.mpcbf", "--steps", "3"]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("synthes"), "{err}");
+}
