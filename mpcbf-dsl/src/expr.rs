@@ -30,6 +30,9 @@ pub struct Scope {
     pub others: BTreeMap<String, &'static str>,
     /// What the variables are called in messages ("state", "input").
     pub var_kind: &'static str,
+    /// The rule of the section the expression is in, for hints that speak
+    /// of that section ("the safe set must be polynomial in the states").
+    pub rule: &'static str,
 }
 
 impl Scope {
@@ -43,6 +46,7 @@ impl Scope {
             consts: consts.clone(),
             others: others.clone(),
             var_kind: "variable",
+            rule: "this value must be a constant",
         }
     }
 
@@ -145,7 +149,10 @@ impl Scope {
                         args[0].span,
                         "not a constant",
                     )
-                    .hint("built-in functions apply to constants only; the safe set must be polynomial"));
+                    .hint(format!(
+                        "built-in functions apply to constants only; {}",
+                        self.rule
+                    )));
                 };
                 let v = match f.name.as_str() {
                     "sqrt" if x < 0.0 => {

@@ -30,7 +30,8 @@ pub(crate) fn disturbance(
         return Some(None);
     };
     let n = names.states.len();
-    let scope = names.state_scope();
+    let mut scope = names.state_scope();
+    scope.rule = "a disturbance bound must be a constant";
     let mut lower: Vec<Option<(f64, Span)>> = vec![None; n];
     let mut upper: Vec<Option<(f64, Span)>> = vec![None; n];
     let (found, mut ok) = inequalities(cx, &block.constraints, &scope);

@@ -78,6 +78,7 @@ impl Names {
         let mut s = Scope::constants(&self.consts, &self.kinds);
         s.vars = self.states.clone();
         s.var_kind = "state";
+        s.rule = "the safe set must be polynomial in the states";
         s
     }
 
@@ -86,6 +87,7 @@ impl Names {
         let mut s = Scope::constants(&self.consts, &self.kinds);
         s.vars = self.inputs.clone();
         s.var_kind = "input";
+        s.rule = "input constraints must be linear in the inputs";
         s
     }
 }

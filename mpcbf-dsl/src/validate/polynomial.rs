@@ -38,6 +38,8 @@ pub(crate) fn check(
     let mut scope = names.state_scope();
     scope.vars.extend(names.inputs.iter().cloned());
     scope.var_kind = "state or input";
+    scope.rule = "`dynamics polynomial` must be polynomial in the states and affine in the \
+                  inputs; sin, cos, exp and division by a state are not supported yet";
     // Per state: where its equation is, with `f_i` and `g_i`.
     let mut rows: Vec<Option<(Span, Polynomial, Vec<Polynomial>)>> = vec![None; n];
     let mut ok = true;
