@@ -77,6 +77,49 @@ pub enum CStatus {
 }
 
 impl CStatus {
+    /// Every status, in code order.
+    pub const ALL: [CStatus; 13] = [
+        CStatus::Ok,
+        CStatus::Optimal,
+        CStatus::Fallback,
+        CStatus::BackupLaw,
+        CStatus::Follower,
+        CStatus::HorizonOnly,
+        CStatus::NotCertified,
+        CStatus::InvalidState,
+        CStatus::NullPointer,
+        CStatus::Misaligned,
+        CStatus::NotInitialized,
+        CStatus::InvalidSettings,
+        CStatus::NoPlan,
+    ];
+
+    /// The status with C code `code`, if there is one. C passes an enum as
+    /// an int that may hold any value, so codes arrive as `i32`.
+    pub fn from_code(code: i32) -> Option<CStatus> {
+        CStatus::ALL.iter().copied().find(|s| *s as i32 == code)
+    }
+
+    /// The name the header gives the status, without the system's prefix
+    /// (`OPTIMAL`, `NULL_POINTER`, …).
+    pub const fn name(self) -> &'static core::ffi::CStr {
+        match self {
+            CStatus::Ok => c"OK",
+            CStatus::Optimal => c"OPTIMAL",
+            CStatus::Fallback => c"FALLBACK",
+            CStatus::BackupLaw => c"BACKUP_LAW",
+            CStatus::Follower => c"FOLLOWER",
+            CStatus::HorizonOnly => c"HORIZON_ONLY",
+            CStatus::NotCertified => c"NOT_CERTIFIED",
+            CStatus::InvalidState => c"INVALID_STATE",
+            CStatus::NullPointer => c"NULL_POINTER",
+            CStatus::Misaligned => c"MISALIGNED",
+            CStatus::NotInitialized => c"NOT_INITIALIZED",
+            CStatus::InvalidSettings => c"INVALID_SETTINGS",
+            CStatus::NoPlan => c"NO_PLAN",
+        }
+    }
+
     /// The C code of a step's [`Status`].
     pub fn of(s: &Status) -> CStatus {
         match s {
@@ -603,6 +646,61 @@ pub unsafe fn model_step<M: Model + Default, const NX: usize, const NU: usize>(
         let mut out = [0.0; NX];
         M::default().step(&x, &u, &mut out);
         write(x_next, &out);
+    }
+    CStatus::Ok
+}
+
+/// The name of the status with C code `code` (`"OPTIMAL"`, …), a static
+/// NUL-terminated string, or `"UNKNOWN"` for a code that is no status.
+pub fn status_name(code: i32) -> *const core::ffi::c_char {
+    CStatus::from_code(code)
+        .map_or(c"UNKNOWN", CStatus::name)
+        .as_ptr()
+}
+
+/// The margins of the safe set's rows at `x`, `g_i(x)` (the state is safe
+/// when every one is at least 0), into `margins` (`NS` doubles), and the
+/// least of them into `least`; either output may be null. A state with NaN
+/// or infinity is [`CStatus::InvalidState`] and writes nothing.
+///
+/// # Safety
+/// `x` is null or points to `NX` readable doubles; `margins` is null or
+/// points to `NS` writable doubles, `least` to one.
+pub unsafe fn safe_margin<M: Model + Default, const NX: usize, const NS: usize>(
+    x: *const f64,
+    margins: *mut f64,
+    least: *mut f64,
+) -> CStatus {
+    for p in [margins, least] {
+        if !p.is_null()
+            && let Err(e) = check(p)
+        {
+            return e;
+        }
+    }
+    // SAFETY: the caller's contract.
+    let x: [f64; NX] = match unsafe { read(x) } {
+        Ok(x) => x,
+        Err(e) => return e,
+    };
+    if x.iter().any(|v| !v.is_finite()) {
+        return CStatus::InvalidState;
+    }
+    let mut g = [0.0; NS];
+    M::default().safe_values(&x, &mut g);
+    // NaN stays NaN: `min` would drop it.
+    let low = g.iter().fold(
+        f64::INFINITY,
+        |m, &v| if v < m || v.is_nan() { v } else { m },
+    );
+    // SAFETY: checked above; the caller's contract.
+    unsafe {
+        if !margins.is_null() {
+            write(margins, &g);
+        }
+        if !least.is_null() {
+            least.write(low);
+        }
     }
     CStatus::Ok
 }

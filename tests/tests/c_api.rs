@@ -435,3 +435,93 @@ fn the_docs_cmake_snippet_links_the_library() {
     let out = run(&mut Command::new(build.join("firmware")));
     assert_eq!(out.lines().count(), steps);
 }
+
+/// The helpers a C program needs so as not to retype the spec, called from
+/// a C program that includes only the header: each status code's name
+/// (and `UNKNOWN` for other ints), and the safe set's margins at a state,
+/// equal to the spec's own `g_i(x)` (1e-12; the generated rows are the same
+/// polynomials unrolled), with NaN refused as a status.
+#[test]
+fn the_c_helpers_need_only_the_header() {
+    let (dir, _) = firmware("helpers");
+    run(Command::new(env!("CARGO"))
+        .args(["build", "--release", "--quiet", "--offline"])
+        .current_dir(dir.join("linear2d-controller"))
+        .env_remove("CARGO_TARGET_DIR")
+        .env_remove("RUSTFLAGS"));
+    let main = r#"#include <math.h>
+#include <stdio.h>
+#include "linear2d_controller.h"
+
+int main(void) {
+    const int codes[] = {0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 8, 99, -1};
+    const double x[LINEAR2D_NX] = {0.1, -0.2};
+    const double bad[LINEAR2D_NX] = {NAN, 0.0};
+    double margins[LINEAR2D_N_SAFE], least = 0.0;
+    size_t i;
+    linear2d_status s;
+    for (i = 0; i < sizeof codes / sizeof codes[0]; ++i) {
+        printf("name %d %s\n", codes[i], linear2d_status_name(codes[i]));
+    }
+    s = linear2d_safe_margin(x, margins, &least);
+    printf("margin %d %.17g", (int)s, least);
+    for (i = 0; i < LINEAR2D_N_SAFE; ++i) {
+        printf(" %.17g", margins[i]);
+    }
+    printf("\n");
+    least = 7.0;
+    s = linear2d_safe_margin(bad, margins, &least);
+    printf("nan %d %.17g\n", (int)s, least);
+    s = linear2d_safe_margin(x, NULL, &least);
+    printf("least-only %d %.17g\n", (int)s, least);
+    s = linear2d_safe_margin(NULL, margins, &least);
+    printf("null %d\n", (int)s);
+    return 0;
+}
+"#;
+    std::fs::write(dir.join("helpers.c"), main).unwrap();
+    let bin = dir.join("helpers");
+    run(Command::new("cc")
+        .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"])
+        .arg("-I")
+        .arg(dir.join("linear2d-controller/include"))
+        .arg(dir.join("helpers.c"))
+        .arg(dir.join("linear2d-controller/target/release/liblinear2d_controller.a"))
+        .arg("-lm")
+        .arg("-o")
+        .arg(&bin));
+    let out = run(&mut Command::new(&bin));
+    let lines: Vec<Vec<&str>> = out.lines().map(|l| l.split(' ').collect()).collect();
+    let names: Vec<&Vec<&str>> = lines.iter().filter(|l| l[0] == "name").collect();
+    assert_eq!(names.len(), 16);
+    for l in &names {
+        let code: i32 = l[1].parse().unwrap();
+        let want = CStatus::from_code(code).map_or("UNKNOWN", |s| s.name().to_str().unwrap());
+        assert_eq!(l[2], want, "code {code}");
+    }
+    assert_eq!(names[1][2], "OPTIMAL");
+    assert_eq!(names[13][2], "UNKNOWN");
+    // The margins are the spec's rows at x = (0.1, -0.2).
+    let problem = mpcbf_codegen::load(&root().join("specs/linear2d.mpcbf")).unwrap();
+    let x = [0.1, -0.2];
+    let rows: Vec<f64> = problem.safe_set.iter().map(|c| c.g.eval(&x)).collect();
+    let margin = lines.iter().find(|l| l[0] == "margin").unwrap();
+    assert_eq!(margin[1], (CStatus::Ok as i32).to_string());
+    let least: f64 = margin[2].parse().unwrap();
+    assert!((least - problem.safe_margin(&x)).abs() <= 1e-12, "{least}");
+    let got: Vec<f64> = margin[3..].iter().map(|v| v.parse().unwrap()).collect();
+    assert_eq!(got.len(), rows.len());
+    for (a, b) in got.iter().zip(&rows) {
+        assert!((a - b).abs() <= 1e-12, "{a} against {b}");
+    }
+    // NaN is a status and writes nothing; a null output is allowed, a null
+    // state is not.
+    let nan = lines.iter().find(|l| l[0] == "nan").unwrap();
+    assert_eq!(nan[1], (CStatus::InvalidState as i32).to_string());
+    assert_eq!(nan[2], "7");
+    let only = lines.iter().find(|l| l[0] == "least-only").unwrap();
+    assert_eq!(only[1], "0");
+    assert_eq!(only[2].parse::<f64>().unwrap(), least);
+    let null = lines.iter().find(|l| l[0] == "null").unwrap();
+    assert_eq!(null[1], (CStatus::NullPointer as i32).to_string());
+}

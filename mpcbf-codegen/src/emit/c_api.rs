@@ -63,9 +63,10 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
         f("spec_sha256"),
         f("version"),
     );
+    let (status_name, safe_margin) = (f("status_name"), f("safe_margin"));
     let d = l.dims;
     let us = Literal::usize_unsuffixed;
-    let (nx, nu) = (us(d.nx), us(d.nu));
+    let (nx, nu, ns) = (us(d.nx), us(d.nu), us(d.n_safe));
     let (xs, uss) = (us((d.horizon + 1) * d.nx), us(d.horizon * d.nu));
     let bytes = us(storage_size(l));
     let align_l = us(STORAGE_ALIGN);
@@ -227,6 +228,26 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
             pub unsafe extern "C" fn #model_step(x: *const f64, u: *const f64, x_next: *mut f64) -> CStatus {
                 // SAFETY: the caller's contract.
                 unsafe { ffi::model_step::<super::#ty, #nx, #nu>(x, u, x_next) }
+            }
+
+            /// Each safe-set row's margin `g_i(x)` (safe when every one is
+            /// at least 0) and the least of them.
+            ///
+            /// # Safety
+            /// `x` is null or points to `NX` doubles; `margins` is null or
+            /// points to `N_SAFE` writable doubles, `least` to one.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn #safe_margin(x: *const f64, margins: *mut f64, least: *mut f64) -> CStatus {
+                // SAFETY: the caller's contract.
+                unsafe { ffi::safe_margin::<super::#ty, #nx, #ns>(x, margins, least) }
+            }
+
+            /// The name of a status code (`"OPTIMAL"`, …; `"UNKNOWN"` for
+            /// none), a static string. The code is an `int`, since a C enum
+            /// may hold any value.
+            #[unsafe(no_mangle)]
+            pub extern "C" fn #status_name(code: i32) -> *const ::core::ffi::c_char {
+                ffi::status_name(code)
             }
         }
     }

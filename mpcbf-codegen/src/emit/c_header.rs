@@ -184,6 +184,12 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
     );
     define(
         &mut h,
+        "N_SAFE",
+        &d.n_safe.to_string(),
+        "Rows of the safe set g_i(x) >= 0 (the margins safe_margin writes).",
+    );
+    define(
+        &mut h,
         "N_SETS",
         &d.n_sets.to_string(),
         "Certified terminal sets (islands).",
@@ -430,10 +436,48 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
             "{p}_status {p}_model_step(const double x[{up}_NX], const double u[{up}_NU], double x_next[{up}_NX]);"
         ),
     );
+    fun(
+        &mut h,
+        &[
+            "Each safe-set row's margin g_i(x) at the state `x` (NX doubles) into `margins`",
+            "(N_SAFE doubles) and the least of them into `least`: the state is safe when",
+            "every margin is at least 0. Either output may be NULL. Returns OK,",
+            "INVALID_STATE (NaN or infinity in `x`; nothing written) or an API error.",
+        ],
+        format!(
+            "{p}_status {p}_safe_margin(const double x[{up}_NX], double margins[{up}_N_SAFE], double *least);"
+        ),
+    );
+    fun(
+        &mut h,
+        &[
+            "The name of a status code without the prefix (\"OPTIMAL\", \"NULL_POINTER\", ...),",
+            "a static string; \"UNKNOWN\" for a code that is no status. Takes an int, so any",
+            "value is safe to pass.",
+        ],
+        format!("const char *{p}_status_name(int status);"),
+    );
     line(&mut h, "#ifdef __cplusplus");
     line(&mut h, "}");
     line(&mut h, "#endif");
     line(&mut h, "");
     line(&mut h, &format!("#endif /* {up}_CONTROLLER_H */"));
     h
+}
+
+#[cfg(test)]
+mod tests {
+    /// The header's status names and codes are the runtime's, which
+    /// `status_name` returns.
+    #[test]
+    fn status_names_are_the_runtimes() {
+        assert_eq!(
+            super::STATUSES.len(),
+            mpcbf_runtime::ffi::CStatus::ALL.len()
+        );
+        for (name, code, _) in super::STATUSES {
+            let s = mpcbf_runtime::ffi::CStatus::from_code(*code).expect("a status");
+            assert_eq!(s.name().to_str().unwrap(), *name);
+        }
+    }
 }
