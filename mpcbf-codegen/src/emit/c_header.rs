@@ -210,7 +210,10 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         &mut h,
         "STORAGE_SIZE",
         &storage_size(l).to_string(),
-        "Bytes of a controller's storage (checked against the library at its build).",
+        &format!(
+            "Bytes reserved for a controller's storage: the library's slot rounded up to 64 bytes, \
+             so {p}_storage_size() (the bytes it uses) may be smaller; the library's build checks that it fits."
+        ),
     );
     define(
         &mut h,
