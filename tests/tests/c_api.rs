@@ -375,6 +375,16 @@ fn firmware(name: &str) -> (PathBuf, usize) {
     (dir, steps)
 }
 
+/// `cargo build --release` in the firmware folder's crate, into the
+/// crate's own target directory, as docs/codegen.md's lines expect.
+fn build_in_place(dir: &std::path::Path) {
+    run(Command::new(env!("CARGO"))
+        .args(["build", "--release", "--quiet", "--offline"])
+        .current_dir(dir.join("linear2d-controller"))
+        .env_remove("CARGO_TARGET_DIR")
+        .env_remove("RUSTFLAGS"));
+}
+
 /// The Makefile line of docs/codegen.md links the library `cargo build
 /// --release` writes in the crate (its own target directory, as the line
 /// expects), and the program (the generated closed loop as `main.c`) runs
@@ -382,11 +392,7 @@ fn firmware(name: &str) -> (PathBuf, usize) {
 #[test]
 fn the_docs_make_line_links_the_library() {
     let (dir, steps) = firmware("firmware-make");
-    run(Command::new(env!("CARGO"))
-        .args(["build", "--release", "--quiet", "--offline"])
-        .current_dir(dir.join("linear2d-controller"))
-        .env_remove("CARGO_TARGET_DIR")
-        .env_remove("RUSTFLAGS"));
+    build_in_place(&dir);
     std::fs::write(
         dir.join("Makefile"),
         format!("CFLAGS = -std=c99 -O2\n{}", docs_block("make")),
@@ -444,11 +450,7 @@ fn the_docs_cmake_snippet_links_the_library() {
 #[test]
 fn the_c_helpers_need_only_the_header() {
     let (dir, _) = firmware("helpers");
-    run(Command::new(env!("CARGO"))
-        .args(["build", "--release", "--quiet", "--offline"])
-        .current_dir(dir.join("linear2d-controller"))
-        .env_remove("CARGO_TARGET_DIR")
-        .env_remove("RUSTFLAGS"));
+    build_in_place(&dir);
     let main = r#"#include <math.h>
 #include <stdio.h>
 #include "linear2d_controller.h"
