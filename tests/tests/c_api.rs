@@ -69,13 +69,15 @@ fn build(name: &str) -> (PathBuf, PathBuf) {
     let example = dir.join("examples/c/closed_loop.c");
     let include = dir.join("include");
     // The C99 build is the generated Makefile's (its flags are the ones
-    // above), pointed at the shared target directory.
+    // above), which finds the library through CARGO_TARGET_DIR as cargo
+    // wrote it.
     run(Command::new("make")
         .arg("-s")
         .arg("-B")
         .arg("-C")
         .arg(dir.join("examples/c"))
-        .arg(format!("LIB={}", lib.display()))
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("LIB")
         .env_remove("CFLAGS")
         .env_remove("CC"));
     let c_bin = dir.join("examples/c/closed_loop");
@@ -451,6 +453,21 @@ fn the_docs_cmake_snippet_links_the_library() {
 fn the_c_helpers_need_only_the_header() {
     let (dir, _) = firmware("helpers");
     build_in_place(&dir);
+    // The crate's own Makefile finds the library the in-place build wrote,
+    // with CARGO_TARGET_DIR unset and set relative to the crate.
+    for target_dir in [None, Some("target")] {
+        let mut make = Command::new("make");
+        make.args(["-s", "-B", "-C"])
+            .arg(dir.join("linear2d-controller/examples/c"))
+            .env_remove("LIB")
+            .env_remove("CFLAGS")
+            .env_remove("CC");
+        match target_dir {
+            Some(t) => make.env("CARGO_TARGET_DIR", t),
+            None => make.env_remove("CARGO_TARGET_DIR"),
+        };
+        run(&mut make);
+    }
     let main = r#"#include <math.h>
 #include <stdio.h>
 #include "linear2d_controller.h"

@@ -147,10 +147,13 @@ pub fn makefile(l: &Lowered, spec_label: &str) -> String {
     format!(
         "# {marker}\n\
          # The C closed loop against the controller's static library. First\n\
-         # `cargo build --release` in the crate (it writes target/release/{lib}).\n\
+         # `cargo build --release` in the crate: it writes release/{lib}\n\
+         # under target/, or under $CARGO_TARGET_DIR when that is set (a\n\
+         # relative one counts from the crate, as cargo counts it).\n\
          CC ?= cc\n\
          CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror -pedantic\n\
-         LIB ?= ../../target/release/{lib}\n\
+         TARGET_DIR := $(if $(filter /%,$(CARGO_TARGET_DIR)),$(CARGO_TARGET_DIR),../../$(or $(CARGO_TARGET_DIR),target))\n\
+         LIB ?= $(TARGET_DIR)/release/{lib}\n\
          \n\
          closed_loop: closed_loop.c ../../{header} $(LIB)\n\
          \t$(CC) $(CFLAGS) -I../../include -o $@ closed_loop.c $(LIB)\n\
