@@ -309,7 +309,7 @@ fn write_run_plots(
         write_file(
             dir,
             &format!("{stem}-timeseries.svg"),
-            &plot::timeseries(problem, t, &title),
+            &plot::timeseries(compiled, t, &title),
         )?;
     }
     let series: Vec<Series<'_>> = runs

@@ -392,6 +392,6 @@ impl PyRun {
             "{}: {} from {}",
             self.c.problem.name, self.report.controller, self.report.start
         );
-        mpcbf_sim::plot::timeseries(&self.c.problem, &self.trace, &title)
+        mpcbf_sim::plot::timeseries(&self.c, &self.trace, &title)
     }
 }

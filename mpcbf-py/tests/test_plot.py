@@ -20,6 +20,8 @@ def test_svg_for_notebooks(linear2d):
     ts = run.timeseries_svg()
     # The time axis is in seconds (dt = 0.01 s).
     assert "time t (s)" in ts and "step k" not in ts.replace("step k = t", "")
+    # The set functions are named after their islands.
+    assert "h: upper" in ts and "h_1" not in ts
 
 
 def test_plot_written_to_a_file(tmp_path, linear2d):

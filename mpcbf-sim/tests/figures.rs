@@ -100,3 +100,28 @@ fn comparisons_draw_the_controller_under_study_on_top_and_stay_legible() {
         }
     }
 }
+
+/// A run's time series names each set function after its island and puts
+/// time in seconds (the step count in the label), and stays legible.
+#[test]
+fn time_series_name_the_islands_and_count_seconds() {
+    for (name, dt) in [("linear2d", "0.01"), ("van_der_pol", "0.05")] {
+        let c = load(name);
+        let start = &scenarios(&c.problem)[0];
+        let (_, t) = run(&c, Kind::Mpcbf, start, &Options::default());
+        let svg = plot::timeseries_svg(&c, &t, &format!("{name}: mpcbf"));
+        legible(&svg, name);
+        let texts: Vec<String> = svg.text_boxes().into_iter().map(|(t, _)| t).collect();
+        for set in &c.certificate.get().sets {
+            let label = format!("h: {}", set.fixed_point);
+            assert!(texts.contains(&label), "{name}: no `{label}` in {texts:?}");
+        }
+        assert!(!texts.iter().any(|t| t.starts_with("h_")), "{texts:?}");
+        let axis = format!("time t (s), step k = t / {dt}");
+        assert_eq!(texts.iter().filter(|t| **t == axis).count(), 3, "{texts:?}");
+        // The last tick is the run's length in seconds: 400 × 0.01 s = 4 s
+        // for linear2d, 300 × 0.05 s = 15 s for Van der Pol.
+        let end = if name == "linear2d" { "4" } else { "15" };
+        assert!(texts.iter().any(|t| t == end), "{name}: {texts:?}");
+    }
+}

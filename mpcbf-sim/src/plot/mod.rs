@@ -298,8 +298,15 @@ fn legend(svg: &mut Svg, p: &Panel, i: usize, stroke: &str, text: &str) {
     svg.text(x + 26.0, y + 4.0, text, 11.0, "start");
 }
 
-/// Time series of one run: inputs, the safe-set margin, and `h_j` of every set.
-pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
+/// Time series of one run: inputs, the safe-set margin, and `h_j` of every
+/// set, each labelled with its island's name.
+pub fn timeseries(c: &Compiled, trace: &Trace, title: &str) -> String {
+    timeseries_svg(c, trace, title).finish()
+}
+
+/// [`timeseries`] as a document, for tests that read its labels.
+pub fn timeseries_svg(c: &Compiled, trace: &Trace, title: &str) -> Svg {
+    let problem = &c.problem;
     let (w, ph) = (720.0, 150.0);
     let mut svg = Svg::new(w, 3.0 * (ph + 70.0) + 30.0);
     let clock = Clock::of(problem.discretization.dt);
@@ -417,7 +424,11 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
             .map(|(k, h)| (clock.at(k), h[j].max(-5.0)))
             .collect();
         p.line(&mut svg, &pts, color(j + 1), 1.5, None, 1.0);
-        legend(&mut svg, &p, j, color(j + 1), &format!("h_{}", j + 1));
+        let name = c.certificate.get().sets.get(j).map_or_else(
+            || format!("h_{}", j + 1),
+            |s| format!("h: {}", s.fixed_point),
+        );
+        legend(&mut svg, &p, j, color(j + 1), &name);
     }
     p.axes(
         &mut svg,
@@ -425,7 +436,7 @@ pub fn timeseries(problem: &Problem, trace: &Trace, title: &str) -> String {
         "h_j(x_k)",
         "invariant-set functions (inside C_j when ≥ 0; clipped at −5)",
     );
-    svg.finish()
+    svg
 }
 
 /// The safe-set margin of several runs over time, with the unsafe region
