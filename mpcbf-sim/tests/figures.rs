@@ -125,3 +125,25 @@ fn time_series_name_the_islands_and_count_seconds() {
         assert!(texts.iter().any(|t| t == end), "{name}: {texts:?}");
     }
 }
+
+/// The solve-time histogram has a log time axis: its ticks are 1, 2 and 5
+/// times powers of ten across the times' decades, every bar's count is
+/// there, and no label crowds another.
+#[test]
+fn the_solve_time_histogram_has_a_log_axis() {
+    // Times over three decades, as a Monte Carlo run's are: a bulk near
+    // 20 µs and a tail to 2 ms.
+    let times: Vec<f64> = (0..2000)
+        .map(|i| 20.0 * (1.0 + (i % 97) as f64 / 97.0) * if i % 50 == 0 { 50.0 } else { 1.0 })
+        .collect();
+    let svg = plot::histogram_svg(&times, 40, "µs per step", "solve times");
+    legible(&svg, "histogram");
+    let texts: Vec<String> = svg.text_boxes().into_iter().map(|(t, _)| t).collect();
+    assert!(
+        texts.contains(&"µs per step (log scale)".to_string()),
+        "{texts:?}"
+    );
+    for tick in ["20", "50", "100", "200", "500", "1000", "2000"] {
+        assert!(texts.iter().any(|t| t == tick), "no tick {tick}: {texts:?}");
+    }
+}

@@ -3,7 +3,7 @@
 
 use mpcbf_dsl::Problem;
 
-use super::svg::{Panel, Svg, color, range};
+use super::svg::{Panel, Svg, color};
 use crate::region::Bounds;
 use crate::roa::Outcome;
 
@@ -82,19 +82,31 @@ pub fn roa(
     svg.finish()
 }
 
-/// A histogram of `values` in `bins` bins.
+/// A histogram of the positive `values` in `bins` bins of equal width on a
+/// log axis (decade ticks with 2 and 5 between), so the bulk of fast steps
+/// and the slow tail both show: solve times span decades.
 pub fn histogram(values: &[f64], bins: usize, xlabel: &str, title: &str) -> String {
+    histogram_svg(values, bins, xlabel, title).finish()
+}
+
+/// [`histogram`] as a document, for tests that read its labels.
+pub fn histogram_svg(values: &[f64], bins: usize, xlabel: &str, title: &str) -> Svg {
     let mut svg = Svg::new(640.0, 380.0);
-    let xr = range(values.iter().copied());
+    let logs: Vec<f64> = values
+        .iter()
+        .filter(|v| **v > 0.0 && v.is_finite())
+        .map(|v| v.log10())
+        .collect();
+    let xr = decades(&mut logs.iter().copied());
     let bins = bins.max(1);
     let mut counts = vec![0usize; bins];
-    for v in values {
+    for v in &logs {
         let f = ((v - xr.0) / (xr.1 - xr.0) * bins as f64).floor();
         counts[(f.max(0.0) as usize).min(bins - 1)] += 1;
     }
     let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
     let p = Panel {
-        left: 80.0,
+        left: 90.0,
         top: 40.0,
         width: 500.0,
         height: 260.0,
@@ -114,8 +126,69 @@ pub fn histogram(values: &[f64], bins: usize, xlabel: &str, title: &str) -> Stri
             None,
         );
     }
-    p.axes(&mut svg, xlabel, "count", title);
-    svg.finish()
+    svg.rect(p.left, p.top, p.width, p.height, "none", Some("#444"));
+    log_ticks(&mut svg, &p, Axis::X);
+    for v in super::svg::ticks(p.y) {
+        let (px, py) = p.at(p.x.0, v);
+        svg.polyline(&[(px - 4.0, py), (px, py)], "#444", 1.0, None, 1.0);
+        svg.text(px - 6.0, py + 4.0, &super::svg::label(v), 11.0, "end");
+    }
+    // As `Panel::labels` places them, but the count label further out:
+    // counts reach five digits and it keeps clear of them.
+    let (mid, bottom) = (p.left + p.width / 2.0, p.top + p.height);
+    svg.text(
+        mid,
+        bottom + 34.0,
+        &format!("{xlabel} (log scale)"),
+        13.0,
+        "middle",
+    );
+    svg.vtext(p.left - 58.0, p.top + p.height / 2.0, "count", 13.0);
+    svg.text(mid, p.top - 10.0, title, 14.0, "middle");
+    svg
+}
+
+/// Which axis of a panel.
+#[derive(Clone, Copy, PartialEq)]
+enum Axis {
+    X,
+    Y,
+}
+
+/// The range of log10 values, padded by 0.08 decades (0..1 when empty).
+fn decades(it: &mut dyn Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = it.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+        (l.min(v), h.max(v))
+    });
+    if lo.is_finite() {
+        (lo - 0.08, hi + 0.08)
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// Ticks of a log10 axis at 1, 2 and 5 times each power of ten inside its
+/// range, labelled with their values.
+fn log_ticks(svg: &mut Svg, p: &Panel, axis: Axis) {
+    let (lo, hi) = if axis == Axis::X { p.x } else { p.y };
+    for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
+        for m in [1.0, 2.0, 5.0] {
+            let v = (m * 10f64.powi(e)).log10();
+            if v < lo || v > hi {
+                continue;
+            }
+            let text = format!("{}", m * 10f64.powi(e));
+            if axis == Axis::X {
+                let (px, py) = p.at(v, p.y.0);
+                svg.polyline(&[(px, py), (px, py + 4.0)], "#444", 1.0, None, 1.0);
+                svg.text(px, py + 16.0, &text, 11.0, "middle");
+            } else {
+                let (px, py) = p.at(p.x.0, v);
+                svg.polyline(&[(px - 4.0, py), (px, py)], "#444", 1.0, None, 1.0);
+                svg.text(px - 6.0, py + 4.0, &text, 11.0, "end");
+            }
+        }
+    }
 }
 
 /// One line of a [`loglog`] plot: its legend label and `(x, y)` points.
@@ -137,16 +210,6 @@ pub fn loglog(curves: &[Curve], xlabel: &str, ylabel: &str, title: &str) -> Stri
             .filter(|v| *v > 0.0 && v.is_finite())
             .map(f64::log10)
     };
-    let decades = |it: &mut dyn Iterator<Item = f64>| {
-        let (lo, hi) = it.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-            (l.min(v), h.max(v))
-        });
-        if lo.is_finite() {
-            (lo - 0.08, hi + 0.08)
-        } else {
-            (0.0, 1.0)
-        }
-    };
     let p = Panel {
         left: 80.0,
         top: 40.0,
@@ -156,27 +219,8 @@ pub fn loglog(curves: &[Curve], xlabel: &str, ylabel: &str, title: &str) -> Stri
         y: decades(&mut logs(|p| p.1)),
     };
     svg.rect(p.left, p.top, p.width, p.height, "none", Some("#444"));
-    // Ticks at 1, 2 and 5 times each power of ten inside the range.
-    for (axis, (lo, hi)) in [(0, p.x), (1, p.y)] {
-        for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
-            for m in [1.0, 2.0, 5.0] {
-                let v = (m * 10f64.powi(e)).log10();
-                if v < lo || v > hi {
-                    continue;
-                }
-                let text = format!("{}", m * 10f64.powi(e));
-                if axis == 0 {
-                    let (px, py) = p.at(v, p.y.0);
-                    svg.polyline(&[(px, py), (px, py + 4.0)], "#444", 1.0, None, 1.0);
-                    svg.text(px, py + 16.0, &text, 11.0, "middle");
-                } else {
-                    let (px, py) = p.at(p.x.0, v);
-                    svg.polyline(&[(px - 4.0, py), (px, py)], "#444", 1.0, None, 1.0);
-                    svg.text(px - 6.0, py + 4.0, &text, 11.0, "end");
-                }
-            }
-        }
-    }
+    log_ticks(&mut svg, &p, Axis::X);
+    log_ticks(&mut svg, &p, Axis::Y);
     p.labels(&mut svg, xlabel, ylabel, title);
     for (i, c) in curves.iter().enumerate() {
         let pts: Vec<(f64, f64)> = c

@@ -11,7 +11,7 @@
 mod charts;
 pub mod svg;
 
-pub use charts::{Curve, histogram, loglog, roa};
+pub use charts::{Curve, histogram, histogram_svg, loglog, roa};
 
 use mpcbf_dsl::Problem;
 

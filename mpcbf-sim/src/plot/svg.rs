@@ -504,7 +504,7 @@ pub fn ticks((lo, hi): (f64, f64)) -> Vec<f64> {
     (first..=last).map(|i| i as f64 * step).collect()
 }
 
-fn label(v: f64) -> String {
+pub(super) fn label(v: f64) -> String {
     let v = if v.abs() < 1e-12 { 0.0 } else { v };
     let s = format!("{v:.4}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
