@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 import mpcbf
-from conftest import SPECS, mpcbf_gen_json
+import re
+
+from conftest import ROOT, SPECS, mpcbf_gen, mpcbf_gen_json
 
 
 def copy_spec(tmp_path, name="linear2d"):
@@ -89,21 +91,27 @@ def test_tampered_certificate(tmp_path):
     assert "fails verification" in e.value.message
 
 
-def test_synthesis_failure_is_located():
-    # A fixed point inside an obstacle gets no set: E10xx at its entry.
-    text = (SPECS / "linear2d.mpcbf").read_text().replace("origin = [ 0.0,  0.0]", "origin = [ 0.3, -0.3]")
-    try:
-        spec = mpcbf.loads(text, "inside.mpcbf")
-    except mpcbf.SpecError as e:
-        # Validation may already refuse a fixed point outside the safe set.
-        assert e.code.startswith("E")
-        return
+def unsynthesizable():
+    """The specs of tests/unsynthesizable that validate and fail in synthesis
+    (the others fail at `check`), with their expected codes."""
+    for p in sorted((ROOT / "tests" / "unsynthesizable").glob("*.mpcbf")):
+        code = re.match(r"# expect: (\S+)", p.read_text()).group(1)
+        if code.startswith("E10") and code != "E1005":
+            yield p, code
+
+
+@pytest.mark.parametrize("path,code", list(unsynthesizable()), ids=lambda v: getattr(v, "stem", None))
+def test_synthesis_failure_is_located(path, code):
+    spec = mpcbf.load(path)
     with pytest.raises(mpcbf.SynthesisError) as e:
         spec.synthesize(progress=False)
     err = e.value
-    assert err.code.startswith("E10")
-    line = next(i + 1 for i, l in enumerate(text.splitlines()) if "origin = [ 0.3" in l)
-    assert err.line == line
+    assert err.code == code
+    assert err.line >= 1 and err.column >= 1
+    # Located as the CLI locates it: `synth`'s stderr, byte for byte.
+    cli = mpcbf_gen("synth", str(path), check=False)
+    assert cli.returncode == 1
+    assert err.rendered == cli.stderr
 
 
 def test_tube_and_sampling_gap():
