@@ -90,10 +90,6 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
     let up = p.to_ascii_uppercase();
     let d = l.dims;
     let mut h = String::new();
-    let line = |h: &mut String, s: &str| {
-        h.push_str(s);
-        h.push('\n');
-    };
     line(
         &mut h,
         &format!("/* {} */", super::generated_marker(spec_label)),
@@ -171,68 +167,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
     line(&mut h, "extern \"C\" {");
     line(&mut h, "#endif");
     line(&mut h, "");
-    let define = |h: &mut String, name: &str, value: &str, doc: &str| {
-        h.push_str(&format!("/** {doc} */\n#define {up}_{name} {value}\n"));
-    };
-    define(&mut h, "NX", &d.nx.to_string(), "States.");
-    define(&mut h, "NU", &d.nu.to_string(), "Inputs.");
-    define(
-        &mut h,
-        "HORIZON",
-        &d.horizon.to_string(),
-        "Prediction horizon N.",
-    );
-    define(
-        &mut h,
-        "N_SAFE",
-        &d.n_safe.to_string(),
-        "Rows of the safe set g_i(x) >= 0 (the margins safe_margin writes).",
-    );
-    define(
-        &mut h,
-        "N_SETS",
-        &d.n_sets.to_string(),
-        "Certified terminal sets (islands).",
-    );
-    define(
-        &mut h,
-        "PLAN_STATES_LEN",
-        &((d.horizon + 1) * d.nx).to_string(),
-        "Doubles of a plan's states x_0..x_N.",
-    );
-    define(
-        &mut h,
-        "PLAN_INPUTS_LEN",
-        &(d.horizon * d.nu).to_string(),
-        "Doubles of a plan's inputs u_0..u_{N-1}.",
-    );
-    define(
-        &mut h,
-        "STORAGE_SIZE",
-        &storage_size(l).to_string(),
-        &format!(
-            "Bytes reserved for a controller's storage: the library's slot rounded up to 64 bytes, \
-             so {p}_storage_size() (the bytes it uses) may be smaller; the library's build checks that it fits."
-        ),
-    );
-    define(
-        &mut h,
-        "STORAGE_ALIGN",
-        &STORAGE_ALIGN.to_string(),
-        "Alignment of a controller's storage.",
-    );
-    define(
-        &mut h,
-        "SPEC_SHA256",
-        &format!("\"{}\"", l.spec_sha256),
-        &format!("SHA-256 of the spec; {p}_spec_sha256() returns the library's."),
-    );
-    define(
-        &mut h,
-        "VERSION",
-        &format!("\"{}\"", super::GENERATOR_VERSION),
-        &format!("mpcbf-gen version; {p}_version() returns the library's."),
-    );
+    defines(&mut h, l, &p, &up);
     line(&mut h, "");
     line(
         &mut h,
@@ -257,6 +192,87 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
     );
     line(&mut h, "");
+    structs(&mut h, &p, &up);
+    functions(&mut h, &p, &up);
+    line(&mut h, "#ifdef __cplusplus");
+    line(&mut h, "}");
+    line(&mut h, "#endif");
+    line(&mut h, "");
+    line(&mut h, &format!("#endif /* {up}_CONTROLLER_H */"));
+    h
+}
+
+/// The dimensions, the storage's size and alignment, the spec's hash and
+/// the generator's version as macros, for prefix `p` and macro prefix `up`.
+fn defines(h: &mut String, l: &Lowered, p: &str, up: &str) {
+    let d = l.dims;
+    let define = |h: &mut String, name: &str, value: &str, doc: &str| {
+        h.push_str(&format!("/** {doc} */\n#define {up}_{name} {value}\n"));
+    };
+    define(h, "NX", &d.nx.to_string(), "States.");
+    define(h, "NU", &d.nu.to_string(), "Inputs.");
+    define(
+        h,
+        "HORIZON",
+        &d.horizon.to_string(),
+        "Prediction horizon N.",
+    );
+    define(
+        h,
+        "N_SAFE",
+        &d.n_safe.to_string(),
+        "Rows of the safe set g_i(x) >= 0 (the margins safe_margin writes).",
+    );
+    define(
+        h,
+        "N_SETS",
+        &d.n_sets.to_string(),
+        "Certified terminal sets (islands).",
+    );
+    define(
+        h,
+        "PLAN_STATES_LEN",
+        &((d.horizon + 1) * d.nx).to_string(),
+        "Doubles of a plan's states x_0..x_N.",
+    );
+    define(
+        h,
+        "PLAN_INPUTS_LEN",
+        &(d.horizon * d.nu).to_string(),
+        "Doubles of a plan's inputs u_0..u_{N-1}.",
+    );
+    define(
+        h,
+        "STORAGE_SIZE",
+        &storage_size(l).to_string(),
+        &format!(
+            "Bytes reserved for a controller's storage: the library's slot rounded up to 64 bytes, \
+             so {p}_storage_size() (the bytes it uses) may be smaller; the library's build checks that it fits."
+        ),
+    );
+    define(
+        h,
+        "STORAGE_ALIGN",
+        &STORAGE_ALIGN.to_string(),
+        "Alignment of a controller's storage.",
+    );
+    define(
+        h,
+        "SPEC_SHA256",
+        &format!("\"{}\"", l.spec_sha256),
+        &format!("SHA-256 of the spec; {p}_spec_sha256() returns the library's."),
+    );
+    define(
+        h,
+        "VERSION",
+        &format!("\"{}\"", super::GENERATOR_VERSION),
+        &format!("mpcbf-gen version; {p}_version() returns the library's."),
+    );
+}
+
+/// The settings, step info and storage types, with the checks that their
+/// layout is the library's, for prefix `p` and macro prefix `up`.
+fn structs(h: &mut String, p: &str, up: &str) {
     for s in [
         format!(
             "/** Controller settings; {p}_default_settings fills the defaults. Flags: 0 off, nonzero on. */"
@@ -337,29 +353,42 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
         String::new(),
     ] {
-        line(&mut h, &s);
+        line(h, &s);
     }
-    let fun = |h: &mut String, doc: &[&str], decl: String| {
-        h.push_str("/**\n");
-        for d in doc {
-            h.push_str(&format!(" * {d}\n"));
-        }
-        h.push_str(" */\n");
-        h.push_str(&decl);
-        h.push_str("\n\n");
-    };
+}
+
+/// Appends `s` and a newline.
+fn line(h: &mut String, s: &str) {
+    h.push_str(s);
+    h.push('\n');
+}
+
+/// Appends a function declaration with its doc comment.
+fn fun(h: &mut String, doc: &[&str], decl: String) {
+    h.push_str("/**\n");
+    for d in doc {
+        h.push_str(&format!(" * {d}\n"));
+    }
+    h.push_str(" */\n");
+    h.push_str(&decl);
+    h.push_str("\n\n");
+}
+
+/// The header's function declarations, each with what it does and
+/// returns, for prefix `p` (`linear2d`) and macro prefix `up`.
+fn functions(h: &mut String, p: &str, up: &str) {
     fun(
-        &mut h,
+        h,
         &["Bytes the library's storage takes (at most STORAGE_SIZE)."],
         format!("size_t {p}_storage_size(void);"),
     );
     fun(
-        &mut h,
+        h,
         &["Alignment the library's storage needs (at most STORAGE_ALIGN)."],
         format!("size_t {p}_storage_align(void);"),
     );
     fun(
-        &mut h,
+        h,
         &[
             "The spec's SHA-256 the library was generated from, hex, NUL-terminated;",
             "compare it with SPEC_SHA256 to catch a header from another build.",
@@ -367,17 +396,17 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         format!("const char *{p}_spec_sha256(void);"),
     );
     fun(
-        &mut h,
+        h,
         &["The library's mpcbf-gen version, NUL-terminated."],
         format!("const char *{p}_version(void);"),
     );
     fun(
-        &mut h,
+        h,
         &["Writes the default settings to `out`. Returns OK, NULL_POINTER or MISALIGNED."],
         format!("{p}_status {p}_default_settings({p}_settings *out);"),
     );
     fun(
-        &mut h,
+        h,
         &[
             "Builds a controller in `c` with `settings` (NULL: the defaults); needed once",
             "before any other call on `c`, and again to start over with new settings.",
@@ -386,7 +415,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         format!("{p}_status {p}_init({p}_controller *c, const {p}_settings *settings);"),
     );
     fun(
-        &mut h,
+        h,
         &[
             "One control step (MPCBF, eq. 9): reads the state `x` (NX doubles) and writes",
             "the input to apply to `u_out` (NU doubles). Returns a step outcome; the",
@@ -398,7 +427,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
     );
     fun(
-        &mut h,
+        h,
         &[
             "One safety-filter step (eq. 10): the verified input closest to `u_ref`",
             "(NU doubles). Returns as step does.",
@@ -408,12 +437,12 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
     );
     fun(
-        &mut h,
+        h,
         &["Forgets the plan and the previous input. Returns OK or an API error."],
         format!("{p}_status {p}_reset({p}_controller *c);"),
     );
     fun(
-        &mut h,
+        h,
         &[
             "Copies the current verified plan: predicted states x_0..x_N (PLAN_STATES_LEN",
             "doubles, state by state), inputs u_0..u_{N-1} (PLAN_INPUTS_LEN doubles) and the",
@@ -425,12 +454,12 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
     );
     fun(
-        &mut h,
+        h,
         &["Writes what the last step did to `out`. Returns OK or an API error."],
         format!("{p}_status {p}_info(const {p}_controller *c, {p}_step_info *out);"),
     );
     fun(
-        &mut h,
+        h,
         &[
             "One step of the exact discretized model every plan is verified on:",
             "x_next = f(x, u), for simulations and tests. Returns OK or an API error.",
@@ -440,7 +469,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
     );
     fun(
-        &mut h,
+        h,
         &[
             "Each safe-set row's margin g_i(x) at the state `x` (NX doubles) into `margins`",
             "(N_SAFE doubles) and the least of them into `least`: the state is safe when",
@@ -452,7 +481,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ),
     );
     fun(
-        &mut h,
+        h,
         &[
             "The name of a status code without the prefix (\"OPTIMAL\", \"NULL_POINTER\", ...),",
             "a static string; \"UNKNOWN\" for a code that is no status. Takes an int, so any",
@@ -460,12 +489,6 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
         ],
         format!("const char *{p}_status_name(int status);"),
     );
-    line(&mut h, "#ifdef __cplusplus");
-    line(&mut h, "}");
-    line(&mut h, "#endif");
-    line(&mut h, "");
-    line(&mut h, &format!("#endif /* {up}_CONTROLLER_H */"));
-    h
 }
 
 #[cfg(test)]
@@ -476,7 +499,7 @@ mod tests {
     fn status_names_are_the_runtimes() {
         assert_eq!(
             super::STATUSES.len(),
-            mpcbf_runtime::ffi::CStatus::ALL.len()
+            mpcbf_runtime::ffi::CStatus::NAMED.len()
         );
         for (name, code, _) in super::STATUSES {
             let s = mpcbf_runtime::ffi::CStatus::from_code(*code).expect("a status");

@@ -80,47 +80,40 @@ pub enum CStatus {
 }
 
 impl CStatus {
-    /// Every status, in code order.
-    pub const ALL: [CStatus; 13] = [
-        CStatus::Ok,
-        CStatus::Optimal,
-        CStatus::Fallback,
-        CStatus::BackupLaw,
-        CStatus::Follower,
-        CStatus::HorizonOnly,
-        CStatus::NotCertified,
-        CStatus::InvalidState,
-        CStatus::NullPointer,
-        CStatus::Misaligned,
-        CStatus::NotInitialized,
-        CStatus::InvalidSettings,
-        CStatus::NoPlan,
+    /// Every status with the name the header gives it (without the
+    /// system's prefix), in code order: the one table `from_code` and
+    /// `name` read.
+    pub const NAMED: [(CStatus, &'static core::ffi::CStr); 13] = [
+        (CStatus::Ok, c"OK"),
+        (CStatus::Optimal, c"OPTIMAL"),
+        (CStatus::Fallback, c"FALLBACK"),
+        (CStatus::BackupLaw, c"BACKUP_LAW"),
+        (CStatus::Follower, c"FOLLOWER"),
+        (CStatus::HorizonOnly, c"HORIZON_ONLY"),
+        (CStatus::NotCertified, c"NOT_CERTIFIED"),
+        (CStatus::InvalidState, c"INVALID_STATE"),
+        (CStatus::NullPointer, c"NULL_POINTER"),
+        (CStatus::Misaligned, c"MISALIGNED"),
+        (CStatus::NotInitialized, c"NOT_INITIALIZED"),
+        (CStatus::InvalidSettings, c"INVALID_SETTINGS"),
+        (CStatus::NoPlan, c"NO_PLAN"),
     ];
 
     /// The status with C code `code`, if there is one. C passes an enum as
     /// an int that may hold any value, so codes arrive as `i32`.
     pub fn from_code(code: i32) -> Option<CStatus> {
-        CStatus::ALL.iter().copied().find(|s| *s as i32 == code)
+        CStatus::NAMED
+            .iter()
+            .map(|(s, _)| *s)
+            .find(|s| *s as i32 == code)
     }
 
-    /// The name the header gives the status, without the system's prefix
-    /// (`OPTIMAL`, `NULL_POINTER`, …).
-    pub const fn name(self) -> &'static core::ffi::CStr {
-        match self {
-            CStatus::Ok => c"OK",
-            CStatus::Optimal => c"OPTIMAL",
-            CStatus::Fallback => c"FALLBACK",
-            CStatus::BackupLaw => c"BACKUP_LAW",
-            CStatus::Follower => c"FOLLOWER",
-            CStatus::HorizonOnly => c"HORIZON_ONLY",
-            CStatus::NotCertified => c"NOT_CERTIFIED",
-            CStatus::InvalidState => c"INVALID_STATE",
-            CStatus::NullPointer => c"NULL_POINTER",
-            CStatus::Misaligned => c"MISALIGNED",
-            CStatus::NotInitialized => c"NOT_INITIALIZED",
-            CStatus::InvalidSettings => c"INVALID_SETTINGS",
-            CStatus::NoPlan => c"NO_PLAN",
-        }
+    /// The name the header gives the status (`OPTIMAL`, `NULL_POINTER`, …).
+    pub fn name(self) -> &'static core::ffi::CStr {
+        CStatus::NAMED
+            .iter()
+            .find(|(s, _)| *s == self)
+            .map_or(c"UNKNOWN", |(_, n)| n)
     }
 
     /// The C code of a step's [`Status`].
