@@ -58,6 +58,14 @@ struct ArrivalBound {
     why: Option<String>,
 }
 
+/// The rate a step is timed at, from `--flops-per-second` or `--gflops`
+/// (clap lets at most one through), else the default.
+pub fn rate(flops_per_second: Option<f64>, gflops: Option<f64>) -> f64 {
+    flops_per_second
+        .or(gflops.map(|g| g * 1e9))
+        .unwrap_or(mpcbf_sim::report::DEFAULT_FLOPS_PER_SECOND)
+}
+
 /// Prints the budget of `spec`'s controller at the default settings, with
 /// the step time it implies at `rate` flop/s sustained, held against the
 /// spec's dt.

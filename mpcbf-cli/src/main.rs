@@ -411,12 +411,11 @@ fn main() -> ExitCode {
             json,
             flops_per_second,
             gflops,
-        } => {
-            let rate = flops_per_second
-                .or(gflops.map(|g| g * 1e9))
-                .unwrap_or(mpcbf_sim::report::DEFAULT_FLOPS_PER_SECOND);
-            done(budget::run(&spec, json, rate))
-        }
+        } => done(budget::run(
+            &spec,
+            json,
+            budget::rate(flops_per_second, gflops),
+        )),
     }
 }
 

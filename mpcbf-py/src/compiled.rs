@@ -209,10 +209,7 @@ impl PyCompiled {
         }
         let o = options::options(&self.c.problem, &rest)?;
         let c = Arc::clone(&self.c);
-        let (report, trace) = work::run(py, None, move |_| {
-            let (r, t) = mpcbf_sim::run(&c, kind, &start, &o);
-            (r, t)
-        })?;
+        let (report, trace) = work::run(py, None, move |_| mpcbf_sim::run(&c, kind, &start, &o))?;
         Ok(PyRun {
             c: Arc::clone(&self.c),
             report,

@@ -432,7 +432,6 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
     let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
     let mut rng = crate::region::rng(opts.seed);
     let mut plant_gap = 0.0f64;
-    let (mut islands, mut waypoints) = (Vec::new(), Vec::new());
     for k in 0..start.steps {
         let t = Instant::now();
         let status = match start.mode {
@@ -448,12 +447,6 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
         trace.work.push(c.last_work());
         counts.add(&status);
-        if let Status::Optimal { set, .. } | Status::Fallback { set, .. } = status {
-            push_changed(&mut islands, set);
-        }
-        if let Some(w) = c.waypoint() {
-            push_changed(&mut waypoints, w);
-        }
         trace.waypoints.push(c.waypoint());
         if opts.plan_every > 0
             && k % opts.plan_every == 0
@@ -472,9 +465,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         {
             let (actual, least) = continuous_path(problem, &x, &u, substeps);
             trace.between.push(least);
-            for (a, m) in actual.iter().zip(&next) {
-                plant_gap = plant_gap.max((a - m).abs());
-            }
+            plant_gap = plant_gap.max(gap(&actual, &next));
             next.copy_from_slice(&actual);
         }
         if let Some((lo, hi)) = &noise {
@@ -541,8 +532,15 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             .dt
             .map(|dt| trace.solve_us.iter().filter(|us| **us * 1e-6 > dt).count()),
         final_state: x,
-        islands: names(cert, &islands),
-        waypoints: names(cert, &waypoints),
+        // The route as the run took it: each change of island once.
+        islands: names(
+            cert,
+            &changes(trace.statuses.iter().filter_map(|s| match s {
+                Status::Optimal { set, .. } | Status::Fallback { set, .. } => Some(*set),
+                _ => None,
+            })),
+        ),
+        waypoints: names(cert, &changes(trace.waypoints.iter().flatten().copied())),
     };
     (report, trace)
 }
@@ -582,11 +580,23 @@ pub fn covered(problem: &Problem, kind: Kind, opts: &Options) -> bool {
     }
 }
 
-/// Appends `j` unless it is the last entry already.
-fn push_changed(v: &mut Vec<usize>, j: usize) {
-    if v.last() != Some(&j) {
-        v.push(j);
+/// The entries of `it` that differ from the one before.
+fn changes(it: impl Iterator<Item = usize>) -> Vec<usize> {
+    let mut v: Vec<usize> = Vec::new();
+    for j in it {
+        if v.last() != Some(&j) {
+            v.push(j);
+        }
     }
+    v
+}
+
+/// The largest entrywise distance of two states.
+fn gap(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
 }
 
 /// The fixed points of set indices.

@@ -55,28 +55,14 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
         f("plan"),
         f("info"),
     );
-    let (defaults, model_step, size, align, sha, version) = (
-        f("default_settings"),
-        f("model_step"),
-        f("storage_size"),
-        f("storage_align"),
-        f("spec_sha256"),
-        f("version"),
-    );
-    let (status_name, safe_margin) = (f("status_name"), f("safe_margin"));
+    let defaults = f("default_settings");
     let d = l.dims;
     let us = Literal::usize_unsuffixed;
-    let (nx, nu, ns) = (us(d.nx), us(d.nu), us(d.n_safe));
+    let (nx, nu) = (us(d.nx), us(d.nu));
+    let (identity, stateless) = (identity(l), stateless(l));
     let (xs, uss) = (us((d.horizon + 1) * d.nx), us(d.horizon * d.nu));
     let bytes = us(storage_size(l));
     let align_l = us(STORAGE_ALIGN);
-    let nul = |s: &str| {
-        let mut b = s.as_bytes().to_vec();
-        b.push(0);
-        (Literal::byte_string(&b), us(b.len()))
-    };
-    let (sha_l, sha_n) = nul(&l.spec_sha256);
-    let (ver_l, ver_n) = nul(super::GENERATOR_VERSION);
     let header = format!("include/{p}_controller.h");
     let doc_mod = format!(
         " The C API: `extern \"C\"` functions declared by `{header}`, each a call into \
@@ -107,32 +93,7 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
                 && ffi::storage_align::<super::#ty, { super::WORKSPACE_LEN }>() <= STORAGE_ALIGN;
             const _: () = assert!(FITS, "the C header's storage is too small for this runtime: regenerate the controller");
 
-            static SPEC_SHA256: [u8; #sha_n] = *#sha_l;
-            static VERSION: [u8; #ver_n] = *#ver_l;
-
-            /// The bytes the storage takes as laid out here (at most `STORAGE_SIZE`).
-            #[unsafe(no_mangle)]
-            pub extern "C" fn #size() -> usize {
-                ffi::storage_size::<super::#ty, { super::WORKSPACE_LEN }>()
-            }
-
-            /// The alignment the storage needs (at most `STORAGE_ALIGN`).
-            #[unsafe(no_mangle)]
-            pub extern "C" fn #align() -> usize {
-                ffi::storage_align::<super::#ty, { super::WORKSPACE_LEN }>()
-            }
-
-            /// The spec's SHA-256, hex, NUL-terminated.
-            #[unsafe(no_mangle)]
-            pub extern "C" fn #sha() -> *const ::core::ffi::c_char {
-                SPEC_SHA256.as_ptr().cast()
-            }
-
-            /// The generator's version, NUL-terminated.
-            #[unsafe(no_mangle)]
-            pub extern "C" fn #version() -> *const ::core::ffi::c_char {
-                VERSION.as_ptr().cast()
-            }
+            #identity
 
             /// Writes the default settings to `out`.
             ///
@@ -219,37 +180,103 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
                 unsafe { ffi::info(c, out) }
             }
 
-            /// One step of the exact discretized model, `x_next = f(x, u)`.
-            ///
-            /// # Safety
-            /// `x` and `x_next` are null or point to `NX` doubles (`x_next`
-            /// writable), `u` to `NU`.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn #model_step(x: *const f64, u: *const f64, x_next: *mut f64) -> CStatus {
-                // SAFETY: the caller's contract.
-                unsafe { ffi::model_step::<super::#ty, #nx, #nu>(x, u, x_next) }
-            }
-
-            /// Each safe-set row's margin `g_i(x)` (safe when every one is
-            /// at least 0) and the least of them.
-            ///
-            /// # Safety
-            /// `x` is null or points to `NX` doubles; `margins` is null or
-            /// points to `N_SAFE` writable doubles, `least` to one.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn #safe_margin(x: *const f64, margins: *mut f64, least: *mut f64) -> CStatus {
-                // SAFETY: the caller's contract.
-                unsafe { ffi::safe_margin::<super::#ty, #nx, #ns>(x, margins, least) }
-            }
-
-            /// The name of a status code (`"OPTIMAL"`, …; `"UNKNOWN"` for
-            /// none), a static string. The code is an `int`, since a C enum
-            /// may hold any value.
-            #[unsafe(no_mangle)]
-            pub extern "C" fn #status_name(code: i32) -> *const ::core::ffi::c_char {
-                ffi::status_name(code)
-            }
+            #stateless
         }
+    }
+}
+
+/// What identifies the library to C: the storage's exact size and
+/// alignment as laid out here, the spec's hash and the generator's version.
+fn identity(l: &Lowered) -> TokenStream {
+    let ty = Ident::new(&type_name(&l.name), Span::call_site());
+    let p = prefix(&l.name);
+    let (size, align, sha, version) = (
+        format_ident!("{p}_storage_size"),
+        format_ident!("{p}_storage_align"),
+        format_ident!("{p}_spec_sha256"),
+        format_ident!("{p}_version"),
+    );
+    let nul = |s: &str| {
+        let mut b = s.as_bytes().to_vec();
+        b.push(0);
+        (Literal::byte_string(&b), Literal::usize_unsuffixed(b.len()))
+    };
+    let (sha_l, sha_n) = nul(&l.spec_sha256);
+    let (ver_l, ver_n) = nul(super::GENERATOR_VERSION);
+    quote! {
+    static SPEC_SHA256: [u8; #sha_n] = *#sha_l;
+    static VERSION: [u8; #ver_n] = *#ver_l;
+
+    /// The bytes the storage takes as laid out here (at most `STORAGE_SIZE`).
+    #[unsafe(no_mangle)]
+    pub extern "C" fn #size() -> usize {
+        ffi::storage_size::<super::#ty, { super::WORKSPACE_LEN }>()
+    }
+
+    /// The alignment the storage needs (at most `STORAGE_ALIGN`).
+    #[unsafe(no_mangle)]
+    pub extern "C" fn #align() -> usize {
+        ffi::storage_align::<super::#ty, { super::WORKSPACE_LEN }>()
+    }
+
+    /// The spec's SHA-256, hex, NUL-terminated.
+    #[unsafe(no_mangle)]
+    pub extern "C" fn #sha() -> *const ::core::ffi::c_char {
+        SPEC_SHA256.as_ptr().cast()
+    }
+
+    /// The generator's version, NUL-terminated.
+    #[unsafe(no_mangle)]
+    pub extern "C" fn #version() -> *const ::core::ffi::c_char {
+        VERSION.as_ptr().cast()
+    }
+    }
+}
+
+/// The entry points that need no controller (as `mpcbf_runtime::ffi`'s
+/// `stateless` module has them): the model's step, the safe set's margins
+/// and a status's name.
+fn stateless(l: &Lowered) -> TokenStream {
+    let ty = Ident::new(&type_name(&l.name), Span::call_site());
+    let p = prefix(&l.name);
+    let (model_step, safe_margin, status_name) = (
+        format_ident!("{p}_model_step"),
+        format_ident!("{p}_safe_margin"),
+        format_ident!("{p}_status_name"),
+    );
+    let us = Literal::usize_unsuffixed;
+    let (nx, nu, ns) = (us(l.dims.nx), us(l.dims.nu), us(l.dims.n_safe));
+    quote! {
+    /// One step of the exact discretized model, `x_next = f(x, u)`.
+    ///
+    /// # Safety
+    /// `x` and `x_next` are null or point to `NX` doubles (`x_next`
+    /// writable), `u` to `NU`.
+    #[unsafe(no_mangle)]
+    pub unsafe extern "C" fn #model_step(x: *const f64, u: *const f64, x_next: *mut f64) -> CStatus {
+        // SAFETY: the caller's contract.
+        unsafe { ffi::model_step::<super::#ty, #nx, #nu>(x, u, x_next) }
+    }
+
+    /// Each safe-set row's margin `g_i(x)` (safe when every one is
+    /// at least 0) and the least of them.
+    ///
+    /// # Safety
+    /// `x` is null or points to `NX` doubles; `margins` is null or
+    /// points to `N_SAFE` writable doubles, `least` to one.
+    #[unsafe(no_mangle)]
+    pub unsafe extern "C" fn #safe_margin(x: *const f64, margins: *mut f64, least: *mut f64) -> CStatus {
+        // SAFETY: the caller's contract.
+        unsafe { ffi::safe_margin::<super::#ty, #nx, #ns>(x, margins, least) }
+    }
+
+    /// The name of a status code (`"OPTIMAL"`, …; `"UNKNOWN"` for
+    /// none), a static string. The code is an `int`, since a C enum
+    /// may hold any value.
+    #[unsafe(no_mangle)]
+    pub extern "C" fn #status_name(code: i32) -> *const ::core::ffi::c_char {
+        ffi::status_name(code)
+    }
     }
 }
 
