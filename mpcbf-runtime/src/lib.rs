@@ -28,8 +28,8 @@ pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
 #[cfg(feature = "lab")]
 pub use controller::SubproblemData;
 pub use controller::{
-    BuildError, Controller, ENTRY_MARGIN, Follow, MAX_HOPS, Plan, REACH_ROUNDS, Settings, Status,
-    StepWork, n_constraints, workspace_len,
+    BuildError, Controller, ENTRY_MARGIN, Follow, MAX_HOPS, PLAN_MARGIN, Plan, REACH_ROUNDS,
+    Settings, Status, StepWork, n_constraints, workspace_len,
 };
 pub use model::{
     Arrival, Cost, Dims, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube,

@@ -2,7 +2,8 @@
 //! set's law appended (the construction in the proof of Theorem 1), else
 //! the local law of a set containing the state, else a best-effort input
 //! that says it is not certified. Also the answers to invalid states.
-use super::{Mode, Status, Step, clamp, trace};
+use super::verify::{INHERITED, PLAN_MARGIN};
+use super::{Mode, Status, Step, clamp, clamp_inside, trace};
 use crate::dense::{dot, matvec};
 use crate::ipm;
 use crate::model::Model;
@@ -17,7 +18,7 @@ impl<M: Model> Step<'_, '_, M> {
         if self.st.has_plan {
             // `warm` holds the shifted plan; verify it from the actual state.
             self.ws.u.copy_from_slice(self.ws.warm);
-            if self.verify(x, self.st.plan_set) {
+            if self.verify(x, self.st.plan_set, INHERITED) {
                 self.ws.plan.copy_from_slice(self.ws.u);
                 self.ws.plan_x.copy_from_slice(self.ws.cand_x);
                 self.st.since_solve += 1;
@@ -88,9 +89,9 @@ impl<M: Model> Step<'_, '_, M> {
                 self.predict_into_ref();
                 self.linearize();
                 let _ = solve_stages!(self, NO_SET, 0.0);
-                clamp(self.ws.u, self.ws.lo, self.ws.hi);
+                clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
                 let finite = self.ws.u.iter().all(|v| v.is_finite());
-                if !finite || self.verify(x, NO_SET) {
+                if !finite || self.verify(x, NO_SET, PLAN_MARGIN) {
                     break;
                 }
                 // Another round only helps if it re-linearizes something.

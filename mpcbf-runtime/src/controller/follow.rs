@@ -27,6 +27,7 @@
 //! exact model, so safety is as without it; the follower only decides which
 //! verified plan goes first. It runs in controller mode with routes on and
 //! a model that serves [`crate::model::Arrival`] of the right lengths.
+use super::verify::INHERITED;
 use super::{Mode, Status, Step};
 use crate::model::{Arrival, Model, NO_BOUND};
 
@@ -478,7 +479,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                 }
                 // `warm` holds the shifted plan (`warm_start`).
                 self.ws.u.copy_from_slice(self.ws.warm);
-                if !self.verify(x, set) {
+                if !self.verify(x, set, INHERITED) {
                     self.st.follow = FollowState::default();
                     return None;
                 }
@@ -502,7 +503,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                 let eps = a.launch.get(set).copied().unwrap_or(0.0);
                 if self.launch_level(&a, set, x) <= eps
                     && self.launch_plan(&a, set, x)
-                    && self.verify(x, k)
+                    && self.verify(x, k, INHERITED)
                 {
                     self.st.follow.witness = Witness::Transit {
                         set: k,
@@ -524,7 +525,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
                         Some((r, _)) => self.reference_plan(set, r, x),
                         None => self.law_plan(set, x),
                     }
-                    if !self.verify(x, set) {
+                    if !self.verify(x, set, INHERITED) {
                         self.st.follow = FollowState::default();
                         return None;
                     }

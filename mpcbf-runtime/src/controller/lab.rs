@@ -183,7 +183,7 @@ impl<'w, M: Model> Controller<'w, M> {
         // redone, as the last verification may have been a later round's.
         if out.is_some() && inputs.len() >= s.ws.cand.len() && states.len() >= s.ws.cand_x.len() {
             s.ws.u.copy_from_slice(s.ws.cand);
-            if s.verify(x, k) {
+            if s.verify(x, k, super::verify::PLAN_MARGIN) {
                 inputs[..s.ws.cand.len()].copy_from_slice(s.ws.cand);
                 states[..s.ws.cand_x.len()].copy_from_slice(s.ws.cand_x);
             }

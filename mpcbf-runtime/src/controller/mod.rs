@@ -391,6 +391,7 @@ pub use lab::SubproblemData;
 pub use select::REACH_ROUNDS;
 mod setup;
 mod verify;
+pub use verify::PLAN_MARGIN;
 mod warm;
 
 impl<'w, M: Model> Controller<'w, M> {
@@ -566,11 +567,19 @@ pub struct Plan<'a> {
 /// bounds it cannot order.
 #[inline(always)]
 fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
+    clamp_inside(u, lo, hi, verify::INHERITED);
+}
+
+/// [`clamp`] into the box with `margin` kept from both ends
+/// ([`verify::inner`]), where a plan with that margin must lie.
+#[inline(always)]
+fn clamp_inside(u: &mut [f64], lo: &[f64], hi: &[f64], margin: f64) {
     let (nl, nh) = (lo.len().max(1), hi.len().max(1));
     for (i, u) in u.iter_mut().enumerate() {
         let (Some(&l), Some(&h)) = (lo.get(i % nl), hi.get(i % nh)) else {
             continue;
         };
+        let (l, h) = verify::inner(l, h, margin);
         *u = if u.is_nan() {
             0.5 * (l + h)
         } else {

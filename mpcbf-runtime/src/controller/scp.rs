@@ -2,7 +2,8 @@
 //! constraints replaced by tangent halfspaces at a reference trajectory,
 //! re-linearized only when a round's plan fails verification (or on
 //! request), as a real-time iteration.
-use super::{Status, Step, clamp};
+use super::verify::PLAN_MARGIN;
+use super::{Status, Step, clamp_inside};
 use crate::ipm;
 use crate::model::{Model, SafeKind};
 use crate::stages::{self, NO_SET, stage_offset};
@@ -34,11 +35,11 @@ impl<M: Model> Step<'_, '_, M> {
             }
             let out = solve_stages!(self, j, self.settings.terminal_margin, warm);
             its += out.iterations;
-            clamp(self.ws.u, self.ws.lo, self.ws.hi);
+            clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
             if !self.ws.u.iter().all(|v| v.is_finite()) {
                 break;
             }
-            let verified = self.verify(x, j);
+            let verified = self.verify(x, j, PLAN_MARGIN);
             // A cold solve whose duals exploded found the set out of reach;
             // re-linearizing at its plan would not bring it closer.
             if !verified && out.termination.no_feasible_point() && !warm {
@@ -73,7 +74,7 @@ impl<M: Model> Step<'_, '_, M> {
         // `cand_x` must hold the states of `cand`.
         if result.is_some() {
             self.ws.u.copy_from_slice(self.ws.cand);
-            self.verify(x, j);
+            self.verify(x, j, PLAN_MARGIN);
         }
         (result, its)
     }
@@ -90,8 +91,8 @@ impl<M: Model> Step<'_, '_, M> {
                 self.linearize();
                 let out = solve_stages!(self, NO_SET, 0.0);
                 iterations += out.iterations;
-                clamp(self.ws.u, self.ws.lo, self.ws.hi);
-                if self.ws.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET) {
+                clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
+                if self.ws.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET, PLAN_MARGIN) {
                     self.ws.plan.copy_from_slice(self.ws.u);
                     self.ws.plan_x.copy_from_slice(self.ws.cand_x);
                     self.st.has_plan = true;

@@ -2,21 +2,59 @@
 //! rollout on the exact model, with every input bound, input row and
 //! safe-set constraint at every predicted state, the terminal set, and
 //! finiteness.
+//!
+//! A plan the solver made must pass with [`PLAN_MARGIN`] to spare; a plan
+//! built from one already verified (Theorem 1's shift) or from a certified
+//! set's law passes with none. The shift's identities hold with equality in
+//! exact arithmetic (a saturated input corrected by a drift at a vertex of
+//! `W` lands exactly on its tightened bound), so in f64 it loses a few ulps
+//! per step; the margin a fresh plan keeps pays for them, and the shift never
+//! fails by rounding.
 use super::Step;
 use crate::dense::dot;
 use crate::model::Model;
 use crate::stages::NO_SET;
 
+/// What a plan the solver made keeps to spare in every check: `τ = 10⁻⁹`,
+/// the certificates' own least margin (`MIN_MARGIN`). Inputs keep
+/// `τ (1 + |bound|)` from each (tightened) bound and rows `τ (1 + |w|)`
+/// from their right side, values in the spec's units; safe-set values and
+/// `h_j`, which is dimensionless, keep `τ`. A shift loses about
+/// `N · 2⁻⁵²` of the magnitudes involved, far below `τ` for values below
+/// 10⁴, which is the assumption docs/robust.md states.
+pub const PLAN_MARGIN: f64 = 1e-9;
+
+/// The margin of plans built from a verified plan or a certified law.
+pub(super) const INHERITED: f64 = 0.0;
+
+/// `[lo, hi]` with `margin` kept from both ends, as [`Step::verify`] checks
+/// it; the solver's plans are clamped into exactly this box. An infinite
+/// bound keeps nothing (`0 · ∞` would be NaN).
+#[inline(always)]
+pub(super) fn inner(lo: f64, hi: f64, margin: f64) -> (f64, f64) {
+    (lo + keep(lo, margin), hi - keep(hi, margin))
+}
+
+/// `margin · (1 + |bound|)`, and 0 for an infinite bound or no margin.
+#[inline(always)]
+fn keep(bound: f64, margin: f64) -> f64 {
+    if margin == 0.0 || !bound.is_finite() {
+        0.0
+    } else {
+        margin * (1.0 + bound.abs())
+    }
+}
+
 impl<M: Model> Step<'_, '_, M> {
     /// Rolls `u` out from `x` on the exact model into `cand_x` and checks
-    /// every condition; the margins are zero: inputs inside their bounds,
-    /// `g_i ≥ 0` at x_1..x_N, `h_j(x_N) ≥ 0` (unless `j` is [`NO_SET`]),
-    /// all finite. With a tube, every constraint is the tightened one of
+    /// every condition with `margin` to spare ([`PLAN_MARGIN`] or
+    /// [`INHERITED`]): inputs inside their bounds, `g_i ≥ 0` at x_1..x_N,
+    /// `h_j(x_N) ≥ 0` (unless `j` is [`NO_SET`]), all finite. With a tube, every constraint is the tightened one of
     /// its stage: inputs in `[lo + T_k, hi − T_k]` (the stored bounds),
     /// rows `G u + T_k ≤ w`, and `g_i(x) − Σ_l ē_{k,l} |∂_l g_i(x)| − κ_k ≥ 0`
     /// with the gradient at the predicted state itself.
     #[inline(always)]
-    pub(super) fn verify(&mut self, x: &[f64], j: usize) -> bool {
+    pub(super) fn verify(&mut self, x: &[f64], j: usize, margin: f64) -> bool {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
         let (rows, rhs) = (self.model.rows(), self.model.rows_rhs());
@@ -32,7 +70,8 @@ impl<M: Model> Step<'_, '_, M> {
             let lo = &self.ws.lo[k * nu..(k + 1) * nu];
             let hi = &self.ws.hi[k * nu..(k + 1) * nu];
             for i in 0..nu {
-                if !(uk[i] >= lo[i] && uk[i] <= hi[i]) {
+                let (lo, hi) = inner(lo[i], hi[i], margin);
+                if !(uk[i] >= lo && uk[i] <= hi) {
                     return false;
                 }
             }
@@ -40,7 +79,8 @@ impl<M: Model> Step<'_, '_, M> {
                 let tight = tube.map_or(0.0, |t| {
                     t.rows.get(k * d.n_rows + r).copied().unwrap_or(f64::NAN)
                 });
-                if !(dot(&rows[r * nu..(r + 1) * nu], uk) + tight <= rhs[r]) {
+                let keep = keep(rhs[r], margin);
+                if !(dot(&rows[r * nu..(r + 1) * nu], uk) + tight + keep <= rhs[r]) {
                     return false;
                 }
             }
@@ -51,7 +91,7 @@ impl<M: Model> Step<'_, '_, M> {
                 return false;
             }
             self.model.safe_values(xk, self.ws.g);
-            if !self.ws.g.iter().all(|g| *g >= 0.0) {
+            if !self.ws.g.iter().all(|g| *g >= margin) {
                 return false;
             }
             if let Some(t) = tube {
@@ -68,12 +108,12 @@ impl<M: Model> Step<'_, '_, M> {
                     for (e, g) in e.iter().zip(self.ws.v3.iter()) {
                         v -= e * g.abs();
                     }
-                    if !(v >= 0.0) {
+                    if !(v >= margin) {
                         return false;
                     }
                 }
             }
         }
-        j == NO_SET || self.model.h(j, &self.ws.cand_x[n * nx..(n + 1) * nx]) >= 0.0
+        j == NO_SET || self.model.h(j, &self.ws.cand_x[n * nx..(n + 1) * nx]) >= margin
     }
 }
