@@ -176,6 +176,43 @@ pub fn proves_psd_above(g: &DMatrix<f64>, tau: f64) -> bool {
     nalgebra::Cholesky::new(a).is_some()
 }
 
+/// Upper bounds of the diagonal of `P⁻¹` for the exact `P`, from an
+/// approximate inverse `X̃`: with `E = I − P X̃` and `‖E‖_∞ < 1`,
+/// `P⁻¹ − X̃ = X̃ E (I − E)⁻¹`, so every entry of `P⁻¹` is within
+/// `‖X̃‖_∞ ‖E‖_∞ / (1 − ‖E‖_∞)` of `X̃`'s. `‖E‖_∞` is bounded from the f64
+/// residual plus `γ_{n+1}(I + |P||X̃|)`, its rounding, and every bound is
+/// rounded up. `None` when the residual does not prove `‖E‖_∞ < 1/2` (an
+/// inverse too poor to say anything, or a `P` too ill-conditioned for f64).
+pub fn inverse_diagonal_bound(p: &DMatrix<f64>, x: &DMatrix<f64>) -> Option<Vec<f64>> {
+    let n = p.nrows();
+    if p.ncols() != n || x.shape() != (n, n) || p.iter().chain(x.iter()).any(|v| !v.is_finite()) {
+        return None;
+    }
+    let up = crate::sampling::up;
+    let g = gamma(n as u64 + 2);
+    let residual = DMatrix::identity(n, n) - p * x;
+    let magnitude = p.abs() * x.abs();
+    // Row sums of |Ẽ| + γ (I + |P||X̃|), each term rounded up.
+    let e_norm = (0..n)
+        .map(|i| {
+            (0..n).fold(0.0, |acc, j| {
+                let identity = if i == j { 1.0 } else { 0.0 };
+                let rounding = up(g * up(identity + up(magnitude[(i, j)] * (1.0 + g))));
+                up(acc + up(residual[(i, j)].abs() + rounding))
+            })
+        })
+        .fold(0.0, f64::max);
+    if !(e_norm < 0.5) {
+        return None;
+    }
+    let x_norm = (0..n)
+        .map(|i| (0..n).fold(0.0, |acc, j| up(acc + x[(i, j)].abs())))
+        .fold(0.0, f64::max);
+    // ‖X̃‖ ‖E‖ / (1 − ‖E‖), with the division's denominator rounded down.
+    let spread = up(up(x_norm * e_norm) / crate::sampling::down(1.0 - e_norm));
+    Some((0..n).map(|i| up(x[(i, i)] + spread)).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,5 +253,61 @@ mod tests {
         let asym = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.1 + 1e-16, 1.0]);
         assert_ne!(asym[(0, 1)], asym[(1, 0)]);
         assert!(!proves_psd_above(&asym, 0.0));
+    }
+}
+
+#[cfg(test)]
+mod inverse_tests {
+    use super::*;
+    use num_rational::BigRational;
+
+    /// `(P⁻¹)_00` of a symmetric 2×2 `P`, exactly: `p11 / (p00 p11 − p01²)`.
+    fn exact_corner(p: &DMatrix<f64>) -> BigRational {
+        let q = |v: f64| BigRational::from_float(v).unwrap();
+        let det = q(p[(0, 0)]) * q(p[(1, 1)]) - q(p[(0, 1)]) * q(p[(0, 1)]);
+        q(p[(1, 1)]) / det
+    }
+
+    /// Ill-conditioned sets (cond(P) from 10⁷ to 10¹²): the 1e-9 relative
+    /// widening of the float inverse the Lipschitz box used to take falls
+    /// below the exact `(P⁻¹)_00` for some of them, the enclosure never.
+    #[test]
+    fn the_inverse_diagonal_bound_holds_where_a_relative_widening_does_not() {
+        let mut short = 0;
+        let mut proven = 0;
+        for k in 0..200 {
+            let eps = 10f64.powf(-7.0 - 5.0 * k as f64 / 200.0);
+            let scale = 1.0 + 0.37 * k as f64;
+            let off = (1.0 - eps) * scale * 1.3;
+            let p = DMatrix::from_row_slice(2, 2, &[scale * 1.69, off, off, scale]);
+            let Some(x) = p.clone().cholesky().map(|c| c.inverse()) else {
+                continue;
+            };
+            let exact = exact_corner(&p);
+            let widened = x[(0, 0)].max(0.0).sqrt() * (1.0 + 1e-9);
+            if BigRational::from_float(widened * widened).unwrap() < exact {
+                short += 1;
+            }
+            if let Some(d) = inverse_diagonal_bound(&p, &x) {
+                proven += 1;
+                assert!(
+                    BigRational::from_float(d[0]).unwrap() >= exact,
+                    "eps = {eps:e}: the bound {} is below the exact corner",
+                    d[0]
+                );
+            }
+        }
+        assert!(short > 0, "no case showed the old widening short");
+        // Up to cond ≈ 10¹² the residual proves the bound every time.
+        assert!(proven >= 190, "only {proven} of 200 enclosures succeeded");
+        eprintln!("the 1e-9 widening fell short on {short} of 200 sets");
+    }
+
+    /// A matrix too ill-conditioned for f64 gets no bound, not a wrong one.
+    #[test]
+    fn a_singular_matrix_gets_no_bound() {
+        let p = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0]);
+        let x = DMatrix::from_row_slice(2, 2, &[1e16, -1e16, -1e16, 1e16]);
+        assert_eq!(inverse_diagonal_bound(&p, &x), None);
     }
 }

@@ -9,6 +9,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::certificate::CertifiedSet;
 use crate::nonlinear_tube::mul_up;
+use crate::rigor::UNIT_ROUNDOFF;
 use crate::sampling::{self, Field, Interval, up};
 use crate::tube::{self, Tube};
 
@@ -27,9 +28,15 @@ pub fn closed_loop_lipschitz(
 ) -> DMatrix<f64> {
     let n = set.center.len();
     let field = Field::of(map, n);
-    // √X_ii from the float inverse of P, widened past its rounding.
+    // √(P⁻¹)_ii for the exact stored P, from a proven enclosure of the
+    // diagonal around the float inverse (a 1e-9 relative widening of the
+    // float inverse alone fails once cond(P) passes about 1e7). Without
+    // one, the box is unbounded and so is L: the set does not verify.
+    let Some(diagonal) = crate::rigor::inverse_diagonal_bound(&set.x_inv, x) else {
+        return DMatrix::from_element(n, n, f64::INFINITY);
+    };
     let half: Vec<f64> = (0..n)
-        .map(|i| up(x[(i, i)].max(0.0).sqrt() * (1.0 + 1e-9) + extra[i]))
+        .map(|i| up(up(diagonal[i].max(0.0).sqrt() * (1.0 + 2.0 * UNIT_ROUNDOFF)) + extra[i]))
         .collect();
     let deviations: Vec<(f64, f64)> = half.iter().map(|h| (-h, *h)).collect();
     let mut l = DMatrix::zeros(n, n);
