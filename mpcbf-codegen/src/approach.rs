@@ -31,7 +31,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::certificate::MIN_MARGIN;
 use crate::graph::{Approach, LaunchPoint, exit_fraction};
-use crate::launch::{MAX_LAW_STEPS, law_steps, linear_steps};
+use crate::launch::{self, MAX_LAW_STEPS, law_steps, linear_steps};
 use crate::lower::Lowered;
 
 /// Where a launch point may sit on the way from `x̄_j` to the exit point,
@@ -102,7 +102,11 @@ pub fn approach(l: &Lowered, j: usize, e: &LaunchPoint, eps: f64) -> Option<Appr
     }
     // T: c_T ≤ 1/4, with c_t ≤ 1 on the way (the error never leaves its
     // ball while it halves).
-    let wait = linear_steps(l, j, 0.25, true)?;
+    // The references' residuals are affine in θ, so their norm is at most
+    // the larger of the ends'; relative to the radius the law starts from.
+    let residual = launch::residual_norm(l, j, &set.center, &set.input)?
+        .max(launch::residual_norm(l, j, &e.point, &e.input)?);
+    let wait = linear_steps(l, j, 0.25, true, residual / radius)?;
     let settle = law_steps(l, j, 0.25 * radius * radius)?;
     // Hops of at most r/2 each: ‖e − x̄_j‖ / H ≤ r/2.
     let hops = ((2.0 * dist / radius) * (1.0 + 1e-9)).ceil().max(1.0);

@@ -37,6 +37,13 @@ pub struct LinearLoop {
     pub rho: f64,
     /// `‖r‖_P`.
     pub r_p: f64,
+    /// Proven upper bounds of `ρ` and `‖r‖_P` for the exact stored
+    /// numbers ([`proven_rho`], [`proven_residual`]); NaN where no proof
+    /// went through. The contraction claim is made and checked with these:
+    /// where `r` is rounding, its f64 value says nothing about the exact one.
+    pub rho_bound: f64,
+    /// See [`LinearLoop::rho_bound`].
+    pub r_p_bound: f64,
 }
 
 /// The closed loop of a set of linear dynamics, `None` if the Cholesky
@@ -58,12 +65,89 @@ pub fn linear_loop(problem: &Problem, set: &CertifiedSet) -> Option<LinearLoop> 
         }
         None => f64::NAN,
     };
+    let rho_bound = proven_rho(problem, set, &a_cl, rho).unwrap_or(f64::NAN);
+    let r_p_bound = proven_residual(problem, set).unwrap_or(f64::NAN);
     Some(LinearLoop {
         a_cl,
         residual: r,
         rho,
         r_p,
+        rho_bound,
+        r_p_bound,
     })
+}
+
+/// An upper bound of `‖A_cl‖_P` for the exact `A_cl = A + BK` of the stored
+/// numbers: the least `τ = ρ̃²(1 + s) + s` (`s` from 10⁻¹⁵ up) for which
+/// `τP − A_clᵀ P A_cl ⪰ 0` is proven, its f64 value `M̃` carrying the
+/// entrywise error bound `E` (of `A_cl` itself, the products and the
+/// subtraction) and [`crate::rigor::proves_psd_above`] proving
+/// `M̃ ⪰ ‖E‖_∞ I`. Returns `√τ`, rounded up.
+pub fn proven_rho(
+    problem: &Problem,
+    set: &CertifiedSet,
+    a_cl: &DMatrix<f64>,
+    rho: f64,
+) -> Option<f64> {
+    use crate::linear_tube::{outward, product_bound};
+    let d = &problem.discrete;
+    let p = &set.x_inv;
+    let n = p.nrows();
+    if !rho.is_finite() {
+        return None;
+    }
+    let nu = d.b.ncols();
+    let up = crate::sampling::up;
+    // |A_cl − fl(A + BK)| ≤ γ_{m+1}(|A| + |B||K|).
+    let g = crate::rigor::gamma(nu as u64 + 1);
+    let r_a = (d.a.abs() + product_bound(&d.b, &set.k)).map(|v| outward(v * g, 1));
+    let (pa, aa) = (p.abs(), a_cl.abs());
+    let m_aa = (aa.transpose() * &pa * &aa).map(|v| outward(v, 2 * n));
+    let m_ra = (r_a.transpose() * &pa * &aa).map(|v| outward(v, 2 * n));
+    let m_rr = (r_a.transpose() * &pa * &r_a).map(|v| outward(v, 2 * n));
+    let s_mat = a_cl.transpose() * p * a_cl;
+    let g2 = crate::rigor::gamma(2 * n as u64 + 2);
+    for s in [1e-15, 1e-13, 1e-11, 1e-9] {
+        let tau = up(rho * rho * (1.0 + s) + s);
+        let m = DMatrix::from_fn(n, n, |i, j| {
+            let (i, j) = if i <= j { (i, j) } else { (j, i) };
+            tau * p[(i, j)] - s_mat[(i, j)]
+        });
+        let e = DMatrix::from_fn(n, n, |i, j| {
+            let rounding = up(g2 * up(m_aa[(i, j)] + up(tau * pa[(i, j)])));
+            up(up(rounding + m_ra[(i, j)]) + up(m_ra[(j, i)] + m_rr[(i, j)]))
+        });
+        let e_norm = (0..n)
+            .map(|i| (0..n).fold(0.0, |acc, j| up(acc + e[(i, j)])))
+            .fold(0.0, f64::max);
+        if crate::rigor::proves_psd_above(&m, e_norm) {
+            return Some(up(tau.sqrt() * (1.0 + 2.0 * crate::rigor::UNIT_ROUNDOFF)));
+        }
+    }
+    None
+}
+
+/// An upper bound of `‖r‖_P` for the exact residual
+/// `r = A x̄ + B ū + c − x̄` of the stored numbers: with `|r − r̃| ≤ ε`
+/// (`γ_{n+m+2}` of the magnitudes), every `v` in `r̃ ± ε` has
+/// `vᵀPv ≤ bᵀ|P|b`, `b = |r̃| + ε`. Returns `√(bᵀ|P|b)`, rounded up.
+pub fn proven_residual(problem: &Problem, set: &CertifiedSet) -> Option<f64> {
+    use crate::linear_tube::outward;
+    let d = &problem.discrete;
+    let (n, nu) = (d.a.nrows(), d.b.ncols());
+    let up = crate::sampling::up;
+    let g = crate::rigor::gamma((n + nu + 2) as u64);
+    let center = DVector::from_column_slice(&set.center);
+    let ubar = DVector::from_column_slice(&set.input);
+    let c = DVector::from_column_slice(&d.c);
+    let r = &d.a * &center + &d.b * &ubar + &c - &center;
+    let magnitude = d.a.abs() * center.abs() + d.b.abs() * ubar.abs() + c.abs() + center.abs();
+    let b = DVector::from_fn(n, |i, _| {
+        up(r[i].abs() + outward(2.0 * g * magnitude[i], n + nu + 2))
+    });
+    let q = outward((b.transpose() * set.x_inv.abs() * &b)[(0, 0)], 2 * n);
+    q.is_finite()
+        .then(|| up(q.sqrt() * (1.0 + 2.0 * crate::rigor::UNIT_ROUNDOFF)))
 }
 
 /// The relative slack a linear claim leaves above `ρ²`, so that `μ` stays

@@ -345,26 +345,30 @@ pub const MAX_LAW_STEPS: usize = 100_000;
 /// `S_j(ε)`: the steps within which `C_j`'s local law takes every state of
 /// `C_j` (`V_j ≤ 1`) into `V_j ≤ ε`, on the nominal model.
 ///
-/// A linear law on linear dynamics is exact: `δ_t = Φᵗ δ_0` with
-/// `Φ = A + B K`, so `V_j(δ_t) ≤ c_t V_j(δ_0)` with
-/// `c_t = ‖P^{1/2} Φᵗ P^{−1/2}‖₂²`, and `S` is the first `t` with
-/// `c_t ≤ ε (1 − 10⁻⁶)` (the factor covers the equilibrium's rounding
-/// residual). This is much tighter than the one-step rate of the
-/// contraction certificate, which volume-maximizing synthesis leaves at
-/// `λ ≈ 1 − 10⁻⁶`. Any other law uses the certificate's verified
-/// `V⁺ ≤ λ V + μ` ([`crate::certificate::Rate::steps_within`]).
+/// A linear law on linear dynamics: `δ_{t+1} = Φ δ_t + r` with
+/// `Φ = A + B K` and the equilibrium's residual `r` (rounding, for a fixed
+/// point), so `δ_t = Φᵗ δ_0 + Σ_{s<t} Φˢ r` and
+/// `‖δ_t‖ ≤ √c_t ‖δ_0‖ + ‖r‖ Σ_{s<t} √c_s` in the `P_j` norm, with
+/// `c_t = ‖P^{1/2} Φᵗ P^{−1/2}‖₂²`. `S` is the first `t` where that bound
+/// squared is at most `ε (1 − 10⁻⁶)` ([`steps_of`]). This is much tighter
+/// than the one-step rate of the contraction certificate, which
+/// volume-maximizing synthesis leaves at `λ ≈ 1 − 10⁻⁶`. Any other law uses
+/// the certificate's verified `V⁺ ≤ λ V + μ`
+/// ([`crate::certificate::Rate::steps_within`]).
 pub fn law_steps(l: &Lowered, j: usize, eps: f64) -> Option<usize> {
     let set = &l.sets[j];
     if l.map.is_some() || set.law.is_some() {
         return set.facts.contraction.as_ref()?.steps_within(eps);
     }
-    linear_steps(l, j, eps, false)
+    let drift = residual_norm(l, j, &set.center, &set.input)?;
+    linear_steps(l, j, eps, false, drift)
 }
 
-/// `S_j(ε)` for a linear law on linear dynamics (see [`law_steps`]): the
-/// first `t` with `c_t ≤ ε (1 − 10⁻⁶)`; with `bounded`, `None` if some
-/// `c_s` before it exceeds 1 (the error leaves its ball on the way).
-pub fn linear_steps(l: &Lowered, j: usize, eps: f64, bounded: bool) -> Option<usize> {
+/// `S_j(ε)` for a linear law on linear dynamics (see [`law_steps`]), from
+/// `‖δ_0‖ ≤ 1` with the residual's norm `drift` (relative to the starting
+/// radius); with `bounded`, `None` if the bound exceeds 1 on the way (the
+/// error could leave its ball).
+pub fn linear_steps(l: &Lowered, j: usize, eps: f64, bounded: bool, drift: f64) -> Option<usize> {
     let set = &l.sets[j];
     let (nx, nu) = (l.dims.nx, l.dims.nu);
     let p = DMatrix::from_row_slice(nx, nx, &set.p);
@@ -374,21 +378,120 @@ pub fn linear_steps(l: &Lowered, j: usize, eps: f64, bounded: bool) -> Option<us
     // ‖P^{1/2} Φᵗ P^{−1/2}‖ with P = L Lᵀ: ‖Lᵀ Φᵗ L⁻ᵀ‖.
     let lt = chol.l().transpose();
     let lt_inv = lt.clone().try_inverse()?;
-    let q = &lt * phi * &lt_inv;
-    let mut m: DMatrix<f64> = DMatrix::identity(nx, nx);
+    steps_of(&(&lt * phi * &lt_inv), eps, bounded, drift)
+}
+
+/// The first `t ≤ MAX_LAW_STEPS` with `(√c_t + drift Σ_{s<t} √c_s)² ≤
+/// ε (1 − 10⁻⁶)`, `c_t = ‖qᵗ‖₂²`: the steps within which
+/// `δ_{t+1} = q δ_t + r` (`‖r‖ ≤ drift`, Euclidean) takes the unit ball into
+/// the ball of radius `√ε`. With `bounded`, `None` once the bound passes 1
+/// before that.
+pub fn steps_of(q: &DMatrix<f64>, eps: f64, bounded: bool, drift: f64) -> Option<usize> {
+    let n = q.nrows();
+    let mut m: DMatrix<f64> = DMatrix::identity(n, n);
+    // Σ_{s<t} √c_s, the residual's accumulated reach.
+    let mut reach = 0.0;
     for t in 0..=MAX_LAW_STEPS {
-        let c = m.singular_values().max().powi(2);
-        if c <= eps * (1.0 - 1e-6) {
+        let root = m.singular_values().max();
+        let bound = root + drift * reach;
+        if bound * bound <= eps * (1.0 - 1e-6) {
             return Some(t);
         }
-        if bounded && !(c <= 1.0) {
+        if bounded && !(bound <= 1.0) {
             return None;
         }
+        reach += root;
         // Lᵀ Φ^{t+1} L⁻ᵀ = (Lᵀ Φ L⁻ᵀ)(Lᵀ Φᵗ L⁻ᵀ).
-        m = &q * m;
+        m = q * m;
         if !m.iter().all(|v| v.is_finite()) {
             return None;
         }
     }
     None
+}
+
+/// An upper bound of `‖A x̄ + B ū + c − x̄‖_{P_j}`, the residual of the
+/// reference `(x̄, ū)` in island `j`'s norm: the f64 residual plus its
+/// rounding (`γ_{n+m+2}` of the magnitudes), coordinate by coordinate
+/// (`‖v‖_P ≤ Σ_l |v_l| √P_ll`). `None` for a `P` with a negative diagonal.
+pub fn residual_norm(l: &Lowered, j: usize, point: &[f64], input: &[f64]) -> Option<f64> {
+    let (nx, nu) = (l.dims.nx, l.dims.nu);
+    let p = &l.sets[j].p;
+    let g = crate::rigor::gamma((nx + nu + 2) as u64);
+    let up = crate::sampling::up;
+    let mut total = 0.0;
+    for i in 0..nx {
+        let (mut value, mut magnitude) = (l.c_d[i] - point[i], l.c_d[i].abs() + point[i].abs());
+        for c in 0..nx {
+            value += l.a_d[i * nx + c] * point[c];
+            magnitude += (l.a_d[i * nx + c] * point[c]).abs();
+        }
+        for c in 0..nu {
+            value += l.b_d[i * nu + c] * input[c];
+            magnitude += (l.b_d[i * nu + c] * input[c]).abs();
+        }
+        let pii = p[i * nx + i];
+        if !(pii >= 0.0) {
+            return None;
+        }
+        let bound = up(value.abs() + up(2.0 * g * magnitude));
+        total = up(total + up(bound * up(pii.sqrt())));
+    }
+    Some(total)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `δ_{t+1} = q δ_t + r` from `δ_0`, for `t` steps.
+    fn rollout(q: &DMatrix<f64>, r: &DVector<f64>, d0: &DVector<f64>, t: usize) -> DVector<f64> {
+        (0..t).fold(d0.clone(), |d, _| q * d + r)
+    }
+
+    /// A residual of 3·10⁻⁵ against a target radius of 10⁻⁴: the count
+    /// without the residual term (14 steps) leaves the state at 1.2·10⁻⁴,
+    /// outside; the count with it (15) is inside from every start of the
+    /// unit ball, the worst (δ_0 along r) included.
+    #[test]
+    fn a_law_step_count_carries_the_equilibrium_residual() {
+        let q = DMatrix::from_element(1, 1, 0.5);
+        let r = DVector::from_element(1, 3e-5);
+        let eps: f64 = 1e-8;
+        let old = steps_of(&q, eps, false, 0.0).unwrap();
+        let new = steps_of(&q, eps, false, 3e-5).unwrap();
+        assert_eq!((old, new), (14, 15));
+        let worst = DVector::from_element(1, 1.0);
+        assert!(
+            rollout(&q, &r, &worst, old).norm() > eps.sqrt(),
+            "the old count was right"
+        );
+        for s in [-1.0, -0.5, 0.0, 0.5, 1.0] {
+            let d = rollout(&q, &r, &DVector::from_element(1, s), new);
+            assert!(
+                d.norm() <= eps.sqrt(),
+                "δ_0 = {s}: |δ_{new}| = {}",
+                d.norm()
+            );
+        }
+    }
+
+    /// A rotating, contracting 2-D law with a residual in every direction:
+    /// every start on the unit circle is within `√ε` after the count.
+    #[test]
+    fn the_count_holds_for_a_rotating_law_from_every_start() {
+        let (c, s) = (0.8 * 0.6f64.cos(), 0.8 * 0.6f64.sin());
+        let q = DMatrix::from_row_slice(2, 2, &[c, -s, s, c]);
+        let eps = 1e-6;
+        for angle in 0..16 {
+            let a = angle as f64 * std::f64::consts::PI / 8.0;
+            let r = DVector::from_row_slice(&[2e-5 * a.cos(), 2e-5 * a.sin()]);
+            let t = steps_of(&q, eps, true, r.norm()).unwrap();
+            for start in 0..32 {
+                let b = start as f64 * std::f64::consts::PI / 16.0;
+                let d0 = DVector::from_row_slice(&[b.cos(), b.sin()]);
+                assert!(rollout(&q, &r, &d0, t).norm() <= eps.sqrt());
+            }
+        }
+    }
 }

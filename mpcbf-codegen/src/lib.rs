@@ -43,6 +43,7 @@ pub mod files;
 pub mod graph;
 pub mod interp;
 pub mod launch;
+pub(crate) mod linear_tube;
 pub mod lower;
 pub mod nonlinear_tube;
 pub mod quadratic;

@@ -66,9 +66,10 @@ pub(crate) fn mul_up(m: &DMatrix<f64>, v: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// `|K| v` per row of `rows` (`rows · K`, entrywise magnitude), rounded up.
+/// `|K| v` per row of `rows` (`rows · K`, entrywise magnitude), rounded up,
+/// with the rounding of the product `rows · K` itself.
 fn correction(rows: &DMatrix<f64>, gain: &DMatrix<f64>, e: &[f64]) -> Vec<f64> {
-    mul_up(&(rows * gain).abs(), e)
+    mul_up(&crate::linear_tube::product_bound(rows, gain), e)
 }
 
 /// The error boxes of polynomial dynamics, for `crate::tube` to turn into

@@ -59,6 +59,10 @@ pub struct Tube {
     /// `Φ^{N−1} diag(m)`: the generators of the disturbance's effect on
     /// the last stage of a shifted plan (only the columns of nonzero `m`).
     pub terminal: DMatrix<f64>,
+    /// Half-widths of a box that, added to the set `terminal` spans,
+    /// covers the exact `Φ^{N−1} W` (the rounding of the f64 generators;
+    /// zero for the nonlinear tube, whose generators are a rounded-up box).
+    pub terminal_slack: Vec<f64>,
     /// `diag(ē_N)`: the generators of the last stage's error box
     /// (only the nonzero columns).
     pub last_box: DMatrix<f64>,
@@ -126,6 +130,8 @@ impl Tube {
                     safe: curvature(problem, &t.state)?,
                     disturbance: diagonal(&half_width),
                     terminal: diagonal(&t.terminal),
+                    // The generators are a box of rounded-up half-widths.
+                    terminal_slack: vec![0.0; n],
                     last_box: diagonal(&t.state[t.state.len() - 1]),
                     half_width,
                     gain: t.gain,
@@ -156,49 +162,15 @@ impl Tube {
                 .ok_or(TubeError::NoGain)?
         };
         let phi = a + b * &gain;
-        let m = DVector::from_column_slice(&half_width);
-        let mut state = vec![vec![0.0; n]];
-        let mut inputs = vec![vec![0.0; nu]];
-        let mut rows = vec![vec![0.0; problem.input_rows.len()]];
-        // Φ^k, from k = 0.
-        let mut power = DMatrix::identity(n, n);
-        for k in 0..horizon {
-            let step = power.abs() * &m;
-            let next: Vec<f64> = state[k]
-                .iter()
-                .zip(step.iter())
-                .map(|(e, d)| e + d)
-                .collect();
-            state.push(next);
-            // Inputs are tightened at stages 0 … N − 1 only, and Φ^{N−1}
-            // is the last power needed.
-            if k + 1 < horizon {
-                let kp = &gain * &power;
-                let t = kp.abs() * &m;
-                let ti: Vec<f64> = inputs[k].iter().zip(t.iter()).map(|(a, b)| a + b).collect();
-                inputs.push(ti);
-                let tr: Vec<f64> = problem
-                    .input_rows
-                    .iter()
-                    .zip(&rows[k])
-                    .map(|(r, prev)| {
-                        let c = DMatrix::from_row_slice(1, nu, &r.coeffs) * &kp;
-                        prev + c
-                            .iter()
-                            .zip(&half_width)
-                            .map(|(c, m)| c.abs() * m)
-                            .sum::<f64>()
-                    })
-                    .collect();
-                rows.push(tr);
-                power = &phi * &power;
-            }
-        }
-        // `power` is now Φ^{N−1}.
-        let safe = curvature(problem, &state)?;
+        let rows = DMatrix::from_fn(problem.input_rows.len(), nu, |r, j| {
+            problem.input_rows[r].coeffs[j]
+        });
+        let t = crate::linear_tube::tables(a, b, &gain, &half_width, &rows, horizon);
+        let safe = curvature(problem, &t.state)?;
         let disturbance = diagonal(&half_width);
-        let terminal = &power * &disturbance;
-        let last_box = diagonal(&state[horizon]);
+        let terminal = &t.power * &disturbance;
+        let last_box = diagonal(&t.state[horizon]);
+        let (state, inputs, rows, terminal_slack) = (t.state, t.inputs, t.rows, t.terminal_slack);
         Ok(Tube {
             half_width,
             gain,
@@ -208,6 +180,7 @@ impl Tube {
             inputs,
             rows,
             terminal,
+            terminal_slack,
             last_box,
             disturbance,
             sampling: None,
@@ -254,6 +227,13 @@ impl Tube {
         Ok(self)
     }
 
+    /// `diag(ρ)` of [`Tube::terminal_slack`] (only the nonzero columns):
+    /// verification adds this box's worst case to every use of
+    /// `terminal`, so conditions 2 and 4 hold for the exact `Φ^{N−1} W`.
+    pub fn terminal_box(&self) -> DMatrix<f64> {
+        diagonal(&self.terminal_slack)
+    }
+
     /// The horizon the tables were made for.
     pub fn horizon(&self) -> usize {
         self.state.len() - 1
@@ -274,7 +254,9 @@ fn sampling_reason(why: &NoGap) -> &'static str {
 }
 
 /// `κ_k = ½ ē_kᵀ |H| ē_k` per stage and safe-set row, `H` the row's
-/// (constant) Hessian: the curvature term of the tightened check.
+/// (constant) Hessian: the curvature term of the tightened check, rounded
+/// outward (a sum of `n²` nonnegative triple products, `2n + 1` roundings
+/// deep).
 pub(crate) fn curvature(problem: &Problem, state: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, TubeError> {
     let n = problem.n();
     let hessians = problem
@@ -292,7 +274,9 @@ pub(crate) fn curvature(problem: &Problem, state: &[Vec<f64>]) -> Result<Vec<Vec
             let e = DVector::from_column_slice(e);
             hessians
                 .iter()
-                .map(|h| 0.5 * (e.transpose() * h * &e)[(0, 0)])
+                .map(|h| {
+                    crate::linear_tube::outward(0.5 * (e.transpose() * h * &e)[(0, 0)], 2 * n + 1)
+                })
                 .collect()
         })
         .collect())

@@ -175,3 +175,105 @@ fn steps_within_is_the_smallest_sufficient_count() {
     };
     assert_eq!(c.steps_within(0.5), None, "no contraction");
 }
+
+/// `q` as an exact rational.
+fn exact(q: f64) -> num_rational::BigRational {
+    num_rational::BigRational::from_float(q).unwrap()
+}
+
+/// The residual `r = A x̄ + B ū + c − x̄` and `rᵀPr`, in exact arithmetic
+/// on the stored numbers.
+fn exact_residual_norm2(p: &Problem, set: &CertifiedSet) -> num_rational::BigRational {
+    use num_traits::Zero;
+    let d = &p.discrete;
+    let (n, m) = (d.a.nrows(), d.b.ncols());
+    let r: Vec<_> = (0..n)
+        .map(|i| {
+            let mut v = exact(d.c[i]) - exact(set.center[i]);
+            for j in 0..n {
+                v += exact(d.a[(i, j)]) * exact(set.center[j]);
+            }
+            for j in 0..m {
+                v += exact(d.b[(i, j)]) * exact(set.input[j]);
+            }
+            v
+        })
+        .collect();
+    let mut q = num_rational::BigRational::zero();
+    for i in 0..n {
+        for j in 0..n {
+            q += &r[i] * exact(set.x_inv[(i, j)]) * &r[j];
+        }
+    }
+    q
+}
+
+/// The residual of a fixed point is rounding, and its f64 value proves
+/// nothing about the exact one (on these 94 committed sets it happens to
+/// lie above it; nothing made it so). The proven bound of `‖r‖_P` is never
+/// below the exact value of the stored numbers, and `τ = ρ_bound²` proves
+/// `τP − A_clᵀPA_cl ⪰ 0` in exact arithmetic (diagonal and determinant, on
+/// the two-state specs).
+#[test]
+fn the_claims_bounds_hold_in_exact_arithmetic_where_the_f64_values_do_not() {
+    use mpcbf_codegen::contraction::linear_loop;
+    let (mut below, mut sets, mut rho_checked) = (0, 0, 0);
+    for spec in [
+        "double_integrator",
+        "double_integrator_auto",
+        "linear2d",
+        "maze",
+    ] {
+        let (p, cert) = load(spec);
+        for set in &cert.sets {
+            let l = linear_loop(&p, set).unwrap();
+            let truth = exact_residual_norm2(&p, set);
+            sets += 1;
+            if exact(l.r_p * l.r_p) < truth {
+                below += 1;
+            }
+            assert!(
+                exact(l.r_p_bound * l.r_p_bound) >= truth,
+                "{spec} {}: ‖r‖_P bound {} below the exact value",
+                set.fixed_point,
+                l.r_p_bound
+            );
+            // τ = ρ_bound² proves τP − A_clᵀPA_cl ⪰ 0 exactly.
+            let tau = exact(l.rho_bound) * exact(l.rho_bound);
+            let d = &p.discrete;
+            // The exact PSD test below is written for two states.
+            if d.a.nrows() != 2 {
+                continue;
+            }
+            rho_checked += 1;
+            let a_cl = |i: usize, j: usize| {
+                (0..d.b.ncols()).fold(exact(d.a[(i, j)]), |acc, q| {
+                    acc + exact(d.b[(i, q)]) * exact(set.k[(q, j)])
+                })
+            };
+            let pm = |i: usize, j: usize| exact(set.x_inv[(i, j)]);
+            let m = |i: usize, j: usize| {
+                let mut s = &tau * pm(i, j);
+                for a in 0..2 {
+                    for b in 0..2 {
+                        s -= a_cl(a, i) * pm(a, b) * a_cl(b, j);
+                    }
+                }
+                s
+            };
+            let zero = exact(0.0);
+            let det = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0);
+            assert!(
+                m(0, 0) >= zero && m(1, 1) >= zero && det >= zero,
+                "{spec} {}: ρ bound {} is not proven exactly",
+                set.fixed_point,
+                l.rho_bound
+            );
+        }
+    }
+    assert!(
+        rho_checked >= 3,
+        "only {rho_checked} sets had their ρ bound checked"
+    );
+    eprintln!("f64 ‖r‖_P below the exact value on {below} of {sets} sets");
+}

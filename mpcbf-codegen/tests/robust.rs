@@ -35,7 +35,8 @@ fn refusals(p: &mpcbf_dsl::Problem, c: Certificate) -> Vec<Condition> {
 /// linear2d is Schur stable, so the tube gain is zero and `Φ = A_d`:
 /// `ē_1 = m`, `ē_2 = m + |A_d| m`, …, and for the unit disc (`H = −2I`)
 /// `κ_k = ½ ē_kᵀ|H|ē_k = ‖ē_k‖²`. Inputs are not tightened (`K_t = 0`).
-/// Tolerance 1e-15 relative: sums of a few products.
+/// The tables are rounded outward (`linear_tube.rs`): at or above these
+/// plain sums, by at most 1e-13 relative.
 #[test]
 fn the_tube_of_a_stable_system_is_its_open_loop_reach() {
     let (p, _) = load("linear2d_robust");
@@ -48,14 +49,16 @@ fn the_tube_of_a_stable_system_is_its_open_loop_reach() {
     let mut power = DMatrix::identity(2, 2);
     for k in 0..=p.mpc.horizon {
         for l in 0..2 {
+            // Rounded outward: never below the plain sum, and above it by
+            // no more than the rounding bounds (tolerance 1e-13 relative).
             assert!(
-                (t.state[k][l] - e[l]).abs() <= 1e-15 * e[l].max(1e-300),
+                t.state[k][l] >= e[l] && t.state[k][l] - e[l] <= 1e-13 * e[l].max(1e-300),
                 "ē_{k}"
             );
         }
         let disc = e.norm_squared();
         assert!(
-            (t.safe[k][0] - disc).abs() <= 1e-15 * disc.max(1e-300),
+            t.safe[k][0] >= disc && t.safe[k][0] - disc <= 1e-13 * disc.max(1e-300),
             "κ_{k}"
         );
         e += &power * &m;

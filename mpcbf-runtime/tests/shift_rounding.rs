@@ -187,5 +187,8 @@ fn a_shift_that_rides_its_bounds_still_verifies_after_a_vertex_disturbance() {
     }
     // Most plans from 3 ≤ x0 ≤ 4.4 must brake at full input: if few did,
     // this test would not exercise the bound it is about.
-    assert!(saturated >= 7_500, "only {saturated} of 10,000 plans saturate");
+    assert!(
+        saturated >= 7_500,
+        "only {saturated} of 10,000 plans saturate"
+    );
 }

@@ -31,8 +31,8 @@ pub fn claim(problem: &Problem, set: &CertifiedSet) -> Option<Contraction> {
     match &problem.polynomial {
         None => {
             let l = linear_loop(problem, set)?;
-            let c = linear_claim(l.rho, l.r_p)?;
-            (linear_margin(&c, l.rho, l.r_p) > MIN_MARGIN).then_some(c)
+            let c = linear_claim(l.rho_bound, l.r_p_bound)?;
+            (linear_margin(&c, l.rho_bound, l.r_p_bound) > MIN_MARGIN).then_some(c)
         }
         Some(poly) => {
             let next = next_of(&poly.discrete, set);

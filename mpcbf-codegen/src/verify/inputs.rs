@@ -30,9 +30,11 @@ pub(super) fn terminal_inputs(
     failures: &mut Vec<Failure>,
 ) -> (Vec<f64>, Vec<f64>) {
     let last = t.horizon() - 1;
+    let slack = t.terminal_box();
+    let spread = |c: &DVector<f64>| tube::support(c, &t.terminal) + tube::support(c, &slack);
     let widen = Widen {
-        input: &|i, row| (t.inputs[last][i], tube::support(row, &t.terminal)),
-        row: &|r, ak| (t.rows[last][r], tube::support(ak, &t.terminal)),
+        input: &|i, row| (t.inputs[last][i], spread(row)),
+        row: &|r, ak| (t.rows[last][r], spread(ak)),
     };
     margins(
         problem,

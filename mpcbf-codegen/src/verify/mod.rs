@@ -374,6 +374,8 @@ pub fn verify_set(
         residual: r,
         rho,
         r_p,
+        rho_bound,
+        r_p_bound,
     }) = contraction::linear_loop(problem, set)
     else {
         return Err(vec![fail(Condition::SingularFactor, None)]);
@@ -392,11 +394,14 @@ pub fn verify_set(
         if !(backup > MIN_MARGIN) {
             failures.push(fail(Condition::NotRobustlyInvariant, Some(backup)));
         }
-        let terminal = 1.0 - rho - tube::max_norm(p, &r, &(&a_cl * &t.terminal));
+        let zero = DVector::zeros(n);
+        let terminal = 1.0
+            - rho
+            - tube::max_norm(p, &r, &(&a_cl * &t.terminal))
+            - tube::max_norm(p, &zero, &(&a_cl * t.terminal_box()));
         if !(terminal > MIN_MARGIN) {
             failures.push(fail(Condition::TerminalNotRobust, Some(terminal)));
         }
-        let zero = DVector::zeros(n);
         let inflation = tube::max_norm(p, &zero, &t.last_box);
         let (terminal_inputs, terminal_rows) = terminal_inputs(problem, t, set, &x, &mut failures);
         Robust {
@@ -409,10 +414,13 @@ pub fn verify_set(
     });
 
     let safe_set = containment(problem, tube, robust.as_ref(), set, &x, &mut failures);
-    let rate = contraction::verify(problem, set, Some((rho, r_p))).unwrap_or_else(|m| {
-        failures.push(fail(Condition::NotContracting, Some(m)));
-        None
-    });
+    // The rate is claimed on the proven bounds: `μ` must cover the exact
+    // residual, which rounding can hide from its f64 value.
+    let rate =
+        contraction::verify(problem, set, Some((rho_bound, r_p_bound))).unwrap_or_else(|m| {
+            failures.push(fail(Condition::NotContracting, Some(m)));
+            None
+        });
     finish(
         n,
         p,

@@ -15,14 +15,17 @@ use crate::dense::dot;
 use crate::model::Model;
 use crate::stages::NO_SET;
 
-/// What a plan the solver made keeps to spare in every check: `τ = 10⁻⁹`,
-/// the certificates' own least margin (`MIN_MARGIN`). Inputs keep
-/// `τ (1 + |bound|)` from each (tightened) bound and rows `τ (1 + |w|)`
-/// from their right side, values in the spec's units; safe-set values and
-/// `h_j`, which is dimensionless, keep `τ`. A shift loses about
-/// `N · 2⁻⁵²` of the magnitudes involved, far below `τ` for values below
-/// 10⁴, which is the assumption docs/robust.md states.
-pub const PLAN_MARGIN: f64 = 1e-9;
+/// What a plan the solver made keeps to spare in every check: `τ = 10⁻¹²`.
+/// Inputs keep `τ (1 + |bound|)` from each (tightened) bound and rows
+/// `τ (1 + |w|)` from their right side; safe-set values and `h_j`, which is
+/// dimensionless, keep `τ`. A shift loses a few ulps of the magnitudes
+/// involved per stage; `τ` is about 4,500 ulps of a value of order one,
+/// which is the assumption docs/robust.md states. It is far below the
+/// subproblem's own margins (`safe_margin`, `terminal_margin`), but the
+/// interior point meets those only to its tolerance: at 10⁻⁹ the double
+/// integrator's filter refused plans whose `g` or `h` lay between 0 and
+/// 10⁻⁹ and took other paths (tests/tests/routing.rs).
+pub const PLAN_MARGIN: f64 = 1e-12;
 
 /// The margin of plans built from a verified plan or a certified law.
 pub(super) const INHERITED: f64 = 0.0;
