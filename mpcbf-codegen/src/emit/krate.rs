@@ -267,10 +267,35 @@ pub fn foreign(dir: &Path, files: &[(String, String)]) -> Vec<std::path::PathBuf
         .collect()
 }
 
-/// Writes the crate into `dir`, each file only if its bytes changed.
+/// Writes the crate into `dir`, each file only if its bytes changed. The
+/// vendored runtime's sources (`mpcbf-runtime/src`) belong to the crate as
+/// a whole: a `.rs` file there that this runtime no longer has (a module
+/// that became a folder, say) is removed, or it would break the build.
 pub fn write(dir: &Path, files: &[(String, String)]) -> std::io::Result<()> {
     for (rel, text) in files {
         crate::files::write_if_changed(&dir.join(rel), text)?;
+    }
+    let vendored = "mpcbf-runtime/src/";
+    if files.iter().any(|(rel, _)| rel.starts_with(vendored)) {
+        let keep: std::collections::BTreeSet<std::path::PathBuf> =
+            files.iter().map(|(rel, _)| dir.join(rel)).collect();
+        remove_stale(&dir.join(vendored), &keep)?;
+    }
+    Ok(())
+}
+
+/// Removes the `.rs` files under `root` that are not in `keep`.
+fn remove_stale(
+    root: &Path,
+    keep: &std::collections::BTreeSet<std::path::PathBuf>,
+) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(root)? {
+        let path = entry?.path();
+        if path.is_dir() {
+            remove_stale(&path, keep)?;
+        } else if path.extension().is_some_and(|e| e == "rs") && !keep.contains(&path) {
+            std::fs::remove_file(&path)?;
+        }
     }
     Ok(())
 }
