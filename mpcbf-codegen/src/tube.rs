@@ -42,6 +42,9 @@ pub const MAX_ENUMERATED: usize = 12;
 pub struct Tube {
     /// `m`: the half-widths of the disturbance's symmetric box.
     pub half_width: Vec<f64>,
+    /// The part of `m` the `disturbance` section declares (zeros without
+    /// one); the rest is the sampling gap.
+    pub declared: Vec<f64>,
     /// `K_t`, m×n: zero when `A` is Schur stable, else the LQR gain of
     /// the spec's state and input weights.
     pub gain: DMatrix<f64>,
@@ -72,6 +75,38 @@ pub struct Tube {
     /// gap is part of `m` and whose segment bound and motion widen the
     /// safe-set checks ([`Tube::between_samples`]).
     pub sampling: Option<SamplingGap>,
+}
+
+/// The parts of the disturbance box `W` (half-widths per state) and what
+/// else widens the tube, so that a message can name the lever that moves
+/// each: the box the spec declares (a smaller box), and with
+/// `plant = continuous` the sampling gap's model share of `W` and the
+/// segment bound that widens every stage's box (a smaller dt). `total` is
+/// `W` itself (declared + gap, rounded up).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shares {
+    /// What the `disturbance` section declares (zeros without one).
+    pub declared: Vec<f64>,
+    /// The sampling gap's model share of `W`.
+    pub gap: Vec<f64>,
+    /// How far the path between samples may leave the segment, added to
+    /// every stage's box.
+    pub segment: Vec<f64>,
+    /// `W`.
+    pub total: Vec<f64>,
+}
+
+impl Shares {
+    /// The sampling gap's part of `W`, as a fraction of the sum of its
+    /// half-widths (0 without a gap).
+    pub fn gap_fraction(&self) -> f64 {
+        let total: f64 = self.total.iter().sum();
+        if total > 0.0 {
+            (self.gap.iter().sum::<f64>() / total).min(1.0)
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Why a tube could not be built.
@@ -114,6 +149,7 @@ impl Tube {
         } else {
             None
         };
+        let declared_box = declared.clone();
         let half_width = match &sampling {
             Some(g) => declared
                 .iter()
@@ -122,11 +158,12 @@ impl Tube {
                 .collect(),
             None => declared,
         };
-        let tube = match &problem.polynomial {
+        let mut tube = match &problem.polynomial {
             Some(poly) => {
                 let t = crate::nonlinear_tube::tables(problem, &poly.discrete, &half_width)
                     .ok_or(TubeError::Unbounded)?;
                 Tube {
+                    declared: Vec::new(),
                     safe: curvature(problem, &t.state)?,
                     disturbance: diagonal(&half_width),
                     terminal: diagonal(&t.terminal),
@@ -144,6 +181,7 @@ impl Tube {
             }
             None => Tube::linear(problem, half_width)?,
         };
+        tube.declared = declared_box;
         Ok(Some(match sampling {
             Some(g) => tube.between_samples(problem, g)?,
             None => tube,
@@ -172,6 +210,7 @@ impl Tube {
         let last_box = diagonal(&t.state[horizon]);
         let (state, inputs, rows, terminal_slack) = (t.state, t.inputs, t.rows, t.terminal_slack);
         Ok(Tube {
+            declared: Vec::new(),
             half_width,
             gain,
             phi,
@@ -232,6 +271,23 @@ impl Tube {
     /// `terminal`, so conditions 2 and 4 hold for the exact `Φ^{N−1} W`.
     pub fn terminal_box(&self) -> DMatrix<f64> {
         diagonal(&self.terminal_slack)
+    }
+
+    /// Where `W` and the boxes come from ([`Shares`]).
+    pub fn shares(&self) -> Shares {
+        let n = self.half_width.len();
+        Shares {
+            declared: self.declared.clone(),
+            gap: self
+                .sampling
+                .as_ref()
+                .map_or_else(|| vec![0.0; n], |g| g.model_gap()),
+            segment: self
+                .sampling
+                .as_ref()
+                .map_or_else(|| vec![0.0; n], |g| g.segment()),
+            total: self.half_width.clone(),
+        }
     }
 
     /// The horizon the tables were made for.

@@ -306,3 +306,43 @@ fn a_linear_hold_certified_for_the_continuous_plant() {
         .collect();
     assert_eq!(found, vec![Condition::SamplingMismatch]);
 }
+
+/// E1005 names the parts of W and puts the lever of the largest first: the
+/// sampling gap (a smaller dt, with the sample time labelled) where
+/// `plant = continuous` makes up W, the declared box where the spec
+/// declares all of it (and then says nothing of dt).
+#[test]
+fn e1005_names_the_share_of_w_and_the_lever_that_moves_it() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/unsynthesizable");
+    let error = |name: &str| {
+        let text = std::fs::read_to_string(root.join(name)).unwrap();
+        let p = mpcbf_dsl::compile(&text, name).unwrap();
+        let d = mpcbf_codegen::synth::precheck(&p).expect_err("E1005");
+        d.errors.into_iter().next().unwrap()
+    };
+    let gap = error("sampling_gap_too_wide.mpcbf");
+    assert_eq!(gap.code, mpcbf_dsl::Code::TubeTooWide);
+    assert!(
+        gap.message.contains("is the sampling gap alone"),
+        "{}",
+        gap.message
+    );
+    let hint = gap.hint.unwrap();
+    assert!(
+        hint.starts_with("a smaller dt shrinks the sampling gap (100 % of W)"),
+        "{hint}"
+    );
+    assert!(
+        gap.labels.iter().any(|l| l.message.contains("sample time")),
+        "the dt is not labelled"
+    );
+    let declared = error("tube_too_wide.mpcbf");
+    assert!(
+        declared.message.contains("as declared"),
+        "{}",
+        declared.message
+    );
+    let hint = declared.hint.unwrap();
+    assert!(hint.starts_with("a smaller `disturbance` box"), "{hint}");
+    assert!(!hint.contains("dt"), "{hint}");
+}

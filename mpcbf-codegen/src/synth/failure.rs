@@ -7,7 +7,7 @@ use std::fmt;
 use mpcbf_dsl::display::num;
 use mpcbf_dsl::{Code, Diagnostic, Diagnostics, Problem, Span};
 
-use crate::tube::Crowding;
+use crate::tube::{Crowding, Shares};
 use crate::verify::{self, Failure};
 
 /// The cause of one failure.
@@ -62,6 +62,8 @@ pub enum Cause {
         last_box: Vec<f64>,
         /// What it leaves no room for.
         crowded: Vec<Crowding>,
+        /// Where `W` comes from, to name the lever for each part.
+        shares: Shares,
     },
     /// The solver did not reach an answer that can be trusted.
     Solver {
@@ -119,10 +121,7 @@ impl Cause {
                 "even a much smaller box fails here: the point may be too close to the safe set's edge or the input bounds; \
                  move it inward, or shorten the horizon".into()
             }
-            Cause::TubeTooWide { .. } => {
-                "the error box grows with the disturbance and the horizon: shrink the disturbance, shorten the horizon, \
-                 or move the point away from the edges it crowds".into()
-            }
+            Cause::TubeTooWide { shares, .. } => tube_levers(shares),
             Cause::Solver { .. } => {
                 "the problem may be ill-conditioned: a dt far too small or too large for the dynamics, \
                  or weights and bounds of very different scales".into()
@@ -189,14 +188,19 @@ impl fmt::Display for Cause {
                     None => write!(f, "; nor for the box scaled by 1/64"),
                 }
             }
-            Cause::TubeTooWide { last_box, crowded } => {
+            Cause::TubeTooWide {
+                last_box,
+                crowded,
+                shares,
+            } => {
                 write!(
                     f,
                     "the tube's last error box ē_N = {} does not fit around it: ",
                     vector(last_box)
                 )?;
                 let parts: Vec<String> = crowded.iter().map(crowding).collect();
-                f.write_str(&parts.join("; "))
+                f.write_str(&parts.join("; "))?;
+                write_shares(f, shares)
             }
             Cause::Solver { status } => {
                 write!(
@@ -318,6 +322,7 @@ pub fn precheck(problem: &Problem) -> Result<(), Diagnostics> {
                     cause: Cause::TubeTooWide {
                         last_box: tube.state[tube.horizon()].clone(),
                         crowded,
+                        shares: tube.shares(),
                     },
                 };
                 diagnostic(problem, &f)
@@ -348,10 +353,16 @@ fn diagnostic(problem: &Problem, f: &SynthFailure) -> Diagnostic {
     let mut d = Diagnostic::new(f.cause.code(), message, span, label).hint(f.cause.hint());
     let extra: Vec<(Option<Span>, &str)> = match &f.cause {
         Cause::DisturbanceTooLarge { .. } => vec![(map.disturbance, "the disturbance")],
-        Cause::TubeTooWide { .. } => vec![
-            (map.disturbance, "the disturbance"),
-            (map.horizon, "the horizon the tube spans"),
-        ],
+        Cause::TubeTooWide { shares, .. } => {
+            let mut labels = vec![
+                (map.disturbance, "the disturbance"),
+                (map.horizon, "the horizon the tube spans"),
+            ];
+            if shares.gap_fraction() > 0.0 {
+                labels.push((map.dt, "the sample time the gap grows with"));
+            }
+            labels
+        }
         Cause::InputOnBound { .. } => vec![(map.input_constraints, "the input bounds")],
         _ => Vec::new(),
     };
@@ -361,6 +372,66 @@ fn diagnostic(problem: &Problem, f: &SynthFailure) -> Diagnostic {
         }
     }
     d
+}
+
+/// `; W = …`: the declared box and, with a sampling gap, its share, and
+/// the widening between samples.
+fn write_shares(f: &mut fmt::Formatter<'_>, s: &Shares) -> fmt::Result {
+    let gap = s.gap_fraction();
+    if gap == 0.0 {
+        return write!(f, "; W = {} as declared", vector(&s.total));
+    }
+    if s.declared.iter().all(|v| *v == 0.0) {
+        write!(
+            f,
+            "; W = {} is the sampling gap alone (no disturbance is declared)",
+            vector(&s.total)
+        )?;
+    } else {
+        write!(
+            f,
+            "; W = {} is the declared {} plus the sampling gap {} ({:.0} % of W)",
+            vector(&s.total),
+            vector(&s.declared),
+            vector(&s.gap),
+            100.0 * gap
+        )?;
+    }
+    if s.segment.iter().any(|v| *v > 0.0) {
+        write!(
+            f,
+            ", and the path between samples widens every stage's box by {}",
+            vector(&s.segment)
+        )?;
+    }
+    Ok(())
+}
+
+/// The hint of E1005: the lever for each part of the tube, the largest
+/// part's first.
+fn tube_levers(s: &Shares) -> String {
+    let gap = s.gap_fraction();
+    let mut levers = Vec::new();
+    let dt = (gap > 0.0 || s.segment.iter().any(|v| *v > 0.0)).then(|| {
+        format!(
+            "a smaller dt shrinks the sampling gap ({:.0} % of W) and the widening between samples",
+            100.0 * gap
+        )
+    });
+    let declared = (s.declared.iter().any(|v| *v > 0.0)).then(|| {
+        format!(
+            "a smaller `disturbance` box shrinks the declared part ({:.0} % of W)",
+            100.0 * (1.0 - gap)
+        )
+    });
+    if gap >= 0.5 {
+        levers.extend(dt.into_iter().chain(declared));
+    } else {
+        levers.extend(declared.into_iter().chain(dt));
+    }
+    levers.push("a shorter horizon shrinks ē_N, which adds up N stages of error".into());
+    levers.push("moving the point away from the edges it crowds leaves it more room".into());
+    levers.join("; ")
 }
 
 fn crowding(c: &Crowding) -> String {

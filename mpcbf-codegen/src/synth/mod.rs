@@ -246,6 +246,7 @@ fn robust_one(
         return Err(Cause::TubeTooWide {
             last_box: t.state[t.horizon()].clone(),
             crowded,
+            shares: t.shares(),
         });
     }
     if problem.polynomial.is_some() {
