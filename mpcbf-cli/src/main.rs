@@ -430,6 +430,10 @@ fn done(r: Result<(), ExitCode>) -> ExitCode {
 /// Prints a load error; spec errors exit with 1, unreadable files with 2.
 fn fail(e: LoadError) -> ExitCode {
     match e {
+        LoadError::Precheck(problem, d) => {
+            eprint!("{}", report::precheck_context(&problem, &d.file));
+            fail(LoadError::Spec(d))
+        }
         LoadError::Spec(d) => {
             let text = if std::io::stderr().is_terminal() {
                 d.render_color()

@@ -63,6 +63,33 @@ fn synthesis_failures_are_located_diagnostics() {
     assert!(!dir.exists(), "a failed generation wrote {}", dir.display());
 }
 
+/// A `check` that fails after validation (E1005) prints, before the
+/// error, the summary's lines the error depends on: the sampling bound
+/// that makes up W and the tube's error box, which the error names.
+#[test]
+fn a_failing_check_shows_the_lines_its_error_depends_on() {
+    let spec = "tests/unsynthesizable/sampling_gap_too_wide.mpcbf";
+    let out = mpcbf_gen(&["check", spec]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    let (context, error) = err.split_once("E1005").expect("the error");
+    for line in [
+        "the lines of the model this error depends on:",
+        "cart: 2 states (x, v), 1 input (u)",
+        "  sampling      the plant",
+        "    none declared: the sampling gap alone",
+        "    error box   ē_N = (1.27771, 1.15092)",
+        "  mpc           horizon N = 20",
+    ] {
+        assert!(context.contains(line), "missing `{line}` in\n{context}");
+    }
+    // Not the sections it does not depend on, nor the verdict of a pass.
+    assert!(!context.contains("safe set      "), "{context}");
+    assert!(!context.contains("is valid"), "{context}");
+    assert!(error.contains("ē_N = (1.27771, 1.15092)"), "{error}");
+    assert!(out.stdout.is_empty());
+}
+
 #[test]
 fn check_reports_a_missing_file_with_exit_code_2() {
     let out = mpcbf_gen(&["check", "specs/does-not-exist.mpcbf"]);

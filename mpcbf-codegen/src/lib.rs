@@ -93,7 +93,9 @@ pub fn load(path: &Path) -> Result<Problem, LoadError> {
 /// file in diagnostics.
 pub fn load_bytes(bytes: &[u8], name: &str) -> Result<Problem, LoadError> {
     let problem = mpcbf_dsl::compile_bytes(bytes, name).map_err(LoadError::Spec)?;
-    synth::precheck(&problem).map_err(LoadError::Spec)?;
+    if let Err(d) = synth::precheck(&problem) {
+        return Err(LoadError::Precheck(Box::new(problem), d));
+    }
     Ok(problem)
 }
 
@@ -106,6 +108,22 @@ pub enum LoadError {
     /// The spec has errors.
     #[error("{0}")]
     Spec(Diagnostics),
+    /// The spec is valid, and a check that needs the tube failed
+    /// ([`synth::precheck`]): the validated problem comes with the errors,
+    /// so that a front door can show the numbers they depend on.
+    #[error("{1}")]
+    Precheck(Box<Problem>, Diagnostics),
+}
+
+impl LoadError {
+    /// The diagnostics of a spec that has errors; `None` for a file that
+    /// cannot be read.
+    pub fn diagnostics(&self) -> Option<&Diagnostics> {
+        match self {
+            LoadError::Spec(d) | LoadError::Precheck(_, d) => Some(d),
+            LoadError::Io(..) => None,
+        }
+    }
 }
 
 /// Where a verified certificate came from.

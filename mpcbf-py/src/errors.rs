@@ -68,6 +68,12 @@ pub fn argument(py: Python<'_>, message: impl AsRef<str>) -> PyErr {
 /// failures, `class`): the first error's code, message, line, column and
 /// hint, every error in `errors`, and the CLI's rendering.
 pub fn diagnostics(py: Python<'_>, class: &str, d: &Diagnostics) -> PyErr {
+    with_context(py, class, d, "")
+}
+
+/// [`diagnostics`] whose rendering starts with `context`, as the CLI's
+/// stderr does (the model's lines a precheck error depends on).
+fn with_context(py: Python<'_>, class: &str, d: &Diagnostics, context: &str) -> PyErr {
     let build = || -> PyResult<PyErr> {
         let errors = PyList::empty(py);
         for e in &d.errors {
@@ -83,7 +89,7 @@ pub fn diagnostics(py: Python<'_>, class: &str, d: &Diagnostics) -> PyErr {
         let kwargs = PyDict::new(py);
         kwargs.set_item("errors", errors)?;
         kwargs.set_item("file", &d.file)?;
-        kwargs.set_item("rendered", d.render_plain())?;
+        kwargs.set_item("rendered", format!("{context}{}", d.render_plain()))?;
         Ok(raise(py, class, &kwargs))
     };
     build().unwrap_or_else(|e| e)
@@ -94,6 +100,12 @@ pub fn diagnostics(py: Python<'_>, class: &str, d: &Diagnostics) -> PyErr {
 pub fn load(py: Python<'_>, e: &LoadError) -> PyErr {
     match e {
         LoadError::Spec(d) => diagnostics(py, "SpecError", d),
+        LoadError::Precheck(problem, d) => with_context(
+            py,
+            "SpecError",
+            d,
+            &mpcbf_sim::report::precheck_context(problem, &d.file),
+        ),
         io @ LoadError::Io(..) => error(py, "MpcbfIOError", code::IO, &io.to_string()),
     }
 }

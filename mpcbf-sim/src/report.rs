@@ -118,6 +118,43 @@ fn sampling_summary(s: &mut String, p: &Problem) {
 
 /// The summary `mpcbf-gen check` prints for a valid spec.
 pub fn problem_summary(p: &Problem, path: &str) -> String {
+    summary(p, path)
+}
+
+/// The sections of the summary a failed precheck (E1005, or a tube that
+/// cannot be built) depends on, printed before its diagnostics: the
+/// header, the dynamics, the sampling bound, the disturbance and its tube,
+/// and the horizon. `mpcbf-gen check` prints every section once the spec
+/// passes.
+pub fn precheck_context(p: &Problem, path: &str) -> String {
+    let text = summary(p, path);
+    let keep = ["dynamics", "sampling", "disturbance", "mpc"];
+    let mut out = String::from("the lines of the model this error depends on:\n");
+    let mut kept = false;
+    for (i, line) in text.lines().enumerate() {
+        // A section starts with its label after two spaces; its other lines
+        // are indented further. The header (line 0) is kept.
+        let label = line
+            .strip_prefix("  ")
+            .filter(|rest| !rest.starts_with(' '))
+            .map(|rest| rest.split_whitespace().next().unwrap_or(""));
+        if let Some(label) = label {
+            kept = keep.contains(&label);
+        }
+        // The closing `ok: … is valid` would contradict the error.
+        if i > 0 && !line.starts_with(' ') {
+            kept = false;
+        }
+        if i == 0 || kept {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out.push('\n');
+    out
+}
+
+fn summary(p: &Problem, path: &str) -> String {
     let mut s = String::new();
     let plural = |k: usize, w: &str| format!("{k} {w}{}", if k == 1 { "" } else { "s" });
     let _ = writeln!(

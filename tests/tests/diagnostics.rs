@@ -188,7 +188,9 @@ fn errors_catalogue_is_generated_from_the_snapshots() {
          spec (examples in `tests/bad/`).\n\
          - `E1001`–`E1007`: the spec is valid, but a named fixed point can get no\n  \
          verified set. `E1005` is found by `check` already (it needs the tube, not\n  \
-         the solver); the others by `synth`, generation or a build, which report\n  \
+         the solver), and the CLI prints the summary's lines it depends on (the\n  \
+         dynamics, the sampling bound, the disturbance and its tube, the horizon)\n  \
+         before it; the others by `synth`, generation or a build, which report\n  \
          every failing point in one run (examples in `tests/unsynthesizable/`). An\n  \
          `auto` point with such a cause is dropped with it instead (docs/routing.md).\n\n\
          Exit code 1 means the spec was rejected; 2 means the file could not be read.\n\n",
