@@ -38,6 +38,7 @@ pub mod closed_loop;
 mod compile;
 pub mod contraction;
 pub mod display;
+mod dt_rate;
 pub mod emit;
 pub mod files;
 pub mod graph;

@@ -123,12 +123,12 @@ pub fn problem_summary(p: &Problem, path: &str) -> String {
 
 /// The sections of the summary a failed precheck (E1005, or a tube that
 /// cannot be built) depends on, printed before its diagnostics: the
-/// header, the dynamics, the sampling bound, the disturbance and its tube,
-/// and the horizon. `mpcbf-gen check` prints every section once the spec
+/// header, the dynamics (and a polynomial map), the sampling bound, the
+/// disturbance and its tube, and the horizon. `mpcbf-gen check` prints every section once the spec
 /// passes.
 pub fn precheck_context(p: &Problem, path: &str) -> String {
     let text = summary(p, path);
-    let keep = ["dynamics", "sampling", "disturbance", "mpc"];
+    let keep = ["dynamics", "map", "sampling", "disturbance", "mpc"];
     let mut out = String::from("the lines of the model this error depends on:\n");
     let mut kept = false;
     for (i, line) in text.lines().enumerate() {

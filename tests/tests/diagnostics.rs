@@ -28,9 +28,11 @@ fn every_malformed_spec_gets_its_diagnostic() {
         let bytes = fs::read(path).unwrap();
         let source = String::from_utf8_lossy(&bytes).into_owned();
         let file = relative(path);
-        let errors = match mpcbf_dsl::compile_bytes(&bytes, &file) {
+        // What `check` runs: validation, then the checks that need no
+        // solver (E0301 on polynomial dynamics needs the safe set's box).
+        let errors = match mpcbf_codegen::load_bytes(&bytes, &file) {
             Ok(_) => panic!("{file} was accepted but should fail"),
-            Err(d) => d,
+            Err(e) => e.diagnostics().expect("a spec error, not I/O").clone(),
         };
         let mut got: Vec<String> = errors
             .codes()

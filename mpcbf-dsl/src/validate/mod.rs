@@ -25,6 +25,7 @@ use crate::expr::Scope;
 use crate::model::{FORMAT_VERSION, Problem, SourceMap};
 
 pub use disturbance::MAX_ROBUST_SAFE_SET_DEGREE;
+pub use dynamics::MAX_DT_RATE;
 pub use polynomial::MAX_DYNAMICS_DEGREE;
 pub use sets::MAX_SAFE_SET_DEGREE;
 
