@@ -422,13 +422,11 @@ pub fn residual_norm(l: &Lowered, j: usize, point: &[f64], input: &[f64]) -> Opt
     let mut total = 0.0;
     for i in 0..nx {
         let (mut value, mut magnitude) = (l.c_d[i] - point[i], l.c_d[i].abs() + point[i].abs());
-        for c in 0..nx {
-            value += l.a_d[i * nx + c] * point[c];
-            magnitude += (l.a_d[i * nx + c] * point[c]).abs();
-        }
-        for c in 0..nu {
-            value += l.b_d[i * nu + c] * input[c];
-            magnitude += (l.b_d[i * nu + c] * input[c]).abs();
+        let a = l.a_d[i * nx..(i + 1) * nx].iter().zip(point);
+        let b = l.b_d[i * nu..(i + 1) * nu].iter().zip(input);
+        for (coef, v) in a.chain(b) {
+            value += coef * v;
+            magnitude += (coef * v).abs();
         }
         let pii = p[i * nx + i];
         if !(pii >= 0.0) {

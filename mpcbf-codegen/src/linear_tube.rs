@@ -305,14 +305,14 @@ mod tests {
             let inputs = exact_sums(&exact(&gain), &phi, &m, horizon - 1);
             let row_gain = mul(&exact(&rows), &exact(&gain));
             let row_sums = exact_sums(&row_gain, &phi, &m, horizon - 1);
-            for k in 0..=horizon {
-                for l in 0..n {
-                    assert!(!below(t.state[k][l], &state[k][l]), "ē_{k}[{l}]");
+            for (k, (table, exact)) in t.state.iter().zip(&state).enumerate() {
+                for (l, (v, e)) in table.iter().zip(exact).enumerate() {
+                    assert!(!below(*v, e), "ē_{k}[{l}]");
                 }
             }
             for k in 0..horizon {
-                for i in 0..nu {
-                    assert!(!below(t.inputs[k][i], &inputs[k][i]), "T_{k}[{i}]");
+                for (i, (v, e)) in t.inputs[k].iter().zip(&inputs[k]).enumerate() {
+                    assert!(!below(*v, e), "T_{k}[{i}]");
                 }
                 assert!(!below(t.rows[k][0], &row_sums[k][0]), "row T_{k}");
             }

@@ -62,8 +62,9 @@ pub enum Cause {
         last_box: Vec<f64>,
         /// What it leaves no room for.
         crowded: Vec<Crowding>,
-        /// Where `W` comes from, to name the lever for each part.
-        shares: Shares,
+        /// Where `W` comes from, to name the lever for each part (boxed:
+        /// `Cause` travels in every synthesis `Result`).
+        shares: Box<Shares>,
     },
     /// The solver did not reach an answer that can be trusted.
     Solver {
@@ -327,7 +328,7 @@ pub fn precheck(problem: &Problem) -> Result<(), Diagnostics> {
                     cause: Cause::TubeTooWide {
                         last_box: tube.state[tube.horizon()].clone(),
                         crowded,
-                        shares: tube.shares(),
+                        shares: Box::new(tube.shares()),
                     },
                 };
                 diagnostic(problem, &f)

@@ -246,7 +246,7 @@ fn robust_one(
         return Err(Cause::TubeTooWide {
             last_box: t.state[t.horizon()].clone(),
             crowded,
-            shares: t.shares(),
+            shares: Box::new(t.shares()),
         });
     }
     if problem.polynomial.is_some() {

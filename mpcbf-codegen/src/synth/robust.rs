@@ -114,7 +114,7 @@ pub(super) fn robust_data(
     let no_room = || Cause::TubeTooWide {
         last_box: t.state[t.horizon()].clone(),
         crowded: Vec::new(),
-        shares: t.shares(),
+        shares: Box::new(t.shares()),
     };
     let kappa = &t.safe[t.horizon()];
     let mut shapes = Vec::with_capacity(base.originals.len());
