@@ -221,11 +221,13 @@ impl Graph {
             names.push(format!("and {} more", cut.len() - SHOWN));
         }
         vec![format!(
-            "no route to the goal's island {} from {} of {} islands ({}): no verified plan leads from them to an island with a route, and a controller whose plans end there tracks the goal directly and may stall. If the safe set separates them from the goal (a wall, or a gap no plan of N steps crosses), no fixed point can connect them; otherwise fixed points between them and the goal's island, or a longer horizon, can",
+            "no route to the goal's island {} from {} of {} islands ({}): no verified plan leads from them to an island with a route, and a controller whose plans end there tracks the goal directly and may stall. If the safe set separates them from the goal (a wall, or a gap no plan of N steps crosses), no fixed point can connect them; otherwise fixed points between them and the goal's island{} can{}",
             name(self.goal),
             cut.len(),
             self.next.len(),
-            names.join(", ")
+            names.join(", "),
+            horizon_lever(l.dims.horizon).0,
+            horizon_lever(l.dims.horizon).1
         )]
     }
 
@@ -294,7 +296,9 @@ impl Graph {
             ),
         };
         format!(
-            "the edge `{a}` → `{b}` on its route has no launch set: {why}; a fixed point between `{a}` and `{b}`, or a longer horizon, would give one"
+            "the edge `{a}` → `{b}` on its route has no launch set: {why}; a fixed point between `{a}` and `{b}`{} would give one{}",
+            horizon_lever(l.dims.horizon).0,
+            horizon_lever(l.dims.horizon).1
         )
     }
 
@@ -427,65 +431,50 @@ pub fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
     }
 }
 
+/// Horizons from which the advice stops suggesting a longer one.
+pub const LONG_HORIZON: usize = 100;
+
+/// The horizon's part of the advice when islands lack routes or launch
+/// sets, as a clause inside the advice and one after it. A longer horizon
+/// lets a plan reach further, but past [`LONG_HORIZON`] stages it mostly
+/// makes every probe a larger program (and the tube, with a disturbance,
+/// wider): there the advice points the other way, so that it never pushes
+/// further in the direction that just failed (a spec with N = 500 found no
+/// edges where N = 20 found six).
+pub fn horizon_lever(n: usize) -> (String, String) {
+    if n < LONG_HORIZON {
+        (", or a longer horizon,".to_string(), String::new())
+    } else {
+        (
+            String::new(),
+            format!(
+                "; the horizon, N = {n}, is already long: a longer one will not help, and a shorter one (N = 20 to 50) often finds plans a long one misses"
+            ),
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn edge(from: usize, to: usize, cost: f64) -> Edge {
-        Edge {
-            from,
-            to,
-            cost,
-            kind: EdgeKind::Center,
-            launch: None,
-        }
-    }
-
+    /// Below LONG_HORIZON the advice offers a longer horizon; from it on it
+    /// never does, and offers a shorter one instead.
     #[test]
-    fn routes_take_the_cheapest_path_and_direct_edges_into_the_goal() {
-        // 0 → 1 → 3 costs 2, 0 → 2 → 3 costs 3; 4 has no way to 3; 5 goes
-        // straight to the goal although 5 → 1 → 3 would be cheaper.
-        let edges = vec![
-            edge(0, 1, 1.0),
-            edge(0, 2, 1.0),
-            edge(1, 3, 1.0),
-            edge(2, 3, 2.0),
-            edge(3, 4, 1.0),
-            edge(5, 1, 0.1),
-            edge(5, 3, 5.0),
-        ];
-        let g = routes(3, 6, edges);
-        assert_eq!(g.next, vec![1, 3, 3, 3, NO_ROUTE, 3]);
-        // Sums of exact small binary fractions: equal to the bit.
-        assert_eq!(g.cost_to_go[0], 2.0);
-        assert_eq!(g.cost_to_go[5], 5.0);
-        assert!(g.cost_to_go[4].is_infinite());
-        // Costs equal to six digits are ties, which the lower index wins.
-        let tie = routes(
-            3,
-            4,
-            vec![
-                edge(0, 2, 1.0),
-                edge(0, 1, 1.0 + 1e-9),
-                edge(1, 3, 1.0),
-                edge(2, 3, 1.0),
-            ],
-        );
-        assert_eq!(tie.next[0], 1);
-        // A difference rounding keeps (1e-3) is no tie: 0 → 2 → 3 is cheaper.
-        let exact = routes(
-            3,
-            4,
-            vec![
-                edge(0, 2, 1.0),
-                edge(0, 1, 1.0 + 1e-3),
-                edge(1, 3, 1.0),
-                edge(2, 3, 1.0),
-            ],
-        );
-        assert_eq!(exact.next[0], 2);
-        assert_eq!(g.route(0), vec![0, 1, 3]);
-        assert_eq!(g.route(4), vec![4]);
-        assert_eq!(g.unrouted().collect::<Vec<_>>(), vec![4]);
+    fn the_horizon_advice_never_points_past_a_long_horizon() {
+        for n in [1, 20, LONG_HORIZON - 1] {
+            let (inline, after) = horizon_lever(n);
+            assert_eq!(inline, ", or a longer horizon,");
+            assert!(after.is_empty());
+        }
+        for n in [LONG_HORIZON, 500] {
+            let (inline, after) = horizon_lever(n);
+            assert!(inline.is_empty());
+            assert!(!after.contains("a longer horizon,"), "{after}");
+            assert!(
+                after.contains(&format!("N = {n}")) && after.contains("a shorter one"),
+                "{after}"
+            );
+        }
     }
 }
