@@ -78,6 +78,11 @@ enum Command {
         /// `--fresh` to synthesize with this one.
         #[arg(long, default_value_t = 0, value_name = "D")]
         feedback_degree: u32,
+        /// The most seconds the search for the largest disturbance a failed
+        /// robust point passes (E1004) takes per point; each probe is a
+        /// robust synthesis of its own, reported as it finishes.
+        #[arg(long, default_value_t = 30.0, value_name = "S")]
+        search_seconds: f64,
     },
     /// Run closed loops on the exact discretized model and report safety,
     /// statuses, goal, cost and solve times.
@@ -300,23 +305,35 @@ fn main() -> ExitCode {
             write,
             fresh,
             feedback_degree,
+            search_seconds,
         } => {
             let problem = match load(&spec) {
                 Ok(p) => p,
                 Err(e) => return fail(e),
             };
-            let opts = mpcbf_codegen::synth::Options {
+            let Ok(search_limit) = std::time::Duration::try_from_secs_f64(search_seconds) else {
+                eprintln!(
+                    "error: --search-seconds must be a number of seconds ≥ 0, got {search_seconds}"
+                );
+                return ExitCode::from(2);
+            };
+            let bar = simulate::Progress::new("synthesizing");
+            let mut opts = mpcbf_codegen::synth::Options {
                 invariance: match invariance {
                     InvarianceArg::Discrete => mpcbf_codegen::certificate::Invariance::Discrete,
                     InvarianceArg::Continuous => mpcbf_codegen::certificate::Invariance::Continuous,
                 },
                 baseline_only: baseline,
                 feedback_degree,
+                search_limit,
                 ..Default::default()
             };
+            watch(&mut opts, &bar);
             let cert_path = mpcbf_codegen::certificate::path_for(&spec);
             let reuse = (!fresh && !baseline).then_some(cert_path.as_path());
-            match mpcbf_codegen::compile(problem, reuse, &opts) {
+            let out = mpcbf_codegen::compile(problem, reuse, &opts);
+            bar.finish();
+            match out {
                 Ok(mut compiled) => {
                     // Writing an existing certificate adds the contraction
                     // claims an older one lacks; its sets stay as they are.
@@ -544,6 +561,19 @@ fn generate(
 /// synthesis starts (which can take minutes), shows the fixed points done
 /// on a terminal, and ends with the time taken and how to store the new
 /// certificate. Failures are printed as `certify_failed` prints them.
+/// Shows synthesis as it goes: the fixed points done on the bar, and the
+/// news of slow work (the E1004 search's probes) as notes.
+fn watch(opts: &mut mpcbf_codegen::synth::Options, bar: &simulate::Progress) {
+    let progress = bar.clone();
+    opts.progress = Some(mpcbf_codegen::synth::ProgressHook(std::sync::Arc::new(
+        move |done, total| progress.update(done, total),
+    )));
+    let notes = bar.clone();
+    opts.notice = Some(mpcbf_codegen::synth::NoticeHook(std::sync::Arc::new(
+        move |line| notes.note(line),
+    )));
+}
+
 fn compile_announced(
     spec: &std::path::Path,
     problem: mpcbf_dsl::Problem,
@@ -568,10 +598,7 @@ fn compile_announced(
             spec.display(),
             if n == 1 { "" } else { "s" }
         );
-        let bar = progress.clone();
-        opts.progress = Some(mpcbf_codegen::synth::ProgressHook(std::sync::Arc::new(
-            move |done, total| bar.update(done, total),
-        )));
+        watch(&mut opts, &progress);
     }
     let out = mpcbf_codegen::compile(problem, Some(&cert_path), &opts);
     progress.finish();

@@ -43,6 +43,15 @@ impl Progress {
         self.bar.set_position(done as u64);
     }
 
+    /// Prints `note: {line}` on stderr, above the bar if one is drawn, and
+    /// whether or not stderr is a terminal; like the bar, only once the job
+    /// has run for a second, so quick runs print nothing.
+    pub(crate) fn note(&self, line: &str) {
+        if self.bar.elapsed() >= Duration::from_secs(1) {
+            self.bar.suspend(|| eprintln!("note: {line}"));
+        }
+    }
+
     pub(crate) fn finish(&self) {
         self.bar.finish_and_clear();
     }

@@ -91,20 +91,29 @@ impl PySpec {
     /// Synthesizes and verifies the sets (reusing a certificate beside the
     /// file whose spec hash matches, unless `fresh`), then lowers and
     /// routes: `mpcbf-gen synth`'s work. `progress(done, total)` is called
-    /// as fixed points finish.
-    #[pyo3(signature = (fresh, feedback_degree, progress=None))]
+    /// as fixed points finish. `search_seconds` caps each E1004 search for
+    /// the largest disturbance that passes (`synth --search-seconds`).
+    #[pyo3(signature = (fresh, feedback_degree, progress=None, search_seconds=30.0))]
     fn synthesize(
         &self,
         py: Python<'_>,
         fresh: bool,
         feedback_degree: u32,
         progress: Option<&Bound<'_, PyAny>>,
+        search_seconds: f64,
     ) -> PyResult<PyCompiled> {
+        let Ok(search_limit) = std::time::Duration::try_from_secs_f64(search_seconds) else {
+            return Err(errors::argument(
+                py,
+                format!("search_seconds must be a number of seconds ≥ 0, got {search_seconds}"),
+            ));
+        };
         let problem = (*self.problem).clone();
         let cert_path = self.certificate_path().filter(|_| !fresh);
         let out = work::run(py, progress, move |state| {
             let opts = synth::Options {
                 feedback_degree,
+                search_limit,
                 progress: Some(synth::ProgressHook(Arc::new(move |d, t| {
                     state.update(d, t)
                 }))),

@@ -114,6 +114,22 @@ def test_synthesis_failure_is_located(path, code):
     assert err.rendered == cli.stderr
 
 
+def test_the_disturbance_search_stops_at_its_limit():
+    # E1004's search for the largest box that passes stops after the probe
+    # that reaches search_seconds, and says so (0 s: after the 1/64 probe).
+    spec = mpcbf.load(ROOT / "tests" / "unsynthesizable" / "disturbance_too_large.mpcbf")
+    with pytest.raises(mpcbf.SynthesisError) as e:
+        spec.synthesize(progress=False, search_seconds=0)
+    assert e.value.code == "E1004"
+    assert "the box scaled by 0.016" in e.value.message
+    assert "the search stopped at its limit of 0 s" in e.value.message
+    with pytest.raises(mpcbf.SynthesisError) as e:
+        spec.synthesize(progress=False)
+    assert "stopped" not in e.value.message
+    with pytest.raises(mpcbf.ArgumentError):
+        spec.synthesize(progress=False, search_seconds=-1)
+
+
 def test_tube_and_sampling_gap():
     robust = mpcbf.load(SPECS / "double_integrator_robust.mpcbf").certify()
     t = robust.tube

@@ -55,6 +55,9 @@ pub enum Cause {
         largest: Option<(f64, Vec<f64>)>,
         /// The half-widths of the spec's box.
         half_width: Vec<f64>,
+        /// The search's time limit in seconds, when it stopped there
+        /// before its last probe (`Options::search_limit`).
+        stopped: Option<f64>,
     },
     /// The tube's last error box does not fit in the room around the point.
     TubeTooWide {
@@ -173,6 +176,7 @@ impl fmt::Display for Cause {
             Cause::DisturbanceTooLarge {
                 largest,
                 half_width,
+                stopped,
             } => {
                 write!(
                     f,
@@ -185,8 +189,15 @@ impl fmt::Display for Cause {
                         f,
                         "; the box scaled by {scale:.3} (half-widths {}) gives one",
                         vector(w)
+                    )?,
+                    None => write!(f, "; nor for the box scaled by 1/64")?,
+                }
+                match stopped {
+                    Some(limit) => write!(
+                        f,
+                        " (the search stopped at its limit of {limit} s, so a larger box may pass; `--search-seconds` gives it longer)"
                     ),
-                    None => write!(f, "; nor for the box scaled by 1/64"),
+                    None => Ok(()),
                 }
             }
             Cause::TubeTooWide {

@@ -79,11 +79,30 @@ pub struct Options {
     /// can show progress. Default none. It only observes: the certificate
     /// is the same with or without it.
     pub progress: Option<ProgressHook>,
+    /// The most time the search for the largest disturbance a failed
+    /// robust point passes (E1004) takes per point; it stops after the
+    /// probe that passes the limit and reports the scale found so far.
+    /// Default 30 s.
+    pub search_limit: std::time::Duration,
+    /// Called with a line of news about slow work (each probe of the
+    /// E1004 search, with its time). Default none; observe-only, like
+    /// `progress`.
+    pub notice: Option<NoticeHook>,
 }
 
 /// A synthesis progress callback ([`Options::progress`]).
 #[derive(Clone)]
 pub struct ProgressHook(pub std::sync::Arc<dyn Fn(usize, usize) + Send + Sync>);
+
+/// A callback for news about slow work ([`Options::notice`]).
+#[derive(Clone)]
+pub struct NoticeHook(pub std::sync::Arc<dyn Fn(&str) + Send + Sync>);
+
+impl std::fmt::Debug for NoticeHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("NoticeHook")
+    }
+}
 
 impl std::fmt::Debug for ProgressHook {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -103,6 +122,8 @@ impl Default for Options {
             feedback_degree: 0,
             threads: 0,
             progress: None,
+            search_limit: std::time::Duration::from_secs(30),
+            notice: None,
         }
     }
 }
@@ -303,8 +324,21 @@ fn robust_cause(problem: &Problem, j: usize, opts: &Options, cause: Cause) -> Ca
         return Cause::DisturbanceTooLarge {
             largest: None,
             half_width,
+            stopped: None,
         };
     }
+    let start = std::time::Instant::now();
+    let name = &problem.fixed_points[j].name;
+    let tell = |probe: usize, scale: f64, passed: bool| {
+        if let Some(hook) = &opts.notice {
+            (hook.0)(&format!(
+                "`{name}`: the disturbance scaled by {} {} (probe {probe} of 6 for the largest box that passes, {:.1} s)",
+                crate::display::num(scale),
+                if passed { "passes" } else { "fails" },
+                start.elapsed().as_secs_f64()
+            ));
+        }
+    };
     let quick = Options {
         baseline_only: true,
         threads: 1,
@@ -323,15 +357,26 @@ fn robust_cause(problem: &Problem, j: usize, opts: &Options, cause: Cause) -> Ca
         matches!(Tube::of(&p), Ok(Some(t)) if robust_one(&p, j, &quick, &t).is_ok())
     };
     let (mut lo, mut hi) = (1.0 / 64.0, 1.0);
-    if !passes(lo) {
+    let first = passes(lo);
+    tell(1, lo, first);
+    let over = || start.elapsed() >= opts.search_limit;
+    if !first {
         return Cause::DisturbanceTooLarge {
             largest: None,
             half_width,
+            stopped: None,
         };
     }
-    for _ in 0..5 {
+    let mut stopped = None;
+    for probe in 2..=6 {
+        if over() {
+            stopped = Some(opts.search_limit.as_secs_f64());
+            break;
+        }
         let mid = 0.5 * (lo + hi);
-        if passes(mid) {
+        let ok = passes(mid);
+        tell(probe, mid, ok);
+        if ok {
             lo = mid;
         } else {
             hi = mid;
@@ -340,5 +385,6 @@ fn robust_cause(problem: &Problem, j: usize, opts: &Options, cause: Cause) -> Ca
     Cause::DisturbanceTooLarge {
         largest: Some((lo, half_width.iter().map(|m| m * lo).collect())),
         half_width,
+        stopped,
     }
 }

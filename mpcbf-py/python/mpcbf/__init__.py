@@ -105,6 +105,7 @@ class Spec:
         fresh: bool = False,
         progress: Union[bool, Progress] = True,
         feedback_degree: int = 0,
+        search_seconds: float = 30.0,
     ) -> "Compiled":
         """Synthesizes and verifies one invariant set per fixed point, then
         routes the island graph (``mpcbf-gen synth``). A certificate beside
@@ -112,9 +113,11 @@ class Spec:
         ``fresh``. ``progress`` is ``True`` (print to stderr), ``False``, or
         a callable ``progress(done, total)``. Runs without the GIL; Ctrl-C
         raises ``KeyboardInterrupt``. Raises :class:`SynthesisError` (located
-        like a spec error) or :class:`CertificateError`."""
+        like a spec error) or :class:`CertificateError`. ``search_seconds``
+        caps the search for the largest disturbance a failed robust point
+        passes (E1004), as ``mpcbf-gen synth --search-seconds`` does."""
         hook = progress_printer("synthesizing", progress)
-        inner = self._inner.synthesize(fresh, feedback_degree, hook)
+        inner = self._inner.synthesize(fresh, feedback_degree, hook, float(search_seconds))
         return Compiled(inner, self.certificate_path, self._label)
 
     def certify(self) -> "Compiled":
