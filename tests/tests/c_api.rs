@@ -544,3 +544,242 @@ int main(void) {
     let null = lines.iter().find(|l| l[0] == "null").unwrap();
     assert_eq!(null[1], (CStatus::NullPointer as i32).to_string());
 }
+
+/// A hostile C caller (`tests/c/hostile.c`), built with
+/// `-fsanitize=address,undefined` against the generated linear2d library:
+/// states and references of NaN, ±∞, subnormals and 1e308, settings out of
+/// range, null and misaligned pointers, storage copied or overwritten after
+/// `init` (`NOT_INITIALIZED`), calls after `reset`, and one controller per
+/// thread from 8 threads at once (each run equal to the sequential one to
+/// the bit). Every call must return a documented status.
+///
+/// The library itself is instrumented too where nightly Rust is installed
+/// (`-Zsanitizer=address`), so an access out of bounds inside it aborts the
+/// program; a canary build that hands the library arrays shorter than the
+/// header's must then be stopped by the sanitizer, or the check would
+/// prove nothing. Without nightly the C side alone is instrumented, and the
+/// test says so.
+#[test]
+fn a_hostile_c_caller_gets_statuses_under_the_sanitizers() {
+    let (dir, _) = firmware("hostile");
+    let krate = dir.join("linear2d-controller");
+    let instrumented = nightly_asan_library(&krate);
+    let lib = match &instrumented {
+        Some(lib) => lib.clone(),
+        None => {
+            eprintln!(
+                "note: no nightly Rust: the library is not instrumented, only the C caller is"
+            );
+            build_in_place(&dir);
+            krate.join("target/release/liblinear2d_controller.a")
+        }
+    };
+    let compile = |bin: &std::path::Path, canary: bool| {
+        let mut cc = Command::new("cc");
+        cc.args(["-std=c99", "-Wall", "-Wextra", "-pedantic", "-g"])
+            .args(["-fsanitize=address,undefined", "-fno-sanitize-recover=all"])
+            .arg("-fno-omit-frame-pointer")
+            .arg("-I")
+            .arg(krate.join("include"));
+        if canary {
+            // The short arrays are the point; gcc sees them too.
+            cc.args([
+                "-DHOSTILE_CANARY",
+                "-Wno-stringop-overflow",
+                "-Wno-stringop-overread",
+            ]);
+        } else {
+            cc.arg("-Werror");
+        }
+        run(cc
+            .arg(root().join("tests/c/hostile.c"))
+            .arg(&lib)
+            .args(["-lm", "-lpthread", "-ldl"])
+            .arg("-o")
+            .arg(bin));
+    };
+    let sanitized = |bin: &std::path::Path| {
+        Command::new(bin)
+            .env("ASAN_OPTIONS", "abort_on_error=1:detect_leaks=1")
+            .env("UBSAN_OPTIONS", "print_stacktrace=1:halt_on_error=1")
+            .output()
+            .expect("the program runs")
+    };
+    let bin = dir.join("hostile");
+    compile(&bin, false);
+    let out = sanitized(&bin);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        text.lines().collect::<Vec<_>>(),
+        [
+            "values 144",
+            "settings",
+            "pointers",
+            "moved",
+            "threads 8",
+            "ok"
+        ],
+        "{text}"
+    );
+    if instrumented.is_some() {
+        let canary = dir.join("hostile_canary");
+        compile(&canary, true);
+        let out = sanitized(&canary);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains("AddressSanitizer"),
+            "the canary was not stopped:\n{}{err}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+    }
+}
+
+/// The crate's static library built by nightly Rust with
+/// `-Zsanitizer=address`, into its own target directory; `None` where no
+/// nightly toolchain is installed.
+fn nightly_asan_library(krate: &std::path::Path) -> Option<PathBuf> {
+    let clean = |c: &mut Command| {
+        c.env_remove("RUSTUP_TOOLCHAIN")
+            .env_remove("RUSTC")
+            .env_remove("RUSTFLAGS")
+            .env_remove("CARGO_TARGET_DIR");
+    };
+    let mut probe = Command::new("cargo");
+    clean(&mut probe);
+    let has_nightly = probe
+        .args(["+nightly", "--version"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_nightly {
+        return None;
+    }
+    let target = krate.join("asan-target");
+    let mut build = Command::new("cargo");
+    clean(&mut build);
+    run(build
+        .args(["+nightly", "build", "--release", "--quiet", "--offline"])
+        .args(["--target", "x86_64-unknown-linux-gnu"])
+        .current_dir(krate)
+        .env("CARGO_TARGET_DIR", &target)
+        .env("RUSTFLAGS", "-Zsanitizer=address"));
+    Some(target.join("x86_64-unknown-linux-gnu/release/liblinear2d_controller.a"))
+}
+
+/// A value a hostile caller may pass: one of the edge cases, or any f64
+/// at all (every bit pattern, NaNs with payloads and subnormals included).
+fn hostile_value() -> impl proptest::strategy::Strategy<Value = f64> {
+    use proptest::prelude::*;
+    prop_oneof![
+        prop::sample::select(vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            1e308,
+            -1e308,
+            f64::MAX,
+            0.0,
+            -0.0,
+        ]),
+        any::<u64>().prop_map(f64::from_bits),
+        -1.5f64..1.5,
+    ]
+}
+
+/// One call of a hostile sequence.
+#[derive(Debug, Clone)]
+enum Call {
+    Step([f64; 2]),
+    Filter([f64; 2], f64),
+    Reset,
+    Plan,
+    Info,
+    Init {
+        max_iter: u32,
+        tol: f64,
+        margin: f64,
+    },
+}
+
+fn call() -> impl proptest::strategy::Strategy<Value = Call> {
+    use proptest::prelude::*;
+    let x = || [hostile_value(), hostile_value()];
+    prop_oneof![
+        4 => x().prop_map(Call::Step),
+        2 => (x(), hostile_value()).prop_map(|(x, r)| Call::Filter(x, r)),
+        1 => Just(Call::Reset),
+        1 => Just(Call::Plan),
+        1 => Just(Call::Info),
+        1 => (0u32..1200, hostile_value(), hostile_value())
+            .prop_map(|(max_iter, tol, margin)| Call::Init { max_iter, tol, margin }),
+    ]
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+    /// Property test through the `extern "C"` entry points: any sequence of
+    /// calls with any values returns a documented status every time; an
+    /// input is written only by a status that computes one, and is then
+    /// finite and inside the box; an error leaves it untouched; settings
+    /// out of their documented ranges are refused and leave the controller
+    /// as it was. No call panics (a panic across `extern "C"` aborts the
+    /// test binary).
+    #[test]
+    fn any_call_sequence_gets_documented_statuses(calls in proptest::collection::vec(call(), 1..40)) {
+        use linear2d::c_api::*;
+        let mut s = slot();
+        let c = s.as_mut_ptr();
+        let mut defaults = std::mem::MaybeUninit::<CSettings>::uninit();
+        unsafe {
+            proptest::prop_assert_eq!(linear2d_default_settings(defaults.as_mut_ptr()), CStatus::Ok);
+            let defaults = defaults.assume_init();
+            proptest::prop_assert_eq!(linear2d_init(c, std::ptr::null()), CStatus::Ok);
+            let (mut states, mut inputs, mut set) = ([0.0; 22], [0.0; 10], 0u32);
+            let mut info = std::mem::MaybeUninit::<CStepInfo>::uninit();
+            for call in &calls {
+                let mut u = [7.0];
+                let status = match call {
+                    Call::Step(x) => linear2d_step(c, x.as_ptr(), u.as_mut_ptr()),
+                    Call::Filter(x, r) => linear2d_filter(c, x.as_ptr(), [*r].as_ptr(), u.as_mut_ptr()),
+                    Call::Reset => linear2d_reset(c),
+                    Call::Plan => linear2d_plan(c, states.as_mut_ptr(), inputs.as_mut_ptr(), &mut set),
+                    Call::Info => linear2d_info(c, info.as_mut_ptr()),
+                    Call::Init { max_iter, tol, margin } => {
+                        let settings = CSettings { max_iter: *max_iter, tol: *tol, safe_margin: *margin, ..defaults };
+                        let valid = (1..=1000).contains(max_iter)
+                            && *tol > 0.0 && *tol < 1.0
+                            && margin.is_finite() && *margin >= 0.0;
+                        let status = linear2d_init(c, &settings);
+                        proptest::prop_assert_eq!(
+                            status,
+                            if valid { CStatus::Ok } else { CStatus::InvalidSettings },
+                            "{:?}", call
+                        );
+                        status
+                    }
+                };
+                let code = status as i32;
+                proptest::prop_assert!(CStatus::from_code(code).is_some(), "{:?}: code {}", call, code);
+                match call {
+                    Call::Step(x) | Call::Filter(x, _) => {
+                        let computed = (CStatus::Optimal as i32..=CStatus::InvalidState as i32).contains(&code);
+                        proptest::prop_assert!(computed, "{:?}: {:?}", call, status);
+                        proptest::prop_assert!(u[0].is_finite() && u[0].abs() <= 1.0, "{:?}: u = {:?}", call, u);
+                        if !x.iter().all(|v| v.is_finite()) {
+                            proptest::prop_assert_eq!(status, CStatus::InvalidState);
+                        }
+                    }
+                    _ => proptest::prop_assert_eq!(u, [7.0]),
+                }
+            }
+        }
+    }
+}
