@@ -144,6 +144,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
             vec(&l.cost.goal)
         ),
     );
+    certified_problem(&mut h, l, &p);
     line(&mut h, " *");
     for s in [
         " * Use: place a controller (statically, or anywhere aligned and unmoved),",
@@ -204,6 +205,62 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
 
 /// The dimensions, the storage's size and alignment, the spec's hash and
 /// the generator's version as macros, for prefix `p` and macro prefix `up`.
+/// What the certificate covers, as it has it, so that a C program needs
+/// no retyping of the spec: the safe set's rows (with their spec lines),
+/// the input rows, and the disturbance box with the sampling gap's share.
+fn certified_problem(h: &mut String, l: &Lowered, p: &str) {
+    line(h, " *");
+    line(
+        h,
+        &format!(
+            " * Safe set ({} row(s), each g_i(x) >= 0 in this order; {p}_safe_margin gives them):",
+            l.safe.len()
+        ),
+    );
+    for c in &l.safe {
+        line(h, &format!(" *   line {}: {}", c.line, c.source));
+        // The row with every constant resolved, as the certificate has it.
+        let mut g = mpcbf_dsl::Polynomial::zero(l.dims.nx);
+        for (coef, powers) in c.g.terms() {
+            let powers = powers.iter().map(|&e| u32::from(e)).collect();
+            g.add_term(mpcbf_dsl::Monomial(powers), coef);
+        }
+        line(h, &format!(" *     g(x) = {}", g.display(&l.states)));
+    }
+    let nu = l.dims.nu;
+    if !l.input_rows_rhs.is_empty() {
+        line(h, " * Input rows (a . u <= b):");
+        for (a, b) in l.input_rows.chunks(nu).zip(&l.input_rows_rhs) {
+            line(h, &format!(" *   {} . u <= {}", vec(a), num(*b)));
+        }
+    }
+    match &l.tube {
+        None => line(
+            h,
+            " * Disturbance: none; the certificate covers the model itself.",
+        ),
+        Some(t) => {
+            line(
+                h,
+                &format!(
+                    " * Disturbance: |w_i| <= {} per state (x+ = f(x, u) + w); plans are tightened by its tube.",
+                    vec(&t.half_width)
+                ),
+            );
+            if let Some((gap, segment)) = &t.sampling {
+                line(
+                    h,
+                    &format!(
+                        " *   plant = continuous: the sampling gap {} is part of w, and the path between samples keeps {} from the edge.",
+                        vec(gap),
+                        vec(segment)
+                    ),
+                );
+            }
+        }
+    }
+}
+
 fn defines(h: &mut String, l: &Lowered, p: &str, up: &str) {
     let d = l.dims;
     let define = |h: &mut String, name: &str, value: &str, doc: &str| {
