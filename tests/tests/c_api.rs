@@ -444,6 +444,42 @@ fn the_docs_cmake_snippet_links_the_library() {
     assert_eq!(out.lines().count(), steps);
 }
 
+/// The generated CMake package config, as docs/codegen.md uses it:
+/// `find_package(linear2d_controller)` with the crate on
+/// `CMAKE_PREFIX_PATH` imports `linear2d_controller::linear2d_controller`,
+/// builds the library with cargo before linking, and the program runs
+/// every scenario. Behind the `cmake` feature, like the snippet above.
+#[cfg(feature = "cmake")]
+#[test]
+fn the_cmake_package_config_finds_and_builds_the_library() {
+    let (dir, steps) = firmware("firmware-find-package");
+    let docs = std::fs::read_to_string(root().join("docs/codegen.md")).unwrap();
+    let start = docs
+        .find("```cmake\ncmake_minimum_required")
+        .expect("docs/codegen.md has the find_package CMakeLists.txt")
+        + "```cmake\n".len();
+    let len = docs[start..].find("```").unwrap();
+    std::fs::write(dir.join("CMakeLists.txt"), &docs[start..start + len]).unwrap();
+    let build = dir.join("build");
+    run(Command::new("cmake")
+        .arg("-S")
+        .arg(&dir)
+        .arg("-B")
+        .arg(&build)
+        .arg(format!(
+            "-DCMAKE_PREFIX_PATH={}",
+            dir.join("linear2d-controller").display()
+        ))
+        .env_remove("CARGO_TARGET_DIR"));
+    run(Command::new("cmake")
+        .arg("--build")
+        .arg(&build)
+        .env_remove("CARGO_TARGET_DIR")
+        .env_remove("RUSTFLAGS"));
+    let out = run(&mut Command::new(build.join("firmware")));
+    assert_eq!(out.lines().count(), steps);
+}
+
 /// The helpers a C program needs so as not to retype the spec, called from
 /// a C program that includes only the header: each status code's name
 /// (and `UNKNOWN` for other ints), and the safe set's margins at a state,

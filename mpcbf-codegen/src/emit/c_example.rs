@@ -166,3 +166,53 @@ pub fn makefile(l: &Lowered, spec_label: &str) -> String {
         header = c_header::path(l),
     )
 }
+
+/// Where the CMake package config goes in the crate, for a crate named
+/// `crate_name`: `cmake/<crate>Config.cmake`, which `find_package` finds with
+/// the crate (or `cmake/`) on `CMAKE_PREFIX_PATH` or as `<crate>_DIR`.
+pub fn cmake_config_path(crate_name: &str) -> String {
+    format!("cmake/{crate_name}Config.cmake")
+}
+
+/// The CMake package config: `find_package(<crate>)` imports
+/// `<crate>::<crate>`, the static library `cargo build --release` writes
+/// (under `$CARGO_TARGET_DIR` when set, a relative one counted from the
+/// crate, as cargo counts it), with the header's directory, and builds it
+/// with cargo before anything that links it (cargo is incremental: a
+/// no-op when nothing changed).
+pub fn cmake_config(l: &Lowered, spec_label: &str) -> String {
+    let name = mpcbf_dsl::naming::crate_name(&l.name);
+    format!(
+        "# {marker}\n\
+         # find_package({name}) imports {name}::{name}: the controller's static\n\
+         # library and its header ({header}). Put this crate (or its cmake/\n\
+         # folder) on CMAKE_PREFIX_PATH, or set {name}_DIR to cmake/, then\n\
+         #   target_link_libraries(firmware PRIVATE {name}::{name})\n\
+         # The library is built with `cargo build --release` before anything\n\
+         # that links it.\n\
+         get_filename_component(_{name}_root \"${{CMAKE_CURRENT_LIST_DIR}}/..\" ABSOLUTE)\n\
+         if(DEFINED ENV{{CARGO_TARGET_DIR}} AND NOT \"$ENV{{CARGO_TARGET_DIR}}\" STREQUAL \"\")\n\
+         \x20 get_filename_component(_{name}_target \"$ENV{{CARGO_TARGET_DIR}}\" ABSOLUTE BASE_DIR \"${{_{name}_root}}\")\n\
+         else()\n\
+         \x20 set(_{name}_target \"${{_{name}_root}}/target\")\n\
+         endif()\n\
+         set(_{name}_lib \"${{_{name}_target}}/release/lib{name}.a\")\n\
+         if(NOT TARGET {name}::{name})\n\
+         \x20 find_program({name}_CARGO cargo REQUIRED)\n\
+         \x20 add_custom_target({name}_cargo_build\n\
+         \x20   COMMAND \"${{{name}_CARGO}}\" build --release\n\
+         \x20   WORKING_DIRECTORY \"${{_{name}_root}}\"\n\
+         \x20   BYPRODUCTS \"${{_{name}_lib}}\"\n\
+         \x20   COMMENT \"cargo build --release ({name})\"\n\
+         \x20   VERBATIM)\n\
+         \x20 add_library({name}::{name} STATIC IMPORTED)\n\
+         \x20 set_target_properties({name}::{name} PROPERTIES\n\
+         \x20   IMPORTED_LOCATION \"${{_{name}_lib}}\"\n\
+         \x20   INTERFACE_INCLUDE_DIRECTORIES \"${{_{name}_root}}/include\")\n\
+         \x20 add_dependencies({name}::{name} {name}_cargo_build)\n\
+         endif()\n\
+         set({name}_FOUND TRUE)\n",
+        marker = super::generated_marker(spec_label),
+        header = c_header::path(l),
+    )
+}

@@ -128,6 +128,10 @@ pub fn files(
             super::c_example::MAKEFILE.into(),
             super::c_example::makefile(l, spec_label),
         ));
+        out.push((
+            super::c_example::cmake_config_path(&mpcbf_dsl::naming::crate_name(&l.name)),
+            super::c_example::cmake_config(l, spec_label),
+        ));
     }
     out.push(("src/lib.rs".into(), lib(l, g, spec_label, opts)));
     out.sort();
