@@ -66,6 +66,10 @@ pub struct Lowered {
     /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
     /// and `c_d` are then the map's part of degree ≤ 1 about the origin.
     pub map: Option<MapData>,
+    /// With continuous-time dynamics: the field `ẋ = f(x) + g(x) u` as the
+    /// spec writes it, one table over `(x, u)` per state (the plant that
+    /// `plant = continuous` certifies; the controller steps the map).
+    pub field: Option<Vec<Table>>,
     /// The spec's scenarios, for the generated examples.
     pub scenarios: Vec<mpcbf_dsl::model::Scenario>,
 }
@@ -461,8 +465,39 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             .polynomial
             .as_ref()
             .map(|poly| MapData::of(&poly.discrete, n, p.m())),
+        field: continuous_field(p).map(|f| MapData::of(&f, n, p.m()).step),
         scenarios: p.scenarios.clone(),
     }
+}
+
+/// The continuous-time field the spec writes, as a control-affine
+/// polynomial field: the polynomial dynamics as written, or `A x + c` and
+/// `B` for matrix dynamics; `None` in discrete time.
+fn continuous_field(p: &Problem) -> Option<mpcbf_dsl::model::ControlAffine> {
+    if p.dynamics.time != mpcbf_dsl::model::Time::Continuous {
+        return None;
+    }
+    if let Some(poly) = &p.polynomial {
+        return Some(poly.written.clone());
+    }
+    let (n, m) = (p.n(), p.m());
+    let a = &p.dynamics.model;
+    Some(mpcbf_dsl::model::ControlAffine {
+        drift: (0..n)
+            .map(|i| {
+                (0..n).fold(Polynomial::constant(n, a.c[i]), |acc, j| {
+                    acc.add(&Polynomial::var(n, j).scale(a.a[(i, j)]))
+                })
+            })
+            .collect(),
+        input: (0..n)
+            .map(|i| {
+                (0..m)
+                    .map(|j| Polynomial::constant(n, a.b[(i, j)]))
+                    .collect()
+            })
+            .collect(),
+    })
 }
 
 #[cfg(test)]

@@ -531,6 +531,14 @@ int main(void) {
     printf("least-only %d %.17g\n", (int)s, least);
     s = linear2d_safe_margin(NULL, margins, &least);
     printf("null %d\n", (int)s);
+    {
+        const double u[LINEAR2D_NU] = {0.5};
+        double x_dot[LINEAR2D_NX];
+        s = linear2d_field(x, u, x_dot);
+        printf("field %d %.17g %.17g\n", (int)s, x_dot[0], x_dot[1]);
+        s = linear2d_field(x, u, NULL);
+        printf("field-null %d\n", (int)s);
+    }
     return 0;
 }
 "#;
@@ -578,6 +586,15 @@ int main(void) {
     assert_eq!(only[1], "0");
     assert_eq!(only[2].parse::<f64>().unwrap(), least);
     let null = lines.iter().find(|l| l[0] == "null").unwrap();
+    assert_eq!(null[1], (CStatus::NullPointer as i32).to_string());
+    // The continuous field from C is the generated `field`, to the bit.
+    let field = lines.iter().find(|l| l[0] == "field").unwrap();
+    assert_eq!(field[1], "0");
+    let mut want = [0.0; 2];
+    linear2d::field(&x, &[0.5], &mut want);
+    let got: Vec<f64> = field[2..].iter().map(|v| v.parse().unwrap()).collect();
+    assert_eq!(got, want);
+    let null = lines.iter().find(|l| l[0] == "field-null").unwrap();
     assert_eq!(null[1], (CStatus::NullPointer as i32).to_string());
 }
 

@@ -395,3 +395,69 @@ fn polynomial_closed_loops_are_identical_for_1000_steps() {
         generated::van_der_pol_robust::VanDerPolRobust,
     );
 }
+
+/// The generated `field` (and the C API's `<sys>_field`) is the spec's
+/// continuous-time field: `A x + B u + c` for matrix dynamics, the written
+/// polynomials for polynomial ones, at random states and inputs
+/// (tolerance 1e-12 relative: the same terms, summed in another order).
+#[test]
+fn the_generated_field_is_the_specs_continuous_field() {
+    let mut rng = mpcbf_sim::region::rng(0xf1e1d);
+    let mut check = |name: &str, field: &dyn Fn(&[f64], &[f64], &mut [f64])| {
+        let p = mpcbf_codegen::load(&root().join(format!("specs/{name}.mpcbf"))).unwrap();
+        let (n, m) = (p.n(), p.m());
+        for _ in 0..50 {
+            let x: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let u: Vec<f64> = (0..m).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let want: Vec<f64> = match &p.polynomial {
+                Some(poly) => poly.written.eval(&x, &u),
+                None => {
+                    let d = &p.dynamics.model;
+                    (0..n)
+                        .map(|i| {
+                            let ax: f64 = (0..n).map(|j| d.a[(i, j)] * x[j]).sum();
+                            let bu: f64 = (0..m).map(|j| d.b[(i, j)] * u[j]).sum();
+                            ax + bu + d.c[i]
+                        })
+                        .collect()
+                }
+            };
+            let mut got = vec![0.0; n];
+            field(&x, &u, &mut got);
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g - w).abs() <= 1e-12 * (1.0 + w.abs()),
+                    "{name}: {got:?} against {want:?}"
+                );
+            }
+        }
+    };
+    check("linear2d", &|x, u, out| {
+        generated::linear2d::field(
+            x.try_into().unwrap(),
+            u.try_into().unwrap(),
+            out.try_into().unwrap(),
+        )
+    });
+    check("double_integrator", &|x, u, out| {
+        generated::double_integrator::field(
+            x.try_into().unwrap(),
+            u.try_into().unwrap(),
+            out.try_into().unwrap(),
+        )
+    });
+    check("van_der_pol_continuous", &|x, u, out| {
+        generated::van_der_pol_continuous::field(
+            x.try_into().unwrap(),
+            u.try_into().unwrap(),
+            out.try_into().unwrap(),
+        )
+    });
+    check("rigid_body", &|x, u, out| {
+        generated::rigid_body::field(
+            x.try_into().unwrap(),
+            u.try_into().unwrap(),
+            out.try_into().unwrap(),
+        )
+    });
+}

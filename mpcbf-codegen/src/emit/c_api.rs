@@ -246,7 +246,25 @@ fn stateless(l: &Lowered) -> TokenStream {
     );
     let us = Literal::usize_unsuffixed;
     let (nx, nu, ns) = (us(l.dims.nx), us(l.dims.nu), us(l.dims.n_safe));
+    let field = l.field.as_ref().map(|_| {
+        let name = format_ident!("{p}_field");
+        quote! {
+            /// The continuous-time field `x_dot = f(x) + g(x) u` as the spec
+            /// writes it (the plant `plant = continuous` certifies).
+            ///
+            /// # Safety
+            /// `x` and `x_dot` are null or point to `NX` doubles (`x_dot`
+            /// writable), `u` to `NU`.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn #name(x: *const f64, u: *const f64, x_dot: *mut f64) -> CStatus {
+                // SAFETY: the caller's contract.
+                unsafe { ffi::field::<#nx, #nu>(super::field, x, u, x_dot) }
+            }
+        }
+    });
     quote! {
+    #field
+
     /// One step of the exact discretized model, `x_next = f(x, u)`.
     ///
     /// # Safety

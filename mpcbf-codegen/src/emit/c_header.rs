@@ -194,7 +194,7 @@ pub fn header(l: &Lowered, spec_label: &str) -> String {
     );
     line(&mut h, "");
     structs(&mut h, &p, &up);
-    functions(&mut h, &p, &up);
+    functions(&mut h, &p, &up, l.field.is_some());
     line(&mut h, "#ifdef __cplusplus");
     line(&mut h, "}");
     line(&mut h, "#endif");
@@ -433,7 +433,7 @@ fn fun(h: &mut String, doc: &[&str], decl: String) {
 
 /// The header's function declarations, each with what it does and
 /// returns, for prefix `p` (`linear2d`) and macro prefix `up`.
-fn functions(h: &mut String, p: &str, up: &str) {
+fn functions(h: &mut String, p: &str, up: &str, has_field: bool) {
     fun(
         h,
         &["Bytes the library's storage takes (at most STORAGE_SIZE)."],
@@ -525,6 +525,19 @@ fn functions(h: &mut String, p: &str, up: &str) {
             "{p}_status {p}_model_step(const double x[{up}_NX], const double u[{up}_NU], double x_next[{up}_NX]);"
         ),
     );
+    if has_field {
+        fun(
+            h,
+            &[
+                "The continuous-time field x_dot = f(x) + g(x) u as the spec writes it: the",
+                "plant that plant = continuous certifies, for simulating it (integrate it with u",
+                "held over each dt) and for tests. Returns OK or an API error.",
+            ],
+            format!(
+                "{p}_status {p}_field(const double x[{up}_NX], const double u[{up}_NU], double x_dot[{up}_NX]);"
+            ),
+        );
+    }
     fun(
         h,
         &[

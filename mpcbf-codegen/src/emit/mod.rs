@@ -183,6 +183,7 @@ fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
     let data = consts::model_data(l);
     let no_set = consts::no_set(l);
     let model = model::implementation(l, &set_arms, &tube_fn, &route_fn);
+    let field = poly::field(l);
     let kernels = solver::kernels(l);
     let storage = types::storage(l);
     let c_api = opts.c_api.then(|| c_api::module(l));
@@ -194,6 +195,7 @@ fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
         #route_consts
         #no_set
         #model
+        #field
         #kernels
         #storage
         #c_api

@@ -134,6 +134,45 @@ pub fn map(l: &Lowered) -> Option<(TokenStream, TokenStream)> {
     ))
 }
 
+/// With continuous-time dynamics: `pub fn field`, the field as the spec
+/// writes it, unrolled like the map.
+pub fn field(l: &Lowered) -> Option<TokenStream> {
+    let tables = l.field.as_ref()?;
+    let nx = l.dims.nx;
+    let (n, m) = (
+        Literal::usize_unsuffixed(nx),
+        Literal::usize_unsuffixed(l.dims.nu),
+    );
+    let rows = tables.iter().enumerate().map(|(i, t)| {
+        let e = map_expr(t, nx);
+        let il = Literal::usize_unsuffixed(i);
+        quote!(out[#il] = #e;)
+    });
+    // A field that reads no state (or no input) names the argument `_x`
+    // (`_u`), so the generated code stays warning-free.
+    let uses = |range: std::ops::Range<usize>| {
+        tables.iter().any(|t| {
+            t.terms()
+                .any(|(_, p)| p[range.clone()].iter().any(|&e| e > 0))
+        })
+    };
+    let xa = if uses(0..nx) { quote!(x) } else { quote!(_x) };
+    let ua = if uses(nx..nx + l.dims.nu) {
+        quote!(u)
+    } else {
+        quote!(_u)
+    };
+    Some(quote! {
+        /// The continuous-time field `ẋ = f(x) + g(x)·u` as the spec writes
+        /// it: the plant that `plant = continuous` certifies, for simulating
+        /// it and for tests. The controller plans and verifies on the
+        /// discretized model (`Model::step`).
+        pub fn field(#xa: &[f64; #n], #ua: &[f64; #m], out: &mut [f64; #n]) {
+            #(#rows)*
+        }
+    })
+}
+
 /// Match arms of `local_law` for the sets whose law has terms of degree
 /// ≥ 2: `u_i += law_i(d)` with `d = x − x̄`, after the linear law.
 pub fn law_arms(l: &Lowered) -> Vec<TokenStream> {

@@ -33,7 +33,7 @@ use crate::controller::{Controller, Settings, Status};
 use crate::model::Model;
 
 mod stateless;
-pub use stateless::{model_step, safe_margin, status_name};
+pub use stateless::{field, model_step, safe_margin, status_name};
 
 /// What a C entry point returns. `Ok` is for calls that are not control
 /// steps; a step returns one of the step outcomes `Optimal` to

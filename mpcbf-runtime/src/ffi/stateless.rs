@@ -33,6 +33,35 @@ pub unsafe fn model_step<M: Model + Default, const NX: usize, const NU: usize>(
     CStatus::Ok
 }
 
+/// The continuous-time field `x_dot = f(x) + g(x) u` through `field` (the
+/// generated `field` function of a spec in continuous time), with the
+/// boundary's checks: pointers checked, data copied whole.
+///
+/// # Safety
+/// `x` points to `NX` readable doubles, `u` to `NU`, `x_dot` to `NX`
+/// writable ones (they may overlap).
+pub unsafe fn field<const NX: usize, const NU: usize>(
+    field: fn(&[f64; NX], &[f64; NU], &mut [f64; NX]),
+    x: *const f64,
+    u: *const f64,
+    x_dot: *mut f64,
+) -> CStatus {
+    if let Err(e) = check(x_dot) {
+        return e;
+    }
+    // SAFETY: the caller's contract.
+    unsafe {
+        let (x, u): ([f64; NX], [f64; NU]) = match (read(x), read(u)) {
+            (Ok(x), Ok(u)) => (x, u),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        let mut out = [0.0; NX];
+        field(&x, &u, &mut out);
+        write(x_dot, &out);
+    }
+    CStatus::Ok
+}
+
 /// The name of the status with C code `code` (`"OPTIMAL"`, …), a static
 /// NUL-terminated string, or `"UNKNOWN"` for a code that is no status.
 pub fn status_name(code: i32) -> *const core::ffi::c_char {
