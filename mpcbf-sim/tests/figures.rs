@@ -147,3 +147,53 @@ fn the_solve_time_histogram_has_a_log_axis() {
         assert!(texts.iter().any(|t| t == tick), "no tick {tick}: {texts:?}");
     }
 }
+
+/// A dip of −3·10⁻⁴ below zero on margins that range over about one is a
+/// pixel on a linear axis; the margin figure then puts y on a symmetric-log
+/// scale (linear within 10⁻⁴), which draws the dip at least 20 px below
+/// the zero line, says so on the axis, and stays legible. Margins without
+/// such a dip keep the linear axis.
+#[test]
+fn a_small_dip_below_zero_is_visible_on_the_margin_figure() {
+    let sys = load("linear2d");
+    let start = scenarios(&sys.problem).remove(0);
+    let (_, t) = run(&sys, Kind::Mpcbf, &start, &Options::default());
+    let mut dipped = t.clone();
+    let n = dipped.margins.len();
+    for (k, m) in dipped.margins.iter_mut().enumerate() {
+        *m = 0.9 * (1.0 - k as f64 / n as f64);
+    }
+    dipped.margins[n / 2] = -3e-4;
+    let series = [Series {
+        label: "dipped".into(),
+        trace: &dipped,
+    }];
+    let svg = plot::margins_svg(&series, Some(0.01), "dip");
+    legible(&svg, "margins with a dip");
+    let texts: Vec<String> = svg.text_boxes().into_iter().map(|(t, _)| t).collect();
+    assert!(texts.iter().any(|t| t == "-1e-4"), "{texts:?}");
+    // The dashed zero line is the first polyline drawn across the panel;
+    // the data is the longest one.
+    let lines = svg.lines();
+    let data = lines.iter().max_by_key(|l| l.len()).unwrap();
+    let zero_y = lines
+        .iter()
+        .find(|l| l.len() == 2 && (l[0].1 - l[1].1).abs() < 1e-9 && l[1].0 - l[0].0 > 5.0)
+        .unwrap()[0]
+        .1;
+    let dip_y = data.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        dip_y - zero_y >= 20.0,
+        "the dip is {} px below zero",
+        dip_y - zero_y
+    );
+    // The (vertical) axis label says the scale.
+    assert!(svg.finish().contains("symlog, linear within 1e-4"));
+    // Without a dip: the linear axis.
+    let series = [Series {
+        label: "plain".into(),
+        trace: &t,
+    }];
+    let plain = plot::margins_svg(&series, Some(0.01), "plain");
+    assert!(!plain.finish().contains("symlog"));
+}

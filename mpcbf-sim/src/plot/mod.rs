@@ -442,7 +442,24 @@ pub fn timeseries_svg(c: &Compiled, trace: &Trace, title: &str) -> Svg {
 /// The safe-set margin of several runs over time, with the unsafe region
 /// below zero marked; `dt` (seconds) puts the time axis in seconds.
 pub fn margins(series: &[Series<'_>], dt: Option<f64>, title: &str) -> String {
+    margins_svg(series, dt, title).finish()
+}
+
+/// [`margins`] as a drawing, for tests. A dip below zero smaller than 2 %
+/// of the margins' range (a −3·10⁻⁴ dip on a range of 1 is one pixel on a
+/// linear axis) puts the y axis on a symmetric-log scale whose linear part
+/// ends at the dip's power of ten, and the axis label says so.
+pub fn margins_svg(series: &[Series<'_>], dt: Option<f64>, title: &str) -> Svg {
     let mut svg = Svg::new(720.0, 330.0);
+    let all = || series.iter().flat_map(|s| s.trace.margins.iter().copied());
+    let data = range(all().chain([0.0]));
+    let least = all()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let symlog = (least < 0.0 && -least < 0.02 * (data.1 - data.0)).then(|| svg::SymLog {
+        c: 10f64.powf((-least).log10().floor()),
+    });
+    let f = |y: f64| symlog.map_or(y, |s| s.to(y));
     let clock = Clock::of(dt);
     let steps = clock.at(series
         .iter()
@@ -457,12 +474,7 @@ pub fn margins(series: &[Series<'_>], dt: Option<f64>, title: &str) -> String {
         width: 460.0,
         height: 230.0,
         x: (0.0, steps),
-        y: range(
-            series
-                .iter()
-                .flat_map(|s| s.trace.margins.iter().copied())
-                .chain([0.0]),
-        ),
+        y: range(all().map(f).chain([0.0])),
     };
     let (zl, zr) = (p.at(0.0, 0.0), p.at(steps, p.y.0));
     if zr.1 > zl.1 {
@@ -483,7 +495,7 @@ pub fn margins(series: &[Series<'_>], dt: Option<f64>, title: &str) -> String {
             .margins
             .iter()
             .enumerate()
-            .map(|(k, m)| (clock.at(k), *m))
+            .map(|(k, m)| (clock.at(k), f(*m)))
             .collect();
         p.line(&mut svg, &pts, color(i), 1.8, None, 1.0);
         let ly = p.top + 10.0 + 18.0 * i as f64;
@@ -496,13 +508,21 @@ pub fn margins(series: &[Series<'_>], dt: Option<f64>, title: &str) -> String {
         );
         svg.text(p.left + p.width + 46.0, ly + 4.0, &s.label, 11.0, "start");
     }
-    p.axes(
-        &mut svg,
-        &clock.label,
-        "min_i g_i(x_k)",
-        &format!("{title}: safe-set margin (unsafe below 0)"),
-    );
-    svg.finish()
+    let title = format!("{title}: safe-set margin (unsafe below 0)");
+    match symlog {
+        Some(s) => p.axes_with(
+            &mut svg,
+            &clock.label,
+            &format!(
+                "min_i g_i(x_k), symlog, linear within {}",
+                svg::short_label(s.c)
+            ),
+            &title,
+            &s.ticks(p.y),
+        ),
+        None => p.axes(&mut svg, &clock.label, "min_i g_i(x_k)", &title),
+    }
+    svg
 }
 
 /// The time axis of a run's figures: seconds when the spec has a sample

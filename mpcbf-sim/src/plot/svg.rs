@@ -269,6 +269,18 @@ impl Svg {
         0.62 * size * s.chars().count() as f64
     }
 
+    /// Every polyline's points in pixels, in drawing order: for tests of
+    /// where a figure puts its data.
+    pub fn lines(&self) -> Vec<Vec<(f64, f64)>> {
+        self.shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape::Line { pts, .. } => Some(pts.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// The box `(left, top, right, bottom)` every horizontal label takes,
     /// by [`Svg::text_width`] and its size as height, in drawing order:
     /// for tests that a figure's labels stay on the page and apart.
@@ -425,6 +437,20 @@ impl Panel {
 
     /// The frame, ticks with labels, axis labels and a title.
     pub fn axes(&self, svg: &mut Svg, xlabel: &str, ylabel: &str, title: &str) {
+        let y: Vec<(f64, String)> = ticks(self.y).into_iter().map(|t| (t, label(t))).collect();
+        self.axes_with(svg, xlabel, ylabel, title, &y);
+    }
+
+    /// [`Panel::axes`] with the y ticks given as (position in the panel's
+    /// data, label): for a transformed axis such as [`SymLog`].
+    pub fn axes_with(
+        &self,
+        svg: &mut Svg,
+        xlabel: &str,
+        ylabel: &str,
+        title: &str,
+        yticks: &[(f64, String)],
+    ) {
         svg.rect(
             self.left,
             self.top,
@@ -438,10 +464,10 @@ impl Panel {
             svg.polyline(&[(px, py), (px, py + 4.0)], "#444", 1.0, None, 1.0);
             svg.text(px, py + 16.0, &label(t), 11.0, "middle");
         }
-        for t in ticks(self.y) {
-            let (px, py) = self.at(self.x.0, t);
+        for (t, text) in yticks {
+            let (px, py) = self.at(self.x.0, *t);
             svg.polyline(&[(px - 4.0, py), (px, py)], "#444", 1.0, None, 1.0);
-            svg.text(px - 6.0, py + 4.0, &label(t), 11.0, "end");
+            svg.text(px - 6.0, py + 4.0, text, 11.0, "end");
         }
         self.labels(svg, xlabel, ylabel, title);
     }
@@ -483,6 +509,53 @@ impl Panel {
             .map(|(x, y)| self.at(*x, *y))
             .collect();
         svg.polyline(&px, stroke, width, dash, opacity);
+    }
+}
+
+/// A symmetric-log axis, `s(y) = sign(y) · log10(1 + |y| / c)`: linear
+/// within `c` of zero and logarithmic beyond, so that a dip of `−c` below
+/// zero takes a visible share of a panel whose range is thousands of times
+/// larger.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SymLog {
+    /// The linear threshold `c`.
+    pub c: f64,
+}
+
+impl SymLog {
+    /// `s(y)`.
+    pub fn to(&self, y: f64) -> f64 {
+        y.signum() * (1.0 + y.abs() / self.c).log10()
+    }
+
+    /// Ticks for a panel whose transformed range is `(lo, hi)`: 0 and
+    /// `±c · 10^k` inside it, at their transformed positions, labelled with
+    /// the data values.
+    pub fn ticks(&self, (lo, hi): (f64, f64)) -> Vec<(f64, String)> {
+        let mut out = vec![(0.0, "0".to_string())];
+        for k in 0..16 {
+            let v = self.c * 10f64.powi(k);
+            for v in [v, -v] {
+                let at = self.to(v);
+                if at >= lo && at <= hi {
+                    out.push((at, short(v)));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// A tick value as `0.01`, or `1e-4` below a hundredth.
+pub fn short_label(v: f64) -> String {
+    short(v)
+}
+
+fn short(v: f64) -> String {
+    if v.abs() >= 0.01 {
+        label(v)
+    } else {
+        format!("{v:.0e}")
     }
 }
 
