@@ -1,5 +1,6 @@
 //! The C entry points that need no controller: one step of the exact
-//! model, the safe set's margins at a state, and a status's name. They
+//! model, the continuous field, the safe set's margins at a state, and a
+//! status's name. They
 //! keep the boundary's rules (`super`'s module documentation): pointers
 //! checked, data copied whole, no allocation, no panic.
 
@@ -17,20 +18,8 @@ pub unsafe fn model_step<M: Model + Default, const NX: usize, const NU: usize>(
     u: *const f64,
     x_next: *mut f64,
 ) -> CStatus {
-    if let Err(e) = check(x_next) {
-        return e;
-    }
     // SAFETY: the caller's contract.
-    unsafe {
-        let (x, u): ([f64; NX], [f64; NU]) = match (read(x), read(u)) {
-            (Ok(x), Ok(u)) => (x, u),
-            (Err(e), _) | (_, Err(e)) => return e,
-        };
-        let mut out = [0.0; NX];
-        M::default().step(&x, &u, &mut out);
-        write(x_next, &out);
-    }
-    CStatus::Ok
+    unsafe { apply::<NX, NU>(|x, u, out| M::default().step(x, u, out), x, u, x_next) }
 }
 
 /// The continuous-time field `x_dot = f(x) + g(x) u` through `field` (the
@@ -46,7 +35,22 @@ pub unsafe fn field<const NX: usize, const NU: usize>(
     u: *const f64,
     x_dot: *mut f64,
 ) -> CStatus {
-    if let Err(e) = check(x_dot) {
+    // SAFETY: the caller's contract.
+    unsafe { apply::<NX, NU>(field, x, u, x_dot) }
+}
+
+/// `out = map(x, u)` across the boundary: the output pointer checked
+/// first, both inputs read whole before anything is written.
+///
+/// # Safety
+/// As [`model_step`].
+unsafe fn apply<const NX: usize, const NU: usize>(
+    map: impl FnOnce(&[f64; NX], &[f64; NU], &mut [f64; NX]),
+    x: *const f64,
+    u: *const f64,
+    out: *mut f64,
+) -> CStatus {
+    if let Err(e) = check(out) {
         return e;
     }
     // SAFETY: the caller's contract.
@@ -55,9 +59,9 @@ pub unsafe fn field<const NX: usize, const NU: usize>(
             (Ok(x), Ok(u)) => (x, u),
             (Err(e), _) | (_, Err(e)) => return e,
         };
-        let mut out = [0.0; NX];
-        field(&x, &u, &mut out);
-        write(x_dot, &out);
+        let mut next = [0.0; NX];
+        map(&x, &u, &mut next);
+        write(out, &next);
     }
     CStatus::Ok
 }
