@@ -396,9 +396,9 @@ fn polynomial_closed_loops_are_identical_for_1000_steps() {
     );
 }
 
-/// The generated `field` (and the C API's `<sys>_field`) is the spec's
-/// continuous-time field: `A x + B u + c` for matrix dynamics, the written
-/// polynomials for polynomial ones, at random states and inputs
+/// The generated `field` is the spec's continuous-time field (c_api.rs
+/// holds `<sys>_field` to it): `A x + B u + c` for matrix dynamics, the
+/// written polynomials for polynomial ones, at random states and inputs
 /// (tolerance 1e-12 relative: the same terms, summed in another order).
 #[test]
 fn the_generated_field_is_the_specs_continuous_field() {
@@ -432,32 +432,22 @@ fn the_generated_field_is_the_specs_continuous_field() {
             }
         }
     };
-    check("linear2d", &|x, u, out| {
-        generated::linear2d::field(
-            x.try_into().unwrap(),
-            u.try_into().unwrap(),
-            out.try_into().unwrap(),
-        )
-    });
-    check("double_integrator", &|x, u, out| {
-        generated::double_integrator::field(
-            x.try_into().unwrap(),
-            u.try_into().unwrap(),
-            out.try_into().unwrap(),
-        )
-    });
-    check("van_der_pol_continuous", &|x, u, out| {
-        generated::van_der_pol_continuous::field(
-            x.try_into().unwrap(),
-            u.try_into().unwrap(),
-            out.try_into().unwrap(),
-        )
-    });
-    check("rigid_body", &|x, u, out| {
-        generated::rigid_body::field(
-            x.try_into().unwrap(),
-            u.try_into().unwrap(),
-            out.try_into().unwrap(),
-        )
-    });
+    // Each module's `field` takes fixed-size arrays; the check, slices.
+    macro_rules! check_fields {
+        ($($module:ident),*) => {$(
+            check(stringify!($module), &|x, u, out| {
+                generated::$module::field(
+                    x.try_into().unwrap(),
+                    u.try_into().unwrap(),
+                    out.try_into().unwrap(),
+                )
+            });
+        )*};
+    }
+    check_fields!(
+        linear2d,
+        double_integrator,
+        van_der_pol_continuous,
+        rigid_body
+    );
 }
