@@ -149,21 +149,20 @@ impl Tube {
         } else {
             None
         };
-        let declared_box = declared.clone();
         let half_width = match &sampling {
             Some(g) => declared
                 .iter()
                 .zip(g.model_gap())
                 .map(|(d, g)| if g == 0.0 { *d } else { sampling::up(d + g) })
                 .collect(),
-            None => declared,
+            None => declared.clone(),
         };
-        let mut tube = match &problem.polynomial {
+        let tube = match &problem.polynomial {
             Some(poly) => {
                 let t = crate::nonlinear_tube::tables(problem, &poly.discrete, &half_width)
                     .ok_or(TubeError::Unbounded)?;
                 Tube {
-                    declared: Vec::new(),
+                    declared,
                     safe: curvature(problem, &t.state)?,
                     disturbance: diagonal(&half_width),
                     terminal: diagonal(&t.terminal),
@@ -179,17 +178,21 @@ impl Tube {
                     sampling: None,
                 }
             }
-            None => Tube::linear(problem, half_width)?,
+            None => Tube::linear(problem, half_width, declared)?,
         };
-        tube.declared = declared_box;
         Ok(Some(match sampling {
             Some(g) => tube.between_samples(problem, g)?,
             None => tube,
         }))
     }
 
-    /// The tube of matrix dynamics for half-widths `half_width`.
-    fn linear(problem: &Problem, half_width: Vec<f64>) -> Result<Tube, TubeError> {
+    /// The tube of matrix dynamics for half-widths `half_width`, of which
+    /// the spec declares `declared`.
+    fn linear(
+        problem: &Problem,
+        half_width: Vec<f64>,
+        declared: Vec<f64>,
+    ) -> Result<Tube, TubeError> {
         let (n, nu, horizon) = (problem.n(), problem.m(), problem.mpc.horizon);
         let a = &problem.discrete.a;
         let b = &problem.discrete.b;
@@ -210,7 +213,7 @@ impl Tube {
         let last_box = diagonal(&t.state[horizon]);
         let (state, inputs, rows, terminal_slack) = (t.state, t.inputs, t.rows, t.terminal_slack);
         Ok(Tube {
-            declared: Vec::new(),
+            declared,
             half_width,
             gain,
             phi,
