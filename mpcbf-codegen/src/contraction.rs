@@ -89,7 +89,8 @@ pub fn proven_rho(
     a_cl: &DMatrix<f64>,
     rho: f64,
 ) -> Option<f64> {
-    use crate::linear_tube::{outward, product_bound};
+    use crate::linear_tube::product_bound;
+    use crate::rigor::outward;
     let d = &problem.discrete;
     let p = &set.x_inv;
     let n = p.nrows();
@@ -128,26 +129,11 @@ pub fn proven_rho(
 }
 
 /// An upper bound of `‖r‖_P` for the exact residual
-/// `r = A x̄ + B ū + c − x̄` of the stored numbers: with `|r − r̃| ≤ ε`
-/// (`γ_{n+m+2}` of the magnitudes), every `v` in `r̃ ± ε` has
-/// `vᵀPv ≤ bᵀ|P|b`, `b = |r̃| + ε`. Returns `√(bᵀ|P|b)`, rounded up.
+/// `r = A x̄ + B ū + c − x̄` of the stored numbers
+/// ([`crate::rigor::residual_bound`]).
 pub fn proven_residual(problem: &Problem, set: &CertifiedSet) -> Option<f64> {
-    use crate::linear_tube::outward;
     let d = &problem.discrete;
-    let (n, nu) = (d.a.nrows(), d.b.ncols());
-    let up = crate::sampling::up;
-    let g = crate::rigor::gamma((n + nu + 2) as u64);
-    let center = DVector::from_column_slice(&set.center);
-    let ubar = DVector::from_column_slice(&set.input);
-    let c = DVector::from_column_slice(&d.c);
-    let r = &d.a * &center + &d.b * &ubar + &c - &center;
-    let magnitude = d.a.abs() * center.abs() + d.b.abs() * ubar.abs() + c.abs() + center.abs();
-    let b = DVector::from_fn(n, |i, _| {
-        up(r[i].abs() + outward(2.0 * g * magnitude[i], n + nu + 2))
-    });
-    let q = outward((b.transpose() * set.x_inv.abs() * &b)[(0, 0)], 2 * n);
-    q.is_finite()
-        .then(|| up(q.sqrt() * (1.0 + 2.0 * crate::rigor::UNIT_ROUNDOFF)))
+    crate::rigor::residual_bound(&d.a, &d.b, &d.c, &set.center, &set.input, &set.x_inv)
 }
 
 /// The relative slack a linear claim leaves above `ρ²`, so that `μ` stays

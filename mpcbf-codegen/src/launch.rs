@@ -411,31 +411,18 @@ pub fn steps_of(q: &DMatrix<f64>, eps: f64, bounded: bool, drift: f64) -> Option
 }
 
 /// An upper bound of `‖A x̄ + B ū + c − x̄‖_{P_j}`, the residual of the
-/// reference `(x̄, ū)` in island `j`'s norm: the f64 residual plus its
-/// rounding (`γ_{n+m+2}` of the magnitudes), coordinate by coordinate
-/// (`‖v‖_P ≤ Σ_l |v_l| √P_ll`). `None` for a `P` with a negative diagonal.
+/// reference `(x̄, ū)` in island `j`'s norm, for the exact stored numbers
+/// ([`crate::rigor::residual_bound`]).
 pub fn residual_norm(l: &Lowered, j: usize, point: &[f64], input: &[f64]) -> Option<f64> {
     let (nx, nu) = (l.dims.nx, l.dims.nu);
-    let p = &l.sets[j].p;
-    let g = crate::rigor::gamma((nx + nu + 2) as u64);
-    let up = crate::sampling::up;
-    let mut total = 0.0;
-    for i in 0..nx {
-        let (mut value, mut magnitude) = (l.c_d[i] - point[i], l.c_d[i].abs() + point[i].abs());
-        let a = l.a_d[i * nx..(i + 1) * nx].iter().zip(point);
-        let b = l.b_d[i * nu..(i + 1) * nu].iter().zip(input);
-        for (coef, v) in a.chain(b) {
-            value += coef * v;
-            magnitude += (coef * v).abs();
-        }
-        let pii = p[i * nx + i];
-        if !(pii >= 0.0) {
-            return None;
-        }
-        let bound = up(value.abs() + up(2.0 * g * magnitude));
-        total = up(total + up(bound * up(pii.sqrt())));
-    }
-    Some(total)
+    crate::rigor::residual_bound(
+        &DMatrix::from_row_slice(nx, nx, &l.a_d),
+        &DMatrix::from_row_slice(nx, nu, &l.b_d),
+        &l.c_d,
+        point,
+        input,
+        &DMatrix::from_row_slice(nx, nx, &l.sets[j].p),
+    )
 }
 
 #[cfg(test)]

@@ -16,14 +16,14 @@
 //! ```
 //!
 //! Every bound is itself a sum of nonnegative products computed in f64;
-//! [`outward`] turns such a computed value into an upper bound of the exact
-//! one. The nonlinear tube (`nonlinear_tube.rs`) bounds the Jacobian instead
-//! and rounds every operation up; both feed `crate::tube::Tube`.
+//! [`crate::rigor::outward`] turns such a computed value into an upper
+//! bound of the exact one. The nonlinear tube (`nonlinear_tube.rs`) bounds
+//! the Jacobian instead and rounds every operation up; both feed
+//! `crate::tube::Tube`.
 
 use nalgebra::DMatrix;
 
-use crate::rigor::gamma;
-use crate::sampling::up;
+use crate::rigor::{gamma, outward, up0};
 
 /// The tables of [`tables`].
 #[derive(Debug, Clone, PartialEq)]
@@ -41,22 +41,6 @@ pub struct Tables {
     /// of a box that, added to the set the f64 generators
     /// `fl(P_{N−1} diag(m))` span, covers the exact `Φ^{N−1} W`.
     pub terminal_slack: Vec<f64>,
-}
-
-/// The next float above a nonnegative `x`, and 0 for 0: a table entry the
-/// tube leaves untouched (a zero gain, an undisturbed state) stays exactly
-/// zero, as a room of exactly 0 needs.
-fn up0(x: f64) -> f64 {
-    if x == 0.0 { 0.0 } else { up(x) }
-}
-
-/// An upper bound of the exact value of a sum of nonnegative products that
-/// went through at most `depth` roundings and came out as `v`:
-/// `v ≥ (1 − γ) exact` gives `exact ≤ v (1 + 2γ)`, and the product is
-/// rounded up once more. A computed 0 is exact only without underflow,
-/// which [`abs_product_up`] rules out itself.
-pub fn outward(v: f64, depth: usize) -> f64 {
-    up0(v * (1.0 + 2.0 * gamma(depth as u64 + 1)))
 }
 
 /// An upper bound of `|X||Y|` (inner dimension `p`), entry by entry. An

@@ -213,6 +213,58 @@ pub fn inverse_diagonal_bound(p: &DMatrix<f64>, x: &DMatrix<f64>) -> Option<Vec<
     Some((0..n).map(|i| up(x[(i, i)] + spread)).collect())
 }
 
+/// The next float above a nonnegative `x`, and 0 for 0: a table entry the
+/// tube leaves untouched (a zero gain, an undisturbed state) stays exactly
+/// zero, as a room of exactly 0 needs.
+pub fn up0(x: f64) -> f64 {
+    if x == 0.0 {
+        0.0
+    } else {
+        crate::sampling::up(x)
+    }
+}
+
+/// An upper bound of the exact value of a sum of nonnegative products that
+/// went through at most `depth` roundings and came out as `v`:
+/// `v ≥ (1 − γ) exact` gives `exact ≤ v (1 + 2γ)`, and the product is
+/// rounded up once more. A computed 0 is exact only without underflow,
+/// which the caller rules out (`linear_tube`'s products bound an underflowed
+/// one by the least normal float).
+pub fn outward(v: f64, depth: usize) -> f64 {
+    up0(v * (1.0 + 2.0 * gamma(depth as u64 + 1)))
+}
+
+/// An upper bound of `‖A x + B u + c − x‖_P` for the exact residual of
+/// the stored numbers at `(x, u)`: with `|r − r̃| ≤ ε` (`γ_{n+m+2}` of the
+/// magnitudes `|A||x| + |B||u| + |c| + |x|`), every `v` in `r̃ ± ε` has
+/// `vᵀPv ≤ bᵀ|P|b`, `b = |r̃| + ε`. Returns `√(bᵀ|P|b)`, rounded up; `None`
+/// if it is not finite.
+pub fn residual_bound(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &[f64],
+    x: &[f64],
+    u: &[f64],
+    p: &DMatrix<f64>,
+) -> Option<f64> {
+    let up = crate::sampling::up;
+    let (n, nu) = (a.nrows(), b.ncols());
+    let g = gamma((n + nu + 2) as u64);
+    let (x, u, c) = (
+        nalgebra::DVector::from_column_slice(x),
+        nalgebra::DVector::from_column_slice(u),
+        nalgebra::DVector::from_column_slice(c),
+    );
+    let r = a * &x + b * &u + &c - &x;
+    let magnitude = a.abs() * x.abs() + b.abs() * u.abs() + c.abs() + x.abs();
+    let bound = nalgebra::DVector::from_fn(n, |i, _| {
+        up(r[i].abs() + outward(2.0 * g * magnitude[i], n + nu + 2))
+    });
+    let q = outward((bound.transpose() * p.abs() * &bound)[(0, 0)], 2 * n);
+    q.is_finite()
+        .then(|| up(q.sqrt() * (1.0 + 2.0 * UNIT_ROUNDOFF)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -333,9 +333,7 @@ pub(crate) fn curvature(problem: &Problem, state: &[Vec<f64>]) -> Result<Vec<Vec
             let e = DVector::from_column_slice(e);
             hessians
                 .iter()
-                .map(|h| {
-                    crate::linear_tube::outward(0.5 * (e.transpose() * h * &e)[(0, 0)], 2 * n + 1)
-                })
+                .map(|h| crate::rigor::outward(0.5 * (e.transpose() * h * &e)[(0, 0)], 2 * n + 1))
                 .collect()
         })
         .collect())

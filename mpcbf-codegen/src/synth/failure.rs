@@ -294,7 +294,7 @@ impl SynthError {
 /// The checks that need the tube but no solver, run with validation
 /// (`crate::load`, so `mpcbf-gen check` reports them): the sample time
 /// against the polynomial field's rate over the safe set's box
-/// ([`crate::dt_rate`], E0301), then every named fixed
+/// (`dt_rate.rs`, E0301), then every named fixed
 /// point whose room the tube's last error box overflows
 /// ([`crate::tube::crowding`]). An `auto` point is left to synthesis,
 /// which drops it with the same reason.
