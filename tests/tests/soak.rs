@@ -22,7 +22,7 @@ use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use mpcbf_runtime::{Model, Settings, Status, budget_sparse};
+use mpcbf_runtime::{Model, Settings, budget_sparse};
 use mpcbf_sim::trajectory::status_name;
 use mpcbf_tests::{generated, root};
 use rand::Rng;
@@ -158,7 +158,8 @@ fn soak<M: Model>(name: &str, m: M, seed: u64) -> Tally {
         }
         std::mem::swap(&mut x, &mut next);
         c.model().safe_values(&x, &mut g);
-        if certified(&status) && g.iter().any(|v| *v < 0.0) {
+        // A certified input comes with Theorem 2's guarantee.
+        if status.is_certified() && g.iter().any(|v| *v < 0.0) {
             tally.certified_unsafe += 1;
         }
     }
@@ -168,11 +169,6 @@ fn soak<M: Model>(name: &str, m: M, seed: u64) -> Tally {
         "{name}: steps unaccounted for"
     );
     tally
-}
-
-/// A status whose input comes with Theorem 2's guarantee.
-fn certified(s: &Status) -> bool {
-    s.is_certified()
 }
 
 macro_rules! soak_all {
