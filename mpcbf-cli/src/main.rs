@@ -170,9 +170,22 @@ struct SimArgs {
     /// Print JSON (see docs/simulate.md) instead of a table.
     #[arg(long)]
     json: bool,
-    /// Write SVG plots (and the table or JSON) into this directory.
+    /// Write the figures (and the table or JSON) into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The figures' format with --out: SVG, or PNG drawn in pure Rust at
+    /// twice the SVG's size with the font the tool ships (no system
+    /// fonts or converters needed).
+    #[arg(long, value_enum, default_value_t = FormatArg::Svg)]
+    format: FormatArg,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FormatArg {
+    /// Scalable vector graphics, text set by the viewer.
+    Svg,
+    /// Portable network graphics, rasterized by resvg.
+    Png,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

@@ -14,7 +14,7 @@ use mpcbf_sim::{Draw, Kind, Options, Plant, RunReport, Start, montecarlo, region
 use serde::Serialize;
 
 use super::args::DisturbanceArg;
-use super::{ControllerArg, DrawArg, ModeArg, PlantArg, SimArgs};
+use super::{ControllerArg, DrawArg, FormatArg, ModeArg, PlantArg, SimArgs};
 
 /// A progress bar on stderr. indicatif draws it only on a terminal; it
 /// appears once a job has run for a second, so quick runs print nothing.
@@ -117,15 +117,37 @@ fn print_json<T: Serialize>(v: &T) -> Result<(), ExitCode> {
     }
 }
 
-fn write_file(dir: &Path, name: &str, text: &str) -> Result<PathBuf, ExitCode> {
+fn write_file(dir: &Path, name: &str, contents: impl AsRef<[u8]>) -> Result<PathBuf, ExitCode> {
     let path = dir.join(name);
     std::fs::create_dir_all(dir)
-        .and_then(|_| std::fs::write(&path, text))
+        .and_then(|_| std::fs::write(&path, contents))
         .map_err(|e| {
             eprintln!("error: cannot write {}: {e}", path.display());
             ExitCode::from(2)
         })?;
     Ok(path)
+}
+
+/// Writes a figure as `STEM.svg`, or rasterized as `STEM.png`.
+fn write_figure(dir: &Path, stem: &str, svg: &str, format: FormatArg) -> Result<PathBuf, ExitCode> {
+    match format {
+        FormatArg::Svg => write_file(dir, &format!("{stem}.svg"), svg),
+        FormatArg::Png => {
+            let raster = plot::raster::rasterize(svg).map_err(|e| {
+                eprintln!("error: cannot draw {stem}.png: {e}");
+                ExitCode::from(2)
+            })?;
+            write_file(dir, &format!("{stem}.png"), raster.png)
+        }
+    }
+}
+
+/// The file extension of the figures.
+fn ext(format: FormatArg) -> &'static str {
+    match format {
+        FormatArg::Svg => "svg",
+        FormatArg::Png => "png",
+    }
 }
 
 fn slug(s: &str) -> String {
@@ -285,7 +307,7 @@ pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), Ex
         print!("{}", mpcbf_sim::compare::markdown(&cmp));
     }
     if let Some(dir) = &args.out {
-        write_run_plots(&compiled, dir, &cmp.runs, &traces)?;
+        write_run_plots(&compiled, dir, &cmp.runs, &traces, args.format)?;
         write_file(
             dir,
             "runs.json",
@@ -300,6 +322,7 @@ fn write_run_plots(
     dir: &Path,
     runs: &[RunReport],
     traces: &[mpcbf_sim::Trace],
+    format: FormatArg,
 ) -> Result<(), ExitCode> {
     let (problem, cert) = (&compiled.problem, &compiled.certificate);
     let bounds = region::bounds(problem, cert);
@@ -310,15 +333,17 @@ fn write_run_plots(
             label: format!("{} ({})", r.controller, r.start),
             trace: t,
         }];
-        write_file(
+        write_figure(
             dir,
-            &format!("{stem}-phase.svg"),
+            &format!("{stem}-phase"),
             &plot::phase(compiled, &bounds, &series, &title),
+            format,
         )?;
-        write_file(
+        write_figure(
             dir,
-            &format!("{stem}-timeseries.svg"),
+            &format!("{stem}-timeseries"),
             &plot::timeseries(compiled, t, &title),
+            format,
         )?;
     }
     let series: Vec<Series<'_>> = runs
@@ -329,15 +354,16 @@ fn write_run_plots(
             trace: t,
         })
         .collect();
-    let path = write_file(
+    let path = write_figure(
         dir,
-        "phase.svg",
+        "phase",
         &plot::phase(
             compiled,
             &bounds,
             &series,
             &format!("{}: closed loops", problem.name),
         ),
+        format,
     )?;
     eprintln!("wrote plots to {}", path.parent().unwrap_or(dir).display());
     Ok(())
@@ -387,15 +413,17 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
                 })
                 .collect();
             let title = format!("{}: {}", problem.name, start.label);
-            write_file(
+            write_figure(
                 dir,
-                &format!("{}-compare.svg", slug(&start.label)),
+                &format!("{}-compare", slug(&start.label)),
                 &plot::phase(&compiled, &bounds, &series, &title),
+                args.format,
             )?;
-            write_file(
+            write_figure(
                 dir,
-                &format!("{}-margins.svg", slug(&start.label)),
+                &format!("{}-margins", slug(&start.label)),
                 &plot::margins(&series, problem.discretization.dt, &title),
+                args.format,
             )?;
         }
         eprintln!(
@@ -447,17 +475,22 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
             .iter()
             .map(|r| (r.controller.clone(), r.outcomes.clone()))
             .collect();
-        write_file(
+        write_figure(
             dir,
-            "roa.svg",
+            "roa",
             &plot::roa(problem, &report.bounds, g, &panels, &title),
+            args.format,
         )?;
         write_file(
             dir,
             "roa.json",
             &serde_json::to_string_pretty(&report).unwrap_or_default(),
         )?;
-        eprintln!("wrote roa.svg and roa.json to {}", dir.display());
+        eprintln!(
+            "wrote roa.{} and roa.json to {}",
+            ext(args.format),
+            dir.display()
+        );
     }
     Ok(())
 }
@@ -529,10 +562,11 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
             "{}: MPCBF solve time per step, {} runs",
             problem.name, report.runs
         );
-        write_file(
+        write_figure(
             dir,
-            "montecarlo-solve-times.svg",
+            "montecarlo-solve-times",
             &plot::histogram(&report.times, 40, "µs per step", &title),
+            args.format,
         )?;
         write_file(
             dir,
@@ -540,7 +574,8 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
             &serde_json::to_string_pretty(&report).unwrap_or_default(),
         )?;
         eprintln!(
-            "wrote montecarlo.json and montecarlo-solve-times.svg to {}",
+            "wrote montecarlo.json and montecarlo-solve-times.{} to {}",
+            ext(args.format),
             dir.display()
         );
     }

@@ -235,6 +235,60 @@ fn simulate_takes_starts_and_writes_deterministic_plots() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--format png` writes every figure as a PNG (and no SVG), the same bytes
+/// on a second run, with the same tables beside them.
+#[test]
+fn the_png_format_writes_deterministic_pngs_instead_of_svgs() {
+    let dir = std::env::temp_dir().join(format!("mpcbf-png-{}", std::process::id()));
+    let d = dir.to_string_lossy().to_string();
+    let args = [
+        "compare",
+        "specs/linear2d.mpcbf",
+        "--steps",
+        "40",
+        "--format",
+        "png",
+        "--out",
+        &d,
+    ];
+    let out = mpcbf_gen(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    let pngs: Vec<&String> = names.iter().filter(|n| n.ends_with(".png")).collect();
+    assert!(!names.iter().any(|n| n.ends_with(".svg")), "{names:?}");
+    // One phase plane and one margin figure per scenario.
+    assert_eq!(
+        pngs.len(),
+        2 * sim::scenarios(&load("linear2d").problem).len(),
+        "{names:?}"
+    );
+    assert!(names.contains(&"compare.md".to_string()));
+    let first: Vec<Vec<u8>> = pngs
+        .iter()
+        .map(|n| std::fs::read(dir.join(n)).unwrap())
+        .collect();
+    for (n, bytes) in pngs.iter().zip(&first) {
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{n}");
+    }
+    assert!(mpcbf_gen(&args).status.success());
+    for (n, bytes) in pngs.iter().zip(&first) {
+        assert_eq!(
+            bytes,
+            &std::fs::read(dir.join(n)).unwrap(),
+            "{n} changed on a second run"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `compare` covers every controller on every scenario.
 #[test]
 fn compare_covers_every_controller_and_scenario() {

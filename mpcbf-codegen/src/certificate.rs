@@ -209,7 +209,7 @@ impl Contraction {
         if room >= 1.0 || l == 0.0 {
             return Some(usize::from(room < 1.0));
         }
-        let t = (room.ln() / l.ln()).ceil();
+        let t = (libm::log(room) / libm::log(l)).ceil();
         (t.is_finite() && t >= 0.0).then_some(t as usize)
     }
 }
@@ -337,7 +337,7 @@ impl<T> Verified<T> {
 /// Volume of the unit ball in `n` dimensions.
 pub fn unit_ball_volume(n: usize) -> f64 {
     let n = n as f64;
-    std::f64::consts::PI.powf(n / 2.0) / gamma(n / 2.0 + 1.0)
+    libm::pow(std::f64::consts::PI, n / 2.0) / gamma(n / 2.0 + 1.0)
 }
 
 /// Γ(x) for the half-integers and integers that unit-ball volumes need.

@@ -388,7 +388,7 @@ fn rounded(x: f64) -> f64 {
     if x == 0.0 || !x.is_finite() {
         return x;
     }
-    let scale = 10f64.powi(ROUTE_DIGITS - 1 - x.abs().log10().floor() as i32);
+    let scale = 10f64.powi(ROUTE_DIGITS - 1 - libm::log10(x.abs()).floor() as i32);
     (x * scale).round() / scale
 }
 

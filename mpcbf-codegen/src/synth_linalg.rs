@@ -36,7 +36,7 @@ pub fn spectral_radius(a: &DMatrix<f64>) -> f64 {
         .map(|s| {
             s.complex_eigenvalues()
                 .iter()
-                .map(|l| l.norm())
+                .map(|l| nalgebra::ComplexField::modulus(*l))
                 .fold(0.0, f64::max)
         })
         .unwrap_or(f64::INFINITY)

@@ -75,7 +75,11 @@ fn an_unstable_system_gets_a_stabilizing_tube_gain() {
     let (p, _) = load("double_integrator_robust");
     let t = Tube::of(&p).unwrap().unwrap();
     let phi = nalgebra::Schur::new(t.phi.clone());
-    assert!(phi.complex_eigenvalues().iter().all(|l| l.norm() < 1.0));
+    assert!(
+        phi.complex_eigenvalues()
+            .iter()
+            .all(|l| nalgebra::ComplexField::modulus(*l) < 1.0)
+    );
     for k in 1..t.inputs.len() {
         for i in 0..p.m() {
             assert!(t.inputs[k][i] > t.inputs[k - 1][i]);

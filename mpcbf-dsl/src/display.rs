@@ -11,7 +11,7 @@ pub fn num(x: f64) -> String {
     if !(1e-4..1e6).contains(&a) {
         return format!("{x:.3e}");
     }
-    let digits = (6 - 1 - a.log10().floor() as i32).max(0) as usize;
+    let digits = (6 - 1 - libm::log10(a).floor() as i32).max(0) as usize;
     let s = format!("{x:.digits$}");
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()

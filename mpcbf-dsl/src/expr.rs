@@ -103,7 +103,7 @@ impl Scope {
                     ));
                 };
                 match pb.as_constant() {
-                    Some(bv) => Polynomial::constant(n, bv.powf(ev)),
+                    Some(bv) => Polynomial::constant(n, libm::pow(bv, ev)),
                     None => {
                         if ev < 0.0 || ev.fract() != 0.0 {
                             return Err(Diagnostic::new(
@@ -172,11 +172,11 @@ impl Scope {
                         ));
                     }
                     "sqrt" => x.sqrt(),
-                    "exp" => x.exp(),
-                    "ln" => x.ln(),
-                    "sin" => x.sin(),
-                    "cos" => x.cos(),
-                    "tan" => x.tan(),
+                    "exp" => libm::exp(x),
+                    "ln" => libm::log(x),
+                    "sin" => libm::sin(x),
+                    "cos" => libm::cos(x),
+                    "tan" => libm::tan(x),
                     _ => x.abs(),
                 };
                 Polynomial::constant(n, v)

@@ -3,8 +3,6 @@
 
 use core::ffi::{c_char, c_int};
 
-use faer::{MatMut, MatRef};
-
 /// The upper-cased byte of a character argument.
 ///
 /// # Safety
@@ -33,18 +31,83 @@ pub(crate) fn span(rows: usize, cols: usize, ld: usize) -> usize {
     }
 }
 
+/// A read-only view of a column-major matrix, possibly transposed.
+#[derive(Clone, Copy)]
+pub(crate) struct View<'a> {
+    data: &'a [f64],
+    rows: usize,
+    cols: usize,
+    ld: usize,
+    transposed: bool,
+}
+
+impl View<'_> {
+    /// The view of the transpose (no data moves).
+    pub(crate) fn transpose(self) -> Self {
+        Self {
+            rows: self.cols,
+            cols: self.rows,
+            transposed: !self.transposed,
+            ..self
+        }
+    }
+}
+
+impl core::ops::Index<(usize, usize)> for View<'_> {
+    type Output = f64;
+    fn index(&self, (i, j): (usize, usize)) -> &f64 {
+        debug_assert!(i < self.rows && j < self.cols);
+        let (r, c) = if self.transposed { (j, i) } else { (i, j) };
+        &self.data[r + c * self.ld]
+    }
+}
+
+/// A mutable view of a column-major matrix.
+pub(crate) struct ViewMut<'a> {
+    data: &'a mut [f64],
+    rows: usize,
+    cols: usize,
+    ld: usize,
+}
+
+impl ViewMut<'_> {
+    /// The number of rows.
+    pub(crate) fn nrows(&self) -> usize {
+        self.rows
+    }
+
+    /// Sets every element to `v`.
+    pub(crate) fn fill(&mut self, v: f64) {
+        for j in 0..self.cols {
+            for i in 0..self.rows {
+                self[(i, j)] = v;
+            }
+        }
+    }
+}
+
+impl core::ops::Index<(usize, usize)> for ViewMut<'_> {
+    type Output = f64;
+    fn index(&self, (i, j): (usize, usize)) -> &f64 {
+        debug_assert!(i < self.rows && j < self.cols);
+        &self.data[i + j * self.ld]
+    }
+}
+
+impl core::ops::IndexMut<(usize, usize)> for ViewMut<'_> {
+    fn index_mut(&mut self, (i, j): (usize, usize)) -> &mut f64 {
+        debug_assert!(i < self.rows && j < self.cols);
+        &mut self.data[i + j * self.ld]
+    }
+}
+
 /// A view of a column-major matrix.
 ///
 /// # Safety
 /// `p` points to at least `span(rows, cols, ld)` readable elements (any
 /// pointer when that is zero), not written while the view lives, and
 /// `ld ≥ rows`.
-pub(crate) unsafe fn view<'a>(
-    p: *const f64,
-    rows: usize,
-    cols: usize,
-    ld: usize,
-) -> MatRef<'a, f64> {
+pub(crate) unsafe fn view<'a>(p: *const f64, rows: usize, cols: usize, ld: usize) -> View<'a> {
     let n = span(rows, cols, ld);
     let data: &[f64] = if n == 0 {
         &[]
@@ -52,7 +115,13 @@ pub(crate) unsafe fn view<'a>(
         // SAFETY: the caller guarantees `n` readable elements.
         unsafe { core::slice::from_raw_parts(p, n) }
     };
-    MatRef::from_column_major_slice_with_stride(data, rows, cols, ld.max(1))
+    View {
+        data,
+        rows,
+        cols,
+        ld,
+        transposed: false,
+    }
 }
 
 /// A mutable view of a column-major matrix.
@@ -60,12 +129,7 @@ pub(crate) unsafe fn view<'a>(
 /// # Safety
 /// As for [`view`], with the elements writable and not otherwise accessed
 /// while the view lives.
-pub(crate) unsafe fn view_mut<'a>(
-    p: *mut f64,
-    rows: usize,
-    cols: usize,
-    ld: usize,
-) -> MatMut<'a, f64> {
+pub(crate) unsafe fn view_mut<'a>(p: *mut f64, rows: usize, cols: usize, ld: usize) -> ViewMut<'a> {
     let n = span(rows, cols, ld);
     let data: &mut [f64] = if n == 0 {
         &mut []
@@ -73,7 +137,12 @@ pub(crate) unsafe fn view_mut<'a>(
         // SAFETY: the caller guarantees `n` writable elements.
         unsafe { core::slice::from_raw_parts_mut(p, n) }
     };
-    MatMut::from_column_major_slice_with_stride_mut(data, rows, cols, ld.max(1))
+    ViewMut {
+        data,
+        rows,
+        cols,
+        ld,
+    }
 }
 
 /// A strided vector argument of `len` elements with increment `inc`

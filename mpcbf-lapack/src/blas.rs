@@ -1,15 +1,13 @@
-//! The five BLAS routines: `dgemm` (on faer's matrix product), and
-//! `dgemv`, `dsymv`, `dsyrk`, `dsyr2k` (the reference loops, in the
-//! column order that keeps memory access contiguous).
+//! The five BLAS routines, as the reference loops: each output element
+//! is one sum in one fixed order, so the results are the same on every
+//! CPU (no kernel is picked at run time).
 //!
 //! Reference BLAS reports an invalid argument through `xerbla`, which stops
 //! the program; these routines return without touching their outputs.
 
 use core::ffi::{c_char, c_double, c_int};
 
-use faer::{Accum, Par};
-
-use crate::args::{Strided, ch, int, view, view_mut};
+use crate::args::{Strided, ViewMut, ch, int, view, view_mut};
 
 /// Scales `y` by `beta`, with `beta = 0` setting it to zero (so NaN in `y`
 /// is not propagated, as BLAS specifies).
@@ -90,7 +88,16 @@ pub unsafe extern "C" fn dgemm_(
         } else {
             view(b, k, n, ldb as usize)
         };
-        faer::linalg::matmul::matmul(cm, Accum::Add, am, bm, alpha, Par::Seq);
+        // Each element is one dot product, summed in ascending `l`.
+        for j in 0..n {
+            for i in 0..m {
+                let mut s = 0.0;
+                for l in 0..k {
+                    s += am[(i, l)] * bm[(l, j)];
+                }
+                cm[(i, j)] += alpha * s;
+            }
+        }
     }
 }
 
@@ -236,7 +243,7 @@ fn triangle(upper: bool, j: usize, n: usize) -> core::ops::Range<usize> {
 }
 
 /// `C ← β C` on the `uplo` triangle, `β = 0` setting it to zero.
-fn scale_triangle(c: &mut faer::MatMut<'_, f64>, upper: bool, beta: f64) {
+fn scale_triangle(c: &mut ViewMut<'_>, upper: bool, beta: f64) {
     let n = c.nrows();
     for j in 0..n {
         for i in triangle(upper, j, n) {

@@ -1,34 +1,42 @@
-//! The eigenvalue and singular value routines on faer's decompositions:
-//! `dsyevr` on `Mat::self_adjoint_eigen` (Householder tridiagonalization
-//! and divide and conquer), `dgesdd` and `dgesvd` on `Mat::svd` /
-//! `Mat::thin_svd` (bidiagonalization and divide and conquer). Both LAPACK
-//! SVDs give the same factors here; they differ only in the arguments
-//! they accept and the workspace they ask for.
+//! The eigenvalue and singular value routines on the Jacobi methods of
+//! [`crate::jacobi`]: `dsyevr` on the cyclic two-sided method, `dgesdd`
+//! and `dgesvd` on the one-sided method. Both LAPACK SVDs give the same
+//! factors here; they differ only in the arguments they accept and the
+//! workspace they ask for.
 //!
 //! Workspace arguments are honoured as LAPACK defines them (a query with
 //! `lwork = -1` returns the minimum, a smaller `lwork` is argument error);
-//! the work itself is allocated by faer.
+//! the work itself is allocated here.
 
 use core::ffi::{c_char, c_int};
 
-use faer::{Mat, MatRef, Side};
-
 use crate::args::{ch, int, set_info, view, view_mut};
+use crate::jacobi::{self, Dense};
 
-/// Copies `src` into the column-major buffer `dst` with leading dimension
-/// `ld`.
-unsafe fn store(src: MatRef<'_, f64>, dst: *mut f64, ld: usize) {
-    // SAFETY: the caller's buffer holds `src`'s shape at `ld`.
-    let mut d = unsafe { view_mut(dst, src.nrows(), src.ncols(), ld) };
-    d.copy_from(src);
+/// Writes `f(i, j)` for a `rows × cols` block into the column-major
+/// buffer `dst` with leading dimension `ld`.
+unsafe fn store(
+    dst: *mut f64,
+    ld: usize,
+    rows: usize,
+    cols: usize,
+    f: impl Fn(usize, usize) -> f64,
+) {
+    // SAFETY: the caller's buffer holds `rows × cols` at `ld`.
+    let mut d = unsafe { view_mut(dst, rows, cols, ld) };
+    for j in 0..cols {
+        for i in 0..rows {
+            d[(i, j)] = f(i, j);
+        }
+    }
 }
 
 /// Eigenvalues (`jobz = N`) or eigenpairs (`V`) of a symmetric matrix read
 /// from its `uplo` triangle: all of them (`range = A`), those in
 /// `(vl, vu]` (`V`), or the `il`-th to `iu`-th smallest (`I`, 1-based), in
 /// ascending order in `w`, with `m` their count and the eigenvectors in
-/// the columns of `Z`. `abstol` is accepted and not needed: faer's
-/// accuracy is `O(ε‖A‖)`. `A` is left unchanged (LAPACK destroys it).
+/// the columns of `Z`. `abstol` is accepted and not needed: Jacobi's
+/// accuracy is `O(ε‖A‖)` or better. `A` is left unchanged (LAPACK destroys it).
 ///
 /// # Safety
 /// The Fortran LAPACK contract: valid pointers for the given sizes.
@@ -105,15 +113,14 @@ pub unsafe extern "C" fn dsyevr_(
         let n = n as usize;
         let stored = view(a, n, n, lda as usize);
         let upper = u == b'U';
-        let full = Mat::<f64>::from_fn(n, n, |i, j| {
+        let full = Dense::from_fn(n, n, |i, j| {
             let (r, c) = if (i <= j) == upper { (i, j) } else { (j, i) };
             stored[(r, c)]
         });
-        let Ok(evd) = full.self_adjoint_eigen(Side::Lower) else {
+        let Some((values, vecs)) = jacobi::symmetric_eigen(full, vectors) else {
             set_info(info, 1);
             return;
         };
-        let values = evd.S().column_vector();
         let keep: Vec<usize> = (0..n)
             .filter(|&k| match rg {
                 b'V' => *vl < values[k] && values[k] <= *vu,
@@ -125,16 +132,14 @@ pub unsafe extern "C" fn dsyevr_(
         for (out, &k) in keep.iter().enumerate() {
             *w.add(out) = values[k];
         }
-        if vectors {
-            let vecs = evd.U();
+        if let Some(vecs) = vecs {
             let mut zm = view_mut(z, n, keep.len(), ldz as usize);
             for (out, &k) in keep.iter().enumerate() {
-                let col = vecs.col(k);
                 let mut first = n;
                 let mut last = 0;
                 for i in 0..n {
-                    zm[(i, out)] = col[i];
-                    if col[i] != 0.0 {
+                    zm[(i, out)] = vecs[(i, k)];
+                    if vecs[(i, k)] != 0.0 {
                         first = first.min(i);
                         last = i;
                     }
@@ -148,16 +153,10 @@ pub unsafe extern "C" fn dsyevr_(
 
 /// The singular value decomposition `A = U Σ Vᵀ` of an m×n matrix, or its
 /// failure as `info > 0`.
-unsafe fn svd(
-    a: *const f64,
-    m: usize,
-    n: usize,
-    lda: usize,
-    thin: bool,
-) -> Option<faer::linalg::solvers::Svd<f64>> {
+unsafe fn svd(a: *const f64, m: usize, n: usize, lda: usize, thin: bool) -> Option<jacobi::Svd> {
     // SAFETY: the caller's `A` is m×n at `lda`.
     let am = unsafe { view(a, m, n, lda) };
-    if thin { am.thin_svd() } else { am.svd() }.ok()
+    jacobi::svd(&Dense::from_fn(m, n, |i, j| am[(i, j)]), !thin)
 }
 
 /// The SVD by divide and conquer: `jobz = A` (all of `U`, m×m, and `Vᵀ`,
@@ -235,21 +234,24 @@ pub unsafe extern "C" fn dgesdd_(
             return;
         };
         for k in 0..mn {
-            *s.add(k) = f.S().column_vector()[k];
+            *s.add(k) = f.s[k];
         }
-        let (um, vtm) = (f.U(), f.V().transpose());
+        let (um, vm) = (&f.u, &f.v);
+        let (ucols, vrows) = (um.cols, vm.cols);
+        let u_at = |i: usize, j: usize| um[(i, j)];
+        let vt_at = |i: usize, j: usize| vm[(j, i)];
         match jz {
             b'A' | b'S' => {
-                store(um, u, ldu as usize);
-                store(vtm, vt, ldvt as usize);
+                store(u, ldu as usize, m, ucols, u_at);
+                store(vt, ldvt as usize, vrows, n, vt_at);
             }
             b'O' if tall => {
-                store(um, a, lda as usize);
-                store(vtm, vt, ldvt as usize);
+                store(a, lda as usize, m, ucols, u_at);
+                store(vt, ldvt as usize, vrows, n, vt_at);
             }
             b'O' => {
-                store(um, u, ldu as usize);
-                store(vtm, a, lda as usize);
+                store(u, ldu as usize, m, ucols, u_at);
+                store(a, lda as usize, vrows, n, vt_at);
             }
             _ => {}
         }
@@ -324,19 +326,21 @@ pub unsafe extern "C" fn dgesvd_(
             return;
         };
         for k in 0..mn {
-            *s.add(k) = f.S().column_vector()[k];
+            *s.add(k) = f.s[k];
         }
-        let (um, vtm) = (f.U(), f.V().transpose());
+        let (um, vm) = (&f.u, &f.v);
+        let u_at = |i: usize, j: usize| um[(i, j)];
+        let vt_at = |i: usize, j: usize| vm[(j, i)];
         match ju {
-            b'A' => store(um, u, ldu as usize),
-            b'S' => store(um.get(.., ..mn), u, ldu as usize),
-            b'O' => store(um.get(.., ..mn), a, lda as usize),
+            b'A' => store(u, ldu as usize, m, m, u_at),
+            b'S' => store(u, ldu as usize, m, mn, u_at),
+            b'O' => store(a, lda as usize, m, mn, u_at),
             _ => {}
         }
         match jv {
-            b'A' => store(vtm, vt, ldvt as usize),
-            b'S' => store(vtm.get(..mn, ..), vt, ldvt as usize),
-            b'O' => store(vtm.get(..mn, ..), a, lda as usize),
+            b'A' => store(vt, ldvt as usize, n, n, vt_at),
+            b'S' => store(vt, ldvt as usize, mn, n, vt_at),
+            b'O' => store(a, lda as usize, mn, n, vt_at),
             _ => {}
         }
     }

@@ -2,6 +2,8 @@
 //! others (by the text boxes `Svg::text_boxes` estimates, at 0.62 em per
 //! character, wider than the fonts a viewer uses), a maze's automatic
 //! islands left unlabelled, and the controller under study drawn on top.
+//! Each figure is also rasterized to PNG (`--format png`) and checked the
+//! same way on the pixels, by the ink of every label in the shipped font.
 
 mod common;
 use common::load;
@@ -13,8 +15,10 @@ fn overlap(a: &[f64; 4], b: &[f64; 4]) -> bool {
     a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
 }
 
-/// Every label of a figure lies on its page, and no two overlap.
+/// Every label of a figure lies on its page, and no two overlap; and the
+/// same of its PNG.
 fn legible(svg: &mpcbf_sim::plot::svg::Svg, what: &str) {
+    legible_png(&svg.clone().finish(), what);
     let (w, h) = svg.size();
     let boxes = svg.text_boxes();
     for (text, b) in &boxes {
@@ -33,8 +37,76 @@ fn legible(svg: &mpcbf_sim::plot::svg::Svg, what: &str) {
     }
 }
 
+/// The contents of the SVG document's `<text>` elements, unescaped.
+fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            // XML white space around the content is not drawn.
+            let body = t[t.find('>')? + 1..t.find("</text>")?].trim();
+            Some(
+                body.replace("&lt;", "<")
+                    .replace("&gt;", ">")
+                    .replace("&quot;", "\"")
+                    .replace("&apos;", "'")
+                    .replace("&amp;", "&"),
+            )
+        })
+        .collect()
+}
+
+/// The figure as a PNG: a PNG of the stated size, every text of the SVG
+/// drawn, no character missing from the shipped font, and every label's
+/// ink on the page, clear of the others' ink and really on the pixels.
+fn legible_png(svg: &str, what: &str) {
+    let labels = svg_texts(svg);
+    let r = plot::raster::rasterize(svg).unwrap();
+    assert_eq!(&r.png[..8], b"\x89PNG\r\n\x1a\n", "{what}: not a PNG");
+    let be = |i: usize| u32::from_be_bytes(r.png[i..i + 4].try_into().unwrap());
+    assert_eq!((be(16), be(20)), r.size, "{what}: the PNG's header size");
+    assert!(
+        r.missing.is_empty(),
+        "{what}: the font lacks {:?}",
+        r.missing
+    );
+    let mut drawn: Vec<&str> = r.text_boxes.iter().map(|(t, _)| t.as_str()).collect();
+    let mut wanted: Vec<&str> = labels
+        .iter()
+        .map(String::as_str)
+        .filter(|t| !t.trim().is_empty())
+        .collect();
+    drawn.sort_unstable();
+    wanted.sort_unstable();
+    assert_eq!(drawn, wanted, "{what}: the PNG's labels");
+    let s = f64::from(plot::raster::SCALE);
+    let (pw, ph) = (r.size.0 as usize, r.size.1 as usize);
+    let (w, h) = (pw as f64 / s, ph as f64 / s);
+    for (text, b) in &r.text_boxes {
+        assert!(
+            b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= w && b[3] <= h,
+            "{what} (PNG): `{text}` {b:?} runs off the {w}×{h} page"
+        );
+        let (x0, y0) = ((b[0] * s) as usize, (b[1] * s) as usize);
+        let (x1, y1) = (
+            ((b[2] * s).ceil() as usize).min(pw),
+            ((b[3] * s).ceil() as usize).min(ph),
+        );
+        let inked = (y0..y1)
+            .any(|y| (x0..x1).any(|x| r.pixels[(y * pw + x) * 4..][..3].iter().any(|&c| c < 200)));
+        assert!(inked, "{what} (PNG): `{text}` left no ink at {b:?}");
+    }
+    for (i, (ta, a)) in r.text_boxes.iter().enumerate() {
+        for (tb, b) in &r.text_boxes[i + 1..] {
+            assert!(
+                !overlap(a, b),
+                "{what} (PNG): `{ta}` {a:?} overprints `{tb}` {b:?}"
+            );
+        }
+    }
+}
+
 #[test]
-fn the_maze_stays_legible_with_its_54_islands() {
+fn the_maze_stays_legible_with_its_53_islands() {
     let maze = load("maze");
     let (p, cert) = (&maze.problem, &maze.certificate);
     let start = scenarios(p).remove(0);

@@ -222,7 +222,7 @@ pub(super) fn unstabilizable_mode(
         // Continuous time (the comparison option, non-strict like the
         // paper's condition): modes in the open right half-plane.
         let stable = match time {
-            Invariance::Discrete => l.norm() < 1.0 - 1e-12,
+            Invariance::Discrete => nalgebra::ComplexField::modulus(*l) < 1.0 - 1e-12,
             Invariance::Continuous => l.re <= 0.0,
         };
         if stable {

@@ -46,7 +46,7 @@ pub(super) fn synthesize_polynomial(
     // sample asks for the same decay in time (discrete time: dt = 1/20).
     let dt = problem.discretization.dt.unwrap_or(0.05);
     for rate in ROBUST_POLY_RATES {
-        let lambda = (-rate * dt).exp();
+        let lambda = libm::exp(-rate * dt);
         // From gentle to strong: a stronger contraction only pays while the
         // set grows, so the search stops once it no longer does.
         match synthesize_at(problem, j, opts, Some(t), lambda) {

@@ -504,7 +504,7 @@ fn finish(
         Ok(SetFacts {
             margins,
             log_det,
-            volume: unit_ball_volume(n) * (log_det / 2.0).exp(),
+            volume: unit_ball_volume(n) * libm::exp(log_det / 2.0),
             semi_axes,
             contraction,
         })
@@ -619,6 +619,6 @@ pub fn shape_of(p: &DMatrix<f64>) -> Option<(f64, Vec<f64>)> {
     }
     let mut axes: Vec<f64> = e.eigenvalues.iter().map(|l| 1.0 / l.sqrt()).collect();
     axes.sort_by(|a, b| b.total_cmp(a));
-    let log_det = -e.eigenvalues.iter().map(|l| l.ln()).sum::<f64>();
+    let log_det = -e.eigenvalues.iter().map(|&l| libm::log(l)).sum::<f64>();
     Some((log_det, axes))
 }

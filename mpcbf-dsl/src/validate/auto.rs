@@ -162,7 +162,7 @@ pub(crate) fn auto_points(
         Form::Spacing(s) => s,
         Form::Count(c) => {
             let volume: f64 = ranges.iter().map(|(lo, hi)| hi - lo).product();
-            (volume / c).powf(1.0 / r as f64)
+            libm::pow(volume / c, 1.0 / r as f64)
         }
     };
     // A curved manifold's grid passes through its base equilibrium, from

@@ -9,6 +9,7 @@
 //! inside its drawn ellipse).
 
 mod charts;
+pub mod raster;
 pub mod svg;
 
 pub use charts::{Curve, histogram, histogram_svg, loglog, roa};

@@ -57,6 +57,7 @@ enum Shape {
 
 /// An SVG document being drawn: shapes are recorded in order and rendered
 /// by [`Svg::finish`].
+#[derive(Clone)]
 pub struct Svg {
     width: f64,
     height: f64,

@@ -6,6 +6,10 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::model::Affine;
 
+mod expm;
+
+pub use expm::expm;
+
 /// Zero-order-hold discretization of `ẋ = A x + B u + c` with sample time
 /// `dt`, through the exponential of the augmented matrix
 /// `[[A, B, c], [0, 0, 0]]·dt`, which yields `A_d`, `B_d` and `c_d` at once.
@@ -25,10 +29,7 @@ pub fn zoh(model: &Affine, dt: f64) -> Option<Affine> {
     if !norm.is_finite() || norm >= 1e6 {
         return None;
     }
-    let e = aug.exp();
-    if e.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
+    let e = expm(&aug)?;
     Some(Affine {
         a: e.view((0, 0), (n, n)).into_owned(),
         b: e.view((0, n), (n, m)).into_owned(),
@@ -98,7 +99,7 @@ pub fn spectral_radius(a: &DMatrix<f64>) -> Option<f64> {
     let r = schur
         .complex_eigenvalues()
         .iter()
-        .map(|l| l.norm())
+        .map(|l| nalgebra::ComplexField::modulus(*l))
         .fold(0.0, f64::max)
         * scale;
     r.is_finite().then_some(r)
