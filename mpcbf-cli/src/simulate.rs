@@ -311,7 +311,7 @@ pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), Ex
         write_file(
             dir,
             "runs.json",
-            &serde_json::to_string_pretty(&json).unwrap_or_default(),
+            serde_json::to_string_pretty(&json).unwrap_or_default(),
         )?;
     }
     Ok(())
@@ -398,7 +398,7 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
         write_file(
             dir,
             "compare.json",
-            &serde_json::to_string_pretty(&cmp).unwrap_or_default(),
+            serde_json::to_string_pretty(&cmp).unwrap_or_default(),
         )?;
         let bounds = region::bounds(problem, &compiled.certificate);
         for start in &starts {
@@ -484,7 +484,7 @@ pub fn roa(spec: &Path, g: usize, args: &SimArgs) -> Result<(), ExitCode> {
         write_file(
             dir,
             "roa.json",
-            &serde_json::to_string_pretty(&report).unwrap_or_default(),
+            serde_json::to_string_pretty(&report).unwrap_or_default(),
         )?;
         eprintln!(
             "wrote roa.{} and roa.json to {}",
@@ -571,7 +571,7 @@ pub fn montecarlo(spec: &Path, runs: usize, seed: u64, args: &SimArgs) -> Result
         write_file(
             dir,
             "montecarlo.json",
-            &serde_json::to_string_pretty(&report).unwrap_or_default(),
+            serde_json::to_string_pretty(&report).unwrap_or_default(),
         )?;
         eprintln!(
             "wrote montecarlo.json and montecarlo-solve-times.{} to {}",

@@ -15,7 +15,7 @@ use nalgebra::DMatrix;
 /// 1-norm `θ_m` for which each meets double precision (Higham's Table 2.3).
 const THETA: [(usize, f64); 4] = [
     (3, 1.495585217958292e-2),
-    (5, 2.539398330063230e-1),
+    (5, 2.53939833006323e-1),
     (7, 9.504178996162932e-1),
     (9, 2.097847961257068e0),
 ];
