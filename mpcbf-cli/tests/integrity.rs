@@ -264,3 +264,31 @@ fn synthesis_in_a_simulation_is_announced() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("synthes"), "{err}");
 }
+
+/// The command itself writes the committed bytes: `synth --fresh --json`
+/// prints what `--write` stores, and for a linear and a polynomial spec
+/// (with the option it was made with) that is the committed certificate,
+/// byte for byte. `tests/tests/resynthesis.rs` covers every committed
+/// certificate through the same library calls.
+#[test]
+fn synth_fresh_prints_the_committed_certificate() {
+    for (spec, extra) in [
+        ("specs/linear2d.mpcbf", &[][..]),
+        ("specs/van_der_pol.mpcbf", &["--feedback-degree", "1"][..]),
+    ] {
+        let mut args = vec!["synth", spec, "--fresh", "--json"];
+        args.extend_from_slice(extra);
+        let out = mpcbf_gen(&root(), &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let committed = std::fs::read(root().join(spec.replace(".mpcbf", ".cert.json"))).unwrap();
+        assert!(
+            out.stdout == committed,
+            "`mpcbf-gen {}` differs from the committed certificate",
+            args.join(" ")
+        );
+    }
+}
