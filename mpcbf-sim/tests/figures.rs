@@ -15,13 +15,9 @@ fn overlap(a: &[f64; 4], b: &[f64; 4]) -> bool {
     a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
 }
 
-/// Every label of a figure lies on its page, and no two overlap; and the
-/// same of its PNG.
-fn legible(svg: &mpcbf_sim::plot::svg::Svg, what: &str) {
-    legible_png(&svg.clone().finish(), what);
-    let (w, h) = svg.size();
-    let boxes = svg.text_boxes();
-    for (text, b) in &boxes {
+/// Every box lies on the `w × h` page, and no two overlap.
+fn on_the_page_and_apart(boxes: &[(String, [f64; 4])], (w, h): (f64, f64), what: &str) {
+    for (text, b) in boxes {
         assert!(
             b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= w && b[3] <= h,
             "{what}: `{text}` {b:?} runs off the {w}×{h} page"
@@ -35,6 +31,13 @@ fn legible(svg: &mpcbf_sim::plot::svg::Svg, what: &str) {
             );
         }
     }
+}
+
+/// Every label of a figure lies on its page, and no two overlap; and the
+/// same of its PNG.
+fn legible(svg: &mpcbf_sim::plot::svg::Svg, what: &str) {
+    legible_png(&svg.clone().finish(), what);
+    on_the_page_and_apart(&svg.text_boxes(), svg.size(), what);
 }
 
 /// The contents of the SVG document's `<text>` elements, unescaped.
@@ -80,12 +83,12 @@ fn legible_png(svg: &str, what: &str) {
     assert_eq!(drawn, wanted, "{what}: the PNG's labels");
     let s = f64::from(plot::raster::SCALE);
     let (pw, ph) = (r.size.0 as usize, r.size.1 as usize);
-    let (w, h) = (pw as f64 / s, ph as f64 / s);
+    on_the_page_and_apart(
+        &r.text_boxes,
+        (pw as f64 / s, ph as f64 / s),
+        &format!("{what} (PNG)"),
+    );
     for (text, b) in &r.text_boxes {
-        assert!(
-            b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= w && b[3] <= h,
-            "{what} (PNG): `{text}` {b:?} runs off the {w}×{h} page"
-        );
         let (x0, y0) = ((b[0] * s) as usize, (b[1] * s) as usize);
         let (x1, y1) = (
             ((b[2] * s).ceil() as usize).min(pw),
@@ -94,14 +97,6 @@ fn legible_png(svg: &str, what: &str) {
         let inked = (y0..y1)
             .any(|y| (x0..x1).any(|x| r.pixels[(y * pw + x) * 4..][..3].iter().any(|&c| c < 200)));
         assert!(inked, "{what} (PNG): `{text}` left no ink at {b:?}");
-    }
-    for (i, (ta, a)) in r.text_boxes.iter().enumerate() {
-        for (tb, b) in &r.text_boxes[i + 1..] {
-            assert!(
-                !overlap(a, b),
-                "{what} (PNG): `{ta}` {a:?} overprints `{tb}` {b:?}"
-            );
-        }
     }
 }
 
