@@ -16,7 +16,9 @@
 //! the committed certificates to a fresh synthesis's bytes.
 
 use std::path::Path;
-use std::process::Command;
+
+mod common;
+use common::cargo_tree;
 
 /// Crates that pick a floating-point kernel by the CPU at run time. (sha2's
 /// `cpufeatures` also dispatches, but a hash is exact integer work.)
@@ -31,27 +33,6 @@ const CPU_DISPATCHED: [&str; 8] = [
     "matrixmultiply",
 ];
 
-/// The packages of `cargo tree` over the given packages and edge kinds.
-fn tree(args: &[&str]) -> Vec<String> {
-    let out = Command::new(env!("CARGO"))
-        .arg("tree")
-        .args(args)
-        .args(["--prefix", "none", "--format", "{p}"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success() && text.contains("clarabel") && text.contains("nalgebra"),
-        "cargo tree failed or printed an unexpected tree:\n{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    text.lines()
-        .filter_map(|l| l.split_whitespace().next())
-        .map(str::to_string)
-        .collect()
-}
-
 #[test]
 fn no_float_kernel_is_chosen_by_the_cpu() {
     // What a firmware build script gets, and what the workspace's own
@@ -61,7 +42,7 @@ fn no_float_kernel_is_chosen_by_the_cpu() {
         &["-p", "mpcbf-codegen", "-e", "normal,build"][..],
         &["--workspace", "-e", "normal,build,dev"][..],
     ] {
-        let names = tree(args);
+        let names = cargo_tree::packages(args);
         for bad in CPU_DISPATCHED {
             assert!(
                 !names.iter().any(|n| n == bad),

@@ -6,6 +6,7 @@
 #![allow(dead_code)]
 
 pub mod arrival;
+pub mod cargo_tree;
 
 use std::path::{Path, PathBuf};
 
