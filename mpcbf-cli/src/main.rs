@@ -394,7 +394,7 @@ fn generate(
         .file_name()
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_default();
-    let json = match mpcbf_codegen::certificate::to_json(&compiled.certificate) {
+    let json = match mpcbf_codegen::certify::certificate::to_json(&compiled.certificate) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("error: cannot serialize the certificate: {e}");
@@ -449,22 +449,22 @@ fn generate(
 /// certificate. Failures are printed as `certify_failed` prints them.
 /// Shows synthesis as it goes: the fixed points done on the bar, and the
 /// news of slow work (the E1004 search's probes) as notes.
-fn watch(opts: &mut mpcbf_codegen::synth::Options, bar: &simulate::Progress) {
+fn watch(opts: &mut mpcbf_codegen::certify::synth::Options, bar: &simulate::Progress) {
     let progress = bar.clone();
-    opts.progress = Some(mpcbf_codegen::synth::ProgressHook(std::sync::Arc::new(
-        move |done, total| progress.update(done, total),
-    )));
+    opts.progress = Some(mpcbf_codegen::certify::synth::ProgressHook(
+        std::sync::Arc::new(move |done, total| progress.update(done, total)),
+    ));
     let notes = bar.clone();
-    opts.notice = Some(mpcbf_codegen::synth::NoticeHook(std::sync::Arc::new(
-        move |line| notes.note(line),
-    )));
+    opts.notice = Some(mpcbf_codegen::certify::synth::NoticeHook(
+        std::sync::Arc::new(move |line| notes.note(line)),
+    ));
 }
 
 fn compile_announced(
     spec: &std::path::Path,
     problem: mpcbf_dsl::Problem,
 ) -> Result<mpcbf_codegen::Compiled, ExitCode> {
-    use mpcbf_codegen::certificate;
+    use mpcbf_codegen::certify::certificate;
     let cert_path = certificate::path_for(spec);
     // Only a readable certificate with the spec's hash is reused; a file
     // that cannot be read is certify's error to report, not a synthesis.
@@ -474,7 +474,7 @@ fn compile_announced(
         Err(_) if !cert_path.exists() => Some("there is no certificate beside it"),
         Err(_) => None,
     };
-    let mut opts = mpcbf_codegen::synth::Options::default();
+    let mut opts = mpcbf_codegen::certify::synth::Options::default();
     let progress = simulate::Progress::new("synthesizing");
     let start = std::time::Instant::now();
     if let Some(why) = why {
@@ -517,7 +517,7 @@ fn note_stale(spec: &std::path::Path, replaced_stale: bool) {
         eprintln!(
             "note: {} was made for another version of the spec; synthesized a new one \
              (`mpcbf-gen synth {} --write` stores it)",
-            mpcbf_codegen::certificate::path_for(spec).display(),
+            mpcbf_codegen::certify::certificate::path_for(spec).display(),
             spec.display()
         );
     }
@@ -526,12 +526,12 @@ fn note_stale(spec: &std::path::Path, replaced_stale: bool) {
 /// Says when a certificate was read in an older layout, and how to update
 /// it (unless it is being rewritten right now).
 fn note_old_format(spec: &std::path::Path, format: u32, rewriting: bool) {
-    let current = mpcbf_codegen::certificate::CERTIFICATE_FORMAT;
+    let current = mpcbf_codegen::certify::certificate::CERTIFICATE_FORMAT;
     if format < current && !rewriting {
         eprintln!(
             "note: {} is in certificate format {format}; it verified, and its unchecked fields were ignored. \
              `mpcbf-gen synth {} --write` rewrites it in format {current}",
-            mpcbf_codegen::certificate::path_for(spec).display(),
+            mpcbf_codegen::certify::certificate::path_for(spec).display(),
             spec.display()
         );
     }

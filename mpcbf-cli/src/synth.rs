@@ -64,10 +64,12 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
         return ExitCode::from(2);
     };
     let bar = simulate::Progress::new("synthesizing");
-    let mut opts = mpcbf_codegen::synth::Options {
+    let mut opts = mpcbf_codegen::certify::synth::Options {
         invariance: match invariance {
-            InvarianceArg::Discrete => mpcbf_codegen::certificate::Invariance::Discrete,
-            InvarianceArg::Continuous => mpcbf_codegen::certificate::Invariance::Continuous,
+            InvarianceArg::Discrete => mpcbf_codegen::certify::certificate::Invariance::Discrete,
+            InvarianceArg::Continuous => {
+                mpcbf_codegen::certify::certificate::Invariance::Continuous
+            }
         },
         baseline_only: baseline,
         feedback_degree,
@@ -75,7 +77,7 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
         ..Default::default()
     };
     watch(&mut opts, &bar);
-    let cert_path = mpcbf_codegen::certificate::path_for(&spec);
+    let cert_path = mpcbf_codegen::certify::certificate::path_for(&spec);
     let reuse = (!fresh && !baseline).then_some(cert_path.as_path());
     let out = mpcbf_codegen::compile(problem, reuse, &opts);
     bar.finish();
@@ -84,7 +86,7 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
             // Writing an existing certificate adds the contraction
             // claims an older one lacks; its sets stay as they are.
             if write && matches!(compiled.provenance, Provenance::Reused { .. }) {
-                match mpcbf_codegen::synth::contraction::attach(
+                match mpcbf_codegen::certify::synth::contraction_claims::attach(
                     &compiled.problem,
                     compiled.certificate.clone(),
                 ) {
@@ -93,7 +95,7 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
                         eprintln!(
                             "error: the contraction claims added to {} do not verify:\n{}",
                             cert_path.display(),
-                            mpcbf_codegen::verify::list(&f)
+                            mpcbf_codegen::certify::verify::list(&f)
                         );
                         return ExitCode::from(2);
                     }
@@ -101,7 +103,7 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
             }
             let cert = &compiled.certificate;
             if write {
-                match mpcbf_codegen::certificate::write(&cert_path, cert) {
+                match mpcbf_codegen::certify::certificate::write(&cert_path, cert) {
                     Ok(changed) => eprintln!(
                         "{} {}",
                         if changed { "wrote" } else { "unchanged:" },

@@ -8,8 +8,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mpcbf_codegen::synth::{Options, synthesize};
-use mpcbf_codegen::verify::verify;
+use mpcbf_codegen::certify::synth::{Options, synthesize};
+use mpcbf_codegen::certify::verify::verify;
 
 fn load(name: &str) -> mpcbf_dsl::Problem {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -68,7 +68,7 @@ fn bench(c: &mut Criterion) {
             .parent()
             .unwrap()
             .join(format!("specs/{name}.cert.json"));
-        let cert = mpcbf_codegen::certificate::read(&path).unwrap();
+        let cert = mpcbf_codegen::certify::certificate::read(&path).unwrap();
         g.bench_function(format!("{name}/committed"), |b| {
             b.iter(|| verify(black_box(&p), cert.clone()).unwrap())
         });

@@ -15,7 +15,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::synth::Options;
+use crate::certify::synth::Options;
 
 /// Whether a build may run the SDP solver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -168,7 +168,7 @@ impl Builder {
     }
 
     fn compile_one(&self, spec: &Path, out: &Path) -> Result<PathBuf, BuildFailure> {
-        let cert = crate::certificate::path_for(spec);
+        let cert = crate::certify::certificate::path_for(spec);
         if self.cargo {
             // Emitting any rerun directive replaces Cargo's default rule,
             // so every file read is listed.
@@ -176,7 +176,7 @@ impl Builder {
             println!("cargo:rerun-if-changed={}", cert.display());
         }
         let problem = crate::load(spec)?;
-        let stale = match crate::certificate::read(&cert) {
+        let stale = match crate::certify::certificate::read(&cert) {
             Ok(c) => c.spec_sha256 != problem.spec_sha256,
             Err(_) => true,
         };

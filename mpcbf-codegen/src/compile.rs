@@ -8,11 +8,13 @@ use std::path::Path;
 
 use mpcbf_dsl::Problem;
 
-use crate::certificate::{Certificate, Verified};
-use crate::graph::Graph;
+use crate::certify::certificate::{Certificate, Verified};
 use crate::interp::Interpreted;
 use crate::lower::Lowered;
-use crate::{CertifyError, GenerateError, Provenance, synth};
+use crate::route::graph::Graph;
+
+use crate::certify::certificate;
+use crate::certify::{CertifyError, LoadError, Provenance, load, synth, verify};
 
 /// A spec compiled as far as emission: what `emit` writes and what the lab
 /// runs, each derived once.
@@ -77,7 +79,7 @@ impl Compiled {
 
 /// `certify → lower → route` for a loaded problem: the certificate at
 /// `cert_path` when its spec hash matches (only verification runs),
-/// otherwise a fresh synthesis (see [`crate::certify`]).
+/// otherwise a fresh synthesis (see [`crate::certify()`]).
 pub fn compile(
     problem: Problem,
     cert_path: Option<&Path>,
@@ -99,4 +101,43 @@ pub fn compile_committed(spec: &Path) -> Result<Compiled, GenerateError> {
         Provenance::Reused { format },
         Vec::new(),
     ))
+}
+
+/// A spec and the committed certificate beside it, verified; never
+/// synthesizes. For tests, tools and builds that must not run the solver.
+pub fn load_committed(spec: &Path) -> Result<(Problem, Verified<Certificate>), GenerateError> {
+    let problem = load(spec)?;
+    let path = certificate::path_for(spec);
+    let cert = certificate::read(&path).map_err(CertifyError::from)?;
+    if cert.spec_sha256 != problem.spec_sha256 {
+        return Err(CertifyError::Stale { path }.into());
+    }
+    let verified = verify::verify(&problem, cert)
+        .map_err(|failures| CertifyError::Tampered { path, failures })?;
+    Ok((problem, verified))
+}
+
+/// Why [`generate`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    /// The spec could not be loaded.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// No verified certificate.
+    #[error(transparent)]
+    Certify(#[from] CertifyError),
+}
+
+/// Loads a spec, compiles it with its certificate (reused from beside the
+/// spec when it matches, else synthesized) and emits the controller module:
+/// the whole chain, `load → certify → lower → route → emit`.
+pub fn generate(
+    spec: &Path,
+    label: &str,
+    opts: &synth::Options,
+) -> Result<(Compiled, String), GenerateError> {
+    let problem = load(spec)?;
+    let compiled = compile(problem, Some(&certificate::path_for(spec)), opts)?;
+    let src = compiled.module(label);
+    Ok((compiled, src))
 }

@@ -5,9 +5,9 @@
 //! crates implement the same trait with constants emitted from the same
 //! lowered data; equivalence tests hold the two together.
 
-use crate::bounds::Tables;
-use crate::graph::Graph;
 use crate::lower::Lowered;
+use crate::route::arrival_bounds::Tables;
+use crate::route::graph::Graph;
 use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
 
 /// A `Model` backed by heap data.
@@ -18,7 +18,7 @@ pub struct Interpreted {
     /// The island graph [`Model::routes`] serves (`None`: no routes, as for
     /// the `route` pass's own probes).
     graph: Option<Graph>,
-    /// The route follower's tables of `graph` ([`crate::bounds::Tables`]).
+    /// The route follower's tables of `graph` ([`crate::route::arrival_bounds::Tables`]).
     arrival: Option<Tables>,
     /// `graph`'s adjacency lists ([`Graph::adjacency`]).
     adjacency: (Vec<usize>, Vec<usize>),

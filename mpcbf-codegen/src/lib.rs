@@ -3,285 +3,43 @@
 //! The build-time compiler, and only that: the library a firmware crate's
 //! `build.rs` uses carries no command line, plotting or simulation (those
 //! are `mpcbf-cli` and `mpcbf-sim`, which sit beside it as bindgen-cli sits
-//! beside bindgen). The passes, each with a typed input and output:
+//! beside bindgen). The passes, each with a typed input and output, one
+//! module each:
 //!
 //! ```text
 //! load (mpcbf-dsl) → certify (synth → verify) → lower → route → emit
 //!   Problem           Verified<Certificate>     Lowered  Graph   source
 //! ```
 //!
-//! [`compile`] chains `certify → lower → route` into one [`Compiled`],
-//! which every front door takes; docs/architecture.md says what each pass
-//! assumes and guarantees.
-//!
-//! - [`synth`]: SOS/LMI synthesis on Clarabel (feature `solver`);
-//! - [`verify`]: the pure-Rust gate every certificate must pass;
-//! - [`certificate`]: the certificate format and the `Verified` marker;
+//! - [`mod@certify`]: `load`, `precheck` and the certificate: synthesis on
+//!   Clarabel (feature `solver`), the pure-Rust gate every certificate
+//!   must pass, and the tubes, gaps and proofs they share;
 //! - [`lower`]: a problem and its verified certificate as the runtime's
-//!   data, a pure translation that both `emit` and the interpreted model
-//!   ([`interp`]) read;
-//! - [`route`]: the island graph ([`graph`]), decided by the runtime's
-//!   controller on the lowered model;
-//! - [`emit`]: tokens, formatted once, for a module or a standalone crate;
-//! - [`builder`]: the build.rs front door.
+//!   data, which both `emit` and the interpreted model ([`interp`]) read;
+//! - [`route`]: the island graph, decided by the runtime's controller on
+//!   the lowered model, and the arrival bounds;
+//! - [`emit`]: tokens, formatted once, for a module or a standalone crate.
+//!
+//! [`compile`] chains `certify → lower → route` into one [`Compiled`],
+//! which every front door takes ([`generate`], the build.rs [`Builder`],
+//! the CLI, the lab); docs/architecture.md says what each pass assumes and
+//! guarantees. This file only declares and re-exports: no pass lives here.
 #![deny(missing_docs)]
 // Numerical checks are written `!(margin > MIN)` on purpose: a NaN margin
 // must fail the check, and the negated form makes that explicit.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod approach;
-pub mod approach_poly;
-pub mod bounds;
 pub mod builder;
-pub mod certificate;
-pub mod closed_loop;
+pub mod certify;
 mod compile;
-pub mod contraction;
 pub mod display;
-mod dt_rate;
 pub mod emit;
 pub mod files;
-pub mod graph;
 pub mod interp;
-pub mod launch;
-pub(crate) mod linear_tube;
 pub mod lower;
-pub mod nonlinear_tube;
-pub mod quadratic;
-pub mod rigor;
-pub mod robust_poly;
 pub mod route;
-pub mod sampling;
-pub mod sos;
-pub mod synth;
-pub mod synth_linalg;
-pub mod tube;
-pub mod verify;
-
-use std::path::{Path, PathBuf};
 
 pub use builder::{BuildError, BuildFailure, Builder, Synthesis};
-pub use compile::{Compiled, compile, compile_committed};
+pub use certify::{Certified, CertifyError, LoadError, Provenance, certify, load, load_bytes};
+pub use compile::{Compiled, GenerateError, compile, compile_committed, generate, load_committed};
 pub use mpcbf_dsl::{Diagnostics, Problem};
-
-use certificate::{Certificate, Verified};
-
-/// Reads and validates a spec file, and runs the checks that need the
-/// tube but no solver ([`synth::precheck`]). The file name in diagnostics
-/// is the path as given, so messages point where the user looked.
-///
-/// At most one byte more than [`mpcbf_dsl::MAX_SPEC_BYTES`] is read, so a
-/// device or a huge file is refused without reading it to the end.
-pub fn load(path: &Path) -> Result<Problem, LoadError> {
-    use std::io::Read;
-    let io = |e| LoadError::Io(path.to_path_buf(), e);
-    let file = std::fs::File::open(path).map_err(io)?;
-    if file.metadata().map_err(io)?.is_dir() {
-        return Err(io(std::io::Error::new(
-            std::io::ErrorKind::IsADirectory,
-            "it is a directory",
-        )));
-    }
-    let mut bytes = Vec::new();
-    file.take(mpcbf_dsl::MAX_SPEC_BYTES as u64 + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    load_bytes(&bytes, &path.display().to_string())
-}
-
-/// [`load`] for a spec held in memory (the Python package's `loads`):
-/// validates `bytes` and runs [`synth::precheck`]; `name` stands for the
-/// file in diagnostics.
-pub fn load_bytes(bytes: &[u8], name: &str) -> Result<Problem, LoadError> {
-    let problem = mpcbf_dsl::compile_bytes(bytes, name).map_err(LoadError::Spec)?;
-    if let Err(d) = synth::precheck(&problem) {
-        return Err(LoadError::Precheck(Box::new(problem), d));
-    }
-    Ok(problem)
-}
-
-/// Why a spec could not be loaded.
-#[derive(Debug, thiserror::Error)]
-pub enum LoadError {
-    /// The file could not be read.
-    #[error("error: cannot read `{path}`: {err}", path = .0.display(), err = .1)]
-    Io(PathBuf, std::io::Error),
-    /// The spec has errors.
-    #[error("{0}")]
-    Spec(Diagnostics),
-    /// The spec is valid, and a check that needs the tube failed
-    /// ([`synth::precheck`]): the validated problem comes with the errors,
-    /// so that a front door can show the numbers they depend on.
-    #[error("{1}")]
-    Precheck(Box<Problem>, Diagnostics),
-}
-
-impl LoadError {
-    /// The diagnostics of a spec that has errors; `None` for a file that
-    /// cannot be read.
-    pub fn diagnostics(&self) -> Option<&Diagnostics> {
-        match self {
-            LoadError::Spec(d) | LoadError::Precheck(_, d) => Some(d),
-            LoadError::Io(..) => None,
-        }
-    }
-}
-
-/// Where a verified certificate came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Provenance {
-    /// A certificate file whose spec hash matched; only verification ran.
-    Reused {
-        /// The file's `format_version`; older than
-        /// [`certificate::CERTIFICATE_FORMAT`] means it was read in an old
-        /// layout and `mpcbf-gen synth --write` would rewrite it.
-        format: u32,
-    },
-    /// Synthesized now.
-    Synthesized {
-        /// Whether a certificate file existed but was made for another
-        /// version of the spec (it was not changed: `synth --write` writes
-        /// the new one). Front doors say so rather than re-synthesize
-        /// silently.
-        replaced_stale: bool,
-    },
-}
-
-/// Why no verified certificate could be had for a spec.
-#[derive(Debug, thiserror::Error)]
-pub enum CertifyError {
-    /// The certificate file exists but cannot be read.
-    #[error(transparent)]
-    Read(#[from] certificate::ReadError),
-    /// The certificate matches the spec but fails verification.
-    #[error(
-        "the certificate `{}` fails verification; it was edited or corrupted:\n{}",
-        path.display(),
-        verify::list(failures).trim_end()
-    )]
-    Tampered {
-        /// The file.
-        path: PathBuf,
-        /// What failed.
-        failures: Vec<verify::Failure>,
-    },
-    /// The certificate is for another version of the spec, and this build
-    /// has no solver to make a new one.
-    #[error(
-        "the certificate `{}` is for another version of the spec, and this build cannot re-synthesize \
-         (the `solver` feature is off); regenerate it with `mpcbf-gen synth --write`",
-        path.display()
-    )]
-    StaleWithoutSolver {
-        /// The file.
-        path: PathBuf,
-    },
-    /// The certificate is for another version of the spec, and synthesis
-    /// was not allowed ([`load_committed`]).
-    #[error(
-        "the certificate `{}` was made for another version of the spec; run `mpcbf-gen synth SPEC --write`",
-        path.display()
-    )]
-    Stale {
-        /// The file.
-        path: PathBuf,
-    },
-    /// Synthesis failed for one or more fixed points.
-    #[error("{error}")]
-    Synth {
-        /// Every failure.
-        error: synth::SynthError,
-        /// The failures located in the spec, as `check` reports errors
-        /// (`None` for a problem without a source map).
-        diagnostics: Option<Diagnostics>,
-    },
-}
-
-impl CertifyError {
-    /// The failure as located diagnostics, when it has them (synthesis
-    /// failures of a problem loaded from a spec).
-    pub fn diagnostics(&self) -> Option<&Diagnostics> {
-        match self {
-            CertifyError::Synth { diagnostics, .. } => diagnostics.as_ref(),
-            _ => None,
-        }
-    }
-}
-
-/// A spec and the committed certificate beside it, verified; never
-/// synthesizes. For tests, tools and builds that must not run the solver.
-pub fn load_committed(spec: &Path) -> Result<(Problem, Verified<Certificate>), GenerateError> {
-    let problem = load(spec)?;
-    let path = certificate::path_for(spec);
-    let cert = certificate::read(&path).map_err(CertifyError::from)?;
-    if cert.spec_sha256 != problem.spec_sha256 {
-        return Err(CertifyError::Stale { path }.into());
-    }
-    let verified = verify::verify(&problem, cert)
-        .map_err(|failures| CertifyError::Tampered { path, failures })?;
-    Ok((problem, verified))
-}
-
-/// A verified certificate, where it came from, and what synthesis measured
-/// (empty when it was reused).
-pub type Certified = (Verified<Certificate>, Provenance, Vec<synth::SetReport>);
-
-/// The verified certificate for a spec: the one in `cert_path` when its
-/// spec hash matches (only the pure-Rust verification runs), otherwise a
-/// fresh synthesis. A matching certificate that fails verification is an
-/// error, never silently replaced: it was edited or corrupted.
-pub fn certify(
-    problem: &Problem,
-    cert_path: Option<&Path>,
-    opts: &synth::Options,
-) -> Result<Certified, CertifyError> {
-    let mut replaced_stale = false;
-    if let Some(path) = cert_path.filter(|p| p.exists()) {
-        let cert = certificate::read(path)?;
-        if cert.spec_sha256 == problem.spec_sha256 {
-            let format = cert.format_version;
-            return verify::verify(problem, cert)
-                .map(|v| (v, Provenance::Reused { format }, Vec::new()))
-                .map_err(|failures| CertifyError::Tampered {
-                    path: path.to_path_buf(),
-                    failures,
-                });
-        }
-        if !cfg!(feature = "solver") {
-            return Err(CertifyError::StaleWithoutSolver {
-                path: path.to_path_buf(),
-            });
-        }
-        replaced_stale = true;
-    }
-    let (v, r) = synth::synthesize(problem, opts).map_err(|error| CertifyError::Synth {
-        diagnostics: error.diagnostics(problem),
-        error,
-    })?;
-    Ok((v, Provenance::Synthesized { replaced_stale }, r))
-}
-
-/// Why [`generate`] failed.
-#[derive(Debug, thiserror::Error)]
-pub enum GenerateError {
-    /// The spec could not be loaded.
-    #[error(transparent)]
-    Load(#[from] LoadError),
-    /// No verified certificate.
-    #[error(transparent)]
-    Certify(#[from] CertifyError),
-}
-
-/// Loads a spec, compiles it with its certificate (reused from beside the
-/// spec when it matches, else synthesized) and emits the controller module:
-/// the whole chain, `load → certify → lower → route → emit`.
-pub fn generate(
-    spec: &Path,
-    label: &str,
-    opts: &synth::Options,
-) -> Result<(Compiled, String), GenerateError> {
-    let problem = load(spec)?;
-    let compiled = compile(problem, Some(&certificate::path_for(spec)), opts)?;
-    let src = compiled.module(label);
-    Ok((compiled, src))
-}

@@ -17,9 +17,9 @@ use mpcbf_dsl::{Polynomial, Problem};
 use mpcbf_runtime::{Dims, Nonzeros, SafeKind};
 use nalgebra::DMatrix;
 
-use crate::certificate::{Certificate, Invariance, SetFacts, Verified};
+use crate::certify::certificate::{Certificate, Invariance, SetFacts, Verified};
+use crate::certify::linalg::{max_eig, min_eig};
 use crate::display::num;
-use crate::synth_linalg::{max_eig, min_eig};
 
 /// Everything a controller for one spec is made of.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,7 +61,7 @@ pub struct Lowered {
     pub sets: Vec<TerminalData>,
     /// The stage and terminal costs.
     pub cost: CostData,
-    /// With a declared disturbance: the tube (see [`crate::tube`]).
+    /// With a declared disturbance: the tube (see [`crate::certify::tube`]).
     pub tube: Option<TubeData>,
     /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
     /// and `c_d` are then the map's part of degree ≤ 1 about the origin.
@@ -155,7 +155,7 @@ pub struct TubeData {
 }
 
 impl TubeData {
-    fn of(t: &crate::tube::Tube) -> TubeData {
+    fn of(t: &crate::certify::tube::Tube) -> TubeData {
         TubeData {
             sampling: t.sampling.as_ref().map(|g| (g.model_gap(), g.segment())),
             half_width: t.half_width.clone(),
@@ -457,7 +457,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
         },
         // Verification built the same tube before the certificate could be
         // verified, so it cannot fail here.
-        tube: crate::tube::Tube::of(p)
+        tube: crate::certify::tube::Tube::of(p)
             .ok()
             .flatten()
             .map(|t| TubeData::of(&t)),

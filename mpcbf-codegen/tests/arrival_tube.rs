@@ -48,16 +48,16 @@ fn the_tube_tightens_launch_sets_and_approaches() {
             };
             let name = l.fixed_point(j);
             assert_eq!(
-                mpcbf_codegen::launch::level(l, j, k, plan),
+                mpcbf_codegen::route::launch::level(l, j, k, plan),
                 Some(eps),
                 "{spec} {name}"
             );
-            let free = mpcbf_codegen::launch::level(&nominal, j, k, plan);
+            let free = mpcbf_codegen::route::launch::level(&nominal, j, k, plan);
             assert!(
                 free.is_some_and(|f| f >= eps),
                 "{spec} {name}: {free:?} < {eps}"
             );
-            let Some(tight) = mpcbf_codegen::launch::level(&inflated, j, k, plan) else {
+            let Some(tight) = mpcbf_codegen::route::launch::level(&inflated, j, k, plan) else {
                 lowered_somewhere = true;
                 continue;
             };
@@ -99,7 +99,7 @@ fn the_tube_tightens_launch_sets_and_approaches() {
                 let (Some(plan), Some(eps), Some(k)) = (&a.plan, a.launch, a.next) else {
                     continue;
                 };
-                let tight = mpcbf_codegen::launch::level(&one, j, k, plan);
+                let tight = mpcbf_codegen::route::launch::level(&one, j, k, plan);
                 assert!(tight.is_none_or(|t| t <= eps), "{spec}: {what}");
                 lowered |= tight.is_none_or(|t| t < eps);
             }
@@ -120,14 +120,14 @@ fn the_tube_tightens_launch_sets_and_approaches() {
             let (Some(plan), Some(eps), Some(ap)) = (&a.plan, a.launch, &a.approach) else {
                 continue;
             };
-            let e = mpcbf_codegen::graph::LaunchPoint {
+            let e = mpcbf_codegen::route::graph::LaunchPoint {
                 point: plan.states[..nx].to_vec(),
                 input: plan.point_input.clone(),
             };
             let tight = if one.map.is_some() {
-                mpcbf_codegen::approach_poly::approach(&one, j, &e, eps)
+                mpcbf_codegen::route::approach_polynomial::approach(&one, j, &e, eps)
             } else {
-                mpcbf_codegen::approach::approach(&one, j, &e, eps)
+                mpcbf_codegen::route::approach::approach(&one, j, &e, eps)
             };
             let r = tight.map_or(0.0, |t| t.radius);
             assert!(r <= ap.radius, "{spec}: radius {r} > {}", ap.radius);

@@ -137,8 +137,8 @@ scenario start { x0 = [1, 1], steps = 10 }
 #[test]
 fn polynomial_auto_islands_synthesize_with_contraction() {
     let p = compile(UNSTABLE);
-    let (v, _) =
-        mpcbf_codegen::synth::synthesize(&p, &Default::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (v, _) = mpcbf_codegen::certify::synth::synthesize(&p, &Default::default())
+        .unwrap_or_else(|e| panic!("{e}"));
     let cert = v.get();
     // One boundary point may not verify; it is dropped, not fatal.
     assert!(

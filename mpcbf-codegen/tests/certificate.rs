@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use mpcbf_codegen::certificate::{self, CERTIFICATE_FORMAT, ReadError};
+use mpcbf_codegen::certify::certificate::{self, CERTIFICATE_FORMAT, ReadError};
 use mpcbf_codegen::{CertifyError, Provenance, certify, compile, load};
 
 fn root() -> PathBuf {

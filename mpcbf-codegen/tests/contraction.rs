@@ -3,8 +3,8 @@
 //! `V(δ⁺) ≤ λV(δ) + μ` holds on every set; a claim beyond what the law
 //! does is refused; and the arrival bound is what the claim implies.
 
-use mpcbf_codegen::certificate::{Certificate, CertifiedSet, Contraction};
-use mpcbf_codegen::verify::{Condition, verify};
+use mpcbf_codegen::certify::certificate::{Certificate, CertifiedSet, Contraction};
+use mpcbf_codegen::certify::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::DVector;
 
@@ -216,7 +216,7 @@ fn exact_residual_norm2(p: &Problem, set: &CertifiedSet) -> num_rational::BigRat
 /// the two-state specs).
 #[test]
 fn the_claims_bounds_hold_in_exact_arithmetic_where_the_f64_values_do_not() {
-    use mpcbf_codegen::contraction::linear_loop;
+    use mpcbf_codegen::certify::contraction::linear_loop;
     let (mut below, mut sets, mut rho_checked) = (0, 0, 0);
     for spec in [
         "double_integrator",

@@ -4,8 +4,8 @@
 //! by the gate; and a scalar system's largest invariant interval, known in
 //! closed form, bounds what synthesis finds.
 
-use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
-use mpcbf_codegen::verify::{Condition, verify};
+use mpcbf_codegen::certify::certificate::{Certificate, CertifiedSet};
+use mpcbf_codegen::certify::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 
@@ -190,7 +190,7 @@ fn scalar_largest_invariant_interval() {
                safe_set { x^2 <= 4 }\ninput_constraints { -1 <= u <= 1 }\n\
                fixed_points { origin = [0] }\nmpc {\n  horizon = 5\n  goal = origin\n}\n";
     let p = mpcbf_dsl::compile(src, "scalar.mpcbf").unwrap();
-    let (v, _) = mpcbf_codegen::synth::synthesize(&p, &Default::default()).unwrap();
+    let (v, _) = mpcbf_codegen::certify::synth::synthesize(&p, &Default::default()).unwrap();
     let set = &v.get().sets[0];
     let r = 1.0 / set.x_inv[(0, 0)].sqrt();
     let bound = 0.5f64.sqrt();
@@ -214,11 +214,11 @@ fn scalar_largest_invariant_interval() {
 #[test]
 fn polynomial_feedback_synthesizes_and_samples_clean() {
     let (p, _) = load("rigid_body");
-    let opts = mpcbf_codegen::synth::Options {
+    let opts = mpcbf_codegen::certify::synth::Options {
         feedback_degree: 1,
         ..Default::default()
     };
-    let (v, _) = mpcbf_codegen::synth::synthesize(&p, &opts).unwrap();
+    let (v, _) = mpcbf_codegen::certify::synth::synthesize(&p, &opts).unwrap();
     for (j, set) in v.get().sets.iter().enumerate() {
         assert!(
             set.law
@@ -238,7 +238,7 @@ fn polynomial_feedback_synthesizes_and_samples_clean() {
 fn every_polynomial_spec_synthesizes() {
     for name in SPECS {
         let (p, _) = load(name);
-        let (v, _) = mpcbf_codegen::synth::synthesize(&p, &Default::default())
+        let (v, _) = mpcbf_codegen::certify::synth::synthesize(&p, &Default::default())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(v.get().sets.len(), p.fixed_points.len());
         for (j, set) in v.get().sets.iter().enumerate() {

@@ -3,9 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use mpcbf_codegen::certificate::Certificate;
-use mpcbf_codegen::tube::Tube;
-use mpcbf_codegen::verify::{Condition, verify};
+use mpcbf_codegen::certify::certificate::Certificate;
+use mpcbf_codegen::certify::tube::Tube;
+use mpcbf_codegen::certify::verify::{Condition, verify};
 use nalgebra::DMatrix;
 
 fn root() -> PathBuf {
@@ -18,8 +18,10 @@ fn root() -> PathBuf {
 fn load(name: &str) -> (mpcbf_dsl::Problem, Certificate) {
     let spec = root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_dsl::compile(&std::fs::read_to_string(&spec).unwrap(), name).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
+    let cert = mpcbf_codegen::certify::certificate::read(
+        &mpcbf_codegen::certify::certificate::path_for(&spec),
+    )
+    .unwrap();
     (p, cert)
 }
 
@@ -163,7 +165,7 @@ fn the_polynomial_tube_bounds_the_jacobian_and_the_error() {
     let t = Tube::of(&p).unwrap().unwrap();
     let map = &p.polynomial.as_ref().unwrap().discrete;
     let (n, nu) = (p.n(), p.m());
-    let bx = mpcbf_codegen::sampling::safe_box(&p.safe_set, n).unwrap();
+    let bx = mpcbf_codegen::certify::interval::safe_box(&p.safe_set, n).unwrap();
     let (lo, hi) = (p.u_lower(), p.u_upper());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let jacobian = |x: &[f64], u: &[f64]| {
@@ -298,7 +300,7 @@ fn a_linear_hold_certified_for_the_continuous_plant() {
             assert!(*e >= s && s > 0.0, "stage {k}: {e} < {s}");
         }
     }
-    let (v, _) = mpcbf_codegen::synth::synthesize(&p, &Default::default()).unwrap();
+    let (v, _) = mpcbf_codegen::certify::synth::synthesize(&p, &Default::default()).unwrap();
     assert_eq!(v.get().sampling_gap, Some(vec![0.0, 0.0]));
     let nominal = mpcbf_dsl::compile(&source, "linear2d").unwrap();
     let mut cert = v.into_inner();
@@ -321,7 +323,7 @@ fn e1005_names_the_share_of_w_and_the_lever_that_moves_it() {
     let error = |name: &str| {
         let text = std::fs::read_to_string(root.join(name)).unwrap();
         let p = mpcbf_dsl::compile(&text, name).unwrap();
-        let d = mpcbf_codegen::synth::precheck(&p).expect_err("E1005");
+        let d = mpcbf_codegen::certify::precheck(&p).expect_err("E1005");
         d.errors.into_iter().next().unwrap()
     };
     let gap = error("sampling_gap_too_wide.mpcbf");

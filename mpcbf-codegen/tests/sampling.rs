@@ -1,5 +1,5 @@
 //! The bound on the gap between the Euler model and the sampled
-//! continuous-time plant (`mpcbf_codegen::sampling`) holds where it is
+//! continuous-time plant (`mpcbf_codegen::certify::sampling_gap`) holds where it is
 //! claimed: on random states of its box and inputs of the input box, the
 //! flow (RK4 with 400 substeps, whose own error is below 1e-12 here) is
 //! within the bound of the Euler map, and within the "between samples"
@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use mpcbf_codegen::sampling::{NoGap, gap};
+use mpcbf_codegen::certify::sampling_gap::{NoGap, gap};
 use mpcbf_dsl::model::ControlAffine;
 use rand::{Rng, SeedableRng};
 
@@ -34,7 +34,7 @@ fn rk4(w: &ControlAffine, x: &[f64], u: &[f64], h: f64) -> Vec<f64> {
 fn holds_on_samples(name: &str, cuts: usize) {
     let p = problem(name);
     let g = gap(&p, cuts).unwrap_or_else(|e| panic!("{name}: {e:?}"));
-    let w = &mpcbf_codegen::sampling::field(&p).unwrap();
+    let w = &mpcbf_codegen::certify::sampling_gap::field(&p).unwrap();
     let (lo, hi) = (p.u_lower(), p.u_upper());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
     let n = p.n();

@@ -5,7 +5,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use mpcbf_codegen::synth::{self, Cause, NoticeHook, Options};
+use mpcbf_codegen::certify::synth::{self, Cause, NoticeHook, Options};
 
 fn failure(limit: std::time::Duration) -> (Cause, Vec<String>) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");

@@ -2,9 +2,9 @@
 //! problem's matrices and polynomials, never the verifier, so they test the
 //! verifier's claims independently.
 
-use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
-use mpcbf_codegen::synth::{Cause, Options, SynthError, SynthFailure, synthesize};
-use mpcbf_codegen::verify::{Condition, verify};
+use mpcbf_codegen::certify::certificate::{Certificate, CertifiedSet};
+use mpcbf_codegen::certify::synth::{Cause, Options, SynthError, SynthFailure, synthesize};
+use mpcbf_codegen::certify::verify::{Condition, verify};
 use mpcbf_dsl::Problem;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
@@ -368,7 +368,7 @@ fn certificate_files_are_reused_and_tamper_checked() {
         "linear2d.mpcbf",
     )
     .unwrap();
-    let cert_path = mpcbf_codegen::certificate::path_for(&spec_path);
+    let cert_path = mpcbf_codegen::certify::certificate::path_for(&spec_path);
     let (cert, how, _) = mpcbf_codegen::certify(&p, Some(&cert_path), &Options::default()).unwrap();
     assert_eq!(
         how,
@@ -376,9 +376,9 @@ fn certificate_files_are_reused_and_tamper_checked() {
             replaced_stale: false
         }
     );
-    assert!(mpcbf_codegen::certificate::write(&cert_path, &cert).unwrap());
+    assert!(mpcbf_codegen::certify::certificate::write(&cert_path, &cert).unwrap());
     assert!(
-        !mpcbf_codegen::certificate::write(&cert_path, &cert).unwrap(),
+        !mpcbf_codegen::certify::certificate::write(&cert_path, &cert).unwrap(),
         "unchanged bytes are not rewritten"
     );
 
@@ -387,7 +387,7 @@ fn certificate_files_are_reused_and_tamper_checked() {
     assert_eq!(
         how,
         mpcbf_codegen::Provenance::Reused {
-            format: mpcbf_codegen::certificate::CERTIFICATE_FORMAT
+            format: mpcbf_codegen::certify::certificate::CERTIFICATE_FORMAT
         }
     );
     assert_eq!(again.get().sets.len(), 3);
@@ -411,7 +411,7 @@ fn certificate_files_are_reused_and_tamper_checked() {
 /// verifier checks; a perturbed Gram matrix is rejected.
 #[test]
 fn quartic_constraints_get_checked_sos_certificates() {
-    use mpcbf_codegen::certificate::Multiplier;
+    use mpcbf_codegen::certify::certificate::Multiplier;
     let p = spec("superellipse.mpcbf");
     let verified = synthesize(&p, &Options::default()).unwrap().0;
     let semi_axes = verified.facts()[0].semi_axes.clone();
@@ -465,7 +465,7 @@ fn continuous_time_invariance_is_not_trusted_for_the_sampled_model() {
          input_constraints { -1 <= u <= 1 }\nfixed_points { origin = [0, 0] }\nmpc { horizon = 5, goal = origin }\n",
     );
     let ct = Options {
-        invariance: mpcbf_codegen::certificate::Invariance::Continuous,
+        invariance: mpcbf_codegen::certify::certificate::Invariance::Continuous,
         ..Options::default()
     };
     match synthesize(&p, &ct).map_err(only) {

@@ -10,7 +10,7 @@ use std::path::Path;
 fn rewriting_a_vendored_crate_removes_runtime_sources_that_are_gone() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let compiled = mpcbf_codegen::compile_committed(&root.join("specs/linear2d.mpcbf")).unwrap();
-    let json = mpcbf_codegen::certificate::to_json(&compiled.certificate).unwrap();
+    let json = mpcbf_codegen::certify::certificate::to_json(&compiled.certificate).unwrap();
     let files = krate::files(
         &compiled.lowered,
         &compiled.graph,

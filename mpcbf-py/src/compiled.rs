@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::certificate;
+use mpcbf_codegen::certify::certificate;
 use mpcbf_codegen::emit::krate::{self, Runtime};
 use mpcbf_sim::{Kind, RunReport, Trace};
 use pyo3::prelude::*;
@@ -143,7 +143,7 @@ impl PyCompiled {
     /// JSON, `None` without one: the disturbance box `m`, the tube gain
     /// `K_t`, the error boxes `ē_k` and the stage tightenings.
     fn tube_json(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        let tube = mpcbf_codegen::tube::Tube::of(&self.c.problem)
+        let tube = mpcbf_codegen::certify::tube::Tube::of(&self.c.problem)
             .map_err(|e| errors::error(py, "MpcbfError", "tube", &e.to_string()))?;
         let Some(t) = tube else { return Ok(None) };
         to_json(&json!({
@@ -167,7 +167,10 @@ impl PyCompiled {
         if p.dynamics.time != mpcbf_dsl::model::Time::Continuous || p.discretization.dt.is_none() {
             return Ok(None);
         }
-        match mpcbf_codegen::sampling::gap(p, mpcbf_codegen::sampling::default_cuts(p.n())) {
+        match mpcbf_codegen::certify::sampling_gap::gap(
+            p,
+            mpcbf_codegen::certify::sampling_gap::default_cuts(p.n()),
+        ) {
             Ok(g) => to_json(&json!({
                 "states": g.states,
                 "dt": g.dt,
@@ -178,7 +181,7 @@ impl PyCompiled {
             }))
             .map(Some),
             Err(e) => {
-                use mpcbf_codegen::sampling::NoGap;
+                use mpcbf_codegen::certify::sampling_gap::NoGap;
                 let why = match e {
                     NoGap::Unbounded => "the safe set gives no box around it",
                     NoGap::NoEnclosure => "no enclosure of one sample's flow was found",

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use mpcbf_codegen::{Problem, synth};
+use mpcbf_codegen::Problem;
+use mpcbf_codegen::certify::synth;
 use pyo3::prelude::*;
 
 use crate::compiled::PyCompiled;
@@ -59,7 +60,7 @@ impl PySpec {
     fn certificate_path(&self) -> Option<PathBuf> {
         self.path
             .as_deref()
-            .map(mpcbf_codegen::certificate::path_for)
+            .map(mpcbf_codegen::certify::certificate::path_for)
     }
 
     /// `mpcbf-gen check`'s summary.
@@ -136,7 +137,7 @@ impl PySpec {
                 "a spec loaded from a string has no certificate beside it; use synthesize()",
             ));
         };
-        let cert = mpcbf_codegen::certificate::path_for(&path);
+        let cert = mpcbf_codegen::certify::certificate::path_for(&path);
         if !cert.exists() {
             return Err(errors::error(
                 py,
@@ -150,7 +151,8 @@ impl PySpec {
         }
         let problem = (*self.problem).clone();
         let out = work::run(py, None, move |_| {
-            use mpcbf_codegen::{CertifyError, Compiled, Provenance, certificate, verify};
+            use mpcbf_codegen::certify::{certificate, verify};
+            use mpcbf_codegen::{CertifyError, Compiled, Provenance};
             let stored = certificate::read(&cert)?;
             if stored.spec_sha256 != problem.spec_sha256 {
                 return Err(CertifyError::Stale { path: cert });

@@ -21,10 +21,10 @@ use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, workspace_len};
 use serde::Serialize;
 
+use crate::plant::{Disturbance, disturb, disturbance_box};
 pub use crate::plant::{Draw, Plant, PlantError, check_plant, continuous_path, continuous_step};
-use crate::plant::{disturb, disturbance_box};
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::certificate::{Certificate, Verified};
+use mpcbf_codegen::certify::certificate::{Certificate, Verified};
 
 /// Which controller a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -115,6 +115,17 @@ pub struct Options {
     /// Whether routed MPCBF keeps the route follower's arrival bound
     /// (`mpcbf_runtime::Settings::follow`). Default `true`.
     pub follow: bool,
+}
+
+impl Options {
+    /// What the plant reads of these options: the disturbance and its draw.
+    pub(crate) fn disturbance_draw(&self) -> Disturbance {
+        Disturbance {
+            amplitude: self.disturbance,
+            from_spec: self.from_spec,
+            draw: self.draw,
+        }
+    }
 }
 
 impl Default for Options {
@@ -408,7 +419,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         follow: opts.follow,
         ..Settings::default()
     };
-    let noise = disturbance_box(problem, opts);
+    let noise = disturbance_box(problem, &opts.disturbance_draw());
     let mut c =
         Controller::new(model.clone(), &mut buf, settings).expect("dimensions were validated");
     let mut x = start.x0.clone();
@@ -469,7 +480,13 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             next.copy_from_slice(&actual);
         }
         if let Some((lo, hi)) = &noise {
-            disturb(problem, opts, (lo, hi), &mut rng, &mut next);
+            disturb(
+                problem,
+                &opts.disturbance_draw(),
+                (lo, hi),
+                &mut rng,
+                &mut next,
+            );
         }
         std::mem::swap(&mut x, &mut next);
         trace.inputs.push(u.clone());
@@ -558,7 +575,7 @@ pub fn covered(problem: &Problem, kind: Kind, opts: &Options) -> bool {
     let continuous =
         matches!(opts.plant, Plant::Continuous { .. }) && check_plant(problem, opts.plant).is_ok();
     // The box the run draws from, as half-widths (none: no noise).
-    let noise: Vec<f64> = match disturbance_box(problem, opts) {
+    let noise: Vec<f64> = match disturbance_box(problem, &opts.disturbance_draw()) {
         Some((lo, hi)) => lo
             .iter()
             .zip(&hi)

@@ -6,8 +6,6 @@
 use mpcbf_dsl::Problem;
 use rand::Rng;
 
-use crate::closed_loop::Options;
-
 /// The plant a closed loop runs on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Plant {
@@ -142,15 +140,30 @@ impl Draw {
 /// random sample of this many examined.
 const MAX_ADVERSARY_VERTICES: usize = 1 << 10;
 
+/// How a run disturbs the plant: the part of the run's options the plant
+/// reads (`closed_loop::Options::disturbance_draw`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Disturbance {
+    /// `d` of the box `[−d, d]` per state, unless `from_spec`.
+    pub amplitude: f64,
+    /// The box the spec declares instead of `[−d, d]`.
+    pub from_spec: bool,
+    /// How each step's disturbance is drawn from its box.
+    pub draw: Draw,
+}
+
 /// The disturbance box of a run: `[lower, upper]` per state, or `None` for
 /// the exact model.
-pub(crate) fn disturbance_box(problem: &Problem, opts: &Options) -> Option<(Vec<f64>, Vec<f64>)> {
+pub(crate) fn disturbance_box(
+    problem: &Problem,
+    opts: &Disturbance,
+) -> Option<(Vec<f64>, Vec<f64>)> {
     let n = problem.n();
     let (lo, hi) = if opts.from_spec {
         let w = problem.disturbance.as_ref()?;
         (w.lower.clone(), w.upper.clone())
     } else {
-        (vec![-opts.disturbance; n], vec![opts.disturbance; n])
+        (vec![-opts.amplitude; n], vec![opts.amplitude; n])
     };
     lo.iter().zip(&hi).any(|(l, h)| h > l).then_some((lo, hi))
 }
@@ -158,7 +171,7 @@ pub(crate) fn disturbance_box(problem: &Problem, opts: &Options) -> Option<(Vec<
 /// Adds one step's disturbance to `next`.
 pub(crate) fn disturb(
     problem: &Problem,
-    opts: &Options,
+    opts: &Disturbance,
     (lo, hi): (&[f64], &[f64]),
     rng: &mut rand_chacha::ChaCha8Rng,
     next: &mut [f64],
@@ -167,7 +180,7 @@ pub(crate) fn disturb(
         // The historical formula for `[−d, d]`, so that earlier runs repeat.
         Draw::Uniform if !opts.from_spec => {
             for v in next.iter_mut() {
-                *v += opts.disturbance * (2.0 * rng.random::<f64>() - 1.0);
+                *v += opts.amplitude * (2.0 * rng.random::<f64>() - 1.0);
             }
         }
         Draw::Uniform => {

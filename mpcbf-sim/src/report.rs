@@ -44,13 +44,13 @@ pub fn matrix(m: &DMatrix<f64>) -> String {
 }
 
 /// What the model leaves out of the sampled continuous plant
-/// (`mpcbf_codegen::sampling`), for a continuous-time spec, and whether the
+/// (`mpcbf_codegen::certify::sampling_gap`), for a continuous-time spec, and whether the
 /// certificate covers it (`plant = continuous`).
 fn sampling_summary(s: &mut String, p: &Problem) {
-    use mpcbf_codegen::sampling::{NoGap, gap};
+    use mpcbf_codegen::certify::sampling_gap::{NoGap, gap};
     use mpcbf_dsl::model::{Method, Plant};
     let covered = p.discretization.plant == Plant::Continuous;
-    match gap(p, mpcbf_codegen::sampling::default_cuts(p.n())) {
+    match gap(p, mpcbf_codegen::certify::sampling_gap::default_cuts(p.n())) {
         Ok(g) => {
             let boxed: Vec<String> = g
                 .states
@@ -253,7 +253,7 @@ fn summary(p: &Problem, path: &str) -> String {
                 let _ = writeln!(s, "    none declared: the sampling gap alone");
             }
         }
-        match mpcbf_codegen::tube::Tube::of(p) {
+        match mpcbf_codegen::certify::tube::Tube::of(p) {
             Ok(Some(t)) => {
                 if continuous {
                     let _ = writeln!(
@@ -363,9 +363,9 @@ fn summary(p: &Problem, path: &str) -> String {
 
 /// A set's contraction claim as verified, and the arrival bound it implies
 /// (docs/certificate.md, "Contraction").
-fn contraction(facts: &mpcbf_codegen::certificate::SetFacts, format: u32) -> String {
+fn contraction(facts: &mpcbf_codegen::certify::certificate::SetFacts, format: u32) -> String {
     let Some(r) = &facts.contraction else {
-        return if format < mpcbf_codegen::certificate::CERTIFICATE_FORMAT {
+        return if format < mpcbf_codegen::certify::certificate::CERTIFICATE_FORMAT {
             "none claimed (an older certificate: `mpcbf-gen synth SPEC --write` adds it)"
         } else {
             "none proven (no rate below 1 verified for the law)"
@@ -459,8 +459,8 @@ pub fn certificate_summary(c: &Compiled) -> String {
 /// What a certificate's sets are invariant for: the exact model, the model
 /// under the declared disturbance, and with `plant = continuous` the
 /// sampled continuous-time plant (the sampling gap joins the disturbance).
-fn covers(p: &Problem, invariance: mpcbf_codegen::certificate::Invariance) -> String {
-    use mpcbf_codegen::certificate::Invariance;
+fn covers(p: &Problem, invariance: mpcbf_codegen::certify::certificate::Invariance) -> String {
+    use mpcbf_codegen::certify::certificate::Invariance;
     use mpcbf_dsl::model::Plant;
     if invariance == Invariance::Continuous {
         return invariance.describe().to_string();
@@ -558,7 +558,10 @@ pub fn seconds(s: f64) -> String {
 
 /// The island graph's edges and routes (docs/routing.md), and a warning
 /// for every island without a route.
-fn graph_summary(l: &mpcbf_codegen::lower::Lowered, g: &mpcbf_codegen::graph::Graph) -> String {
+fn graph_summary(
+    l: &mpcbf_codegen::lower::Lowered,
+    g: &mpcbf_codegen::route::graph::Graph,
+) -> String {
     let mut s = String::new();
     let name = |j: usize| l.fixed_point(j);
     let _ = writeln!(
@@ -569,11 +572,11 @@ fn graph_summary(l: &mpcbf_codegen::lower::Lowered, g: &mpcbf_codegen::graph::Gr
     );
     for e in &g.edges {
         let kind = match (e.kind, e.launch) {
-            (mpcbf_codegen::graph::EdgeKind::Center, Some(eps)) => {
+            (mpcbf_codegen::route::graph::EdgeKind::Center, Some(eps)) => {
                 format!("from the center; launch set V ≤ {}", num(eps))
             }
-            (mpcbf_codegen::graph::EdgeKind::Center, None) => "from the center".to_string(),
-            (mpcbf_codegen::graph::EdgeKind::Exit, _) => "from the exit point".to_string(),
+            (mpcbf_codegen::route::graph::EdgeKind::Center, None) => "from the center".to_string(),
+            (mpcbf_codegen::route::graph::EdgeKind::Exit, _) => "from the exit point".to_string(),
         };
         let _ = writeln!(
             s,

@@ -3,7 +3,7 @@
 
 mod common;
 use common::synthesized;
-use mpcbf_codegen::synth::{Options, synthesize};
+use mpcbf_codegen::certify::synth::{Options, synthesize};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;

@@ -4,8 +4,8 @@
 //! set and says so, verification refuses any other missing set, and the maze
 //! they build is crossed to its goal.
 
-use mpcbf_codegen::certificate::{Certificate, Dropped};
-use mpcbf_codegen::verify::verify;
+use mpcbf_codegen::certify::certificate::{Certificate, Dropped};
+use mpcbf_codegen::certify::verify::verify;
 use mpcbf_sim::{Kind, Options, run, scenarios};
 use mpcbf_tests::root;
 
@@ -141,13 +141,13 @@ fn synthesis_drops_auto_points_without_a_set_and_verification_checks_the_list() 
 fn parallel_synthesis_is_deterministic() {
     let p = mpcbf_dsl::compile(&line("", "spacing(0.8)"), "line").unwrap();
     let json = |threads: usize| {
-        let opts = mpcbf_codegen::synth::Options {
+        let opts = mpcbf_codegen::certify::synth::Options {
             threads,
             ..Default::default()
         };
-        let (cert, _) = mpcbf_codegen::synth::synthesize(&p, &opts).unwrap();
+        let (cert, _) = mpcbf_codegen::certify::synth::synthesize(&p, &opts).unwrap();
         assert_eq!(cert.get().sets.len(), 5);
-        mpcbf_codegen::certificate::to_json(&cert).unwrap()
+        mpcbf_codegen::certify::certificate::to_json(&cert).unwrap()
     };
     // One thread, and more threads than points: the same bytes.
     assert_eq!(json(1), json(8));

@@ -44,7 +44,7 @@ fn run(cmd: &mut Command) -> String {
 fn build(name: &str) -> (PathBuf, PathBuf) {
     let spec = root().join(format!("specs/{name}.mpcbf"));
     let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
-    let json = mpcbf_codegen::certificate::to_json(&compiled.certificate).unwrap();
+    let json = mpcbf_codegen::certify::certificate::to_json(&compiled.certificate).unwrap();
     let label = format!("{name}.mpcbf");
     let files = krate::files(
         &compiled.lowered,
@@ -357,7 +357,7 @@ fn firmware(name: &str) -> (PathBuf, usize) {
     let _ = std::fs::remove_dir_all(&dir);
     let spec = root().join("specs/linear2d.mpcbf");
     let compiled = mpcbf_codegen::compile_committed(&spec).unwrap();
-    let json = mpcbf_codegen::certificate::to_json(&compiled.certificate).unwrap();
+    let json = mpcbf_codegen::certify::certificate::to_json(&compiled.certificate).unwrap();
     let files = krate::files(
         &compiled.lowered,
         &compiled.graph,

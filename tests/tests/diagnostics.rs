@@ -71,12 +71,14 @@ fn every_unsynthesizable_spec_gets_its_diagnostic() {
         // What `mpcbf_codegen::load` runs, with the file named as shown.
         let problem = mpcbf_dsl::compile_bytes(&bytes, &file)
             .unwrap_or_else(|d| panic!("{file} must pass validation:\n{d}"));
-        let errors = match mpcbf_codegen::synth::precheck(&problem) {
+        let errors = match mpcbf_codegen::certify::precheck(&problem) {
             Err(d) => d,
-            Ok(()) => match mpcbf_codegen::synth::synthesize(&problem, &Default::default()) {
-                Ok(_) => panic!("{file} was synthesized but should fail"),
-                Err(e) => e.diagnostics(&problem).expect("a spec has a source map"),
-            },
+            Ok(()) => {
+                match mpcbf_codegen::certify::synth::synthesize(&problem, &Default::default()) {
+                    Ok(_) => panic!("{file} was synthesized but should fail"),
+                    Err(e) => e.diagnostics(&problem).expect("a spec has a source map"),
+                }
+            }
         };
         let mut got: Vec<String> = errors
             .codes()

@@ -15,7 +15,7 @@
 
 use std::path::{Path, PathBuf};
 
-use mpcbf_codegen::synth::Options;
+use mpcbf_codegen::certify::synth::Options;
 use mpcbf_tests::{relative, root};
 
 /// The options each committed certificate was made with, where they are
@@ -38,8 +38,8 @@ fn resynthesize(spec: &str) {
     let problem = mpcbf_codegen::load(&path).unwrap_or_else(|e| panic!("{spec}: {e}"));
     let compiled = mpcbf_codegen::compile(problem, None, &options_for(spec))
         .unwrap_or_else(|e| panic!("{spec} does not synthesize: {e:?}"));
-    let fresh = mpcbf_codegen::certificate::to_json(&compiled.certificate).unwrap();
-    let cert_path = mpcbf_codegen::certificate::path_for(&path);
+    let fresh = mpcbf_codegen::certify::certificate::to_json(&compiled.certificate).unwrap();
+    let cert_path = mpcbf_codegen::certify::certificate::path_for(&path);
     let committed = std::fs::read_to_string(&cert_path).unwrap();
     if fresh != committed {
         let (line, (want, got)) = committed
@@ -112,7 +112,7 @@ fn committed_beside_specs(dir: &Path, out: &mut Vec<String>) {
         if path.is_dir() {
             committed_beside_specs(&path, out);
         } else if path.extension().is_some_and(|e| e == "mpcbf")
-            && mpcbf_codegen::certificate::path_for(&path).exists()
+            && mpcbf_codegen::certify::certificate::path_for(&path).exists()
         {
             out.push(relative(&path));
         }

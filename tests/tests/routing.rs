@@ -5,7 +5,7 @@
 //! 2 % unless it is what reaches the goal (10 % with automatic islands, and
 //! wherever both arrive).
 
-use mpcbf_codegen::graph::{EdgeKind, exit_point};
+use mpcbf_codegen::route::graph::{EdgeKind, exit_point};
 use mpcbf_runtime::{Controller, Model, NO_ROUTE, Settings, workspace_len};
 use mpcbf_sim::{Kind, Options, RunReport, run, scenarios};
 use mpcbf_tests::{generated, root, specs};

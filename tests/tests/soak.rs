@@ -71,7 +71,7 @@ struct Tally {
 /// (`sampling::safe_box`), or within 20 % of the scenario's start for a
 /// safe set that bounds no box, until every row holds.
 fn safe_state(p: &mpcbf_dsl::Problem, rng: &mut impl Rng) -> Vec<f64> {
-    let bounds = mpcbf_codegen::sampling::safe_box(&p.safe_set, p.n());
+    let bounds = mpcbf_codegen::certify::interval::safe_box(&p.safe_set, p.n());
     let x0 = &p.scenarios[0].x0;
     for _ in 0..10_000 {
         let x: Vec<f64> = match &bounds {

@@ -11,13 +11,15 @@ fn problem(
     path: &str,
 ) -> (
     mpcbf_dsl::Problem,
-    mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+    mpcbf_codegen::certify::certificate::Verified<mpcbf_codegen::certify::certificate::Certificate>,
 ) {
     let path = root().join(path);
     let p = mpcbf_codegen::load(&path).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&path)).unwrap();
-    let v = mpcbf_codegen::verify::verify(&p, cert).unwrap();
+    let cert = mpcbf_codegen::certify::certificate::read(
+        &mpcbf_codegen::certify::certificate::path_for(&path),
+    )
+    .unwrap();
+    let v = mpcbf_codegen::certify::verify::verify(&p, cert).unwrap();
     (p, v)
 }
 

@@ -7,10 +7,10 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use super::{Lits, array, lit};
-use crate::bounds::Tables;
 use crate::display::{num, vec};
-use crate::graph::Graph;
 use crate::lower::Lowered;
+use crate::route::arrival_bounds::Tables;
+use crate::route::graph::Graph;
 
 /// The dimensions, the model's matrices, the input bounds and rows, and the
 /// cost.
@@ -183,7 +183,7 @@ pub(super) fn no_set(l: &Lowered) -> TokenStream {
 }
 
 /// The island graph's constants and the `Model::routes` method
-/// ([`crate::graph`]).
+/// ([`crate::route::graph`]).
 pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, TokenStream) {
     let us = Literal::usize_unsuffixed;
     let name = |j: usize| l.fixed_point(j);
@@ -255,7 +255,7 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
     (consts, method)
 }
 
-/// The route follower's constants ([`crate::bounds::Tables`]) and the
+/// The route follower's constants ([`crate::route::arrival_bounds::Tables`]) and the
 /// expression of `Routes::arrival`: `None` when no island has a bound.
 fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, TokenStream) {
     let Some(t) = Tables::of(l, g) else {
@@ -297,9 +297,9 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
         /// differ from [`ROUTE_NEXT`], the cheapest; `NO_ROUTE`: none).
         pub const ARRIVAL_NEXT: [usize; #s] = [#(#next),*];
         /// Per set, the steering steps from `V ≤ 1` into the launch set: the
-        /// local law's (`mpcbf_codegen::launch::law_steps`), or the
+        /// local law's (`mpcbf_codegen::route::launch::law_steps`), or the
         /// approach's when the launch point is not the center
-        /// (`mpcbf_codegen::approach`).
+        /// (`mpcbf_codegen::route::approach`).
         pub const STEER_STEPS: [usize; #s] = [#(#steer),*];
         /// Per set, `ε`: the launch set `V(x − e) ≤ ε` around the launch
         /// point `e` of the edge to the next island, proven at build time

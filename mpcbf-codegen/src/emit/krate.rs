@@ -7,8 +7,8 @@ use proc_macro2::TokenStream;
 use quote::quote;
 
 use crate::display::{num, vec};
-use crate::graph::Graph;
 use crate::lower::Lowered;
+use crate::route::graph::Graph;
 
 /// Where a generated crate's `mpcbf-runtime` comes from.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -86,7 +86,7 @@ fn vendored_runtime(spec_label: &str) -> Vec<(String, String)> {
 
 /// The files of a generated crate, as (relative path, contents), sorted.
 /// `certificate_json` is the verified certificate as
-/// [`crate::certificate::to_json`] writes it; `runtime` says where its
+/// [`crate::certify::certificate::to_json`] writes it; `runtime` says where its
 /// `mpcbf-runtime` comes from (a vendored copy adds its files). With the
 /// C API ([`super::Options`]) the crate builds as a static library for C
 /// instead of a Rust library, and carries its header and a C example.
@@ -249,7 +249,7 @@ fn readme(l: &Lowered, spec_label: &str, opts: &super::Options) -> String {
 /// certificate (JSON has no comments), it is a certificate.
 pub fn is_generated(rel: &str, existing: &str) -> bool {
     if rel.ends_with(".json") {
-        return serde_json::from_str::<crate::certificate::Certificate>(existing).is_ok();
+        return serde_json::from_str::<crate::certify::certificate::Certificate>(existing).is_ok();
     }
     existing
         .lines()

@@ -21,8 +21,8 @@ use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
 use crate::display::num;
-use crate::graph::Graph;
 use crate::lower::Lowered;
+use crate::route::graph::Graph;
 
 /// The generator's version, written into every header.
 pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -6,8 +6,8 @@
 use std::path::Path;
 
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::graph::EdgePlan;
 use mpcbf_codegen::lower::Lowered;
+use mpcbf_codegen::route::graph::EdgePlan;
 use mpcbf_runtime::Model;
 use nalgebra::{DMatrix, DVector};
 

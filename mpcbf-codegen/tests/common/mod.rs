@@ -10,7 +10,7 @@ pub mod cargo_tree;
 
 use std::path::{Path, PathBuf};
 
-use mpcbf_codegen::certificate::{Certificate, CertifiedSet};
+use mpcbf_codegen::certify::certificate::{Certificate, CertifiedSet};
 use mpcbf_dsl::Problem;
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
@@ -26,8 +26,10 @@ pub fn root() -> PathBuf {
 pub fn load(name: &str) -> (Problem, Certificate) {
     let spec = root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_dsl::compile(&std::fs::read_to_string(&spec).unwrap(), name).unwrap();
-    let cert =
-        mpcbf_codegen::certificate::read(&mpcbf_codegen::certificate::path_for(&spec)).unwrap();
+    let cert = mpcbf_codegen::certify::certificate::read(
+        &mpcbf_codegen::certify::certificate::path_for(&spec),
+    )
+    .unwrap();
     (p, cert)
 }
 

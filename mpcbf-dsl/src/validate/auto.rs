@@ -23,8 +23,8 @@ use crate::diag::{Code, Diagnostic};
 use crate::expr::Scope;
 use crate::model::{FixedPoint, SafeConstraint};
 
-use super::dynamics::Checked;
-use super::points::{boundary_tolerance, equilibrium, margin};
+use super::checked::Checked;
+use super::equilibria::{boundary_tolerance, equilibrium, margin, pivots};
 use super::sets::Bounds;
 use super::{Ctx, Names};
 
@@ -446,43 +446,6 @@ impl Manifold {
         }
         out
     }
-}
-
-/// The states that parametrize the span of `basis`'s columns: Gram–Schmidt
-/// on its rows with the largest remaining row as the next pivot (ties, to
-/// a relative 1e-9, to the first state), returned in state order. The
-/// manifold then extends most along the free states, so a grid spaced `s`
-/// over them has neighbours about `s` apart on it, not steeply further;
-/// the choice is deterministic.
-pub(super) fn pivots(basis: &DMatrix<f64>) -> Vec<usize> {
-    let (n, k) = basis.shape();
-    let mut rows: Vec<DVector<f64>> = (0..n).map(|i| basis.row(i).transpose()).collect();
-    let mut free: Vec<usize> = Vec::new();
-    for _ in 0..k {
-        let norm = |i: usize| {
-            if free.contains(&i) {
-                0.0
-            } else {
-                rows[i].norm()
-            }
-        };
-        let most = (0..n).map(norm).fold(0.0f64, f64::max);
-        let independent = most > 1e-8;
-        if !independent {
-            break;
-        }
-        let Some(i) = (0..n).find(|&i| norm(i) >= most * (1.0 - 1e-9)) else {
-            break;
-        };
-        let q = rows[i].normalize();
-        for v in &mut rows {
-            let c = v.dot(&q);
-            *v -= &q * c;
-        }
-        free.push(i);
-    }
-    free.sort_unstable();
-    free
 }
 
 #[cfg(test)]

@@ -48,7 +48,7 @@ fn residual(map: &ControlAffine, x: &[f64], u: &[f64]) -> (DVector<f64>, DMatrix
 
 /// The free states at the base equilibrium `(x, u)`: the states that
 /// parametrize the state part of the residual Jacobian's kernel, those
-/// along which it extends most (`super::auto::pivots`). `None` if the
+/// along which it extends most (`super::equilibria::pivots`). `None` if the
 /// kernel cannot be computed.
 pub(super) fn free_states(map: &ControlAffine, x: &[f64], u: &[f64]) -> Option<Vec<usize>> {
     let n = x.len();
@@ -65,7 +65,7 @@ pub(super) fn free_states(map: &ControlAffine, x: &[f64], u: &[f64]) -> Option<V
             basis[(i, col)] = eig.eigenvectors[(i, k)];
         }
     }
-    Some(super::auto::pivots(&basis))
+    Some(super::equilibria::pivots(&basis))
 }
 
 /// Why a grid point has no equilibrium.

@@ -4,31 +4,13 @@
 use crate::ast::{Item, TimeKind};
 use crate::diag::{Code, Diagnostic};
 use crate::linalg;
-use crate::model::{Affine, Discretization, Dynamics, Method, Plant, PolynomialDynamics, Time};
+use crate::model::{Affine, Discretization, Dynamics, Method, Time};
 
 use super::blocks::{Entries, Sections};
+use super::checked::Checked;
+use super::discretization::{self, Kind};
 use super::values;
 use super::{Ctx, Names};
-
-pub(crate) struct Checked {
-    pub dynamics: Dynamics,
-    pub discretization: Discretization,
-    pub discrete: Affine,
-    pub polynomial: Option<PolynomialDynamics>,
-}
-
-impl Checked {
-    /// The discrete-time model as an affine map in the input at the state
-    /// `x`: the model itself for matrix dynamics, `B = g_d(x)` and
-    /// `c = f_d(x)` (with `A = 0`) for polynomial ones. Equilibrium inputs
-    /// are solved on it.
-    pub fn at(&self, x: &[f64]) -> Affine {
-        match &self.polynomial {
-            None => self.discrete.clone(),
-            Some(p) => p.discrete.frozen_at(x),
-        }
-    }
-}
 
 pub(crate) fn check(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option<Checked> {
     let (n, m) = (names.states.len(), names.inputs.len());
@@ -89,65 +71,15 @@ fn discretize(
     time: Time,
     model: &Affine,
 ) -> Option<(Discretization, Affine)> {
-    let Some(block) = s.discretization else {
-        if time == Time::Continuous {
-            let kw = match s.dynamics {
-                Some(Item::Dynamics { block, .. }) => block.keyword,
-                _ => s.end,
-            };
-            cx.error(
-                Diagnostic::new(
-                    Code::Discretization,
-                    "continuous-time dynamics need a `discretization` section",
-                    kw,
-                    "continuous time",
-                )
-                .hint("add `discretization { method = zoh, dt = 0.01 }` (or `method = euler`)"),
-            );
-            return None;
-        }
-        return Some((
-            Discretization {
-                method: Method::None,
-                dt: None,
-                plant: Plant::Model,
-            },
-            model.clone(),
-        ));
+    let kw = match s.dynamics {
+        Some(Item::Dynamics { block, .. }) => block.keyword,
+        _ => s.end,
     };
-    let e = Entries::new(cx, block, "discretization", &["method", "dt", "plant"]);
-    let dt_span = e.get("dt").map(|v| v.value.span);
-    let dt = sample_time(cx, names, &e, time)?;
-    let method = match (time, e.get("method")) {
-        (Time::Discrete, Some(v)) => {
-            cx.error(
-                Diagnostic::new(Code::Discretization, "discrete-time dynamics are not discretized again", v.key.span, "remove this")
-                    .hint("for `dynamics discrete`, `discretization` only gives `dt`, which labels time axes"),
-            );
-            return None;
-        }
-        (Time::Discrete, None) => Method::None,
-        (Time::Continuous, None) => {
-            e.require(cx, "method", "method = zoh");
-            return None;
-        }
-        (Time::Continuous, Some(v)) => match cx.text(v.value.span) {
-            "zoh" => Method::Zoh,
-            "euler" => Method::Euler,
-            other => {
-                cx.error(
-                    Diagnostic::new(
-                        Code::Discretization,
-                        format!("unknown discretization method `{other}`"),
-                        v.value.span,
-                        "unknown method",
-                    )
-                    .hint("use `zoh` (exact zero-order hold) or `euler` (forward Euler)"),
-                );
-                return None;
-            }
-        },
+    let section = match discretization::read(cx, names, s, Kind::Matrix, time, kw) {
+        Ok(section) => section,
+        Err(as_is) => return as_is.map(|d| (d, model.clone())),
     };
+    let (method, dt, dt_span) = (section.method, section.dt, section.dt_span);
     let discrete = match method {
         Method::None => model.clone(),
         Method::Euler => linalg::euler(model, dt?),
@@ -158,7 +90,7 @@ fn discretize(
                     Diagnostic::new(
                         Code::Discretization,
                         "the zero-order-hold discretization overflows",
-                        block.keyword,
+                        section.keyword,
                         "with this dt",
                     )
                     .hint("‖A‖·dt is far too large; reduce dt or check the units of A"),
@@ -209,7 +141,7 @@ fn discretize(
         );
         return None;
     }
-    let plant = super::dynamics::plant(cx, &e, time)?;
+    let plant = section.plant(cx, time)?;
     Some((Discretization { method, dt, plant }, discrete))
 }
 
@@ -219,78 +151,6 @@ fn discretize(
 /// stabilize what the bounded input cannot reach), and a stable one has
 /// died out, so the controller samples dynamics it can no longer see.
 pub const MAX_DT_RATE: f64 = 10.0;
-
-/// The `dt` entry of a `discretization` block: `Some(None)` when it may be
-/// omitted (discrete time), `None` after reporting a missing or
-/// non-positive one. Shared by matrix and polynomial dynamics.
-pub(crate) fn sample_time(
-    cx: &mut Ctx<'_>,
-    names: &Names,
-    e: &Entries<'_>,
-    time: Time,
-) -> Option<Option<f64>> {
-    match e.get("dt") {
-        Some(v) => {
-            let dt = values::number(cx, &names.constant_scope(), &v.value, "dt")?;
-            if dt <= 0.0 {
-                cx.error(
-                    Diagnostic::new(
-                        Code::BadTimeStep,
-                        format!("the sample time must be positive, got {dt}"),
-                        v.value.span,
-                        "dt ≤ 0",
-                    )
-                    .hint("dt is the control period in seconds, e.g. `dt = 0.01`"),
-                );
-                return None;
-            }
-            Some(Some(dt))
-        }
-        None if time == Time::Continuous => {
-            e.require(cx, "dt", "dt = 0.01");
-            None
-        }
-        None => Some(None),
-    }
-}
-
-/// The `plant` entry of a `discretization` block: `model` (the default)
-/// or `continuous`, which only continuous-time dynamics have. `None` after
-/// reporting. Shared by matrix and polynomial dynamics.
-pub(crate) fn plant(cx: &mut Ctx<'_>, e: &Entries<'_>, time: Time) -> Option<Plant> {
-    let Some(v) = e.get("plant") else {
-        return Some(Plant::Model);
-    };
-    let plant = match cx.text(v.value.span) {
-        "model" => Plant::Model,
-        "continuous" => Plant::Continuous,
-        other => {
-            cx.error(
-                Diagnostic::new(
-                    Code::Discretization,
-                    format!("unknown plant `{other}`"),
-                    v.value.span,
-                    "unknown plant",
-                )
-                .hint("use `plant = continuous` (certify the sampled continuous-time field) or `plant = model` (the discrete-time model, the default)"),
-            );
-            return None;
-        }
-    };
-    if plant == Plant::Continuous && time == Time::Discrete {
-        cx.error(
-            Diagnostic::new(
-                Code::Discretization,
-                "discrete-time dynamics have no continuous plant",
-                v.value.span,
-                "with discrete-time dynamics",
-            )
-            .hint("`plant = continuous` certifies a continuous-time field sampled every dt; write the dynamics as `dynamics continuous` (or `dynamics polynomial continuous`), or remove the entry"),
-        );
-        return None;
-    }
-    Some(plant)
-}
 
 /// Whether the discretized model lost the continuous one to rounding: a
 /// state's own rate (`A_ii ≠ 0`) left no trace on the diagonal of `A_d`

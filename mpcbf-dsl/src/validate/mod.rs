@@ -8,8 +8,11 @@
 mod auto;
 mod auto_poly;
 mod blocks;
+mod checked;
+mod discretization;
 mod disturbance;
 mod dynamics;
+mod equilibria;
 mod mpc;
 mod names;
 mod points;

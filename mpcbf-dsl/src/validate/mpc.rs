@@ -7,8 +7,8 @@ use crate::diag::{Code, Diagnostic};
 use crate::model::{FixedPoint, Mode, Mpc, SafeConstraint, Scenario, Weights};
 
 use super::blocks::{Entries, Sections};
-use super::dynamics::Checked;
-use super::points::{equilibrium, margin};
+use super::checked::Checked;
+use super::equilibria::{equilibrium, margin};
 use super::sets::Bounds;
 use super::values;
 use super::{Ctx, MAX_HORIZON, Names};

@@ -5,13 +5,12 @@
 
 use crate::ast::{Derivative, NextMark, TimeKind};
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{
-    ControlAffine, Discretization, Dynamics, Method, Plant, PolynomialDynamics, Time,
-};
+use crate::model::{ControlAffine, Discretization, Dynamics, Method, PolynomialDynamics, Time};
 use crate::poly::{Monomial, Polynomial};
 
-use super::blocks::{Entries, Sections};
-use super::dynamics::Checked;
+use super::blocks::Sections;
+use super::checked::Checked;
+use super::discretization::{self, Kind};
 use super::{Ctx, Names};
 
 /// The largest total degree in the states of a polynomial right side.
@@ -243,68 +242,17 @@ fn discretize(
     time: Time,
     written: &ControlAffine,
 ) -> Option<(Discretization, ControlAffine)> {
-    let Some(block) = s.discretization else {
-        if time == Time::Continuous {
-            cx.error(
-                Diagnostic::new(
-                    Code::Discretization,
-                    "continuous-time dynamics need a `discretization` section",
-                    keyword,
-                    "continuous time",
-                )
-                .hint("add `discretization { method = euler, dt = 0.01 }`"),
-            );
-            return None;
-        }
-        return Some((
-            Discretization {
-                method: Method::None,
-                dt: None,
-                plant: Plant::Model,
-            },
-            written.clone(),
-        ));
+    let section = match discretization::read(cx, names, s, Kind::Polynomial, time, keyword) {
+        Ok(section) => section,
+        Err(as_is) => return as_is.map(|d| (d, written.clone())),
     };
-    let e = Entries::new(cx, block, "discretization", &["method", "dt", "plant"]);
-    let dt = super::dynamics::sample_time(cx, names, &e, time)?;
-    let method = match (time, e.get("method")) {
-        (Time::Discrete, Some(v)) => {
-            cx.error(
-                Diagnostic::new(Code::Discretization, "discrete-time dynamics are not discretized again", v.key.span, "remove this")
-                    .hint("for `dynamics polynomial discrete`, `discretization` only gives `dt`, which labels time axes"),
-            );
-            return None;
-        }
-        (Time::Discrete, None) => Method::None,
-        (Time::Continuous, None) => Method::Euler,
-        (Time::Continuous, Some(v)) => match cx.text(v.value.span) {
-            "euler" => Method::Euler,
-            other => {
-                let hint = if other == "zoh" {
-                    "the zero-order hold of a nonlinear field has no closed form, and a certificate must cover \
-                     the map exactly; use `method = euler`, x⁺ = x + dt·(f(x) + g(x)u), which stays polynomial"
-                } else {
-                    "polynomial dynamics are discretized by `euler`, x⁺ = x + dt·(f(x) + g(x)u)"
-                };
-                cx.error(
-                    Diagnostic::new(
-                        Code::Discretization,
-                        format!("`{other}` does not apply to polynomial dynamics"),
-                        v.value.span,
-                        "not for polynomial dynamics",
-                    )
-                    .hint(hint),
-                );
-                return None;
-            }
-        },
-    };
+    let (method, dt) = (section.method, section.dt);
     let discrete = match (method, dt) {
         (Method::Euler, Some(dt)) => euler(written, dt),
         _ => written.clone(),
     };
     if method == Method::Euler
-        && let Some(v) = e.get("dt")
+        && let Some(dt_span) = section.dt_span
         && let Some(i) = (0..written.drift.len()).find(|&i| lost_to_rounding(written, &discrete, i))
     {
         cx.error(
@@ -315,14 +263,14 @@ fn discretize(
                     dt.unwrap_or(0.0),
                     names.states[i]
                 ),
-                v.value.span,
+                dt_span,
                 "too small",
             )
             .hint("x + dt·f(x) rounds back to x; dt is the control period in seconds, e.g. `dt = 0.01`"),
         );
         return None;
     }
-    let plant = super::dynamics::plant(cx, &e, time)?;
+    let plant = section.plant(cx, time)?;
     Some((Discretization { method, dt, plant }, discrete))
 }
 

@@ -22,7 +22,9 @@ pub fn load(name: &str) -> mpcbf_codegen::Compiled {
 /// A freshly synthesized certificate, compiled (lowered and routed).
 pub fn synthesized(
     p: mpcbf_dsl::Problem,
-    cert: mpcbf_codegen::certificate::Verified<mpcbf_codegen::certificate::Certificate>,
+    cert: mpcbf_codegen::certify::certificate::Verified<
+        mpcbf_codegen::certify::certificate::Certificate,
+    >,
 ) -> mpcbf_codegen::Compiled {
     let provenance = mpcbf_codegen::Provenance::Synthesized {
         replaced_stale: false,
