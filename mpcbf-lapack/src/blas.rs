@@ -7,7 +7,7 @@
 
 use core::ffi::{c_char, c_double, c_int};
 
-use crate::args::{Strided, ViewMut, ch, int, view, view_mut};
+use crate::fortran::{Strided, ViewMut, ch, int, view, view_mut};
 
 /// Scales `y` by `beta`, with `beta = 0` setting it to zero (so NaN in `y`
 /// is not propagated, as BLAS specifies).

@@ -4,7 +4,7 @@
 
 use core::ffi::{c_char, c_int};
 
-use crate::args::{ch, int, set_info, view, view_mut};
+use crate::fortran::{ch, int, set_info, view, view_mut};
 
 /// Cholesky factorization of a symmetric positive definite matrix, in
 /// place on its `uplo` triangle: `A = Uᵀ U` (`U`) or `A = L Lᵀ` (`L`). The

@@ -36,9 +36,9 @@
 
 #![deny(unsafe_op_in_unsafe_fn)]
 
-mod args;
 mod blas;
 mod factor;
+mod fortran;
 mod jacobi;
 mod spectral;
 

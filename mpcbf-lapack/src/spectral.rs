@@ -10,7 +10,7 @@
 
 use core::ffi::{c_char, c_int};
 
-use crate::args::{ch, int, set_info, view, view_mut};
+use crate::fortran::{ch, int, set_info, view, view_mut};
 use crate::jacobi::{self, Dense};
 
 /// Writes `f(i, j)` for a `rows × cols` block into the column-major

@@ -34,7 +34,7 @@
 use crate::controller::{REACH_ROUNDS, Settings};
 use crate::ipm::{MASK_BITS, SPARSE_FROM};
 use crate::model::Dims;
-use crate::stages::{max_constraints, xi_len};
+use crate::subproblem::{max_constraints, xi_len};
 
 /// The structural nonzeros the solver's arithmetic depends on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

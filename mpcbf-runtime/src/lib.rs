@@ -22,7 +22,7 @@ pub mod ffi;
 pub mod ipm;
 mod layout;
 pub mod model;
-pub mod stages;
+pub mod subproblem;
 
 pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
 #[cfg(feature = "lab")]

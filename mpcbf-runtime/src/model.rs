@@ -28,7 +28,7 @@ pub struct Dims {
     /// Whether the cost has a rate term `Δuᵀ S Δu` (`S ≠ 0`). Only then
     /// does the solver's state carry the previous input, `ξ = (x, u_{k−1})`;
     /// without one it is `x` alone, which makes every Riccati product
-    /// smaller (see [`crate::stages`]).
+    /// smaller (see [`crate::subproblem`]).
     pub rate: bool,
 }
 

@@ -22,19 +22,19 @@
 //! - [`report`]: the summaries `check` and `synth` print;
 //! - [`trajectory`]: a run's per-step arrays (`simulate --trajectory`, the
 //!   Python package);
-//! - [`reference`](mod@reference): the online subproblem rebuilt for Clarabel (feature
+//! - [`clarabel_oracle`]: the online subproblem rebuilt for Clarabel (feature
 //!   `solver`), for tests and benchmarks.
 #![deny(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+#[cfg(feature = "solver")]
+pub mod clarabel_oracle;
 pub mod closed_loop;
 pub mod compare;
 pub mod montecarlo;
 pub mod parallel;
 pub mod plant;
 pub mod plot;
-#[cfg(feature = "solver")]
-pub mod reference;
 pub mod region;
 pub mod report;
 pub mod roa;

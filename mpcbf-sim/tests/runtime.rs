@@ -246,7 +246,8 @@ fn subproblems_match_clarabel() {
             let Some(ours) = c.solve_subproblem(&x, j) else {
                 continue;
             };
-            let Some((theirs, _)) = mpcbf_sim::reference::solve(&m, &c.subproblem(), j) else {
+            let Some((theirs, _)) = mpcbf_sim::clarabel_oracle::solve(&m, &c.subproblem(), j)
+            else {
                 continue;
             };
             let rel = (ours - theirs).abs() / (1.0 + theirs.abs());
@@ -284,7 +285,7 @@ fn subproblems_stopped_as_infeasible_are_infeasible_for_clarabel() {
                 continue;
             }
             stopped += 1;
-            let theirs = mpcbf_sim::reference::solve(&m, &c.subproblem(), j);
+            let theirs = mpcbf_sim::clarabel_oracle::solve(&m, &c.subproblem(), j);
             assert!(
                 theirs.is_none(),
                 "{name}: stopped as infeasible after {} iterations, but Clarabel solves it \

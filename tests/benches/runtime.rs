@@ -219,7 +219,7 @@ fn bench_subproblem<M: Model + Clone>(
         safe_margin: s.safe_margin,
         terminal_margin: s.terminal_margin,
     };
-    let theirs = mpcbf_sim::reference::solve(&m, &data, set).unwrap().0;
+    let theirs = mpcbf_sim::clarabel_oracle::solve(&m, &data, set).unwrap().0;
     println!(
         "{name}: set {set}, {iterations} interior-point iterations; objective ours {ours:.12e}, Clarabel {theirs:.12e}, relative difference {:.2e}",
         (ours - theirs).abs() / (1.0 + theirs.abs())
@@ -240,7 +240,7 @@ fn bench_subproblem<M: Model + Clone>(
         })
     });
     g.bench_function(format!("{name}/clarabel"), |b| {
-        b.iter(|| mpcbf_sim::reference::solve(&m, black_box(&data), set))
+        b.iter(|| mpcbf_sim::clarabel_oracle::solve(&m, black_box(&data), set))
     });
 }
 

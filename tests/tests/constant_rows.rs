@@ -9,7 +9,7 @@
 
 use mpcbf_runtime::Model;
 use mpcbf_runtime::ipm::Stages;
-use mpcbf_runtime::stages::{self, Costs, Subproblem, xi_len};
+use mpcbf_runtime::subproblem::{self, Costs, Subproblem, xi_len};
 use mpcbf_tests::generated;
 use rand::Rng;
 
@@ -28,7 +28,7 @@ fn check<M: Model>(m: &M) -> usize {
     let mut rng = mpcbf_sim::region::rng(17);
     let (mut codes, mut aff_a, mut aff_b) = (vec![0.0; ns], vec![0.0; ns * nx], vec![0.0; ns]);
     let (mut hess_c, mut x0, mut g) = (vec![0.0; ns * nx * nx], vec![0.0; nx], vec![0.0; ns]);
-    stages::classify(
+    subproblem::classify(
         m,
         &mut codes,
         &mut aff_a,
@@ -69,7 +69,7 @@ fn check<M: Model>(m: &M) -> usize {
         aff_a: &aff_a,
         aff_b: &aff_b,
         hess_c: &hess_c,
-        curved: stages::curved(&codes),
+        curved: subproblem::curved(&codes),
         g: &mut gs,
         grad: &mut grad,
         hess: &mut hess,

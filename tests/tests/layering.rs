@@ -486,9 +486,14 @@ fn the_compiler_imports_follow_the_pipeline() {
 
 #[test]
 fn inline_test_modules_are_left_out_and_code_after_them_is_not() {
-    let code = strip("use crate::a;\n#[cfg(test)]\nmod tests {\n    use super::*;\n    fn f() { if x { } }\n}\nuse crate::b;\n");
+    let code = strip(
+        "use crate::a;\n#[cfg(test)]\nmod tests {\n    use super::*;\n    fn f() { if x { } }\n}\nuse crate::b;\n",
+    );
     let kept = without_inline_tests(&code);
-    assert!(kept.contains("crate::a") && kept.contains("crate::b"), "{kept}");
+    assert!(
+        kept.contains("crate::a") && kept.contains("crate::b"),
+        "{kept}"
+    );
     assert!(!kept.contains("super::*"), "{kept}");
 }
 

@@ -12,10 +12,10 @@ pub mod c_example;
 pub mod c_header;
 mod consts;
 pub mod krate;
-mod model;
-mod poly;
+mod model_impl;
 pub(crate) mod solver;
 mod types;
+mod unrolled;
 
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
@@ -182,8 +182,8 @@ fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
     let system = types::system(l);
     let data = consts::model_data(l);
     let no_set = consts::no_set(l);
-    let model = model::implementation(l, &set_arms, &tube_fn, &route_fn);
-    let field = poly::field(l);
+    let model = model_impl::implementation(l, &set_arms, &tube_fn, &route_fn);
+    let field = unrolled::field(l);
     let kernels = solver::kernels(l);
     let storage = types::storage(l);
     let c_api = opts.c_api.then(|| c_api::module(l));

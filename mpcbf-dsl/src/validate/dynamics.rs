@@ -21,7 +21,7 @@ pub(crate) fn check(cx: &mut Ctx<'_>, names: &Names, s: &Sections<'_>) -> Option
             time,
             derivatives,
             ..
-        } => return super::polynomial::check(cx, names, s, *keyword, *time, derivatives),
+        } => return super::polynomial_dynamics::check(cx, names, s, *keyword, *time, derivatives),
         _ => return None,
     };
     let scope = names.constant_scope();

@@ -16,7 +16,7 @@ mod equilibria;
 mod mpc;
 mod names;
 mod points;
-mod polynomial;
+mod polynomial_dynamics;
 mod sets;
 mod values;
 
@@ -29,7 +29,7 @@ use crate::model::{FORMAT_VERSION, Problem, SourceMap};
 
 pub use disturbance::MAX_ROBUST_SAFE_SET_DEGREE;
 pub use dynamics::MAX_DT_RATE;
-pub use polynomial::MAX_DYNAMICS_DEGREE;
+pub use polynomial_dynamics::MAX_DYNAMICS_DEGREE;
 pub use sets::MAX_SAFE_SET_DEGREE;
 
 /// The largest horizon accepted; longer ones are almost certainly a typo and

@@ -7,7 +7,7 @@ use super::{Mode, Status, Step, clamp, clamp_inside, trace};
 use crate::dense::{dot, matvec};
 use crate::ipm;
 use crate::model::Model;
-use crate::stages::{self, NO_SET};
+use crate::subproblem::{self, NO_SET};
 
 impl<M: Model> Step<'_, '_, M> {
     /// No new plan verified: Theorem 1's shifted plan, the local law, or a
@@ -52,7 +52,7 @@ impl<M: Model> Step<'_, '_, M> {
     pub(super) fn best_effort(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nxi = stages::xi_len(d);
+        let nxi = subproblem::xi_len(d);
         // The nearest set by h at the warm start's terminal state.
         let mut nearest = 0;
         let mut best_h = f64::NEG_INFINITY;

@@ -4,14 +4,14 @@
 //! controller's state holds none of its fields ([`LabState`] is empty).
 
 #[cfg(feature = "lab")]
-use super::layout::{Areas, ControllerSizes};
+use super::workspace::{Areas, ControllerSizes};
 #[cfg(feature = "lab")]
 use super::{Controller, Mode, area};
 #[cfg(feature = "lab")]
 use crate::model::Model;
 // `solve_stages!` names these at its call site.
 #[cfg(feature = "lab")]
-use crate::{ipm, stages};
+use crate::{ipm, subproblem};
 
 /// What the lab hooks keep between calls.
 #[cfg(feature = "lab")]

@@ -2,7 +2,7 @@
 //!
 //! Every step:
 //! 1. for each terminal set `C_j`, in order of promise, solve the convex
-//!    subproblem ([`crate::stages`]) by interior point, with obstacles
+//!    subproblem ([`crate::subproblem`]) by interior point, with obstacles
 //!    replaced by tangent halfspaces at a reference trajectory (sequential
 //!    convex programming, at most `scp_iters` rounds), warm-started from
 //!    the shifted plan; sets that cannot be reached, or cannot beat the best
@@ -27,8 +27,8 @@
 
 use crate::ipm::{self, Work};
 use crate::model::{Dims, Model, SafeKind};
-use crate::stages::{self, max_constraints, shape};
-use layout::{Areas, ControllerSizes};
+use crate::subproblem::{self, max_constraints, shape};
+use workspace::{Areas, ControllerSizes};
 
 /// What was applied this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -236,7 +236,7 @@ struct State {
     cost_constant: f64,
     /// Whether `plan_s`, `plan_z`, `plan_zb` belong to the plan.
     has_duals: bool,
-    /// Whether some safe-set constraint has a Hessian (`stages::curved`).
+    /// Whether some safe-set constraint has a Hessian (`subproblem::curved`).
     curved: bool,
     /// Whether `plan`, `plan_x` hold a verified plan.
     has_plan: bool,
@@ -324,7 +324,7 @@ macro_rules! solve_stages {
             z: &*$c.ws.warm_z,
             zb: &*$c.ws.warm_zb,
         });
-        let costs = stages::Costs {
+        let costs = subproblem::Costs {
             q: &mut *$c.ws.cost_q,
             m: &mut *$c.ws.cost_m,
             r: &mut *$c.ws.cost_r,
@@ -332,7 +332,7 @@ macro_rules! solve_stages {
             rv: &mut *$c.ws.cost_rv,
             constant: $c.st.cost_constant,
         };
-        let mut sp = stages::Subproblem {
+        let mut sp = subproblem::Subproblem {
             model: $c.model,
             d: $c.model.dims(),
             set: $set,
@@ -382,10 +382,10 @@ mod fallback;
 mod follow;
 pub use follow::{ENTRY_MARGIN, Follow, MAX_HOPS};
 mod lab;
-mod layout;
 mod run;
 mod scp;
 mod select;
+mod workspace;
 #[cfg(feature = "lab")]
 pub use lab::SubproblemData;
 pub use select::REACH_ROUNDS;
@@ -423,8 +423,8 @@ impl<'w, M: Model> Controller<'w, M> {
         s.st.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
         s.st.robust = settings.robust && s.model.tube().is_some_and(|t| tube_fits(t, d));
         let w = &mut s.ws;
-        stages::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
-        s.st.curved = stages::curved(w.class);
+        subproblem::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
+        s.st.curved = subproblem::curved(w.class);
         s.precompute();
         s.st.written = !d.nonlinear
             && <M::Kernels as ipm::Kernels>::WRITTEN

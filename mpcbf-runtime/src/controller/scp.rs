@@ -6,7 +6,7 @@ use super::verify::PLAN_MARGIN;
 use super::{Status, Step, clamp_inside};
 use crate::ipm;
 use crate::model::{Model, SafeKind};
-use crate::stages::{self, NO_SET, stage_offset};
+use crate::subproblem::{self, NO_SET, stage_offset};
 
 impl<M: Model> Step<'_, '_, M> {
     /// Solves the subproblem for set `j`, verifying each SCP round's
@@ -186,7 +186,7 @@ impl<M: Model> Step<'_, '_, M> {
     fn linearize_dynamics(&mut self) {
         let d = self.model.dims();
         let (nx, nu) = (d.nx, d.nu);
-        let nxi = stages::xi_len(d);
+        let nxi = subproblem::xi_len(d);
         for k in 0..d.horizon {
             let x = &self.ws.ref_x[k * nx..(k + 1) * nx];
             let u = &self.ws.u[k * nu..(k + 1) * nu];

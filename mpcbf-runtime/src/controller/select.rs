@@ -175,7 +175,7 @@ impl<M: Model> Step<'_, '_, M> {
         if d.nonlinear || !self.settings.skip_unreachable {
             return;
         }
-        let (nx, nxi) = (d.nx, crate::stages::xi_len(d));
+        let (nx, nxi) = (d.nx, crate::subproblem::xi_len(d));
         let at = d.horizon * nxi;
         let set = self.model.terminal(j);
         let Some(xn) = self.work.states().get(at..at + nx) else {

@@ -4,11 +4,11 @@
 //! response, the warm start, the target the costs track and the stage
 //! costs.
 
-use super::layout::{Areas, ControllerSizes};
+use super::workspace::{Areas, ControllerSizes};
 use super::{Mode, Settings, State, Step};
 use crate::ipm::Work;
 use crate::model::{Dims, Model};
-use crate::stages::{self, shape};
+use crate::subproblem::{self, shape};
 
 impl<'w, 's, M: Model> Step<'w, 's, M> {
     /// Carves `buf` into the controller's areas and the solver's work.
@@ -35,7 +35,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
     pub(super) fn precompute(&mut self) {
         let d = self.model.dims();
         let (nx, nu, n) = (d.nx, d.nu, d.horizon);
-        let nxi = stages::xi_len(d);
+        let nxi = subproblem::xi_len(d);
         let nu_t = n * nu;
         let (a, b, c) = (self.model.a(), self.model.b(), self.model.c());
         // A nonlinear model is linearized per stage in every SCP round
@@ -125,7 +125,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         let nx = d.nx;
         self.ws.x_now.copy_from_slice(&x[..nx]);
         self.ws.xi0[..nx].copy_from_slice(&x[..nx]);
-        for i in 0..stages::xi_len(d) - nx {
+        for i in 0..subproblem::xi_len(d) - nx {
             self.ws.xi0[nx + i] = if self.st.has_prev_input {
                 self.ws.u_prev[i]
             } else {
@@ -188,23 +188,23 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         }
     }
 
-    /// Fills the stage costs of this step (see [`stages::Costs::fill`]).
+    /// Fills the stage costs of this step (see [`subproblem::Costs::fill`]).
     #[inline(always)]
     pub(super) fn stage_costs(&mut self, mode: Mode, u_ref: Option<&[f64]>) {
         self.choose_target(mode);
         let objective = match mode {
-            Mode::Control => stages::Objective::Track {
+            Mode::Control => subproblem::Objective::Track {
                 previous_input: self.st.has_prev_input,
                 goal: self.ws.target,
                 goal_input: self.ws.target_u,
             },
-            Mode::Filter => stages::Objective::Filter {
+            Mode::Filter => subproblem::Objective::Filter {
                 u_ref,
                 warm: self.ws.warm,
                 regularization: self.settings.filter_regularization,
             },
         };
-        let mut costs = stages::Costs {
+        let mut costs = subproblem::Costs {
             q: &mut *self.ws.cost_q,
             m: &mut *self.ws.cost_m,
             r: &mut *self.ws.cost_r,

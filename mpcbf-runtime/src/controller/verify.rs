@@ -13,7 +13,7 @@
 use super::Step;
 use crate::dense::dot;
 use crate::model::Model;
-use crate::stages::NO_SET;
+use crate::subproblem::NO_SET;
 
 /// What a plan the solver made keeps to spare in every check: `τ = 10⁻¹²`.
 /// Inputs keep `τ (1 + |bound|)` from each (tightened) bound and rows

@@ -3,7 +3,7 @@
 use super::{Step, clamp};
 use crate::ipm;
 use crate::model::Model;
-use crate::stages;
+use crate::subproblem;
 
 impl<M: Model> Step<'_, '_, M> {
     /// The warm start: the shifted verified plan with the set's law
@@ -117,7 +117,7 @@ impl<M: Model> Step<'_, '_, M> {
 
     /// The plan's slacks and duals shifted one stage earlier, like the plan
     /// itself, into `warm_s`, `warm_z`, `warm_zb` (see
-    /// [`stages::shift_duals`]).
+    /// [`subproblem::shift_duals`]).
     #[inline(always)]
     pub(super) fn shift_duals(&mut self, j: usize) {
         let w = &mut self.ws;
@@ -126,7 +126,7 @@ impl<M: Model> Step<'_, '_, M> {
             z: w.plan_z,
             zb: w.plan_zb,
         };
-        stages::shift_duals(
+        subproblem::shift_duals(
             self.model.dims(),
             j,
             plan,

@@ -34,10 +34,10 @@
 //! the million that the explosion test waits for (over every spec's
 //! scenarios, 33,667 → 29,162 iterations, commit 164567a).
 
-use super::layout::View;
 use super::pattern;
 use super::residuals::add_constraint_gradients;
 use super::riccati::{Gradients, backward};
+use super::work_areas::View;
 use super::{Dynamics, Shape, Stages};
 use crate::dense::sqrt;
 
@@ -125,8 +125,8 @@ mod tests {
     extern crate std;
     use std::vec;
 
-    use super::super::layout::{SolveSizes, View};
     use super::super::residuals::{eval_all, rollout};
+    use super::super::work_areas::{SolveSizes, View};
     use super::super::{
         Dynamics, Generic, Outcome, Problem, Settings, Shape, StageCost, Stages, Termination, Work,
         solve, work_len,

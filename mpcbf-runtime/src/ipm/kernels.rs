@@ -97,7 +97,7 @@ pub trait Kernels {
     /// build time: the rows without curvature have no term and the others'
     /// entries are literals. Unlike the products above it does not depend
     /// on the dynamics, only on the safe set the kernels were generated
-    /// with (`stages::Subproblem::add_hessian` calls it).
+    /// with (`subproblem::Subproblem::add_hessian` calls it).
     #[inline(always)]
     fn add_curvature(w: &[f64], hxx: &mut [f64]) -> bool {
         let _ = (w, hxx);

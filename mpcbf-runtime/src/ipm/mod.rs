@@ -38,8 +38,8 @@
 mod farkas;
 mod kernels;
 pub use kernels::{Generic, Kernels};
-mod layout;
 mod pattern;
+mod work_areas;
 pub(crate) use pattern::{MASK_BITS, SPARSE_FROM};
 mod products;
 mod residuals;
@@ -48,8 +48,6 @@ mod step;
 
 use crate::dense::{amax, dot};
 pub use crate::layout::cut;
-pub use layout::work_len;
-use layout::{SolveSizes, View};
 pub use residuals::rollout;
 use residuals::{cost_scale, eval_all, objective, rollout_with, stage_gradients};
 use riccati::factor;
@@ -57,6 +55,8 @@ use step::{
     interior_inputs, predictor_corrector, primal_residuals, reciprocals, start_slacks_and_duals,
     take_step,
 };
+pub use work_areas::work_len;
+use work_areas::{SolveSizes, View};
 
 /// The linear dynamics `x_{k+1} = A_k x_k + B_k u_k + c_k` (row-major):
 /// one `(A, B, c)` for every stage when `varying` is false, else one per

@@ -3,8 +3,8 @@
 //! gradients of the Lagrangian and of the Newton system's right-hand side.
 
 use super::kernels::{Generic, Kernels};
-use super::layout::View;
 use super::pattern::{self, Masks, mask};
+use super::work_areas::View;
 use super::{
     Dynamics, Shape, Stages, cost_of, cut, dot_n, jac_row, single, single_code, stage_range,
     uses_single,

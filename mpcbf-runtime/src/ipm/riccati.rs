@@ -4,10 +4,10 @@
 //! the dual residual, and a forward rollout gives the direction.
 
 use super::kernels::Kernels;
-use super::layout::View;
 use super::pattern::{self, Masks, mask};
 use super::products;
 use super::residuals::newton_rhs;
+use super::work_areas::View;
 use super::{Dynamics, Shape, Stages, cost_of, dot_n, jac_row, single, stage_range};
 use crate::dense::{cholesky, cholesky_solve, dot};
 

@@ -3,8 +3,8 @@
 //! direction over the factored Newton system, and how far along it the
 //! iterate goes (the step lengths and the fraction-to-the-boundary rule).
 
-use super::layout::View;
 use super::riccati::direction;
+use super::work_areas::View;
 use super::{Duals, Dynamics, Shape, Stages, WARM_FLOOR};
 
 /// The step lengths of one iteration: `primal` for the inputs and every

@@ -6,7 +6,7 @@ use mpcbf_runtime::SafeKind;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
 
-use super::{Lits, poly, type_name};
+use super::{Lits, type_name, unrolled};
 use crate::lower::Lowered;
 
 /// `impl Model for <System>`, given the arms of `terminal` and the tube's
@@ -33,14 +33,14 @@ pub(super) fn implementation(
     } = Lits::of(l);
     // Polynomial dynamics: the map replaces the matrices in `step`, and the
     // model gains `jacobian` (and `local_law` for polynomial laws).
-    let poly_map = poly::map(l);
+    let poly_map = unrolled::map(l);
     let step_body = match &poly_map {
         Some((step, _)) => step.clone(),
-        None => poly::dynamics(l),
+        None => unrolled::dynamics(l),
     };
-    let safe_values = poly::safe_values(l);
-    let (grad_arms, hess_arms, const_hess) = poly::derivatives(l);
-    let (h_arms, h_grad_arms) = poly::cbf_arms(l);
+    let safe_values = unrolled::safe_values(l);
+    let (grad_arms, hess_arms, const_hess) = unrolled::derivatives(l);
+    let (h_arms, h_grad_arms) = unrolled::cbf_arms(l);
     let kinds: Vec<TokenStream> = l
         .safe
         .iter()
@@ -128,7 +128,7 @@ pub(super) fn implementation(
         }
         None => quote!(),
     };
-    let law_arms = poly::law_arms(l);
+    let law_arms = unrolled::law_arms(l);
     let law_fn = if law_arms.is_empty() {
         quote!()
     } else {

@@ -3,7 +3,7 @@
 
 use crate::layout::layout;
 use crate::model::Dims;
-use crate::stages::{max_constraints, xi_len};
+use crate::subproblem::{max_constraints, xi_len};
 
 /// The sizes the controller's areas depend on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -106,7 +106,7 @@ layout! {
         /// With a tube: each safe-set constraint's tightening at stages
         /// 1 … N, evaluated at the reference.
         tight: n * ns,
-        /// Each safe-set constraint's class ([`crate::stages::Class`]) as a code.
+        /// Each safe-set constraint's class ([`crate::subproblem::Class`]) as a code.
         class: ns,
         /// The gradient of each affine safe-set constraint.
         aff_a: ns * nx,
