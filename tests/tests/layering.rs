@@ -17,8 +17,12 @@
 //! is a circle. The pipeline's order in mpcbf-codegen is checked too
 //! (docs/architecture.md, "Imports run one way").
 
+mod common;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+
+use common::source::{ident, is_ident, strip, without_inline_tests};
 
 /// The crates whose sources are checked.
 const CRATES: [&str; 7] = [
@@ -39,97 +43,6 @@ type ModPath = Vec<String>;
 struct File {
     module: ModPath,
     code: String,
-}
-
-/// `text` without `//` and `/* */` comments, string and char literals
-/// (their contents could name paths that are not imports, as the
-/// emitter's generated code does). Lifetimes (`'a`) are kept.
-fn strip(text: &str) -> String {
-    let b = text.as_bytes();
-    let mut out = String::with_capacity(text.len());
-    let mut i = 0;
-    while i < b.len() {
-        let rest = &text[i..];
-        if rest.starts_with("//") {
-            let end = rest.find('\n').unwrap_or(rest.len());
-            i += end;
-        } else if rest.starts_with("/*") {
-            let end = rest.find("*/").map(|e| e + 2).unwrap_or(rest.len());
-            i += end;
-        } else if rest.starts_with("r#\"") || rest.starts_with("r\"") {
-            let hashes = rest[1..].chars().take_while(|&c| c == '#').count();
-            let close = format!("\"{}", "#".repeat(hashes));
-            let open = 2 + hashes;
-            let end = rest[open..]
-                .find(&close)
-                .map(|e| open + e + close.len())
-                .unwrap_or(rest.len());
-            i += end;
-            out.push_str("\"\"");
-        } else if b[i] == b'"' {
-            let mut j = i + 1;
-            while j < b.len() && b[j] != b'"' {
-                j += if b[j] == b'\\' { 2 } else { 1 };
-            }
-            i = j + 1;
-            out.push_str("\"\"");
-        } else if b[i] == b'\'' {
-            // A char literal ('x', '\n', '\u{..}') or a lifetime ('a).
-            let lit = rest[1..]
-                .find('\'')
-                .filter(|&e| e <= 10 && (e == 1 || rest[1..].starts_with('\\')));
-            match lit {
-                Some(e) => i += e + 2,
-                None => {
-                    out.push('\'');
-                    i += 1;
-                }
-            }
-        } else {
-            let c = rest.chars().next().unwrap();
-            out.push(c);
-            i += c.len_utf8();
-        }
-    }
-    out
-}
-
-/// `code` without its inline `#[cfg(test)] mod … { … }` blocks: a test
-/// module's `super::` is the file itself, and tests may read anything.
-fn without_inline_tests(code: &str) -> String {
-    let mut out = String::with_capacity(code.len());
-    let mut rest = code;
-    while let Some(k) = rest.find("#[cfg(test)]") {
-        let after = &rest[k + "#[cfg(test)]".len()..];
-        let item = after.trim_start();
-        let is_block = (item.starts_with("mod ") || item.starts_with("pub mod "))
-            && item.find('{').is_some_and(|b| !item[..b].contains(';'));
-        if !is_block {
-            out.push_str(&rest[..k + 1]);
-            rest = &rest[k + 1..];
-            continue;
-        }
-        out.push_str(&rest[..k]);
-        let open = after.len() - item.len() + item.find('{').unwrap();
-        let mut depth = 0usize;
-        let mut end = after.len();
-        for (i, c) in after[open..].char_indices() {
-            match c {
-                '{' => depth += 1,
-                '}' => {
-                    depth -= 1;
-                    if depth == 0 {
-                        end = open + i + 1;
-                        break;
-                    }
-                }
-                _ => {}
-            }
-        }
-        rest = &after[end..];
-    }
-    out.push_str(rest);
-    out
 }
 
 fn crate_files(root: &Path) -> Vec<File> {
@@ -168,15 +81,6 @@ fn crate_files(root: &Path) -> Vec<File> {
             }
         })
         .collect()
-}
-
-fn is_ident(c: char) -> bool {
-    c.is_alphanumeric() || c == '_'
-}
-
-/// The identifier at the start of `s`.
-fn ident(s: &str) -> &str {
-    &s[..s.find(|c: char| !is_ident(c)).unwrap_or(s.len())]
 }
 
 /// Every path `prefix::a::b…` in `code`, as its segments after the prefix,

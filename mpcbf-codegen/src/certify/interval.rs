@@ -138,8 +138,6 @@ pub(crate) fn sub_boxes(
     })
 }
 
-/// The continuous field `F_i = f_i + Σ_j g_ij u_j` and the polynomials of
-
 /// A box around `{g_i ≥ 0 for all i}`: each state's tightest bounds from
 /// the constraints that bound it alone (`a x_k + b ≥ 0`) or bound an
 /// ellipsoid (`c + Σ_k b_k x_k − Σ_k a_k x_k² ≥ 0` with every `a_k > 0`

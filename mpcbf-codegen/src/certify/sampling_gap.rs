@@ -157,6 +157,7 @@ pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
     })
 }
 
+/// The continuous field `F_i = f_i + Σ_j g_ij u_j` and the polynomials of
 /// `(J F)_i = Σ_k ∂F_i/∂x_k · F_k`, kept in the state variables with the
 /// inputs as intervals.
 pub(crate) struct Field {

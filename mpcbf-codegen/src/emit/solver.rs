@@ -202,100 +202,11 @@ pub(super) fn kernels(l: &Lowered) -> TokenStream {
     );
     let xi_l = Literal::usize_unsuffixed(xi);
 
-    // x⁺ = c + A x + B u and Δx⁺ = A Δx + B Δu, row by row.
-    let mut roll = Vec::new();
-    let mut fwd = Vec::new();
-    for i in 0..xi {
-        let ax: Vec<_> = (0..nx).map(|l| (m.a(i, l), at("x", l))).collect();
-        let bu: Vec<_> = (0..nu).map(|j| (m.b(i, j), at("u", j))).collect();
-        let (ax, bu) = (group(&ax), group(&bu));
-        let c = (m.c[i] != 0.0).then(|| (lit(m.c[i]), 1));
-        let out = at("next", i);
-        let r = plus(&[c, ax.clone(), bu.clone()]);
-        roll.push(quote!(#out = #r;));
-        let dax: Vec<_> = (0..nx).map(|l| (m.a(i, l), at("dx", l))).collect();
-        let dbu: Vec<_> = (0..nu).map(|j| (m.b(i, j), at("du", j))).collect();
-        let f = plus(&[group(&dax), group(&dbu)]);
-        fwd.push(quote!(#out = #f;));
-    }
-    // gu + B̄ᵀλ and gx + Āᵀλ, column by column.
-    let adj_u: Vec<_> = (0..nu)
-        .map(|j| {
-            let t: Vec<_> = (0..xi).map(|i| (m.b(i, j), at("lam", i))).collect();
-            let (o, s) = (at("out", j), sum(Some(at("gu", j)), &t));
-            quote!(#o = #s;)
-        })
-        .collect();
-    let adj_x: Vec<_> = (0..xi)
-        .map(|j| {
-            let t: Vec<_> = (0..nx)
-                .filter(|_| j < nx)
-                .map(|i| (m.a(i, j), at("lam", i)))
-                .collect();
-            let (o, s) = (at("out", j), sum(Some(at("gx", j)), &t));
-            quote!(#o = #s;)
-        })
-        .collect();
-    // P A (zero beyond column nx) and P B.
-    let mut papb = Vec::new();
-    for i in 0..xi {
-        for j in 0..xi {
-            let t: Vec<_> = (0..nx)
-                .filter(|_| j < nx)
-                .map(|l| (m.a(l, j), at("pm", i * xi + l)))
-                .collect();
-            let (o, s) = (at("pa", i * xi + j), sum(None, &t).unwrap_or(quote!(0.0)));
-            papb.push(quote!(#o = #s;));
-        }
-        for j in 0..nu {
-            let t: Vec<_> = (0..xi).map(|l| (m.b(l, j), at("pm", i * xi + l))).collect();
-            let (o, s) = (at("pb", i * nu + j), sum(None, &t).unwrap_or(quote!(0.0)));
-            papb.push(quote!(#o = #s;));
-        }
-    }
-    // R̃ + B̄ᵀPB̄ and M̃ᵀ + B̄ᵀPĀ.
-    let mut rr = Vec::new();
-    for a in 0..nu {
-        for c in 0..nu {
-            let t: Vec<_> = (0..xi).map(|l| (m.b(l, a), at("pb", l * nu + c))).collect();
-            let (o, s) = (at("ruu", a * nu + c), sum(Some(at("rt", a * nu + c)), &t));
-            rr.push(quote!(#o = #s;));
-        }
-        for j in 0..xi {
-            let t: Vec<_> = (0..xi)
-                .filter(|_| j < nx)
-                .map(|l| (m.b(l, a), at("pa", l * xi + j)))
-                .collect();
-            let (o, s) = (at("rux", a * xi + j), sum(Some(at("mt", j * nu + a)), &t));
-            rr.push(quote!(#o = #s;));
-        }
-    }
-    // pn += ĀᵀPĀ on the leading block.
-    let mut apa = Vec::new();
-    for i in 0..nx {
-        for j in 0..nx {
-            let t: Vec<_> = (0..nx).map(|l| (m.a(l, i), at("pa", l * xi + j))).collect();
-            let o = at("pn", i * xi + j);
-            let nonzero: Vec<&(f64, TokenStream)> = t.iter().filter(|(k, _)| *k != 0.0).collect();
-            match nonzero[..] {
-                [] => {}
-                // One term is `+=` or `-=`: the same single addition.
-                [(k, v)] => {
-                    let p = product(k.abs(), v);
-                    apa.push(if *k < 0.0 {
-                        quote!(#o -= #p;)
-                    } else {
-                        quote!(#o += #p;)
-                    });
-                }
-                _ => {
-                    let s = sum(Some(o.clone()), &t);
-                    apa.push(quote!(#o = #s;));
-                }
-            }
-        }
-    }
-
+    let (roll, fwd) = rollout_rows(&m);
+    let (adj_u, adj_x) = adjoint_rows(&m);
+    let papb = pa_pb_rows(&m);
+    let rr = ruu_rux_rows(&m);
+    let apa = apa_rows(&m);
     let curvature = curvature(l, xi);
     let v_roll = views(&[("x", xi), ("u", nu)], &[("next", xi)]);
     let v_fwd = views(&[("dx", xi), ("du", nu)], &[("next", xi)]);
@@ -407,6 +318,124 @@ pub(super) fn kernels(l: &Lowered) -> TokenStream {
             #curvature
         }
     }
+}
+
+/// x⁺ = c + A x + B u and Δx⁺ = A Δx + B Δu, row by row.
+fn rollout_rows(m: &XiModel) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let (xi, nx, nu) = (m.xi, m.nx, m.nu);
+    let mut roll = Vec::new();
+    let mut fwd = Vec::new();
+    for i in 0..xi {
+        let ax: Vec<_> = (0..nx).map(|l| (m.a(i, l), at("x", l))).collect();
+        let bu: Vec<_> = (0..nu).map(|j| (m.b(i, j), at("u", j))).collect();
+        let (ax, bu) = (group(&ax), group(&bu));
+        let c = (m.c[i] != 0.0).then(|| (lit(m.c[i]), 1));
+        let out = at("next", i);
+        let r = plus(&[c, ax.clone(), bu.clone()]);
+        roll.push(quote!(#out = #r;));
+        let dax: Vec<_> = (0..nx).map(|l| (m.a(i, l), at("dx", l))).collect();
+        let dbu: Vec<_> = (0..nu).map(|j| (m.b(i, j), at("du", j))).collect();
+        let f = plus(&[group(&dax), group(&dbu)]);
+        fwd.push(quote!(#out = #f;));
+    }
+    (roll, fwd)
+}
+
+/// gu + B̄ᵀλ and gx + Āᵀλ, column by column.
+fn adjoint_rows(m: &XiModel) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let (xi, nx, nu) = (m.xi, m.nx, m.nu);
+    let adj_u: Vec<_> = (0..nu)
+        .map(|j| {
+            let t: Vec<_> = (0..xi).map(|i| (m.b(i, j), at("lam", i))).collect();
+            let (o, s) = (at("out", j), sum(Some(at("gu", j)), &t));
+            quote!(#o = #s;)
+        })
+        .collect();
+    let adj_x: Vec<_> = (0..xi)
+        .map(|j| {
+            let t: Vec<_> = (0..nx)
+                .filter(|_| j < nx)
+                .map(|i| (m.a(i, j), at("lam", i)))
+                .collect();
+            let (o, s) = (at("out", j), sum(Some(at("gx", j)), &t));
+            quote!(#o = #s;)
+        })
+        .collect();
+    (adj_u, adj_x)
+}
+
+/// P A (zero beyond column nx) and P B.
+fn pa_pb_rows(m: &XiModel) -> Vec<TokenStream> {
+    let (xi, nx, nu) = (m.xi, m.nx, m.nu);
+    let mut papb = Vec::new();
+    for i in 0..xi {
+        for j in 0..xi {
+            let t: Vec<_> = (0..nx)
+                .filter(|_| j < nx)
+                .map(|l| (m.a(l, j), at("pm", i * xi + l)))
+                .collect();
+            let (o, s) = (at("pa", i * xi + j), sum(None, &t).unwrap_or(quote!(0.0)));
+            papb.push(quote!(#o = #s;));
+        }
+        for j in 0..nu {
+            let t: Vec<_> = (0..xi).map(|l| (m.b(l, j), at("pm", i * xi + l))).collect();
+            let (o, s) = (at("pb", i * nu + j), sum(None, &t).unwrap_or(quote!(0.0)));
+            papb.push(quote!(#o = #s;));
+        }
+    }
+    papb
+}
+
+/// R̃ + B̄ᵀPB̄ and M̃ᵀ + B̄ᵀPĀ.
+fn ruu_rux_rows(m: &XiModel) -> Vec<TokenStream> {
+    let (xi, nx, nu) = (m.xi, m.nx, m.nu);
+    let mut rr = Vec::new();
+    for a in 0..nu {
+        for c in 0..nu {
+            let t: Vec<_> = (0..xi).map(|l| (m.b(l, a), at("pb", l * nu + c))).collect();
+            let (o, s) = (at("ruu", a * nu + c), sum(Some(at("rt", a * nu + c)), &t));
+            rr.push(quote!(#o = #s;));
+        }
+        for j in 0..xi {
+            let t: Vec<_> = (0..xi)
+                .filter(|_| j < nx)
+                .map(|l| (m.b(l, a), at("pa", l * xi + j)))
+                .collect();
+            let (o, s) = (at("rux", a * xi + j), sum(Some(at("mt", j * nu + a)), &t));
+            rr.push(quote!(#o = #s;));
+        }
+    }
+    rr
+}
+
+/// pn += ĀᵀPĀ on the leading block.
+fn apa_rows(m: &XiModel) -> Vec<TokenStream> {
+    let (xi, nx) = (m.xi, m.nx);
+    let mut apa = Vec::new();
+    for i in 0..nx {
+        for j in 0..nx {
+            let t: Vec<_> = (0..nx).map(|l| (m.a(l, i), at("pa", l * xi + j))).collect();
+            let o = at("pn", i * xi + j);
+            let nonzero: Vec<&(f64, TokenStream)> = t.iter().filter(|(k, _)| *k != 0.0).collect();
+            match nonzero[..] {
+                [] => {}
+                // One term is `+=` or `-=`: the same single addition.
+                [(k, v)] => {
+                    let p = product(k.abs(), v);
+                    apa.push(if *k < 0.0 {
+                        quote!(#o -= #p;)
+                    } else {
+                        quote!(#o += #p;)
+                    });
+                }
+                _ => {
+                    let s = sum(Some(o.clone()), &t);
+                    apa.push(quote!(#o = #s;));
+                }
+            }
+        }
+    }
+    apa
 }
 
 /// `add_curvature` when every concave safe-set row has a constant Hessian

@@ -57,17 +57,36 @@ pub(crate) fn auto_points(
     bounds: &Bounds,
     named: &[FixedPoint],
 ) -> Option<Vec<FixedPoint>> {
-    let fail = |msg: String, label: &str, hint: &str| {
-        Diagnostic::new(Code::AutoPoints, msg, e.value.span, label.to_string())
-            .hint(hint.to_string())
-    };
-    let form = match form(scope, e) {
-        Ok(f) => f,
+    let planned = form(scope, e).and_then(|form| {
+        let grid = grid(names, e, d, bounds, named)?;
+        let (axes, spacing) = axes(names, e, &grid, safe, form)?;
+        Ok((grid, axes, spacing))
+    });
+    match planned {
+        Ok((grid, axes, spacing)) => Some(place(
+            cx, names, e, d, safe, bounds, named, &grid, &axes, spacing,
+        )),
         Err(diag) => {
             cx.error(diag);
-            return None;
+            None
         }
-    };
+    }
+}
+
+/// A located E0606 at the entry's value.
+fn auto_error(e: &Assign, msg: String, label: &str, hint: &str) -> Diagnostic {
+    Diagnostic::new(Code::AutoPoints, msg, e.value.span, label.to_string()).hint(hint.to_string())
+}
+
+/// The equilibrium manifold the grid lies on.
+fn grid<'d>(
+    names: &Names,
+    e: &Assign,
+    d: &'d Checked,
+    bounds: &Bounds,
+    named: &[FixedPoint],
+) -> Result<Grid<'d>, Diagnostic> {
+    let fail = |msg: String, label: &str, hint: &str| auto_error(e, msg, label, hint);
     let unsolvable = || {
         fail(
             "the equilibrium manifold could not be computed".into(),
@@ -77,12 +96,11 @@ pub(crate) fn auto_points(
     };
     // Matrix dynamics: an affine manifold. Polynomial dynamics: a curved one,
     // solved point by point from a base equilibrium (`auto_poly`).
-    let grid = match &d.polynomial {
+    Ok(match &d.polynomial {
         None => match Manifold::of(d, names.states.len()) {
             Some(m) => Grid::Affine(m),
             None => {
-                cx.error(unsolvable());
-                return None;
+                return Err(unsolvable());
             }
         },
         Some(poly) => {
@@ -105,17 +123,15 @@ pub(crate) fn auto_points(
                 }
             };
             let Some((x0, u0)) = base else {
-                cx.error(fail(
+                return Err(fail(
                     "`auto` fixed points of polynomial dynamics need an equilibrium to start from"
                         .into(),
                     "no named fixed point, and the origin is not an equilibrium",
                     "name one fixed point; the grid is solved outward from the first named one",
                 ));
-                return None;
             };
             let Some(free) = super::auto_poly::free_states(&poly.discrete, &x0, &u0) else {
-                cx.error(unsolvable());
-                return None;
+                return Err(unsolvable());
             };
             Grid::Curved {
                 map: &poly.discrete,
@@ -124,24 +140,36 @@ pub(crate) fn auto_points(
                 u0,
             }
         }
-    };
+    })
+}
+
+/// The grid's axes over the free states, from the safe set's bounds on
+/// them, and its spacing.
+fn axes(
+    names: &Names,
+    e: &Assign,
+    grid: &Grid<'_>,
+    safe: &[SafeConstraint],
+    form: Form,
+) -> Result<(Vec<Vec<f64>>, f64), Diagnostic> {
+    let fail = |msg: String, label: &str, hint: &str| auto_error(e, msg, label, hint);
     let free = grid.free();
     let r = free.len();
     if r == 0 {
-        cx.error(fail(
+        return Err(fail(
             "the model has a single equilibrium state, so there is nothing to place".into(),
             "no free states",
             "name the one fixed point instead",
         ));
-        return None;
     }
     if r > MAX_AUTO_DIMENSIONS {
-        cx.error(fail(
-            format!("the equilibrium manifold has {r} dimensions; `auto` grids at most {MAX_AUTO_DIMENSIONS}"),
+        return Err(fail(
+            format!(
+                "the equilibrium manifold has {r} dimensions; `auto` grids at most {MAX_AUTO_DIMENSIONS}"
+            ),
             "too many free states",
             "name the fixed points instead",
         ));
-        return None;
     }
     let mut ranges = Vec::new();
     for &i in free {
@@ -149,12 +177,13 @@ pub(crate) fn auto_points(
             Some((lo, hi)) if lo < hi => ranges.push((lo, hi)),
             _ => {
                 let x = &names.states[i];
-                cx.error(fail(
+                return Err(fail(
                     format!("`auto` fixed points need bounds on `{x}` in the safe set"),
                     &format!("`{x}` is free on the equilibrium manifold but not bounded"),
-                    &format!("add a bound such as `-2 <= {x} <= 2` to `safe_set`, or name the fixed points"),
+                    &format!(
+                        "add a bound such as `-2 <= {x} <= 2` to `safe_set`, or name the fixed points"
+                    ),
                 ));
-                return None;
             }
         }
     }
@@ -172,20 +201,41 @@ pub(crate) fn auto_points(
     let axes: Vec<Vec<f64>> = ranges
         .iter()
         .zip(free)
-        .map(|(&(lo, hi), &i)| match &grid {
+        .map(|(&(lo, hi), &i)| match grid {
             Grid::Curved { x0, .. } => anchored(lo, hi, spacing, x0[i]),
             Grid::Affine(_) => axis(lo, hi, spacing),
         })
         .collect();
     let total: usize = axes.iter().map(Vec::len).product();
     if total > MAX_AUTO_POINTS {
-        cx.error(fail(
+        return Err(fail(
             format!("`auto` would place {total} grid points; at most {MAX_AUTO_POINTS}"),
             "spacing too small",
             "each point costs a synthesis at build time; use a larger spacing or a smaller count",
         ));
-        return None;
     }
+    Ok((axes, spacing))
+}
+
+/// The grid's points that are fixed points: off the named ones, strictly
+/// safe, with an admissible equilibrium input. Points of a curved manifold
+/// that Newton cannot solve are recorded as skipped, with why.
+#[allow(clippy::too_many_arguments)]
+fn place(
+    cx: &mut Ctx<'_>,
+    names: &Names,
+    e: &Assign,
+    d: &Checked,
+    safe: &[SafeConstraint],
+    bounds: &Bounds,
+    named: &[FixedPoint],
+    grid: &Grid<'_>,
+    axes: &[Vec<f64>],
+    spacing: f64,
+) -> Vec<FixedPoint> {
+    let free = grid.free();
+    let r = free.len();
+    let total: usize = axes.iter().map(Vec::len).product();
     let mut out = Vec::new();
     // Polynomial dynamics: each grid point's equilibrium, for continuation.
     let mut solved: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; total];
@@ -197,7 +247,7 @@ pub(crate) fn auto_points(
             idx[k] = rest % a.len();
             rest /= a.len();
         }
-        let theta: Vec<f64> = idx.iter().zip(&axes).map(|(&i, a)| a[i]).collect();
+        let theta: Vec<f64> = idx.iter().zip(axes).map(|(&i, a)| a[i]).collect();
         let name = format!(
             "auto_{}",
             idx.iter()
@@ -205,7 +255,7 @@ pub(crate) fn auto_points(
                 .collect::<Vec<_>>()
                 .join("_")
         );
-        let x = match &grid {
+        let x = match grid {
             Grid::Affine(manifold) => manifold.point(&theta),
             Grid::Curved { map, free, x0, u0 } => {
                 // Start from the nearest solved neighbour: one step back
@@ -267,7 +317,7 @@ pub(crate) fn auto_points(
             auto: true,
         });
     }
-    Some(out)
+    out
 }
 
 /// The grid form of the entry's value.

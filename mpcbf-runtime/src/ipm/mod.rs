@@ -629,54 +629,32 @@ fn solve_with<P: Stages, const V: bool>(
         // the inputs, costs an adjoint recursion and serves this test
         // alone, so it is computed only once the primal residual passes
         // (and the objective only once both residuals do).
-        if pres <= settings.tol * (1.0 + amax(w.c)) {
-            if !riccati::backward::<P::Kernels, V>(
-                &dy,
-                s,
-                riccati::Gradients::of_lagrangian(w, pattern::whole::<V>(s)),
-                written,
-            ) {
-                return failed(it);
-            }
-            let dres = amax(w.rd);
-            if !dres.is_finite() {
-                return failed(it);
-            }
-            if dres <= settings.tol * gscale
-                && (p + nb) as f64 * mu
-                    <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs())
-            {
+        match converged::<P, V>(
+            &dy,
+            prob,
+            s,
+            w,
+            u,
+            settings,
+            mu,
+            pres,
+            gscale,
+            p + nb,
+            written,
+        ) {
+            None => return failed(it),
+            Some(true) => {
                 return Outcome {
                     termination: Termination::Converged,
                     iterations: it,
                     objective: objective(prob, s, w.xs, u),
                 };
             }
+            Some(false) => {}
         }
-        // Duals that explode mean the constraints cannot all hold. At an
-        // optimum they balance the cost's gradient, so a million times its
-        // scale is far beyond any feasible problem's; stopping there spares
-        // infeasible subproblems (sets that cannot be reached) most of their
-        // iterations. A false stop only costs a plan: verification decides.
-        let dual_cap = 1e6 * gscale;
-        let exploded = amax(w.z) > dual_cap || amax(w.zb) > dual_cap;
-        // A primal residual that no longer falls is the mark of a problem
-        // with no feasible point; there the duals are checked for a proof
-        // of it (`farkas`), which they give many iterations before they
-        // explode. Solves that make progress never pay for the check.
-        let stalled = pres > STALL * last_pres;
-        let certified = !exploded
-            && stalled
-            && farkas::certifies_infeasible::<P, V>(&dy, prob, s, w, u, lo, hi, written);
-        let stop = if exploded {
-            Some(Termination::DualsDiverged)
-        } else if certified {
-            Some(Termination::ProvedInfeasible)
-        } else if it >= settings.max_iter {
-            Some(Termination::IterationCap)
-        } else {
-            None
-        };
+        let stop =
+            stop_reason::<P, V>(&dy, prob, s, w, u, lo, hi, gscale, pres, last_pres, written)
+                .or((it >= settings.max_iter).then_some(Termination::IterationCap));
         if let Some(termination) = stop {
             return Outcome {
                 termination,
@@ -696,4 +674,79 @@ fn solve_with<P: Stages, const V: bool>(
         };
         take_step(w, u, step);
     }
+}
+
+/// The convergence test of one iterate: small residuals and a duality gap
+/// small next to the objective; `None` on a numerical failure. The dual
+/// residual, the gradient of the Lagrangian in the inputs, costs an
+/// adjoint recursion and serves this test alone, so it is computed only
+/// once the primal residual passes (and the objective only once both
+/// residuals do).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn converged<P: Stages, const V: bool>(
+    dy: &Dynamics<'_>,
+    prob: &P,
+    s: Shape,
+    w: &mut View<'_>,
+    u: &[f64],
+    settings: &Settings,
+    mu: f64,
+    pres: f64,
+    gscale: f64,
+    rows: usize,
+    written: bool,
+) -> Option<bool> {
+    if pres > settings.tol * (1.0 + amax(w.c)) {
+        return Some(false);
+    }
+    if !riccati::backward::<P::Kernels, V>(
+        dy,
+        s,
+        riccati::Gradients::of_lagrangian(w, pattern::whole::<V>(s)),
+        written,
+    ) {
+        return None;
+    }
+    let dres = amax(w.rd);
+    if !dres.is_finite() {
+        return None;
+    }
+    Some(
+        dres <= settings.tol * gscale
+            && rows as f64 * mu <= settings.gap_tol * (1.0 + objective(prob, s, w.xs, u).abs()),
+    )
+}
+
+/// Why the iteration stops short of convergence, if it does: duals that
+/// explode mean the constraints cannot all hold (at an optimum they
+/// balance the cost's gradient, so a million times its scale is far beyond
+/// any feasible problem's, and stopping there spares unreachable sets most
+/// of their iterations; a false stop only costs a plan, verification
+/// decides). A primal residual that no longer falls is the mark of a
+/// problem with no feasible point; there the duals are checked for a proof
+/// of it (`farkas`), which they give many iterations before they explode.
+/// Solves that make progress never pay for the check.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn stop_reason<P: Stages, const V: bool>(
+    dy: &Dynamics<'_>,
+    prob: &P,
+    s: Shape,
+    w: &mut View<'_>,
+    u: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    gscale: f64,
+    pres: f64,
+    last_pres: f64,
+    written: bool,
+) -> Option<Termination> {
+    let dual_cap = 1e6 * gscale;
+    if amax(w.z) > dual_cap || amax(w.zb) > dual_cap {
+        return Some(Termination::DualsDiverged);
+    }
+    let stalled = pres > STALL * last_pres;
+    (stalled && farkas::certifies_infeasible::<P, V>(dy, prob, s, w, u, lo, hi, written))
+        .then_some(Termination::ProvedInfeasible)
 }

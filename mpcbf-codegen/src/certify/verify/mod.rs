@@ -270,6 +270,18 @@ pub fn verify_set(
     tube: Option<&Tube>,
     set: &CertifiedSet,
 ) -> Result<SetFacts, Vec<Failure>> {
+    let x = well_formed(problem, set)?;
+    match &problem.polynomial {
+        Some(poly) => polynomial_set(problem, &poly.discrete, tube, set, &x),
+        None => linear_set(problem, tube, set, &x),
+    }
+}
+
+/// The stored numbers have the problem's shapes, are finite, `P` is
+/// symmetric positive definite and agrees with the stored `X`, and a
+/// polynomial law has only terms of degree ≥ 2: then `X = P⁻¹`, as
+/// recomputed, is returned.
+fn well_formed(problem: &Problem, set: &CertifiedSet) -> Result<DMatrix<f64>, Vec<Failure>> {
     let (n, m) = (problem.n(), problem.m());
     let fail = failure_of(set);
     let p = &set.x_inv;
@@ -309,63 +321,84 @@ pub fn verify_set(
     if (&x - &set.x).amax() > 1e-6 * scale {
         return Err(vec![fail(Condition::InverseMismatch, None)]);
     }
+    Ok(x)
+}
+
+/// A set of polynomial dynamics: invariance and, for a polynomial law, the
+/// inputs are SOS certificates on the exact map `map`; containment is the
+/// same as for matrix dynamics.
+fn polynomial_set(
+    problem: &Problem,
+    map: &mpcbf_dsl::model::ControlAffine,
+    tube: Option<&Tube>,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+) -> Result<SetFacts, Vec<Failure>> {
+    let n = problem.n();
+    let fail = failure_of(set);
+    let p = &set.x_inv;
     let mut failures = Vec::new();
-
-    // Polynomial dynamics: invariance and, for a polynomial law, the inputs
-    // are SOS certificates on the exact map; containment below is the same
-    // as for matrix dynamics.
-    if let Some(poly) = &problem.polynomial {
-        let level = match (tube, set.level) {
-            (None, None) => 1.0,
-            (Some(_), Some(l)) if l > 0.0 && l < 1.0 => l,
-            (Some(_), None) | (Some(_), Some(_)) => {
-                return Err(vec![fail(Condition::NotRobustlyInvariant, None)]);
-            }
-            (None, Some(_)) => return Err(vec![fail(Condition::MalformedLaw, None)]),
-        };
-        if tube.is_some() && set.law.is_some() {
-            return Err(vec![fail(Condition::RobustLaw, None)]);
+    let level = match (tube, set.level) {
+        (None, None) => 1.0,
+        (Some(_), Some(l)) if l > 0.0 && l < 1.0 => l,
+        (Some(_), None) | (Some(_), Some(_)) => {
+            return Err(vec![fail(Condition::NotRobustlyInvariant, None)]);
         }
-        let (invariance, inputs, input_rows) =
-            verify_polynomial(problem, &poly.discrete, set, &x, level, &mut failures)?;
-        let robust = tube.map(|t| {
-            // `‖δ⁺ + w‖_P ≤ ρ + ‖w‖_P` with `ρ = √level` rounded up.
-            let rho = crate::certify::interval::up(level.sqrt() * (1.0 + 1e-15));
-            let zero = DVector::zeros(n);
-            let backup = 1.0 - rho - tube::max_norm(p, &zero, &t.disturbance);
-            if !(backup > MIN_MARGIN) {
-                failures.push(fail(Condition::NotRobustlyInvariant, Some(backup)));
-            }
-            let drift = robust_poly::terminal_generators(&poly.discrete, t, set, &x);
-            let terminal = 1.0 - rho - tube::max_norm(p, &zero, &drift);
-            if !(terminal > MIN_MARGIN) {
-                failures.push(fail(Condition::TerminalNotRobust, Some(terminal)));
-            }
-            let (terminal_inputs, terminal_rows) =
-                terminal_inputs(problem, t, set, &x, &mut failures);
-            Robust {
-                backup,
-                terminal,
-                inflation: tube::max_norm(p, &zero, &t.last_box),
-                terminal_inputs,
-                terminal_rows,
-            }
-        });
-        let safe_set = containment(problem, tube, robust.as_ref(), set, &x, &mut failures);
-        let rate = contraction::verify(problem, set, None).unwrap_or_else(|m| {
-            failures.push(fail(Condition::NotContracting, Some(m)));
-            None
-        });
-        let margins = Margins {
-            invariance,
-            inputs,
-            input_rows,
-            safe_set,
-            robust,
-        };
-        return finish(n, p, fail, failures, margins, rate);
+        (None, Some(_)) => return Err(vec![fail(Condition::MalformedLaw, None)]),
+    };
+    if tube.is_some() && set.law.is_some() {
+        return Err(vec![fail(Condition::RobustLaw, None)]);
     }
+    let (invariance, inputs, input_rows) =
+        verify_polynomial(problem, map, set, x, level, &mut failures)?;
+    let robust = tube.map(|t| {
+        // `‖δ⁺ + w‖_P ≤ ρ + ‖w‖_P` with `ρ = √level` rounded up.
+        let rho = crate::certify::interval::up(level.sqrt() * (1.0 + 1e-15));
+        let zero = DVector::zeros(n);
+        let backup = 1.0 - rho - tube::max_norm(p, &zero, &t.disturbance);
+        if !(backup > MIN_MARGIN) {
+            failures.push(fail(Condition::NotRobustlyInvariant, Some(backup)));
+        }
+        let drift = robust_poly::terminal_generators(map, t, set, x);
+        let terminal = 1.0 - rho - tube::max_norm(p, &zero, &drift);
+        if !(terminal > MIN_MARGIN) {
+            failures.push(fail(Condition::TerminalNotRobust, Some(terminal)));
+        }
+        let (terminal_inputs, terminal_rows) = terminal_inputs(problem, t, set, x, &mut failures);
+        Robust {
+            backup,
+            terminal,
+            inflation: tube::max_norm(p, &zero, &t.last_box),
+            terminal_inputs,
+            terminal_rows,
+        }
+    });
+    let safe_set = containment(problem, tube, robust.as_ref(), set, x, &mut failures);
+    let rate = contraction::verify(problem, set, None).unwrap_or_else(|m| {
+        failures.push(fail(Condition::NotContracting, Some(m)));
+        None
+    });
+    let margins = Margins {
+        invariance,
+        inputs,
+        input_rows,
+        safe_set,
+        robust,
+    };
+    finish(n, p, fail, failures, margins, rate)
+}
 
+/// A set of matrix dynamics under the linear law `u = ū + K δ`.
+fn linear_set(
+    problem: &Problem,
+    tube: Option<&Tube>,
+    set: &CertifiedSet,
+    x: &DMatrix<f64>,
+) -> Result<SetFacts, Vec<Failure>> {
+    let n = problem.n();
+    let fail = failure_of(set);
+    let p = &set.x_inv;
+    let mut failures = Vec::new();
     // Invariance of the exact discretized model under u = ū + K δ:
     // δ⁺ = r + A_cl δ with the equilibrium residual r, so the set maps into
     // itself when ρ + ‖r‖_P ≤ 1, ρ the contraction of A_cl in the P-norm.
@@ -385,7 +418,7 @@ pub fn verify_set(
         failures.push(fail(Condition::NotInvariant, Some(invariance)));
     }
 
-    let (inputs, input_rows) = linear_inputs(problem, set, &x, &mut failures);
+    let (inputs, input_rows) = linear_inputs(problem, set, x, &mut failures);
 
     // The robust conditions (docs/robust.md), and the inflation that
     // containment below is checked with.
@@ -403,7 +436,7 @@ pub fn verify_set(
             failures.push(fail(Condition::TerminalNotRobust, Some(terminal)));
         }
         let inflation = tube::max_norm(p, &zero, &t.last_box);
-        let (terminal_inputs, terminal_rows) = terminal_inputs(problem, t, set, &x, &mut failures);
+        let (terminal_inputs, terminal_rows) = terminal_inputs(problem, t, set, x, &mut failures);
         Robust {
             backup,
             terminal,
@@ -413,7 +446,7 @@ pub fn verify_set(
         }
     });
 
-    let safe_set = containment(problem, tube, robust.as_ref(), set, &x, &mut failures);
+    let safe_set = containment(problem, tube, robust.as_ref(), set, x, &mut failures);
     // The rate is claimed on the proven bounds: `μ` must cover the exact
     // residual, which rounding can hide from its f64 value.
     let rate =
