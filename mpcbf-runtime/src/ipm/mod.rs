@@ -575,16 +575,7 @@ fn solve_with<P: Stages, const V: bool>(
         pattern::build(dy.a, dy.b, s, w.mar, w.mac, w.mbr, w.mbc);
     }
     interior_inputs(u, lo, hi);
-    rollout_with::<P::Kernels, V>(
-        &dy,
-        s,
-        x0,
-        u,
-        w.xs,
-        pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
-        written,
-    );
-    if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, true) {
+    if !evaluate::<P, V>(&dy, prob, s, x0, u, w, written, true) {
         return failed(0);
     }
     // A cold start takes separate primal and dual steps
@@ -597,19 +588,8 @@ fn solve_with<P: Stages, const V: bool>(
         // The first iteration's inputs are the start's, whose rollout and
         // constraints were just evaluated; later ones re-evaluate all but
         // the constant Jacobian rows.
-        if it > 0 {
-            rollout_with::<P::Kernels, V>(
-                &dy,
-                s,
-                x0,
-                u,
-                w.xs,
-                pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
-                written,
-            );
-            if !eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, false) {
-                return failed(it);
-            }
+        if it > 0 && !evaluate::<P, V>(&dy, prob, s, x0, u, w, written, false) {
+            return failed(it);
         }
         // The Lagrangian's stage gradients, which the Newton system's
         // right-hand side starts from.
@@ -624,11 +604,6 @@ fn solve_with<P: Stages, const V: bool>(
             return failed(it);
         }
         let pres = pres_c.max(pres_b);
-        // Converged: small residuals, and a duality gap small next to the
-        // objective. The dual residual, the gradient of the Lagrangian in
-        // the inputs, costs an adjoint recursion and serves this test
-        // alone, so it is computed only once the primal residual passes
-        // (and the objective only once both residuals do).
         match converged::<P, V>(
             &dy,
             prob,
@@ -674,6 +649,32 @@ fn solve_with<P: Stages, const V: bool>(
         };
         take_step(w, u, step);
     }
+}
+
+/// Rolls the inputs out from `x0` and evaluates every constraint there
+/// (`first`: the constant Jacobian rows too); `false` on a failure.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn evaluate<P: Stages, const V: bool>(
+    dy: &Dynamics<'_>,
+    prob: &mut P,
+    s: Shape,
+    x0: &[f64],
+    u: &[f64],
+    w: &mut View<'_>,
+    written: bool,
+    first: bool,
+) -> bool {
+    rollout_with::<P::Kernels, V>(
+        dy,
+        s,
+        x0,
+        u,
+        w.xs,
+        pattern::masks(pattern::whole::<V>(s), w.mar, w.mac, w.mbr, w.mbc).as_ref(),
+        written,
+    );
+    eval_all(prob, s, w.xs, u, w.c, w.jac, w.one, first)
 }
 
 /// The convergence test of one iterate: small residuals and a duality gap
