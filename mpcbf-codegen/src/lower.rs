@@ -455,12 +455,8 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             goal: p.mpc.goal.clone(),
             goal_input: p.mpc.goal_input.clone(),
         },
-        // Verification built the same tube before the certificate could be
-        // verified, so it cannot fail here.
-        tube: crate::certify::tube::Tube::of(p)
-            .ok()
-            .flatten()
-            .map(|t| TubeData::of(&t)),
+        // The tube verification checked the sets against.
+        tube: cert.tube().map(TubeData::of),
         map: p
             .polynomial
             .as_ref()

@@ -352,3 +352,29 @@ fn e1005_names_the_share_of_w_and_the_lever_that_moves_it() {
     assert!(hint.starts_with("a smaller `disturbance` box"), "{hint}");
     assert!(!hint.contains("dt"), "{hint}");
 }
+
+/// The verified certificate carries the tube verification built, and
+/// `lower` takes its tables from it: equal to a fresh build from the
+/// problem, present exactly for the specs with a disturbance.
+#[test]
+fn the_verified_certificate_carries_the_tube_lower_reads() {
+    use mpcbf_codegen::certify::tube::Tube;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (name, robust) in [
+        ("linear2d_robust", true),
+        ("van_der_pol_robust", true),
+        ("linear2d", false),
+    ] {
+        let c =
+            mpcbf_codegen::compile_committed(&root.join(format!("specs/{name}.mpcbf"))).unwrap();
+        let fresh = Tube::of(&c.problem).unwrap();
+        assert_eq!(c.certificate.tube(), fresh.as_ref(), "{name}");
+        assert_eq!(c.certificate.tube().is_some(), robust, "{name}");
+        assert_eq!(c.lowered.tube.is_some(), robust, "{name}");
+        if let (Some(t), Some(data)) = (c.certificate.tube(), &c.lowered.tube) {
+            assert_eq!(data.half_width, t.half_width, "{name}");
+            let boxes: Vec<f64> = t.state.iter().flatten().copied().collect();
+            assert_eq!(data.state, boxes, "{name}");
+        }
+    }
+}

@@ -142,10 +142,11 @@ impl PyCompiled {
     /// The tube of a spec with a disturbance (or `plant = continuous`) as
     /// JSON, `None` without one: the disturbance box `m`, the tube gain
     /// `K_t`, the error boxes `ē_k` and the stage tightenings.
-    fn tube_json(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        let tube = mpcbf_codegen::certify::tube::Tube::of(&self.c.problem)
-            .map_err(|e| errors::error(py, "MpcbfError", "tube", &e.to_string()))?;
-        let Some(t) = tube else { return Ok(None) };
+    fn tube_json(&self) -> PyResult<Option<String>> {
+        // The tube verification checked the certificate against.
+        let Some(t) = self.c.certificate.tube() else {
+            return Ok(None);
+        };
         to_json(&json!({
             "half_width": t.half_width,
             "gain": rows(&t.gain),

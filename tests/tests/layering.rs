@@ -452,3 +452,63 @@ fn a_planted_circle_is_found() {
     ];
     assert!(circles(&graph(&clean)).is_empty());
 }
+
+/// The tube is computed once per pass that needs it from the problem
+/// alone: at load (`precheck`, before any certificate), by synthesis (to
+/// solve its programs, and for the trial problems of the disturbance
+/// bisection) and by verification, which rebuilds it on purpose as the
+/// trust boundary. Everything after certify reads the verified
+/// certificate's (`Verified::tube`); the only other caller is `check`'s
+/// summary, which runs before there is a certificate.
+#[test]
+fn the_tube_is_built_only_where_it_must_be() {
+    let allowed = [
+        "mpcbf-codegen/src/certify/precheck.rs",
+        "mpcbf-codegen/src/certify/synth/mod.rs",
+        "mpcbf-codegen/src/certify/verify/mod.rs",
+        "mpcbf-codegen/src/certify/tube/mod.rs",
+        "mpcbf-sim/src/report.rs",
+    ];
+    let mut callers = Vec::new();
+    for krate in CRATES {
+        let src = root().join(krate).join("src");
+        let mut files = Vec::new();
+        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+            for e in std::fs::read_dir(dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else if p.extension().is_some_and(|x| x == "rs") {
+                    out.push(p);
+                }
+            }
+        }
+        walk(&src, &mut files);
+        for f in files {
+            let code = without_inline_tests(&strip(&std::fs::read_to_string(&f).unwrap()));
+            if code.contains("Tube::of(") {
+                callers.push(
+                    f.strip_prefix(root())
+                        .unwrap()
+                        .display()
+                        .to_string()
+                        .replace("../", ""),
+                );
+            }
+        }
+    }
+    callers.sort();
+    let unexpected: Vec<_> = callers
+        .iter()
+        .filter(|c| !allowed.iter().any(|a| c.ends_with(a)))
+        .collect();
+    assert!(
+        unexpected.is_empty(),
+        "these files build the tube again; read `Verified::tube` instead: {unexpected:?}"
+    );
+    // And the report and lower read the carried one.
+    assert!(
+        callers.iter().any(|c| c.ends_with("certify/verify/mod.rs")),
+        "{callers:?}"
+    );
+}

@@ -312,10 +312,15 @@ pub struct Dropped {
 }
 
 /// A value that passed [`crate::certify::verify`], with what verification measured
-/// of each set. Only the verifier constructs it, so a function that takes
-/// `Verified<Certificate>` cannot be handed anything unchecked.
+/// of each set and the tube it checked them against. Only the verifier
+/// constructs it, so a function that takes `Verified<Certificate>` cannot
+/// be handed anything unchecked.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Verified<T>(pub(crate) T, pub(crate) Vec<SetFacts>);
+pub struct Verified<T>(
+    pub(crate) T,
+    pub(crate) Vec<SetFacts>,
+    pub(crate) Option<crate::certify::tube::Tube>,
+);
 
 impl<T> Verified<T> {
     /// The verified value.
@@ -326,6 +331,15 @@ impl<T> Verified<T> {
     /// Per set, in order, the margins and sizes verification computed.
     pub fn facts(&self) -> &[SetFacts] {
         &self.1
+    }
+
+    /// The tube verification built from the problem and checked every set
+    /// against (`None` for a spec with neither a disturbance nor
+    /// `plant = continuous`). Everything after certify (`lower`, reports,
+    /// the lab) reads this one; only verification builds it, on purpose,
+    /// so that a certificate is never checked against a tube it brought.
+    pub fn tube(&self) -> Option<&crate::certify::tube::Tube> {
+        self.2.as_ref()
     }
 
     /// Gives up the guarantee and returns the value.

@@ -219,6 +219,9 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
         failures.push(general(Condition::DisturbanceMismatch));
         return Err(failures);
     }
+    // The tube is rebuilt here from the problem alone, on purpose: this is
+    // the trust boundary, and what it builds is what the verified
+    // certificate carries on to `lower` and the reports.
     let tube = match Tube::of(problem) {
         Ok(t) => t,
         Err(e) => {
@@ -249,7 +252,7 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
         }
     }
     if failures.is_empty() {
-        Ok(Verified(cert, facts))
+        Ok(Verified(cert, facts, tube))
     } else {
         Err(failures)
     }
