@@ -1,4 +1,5 @@
-//! Pass `emit`: a verified certificate and its problem to Rust source.
+//! Pass `emit`: the lowered model and its island graph (`Lowered` and
+//! `Graph`, from one `Compiled`) to Rust source.
 //!
 //! The code is built as tokens with `quote`, parsed into a `syn::File` and
 //! formatted once with `prettyplease`; only the header comment is text,
