@@ -58,19 +58,6 @@ pub enum BuildFailure {
     /// The spec could not be loaded.
     #[error(transparent)]
     Load(#[from] crate::LoadError),
-    /// The certificate is missing or stale, and synthesis is disabled.
-    #[error(
-        "the certificate `{}` is missing or was made for another version of the spec, and synthesis is \
-         disabled; run `mpcbf-gen synth {} --write` and commit the certificate",
-        certificate.display(),
-        spec.display()
-    )]
-    NeedsSynthesis {
-        /// Where the certificate should be.
-        certificate: PathBuf,
-        /// The spec.
-        spec: PathBuf,
-    },
     /// No verified certificate.
     #[error(transparent)]
     Certify(#[from] crate::CertifyError),
@@ -176,17 +163,21 @@ impl Builder {
             println!("cargo:rerun-if-changed={}", cert.display());
         }
         let problem = crate::load(spec)?;
-        let stale = match crate::certify::certificate::read(&cert) {
-            Ok(c) => c.spec_sha256 != problem.spec_sha256,
-            Err(_) => true,
+        // The certificate is read once: reused as it is with
+        // `Synthesis::Never` (a missing or stale one is
+        // `CertifyError::NeedsSynthesis`), else reused or re-made.
+        let compiled = if self.synthesis == Synthesis::Never {
+            let certificate = crate::certify::reuse(&problem, &cert)?;
+            let format = certificate.get().format_version;
+            crate::Compiled::new(
+                problem,
+                certificate,
+                crate::Provenance::Reused { format },
+                Vec::new(),
+            )
+        } else {
+            crate::compile(problem, Some(&cert), &Options::default())?
         };
-        if stale && self.synthesis == Synthesis::Never {
-            return Err(BuildFailure::NeedsSynthesis {
-                certificate: cert,
-                spec: spec.to_path_buf(),
-            });
-        }
-        let compiled = crate::compile(problem, Some(&cert), &Options::default())?;
         if self.cargo
             && compiled.provenance
                 == (crate::Provenance::Synthesized {

@@ -14,7 +14,7 @@ use crate::lower::Lowered;
 use crate::route::graph::Graph;
 
 use crate::certify::certificate;
-use crate::certify::{CertifyError, LoadError, Provenance, load, synth, verify};
+use crate::certify::{CertifyError, LoadError, Provenance, load, synth};
 
 /// A spec compiled as far as emission: what `emit` writes and what the lab
 /// runs, each derived once.
@@ -107,13 +107,7 @@ pub fn compile_committed(spec: &Path) -> Result<Compiled, GenerateError> {
 /// synthesizes. For tests, tools and builds that must not run the solver.
 pub fn load_committed(spec: &Path) -> Result<(Problem, Verified<Certificate>), GenerateError> {
     let problem = load(spec)?;
-    let path = certificate::path_for(spec);
-    let cert = certificate::read(&path).map_err(CertifyError::from)?;
-    if cert.spec_sha256 != problem.spec_sha256 {
-        return Err(CertifyError::Stale { path }.into());
-    }
-    let verified = verify::verify(&problem, cert)
-        .map_err(|failures| CertifyError::Tampered { path, failures })?;
+    let verified = crate::certify::reuse(&problem, &certificate::path_for(spec))?;
     Ok((problem, verified))
 }
 

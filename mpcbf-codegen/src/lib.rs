@@ -40,6 +40,8 @@ pub mod lower;
 pub mod route;
 
 pub use builder::{BuildError, BuildFailure, Builder, Synthesis};
-pub use certify::{Certified, CertifyError, LoadError, Provenance, certify, load, load_bytes};
+pub use certify::{
+    Certified, CertifyError, Found, LoadError, NoSynthesis, Provenance, certify, load, load_bytes,
+};
 pub use compile::{Compiled, GenerateError, compile, compile_committed, generate, load_committed};
 pub use mpcbf_dsl::{Diagnostics, Problem};

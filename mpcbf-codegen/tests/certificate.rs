@@ -110,3 +110,57 @@ fn an_unknown_format_is_refused_with_instructions() {
     );
     std::fs::remove_dir_all(spec.parent().unwrap()).unwrap();
 }
+
+/// A caller that never synthesizes gets one error for "needs synthesis",
+/// saying whether the certificate is missing or for another version, and
+/// the command that makes it for this very spec; `load_committed` and the
+/// builder's `Synthesis::Never` go through the same `reuse`.
+#[test]
+fn a_missing_or_stale_certificate_is_one_error_naming_the_command() {
+    use mpcbf_codegen::{Found, NoSynthesis};
+    let committed = std::fs::read_to_string(root().join("specs/linear2d.cert.json")).unwrap();
+    let spec = scratch("needs", &committed);
+    let cert = certificate::path_for(&spec);
+    let p = load(&spec).unwrap();
+    assert!(mpcbf_codegen::certify::reuse(&p, &cert).is_ok());
+    let command = format!("run `mpcbf-gen synth {} --write`", spec.display());
+    // Another version: the spec edited after the certificate was made.
+    let edited =
+        std::fs::read_to_string(&spec)
+            .unwrap()
+            .replacen("horizon", "# edited\n  horizon", 1);
+    std::fs::write(&spec, edited).unwrap();
+    let p = load(&spec).unwrap();
+    let stale = mpcbf_codegen::certify::reuse(&p, &cert).unwrap_err();
+    assert!(
+        matches!(
+            stale,
+            CertifyError::NeedsSynthesis {
+                found: Found::OtherVersion,
+                why: NoSynthesis::NotAllowed,
+                ..
+            }
+        ),
+        "{stale:?}"
+    );
+    assert!(stale.to_string().contains(&command), "{stale}");
+    let committed_err = mpcbf_codegen::load_committed(&spec)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(committed_err, stale.to_string());
+    // Missing.
+    std::fs::remove_file(&cert).unwrap();
+    let missing = mpcbf_codegen::certify::reuse(&p, &cert).unwrap_err();
+    assert!(
+        matches!(
+            missing,
+            CertifyError::NeedsSynthesis {
+                found: Found::Missing,
+                ..
+            }
+        ),
+        "{missing:?}"
+    );
+    assert!(missing.to_string().contains("is missing") && missing.to_string().contains(&command));
+    std::fs::remove_dir_all(spec.parent().unwrap()).unwrap();
+}

@@ -119,9 +119,11 @@ pub fn certify(py: Python<'_>, e: &CertifyError) -> PyErr {
     let code = match e {
         CertifyError::Read(_) => code::CERTIFICATE_READ,
         CertifyError::Tampered { .. } => code::CERTIFICATE_TAMPERED,
-        CertifyError::Stale { .. } | CertifyError::StaleWithoutSolver { .. } => {
-            code::CERTIFICATE_STALE
-        }
+        CertifyError::NeedsSynthesis {
+            found: mpcbf_codegen::Found::Missing,
+            ..
+        } => code::CERTIFICATE_MISSING,
+        CertifyError::NeedsSynthesis { .. } => code::CERTIFICATE_STALE,
         // A synthesis failure of a problem without a source map.
         CertifyError::Synth { .. } => "synthesis",
     };

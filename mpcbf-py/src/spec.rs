@@ -151,18 +151,9 @@ impl PySpec {
         }
         let problem = (*self.problem).clone();
         let out = work::run(py, None, move |_| {
-            use mpcbf_codegen::certify::{certificate, verify};
-            use mpcbf_codegen::{CertifyError, Compiled, Provenance};
-            let stored = certificate::read(&cert)?;
-            if stored.spec_sha256 != problem.spec_sha256 {
-                return Err(CertifyError::Stale { path: cert });
-            }
-            let format = stored.format_version;
-            let verified =
-                verify::verify(&problem, stored).map_err(|failures| CertifyError::Tampered {
-                    path: cert,
-                    failures,
-                })?;
+            use mpcbf_codegen::{Compiled, Provenance};
+            let verified = mpcbf_codegen::certify::reuse(&problem, &cert)?;
+            let format = verified.get().format_version;
             Ok(Compiled::new(
                 problem,
                 verified,

@@ -145,26 +145,23 @@ pub enum CertifyError {
         /// What failed.
         failures: Vec<verify::Failure>,
     },
-    /// The certificate is for another version of the spec, and this build
-    /// has no solver to make a new one.
+    /// No certificate for this version of the spec, and none may be made
+    /// here: the one error for "needs synthesis", whether the file is
+    /// missing or stale, and whether the caller never synthesizes
+    /// ([`reuse`], [`crate::load_committed`], a `Builder` with
+    /// `Synthesis::Never`) or the build has no solver.
     #[error(
-        "the certificate `{}` is for another version of the spec, and this build cannot re-synthesize \
-         (the `solver` feature is off); regenerate it with `mpcbf-gen synth --write`",
-        path.display()
+        "the certificate `{}` {found}, and {why}; run `mpcbf-gen synth {} --write` and commit it",
+        path.display(),
+        spec_of(path)
     )]
-    StaleWithoutSolver {
+    NeedsSynthesis {
         /// The file.
         path: PathBuf,
-    },
-    /// The certificate is for another version of the spec, and synthesis
-    /// was not allowed ([`crate::load_committed`]).
-    #[error(
-        "the certificate `{}` was made for another version of the spec; run `mpcbf-gen synth SPEC --write`",
-        path.display()
-    )]
-    Stale {
-        /// The file.
-        path: PathBuf,
+        /// Missing, or made for another version of the spec.
+        found: Found,
+        /// Why no certificate is synthesized here.
+        why: NoSynthesis,
     },
     /// Synthesis failed for one or more fixed points.
     #[error("{error}")]
@@ -175,6 +172,52 @@ pub enum CertifyError {
         /// (`None` for a problem without a source map).
         diagnostics: Option<Diagnostics>,
     },
+}
+
+/// What was found where a spec's certificate belongs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Found {
+    /// No file.
+    Missing,
+    /// A certificate whose spec hash is another version's.
+    OtherVersion,
+}
+
+impl std::fmt::Display for Found {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Found::Missing => "is missing",
+            Found::OtherVersion => "was made for another version of the spec",
+        })
+    }
+}
+
+/// Why a certificate that is needed is not synthesized.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoSynthesis {
+    /// The caller only reuses committed certificates.
+    NotAllowed,
+    /// This build has no solver (the `solver` feature is off).
+    NoSolver,
+}
+
+impl std::fmt::Display for NoSynthesis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            NoSynthesis::NotAllowed => "this call only reuses committed certificates",
+            NoSynthesis::NoSolver => "this build cannot synthesize (the `solver` feature is off)",
+        })
+    }
+}
+
+/// The spec a certificate path belongs to (`x.cert.json` → `x.mpcbf`), for
+/// the command that makes it.
+fn spec_of(path: &Path) -> String {
+    let s = path.display().to_string();
+    match s.strip_suffix(".cert.json") {
+        Some(stem) => format!("{stem}.mpcbf"),
+        None => "SPEC".to_string(),
+    }
 }
 
 impl CertifyError {
@@ -214,8 +257,10 @@ pub fn certify(
                 });
         }
         if !cfg!(feature = "solver") {
-            return Err(CertifyError::StaleWithoutSolver {
+            return Err(CertifyError::NeedsSynthesis {
                 path: path.to_path_buf(),
+                found: Found::OtherVersion,
+                why: NoSynthesis::NoSolver,
             });
         }
         replaced_stale = true;
@@ -225,4 +270,26 @@ pub fn certify(
         error,
     })?;
     Ok((v, Provenance::Synthesized { replaced_stale }, r))
+}
+
+/// The certificate at `path`, verified, when it was made for this version
+/// of the spec; never synthesizes. The one reuse path of every caller that
+/// must not run the solver.
+pub fn reuse(problem: &Problem, path: &Path) -> Result<Verified<Certificate>, CertifyError> {
+    let needs = |found| CertifyError::NeedsSynthesis {
+        path: path.to_path_buf(),
+        found,
+        why: NoSynthesis::NotAllowed,
+    };
+    if !path.exists() {
+        return Err(needs(Found::Missing));
+    }
+    let cert = certificate::read(path)?;
+    if cert.spec_sha256 != problem.spec_sha256 {
+        return Err(needs(Found::OtherVersion));
+    }
+    verify::verify(problem, cert).map_err(|failures| CertifyError::Tampered {
+        path: path.to_path_buf(),
+        failures,
+    })
 }
