@@ -6,9 +6,9 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::source::{ident, is_ident, strip, without_inline_tests};
+use common::source::{ident, is_ident, rust_files, strip, without_inline_tests};
 
 /// The longest function allowed.
 const MAX_LINES: usize = 150;
@@ -68,27 +68,13 @@ fn functions(code: &str) -> Vec<(String, usize, usize)> {
     out
 }
 
-fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            sources(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            out.push(p);
-        }
-    }
-}
-
 #[test]
 fn no_function_is_longer_than_the_limit() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut long = Vec::new();
     let mut seen = 0;
     for krate in CRATES {
-        let mut files = Vec::new();
-        sources(&root.join(krate).join("src"), &mut files);
-        files.sort();
-        for f in files {
+        for f in rust_files(&root.join(krate).join("src")) {
             let code = without_inline_tests(&strip(&std::fs::read_to_string(&f).unwrap()));
             for (name, line, len) in functions(&code) {
                 seen += 1;

@@ -22,7 +22,7 @@ mod common;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use common::source::{ident, is_ident, strip, without_inline_tests};
+use common::source::{ident, is_ident, rust_files, strip, without_inline_tests};
 
 /// The crates whose sources are checked.
 const CRATES: [&str; 7] = [
@@ -46,21 +46,8 @@ struct File {
 }
 
 fn crate_files(root: &Path) -> Vec<File> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                walk(&p, out);
-            } else if p.extension().is_some_and(|x| x == "rs") {
-                out.push(p);
-            }
-        }
-    }
     let src = root.join("src");
-    let mut paths = Vec::new();
-    walk(&src, &mut paths);
-    paths.sort();
-    paths
+    rust_files(&src)
         .into_iter()
         .map(|p| {
             let rel = p.strip_prefix(&src).unwrap();
@@ -472,19 +459,7 @@ fn the_tube_is_built_only_where_it_must_be() {
     let mut callers = Vec::new();
     for krate in CRATES {
         let src = root().join(krate).join("src");
-        let mut files = Vec::new();
-        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-            for e in std::fs::read_dir(dir).unwrap() {
-                let p = e.unwrap().path();
-                if p.is_dir() {
-                    walk(&p, out);
-                } else if p.extension().is_some_and(|x| x == "rs") {
-                    out.push(p);
-                }
-            }
-        }
-        walk(&src, &mut files);
-        for f in files {
+        for f in rust_files(&src) {
             let code = without_inline_tests(&strip(&std::fs::read_to_string(&f).unwrap()));
             if code.contains("Tube::of(") {
                 callers.push(
