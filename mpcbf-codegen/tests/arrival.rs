@@ -14,7 +14,7 @@ use common::arrival::{
     Lcg, compiled, corrected, form, inputs_pass, launch_passes, safe, selected, size, state_passes,
 };
 use mpcbf_codegen::Compiled;
-use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, workspace_len};
 
 /// The specs whose islands have arrival bounds: launch points at the
 /// centers (the first two) and on the way to exit points (the others,
@@ -349,9 +349,9 @@ fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
 #[test]
 fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
     let n = size("MPCBF_ARRIVAL_STARTS", 12);
-    let unfollowed = Settings {
+    let unfollowed = Switches {
         follow: false,
-        ..Settings::default()
+        ..Switches::FIRMWARE
     };
     for spec in SPECS.into_iter().filter(|s| selected(s)) {
         let c = compiled(spec);
@@ -359,7 +359,8 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
         let mut buf = vec![0.0; workspace_len(model.dims())];
         let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
         let mut buf2 = vec![0.0; workspace_len(model.dims())];
-        let mut plain = Controller::new(model, &mut buf2, unfollowed).unwrap();
+        let mut plain = Controller::new(model, &mut buf2, Settings::default()).unwrap();
+        plain.set_switches(unfollowed);
         let (mut longest, mut overrides) = (0, 0);
         let (mut plain_longest, mut plain_missed) = (0, 0);
         let n = starts_of(spec, n);

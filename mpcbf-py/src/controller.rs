@@ -12,7 +12,7 @@ use std::mem::ManuallyDrop;
 use mpcbf_codegen::Compiled;
 use mpcbf_codegen::interp::Interpreted;
 use mpcbf_runtime::ffi::CSettings;
-use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, workspace_len};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -36,7 +36,10 @@ unsafe impl Send for Owned {}
 unsafe impl Sync for Owned {}
 
 impl Owned {
-    fn new(model: Interpreted, settings: Settings) -> Result<Owned, mpcbf_runtime::BuildError> {
+    fn new(
+        model: Interpreted,
+        (settings, switches): (Settings, Switches),
+    ) -> Result<Owned, mpcbf_runtime::BuildError> {
         let len = workspace_len(model.dims());
         let buf: *mut [f64] = Box::into_raw(vec![0.0; len].into_boxed_slice());
         // SAFETY: `buf` comes from `Box::into_raw`, so it is valid, aligned
@@ -44,8 +47,11 @@ impl Owned {
         // the controller that holds this borrow.
         let view: &'static mut [f64] = unsafe { &mut *buf };
         match Controller::new(model, view, settings) {
-            Ok(c) => Ok(Owned {
-                controller: ManuallyDrop::new(c),
+            Ok(mut c) => Ok(Owned {
+                controller: {
+                    c.set_switches(switches);
+                    ManuallyDrop::new(c)
+                },
                 buf,
             }),
             Err(e) => {
@@ -81,9 +87,12 @@ pub struct PyController {
 
 /// The C API's settings from keyword arguments: the same names, defaults
 /// and ranges (`mpcbf_runtime::ffi::CSettings`), so a controller tuned in
-/// Python is tuned the same in C.
-fn settings(py: Python<'_>, kw: &Bound<'_, PyDict>) -> PyResult<Settings> {
+/// Python is tuned the same in C; and the lab's switches
+/// (`mpcbf_runtime::Switches`), which firmware does not have, by their
+/// Rust names.
+fn settings(py: Python<'_>, kw: &Bound<'_, PyDict>) -> PyResult<(Settings, Switches)> {
     let mut c = CSettings::from_settings(&Settings::default());
+    let mut lab = Switches::FIRMWARE;
     for (k, v) in kw.iter() {
         let key: String = k.extract()?;
         let bad = |what: &str| errors::argument(py, format!("setting `{key}` takes {what}"));
@@ -99,12 +108,12 @@ fn settings(py: Python<'_>, kw: &Bound<'_, PyDict>) -> PyResult<Settings> {
             "terminal_margin" => c.terminal_margin = real()?,
             "filter_regularization" => c.filter_regularization = real()?,
             "split_cold" => c.split_cold = flag()?,
-            "scp_refine" => c.scp_refine = flag()?,
-            "terminal_sets" => c.terminal_sets = flag()?,
-            "robust" => c.robust = flag()?,
-            "skip_unreachable" => c.skip_unreachable = flag()?,
-            "route" => c.route = flag()?,
-            "follow" => c.follow = flag()?,
+            "scp_refine" => lab.scp_refine = flag()? != 0,
+            "terminal_sets" => lab.terminal_sets = flag()? != 0,
+            "robust" => lab.robust = flag()? != 0,
+            "skip_unreachable" => lab.skip_unreachable = flag()? != 0,
+            "route" => lab.route = flag()? != 0,
+            "follow" => lab.follow = flag()? != 0,
             _ => {
                 return Err(errors::argument(
                     py,
@@ -117,7 +126,7 @@ fn settings(py: Python<'_>, kw: &Bound<'_, PyDict>) -> PyResult<Settings> {
             }
         }
     }
-    c.to_settings().ok_or_else(|| {
+    let settings = c.to_settings().ok_or_else(|| {
         errors::error(
             py,
             "SettingsError",
@@ -125,7 +134,8 @@ fn settings(py: Python<'_>, kw: &Bound<'_, PyDict>) -> PyResult<Settings> {
             "a setting is out of range: max_iter 1 to 1000, scp_iters 1 to 100, tol and gap_tol in (0, 1), \
              margins and filter_regularization finite and ≥ 0",
         )
-    })
+    })?;
+    Ok((settings, lab))
 }
 
 /// A status as `(name, fields)`: the fields of the Rust `Status`.

@@ -108,6 +108,19 @@ def test_filter_and_bad_input(linear2d):
         linear2d.simulate(controller="pid")
 
 
+def test_lab_switches_build_the_classic_baseline(linear2d):
+    # The lab's switches are not firmware settings, but the Python
+    # controller takes them: without terminal sets a step is verified over
+    # the horizon only, and says so.
+    x = linear2d.simulate(scenario="start_c", steps=1).x[0]
+    _, st = linear2d.controller(terminal_sets=False).step(x)
+    assert st is mpcbf.Status.HORIZON_ONLY and not st.certified
+    _, st = linear2d.controller().step(x)
+    assert st.certified
+    with pytest.raises(mpcbf.ArgumentError):
+        linear2d.controller(terminal_sets=3.5)
+
+
 def test_one_controller_per_thread(linear2d):
     run = linear2d.simulate(scenario="start_b", steps=200)
     results = {}

@@ -6,8 +6,9 @@
 //! The bounds on solves and iterations are exact consequences of the step's
 //! structure (docs/runtime.md, "Worst-case work"): every terminal set is
 //! tried at most `scp_iters` rounds, the best-effort plan at most as many
-//! more, and no solve runs past `max_iter`. [`Controller::last_work`] reports what
-//! a step really took, and tests hold it to these bounds.
+//! more, and no solve runs past `max_iter`. The C API's step info (and the
+//! lab's `Controller::last_work`) reports what a step really took, and
+//! tests hold it to these bounds.
 //!
 //! The flop count is a model of the dense arithmetic of one iteration
 //! (multiplications and additions both counted, divisions and square roots
@@ -28,8 +29,6 @@
 //! ([`Nonzeros`]); [`budget`] assumes them dense.
 //! From 8 states on, rows with a single nonzero (state bounds) also cost
 //! less than counted here; the count stays an upper bound.
-//!
-//! [`Controller::last_work`]: crate::Controller::last_work
 
 use crate::controller::{REACH_ROUNDS, Settings};
 use crate::ipm::{MASK_BITS, SPARSE_FROM};
@@ -101,21 +100,19 @@ pub const fn budget(d: Dims, s: &Settings) -> Budget {
 /// zero entries where the module documentation says, so they cost nothing.
 pub const fn budget_sparse(d: Dims, s: &Settings, nz: Nonzeros) -> Budget {
     let rounds = if s.scp_iters == 0 { 1 } else { s.scp_iters };
-    // Every set's rounds, or the horizon-only baseline's, then the
-    // best-effort plan's rounds when none verified.
-    let solves = if s.terminal_sets {
-        d.n_sets * rounds + rounds
-    } else {
-        rounds + rounds
-    };
+    // Every set's rounds, then the best-effort plan's rounds when none
+    // verified. This also bounds the lab's baselines: the horizon-only one
+    // solves `2 · rounds` (n_sets ≥ 1) and skips no set, so it runs no
+    // reachability test.
+    let solves = d.n_sets * rounds + rounds;
     Budget {
         max_subproblems: solves,
         max_iterations: solves * s.solver.max_iter,
         flops_per_iteration: flops_per_iteration(d, nz),
-        reach_flops: if s.terminal_sets && s.skip_unreachable && !d.nonlinear {
-            d.n_sets as u64 * reach_flops(d)
-        } else {
+        reach_flops: if d.nonlinear {
             0
+        } else {
+            d.n_sets as u64 * reach_flops(d)
         },
     }
 }

@@ -25,12 +25,12 @@ pub mod model;
 pub mod subproblem;
 
 pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
-#[cfg(feature = "lab")]
-pub use controller::SubproblemData;
 pub use controller::{
     BuildError, Controller, ENTRY_MARGIN, Follow, MAX_HOPS, PLAN_MARGIN, Plan, REACH_ROUNDS,
     Settings, Status, StepWork, n_constraints, workspace_len,
 };
+#[cfg(feature = "lab")]
+pub use controller::{SubproblemData, Switches};
 pub use model::{
     Arrival, Cost, Dims, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube,
     backup_input, step_affine,

@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use mpcbf_dsl::Problem;
 use mpcbf_dsl::model::Mode;
-use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, Switches, workspace_len};
 use serde::Serialize;
 
 use crate::plant::{Disturbance, disturb, disturbance_box};
@@ -109,11 +109,11 @@ pub struct Options {
     /// plans with and the certificate covers.
     pub plant: Plant,
     /// Whether MPCBF follows the island graph's routes
-    /// (`mpcbf_runtime::Settings::route`). Default `true`. The CBF-only
+    /// (`mpcbf_runtime::Switches::route`). Default `true`. The CBF-only
     /// baseline never does: it is the paper's, a horizon of one step.
     pub route: bool,
     /// Whether routed MPCBF keeps the route follower's arrival bound
-    /// (`mpcbf_runtime::Settings::follow`). Default `true`.
+    /// (`mpcbf_runtime::Switches::follow`). Default `true`.
     pub follow: bool,
 }
 
@@ -412,16 +412,17 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
     let model = c.model().with_horizon(horizon);
     let d = model.dims();
     let mut buf = vec![0.0; workspace_len(d)];
-    let settings = Settings {
+    let switches = Switches {
         terminal_sets: kind.terminal_sets(),
         robust: kind != Kind::MpcbfNominal,
         route: opts.route && kind != Kind::Cbf,
         follow: opts.follow,
-        ..Settings::default()
+        ..Switches::FIRMWARE
     };
     let noise = disturbance_box(problem, &opts.disturbance_draw());
-    let mut c =
-        Controller::new(model.clone(), &mut buf, settings).expect("dimensions were validated");
+    let mut c = Controller::new(model.clone(), &mut buf, Settings::default())
+        .expect("dimensions were validated");
+    c.set_switches(switches);
     let mut x = start.x0.clone();
     let mut trace = Trace {
         states: vec![x.clone()],

@@ -7,7 +7,7 @@
 
 mod common;
 use common::load;
-use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, workspace_len};
 use mpcbf_sim::closed_loop::{Plant, check_plant, continuous_step};
 use mpcbf_sim::{self as sim, Kind, Options};
 
@@ -87,11 +87,11 @@ fn solver_failure_falls_back_to_the_polynomial_laws() {
         let m = compiled.model();
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
-        let settings = Settings {
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        c.set_switches(Switches {
             follow: false,
-            ..Settings::default()
-        };
-        let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+            ..Switches::FIRMWARE
+        });
         let (mut x, mut u, mut next) =
             (p.scenarios[0].x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
         let mut law = vec![0.0; d.nu];

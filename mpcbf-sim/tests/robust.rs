@@ -10,7 +10,7 @@
 mod common;
 
 use common::load;
-use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, workspace_len};
 use mpcbf_sim::closed_loop::{Draw, Kind, Options, run};
 use mpcbf_sim::montecarlo;
 
@@ -165,12 +165,12 @@ fn the_nominal_polynomial_controller_violates_under_the_adversary() {
 /// on, its own plans take over (the next test).
 #[test]
 fn the_corrected_shift_survives_the_adversary() {
-    let settings = Settings {
+    let switches = Switches {
         follow: false,
-        ..Settings::default()
+        ..Switches::FIRMWARE
     };
     for name in ROBUST {
-        let down = solver_down_under_adversary(name, settings, |st| {
+        let down = solver_down_under_adversary(name, switches, |st| {
             // The candidate of a candidate is again feasible, so the
             // fallback never runs out.
             matches!(st, Status::Fallback { robust: true, .. })
@@ -188,7 +188,7 @@ fn the_corrected_shift_survives_the_adversary() {
 fn the_follower_survives_the_adversary() {
     let mut followed = 0;
     for name in ROBUST {
-        solver_down_under_adversary(name, Settings::default(), |st| {
+        solver_down_under_adversary(name, Switches::FIRMWARE, |st| {
             followed += usize::from(matches!(st, Status::Follower { .. }));
             matches!(
                 st,
@@ -212,7 +212,7 @@ const ROBUST: [&str; 3] = [
 /// on and a safe state after every certified input. The steps checked.
 fn solver_down_under_adversary(
     name: &str,
-    settings: Settings,
+    switches: Switches,
     mut ok: impl FnMut(Status) -> bool,
 ) -> usize {
     let compiled = load(name);
@@ -221,7 +221,8 @@ fn solver_down_under_adversary(
     let d = m.dims();
     let w = p.disturbance.clone().unwrap();
     let mut buf = vec![0.0; workspace_len(d)];
-    let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    c.set_switches(switches);
     let mut x = p.scenarios[0].x0.clone();
     let (mut u, mut next, mut cand) = (vec![0.0; d.nu], vec![0.0; d.nx], vec![0.0; d.nx]);
     let mut checked = 0;

@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mpcbf_runtime::ffi::{CSettings, CStatus};
-use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Switches, workspace_len};
 use mpcbf_tests::{Reference, generated};
 
 // The peers (OSQP needs CMake) come with the `peers` feature:
@@ -50,23 +50,24 @@ fn bench_step<M: Model + Clone>(
     name: &str,
     m: M,
 ) {
-    bench_step_with(g, name, name, m, Settings::default());
+    bench_step_with(g, name, name, m, Switches::FIRMWARE);
 }
 
-/// [`bench_step`] with other settings, under `label`; the replayed states
+/// [`bench_step`] with other switches, under `label`; the replayed states
 /// are the default controller's, so both replay the same states.
 fn bench_step_with<M: Model + Clone>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
     label: &str,
     m: M,
-    settings: Settings,
+    switches: Switches,
 ) {
     let p = problem(name);
     let d = m.dims();
     let states = trajectory(&m, &p.scenarios[0].x0, if d.nx > 4 { 20 } else { 200 });
     let mut buf = vec![0.0; workspace_len(d)];
-    let mut c = Controller::new(m, &mut buf, settings).unwrap();
+    let mut c = Controller::new(m, &mut buf, Settings::default()).unwrap();
+    c.set_switches(switches);
     let mut u = vec![0.0; d.nu];
     let mut k = 0;
     g.bench_function(label, |b| {
@@ -90,7 +91,7 @@ fn generic_step<M: Model + Clone>(
     m: M,
 ) {
     let label = format!("{name}/generic");
-    bench_step_with(g, name, &label, Reference(m), Settings::default());
+    bench_step_with(g, name, &label, Reference(m), Switches::FIRMWARE);
 }
 
 /// A generated controller's C entry points, for [`bench_step_c`].
@@ -146,7 +147,7 @@ fn bench_filter<M: Model + Clone>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
     m: M,
-    settings: Settings,
+    switches: Switches,
     label: &str,
 ) {
     let p = problem(name);
@@ -158,7 +159,8 @@ fn bench_filter<M: Model + Clone>(
     let u_ref = sc.reference_input.clone().unwrap();
     let d = m.dims();
     let mut buf = vec![0.0; workspace_len(d)];
-    let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    c.set_switches(switches);
     let (mut x, mut u, mut next) = (sc.x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
     let mut states = Vec::new();
     for _ in 0..sc.steps {
@@ -362,9 +364,9 @@ fn bench(cr: &mut Criterion) {
     bench_step(&mut g, "maze", generated::maze::Maze);
     // The route follower's cost (docs/routing.md, "Arrival"): the same
     // replays without it, for the specs whose islands have bounds.
-    let unfollowed = Settings {
+    let unfollowed = Switches {
         follow: false,
-        ..Settings::default()
+        ..Switches::FIRMWARE
     };
     bench_step_with(
         &mut g,
@@ -440,22 +442,22 @@ fn bench(cr: &mut Criterion) {
     // "The filter").
     let mut g = cr.benchmark_group("filter");
     g.measurement_time(Duration::from_secs(5));
-    let everywhere = Settings {
+    let everywhere = Switches {
         route: false,
-        ..Settings::default()
+        ..Switches::FIRMWARE
     };
     bench_filter(
         &mut g,
         "double_integrator",
         generated::double_integrator::DoubleIntegrator,
-        Settings::default(),
+        Switches::FIRMWARE,
         "double_integrator",
     );
     bench_filter(
         &mut g,
         "double_integrator_auto",
         generated::double_integrator_auto::DoubleIntegratorAuto,
-        Settings::default(),
+        Switches::FIRMWARE,
         "double_integrator_auto",
     );
     bench_filter(

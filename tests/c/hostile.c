@@ -90,7 +90,7 @@ static void settings(linear2d_controller *c) {
     CHECK(linear2d_init(c, &bad) == LINEAR2D_INVALID_SETTINGS, "safe_margin -inf");
     bad = good; bad.filter_regularization = NAN;
     CHECK(linear2d_init(c, &bad) == LINEAR2D_INVALID_SETTINGS, "filter_regularization NaN");
-    bad = good; bad.robust = 7;
+    bad = good; bad.split_cold = 7;
     CHECK(documented(linear2d_init(c, &bad)), "a flag of 7");
     CHECK(linear2d_init(c, &good) == LINEAR2D_OK, "good settings");
     printf("settings\n");

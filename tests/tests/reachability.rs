@@ -4,7 +4,7 @@
 //! strong enough to skip the sets the double integrator and the quadrotor
 //! cannot reach, which were most of their work.
 
-use mpcbf_runtime::{Controller, Model, Settings, Status, step_affine, workspace_len};
+use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, step_affine, workspace_len};
 use mpcbf_tests::{generated, root};
 
 /// A status without its iteration count, which is work.
@@ -35,13 +35,13 @@ fn run<M: Model + Clone>(
     let p = mpcbf_codegen::load(&root().join(format!("specs/{name}.mpcbf"))).unwrap();
     let s = &p.scenarios[0];
     let d = m.dims();
-    let settings = Settings {
+    let mut buf = vec![0.0; workspace_len(d)];
+    let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    c.set_switches(Switches {
         skip_unreachable: skip,
         route,
-        ..Settings::default()
-    };
-    let mut buf = vec![0.0; workspace_len(d)];
-    let mut c = Controller::new(m.clone(), &mut buf, settings).unwrap();
+        ..Switches::FIRMWARE
+    });
     let (mut x, mut u, mut next) = (s.x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
     let (lo, hi) = (m.u_lower().to_vec(), m.u_upper().to_vec());
     let (mut inputs, mut outcomes, mut iterations) = (vec![], vec![], 0);

@@ -15,7 +15,8 @@ pub fn path(l: &Lowered) -> String {
 }
 
 /// The step outcomes and API errors, as `(suffix, value, meaning)`; the
-/// values are `mpcbf_runtime::ffi::CStatus`'s.
+/// values are `mpcbf_runtime::ffi::CStatus`'s. Code 5 is the lab's
+/// horizon-only baseline, which firmware never returns.
 const STATUSES: &[(&str, i32, &str)] = &[
     (
         "OK",
@@ -41,11 +42,6 @@ const STATUSES: &[(&str, i32, &str)] = &[
         "FOLLOWER",
         4,
         "The route follower's own verified plan, keeping its arrival bound. Certified.",
-    ),
-    (
-        "HORIZON_ONLY",
-        5,
-        "Terminal sets turned off in the settings: verified over the horizon only. NOT certified beyond it.",
     ),
     (
         "NOT_CERTIFIED",
@@ -352,19 +348,6 @@ fn structs(h: &mut String, p: &str, up: &str) {
         "    double filter_regularization;".into(),
         "    /** Separate primal and dual step lengths on cold starts (default on). */".into(),
         "    uint8_t split_cold;".into(),
-        "    /** Another SCP round after a verified one (default off). */".into(),
-        "    uint8_t scp_refine;".into(),
-        "    /** The last predicted state must lie in a terminal set (default on; keep it on). */"
-            .into(),
-        "    uint8_t terminal_sets;".into(),
-        "    /** Plan with the disturbance tube when the spec has one (default on). */".into(),
-        "    uint8_t robust;".into(),
-        "    /** Skip terminal sets proven out of reach (default on; changes work only). */".into(),
-        "    uint8_t skip_unreachable;".into(),
-        "    /** Follow the island graph's routes (default on). */".into(),
-        "    uint8_t route;".into(),
-        "    /** Keep the route follower's arrival bound (default on). */".into(),
-        "    uint8_t follow;".into(),
         format!("}} {p}_settings;"),
         String::new(),
         "/** What the last step did, beyond its status; -1 means none. */".into(),

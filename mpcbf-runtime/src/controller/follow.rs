@@ -92,7 +92,8 @@ impl<'w, M: Model> Step<'w, '_, M> {
     /// The follower's tables when this step follows them.
     #[inline(always)]
     pub(super) fn arrival(&self, mode: Mode) -> Option<Arrival<'w>> {
-        if mode != Mode::Control || !self.settings.route || !self.settings.follow {
+        if mode != Mode::Control || !self.st.lab.switches().route || !self.st.lab.switches().follow
+        {
             return None;
         }
         let model: &'w M = self.model;

@@ -1,22 +1,96 @@
-//! The lab's view of a controller (feature `lab`): fault injection and the
-//! probes that tests, benchmarks and the build-time island graph use. None
-//! of it is part of the firmware API, and without the feature the
-//! controller's state holds none of its fields ([`LabState`] is empty).
+//! The lab's view of a controller (feature `lab`): the switches that build
+//! the baselines MPCBF is compared against, fault injection, and the probes
+//! that tests, benchmarks and the build-time island graph use. None of it
+//! is part of the firmware API, and without the feature the controller's
+//! state holds none of its fields ([`LabState`] is empty and answers with
+//! the firmware's constants, which the optimizer folds away).
 
+#[cfg(feature = "lab")]
+use super::verify::PLAN_MARGIN;
 #[cfg(feature = "lab")]
 use super::workspace::{Areas, ControllerSizes};
 #[cfg(feature = "lab")]
-use super::{Controller, Mode, area};
+use super::{Controller, Mode, Status, StepWork, area, clamp_inside, tube_fits};
 #[cfg(feature = "lab")]
 use crate::model::Model;
+#[cfg(feature = "lab")]
+use crate::subproblem::NO_SET;
 // `solve_stages!` names these at its call site.
 #[cfg(feature = "lab")]
 use crate::{ipm, subproblem};
 
+/// The parts of MPCBF the lab can turn off, to build a baseline or to
+/// measure one part of a step. Firmware runs with [`Switches::FIRMWARE`],
+/// which the build without the `lab` feature fixes as constants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Switches {
+    /// Whether the last predicted state must lie in a terminal set. On in
+    /// firmware. Off gives classic MPC, the baseline the MPCBF paper
+    /// compares against: plans are verified over the horizon only, steps
+    /// report [`Status::HorizonOnly`], and nothing is guaranteed beyond the
+    /// horizon.
+    pub terminal_sets: bool,
+    /// Whether to plan with the model's tube when it has one (a spec with a
+    /// `disturbance` section). On in firmware. Off gives the nominal
+    /// controller, which is safe only for the exact model: the comparison
+    /// baseline of `compare` under a disturbance.
+    pub robust: bool,
+    /// Whether to skip terminal sets the reachability test proves out of
+    /// reach from the current state within N steps (`controller::select`).
+    /// On in firmware. The test is sound (a skipped set has no admissible
+    /// plan ending in it, so its solve could never verify), so turning it
+    /// off changes only the work of a step (and the iteration count its
+    /// status reports), never its input or the set chosen; the switch is
+    /// there to show that, and to measure the test.
+    pub skip_unreachable: bool,
+    /// Whether to follow the island graph's routes ([`Model::routes`]) in
+    /// controller mode. On in firmware. While the plan ends in an island
+    /// whose route to the goal's island leads through another, the stage
+    /// costs track that next island's center instead of the goal, and a
+    /// step first tries only the sets on the way (the plan's, the next and
+    /// the goal's), the others only if none of those verifies. The
+    /// constraints are those of eq. 9 either way, so safety is unchanged;
+    /// off gives the controller that tracks the goal alone.
+    pub route: bool,
+    /// Whether routed steps also keep the route follower's bound on the
+    /// steps to the goal's island ([`Model::routes`]' `arrival`;
+    /// docs/routing.md, "Arrival"). On in firmware. The follower only
+    /// chooses among verified plans, so safety is unchanged; off gives the
+    /// routed controller without the bound, for comparison.
+    pub follow: bool,
+    /// Whether a round whose plan verified is also followed by another
+    /// (re-linearized at the plan, while rounds are left and a linearized
+    /// constraint is active). Off in firmware: the next control step
+    /// re-linearizes at the shifted plan anyway (a real-time iteration), so
+    /// the extra round buys little: on the specs' closed loops it changes
+    /// the costs by at most 0.6 % for 21–94 % more iterations.
+    pub scp_refine: bool,
+}
+
+impl Switches {
+    /// What firmware runs: every part of MPCBF on, no refinement round.
+    pub const FIRMWARE: Switches = Switches {
+        terminal_sets: true,
+        robust: true,
+        skip_unreachable: true,
+        route: true,
+        follow: true,
+        scp_refine: false,
+    };
+}
+
+impl Default for Switches {
+    fn default() -> Self {
+        Switches::FIRMWARE
+    }
+}
+
 /// What the lab hooks keep between calls.
 #[cfg(feature = "lab")]
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub(super) struct LabState {
+    /// The parts of MPCBF on ([`Controller::set_switches`]).
+    pub(super) switches: Switches,
     /// Fault injection: every solve fails.
     pub(super) fail_solver: bool,
     /// The filter solves every set it would without its floor.
@@ -29,8 +103,22 @@ pub(super) struct LabState {
     pub(super) last_infeasible: bool,
 }
 
+#[cfg(feature = "lab")]
+impl Default for LabState {
+    fn default() -> Self {
+        LabState {
+            switches: Switches::FIRMWARE,
+            fail_solver: false,
+            no_floor: false,
+            probe: None,
+            last_iterations: 0,
+            last_infeasible: false,
+        }
+    }
+}
+
 /// Without the feature there is nothing to keep: the step path reads the
-/// two answers below, constants the optimizer folds away.
+/// answers below, constants the optimizer folds away.
 #[cfg(not(feature = "lab"))]
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct LabState;
@@ -52,6 +140,11 @@ impl LabState {
     pub(super) fn no_floor(&self) -> bool {
         false
     }
+    /// The firmware's switches.
+    #[inline(always)]
+    pub(super) fn switches(&self) -> Switches {
+        Switches::FIRMWARE
+    }
 }
 
 #[cfg(feature = "lab")]
@@ -71,10 +164,43 @@ impl LabState {
     pub(super) fn no_floor(&self) -> bool {
         self.no_floor
     }
+    /// The parts of MPCBF on.
+    #[inline(always)]
+    pub(super) fn switches(&self) -> Switches {
+        self.switches
+    }
 }
 
 #[cfg(feature = "lab")]
 impl<'w, M: Model> Controller<'w, M> {
+    /// Turns parts of MPCBF off (or back on) to build a baseline
+    /// ([`Switches`]); the plan is forgotten, as by [`Controller::reset`].
+    pub fn set_switches(&mut self, switches: Switches) {
+        self.st.lab.switches = switches;
+        self.st.robust = switches.robust && self.model.tube().is_some_and(|t| tube_fits(t, self.d));
+        self.reset();
+    }
+
+    /// The parts of MPCBF on.
+    pub fn switches(&self) -> Switches {
+        self.st.lab.switches
+    }
+
+    /// The solver work of the last [`Controller::step`] or
+    /// [`Controller::filter`] call (zero after an invalid state), for
+    /// benchmarks and the budget tests.
+    pub fn last_work(&self) -> StepWork {
+        self.st.work
+    }
+
+    /// Whether the subproblems are solved with the model's written-out
+    /// kernels (`ipm::Kernels`: generated code for affine dynamics), as
+    /// opposed to the generic products. Both give the same plans
+    /// (docs/runtime.md, "The generated solver").
+    pub fn solver_written(&self) -> bool {
+        self.st.written
+    }
+
     /// Makes every subproblem solve fail, to exercise the fallback path in
     /// tests and fault-injection runs.
     pub fn inject_solver_failure(&mut self, on: bool) {
@@ -173,7 +299,7 @@ impl<'w, M: Model> Controller<'w, M> {
         s.ws.sep.fill(0.0);
         s.st.has_sep = true;
         s.begin(x, Mode::Control, None);
-        let reachable = !s.settings.skip_unreachable || s.reachable(k);
+        let reachable = !s.st.lab.switches.skip_unreachable || s.reachable(k);
         let out = if reachable && !s.st.lab.fail_solver {
             s.solve_set(k, x).0
         } else {
@@ -267,4 +393,38 @@ pub struct SubproblemData<'a> {
     pub safe_margin: f64,
     /// The terminal tightening.
     pub terminal_margin: f64,
+}
+
+#[cfg(feature = "lab")]
+impl<M: Model> super::Step<'_, '_, M> {
+    /// The classic-MPC baseline: one subproblem without a terminal set,
+    /// verified over the horizon only.
+    #[inline(always)]
+    pub(super) fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
+        let mut iterations = 0;
+        if !self.st.lab.fail_solver() {
+            self.ws.u.copy_from_slice(self.ws.warm);
+            for _ in 0..self.settings.scp_iters.max(1) {
+                self.predict_into_ref();
+                self.linearize();
+                let out = solve_stages!(self, NO_SET, 0.0);
+                iterations += out.iterations;
+                clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
+                if self.ws.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET, PLAN_MARGIN) {
+                    self.ws.plan.copy_from_slice(self.ws.u);
+                    self.ws.plan_x.copy_from_slice(self.ws.cand_x);
+                    self.st.has_plan = true;
+                    self.st.plan_set = NO_SET;
+                    self.st.since_solve = 0;
+                    return self.apply(u_out, Status::HorizonOnly { iterations });
+                }
+                // Another round only helps if it re-linearizes something.
+                if !self.st.linearized && !self.model.dims().nonlinear {
+                    break;
+                }
+            }
+        }
+        self.st.has_plan = false;
+        self.best_effort(x, u_out)
+    }
 }

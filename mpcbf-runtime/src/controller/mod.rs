@@ -7,7 +7,7 @@
 //!    convex programming, at most `scp_iters` rounds), warm-started from
 //!    the shifted plan; sets that cannot be reached, or cannot beat the best
 //!    plan found, are skipped by sound tests. On a route of the island
-//!    graph ([`Settings::route`]) the costs track the next island and the
+//!    graph (the routes, `Model::routes`) the costs track the next island and the
 //!    sets on the way are tried first;
 //! 2. roll every candidate out on the exact model and **verify** it: inputs
 //!    in bounds, every safe-set constraint at every predicted state,
@@ -70,9 +70,11 @@ pub enum Status {
         /// The least `max(0, −h_j(x_N))` over the sets for the best-effort plan.
         terminal_violation: f64,
     },
-    /// Only with [`Settings::terminal_sets`] off (the horizon-only
-    /// baseline of classic MPC): a plan verified over the horizon, with no
-    /// terminal constraint and so no guarantee beyond the horizon.
+    /// Only in the lab, with `Switches::terminal_sets` off (the
+    /// horizon-only baseline of classic MPC): a plan verified over the
+    /// horizon, with no terminal constraint and so no guarantee beyond the
+    /// horizon.
+    #[cfg(feature = "lab")]
     HorizonOnly {
         /// Interior-point iterations spent this step.
         iterations: usize,
@@ -122,7 +124,11 @@ impl Status {
     }
 }
 
-/// Controller settings; defaults in [`Settings::default`].
+/// What firmware tunes: iterations, tolerances, margins and regularization;
+/// defaults in [`Settings::default`]. The switches that turn a part of
+/// MPCBF off to build a baseline or to measure it (terminal sets, the tube,
+/// the reachability skips, routes, the follower, SCP refinement) are the
+/// lab's (`Switches`, feature `lab`): on a real system they stay on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
     /// The interior-point settings.
@@ -131,13 +137,6 @@ pub struct Settings {
     /// plan fails verification is followed by one re-linearized at that
     /// plan. Default 2.
     pub scp_iters: usize,
-    /// Whether a round whose plan verified is also followed by another
-    /// (re-linearized at the plan, while rounds are left and a linearized
-    /// constraint is active). Default `false`: the next control step
-    /// re-linearizes at the shifted plan anyway (a real-time iteration), so
-    /// the extra round buys little: on the specs' closed loops it changes
-    /// the costs by at most 0.6 % for 21–94 % more iterations.
-    pub scp_refine: bool,
     /// Safe-set constraints are tightened by this much in the subproblems
     /// so that solutions verify with room to spare. Default 1e-6: a
     /// hundred times the solver's residual tolerance.
@@ -147,40 +146,6 @@ pub struct Settings {
     /// Weight of the input regularization in filter mode, which makes the
     /// inputs after the first well defined. Default 1e-4.
     pub filter_regularization: f64,
-    /// Whether the last predicted state must lie in a terminal set. Default
-    /// `true`. Turning it off gives classic MPC, the baseline the MPCBF
-    /// paper compares against: plans are verified over the horizon only,
-    /// steps report [`Status::HorizonOnly`], and nothing is guaranteed
-    /// beyond the horizon. Never turn it off on a real system.
-    pub terminal_sets: bool,
-    /// Whether to plan with the model's tube when it has one (a spec with
-    /// a `disturbance` section). Default `true`. Turning it off gives the
-    /// nominal controller, which is safe only for the exact model: the
-    /// comparison baseline of `compare` under a disturbance.
-    pub robust: bool,
-    /// Whether to skip terminal sets the reachability test proves out of
-    /// reach from the current state within N steps (`controller::select`).
-    /// Default `true`. The test is sound (a skipped set has no admissible
-    /// plan ending in it, so its solve could never verify), so turning it
-    /// off changes only the work of a step (and the iteration count its
-    /// status reports), never its input or the set chosen; it is there to
-    /// show that, and to measure the test.
-    pub skip_unreachable: bool,
-    /// Whether to follow the island graph's routes ([`Model::routes`]) in
-    /// controller mode. Default `true`. While the plan ends in an island
-    /// whose route to the goal's island leads through another, the stage
-    /// costs track that next island's center instead of the goal, and a
-    /// step first tries only the sets on the way (the plan's, the next and
-    /// the goal's), the others only if none of those verifies. The
-    /// constraints are those of eq. 9 either way, so safety is unchanged;
-    /// turning it off gives the controller that tracks the goal alone.
-    pub route: bool,
-    /// Whether routed steps also keep the route follower's bound on the
-    /// steps to the goal's island ([`Model::routes`]' `arrival`; docs/routing.md,
-    /// "Arrival"). Default `true`. The follower only chooses among verified
-    /// plans, so safety is unchanged; turning it off gives the routed
-    /// controller without the bound, for comparison.
-    pub follow: bool,
 }
 
 impl Default for Settings {
@@ -188,15 +153,9 @@ impl Default for Settings {
         Settings {
             solver: ipm::Settings::default(),
             scp_iters: 2,
-            scp_refine: false,
             safe_margin: 1e-6,
             terminal_margin: 1e-5,
             filter_regularization: 1e-4,
-            terminal_sets: true,
-            robust: true,
-            skip_unreachable: true,
-            route: true,
-            follow: true,
         }
     }
 }
@@ -388,6 +347,8 @@ mod select;
 mod workspace;
 #[cfg(feature = "lab")]
 pub use lab::SubproblemData;
+#[cfg(feature = "lab")]
+pub use lab::Switches;
 pub use select::REACH_ROUNDS;
 mod setup;
 mod verify;
@@ -421,7 +382,7 @@ impl<'w, M: Model> Controller<'w, M> {
             return Err(BuildError::WorkspaceTooSmall { needed });
         };
         s.st.linearized = (0..d.n_safe).any(|i| s.model.safe_kind(i) != SafeKind::Concave);
-        s.st.robust = settings.robust && s.model.tube().is_some_and(|t| tube_fits(t, d));
+        s.st.robust = s.st.lab.switches().robust && s.model.tube().is_some_and(|t| tube_fits(t, d));
         let w = &mut s.ws;
         subproblem::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
         s.st.curved = subproblem::curved(w.class);
@@ -512,22 +473,14 @@ impl<'w, M: Model> Controller<'w, M> {
         status
     }
 
-    /// The solver work of the last [`Controller::step`] or
-    /// [`Controller::filter`] call (zero after an invalid state).
-    pub fn last_work(&self) -> StepWork {
+    /// The solver work of the last call, which the C API's step info
+    /// reports (the lab's `last_work` in Rust).
+    pub(crate) fn work(&self) -> StepWork {
         self.st.work
     }
 
-    /// Whether the subproblems are solved with the model's written-out
-    /// kernels (`ipm::Kernels`: generated code for affine dynamics), as
-    /// opposed to the generic products. Both give the same plans
-    /// (docs/runtime.md, "The generated solver").
-    pub fn solver_written(&self) -> bool {
-        self.st.written
-    }
-
     /// The island the last step's stage costs tracked on its route to the
-    /// goal (`None`: the goal itself; see [`Settings::route`]).
+    /// goal (`None`: the goal itself; see the routes, `Model::routes`).
     pub fn waypoint(&self) -> Option<usize> {
         self.st.waypoint
     }
@@ -557,7 +510,7 @@ pub struct Plan<'a> {
     /// The terminal set `x_N` lies in (`usize::MAX` for a horizon-only plan).
     pub set: usize,
     /// The island the plan's costs tracked on its route to the goal's
-    /// island (`None`: the goal; see [`Settings::route`]).
+    /// island (`None`: the goal; see the routes, `Model::routes`).
     pub waypoint: Option<usize>,
 }
 

@@ -37,7 +37,8 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         };
         self.follow_begin(x, mode);
         self.begin(x, mode, u_ref);
-        if !self.settings.terminal_sets {
+        #[cfg(feature = "lab")]
+        if !self.st.lab.switches().terminal_sets {
             return self.horizon_only(x, u_out);
         }
 
@@ -50,7 +51,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
             self.st.has_sep = true;
         }
         // On a route, the sets on the way are tried first and the others
-        // only if none of those verifies (`Settings::route`).
+        // only if none of those verifies (`Switches::route`).
         let routed = self.routed(mode);
         // The filter's floor (`Step::filter_floor`), solved once a set has
         // a plan and another is due, for linear dynamics: on the polynomial
@@ -77,7 +78,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 // error a wrong guess only costs a solve, as the test never
                 // removes one).
                 let own = self.st.has_plan && j == self.st.plan_set;
-                if self.settings.skip_unreachable && !own && !self.reachable(j) {
+                if self.st.lab.switches().skip_unreachable && !own && !self.reachable(j) {
                     continue;
                 }
                 // A set whose cost floor is no lower than the best verified

@@ -3,7 +3,7 @@
 //! re-linearized only when a round's plan fails verification (or on
 //! request), as a real-time iteration.
 use super::verify::PLAN_MARGIN;
-use super::{Status, Step, clamp_inside};
+use super::{Step, clamp_inside};
 use crate::ipm;
 use crate::model::{Model, SafeKind};
 use crate::subproblem::{self, NO_SET, stage_offset};
@@ -64,7 +64,7 @@ impl<M: Model> Step<'_, '_, M> {
             let active = self.linearized_active(j);
             let change = self.predict_into_ref();
             if verified
-                && (!self.settings.scp_refine
+                && (!self.st.lab.switches().scp_refine
                     || !active
                     || change <= 1e-9 * (1.0 + crate::dense::amax(self.ws.ref_x)))
             {
@@ -77,37 +77,6 @@ impl<M: Model> Step<'_, '_, M> {
             self.verify(x, j, PLAN_MARGIN);
         }
         (result, its)
-    }
-
-    /// The classic-MPC baseline: one subproblem without a terminal set,
-    /// verified over the horizon only.
-    #[inline(always)]
-    pub(super) fn horizon_only(&mut self, x: &[f64], u_out: &mut [f64]) -> Status {
-        let mut iterations = 0;
-        if !self.st.lab.fail_solver() {
-            self.ws.u.copy_from_slice(self.ws.warm);
-            for _ in 0..self.settings.scp_iters.max(1) {
-                self.predict_into_ref();
-                self.linearize();
-                let out = solve_stages!(self, NO_SET, 0.0);
-                iterations += out.iterations;
-                clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
-                if self.ws.u.iter().all(|v| v.is_finite()) && self.verify(x, NO_SET, PLAN_MARGIN) {
-                    self.ws.plan.copy_from_slice(self.ws.u);
-                    self.ws.plan_x.copy_from_slice(self.ws.cand_x);
-                    self.st.has_plan = true;
-                    self.st.plan_set = NO_SET;
-                    self.st.since_solve = 0;
-                    return self.apply(u_out, Status::HorizonOnly { iterations });
-                }
-                // Another round only helps if it re-linearizes something.
-                if !self.st.linearized && !self.model.dims().nonlinear {
-                    break;
-                }
-            }
-        }
-        self.st.has_plan = false;
-        self.best_effort(x, u_out)
     }
 
     /// The filter's floor: the subproblem without a terminal set, first

@@ -40,7 +40,7 @@ impl<M: Model> Step<'_, '_, M> {
     /// plan's island: it tries that island and its neighbours first.
     #[inline(always)]
     pub(super) fn routed(&self, mode: Mode) -> bool {
-        if !(self.settings.route && self.st.has_plan) {
+        if !(self.st.lab.switches().route && self.st.has_plan) {
             return false;
         }
         let Some(r) = self.model.routes() else {
@@ -98,7 +98,7 @@ impl<M: Model> Step<'_, '_, M> {
         (k, best): (usize, f64),
     ) -> bool {
         let routes = match self.model.routes() {
-            Some(r) if mode == Mode::Control && self.settings.route => r,
+            Some(r) if mode == Mode::Control && self.st.lab.switches().route => r,
             _ => return obj < best,
         };
         let (hj, hk) = (hops(routes, j), hops(routes, k));
@@ -172,7 +172,7 @@ impl<M: Model> Step<'_, '_, M> {
     #[inline(always)]
     pub(super) fn learn_separation(&mut self, j: usize) {
         let d = self.model.dims();
-        if d.nonlinear || !self.settings.skip_unreachable {
+        if d.nonlinear || !self.st.lab.switches().skip_unreachable {
             return;
         }
         let (nx, nxi) = (d.nx, crate::subproblem::xi_len(d));

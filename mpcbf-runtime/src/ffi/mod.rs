@@ -55,8 +55,10 @@ pub enum CStatus {
     /// [`Status::Follower`]: the route follower's own verified plan.
     /// Certified.
     Follower = 4,
-    /// [`Status::HorizonOnly`]: terminal sets turned off; verified over
-    /// the horizon only. Not certified beyond it.
+    /// The lab's `Status::HorizonOnly` (terminal sets switched off;
+    /// verified over the horizon only, not certified beyond it). Firmware
+    /// never sees it, and the header leaves code 5 out.
+    #[cfg(feature = "lab")]
     HorizonOnly = 5,
     /// [`Status::NotCertified`]: no verified plan; a best-effort input
     /// within the input bounds. Not certified.
@@ -83,13 +85,12 @@ impl CStatus {
     /// Every status with the name the header gives it (without the
     /// system's prefix), in code order: the one table `from_code` and
     /// `name` read.
-    pub const NAMED: [(CStatus, &'static core::ffi::CStr); 13] = [
+    pub const NAMED: [(CStatus, &'static core::ffi::CStr); 12] = [
         (CStatus::Ok, c"OK"),
         (CStatus::Optimal, c"OPTIMAL"),
         (CStatus::Fallback, c"FALLBACK"),
         (CStatus::BackupLaw, c"BACKUP_LAW"),
         (CStatus::Follower, c"FOLLOWER"),
-        (CStatus::HorizonOnly, c"HORIZON_ONLY"),
         (CStatus::NotCertified, c"NOT_CERTIFIED"),
         (CStatus::InvalidState, c"INVALID_STATE"),
         (CStatus::NullPointer, c"NULL_POINTER"),
@@ -123,6 +124,7 @@ impl CStatus {
             Status::Fallback { .. } => CStatus::Fallback,
             Status::BackupLaw { .. } => CStatus::BackupLaw,
             Status::Follower { .. } => CStatus::Follower,
+            #[cfg(feature = "lab")]
             Status::HorizonOnly { .. } => CStatus::HorizonOnly,
             Status::NotCertified { .. } => CStatus::NotCertified,
             Status::InvalidState => CStatus::InvalidState,
@@ -153,18 +155,6 @@ pub struct CSettings {
     pub filter_regularization: f64,
     /// Separate primal and dual step lengths on cold starts.
     pub split_cold: u8,
-    /// Another SCP round after a verified one.
-    pub scp_refine: u8,
-    /// Require the last predicted state in a terminal set (keep it on).
-    pub terminal_sets: u8,
-    /// Plan with the tube when the model has one.
-    pub robust: u8,
-    /// Skip terminal sets proven out of reach.
-    pub skip_unreachable: u8,
-    /// Follow the island graph's routes.
-    pub route: u8,
-    /// Keep the route follower's arrival bound.
-    pub follow: u8,
 }
 
 impl CSettings {
@@ -180,12 +170,6 @@ impl CSettings {
             terminal_margin: s.terminal_margin,
             filter_regularization: s.filter_regularization,
             split_cold: s.solver.split_cold as u8,
-            scp_refine: s.scp_refine as u8,
-            terminal_sets: s.terminal_sets as u8,
-            robust: s.robust as u8,
-            skip_unreachable: s.skip_unreachable as u8,
-            route: s.route as u8,
-            follow: s.follow as u8,
         }
     }
 
@@ -211,15 +195,9 @@ impl CSettings {
         s.solver.gap_tol = self.gap_tol;
         s.solver.split_cold = self.split_cold != 0;
         s.scp_iters = self.scp_iters as usize;
-        s.scp_refine = self.scp_refine != 0;
         s.safe_margin = self.safe_margin;
         s.terminal_margin = self.terminal_margin;
         s.filter_regularization = self.filter_regularization;
-        s.terminal_sets = self.terminal_sets != 0;
-        s.robust = self.robust != 0;
-        s.skip_unreachable = self.skip_unreachable != 0;
-        s.route = self.route != 0;
-        s.follow = self.follow != 0;
         Some(s)
     }
 }
@@ -579,7 +557,7 @@ pub unsafe fn info<M: Model, const W: usize>(
     let last = unsafe { addr_of!((*slot).last).read() };
     let index = |v: Option<usize>| v.and_then(|v| i32::try_from(v).ok()).unwrap_or(-1);
     let count = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
-    let work = c.last_work();
+    let work = c.work();
     let mut i = CStepInfo {
         terminal_violation: 0.0,
         status: last.as_ref().map_or(CStatus::Ok, CStatus::of),

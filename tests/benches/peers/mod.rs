@@ -23,7 +23,7 @@
 #![allow(dead_code)]
 
 use mpcbf_runtime::{
-    Controller, Cost, Dims, Model, SafeKind, Settings, Status, TerminalSet, workspace_len,
+    Controller, Cost, Dims, Model, SafeKind, Settings, Status, Switches, TerminalSet, workspace_len,
 };
 use nalgebra034::SMatrix;
 
@@ -197,7 +197,7 @@ impl BoxQp {
 
 /// The QP as an mpcbf model: the spec's dynamics and bounds, the QP's
 /// weights, no rate term and no safe set, so the classic controller
-/// (`Settings::terminal_sets` off) solves exactly the QP. Its weights are in
+/// (`Switches::terminal_sets` off) solves exactly the QP. Its weights are in
 /// mpcbf's convention, `(x − g)ᵀQ(x − g)`: twice the QP's, the same
 /// minimizer.
 pub struct QpModel<M> {
@@ -271,12 +271,13 @@ impl<M: Model> Model for QpModel<M> {
     }
 }
 
-/// mpcbf's classic controller, as settings: no terminal set, no routing.
-pub fn classic_settings() -> Settings {
-    Settings {
+/// mpcbf's classic controller, as the lab's switches: no terminal set, no
+/// routing.
+pub fn classic_switches() -> Switches {
+    Switches {
         terminal_sets: false,
         route: false,
-        ..Settings::default()
+        ..Switches::FIRMWARE
     }
 }
 
@@ -297,7 +298,10 @@ impl<M: Model> Mpcbf<M> {
     /// The controller (built once; it borrows the workspace).
     pub fn controller(&mut self) -> Controller<'_, QpModel<M>> {
         let model = self.model.take().expect("one controller per workspace");
-        Controller::new(model, &mut self.buf, classic_settings()).expect("the workspace fits")
+        let mut c =
+            Controller::new(model, &mut self.buf, Settings::default()).expect("the workspace fits");
+        c.set_switches(classic_switches());
+        c
     }
 }
 
