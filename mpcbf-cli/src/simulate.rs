@@ -198,7 +198,7 @@ fn runs_json(
 /// Says on stderr which runs had steps slower than the control period on
 /// this machine: the loop would have missed its deadline there.
 fn warn_overruns(problem: &mpcbf_dsl::Problem, runs: &[RunReport]) {
-    let Some(dt) = problem.discretization.dt else {
+    let Some(dt) = problem.sampling().seconds() else {
         return;
     };
     for r in runs {
@@ -422,7 +422,7 @@ pub fn compare(spec: &Path, args: &SimArgs) -> Result<(), ExitCode> {
             write_figure(
                 dir,
                 &format!("{}-margins", slug(&start.label)),
-                &plot::margins(&series, problem.discretization.dt, &title),
+                &plot::margins(&series, problem.sampling().seconds(), &title),
                 args.format,
             )?;
         }

@@ -12,14 +12,13 @@
 //! out, a constraint classified or a polynomial ordered happens here, for
 //! both. Matrices are row-major, as the runtime reads them.
 
-use mpcbf_dsl::model::{Method, Mode};
+use mpcbf_dsl::model::Mode;
 use mpcbf_dsl::{Polynomial, Problem};
 use mpcbf_runtime::{Dims, Nonzeros, SafeKind};
 use nalgebra::DMatrix;
 
 use crate::certify::certificate::{Certificate, Invariance, SetFacts, Verified};
 use crate::certify::linalg::{max_eig, min_eig};
-use crate::display::num;
 
 /// Everything a controller for one spec is made of.
 #[derive(Debug, Clone, PartialEq)]
@@ -424,17 +423,12 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
         })
         .collect();
     let w = &p.mpc.weights;
-    let discretization = match (p.discretization.method, p.discretization.dt) {
-        (Method::Zoh, Some(dt)) => format!("zero-order hold with dt = {} s", num(dt)),
-        (Method::Euler, Some(dt)) => format!("forward Euler with dt = {} s", num(dt)),
-        _ => "given in discrete time".to_string(),
-    };
     Lowered {
         name: p.name.clone(),
         spec_sha256: p.spec_sha256.clone(),
         states: p.states.clone(),
         inputs: p.inputs.clone(),
-        discretization,
+        discretization: p.discretization_text(),
         modes: p.mpc.modes.clone(),
         invariance: cert.get().invariance,
         dims: dims(p, cert.get().sets.len()),

@@ -34,7 +34,7 @@ fn rk4(w: &ControlAffine, x: &[f64], u: &[f64], h: f64) -> Vec<f64> {
 fn holds_on_samples(name: &str, cuts: usize) {
     let p = problem(name);
     let g = gap(&p, cuts).unwrap_or_else(|e| panic!("{name}: {e:?}"));
-    let w = &mpcbf_codegen::certify::sampling_gap::field(&p).unwrap();
+    let w = &p.continuous_field().unwrap();
     let (lo, hi) = (p.u_lower(), p.u_upper());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
     let n = p.n();

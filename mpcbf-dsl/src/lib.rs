@@ -38,12 +38,14 @@ pub mod model;
 pub mod naming;
 pub mod parse;
 pub mod poly;
+pub mod sampling;
 pub mod text;
 pub mod validate;
 
 pub use diag::{Code, Diagnostic, Diagnostics, Span};
 pub use model::Problem;
 pub use poly::{Monomial, Polynomial};
+pub use sampling::Sampling;
 
 use sha2::{Digest, Sha256};
 

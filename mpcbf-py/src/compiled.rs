@@ -165,7 +165,7 @@ impl PyCompiled {
     /// the disturbance box (`model_gap`).
     fn sampling_gap_json(&self) -> PyResult<Option<String>> {
         let p = &self.c.problem;
-        if p.dynamics.time != mpcbf_dsl::model::Time::Continuous || p.discretization.dt.is_none() {
+        if !matches!(p.sampling(), mpcbf_dsl::Sampling::Continuous { .. }) {
             return Ok(None);
         }
         match mpcbf_codegen::certify::sampling_gap::gap(

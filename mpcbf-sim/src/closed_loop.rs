@@ -21,8 +21,8 @@ use mpcbf_dsl::model::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, Switches, workspace_len};
 use serde::Serialize;
 
+pub use crate::plant::{ContinuousPlant, Draw, Plant, PlantError, check_plant};
 use crate::plant::{Disturbance, disturb, disturbance_box};
-pub use crate::plant::{Draw, Plant, PlantError, check_plant, continuous_path, continuous_step};
 use mpcbf_codegen::Compiled;
 use mpcbf_codegen::certify::certificate::{Certificate, Verified};
 
@@ -420,6 +420,12 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         ..Switches::FIRMWARE
     };
     let noise = disturbance_box(problem, &opts.disturbance_draw());
+    // The continuous plant, built once: `None` for the model, or for a
+    // plant the spec cannot have (`check_plant`, which callers run first).
+    let continuous = match opts.plant {
+        Plant::Continuous { substeps } if substeps > 0 => ContinuousPlant::of(problem).ok(),
+        _ => None,
+    };
     let mut c = Controller::new(model.clone(), &mut buf, Settings::default())
         .expect("dimensions were validated");
     c.set_switches(switches);
@@ -472,10 +478,8 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         }
         cost += stage_cost(problem, &x, &u, trace.inputs.last().map(Vec::as_slice));
         model.step(&x, &u, &mut next);
-        if let Plant::Continuous { substeps } = opts.plant
-            && check_plant(problem, opts.plant).is_ok()
-        {
-            let (actual, least) = continuous_path(problem, &x, &u, substeps);
+        if let (Plant::Continuous { substeps }, Some(plant)) = (opts.plant, &continuous) {
+            let (actual, least) = plant.path(&x, &u, substeps);
             trace.between.push(least);
             plant_gap = plant_gap.max(gap(&actual, &next));
             next.copy_from_slice(&actual);
@@ -546,8 +550,8 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             max_us: trace.solve_us.iter().copied().fold(0.0, f64::max),
         },
         steps_over_dt: problem
-            .discretization
-            .dt
+            .sampling()
+            .seconds()
             .map(|dt| trace.solve_us.iter().filter(|us| **us * 1e-6 > dt).count()),
         final_state: x,
         // The route as the run took it: each change of island once.

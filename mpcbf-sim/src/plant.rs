@@ -3,7 +3,8 @@
 //! the input held over each sample; and the disturbance drawn per step from
 //! a box (uniform, its vertices, or the adversary's worst vertex).
 
-use mpcbf_dsl::Problem;
+use mpcbf_dsl::model::ControlAffine;
+use mpcbf_dsl::{Problem, Sampling};
 use rand::Rng;
 
 /// The plant a closed loop runs on.
@@ -52,63 +53,59 @@ pub fn check_plant(problem: &Problem, plant: Plant) -> Result<(), PlantError> {
     match plant {
         Plant::Model => Ok(()),
         Plant::Continuous { substeps: 0 } => Err(PlantError::NoSubsteps),
-        Plant::Continuous { .. } => match (problem.dynamics.time, problem.discretization.dt) {
-            (mpcbf_dsl::model::Time::Continuous, Some(_)) => Ok(()),
+        Plant::Continuous { .. } => ContinuousPlant::of(problem).map(|_| ()),
+    }
+}
+
+/// A spec's continuous-time plant: the field `ẋ = f(x) + g(x)u` the
+/// sampling-gap proof bounds (`Problem::continuous_field`, one function
+/// for both) and the sample time the input is held over.
+#[derive(Debug, Clone)]
+pub struct ContinuousPlant<'p> {
+    problem: &'p Problem,
+    field: ControlAffine,
+    dt: f64,
+}
+
+impl<'p> ContinuousPlant<'p> {
+    /// The continuous plant of `problem`, or why it has none.
+    pub fn of(problem: &'p Problem) -> Result<Self, PlantError> {
+        match (problem.continuous_field(), problem.sampling()) {
+            (Some(field), Sampling::Continuous { dt }) => {
+                Ok(ContinuousPlant { problem, field, dt })
+            }
             _ => Err(PlantError::DiscreteTime),
-        },
-    }
-}
-
-/// `ẋ` of the spec's continuous-time field at `(x, u)`.
-fn field(problem: &Problem, x: &[f64], u: &[f64]) -> Vec<f64> {
-    match &problem.polynomial {
-        Some(p) => p.written.eval(x, u),
-        None => {
-            let m = &problem.dynamics.model;
-            (0..problem.n())
-                .map(|i| {
-                    m.c[i]
-                        + (0..problem.n()).map(|j| m.a[(i, j)] * x[j]).sum::<f64>()
-                        + (0..problem.m()).map(|j| m.b[(i, j)] * u[j]).sum::<f64>()
-                })
-                .collect()
         }
     }
-}
 
-/// One sample of the continuous plant: RK4 over `dt` in `substeps` steps
-/// with `u` held.
-pub fn continuous_step(problem: &Problem, x: &[f64], u: &[f64], substeps: usize) -> Vec<f64> {
-    continuous_path(problem, x, u, substeps).0
-}
-
-/// One sample of the continuous plant and the least safe-set margin over
-/// its substeps (the states strictly between the two samples and the last
-/// one): how close the path between samples came to the safe set's edge.
-pub fn continuous_path(
-    problem: &Problem,
-    x: &[f64],
-    u: &[f64],
-    substeps: usize,
-) -> (Vec<f64>, f64) {
-    let dt = problem.discretization.dt.unwrap_or(0.0);
-    let h = dt / substeps.max(1) as f64;
-    let axpy = |x: &[f64], k: &[f64], a: f64| -> Vec<f64> {
-        x.iter().zip(k).map(|(x, k)| x + a * k).collect()
-    };
-    let mut x = x.to_vec();
-    let mut least = f64::INFINITY;
-    for _ in 0..substeps.max(1) {
-        let k1 = field(problem, &x, u);
-        let k2 = field(problem, &axpy(&x, &k1, h / 2.0), u);
-        let k3 = field(problem, &axpy(&x, &k2, h / 2.0), u);
-        let k4 = field(problem, &axpy(&x, &k3, h), u);
-        for i in 0..x.len() {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-        least = least.min(problem.safe_margin(&x));
+    /// One sample: RK4 over `dt` in `substeps` steps with `u` held.
+    pub fn step(&self, x: &[f64], u: &[f64], substeps: usize) -> Vec<f64> {
+        self.path(x, u, substeps).0
     }
-    (x, least)
+
+    /// One sample and the least safe-set margin over its substeps (the
+    /// states strictly between the two samples and the last one): how close
+    /// the path between samples came to the safe set's edge.
+    pub fn path(&self, x: &[f64], u: &[f64], substeps: usize) -> (Vec<f64>, f64) {
+        let h = self.dt / substeps.max(1) as f64;
+        let axpy = |x: &[f64], k: &[f64], a: f64| -> Vec<f64> {
+            x.iter().zip(k).map(|(x, k)| x + a * k).collect()
+        };
+        let field = |x: &[f64]| self.field.eval(x, u);
+        let mut x = x.to_vec();
+        let mut least = f64::INFINITY;
+        for _ in 0..substeps.max(1) {
+            let k1 = field(&x);
+            let k2 = field(&axpy(&x, &k1, h / 2.0));
+            let k3 = field(&axpy(&x, &k2, h / 2.0));
+            let k4 = field(&axpy(&x, &k3, h));
+            for i in 0..x.len() {
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            least = least.min(self.problem.safe_margin(&x));
+        }
+        (x, least)
+    }
 }
 
 /// How a step's disturbance is drawn from its box.

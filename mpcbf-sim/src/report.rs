@@ -7,8 +7,8 @@ use std::fmt::Write;
 
 use mpcbf_codegen::Compiled;
 use mpcbf_codegen::display::{num, vec};
-use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::{Method, Mode, Side, Time};
+use mpcbf_dsl::model::{Mode, Side};
+use mpcbf_dsl::{Problem, Sampling};
 use nalgebra::DMatrix;
 
 /// Describes a weight matrix: `10·I`, `diag(1, 2)` or its rows.
@@ -167,17 +167,11 @@ fn summary(p: &Problem, path: &str) -> String {
         p.inputs.join(", ")
     );
     let _ = writeln!(s, "  spec sha256   {}", p.spec_sha256);
-    let time = match p.dynamics.time {
-        Time::Continuous => "continuous time",
-        Time::Discrete => "discrete time",
+    let disc = p.discretization_text();
+    let _ = match p.sampling() {
+        Sampling::Continuous { .. } => writeln!(s, "  dynamics      continuous time, {disc}"),
+        Sampling::Discrete { .. } => writeln!(s, "  dynamics      {disc}"),
     };
-    let disc = match (p.discretization.method, p.discretization.dt) {
-        (Method::Zoh, Some(dt)) => format!("zero-order hold, dt = {} s", num(dt)),
-        (Method::Euler, Some(dt)) => format!("forward Euler, dt = {} s", num(dt)),
-        (_, Some(dt)) => format!("sample time {} s", num(dt)),
-        (_, None) => "no sample time given".into(),
-    };
-    let _ = writeln!(s, "  dynamics      {time}; {disc}");
     if let Some(poly) = &p.polynomial {
         // The discrete-time map is what is certified: print it exactly,
         // with shortest round-trip coefficients.
@@ -512,7 +506,7 @@ impl StepBudget {
             max_flops,
             flops_per_second,
             max_seconds: max_flops as f64 / flops_per_second,
-            dt: p.discretization.dt,
+            dt: p.sampling().seconds(),
         }
     }
 

@@ -61,11 +61,12 @@ pub struct Trajectory {
 impl Trajectory {
     /// The trajectory of a run's trace.
     pub fn of(c: &Compiled, trace: &Trace) -> Trajectory {
-        let dt = c.problem.discretization.dt;
-        let step = dt.unwrap_or(1.0);
+        let sampling = c.problem.sampling();
         Trajectory {
-            dt,
-            t: (0..trace.states.len()).map(|k| k as f64 * step).collect(),
+            dt: sampling.seconds(),
+            t: (0..trace.states.len())
+                .map(|k| sampling.time_of(k))
+                .collect(),
             x: trace.states.clone(),
             u: trace.inputs.clone(),
             status: trace.statuses.iter().map(status_name).collect(),

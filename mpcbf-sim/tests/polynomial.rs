@@ -8,7 +8,7 @@
 mod common;
 use common::load;
 use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, workspace_len};
-use mpcbf_sim::closed_loop::{Plant, check_plant, continuous_step};
+use mpcbf_sim::closed_loop::{ContinuousPlant, Plant, check_plant};
 use mpcbf_sim::{self as sim, Kind, Options};
 
 const SPECS: [&str; 2] = ["van_der_pol", "rigid_body"];
@@ -217,9 +217,11 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
     // RK4 converges at order 4: halving the substep cuts one sample's
     // error against a fine reference by about 16.
     let x = [0.9, -0.4];
-    let fine = continuous_step(&p_vdp(), &x, &[0.3], 2000);
+    let vdp = p_vdp();
+    let rk4 = ContinuousPlant::of(&vdp).unwrap();
+    let fine = rk4.step(&x, &[0.3], 2000);
     let e = |k: usize| -> f64 {
-        let y = continuous_step(&p_vdp(), &x, &[0.3], k);
+        let y = rk4.step(&x, &[0.3], k);
         y.iter()
             .zip(&fine)
             .map(|(a, b)| (a - b).abs())
@@ -235,6 +237,10 @@ fn the_continuous_plant_reports_its_gap_to_the_model() {
     assert_eq!(
         check_plant(&discrete, plant),
         Err(mpcbf_sim::closed_loop::PlantError::DiscreteTime)
+    );
+    assert_eq!(
+        ContinuousPlant::of(&discrete).unwrap_err(),
+        mpcbf_sim::closed_loop::PlantError::DiscreteTime
     );
     assert!(check_plant(p, Plant::Continuous { substeps: 0 }).is_err());
 }

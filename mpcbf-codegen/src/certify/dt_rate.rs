@@ -13,7 +13,7 @@
 
 use mpcbf_dsl::model::{ControlAffine, Method};
 use mpcbf_dsl::validate::MAX_DT_RATE;
-use mpcbf_dsl::{Code, Diagnostic, Problem};
+use mpcbf_dsl::{Code, Diagnostic, Problem, Sampling};
 use nalgebra::DMatrix;
 
 /// Grid points per state, and the most points in all.
@@ -31,10 +31,10 @@ struct Fastest {
 /// is not (or the spec has no polynomial field, no `dt`, or no box).
 pub fn check(problem: &Problem) -> Option<Diagnostic> {
     let poly = problem.polynomial.as_ref()?;
-    let dt = problem.discretization.dt?;
-    if problem.discretization.method != Method::Euler
-        || problem.dynamics.time != mpcbf_dsl::model::Time::Continuous
-    {
+    let Sampling::Continuous { dt } = problem.sampling() else {
+        return None;
+    };
+    if problem.discretization.method != Method::Euler {
         return None;
     }
     let states = crate::certify::interval::safe_box(&problem.safe_set, problem.n())?;

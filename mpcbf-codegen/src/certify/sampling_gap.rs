@@ -21,9 +21,9 @@
 //! Subdividing the box keeps each enclosure small; the bound is the
 //! largest over the sub-boxes.
 
-use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::{ControlAffine, Method, Time};
+use mpcbf_dsl::model::{ControlAffine, Method};
 use mpcbf_dsl::poly::Polynomial;
+use mpcbf_dsl::{Problem, Sampling};
 
 use super::interval::{Interval, down, eval, input_box, safe_box, sub_boxes, up};
 
@@ -95,39 +95,10 @@ pub fn default_cuts(n: usize) -> usize {
     }
 }
 
-/// The continuous-time field of a spec as polynomials: the written field
-/// of polynomial dynamics, or `A x + B u + c` of matrix dynamics; `None`
-/// for discrete-time dynamics.
-pub fn field(p: &Problem) -> Option<ControlAffine> {
-    if p.dynamics.time != Time::Continuous {
-        return None;
-    }
-    if let Some(poly) = &p.polynomial {
-        return Some(poly.written.clone());
-    }
-    let (n, m) = (p.n(), p.m());
-    let model = &p.dynamics.model;
-    let drift = (0..n)
-        .map(|i| {
-            (0..n).fold(Polynomial::constant(n, model.c[i]), |acc, j| {
-                acc.add(&Polynomial::var(n, j).scale(model.a[(i, j)]))
-            })
-        })
-        .collect();
-    let input = (0..n)
-        .map(|i| {
-            (0..m)
-                .map(|j| Polynomial::constant(n, model.b[(i, j)]))
-                .collect()
-        })
-        .collect();
-    Some(ControlAffine { drift, input })
-}
-
 /// The bound for a continuous-time spec, with the box cut into `cuts`
 /// pieces per state.
 pub fn gap(p: &Problem, cuts: usize) -> Result<SamplingGap, NoGap> {
-    let (Some(written), Some(dt)) = (field(p), p.discretization.dt) else {
+    let (Some(written), Sampling::Continuous { dt }) = (p.continuous_field(), p.sampling()) else {
         return Err(NoGap::DiscreteTime);
     };
     let n = p.n();

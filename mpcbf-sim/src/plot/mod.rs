@@ -315,7 +315,7 @@ pub fn timeseries_svg(c: &Compiled, trace: &Trace, title: &str) -> Svg {
     let problem = &c.problem;
     let (w, ph) = (720.0, 150.0);
     let mut svg = Svg::new(w, 3.0 * (ph + 70.0) + 30.0);
-    let clock = Clock::of(problem.discretization.dt);
+    let clock = Clock::of(problem.sampling().seconds());
     let steps = clock.at(trace.inputs.len().max(1));
     // The three panels share their left edge, width, height and time axis.
     let row = |top: f64, y: (f64, f64)| Panel {

@@ -13,6 +13,12 @@ use crate::certify::verify::{self};
 
 use super::nominal::*;
 
+/// The step, in seconds, that the robust search's rates per second assume
+/// for a discrete-time spec without a sample time: a rate `r` then asks for
+/// a contraction of `exp(−r/20)` per step, what it asks of a spec sampled
+/// at 20 Hz.
+const UNTIMED_STEP: f64 = 0.05;
+
 /// Synthesis for polynomial dynamics (docs/certificate.md, "Polynomial
 /// dynamics"): the linearization's set gives the shape of the region; a
 /// search over its size `γ` solves the polynomial shape step on each
@@ -40,8 +46,8 @@ pub(super) fn synthesize_polynomial(
     let mut last_error = None;
     let mut sdps = 0;
     // The contractions per step from rates per second, so that a shorter
-    // sample asks for the same decay in time (discrete time: dt = 1/20).
-    let dt = problem.discretization.dt.unwrap_or(0.05);
+    // sample asks for the same decay in time.
+    let dt = problem.sampling().seconds().unwrap_or(UNTIMED_STEP);
     for rate in ROBUST_POLY_RATES {
         let lambda = libm::exp(-rate * dt);
         // From gentle to strong: a stronger contraction only pays while the
