@@ -5,8 +5,8 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use mpcbf_codegen::display::num;
-use mpcbf_codegen::lower::{dims, nonzeros};
+use mpcbf_codegen::{nonzeros, runtime_dims as dims};
+use mpcbf_dsl::display::num;
 use mpcbf_runtime::{REACH_ROUNDS, Settings, budget, budget_sparse};
 use mpcbf_sim::report::{StepBudget, seconds};
 use serde::Serialize;

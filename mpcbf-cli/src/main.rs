@@ -249,7 +249,7 @@ fn main() -> ExitCode {
                 cli.out,
                 cli.runtime,
                 cli.force,
-                mpcbf_codegen::emit::Options { c_api: cli.c_api },
+                mpcbf_codegen::EmitOptions { c_api: cli.c_api },
             ),
             None => {
                 eprintln!(
@@ -370,7 +370,7 @@ fn generate(
     out: Option<PathBuf>,
     runtime: Option<String>,
     force: bool,
-    opts: mpcbf_codegen::emit::Options,
+    opts: mpcbf_codegen::EmitOptions,
 ) -> ExitCode {
     let problem = match load(spec) {
         Ok(p) => p,
@@ -387,21 +387,21 @@ fn generate(
             .join(mpcbf_dsl::naming::package_name(&problem.name))
     });
     let runtime = runtime.as_deref().map_or(
-        mpcbf_codegen::emit::krate::Runtime::Vendored,
-        mpcbf_codegen::emit::krate::Runtime::parse,
+        mpcbf_codegen::Runtime::Vendored,
+        mpcbf_codegen::Runtime::parse,
     );
     let label = spec
         .file_name()
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_default();
-    let json = match mpcbf_codegen::certify::certificate::to_json(&compiled.certificate) {
+    let json = match mpcbf_codegen::certificate_json(&compiled.certificate) {
         Ok(j) => j,
         Err(e) => {
             eprintln!("error: cannot serialize the certificate: {e}");
             return ExitCode::from(2);
         }
     };
-    let files = mpcbf_codegen::emit::krate::files(
+    let files = mpcbf_codegen::crate_files(
         &compiled.lowered,
         &compiled.graph,
         &json,
@@ -409,7 +409,7 @@ fn generate(
         &runtime,
         &opts,
     );
-    let foreign = mpcbf_codegen::emit::krate::foreign(&dir, &files);
+    let foreign = mpcbf_codegen::foreign_files(&dir, &files);
     if !foreign.is_empty() && !force {
         eprintln!(
             "error: {} holds files that mpcbf-gen did not write, and would overwrite them:",
@@ -421,7 +421,7 @@ fn generate(
         eprintln!("help: choose another directory with -o, or pass --force to overwrite them");
         return ExitCode::from(1);
     }
-    if let Err(e) = mpcbf_codegen::emit::krate::write(&dir, &files) {
+    if let Err(e) = mpcbf_codegen::write_crate(&dir, &files) {
         eprintln!("error: cannot write {}: {e}", dir.display());
         return ExitCode::from(2);
     }
@@ -449,32 +449,31 @@ fn generate(
 /// certificate. Failures are printed as `certify_failed` prints them.
 /// Shows synthesis as it goes: the fixed points done on the bar, and the
 /// news of slow work (the E1004 search's probes) as notes.
-fn watch(opts: &mut mpcbf_codegen::certify::synth::Options, bar: &simulate::Progress) {
+fn watch(opts: &mut mpcbf_codegen::SynthOptions, bar: &simulate::Progress) {
     let progress = bar.clone();
-    opts.progress = Some(mpcbf_codegen::certify::synth::ProgressHook(
-        std::sync::Arc::new(move |done, total| progress.update(done, total)),
-    ));
+    opts.progress = Some(mpcbf_codegen::ProgressHook(std::sync::Arc::new(
+        move |done, total| progress.update(done, total),
+    )));
     let notes = bar.clone();
-    opts.notice = Some(mpcbf_codegen::certify::synth::NoticeHook(
-        std::sync::Arc::new(move |line| notes.note(line)),
-    ));
+    opts.notice = Some(mpcbf_codegen::NoticeHook(std::sync::Arc::new(
+        move |line| notes.note(line),
+    )));
 }
 
 fn compile_announced(
     spec: &std::path::Path,
     problem: mpcbf_dsl::Problem,
 ) -> Result<mpcbf_codegen::Compiled, ExitCode> {
-    use mpcbf_codegen::certify::certificate;
-    let cert_path = certificate::path_for(spec);
+    let cert_path = mpcbf_codegen::certificate_path(spec);
     // Only a readable certificate with the spec's hash is reused; a file
     // that cannot be read is certify's error to report, not a synthesis.
-    let why = match certificate::read(&cert_path) {
+    let why = match mpcbf_codegen::read_certificate(&cert_path) {
         Ok(c) if c.spec_sha256 == problem.spec_sha256 => None,
         Ok(_) => Some("the certificate beside it was made for another version of the spec"),
         Err(_) if !cert_path.exists() => Some("there is no certificate beside it"),
         Err(_) => None,
     };
-    let mut opts = mpcbf_codegen::certify::synth::Options::default();
+    let mut opts = mpcbf_codegen::SynthOptions::default();
     let progress = simulate::Progress::new("synthesizing");
     let start = std::time::Instant::now();
     if let Some(why) = why {
@@ -517,7 +516,7 @@ fn note_stale(spec: &std::path::Path, replaced_stale: bool) {
         eprintln!(
             "note: {} was made for another version of the spec; synthesized a new one \
              (`mpcbf-gen synth {} --write` stores it)",
-            mpcbf_codegen::certify::certificate::path_for(spec).display(),
+            mpcbf_codegen::certificate_path(spec).display(),
             spec.display()
         );
     }
@@ -526,12 +525,12 @@ fn note_stale(spec: &std::path::Path, replaced_stale: bool) {
 /// Says when a certificate was read in an older layout, and how to update
 /// it (unless it is being rewritten right now).
 fn note_old_format(spec: &std::path::Path, format: u32, rewriting: bool) {
-    let current = mpcbf_codegen::certify::certificate::CERTIFICATE_FORMAT;
+    let current = mpcbf_codegen::CERTIFICATE_FORMAT;
     if format < current && !rewriting {
         eprintln!(
             "note: {} is in certificate format {format}; it verified, and its unchecked fields were ignored. \
              `mpcbf-gen synth {} --write` rewrites it in format {current}",
-            mpcbf_codegen::certify::certificate::path_for(spec).display(),
+            mpcbf_codegen::certificate_path(spec).display(),
             spec.display()
         );
     }

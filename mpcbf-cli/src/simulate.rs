@@ -210,7 +210,7 @@ fn warn_overruns(problem: &mpcbf_dsl::Problem, runs: &[RunReport]) {
                 r.controller,
                 r.start,
                 r.steps,
-                mpcbf_codegen::display::num(dt),
+                mpcbf_dsl::display::num(dt),
                 mpcbf_sim::report::seconds(r.solve_time.max_us * 1e-6),
             );
         }

@@ -64,12 +64,10 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
         return ExitCode::from(2);
     };
     let bar = simulate::Progress::new("synthesizing");
-    let mut opts = mpcbf_codegen::certify::synth::Options {
+    let mut opts = mpcbf_codegen::SynthOptions {
         invariance: match invariance {
-            InvarianceArg::Discrete => mpcbf_codegen::certify::certificate::Invariance::Discrete,
-            InvarianceArg::Continuous => {
-                mpcbf_codegen::certify::certificate::Invariance::Continuous
-            }
+            InvarianceArg::Discrete => mpcbf_codegen::Invariance::Discrete,
+            InvarianceArg::Continuous => mpcbf_codegen::Invariance::Continuous,
         },
         baseline_only: baseline,
         feedback_degree,
@@ -77,7 +75,7 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
         ..Default::default()
     };
     watch(&mut opts, &bar);
-    let cert_path = mpcbf_codegen::certify::certificate::path_for(&spec);
+    let cert_path = mpcbf_codegen::certificate_path(&spec);
     let reuse = (!fresh && !baseline).then_some(cert_path.as_path());
     let out = mpcbf_codegen::compile(problem, reuse, &opts);
     bar.finish();
@@ -86,16 +84,15 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
             // Writing an existing certificate adds the contraction
             // claims an older one lacks; its sets stay as they are.
             if write && matches!(compiled.provenance, Provenance::Reused { .. }) {
-                match mpcbf_codegen::certify::synth::contraction_claims::attach(
+                match mpcbf_codegen::add_contraction_claims(
                     &compiled.problem,
                     compiled.certificate.clone(),
                 ) {
                     Ok(c) => compiled.certificate = c,
-                    Err(f) => {
+                    Err(listed) => {
                         eprintln!(
-                            "error: the contraction claims added to {} do not verify:\n{}",
+                            "error: the contraction claims added to {} do not verify:\n{listed}",
                             cert_path.display(),
-                            mpcbf_codegen::certify::verify::list(&f)
                         );
                         return ExitCode::from(2);
                     }
@@ -103,7 +100,7 @@ pub(crate) fn run(a: SynthArgs) -> ExitCode {
             }
             let cert = &compiled.certificate;
             if write {
-                match mpcbf_codegen::certify::certificate::write(&cert_path, cert) {
+                match mpcbf_codegen::write_certificate(&cert_path, cert) {
                     Ok(changed) => eprintln!(
                         "{} {}",
                         if changed { "wrote" } else { "unchanged:" },

@@ -29,9 +29,9 @@ pub struct Compiled {
     /// What synthesis measured per set (empty when the certificate was
     /// reused).
     pub reports: Vec<synth::SetReport>,
-    /// The runtime's data ([`crate::lower`]).
+    /// The runtime's data (`crate::lower`).
     pub lowered: Lowered,
-    /// The island graph and its routes ([`crate::route`]).
+    /// The island graph and its routes (`crate::route`).
     pub graph: Graph,
 }
 
@@ -61,7 +61,7 @@ impl Compiled {
         Interpreted::new(self.lowered.clone(), Some(self.graph.clone()))
     }
 
-    /// The controller module's formatted source ([`crate::emit::module`]).
+    /// The controller module's formatted source (`crate::emit::module`).
     pub fn module(&self, spec_label: &str) -> String {
         crate::emit::module(&self.lowered, &self.graph, spec_label)
     }

@@ -60,7 +60,7 @@ pub struct Lowered {
     pub sets: Vec<TerminalData>,
     /// The stage and terminal costs.
     pub cost: CostData,
-    /// With a declared disturbance: the tube (see [`crate::certify::tube`]).
+    /// With a declared disturbance: the tube (see `crate::certify::tube`).
     pub tube: Option<TubeData>,
     /// With polynomial dynamics: the map and its Jacobians. `a_d`, `b_d`
     /// and `c_d` are then the map's part of degree ≤ 1 about the origin.

@@ -19,3 +19,11 @@ pub fn num(x: f64) -> String {
         s
     }
 }
+
+/// Formats a vector as `(a, b, c)`, each entry as [`num`] does.
+pub fn vec(v: &[f64]) -> String {
+    format!(
+        "({})",
+        v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
+    )
+}

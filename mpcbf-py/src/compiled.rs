@@ -8,8 +8,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::certify::certificate;
-use mpcbf_codegen::emit::krate::{self, Runtime};
+use mpcbf_codegen::Runtime;
 use mpcbf_sim::{Kind, RunReport, Trace};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -81,13 +80,13 @@ impl PyCompiled {
 
     /// The certificate as written to `.cert.json` (docs/certificate.md).
     fn certificate_json(&self) -> PyResult<String> {
-        certificate::to_json(&self.c.certificate)
+        mpcbf_codegen::certificate_json(&self.c.certificate)
             .map_err(|e| errors::internal(format!("cannot serialize the certificate: {e}")))
     }
 
     /// Writes the certificate to `path`; returns whether the file changed.
     fn write_certificate(&self, py: Python<'_>, path: PathBuf) -> PyResult<bool> {
-        certificate::write(&path, &self.c.certificate).map_err(|e| {
+        mpcbf_codegen::write_certificate(&path, &self.c.certificate).map_err(|e| {
             errors::error(
                 py,
                 "MpcbfIOError",
@@ -168,10 +167,7 @@ impl PyCompiled {
         if !matches!(p.sampling(), mpcbf_dsl::Sampling::Continuous { .. }) {
             return Ok(None);
         }
-        match mpcbf_codegen::certify::sampling_gap::gap(
-            p,
-            mpcbf_codegen::certify::sampling_gap::default_cuts(p.n()),
-        ) {
+        match mpcbf_codegen::sampling_gap(p, mpcbf_codegen::default_cuts(p.n())) {
             Ok(g) => to_json(&json!({
                 "states": g.states,
                 "dt": g.dt,
@@ -182,7 +178,7 @@ impl PyCompiled {
             }))
             .map(Some),
             Err(e) => {
-                use mpcbf_codegen::certify::sampling_gap::NoGap;
+                use mpcbf_codegen::NoGap;
                 let why = match e {
                     NoGap::Unbounded => "the safe set gives no box around it",
                     NoGap::NoEnclosure => "no enclosure of one sample's flow was found",
@@ -325,17 +321,17 @@ impl PyCompiled {
         force: bool,
         spec_label: &str,
     ) -> PyResult<PathBuf> {
-        let json = certificate::to_json(&self.c.certificate)
+        let json = mpcbf_codegen::certificate_json(&self.c.certificate)
             .map_err(|e| errors::internal(format!("cannot serialize the certificate: {e}")))?;
-        let files = krate::files(
+        let files = mpcbf_codegen::crate_files(
             &self.c.lowered,
             &self.c.graph,
             &json,
             spec_label,
             &Runtime::parse(runtime),
-            &mpcbf_codegen::emit::Options { c_api },
+            &mpcbf_codegen::EmitOptions { c_api },
         );
-        let foreign = krate::foreign(&out_dir, &files);
+        let foreign = mpcbf_codegen::foreign_files(&out_dir, &files);
         if !foreign.is_empty() && !force {
             let list: Vec<String> = foreign.iter().map(|f| f.display().to_string()).collect();
             return Err(errors::error(
@@ -350,7 +346,7 @@ impl PyCompiled {
                 ),
             ));
         }
-        krate::write(&out_dir, &files).map_err(|e| {
+        mpcbf_codegen::write_crate(&out_dir, &files).map_err(|e| {
             errors::error(
                 py,
                 "MpcbfIOError",

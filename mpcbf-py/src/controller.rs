@@ -10,7 +10,7 @@
 use std::mem::ManuallyDrop;
 
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::interp::Interpreted;
+use mpcbf_codegen::Interpreted;
 use mpcbf_runtime::ffi::CSettings;
 use mpcbf_runtime::{Controller, Model, Settings, Status, Switches, workspace_len};
 use pyo3::prelude::*;

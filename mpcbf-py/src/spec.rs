@@ -4,7 +4,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use mpcbf_codegen::Problem;
-use mpcbf_codegen::certify::synth;
 use pyo3::prelude::*;
 
 use crate::compiled::PyCompiled;
@@ -58,9 +57,7 @@ impl PySpec {
     /// Where its certificate lives (beside the file), if it has a file.
     #[getter]
     fn certificate_path(&self) -> Option<PathBuf> {
-        self.path
-            .as_deref()
-            .map(mpcbf_codegen::certify::certificate::path_for)
+        self.path.as_deref().map(mpcbf_codegen::certificate_path)
     }
 
     /// `mpcbf-gen check`'s summary.
@@ -112,13 +109,13 @@ impl PySpec {
         let problem = (*self.problem).clone();
         let cert_path = self.certificate_path().filter(|_| !fresh);
         let out = work::run(py, progress, move |state| {
-            let opts = synth::Options {
+            let opts = mpcbf_codegen::SynthOptions {
                 feedback_degree,
                 search_limit,
-                progress: Some(synth::ProgressHook(Arc::new(move |d, t| {
+                progress: Some(mpcbf_codegen::ProgressHook(Arc::new(move |d, t| {
                     state.update(d, t)
                 }))),
-                ..synth::Options::default()
+                ..mpcbf_codegen::SynthOptions::default()
             };
             mpcbf_codegen::compile(problem, cert_path.as_deref(), &opts)
         })?;
@@ -137,7 +134,7 @@ impl PySpec {
                 "a spec loaded from a string has no certificate beside it; use synthesize()",
             ));
         };
-        let cert = mpcbf_codegen::certify::certificate::path_for(&path);
+        let cert = mpcbf_codegen::certificate_path(&path);
         if !cert.exists() {
             return Err(errors::error(
                 py,
@@ -152,7 +149,7 @@ impl PySpec {
         let problem = (*self.problem).clone();
         let out = work::run(py, None, move |_| {
             use mpcbf_codegen::{Compiled, Provenance};
-            let verified = mpcbf_codegen::certify::reuse(&problem, &cert)?;
+            let verified = mpcbf_codegen::reuse(&problem, &cert)?;
             let format = verified.get().format_version;
             Ok(Compiled::new(
                 problem,

@@ -24,7 +24,7 @@ use serde::Serialize;
 pub use crate::plant::{ContinuousPlant, Draw, Plant, PlantError, check_plant};
 use crate::plant::{Disturbance, disturb, disturbance_box};
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::certify::certificate::{Certificate, Verified};
+use mpcbf_codegen::{Certificate, Verified};
 
 /// Which controller a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]

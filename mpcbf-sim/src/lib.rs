@@ -42,5 +42,5 @@ pub mod trajectory;
 
 pub use closed_loop::{Draw, Kind, Options, Plant, RunReport, Start, Trace, run, scenarios};
 pub use mpcbf_codegen::Compiled;
-pub use mpcbf_codegen::interp::{self, Interpreted};
+pub use mpcbf_codegen::Interpreted;
 pub use trajectory::Trajectory;

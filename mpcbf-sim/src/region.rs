@@ -6,7 +6,7 @@ use mpcbf_dsl::Problem;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use mpcbf_codegen::certify::certificate::{Certificate, Verified};
+use mpcbf_codegen::{Certificate, Verified};
 
 /// Per-state intervals `[lo, hi]`.
 pub type Bounds = Vec<(f64, f64)>;

@@ -6,7 +6,7 @@
 use std::fmt::Write;
 
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::display::{num, vec};
+use mpcbf_dsl::display::{num, vec};
 use mpcbf_dsl::model::{Mode, Side};
 use mpcbf_dsl::{Problem, Sampling};
 use nalgebra::DMatrix;
@@ -44,13 +44,13 @@ pub fn matrix(m: &DMatrix<f64>) -> String {
 }
 
 /// What the model leaves out of the sampled continuous plant
-/// (`mpcbf_codegen::certify::sampling_gap`), for a continuous-time spec, and whether the
+/// (`mpcbf_codegen::sampling_gap`), for a continuous-time spec, and whether the
 /// certificate covers it (`plant = continuous`).
 fn sampling_summary(s: &mut String, p: &Problem) {
-    use mpcbf_codegen::certify::sampling_gap::{NoGap, gap};
+    use mpcbf_codegen::{NoGap, sampling_gap as gap};
     use mpcbf_dsl::model::{Method, Plant};
     let covered = p.discretization.plant == Plant::Continuous;
-    match gap(p, mpcbf_codegen::certify::sampling_gap::default_cuts(p.n())) {
+    match gap(p, mpcbf_codegen::default_cuts(p.n())) {
         Ok(g) => {
             let boxed: Vec<String> = g
                 .states
@@ -247,7 +247,7 @@ fn summary(p: &Problem, path: &str) -> String {
                 let _ = writeln!(s, "    none declared: the sampling gap alone");
             }
         }
-        match mpcbf_codegen::certify::tube::Tube::of(p) {
+        match mpcbf_codegen::Tube::of(p) {
             Ok(Some(t)) => {
                 if continuous {
                     let _ = writeln!(
@@ -357,9 +357,9 @@ fn summary(p: &Problem, path: &str) -> String {
 
 /// A set's contraction claim as verified, and the arrival bound it implies
 /// (docs/certificate.md, "Contraction").
-fn contraction(facts: &mpcbf_codegen::certify::certificate::SetFacts, format: u32) -> String {
+fn contraction(facts: &mpcbf_codegen::SetFacts, format: u32) -> String {
     let Some(r) = &facts.contraction else {
-        return if format < mpcbf_codegen::certify::certificate::CERTIFICATE_FORMAT {
+        return if format < mpcbf_codegen::CERTIFICATE_FORMAT {
             "none claimed (an older certificate: `mpcbf-gen synth SPEC --write` adds it)"
         } else {
             "none proven (no rate below 1 verified for the law)"
@@ -453,8 +453,8 @@ pub fn certificate_summary(c: &Compiled) -> String {
 /// What a certificate's sets are invariant for: the exact model, the model
 /// under the declared disturbance, and with `plant = continuous` the
 /// sampled continuous-time plant (the sampling gap joins the disturbance).
-fn covers(p: &Problem, invariance: mpcbf_codegen::certify::certificate::Invariance) -> String {
-    use mpcbf_codegen::certify::certificate::Invariance;
+fn covers(p: &Problem, invariance: mpcbf_codegen::Invariance) -> String {
+    use mpcbf_codegen::Invariance;
     use mpcbf_dsl::model::Plant;
     if invariance == Invariance::Continuous {
         return invariance.describe().to_string();
@@ -495,11 +495,11 @@ pub struct StepBudget {
 impl StepBudget {
     /// The budget of a controller of `p` with `sets` sets.
     pub fn of(p: &Problem, sets: usize, flops_per_second: f64) -> StepBudget {
-        let d = mpcbf_codegen::lower::dims(p, sets);
+        let d = mpcbf_codegen::runtime_dims(p, sets);
         let b = mpcbf_runtime::budget_sparse(
             d,
             &mpcbf_runtime::Settings::default(),
-            mpcbf_codegen::lower::nonzeros(p),
+            mpcbf_codegen::nonzeros(p),
         );
         let max_flops = b.max_flops();
         StepBudget {
@@ -552,10 +552,7 @@ pub fn seconds(s: f64) -> String {
 
 /// The island graph's edges and routes (docs/routing.md), and a warning
 /// for every island without a route.
-fn graph_summary(
-    l: &mpcbf_codegen::lower::Lowered,
-    g: &mpcbf_codegen::route::graph::Graph,
-) -> String {
+fn graph_summary(l: &mpcbf_codegen::Lowered, g: &mpcbf_codegen::Graph) -> String {
     let mut s = String::new();
     let name = |j: usize| l.fixed_point(j);
     let _ = writeln!(
@@ -566,11 +563,11 @@ fn graph_summary(
     );
     for e in &g.edges {
         let kind = match (e.kind, e.launch) {
-            (mpcbf_codegen::route::graph::EdgeKind::Center, Some(eps)) => {
+            (mpcbf_codegen::EdgeKind::Center, Some(eps)) => {
                 format!("from the center; launch set V ≤ {}", num(eps))
             }
-            (mpcbf_codegen::route::graph::EdgeKind::Center, None) => "from the center".to_string(),
-            (mpcbf_codegen::route::graph::EdgeKind::Exit, _) => "from the exit point".to_string(),
+            (mpcbf_codegen::EdgeKind::Center, None) => "from the center".to_string(),
+            (mpcbf_codegen::EdgeKind::Exit, _) => "from the exit point".to_string(),
         };
         let _ = writeln!(
             s,

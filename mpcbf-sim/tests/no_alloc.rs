@@ -51,8 +51,7 @@ fn step_and_filter_do_not_allocate() {
     for name in ["linear2d", "double_integrator"] {
         let src = std::fs::read_to_string(root.join(format!("specs/{name}.mpcbf"))).unwrap();
         let p = mpcbf_dsl::compile(&src, name).unwrap();
-        let (cert, _) = mpcbf_codegen::certify::synth::synthesize(&p, &Default::default()).unwrap();
-        let m = synthesized(p.clone(), cert).model();
+        let m = synthesized(p.clone()).model();
         let d = m.dims();
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();

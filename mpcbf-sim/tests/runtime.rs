@@ -3,7 +3,6 @@
 
 mod common;
 use common::synthesized;
-use mpcbf_codegen::certify::synth::{Options, synthesize};
 use mpcbf_dsl::Problem;
 use mpcbf_runtime::{Controller, Model, Settings, Status, workspace_len};
 use mpcbf_sim::Interpreted;
@@ -15,8 +14,7 @@ fn load(name: &str) -> (Problem, Interpreted) {
         .unwrap();
     let path = root.join("specs").join(format!("{name}.mpcbf"));
     let p = mpcbf_dsl::compile(&std::fs::read_to_string(path).unwrap(), name).unwrap();
-    let (cert, _) = synthesize(&p, &Options::default()).unwrap();
-    let m = synthesized(p.clone(), cert).model();
+    let m = synthesized(p.clone()).model();
     (p, m)
 }
 

@@ -20,7 +20,7 @@ fn rows<M: Model + Clone>(name: &str, m: M, replays: usize) {
     let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_codegen::load(&path).expect("the spec loads");
     let d = m.dims();
-    let b = budget_sparse(d, &Settings::default(), mpcbf_codegen::lower::nonzeros(&p));
+    let b = budget_sparse(d, &Settings::default(), mpcbf_codegen::nonzeros(&p));
     for s in &p.scenarios {
         let t = timing::closed_loop(m.clone(), &s.x0, s.steps, replays);
         let w = t.warm();

@@ -23,7 +23,10 @@ fn documents() -> Vec<(String, String)> {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         if name.ends_with(".md") && name != "benchmarks.md" {
-            out.push((format!("docs/{name}"), std::fs::read_to_string(&path).unwrap()));
+            out.push((
+                format!("docs/{name}"),
+                std::fs::read_to_string(&path).unwrap(),
+            ));
         }
     }
     out.sort();
@@ -36,7 +39,10 @@ fn gives_time(line: &str, unit: &str) -> bool {
     line.match_indices(unit).any(|(at, _)| {
         let before = line[..at].strip_suffix(' ').unwrap_or(&line[..at]);
         let after = line[at + unit.len()..].chars().next();
-        before.chars().next_back().is_some_and(|c| c.is_ascii_digit())
+        before
+            .chars()
+            .next_back()
+            .is_some_and(|c| c.is_ascii_digit())
             && !after.is_some_and(char::is_alphanumeric)
     })
 }
@@ -48,7 +54,8 @@ fn measured_times(text: &str) -> Vec<(usize, String)> {
     text.lines()
         .enumerate()
         .filter(|(_, l)| {
-            gives_time(l, "µs") || (l.starts_with('|') && (gives_time(l, "ms") || gives_time(l, "s |")))
+            gives_time(l, "µs")
+                || (l.starts_with('|') && (gives_time(l, "ms") || gives_time(l, "s |")))
         })
         .map(|(i, l)| (i + 1, l.to_string()))
         .collect()
@@ -62,7 +69,11 @@ fn measured_times_live_only_in_benchmarks_md() {
             found.push(format!("{name}:{line}: {l}"));
         }
     }
-    assert!(found.is_empty(), "measured times outside docs/benchmarks.md:\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "measured times outside docs/benchmarks.md:\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]
@@ -91,7 +102,10 @@ fn benchmarks_md_says_where_its_numbers_come_from() {
 fn runtime_md_is_design_not_measurements() {
     let text = std::fs::read_to_string(root().join("docs/runtime.md")).unwrap();
     let lines = text.lines().count();
-    assert!(lines <= RUNTIME_MD_LINES, "docs/runtime.md has {lines} lines");
+    assert!(
+        lines <= RUNTIME_MD_LINES,
+        "docs/runtime.md has {lines} lines"
+    );
 }
 
 /// The detector sees a step time in prose, a build time in a table and

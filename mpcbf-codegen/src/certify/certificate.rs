@@ -215,7 +215,7 @@ impl Contraction {
 }
 
 /// What verification measured of one set: its margins and its size, all
-/// recomputed from the stored `P` and `K`. Only [`crate::certify::verify`] makes
+/// recomputed from the stored `P` and `K`. Only `crate::certify::verify` makes
 /// these, so every number that reaches generated code or a report was
 /// checked, not copied from a file.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -311,7 +311,7 @@ pub struct Dropped {
     pub reason: String,
 }
 
-/// A value that passed [`crate::certify::verify`], with what verification measured
+/// A value that passed `crate::certify::verify`, with what verification measured
 /// of each set and the tube it checked them against. Only the verifier
 /// constructs it, so a function that takes `Verified<Certificate>` cannot
 /// be handed anything unchecked.
@@ -401,7 +401,7 @@ pub enum ReadError {
 }
 
 /// Reads a certificate file. The content is not trusted: pass it to
-/// [`crate::certify::verify::verify`]. Format 1 files are read too (their unchecked
+/// `crate::certify::verify::verify`. Format 1 files are read too (their unchecked
 /// numbers are ignored); [`Certificate::format_version`] says which.
 pub fn read(path: &std::path::Path) -> Result<Certificate, ReadError> {
     let text = std::fs::read_to_string(path).map_err(|source| ReadError::Io {

@@ -47,7 +47,7 @@ use certificate::{Certificate, Verified};
 pub use precheck::precheck;
 
 /// Reads and validates a spec file, and runs the checks that need the
-/// tube but no solver ([`precheck()`]). The file name in diagnostics
+/// tube but no solver (`precheck()`). The file name in diagnostics
 /// is the path as given, so messages point where the user looked.
 ///
 /// At most one byte more than [`mpcbf_dsl::MAX_SPEC_BYTES`] is read, so a
@@ -70,7 +70,7 @@ pub fn load(path: &Path) -> Result<Problem, LoadError> {
 }
 
 /// [`load`] for a spec held in memory (the Python package's `loads`):
-/// validates `bytes` and runs [`precheck()`]; `name` stands for the
+/// validates `bytes` and runs `precheck()`; `name` stands for the
 /// file in diagnostics.
 pub fn load_bytes(bytes: &[u8], name: &str) -> Result<Problem, LoadError> {
     let problem = mpcbf_dsl::compile_bytes(bytes, name).map_err(LoadError::Spec)?;
@@ -90,7 +90,7 @@ pub enum LoadError {
     #[error("{0}")]
     Spec(Diagnostics),
     /// The spec is valid, and a check that needs the tube failed
-    /// ([`precheck()`]): the validated problem comes with the errors,
+    /// (`precheck()`): the validated problem comes with the errors,
     /// so that a front door can show the numbers they depend on.
     #[error("{1}")]
     Precheck(Box<Problem>, Diagnostics),

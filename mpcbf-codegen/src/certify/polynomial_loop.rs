@@ -73,6 +73,8 @@ pub fn value_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
     v
 }
 
+// Only the tests call it.
+#[cfg(any(test, feature = "internals"))]
 /// `q(δ) = 1 − δ⁺ᵀ P δ⁺`.
 pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
     level_polynomial(next, p, 1.0)

@@ -10,7 +10,7 @@
 //! the best multiplier without any solver.
 
 use mpcbf_dsl::poly::Monomial;
-use mpcbf_dsl::{Polynomial, Problem};
+use mpcbf_dsl::Polynomial;
 use nalgebra::{DMatrix, DVector};
 
 /// `q(δ) = δᵀQδ + 2 bᵀδ + c`.
@@ -57,6 +57,8 @@ impl Quadratic {
         self.q.iter().all(|v| *v == 0.0)
     }
 
+    // Only the tests call it.
+    #[cfg(any(test, feature = "internals"))]
     /// Its value at `δ`.
     pub fn eval(&self, d: &DVector<f64>) -> f64 {
         (d.transpose() * &self.q * d)[(0, 0)] + 2.0 * self.b.dot(d) + self.c
@@ -125,9 +127,11 @@ pub fn normalized_min_eig(m: &DMatrix<f64>, p: &DMatrix<f64>, c: f64) -> f64 {
     crate::certify::linalg::min_eig(&(&d * m * &d))
 }
 
+// Only the tests call it.
+#[cfg(any(test, feature = "internals"))]
 /// Every safe-set constraint of `problem` around `center`, in spec order,
 /// or the index of the first one whose degree synthesis does not handle.
-pub fn constraints_around(problem: &Problem, center: &[f64]) -> Result<Vec<Quadratic>, usize> {
+pub fn constraints_around(problem: &mpcbf_dsl::Problem, center: &[f64]) -> Result<Vec<Quadratic>, usize> {
     problem
         .safe_set
         .iter()

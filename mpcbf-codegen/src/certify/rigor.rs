@@ -22,7 +22,7 @@
 //! bound plus the rounding of the shift itself; success proves
 //! `G ⪰ τ I` for the exact `G`.
 
-use mpcbf_dsl::{Monomial, Polynomial};
+use mpcbf_dsl::Polynomial;
 use nalgebra::DMatrix;
 
 /// The unit roundoff of f64.
@@ -130,8 +130,10 @@ impl Tracked {
         out
     }
 
+    // Only the tests call it.
+    #[cfg(any(test, feature = "internals"))]
     /// A bound on `|computed − exact|` for the coefficient of `m`.
-    pub fn error_bound(&self, m: &Monomial) -> f64 {
+    pub fn error_bound(&self, m: &mpcbf_dsl::Monomial) -> f64 {
         gamma(self.depth) * self.magnitude.coeff(m)
     }
 }
@@ -281,7 +283,7 @@ mod tests {
         // computed here in f64 with their own (much smaller) rounding.
         let exact = [third * third * third, 3.0 * third * third, 3.0 * third, 1.0];
         for (k, e) in exact.iter().enumerate() {
-            let m = Monomial(vec![k as u32]);
+            let m = mpcbf_dsl::Monomial(vec![k as u32]);
             let err = (t.value.coeff(&m) - e).abs();
             assert!(
                 err <= t.error_bound(&m) + 4.0 * UNIT_ROUNDOFF * e.abs(),

@@ -99,8 +99,8 @@ impl Lits {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Options {
     /// The C API: a `c_api` module of `extern "C"` functions
-    /// ([`c_api`]), and its header ([`c_header`]). A crate also gets a
-    /// `staticlib` target and a C closed-loop example ([`c_example`]).
+    /// (`c_api`), and its header (`c_header`). A crate also gets a
+    /// `staticlib` target and a C closed-loop example (`c_example`).
     pub c_api: bool,
 }
 

@@ -182,7 +182,7 @@ pub struct Graph {
     /// in index order: the safety filter's neighbourhoods.
     pub meets: Vec<Vec<usize>>,
     /// Per island, the route follower's data and arrival bound
-    /// ([`crate::route::arrival_bounds::arrival`]; empty until it is computed).
+    /// (`crate::route::arrival_bounds::arrival`; empty until it is computed).
     pub arrival: Vec<IslandArrival>,
 }
 

@@ -18,8 +18,8 @@ use mpcbf_dsl::Problem;
 
 use crate::closed_loop::Trace;
 use crate::region::Bounds;
+use mpcbf_codegen::Certificate;
 use mpcbf_codegen::Compiled;
-use mpcbf_codegen::certify::certificate::Certificate;
 use svg::{Panel, Svg, color, range};
 
 /// One run to draw: its legend label and trace.
@@ -262,12 +262,7 @@ const ROUTE: &str = "#1f77b4";
 /// The island graph between the set centers (projected on the first two
 /// states): every edge thin and light, the route edges (each island to the
 /// next on its route) dark, with an arrowhead at the target.
-fn draw_graph(
-    svg: &mut Svg,
-    p: &Panel,
-    cert: &Certificate,
-    g: &mpcbf_codegen::route::graph::Graph,
-) {
+fn draw_graph(svg: &mut Svg, p: &Panel, cert: &Certificate, g: &mpcbf_codegen::Graph) {
     let at = |j: usize| {
         let c = &cert.sets[j].center;
         p.at(c[0], c.get(1).copied().unwrap_or(0.0))
@@ -544,10 +539,7 @@ impl Clock {
             // The step count stays readable from the label: k = t / dt.
             Some(dt) if dt > 0.0 && dt.is_finite() => Clock {
                 dt,
-                label: format!(
-                    "time t (s), step k = t / {}",
-                    mpcbf_codegen::display::num(dt)
-                ),
+                label: format!("time t (s), step k = t / {}", mpcbf_dsl::display::num(dt)),
             },
             _ => Clock {
                 dt: 1.0,

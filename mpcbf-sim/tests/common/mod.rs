@@ -19,15 +19,8 @@ pub fn load(name: &str) -> mpcbf_codegen::Compiled {
     mpcbf_codegen::compile_committed(&spec).unwrap()
 }
 
-/// A freshly synthesized certificate, compiled (lowered and routed).
-pub fn synthesized(
-    p: mpcbf_dsl::Problem,
-    cert: mpcbf_codegen::certify::certificate::Verified<
-        mpcbf_codegen::certify::certificate::Certificate,
-    >,
-) -> mpcbf_codegen::Compiled {
-    let provenance = mpcbf_codegen::Provenance::Synthesized {
-        replaced_stale: false,
-    };
-    mpcbf_codegen::Compiled::new(p, cert, provenance, Vec::new())
+/// `p` with a freshly synthesized certificate, compiled (lowered and
+/// routed), whatever is committed beside its spec.
+pub fn synthesized(p: mpcbf_dsl::Problem) -> mpcbf_codegen::Compiled {
+    mpcbf_codegen::compile(p, None, &mpcbf_codegen::SynthOptions::default()).unwrap()
 }

@@ -73,3 +73,13 @@ pub fn attach(
     }
     verify::verify(problem, inner)
 }
+
+/// `attach`, its failures listed one per line as verification prints
+/// them: what `synth --write` reports when an older certificate's added
+/// claims do not verify.
+pub fn attach_listed(
+    problem: &Problem,
+    cert: Verified<Certificate>,
+) -> Result<Verified<Certificate>, String> {
+    attach(problem, cert).map_err(|f| verify::list(&f))
+}

@@ -73,7 +73,7 @@ pub struct Options {
     /// linear law; matrix dynamics ignore it.
     pub feedback_degree: u32,
     /// Threads the fixed points' syntheses run on; 0 (the default) takes
-    /// [`parallel::THREADS_VAR`] or else every core. The certificate is the
+    /// `parallel::THREADS_VAR` or else every core. The certificate is the
     /// same for any number.
     pub threads: usize,
     /// Called with `(done, total)` fixed points after each set is

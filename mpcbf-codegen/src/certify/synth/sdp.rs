@@ -2,7 +2,6 @@
 //! expressions lying in cones, and its translation to Clarabel's form
 //! `A x + s = b, s ∈ K`.
 
-use nalgebra::DMatrix;
 
 use super::affine::{AffMat, Affine};
 
@@ -138,8 +137,10 @@ pub fn svec(m: &AffMat) -> Vec<Affine> {
     out
 }
 
+// Only the tests call it.
+#[cfg(any(test, feature = "internals"))]
 /// The smallest eigenvalue of a (symmetrized) matrix, for diagnostics.
-pub fn min_eig(m: &DMatrix<f64>) -> f64 {
+pub fn min_eig(m: &nalgebra::DMatrix<f64>) -> f64 {
     let s = (m + m.transpose()) * 0.5;
     nalgebra::SymmetricEigen::try_new(s, f64::EPSILON, 10_000)
         .map(|e| e.eigenvalues.min())

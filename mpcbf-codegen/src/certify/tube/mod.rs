@@ -284,7 +284,7 @@ impl Tube {
         diagonal(&self.terminal_slack)
     }
 
-    /// Where `W` and the boxes come from ([`Shares`]).
+    /// Where `W` and the boxes come from (`Shares`).
     pub fn shares(&self) -> Shares {
         let n = self.half_width.len();
         Shares {
