@@ -426,9 +426,9 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         Plant::Continuous { substeps } if substeps > 0 => ContinuousPlant::of(problem).ok(),
         _ => None,
     };
-    let mut c = Controller::new(model.clone(), &mut buf, Settings::default())
+    let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default())
         .expect("dimensions were validated");
-    c.set_switches(switches);
+    ctl.set_switches(switches);
     let mut x = start.x0.clone();
     let mut trace = Trace {
         states: vec![x.clone()],
@@ -453,22 +453,22 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
     for k in 0..start.steps {
         let t = Instant::now();
         let status = match start.mode {
-            Mode::Controller => c.step(&x, &mut u),
+            Mode::Controller => ctl.step(&x, &mut u),
             Mode::Filter => {
                 let r = start
                     .u_ref
                     .clone()
                     .unwrap_or_else(|| nominal(problem, cert.get(), &x));
-                c.filter(&x, &r, &mut u)
+                ctl.filter(&x, &r, &mut u)
             }
         };
         trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
-        trace.work.push(c.last_work());
+        trace.work.push(ctl.last_work());
         counts.add(&status);
-        trace.waypoints.push(c.waypoint());
+        trace.waypoints.push(ctl.waypoint());
         if opts.plan_every > 0
             && k % opts.plan_every == 0
-            && let Some(plan) = c.plan()
+            && let Some(plan) = ctl.plan()
         {
             trace.predictions.push(Prediction {
                 step: k,
@@ -505,8 +505,42 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             goal_reached_at = Some(k + 1);
         }
     }
+    let end = Outcome {
+        horizon,
+        noise,
+        counts,
+        cost,
+        goal_reached_at,
+        plant_gap,
+        x,
+    };
+    let report = report_of(c, kind, start, opts, &trace, end);
+    (report, trace)
+}
+
+/// What a run ends with, besides its trace.
+struct Outcome {
+    horizon: usize,
+    noise: Option<(Vec<f64>, Vec<f64>)>,
+    counts: StatusCounts,
+    cost: f64,
+    goal_reached_at: Option<usize>,
+    plant_gap: f64,
+    x: Vec<f64>,
+}
+
+/// The report of a run from its trace and its outcome.
+fn report_of(
+    c: &Compiled,
+    kind: Kind,
+    start: &Start,
+    opts: &Options,
+    trace: &Trace,
+    end: Outcome,
+) -> RunReport {
+    let (problem, cert) = (&c.problem, &c.certificate);
     let after = &trace.margins[1..];
-    let report = RunReport {
+    RunReport {
         controller: kind.name().to_string(),
         mode: match start.mode {
             Mode::Controller => "controller",
@@ -516,8 +550,8 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         start: start.label.clone(),
         x0: start.x0.clone(),
         steps: start.steps,
-        horizon,
-        disturbance: noise.as_ref().map_or(0.0, |(lo, hi)| {
+        horizon: end.horizon,
+        disturbance: end.noise.as_ref().map_or(0.0, |(lo, hi)| {
             lo.iter()
                 .zip(hi)
                 .map(|(l, h)| l.abs().max(h.abs()))
@@ -530,7 +564,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             Err(_) => Plant::Model.name(),
         }
         .to_string(),
-        plant_gap,
+        plant_gap: end.plant_gap,
         plant_certified: match opts.plant {
             Plant::Model => true,
             Plant::Continuous { .. } => {
@@ -541,10 +575,10 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         violations: after.iter().filter(|m| !(**m >= 0.0)).count(),
         violations_between_samples: trace.between.iter().filter(|m| !(**m >= 0.0)).count(),
         min_margin: after.iter().copied().fold(f64::INFINITY, f64::min),
-        statuses: counts,
-        infeasible_steps: counts.not_certified + counts.invalid_state,
-        goal_reached_at,
-        cost,
+        statuses: end.counts,
+        infeasible_steps: end.counts.not_certified + end.counts.invalid_state,
+        goal_reached_at: end.goal_reached_at,
+        cost: end.cost,
         solve_time: Timing {
             median_us: median(&trace.solve_us),
             max_us: trace.solve_us.iter().copied().fold(0.0, f64::max),
@@ -553,7 +587,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             .sampling()
             .seconds()
             .map(|dt| trace.solve_us.iter().filter(|us| **us * 1e-6 > dt).count()),
-        final_state: x,
+        final_state: end.x,
         // The route as the run took it: each change of island once.
         islands: names(
             cert,
@@ -563,8 +597,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             })),
         ),
         waypoints: names(cert, &changes(trace.waypoints.iter().flatten().copied())),
-    };
-    (report, trace)
+    }
 }
 
 /// Whether the certificate covers a run of `kind` under `opts`: what the

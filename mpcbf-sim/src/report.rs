@@ -154,9 +154,13 @@ pub fn precheck_context(p: &Problem, path: &str) -> String {
     out
 }
 
+/// `k` and the word, plural unless `k` is 1.
+fn plural(k: usize, w: &str) -> String {
+    format!("{k} {w}{}", if k == 1 { "" } else { "s" })
+}
+
 fn summary(p: &Problem, path: &str) -> String {
     let mut s = String::new();
-    let plural = |k: usize, w: &str| format!("{k} {w}{}", if k == 1 { "" } else { "s" });
     let _ = writeln!(
         s,
         "{}: {} ({}), {} ({})",
@@ -166,6 +170,18 @@ fn summary(p: &Problem, path: &str) -> String {
         plural(p.m(), "input"),
         p.inputs.join(", ")
     );
+    dynamics_summary(&mut s, p);
+    constraints_summary(&mut s, p);
+    disturbance_summary(&mut s, p);
+    fixed_points_summary(&mut s, p);
+    mpc_summary(&mut s, p);
+    let _ = writeln!(s, "ok: {path} is valid");
+    s
+}
+
+/// The summary's dynamics: the hash, the discretization and the map the
+/// certificate covers.
+fn dynamics_summary(s: &mut String, p: &Problem) {
     let _ = writeln!(s, "  spec sha256   {}", p.spec_sha256);
     let disc = p.discretization_text();
     let _ = match p.sampling() {
@@ -190,7 +206,7 @@ fn summary(p: &Problem, path: &str) -> String {
             }
             let _ = writeln!(s, "    {name}⁺ = {text}");
         }
-        sampling_summary(&mut s, p);
+        sampling_summary(s, p);
     } else {
         let _ = writeln!(s, "  A_d           {}", matrix(&p.discrete.a));
         let _ = writeln!(s, "  B_d           {}", matrix(&p.discrete.b));
@@ -199,9 +215,13 @@ fn summary(p: &Problem, path: &str) -> String {
         }
         // Only asked for: the exact hold's samples need no bound.
         if p.discretization.plant == mpcbf_dsl::model::Plant::Continuous {
-            sampling_summary(&mut s, p);
+            sampling_summary(s, p);
         }
     }
+}
+
+/// The summary's safe set and input constraints.
+fn constraints_summary(s: &mut String, p: &Problem) {
     let _ = writeln!(
         s,
         "  safe set      {}",
@@ -224,6 +244,11 @@ fn summary(p: &Problem, path: &str) -> String {
     for r in &p.input_rows {
         let _ = writeln!(s, "    {}", r.source);
     }
+}
+
+/// The summary's disturbance and its tube, for a spec with one or sampled
+/// from a continuous plant.
+fn disturbance_summary(s: &mut String, p: &Problem) {
     let continuous = p.discretization.plant == mpcbf_dsl::model::Plant::Continuous;
     if p.disturbance.is_some() || continuous {
         let _ = writeln!(
@@ -269,6 +294,10 @@ fn summary(p: &Problem, path: &str) -> String {
             }
         }
     }
+}
+
+/// The summary's fixed points and the automatic ones left out.
+fn fixed_points_summary(s: &mut String, p: &Problem) {
     let _ = writeln!(s, "  fixed points  {}", p.fixed_points.len());
     let width = p
         .fixed_points
@@ -306,6 +335,10 @@ fn summary(p: &Problem, path: &str) -> String {
     for (name, why) in &p.auto_skipped {
         let _ = writeln!(s, "    {name} left out: {why}");
     }
+}
+
+/// The summary's MPC problem and scenarios.
+fn mpc_summary(s: &mut String, p: &Problem) {
     let goal = match &p.mpc.goal_fixed_point {
         Some(name) => format!("{name} {}", vec(&p.mpc.goal)),
         None => vec(&p.mpc.goal),
@@ -351,8 +384,6 @@ fn summary(p: &Problem, path: &str) -> String {
             );
         }
     }
-    let _ = writeln!(s, "ok: {path} is valid");
-    s
 }
 
 /// A set's contraction claim as verified, and the arrival bound it implies

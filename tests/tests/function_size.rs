@@ -1,4 +1,4 @@
-//! No function in the runtime, the compiler, the language or the CLI is
+//! No function in the runtime, the compiler, the language, the CLI or the lab is
 //! longer than [`MAX_LINES`] lines, from its `fn` to its closing brace
 //! (comments and blank lines inside count; inline test modules do not).
 //! A long function is split by the job of each part, as the emitters are
@@ -14,7 +14,13 @@ use common::source::{ident, is_ident, rust_files, strip, without_inline_tests};
 const MAX_LINES: usize = 150;
 
 /// The crates held to it.
-const CRATES: [&str; 4] = ["mpcbf-runtime", "mpcbf-codegen", "mpcbf-dsl", "mpcbf-cli"];
+const CRATES: [&str; 5] = [
+    "mpcbf-runtime",
+    "mpcbf-codegen",
+    "mpcbf-dsl",
+    "mpcbf-cli",
+    "mpcbf-sim",
+];
 
 /// Every function of `code` with a body: its name, first line and length
 /// in lines. `code` is stripped, so braces in strings and comments do not

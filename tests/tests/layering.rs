@@ -487,3 +487,68 @@ fn the_tube_is_built_only_where_it_must_be() {
         "{callers:?}"
     );
 }
+
+/// The compiler's passes and helpers in the order the drawing lists them:
+/// the pipeline first.
+const DRAWING_ORDER: [&str; 9] = [
+    "certify", "lower", "interp", "route", "emit", "compile", "builder", "files", "display",
+];
+
+/// The import drawing of the compiler at the level of its top-level
+/// modules, as a Mermaid graph: an arrow `a --> b` for every module `b`
+/// that imports from `a` (the data flows along it), in [`DRAWING_ORDER`].
+fn drawing(g: &BTreeMap<ModPath, BTreeSet<ModPath>>) -> String {
+    let top = |m: &ModPath| m.first().cloned().unwrap_or_default();
+    let mut edges = BTreeSet::new();
+    for (from, deps) in g {
+        for to in deps {
+            let (user, used) = (top(from), top(to));
+            if !user.is_empty() && !used.is_empty() && user != used {
+                edges.insert((used, user));
+            }
+        }
+    }
+    let rank = |m: &str| {
+        DRAWING_ORDER
+            .iter()
+            .position(|o| *o == m)
+            .unwrap_or(usize::MAX)
+    };
+    let mut edges: Vec<_> = edges.into_iter().collect();
+    edges.sort_by_key(|(a, b)| (rank(a), rank(b)));
+    let mut out = String::from("```mermaid\ngraph LR\n");
+    for (a, b) in edges {
+        out.push_str(&format!("    {a} --> {b}\n"));
+    }
+    out.push_str("```\n");
+    out
+}
+
+/// docs/architecture.md draws the compiler's imports; the drawing is
+/// computed from the code, so it cannot drift, and it shows the passes in
+/// order: every arrow between two passes points down the pipeline.
+#[test]
+fn the_architecture_doc_draws_the_compilers_imports() {
+    let g = graph(&crate_files(&root().join("mpcbf-codegen")));
+    let expected = drawing(&g);
+    let doc = std::fs::read_to_string(root().join("docs/architecture.md")).unwrap();
+    let (begin, end) = ("<!-- imports:begin -->\n", "<!-- imports:end -->");
+    let at = doc.find(begin).expect("the drawing's begin marker") + begin.len();
+    let to = at + doc[at..].find(end).expect("the drawing's end marker");
+    assert_eq!(
+        &doc[at..to],
+        expected,
+        "docs/architecture.md's drawing is stale; it should read:\n{expected}"
+    );
+    let pipeline = ["certify", "lower", "route", "emit"];
+    for line in expected.lines().filter(|l| l.contains("-->")) {
+        let (a, b) = line.trim().split_once(" --> ").unwrap();
+        let (ra, rb) = (
+            pipeline.iter().position(|p| *p == a),
+            pipeline.iter().position(|p| *p == b),
+        );
+        if let (Some(ra), Some(rb)) = (ra, rb) {
+            assert!(ra < rb, "{a} --> {b} points up the pipeline");
+        }
+    }
+}
