@@ -297,9 +297,8 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
         /// differ from [`ROUTE_NEXT`], the cheapest; `NO_ROUTE`: none).
         pub const ARRIVAL_NEXT: [usize; #s] = [#(#next),*];
         /// Per set, the steering steps from `V ≤ 1` into the launch set: the
-        /// local law's (`mpcbf_codegen::route::launch::law_steps`), or the
-        /// approach's when the launch point is not the center
-        /// (`mpcbf_codegen::route::approach`).
+        /// local law's, or the approach's when the launch point is not the
+        /// center (docs/routing.md, "What is checked at build time").
         pub const STEER_STEPS: [usize; #s] = [#(#steer),*];
         /// Per set, `ε`: the launch set `V(x − e) ≤ ε` around the launch
         /// point `e` of the edge to the next island, proven at build time
