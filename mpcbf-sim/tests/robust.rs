@@ -294,3 +294,44 @@ fn the_continuous_plant_stays_safe_at_and_between_samples() {
     let model_only = montecarlo::run_many(&load("van_der_pol"), 2, 11, 20, &opts, &|_, _| {});
     assert!(!model_only.plant_certified);
 }
+
+/// The lab's nominal baseline plans with the model's own input box: the
+/// tube's room on the inputs (`T_k`) is the robust controller's alone, and
+/// switching the tube off after the controller is built gives the whole box
+/// back (compare's `mpcbf-nominal` runs so). Exact: the bounds are copied.
+#[test]
+fn switching_the_tube_off_gives_the_inputs_their_whole_box() {
+    let mut with_room = 0;
+    for name in ROBUST {
+        let compiled = load(name);
+        let m = compiled.model();
+        let d = m.dims();
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let x = compiled.problem.scenarios[0].x0.clone();
+        let lo = m.u_lower().to_vec();
+        c.solve_subproblem(&x, 0);
+        let robust = c.subproblem().lower.to_vec();
+        c.set_switches(Switches {
+            robust: false,
+            ..Switches::FIRMWARE
+        });
+        c.solve_subproblem(&x, 0);
+        let nominal = c.subproblem().lower.to_vec();
+        assert_eq!(nominal.len(), d.horizon * d.nu, "{name}");
+        for (k, v) in nominal.iter().enumerate() {
+            assert_eq!(*v, lo[k % d.nu], "{name}: input bound {k}");
+        }
+        // Where the tube keeps room on an input, the robust box is tighter.
+        let room = m.tube().expect("a robust spec has a tube").inputs;
+        for (k, t) in room.iter().enumerate() {
+            assert_eq!(robust[k], lo[k % d.nu] + t, "{name}: robust input bound {k}");
+        }
+        with_room += usize::from(room.iter().any(|t| *t > 0.0));
+        c.set_switches(Switches::FIRMWARE);
+        c.solve_subproblem(&x, 0);
+        assert_eq!(c.subproblem().lower, &robust[..], "{name}: back on");
+    }
+    // Else the test could not tell the two boxes apart.
+    assert!(with_room > 0, "no robust spec keeps room on its inputs");
+}

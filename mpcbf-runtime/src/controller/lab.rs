@@ -179,6 +179,12 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.lab.switches = switches;
         self.st.robust = switches.robust && self.model.tube().is_some_and(|t| tube_fits(t, self.d));
         self.reset();
+        // The input box keeps the tube's room only for a robust controller,
+        // and `new` set it up for the firmware's switches.
+        let mut work = None;
+        if let Some(mut s) = self.view(&mut work) {
+            s.input_bounds();
+        }
     }
 
     /// The parts of MPCBF on.

@@ -1,7 +1,9 @@
 //! A small conic program builder, `minimize cᵀx` subject to affine
 //! expressions lying in cones, and its translation to Clarabel's form
 //! `A x + s = b, s ∈ K`.
-
+// Without the `solver` feature nothing hands a program to Clarabel, so
+// what only the solve reads goes unread.
+#![cfg_attr(not(feature = "solver"), allow(dead_code))]
 
 use super::affine::{AffMat, Affine};
 
