@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpcbf_codegen::Compiled;
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_sim::plot::{self, Series};
 use mpcbf_sim::{Draw, Kind, Options, Plant, RunReport, Start, montecarlo, region, roa};
 use serde::Serialize;

@@ -12,7 +12,7 @@
 //! out, a constraint classified or a polynomial ordered happens here, for
 //! both. Matrices are row-major, as the runtime reads them.
 
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_dsl::{Polynomial, Problem};
 use mpcbf_runtime::{Dims, Nonzeros, SafeKind};
 use nalgebra::DMatrix;
@@ -70,7 +70,7 @@ pub struct Lowered {
     /// `plant = continuous` certifies; the controller steps the map).
     pub field: Option<Vec<Table>>,
     /// The spec's scenarios, for the generated examples.
-    pub scenarios: Vec<mpcbf_dsl::model::Scenario>,
+    pub scenarios: Vec<mpcbf_dsl::problem::Scenario>,
 }
 
 impl Lowered {
@@ -94,7 +94,7 @@ pub struct MapData {
 }
 
 impl MapData {
-    fn of(map: &mpcbf_dsl::model::ControlAffine, n: usize, m: usize) -> MapData {
+    fn of(map: &mpcbf_dsl::problem::ControlAffine, n: usize, m: usize) -> MapData {
         // f_i(x) + Σ_j g_ij(x) u_j over (x, u).
         let lift = |p: &Polynomial, input: Option<usize>| {
             let mut out = Polynomial::zero(n + m);
@@ -463,8 +463,8 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
 /// The continuous-time field the spec writes, as a control-affine
 /// polynomial field: the polynomial dynamics as written, or `A x + c` and
 /// `B` for matrix dynamics; `None` in discrete time.
-fn continuous_field(p: &Problem) -> Option<mpcbf_dsl::model::ControlAffine> {
-    if p.dynamics.time != mpcbf_dsl::model::Time::Continuous {
+fn continuous_field(p: &Problem) -> Option<mpcbf_dsl::problem::ControlAffine> {
+    if p.dynamics.time != mpcbf_dsl::problem::Time::Continuous {
         return None;
     }
     if let Some(poly) = &p.polynomial {
@@ -472,7 +472,7 @@ fn continuous_field(p: &Problem) -> Option<mpcbf_dsl::model::ControlAffine> {
     }
     let (n, m) = (p.n(), p.m());
     let a = &p.dynamics.model;
-    Some(mpcbf_dsl::model::ControlAffine {
+    Some(mpcbf_dsl::problem::ControlAffine {
         drift: (0..n)
             .map(|i| {
                 (0..n).fold(Polynomial::constant(n, a.c[i]), |acc, j| {

@@ -255,7 +255,7 @@ fn every_polynomial_spec_synthesizes() {
 #[test]
 fn a_nominal_polynomial_certificate_is_not_robust() {
     let (mut p, cert) = load("van_der_pol");
-    p.disturbance = Some(mpcbf_dsl::model::Disturbance {
+    p.disturbance = Some(mpcbf_dsl::problem::Disturbance {
         lower: vec![-1e-3; 2],
         upper: vec![1e-3; 2],
     });

@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use mpcbf_codegen::certify::sampling_gap::{NoGap, gap};
-use mpcbf_dsl::model::ControlAffine;
+use mpcbf_dsl::problem::ControlAffine;
 use rand::{Rng, SeedableRng};
 
 fn problem(name: &str) -> mpcbf_dsl::Problem {
@@ -63,7 +63,7 @@ fn holds_on_samples(name: &str, cuts: usize) {
             }
         }
         // The zero-order hold is the flow: the model's own error is RK4's.
-        if g.method == mpcbf_dsl::model::Method::Zoh {
+        if g.method == mpcbf_dsl::problem::Method::Zoh {
             let d = &p.discrete;
             for (i, yi) in y.iter().enumerate() {
                 let model = (0..n).map(|j| d.a[(i, j)] * x[j]).sum::<f64>()
@@ -133,6 +133,6 @@ fn linear2d_gap_bound_holds() {
 #[test]
 fn discrete_time_specs_have_no_continuous_plant() {
     let mut p = problem("double_integrator");
-    p.dynamics.time = mpcbf_dsl::model::Time::Discrete;
+    p.dynamics.time = mpcbf_dsl::problem::Time::Discrete;
     assert_eq!(gap(&p, 4), Err(NoGap::DiscreteTime));
 }

@@ -34,17 +34,17 @@ pub mod diag;
 pub mod display;
 pub mod expr;
 pub mod linalg;
-pub mod model;
 pub mod naming;
 pub mod parse;
 pub mod poly;
+pub mod problem;
 pub mod sampling;
 pub mod text;
 pub mod validate;
 
 pub use diag::{Code, Diagnostic, Diagnostics, Span};
-pub use model::Problem;
 pub use poly::{Monomial, Polynomial};
+pub use problem::Problem;
 pub use sampling::Sampling;
 
 use sha2::{Digest, Sha256};

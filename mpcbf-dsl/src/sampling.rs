@@ -6,8 +6,8 @@
 //! ([`Problem::continuous_field`]).
 
 use crate::display::num;
-use crate::model::{ControlAffine, Method, Problem, Time};
 use crate::poly::Polynomial;
+use crate::problem::{ControlAffine, Method, Problem, Time};
 
 /// A plant's sampling.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,9 +102,9 @@ impl Problem {
 
 #[cfg(test)]
 mod tests {
-    use crate::model::{Method, Time};
+    use crate::problem::{Method, Time};
 
-    fn linear2d() -> crate::model::Problem {
+    fn linear2d() -> crate::problem::Problem {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/linear2d.mpcbf");
         let text = std::fs::read_to_string(path).expect("the spec");
         crate::compile(&text, path).unwrap_or_else(|e| panic!("{e:?}"))

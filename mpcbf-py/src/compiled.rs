@@ -174,7 +174,7 @@ impl PyCompiled {
                 "step": g.step,
                 "between": g.between,
                 "model_gap": g.model_gap(),
-                "covered": p.discretization.plant == mpcbf_dsl::model::Plant::Continuous,
+                "covered": p.discretization.plant == mpcbf_dsl::problem::Plant::Continuous,
             }))
             .map(Some),
             Err(e) => {

@@ -6,7 +6,7 @@
 //! default; an unknown key is an error, so a typo never goes unnoticed.
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_sim::{Draw, Kind, Options, Plant, Start};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

@@ -17,7 +17,7 @@
 use std::time::Instant;
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, Status, StepWork, Switches, workspace_len};
 use serde::Serialize;
 
@@ -568,7 +568,7 @@ fn report_of(
         plant_certified: match opts.plant {
             Plant::Model => true,
             Plant::Continuous { .. } => {
-                problem.discretization.plant == mpcbf_dsl::model::Plant::Continuous
+                problem.discretization.plant == mpcbf_dsl::problem::Plant::Continuous
             }
         },
         covered: covered(problem, kind, opts),
@@ -608,7 +608,7 @@ fn report_of(
 /// alone; classic MPC has no terminal set, so nothing holds beyond its
 /// horizon.
 pub fn covered(problem: &Problem, kind: Kind, opts: &Options) -> bool {
-    use mpcbf_dsl::model::Plant as Certified;
+    use mpcbf_dsl::problem::Plant as Certified;
     let spec_continuous = problem.discretization.plant == Certified::Continuous;
     let continuous =
         matches!(opts.plant, Plant::Continuous { .. }) && check_plant(problem, opts.plant).is_ok();

@@ -3,7 +3,7 @@
 //! distribution. The report is a public JSON contract (docs/simulate.md).
 
 use mpcbf_codegen::Compiled;
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_runtime::Status;
 use serde::Serialize;
 

@@ -3,7 +3,7 @@
 //! the input held over each sample; and the disturbance drawn per step from
 //! a box (uniform, its vertices, or the adversary's worst vertex).
 
-use mpcbf_dsl::model::ControlAffine;
+use mpcbf_dsl::problem::ControlAffine;
 use mpcbf_dsl::{Problem, Sampling};
 use rand::Rng;
 

@@ -7,7 +7,7 @@ use std::fmt::Write;
 
 use mpcbf_codegen::Compiled;
 use mpcbf_dsl::display::{num, vec};
-use mpcbf_dsl::model::{Mode, Side};
+use mpcbf_dsl::problem::{Mode, Side};
 use mpcbf_dsl::{Problem, Sampling};
 use nalgebra::DMatrix;
 
@@ -48,7 +48,7 @@ pub fn matrix(m: &DMatrix<f64>) -> String {
 /// certificate covers it (`plant = continuous`).
 fn sampling_summary(s: &mut String, p: &Problem) {
     use mpcbf_codegen::{NoGap, sampling_gap as gap};
-    use mpcbf_dsl::model::{Method, Plant};
+    use mpcbf_dsl::problem::{Method, Plant};
     let covered = p.discretization.plant == Plant::Continuous;
     match gap(p, mpcbf_codegen::default_cuts(p.n())) {
         Ok(g) => {
@@ -214,7 +214,7 @@ fn dynamics_summary(s: &mut String, p: &Problem) {
             let _ = writeln!(s, "  c_d           {}", vec(&p.discrete.c));
         }
         // Only asked for: the exact hold's samples need no bound.
-        if p.discretization.plant == mpcbf_dsl::model::Plant::Continuous {
+        if p.discretization.plant == mpcbf_dsl::problem::Plant::Continuous {
             sampling_summary(s, p);
         }
     }
@@ -249,7 +249,7 @@ fn constraints_summary(s: &mut String, p: &Problem) {
 /// The summary's disturbance and its tube, for a spec with one or sampled
 /// from a continuous plant.
 fn disturbance_summary(s: &mut String, p: &Problem) {
-    let continuous = p.discretization.plant == mpcbf_dsl::model::Plant::Continuous;
+    let continuous = p.discretization.plant == mpcbf_dsl::problem::Plant::Continuous;
     if p.disturbance.is_some() || continuous {
         let _ = writeln!(
             s,
@@ -486,7 +486,7 @@ pub fn certificate_summary(c: &Compiled) -> String {
 /// sampled continuous-time plant (the sampling gap joins the disturbance).
 fn covers(p: &Problem, invariance: mpcbf_codegen::Invariance) -> String {
     use mpcbf_codegen::Invariance;
-    use mpcbf_dsl::model::Plant;
+    use mpcbf_dsl::problem::Plant;
     if invariance == Invariance::Continuous {
         return invariance.describe().to_string();
     }
@@ -627,11 +627,11 @@ fn graph_summary(l: &mpcbf_codegen::Lowered, g: &mpcbf_codegen::Graph) -> String
     s
 }
 
-fn kind_name(k: mpcbf_dsl::model::ConstraintKind) -> &'static str {
+fn kind_name(k: mpcbf_dsl::problem::ConstraintKind) -> &'static str {
     match k {
-        mpcbf_dsl::model::ConstraintKind::Halfspace => "halfspace",
-        mpcbf_dsl::model::ConstraintKind::Quadratic => "quadratic",
-        mpcbf_dsl::model::ConstraintKind::Polynomial => "polynomial",
+        mpcbf_dsl::problem::ConstraintKind::Halfspace => "halfspace",
+        mpcbf_dsl::problem::ConstraintKind::Quadratic => "quadratic",
+        mpcbf_dsl::problem::ConstraintKind::Polynomial => "polynomial",
     }
 }
 

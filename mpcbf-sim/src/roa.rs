@@ -3,7 +3,7 @@
 //! ended. The report is a public JSON contract (docs/simulate.md).
 
 use mpcbf_codegen::Compiled;
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use serde::Serialize;
 
 use crate::closed_loop::{Kind, Options, Start, run};

@@ -87,7 +87,7 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
             .map(|(i, x0)| mpcbf_sim::Start {
                 label: format!("random{i}"),
                 x0,
-                mode: mpcbf_dsl::model::Mode::Controller,
+                mode: mpcbf_dsl::problem::Mode::Controller,
                 u_ref: None,
                 steps: 150,
             });
@@ -325,7 +325,11 @@ fn switching_the_tube_off_gives_the_inputs_their_whole_box() {
         // Where the tube keeps room on an input, the robust box is tighter.
         let room = m.tube().expect("a robust spec has a tube").inputs;
         for (k, t) in room.iter().enumerate() {
-            assert_eq!(robust[k], lo[k % d.nu] + t, "{name}: robust input bound {k}");
+            assert_eq!(
+                robust[k],
+                lo[k % d.nu] + t,
+                "{name}: robust input bound {k}"
+            );
         }
         with_room += usize::from(room.iter().any(|t| *t > 0.0));
         c.set_switches(Switches::FIRMWARE);

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use mpcbf_codegen::emit::{Options, krate};
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_runtime::ffi::{CSettings, CStatus, CStepInfo};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::generated::{double_integrator, linear2d, van_der_pol};

@@ -295,7 +295,7 @@ fn the_filter_keeps_its_outcomes_with_neighbourhoods() {
         let p = &compiled.problem;
         for start in scenarios(p)
             .into_iter()
-            .filter(|s| s.mode == mpcbf_dsl::model::Mode::Filter)
+            .filter(|s| s.mode == mpcbf_dsl::problem::Mode::Filter)
         {
             let (on, trace_on) = run(&compiled, Kind::Mpcbf, &start, &Options::default());
             let off_opts = Options {
@@ -388,7 +388,7 @@ fn the_follower_keeps_the_region_of_attraction() {
                     let start = mpcbf_sim::Start {
                         label: "grid".into(),
                         x0: x.clone(),
-                        mode: mpcbf_dsl::model::Mode::Controller,
+                        mode: mpcbf_dsl::problem::Mode::Controller,
                         u_ref: None,
                         steps,
                     };

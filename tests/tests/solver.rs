@@ -19,7 +19,7 @@
 //! slow in the unoptimized test profile), capped at 40 steps;
 //! `MPCBF_SOLVER_STEPS=full` runs it in full too.
 
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
 use mpcbf_tests::{Reference, generated, root};
 

@@ -28,7 +28,7 @@ fn json_models_are_stable() {
         // contract. The source map (where things were written, for
         // diagnostics) is not part of it.
         let mut back: mpcbf_dsl::Problem = serde_json::from_str(&json).unwrap();
-        assert_eq!(back.source, mpcbf_dsl::model::SourceMap::default());
+        assert_eq!(back.source, mpcbf_dsl::problem::SourceMap::default());
         back.source = problem.source.clone();
         assert_eq!(back, problem);
         let name = path.file_stem().unwrap().to_string_lossy().to_string();

@@ -2,7 +2,7 @@
 //! that each synthesized set is invariant, respects the input bounds and
 //! lies in the safe set. docs/certificate.md documents the JSON.
 
-use mpcbf_dsl::model::rows;
+use mpcbf_dsl::problem::rows;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -286,7 +286,7 @@ pub struct Certificate {
     /// (absent for a spec without a `disturbance` section). Verification
     /// refuses a certificate whose box is not the spec's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub disturbance: Option<mpcbf_dsl::model::Disturbance>,
+    pub disturbance: Option<mpcbf_dsl::problem::Disturbance>,
     /// With `plant = continuous`: the proven sampling gap per state
     /// (`mpcbf_codegen::certify::sampling_gap`), which the sets' disturbance box adds to
     /// the declared one (docs/robust.md). Verification recomputes it from

@@ -195,7 +195,7 @@ pub fn polynomial(next: &[Tracked], p: &DMatrix<f64>, lambda: f64, mu: f64) -> T
 }
 
 /// The exact closed-loop map of a set of polynomial dynamics, in `δ`.
-pub fn next_of(map: &mpcbf_dsl::model::ControlAffine, set: &CertifiedSet) -> Vec<Tracked> {
+pub fn next_of(map: &mpcbf_dsl::problem::ControlAffine, set: &CertifiedSet) -> Vec<Tracked> {
     let law = polynomial_loop::law(&set.k, set.law.as_deref());
     polynomial_loop::deviation_map(map, &set.center, &set.input, &law)
 }
@@ -203,7 +203,7 @@ pub fn next_of(map: &mpcbf_dsl::model::ControlAffine, set: &CertifiedSet) -> Vec
 /// The margin of a polynomial claim (its SOS certificate, [`sos::proven_margin`]).
 pub fn polynomial_margin(
     c: &Contraction,
-    map: &mpcbf_dsl::model::ControlAffine,
+    map: &mpcbf_dsl::problem::ControlAffine,
     set: &CertifiedSet,
 ) -> f64 {
     let Some(cert) = &c.sos else {

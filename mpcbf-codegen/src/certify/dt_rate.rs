@@ -11,7 +11,7 @@
 //! certain: some state the spec declares safe has a mode that `dt` is too
 //! long for. Validation checks no more than that for matrix dynamics.
 
-use mpcbf_dsl::model::{ControlAffine, Method};
+use mpcbf_dsl::problem::{ControlAffine, Method};
 use mpcbf_dsl::validate::MAX_DT_RATE;
 use mpcbf_dsl::{Code, Diagnostic, Problem, Sampling};
 use nalgebra::DMatrix;

@@ -6,7 +6,7 @@
 //! operation's rounding.
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::SafeConstraint;
+use mpcbf_dsl::problem::SafeConstraint;
 use mpcbf_dsl::poly::Polynomial;
 
 /// A closed interval `[lo, hi]`, arithmetic rounded outward.

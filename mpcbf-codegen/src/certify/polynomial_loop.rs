@@ -13,7 +13,7 @@
 //! on it. Everything here is computed with tracked rounding
 //! (`crate::certify::rigor`) from the stored numbers.
 
-use mpcbf_dsl::model::ControlAffine;
+use mpcbf_dsl::problem::ControlAffine;
 use mpcbf_dsl::{Monomial, Polynomial, Problem};
 use nalgebra::DMatrix;
 

@@ -4,7 +4,7 @@
 //! and the level the set's invariance certificate must prove. Shared by
 //! synthesis and verification, so both speak about the same numbers.
 
-use mpcbf_dsl::model::ControlAffine;
+use mpcbf_dsl::problem::ControlAffine;
 use nalgebra::{DMatrix, DVector};
 
 use crate::certify::certificate::CertifiedSet;

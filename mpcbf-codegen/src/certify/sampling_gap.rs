@@ -21,7 +21,7 @@
 //! Subdividing the box keeps each enclosure small; the bound is the
 //! largest over the sub-boxes.
 
-use mpcbf_dsl::model::{ControlAffine, Method};
+use mpcbf_dsl::problem::{ControlAffine, Method};
 use mpcbf_dsl::poly::Polynomial;
 use mpcbf_dsl::{Problem, Sampling};
 

@@ -4,7 +4,7 @@
 //! `%.17g` (which reads back to the same double), so a test can compare
 //! them with the Rust controller's bit for bit.
 
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 
 use super::c_api::prefix;
 use super::c_header;

@@ -6,7 +6,7 @@ use quote::quote;
 
 use super::type_name;
 use crate::lower::Lowered;
-use mpcbf_dsl::model::Mode;
+use mpcbf_dsl::problem::Mode;
 
 /// The unit struct that implements `Model`, documented with its states,
 /// inputs, sets and modes.

@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::model::Affine;
+use crate::problem::Affine;
 
 mod expm;
 

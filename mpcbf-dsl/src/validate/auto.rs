@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::ast::{Assign, ExprKind, ValueKind};
 use crate::diag::{Code, Diagnostic};
 use crate::expr::Scope;
-use crate::model::{FixedPoint, SafeConstraint};
+use crate::problem::{FixedPoint, SafeConstraint};
 
 use super::checked::Checked;
 use super::equilibria::{boundary_tolerance, equilibrium, margin, pivots};
@@ -408,7 +408,7 @@ enum Grid<'a> {
     /// Polynomial dynamics: each point solved by Newton from a base
     /// equilibrium `(x0, u0)` or a solved neighbour (`auto_poly`).
     Curved {
-        map: &'a crate::model::ControlAffine,
+        map: &'a crate::problem::ControlAffine,
         free: Vec<usize>,
         x0: Vec<f64>,
         u0: Vec<f64>,

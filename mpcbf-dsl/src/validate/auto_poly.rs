@@ -12,7 +12,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::model::ControlAffine;
+use crate::problem::ControlAffine;
 
 /// Newton steps per grid point.
 const NEWTON_STEPS: usize = 30;

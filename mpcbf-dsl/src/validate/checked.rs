@@ -2,7 +2,7 @@
 //! their discretization, and the discrete-time model (the affine one, and
 //! for polynomial dynamics the map).
 
-use crate::model::{Affine, Discretization, Dynamics, PolynomialDynamics};
+use crate::problem::{Affine, Discretization, Dynamics, PolynomialDynamics};
 
 /// Dynamics that passed validation, discretized.
 pub(crate) struct Checked {

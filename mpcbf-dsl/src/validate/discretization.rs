@@ -8,7 +8,7 @@
 //! applies to the dynamics' time, or located errors.
 
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{Discretization, Method, Plant, Time};
+use crate::problem::{Discretization, Method, Plant, Time};
 
 use super::blocks::{Entries, Sections};
 use super::values;

@@ -8,8 +8,8 @@
 //! higher degree is refused here rather than certified loosely.
 
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{Disturbance, SafeConstraint};
 use crate::poly::Polynomial;
+use crate::problem::{Disturbance, SafeConstraint};
 
 use super::blocks::Sections;
 use super::sets::{Inequality, inequalities};

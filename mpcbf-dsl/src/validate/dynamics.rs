@@ -4,7 +4,7 @@
 use crate::ast::{Item, TimeKind};
 use crate::diag::{Code, Diagnostic};
 use crate::linalg;
-use crate::model::{Affine, Discretization, Dynamics, Method, Time};
+use crate::problem::{Affine, Discretization, Dynamics, Method, Time};
 
 use super::blocks::{Entries, Sections};
 use super::checked::Checked;

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::diag::{Code, Diagnostic, Span};
 use crate::linalg;
-use crate::model::{ActiveBound, InputRow, SafeConstraint, Side};
+use crate::problem::{ActiveBound, InputRow, SafeConstraint, Side};
 
 use super::Names;
 use super::checked::Checked;

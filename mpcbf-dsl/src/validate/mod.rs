@@ -25,7 +25,7 @@ use std::collections::BTreeMap;
 use crate::ast::Spec;
 use crate::diag::{Diagnostic, Span};
 use crate::expr::Scope;
-use crate::model::{FORMAT_VERSION, Problem, SourceMap};
+use crate::problem::{FORMAT_VERSION, Problem, SourceMap};
 
 pub use disturbance::MAX_ROBUST_SAFE_SET_DEGREE;
 pub use dynamics::MAX_DT_RATE;

@@ -4,7 +4,7 @@ use nalgebra::DMatrix;
 
 use crate::ast::{ExprKind, ValueKind};
 use crate::diag::{Code, Diagnostic};
-use crate::model::{FixedPoint, Mode, Mpc, SafeConstraint, Scenario, Weights};
+use crate::problem::{FixedPoint, Mode, Mpc, SafeConstraint, Scenario, Weights};
 
 use super::blocks::{Entries, Sections};
 use super::checked::Checked;

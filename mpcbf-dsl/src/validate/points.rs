@@ -2,7 +2,7 @@
 //! input, strictly inside the safe set, each given once.
 
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{FixedPoint, SafeConstraint};
+use crate::problem::{FixedPoint, SafeConstraint};
 
 use super::blocks::Sections;
 use super::checked::Checked;

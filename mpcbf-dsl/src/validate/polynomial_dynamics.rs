@@ -5,8 +5,8 @@
 
 use crate::ast::{Derivative, NextMark, TimeKind};
 use crate::diag::{Code, Diagnostic, Span};
-use crate::model::{ControlAffine, Discretization, Dynamics, Method, PolynomialDynamics, Time};
 use crate::poly::{Monomial, Polynomial};
+use crate::problem::{ControlAffine, Discretization, Dynamics, Method, PolynomialDynamics, Time};
 
 use super::blocks::Sections;
 use super::checked::Checked;

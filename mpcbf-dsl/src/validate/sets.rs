@@ -4,8 +4,8 @@
 use crate::ast::{Cmp, Constraint};
 use crate::diag::{Code, Diagnostic, Span, line_col};
 use crate::expr::Scope;
-use crate::model::{ConstraintKind, InputBound, InputRow, SafeConstraint};
 use crate::poly::{Monomial, Polynomial};
+use crate::problem::{ConstraintKind, InputBound, InputRow, SafeConstraint};
 
 use super::blocks::Sections;
 use super::{Ctx, Names};

@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::Time;
+use mpcbf_dsl::problem::Time;
 use nalgebra::{DMatrix, DVector};
 
 use super::lmi::{Containment, RobustLmi, Step};

@@ -22,7 +22,7 @@ const LEVEL_SLACK: f64 = 1e-6;
 /// and verification fails, so the set shrinks.
 pub(super) fn poly_certificates(
     problem: &Problem,
-    map: &mpcbf_dsl::model::ControlAffine,
+    map: &mpcbf_dsl::problem::ControlAffine,
     tube: Option<&Tube>,
     set: &mut CertifiedSet,
 ) {

@@ -29,7 +29,7 @@ pub mod linear;
 pub mod nonlinear;
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::Plant;
+use mpcbf_dsl::problem::Plant;
 use nalgebra::{DMatrix, DVector};
 
 use crate::certify::interval::up;

@@ -19,7 +19,7 @@
 //! (`crate::certify::interval::Interval`): it holds for the exact polynomials.
 
 use mpcbf_dsl::Problem;
-use mpcbf_dsl::model::ControlAffine;
+use mpcbf_dsl::problem::ControlAffine;
 use nalgebra::DMatrix;
 
 use crate::certify::interval::{self, Interval, up};

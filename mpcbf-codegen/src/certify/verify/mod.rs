@@ -197,7 +197,7 @@ pub fn verify(problem: &Problem, cert: Certificate) -> Result<Verified<Certifica
     // Every fixed point has its set, in order, except `auto` points the
     // certificate lists as dropped; nothing else may be dropped.
     let dropped = |name: &str| cert.dropped.iter().any(|d| d.fixed_point == name);
-    let expected: Vec<&mpcbf_dsl::model::FixedPoint> = problem
+    let expected: Vec<&mpcbf_dsl::problem::FixedPoint> = problem
         .fixed_points
         .iter()
         .filter(|fp| !(fp.auto && dropped(&fp.name)))
@@ -332,7 +332,7 @@ fn well_formed(problem: &Problem, set: &CertifiedSet) -> Result<DMatrix<f64>, Ve
 /// same as for matrix dynamics.
 fn polynomial_set(
     problem: &Problem,
-    map: &mpcbf_dsl::model::ControlAffine,
+    map: &mpcbf_dsl::problem::ControlAffine,
     tube: Option<&Tube>,
     set: &CertifiedSet,
     x: &DMatrix<f64>,
@@ -556,7 +556,7 @@ fn finish(
 /// are appended; only malformed data is an early error.
 fn verify_polynomial(
     problem: &Problem,
-    map: &mpcbf_dsl::model::ControlAffine,
+    map: &mpcbf_dsl::problem::ControlAffine,
     set: &CertifiedSet,
     x: &DMatrix<f64>,
     level: f64,
