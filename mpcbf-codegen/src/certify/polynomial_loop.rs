@@ -73,13 +73,6 @@ pub fn value_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
     v
 }
 
-// Only the tests call it.
-#[cfg(any(test, feature = "internals"))]
-/// `q(δ) = 1 − δ⁺ᵀ P δ⁺`.
-pub fn invariance_polynomial(next: &[Tracked], p: &DMatrix<f64>) -> Tracked {
-    level_polynomial(next, p, 1.0)
-}
-
 /// `q(δ) = ρ² − δ⁺ᵀ P δ⁺`: on the set, the step lands in the set shrunk to
 /// `‖δ⁺‖_P ≤ ρ` (a robust set's invariance, docs/robust.md).
 pub fn level_polynomial(next: &[Tracked], p: &DMatrix<f64>, level: f64) -> Tracked {

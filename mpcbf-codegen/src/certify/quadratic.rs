@@ -57,13 +57,6 @@ impl Quadratic {
         self.q.iter().all(|v| *v == 0.0)
     }
 
-    // Only the tests call it.
-    #[cfg(any(test, feature = "internals"))]
-    /// Its value at `δ`.
-    pub fn eval(&self, d: &DVector<f64>) -> f64 {
-        (d.transpose() * &self.q * d)[(0, 0)] + 2.0 * self.b.dot(d) + self.c
-    }
-
     /// The S-lemma matrix `N(λ)` for the ellipsoid `δᵀPδ ≤ 1`.
     pub fn s_lemma(&self, p: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
         let n = self.q.nrows();
@@ -125,19 +118,6 @@ pub fn normalized_min_eig(m: &DMatrix<f64>, p: &DMatrix<f64>, c: f64) -> f64 {
     }
     d[(n, n)] = 1.0 / c.abs().max(f64::MIN_POSITIVE).sqrt();
     crate::certify::linalg::min_eig(&(&d * m * &d))
-}
-
-// Only the tests call it.
-#[cfg(any(test, feature = "internals"))]
-/// Every safe-set constraint of `problem` around `center`, in spec order,
-/// or the index of the first one whose degree synthesis does not handle.
-pub fn constraints_around(problem: &mpcbf_dsl::Problem, center: &[f64]) -> Result<Vec<Quadratic>, usize> {
-    problem
-        .safe_set
-        .iter()
-        .enumerate()
-        .map(|(i, c)| Quadratic::around(&c.g, center).ok_or(i))
-        .collect()
 }
 
 #[cfg(test)]

@@ -130,8 +130,8 @@ impl Tracked {
         out
     }
 
-    // Only the tests call it.
-    #[cfg(any(test, feature = "internals"))]
+    // Only its tests call it.
+    #[cfg(test)]
     /// A bound on `|computed − exact|` for the coefficient of `m`.
     pub fn error_bound(&self, m: &mpcbf_dsl::Monomial) -> f64 {
         gamma(self.depth) * self.magnitude.coeff(m)

@@ -139,16 +139,6 @@ pub fn svec(m: &AffMat) -> Vec<Affine> {
     out
 }
 
-// Only the tests call it.
-#[cfg(any(test, feature = "internals"))]
-/// The smallest eigenvalue of a (symmetrized) matrix, for diagnostics.
-pub fn min_eig(m: &nalgebra::DMatrix<f64>) -> f64 {
-    let s = (m + m.transpose()) * 0.5;
-    nalgebra::SymmetricEigen::try_new(s, f64::EPSILON, 10_000)
-        .map(|e| e.eigenvalues.min())
-        .unwrap_or(f64::NAN)
-}
-
 /// Clarabel calls these through the `blas-sys`/`lapack-sys` declarations,
 /// which name no library. Referencing them from here puts mpcbf-lapack's
 /// objects in the link whatever order the linker meets the archives in.
