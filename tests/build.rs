@@ -24,6 +24,12 @@ fn main() {
                 .filter(|p| p.extension().is_some_and(|e| e == "mpcbf")),
         );
     }
+    // The fixture whose controller has several goals (docs/routing.md,
+    // "Goals at run time"): its generated code is compiled and compared
+    // with the interpreted model in tests/tests/goals.rs.
+    let goals = root.join("tests/goals/double_integrator_goals.mpcbf");
+    println!("cargo:rerun-if-changed={}", goals.display());
+    names.push(goals);
     names.sort();
     let mut b = mpcbf_codegen::Builder::new();
     b.synthesis(mpcbf_codegen::Synthesis::Never);

@@ -45,6 +45,22 @@ struct Report {
     /// steps (docs/routing.md, "Arrival"); empty without a committed
     /// certificate.
     arrival: Vec<ArrivalBound>,
+    /// The controller's workspace, bytes (`WORKSPACE_LEN` doubles).
+    workspace_bytes: usize,
+    /// Per goal the controller may be sent to (the spec's first), the
+    /// bytes of its route and follower tables in generated code, and for
+    /// the further goals their arrival bounds; empty without a committed
+    /// certificate.
+    goals: Vec<GoalStorage>,
+}
+
+/// One goal's tables and bounds.
+#[derive(Serialize)]
+struct GoalStorage {
+    goal: String,
+    table_bytes: usize,
+    /// Its arrival bounds as `arrival` above (that list is goal 0's).
+    arrival: Vec<ArrivalBound>,
 }
 
 /// One island's arrival bound.
@@ -82,18 +98,32 @@ pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
     // The arrival bounds come from the island graph, so from a compile of
     // the committed certificate (no synthesis); without one there are none.
     let compiled = mpcbf_codegen::compile_committed(spec).ok();
-    let arrival = compiled.as_ref().map_or_else(Vec::new, |c| {
-        (0..c.graph.next.len())
-            .filter(|&j| j != c.graph.goal)
+    let bounds = |c: &mpcbf_codegen::Compiled, g: &mpcbf_codegen::Graph| -> Vec<ArrivalBound> {
+        (0..g.next.len())
+            .filter(|&j| j != g.goal)
             .map(|j| ArrivalBound {
                 island: c.lowered.fixed_point(j).to_string(),
-                steps: c.graph.arrival.get(j).and_then(|a| a.reach),
-                why: c
-                    .graph
+                steps: g.arrival.get(j).and_then(|a| a.reach),
+                why: g
                     .arrival
                     .get(j)
                     .is_none_or(|a| a.reach.is_none())
-                    .then(|| c.graph.unbound_reason(&c.lowered, j)),
+                    .then(|| g.unbound_reason(&c.lowered, j)),
+            })
+            .collect()
+    };
+    let arrival = compiled
+        .as_ref()
+        .map_or_else(Vec::new, |c| bounds(c, &c.graph));
+    let goals: Vec<GoalStorage> = compiled.as_ref().map_or_else(Vec::new, |c| {
+        (0..c.graph.goal_count())
+            .filter_map(|i| {
+                let g = c.graph.goal_graph(i)?;
+                Some(GoalStorage {
+                    goal: c.lowered.fixed_point(g.goal).to_string(),
+                    table_bytes: c.graph.goal_table_bytes(&c.lowered, i),
+                    arrival: if i == 0 { Vec::new() } else { bounds(c, g) },
+                })
             })
             .collect()
     });
@@ -137,6 +167,8 @@ pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
         period_fraction: period.period_fraction(),
         fits_period: period.fits_period(),
         arrival,
+        workspace_bytes: 8 * mpcbf_runtime::workspace_len(d),
+        goals,
     };
     if json {
         match serde_json::to_string_pretty(&r) {
@@ -201,10 +233,24 @@ pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
         num(r.gflops)
     );
     println!("  control period       {}", period.verdict());
+    println!("storage");
+    println!("  workspace            {} bytes", r.workspace_bytes);
+    for g in &r.goals {
+        println!(
+            "  goal {:<15} {} bytes of route and follower tables",
+            g.goal, g.table_bytes
+        );
+    }
     if let Some(c) = compiled.filter(|c| c.graph.next.len() > 1) {
         println!("arrival bounds (route follower, nominal model; docs/routing.md \"Arrival\"):");
         for line in c.graph.arrival_lines(&c.lowered) {
             println!("  {line}");
+        }
+        for (name, g) in &c.graph.goals {
+            println!("arrival bounds toward goal {name}:");
+            for line in g.arrival_lines(&c.lowered) {
+                println!("  {line}");
+            }
         }
     }
     Ok(())

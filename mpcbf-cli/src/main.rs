@@ -77,6 +77,16 @@ enum Command {
         /// runs.json with --out (docs/simulate.md, "Trajectories").
         #[arg(long)]
         trajectory: bool,
+        /// Send the controller to this goal from step 0 (a fixed point of
+        /// `mpc.goals`, or the spec's goal), replacing the scenarios' goal
+        /// switches.
+        #[arg(long)]
+        goal: Option<String>,
+        /// Track a reference from a CSV file: one row per step, the states
+        /// (and optionally the inputs), comma-separated; past the last row
+        /// the last holds (docs/simulate.md, "Goals and references").
+        #[arg(long)]
+        reference: Option<PathBuf>,
         #[command(flatten)]
         sim: SimArgs,
     },
@@ -288,6 +298,8 @@ fn main() -> ExitCode {
             mode,
             u_ref,
             trajectory,
+            goal,
+            reference,
             sim,
         } => done(simulate::simulate(
             &spec,
@@ -297,6 +309,8 @@ fn main() -> ExitCode {
                 mode,
                 u_ref: &u_ref,
                 trajectory,
+                goal: goal.as_deref(),
+                reference: reference.as_deref(),
             },
             &sim,
         )),

@@ -169,6 +169,10 @@ pub struct Request<'a> {
     pub u_ref: &'a [f64],
     /// Whether the JSON carries each run's per-step arrays.
     pub trajectory: bool,
+    /// The goal every run is sent to from step 0 (`--goal`).
+    pub goal: Option<&'a str>,
+    /// A CSV file of the reference every run tracks (`--reference`).
+    pub reference: Option<&'a Path>,
 }
 
 /// The runs as `simulate` writes them in JSON: the summaries, each with
@@ -225,6 +229,8 @@ pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), Ex
         mode,
         u_ref,
         trajectory,
+        goal,
+        reference,
     } = *req;
     if trajectory && !args.json && args.out.is_none() {
         eprintln!(
@@ -253,9 +259,42 @@ pub fn simulate(spec: &Path, req: &Request<'_>, args: &SimArgs) -> Result<(), Ex
                 mode: Mode::Controller,
                 u_ref: None,
                 steps: 200,
+                steering: Default::default(),
             })
             .collect()
     };
+    if let Some(g) = goal {
+        if mpcbf_sim::steering::goal_index(problem, g).is_none() {
+            let goals = match (&problem.mpc.goals, &problem.mpc.goal_fixed_point) {
+                (list, _) if !list.is_empty() => list.join(", "),
+                (_, Some(one)) => one.clone(),
+                _ => "none: the spec's goal is a state, not a fixed point".to_string(),
+            };
+            eprintln!(
+                "error: --goal {g}: not one of the spec's goals ({goals}); `goals = [...]` in the `mpc` section lists the fixed points a controller may be sent to"
+            );
+            return Err(ExitCode::from(2));
+        }
+        for s in &mut starts {
+            s.steering.goals = vec![(0, g.to_string())];
+        }
+    }
+    if let Some(path) = reference {
+        let r = std::fs::read_to_string(path)
+            .map_err(|e| e.to_string())
+            .and_then(|text| mpcbf_sim::steering::reference_from_csv(&text, n, problem.m()));
+        match r {
+            Ok(r) => {
+                for s in &mut starts {
+                    s.steering.reference = Some(r.clone());
+                }
+            }
+            Err(e) => {
+                eprintln!("error: --reference {}: {e}", path.display());
+                return Err(ExitCode::from(2));
+            }
+        }
+    }
     if !u_ref.is_empty() && u_ref.len() != problem.m() {
         eprintln!(
             "error: --u-ref takes {} comma-separated values ({})",

@@ -44,7 +44,8 @@ impl Compiled {
         reports: Vec<synth::SetReport>,
     ) -> Compiled {
         let lowered = crate::lower::lower(&problem, &certificate);
-        let graph = crate::route::build(&lowered, problem.mpc.goal_fixed_point.as_deref());
+        let others = lowered.goals.get(1..).unwrap_or(&[]);
+        let graph = crate::route::build(&lowered, problem.mpc.goal_fixed_point.as_deref(), others);
         Compiled {
             problem,
             certificate,

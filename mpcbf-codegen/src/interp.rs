@@ -8,7 +8,7 @@
 use crate::lower::Lowered;
 use crate::route::arrival_bounds::Tables;
 use crate::route::graph::Graph;
-use mpcbf_runtime::{Cost, Dims, Model, SafeKind, TerminalSet};
+use mpcbf_runtime::{Cost, Dims, GoalData, Model, SafeKind, TerminalSet};
 
 /// A `Model` backed by heap data.
 #[derive(Debug, Clone)]
@@ -20,6 +20,8 @@ pub struct Interpreted {
     graph: Option<Graph>,
     /// The route follower's tables of `graph` ([`crate::route::arrival_bounds::Tables`]).
     arrival: Option<Tables>,
+    /// The same for each further goal of `graph` ([`Graph::goals`]).
+    goal_arrival: Vec<Option<Tables>>,
     /// `graph`'s adjacency lists ([`Graph::adjacency`]).
     adjacency: (Vec<usize>, Vec<usize>),
     /// What [`Model::terminal`] answers for an index out of range, as
@@ -35,9 +37,15 @@ impl Interpreted {
         let Dims { nx, nu, .. } = lowered.dims;
         let nan = |len: usize| vec![f64::NAN; len];
         let arrival = graph.as_ref().and_then(|g| Tables::of(&lowered, g));
+        let goal_arrival = graph
+            .iter()
+            .flat_map(|g| &g.goals)
+            .map(|(_, g)| Tables::of(&lowered, g))
+            .collect();
         let adjacency = graph.as_ref().map(Graph::adjacency).unwrap_or_default();
         Interpreted {
             arrival,
+            goal_arrival,
             adjacency,
             dims: lowered.dims,
             no_set: [nan(nx), nan(nu), nan(nx * nx), nan(nu * nx)],
@@ -188,6 +196,32 @@ impl Model for Interpreted {
             neighbors: &self.adjacency.0,
             neighbor_start: &self.adjacency.1,
             arrival: self.arrival.as_ref().map(Tables::view),
+        })
+    }
+    fn goals(&self) -> usize {
+        self.graph.as_ref().map_or(1, Graph::goal_count)
+    }
+    fn goal(&self, g: usize) -> Option<GoalData<'_>> {
+        if g == 0 {
+            let c = &self.lowered.cost;
+            return Some(GoalData {
+                state: &c.goal,
+                input: &c.goal_input,
+                routes: self.routes(),
+            });
+        }
+        let graph = self.graph.as_ref()?.goal_graph(g)?;
+        let set = self.lowered.sets.get(graph.goal)?;
+        Some(GoalData {
+            state: &set.center,
+            input: &set.input,
+            routes: Some(mpcbf_runtime::Routes {
+                goal: graph.goal,
+                next: &graph.next,
+                neighbors: &self.adjacency.0,
+                neighbor_start: &self.adjacency.1,
+                arrival: self.goal_arrival.get(g - 1)?.as_ref().map(Tables::view),
+            }),
         })
     }
     fn cost(&self) -> Cost<'_> {

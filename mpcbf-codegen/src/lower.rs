@@ -71,6 +71,11 @@ pub struct Lowered {
     pub field: Option<Vec<Table>>,
     /// The spec's scenarios, for the generated examples.
     pub scenarios: Vec<mpcbf_dsl::problem::Scenario>,
+    /// The fixed point the goal names, if it names one.
+    pub goal_fixed_point: Option<String>,
+    /// The fixed points a controller may be sent to at run time, the
+    /// goal's first (`mpc.goals`); empty when only `goal` is.
+    pub goals: Vec<String>,
 }
 
 impl Lowered {
@@ -457,6 +462,8 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
             .map(|poly| MapData::of(&poly.discrete, n, p.m())),
         field: continuous_field(p).map(|f| MapData::of(&f, n, p.m()).step),
         scenarios: p.scenarios.clone(),
+        goal_fixed_point: p.mpc.goal_fixed_point.clone(),
+        goals: p.mpc.goals.clone(),
     }
 }
 

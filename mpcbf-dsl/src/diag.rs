@@ -85,6 +85,7 @@ codes! {
     Horizon = "E0401": "a horizon of zero or an absurdly long one",
     Weight = "E0402": "a cost weight that is negative, non-symmetric or not positive semidefinite",
     Modes = "E0403": "an unknown controller mode",
+    Goals = "E0404": "a `goals` list that is not a list of fixed points, or whose `goal` names none",
     BoundOrder = "E0501": "a lower bound above its upper bound",
     UnboundedInput = "E0502": "an input without lower and upper bounds",
     NonLinearInputConstraint = "E0503": "an input constraint that is not linear in the inputs",

@@ -450,6 +450,11 @@ pub struct Mpc {
     pub goal_input: Vec<f64>,
     /// The fixed point the goal was named after, if any.
     pub goal_fixed_point: Option<String>,
+    /// The fixed points a controller may be sent to at run time
+    /// (`goals = [a, b]` or `goals = all`), the goal's first; empty (and
+    /// absent in the JSON) when only `goal` is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub goals: Vec<String>,
     /// The stage and terminal weights.
     pub weights: Weights,
     /// The modes to build, sorted.
@@ -469,6 +474,42 @@ pub struct Scenario {
     pub mode: Mode,
     /// The reference input a filter scenario filters, constant over time.
     pub reference_input: Option<Vec<f64>>,
+    /// Goal switches: from each step on, the named goal (one of
+    /// [`Mpc::goals`]). Empty (and absent in the JSON): the spec's goal
+    /// throughout.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub goals: Vec<(usize, String)>,
+    /// A reference trajectory the controller's stage costs track instead
+    /// of the goal. Absent in the JSON when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<Reference>,
+}
+
+/// A scenario's reference trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reference {
+    /// The first two states trace a circle of `radius` about `center`,
+    /// counterclockwise from angle 0, once every `period` (seconds with a
+    /// sample time, else steps); the other states are 0 and the inputs the
+    /// goal's.
+    Circle {
+        /// The radius.
+        radius: f64,
+        /// The time of one turn.
+        period: f64,
+        /// The center in the first two states (default the origin).
+        center: [f64; 2],
+    },
+    /// States (and optionally inputs) step by step, as
+    /// `mpcbf-gen simulate --reference FILE.csv` reads them; past the last
+    /// row the last holds. Never written in a spec.
+    Samples {
+        /// Per step, the reference state.
+        states: Vec<Vec<f64>>,
+        /// Per step, the reference input (empty: the goal's).
+        inputs: Vec<Vec<f64>>,
+    },
 }
 
 /// Serde for nalgebra matrices as a list of rows, which is what people

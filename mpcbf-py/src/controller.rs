@@ -83,6 +83,8 @@ pub struct PyController {
     last: Option<Status>,
     nx: usize,
     nu: usize,
+    /// The goals' fixed points, by handle (`mpc.goals`, or the one goal).
+    goals: Vec<String>,
 }
 
 /// The C API's settings from keyword arguments: the same names, defaults
@@ -192,11 +194,18 @@ impl PyController {
         let d = model.dims();
         let owned = Owned::new(model, settings(py, kw)?)
             .map_err(|e| errors::internal(format!("cannot build the controller: {e:?}")))?;
+        let mpc = &c.problem.mpc;
+        let goals = match (&mpc.goals, &mpc.goal_fixed_point) {
+            (g, _) if !g.is_empty() => g.clone(),
+            (_, Some(g)) => vec![g.clone()],
+            _ => Vec::new(),
+        };
         Ok(PyController {
             owned,
             last: None,
             nx: d.nx,
             nu: d.nu,
+            goals,
         })
     }
 
@@ -260,6 +269,65 @@ impl PyController {
                 (p.set < n_sets).then_some(p.set),
             )
         })
+    }
+
+    /// The goals the controller may be sent to, by handle.
+    fn goals(&self) -> Vec<String> {
+        self.goals.clone()
+    }
+
+    /// The goal the controller is sent to, by name (`None` for a goal that
+    /// is a state, not a fixed point).
+    fn goal(&self) -> Option<String> {
+        self.goals.get(self.owned.controller.goal().0).cloned()
+    }
+
+    /// Sends the controller to the goal `name` (one of `goals()`).
+    fn set_goal(&mut self, py: Python<'_>, name: &str) -> PyResult<()> {
+        let Some(g) = self.goals.iter().position(|n| n == name) else {
+            return Err(errors::argument(
+                py,
+                format!(
+                    "`{name}` is not one of the spec's goals ({}); `goals = [...]` in the `mpc` section lists them",
+                    self.goals.join(", ")
+                ),
+            ));
+        };
+        self.owned
+            .controller
+            .set_goal(mpcbf_runtime::Goal(g))
+            .map_err(|e| errors::internal(format!("the model refused goal {g}: {e:?}")))
+    }
+
+    /// Makes the stage costs track a reference: `x_ref` (N + 1)·nx and
+    /// `u_ref` N·nu values, flattened stage by stage.
+    fn set_reference(&mut self, py: Python<'_>, x_ref: Vec<f64>, u_ref: Vec<f64>) -> PyResult<()> {
+        let d = self.owned.controller.model().dims();
+        self.owned
+            .controller
+            .set_reference(&x_ref, &u_ref)
+            .map_err(|e| match e {
+                mpcbf_runtime::ReferenceError::WrongLength => errors::argument(
+                    py,
+                    format!(
+                        "a reference has {} states of {} and {} inputs of {}, got {} and {} values",
+                        d.horizon + 1,
+                        d.nx,
+                        d.horizon,
+                        d.nu,
+                        x_ref.len(),
+                        u_ref.len()
+                    ),
+                ),
+                mpcbf_runtime::ReferenceError::NotFinite => {
+                    errors::argument(py, "a reference holds NaN or infinity")
+                }
+            })
+    }
+
+    /// Goes back to tracking the goal.
+    fn clear_reference(&mut self) {
+        self.owned.controller.clear_reference();
     }
 
     /// Forgets the plan and the warm starts.

@@ -179,6 +179,7 @@ pub fn start(problem: &Problem, d: &Bound<'_, PyDict>) -> PyResult<(Kind, Start)
                 mode: Mode::Controller,
                 u_ref: None,
                 steps: 200,
+                steering: Default::default(),
             }
         }
         (None, name) => {

@@ -26,14 +26,14 @@ pub mod subproblem;
 
 pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
 pub use controller::{
-    BuildError, Controller, ENTRY_MARGIN, Follow, MAX_HOPS, PLAN_MARGIN, Plan, REACH_ROUNDS,
-    Settings, Status, StepWork, n_constraints, workspace_len,
+    BuildError, Controller, ENTRY_MARGIN, Follow, GoalError, MAX_HOPS, PLAN_MARGIN, Plan,
+    REACH_ROUNDS, ReferenceError, Settings, Status, StepWork, n_constraints, workspace_len,
 };
 #[cfg(feature = "lab")]
 pub use controller::{SubproblemData, Switches};
 pub use model::{
-    Arrival, Cost, Dims, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet, Tube,
-    backup_input, step_affine,
+    Arrival, Cost, Dims, Goal, GoalData, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet,
+    Tube, backup_input, step_affine,
 };
 
 /// The runtime's version, for generated headers and compatibility checks.

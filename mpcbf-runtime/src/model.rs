@@ -134,6 +134,29 @@ pub struct Routes<'a> {
     pub arrival: Option<Arrival<'a>>,
 }
 
+/// A goal the controller can be sent to while it runs
+/// ([`crate::Controller::set_goal`]): an index into the model's goals,
+/// `0 … Model::goals() − 1`. Goal 0 is the spec's `goal`, the one a
+/// controller starts with; generated crates name each (`GOAL_EAST`, …).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct Goal(pub usize);
+
+/// What the controller reads of one goal: the state its stage costs track
+/// in the goal's island, its equilibrium input, and the routes and arrival
+/// bounds toward it (docs/routing.md, "Goals at run time"). The terminal
+/// sets, the tube and verification do not depend on the goal, so neither
+/// does safety.
+#[derive(Debug, Clone, Copy)]
+pub struct GoalData<'a> {
+    /// The goal state.
+    pub state: &'a [f64],
+    /// Its equilibrium input.
+    pub input: &'a [f64],
+    /// The routes of the island graph toward this goal's island (`None`:
+    /// the stage costs always track the goal).
+    pub routes: Option<Routes<'a>>,
+}
+
 /// No proven bound: [`Arrival::bound`] of an island whose route has an
 /// edge without a launch set or an island without a contraction rate.
 pub const NO_BOUND: usize = usize::MAX;
@@ -285,6 +308,25 @@ pub trait Model {
     /// always track the goal.
     fn routes(&self) -> Option<Routes<'_>> {
         None
+    }
+    /// How many goals the controller may be switched between at run time
+    /// ([`Goal`]). Default 1: the spec's goal alone.
+    fn goals(&self) -> usize {
+        1
+    }
+    /// Goal `g`'s target and routes; `None` for `g ≥ goals()`. Default:
+    /// goal 0 is [`Cost::goal`] with [`Model::routes`]. A model with
+    /// several goals overrides it (and keeps goal 0 the same as the
+    /// default's).
+    fn goal(&self, g: usize) -> Option<GoalData<'_>> {
+        (g == 0).then(|| {
+            let cost = self.cost();
+            GoalData {
+                state: cost.goal,
+                input: cost.goal_input,
+                routes: self.routes(),
+            }
+        })
     }
 }
 

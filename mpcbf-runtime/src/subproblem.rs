@@ -41,8 +41,9 @@ pub const fn shape(d: Dims) -> crate::ipm::Shape {
 pub const NO_SET: usize = usize::MAX;
 
 /// The stage costs of one subproblem: three kinds of stage (the first, the
-/// middle ones, the last) share their matrices; the input-linear terms are
-/// per stage because the filter's depend on the warm start.
+/// middle ones, the last) share their matrices; the linear terms are per
+/// stage, because the filter's depend on the warm start and a reference
+/// trajectory gives every stage its own target.
 pub struct Costs<'a> {
     /// `Q` of stage 0, the middle stages and stage N (3 × nξ²).
     pub q: &'a mut [f64],
@@ -50,7 +51,7 @@ pub struct Costs<'a> {
     pub m: &'a mut [f64],
     /// `R` of stage 0 and the others (2 × nu²).
     pub r: &'a mut [f64],
-    /// `q` of stage 0, the middle stages and stage N (3 × nξ).
+    /// `q_k` for every stage `0 … N` ((N + 1) × nξ).
     pub qv: &'a mut [f64],
     /// `r_k` for every stage (N × nu).
     pub rv: &'a mut [f64],
@@ -85,7 +86,7 @@ impl Costs<'_> {
             q: block(&*self.q, t, nxi * nxi),
             m: block(&*self.m, tm, nxi * nu),
             r: block(&*self.r, tm, nu * nu),
-            qv: block(&*self.qv, t, nxi),
+            qv: block(&*self.qv, k, nxi),
             rv: if k < n { block(&*self.rv, k, nu) } else { &[] },
             constant: if k == 0 { self.constant } else { 0.0 },
         }
@@ -496,6 +497,9 @@ pub enum Objective<'a> {
         goal: &'a [f64],
         /// Its equilibrium input.
         goal_input: &'a [f64],
+        /// A reference trajectory that replaces `goal` and `goal_input`
+        /// stage by stage: `x_ref` ((N + 1) × n) and `u_ref` (N × m).
+        reference: Option<(&'a [f64], &'a [f64])>,
     },
     /// The safety filter's (eq. 10): `‖u_0 − u_ref‖² + ε‖U − U_warm‖²`.
     Filter {
@@ -530,6 +534,7 @@ impl Costs<'_> {
                 previous_input,
                 goal,
                 goal_input,
+                reference,
             } => {
                 let cost = model.cost();
                 let prev = if previous_input { 1.0 } else { 0.0 };
@@ -551,44 +556,89 @@ impl Costs<'_> {
                         self.r[t * r1 + i * nu + i] += ridge;
                     }
                 }
-                // (x − goal)ᵀW(x − goal): Q at the middle stages, P at N.
+                // (x_k − t_k)ᵀW(x_k − t_k): Q at the middle stages, P at N,
+                // about the goal or the reference's stage k. Stage 0's state
+                // is fixed, so it has no state term.
                 let mut constant = 0.0;
-                for (t, w, times) in [(1, cost.q, (n - 1) as f64), (2, cost.p, 1.0)] {
-                    matvec(w, nx, nx, goal, scratch);
+                for (t, w) in [(1, cost.q), (2, cost.p)] {
                     // Row by row through iterators rather than indexed:
                     // from nx = 4 on the optimizer cannot prove
                     // `t·ξ² + i·ξ + j` in bounds, and the step path must hold
-                    // no panic (tests/panic-check). The rows are taken one at
-                    // a time, not zipped (see `ipm::riccati`'s forward pass).
-                    let stage = (
-                        self.q.get_mut(t * q2..(t + 1) * q2),
-                        self.qv.get_mut(t * nxi..(t + 1) * nxi),
-                    );
-                    if let (Some(q), Some(qv)) = stage {
+                    // no panic (tests/panic-check).
+                    // The rows are taken one at a time, not zipped (see
+                    // `ipm::riccati`'s forward pass): a zip of row chunks is
+                    // not always inlined, and keeps a division's panic.
+                    if let Some(q) = self.q.get_mut(t * q2..(t + 1) * q2) {
                         let (mut q_rows, mut w_rows) =
                             (q.chunks_exact_mut(nxi), w.chunks_exact(nx));
-                        for (qv, s) in qv.iter_mut().zip(scratch.iter()).take(nx) {
+                        for _ in 0..nx {
                             let (Some(q), Some(w)) = (q_rows.next(), w_rows.next()) else {
                                 break;
                             };
                             for (q, w) in q.iter_mut().zip(w) {
                                 *q = 2.0 * w;
                             }
+                        }
+                    }
+                }
+                for k in 1..=n {
+                    let w = if k < n { cost.q } else { cost.p };
+                    let target = match reference {
+                        Some((xs, _)) => xs.get(k * nx..(k + 1) * nx).unwrap_or(&[]),
+                        None => goal,
+                    };
+                    // Without a reference the middle stages share one term,
+                    // computed at stage 1 and counted N − 1 times.
+                    let shared = reference.is_none() && k > 1 && k < n;
+                    if shared {
+                        let (head, tail) = self.qv.split_at_mut((2 * nxi).min(self.qv.len()));
+                        let dst = tail
+                            .get_mut((k - 2) * nxi..(k - 1) * nxi)
+                            .unwrap_or(&mut []);
+                        for (o, v) in dst.iter_mut().zip(head.iter().skip(nxi)) {
+                            *o = *v;
+                        }
+                        continue;
+                    }
+                    matvec(w, nx, nx, target, scratch);
+                    if let Some(qv) = self.qv.get_mut(k * nxi..(k + 1) * nxi) {
+                        for (qv, s) in qv.iter_mut().zip(scratch.iter()).take(nx) {
                             *qv = -2.0 * s;
                         }
                     }
-                    constant += times * dot(goal, scratch);
+                    let times = if reference.is_none() && k < n {
+                        (n - 1) as f64
+                    } else {
+                        1.0
+                    };
+                    constant += times * dot(target, scratch);
                 }
-                // (u − u_goal)ᵀR(u − u_goal) at every input stage.
-                for i in 0..nu {
-                    let mut v = 0.0;
-                    for j in 0..nu {
-                        v += cost.r[i * nu + j] * goal_input[j];
+                // (u_k − u_t,k)ᵀR(u_k − u_t,k) at every input stage.
+                match reference {
+                    None => {
+                        for i in 0..nu {
+                            let mut v = 0.0;
+                            for j in 0..nu {
+                                v += cost.r[i * nu + j] * goal_input[j];
+                            }
+                            for k in 0..n {
+                                self.rv[k * nu + i] = -2.0 * v;
+                            }
+                            constant += n as f64 * goal_input[i] * v;
+                        }
                     }
-                    for k in 0..n {
-                        self.rv[k * nu + i] = -2.0 * v;
+                    Some((_, us)) => {
+                        for k in 0..n {
+                            let ut = us.get(k * nu..(k + 1) * nu).unwrap_or(&[]);
+                            let rv = self.rv.get_mut(k * nu..(k + 1) * nu).unwrap_or(&mut []);
+                            for (i, (rv, ui)) in rv.iter_mut().zip(ut).enumerate() {
+                                let row = cost.r.get(i * nu..(i + 1) * nu).unwrap_or(&[]);
+                                let v = dot(row, ut);
+                                *rv = -2.0 * v;
+                                constant += ui * v;
+                            }
+                        }
                     }
-                    constant += n as f64 * goal_input[i] * v;
                 }
                 self.constant = constant;
             }

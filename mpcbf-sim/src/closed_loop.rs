@@ -23,6 +23,7 @@ use serde::Serialize;
 
 pub use crate::plant::{ContinuousPlant, Draw, Plant, PlantError, check_plant};
 use crate::plant::{Disturbance, disturb, disturbance_box};
+use crate::steering::{reference_at, switch_goal};
 use mpcbf_codegen::Compiled;
 use mpcbf_codegen::{Certificate, Verified};
 
@@ -160,6 +161,8 @@ pub struct Start {
     pub u_ref: Option<Vec<f64>>,
     /// Control steps.
     pub steps: usize,
+    /// Goal switches and a reference ([`crate::steering`]); none by default.
+    pub steering: crate::steering::Steering,
 }
 
 /// The spec's scenarios as starts.
@@ -173,6 +176,10 @@ pub fn scenarios(problem: &Problem) -> Vec<Start> {
             mode: s.mode,
             u_ref: s.reference_input.clone(),
             steps: s.steps,
+            steering: crate::steering::Steering {
+                goals: s.goals.clone(),
+                reference: s.reference.clone(),
+            },
         })
         .collect()
 }
@@ -289,6 +296,14 @@ pub struct RunReport {
     /// The islands the stage costs tracked on routes to the goal's island
     /// (the waypoints, in order; empty when every step tracked the goal).
     pub waypoints: Vec<String>,
+    /// With goal switches: each leg, its goal, its proven bound and when
+    /// it arrived (absent without switches).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub goals: Vec<crate::steering::GoalLeg>,
+    /// With a reference: the mean of `‖x_k − x_ref(k)‖` over the run
+    /// (absent without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_error: Option<f64>,
 }
 
 /// A plan the controller predicted, kept for plots.
@@ -446,11 +461,27 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
     let mut cost = 0.0;
     let mut u = vec![0.0; d.nu];
     let mut next = vec![0.0; d.nx];
-    let dist = |x: &[f64]| distance(x, &problem.mpc.goal);
-    let mut goal_reached_at = (dist(&x) <= opts.goal_tol).then_some(0);
+    let steering = &start.steering;
+    let mut goal_now = problem.mpc.goal.clone();
+    let mut island_now = c.graph.goal;
+    let mut legs = Vec::new();
+    let (mut x_ref, mut u_ref) = (vec![0.0; (horizon + 1) * d.nx], vec![0.0; horizon * d.nu]);
+    let mut reference_error = 0.0;
+    let mut goal_reached_at = (distance(&x, &goal_now) <= opts.goal_tol).then_some(0);
     let mut rng = crate::region::rng(opts.seed);
     let mut plant_gap = 0.0f64;
     for k in 0..start.steps {
+        if let Some((g, state)) = switch_goal(problem, steering, k, &mut ctl, &mut legs) {
+            goal_now = state;
+            island_now = c.graph.goal_graph(g).map_or(island_now, |g| g.goal);
+        }
+        if let (Some(r), Mode::Controller) = (&steering.reference, start.mode) {
+            let input = goal_input(problem, &goal_now);
+            reference_at(problem, r, &goal_now, &input, k, &mut x_ref, &mut u_ref);
+            reference_error += distance(&x, &x_ref[..d.nx]);
+            // Finite by construction, and of the controller's lengths.
+            let _ = ctl.set_reference(&x_ref, &u_ref);
+        }
         let t = Instant::now();
         let status = match start.mode {
             Mode::Controller => ctl.step(&x, &mut u),
@@ -463,6 +494,9 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             }
         };
         trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
+        if let Some(leg) = legs.last_mut().filter(|l| l.from == k) {
+            leg.bound = ctl.arrival().map(|b| b + 1);
+        }
         trace.work.push(ctl.last_work());
         counts.add(&status);
         trace.waypoints.push(ctl.waypoint());
@@ -501,8 +535,16 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             .h
             .push((0..d.n_sets).map(|j| model.h(j, &x)).collect());
         trace.states.push(x.clone());
-        if goal_reached_at.is_none() && dist(&x) <= opts.goal_tol {
+        if goal_reached_at.is_none() && distance(&x, &goal_now) <= opts.goal_tol {
             goal_reached_at = Some(k + 1);
+        }
+        if let Some(leg) = legs.last_mut() {
+            if leg.island_reached_at.is_none() && model.h(island_now, &x) >= 0.0 {
+                leg.island_reached_at = Some(k + 1);
+            }
+            if leg.reached_at.is_none() && distance(&x, &goal_now) <= opts.goal_tol {
+                leg.reached_at = Some(k + 1);
+            }
         }
     }
     let end = Outcome {
@@ -513,6 +555,11 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         goal_reached_at,
         plant_gap,
         x,
+        legs,
+        reference_error: steering
+            .reference
+            .as_ref()
+            .map(|_| reference_error / start.steps.max(1) as f64),
     };
     let report = report_of(c, kind, start, opts, &trace, end);
     (report, trace)
@@ -527,6 +574,8 @@ struct Outcome {
     goal_reached_at: Option<usize>,
     plant_gap: f64,
     x: Vec<f64>,
+    legs: Vec<crate::steering::GoalLeg>,
+    reference_error: Option<f64>,
 }
 
 /// The report of a run from its trace and its outcome.
@@ -597,7 +646,19 @@ fn report_of(
             })),
         ),
         waypoints: names(cert, &changes(trace.waypoints.iter().flatten().copied())),
+        goals: end.legs,
+        reference_error: end.reference_error,
     }
+}
+
+/// The equilibrium input of a goal state: its fixed point's, else the
+/// spec's goal input.
+fn goal_input(problem: &Problem, goal: &[f64]) -> Vec<f64> {
+    problem
+        .fixed_points
+        .iter()
+        .find(|f| f.state == goal)
+        .map_or_else(|| problem.mpc.goal_input.clone(), |f| f.input.clone())
 }
 
 /// Whether the certificate covers a run of `kind` under `opts`: what the

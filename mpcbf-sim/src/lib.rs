@@ -38,6 +38,7 @@ pub mod plot;
 pub mod region;
 pub mod report;
 pub mod roa;
+pub mod steering;
 pub mod trajectory;
 
 pub use closed_loop::{Draw, Kind, Options, Plant, RunReport, Start, Trace, run, scenarios};

@@ -116,6 +116,7 @@ pub fn run_many(
                 mode: Mode::Controller,
                 u_ref: None,
                 steps,
+                steering: Default::default(),
             };
             run(c, Kind::Mpcbf, &start, &opts)
         },

@@ -621,8 +621,31 @@ fn graph_summary(l: &mpcbf_codegen::Lowered, g: &mpcbf_codegen::Graph) -> String
             let _ = writeln!(s, "  {line}");
         }
     }
+    // Each further goal (`mpc.goals`): the same edges, its own routes and
+    // bounds.
+    for (goal, gg) in &g.goals {
+        let _ = writeln!(s, "goal {goal} (`set_goal`): goal island {}", name(gg.goal));
+        for j in
+            (0..gg.next.len()).filter(|&j| j != gg.goal && gg.next[j] != mpcbf_runtime::NO_ROUTE)
+        {
+            let route: Vec<&str> = gg.route(j).into_iter().map(name).collect();
+            let _ = writeln!(s, "  route {}", route.join(" → "));
+        }
+        for line in gg.arrival_lines(l) {
+            let _ = writeln!(s, "  {line}");
+        }
+    }
     for w in g.warnings(l) {
         let _ = writeln!(s, "warning: {w}");
+    }
+    for (goal, gg) in &g.goals {
+        if l.fixed_point(gg.goal) != goal.as_str() {
+            let _ = writeln!(
+                s,
+                "warning: the goal `{goal}` has no certified set; set_goal sends the controller to the island nearest the spec's goal, `{}`",
+                name(gg.goal)
+            );
+        }
     }
     s
 }

@@ -102,6 +102,7 @@ pub fn map(
                 mode: Mode::Controller,
                 u_ref: None,
                 steps,
+                steering: Default::default(),
             };
             let (r, _) = run(c, *kind, &start, &opts);
             if r.violations > 0 {

@@ -90,6 +90,7 @@ fn the_nominal_controller_violates_where_the_robust_one_does_not() {
                 mode: mpcbf_dsl::problem::Mode::Controller,
                 u_ref: None,
                 steps: 150,
+                steering: Default::default(),
             });
         for start in mpcbf_sim::scenarios(p).into_iter().chain(random) {
             let (robust, trace) = run(&compiled, Kind::Mpcbf, &start, &opts);

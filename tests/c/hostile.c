@@ -196,6 +196,51 @@ static void threads(void) {
     printf("threads %d\n", THREADS);
 }
 
+/* Goals and references: a goal the controller does not have and a
+ * reference with NaN or infinity come back as statuses and change nothing;
+ * a valid reference is tracked with certified steps, and clearing it goes
+ * back to the goal. */
+static void goals_and_references(linear2d_controller *c) {
+    double x[LINEAR2D_NX] = {-0.2, -0.5}, u[LINEAR2D_NU] = {7.0};
+    double xr[LINEAR2D_PLAN_STATES_LEN], ur[LINEAR2D_PLAN_INPUTS_LEN];
+    size_t i, k;
+    CHECK(linear2d_set_goal(c, LINEAR2D_GOAL_UPPER) == LINEAR2D_OK, "set_goal, the spec's goal");
+    CHECK(linear2d_set_goal(c, LINEAR2D_N_GOALS) == LINEAR2D_UNKNOWN_GOAL, "set_goal past the goals");
+    CHECK(linear2d_set_goal(c, -1) == LINEAR2D_UNKNOWN_GOAL, "set_goal, negative");
+    CHECK(linear2d_set_goal(NULL, 0) == LINEAR2D_NULL_POINTER, "set_goal, NULL");
+    for (i = 0; i < LINEAR2D_PLAN_STATES_LEN; ++i) {
+        xr[i] = 0.0;
+    }
+    for (i = 0; i < LINEAR2D_PLAN_INPUTS_LEN; ++i) {
+        ur[i] = 0.0;
+    }
+    for (i = 0; i < N_HOSTILE; ++i) {
+        if (isfinite(hostile[i])) {
+            continue;
+        }
+        xr[i % LINEAR2D_PLAN_STATES_LEN] = hostile[i];
+        CHECK(linear2d_set_reference(c, xr, ur) == LINEAR2D_INVALID_REFERENCE, "set_reference, %g", hostile[i]);
+        xr[i % LINEAR2D_PLAN_STATES_LEN] = 0.0;
+        ur[0] = hostile[i];
+        CHECK(linear2d_set_reference(c, xr, ur) == LINEAR2D_INVALID_REFERENCE, "set_reference, u %g", hostile[i]);
+        ur[0] = 0.0;
+    }
+    CHECK(linear2d_set_reference(c, NULL, ur) == LINEAR2D_NULL_POINTER, "set_reference, NULL x_ref");
+    CHECK(linear2d_set_reference(c, xr, NULL) == LINEAR2D_NULL_POINTER, "set_reference, NULL u_ref");
+    CHECK(linear2d_set_reference(NULL, xr, ur) == LINEAR2D_NULL_POINTER, "set_reference, NULL controller");
+    /* The origin as a reference, from a state beside it. */
+    CHECK(linear2d_set_reference(c, xr, ur) == LINEAR2D_OK, "set_reference");
+    for (k = 0; k < 5; ++k) {
+        linear2d_status s = linear2d_step(c, x, u);
+        check_step(s, u, "step with a reference");
+        CHECK(LINEAR2D_STATUS_IS_CERTIFIED(s), "step with a reference: status %d", (int)s);
+    }
+    CHECK(linear2d_clear_reference(c) == LINEAR2D_OK, "clear_reference");
+    CHECK(linear2d_clear_reference(NULL) == LINEAR2D_NULL_POINTER, "clear_reference, NULL");
+    check_step(linear2d_step(c, x, u), u, "step after clear_reference");
+    printf("goals and references\n");
+}
+
 int main(void) {
     linear2d_controller *c = malloc(sizeof *c);
     if (c == NULL) {
@@ -216,6 +261,7 @@ int main(void) {
     settings(c);
     pointers(c);
     moved(c);
+    goals_and_references(c);
     threads();
     free(c);
     if (failures) {

@@ -79,6 +79,11 @@ pub mod generated {
     pub mod van_der_pol_continuous {
         mpcbf_runtime::include_controller!("van_der_pol_continuous");
     }
+    /// `tests/goals/double_integrator_goals.mpcbf`: four goals, switched at
+    /// run time.
+    pub mod double_integrator_goals {
+        mpcbf_runtime::include_controller!("double_integrator_goals");
+    }
     /// `specs/van_der_pol_robust.mpcbf` (polynomial dynamics with a
     /// disturbance, planned with its tube).
     pub mod van_der_pol_robust {

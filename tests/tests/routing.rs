@@ -391,6 +391,7 @@ fn the_follower_keeps_the_region_of_attraction() {
                         mode: mpcbf_dsl::problem::Mode::Controller,
                         u_ref: None,
                         steps,
+                        steering: Default::default(),
                     };
                     let (r, _) = run(&c, Kind::Mpcbf, &start, &opts);
                     r.violations == 0 && r.goal_reached_at.is_some()

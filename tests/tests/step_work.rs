@@ -97,7 +97,7 @@ fn the_state_without_a_rate_term_gives_the_same_closed_loop() {
     assert!(!lean.dims.rate, "the chain has no rate weight");
     let mut augmented = lean.clone();
     augmented.dims.rate = true;
-    let graph = mpcbf_codegen::route::build(&lean, p.mpc.goal_fixed_point.as_deref());
+    let graph = mpcbf_codegen::route::build(&lean, p.mpc.goal_fixed_point.as_deref(), &[]);
     let models = [
         Interpreted::new(lean, Some(graph.clone())),
         Interpreted::new(augmented, Some(graph)),

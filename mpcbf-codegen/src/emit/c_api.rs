@@ -56,6 +56,8 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
         f("info"),
     );
     let defaults = f("default_settings");
+    let (set_goal, set_reference, clear_reference) =
+        (f("set_goal"), f("set_reference"), f("clear_reference"));
     let d = l.dims;
     let us = Literal::usize_unsuffixed;
     let (nx, nu) = (us(d.nx), us(d.nu));
@@ -168,6 +170,38 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
             ) -> CStatus {
                 // SAFETY: the caller's contract.
                 unsafe { ffi::plan::<_, { super::WORKSPACE_LEN }, #xs, #uss>(c, states, inputs, set) }
+            }
+
+            /// Sends the controller to goal `goal` (a `GOAL_…` constant).
+            ///
+            /// # Safety
+            /// `c` as for init.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn #set_goal(c: *mut Slot, goal: i32) -> CStatus {
+                // SAFETY: the caller's contract.
+                unsafe { ffi::set_goal(c, goal) }
+            }
+
+            /// Makes the stage costs track a reference: `(N + 1)·NX` states
+            /// and `N·NU` inputs, copied in.
+            ///
+            /// # Safety
+            /// `c` as for init; `x_ref` is null or points to `(N + 1)·NX`
+            /// doubles, `u_ref` to `N·NU`.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn #set_reference(c: *mut Slot, x_ref: *const f64, u_ref: *const f64) -> CStatus {
+                // SAFETY: the caller's contract.
+                unsafe { ffi::set_reference::<_, { super::WORKSPACE_LEN }, #xs, #uss>(c, x_ref, u_ref) }
+            }
+
+            /// Goes back to tracking the goal.
+            ///
+            /// # Safety
+            /// `c` as for init.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn #clear_reference(c: *mut Slot) -> CStatus {
+                // SAFETY: the caller's contract.
+                unsafe { ffi::clear_reference(c) }
             }
 
             /// What the last step did.

@@ -78,6 +78,16 @@ const STATUSES: &[(&str, i32, &str)] = &[
         20,
         "No verified plan to read (before the first certified step, or after a reset).",
     ),
+    (
+        "UNKNOWN_GOAL",
+        21,
+        "set_goal named a goal the controller does not have; it keeps its goal.",
+    ),
+    (
+        "INVALID_REFERENCE",
+        22,
+        "set_reference got NaN or infinity; the controller keeps what it tracked.",
+    ),
 ];
 
 /// The header's text.
@@ -294,6 +304,26 @@ fn defines(h: &mut String, l: &Lowered, p: &str, up: &str) {
         &(d.horizon * d.nu).to_string(),
         "Doubles of a plan's inputs u_0..u_{N-1}.",
     );
+    // The goals set_goal takes: the spec's `goal` is 0, then `mpc.goals`.
+    let goals: Vec<&str> = match (&l.goals, &l.goal_fixed_point) {
+        (g, _) if !g.is_empty() => g.iter().map(String::as_str).collect(),
+        (_, Some(g)) => vec![g.as_str()],
+        _ => Vec::new(),
+    };
+    define(
+        h,
+        "N_GOALS",
+        &goals.len().max(1).to_string(),
+        "Goals set_goal takes (0: the spec's goal).",
+    );
+    for (i, g) in goals.iter().enumerate() {
+        define(
+            h,
+            &super::goals::handle_name(g),
+            &i.to_string(),
+            &format!("Goal `{g}` for set_goal."),
+        );
+    }
     define(
         h,
         "STORAGE_SIZE",
@@ -492,6 +522,34 @@ fn functions(h: &mut String, p: &str, up: &str, has_field: bool) {
         format!(
             "{p}_status {p}_plan(const {p}_controller *c, double states[{up}_PLAN_STATES_LEN],\n    double inputs[{up}_PLAN_INPUTS_LEN], uint32_t *set);"
         ),
+    );
+    fun(
+        h,
+        &[
+            "Sends the controller to goal `goal` (a GOAL_ constant): from the next step its",
+            "routes, arrival bound and stage costs serve that goal; safety does not depend",
+            "on the goal. Returns OK, UNKNOWN_GOAL (nothing changed) or an API error.",
+        ],
+        format!("{p}_status {p}_set_goal({p}_controller *c, int goal);"),
+    );
+    fun(
+        h,
+        &[
+            "Makes the stage costs track a reference instead of the goal: states",
+            "x_ref_0..x_ref_N (PLAN_STATES_LEN doubles) and inputs u_ref_0..u_ref_{N-1}",
+            "(PLAN_INPUTS_LEN doubles), copied in; call it before each step to move it",
+            "along. Plans still end in a certified set and are verified, so the state",
+            "follows the reference only as far as safety allows. Returns OK,",
+            "INVALID_REFERENCE (NaN or infinity; nothing changed) or an API error.",
+        ],
+        format!(
+            "{p}_status {p}_set_reference({p}_controller *c, const double x_ref[{up}_PLAN_STATES_LEN],\n    const double u_ref[{up}_PLAN_INPUTS_LEN]);"
+        ),
+    );
+    fun(
+        h,
+        &["Goes back to tracking the goal after set_reference. Returns OK or an API error."],
+        format!("{p}_status {p}_clear_reference({p}_controller *c);"),
     );
     fun(
         h,

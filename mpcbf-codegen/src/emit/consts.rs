@@ -237,7 +237,7 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
         /// Where each set's neighbours start in [`ISLAND_NEIGHBORS`].
         pub const NEIGHBOR_START: [usize; #n_start] = [#(#start),*];
     };
-    let (arrival_consts, arrival) = arrival_items(l, g, rt);
+    let (arrival_consts, arrival) = arrival_items(l, g, rt, &TokenStream::new());
     let consts = quote! { #consts #arrival_consts };
     let method = quote! {
         /// The routes of the island graph ([`ROUTE_NEXT`], [`GOAL_ISLAND`])
@@ -257,7 +257,15 @@ pub(super) fn route_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStr
 
 /// The route follower's constants ([`crate::route::arrival_bounds::Tables`]) and the
 /// expression of `Routes::arrival`: `None` when no island has a bound.
-fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, TokenStream) {
+///
+/// `path` prefixes the constants in the expression (`goal_1::` for a
+/// further goal's, [`super::goals`]).
+pub(super) fn arrival_items(
+    l: &Lowered,
+    g: &Graph,
+    rt: &TokenStream,
+    path: &TokenStream,
+) -> (TokenStream, TokenStream) {
     let Some(t) = Tables::of(l, g) else {
         return (TokenStream::new(), quote!(None));
     };
@@ -331,17 +339,17 @@ fn arrival_items(l: &Lowered, g: &Graph, rt: &TokenStream) -> (TokenStream, Toke
     };
     let expr = quote! {
         Some(#rt::Arrival {
-            bound: &ARRIVAL_BOUND,
-            next: &ARRIVAL_NEXT,
-            steer: &STEER_STEPS,
-            launch: &LAUNCH_LEVEL,
-            inputs: &LAUNCH_INPUTS,
-            states: &LAUNCH_STATES,
-            hops: &LAUNCH_HOPS,
-            radius: &LAUNCH_RADIUS,
-            point_inputs: &LAUNCH_POINT_INPUTS,
-            refs: &LAUNCH_REFS,
-            ref_start: &LAUNCH_REF_START,
+            bound: &#path ARRIVAL_BOUND,
+            next: &#path ARRIVAL_NEXT,
+            steer: &#path STEER_STEPS,
+            launch: &#path LAUNCH_LEVEL,
+            inputs: &#path LAUNCH_INPUTS,
+            states: &#path LAUNCH_STATES,
+            hops: &#path LAUNCH_HOPS,
+            radius: &#path LAUNCH_RADIUS,
+            point_inputs: &#path LAUNCH_POINT_INPUTS,
+            refs: &#path LAUNCH_REFS,
+            ref_start: &#path LAUNCH_REF_START,
         })
     };
     (consts, expr)
@@ -440,7 +448,7 @@ pub(super) fn tube_items(
 }
 
 /// `usize` literals, with `none` spelled as the runtime's constant.
-fn indices(v: &[usize], none: usize, none_name: &TokenStream) -> Vec<TokenStream> {
+pub(super) fn indices(v: &[usize], none: usize, none_name: &TokenStream) -> Vec<TokenStream> {
     v.iter()
         .map(|&k| {
             if k == none {

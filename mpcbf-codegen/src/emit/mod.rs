@@ -12,6 +12,7 @@ pub mod c_api;
 pub mod c_example;
 pub mod c_header;
 mod consts;
+mod goals;
 pub mod krate;
 mod model_impl;
 pub(crate) mod solver;
@@ -180,6 +181,9 @@ fn items(l: &Lowered, g: &Graph, opts: &Options) -> TokenStream {
     let (set_consts, set_arms) = consts::sets(l);
     let (tube_consts, tube_fn) = consts::tube_items(l, &rt, &n_l);
     let (route_consts, route_fn) = consts::route_items(l, g, &rt);
+    let (goal_consts, goal_fns) = goals::goal_items(l, g, &rt);
+    let route_fn = quote! { #route_fn #goal_fns };
+    let route_consts = quote! { #route_consts #goal_consts };
     let system = types::system(l);
     let data = consts::model_data(l);
     let no_set = consts::no_set(l);

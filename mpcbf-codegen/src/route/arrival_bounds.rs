@@ -281,3 +281,21 @@ impl Tables {
         }
     }
 }
+
+impl Tables {
+    /// The bytes these tables take as generated constants (`usize` and
+    /// `f64` are 8 bytes on the targets mpcbf supports).
+    pub fn bytes(&self) -> usize {
+        8 * (self.bound.len()
+            + self.next.len()
+            + self.steer.len()
+            + self.launch.len()
+            + self.inputs.len()
+            + self.states.len()
+            + self.hops.len()
+            + self.radius.len()
+            + self.point_inputs.len()
+            + self.refs.len()
+            + self.ref_start.len())
+    }
+}

@@ -184,6 +184,13 @@ pub struct Graph {
     /// Per island, the route follower's data and arrival bound
     /// (`crate::route::arrival_bounds::arrival`; empty until it is computed).
     pub arrival: Vec<IslandArrival>,
+    /// The further goals a controller may be sent to at run time
+    /// (`mpc.goals` after the spec's `goal`), in order, each with its
+    /// fixed point's name and its graph: the same edges and meets, its own
+    /// routes and arrival bounds. Empty (and absent in the JSON) for a
+    /// spec with one goal.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub goals: Vec<(String, Graph)>,
 }
 
 fn finite_or_null<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
@@ -196,6 +203,32 @@ fn finite_or_null<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Err
 }
 
 impl Graph {
+    /// Goal `g`'s graph (`0`: this one, the spec's goal), as the runtime's
+    /// `Goal(g)` selects it.
+    pub fn goal_graph(&self, g: usize) -> Option<&Graph> {
+        match g {
+            0 => Some(self),
+            g => self.goals.get(g - 1).map(|(_, graph)| graph),
+        }
+    }
+
+    /// The bytes of goal `g`'s tables in generated code: its route table
+    /// and goal island, its state and input, and the route follower's
+    /// tables ([`crate::route::arrival_bounds::Tables`]). The edges and the
+    /// neighbourhoods are shared by every goal and not counted.
+    pub fn goal_table_bytes(&self, l: &Lowered, g: usize) -> usize {
+        let Some(graph) = self.goal_graph(g) else {
+            return 0;
+        };
+        let tables = crate::route::arrival_bounds::Tables::of(l, graph).map_or(0, |t| t.bytes());
+        8 * (graph.next.len() + 1 + l.dims.nx + l.dims.nu) + tables
+    }
+
+    /// How many goals the controller may be sent to.
+    pub fn goal_count(&self) -> usize {
+        1 + self.goals.len()
+    }
+
     /// The islands from which the goal's island cannot be reached.
     pub fn unrouted(&self) -> impl Iterator<Item = usize> + '_ {
         self.next
@@ -428,6 +461,7 @@ pub fn routes(goal: usize, s: usize, edges: Vec<Edge>) -> Graph {
         cost_to_go: cost,
         meets: Vec::new(),
         arrival: Vec::new(),
+        goals: Vec::new(),
     }
 }
 

@@ -47,7 +47,12 @@ pub const TARGET_ROOM: [f64; 2] = [0.0, 0.3];
 /// from an exit point, [`crate::route::approach`]) and the follower's arrival
 /// bounds. The probes'
 /// model has no routes of its own.
-pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
+///
+/// `others` are the further goals a controller may be sent to at run time
+/// (`mpc.goals` after the first): each gets its own routes and arrival
+/// bounds over the same edges ([`Graph::goals`]), and then every edge gets
+/// a launch plan, the goal's island's too.
+pub fn build(l: &Lowered, goal_fixed_point: Option<&str>, others: &[String]) -> Graph {
     let s = l.sets.len();
     let goal = goal_island(l, goal_fixed_point);
     let model = Interpreted::new(l.clone(), None);
@@ -78,15 +83,26 @@ pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
         }
     }
     let mut graph = routes(goal, s, edges);
-    let plans = launch_plans(l, &mut graph);
+    let skip = others.is_empty().then_some(goal);
+    let plans = launch_plans(l, &mut graph, skip);
     graph.meets = (0..s)
         .map(|j| (0..s).filter(|&i| i != j && intersect(l, i, j)).collect())
         .collect();
     graph.arrival = arrival(l, &graph, &plans);
+    graph.goals = others
+        .iter()
+        .map(|name| {
+            let mut g = routes(goal_island(l, Some(name)), s, graph.edges.clone());
+            g.meets = graph.meets.clone();
+            g.arrival = arrival(l, &g, &plans);
+            (name.clone(), g)
+        })
+        .collect();
     graph
 }
 
-/// The launch plan and level of every edge but the goal's: from a center,
+/// The launch plan and level of every edge but those from `skip` (the
+/// goal's island, when it is the only goal): from a center,
 /// probes from the center; from an exit point, probes from each launch
 /// point on the way there ([`crate::route::approach::launch_points`]), kept only
 /// with a proven approach. Each probe runs on the model with each
@@ -95,13 +111,17 @@ pub fn build(l: &Lowered, goal_fixed_point: Option<&str>) -> Graph {
 /// on the real one. The fewest steps into the launch set win (ties to the
 /// first): from the center that is the highest level. Stores the level on
 /// the edge.
-fn launch_plans(l: &Lowered, graph: &mut Graph) -> Vec<((usize, usize), EdgePlan)> {
+fn launch_plans(
+    l: &Lowered,
+    graph: &mut Graph,
+    skip: Option<usize>,
+) -> Vec<((usize, usize), EdgePlan)> {
     let d = l.dims;
     // Every edge's launch points: its center, or the points on its way out.
     let route: Vec<((usize, usize), Vec<LaunchPoint>)> = graph
         .edges
         .iter()
-        .filter(|e| e.from != graph.goal)
+        .filter(|e| Some(e.from) != skip)
         .map(|e| {
             let points = match e.kind {
                 EdgeKind::Center => vec![LaunchPoint {

@@ -13,6 +13,7 @@ mod discretization;
 mod disturbance;
 mod dynamics;
 mod equilibria;
+mod goals;
 mod mpc;
 mod names;
 mod points;
@@ -132,7 +133,7 @@ pub fn validate(spec: &Spec, source: &str, sha256: String) -> Result<Problem, Ve
                 &names,
                 &sections,
                 safe_set.as_deref().unwrap_or(&[]),
-                &m.modes,
+                m,
             )
         });
         let (dynamics, safe_set, bounds, disturbance) =

@@ -24,6 +24,7 @@ const MPC_KEYS: &[&str] = &[
     "rate_weight",
     "terminal_weight",
     "modes",
+    "goals",
 ];
 
 #[allow(clippy::too_many_arguments)]
@@ -162,12 +163,30 @@ pub(crate) fn mpc(
         }
     };
 
+    let goals = match (e.get("goals"), fixed) {
+        // A goal that failed said why; its goals cannot be checked.
+        (Some(_), _) if goal.is_none() => None,
+        (Some(v), Some(fixed)) => {
+            let named = goal.as_ref().and_then(|(_, _, fp)| fp.as_deref());
+            let goal_span = e.get("goal").map_or(v.span, |g| g.value.span);
+            super::goals::mpc_goals(
+                cx,
+                &v.value,
+                named.map(|n| (n, goal_span)),
+                goal_span,
+                fixed,
+            )
+        }
+        (Some(_), None) => None,
+        (None, _) => Some(Vec::new()),
+    };
     let (goal, goal_input, goal_fixed_point) = goal?;
     Some(Mpc {
         horizon: horizon?,
         goal,
         goal_input,
         goal_fixed_point,
+        goals: goals?,
         weights: Weights {
             state: state?,
             input: input?,
@@ -183,8 +202,15 @@ pub(crate) fn scenarios(
     names: &Names,
     s: &Sections<'_>,
     safe: &[SafeConstraint],
-    modes: &[Mode],
+    mpc: &Mpc,
 ) -> Option<Vec<Scenario>> {
+    let modes = &mpc.modes;
+    // The goals a scenario may switch between: the spec's, or its one goal.
+    let goals: Vec<String> = match (&mpc.goals, &mpc.goal_fixed_point) {
+        (g, _) if !g.is_empty() => g.clone(),
+        (_, Some(g)) => vec![g.clone()],
+        (_, None) => Vec::new(),
+    };
     let scope = names.constant_scope();
     let (n, m) = (names.states.len(), names.inputs.len());
     let mut out: Vec<(Scenario, crate::diag::Span)> = Vec::new();
@@ -203,7 +229,12 @@ pub(crate) fn scenarios(
             ok = false;
             continue;
         }
-        let e = Entries::new(cx, block, "scenario", &["x0", "steps", "mode", "u_ref"]);
+        let e = Entries::new(
+            cx,
+            block,
+            "scenario",
+            &["x0", "steps", "mode", "u_ref", "goals", "reference"],
+        );
         let x0 = e
             .require(cx, "x0", "x0 = [0, 0]")
             .and_then(|v| values::vector(cx, &scope, &v.value, n, "`x0`", &names.states));
@@ -247,10 +278,38 @@ pub(crate) fn scenarios(
                 Mode::Controller
             }),
         };
-        let (Some(x0), Some(steps), Some(u_ref), Some(mode)) = (x0, steps, u_ref, mode) else {
+        let switches = match (e.get("goals"), steps) {
+            (Some(v), Some(k)) => super::goals::scenario_goals(cx, &scope, &v.value, k, &goals),
+            (Some(_), None) => None,
+            (None, _) => Some(Vec::new()),
+        };
+        let reference = match e.get("reference") {
+            Some(v) => super::goals::scenario_reference(cx, &scope, &v.value, n).map(Some),
+            None => Some(None),
+        };
+        let (Some(x0), Some(steps), Some(u_ref), Some(mode), Some(switches), Some(reference)) =
+            (x0, steps, u_ref, mode, switches, reference)
+        else {
             ok = false;
             continue;
         };
+        if mode == Mode::Filter && (!switches.is_empty() || reference.is_some()) {
+            let span = e
+                .get("goals")
+                .or(e.get("reference"))
+                .map_or(name.span, |v| v.value.span);
+            cx.error(
+                Diagnostic::new(
+                    Code::Scenario,
+                    format!("filter scenario `{}` has goals or a reference", name.name),
+                    span,
+                    "mode = filter",
+                )
+                .hint("a safety filter follows `u_ref`; goals and references steer the controller (`mode = controller`)"),
+            );
+            ok = false;
+            continue;
+        }
         let (mx, worst) = margin(safe, &x0);
         if mx < 0.0 {
             let span = e.get("x0").map(|v| v.value.span).unwrap_or(name.span);
@@ -302,6 +361,8 @@ pub(crate) fn scenarios(
                 steps,
                 mode,
                 reference_input: u_ref,
+                goals: switches,
+                reference,
             },
             name.span,
         ));

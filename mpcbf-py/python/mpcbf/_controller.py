@@ -82,6 +82,39 @@ class Controller:
         states, inputs, s = p
         return Plan(np.asarray(states, dtype=float), np.asarray(inputs, dtype=float), s)
 
+    @property
+    def goals(self) -> list[str]:
+        """The goals the controller may be sent to (``mpc.goals``, the
+        spec's ``goal`` first)."""
+        return self._inner.goals()
+
+    @property
+    def goal(self) -> Optional[str]:
+        """The goal the controller is sent to."""
+        return self._inner.goal()
+
+    def set_goal(self, name: str) -> None:
+        """Sends the controller to the goal ``name`` (one of :attr:`goals`):
+        from the next step its routes, its arrival bound and its stage costs
+        serve that goal; safety does not depend on the goal. An unknown name
+        raises ``ArgumentError`` and changes nothing."""
+        self._inner.set_goal(name)
+
+    def set_reference(self, x_ref, u_ref) -> None:
+        """Makes the stage costs track a reference over the horizon:
+        ``x_ref`` of shape (N + 1, nx) and ``u_ref`` of shape (N, nu) (or
+        flat). Call it before each step to move it along. Plans still end
+        in a certified set and are verified, so the state follows it only as
+        far as safety allows; arrival bounds do not apply while it is set. A
+        wrong shape or NaN raises ``ArgumentError`` and changes nothing."""
+        xs = [float(v) for v in np.asarray(x_ref, dtype=float).ravel()]
+        us = [float(v) for v in np.asarray(u_ref, dtype=float).ravel()]
+        self._inner.set_reference(xs, us)
+
+    def clear_reference(self) -> None:
+        """Goes back to tracking the goal."""
+        self._inner.clear_reference()
+
     def reset(self) -> None:
         """Forgets the plan and the warm starts."""
         self._inner.reset()

@@ -75,7 +75,7 @@ impl<M: Model> Step<'_, '_, M> {
                 for j in 0..nx {
                     self.ws.cost_q[2 * q2 + i * nxi + j] += 2.0 * weight * set.p[i * nx + j];
                 }
-                self.ws.cost_qv[2 * nxi + i] -= 2.0 * weight * self.ws.v1[i];
+                self.ws.cost_qv[n * nxi + i] -= 2.0 * weight * self.ws.v1[i];
             }
             self.st.cost_constant += weight * dot(set.center, self.ws.v1);
             self.ws.u.copy_from_slice(self.ws.warm);

@@ -96,8 +96,11 @@ impl<'w, M: Model> Step<'w, '_, M> {
         {
             return None;
         }
-        let model: &'w M = self.model;
-        let r = model.routes()?;
+        // Arrival bounds are for fixed-point goals, not for a reference.
+        if self.st.reference {
+            return None;
+        }
+        let r = self.routes()?;
         let a = r.arrival?;
         let d = self.model.dims();
         let s = d.n_sets;
@@ -134,7 +137,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
             self.st.follow = FollowState::default();
             return;
         };
-        let goal = self.model.routes().map_or(0, |r| r.goal);
+        let goal = self.routes().map_or(0, |r| r.goal);
         let mut f = self.st.follow;
         f.witness = match f.witness {
             Witness::Transit { set, entry: 0 } if self.model.h(set, x) >= 0.0 => Witness::Anchor {
@@ -192,8 +195,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
         else {
             return None;
         };
-        let model: &'w M = self.model;
-        let a = model.routes()?.arrival?;
+        let a = self.routes()?.arrival?;
         let eps = a.launch.get(set).copied().unwrap_or(0.0);
         (self.launch_level(&a, set, x) > eps).then(|| (set, self.launch_point(&a, set)))
     }
@@ -341,7 +343,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
     fn transit_bound(&self, a: &Arrival<'_>, m: usize) -> Option<(usize, usize)> {
         let d = self.model.dims();
         let (nx, n) = (d.nx, d.horizon);
-        let goal = self.model.routes()?.goal;
+        let goal = self.routes()?.goal;
         let rest = if m == goal {
             0
         } else {
@@ -388,7 +390,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
         if f.witness == Witness::None {
             let own = a.bound.get(m).copied().unwrap_or(NO_BOUND);
             let mut most = if own == NO_BOUND { 0 } else { own };
-            if let Some(r) = self.model.routes()
+            if let Some(r) = self.routes()
                 && let Some(near) = super::select::neighbors(r, m)
             {
                 for &i in near {

@@ -26,7 +26,7 @@
 //! and a best-effort input.
 
 use crate::ipm::{self, Work};
-use crate::model::{Dims, Model, SafeKind};
+use crate::model::{Dims, Goal, Model, Routes, SafeKind};
 use crate::subproblem::{self, max_constraints, shape};
 use workspace::{Areas, ControllerSizes};
 
@@ -222,6 +222,11 @@ struct State {
     duals_waypoint: Option<usize>,
     /// The route follower's budget and witness.
     follow: follow::FollowState,
+    /// The goal the controller is sent to ([`Controller::set_goal`]).
+    goal: usize,
+    /// Whether the stage costs track the reference in `xref`, `uref`
+    /// ([`Controller::set_reference`]) instead of the goal.
+    reference: bool,
     /// The lab hooks' state: nothing without the `lab` feature.
     lab: lab::LabState,
 }
@@ -268,6 +273,24 @@ pub enum BuildError {
     /// none (`Dims::rate` off), so the solver's state could not carry the
     /// previous input the rate term needs.
     UndeclaredRate,
+}
+
+/// Why [`Controller::set_goal`] refused a goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalError {
+    /// The model has no such goal: its index is not below
+    /// [`Model::goals`].
+    Unknown,
+}
+
+/// Why [`Controller::set_reference`] refused a reference; the controller
+/// keeps what it tracked before.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReferenceError {
+    /// `x_ref` is not (N + 1)·n long or `u_ref` not N·m.
+    WrongLength,
+    /// An entry is NaN or infinite.
+    NotFinite,
 }
 
 /// Builds one subproblem from the controller's fields and solves it, from
@@ -485,6 +508,81 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.waypoint
     }
 
+    /// Sends the controller to another goal: from the next step its routes,
+    /// its arrival bounds and, in the goal's island, its stage costs serve
+    /// `goal`. Safety is unchanged (the terminal sets and verification do
+    /// not depend on the goal), and so is the plan, which stays the
+    /// Theorem 1 fallback. The follower's witness is dropped: the arrival
+    /// bound toward the new goal starts again from the island the state is
+    /// in. A goal the model does not have is refused and nothing changes.
+    pub fn set_goal(&mut self, goal: Goal) -> Result<(), GoalError> {
+        if goal.0 >= self.model.goals() || self.model.goal(goal.0).is_none() {
+            return Err(GoalError::Unknown);
+        }
+        if goal.0 != self.st.goal {
+            self.st.goal = goal.0;
+            self.st.follow = follow::FollowState::default();
+            self.st.has_duals = false;
+        }
+        Ok(())
+    }
+
+    /// The goal the controller is sent to (`Goal(0)`, the spec's, unless
+    /// [`Controller::set_goal`] changed it).
+    pub fn goal(&self) -> Goal {
+        Goal(self.st.goal)
+    }
+
+    /// Replaces the stage costs' targets over the horizon with a reference:
+    /// stage `k` tracks `x_ref[k·n..(k+1)·n]` (`k = 0 … N`, so `x_ref` is
+    /// (N + 1)·n long) and `u_ref[k·m..(k+1)·m]` (`k < N`, N·m long).
+    /// Call it before each step to move the reference along. The
+    /// reference may leave the equilibrium manifold and cross obstacles:
+    /// every plan must still end in a certified set and pass verification,
+    /// so the state follows it only as far as safety allows. While a
+    /// reference is set the controller does not route toward a goal and
+    /// [`Controller::arrival`] proves nothing: arrival bounds are for
+    /// fixed-point goals. A reference of the wrong length or with a
+    /// non-finite entry is refused and the last one (or the goal) stays.
+    pub fn set_reference(&mut self, x_ref: &[f64], u_ref: &[f64]) -> Result<(), ReferenceError> {
+        let (nx, nu, n) = (self.d.nx, self.d.nu, self.d.horizon);
+        if x_ref.len() != (n + 1) * nx || u_ref.len() != n * nu {
+            return Err(ReferenceError::WrongLength);
+        }
+        if !x_ref.iter().chain(u_ref).all(|v| v.is_finite()) {
+            return Err(ReferenceError::NotFinite);
+        }
+        let at = Areas::at(ControllerSizes::of(self.d));
+        for (range, src) in [(at.xref, x_ref), (at.uref, u_ref)] {
+            let dst = self.buf.get_mut(range).unwrap_or(&mut []);
+            for (o, v) in dst.iter_mut().zip(src) {
+                *o = *v;
+            }
+        }
+        if !self.st.reference {
+            self.st.reference = true;
+            self.st.follow = follow::FollowState::default();
+            self.st.has_duals = false;
+        }
+        Ok(())
+    }
+
+    /// Goes back to the goal after [`Controller::set_reference`].
+    pub fn clear_reference(&mut self) {
+        if self.st.reference {
+            self.st.reference = false;
+            self.st.has_duals = false;
+        }
+    }
+
+    /// The reference the stage costs track, `(x_ref, u_ref)`, if one is set.
+    pub fn reference(&self) -> Option<(&[f64], &[f64])> {
+        let at = Areas::at(ControllerSizes::of(self.d));
+        self.st
+            .reference
+            .then(|| (area(self.buf, at.xref), area(self.buf, at.uref)))
+    }
+
     /// The route follower's bound after the last step: the state reaches
     /// the goal's island within this many more steps on the nominal model
     /// (docs/routing.md, "Arrival"). `None` when nothing is proven: no
@@ -492,6 +590,20 @@ impl<'w, M: Model> Controller<'w, M> {
     /// goal's island.
     pub fn arrival(&self) -> Option<usize> {
         (self.st.follow.witness != follow::Witness::None).then_some(self.st.follow.budget)
+    }
+}
+
+impl<'w, M: Model> Step<'w, '_, M> {
+    /// The routes toward the goal the controller is sent to
+    /// ([`Controller::set_goal`]).
+    #[inline(always)]
+    fn routes(&self) -> Option<Routes<'w>> {
+        let model: &'w M = self.model;
+        if self.st.goal == 0 {
+            model.routes()
+        } else {
+            model.goal(self.st.goal)?.routes
+        }
     }
 }
 

@@ -43,10 +43,12 @@ impl<M: Model> Step<'_, '_, M> {
         if !(self.st.lab.switches().route && self.st.has_plan) {
             return false;
         }
-        let Some(r) = self.model.routes() else {
+        let Some(r) = self.routes() else {
             return false;
         };
         match mode {
+            // A reference replaces the route: every set is tried.
+            Mode::Control if self.st.reference => false,
             Mode::Control => r
                 .next
                 .get(self.st.plan_set)
@@ -60,7 +62,7 @@ impl<M: Model> Step<'_, '_, M> {
     /// the plan's island or a neighbour of it in the graph.
     #[inline(always)]
     pub(super) fn on_route(&self, mode: Mode, j: usize) -> bool {
-        let Some(r) = self.model.routes() else {
+        let Some(r) = self.routes() else {
             return true;
         };
         if j == self.st.plan_set {
@@ -97,8 +99,12 @@ impl<M: Model> Step<'_, '_, M> {
         (j, obj): (usize, f64),
         (k, best): (usize, f64),
     ) -> bool {
-        let routes = match self.model.routes() {
-            Some(r) if mode == Mode::Control && self.st.lab.switches().route => r,
+        let routes = match self.routes() {
+            Some(r)
+                if mode == Mode::Control && self.st.lab.switches().route && !self.st.reference =>
+            {
+                r
+            }
             _ => return obj < best,
         };
         let (hj, hk) = (hops(routes, j), hops(routes, k));

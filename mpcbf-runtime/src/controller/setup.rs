@@ -154,7 +154,7 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         if self.st.waypoint.is_none()
             && mode == Mode::Control
             && self.routed(mode)
-            && let Some(r) = self.model.routes()
+            && let Some(r) = self.routes()
             && let Some(&next) = r.next.get(self.st.plan_set)
             && next != r.goal
         {
@@ -169,12 +169,27 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         }
         // Zipped, not `copy_from_slice`, which panics on a model whose
         // tables are shorter than its dimensions say.
+        let d = self.model.dims();
         let (x, u) = match (self.st.waypoint, point) {
             (_, Some(p)) => (p.state, p.input),
-            (None, None) => {
+            // With a reference the target is its last stage, which the
+            // cost floor (`Step::cost_floor`) measures the terminal term
+            // about; the stage costs read the whole reference.
+            (None, None) if self.st.reference && mode == Mode::Control => (
+                self.ws.xref.get(d.horizon * d.nx..).unwrap_or(&[]),
+                self.ws.uref.get((d.horizon - 1) * d.nu..).unwrap_or(&[]),
+            ),
+            (None, None) if self.st.goal == 0 => {
                 let cost = self.model.cost();
                 (cost.goal, cost.goal_input)
             }
+            (None, None) => match self.model.goal(self.st.goal) {
+                Some(g) => (g.state, g.input),
+                None => {
+                    let cost = self.model.cost();
+                    (cost.goal, cost.goal_input)
+                }
+            },
             (Some(w), None) => {
                 let set = self.model.terminal(w);
                 (set.center, set.input)
@@ -197,6 +212,8 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
                 previous_input: self.st.has_prev_input,
                 goal: self.ws.target,
                 goal_input: self.ws.target_u,
+                reference: (self.st.reference && self.st.waypoint.is_none())
+                    .then_some((&*self.ws.xref, &*self.ws.uref)),
             },
             Mode::Filter => subproblem::Objective::Filter {
                 u_ref,

@@ -66,8 +66,10 @@ layout! {
         cost_m: 2 * xi * nu,
         /// Stage costs `R̃` of the first and the middle stages.
         cost_r: 2 * nu * nu,
-        /// Linear state terms of the three kinds of stage.
-        cost_qv: 3 * xi,
+        /// Linear state terms, per stage `0 … N`: with a reference
+        /// ([`crate::Controller::set_reference`]) each stage tracks its own
+        /// state.
+        cost_qv: (n + 1) * xi,
         /// Linear input terms, per stage.
         cost_rv: n * nu,
         /// `F_N`: `x_N = F_N U + e_N` (`nx × N·nu`), for the reachability test.
@@ -149,6 +151,11 @@ layout! {
         target: nx,
         /// Its equilibrium input.
         target_u: nu,
+        /// The reference's states `x_ref,0 … x_ref,N`
+        /// ([`crate::Controller::set_reference`]).
+        xref: (n + 1) * nx,
+        /// The reference's inputs `u_ref,0 … u_ref,N−1`.
+        uref: n * nu,
     }
 }
 
@@ -228,6 +235,8 @@ mod tests {
                 at.u_tmp,
                 at.target,
                 at.target_u,
+                at.xref,
+                at.uref,
             ];
             agrees(Areas::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();
@@ -282,6 +291,8 @@ mod tests {
                     &*a.u_tmp,
                     &*a.target,
                     &*a.target_u,
+                    &*a.xref,
+                    &*a.uref,
                 ];
                 Some((areas.iter().map(|a| offset(whole, a)).collect(), rest.len()))
             });

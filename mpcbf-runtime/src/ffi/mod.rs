@@ -29,7 +29,8 @@
 use core::mem::{MaybeUninit, align_of, size_of};
 use core::ptr::{addr_of, addr_of_mut};
 
-use crate::controller::{Controller, Settings, Status};
+use crate::controller::{Controller, ReferenceError, Settings, Status};
+use crate::model::Goal;
 use crate::model::Model;
 
 mod stateless;
@@ -79,13 +80,19 @@ pub enum CStatus {
     /// There is no verified plan to read (before the first certified step,
     /// after a reset, or after a step that kept none).
     NoPlan = 20,
+    /// `set_goal` named a goal the controller does not have; it keeps the
+    /// goal it had.
+    UnknownGoal = 21,
+    /// `set_reference` got NaN or infinity; the controller keeps what it
+    /// tracked before.
+    InvalidReference = 22,
 }
 
 impl CStatus {
     /// Every status with the name the header gives it (without the
     /// system's prefix), in code order: the one table `from_code` and
     /// `name` read.
-    pub const NAMED: [(CStatus, &'static core::ffi::CStr); 12] = [
+    pub const NAMED: [(CStatus, &'static core::ffi::CStr); 14] = [
         (CStatus::Ok, c"OK"),
         (CStatus::Optimal, c"OPTIMAL"),
         (CStatus::Fallback, c"FALLBACK"),
@@ -98,6 +105,8 @@ impl CStatus {
         (CStatus::NotInitialized, c"NOT_INITIALIZED"),
         (CStatus::InvalidSettings, c"INVALID_SETTINGS"),
         (CStatus::NoPlan, c"NO_PLAN"),
+        (CStatus::UnknownGoal, c"UNKNOWN_GOAL"),
+        (CStatus::InvalidReference, c"INVALID_REFERENCE"),
     ];
 
     /// The status with C code `code`, if there is one. C passes an enum as
@@ -484,6 +493,73 @@ pub unsafe fn reset<M: Model, const W: usize>(slot: *mut Slot<M, W>) -> CStatus 
         addr_of_mut!((*slot).last).write(None);
     }
     CStatus::Ok
+}
+
+/// Sends the controller to goal `goal` (the header's `GOAL_…` constants),
+/// as [`Controller::set_goal`]: `UnknownGoal` for one it does not have.
+///
+/// # Safety
+/// As [`init`] for `slot`.
+pub unsafe fn set_goal<M: Model, const W: usize>(slot: *mut Slot<M, W>, goal: i32) -> CStatus {
+    // SAFETY: the caller's contract.
+    let c = match unsafe { controller(slot) } {
+        Ok(c) => c,
+        Err(e) => return e,
+    };
+    let Ok(g) = usize::try_from(goal) else {
+        return CStatus::UnknownGoal;
+    };
+    match c.set_goal(Goal(g)) {
+        Ok(()) => CStatus::Ok,
+        Err(_) => CStatus::UnknownGoal,
+    }
+}
+
+/// Makes the stage costs track a reference, as
+/// [`Controller::set_reference`]: `XS = (N + 1)·NX` states at `x_ref` and
+/// `US = N·NU` inputs at `u_ref`, copied in. `InvalidReference` for NaN or
+/// infinity, and the controller keeps what it tracked.
+///
+/// # Safety
+/// As [`init`] for `slot`; `x_ref` and `u_ref` point to `XS` and `US`
+/// readable doubles.
+pub unsafe fn set_reference<M: Model, const W: usize, const XS: usize, const US: usize>(
+    slot: *mut Slot<M, W>,
+    x_ref: *const f64,
+    u_ref: *const f64,
+) -> CStatus {
+    // SAFETY: the caller's contract, for every pointer.
+    unsafe {
+        let c = match controller(slot) {
+            Ok(c) => c,
+            Err(e) => return e,
+        };
+        let (xs, us) = match (read::<XS>(x_ref), read::<US>(u_ref)) {
+            (Ok(xs), Ok(us)) => (xs, us),
+            (Err(e), _) | (_, Err(e)) => return e,
+        };
+        match c.set_reference(&xs, &us) {
+            Ok(()) => CStatus::Ok,
+            Err(ReferenceError::NotFinite) => CStatus::InvalidReference,
+            // The lengths are the generated constants; a value all the same.
+            Err(ReferenceError::WrongLength) => CStatus::InvalidReference,
+        }
+    }
+}
+
+/// Goes back to tracking the goal, as [`Controller::clear_reference`].
+///
+/// # Safety
+/// As [`init`] for `slot`.
+pub unsafe fn clear_reference<M: Model, const W: usize>(slot: *mut Slot<M, W>) -> CStatus {
+    // SAFETY: the caller's contract.
+    match unsafe { controller(slot) } {
+        Ok(c) => {
+            c.clear_reference();
+            CStatus::Ok
+        }
+        Err(e) => e,
+    }
 }
 
 /// Copies the current verified plan: `(N + 1)·NX` predicted states to

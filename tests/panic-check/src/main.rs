@@ -57,6 +57,14 @@ fn c_entry_points(argc: i32) -> i32 {
         if argc > 4 {
             acc += linear2d_reset(c) as i32;
         }
+        acc += linear2d_set_goal(c, argc - 2) as i32;
+        let (xr, ur) = ([argc as f64 * 0.01; 22], [0.0; 10]);
+        let xrp = pick(xr.as_ptr() as *mut u8).cast::<f64>();
+        acc += linear2d_set_reference(c, xrp, ur.as_ptr()) as i32;
+        acc += linear2d_step(c, x.as_ptr(), u.as_mut_ptr()) as i32;
+        if argc > 5 {
+            acc += linear2d_clear_reference(c) as i32;
+        }
         acc += (linear2d_storage_size() + linear2d_storage_align()) as i32;
         acc += *linear2d_spec_sha256() as i32 + *linear2d_version() as i32;
     }
@@ -86,6 +94,16 @@ pub extern "C" fn main(argc: i32, _argv: *const *const u8) -> i32 {
         if argc > 3 {
             c.reset();
         }
+    }
+    // A goal handle and a reference of run-time value and length: the
+    // reference's stage costs are on the step path too.
+    let _ = c.set_goal(mpcbf_runtime::Goal(argc as usize));
+    let refs = [a * 0.01; 23];
+    let x_ref = refs.get(..(argc as usize * 11).min(23)).unwrap_or(&refs);
+    if c.set_reference(x_ref, &[0.0; 10]).is_ok() {
+        let s = c.step(x, &mut u);
+        acc += matches!(s, mpcbf_runtime::Status::Optimal { .. }) as i32;
+        c.clear_reference();
     }
     let (v, _) = control_step(&mut c, &[a * 0.01, -0.5]);
     // The polynomial controller: per-stage linearization, the polynomial
