@@ -180,6 +180,18 @@ pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
         }
         return Ok(());
     }
+    print_text(&r, &settings, d, &period, compiled.as_ref());
+    Ok(())
+}
+
+/// The text `budget` prints without `--json`.
+fn print_text(
+    r: &Report,
+    settings: &Settings,
+    d: mpcbf_runtime::Dims,
+    period: &StepBudget,
+    compiled: Option<&mpcbf_codegen::Compiled>,
+) {
     let count = |k: usize, w: &str| format!("{k} {w}{}", if k == 1 { "" } else { "s" });
     println!(
         "worst case of one step of {} ({}, {}, N = {}, {})",
@@ -253,5 +265,4 @@ pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
             }
         }
     }
-    Ok(())
 }

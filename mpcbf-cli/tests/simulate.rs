@@ -392,3 +392,78 @@ fn the_roa_table_adds_up_to_the_grid() {
         assert_eq!(counts.iter().sum::<usize>(), 25, "{row}");
     }
 }
+
+/// `--goal` sends every run to a goal of the spec's `mpc.goals` (the JSON
+/// reports the leg with its proven bound; the documented keys hold), an
+/// unknown goal is a usage error that lists the goals, and `--reference`
+/// reads a CSV file whose bad rows are usage errors naming the line.
+#[test]
+fn simulate_takes_a_goal_and_a_reference_file() {
+    let spec = "tests/goals/double_integrator_goals.mpcbf";
+    let v = json(&mpcbf_gen(&[
+        "simulate",
+        spec,
+        "--x0",
+        "-1.2,0,0,0",
+        "--goal",
+        "north",
+        "--steps",
+        "120",
+        "--json",
+    ]));
+    let run = &v.as_array().unwrap()[0];
+    let leg = &run["goals"][0];
+    assert_eq!(leg["goal"], "north");
+    assert_eq!(leg["from"], 0);
+    let (bound, entered) = (
+        leg["bound"].as_u64().unwrap(),
+        leg["island_reached_at"].as_u64().unwrap(),
+    );
+    assert!(entered <= bound, "{leg}");
+    let doc = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/simulate.md"),
+    )
+    .unwrap();
+    for key in [
+        "goals",
+        "reference_error",
+        "bound",
+        "island_reached_at",
+        "reached_at",
+    ] {
+        assert!(
+            doc.contains(&format!("`{key}`")) || doc.contains(key),
+            "{key} undocumented"
+        );
+    }
+
+    let out = mpcbf_gen(&["simulate", spec, "--goal", "up"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("east, west, north, south"), "{err}");
+
+    let dir = std::env::temp_dir().join(format!("mpcbf-reference-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("ref.csv");
+    std::fs::write(&good, "px,py,vx,vy\n0.9,0.9,0,0\n1.2,0,0,0\n").unwrap();
+    let v = json(&mpcbf_gen(&[
+        "simulate",
+        spec,
+        "--x0",
+        "1.2,0,0,0",
+        "--reference",
+        good.to_str().unwrap(),
+        "--steps",
+        "60",
+        "--json",
+    ]));
+    let run = &v.as_array().unwrap()[0];
+    assert_eq!(run["violations"], 0);
+    assert!(run["reference_error"].as_f64().unwrap() < 0.5, "{run}");
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "1.2,0,0,0\n1.2,0,0\n").unwrap();
+    let out = mpcbf_gen(&["simulate", spec, "--reference", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 2"));
+    std::fs::remove_dir_all(&dir).ok();
+}

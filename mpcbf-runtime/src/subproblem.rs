@@ -513,6 +513,109 @@ pub enum Objective<'a> {
 }
 
 impl Costs<'_> {
+    /// The tracking terms of [`Objective::Track`]: `Q̃`'s state blocks of
+    /// the middle and last stages, every stage's linear terms about the
+    /// goal or the reference, and their constant, which it returns.
+    #[inline(always)]
+    fn track<M: Model>(
+        &mut self,
+        model: &M,
+        goal: &[f64],
+        goal_input: &[f64],
+        reference: Option<(&[f64], &[f64])>,
+        scratch: &mut [f64],
+    ) -> f64 {
+        let d = model.dims();
+        let (nx, nu, n) = (d.nx, d.nu, d.horizon);
+        let nxi = xi_len(d);
+        let q2 = nxi * nxi;
+        let cost = model.cost();
+        // (x_k − t_k)ᵀW(x_k − t_k): Q at the middle stages, P at N,
+        // about the goal or the reference's stage k. Stage 0's state
+        // is fixed, so it has no state term.
+        let mut constant = 0.0;
+        for (t, w) in [(1, cost.q), (2, cost.p)] {
+            // Row by row through iterators rather than indexed:
+            // from nx = 4 on the optimizer cannot prove
+            // `t·ξ² + i·ξ + j` in bounds, and the step path must hold
+            // no panic (tests/panic-check).
+            // The rows are taken one at a time, not zipped (see
+            // `ipm::riccati`'s forward pass): a zip of row chunks is
+            // not always inlined, and keeps a division's panic.
+            if let Some(q) = self.q.get_mut(t * q2..(t + 1) * q2) {
+                let (mut q_rows, mut w_rows) = (q.chunks_exact_mut(nxi), w.chunks_exact(nx));
+                for _ in 0..nx {
+                    let (Some(q), Some(w)) = (q_rows.next(), w_rows.next()) else {
+                        break;
+                    };
+                    for (q, w) in q.iter_mut().zip(w) {
+                        *q = 2.0 * w;
+                    }
+                }
+            }
+        }
+        for k in 1..=n {
+            let w = if k < n { cost.q } else { cost.p };
+            let target = match reference {
+                Some((xs, _)) => xs.get(k * nx..(k + 1) * nx).unwrap_or(&[]),
+                None => goal,
+            };
+            // Without a reference the middle stages share one term,
+            // computed at stage 1 and counted N − 1 times.
+            let shared = reference.is_none() && k > 1 && k < n;
+            if shared {
+                let (head, tail) = self.qv.split_at_mut((2 * nxi).min(self.qv.len()));
+                let dst = tail
+                    .get_mut((k - 2) * nxi..(k - 1) * nxi)
+                    .unwrap_or(&mut []);
+                for (o, v) in dst.iter_mut().zip(head.iter().skip(nxi)) {
+                    *o = *v;
+                }
+                continue;
+            }
+            matvec(w, nx, nx, target, scratch);
+            if let Some(qv) = self.qv.get_mut(k * nxi..(k + 1) * nxi) {
+                for (qv, s) in qv.iter_mut().zip(scratch.iter()).take(nx) {
+                    *qv = -2.0 * s;
+                }
+            }
+            let times = if reference.is_none() && k < n {
+                (n - 1) as f64
+            } else {
+                1.0
+            };
+            constant += times * dot(target, scratch);
+        }
+        // (u_k − u_t,k)ᵀR(u_k − u_t,k) at every input stage.
+        match reference {
+            None => {
+                for i in 0..nu {
+                    let mut v = 0.0;
+                    for j in 0..nu {
+                        v += cost.r[i * nu + j] * goal_input[j];
+                    }
+                    for k in 0..n {
+                        self.rv[k * nu + i] = -2.0 * v;
+                    }
+                    constant += n as f64 * goal_input[i] * v;
+                }
+            }
+            Some((_, us)) => {
+                for k in 0..n {
+                    let ut = us.get(k * nu..(k + 1) * nu).unwrap_or(&[]);
+                    let rv = self.rv.get_mut(k * nu..(k + 1) * nu).unwrap_or(&mut []);
+                    for (i, (rv, ui)) in rv.iter_mut().zip(ut).enumerate() {
+                        let row = cost.r.get(i * nu..(i + 1) * nu).unwrap_or(&[]);
+                        let v = dot(row, ut);
+                        *rv = -2.0 * v;
+                        constant += ui * v;
+                    }
+                }
+            }
+        }
+        constant
+    }
+
     /// Writes the stage costs of `objective` for `model` (in `ξ = (x,
     /// u_{k−1})`, see the module docs) and their constant; `scratch` is
     /// `nx` long.
@@ -556,91 +659,7 @@ impl Costs<'_> {
                         self.r[t * r1 + i * nu + i] += ridge;
                     }
                 }
-                // (x_k − t_k)ᵀW(x_k − t_k): Q at the middle stages, P at N,
-                // about the goal or the reference's stage k. Stage 0's state
-                // is fixed, so it has no state term.
-                let mut constant = 0.0;
-                for (t, w) in [(1, cost.q), (2, cost.p)] {
-                    // Row by row through iterators rather than indexed:
-                    // from nx = 4 on the optimizer cannot prove
-                    // `t·ξ² + i·ξ + j` in bounds, and the step path must hold
-                    // no panic (tests/panic-check).
-                    // The rows are taken one at a time, not zipped (see
-                    // `ipm::riccati`'s forward pass): a zip of row chunks is
-                    // not always inlined, and keeps a division's panic.
-                    if let Some(q) = self.q.get_mut(t * q2..(t + 1) * q2) {
-                        let (mut q_rows, mut w_rows) =
-                            (q.chunks_exact_mut(nxi), w.chunks_exact(nx));
-                        for _ in 0..nx {
-                            let (Some(q), Some(w)) = (q_rows.next(), w_rows.next()) else {
-                                break;
-                            };
-                            for (q, w) in q.iter_mut().zip(w) {
-                                *q = 2.0 * w;
-                            }
-                        }
-                    }
-                }
-                for k in 1..=n {
-                    let w = if k < n { cost.q } else { cost.p };
-                    let target = match reference {
-                        Some((xs, _)) => xs.get(k * nx..(k + 1) * nx).unwrap_or(&[]),
-                        None => goal,
-                    };
-                    // Without a reference the middle stages share one term,
-                    // computed at stage 1 and counted N − 1 times.
-                    let shared = reference.is_none() && k > 1 && k < n;
-                    if shared {
-                        let (head, tail) = self.qv.split_at_mut((2 * nxi).min(self.qv.len()));
-                        let dst = tail
-                            .get_mut((k - 2) * nxi..(k - 1) * nxi)
-                            .unwrap_or(&mut []);
-                        for (o, v) in dst.iter_mut().zip(head.iter().skip(nxi)) {
-                            *o = *v;
-                        }
-                        continue;
-                    }
-                    matvec(w, nx, nx, target, scratch);
-                    if let Some(qv) = self.qv.get_mut(k * nxi..(k + 1) * nxi) {
-                        for (qv, s) in qv.iter_mut().zip(scratch.iter()).take(nx) {
-                            *qv = -2.0 * s;
-                        }
-                    }
-                    let times = if reference.is_none() && k < n {
-                        (n - 1) as f64
-                    } else {
-                        1.0
-                    };
-                    constant += times * dot(target, scratch);
-                }
-                // (u_k − u_t,k)ᵀR(u_k − u_t,k) at every input stage.
-                match reference {
-                    None => {
-                        for i in 0..nu {
-                            let mut v = 0.0;
-                            for j in 0..nu {
-                                v += cost.r[i * nu + j] * goal_input[j];
-                            }
-                            for k in 0..n {
-                                self.rv[k * nu + i] = -2.0 * v;
-                            }
-                            constant += n as f64 * goal_input[i] * v;
-                        }
-                    }
-                    Some((_, us)) => {
-                        for k in 0..n {
-                            let ut = us.get(k * nu..(k + 1) * nu).unwrap_or(&[]);
-                            let rv = self.rv.get_mut(k * nu..(k + 1) * nu).unwrap_or(&mut []);
-                            for (i, (rv, ui)) in rv.iter_mut().zip(ut).enumerate() {
-                                let row = cost.r.get(i * nu..(i + 1) * nu).unwrap_or(&[]);
-                                let v = dot(row, ut);
-                                *rv = -2.0 * v;
-                                constant += ui * v;
-                            }
-                        }
-                    }
-                }
-                self.constant = constant;
+                self.constant = self.track(model, goal, goal_input, reference, scratch);
             }
             Objective::Filter {
                 u_ref,

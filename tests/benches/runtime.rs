@@ -306,6 +306,85 @@ fn bench_classic<
     });
 }
 
+/// The replayed step under `{name}/goal`, and the same replay with a
+/// reference set before every step under `{name}/reference`: the goal at
+/// every stage, so both solve the same problem and the ratio is the
+/// reference's own cost (per-stage cost terms and the copy in).
+fn bench_reference<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+) {
+    let p = problem(name);
+    let d = m.dims();
+    let states = trajectory(&m, &p.scenarios[0].x0, 200);
+    let x_ref: Vec<f64> = (0..=d.horizon).flat_map(|_| p.mpc.goal.clone()).collect();
+    let u_ref: Vec<f64> = (0..d.horizon)
+        .flat_map(|_| p.mpc.goal_input.clone())
+        .collect();
+    for with in [false, true] {
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let mut u = vec![0.0; d.nu];
+        let mut k = 0;
+        let label = format!("{name}/{}", if with { "reference" } else { "goal" });
+        g.bench_function(label, |b| {
+            b.iter(|| {
+                if k % states.len() == 0 {
+                    c.reset();
+                }
+                if with {
+                    let _ = c.set_reference(black_box(&x_ref), black_box(&u_ref));
+                }
+                let st = c.step(black_box(&states[k % states.len()]), &mut u);
+                k += 1;
+                st
+            })
+        });
+    }
+}
+
+/// Steps along a closed loop toward the spec's goal under `{name}/steady`,
+/// and the same states with the goal switched before every step (to the
+/// next of the others in turn) under `{name}/switch`: `set_goal` and the
+/// step after it, whose duals start cold and whose costs track the new
+/// goal.
+fn bench_switch<M: Model + Clone>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    m: M,
+) {
+    let d = m.dims();
+    let x0 = [-1.5, 0.1, 0.0, 0.0];
+    let states = trajectory(&m, &x0, 200);
+    let goals = m.goals();
+    for switch in [false, true] {
+        let mut buf = vec![0.0; workspace_len(d)];
+        let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        let mut u = vec![0.0; d.nu];
+        let mut k = 0;
+        let label = format!("{name}/{}", if switch { "switch" } else { "steady" });
+        g.bench_function(label, |b| {
+            b.iter(|| {
+                if k % states.len() == 0 {
+                    c.reset();
+                    let _ = c.set_goal(mpcbf_runtime::Goal(0));
+                }
+                if switch {
+                    let _ = c.set_goal(mpcbf_runtime::Goal(1 + k % (goals - 1)));
+                }
+                let st = c.step(black_box(&states[k % states.len()]), &mut u);
+                if switch {
+                    // Back to the replay's goal, so the next switch is one.
+                    let _ = c.set_goal(mpcbf_runtime::Goal(0));
+                }
+                k += 1;
+                st
+            })
+        });
+    }
+}
+
 fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("step");
     g.measurement_time(Duration::from_secs(5));
@@ -483,6 +562,24 @@ fn bench(cr: &mut Criterion) {
         bench_classic::<_, 12, 4, 21, 20>(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
         g.finish();
     }
+
+    // Goals and references at run time (docs/routing.md, "Goals at run
+    // time"): the step with a reference beside the same step without, and
+    // the step right after a goal switch beside a steady one.
+    let mut g = cr.benchmark_group("goals");
+    g.measurement_time(Duration::from_secs(5));
+    bench_reference(&mut g, "linear2d", generated::linear2d::Linear2d);
+    bench_reference(
+        &mut g,
+        "double_integrator",
+        generated::double_integrator::DoubleIntegrator,
+    );
+    bench_switch(
+        &mut g,
+        "double_integrator_goals",
+        generated::double_integrator_goals::DoubleIntegratorGoals,
+    );
+    g.finish();
 
     let mut g = cr.benchmark_group("subproblem");
     g.measurement_time(Duration::from_secs(5));

@@ -674,6 +674,7 @@ fn a_hostile_c_caller_gets_statuses_under_the_sanitizers() {
             "settings",
             "pointers",
             "moved",
+            "goals and references",
             "threads 8",
             "ok"
         ],

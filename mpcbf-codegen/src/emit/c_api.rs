@@ -56,8 +56,7 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
         f("info"),
     );
     let defaults = f("default_settings");
-    let (set_goal, set_reference, clear_reference) =
-        (f("set_goal"), f("set_reference"), f("clear_reference"));
+    let steering = steering(l);
     let d = l.dims;
     let us = Literal::usize_unsuffixed;
     let (nx, nu) = (us(d.nx), us(d.nu));
@@ -172,6 +171,34 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
                 unsafe { ffi::plan::<_, { super::WORKSPACE_LEN }, #xs, #uss>(c, states, inputs, set) }
             }
 
+            #steering
+
+            /// What the last step did.
+            ///
+            /// # Safety
+            /// `c` as for init; `out` is null or points to a writable `CStepInfo`.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn #info(c: *const Slot, out: *mut CStepInfo) -> CStatus {
+                // SAFETY: the caller's contract.
+                unsafe { ffi::info(c, out) }
+            }
+
+            #stateless
+        }
+    }
+}
+
+/// The entry points that choose where the controller goes: `set_goal`,
+/// `set_reference` and `clear_reference`.
+fn steering(l: &Lowered) -> TokenStream {
+    let p = prefix(&l.name);
+    let f = |s: &str| format_ident!("{p}_{s}");
+    let (set_goal, set_reference, clear_reference) =
+        (f("set_goal"), f("set_reference"), f("clear_reference"));
+    let d = l.dims;
+    let us = Literal::usize_unsuffixed;
+    let (xs, uss) = (us((d.horizon + 1) * d.nx), us(d.horizon * d.nu));
+    quote! {
             /// Sends the controller to goal `goal` (a `GOAL_…` constant).
             ///
             /// # Safety
@@ -203,19 +230,6 @@ pub(super) fn module(l: &Lowered) -> TokenStream {
                 // SAFETY: the caller's contract.
                 unsafe { ffi::clear_reference(c) }
             }
-
-            /// What the last step did.
-            ///
-            /// # Safety
-            /// `c` as for init; `out` is null or points to a writable `CStepInfo`.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn #info(c: *const Slot, out: *mut CStepInfo) -> CStatus {
-                // SAFETY: the caller's contract.
-                unsafe { ffi::info(c, out) }
-            }
-
-            #stateless
-        }
     }
 }
 

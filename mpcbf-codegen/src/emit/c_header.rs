@@ -446,6 +446,38 @@ fn fun(h: &mut String, doc: &[&str], decl: String) {
 
 /// The header's function declarations, each with what it does and
 /// returns, for prefix `p` (`linear2d`) and macro prefix `up`.
+/// The declarations of `set_goal`, `set_reference` and `clear_reference`.
+fn steering_functions(h: &mut String, p: &str, up: &str) {
+    fun(
+        h,
+        &[
+            "Sends the controller to goal `goal` (a GOAL_ constant): from the next step its",
+            "routes, arrival bound and stage costs serve that goal; safety does not depend",
+            "on the goal. Returns OK, UNKNOWN_GOAL (nothing changed) or an API error.",
+        ],
+        format!("{p}_status {p}_set_goal({p}_controller *c, int goal);"),
+    );
+    fun(
+        h,
+        &[
+            "Makes the stage costs track a reference instead of the goal: states",
+            "x_ref_0..x_ref_N (PLAN_STATES_LEN doubles) and inputs u_ref_0..u_ref_{N-1}",
+            "(PLAN_INPUTS_LEN doubles), copied in; call it before each step to move it",
+            "along. Plans still end in a certified set and are verified, so the state",
+            "follows the reference only as far as safety allows. Returns OK,",
+            "INVALID_REFERENCE (NaN or infinity; nothing changed) or an API error.",
+        ],
+        format!(
+            "{p}_status {p}_set_reference({p}_controller *c, const double x_ref[{up}_PLAN_STATES_LEN],\n    const double u_ref[{up}_PLAN_INPUTS_LEN]);"
+        ),
+    );
+    fun(
+        h,
+        &["Goes back to tracking the goal after set_reference. Returns OK or an API error."],
+        format!("{p}_status {p}_clear_reference({p}_controller *c);"),
+    );
+}
+
 fn functions(h: &mut String, p: &str, up: &str, has_field: bool) {
     fun(
         h,
@@ -523,34 +555,7 @@ fn functions(h: &mut String, p: &str, up: &str, has_field: bool) {
             "{p}_status {p}_plan(const {p}_controller *c, double states[{up}_PLAN_STATES_LEN],\n    double inputs[{up}_PLAN_INPUTS_LEN], uint32_t *set);"
         ),
     );
-    fun(
-        h,
-        &[
-            "Sends the controller to goal `goal` (a GOAL_ constant): from the next step its",
-            "routes, arrival bound and stage costs serve that goal; safety does not depend",
-            "on the goal. Returns OK, UNKNOWN_GOAL (nothing changed) or an API error.",
-        ],
-        format!("{p}_status {p}_set_goal({p}_controller *c, int goal);"),
-    );
-    fun(
-        h,
-        &[
-            "Makes the stage costs track a reference instead of the goal: states",
-            "x_ref_0..x_ref_N (PLAN_STATES_LEN doubles) and inputs u_ref_0..u_ref_{N-1}",
-            "(PLAN_INPUTS_LEN doubles), copied in; call it before each step to move it",
-            "along. Plans still end in a certified set and are verified, so the state",
-            "follows the reference only as far as safety allows. Returns OK,",
-            "INVALID_REFERENCE (NaN or infinity; nothing changed) or an API error.",
-        ],
-        format!(
-            "{p}_status {p}_set_reference({p}_controller *c, const double x_ref[{up}_PLAN_STATES_LEN],\n    const double u_ref[{up}_PLAN_INPUTS_LEN]);"
-        ),
-    );
-    fun(
-        h,
-        &["Goes back to tracking the goal after set_reference. Returns OK or an API error."],
-        format!("{p}_status {p}_clear_reference({p}_controller *c);"),
-    );
+    steering_functions(h, p, up);
     fun(
         h,
         &["Writes what the last step did to `out`. Returns OK or an API error."],

@@ -212,18 +212,6 @@ impl Graph {
         }
     }
 
-    /// The bytes of goal `g`'s tables in generated code: its route table
-    /// and goal island, its state and input, and the route follower's
-    /// tables ([`crate::route::arrival_bounds::Tables`]). The edges and the
-    /// neighbourhoods are shared by every goal and not counted.
-    pub fn goal_table_bytes(&self, l: &Lowered, g: usize) -> usize {
-        let Some(graph) = self.goal_graph(g) else {
-            return 0;
-        };
-        let tables = crate::route::arrival_bounds::Tables::of(l, graph).map_or(0, |t| t.bytes());
-        8 * (graph.next.len() + 1 + l.dims.nx + l.dims.nu) + tables
-    }
-
     /// How many goals the controller may be sent to.
     pub fn goal_count(&self) -> usize {
         1 + self.goals.len()

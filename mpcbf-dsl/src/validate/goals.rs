@@ -2,13 +2,75 @@
 //! scenario's goal switches and reference (`scenario.goals`,
 //! `scenario.reference`): docs/spec-language.md, "Goals and references".
 
-use crate::ast::{Expr, ExprKind, Value, ValueKind};
+use crate::ast::{Expr, ExprKind, Ident, Value, ValueKind};
 use crate::diag::{Code, Diagnostic, Span};
-use crate::problem::{FixedPoint, Reference};
+use crate::problem::{FixedPoint, Mode, Reference};
 
 use crate::expr::Scope;
 
+use super::blocks::Entries;
 use super::{Ctx, values};
+
+/// The `mpc` section's `goals` entry ([`mpc_goals`]), given the goal's
+/// fixed point (`Some(None)`: the goal is a state; `None`: the goal
+/// failed, and said why). Empty without the entry; `None` after an error.
+pub(crate) fn goals_entry(
+    cx: &mut Ctx<'_>,
+    e: &Entries<'_>,
+    goal: Option<Option<&str>>,
+    fixed: Option<&[FixedPoint]>,
+) -> Option<Vec<String>> {
+    let Some(v) = e.get("goals") else {
+        return Some(Vec::new());
+    };
+    // A goal or fixed points that failed said why; the goals cannot be
+    // checked against them.
+    let (goal, fixed) = (goal?, fixed?);
+    let goal_span = e.get("goal").map_or(v.span, |g| g.value.span);
+    mpc_goals(cx, &v.value, goal.map(|n| (n, goal_span)), goal_span, fixed)
+}
+
+/// A scenario's goal switches and reference, checked: `None` after an
+/// error (a filter scenario may have neither, since the filter follows its
+/// `u_ref`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn scenario_steering(
+    cx: &mut Ctx<'_>,
+    scope: &Scope,
+    e: &Entries<'_>,
+    name: &Ident,
+    steps: Option<usize>,
+    mode: Option<Mode>,
+    goals: &[String],
+    states: usize,
+) -> Option<(Vec<(usize, String)>, Option<Reference>)> {
+    let switches = match e.get("goals") {
+        Some(v) => scenario_goals(cx, scope, &v.value, steps?, goals),
+        None => Some(Vec::new()),
+    };
+    let reference = match e.get("reference") {
+        Some(v) => scenario_reference(cx, scope, &v.value, states).map(Some),
+        None => Some(None),
+    };
+    let (switches, reference) = (switches?, reference?);
+    if mode == Some(Mode::Filter) && (!switches.is_empty() || reference.is_some()) {
+        let span = e
+            .get("goals")
+            .or(e.get("reference"))
+            .map_or(name.span, |v| v.value.span);
+        cx.error(
+            Diagnostic::new(
+                Code::Scenario,
+                format!("filter scenario `{}` has goals or a reference", name.name),
+                span,
+                "mode = filter",
+            )
+            .hint("a safety filter follows `u_ref`; goals and references steer the controller (`mode = controller`)"),
+        );
+        return None;
+    }
+    Some((switches, reference))
+}
 
 /// `goals = [a, b, c]` or `goals = all`: the fixed points a controller may
 /// be switched between, the spec's `goal` first and then the others in the

@@ -123,7 +123,29 @@ pub(crate) fn mpc(
         None => None,
     };
 
-    let modes = match e.get("modes") {
+    let modes = modes(cx, &e);
+    let named = goal.as_ref().map(|(_, _, fp)| fp.as_deref());
+    let goals = super::goals::goals_entry(cx, &e, named, fixed);
+    let (goal, goal_input, goal_fixed_point) = goal?;
+    Some(Mpc {
+        horizon: horizon?,
+        goal,
+        goal_input,
+        goal_fixed_point,
+        goals: goals?,
+        weights: Weights {
+            state: state?,
+            input: input?,
+            rate: rate?,
+            terminal: terminal?,
+        },
+        modes: modes?,
+    })
+}
+
+/// The `modes` entry: the modes to build, sorted (both without it).
+fn modes(cx: &mut Ctx<'_>, e: &Entries<'_>) -> Option<Vec<Mode>> {
+    match e.get("modes") {
         None => Some(vec![Mode::Controller, Mode::Filter]),
         Some(v) => {
             let items: Vec<_> = match &v.value.kind {
@@ -161,40 +183,7 @@ pub(crate) fn mpc(
             modes.dedup();
             ok.then_some(modes)
         }
-    };
-
-    let goals = match (e.get("goals"), fixed) {
-        // A goal that failed said why; its goals cannot be checked.
-        (Some(_), _) if goal.is_none() => None,
-        (Some(v), Some(fixed)) => {
-            let named = goal.as_ref().and_then(|(_, _, fp)| fp.as_deref());
-            let goal_span = e.get("goal").map_or(v.span, |g| g.value.span);
-            super::goals::mpc_goals(
-                cx,
-                &v.value,
-                named.map(|n| (n, goal_span)),
-                goal_span,
-                fixed,
-            )
-        }
-        (Some(_), None) => None,
-        (None, _) => Some(Vec::new()),
-    };
-    let (goal, goal_input, goal_fixed_point) = goal?;
-    Some(Mpc {
-        horizon: horizon?,
-        goal,
-        goal_input,
-        goal_fixed_point,
-        goals: goals?,
-        weights: Weights {
-            state: state?,
-            input: input?,
-            rate: rate?,
-            terminal: terminal?,
-        },
-        modes: modes?,
-    })
+    }
 }
 
 pub(crate) fn scenarios(
@@ -278,38 +267,14 @@ pub(crate) fn scenarios(
                 Mode::Controller
             }),
         };
-        let switches = match (e.get("goals"), steps) {
-            (Some(v), Some(k)) => super::goals::scenario_goals(cx, &scope, &v.value, k, &goals),
-            (Some(_), None) => None,
-            (None, _) => Some(Vec::new()),
-        };
-        let reference = match e.get("reference") {
-            Some(v) => super::goals::scenario_reference(cx, &scope, &v.value, n).map(Some),
-            None => Some(None),
-        };
-        let (Some(x0), Some(steps), Some(u_ref), Some(mode), Some(switches), Some(reference)) =
-            (x0, steps, u_ref, mode, switches, reference)
+        let steering =
+            super::goals::scenario_steering(cx, &scope, &e, name, steps, mode, &goals, n);
+        let (Some(x0), Some(steps), Some(u_ref), Some(mode), Some((switches, reference))) =
+            (x0, steps, u_ref, mode, steering)
         else {
             ok = false;
             continue;
         };
-        if mode == Mode::Filter && (!switches.is_empty() || reference.is_some()) {
-            let span = e
-                .get("goals")
-                .or(e.get("reference"))
-                .map_or(name.span, |v| v.value.span);
-            cx.error(
-                Diagnostic::new(
-                    Code::Scenario,
-                    format!("filter scenario `{}` has goals or a reference", name.name),
-                    span,
-                    "mode = filter",
-                )
-                .hint("a safety filter follows `u_ref`; goals and references steer the controller (`mode = controller`)"),
-            );
-            ok = false;
-            continue;
-        }
         let (mx, worst) = margin(safe, &x0);
         if mx < 0.0 {
             let span = e.get("x0").map(|v| v.value.span).unwrap_or(name.span);
