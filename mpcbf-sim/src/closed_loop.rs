@@ -23,7 +23,7 @@ use serde::Serialize;
 
 pub use crate::plant::{ContinuousPlant, Draw, Plant, PlantError, check_plant};
 use crate::plant::{Disturbance, disturb, disturbance_box};
-use crate::steering::{reference_at, switch_goal};
+use crate::steering::{Steerer, distance};
 use mpcbf_codegen::Compiled;
 use mpcbf_codegen::{Certificate, Verified};
 
@@ -346,15 +346,6 @@ pub struct Trace {
     pub work: Vec<StepWork>,
 }
 
-/// The Euclidean distance of two states.
-fn distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt()
-}
-
 /// The nominal reference of a filter: the goal set's local law, clamped.
 fn nominal(problem: &Problem, cert: &Certificate, x: &[f64]) -> Vec<f64> {
     let goal = &problem.mpc.goal;
@@ -461,27 +452,12 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
     let mut cost = 0.0;
     let mut u = vec![0.0; d.nu];
     let mut next = vec![0.0; d.nx];
-    let steering = &start.steering;
-    let mut goal_now = problem.mpc.goal.clone();
-    let mut island_now = c.graph.goal;
-    let mut legs = Vec::new();
-    let (mut x_ref, mut u_ref) = (vec![0.0; (horizon + 1) * d.nx], vec![0.0; horizon * d.nu]);
-    let mut reference_error = 0.0;
-    let mut goal_reached_at = (distance(&x, &goal_now) <= opts.goal_tol).then_some(0);
+    let mut steer = Steerer::new(c, &start.steering, start.mode, d);
+    let mut goal_reached_at = (distance(&x, &steer.goal) <= opts.goal_tol).then_some(0);
     let mut rng = crate::region::rng(opts.seed);
     let mut plant_gap = 0.0f64;
     for k in 0..start.steps {
-        if let Some((g, state)) = switch_goal(problem, steering, k, &mut ctl, &mut legs) {
-            goal_now = state;
-            island_now = c.graph.goal_graph(g).map_or(island_now, |g| g.goal);
-        }
-        if let (Some(r), Mode::Controller) = (&steering.reference, start.mode) {
-            let input = goal_input(problem, &goal_now);
-            reference_at(problem, r, &goal_now, &input, k, &mut x_ref, &mut u_ref);
-            reference_error += distance(&x, &x_ref[..d.nx]);
-            // Finite by construction, and of the controller's lengths.
-            let _ = ctl.set_reference(&x_ref, &u_ref);
-        }
+        steer.before_step(k, &x, &mut ctl);
         let t = Instant::now();
         let status = match start.mode {
             Mode::Controller => ctl.step(&x, &mut u),
@@ -494,9 +470,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             }
         };
         trace.solve_us.push(t.elapsed().as_secs_f64() * 1e6);
-        if let Some(leg) = legs.last_mut().filter(|l| l.from == k) {
-            leg.bound = ctl.arrival().map(|b| b + 1);
-        }
+        steer.after_step(k, &ctl);
         trace.work.push(ctl.last_work());
         counts.add(&status);
         trace.waypoints.push(ctl.waypoint());
@@ -535,17 +509,10 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
             .h
             .push((0..d.n_sets).map(|j| model.h(j, &x)).collect());
         trace.states.push(x.clone());
-        if goal_reached_at.is_none() && distance(&x, &goal_now) <= opts.goal_tol {
+        if goal_reached_at.is_none() && distance(&x, &steer.goal) <= opts.goal_tol {
             goal_reached_at = Some(k + 1);
         }
-        if let Some(leg) = legs.last_mut() {
-            if leg.island_reached_at.is_none() && model.h(island_now, &x) >= 0.0 {
-                leg.island_reached_at = Some(k + 1);
-            }
-            if leg.reached_at.is_none() && distance(&x, &goal_now) <= opts.goal_tol {
-                leg.reached_at = Some(k + 1);
-            }
-        }
+        steer.after_state(k, &x, &model, opts.goal_tol);
     }
     let end = Outcome {
         horizon,
@@ -555,11 +522,8 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         goal_reached_at,
         plant_gap,
         x,
-        legs,
-        reference_error: steering
-            .reference
-            .as_ref()
-            .map(|_| reference_error / start.steps.max(1) as f64),
+        reference_error: steer.reference_error(start.steps),
+        legs: steer.legs,
     };
     let report = report_of(c, kind, start, opts, &trace, end);
     (report, trace)
@@ -649,16 +613,6 @@ fn report_of(
         goals: end.legs,
         reference_error: end.reference_error,
     }
-}
-
-/// The equilibrium input of a goal state: its fixed point's, else the
-/// spec's goal input.
-fn goal_input(problem: &Problem, goal: &[f64]) -> Vec<f64> {
-    problem
-        .fixed_points
-        .iter()
-        .find(|f| f.state == goal)
-        .map_or_else(|| problem.mpc.goal_input.clone(), |f| f.input.clone())
 }
 
 /// Whether the certificate covers a run of `kind` under `opts`: what the

@@ -2,9 +2,11 @@
 //! references"): a scenario's goal switches, its reference trajectory, and
 //! what the run reports about them.
 
+use mpcbf_codegen::Compiled;
 use mpcbf_dsl::Problem;
+use mpcbf_dsl::problem::Mode;
 use mpcbf_dsl::problem::Reference;
-use mpcbf_runtime::{Controller, Goal, Model};
+use mpcbf_runtime::{Controller, Dims, Goal, Model};
 use serde::Serialize;
 
 /// What a run is sent toward besides the spec's goal.
@@ -104,27 +106,117 @@ pub fn reference_at(
     }
 }
 
-/// Applies this step's goal switch, if there is one, to `ctl`, and opens
-/// its leg; returns the goal's handle and the state the run now measures
-/// against.
-pub(crate) fn switch_goal<M: Model>(
-    problem: &Problem,
-    steering: &Steering,
-    k: usize,
-    ctl: &mut Controller<'_, M>,
-    legs: &mut Vec<GoalLeg>,
-) -> Option<(usize, Vec<f64>)> {
-    let (_, name) = steering.goals.iter().find(|(at, _)| *at == k)?;
-    let g = goal_index(problem, name)?;
-    ctl.set_goal(Goal(g)).ok()?;
-    legs.push(GoalLeg {
-        goal: name.clone(),
-        from: k,
-        bound: None,
-        island_reached_at: None,
-        reached_at: None,
-    });
-    goal_state(problem, name).map(|s| (g, s))
+/// A run's steering as it goes: the goal of the moment and its island,
+/// the legs so far, and the reference over the horizon.
+pub(crate) struct Steerer<'a> {
+    problem: &'a Problem,
+    compiled: &'a Compiled,
+    steering: &'a Steering,
+    mode: Mode,
+    /// The goal the run measures against now.
+    pub(crate) goal: Vec<f64>,
+    island: usize,
+    pub(crate) legs: Vec<GoalLeg>,
+    x_ref: Vec<f64>,
+    u_ref: Vec<f64>,
+    error: f64,
+}
+
+impl<'a> Steerer<'a> {
+    pub(crate) fn new(c: &'a Compiled, steering: &'a Steering, mode: Mode, d: Dims) -> Self {
+        Steerer {
+            problem: &c.problem,
+            compiled: c,
+            steering,
+            mode,
+            goal: c.problem.mpc.goal.clone(),
+            island: c.graph.goal,
+            legs: Vec::new(),
+            x_ref: vec![0.0; (d.horizon + 1) * d.nx],
+            u_ref: vec![0.0; d.horizon * d.nu],
+            error: 0.0,
+        }
+    }
+
+    /// Before step `k` from `x`: this step's goal switch, if there is one
+    /// (opening its leg), and the reference over the horizon.
+    pub(crate) fn before_step<M: Model>(
+        &mut self,
+        k: usize,
+        x: &[f64],
+        ctl: &mut Controller<'_, M>,
+    ) {
+        if let Some((_, name)) = self.steering.goals.iter().find(|(at, _)| *at == k)
+            && let Some(g) = goal_index(self.problem, name)
+            && ctl.set_goal(Goal(g)).is_ok()
+        {
+            self.legs.push(GoalLeg {
+                goal: name.clone(),
+                from: k,
+                bound: None,
+                island_reached_at: None,
+                reached_at: None,
+            });
+            if let Some(state) = goal_state(self.problem, name) {
+                self.goal = state;
+            }
+            let graph = self.compiled.graph.goal_graph(g);
+            self.island = graph.map_or(self.island, |g| g.goal);
+        }
+        if let (Some(r), Mode::Controller) = (&self.steering.reference, self.mode) {
+            let input = goal_input(self.problem, &self.goal);
+            reference_at(
+                self.problem,
+                r,
+                &self.goal,
+                &input,
+                k,
+                &mut self.x_ref,
+                &mut self.u_ref,
+            );
+            self.error += distance(x, &self.x_ref[..x.len()]);
+            // Finite by construction, and of the controller's lengths.
+            let _ = ctl.set_reference(&self.x_ref, &self.u_ref);
+        }
+    }
+
+    /// After step `k`: a leg opened at it takes the bound the controller
+    /// proved (its arrival after the step, plus the step).
+    pub(crate) fn after_step<M: Model>(&mut self, k: usize, ctl: &Controller<'_, M>) {
+        if let Some(leg) = self.legs.last_mut().filter(|l| l.from == k) {
+            leg.bound = ctl.arrival().map(|b| b + 1);
+        }
+    }
+
+    /// After step `k` took the plant to `x`: whether the leg arrived.
+    pub(crate) fn after_state<M: Model>(&mut self, k: usize, x: &[f64], model: &M, tol: f64) {
+        if let Some(leg) = self.legs.last_mut() {
+            if leg.island_reached_at.is_none() && model.h(self.island, x) >= 0.0 {
+                leg.island_reached_at = Some(k + 1);
+            }
+            if leg.reached_at.is_none() && distance(x, &self.goal) <= tol {
+                leg.reached_at = Some(k + 1);
+            }
+        }
+    }
+
+    /// The mean distance to the reference over `steps` steps, if there was one.
+    pub(crate) fn reference_error(&self, steps: usize) -> Option<f64> {
+        self.steering
+            .reference
+            .as_ref()
+            .map(|_| self.error / steps.max(1) as f64)
+    }
+}
+
+/// The equilibrium input of a goal state: its fixed point's, else the
+/// spec's goal input.
+fn goal_input(problem: &Problem, goal: &[f64]) -> Vec<f64> {
+    problem
+        .fixed_points
+        .iter()
+        .find(|f| f.state == goal)
+        .map_or_else(|| problem.mpc.goal_input.clone(), |f| f.input.clone())
 }
 
 /// A reference from CSV text (`simulate --reference FILE`): one row per
@@ -169,4 +261,13 @@ pub fn reference_from_csv(text: &str, n: usize, m: usize) -> Result<Reference, S
         return Err("some rows have inputs and some do not".to_string());
     }
     Ok(Reference::Samples { states, inputs })
+}
+
+/// The Euclidean distance of two states.
+pub(crate) fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }

@@ -308,8 +308,10 @@ fn bench_classic<
 
 /// The replayed step under `{name}/goal`, and the same replay with a
 /// reference set before every step under `{name}/reference`: the goal at
-/// every stage, so both solve the same problem and the ratio is the
-/// reference's own cost (per-stage cost terms and the copy in).
+/// every stage. Both run without routes (a reference has none to follow,
+/// and a routed goal step tracks other targets), so they solve the same
+/// problems and the ratio is the reference's own cost (per-stage cost
+/// terms and the copy in).
 fn bench_reference<M: Model + Clone>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
@@ -325,6 +327,10 @@ fn bench_reference<M: Model + Clone>(
     for with in [false, true] {
         let mut buf = vec![0.0; workspace_len(d)];
         let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+        c.set_switches(Switches {
+            route: false,
+            ..Switches::FIRMWARE
+        });
         let mut u = vec![0.0; d.nu];
         let mut k = 0;
         let label = format!("{name}/{}", if with { "reference" } else { "goal" });

@@ -36,8 +36,9 @@ impl<M: Model> Step<'_, '_, M> {
     /// on, and a plan whose island has a route to the goal's. From an
     /// island without one every set is tried, as without routes.
     ///
-    /// In filter mode a step is routed when the graph has edges from the
-    /// plan's island: it tries that island and its neighbours first.
+    /// In filter mode, and in controller mode with a reference (which has
+    /// no route to follow), a step is routed when the graph has edges from
+    /// the plan's island: it tries that island and its neighbours first.
     #[inline(always)]
     pub(super) fn routed(&self, mode: Mode) -> bool {
         if !(self.st.lab.switches().route && self.st.has_plan) {
@@ -47,8 +48,9 @@ impl<M: Model> Step<'_, '_, M> {
             return false;
         };
         match mode {
-            // A reference replaces the route: every set is tried.
-            Mode::Control if self.st.reference => false,
+            Mode::Control if self.st.reference => {
+                neighbors(r, self.st.plan_set).is_some_and(|n| !n.is_empty())
+            }
             Mode::Control => r
                 .next
                 .get(self.st.plan_set)
@@ -59,7 +61,8 @@ impl<M: Model> Step<'_, '_, M> {
 
     /// Whether set `j` is on this step's way: in controller mode the plan's
     /// island, the next one on its route, or the goal's; in filter mode
-    /// the plan's island or a neighbour of it in the graph.
+    /// and with a reference the plan's island or a neighbour of it in the
+    /// graph.
     #[inline(always)]
     pub(super) fn on_route(&self, mode: Mode, j: usize) -> bool {
         let Some(r) = self.routes() else {
@@ -69,8 +72,8 @@ impl<M: Model> Step<'_, '_, M> {
             return true;
         }
         match mode {
-            Mode::Control => Some(j) == self.st.waypoint || j == r.goal,
-            Mode::Filter => neighbors(r, self.st.plan_set).is_some_and(|n| n.contains(&j)),
+            Mode::Control if !self.st.reference => Some(j) == self.st.waypoint || j == r.goal,
+            _ => neighbors(r, self.st.plan_set).is_some_and(|n| n.contains(&j)),
         }
     }
 
