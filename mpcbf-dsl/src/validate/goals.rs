@@ -30,6 +30,9 @@ pub(crate) fn goals_entry(
     mpc_goals(cx, &v.value, goal.map(|n| (n, goal_span)), goal_span, fixed)
 }
 
+/// A scenario's goal switches: from each step on, the named goal.
+type Switches = Vec<(usize, String)>;
+
 /// A scenario's goal switches and reference, checked: `None` after an
 /// error (a filter scenario may have neither, since the filter follows its
 /// `u_ref`).
@@ -43,7 +46,7 @@ pub(crate) fn scenario_steering(
     mode: Option<Mode>,
     goals: &[String],
     states: usize,
-) -> Option<(Vec<(usize, String)>, Option<Reference>)> {
+) -> Option<(Switches, Option<Reference>)> {
     let switches = match e.get("goals") {
         Some(v) => scenario_goals(cx, scope, &v.value, steps?, goals),
         None => Some(Vec::new()),
@@ -144,20 +147,7 @@ pub(crate) fn mpc_goals(
             }
         };
         if !known.contains(&name) {
-            let mut d = Diagnostic::new(
-                Code::UnknownName,
-                format!("the goal `{name}` is not a fixed point"),
-                it.span,
-                "not a fixed point",
-            );
-            d = match crate::expr::closest(name, &known) {
-                Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None => d.hint(format!(
-                    "name one of the fixed points ({})",
-                    known.join(", ")
-                )),
-            };
-            cx.error(d);
+            cx.error(unknown_goal(name, it.span, &known, ""));
             ok = false;
             continue;
         }
@@ -357,4 +347,23 @@ pub(crate) fn scenario_reference(
         period: period?,
         center: center?,
     })
+}
+
+/// E0101 for a goal `name` that names no fixed point, with the nearest
+/// name or the list of them (and `otherwise`, what else the entry takes)
+/// as the hint: the one message `goal` and `goals` share.
+pub(crate) fn unknown_goal(name: &str, span: Span, known: &[&str], otherwise: &str) -> Diagnostic {
+    let d = Diagnostic::new(
+        Code::UnknownName,
+        format!("the goal `{name}` is not a fixed point"),
+        span,
+        "not a fixed point",
+    );
+    match crate::expr::closest(name, known) {
+        Some(s) => d.hint(format!("did you mean `{s}`?")),
+        None => d.hint(format!(
+            "name one of the fixed points ({}){otherwise}",
+            known.join(", ")
+        )),
+    }
 }

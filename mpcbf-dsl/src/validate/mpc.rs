@@ -68,20 +68,12 @@ pub(crate) fn mpc(
                 return Some((fp.state.clone(), Some(fp.name.clone()), v.value.span));
             }
             let known: Vec<&str> = fixed.iter().map(|f| f.name.as_str()).collect();
-            let mut d = Diagnostic::new(
-                Code::UnknownName,
-                format!("the goal `{name}` is not a fixed point"),
+            cx.error(super::goals::unknown_goal(
+                name,
                 ex.span,
-                "not a fixed point",
-            );
-            d = match crate::expr::closest(name, &known) {
-                Some(s) => d.hint(format!("did you mean `{s}`?")),
-                None => d.hint(format!(
-                    "name one of the fixed points ({}) or give a vector",
-                    known.join(", ")
-                )),
-            };
-            cx.error(d);
+                &known,
+                " or give a vector",
+            ));
             return None;
         }
         values::vector(cx, &scope, &v.value, n, "the goal", &names.states)
