@@ -30,7 +30,7 @@ pub use controller::{
     REACH_ROUNDS, ReferenceError, Settings, Status, StepWork, n_constraints, workspace_len,
 };
 #[cfg(feature = "lab")]
-pub use controller::{SubproblemData, Switches};
+pub use controller::{SubproblemData, Switches, WarmFault};
 pub use model::{
     Arrival, Cost, Dims, Goal, GoalData, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet,
     Tube, backup_input, step_affine,

@@ -116,6 +116,12 @@ pub struct Options {
     /// Whether routed MPCBF keeps the route follower's arrival bound
     /// (`mpcbf_runtime::Switches::follow`). Default `true`.
     pub follow: bool,
+    /// Whether the plan's set is first tried by the warm step
+    /// (`mpcbf_runtime::Switches::warm_step`). Default `true`; off runs the
+    /// interior point on every subproblem.
+    pub warm_step: bool,
+    /// The controller's settings. Default `Settings::default()`, firmware's.
+    pub settings: Settings,
 }
 
 impl Options {
@@ -142,6 +148,8 @@ impl Default for Options {
             plant: Plant::Model,
             route: true,
             follow: true,
+            warm_step: true,
+            settings: Settings::default(),
         }
     }
 }
@@ -423,6 +431,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         robust: kind != Kind::MpcbfNominal,
         route: opts.route && kind != Kind::Cbf,
         follow: opts.follow,
+        warm_step: opts.warm_step,
         ..Switches::FIRMWARE
     };
     let noise = disturbance_box(problem, &opts.disturbance_draw());
@@ -432,7 +441,7 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         Plant::Continuous { substeps } if substeps > 0 => ContinuousPlant::of(problem).ok(),
         _ => None,
     };
-    let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default())
+    let mut ctl = Controller::new(model.clone(), &mut buf, opts.settings)
         .expect("dimensions were validated");
     ctl.set_switches(switches);
     let mut x = start.x0.clone();

@@ -65,6 +65,12 @@ pub struct Switches {
     /// the extra round buys little: on the specs' closed loops it changes
     /// the costs by at most 0.6 % for 21–94 % more iterations.
     pub scp_refine: bool,
+    /// Whether the plan's own set is first tried by the warm step
+    /// (`ipm::warm_step`): its last active set solved over cached factors,
+    /// kept only if it passes the interior point's convergence test and
+    /// verifies. On in firmware. Off runs the interior point on every
+    /// subproblem, the baseline the warm step is held equal to.
+    pub warm_step: bool,
 }
 
 impl Switches {
@@ -76,6 +82,7 @@ impl Switches {
         route: true,
         follow: true,
         scp_refine: false,
+        warm_step: true,
     };
 }
 
@@ -83,6 +90,18 @@ impl Default for Switches {
     fn default() -> Self {
         Switches::FIRMWARE
     }
+}
+
+/// A fault the lab injects into the warm step, to hold its refusal paths
+/// to account ([`Controller::inject_warm_fault`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(feature = "lab"), allow(dead_code))]
+pub enum WarmFault {
+    /// The cached factors are spoiled before every warm step (the key
+    /// kept): the convergence test must refuse every step they give.
+    StaleFactors,
+    /// Every warm step's plan counts as failing verification.
+    Verification,
 }
 
 /// What the lab hooks keep between calls.
@@ -101,6 +120,11 @@ pub(super) struct LabState {
     pub(super) last_iterations: usize,
     /// Whether the last `solve_subproblem` stopped with no feasible point.
     pub(super) last_infeasible: bool,
+    /// The fault injected into the warm step.
+    pub(super) warm_fault: Option<WarmFault>,
+    /// Why the last step's warm steps were refused, counted per reason
+    /// (`ipm::Refusal` in declaration order, then "not verified").
+    pub(super) refusals: [usize; 6],
 }
 
 #[cfg(feature = "lab")]
@@ -113,6 +137,8 @@ impl Default for LabState {
             probe: None,
             last_iterations: 0,
             last_infeasible: false,
+            warm_fault: None,
+            refusals: [0; 6],
         }
     }
 }
@@ -145,6 +171,14 @@ impl LabState {
     pub(super) fn switches(&self) -> Switches {
         Switches::FIRMWARE
     }
+    /// No fault in the warm step.
+    #[inline(always)]
+    pub(super) fn warm_fault(&self) -> Option<WarmFault> {
+        None
+    }
+    /// Nothing is counted.
+    #[inline(always)]
+    pub(super) fn refused(&mut self, _why: Option<crate::ipm::Refusal>) {}
 }
 
 #[cfg(feature = "lab")]
@@ -169,6 +203,20 @@ impl LabState {
     pub(super) fn switches(&self) -> Switches {
         self.switches
     }
+    /// The fault injected into the warm step.
+    #[inline(always)]
+    pub(super) fn warm_fault(&self) -> Option<WarmFault> {
+        self.warm_fault
+    }
+    /// Counts a refused warm step: by the solver (`Some`) or by
+    /// verification (`None`).
+    #[inline(always)]
+    pub(super) fn refused(&mut self, why: Option<crate::ipm::Refusal>) {
+        let i = why.map_or(5, |r| r as usize);
+        if let Some(n) = self.refusals.get_mut(i) {
+            *n += 1;
+        }
+    }
 }
 
 #[cfg(feature = "lab")]
@@ -190,6 +238,20 @@ impl<'w, M: Model> Controller<'w, M> {
     /// The parts of MPCBF on.
     pub fn switches(&self) -> Switches {
         self.st.lab.switches
+    }
+
+    /// Injects a fault into every later warm step (`None` clears it): the
+    /// tests of its refusal paths.
+    pub fn inject_warm_fault(&mut self, fault: Option<WarmFault>) {
+        self.st.lab.warm_fault = fault;
+    }
+
+    /// The warm steps refused since the controller was built, per reason:
+    /// `ipm::Refusal`'s five in declaration order (not applicable, curved,
+    /// too many, singular, not optimal), then those whose plan failed
+    /// verification.
+    pub fn warm_refusals(&self) -> [usize; 6] {
+        self.st.lab.refusals
     }
 
     /// The solver work of the last [`Controller::step`] or

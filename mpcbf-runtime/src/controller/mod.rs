@@ -227,6 +227,8 @@ struct State {
     /// Whether the stage costs track the reference in `xref`, `uref`
     /// ([`Controller::set_reference`]) instead of the goal.
     reference: bool,
+    /// The warm step's key of this step's cost Hessian (`Step::stage_costs`).
+    warm_key: u64,
     /// The lab hooks' state: nothing without the `lab` feature.
     lab: lab::LabState,
 }
@@ -240,6 +242,9 @@ pub struct StepWork {
     pub subproblems: usize,
     /// Interior-point iterations over all of them.
     pub iterations: usize,
+    /// Of the subproblems, those the warm step solved (`ipm::warm_step`):
+    /// no interior-point iteration.
+    pub warm_steps: usize,
 }
 
 /// One step's view of a controller: every area of the workspace carved to
@@ -306,6 +311,20 @@ macro_rules! solve_stages {
             z: &*$c.ws.warm_z,
             zb: &*$c.ws.warm_zb,
         });
+        let out = with_stages!($c, $set, $terminal_margin, |problem, u| {
+            ipm::solve(problem, &mut *$c.work, u, &$c.settings.solver, start)
+        });
+        $c.st.work.subproblems += 1;
+        $c.st.work.iterations += out.iterations;
+        out
+    }};
+}
+
+/// Builds one subproblem from the controller's fields and hands it, with
+/// the inputs `u`, to `$body`: [`solve_stages!`] solves it by the interior
+/// point, the warm step (`controller::warm`) on the last active set.
+macro_rules! with_stages {
+    ($c:ident, $set:expr, $terminal_margin:expr, |$problem:ident, $u:ident| $body:expr) => {{
         let costs = subproblem::Costs {
             q: &mut *$c.ws.cost_q,
             m: &mut *$c.ws.cost_m,
@@ -345,17 +364,15 @@ macro_rules! solve_stages {
             c: $c.ws.cbar,
             varying: $c.model.dims().nonlinear,
         };
-        let problem = ipm::Problem {
+        let $problem = ipm::Problem {
             dynamics,
             stages: &mut sp,
             x0: $c.ws.xi0,
             lo: $c.ws.lo,
             hi: $c.ws.hi,
         };
-        let out = ipm::solve(problem, &mut *$c.work, $c.ws.u, &$c.settings.solver, start);
-        $c.st.work.subproblems += 1;
-        $c.st.work.iterations += out.iterations;
-        out
+        let $u = &mut *$c.ws.u;
+        $body
     }};
 }
 
@@ -371,7 +388,7 @@ mod workspace;
 #[cfg(feature = "lab")]
 pub use lab::SubproblemData;
 #[cfg(feature = "lab")]
-pub use lab::Switches;
+pub use lab::{Switches, WarmFault};
 pub use select::REACH_ROUNDS;
 mod setup;
 mod verify;
@@ -409,6 +426,8 @@ impl<'w, M: Model> Controller<'w, M> {
         let w = &mut s.ws;
         subproblem::classify(s.model, w.class, w.aff_a, w.aff_b, w.hess_c, w.v1, w.g);
         s.st.curved = subproblem::curved(w.class);
+        // A workspace used before holds another controller's factors.
+        w.warm_cache.fill(0.0);
         s.precompute();
         s.st.written = !d.nonlinear
             && <M::Kernels as ipm::Kernels>::WRITTEN

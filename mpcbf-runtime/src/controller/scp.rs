@@ -33,13 +33,20 @@ impl<M: Model> Step<'_, '_, M> {
             if warm {
                 self.shift_duals(j);
             }
-            let out = solve_stages!(self, j, self.settings.terminal_margin, warm);
-            its += out.iterations;
-            clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
-            if !self.ws.u.iter().all(|v| v.is_finite()) {
-                break;
-            }
-            let verified = self.verify(x, j, PLAN_MARGIN);
+            // The warm step's plan comes verified; otherwise the interior
+            // point solves the same round.
+            let (out, verified) = match warm.then(|| self.warm_step(j, x)).flatten() {
+                Some(out) => (out, true),
+                None => {
+                    let out = solve_stages!(self, j, self.settings.terminal_margin, warm);
+                    its += out.iterations;
+                    clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
+                    if !self.ws.u.iter().all(|v| v.is_finite()) {
+                        break;
+                    }
+                    (out, self.verify(x, j, PLAN_MARGIN))
+                }
+            };
             // A cold solve whose duals exploded found the set out of reach;
             // re-linearizing at its plan would not bring it closer.
             if !verified && out.termination.no_feasible_point() && !warm {

@@ -91,10 +91,15 @@ impl<M: Model> Step<'_, '_, M> {
     /// controller against 0.5 % now. In filter mode or without routes the
     /// cheaper plan wins.
     ///
-    /// Progress first also settles what a tolerance on near-ties used to:
-    /// overlapping sets whose plans cost the same to 10 or 12 digits, where
-    /// rounding picked the set (linear2d's first step chose `lower` or
-    /// `origin` by its last digits).
+    /// Progress first also settles most near-ties: overlapping sets whose
+    /// plans cost the same to 10 or 12 digits, where rounding picked the
+    /// set (linear2d's first step chose `lower` or `origin` by its last
+    /// digits). Among equal hops, a cost counts as lower only by more than
+    /// twice the solver's accuracy on objectives (`gap_tol` of
+    /// `1 + |cost|`): below that the two are the same to the solver, and
+    /// the incumbent, tried first (the plan's set), stays. Without it a
+    /// plan solved to the exact optimum (the warm step's) and one solved
+    /// to the interior point's tolerance chose sets by noise.
     #[inline(always)]
     pub(super) fn beats(
         &self,
@@ -108,13 +113,21 @@ impl<M: Model> Step<'_, '_, M> {
             {
                 r
             }
-            _ => return obj < best,
+            _ => return self.cheaper(obj, best),
         };
         let (hj, hk) = (hops(routes, j), hops(routes, k));
         if hj != hk {
             return hj < hk;
         }
-        obj < best
+        self.cheaper(obj, best)
+    }
+
+    /// Whether `obj` is below `best` by more than the solver's accuracy
+    /// on objectives (see [`Step::beats`]).
+    #[inline(always)]
+    fn cheaper(&self, obj: f64, best: f64) -> bool {
+        let scale = 1.0 + if best < 0.0 { -best } else { best };
+        obj < best - 2.0 * self.settings.solver.gap_tol * scale
     }
 
     /// A necessary condition for reaching `C_j` at step N, by a separating

@@ -231,5 +231,11 @@ impl<'w, 's, M: Model> Step<'w, 's, M> {
         };
         costs.fill(self.model, objective, self.ws.v1);
         self.st.cost_constant = costs.constant;
+        // The Hessian depends on the mode and, at stage 0, on whether the
+        // previous input is known; the linear terms do not enter the key.
+        self.st.warm_key = match mode {
+            Mode::Control => 1 + u64::from(self.st.has_prev_input),
+            Mode::Filter => 3,
+        };
     }
 }

@@ -1,6 +1,9 @@
 //! Warm starts: the inputs from the shifted plan (or a set's local law),
-//! and the slacks and duals of the plan's solve, shifted one stage.
-use super::{Step, clamp};
+//! the slacks and duals of the plan's solve, shifted one stage, and the
+//! warm step that tries the plan's active set before the interior point.
+use super::lab::WarmFault;
+use super::verify::PLAN_MARGIN;
+use super::{Step, clamp, clamp_inside};
 use crate::ipm;
 use crate::model::Model;
 use crate::subproblem;
@@ -132,5 +135,57 @@ impl<M: Model> Step<'_, '_, M> {
             plan,
             (&mut *w.warm_s, &mut *w.warm_z, &mut *w.warm_zb),
         );
+    }
+
+    /// The warm step for the plan's own set `j` (`ipm::warm_step`), from
+    /// the shifted plan in `u` and the shifted duals: its plan, clamped and
+    /// verified like any solver's (`cand_x` then holds its states), and its
+    /// outcome if it passed the interior point's convergence test and
+    /// verified; otherwise `None`, with `u` back at the warm start, and the
+    /// interior point runs.
+    #[inline(always)]
+    pub(super) fn warm_step(&mut self, j: usize, x: &[f64]) -> Option<ipm::Outcome> {
+        if !self.st.lab.switches().warm_step {
+            return None;
+        }
+        let key = self.st.warm_key;
+        let fault = self.st.lab.warm_fault();
+        let start = ipm::Duals {
+            s: &*self.ws.warm_s,
+            z: &*self.ws.warm_z,
+            zb: &*self.ws.warm_zb,
+        };
+        let cache = &mut *self.ws.warm_cache;
+        let solver = self.settings.solver;
+        let result = with_stages!(self, j, self.settings.terminal_margin, |problem, u| {
+            #[cfg(feature = "lab")]
+            if fault == Some(WarmFault::StaleFactors) {
+                ipm::warm_step_spoiled(problem, &mut *self.work, cache, key, u, &solver, start)
+            } else {
+                ipm::warm_step(problem, &mut *self.work, cache, key, u, &solver, start)
+            }
+            #[cfg(not(feature = "lab"))]
+            ipm::warm_step(problem, &mut *self.work, cache, key, u, &solver, start)
+        });
+        let out = match result {
+            ipm::Warm::Accepted(out) => out,
+            ipm::Warm::Refused(why) => {
+                self.st.lab.refused(Some(why));
+                self.ws.u.copy_from_slice(self.ws.warm);
+                return None;
+            }
+        };
+        clamp_inside(self.ws.u, self.ws.lo, self.ws.hi, PLAN_MARGIN);
+        let verified = self.ws.u.iter().all(|v| v.is_finite())
+            && self.verify(x, j, PLAN_MARGIN)
+            && fault != Some(WarmFault::Verification);
+        if !verified {
+            self.st.lab.refused(None);
+            self.ws.u.copy_from_slice(self.ws.warm);
+            return None;
+        }
+        self.st.work.subproblems += 1;
+        self.st.work.warm_steps += 1;
+        Some(out)
     }
 }

@@ -25,6 +25,9 @@ pub struct ControllerSizes {
     pub xi: usize,
     /// Terminal sets.
     pub sets: usize,
+    /// The warm step's memory ([`crate::ipm::warm_len`]); none for a
+    /// nonlinear model, whose dynamics change every round.
+    pub warm: usize,
 }
 
 impl ControllerSizes {
@@ -40,13 +43,18 @@ impl ControllerSizes {
             ds: if d.nonlinear { d.horizon } else { 1 },
             xi: xi_len(d),
             sets: d.n_sets,
+            warm: if d.nonlinear {
+                0
+            } else {
+                crate::ipm::warm_len(crate::subproblem::shape(d))
+            },
         }
     }
 }
 
 layout! {
     /// The controller's areas. `ξ = (x, u_prev)` is the solver's state.
-    pub struct Areas<'w>, offsets AreasAt, sizes ControllerSizes { nx, nu, n, ns, pmax, ds, xi, sets } {
+    pub struct Areas<'w>, offsets AreasAt, sizes ControllerSizes { nx, nu, n, ns, pmax, ds, xi, sets, warm } {
         /// The augmented dynamics `ξ⁺ = Ā ξ + B̄ u + c̄`: `Ā`, once for a
         /// linear model, per stage for a nonlinear one.
         abar: ds * xi * xi,
@@ -156,6 +164,9 @@ layout! {
         xref: (n + 1) * nx,
         /// The reference's inputs `u_ref,0 … u_ref,N−1`.
         uref: n * nu,
+        /// The warm step's cached factors and active set
+        /// ([`crate::ipm::warm_step`]).
+        warm_cache: warm,
     }
 }
 
@@ -167,12 +178,12 @@ mod tests {
 
     #[test]
     fn the_length_the_carving_and_the_offsets_agree() {
-        for (nx, nu, n, ns, pmax, ds, xi, sets) in [
-            (1, 1, 1, 0, 1, 1, 2, 1),
-            (2, 1, 10, 3, 31, 1, 3, 2),
-            (2, 1, 10, 3, 31, 10, 3, 3),
-            (12, 4, 20, 25, 521, 1, 16, 3),
-            (12, 4, 20, 25, 521, 1, 12, 40),
+        for (nx, nu, n, ns, pmax, ds, xi, sets, warm) in [
+            (1, 1, 1, 0, 1, 1, 2, 1, 0),
+            (2, 1, 10, 3, 31, 1, 3, 2, 700),
+            (2, 1, 10, 3, 31, 10, 3, 3, 0),
+            (12, 4, 20, 25, 521, 1, 16, 3, 3000),
+            (12, 4, 20, 25, 521, 1, 12, 40, 1),
         ] {
             let sizes = ControllerSizes {
                 nx,
@@ -183,6 +194,7 @@ mod tests {
                 ds,
                 xi,
                 sets,
+                warm,
             };
             let at = Areas::at(sizes);
             let ranges = [
@@ -237,6 +249,7 @@ mod tests {
                 at.target_u,
                 at.xref,
                 at.uref,
+                at.warm_cache,
             ];
             agrees(Areas::len(sizes), &ranges, |buf| {
                 let whole = buf.as_ptr();
@@ -293,6 +306,7 @@ mod tests {
                     &*a.target_u,
                     &*a.xref,
                     &*a.uref,
+                    &*a.warm_cache,
                 ];
                 Some((areas.iter().map(|a| offset(whole, a)).collect(), rest.len()))
             });

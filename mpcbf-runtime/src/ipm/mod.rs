@@ -33,8 +33,15 @@
 //!   gradients of the Lagrangian;
 //! - `riccati`: the Newton system stage by stage: the backward recursion
 //!   that factors it, and the one adjoint recursion that both the dual
-//!   residual and the Newton direction run.
+//!   residual and the Newton direction run;
+//! - `active_set`: the warm step, the subproblem solved on the last step's
+//!   active set over cached factors, kept only if it passes this solver's
+//!   convergence test ([`warm_step`]).
 
+mod active_set;
+pub use active_set::{MAX_ACTIVE, Refusal, WARM_ROUNDS, Warm, warm_len, warm_step};
+#[cfg(feature = "lab")]
+pub use active_set::warm_step_spoiled;
 mod farkas;
 mod kernels;
 pub use kernels::{Generic, Kernels};
