@@ -31,6 +31,9 @@ struct Report {
     flops_per_iteration_generic: u64,
     flops_per_iteration_dense: u64,
     reach_test_flops: u64,
+    /// The warm step's worst case (`mpcbf_runtime::warm_flops`; 0 for
+    /// polynomial dynamics).
+    warm_step_flops: u64,
     max_flops: u64,
     flops_per_second: f64,
     gflops: f64,
@@ -159,6 +162,7 @@ pub fn run(spec: &Path, json: bool, rate: f64) -> Result<(), ExitCode> {
         flops_per_iteration_generic: generic.flops_per_iteration,
         flops_per_iteration_dense: dense.flops_per_iteration,
         reach_test_flops: b.reach_flops,
+        warm_step_flops: b.warm_flops,
         max_flops: b.max_flops(),
         flops_per_second: rate,
         gflops: rate / 1e9,
@@ -237,6 +241,12 @@ fn print_text(
         );
     } else {
         println!("  reachability tests   none");
+    }
+    if r.warm_step_flops > 0 {
+        println!(
+            "  warm step            at most {} flops (tried before the interior point, which runs when it is refused)",
+            r.warm_step_flops
+        );
     }
     println!("  flops per step       at most {}", r.max_flops);
     println!(

@@ -288,8 +288,13 @@ fn budget_prints_the_worst_case_of_a_step() {
         assert_eq!(get("max_iterations"), 40.0 * get("max_subproblems"));
         assert_eq!(
             get("max_flops"),
-            get("max_iterations") * get("flops_per_iteration") + get("reach_test_flops")
+            get("max_iterations") * get("flops_per_iteration")
+                + get("reach_test_flops")
+                + get("warm_step_flops")
         );
+        // The warm step's worst case is a few interior-point iterations'.
+        assert!(get("warm_step_flops") > get("flops_per_iteration"));
+        assert!(get("warm_step_flops") < 40.0 * get("flops_per_iteration"));
         assert!(get("flops_per_iteration") <= get("flops_per_iteration_dense"));
         // At worst the reachability tests of a step cost a few iterations
         // (they skip sets that would each take tens): linear2d 3.1,

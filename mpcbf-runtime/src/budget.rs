@@ -31,7 +31,7 @@
 //! less than counted here; the count stays an upper bound.
 
 use crate::controller::{REACH_ROUNDS, Settings};
-use crate::ipm::{MASK_BITS, SPARSE_FROM};
+use crate::ipm::{MASK_BITS, MAX_ACTIVE, SPARSE_FROM, WARM_ROUNDS};
 use crate::model::Dims;
 use crate::subproblem::{max_constraints, xi_len};
 
@@ -78,13 +78,18 @@ pub struct Budget {
     /// Floating-point operations of one step's reachability tests at most
     /// ([`REACH_ROUNDS`] separating directions for every set).
     pub reach_flops: u64,
+    /// Floating-point operations of the step's warm step at most
+    /// ([`warm_flops`]; zero for nonlinear dynamics, which never try one).
+    /// A refused warm step's work comes on top of the interior point's, so
+    /// the worst case counts both.
+    pub warm_flops: u64,
 }
 
 impl Budget {
-    /// The worst case of one step: `max_iterations × flops_per_iteration`
-    /// and the reachability tests.
+    /// The worst case of one step: `max_iterations × flops_per_iteration`,
+    /// the reachability tests and the warm step.
     pub const fn max_flops(&self) -> u64 {
-        self.max_iterations as u64 * self.flops_per_iteration + self.reach_flops
+        self.max_iterations as u64 * self.flops_per_iteration + self.reach_flops + self.warm_flops
     }
 }
 
@@ -114,7 +119,40 @@ pub const fn budget_sparse(d: Dims, s: &Settings, nz: Nonzeros) -> Budget {
         } else {
             d.n_sets as u64 * reach_flops(d)
         },
+        warm_flops: if d.nonlinear { 0 } else { warm_flops(d) },
     }
+}
+
+/// Floating-point operations of one warm step at most (`ipm::warm_step`,
+/// tried once per step, on the plan's set, dense): the Riccati factors of
+/// the cost (when their key changed), the start's rollout and evaluation,
+/// the unconstrained optimum, then [`WARM_ROUNDS`] rounds of
+/// [`MAX_ACTIVE`] responses and the final solve, the Gram matrix and its
+/// Cholesky, and the candidate's rollout, evaluation, gradients and
+/// adjoint recursion for the convergence test.
+pub const fn warm_flops(d: Dims) -> u64 {
+    let n = xi_len(d) as u64;
+    let m = d.nu as u64;
+    let stages = d.horizon as u64;
+    let p = max_constraints(d) as u64;
+    let q = MAX_ACTIVE as u64;
+    // Per stage: P·A, P·B, P·c, BᵀPB, BᵀPA, the Cholesky, the gains,
+    // AᵀPA, R̃uxᵀK and the symmetrization.
+    let factor = stages
+        * (4 * n * n * n + 4 * n * n * m + 2 * n + 4 * m * m * n + m * m * m / 3 + n * n);
+    // A backward pass (Bᵀt, the solve, Aᵀt + Kᵀr) and a forward pass.
+    let sweep = stages * (4 * n * n + 8 * n * m + 2 * m * m + n);
+    let evaluation = stages * 2 * (n * n + n * m) + p * 2 * (n + m);
+    let gradients = stages * 2 * (n * n + n * m + m * m) + p * 2 * (n + m);
+    let adjoint = stages * 2 * (n * m + n * n);
+    let round = (q + 1) * sweep
+        + q * q * 2 * (n + m)
+        + q * q * q / 3
+        + 2 * q * q
+        + evaluation
+        + gradients
+        + adjoint;
+    factor + evaluation + sweep + WARM_ROUNDS as u64 * round
 }
 
 /// Floating-point operations of one set's reachability test at most

@@ -24,13 +24,13 @@ mod layout;
 pub mod model;
 pub mod subproblem;
 
-pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops};
+pub use budget::{Budget, Nonzeros, budget, budget_sparse, reach_flops, warm_flops};
 pub use controller::{
     BuildError, Controller, ENTRY_MARGIN, Follow, GoalError, MAX_HOPS, PLAN_MARGIN, Plan,
     REACH_ROUNDS, ReferenceError, Settings, Status, StepWork, n_constraints, workspace_len,
 };
 #[cfg(feature = "lab")]
-pub use controller::{SubproblemData, Switches, WarmFault};
+pub use controller::{SubproblemData, Switches, WarmFault, WarmStats};
 pub use model::{
     Arrival, Cost, Dims, Goal, GoalData, Model, NO_BOUND, NO_ROUTE, Routes, SafeKind, TerminalSet,
     Tube, backup_input, step_affine,

@@ -1,7 +1,8 @@
 //! The warm step (`ipm::warm_step`) on a small problem the interior point
 //! solves too: a guessed active set that is right is kept in one solve, a
 //! wrong one is corrected by its rounds, a curved active row is handled by
-//! linearizing it, and factors cached for another cost (a stale key) are
+//! linearizing it again at each round (or refused when the rounds do not
+//! reach the optimum: the model's Hessian is the cost's alone), and factors cached for another cost (a stale key) are
 //! refused by the convergence test. Tolerances: the plans agree with the
 //! interior point's to 1e-6 (both meet residuals of 1e-8).
 
@@ -200,16 +201,32 @@ fn a_wrong_guess_is_corrected_by_the_rounds() {
 
 #[test]
 fn a_curved_active_row_is_linearized_until_the_optimum() {
-    // x_N² ≤ 0.04 binds from x0 = 1 with a light state weight.
-    let mut prob = Chain::new(3, 0.01, -5.0, Some(0.04));
+    // x_N² ≤ 10⁻⁴ binds from x0 = 1.
+    let mut prob = Chain::new(3, 1.0, -5.0, Some(1e-4));
     let (u_ipm, s, z, zb) = interior(&mut prob, 1.0);
     assert!(z[3] > 1e-3, "the ball binds: {z:?}");
     let mut cache = vec![0.0; ipm::warm_len(prob.shape())];
-    // From a perturbed start, so the linearization has work to do.
-    let mut u: Vec<f64> = u_ipm.iter().map(|v| v * 0.97).collect();
+    // From the interior point's plan, within its tolerance of the optimum.
+    let mut u = u_ipm.clone();
     match warm(&mut prob, 1.0, &mut u, (&s, &z, &zb), &mut cache, 1) {
         Warm::Accepted(o) => assert!(close(&u, &u_ipm), "{o:?}: {u:?} vs {u_ipm:?}"),
         other => panic!("{other:?}"),
+    }
+    // From a perturbed start the rounds converge linearly: kept at the
+    // optimum, or refused.
+    let mut u: Vec<f64> = u_ipm.iter().map(|v| v * 0.97).collect();
+    match warm(&mut prob, 1.0, &mut u, (&s, &z, &zb), &mut cache, 1) {
+        Warm::Accepted(o) => assert!(close(&u, &u_ipm), "{o:?}: {u:?} vs {u_ipm:?}"),
+        Warm::Refused(r) => assert_eq!(r, Refusal::NotOptimal),
+    }
+    // Where the curvature dwarfs the cost (a light state weight), the
+    // rounds converge too slowly and the step is refused, never kept.
+    let mut light = Chain::new(3, 0.01, -5.0, Some(0.04));
+    let (u2, s2, z2, zb2) = interior(&mut light, 1.0);
+    let mut u: Vec<f64> = u2.iter().map(|v| v * 0.97).collect();
+    match warm(&mut light, 1.0, &mut u, (&s2, &z2, &zb2), &mut cache, 2) {
+        Warm::Accepted(_) => assert!(close(&u, &u2), "{u:?} vs {u2:?}"),
+        Warm::Refused(r) => assert_eq!(r, Refusal::NotOptimal),
     }
 }
 

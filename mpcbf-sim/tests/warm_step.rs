@@ -207,14 +207,17 @@ fn with_fault(fault: Option<WarmFault>, reference: Settings) -> (f64, usize, [us
         m.step(&x, &u2, &mut next);
         std::mem::swap(&mut x, &mut next);
     }
-    (worst, warm, with.warm_refusals())
+    (worst, warm, with.warm_stats().refused)
 }
 
 #[test]
 fn spoiled_factors_are_refused_by_the_convergence_test() {
     let (worst, warm, refusals) = with_fault(Some(WarmFault::StaleFactors), Settings::default());
     assert_eq!(warm, 0, "a warm step with spoiled factors was kept");
-    assert!(refusals[4] > 50, "refusals {refusals:?}: the test refused too few");
+    // Refused as not optimal, or earlier as singular (spoiled gains can
+    // make the Gram matrix indefinite); a step with nothing active has no
+    // Gram matrix, and only the convergence test stands in its way.
+    assert!(refusals[3] + refusals[4] > 50, "refusals {refusals:?}: too few");
     // Every step was the interior point's, from the same warm starts.
     assert_eq!(worst, 0.0, "inputs differ without any warm step kept");
 }
@@ -238,4 +241,5 @@ fn without_a_fault_the_warm_step_is_kept_and_agrees() {
     assert!(warm > 100, "only {warm} warm steps kept");
     assert!(worst < 1e-6, "kept warm steps' inputs differ by {worst}");
 }
+
 

@@ -520,6 +520,33 @@ fn bench(cr: &mut Criterion) {
     );
     bench_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
     generic_step(&mut g, "quadrotor", generated::quadrotor::Quadrotor);
+    // The interior point on every subproblem, without the warm step
+    // (docs/runtime.md, "The warm step"): the step as it was before it.
+    let cold = Switches {
+        warm_step: false,
+        ..Switches::FIRMWARE
+    };
+    bench_step_with(
+        &mut g,
+        "linear2d",
+        "linear2d/no_warm",
+        generated::linear2d::Linear2d,
+        cold,
+    );
+    bench_step_with(
+        &mut g,
+        "double_integrator",
+        "double_integrator/no_warm",
+        generated::double_integrator::DoubleIntegrator,
+        cold,
+    );
+    bench_step_with(
+        &mut g,
+        "quadrotor",
+        "quadrotor/no_warm",
+        generated::quadrotor::Quadrotor,
+        cold,
+    );
     g.finish();
 
     // The safety filter with 4 hand-placed islands and with 33 automatic

@@ -17,6 +17,8 @@
 //! beside the Rust call's (docs/runtime.md, "The C boundary"). `GENERIC=1`
 //! solves with the generic products instead of the generated solver's
 //! kernels (`mpcbf_tests::Reference`), for the two side by side.
+//! `WARM=0` runs the interior point on every subproblem, without the warm
+//! step (`Switches::warm_step`).
 
 use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
@@ -71,7 +73,14 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
     let (x0, steps) = replay_of(name, d);
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, settings()).expect("workspace fits");
+    if std::env::var("WARM").as_deref() == Ok("0") {
+        c.set_switches(mpcbf_runtime::Switches {
+            warm_step: false,
+            ..mpcbf_runtime::Switches::FIRMWARE
+        });
+    }
     let (mut iterations, mut subproblems, mut taken) = (0usize, 0usize, 0usize);
+    let mut warm = 0usize;
     for _ in 0..rounds {
         c.reset();
         let mut x = x0.clone();
@@ -82,13 +91,17 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
             // too, not only those of the plan a status reports.
             iterations += c.last_work().iterations;
             subproblems += c.last_work().subproblems;
+            warm += c.last_work().warm_steps;
             m.step(&x, &u, &mut next);
             std::mem::swap(&mut x, &mut next);
             taken += 1;
         }
     }
+    let ws = c.warm_stats();
     println!(
-        "{name}: {taken} steps, {subproblems} subproblems, {iterations} interior-point iterations"
+        "{name}: {taken} steps, {subproblems} subproblems ({warm} by the warm step, \
+         {} rounds, refused {:?}), {iterations} interior-point iterations",
+        ws.rounds, ws.refused
     );
 }
 

@@ -122,9 +122,22 @@ pub(super) struct LabState {
     pub(super) last_infeasible: bool,
     /// The fault injected into the warm step.
     pub(super) warm_fault: Option<WarmFault>,
-    /// Why the last step's warm steps were refused, counted per reason
-    /// (`ipm::Refusal` in declaration order, then "not verified").
-    pub(super) refusals: [usize; 6],
+    /// The warm steps tried since the controller was built.
+    pub(super) warm: WarmStats,
+}
+
+/// What the warm step did since the controller was built (the lab's
+/// [`Controller::warm_stats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WarmStats {
+    /// Warm steps kept.
+    pub kept: usize,
+    /// Their solves on an active set, summed (`ipm::Outcome::iterations`).
+    pub rounds: usize,
+    /// Refused, per reason: `ipm::Refusal`'s five in declaration order
+    /// (not applicable, curved, too many, singular, not optimal), then
+    /// those whose plan failed verification.
+    pub refused: [usize; 6],
 }
 
 #[cfg(feature = "lab")]
@@ -138,7 +151,7 @@ impl Default for LabState {
             last_iterations: 0,
             last_infeasible: false,
             warm_fault: None,
-            refusals: [0; 6],
+            warm: WarmStats::default(),
         }
     }
 }
@@ -179,6 +192,9 @@ impl LabState {
     /// Nothing is counted.
     #[inline(always)]
     pub(super) fn refused(&mut self, _why: Option<crate::ipm::Refusal>) {}
+    /// Nothing is counted.
+    #[inline(always)]
+    pub(super) fn kept(&mut self, _rounds: usize) {}
 }
 
 #[cfg(feature = "lab")]
@@ -213,9 +229,15 @@ impl LabState {
     #[inline(always)]
     pub(super) fn refused(&mut self, why: Option<crate::ipm::Refusal>) {
         let i = why.map_or(5, |r| r as usize);
-        if let Some(n) = self.refusals.get_mut(i) {
+        if let Some(n) = self.warm.refused.get_mut(i) {
             *n += 1;
         }
+    }
+    /// Counts a kept warm step and its rounds.
+    #[inline(always)]
+    pub(super) fn kept(&mut self, rounds: usize) {
+        self.warm.kept += 1;
+        self.warm.rounds += rounds;
     }
 }
 
@@ -246,12 +268,9 @@ impl<'w, M: Model> Controller<'w, M> {
         self.st.lab.warm_fault = fault;
     }
 
-    /// The warm steps refused since the controller was built, per reason:
-    /// `ipm::Refusal`'s five in declaration order (not applicable, curved,
-    /// too many, singular, not optimal), then those whose plan failed
-    /// verification.
-    pub fn warm_refusals(&self) -> [usize; 6] {
-        self.st.lab.refusals
+    /// What the warm step did since the controller was built.
+    pub fn warm_stats(&self) -> WarmStats {
+        self.st.lab.warm
     }
 
     /// The solver work of the last [`Controller::step`] or

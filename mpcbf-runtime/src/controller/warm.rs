@@ -186,6 +186,7 @@ impl<M: Model> Step<'_, '_, M> {
         }
         self.st.work.subproblems += 1;
         self.st.work.warm_steps += 1;
+        self.st.lab.kept(out.iterations);
         Some(out)
     }
 }

@@ -63,8 +63,6 @@ pub struct WarmSizes {
     pub nu: usize,
     /// Horizon.
     pub n: usize,
-    /// General constraints at most.
-    pub p: usize,
 }
 
 impl WarmSizes {
@@ -75,7 +73,6 @@ impl WarmSizes {
             nx: s.nx,
             nu: s.nu,
             n: s.n,
-            p: s.p,
         }
     }
 }
@@ -83,7 +80,7 @@ impl WarmSizes {
 layout! {
     /// The warm step's memory, kept by the caller between steps: the
     /// factors of the unconstrained problem and the active set's data.
-    pub struct WarmAreas<'a>, offsets WarmAt, sizes WarmSizes { nx, nu, n, p } {
+    pub struct WarmAreas<'a>, offsets WarmAt, sizes WarmSizes { nx, nu, n } {
         /// The caller's key of the factors below (its bits); 0: none.
         key: 1,
         /// The gains `K_k` (`nu × nx` each) of the unconstrained problem.
@@ -98,13 +95,6 @@ layout! {
         u0: n * nu,
         /// Its states.
         x0s: (n + 1) * nx,
-        /// Per stage, the curvature weights of its rows (the start's duals
-        /// of the curved active ones, else 0), for [`Stages::add_hessian`].
-        wt: p,
-        /// Scratch of one stage's curvature matrix.
-        hw: nx * nx,
-        /// The states the curvature in the factors was evaluated at.
-        xf: (n + 1) * nx,
         /// The active constraints: an index into the rows (below `p`) or
         /// `p + b` for bound entry `b`, as exact small integers.
         code: MAX_ACTIVE,
@@ -114,8 +104,16 @@ layout! {
         cbar: MAX_ACTIVE,
         /// Each one's gradient in `(ξ_k, u_k)`.
         grad: MAX_ACTIVE * (nx + nu),
-        /// The Gram matrix `G`, then its factor.
+        /// The Gram matrix `G`, row stride [`MAX_ACTIVE`]: kept across a
+        /// warm step's rounds, where only the columns of constraints new
+        /// to the set or curved (whose gradients moved) are recomputed.
         gram: MAX_ACTIVE * MAX_ACTIVE,
+        /// Its Cholesky factor, packed.
+        gfac: MAX_ACTIVE * MAX_ACTIVE,
+        /// Per active constraint, 1 while its column of `gram` is current.
+        fresh: MAX_ACTIVE,
+        /// Per active constraint, 1 if it is a curved row.
+        bent: MAX_ACTIVE,
         /// The multipliers.
         lam: MAX_ACTIVE,
         /// A response's states.
@@ -264,13 +262,8 @@ fn warm_step_with<P: Stages>(
     if pattern::sparse(s) {
         pattern::build(dy.a, dy.b, s, v.mar, v.mac, v.mbr, v.mbc);
     }
-    // The point the constraints are linearized at starts at the shifted
-    // plan, and the guessed active set is read off the start there.
-    rollout_with::<Generic, false>(&dy, s, x0, u, v.xs, None, false);
-    if !eval_all(prob, s, v.xs, u, v.c, v.jac, v.one, true) {
-        return refuse;
-    }
-    a.wt.fill(0.0);
+    // The guessed active set, read off the start (dual above slack), and
+    // refused before any work if it is too large.
     let mut count = 0;
     for i in 0..p + 2 * nv {
         let (slack, dual) = if i < p {
@@ -284,12 +277,8 @@ fn warm_step_with<P: Stages>(
             (room, start.zb.get(b).copied().unwrap_or(0.0))
         };
         if dual > slack {
-            match admit(prob, s, &mut a, count, i, p) {
-                // A curved row's curvature enters the model's Hessian,
-                // weighted by its start dual.
-                Ok(true) => set(a.wt, i, dual),
-                Ok(false) => {}
-                Err(r) => return Warm::Refused(r),
+            if let Err(r) = admit(prob, s, &mut a, count, i, p) {
+                return Warm::Refused(r);
             }
             count += 1;
         }
@@ -302,34 +291,41 @@ fn warm_step_with<P: Stages>(
             *g *= 1.5;
         }
     }
+    // The point the constraints are linearized at starts at the shifted
+    // plan; the unconstrained optimum does not depend on it.
+    rollout_with::<Generic, false>(&dy, s, x0, u, v.xs, None, false);
+    if !eval_all(prob, s, v.xs, u, v.c, v.jac, v.one, true) {
+        return refuse;
+    }
+    if !unconstrained(prob, s, &dy, &mut a, x0, u, true, false) {
+        return Warm::Refused(Refusal::Singular);
+    }
     rounds(prob, s, &dy, &mut a, v, (x0, lo, hi), u, settings, count, p)
 }
 
 /// The factors the warm step solves with: the cached ones of the cost
-/// alone, refactored if `key` is not theirs; or, with a curved row active,
-/// the cost's Hessian plus the rows' curvature weighted by their start
-/// duals (`wt`), at the shifted plan's states, which are not kept.
+/// alone, refactored if `key` is not theirs. Curved rows keep only their
+/// gradients: the model's Hessian is the cost's, so its rounds converge
+/// to the optimum linearly, not quadratically (docs/runtime.md, "The
+/// warm step", says why that is the cheaper trade).
 #[inline(always)]
 fn factors<P: Stages>(
-    prob: &mut P,
+    prob: &P,
     s: Shape,
     dy: &Dynamics<'_>,
     a: &mut WarmAreas<'_>,
     v: &mut View<'_>,
     key: u64,
 ) -> bool {
-    let curved = a.wt.iter().any(|w| *w != 0.0);
     let bits = f64::from_bits(key);
-    if !curved && a.key.first().map(|k| k.to_bits()) == Some(bits.to_bits()) {
+    if a.key.first().map(|k| k.to_bits()) == Some(bits.to_bits()) {
         return true;
     }
     a.key.fill(0.0);
-    if !factor(prob, s, dy, a, v, curved) {
+    if !factor(prob, s, dy, a, v) {
         return false;
     }
-    if !curved {
-        a.key.fill(bits);
-    }
+    a.key.fill(bits);
     true
 }
 
@@ -471,10 +467,17 @@ fn admit<P: Stages>(
     if count >= MAX_ACTIVE {
         return Err(Refusal::TooMany);
     }
-    let (Some(code), Some(stage)) = (a.code.get_mut(count), a.stage.get_mut(count)) else {
+    let (Some(code), Some(stage), Some(fresh), Some(bent)) = (
+        a.code.get_mut(count),
+        a.stage.get_mut(count),
+        a.fresh.get_mut(count),
+        a.bent.get_mut(count),
+    ) else {
         return Err(Refusal::TooMany);
     };
     *code = i as f64;
+    *fresh = 0.0;
+    *bent = 0.0;
     if i >= p {
         let nv = s.n * nu;
         *stage = ((i - p) % nv.max(1) / nu) as f64;
@@ -485,7 +488,9 @@ fn admit<P: Stages>(
         let m = prob.count(k);
         if i < off + m {
             *stage = k as f64;
-            return Ok(!prob.constant_row(k, i - off));
+            let curved = !prob.constant_row(k, i - off);
+            *bent = if curved { 1.0 } else { 0.0 };
+            return Ok(curved);
         }
         off += m;
     }
@@ -507,7 +512,7 @@ fn copy_row(jac: &[f64], i: usize, s: Shape, g: &mut [f64]) {
 fn remove(a: &mut WarmAreas<'_>, count: usize, at: usize, s: Shape) {
     let nw = s.nx + s.nu;
     let last = count - 1;
-    for area in [&mut *a.code, &mut *a.stage, &mut *a.cbar] {
+    for area in [&mut *a.code, &mut *a.stage, &mut *a.cbar, &mut *a.fresh, &mut *a.bent] {
         if let Some(v) = area.get(last).copied()
             && let Some(slot) = area.get_mut(at)
         {
@@ -515,6 +520,15 @@ fn remove(a: &mut WarmAreas<'_>, count: usize, at: usize, s: Shape) {
         }
     }
     if at != last {
+        // G's row and column `last` move to `at`.
+        for r in 0..count {
+            let v = a.gram.get(r * MAX_ACTIVE + last).copied().unwrap_or(f64::NAN);
+            set(a.gram, r * MAX_ACTIVE + at, v);
+        }
+        for c in 0..count {
+            let v = a.gram.get(last * MAX_ACTIVE + c).copied().unwrap_or(f64::NAN);
+            set(a.gram, at * MAX_ACTIVE + c, v);
+        }
         let (head, tail) = a.grad.split_at_mut((last * nw).min(a.grad.len()));
         if let (Some(dst), Some(src)) = (head.get_mut(at * nw..(at + 1) * nw), tail.get(..nw)) {
             dst.copy_from_slice(src);
@@ -594,33 +608,25 @@ fn as_iterate(
 
 /// The Riccati factors of the unconstrained problem: `P_N = Q_N`, then per
 /// stage `R̃ = R + BᵀPB` (factored), `K = −R̃⁻¹(Mᵀ + BᵀPA)`,
-/// `P ← Q + AᵀPA + (Mᵀ + BᵀPA)ᵀK`; and `P_{k+1}c`. With `curved`, each
-/// `Q_k` has the curvature of its stage's rows weighted by `wt` added, at
-/// the states in `v.xs` (kept in `xf`). Scratch from the solve's areas.
-/// `false` if some `R̃` is not positive definite. It runs when the key
-/// changes or a curved row is active, not every step, so it is written
-/// for clarity with every index checked.
+/// `P ← Q + AᵀPA + (Mᵀ + BᵀPA)ᵀK`; and `P_{k+1}c`. Scratch from the
+/// solve's areas. `false` if some `R̃` is not positive definite. It runs
+/// when the key changes, not every step, so it is written for clarity
+/// with every index checked.
 #[inline(always)]
 fn factor<P: Stages>(
-    prob: &mut P,
+    prob: &P,
     s: Shape,
     dy: &Dynamics<'_>,
     a: &mut WarmAreas<'_>,
     v: &mut View<'_>,
-    curved: bool,
 ) -> bool {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
     let at = |m: &[f64], i: usize| m.get(i).copied().unwrap_or(f64::NAN);
-    a.xf.copy_from_slice(v.xs);
-    curvature(prob, s, a, n, curved);
     let Some(last) = cost_of(prob, s, n) else {
         return false;
     };
-    for ((p, q), h) in v.pm.iter_mut().zip(last.q).zip(a.hw.iter()) {
-        *p = q + h;
-    }
+    v.pm.copy_from_slice(last.q);
     for k in (0..n).rev() {
-        curvature(prob, s, a, k, curved);
         let (Some(c), Some(gain), Some(chol), Some(pc)) = (
             cost_of(prob, s, k),
             a.gain.get_mut(k * nu * nx..(k + 1) * nu * nx),
@@ -669,13 +675,12 @@ fn factor<P: Stages>(
                 set(gain, i * nx + j, -at(v.rt, i));
             }
         }
-        // P_k = Q + (curvature) + AᵀPA + R̃uxᵀK, symmetrized.
+        // P_k = Q + AᵀPA + R̃uxᵀK, symmetrized.
         for i in 0..nx {
             for j in 0..nx {
                 let apa: f64 = (0..nx).map(|l| at(dy.a, l * nx + i) * at(v.pa, l * nx + j)).sum();
                 let rk: f64 = (0..nu).map(|l| at(v.rux, l * nx + i) * at(gain, l * nx + j)).sum();
-                let q = at(c.q, i * nx + j) + at(a.hw, i * nx + j);
-                set(v.pn, i * nx + j, q + apa + rk);
+                set(v.pn, i * nx + j, at(c.q, i * nx + j) + apa + rk);
             }
         }
         for i in 0..nx {
@@ -688,27 +693,6 @@ fn factor<P: Stages>(
     v.pm.iter().all(|x| x.is_finite())
 }
 
-/// `hw ←` stage `k`'s curvature `Σ_i wt_i ∇²c_{k,i}` at the states in `xf`
-/// (zero without `curved` or weights).
-#[inline(always)]
-fn curvature<P: Stages>(prob: &mut P, s: Shape, a: &mut WarmAreas<'_>, k: usize, curved: bool) {
-    a.hw.fill(0.0);
-    if !curved {
-        return;
-    }
-    let off: usize = (0..k).map(|l| prob.count(l)).sum();
-    let m = prob.count(k);
-    let (Some(w), Some(x)) = (
-        a.wt.get(off..off + m),
-        a.xf.get(k * s.nx..(k + 1) * s.nx),
-    ) else {
-        return;
-    };
-    if w.iter().any(|w| *w != 0.0) {
-        prob.add_hessian(k, x, w, a.hw);
-    }
-}
-
 /// `m[i] = x` if `i` is in range.
 #[inline(always)]
 fn set(m: &mut [f64], i: usize, x: f64) {
@@ -719,15 +703,25 @@ fn set(m: &mut [f64], i: usize, x: f64) {
 
 /// One backward pass of linear terms `lx` (state, per stage) and `lu`
 /// (input) over the cached factors, into the feedforward terms `ff`;
-/// `offset` adds the dynamics' offset `c`. Then `p_N = lx_N` and per stage
+/// `offset` adds the dynamics' offset `c`; the terms above stage `top`
+/// must be zero (a response), and with `top < N` so must the offset. Then `p_N = lx_N` and per stage
 /// `t = p + P c`, `r = lu + Bᵀt`, `ff = −R̃⁻¹r`, `p ← lx + Aᵀt + Kᵀr`.
 #[inline(always)]
-fn backward_pass(s: Shape, dy: &Dynamics<'_>, a: &mut WarmAreas<'_>, offset: bool) {
+fn backward_pass(s: Shape, dy: &Dynamics<'_>, a: &mut WarmAreas<'_>, offset: bool, top: usize) {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
-    if let Some(last) = a.lx.get(n * nx..(n + 1) * nx) {
-        a.pv.copy_from_slice(last);
+    // Above `top` every linear term is zero: so are the cost-to-go's
+    // linear term and the feedforward terms (no offset then).
+    if top >= n {
+        if let Some(last) = a.lx.get(n * nx..(n + 1) * nx) {
+            a.pv.copy_from_slice(last);
+        }
+    } else {
+        a.pv.fill(0.0);
+        if let Some(ff) = a.ff.get_mut((top + 1) * nu..) {
+            ff.fill(0.0);
+        }
     }
-    for k in (0..n).rev() {
+    for k in (0..n.min(top + 1)).rev() {
         let (Some(gain), Some(chol), Some(pc), Some(lx), Some(lu), Some(ff)) = (
             a.gain.get(k * nu * nx..(k + 1) * nu * nx),
             a.chol.get(k * nu * nu..(k + 1) * nu * nu),
@@ -766,8 +760,10 @@ fn backward_pass(s: Shape, dy: &Dynamics<'_>, a: &mut WarmAreas<'_>, offset: boo
 }
 
 /// The forward pass `u_k = K_k ξ_k + ff_k`, `ξ_{k+1} = Aξ_k + Bu_k (+ c)`
-/// from `x0` (zero when `x0` is empty) into `xs` and `us`.
+/// from `x0` (zero when `x0` is empty) into `xs` and `us`, up to stage
+/// `stop` (its state, and its input below N).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn forward_pass(
     s: Shape,
     dy: &Dynamics<'_>,
@@ -777,8 +773,10 @@ fn forward_pass(
     xs: &mut [f64],
     us: &mut [f64],
     offset: bool,
+    stop: usize,
 ) {
-    let (nx, nu, n) = (s.nx, s.nu, s.n);
+    let (nx, nu) = (s.nx, s.nu);
+    let n = s.n.min(stop + 1);
     if let Some(first) = xs.get_mut(..nx) {
         for (i, x) in first.iter_mut().enumerate() {
             *x = x0.get(i).copied().unwrap_or(0.0);
@@ -813,15 +811,13 @@ fn forward_pass(
     }
 }
 
-/// The model's unconstrained optimum from `x0` into `u` and `xs`: the
-/// cost's linear terms, less the curvature in the factors times the
-/// linearization point's states (`−W ξ̄`, so the model's gradient at `Ū` is
-/// the cost's), and with `extra` the active constraints' gradients weighted
-/// by `lam`.
+/// The unconstrained optimum from `x0`, into `u0` and `x0s` (`to_x0s`) or
+/// `u`: the cost's linear terms, and with `extra` the active constraints'
+/// gradients weighted by `lam`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn unconstrained<P: Stages>(
-    prob: &mut P,
+    prob: &P,
     s: Shape,
     dy: &Dynamics<'_>,
     a: &mut WarmAreas<'_>,
@@ -831,19 +827,12 @@ fn unconstrained<P: Stages>(
     extra: bool,
 ) -> bool {
     let (nx, nu, n) = (s.nx, s.nu, s.n);
-    let curved = a.key.first().is_some_and(|k| *k == 0.0) && a.wt.iter().any(|w| *w != 0.0);
     for k in 0..=n {
-        curvature(prob, s, a, k, curved);
         let Some(c) = cost_of(prob, s, k) else {
             return false;
         };
-        if let (Some(lx), Some(xb)) = (
-            a.lx.get_mut(k * nx..(k + 1) * nx),
-            a.xbar.get(k * nx..(k + 1) * nx),
-        ) {
-            for ((l, q), row) in lx.iter_mut().zip(c.qv).zip(a.hw.chunks_exact(nx)) {
-                *l = q - dot(row, xb);
-            }
+        if let Some(lx) = a.lx.get_mut(k * nx..(k + 1) * nx) {
+            lx.copy_from_slice(c.qv);
         }
         if k < n
             && let Some(lu) = a.lu.get_mut(k * nu..(k + 1) * nu)
@@ -862,12 +851,12 @@ fn unconstrained<P: Stages>(
             add_gradient(s, a, i, k, l);
         }
     }
-    backward_pass(s, dy, a, true);
+    backward_pass(s, dy, a, true, s.n);
     if to_x0s {
-        forward_pass(s, dy, a.gain, a.ff, x0, a.x0s, a.u0, true);
+        forward_pass(s, dy, a.gain, a.ff, x0, a.x0s, a.u0, true, n);
         a.u0.iter().all(|v| v.is_finite())
     } else {
-        forward_pass(s, dy, a.gain, a.ff, x0, a.rx, u, true);
+        forward_pass(s, dy, a.gain, a.ff, x0, a.rx, u, true, n);
         u.iter().all(|v| v.is_finite())
     }
 }
@@ -895,15 +884,15 @@ fn add_gradient(s: Shape, a: &mut WarmAreas<'_>, i: usize, k: usize, weight: f64
 }
 
 /// The multipliers of the `count` active constraints and the plan they
-/// give, into `u` (which holds the linearization point `Ū` on entry): the
-/// model's unconstrained optimum `U₀`, the Gram matrix from one response
+/// give, into `u` (which holds the linearization point `Ū` on entry), from
+/// the unconstrained optimum `U₀` (in `u0`, `x0s`): the Gram matrix from one response
 /// per constraint, its Cholesky, `λ = G⁻¹ r` with `r_a` the linearized
 /// constraint's value at `U₀`, and the unconstrained solve with the
 /// weighted gradients.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn solve_active<P: Stages>(
-    prob: &mut P,
+    prob: &P,
     s: Shape,
     dy: &Dynamics<'_>,
     a: &mut WarmAreas<'_>,
@@ -914,10 +903,8 @@ fn solve_active<P: Stages>(
     let (nx, nu, nw) = (s.nx, s.nu, s.nx + s.nu);
     a.lam.fill(0.0);
     if count == 0 {
-        return unconstrained(prob, s, dy, a, x0, u, false, false);
-    }
-    if !unconstrained(prob, s, dy, a, x0, u, true, false) {
-        return false;
+        u.copy_from_slice(a.u0);
+        return true;
     }
     // z_k(U) − z̄_k · J for constraint r, from states `xs` and inputs `us`.
     let linear = |a: &WarmAreas<'_>, r: usize, xs: &[f64], us: &[f64], base: Option<&[f64]>| {
@@ -939,19 +926,32 @@ fn solve_active<P: Stages>(
         }
         v
     };
+    // The columns of G not current: constraints new to the set, and
+    // curved ones, whose gradients moved with the point. G is symmetric, so
+    // a column computed gives its row too.
+    let last = (0..count)
+        .map(|r| a.stage.get(r).copied().unwrap_or(0.0) as usize)
+        .max()
+        .unwrap_or(0);
     for b in 0..count {
+        if a.fresh.get(b).is_some_and(|f| *f == 1.0) {
+            continue;
+        }
         // Response to constraint b: the homogeneous problem with its
-        // gradient as the only linear term.
+        // gradient as the only linear term, up to the last active stage.
         a.lx.fill(0.0);
         a.lu.fill(0.0);
         let kb = a.stage.get(b).copied().unwrap_or(0.0) as usize;
         add_gradient(s, a, b, kb, 1.0);
-        backward_pass(s, dy, a, false);
-        forward_pass(s, dy, a.gain, a.ff, &[], a.rx, a.ru, false);
+        backward_pass(s, dy, a, false, kb);
+        forward_pass(s, dy, a.gain, a.ff, &[], a.rx, a.ru, false, last);
         for r in 0..count {
-            let v = linear(a, r, a.rx, a.ru, None);
-            set(a.gram, r * count + b, -v);
+            let v = -linear(a, r, a.rx, a.ru, None);
+            set(a.gram, r * MAX_ACTIVE + b, v);
+            set(a.gram, b * MAX_ACTIVE + r, v);
         }
+        let linear_row = a.bent.get(b).is_some_and(|c| *c == 0.0);
+        set(a.fresh, b, if linear_row { 1.0 } else { 0.0 });
     }
     // r_b = c_b(Ū) + J_b (z(U₀) − z̄): the input part against Ū's inputs.
     for b in 0..count {
@@ -966,7 +966,13 @@ fn solve_active<P: Stages>(
         let c = a.cbar.get(b).copied().unwrap_or(f64::NAN);
         set(a.lam, b, c + du);
     }
-    let (Some(g), Some(lam)) = (a.gram.get_mut(..count * count), a.lam.get_mut(..count)) else {
+    for r in 0..count {
+        for c in 0..count {
+            let v = a.gram.get(r * MAX_ACTIVE + c).copied().unwrap_or(f64::NAN);
+            set(a.gfac, r * count + c, v);
+        }
+    }
+    let (Some(g), Some(lam)) = (a.gfac.get_mut(..count * count), a.lam.get_mut(..count)) else {
         return false;
     };
     if !cholesky_checked(g, count) {
