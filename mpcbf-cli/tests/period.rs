@@ -43,8 +43,8 @@ fn budget_compares_the_worst_case_with_dt() {
         "2",
     ]));
     assert_eq!(g["max_step_seconds"], v["max_step_seconds"]);
-    // At 10 Mflop/s (a small microcontroller) the worst case, 1.8 Mflop,
-    // takes 181 ms: 18 periods of 10 ms.
+    // At 10 Mflop/s (a small microcontroller) the worst case, 1.86 Mflop
+    // with the warm step's, takes 186 ms: 18.6 periods of 10 ms.
     let slow = mpcbf_gen(&[
         "budget",
         "specs/linear2d.mpcbf",
@@ -53,7 +53,7 @@ fn budget_compares_the_worst_case_with_dt() {
     ]);
     let out = text(&slow);
     assert!(
-        out.contains("control period       does NOT fit dt = 0.01 s: 18.11× the period"),
+        out.contains("control period       does NOT fit dt = 0.01 s: 18.62× the period"),
         "{out}"
     );
     let fast = text(&mpcbf_gen(&["budget", "specs/linear2d.mpcbf"]));

@@ -138,8 +138,8 @@ pub const fn warm_flops(d: Dims) -> u64 {
     let q = MAX_ACTIVE as u64;
     // Per stage: P·A, P·B, P·c, BᵀPB, BᵀPA, the Cholesky, the gains,
     // AᵀPA, R̃uxᵀK and the symmetrization.
-    let factor = stages
-        * (4 * n * n * n + 4 * n * n * m + 2 * n + 4 * m * m * n + m * m * m / 3 + n * n);
+    let factor =
+        stages * (4 * n * n * n + 4 * n * n * m + 2 * n + 4 * m * m * n + m * m * m / 3 + n * n);
     // A backward pass (Bᵀt, the solve, Aᵀt + Kᵀr) and a forward pass.
     let sweep = stages * (4 * n * n + 8 * n * m + 2 * m * m + n);
     let evaluation = stages * 2 * (n * n + n * m) + p * 2 * (n + m);

@@ -137,7 +137,15 @@ fn warm(
         z: duals.1,
         zb: duals.2,
     };
-    ipm::warm_step(problem, &mut work, cache, key, u, &Settings::default(), start)
+    ipm::warm_step(
+        problem,
+        &mut work,
+        cache,
+        key,
+        u,
+        &Settings::default(),
+        start,
+    )
 }
 
 fn close(a: &[f64], b: &[f64]) -> bool {

@@ -441,8 +441,8 @@ pub fn run(c: &Compiled, kind: Kind, start: &Start, opts: &Options) -> (RunRepor
         Plant::Continuous { substeps } if substeps > 0 => ContinuousPlant::of(problem).ok(),
         _ => None,
     };
-    let mut ctl = Controller::new(model.clone(), &mut buf, opts.settings)
-        .expect("dimensions were validated");
+    let mut ctl =
+        Controller::new(model.clone(), &mut buf, opts.settings).expect("dimensions were validated");
     ctl.set_switches(switches);
     let mut x = start.x0.clone();
     let mut trace = Trace {

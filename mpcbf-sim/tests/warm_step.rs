@@ -103,7 +103,10 @@ fn kept(t: &Trace) -> usize {
 #[test]
 fn every_committed_loop_keeps_its_statuses_with_the_warm_step() {
     let (mut hits, mut solves) = (0, 0);
+    let doc = std::fs::read_to_string(root().join("docs/runtime.md")).unwrap();
+    let mut stale = Vec::new();
     for (name, c, starts) in loops() {
+        let (mut spec_hits, mut spec_solves) = (0, 0);
         for start in starts {
             let label = format!("{name}/{}", start.label);
             let on = run(&c, Kind::Mpcbf, &start, &Options::default());
@@ -115,13 +118,30 @@ fn every_committed_loop_keeps_its_statuses_with_the_warm_step() {
             same_statuses(&label, &on, &off);
             assert_eq!(kept(&off.1), 0, "{label}: switched off, none is kept");
             let s: usize = on.1.work.iter().map(|w| w.subproblems).sum();
-            println!("{label}: {} of {s} subproblems by the warm step", kept(&on.1));
-            hits += kept(&on.1);
-            solves += s;
+            println!(
+                "{label}: {} of {s} subproblems by the warm step",
+                kept(&on.1)
+            );
+            spec_hits += kept(&on.1);
+            spec_solves += s;
         }
+        // docs/runtime.md's hit rates are this test's, at the default cap.
+        let token = format!("{name} {spec_hits}/{spec_solves}");
+        if cap() == Some(150) && !doc.contains(&token) {
+            stale.push(token);
+        }
+        hits += spec_hits;
+        solves += spec_solves;
     }
     println!("all: {hits} of {solves} subproblems by the warm step");
-    assert!(hits * 5 > solves, "the warm step solved under a fifth of the subproblems");
+    assert!(
+        stale.is_empty(),
+        "docs/runtime.md, \"The warm step\", should list {stale:?}"
+    );
+    assert!(
+        hits * 5 > solves,
+        "the warm step solved under a fifth of the subproblems"
+    );
 }
 
 /// The relative difference of a loop's cost with and without the warm
@@ -217,7 +237,10 @@ fn spoiled_factors_are_refused_by_the_convergence_test() {
     // Refused as not optimal, or earlier as singular (spoiled gains can
     // make the Gram matrix indefinite); a step with nothing active has no
     // Gram matrix, and only the convergence test stands in its way.
-    assert!(refusals[3] + refusals[4] > 50, "refusals {refusals:?}: too few");
+    assert!(
+        refusals[3] + refusals[4] > 50,
+        "refusals {refusals:?}: too few"
+    );
     // Every step was the interior point's, from the same warm starts.
     assert_eq!(worst, 0.0, "inputs differ without any warm step kept");
 }
@@ -241,5 +264,3 @@ fn without_a_fault_the_warm_step_is_kept_and_agrees() {
     assert!(warm > 100, "only {warm} warm steps kept");
     assert!(worst < 1e-6, "kept warm steps' inputs differ by {worst}");
 }
-
-

@@ -26,7 +26,7 @@ const FIRMWARE_SETTINGS: [&str; 5] = [
 const SOLVER_SETTINGS: [&str; 4] = ["max_iter", "tol", "gap_tol", "split_cold"];
 
 /// Items only the lab may see, by the file that defines them.
-const LAB_ONLY: [(&str, &str); 8] = [
+const LAB_ONLY: [(&str, &str); 12] = [
     ("controller/mod.rs", "HorizonOnly"),
     ("controller/mod.rs", "pub use lab::Switches"),
     ("lib.rs", "Switches"),
@@ -35,6 +35,10 @@ const LAB_ONLY: [(&str, &str); 8] = [
     ("controller/lab.rs", "fn last_work"),
     ("controller/lab.rs", "fn solver_written"),
     ("controller/lab.rs", "fn horizon_only"),
+    ("controller/lab.rs", "fn inject_warm_fault"),
+    ("controller/lab.rs", "fn warm_stats"),
+    ("controller/mod.rs", "pub use lab::{WarmFault, WarmStats}"),
+    ("lib.rs", "WarmFault"),
 ];
 
 /// The attribute that gates an item on the feature.

@@ -44,13 +44,14 @@ fn within_budget<M: Model + Clone>(name: &str, m: M, steps: usize, fail: bool) -
             "{name} step {k} ({status:?}): {w:?} beyond the budget {b:?}"
         );
         // A step with a new plan solved at least one subproblem, in at
-        // least one iteration.
+        // least one iteration or by the warm step.
         if matches!(status, mpcbf_runtime::Status::Optimal { .. }) {
             assert!(
-                w.subproblems >= 1 && w.iterations >= 1,
+                w.subproblems >= 1 && (w.iterations >= 1 || w.warm_steps >= 1),
                 "{name} step {k}: {w:?}"
             );
         }
+        assert!(w.warm_steps <= 1, "{name} step {k}: one warm step at most");
         most = most.max(w.iterations);
         m.step(&x, &u, &mut next);
         std::mem::swap(&mut x, &mut next);

@@ -129,6 +129,7 @@ pub(super) struct LabState {
 /// What the warm step did since the controller was built (the lab's
 /// [`Controller::warm_stats`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg(feature = "lab")]
 pub struct WarmStats {
     /// Warm steps kept.
     pub kept: usize,

@@ -388,7 +388,9 @@ mod workspace;
 #[cfg(feature = "lab")]
 pub use lab::SubproblemData;
 #[cfg(feature = "lab")]
-pub use lab::{Switches, WarmFault, WarmStats};
+pub use lab::Switches;
+#[cfg(feature = "lab")]
+pub use lab::{WarmFault, WarmStats};
 pub use select::REACH_ROUNDS;
 mod setup;
 mod verify;

@@ -35,7 +35,8 @@ impl<M: Model> Step<'_, '_, M> {
             }
             // The warm step's plan comes verified; otherwise the interior
             // point solves the same round.
-            let (out, verified) = match warm.then(|| self.warm_step(j, x)).flatten() {
+            let kept = if warm { self.warm_step(j, x) } else { None };
+            let (out, verified) = match kept {
                 Some(out) => (out, true),
                 None => {
                     let out = solve_stages!(self, j, self.settings.terminal_margin, warm);

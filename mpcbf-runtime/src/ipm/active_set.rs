@@ -207,7 +207,9 @@ pub fn warm_step_spoiled<P: Stages>(
     warm_step_with(problem, w, cache, key, u, settings, start, true)
 }
 
-#[inline(always)]
+// Not inlined: one call per step, and a function boundary keeps the step's
+// own index checks provable (tests/panic-check).
+#[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn warm_step_with<P: Stages>(
     problem: Problem<'_, P>,
@@ -512,7 +514,13 @@ fn copy_row(jac: &[f64], i: usize, s: Shape, g: &mut [f64]) {
 fn remove(a: &mut WarmAreas<'_>, count: usize, at: usize, s: Shape) {
     let nw = s.nx + s.nu;
     let last = count - 1;
-    for area in [&mut *a.code, &mut *a.stage, &mut *a.cbar, &mut *a.fresh, &mut *a.bent] {
+    for area in [
+        &mut *a.code,
+        &mut *a.stage,
+        &mut *a.cbar,
+        &mut *a.fresh,
+        &mut *a.bent,
+    ] {
         if let Some(v) = area.get(last).copied()
             && let Some(slot) = area.get_mut(at)
         {
@@ -522,11 +530,19 @@ fn remove(a: &mut WarmAreas<'_>, count: usize, at: usize, s: Shape) {
     if at != last {
         // G's row and column `last` move to `at`.
         for r in 0..count {
-            let v = a.gram.get(r * MAX_ACTIVE + last).copied().unwrap_or(f64::NAN);
+            let v = a
+                .gram
+                .get(r * MAX_ACTIVE + last)
+                .copied()
+                .unwrap_or(f64::NAN);
             set(a.gram, r * MAX_ACTIVE + at, v);
         }
         for c in 0..count {
-            let v = a.gram.get(last * MAX_ACTIVE + c).copied().unwrap_or(f64::NAN);
+            let v = a
+                .gram
+                .get(last * MAX_ACTIVE + c)
+                .copied()
+                .unwrap_or(f64::NAN);
             set(a.gram, at * MAX_ACTIVE + c, v);
         }
         let (head, tail) = a.grad.split_at_mut((last * nw).min(a.grad.len()));
@@ -638,7 +654,9 @@ fn factor<P: Stages>(
         // PA, PB, Pc with P = P_{k+1}.
         for i in 0..nx {
             let row = |j: usize, m: &[f64], w: usize| -> f64 {
-                (0..nx).map(|l| at(v.pm, i * nx + l) * at(m, l * w + j)).sum()
+                (0..nx)
+                    .map(|l| at(v.pm, i * nx + l) * at(m, l * w + j))
+                    .sum()
             };
             for j in 0..nx {
                 let x = row(j, dy.a, nx);
@@ -653,11 +671,15 @@ fn factor<P: Stages>(
         // R̃ = R + BᵀPB, R̃ux = Mᵀ + BᵀPA.
         for i in 0..nu {
             for j in 0..nu {
-                let bpb: f64 = (0..nx).map(|l| at(dy.b, l * nu + i) * at(v.pb, l * nu + j)).sum();
+                let bpb: f64 = (0..nx)
+                    .map(|l| at(dy.b, l * nu + i) * at(v.pb, l * nu + j))
+                    .sum();
                 set(chol, i * nu + j, at(c.r, i * nu + j) + bpb);
             }
             for j in 0..nx {
-                let bpa: f64 = (0..nx).map(|l| at(dy.b, l * nu + i) * at(v.pa, l * nx + j)).sum();
+                let bpa: f64 = (0..nx)
+                    .map(|l| at(dy.b, l * nu + i) * at(v.pa, l * nx + j))
+                    .sum();
                 set(v.rux, i * nx + j, at(c.m, j * nu + i) + bpa);
             }
         }
@@ -678,8 +700,12 @@ fn factor<P: Stages>(
         // P_k = Q + AᵀPA + R̃uxᵀK, symmetrized.
         for i in 0..nx {
             for j in 0..nx {
-                let apa: f64 = (0..nx).map(|l| at(dy.a, l * nx + i) * at(v.pa, l * nx + j)).sum();
-                let rk: f64 = (0..nu).map(|l| at(v.rux, l * nx + i) * at(gain, l * nx + j)).sum();
+                let apa: f64 = (0..nx)
+                    .map(|l| at(dy.a, l * nx + i) * at(v.pa, l * nx + j))
+                    .sum();
+                let rk: f64 = (0..nu)
+                    .map(|l| at(v.rux, l * nx + i) * at(gain, l * nx + j))
+                    .sum();
                 set(v.pn, i * nx + j, at(c.q, i * nx + j) + apa + rk);
             }
         }
@@ -917,7 +943,11 @@ fn solve_active<P: Stages>(
         let mut v = match base {
             Some(xb) => {
                 let xb = xb.get(kr * nx..(kr + 1) * nx).unwrap_or(&[]);
-                gx.iter().zip(x).zip(xb).map(|((g, x), b)| g * (x - b)).sum()
+                gx.iter()
+                    .zip(x)
+                    .zip(xb)
+                    .map(|((g, x), b)| g * (x - b))
+                    .sum()
             }
             None => dot(gx, x),
         };
@@ -1038,4 +1068,3 @@ fn solve_checked(l: &[f64], n: usize, b: &mut [f64]) {
         }
     }
 }
-

@@ -39,9 +39,9 @@
 //!   convergence test ([`warm_step`]).
 
 mod active_set;
-pub use active_set::{MAX_ACTIVE, Refusal, WARM_ROUNDS, Warm, warm_len, warm_step};
 #[cfg(feature = "lab")]
 pub use active_set::warm_step_spoiled;
+pub use active_set::{MAX_ACTIVE, Refusal, WARM_ROUNDS, Warm, warm_len, warm_step};
 mod farkas;
 mod kernels;
 pub use kernels::{Generic, Kernels};
