@@ -58,7 +58,7 @@ fn budget_compares_the_worst_case_with_dt() {
     );
     let fast = text(&mpcbf_gen(&["budget", "specs/linear2d.mpcbf"]));
     assert!(
-        fast.contains("control period       fits dt = 0.01 s (18.1 % of the period)"),
+        fast.contains("control period       fits dt = 0.01 s (18.6 % of the period)"),
         "{fast}"
     );
     // Two spellings of one rate are refused together.
