@@ -18,7 +18,9 @@
 //! solves with the generic products instead of the generated solver's
 //! kernels (`mpcbf_tests::Reference`), for the two side by side.
 //! `WARM=0` runs the interior point on every subproblem, without the warm
-//! step (`Switches::warm_step`).
+//! step (`Switches::warm_step`). `FILTER=1` replays the safety filter
+//! (eq. 10) instead: the first filter scenario's start and reference input,
+//! or the first scenario's start and a zero reference without one.
 
 use mpcbf_runtime::ffi::{CSettings, CStatus};
 use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
@@ -29,9 +31,11 @@ type Init<S> = unsafe extern "C" fn(*mut S, *const CSettings) -> CStatus;
 type Step<S> = unsafe extern "C" fn(*mut S, *const f64, *mut f64) -> CStatus;
 type Reset<S> = unsafe extern "C" fn(*mut S) -> CStatus;
 
-/// The first scenario's start and the steps to replay (`STEPS`, or 20
-/// with more than 4 states and 200 otherwise).
-fn replay_of(name: &str, d: mpcbf_runtime::Dims) -> (Vec<f64>, usize) {
+/// The first scenario's start, a reference input, and the steps to replay
+/// (`STEPS`, or 20 with more than 4 states and 200 otherwise). With
+/// `FILTER=1`, the first filter scenario's start and reference input, or
+/// the first scenario's start and a zero reference.
+fn replay_of(name: &str, d: mpcbf_runtime::Dims) -> (Vec<f64>, Vec<f64>, usize) {
     let path = mpcbf_tests::root().join(format!("specs/{name}.mpcbf"));
     let p = mpcbf_codegen::load(&path).expect("the spec loads");
     let steps = match std::env::var("STEPS") {
@@ -39,13 +43,20 @@ fn replay_of(name: &str, d: mpcbf_runtime::Dims) -> (Vec<f64>, usize) {
         Err(_) if d.nx > 4 => 20,
         Err(_) => 200,
     };
-    (p.scenarios[0].x0.clone(), steps)
+    let filtered = p.scenarios.iter().find(|s| s.reference_input.is_some());
+    let s = filtered.filter(|_| filtering()).unwrap_or(&p.scenarios[0]);
+    let u_ref = s.reference_input.clone().unwrap_or_else(|| vec![0.0; d.nu]);
+    (s.x0.clone(), u_ref, steps)
+}
+
+fn filtering() -> bool {
+    std::env::var("FILTER").as_deref() == Ok("1")
 }
 
 /// [`replay`] through the C entry points.
 fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<S>, Reset<S>)) {
     let d = m.dims();
-    let (x0, steps) = replay_of(name, d);
+    let (x0, _, steps) = replay_of(name, d);
     let (init, step, reset) = std::hint::black_box(entry);
     let mut slot = Box::new(std::mem::MaybeUninit::<S>::uninit());
     let c = slot.as_mut_ptr();
@@ -70,7 +81,8 @@ fn replay_c<M: Model, S>(m: M, name: &str, rounds: usize, entry: (Init<S>, Step<
 
 fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
     let d = m.dims();
-    let (x0, steps) = replay_of(name, d);
+    let (x0, u_ref, steps) = replay_of(name, d);
+    let filter = filtering();
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, settings()).expect("workspace fits");
     if std::env::var("WARM").as_deref() == Ok("0") {
@@ -86,7 +98,11 @@ fn replay<M: Model + Clone>(m: M, name: &str, rounds: usize) {
         let mut x = x0.clone();
         let (mut u, mut next) = (vec![0.0; d.nu], vec![0.0; d.nx]);
         for _ in 0..steps {
-            c.step(std::hint::black_box(&x), &mut u);
+            if filter {
+                c.filter(std::hint::black_box(&x), &u_ref, &mut u);
+            } else {
+                c.step(std::hint::black_box(&x), &mut u);
+            }
             // Every solve's iterations, the best-effort and retry rounds'
             // too, not only those of the plan a status reports.
             iterations += c.last_work().iterations;
