@@ -54,7 +54,7 @@ static __attribute__((noinline)) size_t painted_call(step_fn step, filter_fn fil
 static size_t closed_loops(size_t storage, int (*init)(void *, const void *),
                            int (*settings)(void *), step_fn step, filter_fn filter,
                            int (*model)(const double *, const double *, double *),
-                           const struct scenario *s, size_t n, int nx, int nu) {
+                           const struct scenario *s, size_t n, int nx) {
     size_t high = 0;
     void *c = aligned_alloc(64, (storage + 63) / 64 * 64);
     _Alignas(16) unsigned char set[256];
@@ -70,19 +70,18 @@ static size_t closed_loops(size_t storage, int (*init)(void *, const void *),
             memcpy(x, next, (size_t)nx * sizeof(double));
         }
     }
-    (void)nu;
     free(c);
     return high;
 }
 
-#define MEASURE(name, nx, nu, count)                                                         \
+#define MEASURE(name, nx, count)                                                             \
     do {                                                                                     \
         size_t step_high = closed_loops(name##_storage_size(), name##_init,                  \
                                         name##_default_settings, name##_step, NULL,          \
-                                        name##_model_step, name##_scenarios, count, nx, nu); \
+                                        name##_model_step, name##_scenarios, count, nx);     \
         size_t filter_high = closed_loops(name##_storage_size(), name##_init,                \
                                           name##_default_settings, NULL, name##_filter,      \
-                                          name##_model_step, name##_scenarios, count, nx, nu);\
+                                          name##_model_step, name##_scenarios, count, nx);    \
         printf("%s %zu %zu %zu\n", #name, name##_storage_size(), step_high, filter_high);   \
     } while (0)
 

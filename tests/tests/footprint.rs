@@ -143,7 +143,7 @@ fn measuring_program(names: &[String]) -> String {
         writeln!(c, "}};").unwrap();
         writeln!(
             calls,
-            "    MEASURE({name}, {nx}, {nu}, sizeof {name}_scenarios / sizeof {name}_scenarios[0]);"
+            "    MEASURE({name}, {nx}, sizeof {name}_scenarios / sizeof {name}_scenarios[0]);"
         )
         .unwrap();
     }
@@ -213,10 +213,6 @@ impl Row {
             self.filter_measured,
         ]
     }
-    fn line(&self, name: &str) -> String {
-        let cells: Vec<String> = self.cells().iter().map(u64::to_string).collect();
-        format!("| `{name}` | {} |", cells.join(" | "))
-    }
 }
 
 const COLUMNS: [&str; 7] = [
@@ -251,13 +247,14 @@ fn documented(doc: &str) -> BTreeMap<String, [u64; 7]> {
         .collect()
 }
 
-fn table(rows: &BTreeMap<String, String>) -> String {
+/// The table between its markers, a row per spec.
+fn table(rows: &BTreeMap<String, [u64; 7]>) -> String {
     let mut t = format!("{TABLE_BEGIN}\n| spec | {} |\n|---|", COLUMNS.join(" | "));
     t.push_str(&"---:|".repeat(COLUMNS.len()));
     t.push('\n');
-    for line in rows.values() {
-        t.push_str(line);
-        t.push('\n');
+    for (name, cells) in rows {
+        let cells: Vec<String> = cells.iter().map(u64::to_string).collect();
+        writeln!(t, "| `{name}` | {} |", cells.join(" | ")).unwrap();
     }
     t.push_str(TABLE_END);
     t
@@ -328,24 +325,11 @@ fn every_step_path_fits_its_documented_footprint() {
             .split_once(TABLE_BEGIN)
             .expect("the table's begin marker");
         let (_, tail) = rest.split_once(TABLE_END).expect("the table's end marker");
-        let mut lines: BTreeMap<String, String> = documented(&doc)
-            .into_iter()
-            .map(|(n, cells)| {
-                let line = format!(
-                    "| `{n}` | {} |",
-                    cells
-                        .iter()
-                        .map(u64::to_string)
-                        .collect::<Vec<_>>()
-                        .join(" | ")
-                );
-                (n, line)
-            })
-            .collect();
+        let mut cells = documented(&doc);
         for (name, row) in &rows {
-            lines.insert(name.clone(), row.line(name));
+            cells.insert(name.clone(), row.cells());
         }
-        std::fs::write(&doc_path, format!("{head}{}{tail}", table(&lines))).unwrap();
+        std::fs::write(&doc_path, format!("{head}{}{tail}", table(&cells))).unwrap();
         return;
     }
     let docs = documented(&doc);
@@ -377,6 +361,8 @@ fn the_walk_refuses_recursion_and_calls_through_pointers() {
 0000000000401100 <b>:\n  401100:\tcall   401000 <a>\n\
 0000000000401200 <c>:\n  401200:\tcall   401300 <memcpy@plt>\n  401205:\tjmp    *%rax\n\
 0000000000401300 <memcpy@plt>:\n  401300:\tjmp    *0x2fe2(%rip)\n\
+0000000000401310 <printf@plt>:\n  401310:\tjmp    *0x2fea(%rip)\n\
+0000000000401320 <p>:\n  401320:\tcall   401310 <printf@plt>\n\
 0000000000401400 <d>:\n  401400:\tcall   *%rbx\n\
 0000000000401500 <e>:\n  401500:\tmov    0x100(%rip),%r13        # 404000 <memset@GLIBC_2.2.5>\n\
   401507:\tmov    %r13,0x8(%rsp)\n  40150c:\tcall   *%r13\n\
@@ -424,6 +410,7 @@ fn the_walk_refuses_recursion_and_calls_through_pointers() {
         (0x401000, 40),
         (0x401100, 24),
         (0x401200, 56),
+        (0x401320, 0),
         (0x401400, 0),
         (0x401500, 16),
         (0x401600, 0),
@@ -441,6 +428,9 @@ fn the_walk_refuses_recursion_and_calls_through_pointers() {
     );
     let a = graph::walk(&funcs, &sizes, &frames, "a").unwrap_err();
     assert!(a.contains("recursion: a -> b -> a"), "{a}");
+    // A PLT stub of anything but a libc leaf has no bound.
+    let p = graph::walk(&funcs, &sizes, &frames, "p").unwrap_err();
+    assert!(p.contains("printf@plt"), "{p}");
     let d = graph::walk(&funcs, &sizes, &frames, "d").unwrap_err();
     assert!(d.contains("through a pointer"), "{d}");
     // e calls memset through a register loaded from its GOT slot, and

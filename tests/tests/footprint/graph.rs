@@ -393,7 +393,18 @@ fn deepest(
     }
     let frame = match frames.get(&func.addr) {
         Some(&s) => s,
-        None if f.ends_with("@plt") => 0,
+        // A PLT stub only jumps on: what it reaches must be a leaf.
+        None if f
+            .strip_suffix("@plt")
+            .is_some_and(|b| LIBC_LEAVES.contains(&b)) =>
+        {
+            0
+        }
+        None if f.ends_with("@plt") => {
+            return Err(format!(
+                "calls `{f}`, a stub of something that is not a libc leaf"
+            ));
+        }
         None => return Err(format!("`{f}` has no frame size in .stack_sizes")),
     };
     path.push(f.to_owned());
