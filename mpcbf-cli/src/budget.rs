@@ -45,7 +45,8 @@ struct Report {
     /// Whether the worst case fits the period (`null` without a dt).
     fits_period: Option<bool>,
     /// Per island but the goal's, the route follower's arrival bound in
-    /// steps (docs/routing.md, "Arrival"); empty without a committed
+    /// steps to the goal, within the spec's goal tolerance
+    /// (docs/routing.md, "Arrival"); empty without a committed
     /// certificate.
     arrival: Vec<ArrivalBound>,
     /// The controller's workspace, bytes (`WORKSPACE_LEN` doubles).

@@ -76,6 +76,8 @@ pub struct Lowered {
     /// The fixed points a controller may be sent to at run time, the
     /// goal's first (`mpc.goals`); empty when only `goal` is.
     pub goals: Vec<String>,
+    /// The radius about a goal that counts as arrived (`mpc.goal_tolerance`).
+    pub goal_tolerance: f64,
 }
 
 impl Lowered {
@@ -464,6 +466,7 @@ pub fn lower(p: &Problem, cert: &Verified<Certificate>) -> Lowered {
         scenarios: p.scenarios.clone(),
         goal_fixed_point: p.mpc.goal_fixed_point.clone(),
         goals: p.mpc.goals.clone(),
+        goal_tolerance: p.mpc.goal_tolerance,
     }
 }
 

@@ -1,6 +1,6 @@
 //! The route follower's proof, checked from outside (docs/routing.md,
 //! "Arrival"): launch sets hold for sampled states, the follower alone
-//! (every solve failed) brings sampled starts to the goal's island within
+//! (every solve failed) brings sampled starts to the goal (its ball) within
 //! the printed bound with certified inputs only. What it costs on the
 //! specs' scenarios is in `tests/tests/routing.rs`.
 //!
@@ -239,13 +239,17 @@ struct Start {
     bound: usize,
 }
 
-/// `n` starts in the islands with a bound (the goal's excluded), spread
-/// over them, each drawn uniformly in its island with every fourth on the
-/// boundary.
+/// `n` starts in the islands with a bound (the goal's too when it has a
+/// leg into the goal's ball), spread over them, each drawn uniformly in its
+/// island with every fourth on the boundary.
 fn starts(c: &Compiled, n: usize, seed: u64) -> Vec<Start> {
     let l = &c.lowered;
+    let g = c.graph.goal;
     let bounded: Vec<usize> = (0..l.sets.len())
-        .filter(|&j| j != c.graph.goal && c.graph.arrival[j].bound.is_some())
+        .filter(|&j| {
+            c.graph.arrival[j].bound.is_some_and(|b| b > 0)
+                && (j != g || c.graph.arrival[j].launch.is_some())
+        })
         .collect();
     let mut rng = Lcg(seed);
     (0..n)
@@ -262,8 +266,43 @@ fn starts(c: &Compiled, n: usize, seed: u64) -> Vec<Start> {
         .collect()
 }
 
-/// Steps the nominal closed loop from `x0` until the state is in the
-/// goal's island or `cap` steps have passed, checking every state safe;
+/// Whether `x` has arrived where the bounds end: in the goal's ball
+/// `{V_g ≤ ε_g}` when the goal's island has a leg into it, else in the
+/// goal's island; either must then lie within the spec's goal tolerance of
+/// the goal when the claim is that (checked here in the Euclidean norm),
+/// which it is unless the goal's law has no count into the ball.
+fn arrived(c: &Compiled, model: &impl Model, x: &[f64]) -> bool {
+    let g = c.graph.goal;
+    // Without a leg the goal's island is the end; when it lies inside the
+    // ball (its largest semi-axis within the tolerance) that is arriving too.
+    let small = c.lowered.sets[g].facts.semi_axes[0] <= c.lowered.goal_tolerance;
+    match c.graph.arrival[g].launch.or(small.then_some(1.0)) {
+        Some(eps) => {
+            let inside = 1.0 - model.h(g, x) <= eps;
+            if inside {
+                let center = &c.lowered.sets[g].center;
+                let d = x
+                    .iter()
+                    .zip(center)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>();
+                // Tolerance: the level is rounded down by 1e-9 relative, so
+                // the ball holds to far below this.
+                let tol = c.lowered.goal_tolerance;
+                assert!(
+                    d.sqrt() <= tol * (1.0 + 1e-12),
+                    "in V ≤ ε at distance {}",
+                    d.sqrt()
+                );
+            }
+            inside
+        }
+        None => model.h(g, x) >= 0.0,
+    }
+}
+
+/// Steps the nominal closed loop from `x0` until the state has arrived
+/// ([`arrived`]) or `cap` steps have passed, checking every state safe;
 /// `each` sees every step's index and status. The steps taken, `None` at
 /// the cap.
 fn drive<M: Model + Clone>(
@@ -277,7 +316,7 @@ fn drive<M: Model + Clone>(
     let (nx, nu) = (c.lowered.dims.nx, c.lowered.dims.nu);
     let (mut x, mut u, mut next) = (x0.to_vec(), vec![0.0; nu], vec![0.0; nx]);
     for t in 0..cap {
-        if model.h(c.graph.goal, &x) >= 0.0 {
+        if arrived(c, &model, &x) {
             return Some(t);
         }
         let st = ctl.step(&x, &mut u);
@@ -286,11 +325,11 @@ fn drive<M: Model + Clone>(
         std::mem::swap(&mut x, &mut next);
         assert!(safe(&model, &x), "step {t}: unsafe at {x:?}");
     }
-    (model.h(c.graph.goal, &x) >= 0.0).then_some(cap)
+    arrived(c, &model, &x).then_some(cap)
 }
 
 /// With every solve failed only the follower acts: from starts sampled in
-/// islands with a bound it reaches the goal's island within that bound
+/// islands with a bound it reaches the goal (its ball) within that bound
 /// (the theorem) and within a few thousand steps (its practice), every
 /// input certified, every state safe, and its budget falls by one a step.
 #[test]
@@ -337,13 +376,13 @@ fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
             longest = longest.max(steps);
         }
         let n = starts_of(spec, n);
-        eprintln!("{spec}: {n} starts, the slowest in the goal's island after {longest} steps");
+        eprintln!("{spec}: {n} starts, the slowest at the goal after {longest} steps");
     }
 }
 
 /// The claim itself, with the solver on: from starts sampled anywhere in
 /// islands with a bound, the routed controller with its follower enters
-/// the goal's island within the printed bound, every input certified and
+/// the goal (its ball) within the printed bound, every input certified and
 /// every state safe. The routed controller without the follower runs from
 /// the same starts for the record (no claim is made about it).
 #[test]
@@ -385,7 +424,7 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
             }
         }
         eprintln!(
-            "{spec}: {n} starts, the slowest in the goal's island after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
+            "{spec}: {n} starts, the slowest at the goal after {longest} steps, {overrides} follower steps; without the follower {plain_missed} missed the bound, the slowest of the others after {plain_longest}"
         );
     }
 }
@@ -393,7 +432,7 @@ fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
 /// Starts outside every island (drawn about the islands, safe, in none):
 /// when the first step's verified plan enters an island with a bound, the
 /// follower starts with that plan's entry plus the island's `R` as its
-/// budget, and the closed loop enters the goal's island within it, every
+/// budget, and the closed loop arrives at the goal within it, every
 /// input certified and every state safe: with the solver on, and with every
 /// solve failed from the second step on (the follower's shifted plan, then
 /// its launches and laws). Starts whose first plan enters no island with a
@@ -450,8 +489,106 @@ fn starts_outside_every_island_are_bound_from_the_first_plan() {
             }
         }
         eprintln!(
-            "{spec}: {covered} of {drawn} starts outside every island covered, the slowest in the goal's island after {longest} steps"
+            "{spec}: {covered} of {drawn} starts outside every island covered, the slowest at the goal after {longest} steps"
         );
         assert!(covered > 0, "{spec}: no start outside the islands covered");
     }
+}
+
+/// Under a disturbance the anchor's witness must not outlive its proof
+/// (the arrival issue's review of the follower). From halfway out of `left`
+/// (in no other island) on van_der_pol_robust, with every solve failed so that only the follower
+/// acts, an adversary picks every step the vertex of the disturbance box
+/// that leaves the state farthest from the center in `P_left`, and the
+/// law's contraction never brings it into the launch set `V ≤ ε` (ε is
+/// 4·10⁻⁴ here). The follower must then give the witness up once its
+/// `S_j` steering steps are spent, and restart with a fresh budget, rather
+/// than steer on while the budget runs out: the budget falls by one for at
+/// most `S_j + 2` steps in a row, and is 0 only in the goal's island. Before
+/// the fix it fell for the rest of the run and reached 0 in `left`, a
+/// bound that was false, after which it refused every solver plan.
+#[test]
+fn a_disturbed_anchor_gives_up_its_witness_when_its_steering_count_runs_out() {
+    const STEPS: usize = 2500;
+    let c = compiled("van_der_pol_robust");
+    let l = &c.lowered;
+    let model = c.model();
+    let j = (0..l.sets.len())
+        .find(|&j| l.fixed_point(j) == "left")
+        .unwrap();
+    let steer = c.graph.arrival[j].steer.unwrap();
+    let w = c.problem.disturbance.as_ref().unwrap();
+    let (nx, nu) = (l.dims.nx, l.dims.nu);
+    let mut buf = vec![0.0; workspace_len(model.dims())];
+    let mut ctl = Controller::new(model.clone(), &mut buf, Settings::default()).unwrap();
+    ctl.inject_solver_failure(true);
+    // Halfway out of `left` (V = 0.5) along its first state, on the side
+    // away from the other islands (`left` is the one at negative x), where
+    // the law has to steer toward the launch set about the center.
+    let mut x = l.sets[j].center.clone();
+    x[0] -= (0.5 / l.sets[j].p[0]).sqrt();
+    assert!(
+        (0..l.sets.len()).all(|i| i == j || model.h(i, &x) < 0.0),
+        "{x:?} only in `left`"
+    );
+    let (mut u, mut next) = (vec![0.0; nu], vec![0.0; nx]);
+    let (mut falling, mut longest, mut restarts) = (0usize, 0usize, 0usize);
+    let mut last: Option<usize> = None;
+    for t in 0..STEPS {
+        if model.h(c.graph.goal, &x) >= 0.0 {
+            break;
+        }
+        let st = ctl.step(&x, &mut u);
+        assert!(st.is_certified(), "step {t}: {st:?}");
+        let now = ctl.arrival();
+        assert!(
+            now != Some(0),
+            "step {t}: a budget of 0 outside the goal's island, at {x:?}"
+        );
+        match (last, now) {
+            (Some(b), Some(n)) if n + 1 == b => falling += 1,
+            (Some(b), Some(n)) if n > b => {
+                restarts += 1;
+                falling = 0;
+            }
+            _ => falling = 0,
+        }
+        longest = longest.max(falling);
+        assert!(
+            falling <= steer + 2,
+            "step {t}: the budget fell {falling} steps in a row, S = {steer}"
+        );
+        last = now;
+        model.step(&x, &u, &mut next);
+        // The vertex of W farthest from `left`'s center in its P.
+        let mut best = (f64::NEG_INFINITY, next.clone());
+        for bits in 0..1usize << nx {
+            let cand: Vec<f64> = (0..nx)
+                .map(|i| {
+                    next[i]
+                        + if bits >> i & 1 == 1 {
+                            w.upper[i]
+                        } else {
+                            w.lower[i]
+                        }
+                })
+                .collect();
+            let v = form(&l.sets[j].p, &cand, &l.sets[j].center);
+            if v > best.0 {
+                best = (v, cand);
+            }
+        }
+        x = best.1;
+        assert!(safe(&model, &x), "step {t}: unsafe at {x:?}");
+    }
+    // The run must have exercised the case: the adversary kept the state
+    // out of the launch set long enough for a restart.
+    assert!(
+        restarts > 0,
+        "no restart: the adversary never held the state out"
+    );
+    eprintln!(
+        "van_der_pol_robust under the adversary from `left`, solves failed: the budget fell at \
+         most {longest} steps in a row (S = {steer}), {restarts} restarts"
+    );
 }

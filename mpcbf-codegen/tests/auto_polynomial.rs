@@ -159,8 +159,9 @@ fn polynomial_auto_islands_synthesize_with_contraction() {
 /// the routed controller with its follower reaches `up` on the unstable
 /// plant, with islands placed by hand on the equilibrium curve and with
 /// automatic ones (`tests/fixtures/unstable_poly*.mpcbf`): every state
-/// safe, every input certified, and the goal's island entered within the
-/// bound the follower started with (plus the steps before it started).
+/// safe, every input certified, and the goal itself reached (the ball of
+/// the goal tolerance about it, not only its island) within the bound the
+/// follower started with (plus the steps before it started).
 #[test]
 fn the_unstable_example_reaches_up_from_the_issue_start() {
     use mpcbf_runtime::{Controller, Model, Settings, workspace_len};
@@ -178,9 +179,22 @@ fn the_unstable_example_reaches_up_from_the_issue_start() {
         let mut g = vec![0.0; model.dims().n_safe];
         // (step, budget) when the follower first had a bound.
         let mut started: Option<(usize, usize)> = None;
+        // The bounds end in the goal's ball, not at an island's edge where
+        // the issue's loop sat for 6000 steps: in `{V ≤ ε}` when the goal's
+        // law has a leg into it, else in the goal's island, which then lies
+        // in the ball (`up`'s semi-axes are 0.04 and 0.01 here).
+        let eps = c.graph.arrival[goal].launch.unwrap_or(1.0);
         let mut arrived = None;
-        for t in 0..30_000 {
-            if model.h(goal, &x) >= 0.0 {
+        for t in 0..40_000 {
+            if 1.0 - model.h(goal, &x) <= eps {
+                let center = &c.lowered.sets[goal].center;
+                let d = x
+                    .iter()
+                    .zip(center)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                assert!(d <= c.lowered.goal_tolerance, "{fixture}: {d} from `up`");
                 arrived = Some(t);
                 break;
             }
@@ -201,14 +215,15 @@ fn the_unstable_example_reaches_up_from_the_issue_start() {
         }
         let (t0, budget) =
             started.unwrap_or_else(|| panic!("{fixture}: the follower never started"));
-        let t = arrived.unwrap_or_else(|| panic!("{fixture}: `up` not reached, at {x:?}"));
+        let t = arrived.unwrap_or_else(|| panic!("{fixture}: `up`'s ball not reached, at {x:?}"));
         // The budget read after step t0 counts from step t0 + 1.
         assert!(
             t <= t0 + 1 + budget,
-            "{fixture}: in `up` at {t}, bound {t0} + 1 + {budget}"
+            "{fixture}: in `up`'s ball at {t}, bound {t0} + 1 + {budget}"
         );
         eprintln!(
-            "{fixture}: in `up`'s island at step {t} (the follower's bound: {t0} + 1 + {budget})"
+            "{fixture}: within {} of `up` at step {t} (the follower's bound: {t0} + 1 + {budget})",
+            c.lowered.goal_tolerance
         );
     }
 }

@@ -86,6 +86,7 @@ codes! {
     Weight = "E0402": "a cost weight that is negative, non-symmetric or not positive semidefinite",
     Modes = "E0403": "an unknown controller mode",
     Goals = "E0404": "a `goals` list that is not a list of fixed points, or whose `goal` names none",
+    GoalTolerance = "E0405": "a goal tolerance that is not a positive number",
     BoundOrder = "E0501": "a lower bound above its upper bound",
     UnboundedInput = "E0502": "an input without lower and upper bounds",
     NonLinearInputConstraint = "E0503": "an input constraint that is not linear in the inputs",

@@ -30,6 +30,7 @@
 #![deny(missing_docs)]
 
 pub mod ast;
+pub mod bounds;
 pub mod diag;
 pub mod display;
 pub mod expr;

@@ -455,10 +455,32 @@ pub struct Mpc {
     /// absent in the JSON) when only `goal` is.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub goals: Vec<String>,
+    /// How close to a goal counts as arrived: the radius, in the Euclidean
+    /// norm of the states, of the ball the arrival bounds end in
+    /// (docs/routing.md, "Arrival"). `goal_tolerance`, default
+    /// [`DEFAULT_GOAL_TOLERANCE`] (absent in the JSON then).
+    #[serde(
+        default = "default_goal_tolerance",
+        skip_serializing_if = "is_default_goal_tolerance"
+    )]
+    pub goal_tolerance: f64,
     /// The stage and terminal weights.
     pub weights: Weights,
     /// The modes to build, sorted.
     pub modes: Vec<Mode>,
+}
+
+/// [`Mpc::goal_tolerance`] when the spec gives none; the lab's `goal_tol`
+/// defaults to the same, so that by default the bound and the lab's
+/// `goal_reached_at` mean the same ball.
+pub const DEFAULT_GOAL_TOLERANCE: f64 = 0.05;
+
+fn default_goal_tolerance() -> f64 {
+    DEFAULT_GOAL_TOLERANCE
+}
+
+fn is_default_goal_tolerance(v: &f64) -> bool {
+    *v == DEFAULT_GOAL_TOLERANCE
 }
 
 /// A closed-loop run for the CLI to simulate.

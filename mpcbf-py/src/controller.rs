@@ -338,7 +338,7 @@ impl PyController {
 
     /// What the last step did: its status and fields, the work (subproblems
     /// and interior-point iterations), the island tracked on the route and
-    /// the route follower's bound on the steps left to the goal's island.
+    /// the route follower's bound on the steps left to the goal.
     fn info(&self, py: Python<'_>) -> PyResult<Py<PyDict>> {
         let c = &self.owned.controller;
         let d = PyDict::new(py);

@@ -179,7 +179,10 @@ pub const NO_BOUND: usize = usize::MAX;
 ///   of some horizons for the solver's plans, `S_j` law steps, and N.
 #[derive(Debug, Clone, Copy)]
 pub struct Arrival<'a> {
-    /// Per set: `R_j` ([`NO_BOUND`]: none; `0` for the goal's island).
+    /// Per set: `R_j` ([`NO_BOUND`]: none). For the goal's island `G + S_g`
+    /// when its law brings every state into the goal's ball
+    /// `{V_g ≤ ε_g}` (its `steer` and `launch`) within `S_g` steps, else `0`:
+    /// the bounds then end at the goal's island.
     pub bound: &'a [usize],
     /// Per set: `k`, the island its launch plan leads to, the next on the
     /// follower's route (the fewest proven steps; it may differ from

@@ -20,18 +20,20 @@ pub struct Steering {
 }
 
 /// One leg of a run with goal switches: from the step it was set, the
-/// goal, the arrival bound the controller proved for its island, and when
-/// the state reached it.
+/// goal, the arrival bound the controller proved, and when the state
+/// reached the goal's island and the goal.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GoalLeg {
     /// The goal's fixed point.
     pub goal: String,
     /// The step the goal was set at.
     pub from: usize,
-    /// The route follower's bound on the steps from `from` into the goal's
-    /// island (`Controller::arrival` after the leg's first step, plus that
-    /// step); `None`: nothing proven (no island with a bound reached
-    /// during the leg's first step, or already in the goal's island).
+    /// The route follower's bound on the steps from `from` to the goal
+    /// (its ball of the spec's `goal_tolerance`, or its island when the
+    /// goal's law has no count into the ball; `Controller::arrival` after
+    /// the leg's first step, plus that step); `None`: nothing proven (no
+    /// island with a bound reached during the leg's first step, or already
+    /// arrived).
     pub bound: Option<usize>,
     /// The first step of the leg at which the state was in the goal's
     /// island (`h ≥ 0`).

@@ -18,11 +18,11 @@ fn fixture(name: &str) -> mpcbf_codegen::Compiled {
     mpcbf_codegen::compile_committed(&spec).unwrap()
 }
 
-/// Every leg of a goal tour: the state enters the goal's island within the
-/// bound the controller proved at the switch (the route follower's
-/// `arrival`, counted from the leg's first step), reaches the goal itself
-/// within the goal tolerance before the next switch, and every step is safe
-/// and certified.
+/// Every leg of a goal tour: the state enters the goal's island and
+/// reaches the goal itself (within the goal tolerance) within the bound the
+/// controller proved at the switch (the route follower's `arrival`, counted
+/// from the leg's first step), before the next switch, and every step is
+/// safe and certified.
 #[test]
 fn a_tour_of_goals_arrives_at_each_within_its_bound() {
     for (name, scenario) in [
@@ -70,6 +70,16 @@ fn a_tour_of_goals_arrives_at_each_within_its_bound() {
                 reached <= end,
                 "{name}: {} reached after the next switch",
                 leg.goal
+            );
+            // The bound ends in the goal's ball, inside the lab's default
+            // `goal_tol` (the spec's default tolerance): the goal itself
+            // is reached within it, not only its island.
+            assert_eq!(Options::default().goal_tol, c.lowered.goal_tolerance);
+            assert!(
+                reached - leg.from <= bound,
+                "{name}: {} reached after {} steps, bound {bound}",
+                leg.goal,
+                reached - leg.from
             );
         }
     }

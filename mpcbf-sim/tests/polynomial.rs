@@ -128,7 +128,10 @@ fn solver_failure_falls_back_to_the_polynomial_laws() {
 }
 
 /// With the solver failing and the plan corrupted, nothing can be shifted:
-/// a set's local law takes over directly (`BackupLaw`), certified.
+/// a set's local law takes over directly (`BackupLaw`), certified. The
+/// route follower is off: in the goal's island it would steer with the
+/// goal's law itself (`Status::Follower`), and this is the fallback
+/// ladder's test.
 #[test]
 fn a_corrupted_plan_hands_over_to_the_local_law() {
     let compiled = load("van_der_pol");
@@ -137,6 +140,10 @@ fn a_corrupted_plan_hands_over_to_the_local_law() {
     let d = m.dims();
     let mut buf = vec![0.0; workspace_len(d)];
     let mut c = Controller::new(m.clone(), &mut buf, Settings::default()).unwrap();
+    c.set_switches(Switches {
+        follow: false,
+        ..Switches::FIRMWARE
+    });
     let (mut x, mut u, mut next) = (p.scenarios[0].x0.clone(), vec![0.0; d.nu], vec![0.0; d.nx]);
     for k in 0..150 {
         if k == 140 {

@@ -91,6 +91,67 @@ fn named_points_are_kept_and_the_grid_avoids_them() {
     assert_eq!(px, [-1.5, -0.5, 0.5, 1.5]);
 }
 
+/// A Duffing oscillator `x'' = x − x³ − 0.5 x' + u` whose state is bounded
+/// by the disc `x² + v² ≤ 2` alone, or by the disc and the range the disc
+/// implies, `extra`; `auto = spacing(0.3)`.
+fn duffing(extra: &str) -> String {
+    format!(
+        "system duffing
+states x, v
+inputs u
+dynamics polynomial continuous {{
+    x' = v
+    v' = x - x^3 - 0.5*v + u
+}}
+discretization {{ method = euler, dt = 0.05 }}
+safe_set {{
+    x^2 + v^2 <= 2
+    {extra}
+}}
+input_constraints {{ -1 <= u <= 1 }}
+fixed_points {{
+    origin = [0, 0]
+    auto   = spacing(0.3)
+}}
+mpc {{
+    horizon = 10
+    goal    = origin
+}}
+"
+    )
+}
+
+#[test]
+fn a_disc_bounds_the_grid_as_its_bounding_box_does() {
+    // The disc alone once gave E0606 ("`x` is free on the equilibrium
+    // manifold but not bounded"); it now bounds the grid by its box, which
+    // is exactly what writing the box out gives.
+    let disc = mpcbf_dsl::compile(&duffing(""), "duffing").unwrap();
+    let r = 2f64.sqrt();
+    let boxed = mpcbf_dsl::compile(&duffing(&format!("-{r:?} <= x <= {r:?}")), "duffing").unwrap();
+    let points = |p: &mpcbf_dsl::Problem| -> Vec<(String, Vec<f64>)> {
+        p.fixed_points
+            .iter()
+            .map(|f| (f.name.clone(), f.state.clone()))
+            .collect()
+    };
+    assert_eq!(points(&disc), points(&boxed));
+    let auto: Vec<_> = disc.fixed_points.iter().filter(|f| f.auto).collect();
+    // x = ±0.3, ±0.6, ±0.9 around the origin (±1.2 needs |u| = 0.528, ±1.5
+    // leaves the disc): the grid spans the disc's range of x.
+    assert!(auto.len() >= 6, "{:?}", points(&disc));
+    for f in &auto {
+        assert!(disc.safe_margin(&f.state) > 0.0, "{} {:?}", f.name, f.state);
+        // Rest states, `v = 0` to Newton's tolerance (10⁻¹³ relative).
+        assert!(
+            f.state[0].abs() < r && f.state[1].abs() <= 1e-13,
+            "{:?}",
+            f.state
+        );
+    }
+    assert!(auto.iter().any(|f| f.state[0] < -0.5) && auto.iter().any(|f| f.state[0] > 0.5));
+}
+
 #[test]
 fn synthesis_drops_auto_points_without_a_set_and_verification_checks_the_list() {
     let p = mpcbf_codegen::load(&root().join("specs/maze.mpcbf")).unwrap();

@@ -6,6 +6,7 @@
 //! operation's rounding.
 
 use mpcbf_dsl::Problem;
+use mpcbf_dsl::bounds::StateBound;
 use mpcbf_dsl::problem::SafeConstraint;
 use mpcbf_dsl::poly::Polynomial;
 
@@ -139,72 +140,49 @@ pub(crate) fn sub_boxes(
 }
 
 /// A box around `{g_i ≥ 0 for all i}`: each state's tightest bounds from
-/// the constraints that bound it alone (`a x_k + b ≥ 0`) or bound an
-/// ellipsoid (`c + Σ_k b_k x_k − Σ_k a_k x_k² ≥ 0` with every `a_k > 0`
-/// and no cross terms), intersected. `None` if a state stays unbounded.
+/// the constraints that bound it alone (`mpcbf_dsl::bounds::StateBound`:
+/// `a x_k + b ≥ 0`, or an axis-aligned ellipsoid `c + Σ_k b_k x_k −
+/// Σ_k a_k x_k² ≥ 0`), intersected and rounded outward. `None` if a state
+/// stays unbounded.
 pub fn safe_box(safe: &[SafeConstraint], n: usize) -> Option<Vec<(f64, f64)>> {
     let mut bounds = vec![(f64::NEG_INFINITY, f64::INFINITY); n];
     for c in safe {
-        let (mut c0, mut lin, mut quad, mut other) = (0.0, vec![0.0; n], vec![0.0; n], false);
-        for (mono, coef) in c.g.terms() {
-            let nonzero: Vec<(usize, u32)> = mono
-                .0
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| **e > 0)
-                .map(|(k, e)| (k, *e))
-                .collect();
-            match nonzero.as_slice() {
-                [] => c0 += coef,
-                [(k, 1)] => lin[*k] += coef,
-                [(k, 2)] => quad[*k] += coef,
-                _ => other = true,
-            }
-        }
-        if other {
-            continue;
-        }
-        let curved: Vec<usize> = (0..n).filter(|&k| quad[k] != 0.0).collect();
-        if curved.is_empty() {
-            // Linear: only a constraint on one state bounds it.
-            let vars: Vec<usize> = (0..n).filter(|&k| lin[k] != 0.0).collect();
-            if let [k] = vars.as_slice() {
-                let bound = -c0 / lin[*k];
-                let b = &mut bounds[*k];
-                if lin[*k] > 0.0 {
-                    b.0 = b.0.max(down(bound));
+        match StateBound::of(c, n) {
+            Some(StateBound::Linear { state, a, b }) => {
+                let bound = -b / a;
+                let r = &mut bounds[state];
+                if a > 0.0 {
+                    r.0 = r.0.max(down(bound));
                 } else {
-                    b.1 = b.1.min(up(bound));
+                    r.1 = r.1.min(up(bound));
                 }
             }
-            continue;
-        }
-        // An ellipsoid: every state with a linear term must be curved too,
-        // and all curvatures negative (`−a_k x_k²`).
-        if curved.iter().any(|&k| quad[k] >= 0.0) || (0..n).any(|k| lin[k] != 0.0 && quad[k] == 0.0)
-        {
-            continue;
-        }
-        // c0 + Σ b x − Σ a x² = r − Σ a (x − m)², m = b / 2a, r = c0 + Σ b²/4a.
-        // `r` in interval arithmetic: its terms may nearly cancel.
-        let mut r = Interval::point(c0);
-        for &k in &curved {
-            let b = Interval::point(lin[k]);
-            r = r.add(b.mul(b).mul(Interval::point(up(1.0 / (-4.0 * quad[k])))));
-        }
-        let r = r.hi;
-        if r < 0.0 {
-            continue;
-        }
-        for &k in &curved {
-            let a = -quad[k];
-            let m = lin[k] / (2.0 * a);
-            // sqrt and the divisions are correctly rounded; the factor
-            // covers them and the rounding of `m`.
-            let w = up((r / a).sqrt() * (1.0 + 1e-12));
-            let b = &mut bounds[k];
-            b.0 = b.0.max(down(m - w));
-            b.1 = b.1.min(up(m + w));
+            Some(StateBound::Ellipsoid { c, lin, curv }) => {
+                let curved: Vec<usize> = (0..n).filter(|&k| curv[k] > 0.0).collect();
+                // c + Σ b x − Σ a x² = r − Σ a (x − m)², m = b / 2a,
+                // r = c + Σ b²/4a; `r` in interval arithmetic: its terms may
+                // nearly cancel.
+                let mut r = Interval::point(c);
+                for &k in &curved {
+                    let b = Interval::point(lin[k]);
+                    r = r.add(b.mul(b).mul(Interval::point(up(1.0 / (4.0 * curv[k])))));
+                }
+                let r = r.hi;
+                if r < 0.0 {
+                    continue;
+                }
+                for &k in &curved {
+                    let a = curv[k];
+                    let m = lin[k] / (2.0 * a);
+                    // sqrt and the divisions are correctly rounded; the
+                    // factor covers them and the rounding of `m`.
+                    let w = up((r / a).sqrt() * (1.0 + 1e-12));
+                    let b = &mut bounds[k];
+                    b.0 = b.0.max(down(m - w));
+                    b.1 = b.1.min(up(m + w));
+                }
+            }
+            None => {}
         }
     }
     bounds

@@ -396,7 +396,7 @@ fn structs(h: &mut String, p: &str, up: &str) {
         "    uint32_t steps_since_solve;".into(),
         "    /** The island the costs tracked on the route, or -1 for the goal. */".into(),
         "    int32_t waypoint;".into(),
-        "    /** Proven bound on the steps left to the goal's island, or -1. */".into(),
+        "    /** Proven bound on the steps left to the goal, or -1. */".into(),
         "    int32_t arrival;".into(),
         "    /** 1 when the certificate holds for every disturbance in the declared bound. */"
             .into(),

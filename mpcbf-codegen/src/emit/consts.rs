@@ -289,7 +289,7 @@ pub(super) fn arrival_items(
         us(t.point_inputs.len()),
     );
     let mut doc_bound = vec![
-        " Per set, `R`: the steps of its route's proof (`NO_BOUND`: none; docs/routing.md, \"Arrival\"). From a state in several sets the route follower starts with the largest of their `R`, so the bound for every state of a set, listed here, is the largest `R` of the sets it meets. On the nominal model the follower reaches the goal's island:".to_string(),
+        " Per set, `R`: the steps of its route's proof (`NO_BOUND`: none; docs/routing.md, \"Arrival\"). From a state in several sets the route follower starts with the largest of their `R`, so the bound for every state of a set, listed here, is the largest `R` of the sets it meets. On the nominal model the follower reaches the goal (within the goal tolerance; the goal's island when its law has no count into that ball):".to_string(),
         String::new(),
     ];
     doc_bound.extend(
@@ -306,11 +306,13 @@ pub(super) fn arrival_items(
         pub const ARRIVAL_NEXT: [usize; #s] = [#(#next),*];
         /// Per set, the steering steps from `V ≤ 1` into the launch set: the
         /// local law's, or the approach's when the launch point is not the
-        /// center (docs/routing.md, "What is checked at build time").
+        /// center (docs/routing.md, "What is checked at build time"); the
+        /// goal's island's, into the goal's ball.
         pub const STEER_STEPS: [usize; #s] = [#(#steer),*];
         /// Per set, `ε`: the launch set `V(x − e) ≤ ε` around the launch
         /// point `e` of the edge to the next island, proven at build time
-        /// for every state in it (0: none).
+        /// for every state in it (0: none); the goal's island's is the
+        /// goal's ball `V ≤ ε` about its center, inside the goal tolerance.
         pub const LAUNCH_LEVEL: [f64; #s] = #launch;
         /// Per set, the launch plan's inputs (N × m): the edge's verified
         /// plan from its launch point.

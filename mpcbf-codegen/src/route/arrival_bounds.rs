@@ -27,7 +27,8 @@ use crate::route::launch::law_steps;
 /// certificate (or the approach's steps to a launch point other than the
 /// center, [`crate::route::graph::Approach::steps`]), after a grace of
 /// [`GRACE_HORIZONS`] `· N` steps:
-/// `R_goal = 0`, `R_j = G + S_j + N + R_k`. Following the cost
+/// `R_goal = G + S_goal` ([`goal_arrival`]; `0` when the goal's law has
+/// no count into the goal's ball), `R_j = G + S_j + N + R_k`. Following the cost
 /// route where it can is what keeps the follower out of the way: a plan
 /// into the route's next island always leaves a witness within budget.
 pub fn arrival(
@@ -37,17 +38,10 @@ pub fn arrival(
 ) -> Vec<IslandArrival> {
     let s = l.sets.len();
     let n = l.dims.horizon;
-    let mut out: Vec<IslandArrival> = (0..s)
-        .map(|j| IslandArrival {
-            next: None,
-            launch: None,
-            steer: None,
-            approach: None,
-            bound: (j == graph.goal).then_some(0),
-            reach: (j == graph.goal).then_some(0),
-            plan: None,
-        })
-        .collect();
+    let mut out: Vec<IslandArrival> = (0..s).map(|j| unbound(j == graph.goal)).collect();
+    if let Some(a) = goal_arrival(l, graph.goal) {
+        out[graph.goal] = a;
+    }
     // Edge j → k as the follower's: its level, S_j and the bound through k.
     let through =
         |out: &[IslandArrival], j: usize, k: usize, center: bool| -> Option<IslandArrival> {
@@ -111,6 +105,12 @@ pub fn arrival(
             }
         }
     }
+    // The follower runs only where another island has a bound
+    // (`Tables::of`); without one the goal's leg would be a bound nothing
+    // follows, so the goal's island keeps its plain 0.
+    if !(0..s).any(|j| j != graph.goal && out[j].bound.is_some()) {
+        out[graph.goal] = unbound(true);
+    }
     // The printed bound: a state in several islands starts the follower
     // with the largest of their bounds (the most room for the solver's
     // plans), so an island's own bound holds for all of it only as the
@@ -130,6 +130,52 @@ pub fn arrival(
         a.reach = r;
     }
     out
+}
+
+/// An island before the search: no bound, or `0` for the goal's.
+fn unbound(goal: bool) -> IslandArrival {
+    IslandArrival {
+        next: None,
+        launch: None,
+        steer: None,
+        approach: None,
+        bound: goal.then_some(0),
+        reach: goal.then_some(0),
+        plan: None,
+    }
+}
+
+/// The goal's own island as the last leg of every route: from anywhere in
+/// `C_g` its law brings the state into `{V_g ≤ ε_g}` within `S_g` steps
+/// ([`law_steps`]), `ε_g` the largest level inside the ball of the spec's
+/// goal tolerance `τ` about the goal, `τ² λ_min(P_g)` (rounded down by a
+/// relative 10⁻⁹: `V_g(δ) ≥ λ_min(P_g)‖δ‖²`, so `V_g ≤ ε_g` gives
+/// `‖δ‖ ≤ τ`). Its bound is `G + S_g`: the goal is then one more island
+/// whose launch set is the ball, and arriving is launching from it.
+/// `None` when the goal's island lies inside the ball already (`ε_g ≥ 1`:
+/// entering it is arriving), or the law has no count to that level (no
+/// contraction certificate, or `ε_g` below its floor): the bounds then end
+/// at the goal's island, as before.
+pub fn goal_arrival(l: &Lowered, goal: usize) -> Option<IslandArrival> {
+    let set = l.sets.get(goal)?;
+    let nx = l.dims.nx;
+    let low = crate::certify::linalg::min_eig(&DMatrix::from_row_slice(nx, nx, &set.p));
+    let tol = l.goal_tolerance;
+    let eps = tol * tol * low * (1.0 - 1e-9);
+    if !(eps > 0.0 && eps < 1.0) {
+        return None;
+    }
+    let steer = law_steps(l, goal, eps)?;
+    let bound = (GRACE_HORIZONS * l.dims.horizon).checked_add(steer)?;
+    Some(IslandArrival {
+        next: None,
+        launch: Some(eps),
+        steer: Some(steer),
+        approach: None,
+        bound: Some(bound),
+        reach: Some(bound),
+        plan: None,
+    })
 }
 
 /// Whether ellipsoids `C_i` and `C_j` may meet: they are disjoint exactly
@@ -230,16 +276,11 @@ impl Tables {
                 .filter(|_| a.bound.is_some() && j != graph.goal);
             t.next
                 .push(a.next.filter(|_| plan.is_some()).unwrap_or(NO_ROUTE));
-            t.steer.push(if plan.is_some() {
-                a.steer.unwrap_or(0)
-            } else {
-                0
-            });
-            t.launch.push(if plan.is_some() {
-                a.launch.unwrap_or(0.0)
-            } else {
-                0.0
-            });
+            // The goal's island launches into its ball (`goal_arrival`):
+            // its steps and level, without a plan or a next island.
+            let leg = plan.is_some() || (j == graph.goal && a.launch.is_some());
+            t.steer.push(if leg { a.steer.unwrap_or(0) } else { 0 });
+            t.launch.push(if leg { a.launch.unwrap_or(0.0) } else { 0.0 });
             let approach = plan.and_then(|p| p.approach.as_ref());
             t.hops.push(approach.map_or(0, |a| a.hops));
             t.radius.push(approach.map_or(0.0, |a| a.radius));

@@ -252,13 +252,32 @@ impl Graph {
         )]
     }
 
-    /// The route follower's arrival bound of every island but the goal's,
-    /// one line each, for reports and generated docs: `R` steps from
-    /// anywhere in the island, and what they are made of.
+    /// The route follower's arrival bound of every island, one line each,
+    /// for reports and generated docs: `R` steps from anywhere in the
+    /// island to within the goal tolerance of the goal (the goal's island
+    /// first, when its law has a count into that ball; else to the goal's
+    /// island), and what they are made of.
     pub fn arrival_lines(&self, l: &Lowered) -> Vec<String> {
         let n = l.dims.horizon;
         let name = |j: usize| l.fixed_point(j);
-        (0..self.next.len())
+        let goal = self.arrival.get(self.goal).and_then(|a| {
+            let (reach, b, steer, eps) = (a.reach?, a.bound?, a.steer?, a.launch?);
+            let leg = format!(
+                "{} of grace, {steer} law steps into V ≤ {} about its center",
+                GRACE_HORIZONS * n,
+                crate::display::num(eps)
+            );
+            let tol = crate::display::num(l.goal_tolerance);
+            Some(if reach == b {
+                format!("`{}`, the goal's: within {b} steps to within {tol} of the goal ({leg})", name(self.goal))
+            } else {
+                format!(
+                    "`{}`, the goal's: within {reach} steps to within {tol} of the goal, the largest bound of the islands it meets (its own {b}: {leg})",
+                    name(self.goal)
+                )
+            })
+        });
+        let others = (0..self.next.len())
             .filter(|&j| j != self.goal)
             .map(|j| {
                 let a = self.arrival.get(j);
@@ -288,8 +307,8 @@ impl Graph {
                     }
                     None => format!("`{}`: no bound ({})", name(j), self.unbound_reason(l, j)),
                 }
-            })
-            .collect()
+            });
+        goal.into_iter().chain(others).collect()
     }
 
     /// Why island `j` has no arrival bound, with what would give one: the

@@ -7,8 +7,10 @@
 //! free states at a base equilibrium and solves each grid point by Newton.
 //! For matrix dynamics it is affine. Its state directions are
 //! parametrized by `r` of the states (the *free* states, chosen by pivoting
-//! in state order, so `px, py` for a point mass), each bounded by a
-//! one-variable linear constraint of the safe set (`-wall <= px <= wall`).
+//! in state order, so `px, py` for a point mass), each bounded by the safe
+//! set's constraints on it alone: a one-variable linear constraint
+//! (`-wall <= px <= wall`) or an axis-aligned ellipsoid (`px^2 + py^2 <= 4`)
+//! (`bounds::placement_box`).
 //! The grid is centered in each range, with at least half a spacing from
 //! its ends; every grid point is completed to a state on the manifold, and
 //! kept when it lies strictly inside the safe set, has an admissible
@@ -19,6 +21,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::ast::{Assign, ExprKind, ValueKind};
+use crate::bounds::placement_box;
 use crate::diag::{Code, Diagnostic};
 use crate::expr::Scope;
 use crate::problem::{FixedPoint, SafeConstraint};
@@ -171,17 +174,23 @@ fn axes(
             "name the fixed points instead",
         ));
     }
+    let bounds = placement_box(safe, names.states.len());
     let mut ranges = Vec::new();
     for &i in free {
-        match box_bounds(safe, i) {
-            Some((lo, hi)) if lo < hi => ranges.push((lo, hi)),
+        match bounds.get(i) {
+            Some(&(lo, hi)) if lo.is_finite() && hi.is_finite() && lo < hi => ranges.push((lo, hi)),
             _ => {
                 let x = &names.states[i];
                 return Err(fail(
                     format!("`auto` fixed points need bounds on `{x}` in the safe set"),
-                    &format!("`{x}` is free on the equilibrium manifold but not bounded"),
                     &format!(
-                        "add a bound such as `-2 <= {x} <= 2` to `safe_set`, or name the fixed points"
+                        "`{x}` is free on the equilibrium manifold, and no constraint bounds it alone"
+                    ),
+                    &format!(
+                        "the grid's range of `{x}` comes from a range such as `-2 <= {x} <= 2` or \
+                         a disc, ball or axis-aligned ellipse containing the state \
+                         (`{x}^2 + ... <= 4`); a halfspace over several states or an ellipse with \
+                         cross terms does not count. Add one to `safe_set`, or name the fixed points"
                     ),
                 ));
             }
@@ -372,33 +381,6 @@ fn anchored(lo: f64, hi: f64, spacing: f64, a: f64) -> Vec<f64> {
     (first as i64..=last as i64)
         .map(|k| a + k as f64 * spacing)
         .collect()
-}
-
-/// The tightest bounds on state `i` among the safe set's constraints that
-/// are linear in `x_i` alone, `a x_i + b ≥ 0`.
-fn box_bounds(safe: &[SafeConstraint], i: usize) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-    for c in safe {
-        let (mut a, mut b, mut other) = (0.0, 0.0, false);
-        for (mono, coef) in c.g.terms() {
-            let degree: u32 = mono.0.iter().sum();
-            match degree {
-                0 => b += coef,
-                1 if mono.0.get(i) == Some(&1) => a += coef,
-                _ => other = true,
-            }
-        }
-        if other || a == 0.0 {
-            continue;
-        }
-        let bound = -b / a;
-        if a > 0.0 {
-            lo = lo.max(bound);
-        } else {
-            hi = hi.min(bound);
-        }
-    }
-    (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
 }
 
 /// Where the grid's points come from.

@@ -25,6 +25,7 @@ const MPC_KEYS: &[&str] = &[
     "terminal_weight",
     "modes",
     "goals",
+    "goal_tolerance",
 ];
 
 #[allow(clippy::too_many_arguments)]
@@ -115,6 +116,24 @@ pub(crate) fn mpc(
         None => None,
     };
 
+    let goal_tolerance = match e.get("goal_tolerance") {
+        None => Some(crate::problem::DEFAULT_GOAL_TOLERANCE),
+        Some(v) => values::number(cx, &scope, &v.value, "the goal tolerance").and_then(|t| {
+            if t > 0.0 {
+                return Some(t);
+            }
+            cx.error(
+                Diagnostic::new(
+                    Code::GoalTolerance,
+                    format!("a goal tolerance of {t} is not positive"),
+                    v.value.span,
+                    "must be above 0",
+                )
+                .hint("the radius of the ball around the goal that counts as arrived, in the states' own units: `goal_tolerance = 0.05`"),
+            );
+            None
+        }),
+    };
     let modes = modes(cx, &e);
     let named = goal.as_ref().map(|(_, _, fp)| fp.as_deref());
     let goals = super::goals::goals_entry(cx, &e, named, fixed);
@@ -125,6 +144,7 @@ pub(crate) fn mpc(
         goal_input,
         goal_fixed_point,
         goals: goals?,
+        goal_tolerance: goal_tolerance?,
         weights: Weights {
             state: state?,
             input: input?,

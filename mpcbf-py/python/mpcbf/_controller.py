@@ -125,7 +125,8 @@ class Controller:
         ``iterations``, ``robust``, ...), ``subproblems`` and ``iterations``
         (the work), ``waypoint`` (the island tracked on the route, ``None``:
         the goal) and ``arrival`` (the route follower's bound on the steps
-        left to the goal's island, ``None`` when nothing is proven)."""
+        left to the goal, within the spec's ``goal_tolerance``, ``None``
+        when nothing is proven)."""
         d = self._inner.info()
         if d["status"] is not None:
             d["status"] = Status(d["status"])

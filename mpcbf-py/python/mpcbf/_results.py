@@ -43,7 +43,8 @@ class SetInfo:
     makes the claim."""
     arrival_bound: Optional[int]
     """The route follower's proven bound on the steps from anywhere in the
-    set to the goal's island (``None``: no bound; docs/routing.md)."""
+    set to the goal, within the spec's ``goal_tolerance`` (``None``: no
+    bound; docs/routing.md)."""
     goal: bool
     """Whether this is the goal's island."""
     margins: Optional[dict]

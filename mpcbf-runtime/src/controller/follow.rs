@@ -1,5 +1,5 @@
 //! The route follower (docs/routing.md, "Arrival"): it keeps a budget of
-//! steps within which the state reaches the goal's island, proven at build
+//! steps within which the state reaches the goal, proven at build
 //! time ([`crate::model::Arrival`]), and a witness that the budget still
 //! holds. It starts when the state is in an island with a bound, with that
 //! bound as its budget. A step's plan from the solver is applied only if it
@@ -18,6 +18,11 @@
 //!   reference that hops from `x̄_j` to `e_j` (the approach, whose hop is
 //!   part of the anchor): along the segment for a linear model, along
 //!   equilibria tabulated at build time on a curved manifold.
+//!
+//! The goal's island is the last leg: its law steers into the goal's ball
+//! `{V_g ≤ ε_g}` (the spec's goal tolerance in `P_g`) within `S_g`
+//! consecutive steps, an anchor without a next island, and the follower
+//! rests once the state is in the ball.
 //!
 //! A plan whose next state is in an island with a bound counts as a fresh
 //! anchor there, and is applied while the budget affords that: every bound
@@ -83,7 +88,8 @@ pub(super) struct Point<'a> {
 /// The follower's memory between steps.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(super) struct FollowState {
-    /// Steps within which the goal's island is reached, from this step on.
+    /// Steps within which the goal is reached (its ball, or its island when
+    /// it has no leg into one), from this step on.
     pub(super) budget: usize,
     pub(super) witness: Witness,
 }
@@ -120,6 +126,29 @@ impl<'w, M: Model> Step<'w, '_, M> {
         fits.then_some(a)
     }
 
+    /// Whether the state has arrived: it is in the goal's ball
+    /// `{V_g ≤ ε_g}` when the goal's island has a leg into it (a bound
+    /// `G + S_g > 0`, its `steer` and `launch`), else in the goal's island.
+    /// Then there is nothing left to prove.
+    #[inline(always)]
+    fn arrived(&self, a: &Arrival<'_>, goal: usize, x: &[f64]) -> bool {
+        if self.goal_leg(a, goal) {
+            let eps = a.launch.get(goal).copied().unwrap_or(0.0);
+            self.level_of(goal, x) <= eps
+        } else {
+            self.model.h(goal, x) >= 0.0
+        }
+    }
+
+    /// Whether the goal's island `goal` launches into the goal's ball
+    /// (`mpcbf_codegen::route::arrival_bounds::goal_arrival`): its bound is
+    /// then `G + S_g`, not 0, with a level above 0.
+    #[inline(always)]
+    fn goal_leg(&self, a: &Arrival<'_>, goal: usize) -> bool {
+        a.bound.get(goal).is_some_and(|&b| b != NO_BOUND && b > 0)
+            && a.launch.get(goal).is_some_and(|&e| e > 0.0)
+    }
+
     /// `V_j(x) = 1 − h_j(x)`.
     #[inline(always)]
     fn level_of(&self, j: usize, x: &[f64]) -> f64 {
@@ -128,8 +157,9 @@ impl<'w, M: Model> Step<'w, '_, M> {
 
     /// Brings the witness up to the measured state before the step plans:
     /// a transit that is due anchors in its set, an anchor the state left
-    /// (model error) is dropped, and without a witness the state anchors in
-    /// the island with the least bound that contains it. In the goal's
+    /// or whose steering count ran out (model error, a disturbance) is
+    /// dropped, and without a witness the state anchors in the island with
+    /// the least bound that contains it. In the goal's
     /// island there is nothing left to prove.
     #[inline(always)]
     pub(super) fn follow_begin(&mut self, x: &[f64], mode: Mode) {
@@ -148,9 +178,21 @@ impl<'w, M: Model> Step<'w, '_, M> {
             },
             Witness::Transit { entry: 0, .. } => Witness::None,
             Witness::Anchor { set, .. } if !(self.model.h(set, x) >= 0.0) => Witness::None,
+            // After `S_j` consecutive steering steps the nominal state is in
+            // the launch set, and a steering step launches from there. One
+            // more means the count ran out without the entry its bound
+            // assumed (a disturbance, model error): from then on the bound,
+            // `N + R_k`, no longer falls with the budget, and holding the
+            // witness would only run the budget out and refuse every plan.
+            Witness::Anchor { set, s, .. }
+                if s > a.steer.get(set).copied().unwrap_or(0)
+                    || self.anchor_bound(&a, set, s).is_none_or(|b| b > f.budget) =>
+            {
+                Witness::None
+            }
             w => w,
         };
-        if self.model.h(goal, x) >= 0.0 {
+        if self.arrived(&a, goal, x) {
             self.st.follow = FollowState::default();
             return;
         }
@@ -195,7 +237,12 @@ impl<'w, M: Model> Step<'w, '_, M> {
         else {
             return None;
         };
-        let a = self.routes()?.arrival?;
+        let r = self.routes()?;
+        let a = r.arrival?;
+        // In the goal's island the stage costs track the goal already.
+        if set == r.goal {
+            return None;
+        }
         let eps = a.launch.get(set).copied().unwrap_or(0.0);
         (self.launch_level(&a, set, x) > eps).then(|| (set, self.launch_point(&a, set)))
     }
@@ -345,7 +392,7 @@ impl<'w, M: Model> Step<'w, '_, M> {
         let (nx, n) = (d.nx, d.horizon);
         let goal = self.routes()?.goal;
         let rest = if m == goal {
-            0
+            self.anchor_bound(a, m, 0).unwrap_or(0)
         } else {
             self.anchor_bound(a, m, 0)?
         };
@@ -356,9 +403,16 @@ impl<'w, M: Model> Step<'w, '_, M> {
         Some((entry, (entry - 1).checked_add(rest)?))
     }
 
-    /// `R` of an anchor in `C_j` after `s` law steps: `(S_j − s)⁺ + N + R_k`.
+    /// `R` of an anchor in `C_j` after `s` law steps: `(S_j − s)⁺ + N + R_k`;
+    /// in the goal's island with a leg into the goal's ball, `(S_g − s)⁺`.
     #[inline(always)]
     fn anchor_bound(&self, a: &Arrival<'_>, j: usize, s: usize) -> Option<usize> {
+        if self.routes().is_some_and(|r| r.goal == j) {
+            return self
+                .goal_leg(a, j)
+                .then(|| a.steer.get(j).map(|t| t.saturating_sub(s)))
+                .flatten();
+        }
         let k = *a.next.get(j)?;
         let rest = *a.bound.get(k)?;
         if rest == NO_BOUND || a.bound.get(j).copied() == Some(NO_BOUND) {
@@ -499,12 +553,16 @@ impl<'w, M: Model> Step<'w, '_, M> {
             }
             Witness::Anchor { set, s, hop, .. } => {
                 let k = a.next.get(set).copied()?;
-                if k >= self.model.dims().n_sets {
+                // The goal's island has no next island: its law steers into
+                // the goal's ball, and `follow_begin` stops there.
+                let into_ball = self.routes().is_some_and(|r| r.goal == set);
+                if k >= self.model.dims().n_sets && !into_ball {
                     self.st.follow = FollowState::default();
                     return None;
                 }
                 let eps = a.launch.get(set).copied().unwrap_or(0.0);
-                if self.launch_level(&a, set, x) <= eps
+                if !into_ball
+                    && self.launch_level(&a, set, x) <= eps
                     && self.launch_plan(&a, set, x)
                     && self.verify(x, k, INHERITED)
                 {

@@ -605,10 +605,11 @@ impl<'w, M: Model> Controller<'w, M> {
     }
 
     /// The route follower's bound after the last step: the state reaches
-    /// the goal's island within this many more steps on the nominal model
-    /// (docs/routing.md, "Arrival"). `None` when nothing is proven: no
-    /// follower data, no island with a bound reached yet, or already in the
-    /// goal's island.
+    /// the goal within this many more steps on the nominal model, that is
+    /// the ball of the spec's `goal_tolerance` about it (or the goal's
+    /// island, when its law has no count into the ball; docs/routing.md,
+    /// "Arrival"). `None` when nothing is proven: no follower data, no
+    /// island with a bound reached yet, or already arrived.
     pub fn arrival(&self) -> Option<usize> {
         (self.st.follow.witness != follow::Witness::None).then_some(self.st.follow.budget)
     }

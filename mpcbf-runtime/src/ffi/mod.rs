@@ -232,8 +232,9 @@ pub struct CStepInfo {
     pub steps_since_solve: u32,
     /// The island the stage costs tracked on the route; -1: the goal.
     pub waypoint: i32,
-    /// The route follower's bound on the steps left to the goal's island;
-    /// -1 when nothing is proven.
+    /// The route follower's bound on the steps left to the goal (within
+    /// the spec's goal tolerance; docs/routing.md, "Arrival"); -1 when
+    /// nothing is proven.
     pub arrival: i32,
     /// 1 when the step's certificate holds for every disturbance in the
     /// declared bound, 0 otherwise.

@@ -202,18 +202,18 @@ pub fn parse_disassembly(text: &str, elf: &Elf<'_>) -> BTreeMap<String, Function
     let mut funcs = BTreeMap::<String, Function>::new();
     let mut bodies: Vec<(String, Vec<Insn>)> = Vec::new();
     for line in text.lines() {
-        if let Some((addr, name)) = line.strip_suffix(">:").and_then(|h| h.split_once(" <")) {
-            if let Ok(addr) = u64::from_str_radix(addr.trim(), 16) {
-                funcs.insert(
-                    name.to_owned(),
-                    Function {
-                        addr,
-                        ..Default::default()
-                    },
-                );
-                bodies.push((name.to_owned(), Vec::new()));
-                continue;
-            }
+        if let Some((addr, name)) = line.strip_suffix(">:").and_then(|h| h.split_once(" <"))
+            && let Ok(addr) = u64::from_str_radix(addr.trim(), 16)
+        {
+            funcs.insert(
+                name.to_owned(),
+                Function {
+                    addr,
+                    ..Default::default()
+                },
+            );
+            bodies.push((name.to_owned(), Vec::new()));
+            continue;
         }
         let (Some((_, body)), Some((addr, insn))) = (bodies.last_mut(), line.split_once(":\t"))
         else {
@@ -430,10 +430,10 @@ pub fn walk(
     let mut seen = BTreeSet::new();
     let mut todo = vec![root.to_owned()];
     while let Some(f) = todo.pop() {
-        if let Some(func) = funcs.get(&f) {
-            if seen.insert(f.clone()) {
-                todo.extend(func.calls.iter().cloned());
-            }
+        if let Some(func) = funcs.get(&f)
+            && seen.insert(f.clone())
+        {
+            todo.extend(func.calls.iter().cloned());
         }
     }
     let code = seen
