@@ -333,7 +333,7 @@ fn drive<M: Model + Clone>(
 /// (the theorem) and within a few thousand steps (its practice), every
 /// input certified, every state safe, and its budget falls by one a step.
 #[test]
-fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
+fn the_follower_alone_reaches_the_goal_within_the_bound() {
     let n = size("MPCBF_ARRIVAL_STARTS", 12);
     const CAP: usize = 30_000;
     for spec in SPECS.into_iter().filter(|s| selected(s)) {
@@ -386,7 +386,7 @@ fn the_follower_alone_reaches_the_goal_island_within_the_bound() {
 /// every state safe. The routed controller without the follower runs from
 /// the same starts for the record (no claim is made about it).
 #[test]
-fn the_closed_loop_reaches_the_goal_island_within_the_bound() {
+fn the_closed_loop_reaches_the_goal_within_the_bound() {
     let n = size("MPCBF_ARRIVAL_STARTS", 12);
     let unfollowed = Switches {
         follow: false,
