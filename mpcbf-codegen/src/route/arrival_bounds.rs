@@ -173,7 +173,8 @@ pub fn goal_arrival(l: &Lowered, goal: usize) -> Option<IslandArrival> {
         steer: Some(steer),
         approach: None,
         bound: Some(bound),
-        reach: Some(bound),
+        // Set with every island's once the bounds are known (`arrival`).
+        reach: None,
         plan: None,
     })
 }

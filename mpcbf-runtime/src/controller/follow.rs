@@ -390,11 +390,11 @@ impl<'w, M: Model> Step<'w, '_, M> {
     fn transit_bound(&self, a: &Arrival<'_>, m: usize) -> Option<(usize, usize)> {
         let d = self.model.dims();
         let (nx, n) = (d.nx, d.horizon);
-        let goal = self.routes()?.goal;
-        let rest = if m == goal {
-            self.anchor_bound(a, m, 0).unwrap_or(0)
-        } else {
-            self.anchor_bound(a, m, 0)?
+        // The goal's island without a leg into its ball: entering is arriving.
+        let rest = match self.anchor_bound(a, m, 0) {
+            Some(r) => r,
+            None if m == self.routes()?.goal => 0,
+            None => return None,
         };
         let entry = (1..=n).find(|&i| {
             let xi = self.ws.best_x.get(i * nx..(i + 1) * nx).unwrap_or(&[]);
